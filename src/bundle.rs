@@ -1,0 +1,523 @@
+//! The calibration bundle: the versioned YAML product that the catch
+//! controller loads to build its per-camera V matrices.
+//!
+//! Loading validates everything the controller relies on against the rig:
+//! the schema version, the rig hash, the camera set, finite numbers and unit
+//! quaternions. Writing is atomic.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::board::Mount;
+use crate::camera::{CameraModel, LensRecord};
+use crate::geometry::{Iso3, PoseRecord};
+use crate::rig::{CameraKind, Rig};
+
+/// The schema version this build reads and writes.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Errors loading, validating or writing a bundle; each names the file and
+/// the field at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum BundleError {
+    /// The file could not be read or written.
+    #[error("bundle {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Not valid YAML for a bundle.
+    #[error("bundle {path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+    /// A field holds an unusable value.
+    #[error("bundle {path}: {field}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The field at fault, e.g. `cameras[2] (thumb_tip).lens.fx`.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// The rig a bundle was made for.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BundleRig {
+    /// Rig name.
+    pub name: String,
+    /// SHA-256 over the rig's `rig.yaml` and URDF.
+    pub hash_sha256: String,
+}
+
+/// When and how the bundle was made.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// UTC timestamp.
+    pub created_utc: String,
+    /// Program and version, e.g. `tagan 0.1.0`.
+    pub tool: String,
+    /// How: `synthetic-truth`, `calibrate`, ...
+    pub method: String,
+    /// Capture set it was solved from, if any.
+    #[serde(default)]
+    pub capture_set: Option<String>,
+    /// Solver used, if any.
+    #[serde(default)]
+    pub solver: Option<String>,
+    /// Solver iterations.
+    #[serde(default)]
+    pub iterations: Option<u32>,
+    /// Final cost (sum of squared, robustified residuals, px^2).
+    #[serde(default)]
+    pub final_cost: Option<f64>,
+    /// Free-form notes (e.g. the seed of a synthetic instance).
+    #[serde(default)]
+    pub notes: Option<String>,
+}
+
+/// Reprojection residual statistics of one camera, pixels.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ResidualStats {
+    /// Root mean square of the residual norms.
+    pub rms_px: f64,
+    /// 95th percentile of the residual norms.
+    pub p95_px: f64,
+    /// Largest residual norm.
+    pub max_px: f64,
+    /// Corners used.
+    pub points: usize,
+    /// Views used.
+    pub views: usize,
+}
+
+/// Whether a camera's parameters were solved.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraStatus {
+    /// Solved (or ground truth).
+    #[default]
+    Ok,
+    /// Could not be solved; the values are the rig's nominal ones.
+    Unsolved,
+}
+
+/// One camera's calibration.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BundleCamera {
+    /// Camera name (as in the rig).
+    pub name: String,
+    /// Parent frame: `tool` for hand cameras, `world` for external ones.
+    pub parent: String,
+    /// Image size `[width, height]`.
+    pub resolution: [u32; 2],
+    /// Lens model, intrinsics and distortion.
+    pub lens: LensRecord,
+    /// `T_parent_cam`: `tool_from_cam` or `world_from_cam`.
+    pub parent_from_cam: PoseRecord,
+    /// Solved or not.
+    #[serde(default)]
+    pub status: CameraStatus,
+    /// Why it was not solved, or warnings about it.
+    #[serde(default)]
+    pub notes: Vec<String>,
+    /// Residual statistics on the data it was solved from.
+    #[serde(default)]
+    pub residuals: Option<ResidualStats>,
+    /// Standard deviations of parameters, by name (`fx`, `k1`, `rot_x_deg`,
+    /// `trans_x_mm`, ...).
+    #[serde(default)]
+    pub std: BTreeMap<String, f64>,
+}
+
+/// A stereo pair's relative pose.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StereoPair {
+    /// Left camera name.
+    pub left: String,
+    /// Right camera name.
+    pub right: String,
+    /// `T_left_right`.
+    pub left_from_right: PoseRecord,
+    /// Distance between the optical centres, metres.
+    pub baseline_m: f64,
+}
+
+/// A calibration target's pose.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BundleTarget {
+    /// Target name.
+    pub name: String,
+    /// `world` or `tool`.
+    pub mount: Mount,
+    /// `world_from_board` or `tool_from_board`.
+    pub parent_from_board: PoseRecord,
+}
+
+/// A calibration bundle.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Bundle {
+    /// Must equal [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The rig.
+    pub rig: BundleRig,
+    /// Provenance.
+    pub provenance: Provenance,
+    /// Every camera of the rig.
+    pub cameras: Vec<BundleCamera>,
+    /// Stereo pairs.
+    #[serde(default)]
+    pub stereo: Vec<StereoPair>,
+    /// Target poses, when solved or known.
+    #[serde(default)]
+    pub targets: Vec<BundleTarget>,
+    /// Joint encoder zero offsets (rad), when solved.
+    #[serde(default)]
+    pub joint_offsets: Option<Vec<f64>>,
+}
+
+/// A camera of a validated bundle, in the controller's terms.
+#[derive(Debug, Clone)]
+pub struct CalibratedCamera {
+    /// Name.
+    pub name: String,
+    /// Hand or external.
+    pub kind: CameraKind,
+    /// Lens.
+    pub model: CameraModel,
+    /// `tool_from_cam` (hand) or `world_from_cam` (external).
+    pub parent_from_cam: Iso3,
+    /// Whether it was solved.
+    pub status: CameraStatus,
+}
+
+impl Bundle {
+    /// The rig's nominal (CAD) values as a bundle, as used by `--nominal`.
+    pub fn nominal(rig: &Rig) -> Bundle {
+        let cameras = rig
+            .cameras
+            .iter()
+            .map(|c| BundleCamera {
+                name: c.name.clone(),
+                parent: c.kind.parent_frame().to_string(),
+                resolution: [c.model.width, c.model.height],
+                lens: c.model.to_record(),
+                parent_from_cam: PoseRecord::from_iso(&c.parent_from_cam),
+                status: CameraStatus::Ok,
+                notes: vec!["nominal (CAD) values".into()],
+                residuals: None,
+                std: BTreeMap::new(),
+            })
+            .collect::<Vec<_>>();
+        let mut bundle = Bundle {
+            schema_version: SCHEMA_VERSION,
+            rig: BundleRig {
+                name: rig.name.clone(),
+                hash_sha256: rig.hash.clone(),
+            },
+            provenance: Provenance {
+                created_utc: crate::fsutil::utc_timestamp(),
+                tool: format!("tagan {}", env!("CARGO_PKG_VERSION")),
+                method: "nominal".into(),
+                capture_set: None,
+                solver: None,
+                iterations: None,
+                final_cost: None,
+                notes: None,
+            },
+            cameras,
+            stereo: Vec::new(),
+            targets: rig
+                .targets
+                .iter()
+                .map(|t| BundleTarget {
+                    name: t.name.clone(),
+                    mount: t.mount,
+                    parent_from_board: PoseRecord::from_iso(&t.parent_from_board),
+                })
+                .collect(),
+            joint_offsets: None,
+        };
+        bundle.stereo = stereo_pairs_of(rig, &bundle);
+        bundle
+    }
+
+    /// Parses a bundle from YAML text (no rig check; see [`Bundle::validate`]).
+    pub fn from_yaml(text: &str, path: &Path) -> Result<Bundle, BundleError> {
+        serde_saphyr::from_str(text).map_err(|e| BundleError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Reads and validates a bundle against its rig.
+    pub fn load(path: &Path, rig: &Rig) -> Result<Bundle, BundleError> {
+        let text = std::fs::read_to_string(path).map_err(|source| BundleError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let bundle = Self::from_yaml(&text, path)?;
+        bundle.validate(rig, path)?;
+        Ok(bundle)
+    }
+
+    /// Checks the bundle against the rig: schema version, rig name and hash,
+    /// exactly the rig's cameras with the right parent frames and image
+    /// sizes, finite numbers, valid lenses and poses, consistent stereo pairs.
+    pub fn validate(&self, rig: &Rig, path: &Path) -> Result<(), BundleError> {
+        let invalid = |field: String, message: String| BundleError::Invalid {
+            path: path.to_path_buf(),
+            field,
+            message,
+        };
+        if self.schema_version != SCHEMA_VERSION {
+            return Err(invalid(
+                "schema_version".into(),
+                format!(
+                    "version {} is not the supported version {SCHEMA_VERSION}",
+                    self.schema_version
+                ),
+            ));
+        }
+        if self.rig.name != rig.name {
+            return Err(invalid(
+                "rig.name".into(),
+                format!("made for rig `{}`, not `{}`", self.rig.name, rig.name),
+            ));
+        }
+        if self.rig.hash_sha256 != rig.hash {
+            return Err(invalid(
+                "rig.hash_sha256".into(),
+                format!(
+                    "made for a different version of rig `{}` (hash {}..., the rig files in {} hash to {}...): recalibrate or use the matching rig",
+                    rig.name,
+                    short(&self.rig.hash_sha256),
+                    rig.dir.display(),
+                    short(&rig.hash)
+                ),
+            ));
+        }
+        for (i, c) in self.cameras.iter().enumerate() {
+            let field = |f: &str| format!("cameras[{i}] ({}).{f}", c.name);
+            let Some(rc) = rig.camera(&c.name) else {
+                return Err(invalid(
+                    field("name"),
+                    format!("rig `{}` has no camera `{}`", rig.name, c.name),
+                ));
+            };
+            if self.cameras[..i].iter().any(|o| o.name == c.name) {
+                return Err(invalid(field("name"), "duplicate camera".into()));
+            }
+            if c.parent != rc.kind.parent_frame() {
+                return Err(invalid(
+                    field("parent"),
+                    format!(
+                        "`{}`, but the rig mounts this camera in `{}`",
+                        c.parent,
+                        rc.kind.parent_frame()
+                    ),
+                ));
+            }
+            if c.resolution != [rc.model.width, rc.model.height] {
+                return Err(invalid(
+                    field("resolution"),
+                    format!(
+                        "{:?}, but the rig's camera is {}x{}",
+                        c.resolution, rc.model.width, rc.model.height
+                    ),
+                ));
+            }
+            let lens = &c.lens;
+            for (name, v) in [
+                ("fx", lens.fx),
+                ("fy", lens.fy),
+                ("cx", lens.cx),
+                ("cy", lens.cy),
+            ] {
+                if !v.is_finite() {
+                    return Err(invalid(field(&format!("lens.{name}")), format!("{v} is not finite")));
+                }
+            }
+            for (k, v) in lens.distortion.iter().enumerate() {
+                if !v.is_finite() {
+                    return Err(invalid(
+                        field(&format!("lens.distortion[{k}]")),
+                        format!("{v} is not finite"),
+                    ));
+                }
+            }
+            CameraModel::from_record(lens, c.resolution[0], c.resolution[1])
+                .map_err(|e| invalid(field("lens"), e.to_string()))?;
+            c.parent_from_cam
+                .to_iso()
+                .map_err(|e| invalid(field("parent_from_cam"), e.to_string()))?;
+            if let Some(r) = &c.residuals
+                && [r.rms_px, r.p95_px, r.max_px].iter().any(|v| !v.is_finite())
+            {
+                return Err(invalid(field("residuals"), "non-finite statistic".into()));
+            }
+            for (k, v) in &c.std {
+                if !(v.is_finite() && *v >= 0.0) {
+                    return Err(invalid(
+                        field(&format!("std.{k}")),
+                        format!("{v} is not a finite, non-negative standard deviation"),
+                    ));
+                }
+            }
+        }
+        for rc in &rig.cameras {
+            if !self.cameras.iter().any(|c| c.name == rc.name) {
+                return Err(invalid(
+                    "cameras".into(),
+                    format!("rig camera `{}` is missing from the bundle", rc.name),
+                ));
+            }
+        }
+        for (i, s) in self.stereo.iter().enumerate() {
+            let field = |f: &str| format!("stereo[{i}].{f}");
+            for name in [&s.left, &s.right] {
+                if !self.cameras.iter().any(|c| &c.name == name) {
+                    return Err(invalid(field("left"), format!("unknown camera `{name}`")));
+                }
+            }
+            let pose = s
+                .left_from_right
+                .to_iso()
+                .map_err(|e| invalid(field("left_from_right"), e.to_string()))?;
+            if !s.baseline_m.is_finite()
+                || (pose.translation.vector.norm() - s.baseline_m).abs() > 1e-6
+            {
+                return Err(invalid(
+                    field("baseline_m"),
+                    format!(
+                        "{} does not match |t| of left_from_right ({})",
+                        s.baseline_m,
+                        pose.translation.vector.norm()
+                    ),
+                ));
+            }
+        }
+        for (i, t) in self.targets.iter().enumerate() {
+            t.parent_from_board
+                .to_iso()
+                .map_err(|e| invalid(format!("targets[{i}] ({}).parent_from_board", t.name), e.to_string()))?;
+        }
+        if let Some(offsets) = &self.joint_offsets {
+            if offsets.len() != rig.arm.dof() || offsets.iter().any(|v| !v.is_finite()) {
+                return Err(invalid(
+                    "joint_offsets".into(),
+                    format!("need {} finite values", rig.arm.dof()),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Writes the bundle atomically (temporary file, then rename).
+    pub fn write(&self, path: &Path) -> Result<(), BundleError> {
+        let text = self.to_yaml().map_err(|message| BundleError::Parse {
+            path: path.to_path_buf(),
+            message,
+        })?;
+        crate::fsutil::write_atomic(path, text.as_bytes()).map_err(|source| BundleError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+
+    /// The bundle as YAML text.
+    pub fn to_yaml(&self) -> Result<String, String> {
+        let body = serde_saphyr::to_string(self).map_err(|e| e.to_string())?;
+        Ok(format!(
+            "# tagan calibration bundle (schema {SCHEMA_VERSION}). Poses: parent_from_cam maps camera\n# coordinates to the parent frame (tool or world); quaternions are [x, y, z, w].\n{body}"
+        ))
+    }
+
+    /// The camera called `name`.
+    pub fn camera(&self, name: &str) -> Option<&BundleCamera> {
+        self.cameras.iter().find(|c| c.name == name)
+    }
+
+    /// A validated camera in the controller's terms (lens model and pose).
+    /// Call after [`Bundle::validate`]; errors only on invalid data.
+    pub fn calibrated_camera(&self, rig: &Rig, name: &str) -> Result<CalibratedCamera, BundleError> {
+        let path = PathBuf::from("<bundle>");
+        let invalid = |message: String| BundleError::Invalid {
+            path: path.clone(),
+            field: format!("cameras ({name})"),
+            message,
+        };
+        let c = self
+            .camera(name)
+            .ok_or_else(|| invalid("no such camera in the bundle".into()))?;
+        let rc = rig
+            .camera(name)
+            .ok_or_else(|| invalid("no such camera in the rig".into()))?;
+        let model = CameraModel::from_record(&c.lens, c.resolution[0], c.resolution[1])
+            .map_err(|e| invalid(e.to_string()))?;
+        let parent_from_cam = c.parent_from_cam.to_iso().map_err(|e| invalid(e.to_string()))?;
+        Ok(CalibratedCamera {
+            name: name.to_string(),
+            kind: rc.kind,
+            model,
+            parent_from_cam,
+            status: c.status.clone(),
+        })
+    }
+
+    /// Replaces one camera's lens and pose.
+    pub fn set_camera(&mut self, name: &str, model: &CameraModel, parent_from_cam: &Iso3) {
+        if let Some(c) = self.cameras.iter_mut().find(|c| c.name == name) {
+            c.lens = model.to_record();
+            c.parent_from_cam = PoseRecord::from_iso(parent_from_cam);
+        }
+    }
+
+    /// Recomputes the stereo pairs from the external cameras' world poses.
+    pub fn refresh_stereo(&mut self, rig: &Rig) {
+        self.stereo = stereo_pairs_of(rig, self);
+    }
+}
+
+/// The stereo pair(s): consecutive external cameras in rig order.
+fn stereo_pairs_of(rig: &Rig, bundle: &Bundle) -> Vec<StereoPair> {
+    let ext: Vec<_> = rig
+        .cameras
+        .iter()
+        .filter(|c| c.kind == CameraKind::External)
+        .collect();
+    ext.chunks(2)
+        .filter(|p| p.len() == 2)
+        .filter_map(|p| {
+            let l = bundle.camera(&p[0].name)?.parent_from_cam.to_iso().ok()?;
+            let r = bundle.camera(&p[1].name)?.parent_from_cam.to_iso().ok()?;
+            let left_from_right = l.inverse() * r;
+            Some(StereoPair {
+                left: p[0].name.clone(),
+                right: p[1].name.clone(),
+                left_from_right: PoseRecord::from_iso(&left_from_right),
+                baseline_m: left_from_right.translation.vector.norm(),
+            })
+        })
+        .collect()
+}
+
+fn short(h: &str) -> &str {
+    &h[..h.len().min(12)]
+}

@@ -1,0 +1,379 @@
+//! Capture sets: a YAML manifest naming the boards, the cameras and, per
+//! frame, the arm's joint angles and each camera's image.
+//!
+//! ```yaml
+//! board: {type: checkerboard, cols: 9, rows: 6, square_m: 0.025}   # inner corners
+//! rig: ../rigs/chiba-mvhand          # optional; needed for hand-eye
+//! cameras: [left, right]
+//! frames:
+//!   - joints: [0.1, -0.2, 0.3, 1.2, 0.0, 0.4, 0.0]   # optional, arm joint angles, rad
+//!     images: {left: left01.jpg, right: right01.jpg}
+//! ```
+//! Several boards: `boards: [{name: hand_board, mount: world, type: ...}, ...]`
+//! and cameras as `{name: left, board: tool_board, bayer: rggb}`. Image paths
+//! are relative to the manifest.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::board::{BoardSpec, Mount};
+use crate::render::BayerPattern;
+
+/// Errors reading a capture set; each names the file and the field or image.
+#[derive(Debug, thiserror::Error)]
+pub enum CaptureError {
+    /// The manifest could not be read or written.
+    #[error("capture set {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// Not valid YAML for a manifest.
+    #[error("capture set {path}: {message}")]
+    Parse {
+        /// The manifest.
+        path: PathBuf,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+    /// A field holds an unusable value.
+    #[error("capture set {path}: {field}: {message}")]
+    Invalid {
+        /// The manifest.
+        path: PathBuf,
+        /// The field at fault, e.g. `frames[3].images.left`.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// An image could not be read or decoded.
+    #[error("image {path}: {message}")]
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+/// A board in a manifest with several boards.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct NamedBoard {
+    /// Unique name.
+    pub name: String,
+    /// Where it is fixed.
+    #[serde(default)]
+    pub mount: Mount,
+    /// The board itself.
+    #[serde(flatten)]
+    pub spec: BoardSpec,
+}
+
+/// A camera entry: a bare name, or a name with options.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum CameraEntry {
+    /// Just the name (the manifest has one board).
+    Name(String),
+    /// Name and options.
+    Detailed {
+        /// Camera name.
+        name: String,
+        /// The board it sees (a name from `boards`).
+        #[serde(default)]
+        board: Option<String>,
+        /// Raw Bayer images: demosaic on load.
+        #[serde(default)]
+        bayer: Option<BayerPattern>,
+    },
+}
+
+impl CameraEntry {
+    /// The camera's name.
+    pub fn name(&self) -> &str {
+        match self {
+            CameraEntry::Name(n) | CameraEntry::Detailed { name: n, .. } => n,
+        }
+    }
+}
+
+/// One frame: the arm's configuration and what each camera saw.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct FrameFile {
+    /// Arm joint angles (rad), if the arm moved (the true ones, for a
+    /// synthetic set).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints: Option<Vec<f64>>,
+    /// Joint angles as read by the encoders, with their noise (synthetic
+    /// sets write both; a solver prefers these when present).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joints_measured: Option<Vec<f64>>,
+    /// Image per camera, relative to the manifest. A camera may be absent.
+    pub images: BTreeMap<String, String>,
+}
+
+/// The manifest as written.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ManifestFile {
+    /// One board for all cameras.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub board: Option<BoardSpec>,
+    /// Several named boards.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boards: Option<Vec<NamedBoard>>,
+    /// The rig directory, relative to the manifest.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rig: Option<String>,
+    /// Cameras.
+    pub cameras: Vec<CameraEntry>,
+    /// Frames.
+    pub frames: Vec<FrameFile>,
+}
+
+/// A camera of a loaded capture set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureCamera {
+    /// Name.
+    pub name: String,
+    /// Index into [`CaptureSet::boards`].
+    pub board: usize,
+    /// Bayer pattern of raw images.
+    pub bayer: Option<BayerPattern>,
+}
+
+/// A frame of a loaded capture set, paths resolved.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureFrame {
+    /// True / commanded joint angles.
+    pub joints: Option<Vec<f64>>,
+    /// Measured joint angles.
+    pub joints_measured: Option<Vec<f64>>,
+    /// Image path per camera index.
+    pub images: BTreeMap<usize, PathBuf>,
+}
+
+impl CaptureFrame {
+    /// The joint angles a solver should use: the measured ones if present.
+    pub fn joints_for_solving(&self) -> Option<&[f64]> {
+        self.joints_measured.as_deref().or(self.joints.as_deref())
+    }
+}
+
+/// A loaded, validated capture set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureSet {
+    /// The manifest file.
+    pub path: PathBuf,
+    /// The boards.
+    pub boards: Vec<NamedBoard>,
+    /// The rig directory, resolved.
+    pub rig: Option<PathBuf>,
+    /// Cameras.
+    pub cameras: Vec<CaptureCamera>,
+    /// Frames.
+    pub frames: Vec<CaptureFrame>,
+}
+
+impl CaptureSet {
+    /// Reads and validates a manifest: boards, cameras, frames, and that
+    /// every image it names exists.
+    pub fn load(path: &Path) -> Result<CaptureSet, CaptureError> {
+        let text = std::fs::read_to_string(path).map_err(|source| CaptureError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let file: ManifestFile = serde_saphyr::from_str(&text).map_err(|e| CaptureError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        Self::from_manifest(file, path)
+    }
+
+    /// Validates a parsed manifest located at `path`.
+    pub fn from_manifest(file: ManifestFile, path: &Path) -> Result<CaptureSet, CaptureError> {
+        let invalid = |field: String, message: String| CaptureError::Invalid {
+            path: path.to_path_buf(),
+            field,
+            message,
+        };
+        let base = path
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        let boards = match (file.board, file.boards) {
+            (Some(spec), None) => vec![NamedBoard {
+                name: "board".into(),
+                mount: Mount::World,
+                spec,
+            }],
+            (None, Some(list)) if !list.is_empty() => list,
+            (None, _) => {
+                return Err(invalid(
+                    "board".into(),
+                    "missing: give `board` (one board) or `boards` (a list)".into(),
+                ));
+            }
+            (Some(_), Some(_)) => {
+                return Err(invalid(
+                    "boards".into(),
+                    "give either `board` or `boards`, not both".into(),
+                ));
+            }
+        };
+        for (i, b) in boards.iter().enumerate() {
+            b.spec
+                .validate()
+                .map_err(|e| invalid(format!("boards[{i}] ({})", b.name), e.to_string()))?;
+            if boards[..i].iter().any(|o| o.name == b.name) {
+                return Err(invalid(format!("boards[{i}].name"), format!("duplicate board `{}`", b.name)));
+            }
+        }
+        if file.cameras.is_empty() {
+            return Err(invalid("cameras".into(), "no cameras listed".into()));
+        }
+        let mut cameras = Vec::with_capacity(file.cameras.len());
+        for (i, c) in file.cameras.iter().enumerate() {
+            let name = c.name().to_string();
+            if name.is_empty() || cameras.iter().any(|k: &CaptureCamera| k.name == name) {
+                return Err(invalid(format!("cameras[{i}]"), format!("empty or duplicate name `{name}`")));
+            }
+            let (board_name, bayer) = match c {
+                CameraEntry::Name(_) => (None, None),
+                CameraEntry::Detailed { board, bayer, .. } => (board.clone(), *bayer),
+            };
+            let board = match board_name {
+                Some(b) => boards.iter().position(|k| k.name == b).ok_or_else(|| {
+                    invalid(format!("cameras[{i}] ({name}).board"), format!("no board named `{b}`"))
+                })?,
+                None if boards.len() == 1 => 0,
+                None => {
+                    return Err(invalid(
+                        format!("cameras[{i}] ({name})"),
+                        "the manifest has several boards: say which one this camera sees (`board:`)".into(),
+                    ));
+                }
+            };
+            cameras.push(CaptureCamera { name, board, bayer });
+        }
+        if file.frames.is_empty() {
+            return Err(invalid("frames".into(), "no frames".into()));
+        }
+        let mut frames = Vec::with_capacity(file.frames.len());
+        for (k, f) in file.frames.iter().enumerate() {
+            for (key, q) in [("joints", &f.joints), ("joints_measured", &f.joints_measured)] {
+                if let Some(q) = q
+                    && let Some(j) = q.iter().position(|v| !v.is_finite())
+                {
+                    return Err(invalid(format!("frames[{k}].{key}[{j}]"), "not a finite angle".into()));
+                }
+            }
+            let mut images = BTreeMap::new();
+            for (cam, rel) in &f.images {
+                let Some(ci) = cameras.iter().position(|c| &c.name == cam) else {
+                    return Err(invalid(
+                        format!("frames[{k}].images.{cam}"),
+                        format!("camera `{cam}` is not listed under `cameras`"),
+                    ));
+                };
+                let p = base.join(rel);
+                if !p.is_file() {
+                    return Err(invalid(
+                        format!("frames[{k}].images.{cam}"),
+                        format!("image {} does not exist", p.display()),
+                    ));
+                }
+                images.insert(ci, p);
+            }
+            frames.push(CaptureFrame {
+                joints: f.joints.clone(),
+                joints_measured: f.joints_measured.clone(),
+                images,
+            });
+        }
+        Ok(CaptureSet {
+            path: path.to_path_buf(),
+            boards,
+            rig: file.rig.map(|r| base.join(r)),
+            cameras,
+            frames,
+        })
+    }
+
+    /// Index of the camera called `name`.
+    pub fn camera_index(&self, name: &str) -> Option<usize> {
+        self.cameras.iter().position(|c| c.name == name)
+    }
+
+    /// The board camera `camera` sees.
+    pub fn board_of(&self, camera: usize) -> &NamedBoard {
+        &self.boards[self.cameras[camera].board]
+    }
+
+    /// Images per camera.
+    pub fn images_per_camera(&self) -> Vec<usize> {
+        let mut n = vec![0; self.cameras.len()];
+        for f in &self.frames {
+            for ci in f.images.keys() {
+                n[*ci] += 1;
+            }
+        }
+        n
+    }
+
+    /// Loads one image as 8-bit grey, demosaicing raw Bayer images.
+    pub fn load_image(&self, camera: usize, path: &Path) -> Result<image::GrayImage, CaptureError> {
+        load_gray(path, self.cameras.get(camera).and_then(|c| c.bayer))
+    }
+}
+
+/// Loads an image file as 8-bit grey; raw Bayer mosaics are demosaiced.
+pub fn load_gray(path: &Path, bayer: Option<BayerPattern>) -> Result<image::GrayImage, CaptureError> {
+    let img = image::ImageReader::open(path)
+        .map_err(|e| CaptureError::Image {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?
+        .with_guessed_format()
+        .map_err(|e| CaptureError::Image {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?
+        .decode()
+        .map_err(|e| CaptureError::Image {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    match bayer {
+        Some(pattern) => {
+            if img.color().has_color() {
+                return Err(CaptureError::Image {
+                    path: path.to_path_buf(),
+                    message: "expected a single-channel raw Bayer image, found a colour image".into(),
+                });
+            }
+            Ok(crate::render::demosaic_to_gray(&img.to_luma8(), pattern))
+        }
+        None => Ok(img.to_luma8()),
+    }
+}
+
+impl ManifestFile {
+    /// Writes the manifest atomically.
+    pub fn write(&self, path: &Path) -> Result<(), CaptureError> {
+        let body = serde_saphyr::to_string(self).map_err(|e| CaptureError::Parse {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        let text = format!("# tagan capture set: image paths are relative to this file; joints in rad.\n{body}");
+        crate::fsutil::write_atomic(path, text.as_bytes()).map_err(|source| CaptureError::Io {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}

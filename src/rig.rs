@@ -1,0 +1,480 @@
+//! A rig: the robot (URDF), its cameras with their nominal (CAD) lenses and
+//! mountings, and the calibration targets used with it.
+//!
+//! A rig is a directory holding `rig.yaml` and the URDF it names. Hand
+//! cameras are URDF links (optical convention) below the tool; external
+//! cameras are given by their pose in the world in `rig.yaml`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+use crate::board::{BoardSpec, Mount};
+use crate::camera::{CameraModel, LensRecord};
+use crate::geometry::{Iso3, PoseRecord};
+use crate::kinematics::{Chain, Robot};
+use crate::render::BayerPattern;
+
+/// Errors loading a rig. Each names the file and the field at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum RigError {
+    /// The rig file could not be read.
+    #[error("cannot read rig file {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The rig file is not valid YAML for a rig.
+    #[error("rig file {path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message (with line and column).
+        message: String,
+    },
+    /// The URDF could not be loaded.
+    #[error("rig {rig}: {source}")]
+    Kinematics {
+        /// The rig file.
+        rig: PathBuf,
+        /// The cause.
+        source: crate::kinematics::KinematicsError,
+    },
+    /// A field holds an unusable value.
+    #[error("rig file {path}: {field}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The field, e.g. `cameras[3].link`.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// What a camera is fixed to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraKind {
+    /// On the hand: rigidly fixed to the tool frame during a catch.
+    Hand,
+    /// Fixed in the world (the external stereo pair).
+    External,
+}
+
+impl CameraKind {
+    /// The frame the camera's pose is given in: `tool` or `world`.
+    pub fn parent_frame(self) -> &'static str {
+        match self {
+            CameraKind::Hand => "tool",
+            CameraKind::External => "world",
+        }
+    }
+}
+
+/// `rig.yaml`, as written.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigFile {
+    /// Rig name.
+    pub name: String,
+    /// The URDF, relative to the rig directory.
+    pub urdf: String,
+    /// The URDF link that is the world frame (robot base).
+    pub base_link: String,
+    /// The URDF link of the tool frame.
+    pub tool_link: String,
+    /// Optional constant offset after the tool link (`tool_link_from_tool`),
+    /// e.g. a flange-to-TCP offset.
+    #[serde(default)]
+    pub tool_offset: Option<PoseRecord>,
+    /// The arm's joints from base to tool, in order (must match the URDF chain).
+    pub arm_joints: Vec<String>,
+    /// A comfortable arm configuration (rad), used as IK seed and posture.
+    pub home_joints: Vec<f64>,
+    /// Joint values (rad) of every other joint between the tool and a hand
+    /// camera (the fingers, held still during a catch).
+    #[serde(default)]
+    pub hand_preshape: BTreeMap<String, f64>,
+    /// The cameras.
+    pub cameras: Vec<RigCameraFile>,
+    /// Calibration targets used with this rig (for synthetic captures and as
+    /// the nominal starting point of calibration).
+    #[serde(default)]
+    pub targets: Vec<RigTargetFile>,
+    /// The region where the hand catches (world frame), for the simulator.
+    #[serde(default)]
+    pub catch_region: Option<CatchRegion>,
+}
+
+/// One camera in `rig.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigCameraFile {
+    /// Unique camera name.
+    pub name: String,
+    /// URDF link of a hand camera (optical convention).
+    #[serde(default)]
+    pub link: Option<String>,
+    /// Nominal `tool_from_cam` of a hand camera that has no URDF link.
+    #[serde(default)]
+    pub tool_pose: Option<PoseRecord>,
+    /// World pose (`world_from_cam`) of an external camera.
+    #[serde(default)]
+    pub world_pose: Option<PoseRecord>,
+    /// Nominal lens.
+    pub lens: LensRecord,
+    /// Image size `[width, height]`, pixels.
+    pub resolution: [u32; 2],
+    /// Frame rate, Hz.
+    pub rate_hz: f64,
+    /// Colour filter array of a raw Bayer sensor, if any.
+    #[serde(default)]
+    pub bayer: Option<BayerPattern>,
+}
+
+/// A calibration target in `rig.yaml`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RigTargetFile {
+    /// Unique target name.
+    pub name: String,
+    /// The board.
+    pub board: BoardSpec,
+    /// Where it is fixed.
+    pub mount: Mount,
+    /// Nominal pose in its mount frame (`world_from_board` or `tool_from_board`).
+    pub pose: PoseRecord,
+    /// The cameras meant to calibrate on it (all of the matching kind if empty).
+    #[serde(default)]
+    pub cameras: Vec<String>,
+}
+
+/// Where the hand can catch: an axis-aligned box in the world frame.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct CatchRegion {
+    /// Box minimum corner, metres.
+    pub min_m: [f64; 3],
+    /// Box maximum corner, metres.
+    pub max_m: [f64; 3],
+}
+
+/// A camera of a loaded rig, with its nominal parameters.
+#[derive(Debug, Clone)]
+pub struct RigCamera {
+    /// Unique name.
+    pub name: String,
+    /// Hand or external.
+    pub kind: CameraKind,
+    /// Nominal lens and image size.
+    pub model: CameraModel,
+    /// Nominal pose in the parent frame: `tool_from_cam` for hand cameras,
+    /// `world_from_cam` for external ones.
+    pub parent_from_cam: Iso3,
+    /// Frame rate, Hz.
+    pub rate_hz: f64,
+    /// Raw Bayer pattern, if the sensor is a colour mosaic.
+    pub bayer: Option<BayerPattern>,
+    /// URDF link of a hand camera.
+    pub link: Option<String>,
+}
+
+/// A target of a loaded rig.
+#[derive(Debug, Clone)]
+pub struct RigTarget {
+    /// Unique name.
+    pub name: String,
+    /// The board.
+    pub board: BoardSpec,
+    /// Where it is fixed.
+    pub mount: Mount,
+    /// Nominal `world_from_board` or `tool_from_board`.
+    pub parent_from_board: Iso3,
+    /// The cameras that calibrate on it.
+    pub cameras: Vec<String>,
+}
+
+/// A loaded, validated rig.
+#[derive(Debug, Clone)]
+pub struct Rig {
+    /// Rig name.
+    pub name: String,
+    /// Directory it was loaded from.
+    pub dir: PathBuf,
+    /// The robot.
+    pub robot: Robot,
+    /// Kinematic chain base -> tool (the arm joints, tool offset included).
+    pub arm: Chain,
+    /// Home configuration.
+    pub home_joints: Vec<f64>,
+    /// Finger joint values.
+    pub hand_preshape: BTreeMap<String, f64>,
+    /// Cameras, in file order.
+    pub cameras: Vec<RigCamera>,
+    /// Calibration targets.
+    pub targets: Vec<RigTarget>,
+    /// Catch region, if given.
+    pub catch_region: Option<CatchRegion>,
+    /// SHA-256 (hex) over `rig.yaml` and the URDF, in that order.
+    pub hash: String,
+}
+
+impl Rig {
+    /// Loads `DIR/rig.yaml` (or a path to the yaml file itself) and its URDF.
+    pub fn load(path: &Path) -> Result<Rig, RigError> {
+        let file = if path.is_dir() {
+            path.join("rig.yaml")
+        } else {
+            path.to_path_buf()
+        };
+        let dir = file
+            .parent()
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| PathBuf::from("."));
+        let text = std::fs::read_to_string(&file).map_err(|source| RigError::Read {
+            path: file.clone(),
+            source,
+        })?;
+        let spec: RigFile = serde_saphyr::from_str(&text).map_err(|e| RigError::Parse {
+            path: file.clone(),
+            message: e.to_string(),
+        })?;
+        let urdf_path = dir.join(&spec.urdf);
+        let urdf_bytes = std::fs::read(&urdf_path).map_err(|source| RigError::Read {
+            path: urdf_path.clone(),
+            source,
+        })?;
+        let mut hasher = Sha256::new();
+        hasher.update(text.as_bytes());
+        hasher.update(&urdf_bytes);
+        let hash = hex(&hasher.finalize());
+        let urdf_text = String::from_utf8_lossy(&urdf_bytes);
+        let robot = Robot::from_urdf_str(&urdf_text, &urdf_path.display().to_string())
+            .map_err(|source| RigError::Kinematics {
+                rig: file.clone(),
+                source,
+            })?;
+        Self::build(spec, robot, dir, file, hash)
+    }
+
+    fn build(
+        spec: RigFile,
+        robot: Robot,
+        dir: PathBuf,
+        file: PathBuf,
+        hash: String,
+    ) -> Result<Rig, RigError> {
+        let invalid = |field: String, message: String| RigError::Invalid {
+            path: file.clone(),
+            field,
+            message,
+        };
+        let kin = |source| RigError::Kinematics {
+            rig: file.clone(),
+            source,
+        };
+        let tool_offset = match &spec.tool_offset {
+            Some(p) => p
+                .to_iso()
+                .map_err(|e| invalid("tool_offset".into(), e.to_string()))?,
+            None => Iso3::identity(),
+        };
+        let arm = robot
+            .chain(&spec.base_link, &spec.tool_link)
+            .map_err(kin)?
+            .with_tip_offset(tool_offset);
+        if arm.joint_names() != spec.arm_joints.as_slice() {
+            return Err(invalid(
+                "arm_joints".into(),
+                format!(
+                    "the URDF chain {} -> {} has joints {:?}, the rig lists {:?}",
+                    spec.base_link,
+                    spec.tool_link,
+                    arm.joint_names(),
+                    spec.arm_joints
+                ),
+            ));
+        }
+        arm.check_joints(&spec.home_joints)
+            .map_err(|e| invalid("home_joints".into(), e.to_string()))?;
+        for (joint, value) in &spec.hand_preshape {
+            if robot.joint(joint).is_none() {
+                return Err(invalid(
+                    format!("hand_preshape.{joint}"),
+                    format!("no joint `{joint}` in the URDF"),
+                ));
+            }
+            if !value.is_finite() {
+                return Err(invalid(
+                    format!("hand_preshape.{joint}"),
+                    "not a finite angle".into(),
+                ));
+            }
+        }
+        let world_from_tool_home = arm.forward(&spec.home_joints);
+
+        let mut cameras = Vec::with_capacity(spec.cameras.len());
+        for (i, c) in spec.cameras.iter().enumerate() {
+            let field = |f: &str| format!("cameras[{i}] ({}).{f}", c.name);
+            if cameras.iter().any(|k: &RigCamera| k.name == c.name) {
+                return Err(invalid(field("name"), "duplicate camera name".into()));
+            }
+            let [w, h] = c.resolution;
+            let model = CameraModel::from_record(&c.lens, w, h)
+                .map_err(|e| invalid(field("lens"), e.to_string()))?;
+            if !(c.rate_hz.is_finite() && c.rate_hz > 0.0) {
+                return Err(invalid(field("rate_hz"), "must be positive".into()));
+            }
+            let (kind, parent_from_cam) = match (&c.link, &c.tool_pose, &c.world_pose) {
+                (None, Some(pose), None) => (
+                    CameraKind::Hand,
+                    pose.to_iso()
+                        .map_err(|e| invalid(field("tool_pose"), e.to_string()))?,
+                ),
+                (Some(link), None, None) => {
+                    if !robot.has_link(link) {
+                        return Err(invalid(
+                            field("link"),
+                            format!("no link `{link}` in the URDF {}", spec.urdf),
+                        ));
+                    }
+                    let chain = robot.chain(&spec.base_link, link).map_err(kin)?;
+                    let q = chain_values(&chain, &spec.arm_joints, &spec.home_joints, &spec.hand_preshape)
+                        .map_err(|m| invalid(field("link"), m))?;
+                    let world_from_cam = chain.forward(&q);
+                    (CameraKind::Hand, world_from_tool_home.inverse() * world_from_cam)
+                }
+                (None, None, Some(pose)) => (
+                    CameraKind::External,
+                    pose.to_iso()
+                        .map_err(|e| invalid(field("world_pose"), e.to_string()))?,
+                ),
+                _ => {
+                    return Err(invalid(
+                        field("link"),
+                        "give exactly one of `link` or `tool_pose` (hand camera) or `world_pose` (external camera)"
+                            .into(),
+                    ));
+                }
+            };
+            cameras.push(RigCamera {
+                name: c.name.clone(),
+                kind,
+                model,
+                parent_from_cam,
+                rate_hz: c.rate_hz,
+                bayer: c.bayer,
+                link: c.link.clone(),
+            });
+        }
+
+        let mut targets = Vec::with_capacity(spec.targets.len());
+        for (i, t) in spec.targets.iter().enumerate() {
+            let field = |f: &str| format!("targets[{i}] ({}).{f}", t.name);
+            t.board
+                .validate()
+                .map_err(|e| invalid(field("board"), e.to_string()))?;
+            let pose = t
+                .pose
+                .to_iso()
+                .map_err(|e| invalid(field("pose"), e.to_string()))?;
+            for c in &t.cameras {
+                if !cameras.iter().any(|k| &k.name == c) {
+                    return Err(invalid(field("cameras"), format!("unknown camera `{c}`")));
+                }
+            }
+            let wanted = match t.mount {
+                Mount::World => CameraKind::Hand,
+                Mount::Tool => CameraKind::External,
+            };
+            let cams = if t.cameras.is_empty() {
+                cameras
+                    .iter()
+                    .filter(|k| k.kind == wanted)
+                    .map(|k| k.name.clone())
+                    .collect()
+            } else {
+                t.cameras.clone()
+            };
+            targets.push(RigTarget {
+                name: t.name.clone(),
+                board: t.board.clone(),
+                mount: t.mount,
+                parent_from_board: pose,
+                cameras: cams,
+            });
+        }
+        if let Some(region) = &spec.catch_region
+            && (0..3).any(|k| {
+                !(region.min_m[k].is_finite()
+                    && region.max_m[k].is_finite()
+                    && region.min_m[k] < region.max_m[k])
+            })
+        {
+            return Err(invalid(
+                "catch_region".into(),
+                "min_m must be below max_m on every axis".into(),
+            ));
+        }
+        Ok(Rig {
+            name: spec.name,
+            dir,
+            robot,
+            arm,
+            home_joints: spec.home_joints,
+            hand_preshape: spec.hand_preshape,
+            cameras,
+            targets,
+            catch_region: spec.catch_region,
+            hash,
+        })
+    }
+
+    /// The camera called `name`.
+    pub fn camera(&self, name: &str) -> Option<&RigCamera> {
+        self.cameras.iter().find(|c| c.name == name)
+    }
+
+    /// The target called `name`.
+    pub fn target(&self, name: &str) -> Option<&RigTarget> {
+        self.targets.iter().find(|t| t.name == name)
+    }
+
+    /// Cameras of one kind.
+    pub fn cameras_of(&self, kind: CameraKind) -> impl Iterator<Item = &RigCamera> {
+        self.cameras.iter().filter(move |c| c.kind == kind)
+    }
+}
+
+/// Joint values for a chain from the arm configuration and the pre-shape.
+fn chain_values(
+    chain: &Chain,
+    arm_joints: &[String],
+    arm_q: &[f64],
+    preshape: &BTreeMap<String, f64>,
+) -> Result<Vec<f64>, String> {
+    chain
+        .joint_names()
+        .iter()
+        .map(|j| {
+            if let Some(k) = arm_joints.iter().position(|a| a == j) {
+                Ok(arm_q[k])
+            } else if let Some(v) = preshape.get(j) {
+                Ok(*v)
+            } else {
+                Err(format!(
+                    "joint `{j}` on the way to this camera is neither an arm joint nor in hand_preshape"
+                ))
+            }
+        })
+        .collect()
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
