@@ -154,7 +154,10 @@ impl BoardSpec {
             BoardSpec::Checkerboard { .. } => "checkerboard",
             BoardSpec::Charuco { .. } => "charuco",
         };
-        format!("{kind} {c}x{r} inner corners, {:.1} mm squares", self.square_m() * 1e3)
+        format!(
+            "{kind} {c}x{r} inner corners, {:.1} mm squares",
+            self.square_m() * 1e3
+        )
     }
 }
 

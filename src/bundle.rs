@@ -351,7 +351,10 @@ impl Bundle {
                 ("cy", lens.cy),
             ] {
                 if !v.is_finite() {
-                    return Err(invalid(field(&format!("lens.{name}")), format!("{v} is not finite")));
+                    return Err(invalid(
+                        field(&format!("lens.{name}")),
+                        format!("{v} is not finite"),
+                    ));
                 }
             }
             for (k, v) in lens.distortion.iter().enumerate() {
@@ -368,7 +371,9 @@ impl Bundle {
                 .to_iso()
                 .map_err(|e| invalid(field("parent_from_cam"), e.to_string()))?;
             if let Some(r) = &c.residuals
-                && [r.rms_px, r.p95_px, r.max_px].iter().any(|v| !v.is_finite())
+                && [r.rms_px, r.p95_px, r.max_px]
+                    .iter()
+                    .any(|v| !v.is_finite())
             {
                 return Err(invalid(field("residuals"), "non-finite statistic".into()));
             }
@@ -414,17 +419,20 @@ impl Bundle {
             }
         }
         for (i, t) in self.targets.iter().enumerate() {
-            t.parent_from_board
-                .to_iso()
-                .map_err(|e| invalid(format!("targets[{i}] ({}).parent_from_board", t.name), e.to_string()))?;
+            t.parent_from_board.to_iso().map_err(|e| {
+                invalid(
+                    format!("targets[{i}] ({}).parent_from_board", t.name),
+                    e.to_string(),
+                )
+            })?;
         }
-        if let Some(offsets) = &self.joint_offsets {
-            if offsets.len() != rig.arm.dof() || offsets.iter().any(|v| !v.is_finite()) {
-                return Err(invalid(
-                    "joint_offsets".into(),
-                    format!("need {} finite values", rig.arm.dof()),
-                ));
-            }
+        if let Some(offsets) = &self.joint_offsets
+            && (offsets.len() != rig.arm.dof() || offsets.iter().any(|v| !v.is_finite()))
+        {
+            return Err(invalid(
+                "joint_offsets".into(),
+                format!("need {} finite values", rig.arm.dof()),
+            ));
         }
         Ok(())
     }
@@ -456,7 +464,11 @@ impl Bundle {
 
     /// A validated camera in the controller's terms (lens model and pose).
     /// Call after [`Bundle::validate`]; errors only on invalid data.
-    pub fn calibrated_camera(&self, rig: &Rig, name: &str) -> Result<CalibratedCamera, BundleError> {
+    pub fn calibrated_camera(
+        &self,
+        rig: &Rig,
+        name: &str,
+    ) -> Result<CalibratedCamera, BundleError> {
         let path = PathBuf::from("<bundle>");
         let invalid = |message: String| BundleError::Invalid {
             path: path.clone(),
@@ -471,7 +483,10 @@ impl Bundle {
             .ok_or_else(|| invalid("no such camera in the rig".into()))?;
         let model = CameraModel::from_record(&c.lens, c.resolution[0], c.resolution[1])
             .map_err(|e| invalid(e.to_string()))?;
-        let parent_from_cam = c.parent_from_cam.to_iso().map_err(|e| invalid(e.to_string()))?;
+        let parent_from_cam = c
+            .parent_from_cam
+            .to_iso()
+            .map_err(|e| invalid(e.to_string()))?;
         Ok(CalibratedCamera {
             name: name.to_string(),
             kind: rc.kind,

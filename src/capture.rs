@@ -84,10 +84,10 @@ pub enum CameraEntry {
         /// Camera name.
         name: String,
         /// The board it sees (a name from `boards`).
-        #[serde(default)]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
         board: Option<String>,
         /// Raw Bayer images: demosaic on load.
-        #[serde(default)]
+        #[serde(default, skip_serializing_if = "Option::is_none")]
         bayer: Option<BayerPattern>,
     },
 }
@@ -188,10 +188,11 @@ impl CaptureSet {
             path: path.to_path_buf(),
             source,
         })?;
-        let file: ManifestFile = serde_saphyr::from_str(&text).map_err(|e| CaptureError::Parse {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        let file: ManifestFile =
+            serde_saphyr::from_str(&text).map_err(|e| CaptureError::Parse {
+                path: path.to_path_buf(),
+                message: e.to_string(),
+            })?;
         Self::from_manifest(file, path)
     }
 
@@ -231,7 +232,10 @@ impl CaptureSet {
                 .validate()
                 .map_err(|e| invalid(format!("boards[{i}] ({})", b.name), e.to_string()))?;
             if boards[..i].iter().any(|o| o.name == b.name) {
-                return Err(invalid(format!("boards[{i}].name"), format!("duplicate board `{}`", b.name)));
+                return Err(invalid(
+                    format!("boards[{i}].name"),
+                    format!("duplicate board `{}`", b.name),
+                ));
             }
         }
         if file.cameras.is_empty() {
@@ -241,7 +245,10 @@ impl CaptureSet {
         for (i, c) in file.cameras.iter().enumerate() {
             let name = c.name().to_string();
             if name.is_empty() || cameras.iter().any(|k: &CaptureCamera| k.name == name) {
-                return Err(invalid(format!("cameras[{i}]"), format!("empty or duplicate name `{name}`")));
+                return Err(invalid(
+                    format!("cameras[{i}]"),
+                    format!("empty or duplicate name `{name}`"),
+                ));
             }
             let (board_name, bayer) = match c {
                 CameraEntry::Name(_) => (None, None),
@@ -249,7 +256,10 @@ impl CaptureSet {
             };
             let board = match board_name {
                 Some(b) => boards.iter().position(|k| k.name == b).ok_or_else(|| {
-                    invalid(format!("cameras[{i}] ({name}).board"), format!("no board named `{b}`"))
+                    invalid(
+                        format!("cameras[{i}] ({name}).board"),
+                        format!("no board named `{b}`"),
+                    )
                 })?,
                 None if boards.len() == 1 => 0,
                 None => {
@@ -266,11 +276,17 @@ impl CaptureSet {
         }
         let mut frames = Vec::with_capacity(file.frames.len());
         for (k, f) in file.frames.iter().enumerate() {
-            for (key, q) in [("joints", &f.joints), ("joints_measured", &f.joints_measured)] {
+            for (key, q) in [
+                ("joints", &f.joints),
+                ("joints_measured", &f.joints_measured),
+            ] {
                 if let Some(q) = q
                     && let Some(j) = q.iter().position(|v| !v.is_finite())
                 {
-                    return Err(invalid(format!("frames[{k}].{key}[{j}]"), "not a finite angle".into()));
+                    return Err(invalid(
+                        format!("frames[{k}].{key}[{j}]"),
+                        "not a finite angle".into(),
+                    ));
                 }
             }
             let mut images = BTreeMap::new();
@@ -333,7 +349,10 @@ impl CaptureSet {
 }
 
 /// Loads an image file as 8-bit grey; raw Bayer mosaics are demosaiced.
-pub fn load_gray(path: &Path, bayer: Option<BayerPattern>) -> Result<image::GrayImage, CaptureError> {
+pub fn load_gray(
+    path: &Path,
+    bayer: Option<BayerPattern>,
+) -> Result<image::GrayImage, CaptureError> {
     let img = image::ImageReader::open(path)
         .map_err(|e| CaptureError::Image {
             path: path.to_path_buf(),
@@ -354,7 +373,8 @@ pub fn load_gray(path: &Path, bayer: Option<BayerPattern>) -> Result<image::Gray
             if img.color().has_color() {
                 return Err(CaptureError::Image {
                     path: path.to_path_buf(),
-                    message: "expected a single-channel raw Bayer image, found a colour image".into(),
+                    message: "expected a single-channel raw Bayer image, found a colour image"
+                        .into(),
                 });
             }
             Ok(crate::render::demosaic_to_gray(&img.to_luma8(), pattern))
@@ -370,7 +390,9 @@ impl ManifestFile {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        let text = format!("# tagan capture set: image paths are relative to this file; joints in rad.\n{body}");
+        let text = format!(
+            "# tagan capture set: image paths are relative to this file; joints in rad.\n{body}"
+        );
         crate::fsutil::write_atomic(path, text.as_bytes()).map_err(|source| CaptureError::Io {
             path: path.to_path_buf(),
             source,

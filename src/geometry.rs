@@ -94,7 +94,10 @@ pub fn pose_distance(a: &Iso3, b: &Iso3) -> (f64, f64) {
 /// recorded pose) onto SO(3) by the closest rotation in the Frobenius norm.
 pub fn closest_rotation(m: &Mat3) -> Rotation3<f64> {
     let svd = m.svd(true, true);
-    let (u, v_t) = (svd.u.unwrap_or_else(Mat3::identity), svd.v_t.unwrap_or_else(Mat3::identity));
+    let (u, v_t) = (
+        svd.u.unwrap_or_else(Mat3::identity),
+        svd.v_t.unwrap_or_else(Mat3::identity),
+    );
     let mut d = Mat3::identity();
     if (u * v_t).determinant() < 0.0 {
         d[(2, 2)] = -1.0;
@@ -150,7 +153,15 @@ impl PoseRecord {
     /// The pose, after checking it is finite with a unit quaternion.
     pub fn to_iso(&self) -> Result<Iso3, PoseError> {
         let [x, y, z, w] = self.quaternion_xyzw;
-        let all = [x, y, z, w, self.translation_m[0], self.translation_m[1], self.translation_m[2]];
+        let all = [
+            x,
+            y,
+            z,
+            w,
+            self.translation_m[0],
+            self.translation_m[1],
+            self.translation_m[2],
+        ];
         if all.iter().any(|v| !v.is_finite()) {
             return Err(PoseError::NonFinite);
         }
@@ -224,7 +235,9 @@ mod tests {
 
     #[test]
     fn closest_rotation_fixes_rounding() {
-        let r = so3_exp(&Vec3::new(0.2, 0.3, -0.1)).to_rotation_matrix().into_inner();
+        let r = so3_exp(&Vec3::new(0.2, 0.3, -0.1))
+            .to_rotation_matrix()
+            .into_inner();
         let noisy = r + Mat3::from_element(2e-5);
         let fixed = closest_rotation(&noisy).into_inner();
         assert!((fixed.transpose() * fixed - Mat3::identity()).norm() < 1e-12);

@@ -908,12 +908,11 @@ impl Chain {
 
     /// Forward kinematics: `base_from_tip` at `q`.
     ///
-    /// `q.len()` must equal [`Chain::dof`] (checked with `debug_assert!`);
-    /// in release builds missing values are taken as 0 and extra ones are
-    /// ignored. No limits or finiteness checks (see
+    /// `q` should hold [`Chain::dof`] values; missing values are taken as 0
+    /// and extra ones are ignored, so this never panics (the 1 kHz loop
+    /// relies on that). No limits or finiteness checks (see
     /// [`Chain::forward_checked`]). Does not allocate.
     pub fn forward(&self, q: &[f64]) -> Iso3 {
-        debug_assert_eq!(q.len(), self.dof(), "joint vector length != chain dof");
         let mut t = Iso3::identity();
         for (i, j) in self.joints.iter().enumerate() {
             let qi = q.get(i).copied().unwrap_or(0.0);
@@ -937,7 +936,6 @@ impl Chain {
     /// Does not allocate when `jac` already has `dof` columns (it is resized
     /// otherwise). `q` as in [`Chain::forward`].
     pub fn jacobian_into(&self, q: &[f64], jac: &mut Matrix6xX<f64>) -> Iso3 {
-        debug_assert_eq!(q.len(), self.dof(), "joint vector length != chain dof");
         let n = self.dof();
         if jac.ncols() != n {
             *jac = Matrix6xX::zeros(n);

@@ -43,6 +43,14 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Check and summarise a capture set: boards, cameras, frames, images.
+    Captures {
+        /// The manifest (captures.yaml).
+        manifest: PathBuf,
+        /// Also decode every image (slower; finds corrupt files).
+        #[arg(long)]
+        decode: bool,
+    },
     /// Render a synthetic capture set with known truth.
     Synth {
         /// Rig directory.
@@ -72,9 +80,16 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             // One line per cause, outermost first; no backtrace for users.
-            eprintln!("error: {e}");
+            // Library errors already carry their cause in their message:
+            // print a cause only when it adds something.
+            let mut shown = e.to_string();
+            eprintln!("error: {shown}");
             for cause in e.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
+                let text = cause.to_string();
+                if !shown.contains(&text) {
+                    eprintln!("  caused by: {text}");
+                    shown = text;
+                }
             }
             std::process::ExitCode::FAILURE
         }
@@ -90,6 +105,7 @@ fn run(cli: Cli) -> Result<()> {
             frames,
         } => demo(&rig, &out, seed, frames),
         Command::Rig { rig, json } => describe_rig(&rig, json),
+        Command::Captures { manifest, decode } => describe_captures(&manifest, decode),
         Command::Synth {
             rig,
             out,
@@ -153,6 +169,48 @@ fn demo(rig_dir: &Path, out: &Path, seed: u64, frames: usize) -> Result<()> {
     Ok(())
 }
 
+fn describe_captures(path: &Path, decode: bool) -> Result<()> {
+    let set = tagan::capture::CaptureSet::load(path)?;
+    println!(
+        "capture set {}: {} frames, {} cameras, {} boards{}",
+        set.path.display(),
+        set.frames.len(),
+        set.cameras.len(),
+        set.boards.len(),
+        match &set.rig {
+            Some(r) => format!(", rig {}", r.display()),
+            None => String::new(),
+        }
+    );
+    for b in &set.boards {
+        println!("  board {}: {}, on the {:?}", b.name, b.spec.describe(), b.mount);
+    }
+    let counts = set.images_per_camera();
+    for (k, c) in set.cameras.iter().enumerate() {
+        println!(
+            "  {:<16} {:>3} images, board {}{}",
+            c.name,
+            counts[k],
+            set.boards[c.board].name,
+            if c.bayer.is_some() { ", Bayer" } else { "" }
+        );
+    }
+    if decode {
+        let mut failed = 0;
+        for (f, frame) in set.frames.iter().enumerate() {
+            for (&cam, img) in &frame.images {
+                if let Err(e) = set.load_image(cam, img) {
+                    eprintln!("  frame {f} camera {}: {e}", set.cameras[cam].name);
+                    failed += 1;
+                }
+            }
+        }
+        anyhow::ensure!(failed == 0, "{failed} images could not be read");
+        println!("  every image decodes");
+    }
+    Ok(())
+}
+
 fn describe_rig(path: &Path, json: bool) -> Result<()> {
     let rig = Rig::load(path)?;
     if json {
@@ -187,7 +245,11 @@ fn describe_rig(path: &Path, json: bool) -> Result<()> {
     }
     println!("rig {} ({})", rig.name, rig.dir.display());
     println!("  hash {}", rig.hash);
-    println!("  arm: {} joints {:?}", rig.arm.dof(), rig.arm.joint_names());
+    println!(
+        "  arm: {} joints {:?}",
+        rig.arm.dof(),
+        rig.arm.joint_names()
+    );
     for (k, name) in rig.arm.joint_names().iter().enumerate() {
         println!(
             "    {name:<8} [{:>7.1}, {:>7.1}] deg, {:>4.1} rad/s",

@@ -1892,6 +1892,4 @@ mod tests {
         let empty = RayMap::new(0, 0, 2, pin_unproject);
         assert!(render_board(&board(), &fronto(), &empty, &f, &mut rng).is_empty());
     }
-
-
 }

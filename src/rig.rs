@@ -42,7 +42,7 @@ pub enum RigError {
         /// The rig file.
         rig: PathBuf,
         /// The cause.
-        source: crate::kinematics::KinematicsError,
+        source: Box<crate::kinematics::KinematicsError>,
     },
     /// A field holds an unusable value.
     #[error("rig file {path}: {field}: {message}")]
@@ -254,11 +254,12 @@ impl Rig {
         hasher.update(&urdf_bytes);
         let hash = hex(&hasher.finalize());
         let urdf_text = String::from_utf8_lossy(&urdf_bytes);
-        let robot = Robot::from_urdf_str(&urdf_text, &urdf_path.display().to_string())
-            .map_err(|source| RigError::Kinematics {
+        let robot = Robot::from_urdf_str(&urdf_text, &urdf_path.display().to_string()).map_err(
+            |source| RigError::Kinematics {
                 rig: file.clone(),
-                source,
-            })?;
+                source: Box::new(source),
+            },
+        )?;
         Self::build(spec, robot, dir, file, hash)
     }
 
@@ -276,7 +277,7 @@ impl Rig {
         };
         let kin = |source| RigError::Kinematics {
             rig: file.clone(),
-            source,
+            source: Box::new(source),
         };
         let tool_offset = match &spec.tool_offset {
             Some(p) => p
@@ -344,10 +345,18 @@ impl Rig {
                         ));
                     }
                     let chain = robot.chain(&spec.base_link, link).map_err(kin)?;
-                    let q = chain_values(&chain, &spec.arm_joints, &spec.home_joints, &spec.hand_preshape)
-                        .map_err(|m| invalid(field("link"), m))?;
+                    let q = chain_values(
+                        &chain,
+                        &spec.arm_joints,
+                        &spec.home_joints,
+                        &spec.hand_preshape,
+                    )
+                    .map_err(|m| invalid(field("link"), m))?;
                     let world_from_cam = chain.forward(&q);
-                    (CameraKind::Hand, world_from_tool_home.inverse() * world_from_cam)
+                    (
+                        CameraKind::Hand,
+                        world_from_tool_home.inverse() * world_from_cam,
+                    )
                 }
                 (None, None, Some(pose)) => (
                     CameraKind::External,

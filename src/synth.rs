@@ -133,7 +133,13 @@ pub fn perturbed_truth(rig: &Rig, seed: u64) -> Bundle {
 /// rotation angle `rot_rad`.
 fn perturb_pose(pose: &Iso3, trans_m: f64, rot_rad: f64, rng: &mut impl Rng) -> Iso3 {
     let (st, sr) = (trans_m / 3f64.sqrt(), rot_rad / 3f64.sqrt());
-    let delta = Vector6::from_fn(|i, _| if i < 3 { st * gauss(rng) } else { sr * gauss(rng) });
+    let delta = Vector6::from_fn(|i, _| {
+        if i < 3 {
+            st * gauss(rng)
+        } else {
+            sr * gauss(rng)
+        }
+    });
     // Perturb in the camera's own frame: a mounting error of the part.
     let local = perturb_left(&Iso3::identity(), &delta);
     pose * local
@@ -294,9 +300,16 @@ pub fn synthesize(
         .map(|(i, (model, _))| {
             used[i].then(|| {
                 let m = *model;
-                RayMap::new(model.width, model.height, opts.supersampling, move |u, v| {
-                    m.unproject(&Vector2::new(u, v)).ok().map(|r| [r.x, r.y, r.z])
-                })
+                RayMap::new(
+                    model.width,
+                    model.height,
+                    opts.supersampling,
+                    move |u, v| {
+                        m.unproject(&Vector2::new(u, v))
+                            .ok()
+                            .map(|r| [r.x, r.y, r.z])
+                    },
+                )
             })
         })
         .collect();
@@ -320,12 +333,18 @@ pub fn synthesize(
             let formation = formation_for(cam.kind, cam.bayer, &mut img_rng);
             let board = checkerboard_of(&target.board);
             let Some(rays) = ray_maps[*c].as_ref() else {
-                return Err(write_err(&path, &"internal: no ray map for an imaged camera"));
+                return Err(write_err(
+                    &path,
+                    &"internal: no ray map for an imaged camera",
+                ));
             };
             let img = render_board(&board, cam_from_board, rays, &formation, &mut img_rng);
             let mut bytes = Vec::new();
-            img.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-                .map_err(|e| write_err(&path, &e))?;
+            img.write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )
+            .map_err(|e| write_err(&path, &e))?;
             crate::fsutil::write_atomic(&path, &bytes).map_err(|e| write_err(&path, &e))?;
             Ok(name)
         })
@@ -348,7 +367,9 @@ pub fn synthesize(
         })
         .collect();
     for ((k, c, _), name) in jobs.iter().zip(&image_names) {
-        frames[*k].images.insert(rig.cameras[*c].name.clone(), name.clone());
+        frames[*k]
+            .images
+            .insert(rig.cameras[*c].name.clone(), name.clone());
     }
     let boards: Vec<NamedBoard> = rig
         .targets
@@ -387,7 +408,12 @@ pub fn synthesize(
         .cameras
         .iter()
         .enumerate()
-        .map(|(i, c)| (c.name.clone(), jobs.iter().filter(|(_, ci, _)| *ci == i).count()))
+        .map(|(i, c)| {
+            (
+                c.name.clone(),
+                jobs.iter().filter(|(_, ci, _)| *ci == i).count(),
+            )
+        })
         .collect();
     Ok(SynthSummary {
         truth_path,
@@ -484,7 +510,11 @@ fn ik_options(rig: &Rig) -> IkOptions {
 /// Rotation whose z axis points along `forward` with a roll about it.
 fn look_rotation(forward: &Vec3, roll: f64) -> UnitQuaternion<f64> {
     let z = forward.normalize();
-    let hint = if z.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+    let hint = if z.x.abs() < 0.9 {
+        Vec3::x()
+    } else {
+        Vec3::y()
+    };
     let x = hint.cross(&z).normalize();
     let y = z.cross(&x);
     let m = nalgebra::Matrix3::from_columns(&[x, y, z]);
@@ -499,7 +529,11 @@ fn tilted(axis: &Vec3, max_tilt: f64, rng: &mut impl Rng) -> Vec3 {
     let s = (1.0 - c * c).max(0.0).sqrt();
     let phi = rng.random_range(0.0..std::f64::consts::TAU);
     let a = axis.normalize();
-    let hint = if a.x.abs() < 0.9 { Vec3::x() } else { Vec3::y() };
+    let hint = if a.x.abs() < 0.9 {
+        Vec3::x()
+    } else {
+        Vec3::y()
+    };
     let u = hint.cross(&a).normalize();
     let v = a.cross(&u);
     a * c + (u * phi.cos() + v * phi.sin()) * s
@@ -540,7 +574,10 @@ fn plan_hand_frame(
                     rng.random_range(-0.3..0.3) * rows as f64 * s,
                     0.0,
                 );
-        let rot = look_rotation(&(look - eye), rng.random_range(-std::f64::consts::PI..std::f64::consts::PI));
+        let rot = look_rotation(
+            &(look - eye),
+            rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+        );
         let world_from_cam = Iso3::from_parts(Translation3::from(eye), rot);
         let world_from_tool = world_from_cam * tool_from_cam.inverse();
         // Keep the palm above the board plane.
@@ -610,7 +647,10 @@ fn plan_stereo_frame(
         let board_centre_offset = rot * board.centre();
         let world_from_board = Iso3::from_parts(Translation3::from(p - board_centre_offset), rot);
         let world_from_tool = world_from_board * tool_from_board.inverse();
-        let Ok(sol) = rig.arm.inverse(&world_from_tool, &rig.home_joints, &ik_options(rig)) else {
+        let Ok(sol) = rig
+            .arm
+            .inverse(&world_from_tool, &rig.home_joints, &ik_options(rig))
+        else {
             continue;
         };
         let views = visible_views(rig, inst, target, &sol.q, Mount::Tool);
@@ -629,7 +669,13 @@ fn plan_stereo_frame(
 }
 
 /// Cameras of the target's group that see the whole board at joints `q`.
-fn visible_views(rig: &Rig, inst: &Instance, target: usize, q: &[f64], mount: Mount) -> Vec<(usize, Iso3)> {
+fn visible_views(
+    rig: &Rig,
+    inst: &Instance,
+    target: usize,
+    q: &[f64],
+    mount: Mount,
+) -> Vec<(usize, Iso3)> {
     let t = &rig.targets[target];
     let world_from_tool = rig.arm.forward(q);
     let world_from_board = match mount {

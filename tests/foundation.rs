@@ -48,7 +48,11 @@ fn default_rig_has_the_papers_cameras() {
         // Looks out of the palm, within 0.12 m of the tool origin.
         let axis = c.parent_from_cam.rotation * nalgebra::Vector3::z();
         assert!(axis.z > 40f64.to_radians().cos(), "{} axis {axis}", c.name);
-        assert!(c.parent_from_cam.translation.vector.norm() < 0.12, "{}", c.name);
+        assert!(
+            c.parent_from_cam.translation.vector.norm() < 0.12,
+            "{}",
+            c.name
+        );
     }
     for c in &ext {
         assert_eq!((c.model.width, c.model.height), (512, 512));
@@ -70,7 +74,10 @@ fn nominal_bundle_round_trips_and_validates() {
     assert_eq!(back.schema_version, SCHEMA_VERSION);
     assert_eq!(back.cameras.len(), rig.cameras.len());
     for (a, c) in b.cameras.iter().zip(&back.cameras) {
-        let (deg, m) = pose_distance(&a.parent_from_cam.to_iso().unwrap(), &c.parent_from_cam.to_iso().unwrap());
+        let (deg, m) = pose_distance(
+            &a.parent_from_cam.to_iso().unwrap(),
+            &c.parent_from_cam.to_iso().unwrap(),
+        );
         assert!(deg < 1e-9 && m < 1e-12, "{}", a.name);
         assert_eq!(a.lens, c.lens);
     }
@@ -98,17 +105,26 @@ fn broken_bundles_fail_with_the_field_named() {
     let mut b = Bundle::nominal(&rig);
     b.cameras[0].lens.fx = f64::NAN;
     let msg = bundle_error(&rig, &dir, "nan.yaml", &b.to_yaml().unwrap());
-    assert!(msg.contains("nan.yaml") && msg.contains(cam0) && msg.contains("lens.fx"), "{msg}");
+    assert!(
+        msg.contains("nan.yaml") && msg.contains(cam0) && msg.contains("lens.fx"),
+        "{msg}"
+    );
 
     let mut b = Bundle::nominal(&rig);
     b.cameras[1].parent_from_cam.quaternion_xyzw = [0.0, 0.0, 0.5, 0.5];
     let msg = bundle_error(&rig, &dir, "quat.yaml", &b.to_yaml().unwrap());
-    assert!(msg.contains("parent_from_cam") && msg.contains("unit"), "{msg}");
+    assert!(
+        msg.contains("parent_from_cam") && msg.contains("unit"),
+        "{msg}"
+    );
 
     let mut b = Bundle::nominal(&rig);
     b.schema_version = 99;
     let msg = bundle_error(&rig, &dir, "ver.yaml", &b.to_yaml().unwrap());
-    assert!(msg.contains("schema_version") && msg.contains("99"), "{msg}");
+    assert!(
+        msg.contains("schema_version") && msg.contains("99"),
+        "{msg}"
+    );
 
     let mut b = Bundle::nominal(&rig);
     b.rig.hash_sha256 = "0".repeat(64);
@@ -140,7 +156,9 @@ fn broken_rigs_fail_with_the_culprit_named() {
     let r1 = dir.join("missing-joint");
     copy_rig(&src, &r1);
     let urdf = std::fs::read_to_string(r1.join("chiba_mvhand.urdf")).unwrap();
-    let start = urdf.find("<joint name=\"j4\"").expect("the URDF has joint j4");
+    let start = urdf
+        .find("<joint name=\"j4\"")
+        .expect("the URDF has joint j4");
     let end = start + urdf[start..].find("</joint>").unwrap() + "</joint>".len();
     let broken = format!("{}{}", &urdf[..start], &urdf[end..]);
     std::fs::write(r1.join("chiba_mvhand.urdf"), broken).unwrap();
@@ -155,7 +173,10 @@ fn broken_rigs_fail_with_the_culprit_named() {
     let yaml = yaml.replacen("link: thumb_tip_cam", "link: thumb_tip_camera", 1);
     std::fs::write(r2.join("rig.yaml"), yaml).unwrap();
     let msg = Rig::load(&r2).unwrap_err().to_string();
-    assert!(msg.contains("thumb_tip_camera") && msg.contains("rig.yaml"), "{msg}");
+    assert!(
+        msg.contains("thumb_tip_camera") && msg.contains("rig.yaml"),
+        "{msg}"
+    );
     println!("unknown link: {msg}");
 }
 
@@ -173,7 +194,10 @@ fn manifests_with_bad_entries_fail_with_the_culprit_named() {
         "board: {type: checkerboard, cols: 9, rows: 6, square_m: 0.025}\ncameras: [left, right]\nframes:\n  - images: {left: left01.png, right: right01.png}\n",
     );
     let msg = CaptureSet::load(&p).unwrap_err().to_string();
-    assert!(msg.contains("right01.png") && msg.contains("frames[0].images.right"), "{msg}");
+    assert!(
+        msg.contains("right01.png") && msg.contains("frames[0].images.right"),
+        "{msg}"
+    );
 
     let p = write(
         "unlisted.yaml",
@@ -196,7 +220,10 @@ fn manifests_with_bad_entries_fail_with_the_culprit_named() {
     let set = CaptureSet::load(&p).unwrap();
     assert_eq!(set.frames[0].joints.as_deref(), Some(&[0.1, 0.2][..]));
     // A corrupt image is an error naming the file, not a panic.
-    let msg = set.load_image(0, &set.frames[0].images[&0]).unwrap_err().to_string();
+    let msg = set
+        .load_image(0, &set.frames[0].images[&0])
+        .unwrap_err()
+        .to_string();
     assert!(msg.contains("left01.png"), "{msg}");
 }
 
@@ -218,7 +245,10 @@ fn synthetic_captures_are_complete_deterministic_and_reusable() {
     let set = CaptureSet::load(&sa.manifest_path).unwrap();
     assert_eq!(set.frames.len(), 8);
     let total: usize = sa.images_per_camera.iter().map(|(_, n)| n).sum();
-    assert!(total >= 8, "every frame images at least one camera: {total}");
+    assert!(
+        total >= 8,
+        "every frame images at least one camera: {total}"
+    );
     // Both sessions are present: hand cameras and the stereo pair.
     for kind in [CameraKind::Hand, CameraKind::External] {
         let n: usize = sa
@@ -233,28 +263,53 @@ fn synthetic_captures_are_complete_deterministic_and_reusable() {
         let q = f.joints.as_ref().unwrap();
         rig.arm.check_joints(q).unwrap();
         let qm = f.joints_measured.as_ref().unwrap();
-        let dev = q.iter().zip(qm).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        let dev = q
+            .iter()
+            .zip(qm)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
         assert!(dev > 0.0 && dev < 1e-3, "encoder noise {dev}");
         for (ci, path) in &f.images {
             let img = set.load_image(*ci, path).unwrap();
             let cam = rig.camera(&set.cameras[*ci].name).unwrap();
-            assert_eq!((img.width(), img.height()), (cam.model.width, cam.model.height));
+            assert_eq!(
+                (img.width(), img.height()),
+                (cam.model.width, cam.model.height)
+            );
             let rel = path.strip_prefix(&a).unwrap();
-            assert_eq!(std::fs::read(path).unwrap(), std::fs::read(b.join(rel)).unwrap(), "{rel:?} differs between runs");
+            assert_eq!(
+                std::fs::read(path).unwrap(),
+                std::fs::read(b.join(rel)).unwrap(),
+                "{rel:?} differs between runs"
+            );
         }
     }
     // The truth is a valid bundle of the rig, off the nominal by a plausible amount.
     let truth = Bundle::load(&sa.truth_path, &rig).unwrap();
     let nominal = Bundle::nominal(&rig);
     for (t, n) in truth.cameras.iter().zip(&nominal.cameras) {
-        let (deg, m) = pose_distance(&t.parent_from_cam.to_iso().unwrap(), &n.parent_from_cam.to_iso().unwrap());
-        assert!(deg > 0.0 && deg < 8.0 && m < 0.01, "{}: {deg} deg {m} m", t.name);
+        let (deg, m) = pose_distance(
+            &t.parent_from_cam.to_iso().unwrap(),
+            &n.parent_from_cam.to_iso().unwrap(),
+        );
+        assert!(
+            deg > 0.0 && deg < 8.0 && m < 0.01,
+            "{}: {deg} deg {m} m",
+            t.name
+        );
         let scale = t.lens.fx / n.lens.fx;
-        assert!((scale - 1.0).abs() <= 0.0501, "{} focal scale {scale}", t.name);
+        assert!(
+            (scale - 1.0).abs() <= 0.0501,
+            "{} focal scale {scale}",
+            t.name
+        );
     }
     // Held-out: the same instance, new poses.
     let c = scratch("synth-c");
-    let held = SynthOptions { seed: 8, ..opts.clone() };
+    let held = SynthOptions {
+        seed: 8,
+        ..opts.clone()
+    };
     let sc = synthesize(&rig, Some((&truth, &sa.truth_path)), &c, &held).unwrap();
     assert_eq!(sc.truth_path, sa.truth_path);
     assert!(!c.join("truth.yaml").exists());
