@@ -183,7 +183,12 @@ fn describe_captures(path: &Path, decode: bool) -> Result<()> {
         }
     );
     for b in &set.boards {
-        println!("  board {}: {}, on the {:?}", b.name, b.spec.describe(), b.mount);
+        println!(
+            "  board {}: {}, on the {:?}",
+            b.name,
+            b.spec.describe(),
+            b.mount
+        );
     }
     let counts = set.images_per_camera();
     for (k, c) in set.cameras.iter().enumerate() {
