@@ -22,4 +22,5 @@ pub mod geometry;
 pub mod kinematics;
 pub mod render;
 pub mod rig;
+pub mod solver;
 pub mod synth;
