@@ -15,6 +15,7 @@
 
 pub mod board;
 pub mod bundle;
+pub mod calibrate;
 pub mod camera;
 pub mod capture;
 pub mod fsutil;

@@ -78,13 +78,17 @@ pub enum PnpError {
     },
     /// A corner does not project at the initial pose (behind the camera or
     /// outside the lens model's valid region).
-    #[error("corner {index} does not project at the initial pose (behind the camera or outside the lens model)")]
+    #[error(
+        "corner {index} does not project at the initial pose (behind the camera or outside the lens model)"
+    )]
     NotProjectable {
         /// Index of the corner.
         index: usize,
     },
     /// The refinement did not converge.
-    #[error("pose refinement did not converge in {iterations} iterations (RMS {rms_px:.4} px, last step {last_step:.3e})")]
+    #[error(
+        "pose refinement did not converge in {iterations} iterations (RMS {rms_px:.4} px, last step {last_step:.3e})"
+    )]
     NotConverged {
         /// Iterations run.
         iterations: usize,
@@ -191,13 +195,23 @@ fn normaliser(pts: &[Vector2<f64>], what: &str) -> Result<Matrix3<f64>, PnpError
     let n = pts.len() as f64;
     let c = pts.iter().fold(Vector2::zeros(), |a, p| a + p) / n;
     let mean_d = pts.iter().map(|p| (p - c).norm()).sum::<f64>() / n;
-    if !(mean_d > 1e-12 * (1.0 + c.norm())) {
+    if mean_d.is_nan() || mean_d <= 1e-12 * (1.0 + c.norm()) {
         return Err(PnpError::Degenerate {
             what: format!("all {what} coincide"),
         });
     }
     let s = std::f64::consts::SQRT_2 / mean_d;
-    Ok(Matrix3::new(s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0))
+    Ok(Matrix3::new(
+        s,
+        0.0,
+        -s * c.x,
+        0.0,
+        s,
+        -s * c.y,
+        0.0,
+        0.0,
+        1.0,
+    ))
 }
 
 /// Ratio of the smaller to the larger principal spread of 2-D points (0 for
@@ -212,7 +226,11 @@ fn spread_ratio(pts: &[Vector2<f64>]) -> f64 {
     }
     let eig = cov.symmetric_eigenvalues();
     let (lo, hi) = (eig[0].min(eig[1]), eig[0].max(eig[1]));
-    if hi <= 0.0 { 0.0 } else { (lo.max(0.0) / hi).sqrt() }
+    if hi <= 0.0 {
+        0.0
+    } else {
+        (lo.max(0.0) / hi).sqrt()
+    }
 }
 
 /// Initial pose from the board-to-normalised-image homography (steps 1-3 of
@@ -228,14 +246,12 @@ pub fn homography_pose(
     let mut src = Vec::with_capacity(pixels.len());
     let mut dst = Vec::with_capacity(pixels.len());
     for (index, (p, uv)) in board_points.iter().zip(pixels).enumerate() {
-        let b = camera
-            .unproject(uv)
-            .map_err(|source| PnpError::Unproject {
-                index,
-                u: uv.x,
-                v: uv.y,
-                source,
-            })?;
+        let b = camera.unproject(uv).map_err(|source| PnpError::Unproject {
+            index,
+            u: uv.x,
+            v: uv.y,
+            source,
+        })?;
         if b.z > min_z {
             src.push(Vector2::new(p.x, p.y));
             dst.push(Vector2::new(b.x / b.z, b.y / b.z));
@@ -360,7 +376,8 @@ fn normal_equations(
         // d p_cam / d delta = [I | -[p_cam]x] (geometry::perturb_left).
         let mut jd = Matrix2x6::zeros();
         jd.fixed_view_mut::<2, 3>(0, 0).copy_from(&jp);
-        jd.fixed_view_mut::<2, 3>(0, 3).copy_from(&(-jp * skew(&pc)));
+        jd.fixed_view_mut::<2, 3>(0, 3)
+            .copy_from(&(-jp * skew(&pc)));
         let r = proj - uv;
         jtj += jd.transpose() * jd;
         jtr += jd.transpose() * r;
@@ -496,6 +513,13 @@ mod tests {
             .collect()
     }
 
+    /// `cam_from_board` with the board's centre `centre` at `at` (camera
+    /// frame) and the board rotated by `rotvec` about its centre.
+    fn view(rotvec: [f64; 3], centre: Vec3, at: [f64; 3]) -> Iso3 {
+        let r = iso_from_rotvec(&Vec3::from(rotvec), &Vec3::from(at));
+        r * iso_from_rotvec(&Vec3::zeros(), &-centre)
+    }
+
     fn project_all(cam: &CameraModel, pose: &Iso3, pts: &[Vec3]) -> Vec<Vector2<f64>> {
         pts.iter()
             .map(|p| {
@@ -519,25 +543,44 @@ mod tests {
             (
                 fisheye(),
                 board(7, 5, 0.02),
-                iso_from_rotvec(&Vec3::new(-0.5, 0.7, 0.4), &Vec3::new(-0.06, -0.04, 0.07)),
+                view(
+                    [-0.5, 0.7, 0.4],
+                    Vec3::new(0.06, 0.04, 0.0),
+                    [0.01, -0.01, 0.08],
+                ),
             ),
             (
+                // Oblique and off-axis: corners up to ~70 deg from the axis.
                 fisheye(),
                 board(7, 5, 0.02),
-                iso_from_rotvec(&Vec3::new(0.2, 0.1, 2.5), &Vec3::new(0.02, 0.03, 0.12)),
+                view(
+                    [0.9, 0.2, 2.5],
+                    Vec3::new(0.06, 0.04, 0.0),
+                    [0.06, 0.02, 0.05],
+                ),
             ),
         ];
         for (k, (cam, pts, truth)) in cases.iter().enumerate() {
             let px = project_all(cam, truth, pts);
+            let max_angle = pts
+                .iter()
+                .map(|p| {
+                    let c = (truth * nalgebra::Point3::from(*p)).coords;
+                    c.x.hypot(c.y).atan2(c.z).to_degrees()
+                })
+                .fold(0.0, f64::max);
             let sol = planar_pnp(cam, pts, &px, &PnpOptions::default()).unwrap();
             let (deg, m) = pose_distance(&sol.cam_from_board, truth);
             let (deg0, m0) = pose_distance(&sol.initial, truth);
             println!(
-                "case {k}: init {deg0:.2e} deg {m0:.2e} m; final {deg:.2e} deg {m:.2e} m, rms {:.2e} px, {} it",
-                sol.rms_px, sol.iterations
+                "case {k} ({}, corners up to {max_angle:.1} deg off-axis): init {deg0:.2e} deg {m0:.2e} m; final {deg:.2e} deg {m:.2e} m, rms {:.2e} px, {} it",
+                cam.lens, sol.rms_px, sol.iterations
             );
             assert!(m < 1e-9, "case {k}: translation error {m} m");
-            assert!(deg.to_radians() < 1e-9, "case {k}: rotation error {deg} deg");
+            assert!(
+                deg.to_radians() < 1e-9,
+                "case {k}: rotation error {deg} deg"
+            );
             assert!(sol.rms_px < 1e-9);
             // The homography start is exact too (the bearings are exact).
             assert!(m0 < 1e-6 && deg0 < 1e-4, "case {k}: init {m0} m {deg0} deg");
@@ -562,7 +605,11 @@ mod tests {
             (
                 fisheye(),
                 board(7, 5, 0.02),
-                iso_from_rotvec(&Vec3::new(-0.5, 0.7, 0.4), &Vec3::new(-0.06, -0.04, 0.07)),
+                view(
+                    [-0.5, 0.7, 0.4],
+                    Vec3::new(0.06, 0.04, 0.0),
+                    [0.01, -0.01, 0.08],
+                ),
             ),
         ] {
             let clean = project_all(&cam, &truth, &pts);
@@ -577,8 +624,8 @@ mod tests {
                 // Error as the left perturbation taking the truth to the estimate.
                 let d = sol.cam_from_board * truth.inverse();
                 let phi = d.rotation.scaled_axis();
-                let rho = sol.cam_from_board.translation.vector
-                    - d.rotation * truth.translation.vector;
+                let rho =
+                    sol.cam_from_board.translation.vector - d.rotation * truth.translation.vector;
                 let e = Vector6::new(rho.x, rho.y, rho.z, phi.x, phi.y, phi.z);
                 let cov = sol.covariance_per_px2 * sigma * sigma;
                 maha += (e.transpose() * cov.try_inverse().unwrap() * e)[0];
@@ -586,13 +633,45 @@ mod tests {
                 worst_mm = worst_mm.max(rho.norm() * 1e3);
             }
             let mean_maha = maha / trials as f64;
-            let sigma_hat = (s2 / trials as f64 / 2.0).sqrt();
+            let sigma_hat = (s2 / trials as f64).sqrt();
             println!(
                 "{}: mean Mahalanobis^2 {mean_maha:.3} (expect 6), sigma_hat {sigma_hat:.4} px (true {sigma}), worst |rho| {worst_mm:.3} mm",
                 cam.lens
             );
             assert!((5.0..7.0).contains(&mean_maha), "{mean_maha}");
             assert!((sigma_hat / sigma - 1.0).abs() < 0.05, "{sigma_hat}");
+        }
+    }
+
+    /// From a start 15 deg and 5 cm off, the refinement alone reaches the
+    /// truth (noise-free) for both lenses.
+    #[test]
+    fn refinement_from_a_poor_start() {
+        for (cam, pts, truth) in [
+            (
+                brown(),
+                board(9, 6, 0.025),
+                iso_from_rotvec(&Vec3::new(0.3, -0.4, 0.1), &Vec3::new(-0.1, -0.06, 0.45)),
+            ),
+            (
+                fisheye(),
+                board(7, 5, 0.02),
+                view(
+                    [-0.5, 0.7, 0.4],
+                    Vec3::new(0.06, 0.04, 0.0),
+                    [0.01, -0.01, 0.08],
+                ),
+            ),
+        ] {
+            let px = project_all(&cam, &truth, &pts);
+            let start = perturb_left(&truth, &Vector6::new(0.03, -0.02, 0.03, 0.2, -0.1, 0.12));
+            let sol = refine_pose(&cam, &pts, &px, &start, &PnpOptions::default()).unwrap();
+            let (deg, m) = pose_distance(&sol.cam_from_board, &truth);
+            println!(
+                "{}: from a poor start: {deg:.2e} deg {m:.2e} m in {} it",
+                cam.lens, sol.iterations
+            );
+            assert!(m < 1e-9 && deg.to_radians() < 1e-9, "{m} m {deg} deg");
         }
     }
 
@@ -651,9 +730,8 @@ mod tests {
             env!("CARGO_MANIFEST_DIR"),
             "/../shared/data/opencv-reference.json"
         );
-        let text = std::fs::read_to_string(path).unwrap_or_else(|e| {
-            panic!("missing real data {path} (OpenCV reference figures): {e}")
-        });
+        let text = std::fs::read_to_string(path)
+            .unwrap_or_else(|e| panic!("missing real data {path} (OpenCV reference figures): {e}"));
         serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path} is not JSON: {e}"))
     }
 
@@ -709,7 +787,7 @@ mod tests {
                 let cv_rms = f(&cal["per_view_rms"][v]);
                 let sd = sol.covariance.diagonal().map(|x| x.sqrt());
                 println!(
-                    "{name}: vs OpenCV {:.4} mm {:.5} deg; rms {:.5} px (OpenCV {cv_rms:.5}); 1-sigma {:.3} mm {:.4} deg; {} it",
+                    "{name}: vs OpenCV {:.2e} mm {:.2e} deg; rms {:.5} px (OpenCV {cv_rms:.5}); 1-sigma {:.3} mm {:.4} deg; {} it",
                     m * 1e3,
                     deg,
                     sol.rms_px,
@@ -722,11 +800,12 @@ mod tests {
                 worst_rms = worst_rms.max((sol.rms_px - cv_rms).abs());
             }
             println!(
-                "{side}: worst vs OpenCV {worst_mm:.4} mm, {worst_deg:.5} deg, |rms diff| {worst_rms:.2e} px"
+                "{side}: worst vs OpenCV {worst_mm:.2e} mm, {worst_deg:.2e} deg, |rms diff| {worst_rms:.2e} px"
             );
-            assert!(worst_mm < 0.01, "{side}: {worst_mm} mm");
-            assert!(worst_deg < 1e-3, "{side}: {worst_deg} deg");
-            assert!(worst_rms < 1e-4, "{side}: {worst_rms} px");
+            // OpenCV stops at its own tolerance: agreement to 0.1 um and 1e-5 deg.
+            assert!(worst_mm < 1e-4, "{side}: {worst_mm} mm");
+            assert!(worst_deg < 1e-5, "{side}: {worst_deg} deg");
+            assert!(worst_rms < 1e-5, "{side}: {worst_rms} px");
         }
     }
 
@@ -736,7 +815,11 @@ mod tests {
     fn jacobian_matches_finite_differences() {
         let cam = fisheye();
         let pts = board(7, 5, 0.02);
-        let pose = iso_from_rotvec(&Vec3::new(-0.5, 0.7, 0.4), &Vec3::new(-0.06, -0.04, 0.07));
+        let pose = view(
+            [0.9, 0.2, 2.5],
+            Vec3::new(0.06, 0.04, 0.0),
+            [0.06, 0.02, 0.05],
+        );
         let px = vec![Vector2::new(100.0, 80.0); pts.len()];
         let (_, jtr) = normal_equations(&cam, &pts, &px, &pose).unwrap();
         // J^T r = 0.5 d(cost)/d delta.

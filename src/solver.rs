@@ -314,10 +314,10 @@ impl NormalEquations {
             pred +=
                 global[i] * (self.bg[i] + lambda * self.hgg[(i, i)].max(DIAG_FLOOR) * global[i]);
         }
-        for b in 0..nb {
+        for (b, step) in blocks.iter().enumerate() {
             for k in 0..BLOCK {
                 let d = self.hbb[b][(k, k)].max(DIAG_FLOOR);
-                pred += blocks[b][k] * (self.bb[b][k] + lambda * d * blocks[b][k]);
+                pred += step[k] * (self.bb[b][k] + lambda * d * step[k]);
             }
         }
         Ok(Step {

@@ -1,0 +1,358 @@
+//! The intrinsic (and multi-camera) calibration problem: cameras'
+//! intrinsics and distortion, each camera's pose relative to a reference
+//! camera, and one board pose per frame in the reference camera.
+//!
+//! A corner `P` (board frame) seen by camera `c` in frame `f` predicts
+//!
+//! ```text
+//! uv = project_c( c_from_ref * ref_from_board_f * P )
+//! ```
+//!
+//! with `c_from_ref = identity` for the reference camera (camera 0). The
+//! globals are, per camera, its free lens parameters and (for `c > 0`) the
+//! 6-DOF left perturbation of `c_from_ref`; each frame's
+//! `ref_from_board_f` is a block.
+
+use nalgebra::{DVector, Matrix2x6, Matrix3x6, Point3, Vector2, Vector6};
+
+use crate::camera::{CameraModel, MAX_PARAMS};
+use crate::geometry::{Iso3, Vec3, perturb_left, skew};
+use crate::solver::{BlockProblem, Residual, SolverError};
+
+/// One observed corner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Camera index.
+    pub camera: usize,
+    /// Frame (block) index.
+    pub frame: usize,
+    /// Corner id on the board (row-major, as [`crate::board::BoardSpec::corner`]).
+    pub corner: usize,
+    /// Observed pixel.
+    pub pixel: Vector2<f64>,
+    /// Information weight.
+    pub weight: f64,
+}
+
+/// Parameter state of [`RigProblem`].
+#[derive(Debug, Clone)]
+pub struct RigState {
+    /// Cameras (lens parameters inside).
+    pub cameras: Vec<CameraModel>,
+    /// `c_from_ref` per camera (identity for camera 0).
+    pub cam_from_ref: Vec<Iso3>,
+    /// `ref_from_board` per frame.
+    pub ref_from_board: Vec<Iso3>,
+}
+
+/// The problem: observations, the board, and which parameters are free.
+#[derive(Debug, Clone)]
+pub struct RigProblem {
+    /// Board points by corner id.
+    pub board: Vec<Vec3>,
+    /// Observations (only `active` ones enter the cost).
+    pub observations: Vec<Observation>,
+    /// Per observation: in the cost (false once rejected as an outlier).
+    pub active: Vec<bool>,
+    /// Per camera, per lens parameter: free (true) or held.
+    pub free: Vec<[bool; MAX_PARAMS]>,
+    /// Per camera: its global parameter indices per lens parameter.
+    lens_index: Vec<[Option<usize>; MAX_PARAMS]>,
+    /// Per camera `c > 0`: the first of its 6 pose indices.
+    pose_index: Vec<Option<usize>>,
+    num_global: usize,
+    frames: usize,
+}
+
+impl RigProblem {
+    /// Sets up the problem; `free[c][k]` says whether lens parameter `k` of
+    /// camera `c` is solved for, `solve_relative` whether the cameras'
+    /// relative poses are (they are held when false).
+    pub fn new(
+        board: Vec<Vec3>,
+        observations: Vec<Observation>,
+        cameras: &[CameraModel],
+        free: Vec<[bool; MAX_PARAMS]>,
+        frames: usize,
+        solve_relative: bool,
+    ) -> Self {
+        let mut n = 0;
+        let mut lens_index = Vec::new();
+        let mut pose_index = Vec::new();
+        for (c, cam) in cameras.iter().enumerate() {
+            let mut idx = [None; MAX_PARAMS];
+            for (k, slot) in idx.iter_mut().enumerate().take(cam.lens.num_params()) {
+                if free.get(c).is_some_and(|f| f[k]) {
+                    *slot = Some(n);
+                    n += 1;
+                }
+            }
+            lens_index.push(idx);
+        }
+        for c in 0..cameras.len() {
+            if c > 0 && solve_relative {
+                pose_index.push(Some(n));
+                n += 6;
+            } else {
+                pose_index.push(None);
+            }
+        }
+        let active = vec![true; observations.len()];
+        Self {
+            board,
+            observations,
+            active,
+            free,
+            lens_index,
+            pose_index,
+            num_global: n,
+            frames,
+        }
+    }
+
+    /// Global index of lens parameter `k` of camera `c`, if free.
+    pub fn lens_param_index(&self, c: usize, k: usize) -> Option<usize> {
+        self.lens_index
+            .get(c)
+            .and_then(|i| i.get(k).copied().flatten())
+    }
+
+    /// First global index of camera `c`'s relative pose, if solved.
+    pub fn pose_param_index(&self, c: usize) -> Option<usize> {
+        self.pose_index.get(c).copied().flatten()
+    }
+
+    /// Predicted pixel of observation `o` at `state` (`None` if it cannot
+    /// be projected).
+    pub fn predict(&self, state: &RigState, o: &Observation) -> Option<Vector2<f64>> {
+        let p = self.board.get(o.corner)?;
+        let b = state.ref_from_board.get(o.frame)?;
+        let a = state.cam_from_ref.get(o.camera)?;
+        let cam = state.cameras.get(o.camera)?;
+        cam.project(&(a * b * Point3::from(*p)).coords)
+    }
+}
+
+impl BlockProblem for RigProblem {
+    type State = RigState;
+
+    fn num_global(&self) -> usize {
+        self.num_global
+    }
+
+    fn num_blocks(&self) -> usize {
+        self.frames
+    }
+
+    fn evaluate(
+        &self,
+        s: &RigState,
+        jacobians: bool,
+        sink: &mut dyn FnMut(&Residual<'_>),
+    ) -> Result<(), SolverError> {
+        let mut index = [0usize; MAX_PARAMS + 6];
+        let mut cols = [Vector2::zeros(); MAX_PARAMS + 6];
+        for (o, _) in self
+            .observations
+            .iter()
+            .zip(&self.active)
+            .filter(|(_, a)| **a)
+        {
+            let (Some(p), Some(b), Some(a), Some(cam)) = (
+                self.board.get(o.corner),
+                s.ref_from_board.get(o.frame),
+                s.cam_from_ref.get(o.camera),
+                s.cameras.get(o.camera),
+            ) else {
+                return Err(SolverError::Evaluation(format!(
+                    "observation of corner {} in frame {} by camera {} is out of range",
+                    o.corner, o.frame, o.camera
+                )));
+            };
+            let p_ref = b * Point3::from(*p);
+            let p_cam = a * p_ref;
+            let Some((uv, d_point, d_params)) = cam.project_with_jacobians(&p_cam.coords) else {
+                return Err(SolverError::Evaluation(format!(
+                    "corner {} of frame {} does not project into camera {} (behind it or outside the lens model)",
+                    o.corner, o.frame, o.camera
+                )));
+            };
+            let r = uv - o.pixel;
+            if !jacobians {
+                sink(&Residual {
+                    r,
+                    weight: o.weight,
+                    global_index: &[],
+                    global_jacobian: &[],
+                    block: None,
+                });
+                continue;
+            }
+            let mut n = 0;
+            for k in 0..cam.lens.num_params() {
+                if let Some(i) = self.lens_param_index(o.camera, k) {
+                    index[n] = i;
+                    cols[n] = d_params.column(k).into_owned();
+                    n += 1;
+                }
+            }
+            if let Some(i0) = self.pose_param_index(o.camera) {
+                // d p_cam / d (left perturbation of cam_from_ref) = [I | -[p_cam]x].
+                let mut dp = Matrix3x6::zeros();
+                dp.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+                dp.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&(-skew(&p_cam.coords)));
+                let j = d_point * dp;
+                for k in 0..6 {
+                    index[n] = i0 + k;
+                    cols[n] = j.column(k).into_owned();
+                    n += 1;
+                }
+            }
+            // d p_cam / d (left perturbation of ref_from_board) = R_a [I | -[p_ref]x].
+            let mut dp = Matrix3x6::zeros();
+            dp.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+            dp.fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&(-skew(&p_ref.coords)));
+            let jb: Matrix2x6<f64> = d_point * a.rotation.to_rotation_matrix().matrix() * dp;
+            sink(&Residual {
+                r,
+                weight: o.weight,
+                global_index: &index[..n],
+                global_jacobian: &cols[..n],
+                block: Some((o.frame, jb)),
+            });
+        }
+        Ok(())
+    }
+
+    fn retract(&self, s: &RigState, g: &DVector<f64>, blocks: &[Vector6<f64>]) -> RigState {
+        let mut out = s.clone();
+        for (c, cam) in out.cameras.iter_mut().enumerate() {
+            let mut p = [0.0; MAX_PARAMS];
+            let n = cam.lens.num_params();
+            p[..n].copy_from_slice(cam.param_slice());
+            for (k, v) in p.iter_mut().enumerate().take(n) {
+                if let Some(i) = self.lens_param_index(c, k) {
+                    *v += g[i];
+                }
+            }
+            *cam = cam.with_params(&p[..n]);
+        }
+        for (c, pose) in out.cam_from_ref.iter_mut().enumerate() {
+            if let Some(i0) = self.pose_param_index(c) {
+                let d = Vector6::from_fn(|k, _| g[i0 + k]);
+                *pose = perturb_left(pose, &d);
+            }
+        }
+        for (pose, d) in out.ref_from_board.iter_mut().zip(blocks) {
+            *pose = perturb_left(pose, d);
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::LensModel;
+    use crate::geometry::iso_from_rotvec;
+    use crate::solver::{Loss, normal_equations};
+
+    /// The analytic Jacobians of the rig problem against central
+    /// differences of its residuals, through `retract` (so the manifold
+    /// steps are what is checked).
+    #[test]
+    fn jacobians_match_finite_differences() {
+        for lens in [LensModel::BrownConrady, LensModel::KannalaBrandt] {
+            let dist: Vec<f64> = match lens {
+                LensModel::BrownConrady => vec![-0.2, 0.05, 0.001, -0.002, 0.01],
+                LensModel::KannalaBrandt => vec![0.02, -0.006, 0.001, -0.0002],
+            };
+            let cam = CameraModel::new(lens, 640, 480, 500.0, 505.0, 320.0, 240.0, &dist).unwrap();
+            let cam2 = cam.with_params(&[480.0, 482.0, 300.0, 250.0]);
+            let board: Vec<Vec3> = (0..12)
+                .map(|i| Vec3::new((i % 4) as f64 * 0.03, (i / 4) as f64 * 0.03, 0.0))
+                .collect();
+            let mut obs = Vec::new();
+            for f in 0..2 {
+                for c in 0..2 {
+                    for k in 0..12 {
+                        obs.push(Observation {
+                            camera: c,
+                            frame: f,
+                            corner: k,
+                            pixel: Vector2::new(300.0, 200.0),
+                            weight: 1.0,
+                        });
+                    }
+                }
+            }
+            let free = vec![[true; MAX_PARAMS]; 2];
+            let prob = RigProblem::new(board, obs, &[cam, cam2], free, 2, true);
+            let state = RigState {
+                cameras: vec![cam, cam2],
+                cam_from_ref: vec![
+                    Iso3::identity(),
+                    iso_from_rotvec(&Vec3::new(0.01, 0.05, -0.02), &Vec3::new(-0.1, 0.002, 0.01)),
+                ],
+                ref_from_board: vec![
+                    iso_from_rotvec(&Vec3::new(0.2, -0.3, 0.1), &Vec3::new(-0.05, -0.03, 0.4)),
+                    iso_from_rotvec(&Vec3::new(-0.3, 0.2, 0.05), &Vec3::new(-0.02, -0.04, 0.5)),
+                ],
+            };
+            // Dense J from the sink.
+            let ng = prob.num_global();
+            let nx = ng + 12;
+            let mut jac = Vec::new();
+            let mut res0 = Vec::new();
+            prob.evaluate(&state, true, &mut |r| {
+                let mut row = vec![[0.0; 2]; nx];
+                for (&i, c) in r.global_index.iter().zip(r.global_jacobian) {
+                    row[i] = [c.x, c.y];
+                }
+                if let Some((b, jb)) = &r.block {
+                    for k in 0..6 {
+                        row[ng + 6 * b + k] = [jb[(0, k)], jb[(1, k)]];
+                    }
+                }
+                jac.push(row);
+                res0.push(r.r);
+            })
+            .unwrap();
+            let resid = |s: &RigState| {
+                let mut v = Vec::new();
+                prob.evaluate(s, false, &mut |r| v.push(r.r)).unwrap();
+                v
+            };
+            let mut worst: f64 = 0.0;
+            for x in 0..nx {
+                let h = if x < ng { 1e-6 } else { 1e-7 };
+                let step = |sgn: f64| {
+                    let mut g = DVector::zeros(ng);
+                    let mut b = vec![Vector6::zeros(); 2];
+                    if x < ng {
+                        g[x] = sgn * h;
+                    } else {
+                        b[(x - ng) / 6][(x - ng) % 6] = sgn * h;
+                    }
+                    resid(&prob.retract(&state, &g, &b))
+                };
+                let (p, m) = (step(1.0), step(-1.0));
+                for (r, (a, b)) in p.iter().zip(&m).enumerate() {
+                    let fd = (a - b) / (2.0 * h);
+                    let an = Vector2::new(jac[r][x][0], jac[r][x][1]);
+                    let scale = fd.norm().max(an.norm()).max(1.0);
+                    worst = worst.max((fd - an).norm() / scale);
+                }
+            }
+            assert!(
+                worst < 1e-5,
+                "{lens:?}: worst relative Jacobian error {worst:e}"
+            );
+            // And the normal equations are built from the same pieces.
+            let ne = normal_equations(&prob, &state, Loss::Squared).unwrap();
+            assert_eq!(ne.residuals, 48);
+        }
+    }
+}

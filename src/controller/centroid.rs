@@ -1,0 +1,283 @@
+//! Ball centroids from camera images (paper sec. 4.1-4.2): threshold plus
+//! image moments inside a region of interest. Grey images (the hand
+//! cameras, after any colour conversion) and raw Bayer mosaics (the external
+//! cameras) are both handled without demosaicing: on a mosaic the moments
+//! are taken over 2x2 cells (the sum of one R, two G and one B sample, the
+//! same for every layout), so the colour filter's checkerboard does not
+//! bias the centroid.
+//!
+//! Weights are `value - threshold` above the threshold (sub-pixel accurate
+//! for a blurred ball). No allocation; fast enough for 512x512 at 1 kHz
+//! with a ROI around the predicted position.
+
+use nalgebra::Vector2;
+
+/// A rectangle of pixels `[x0, x0 + w) x [y0, y0 + h)`; clipped to the
+/// image when used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Roi {
+    /// Left column.
+    pub x0: u32,
+    /// Top row.
+    pub y0: u32,
+    /// Width.
+    pub w: u32,
+    /// Height.
+    pub h: u32,
+}
+
+impl Roi {
+    /// The whole image.
+    pub fn full(width: u32, height: u32) -> Roi {
+        Roi {
+            x0: 0,
+            y0: 0,
+            w: width,
+            h: height,
+        }
+    }
+
+    /// A square of half-size `half` around `(u, v)` (clipped later).
+    pub fn around(u: f64, v: f64, half: u32) -> Roi {
+        let (u, v) = (
+            if u.is_finite() { u.max(0.0) } else { 0.0 },
+            if v.is_finite() { v.max(0.0) } else { 0.0 },
+        );
+        let x0 = (u as u32).saturating_sub(half);
+        let y0 = (v as u32).saturating_sub(half);
+        Roi {
+            x0,
+            y0,
+            w: half.saturating_mul(2).saturating_add(1),
+            h: half.saturating_mul(2).saturating_add(1),
+        }
+    }
+}
+
+/// A measured centroid.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Centroid {
+    /// Pixel position (OpenCV convention: centre of the top-left pixel is 0).
+    pub uv: Vector2<f64>,
+    /// Number of pixels (grey) or 2x2 cells (Bayer) above the threshold.
+    pub count: u32,
+    /// Sum of weights.
+    pub mass: f64,
+}
+
+/// Why no centroid was measured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum CentroidError {
+    /// The buffer is shorter than `width * height`.
+    BufferTooSmall {
+        /// Bytes given.
+        len: usize,
+        /// Bytes needed.
+        needed: usize,
+    },
+    /// The ROI is empty after clipping to the image.
+    EmptyRoi,
+    /// Fewer than `min_count` pixels above the threshold.
+    NotFound {
+        /// Pixels (or cells) found.
+        count: u32,
+    },
+}
+
+fn clip(roi: &Roi, width: u32, height: u32) -> Option<(usize, usize, usize, usize)> {
+    let x0 = roi.x0.min(width);
+    let y0 = roi.y0.min(height);
+    let x1 = roi.x0.saturating_add(roi.w).min(width);
+    let y1 = roi.y0.saturating_add(roi.h).min(height);
+    if x1 <= x0 || y1 <= y0 {
+        None
+    } else {
+        Some((x0 as usize, y0 as usize, x1 as usize, y1 as usize))
+    }
+}
+
+fn check_len(img: &[u8], width: u32, height: u32) -> Result<(), CentroidError> {
+    let needed = (width as usize).saturating_mul(height as usize);
+    if img.len() < needed {
+        Err(CentroidError::BufferTooSmall {
+            len: img.len(),
+            needed,
+        })
+    } else {
+        Ok(())
+    }
+}
+
+/// Centroid of the pixels brighter than `threshold` in `roi` of a grey
+/// image (row-major, `width` bytes per row).
+pub fn centroid_gray(
+    img: &[u8],
+    width: u32,
+    height: u32,
+    roi: &Roi,
+    threshold: u8,
+    min_count: u32,
+) -> Result<Centroid, CentroidError> {
+    check_len(img, width, height)?;
+    let (x0, y0, x1, y1) = clip(roi, width, height).ok_or(CentroidError::EmptyRoi)?;
+    let w = width as usize;
+    let th = threshold as u32;
+    let (mut m0, mut mx, mut my, mut count) = (0u64, 0u64, 0u64, 0u32);
+    for (y, row) in img.chunks_exact(w).enumerate().take(y1).skip(y0) {
+        let Some(seg) = row.get(x0..x1) else { continue };
+        let (mut r0, mut rx) = (0u32, 0u64);
+        for (i, &px) in seg.iter().enumerate() {
+            let wgt = (px as u32).saturating_sub(th);
+            r0 += wgt;
+            rx += (wgt as u64) * (i as u64);
+            count += (wgt > 0) as u32;
+        }
+        m0 += r0 as u64;
+        mx += rx + (r0 as u64) * (x0 as u64);
+        my += (r0 as u64) * (y as u64);
+    }
+    finish(m0, mx, my, count, min_count, 0.0)
+}
+
+/// Centroid over 2x2 cells of a raw Bayer mosaic whose cell sum exceeds
+/// `threshold` (0..=1020). The ROI is aligned to even rows and columns.
+pub fn centroid_bayer(
+    raw: &[u8],
+    width: u32,
+    height: u32,
+    roi: &Roi,
+    threshold: u16,
+    min_count: u32,
+) -> Result<Centroid, CentroidError> {
+    check_len(raw, width, height)?;
+    let aligned = Roi {
+        x0: roi.x0 & !1,
+        y0: roi.y0 & !1,
+        w: roi.w + (roi.x0 & 1),
+        h: roi.h + (roi.y0 & 1),
+    };
+    let (x0, y0, x1, y1) = clip(&aligned, width & !1, height & !1).ok_or(CentroidError::EmptyRoi)?;
+    let w = width as usize;
+    let th = threshold as u32;
+    let (mut m0, mut mx, mut my, mut count) = (0u64, 0u64, 0u64, 0u32);
+    let cells_x = (x1 - x0) / 2;
+    let mut y = y0;
+    while y + 1 < y1 {
+        let (Some(a), Some(b)) = (
+            raw.get(y * w + x0..y * w + x0 + 2 * cells_x),
+            raw.get((y + 1) * w + x0..(y + 1) * w + x0 + 2 * cells_x),
+        ) else {
+            break;
+        };
+        let (mut r0, mut rx) = (0u32, 0u64);
+        for (i, (pa, pb)) in a.chunks_exact(2).zip(b.chunks_exact(2)).enumerate() {
+            let s = pa.iter().chain(pb).map(|&v| v as u32).sum::<u32>();
+            let wgt = s.saturating_sub(th);
+            r0 += wgt;
+            rx += (wgt as u64) * (i as u64);
+            count += (wgt > 0) as u32;
+        }
+        // Cell i covers columns x0 + 2i, x0 + 2i + 1: its centre is x0 + 2i + 0.5.
+        m0 += r0 as u64;
+        mx += 2 * rx + (r0 as u64) * (x0 as u64);
+        my += (r0 as u64) * (y as u64);
+        y += 2;
+    }
+    finish(m0, mx, my, count, min_count, 0.5)
+}
+
+fn finish(
+    m0: u64,
+    mx: u64,
+    my: u64,
+    count: u32,
+    min_count: u32,
+    shift: f64,
+) -> Result<Centroid, CentroidError> {
+    if count < min_count.max(1) || m0 == 0 {
+        return Err(CentroidError::NotFound { count });
+    }
+    let mass = m0 as f64;
+    Ok(Centroid {
+        uv: Vector2::new(mx as f64 / mass + shift, my as f64 / mass + shift),
+        count,
+        mass,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A blurred disc of radius `r` at `(cu, cv)` (area-sampled), 8-bit.
+    fn disc(width: u32, height: u32, cu: f64, cv: f64, r: f64, level: f64) -> Vec<u8> {
+        let mut img = vec![20u8; (width * height) as usize];
+        for y in 0..height {
+            for x in 0..width {
+                let mut cov = 0.0;
+                for sy in 0..4 {
+                    for sx in 0..4 {
+                        let du = x as f64 - 0.375 + 0.25 * sx as f64 - cu;
+                        let dv = y as f64 - 0.375 + 0.25 * sy as f64 - cv;
+                        if du * du + dv * dv <= r * r {
+                            cov += 1.0 / 16.0;
+                        }
+                    }
+                }
+                img[(y * width + x) as usize] = (20.0 + cov * level).round() as u8;
+            }
+        }
+        img
+    }
+
+    #[test]
+    fn gray_and_bayer_centroids_are_subpixel_accurate() {
+        let (cu, cv) = (101.37, 57.81);
+        let img = disc(320, 200, cu, cv, 6.0, 200.0);
+        let c = centroid_gray(&img, 320, 200, &Roi::around(100.0, 60.0, 20), 60, 5).unwrap();
+        let err = ((c.uv.x - cu).powi(2) + (c.uv.y - cv).powi(2)).sqrt();
+        // A Bayer mosaic of a white ball: per-channel gains 0.6 / 1.0 / 0.8.
+        let (bu, bv) = (301.6, 244.2);
+        let grey = disc(512, 512, bu, bv, 8.0, 220.0);
+        let gains = [[0.6, 1.0], [1.0, 0.8]];
+        let raw: Vec<u8> = grey
+            .iter()
+            .enumerate()
+            .map(|(i, &g)| {
+                let (x, y) = (i % 512, i / 512);
+                (g as f64 * gains[y & 1][x & 1]).round() as u8
+            })
+            .collect();
+        let b = centroid_bayer(&raw, 512, 512, &Roi::around(300.0, 245.0, 24), 200, 5).unwrap();
+        let berr = ((b.uv.x - bu).powi(2) + (b.uv.y - bv).powi(2)).sqrt();
+        let full = centroid_bayer(&raw, 512, 512, &Roi::full(512, 512), 200, 5).unwrap();
+        println!(
+            "centroid error: grey {err:.3} px ({} px), Bayer {berr:.3} px ({} cells)",
+            c.count, b.count
+        );
+        assert!(err < 0.05, "{err}");
+        assert!(berr < 0.1, "{berr}");
+        assert!((full.uv - b.uv).norm() < 1e-9);
+        // Hostile input.
+        assert_eq!(
+            centroid_gray(&img[..100], 320, 200, &Roi::full(320, 200), 60, 1),
+            Err(CentroidError::BufferTooSmall {
+                len: 100,
+                needed: 64000
+            })
+        );
+        let far = Roi {
+            x0: 400,
+            y0: 10,
+            w: 10,
+            h: 10,
+        };
+        assert_eq!(centroid_gray(&img, 320, 200, &far, 60, 1), Err(CentroidError::EmptyRoi));
+        assert!(matches!(
+            centroid_gray(&img, 320, 200, &Roi::around(250.0, 150.0, 10), 60, 1),
+            Err(CentroidError::NotFound { count: 0 })
+        ));
+        let r = Roi::around(f64::NAN, f64::INFINITY, u32::MAX);
+        assert!(centroid_gray(&img, 320, 200, &r, 60, 1).is_ok());
+    }
+}

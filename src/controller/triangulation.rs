@@ -1,0 +1,160 @@
+//! Triangulation of the ball from the external stereo pair's centroids
+//! (paper sec. 4.1): each centroid is undistorted into a bearing with the
+//! bundle's lens model, and the ball is the midpoint of the shortest segment
+//! between the two rays.
+
+use nalgebra::Vector2;
+
+use crate::camera::CameraModel;
+use crate::geometry::{Iso3, Vec3};
+
+/// One external camera as the controller knows it (from the bundle).
+#[derive(Debug, Clone, Copy)]
+pub struct StereoCamera {
+    /// Lens.
+    pub model: CameraModel,
+    /// `world_from_cam`.
+    pub world_from_cam: Iso3,
+}
+
+/// Why a stereo pair of centroids gave no position.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TriangulationFailure {
+    /// A centroid is not finite.
+    NonFinite,
+    /// A centroid cannot be unprojected with the bundle's lens.
+    Unproject,
+    /// The rays are (nearly) parallel.
+    Parallel,
+    /// The closest point lies behind a camera.
+    BehindCamera,
+    /// The rays miss each other by more than the allowed gap.
+    RaysMiss,
+}
+
+/// A triangulated ball position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Triangulated {
+    /// World position (m).
+    pub p: Vec3,
+    /// Distance between the two rays at their closest approach (m).
+    pub gap_m: f64,
+}
+
+/// The stereo pair.
+#[derive(Debug, Clone, Copy)]
+pub struct Stereo {
+    /// Left camera.
+    pub left: StereoCamera,
+    /// Right camera.
+    pub right: StereoCamera,
+    /// Largest accepted ray gap (m).
+    pub max_gap_m: f64,
+}
+
+impl Stereo {
+    /// Triangulates from the measured (distorted) centroids of both cameras.
+    pub fn triangulate(
+        &self,
+        uv_left: &Vector2<f64>,
+        uv_right: &Vector2<f64>,
+    ) -> Result<Triangulated, TriangulationFailure> {
+        if !(uv_left.iter().chain(uv_right.iter()).all(|v| v.is_finite())) {
+            return Err(TriangulationFailure::NonFinite);
+        }
+        let bl = self
+            .left
+            .model
+            .unproject(uv_left)
+            .map_err(|_| TriangulationFailure::Unproject)?;
+        let br = self
+            .right
+            .model
+            .unproject(uv_right)
+            .map_err(|_| TriangulationFailure::Unproject)?;
+        let (o1, d1) = (
+            self.left.world_from_cam.translation.vector,
+            self.left.world_from_cam.rotation * bl,
+        );
+        let (o2, d2) = (
+            self.right.world_from_cam.translation.vector,
+            self.right.world_from_cam.rotation * br,
+        );
+        // Minimise |o1 + s d1 - o2 - t d2| over (s, t); d1, d2 are unit.
+        let w = o1 - o2;
+        let b = d1.dot(&d2);
+        let (d, e) = (d1.dot(&w), d2.dot(&w));
+        let den = 1.0 - b * b;
+        if !(den > 1e-10) {
+            return Err(TriangulationFailure::Parallel);
+        }
+        let s = (b * e - d) / den;
+        let t = (e - b * d) / den;
+        if !(s > 0.0 && t > 0.0) {
+            return Err(TriangulationFailure::BehindCamera);
+        }
+        let p1 = o1 + d1 * s;
+        let p2 = o2 + d2 * t;
+        let gap = (p1 - p2).norm();
+        if !(gap <= self.max_gap_m) {
+            return Err(TriangulationFailure::RaysMiss);
+        }
+        Ok(Triangulated {
+            p: (p1 + p2) * 0.5,
+            gap_m: gap,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rig::{CameraKind, Rig};
+
+    use nalgebra::Point3;
+
+    fn stereo_of(rig: &Rig) -> Stereo {
+        let mut ext = rig.cameras_of(CameraKind::External).map(|c| StereoCamera {
+            model: c.model,
+            world_from_cam: c.parent_from_cam,
+        });
+        let left = ext.next().unwrap();
+        let right = ext.next().unwrap();
+        Stereo {
+            left,
+            right,
+            max_gap_m: 0.01,
+        }
+    }
+
+    #[test]
+    fn triangulates_exact_projections_of_the_default_rig() {
+        let rig = crate::controller::test_rig();
+        let st = stereo_of(&rig);
+        let mut worst: f64 = 0.0;
+        for p in [
+            Vec3::new(0.5, 0.0, 0.5),
+            Vec3::new(1.2, 0.1, 0.9),
+            Vec3::new(0.4, -0.15, 0.4),
+        ] {
+            let proj = |c: &StereoCamera| {
+                c.model
+                    .project(&(c.world_from_cam.inverse() * Point3::from(p)).coords)
+                    .unwrap()
+            };
+            let tri = st.triangulate(&proj(&st.left), &proj(&st.right)).unwrap();
+            worst = worst.max((tri.p - p).norm());
+        }
+        assert!(worst < 1e-9, "{worst}");
+        assert_eq!(
+            st.triangulate(&Vector2::new(f64::NAN, 1.0), &Vector2::new(1.0, 1.0)),
+            Err(TriangulationFailure::NonFinite)
+        );
+        // Two unrelated pixels: the rays miss by far more than 1 cm.
+        assert_eq!(
+            st.triangulate(&Vector2::new(10.0, 10.0), &Vector2::new(500.0, 500.0))
+                .map(|t| t.p),
+            Err(TriangulationFailure::RaysMiss)
+        );
+    }
+}

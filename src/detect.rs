@@ -1,0 +1,691 @@
+//! Chessboard and ChArUco corner detection (pure Rust, no OpenCV).
+//!
+//! # Pipeline
+//! 1. **Candidates.** The image is smoothed (Gaussian, [`DetectOptions::smooth_sigma`])
+//!    and the saddle response `max(0, Ixy^2 - Ixx Iyy)` (minus the Hessian
+//!    determinant) is taken; its local maxima pass a ring test (a circle of
+//!    samples must show two dark and two bright sectors, point-symmetric),
+//!    which also gives each candidate its two edge directions. Images larger
+//!    than [`DetectOptions::pyramid_above`] px find candidates at half
+//!    resolution (the fisheye set), all refinement is at full resolution.
+//! 2. **Lattice.** From a seed, a 3x3 lattice along the seed's edges grows
+//!    a line at a time (quadratic extrapolation follows perspective and
+//!    strong lens curvature). On chessboards every new line must be complete
+//!    and keep the square-colour alternation, so false corners on the
+//!    background cannot join; a corner the candidate stage missed is probed
+//!    directly with the saddle fit.
+//! 3. **Size and order.** The lattice must cover the expected `cols x rows`
+//!    inner corners (either way round; surplus border lines with the weakest
+//!    response are trimmed). Corners are ordered row by row along the
+//!    board's columns, id `r * cols + c`, with the handedness of a board seen
+//!    from its front. The origin is fixed by the square colour: the square
+//!    between corners 0 and `cols + 1` is black (as [`crate::render`] and
+//!    OpenCV's printed boards have it). That decides between the two
+//!    180-degree-related orders only when `cols + rows` is odd; when it is
+//!    even (e.g. 7x5) both orders have a black first square and the origin
+//!    is chosen by image direction instead (row 0 runs as much to the right
+//!    in the image as possible), which is consistent across views only while
+//!    the board is not turned more than 90 degrees; [`Detection::origin`]
+//!    says which rule was used.
+//! 4. **Refinement.** Each corner is refined by a saddle-point fit (a
+//!    quadric fitted to the smoothed intensity, moved to its stationary
+//!    point; unbiased for point-symmetric X-corners under perspective and
+//!    blur) in a window that adapts to the local square size
+//!    ([`DetectOptions::window_frac`] of the distance to the nearest
+//!    neighbour). A corner whose refinement fails is kept at its previous
+//!    position with `refined: false` and a low weight; corners are never
+//!    dropped silently.
+//!
+//! ChArUco boards ([`detect_charuco`]) use the same lattice with holes
+//! allowed, decode the ArUco marker in each white square through the
+//! square's own four corners, and label the corners from the markers'
+//! ids and orientations (a vote), so partial views work.
+//!
+//! Why not the `calib-targets` crate: measured on the same sets it finds
+//! fewer boards (12/13 left, 17/20 fisheye), has no expected-size check, and
+//! its dependency tree duplicates nalgebra (0.35 beside our 0.34), simba,
+//! wide, thiserror and syn and pulls tracing, kiddo, argmin and all `image`
+//! codecs.
+
+mod charuco;
+mod dict6x6;
+mod grid;
+mod imgops;
+mod saddle;
+
+use std::path::{Path, PathBuf};
+
+use image::{GrayImage, Rgb, RgbImage};
+use nalgebra::Vector2;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::board::BoardSpec;
+use crate::render::BayerPattern;
+
+use grid::{Cand, Field, GrowRules, Index, Lattice};
+use imgops::FImage;
+use saddle::{refine_saddle, ring_test, saddle_peaks};
+
+/// Detector settings; the defaults suit everything from 320x200 hand-camera
+/// images with 6 px squares to 1280x960 fisheye views.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DetectOptions {
+    /// Gaussian smoothing before the response and the saddle fit, px.
+    pub smooth_sigma: f64,
+    /// Minimum saddle response `Ixy^2 - Ixx Iyy` of a candidate,
+    /// (grey levels / px^2)^2.
+    pub min_response: f32,
+    /// Minimum contrast between dark and bright squares, grey levels.
+    pub min_contrast: f32,
+    /// Find candidates at half resolution when the larger image side
+    /// exceeds this (px).
+    pub pyramid_above: u32,
+    /// Largest number of candidates kept (strongest first).
+    pub max_candidates: usize,
+    /// Largest number of seeds tried.
+    pub max_seeds: usize,
+    /// Refinement window radius as a fraction of the distance to the nearest
+    /// neighbouring corner.
+    pub window_frac: f64,
+    /// Bounds of the refinement window radius, px.
+    pub min_window: f64,
+    /// Upper bound of the refinement window radius, px.
+    pub max_window: f64,
+}
+
+impl Default for DetectOptions {
+    fn default() -> Self {
+        Self {
+            smooth_sigma: 1.0,
+            min_response: 0.5,
+            min_contrast: 12.0,
+            pyramid_above: 1000,
+            max_candidates: 4000,
+            max_seeds: 40,
+            window_frac: 0.4,
+            min_window: 2.0,
+            max_window: 6.0,
+        }
+    }
+}
+
+/// One detected corner.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Corner {
+    /// Board corner index `r * cols + c` ([`crate::board::BoardSpec::corner`];
+    /// ChArUco: OpenCV's ChArUco corner id, the same row-major index).
+    pub id: usize,
+    /// Pixel position; origin at the centre of the top-left pixel.
+    pub px: Vector2<f64>,
+    /// Solver weight: the inverse variance (px^-2) of the position, from the
+    /// saddle fit's least-squares covariance (residual variance of the fit,
+    /// mapped through the inverse Hessian of the quadric). It is relative
+    /// rather than absolute (the fit treats the smoothed pixels as
+    /// independent); an unrefined corner gets `1 / 0.5^2 = 4`.
+    pub quality: f64,
+    /// Whether the saddle refinement converged (otherwise `px` is the
+    /// candidate's position, good to about half a pixel).
+    pub refined: bool,
+}
+
+/// How the board origin was chosen (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum OriginRule {
+    /// By the colour of the first square (unique when `cols + rows` is odd).
+    SquareColour,
+    /// By image direction (square colour ambiguous or contradictory).
+    ImageDirection,
+    /// By the ArUco markers of a ChArUco board (always unique).
+    Markers,
+}
+
+/// A detected board.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// Inner corners per row (board x).
+    pub cols: usize,
+    /// Inner corner rows (board y).
+    pub rows: usize,
+    /// Corners by increasing id (all `cols * rows` of them for a chessboard;
+    /// those seen for ChArUco).
+    pub corners: Vec<Corner>,
+    /// How the origin was chosen.
+    pub origin: OriginRule,
+    /// ChArUco: the marker ids decoded.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub markers: Vec<usize>,
+}
+
+impl Detection {
+    /// The corner with id `id`, if detected.
+    pub fn corner(&self, id: usize) -> Option<&Corner> {
+        self.corners.iter().find(|c| c.id == id)
+    }
+}
+
+/// Why an image gave no board.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DetectError {
+    /// The image could not be read or decoded.
+    #[error("image {path}: {message}")]
+    Image {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// The board description is unusable.
+    #[error("board: {0}")]
+    Board(String),
+    /// The image is too small to hold a board.
+    #[error("image {width}x{height} is too small for corner detection")]
+    TooSmall {
+        /// Width, px.
+        width: u32,
+        /// Height, px.
+        height: u32,
+    },
+    /// No board of the expected size.
+    #[error(
+        "no {cols}x{rows} board found ({candidates} corner candidates; largest grid {best_rows}x{best_cols})"
+    )]
+    NotFound {
+        /// Expected inner corners per row.
+        cols: usize,
+        /// Expected inner corner rows.
+        rows: usize,
+        /// X-corner candidates in the image.
+        candidates: usize,
+        /// Largest lattice found, lines.
+        best_rows: usize,
+        /// Largest lattice found, columns.
+        best_cols: usize,
+    },
+    /// A ChArUco board whose markers could not be read.
+    #[error("no ChArUco markers decoded ({squares} squares examined, {corners} chessboard corners)")]
+    NoMarkers {
+        /// White squares examined.
+        squares: usize,
+        /// Chessboard corners in the lattice.
+        corners: usize,
+    },
+    /// An ArUco dictionary this detector does not know.
+    #[error("unsupported ArUco dictionary `{0}` (supported: DICT_6X6_250)")]
+    Dictionary(String),
+}
+
+/// Candidates and the smoothed image of one grey image.
+pub(crate) struct Prepared {
+    pub img: FImage,
+    pub cands: Vec<Cand>,
+    pub index: Index,
+}
+
+/// Smoothing, saddle response, ring test and a first saddle fit.
+pub(crate) fn prepare(gray: &GrayImage, opts: &DetectOptions) -> Result<Prepared, DetectError> {
+    let (w, h) = gray.dimensions();
+    if w < 16 || h < 16 {
+        return Err(DetectError::TooSmall {
+            width: w,
+            height: h,
+        });
+    }
+    let full = FImage::from_gray(gray);
+    let img = full.blurred(opts.smooth_sigma);
+    let pyramid = w.max(h) > opts.pyramid_above;
+    let (det, scale) = if pyramid {
+        (full.half().blurred(opts.smooth_sigma), 2.0)
+    } else {
+        (img.clone(), 1.0)
+    };
+    let mut peaks = saddle_peaks(&det, opts.min_response, 2);
+    peaks.sort_by(|a, b| b.response.total_cmp(&a.response));
+    let mut cands = Vec::new();
+    for pk in peaks {
+        if cands.len() >= opts.max_candidates {
+            break;
+        }
+        let pd = Vector2::new(pk.x as f64, pk.y as f64);
+        let Some(ring) = ring_test(&det, pd, 2.5, opts.min_contrast) else {
+            continue;
+        };
+        // Detection-level pixel x covers full-resolution pixels 2x, 2x+1.
+        let p0 = pd * scale + Vector2::repeat(0.5 * (scale - 1.0));
+        let p = refine_saddle(&img, p0, 2.5 * scale, 1.5 * scale).map_or(p0, |s| s.p);
+        cands.push(Cand {
+            p,
+            dirs: ring.dirs,
+            response: pk.response,
+        });
+    }
+    let index = Index::new(&cands, w as usize, h as usize, 8.0 * scale);
+    Ok(Prepared { img, cands, index })
+}
+
+/// Grows lattices from the strongest seeds; returns them (largest first)
+/// until `accept` takes one.
+pub(crate) fn best_lattice<T>(
+    prep: &Prepared,
+    rules: GrowRules,
+    opts: &DetectOptions,
+    mut accept: impl FnMut(&Lattice) -> Option<T>,
+) -> (Option<T>, (usize, usize)) {
+    let field = Field {
+        img: &prep.img,
+        cands: &prep.cands,
+        index: &prep.index,
+        rules,
+    };
+    let mut seen = vec![false; prep.cands.len()];
+    let mut best = (0, 0);
+    let mut tried = 0;
+    for seed in 0..prep.cands.len() {
+        if tried >= opts.max_seeds {
+            break;
+        }
+        if seen[seed] {
+            continue;
+        }
+        tried += 1;
+        let Some(lat) = field.grow(seed) else {
+            continue;
+        };
+        for c in lat.cells.values() {
+            if let Some(k) = c.cand
+                && let Some(s) = seen.get_mut(k)
+            {
+                *s = true;
+            }
+        }
+        let ext = lat.extent();
+        if ext.0 * ext.1 > best.0 * best.1 {
+            best = ext;
+        }
+        if let Some(t) = accept(&lat) {
+            return (Some(t), best);
+        }
+    }
+    (None, best)
+}
+
+/// Final saddle refinement of a corner with a window adapted to `spacing`
+/// (distance to the nearest neighbouring corner); never drops the corner.
+pub(crate) fn refine_corner(
+    img: &FImage,
+    id: usize,
+    p: Vector2<f64>,
+    spacing: f64,
+    opts: &DetectOptions,
+) -> Corner {
+    let w = (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
+    match refine_saddle(img, p, w, (0.25 * spacing).max(1.0)) {
+        Some(s) => Corner {
+            id,
+            px: s.p,
+            quality: 1.0 / (s.sigma_px * s.sigma_px).max(1e-8),
+            refined: true,
+        },
+        None => Corner {
+            id,
+            px: p,
+            quality: 4.0,
+            refined: false,
+        },
+    }
+}
+
+/// Distance from lattice cell `(i, j)` to its nearest 4-neighbour.
+pub(crate) fn local_spacing(lat: &Lattice, i: i32, j: i32) -> f64 {
+    let Some(p) = lat.get(i, j) else {
+        return 0.0;
+    };
+    [(0, 1), (0, -1), (1, 0), (-1, 0)]
+        .iter()
+        .filter_map(|(di, dj)| lat.get(i + di, j + dj))
+        .map(|q| (q - p).norm())
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Trims surplus border lines (weakest response first) so the lattice has
+/// extent `(ti, tj)`; `None` if it is smaller or has holes.
+fn trim_to(lat: &Lattice, ti: usize, tj: usize) -> Option<Lattice> {
+    let mut l = lat.clone();
+    loop {
+        let (ni, nj) = l.extent();
+        if ni < ti || nj < tj {
+            return None;
+        }
+        if ni == ti && nj == tj {
+            break;
+        }
+        let axis = if ni > ti { 0 } else { 1 };
+        let (lo, hi) = if axis == 0 {
+            (l.imin, l.imax)
+        } else {
+            (l.jmin, l.jmax)
+        };
+        let drop = if l.line_response(axis, lo) < l.line_response(axis, hi) {
+            lo
+        } else {
+            hi
+        };
+        l.remove_line(axis, drop);
+    }
+    (l.cells.len() == ti * tj).then_some(l)
+}
+
+/// The `(r, c)` of lattice cell `(i, j)` under one of the four proper
+/// rotations (`k` quarter turns), for a lattice of extent `(ni, nj)` with
+/// origin `(imin, jmin)`.
+fn rotate_index(k: usize, i: i32, j: i32, lat: &Lattice) -> (i32, i32) {
+    let (di, dj) = (i - lat.imin, j - lat.jmin);
+    let (ni, nj) = (lat.imax - lat.imin, lat.jmax - lat.jmin);
+    match k % 4 {
+        0 => (di, dj),
+        1 => (dj, ni - di),
+        2 => (ni - di, nj - dj),
+        _ => (nj - dj, di),
+    }
+}
+
+/// Labels a complete lattice as the board's corners.
+fn order_chessboard(
+    lat: &Lattice,
+    img: &FImage,
+    cols: usize,
+    rows: usize,
+    opts: &DetectOptions,
+) -> Option<Detection> {
+    let (ni, nj) = lat.extent();
+    let mut options = Vec::new();
+    for k in 0..4 {
+        let (r_ext, c_ext) = if k % 2 == 0 { (ni, nj) } else { (nj, ni) };
+        if r_ext != rows || c_ext != cols {
+            continue;
+        }
+        // (r, c) -> position under this rotation.
+        let mut pos = vec![Vector2::zeros(); rows * cols];
+        for (&(i, j), cell) in &lat.cells {
+            let (r, c) = rotate_index(k, i, j, lat);
+            let idx = r as usize * cols + c as usize;
+            *pos.get_mut(idx)? = cell.p;
+        }
+        // Colour score: mean of (r+c)-odd squares minus (r+c)-even squares
+        // (positive when the first square is dark).
+        let mut score = 0.0f64;
+        for r in 0..rows - 1 {
+            for c in 0..cols - 1 {
+                let q = [
+                    pos[r * cols + c],
+                    pos[r * cols + c + 1],
+                    pos[(r + 1) * cols + c + 1],
+                    pos[(r + 1) * cols + c],
+                ];
+                let centre = (q[0] + q[1] + q[2] + q[3]) / 4.0;
+                let v = img.bilinear(centre.x, centre.y) as f64;
+                score += if (r + c) % 2 == 0 { -v } else { v };
+            }
+        }
+        let x_dir = pos[cols - 1] - pos[0];
+        options.push((k, score > 0.0, x_dir.x / x_dir.norm().max(1e-9), pos));
+    }
+    let colour_ok: Vec<_> = options.iter().filter(|o| o.1).collect();
+    let by_direction = |v: &[&(usize, bool, f64, Vec<Vector2<f64>>)]| {
+        v.iter()
+            .max_by(|a, b| a.2.total_cmp(&b.2))
+            .map(|o| o.3.clone())
+    };
+    let all: Vec<_> = options.iter().collect();
+    let (pos, origin) = if colour_ok.len() == 1 {
+        (colour_ok[0].3.clone(), OriginRule::SquareColour)
+    } else if colour_ok.len() > 1 {
+        (by_direction(&colour_ok)?, OriginRule::ImageDirection)
+    } else {
+        (by_direction(&all)?, OriginRule::ImageDirection)
+    };
+    let corners = (0..rows * cols)
+        .map(|id| {
+            let (r, c) = ((id / cols) as i32, (id % cols) as i32);
+            let p = pos[id];
+            let mut spacing = f64::INFINITY;
+            for (dr, dc) in [(0, 1), (0, -1), (1, 0), (-1, 0)] {
+                let (rr, cc) = (r + dr, c + dc);
+                if rr >= 0 && cc >= 0 && (rr as usize) < rows && (cc as usize) < cols {
+                    spacing = spacing.min((pos[rr as usize * cols + cc as usize] - p).norm());
+                }
+            }
+            refine_corner(img, id, p, spacing, opts)
+        })
+        .collect();
+    Some(Detection {
+        cols,
+        rows,
+        corners,
+        origin,
+        markers: Vec::new(),
+    })
+}
+
+/// Detects a plain chessboard of `cols x rows` INNER corners. All corners
+/// are returned, ordered by id `r * cols + c` (row by row along the board's
+/// columns; origin as in the module docs), or an error saying why not.
+pub fn detect_checkerboard(
+    img: &GrayImage,
+    cols: usize,
+    rows: usize,
+    opts: &DetectOptions,
+) -> Result<Detection, DetectError> {
+    if cols < 2 || rows < 2 {
+        return Err(DetectError::Board(format!(
+            "a chessboard needs at least 2x2 inner corners, got {cols}x{rows}"
+        )));
+    }
+    let prep = prepare(img, opts)?;
+    let rules = GrowRules {
+        max_extent: cols.max(rows) + 1,
+        chessboard: true,
+        tol_frac: 0.3,
+        min_contrast: opts.min_contrast,
+    };
+    let (det, best) = best_lattice(&prep, rules, opts, |lat| {
+        [(rows, cols), (cols, rows)]
+            .into_iter()
+            .find_map(|(ti, tj)| trim_to(lat, ti, tj))
+            .and_then(|l| order_chessboard(&l, &prep.img, cols, rows, opts))
+    });
+    det.ok_or(DetectError::NotFound {
+        cols,
+        rows,
+        candidates: prep.cands.len(),
+        best_rows: best.0,
+        best_cols: best.1,
+    })
+}
+
+pub use charuco::detect_charuco;
+
+/// Detects the board `board` describes: [`detect_checkerboard`] or
+/// [`detect_charuco`].
+pub fn detect_board(
+    img: &GrayImage,
+    board: &BoardSpec,
+    opts: &DetectOptions,
+) -> Result<Detection, DetectError> {
+    board
+        .validate()
+        .map_err(|e| DetectError::Board(e.to_string()))?;
+    match board {
+        BoardSpec::Checkerboard { cols, rows, .. } => detect_checkerboard(img, *cols, *rows, opts),
+        BoardSpec::Charuco {
+            squares_x,
+            squares_y,
+            square_m,
+            marker_m,
+            dictionary,
+        } => detect_charuco(img, *squares_x, *squares_y, marker_m / square_m, dictionary, opts),
+    }
+}
+
+/// One image of a batch.
+#[derive(Debug, Clone)]
+pub struct ImageResult {
+    /// The image file.
+    pub path: PathBuf,
+    /// Its detection, or why there is none.
+    pub result: Result<Detection, DetectError>,
+}
+
+impl ImageResult {
+    /// Whether the image itself could not be read (as opposed to "read, but
+    /// no board"): the CLI's exit status.
+    pub fn is_read_error(&self) -> bool {
+        matches!(self.result, Err(DetectError::Image { .. }))
+    }
+
+    /// The JSON record of this image.
+    pub fn record(&self) -> DetectionRecord {
+        DetectionRecord::new(&self.path, &self.result)
+    }
+}
+
+/// Loads (with [`crate::capture::load_gray`], demosaicing raw Bayer images
+/// when `bayer` is set) and detects every image, in parallel (rayon). Each
+/// image gets its own entry, in input order; an unreadable, truncated or
+/// board-less image gives an error entry and the rest go on.
+pub fn detect_files(
+    paths: &[PathBuf],
+    board: &BoardSpec,
+    bayer: Option<BayerPattern>,
+    opts: &DetectOptions,
+) -> Vec<ImageResult> {
+    paths
+        .par_iter()
+        .map(|path| {
+            let result = crate::capture::load_gray(path, bayer)
+                .map_err(|e| DetectError::Image {
+                    path: path.clone(),
+                    message: match e {
+                        crate::capture::CaptureError::Image { message, .. } => message,
+                        other => other.to_string(),
+                    },
+                })
+                .and_then(|img| detect_board(&img, board, opts));
+            ImageResult {
+                path: path.clone(),
+                result,
+            }
+        })
+        .collect()
+}
+
+/// The per-image JSON record of `tagan detect --json`:
+/// `{"image", "found", "corners": [[x, y], ...], "error"}` (plus `"ids"`
+/// for ChArUco boards, whose corners need not all be seen).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DetectionRecord {
+    /// The image path as given.
+    pub image: String,
+    /// Whether a board was found.
+    pub found: bool,
+    /// Corner pixels, origin at the centre of the top-left pixel, by id.
+    pub corners: Vec<[f64; 2]>,
+    /// Why not, if not.
+    pub error: Option<String>,
+    /// ChArUco corner ids, parallel to `corners`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ids: Option<Vec<usize>>,
+}
+
+impl DetectionRecord {
+    /// The record of one image's outcome.
+    pub fn new(path: &Path, result: &Result<Detection, DetectError>) -> DetectionRecord {
+        let image = path.display().to_string();
+        match result {
+            Ok(d) => DetectionRecord {
+                image,
+                found: true,
+                corners: d.corners.iter().map(|c| [c.px.x, c.px.y]).collect(),
+                error: None,
+                ids: (!d.markers.is_empty() || d.corners.len() != d.cols * d.rows)
+                    .then(|| d.corners.iter().map(|c| c.id).collect()),
+            },
+            Err(e) => DetectionRecord {
+                image,
+                found: false,
+                corners: Vec::new(),
+                error: Some(e.to_string()),
+                ids: None,
+            },
+        }
+    }
+}
+
+fn put(img: &mut RgbImage, x: i64, y: i64, c: Rgb<u8>) {
+    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
+        img.put_pixel(x as u32, y as u32, c);
+    }
+}
+
+fn line(img: &mut RgbImage, a: Vector2<f64>, b: Vector2<f64>, c: Rgb<u8>) {
+    let n = ((b - a).abs().max() * 1.5).ceil().clamp(1.0, 1e5) as usize;
+    for t in 0..=n {
+        let p = a + (b - a) * (t as f64 / n as f64);
+        put(img, p.x.round() as i64, p.y.round() as i64, c);
+    }
+}
+
+fn circle(img: &mut RgbImage, p: Vector2<f64>, r: f64, c: Rgb<u8>) {
+    let n = (r * 8.0).ceil().max(8.0) as usize;
+    for t in 0..n {
+        let a = t as f64 * std::f64::consts::TAU / n as f64;
+        put(img, (p.x + r * a.cos()).round() as i64, (p.y + r * a.sin()).round() as i64, c);
+    }
+}
+
+/// Draws a detection for a person to check at a glance: each row as a
+/// polyline coloured from red (row 0) to blue (last row), a cross at every
+/// corner (yellow where refinement failed), a large green circle at corner
+/// 0 and a small one at corner 1 (the direction of board x).
+pub fn draw_overlay(img: &GrayImage, det: &Detection) -> RgbImage {
+    let mut out = RgbImage::from_fn(img.width(), img.height(), |x, y| {
+        let v = img.get_pixel(x, y).0[0];
+        Rgb([v, v, v])
+    });
+    let cols = det.cols.max(1);
+    let rows = det.rows.max(1);
+    let row_colour = |r: usize| {
+        let t = if rows > 1 { r as f64 / (rows - 1) as f64 } else { 0.0 };
+        Rgb([(255.0 * (1.0 - t)) as u8, 64, (255.0 * t) as u8])
+    };
+    for pair in det.corners.windows(2) {
+        let (a, b) = (&pair[0], &pair[1]);
+        if a.id / cols == b.id / cols && b.id == a.id + 1 {
+            line(&mut out, a.px, b.px, row_colour(a.id / cols));
+        }
+    }
+    for c in &det.corners {
+        let col = if c.refined {
+            row_colour(c.id / cols)
+        } else {
+            Rgb([255, 255, 0])
+        };
+        let d = 2.0;
+        line(&mut out, c.px - Vector2::new(d, d), c.px + Vector2::new(d, d), col);
+        line(&mut out, c.px - Vector2::new(d, -d), c.px + Vector2::new(d, -d), col);
+    }
+    let green = Rgb([0, 255, 0]);
+    if let Some(c0) = det.corners.first() {
+        circle(&mut out, c0.px, 6.0, green);
+        circle(&mut out, c0.px, 7.0, green);
+    }
+    if let Some(c1) = det.corners.get(1) {
+        circle(&mut out, c1.px, 3.5, green);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests;

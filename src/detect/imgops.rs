@@ -1,0 +1,118 @@
+//! Float images for the detector: Gaussian smoothing, 2x decimation,
+//! bilinear sampling. Pixel `(x, y)` has its centre at integer `(x, y)`.
+
+use image::GrayImage;
+
+/// A row-major `f32` image.
+#[derive(Debug, Clone)]
+pub(crate) struct FImage {
+    pub w: usize,
+    pub h: usize,
+    pub data: Vec<f32>,
+}
+
+impl FImage {
+    /// The grey image as floats.
+    pub fn from_gray(img: &GrayImage) -> FImage {
+        FImage {
+            w: img.width() as usize,
+            h: img.height() as usize,
+            data: img.as_raw().iter().map(|&v| v as f32).collect(),
+        }
+    }
+
+    /// Value at an integer pixel, clamped to the image (never panics on an
+    /// empty image: 0).
+    #[inline]
+    pub fn at(&self, x: isize, y: isize) -> f32 {
+        if self.w == 0 || self.h == 0 {
+            return 0.0;
+        }
+        let x = x.clamp(0, self.w as isize - 1) as usize;
+        let y = y.clamp(0, self.h as isize - 1) as usize;
+        self.data[y * self.w + x]
+    }
+
+    /// Bilinear value at `(x, y)`, clamped at the borders.
+    #[inline]
+    pub fn bilinear(&self, x: f64, y: f64) -> f32 {
+        if !(x.is_finite() && y.is_finite()) {
+            return 0.0;
+        }
+        let x0 = x.floor();
+        let y0 = y.floor();
+        let fx = (x - x0) as f32;
+        let fy = (y - y0) as f32;
+        let (xi, yi) = (x0 as isize, y0 as isize);
+        let a = self.at(xi, yi);
+        let b = self.at(xi + 1, yi);
+        let c = self.at(xi, yi + 1);
+        let d = self.at(xi + 1, yi + 1);
+        (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy
+    }
+
+    /// Whether `(x, y)` lies inside the image with `margin` pixels to spare.
+    pub fn inside(&self, x: f64, y: f64, margin: f64) -> bool {
+        x >= margin
+            && y >= margin
+            && x <= self.w as f64 - 1.0 - margin
+            && y <= self.h as f64 - 1.0 - margin
+    }
+
+    /// Separable Gaussian blur with clamped borders.
+    pub fn blurred(&self, sigma: f64) -> FImage {
+        if sigma <= 0.0 || self.w == 0 || self.h == 0 {
+            return self.clone();
+        }
+        let r = (3.0 * sigma).ceil() as isize;
+        let k: Vec<f32> = (-r..=r)
+            .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+            .collect();
+        let s: f32 = k.iter().sum();
+        let k: Vec<f32> = k.iter().map(|v| v / s).collect();
+        let (w, h) = (self.w, self.h);
+        let mut tmp = vec![0.0f32; w * h];
+        for y in 0..h {
+            let row = &self.data[y * w..(y + 1) * w];
+            let out = &mut tmp[y * w..(y + 1) * w];
+            for (x, o) in out.iter_mut().enumerate() {
+                let mut acc = 0.0;
+                for (t, kv) in k.iter().enumerate() {
+                    let xx = (x as isize + t as isize - r).clamp(0, w as isize - 1) as usize;
+                    acc += kv * row[xx];
+                }
+                *o = acc;
+            }
+        }
+        let mut out = vec![0.0f32; w * h];
+        for y in 0..h {
+            for (t, kv) in k.iter().enumerate() {
+                let yy = (y as isize + t as isize - r).clamp(0, h as isize - 1) as usize;
+                let src = &tmp[yy * w..(yy + 1) * w];
+                let dst = &mut out[y * w..(y + 1) * w];
+                for (d, s) in dst.iter_mut().zip(src) {
+                    *d += kv * s;
+                }
+            }
+        }
+        FImage { w, h, data: out }
+    }
+
+    /// 2x2 box decimation: output pixel `(x, y)` has its centre at
+    /// `(2x + 0.5, 2y + 0.5)` of this image.
+    pub fn half(&self) -> FImage {
+        let (w, h) = (self.w / 2, self.h / 2);
+        let mut data = vec![0.0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let i = 2 * y * self.w + 2 * x;
+                data[y * w + x] = 0.25
+                    * (self.data[i]
+                        + self.data[i + 1]
+                        + self.data[i + self.w]
+                        + self.data[i + self.w + 1]);
+            }
+        }
+        FImage { w, h, data }
+    }
+}

@@ -1,0 +1,337 @@
+//! X-corner primitives: the Hessian saddle response, the ring test that tells
+//! an X-corner from an edge, blob or L-corner, and the saddle-point sub-pixel
+//! refinement.
+
+use nalgebra::{Matrix2, Matrix6, Vector2, Vector6};
+
+use super::imgops::FImage;
+
+/// A local maximum of the saddle response.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Peak {
+    pub x: usize,
+    pub y: usize,
+    pub response: f32,
+}
+
+/// Saddle response `max(0, Ixy^2 - Ixx Iyy)` (minus the Hessian determinant,
+/// positive only at saddles) of a smoothed image, and its local maxima in a
+/// `(2 nms + 1)^2` window above `threshold`.
+pub(crate) fn saddle_peaks(img: &FImage, threshold: f32, nms: usize) -> Vec<Peak> {
+    let (w, h) = (img.w, img.h);
+    if w < 3 || h < 3 {
+        return Vec::new();
+    }
+    let mut r = vec![0.0f32; w * h];
+    let d = &img.data;
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let i = y * w + x;
+            let c = d[i];
+            let ixx = d[i + 1] + d[i - 1] - 2.0 * c;
+            let iyy = d[i + w] + d[i - w] - 2.0 * c;
+            let ixy = 0.25 * (d[i + w + 1] - d[i + w - 1] - d[i - w + 1] + d[i - w - 1]);
+            r[i] = (ixy * ixy - ixx * iyy).max(0.0);
+        }
+    }
+    let mut out = Vec::new();
+    let n = nms as isize;
+    for y in 1..h - 1 {
+        'px: for x in 1..w - 1 {
+            let v = r[y * w + x];
+            if v <= threshold {
+                continue;
+            }
+            for dy in -n..=n {
+                let yy = y as isize + dy;
+                if yy < 0 || yy >= h as isize {
+                    continue;
+                }
+                for dx in -n..=n {
+                    let xx = x as isize + dx;
+                    if xx < 0 || xx >= w as isize || (dx == 0 && dy == 0) {
+                        continue;
+                    }
+                    let u = r[yy as usize * w + xx as usize];
+                    // Ties broken by scan order so a plateau keeps one peak.
+                    if u > v || (u == v && (dy < 0 || (dy == 0 && dx < 0))) {
+                        continue 'px;
+                    }
+                }
+            }
+            out.push(Peak {
+                x,
+                y,
+                response: v,
+            });
+        }
+    }
+    out
+}
+
+/// What the ring test measured around a corner.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Ring {
+    /// The two edge directions through the corner (radians, mod pi).
+    pub dirs: [f64; 2],
+    /// Max minus min of the ring samples, grey levels.
+    pub contrast: f32,
+}
+
+const RING_N: usize = 16;
+
+/// Samples a circle of radius `r` around `p`: an X-corner shows exactly two
+/// dark and two bright sectors, and opposite samples agree (point symmetry).
+/// Returns the edge directions, or `None` if this is not an X-corner.
+pub(crate) fn ring_test(img: &FImage, p: Vector2<f64>, r: f64, min_contrast: f32) -> Option<Ring> {
+    let mut v = [0.0f32; RING_N];
+    for (k, s) in v.iter_mut().enumerate() {
+        let a = k as f64 * std::f64::consts::TAU / RING_N as f64;
+        *s = img.bilinear(p.x + r * a.cos(), p.y + r * a.sin());
+    }
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for &s in &v {
+        lo = lo.min(s);
+        hi = hi.max(s);
+    }
+    let contrast = hi - lo;
+    if contrast.is_nan() || contrast < min_contrast {
+        return None;
+    }
+    let mean = v.iter().sum::<f32>() / RING_N as f32;
+    // Point symmetry: opposite samples of an X-corner have the same colour.
+    let asym: f32 = (0..RING_N / 2)
+        .map(|k| (v[k] - v[k + RING_N / 2]).abs())
+        .sum::<f32>()
+        / (RING_N / 2) as f32;
+    if asym > 0.3 * contrast {
+        return None;
+    }
+    // Signs with hysteresis: samples near the mean keep the previous sign.
+    let band = 0.1 * contrast;
+    let start = (0..RING_N).find(|&k| (v[k] - mean).abs() > band)?;
+    let mut sign = v[start] > mean;
+    let mut changes = 0;
+    for t in 1..=RING_N {
+        let s = v[(start + t) % RING_N] - mean;
+        if s.abs() > band && (s > 0.0) != sign {
+            sign = s > 0.0;
+            changes += 1;
+        }
+    }
+    if changes != 4 {
+        return None;
+    }
+    // Zero crossings of the raw signs, interpolated.
+    let mut cross = Vec::with_capacity(4);
+    for k in 0..RING_N {
+        let a = v[k] - mean;
+        let b = v[(k + 1) % RING_N] - mean;
+        if (a > 0.0) != (b > 0.0) && a != b {
+            let t = (a / (a - b)) as f64;
+            cross.push((k as f64 + t) * std::f64::consts::TAU / RING_N as f64);
+        }
+    }
+    if cross.len() != 4 {
+        return None;
+    }
+    let pi = std::f64::consts::PI;
+    let avg_mod_pi = |a: f64, b: f64| {
+        // Mean of two angles taken mod pi (doubled-angle average).
+        let (s, c) = ((2.0 * a).sin() + (2.0 * b).sin(), (2.0 * a).cos() + (2.0 * b).cos());
+        (s.atan2(c) / 2.0).rem_euclid(pi)
+    };
+    Some(Ring {
+        dirs: [avg_mod_pi(cross[0], cross[2]), avg_mod_pi(cross[1], cross[3])],
+        contrast,
+    })
+}
+
+/// A refined saddle point.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Saddle {
+    /// The saddle point, pixels.
+    pub p: Vector2<f64>,
+    /// Standard error of the position from the fit (px): the least-squares
+    /// covariance of the gradient terms mapped through the inverse Hessian.
+    pub sigma_px: f64,
+    /// `sqrt(-det H)` of the fitted quadric, grey levels per px^2: the
+    /// sharpness of the saddle.
+    pub sharpness: f64,
+}
+
+/// Saddle-point refinement: a weighted least-squares fit of the quadric
+/// `I = a x^2 + b xy + c y^2 + d x + e y + f` to the smoothed image in a
+/// disc of radius `w` around the current estimate (Gaussian weights,
+/// sigma `0.6 w`), moving to the quadric's stationary point
+/// `-H^-1 (d, e)` until it moves less than 0.003 px. An X-corner's
+/// intensity is even under point reflection about the corner, so with a
+/// point-symmetric window the fit's gradient terms vanish exactly at the
+/// corner, also under perspective and blur: the fixed point is unbiased.
+///
+/// The window shrinks near the image border (to stay symmetric). `None` if
+/// the window would be under 1.5 px, the quadric is not a saddle, or the
+/// point moves more than `max_move` from `p0`.
+pub(crate) fn refine_saddle(img: &FImage, p0: Vector2<f64>, w: f64, max_move: f64) -> Option<Saddle> {
+    let mut c = p0;
+    for _ in 0..8 {
+        let border = c
+            .x
+            .min(c.y)
+            .min(img.w as f64 - 1.0 - c.x)
+            .min(img.h as f64 - 1.0 - c.y);
+        let w_eff = w.min(border);
+        if !w_eff.is_finite() || w_eff < 1.5 {
+            return None;
+        }
+        let fit = fit_quadric(img, c, w_eff)?;
+        c += fit.step;
+        if (c - p0).norm() > max_move {
+            return None;
+        }
+        if fit.step.norm() < 0.003 {
+            let fit = fit_quadric(img, c, w_eff)?;
+            return Some(Saddle {
+                p: c + fit.step,
+                sigma_px: fit.sigma_px,
+                sharpness: fit.sharpness,
+            });
+        }
+    }
+    None
+}
+
+struct QuadricFit {
+    step: Vector2<f64>,
+    sigma_px: f64,
+    sharpness: f64,
+}
+
+fn fit_quadric(img: &FImage, c: Vector2<f64>, w: f64) -> Option<QuadricFit> {
+    let r = w.ceil() as isize + 1;
+    let (cx, cy) = (c.x.round() as isize, c.y.round() as isize);
+    let inv2s2 = 1.0 / (2.0 * (0.6 * w) * (0.6 * w));
+    let mut ata = Matrix6::<f64>::zeros();
+    let mut atb = Vector6::<f64>::zeros();
+    let mut samples: Vec<(Vector6<f64>, f64, f64)> = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
+    let mut sw = 0.0;
+    for y in cy - r..=cy + r {
+        for x in cx - r..=cx + r {
+            let dx = x as f64 - c.x;
+            let dy = y as f64 - c.y;
+            let d2 = dx * dx + dy * dy;
+            if d2 > w * w || x < 0 || y < 0 || x >= img.w as isize || y >= img.h as isize {
+                continue;
+            }
+            let wt = (-d2 * inv2s2).exp();
+            let v = img.at(x, y) as f64;
+            let a = Vector6::new(dx * dx, dx * dy, dy * dy, dx, dy, 1.0);
+            ata += a * a.transpose() * wt;
+            atb += a * (v * wt);
+            sw += wt;
+            samples.push((a, v, wt));
+        }
+    }
+    if samples.len() < 10 {
+        return None;
+    }
+    let chol = ata.cholesky()?;
+    let q = chol.solve(&atb);
+    let hess = Matrix2::new(2.0 * q[0], q[1], q[1], 2.0 * q[2]);
+    let det = hess.determinant();
+    if !(det < 0.0) {
+        return None;
+    }
+    let hinv = hess.try_inverse()?;
+    let step = -hinv * Vector2::new(q[3], q[4]);
+    let n = samples.len() as f64;
+    let rss: f64 = samples
+        .iter()
+        .map(|(a, v, wt)| wt * (a.dot(&q) - v).powi(2))
+        .sum();
+    let var = rss / sw * n / (n - 6.0).max(1.0);
+    let cov = chol.inverse() * var;
+    let cov_de = Matrix2::new(cov[(3, 3)], cov[(3, 4)], cov[(4, 3)], cov[(4, 4)]);
+    let cov_p = hinv * cov_de * hinv.transpose();
+    let sigma_px = (0.5 * cov_p.trace()).max(0.0).sqrt();
+    if !(step.x.is_finite() && step.y.is_finite()) {
+        return None;
+    }
+    Some(QuadricFit {
+        step,
+        sigma_px,
+        sharpness: (-det).sqrt(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A blurred, sheared X-corner at a sub-pixel position.
+    fn x_corner(w: usize, h: usize, p: Vector2<f64>, shear: f64) -> FImage {
+        let mut data = vec![0.0f32; w * h];
+        let n = 8;
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = 0.0;
+                for sy in 0..n {
+                    for sx in 0..n {
+                        let u = x as f64 - 0.5 + (sx as f64 + 0.5) / n as f64 - p.x;
+                        let v = y as f64 - 0.5 + (sy as f64 + 0.5) / n as f64 - p.y;
+                        let a = u + shear * v;
+                        acc += if (a > 0.0) == (v > 0.0) { 200.0 } else { 40.0 };
+                    }
+                }
+                data[y * w + x] = acc / (n * n) as f32;
+            }
+        }
+        FImage { w, h, data }.blurred(1.0)
+    }
+
+    #[test]
+    fn saddle_refinement_is_unbiased_on_sheared_corners() {
+        for (k, shear) in [0.0, 0.3, -0.5].into_iter().enumerate() {
+            let truth = Vector2::new(15.3 + 0.17 * k as f64, 14.71 - 0.11 * k as f64);
+            let img = x_corner(31, 31, truth, shear);
+            let s = refine_saddle(&img, Vector2::new(15.0, 15.0), 4.0, 3.0).unwrap();
+            let err = (s.p - truth).norm();
+            assert!(err < 0.01, "shear {shear}: error {err} px");
+            assert!(s.sigma_px < 0.05 && s.sharpness > 1.0);
+            let ring = ring_test(&img, s.p, 3.0, 10.0).expect("ring test accepts an X-corner");
+            let d = (ring.dirs[0] - ring.dirs[1]).abs();
+            assert!(d > 0.5 && d < 2.7, "edge directions {:?}", ring.dirs);
+        }
+    }
+
+    #[test]
+    fn ring_test_rejects_edges_and_blobs() {
+        let (w, h) = (21, 21);
+        let edge = FImage {
+            w,
+            h,
+            data: (0..w * h).map(|i| if i % w < 10 { 30.0 } else { 220.0 }).collect(),
+        };
+        assert!(ring_test(&edge, Vector2::new(10.0, 10.0), 3.0, 10.0).is_none());
+        let blob = FImage {
+            w,
+            h,
+            data: (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f64 - 10.0, (i / w) as f64 - 10.0);
+                    if x * x + y * y < 9.0 { 30.0 } else { 220.0 }
+                })
+                .collect(),
+        };
+        assert!(ring_test(&blob, Vector2::new(10.0, 10.0), 3.0, 10.0).is_none());
+        // An L-corner (one dark quadrant) fails the symmetry test.
+        let l = FImage {
+            w,
+            h,
+            data: (0..w * h)
+                .map(|i| if i % w < 10 && i / w < 10 { 30.0 } else { 220.0 })
+                .collect(),
+        };
+        assert!(ring_test(&l, Vector2::new(9.5, 9.5), 3.0, 10.0).is_none());
+    }
+}
