@@ -9,11 +9,14 @@ use std::time::Instant;
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use tagan::camera::LensModel;
+use tagan::board::BoardSpec;
+use tagan::calibrate::{CalibOptions, CameraViews, ViewCorners, calibrate_camera};
+use tagan::camera::{CameraModel, LensModel};
 use tagan::geometry::{Iso3, iso_from_rotvec};
 use tagan::kinematics::{IkOptions, Robot};
 use tagan::render::{BayerPattern, Checkerboard, ImageFormation, RayMap, render_board};
 use tagan::rig::Rig;
+use tagan::solver::Loss;
 
 /// Times `f` in batches sized to ~20 ms and prints the median per call.
 fn bench(filter: &Option<String>, name: &str, mut f: impl FnMut()) {
@@ -188,4 +191,128 @@ fn main() {
             black_box(render_board(&big, &far, &stereo_rays, &bayer, &mut rng));
         },
     );
+
+    calibration_benches(&filter);
+}
+
+/// OpenCV's 13-view left set on OpenCV's corners, and a synthetic 40 x 35.
+fn calibration_benches(filter: &Option<String>) {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../shared/data/opencv-reference.json"
+    );
+    let Ok(text) = std::fs::read_to_string(path) else {
+        println!("calibrate/*: skipped, {path} is missing");
+        return;
+    };
+    let r: serde_json::Value = serde_json::from_str(&text).expect("reference parses");
+    let set = &r["opencv_samples_stereo"]["left"];
+    let mut views = Vec::new();
+    for (k, f) in set["views_used"]
+        .as_array()
+        .expect("views")
+        .iter()
+        .enumerate()
+    {
+        let c = set["per_image"][f.as_str().expect("name")]["corners_subpix"]
+            .as_array()
+            .expect("corners");
+        views.push(ViewCorners {
+            frame: k,
+            label: f.to_string(),
+            image_size: (640, 480),
+            corners: c
+                .iter()
+                .enumerate()
+                .map(|(i, p)| {
+                    (
+                        i,
+                        nalgebra::Vector2::new(
+                            p[0].as_f64().unwrap_or(0.0),
+                            p[1].as_f64().unwrap_or(0.0),
+                        ),
+                        1.0,
+                    )
+                })
+                .collect(),
+        });
+    }
+    let board = BoardSpec::Checkerboard {
+        cols: 9,
+        rows: 6,
+        square_m: 0.025,
+    };
+    let cam = CameraViews {
+        name: "left".into(),
+        views,
+    };
+    let plain = CalibOptions {
+        loss: Loss::Squared,
+        outlier_sigma: f64::INFINITY,
+        ..CalibOptions::default()
+    };
+    bench(filter, "calibrate/opencv left 13 views (plain LS)", || {
+        black_box(calibrate_camera(&board, &cam, &plain).ok());
+    });
+    bench(
+        filter,
+        "calibrate/opencv left 13 views (robust+reject)",
+        || {
+            black_box(calibrate_camera(&board, &cam, &CalibOptions::default()).ok());
+        },
+    );
+    // Synthetic: 40 views of a 7x5 board by a 320x200 Brown camera.
+    let truth = CameraModel::new(
+        LensModel::BrownConrady,
+        320,
+        200,
+        212.0,
+        211.0,
+        161.5,
+        98.0,
+        &[-0.28, 0.09, 0.0005, -0.0004, -0.012],
+    )
+    .expect("camera");
+    let board7 = BoardSpec::Checkerboard {
+        cols: 7,
+        rows: 5,
+        square_m: 0.02,
+    };
+    let mut views = Vec::new();
+    let mut k = 0u32;
+    while views.len() < 40 {
+        k += 1;
+        let a = k as f64 * 0.7;
+        let pose = iso_from_rotvec(
+            &[0.5 * a.sin(), 0.5 * (1.3 * a).cos(), 0.3 * a.sin()].into(),
+            &[
+                -0.06 + 0.02 * (2.1 * a).sin(),
+                -0.04 + 0.015 * (1.7 * a).cos(),
+                0.2 + 0.04 * a.cos(),
+            ]
+            .into(),
+        );
+        let corners: Option<Vec<_>> = (0..35)
+            .map(|i| {
+                let px =
+                    truth.project(&(pose * nalgebra::Point3::from(board7.corner(i))).coords)?;
+                truth.in_image(&px, 1.0).then_some((i, px, 1.0))
+            })
+            .collect();
+        if let Some(corners) = corners {
+            views.push(ViewCorners {
+                frame: views.len(),
+                label: format!("v{k}"),
+                image_size: (320, 200),
+                corners,
+            });
+        }
+    }
+    let syn = CameraViews {
+        name: "synthetic".into(),
+        views,
+    };
+    bench(filter, "calibrate/synthetic 40 views x 35 corners", || {
+        black_box(calibrate_camera(&board7, &syn, &CalibOptions::default()).ok());
+    });
 }
