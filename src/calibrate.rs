@@ -12,6 +12,7 @@
 
 pub mod diagnostics;
 pub mod init;
+pub mod kinematic;
 pub mod problem;
 
 use std::collections::BTreeMap;

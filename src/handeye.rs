@@ -36,12 +36,13 @@
 //!   (M^T M)^-1/2 M^T` with `M = sum beta alpha^T`, computed as the orthogonal
 //!   Procrustes solution `V U^T` of `M = U S V^T` (same matrix, det fixed).
 //! * Daniilidis (1999): unit dual quaternions; `a x = x b` is linear in the
-//!   8 components of `x`, the stacked system has a 2-D null space and the
-//!   unit / orthogonality constraints pick the solution. Rotation and
-//!   translation together.
+//!   8 components of `x` (eq. 31, 6 rows per pair), the stacked system has a
+//!   2-D null space and the unit / orthogonality constraints (eqs. 34-35)
+//!   pick the solution. Rotation and translation together.
 //!
 //! Tsai-Lenz and Park-Martin share the translation step (linear least squares
-//! over all kept pairs).
+//! over all kept pairs, both orientations of each pair by default: see
+//! [`PairOrientation`]; [`PairOrientation::JFromI`] reproduces OpenCV).
 //!
 //! # Motion pairs
 //!
@@ -61,7 +62,7 @@
 //! # Observability
 //!
 //! The rotation is fixed by two pairs with non-parallel axes. With the kept
-//! pairs' unit rotation axes `u_k` (robot side), `[`Observability::axis_spread`]`
+//! pairs' unit rotation axes `u_k` (robot side), [`Observability::axis_spread`]
 //! are the singular values of the stacked axes over `sqrt(n)` (square roots
 //! of the eigenvalues of `mean u u^T`). The second one near 0 means all
 //! rotations are about one axis: the rotation about it and the translation
@@ -69,7 +70,7 @@
 //! The third one small means the axes lie in a plane: no motion rotates about
 //! its normal (a warning names that axis in the tool frame).
 
-use nalgebra::{DMatrix, Matrix3, Matrix4, Quaternion, UnitQuaternion, Vector4};
+use nalgebra::{DMatrix, Matrix3, Quaternion, UnitQuaternion};
 
 use crate::geometry::{Iso3, Mat3, Vec3, closest_rotation, skew};
 
@@ -118,12 +119,13 @@ pub enum PairSelection {
     Consecutive,
 }
 
-/// Which way round each pair's motion is written in the equations. With
-/// exact data all give the same `X`; with noise the least-squares
-/// translation step (and Daniilidis' system) weighs the equations of `A_ij`
-/// and of `A_ji = A_ij^-1` differently, because the residual of the reversed
+/// Which way round each pair's motion is written in the translation step of
+/// Tsai-Lenz and Park-Martin. With exact data all give the same `X`; with
+/// noise the least-squares translation weighs the equation of `A_ij` and
+/// that of `A_ji = A_ij^-1` differently, because the residual of the reversed
 /// equation carries the rotation inconsistency times the other view's lever
-/// arm. The rotation steps of Tsai-Lenz and Park-Martin do not depend on it.
+/// arm. The rotation steps and Daniilidis' system (eq. 31: the reversed
+/// pair's rows are the same rows negated) do not depend on it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum PairOrientation {
     /// Both `A_ij` and `A_ji` (the default): the result does not depend on
@@ -361,7 +363,7 @@ pub enum HandEyeError {
     },
     /// Degenerate motion: every relative rotation is about (nearly) one axis.
     #[error(
-        "degenerate motion: all rotations about one axis ({frame} axis [{:.3}, {:.3}, {:.3}], axis spread {spread:.4}); the rotation of X about it and its translation along it are unobservable: rotate the {frame} about a different axis between views",
+        "degenerate motion: all rotations about one axis ([{:.3}, {:.3}, {:.3}] in the {frame} frame, axis spread {spread:.4}); the rotation of X about it and its translation along it are unobservable: add views rotated about a different axis",
         axis[0], axis[1], axis[2]
     )]
     AllRotationsAboutOneAxis {
@@ -505,12 +507,12 @@ pub fn observability(
     let mut warnings = Vec::new();
     if spread[1] < opts.warn_axis_spread {
         warnings.push(format!(
-            "the rotations are nearly all about one {frame} axis [{:.3}, {:.3}, {:.3}] (axis spread {:.3}): the rotation about it and the translation along it are poorly determined; rotate the {frame} about other axes between views",
+            "the rotations are nearly all about one axis ([{:.3}, {:.3}, {:.3}] in the {frame} frame, axis spread {:.3}): the rotation of X about it and its translation along it are poorly determined; add views rotated about other axes",
             dominant.x, dominant.y, dominant.z, spread[1]
         ));
     } else if spread[2] < opts.warn_axis_spread {
         warnings.push(format!(
-            "no rotation about the {frame} axis [{:.3}, {:.3}, {:.3}] (axis spread {:.3}): every motion rotates about axes perpendicular to it; add views rotated about it",
+            "no rotation about the {frame} axis [{:.3}, {:.3}, {:.3}] (axis spread {:.3}): every motion rotates about axes nearly perpendicular to it; add views rotated about it",
             weakest.x, weakest.y, weakest.z, spread[2]
         ));
     }
@@ -608,52 +610,34 @@ fn park_rotation(pairs: &[MotionPair]) -> Result<UnitQuaternion<f64>, HandEyeErr
     Ok(UnitQuaternion::from_rotation_matrix(&closest_rotation(&r)))
 }
 
-fn q4(q: &Quaternion<f64>) -> Vector4<f64> {
-    Vector4::new(q.w, q.i, q.j, q.k)
-}
-
-/// The 4x4 matrices of `q -> p q` (`left`) and `q -> q p` (`right`) on
-/// `[w, x, y, z]`, built from the quaternion product itself.
-fn mult_matrices(p: &Quaternion<f64>) -> (Matrix4<f64>, Matrix4<f64>) {
-    let mut left = Matrix4::zeros();
-    let mut right = Matrix4::zeros();
-    for k in 0..4 {
-        let mut e = Vector4::zeros();
-        e[k] = 1.0;
-        let ek = Quaternion::new(e[0], e[1], e[2], e[3]);
-        left.set_column(k, &q4(&(p * ek)));
-        right.set_column(k, &q4(&(ek * p)));
-    }
-    (left, right)
-}
-
 /// Daniilidis dual-quaternion solution (module docs): `X` directly.
 fn daniilidis(pairs: &[MotionPair]) -> Result<Iso3, HandEyeError> {
     let fail = |what: &str| HandEyeError::Numerical {
         method: HandEyeMethod::Daniilidis,
         what: what.into(),
     };
-    // Daniilidis' eq. 31: the vector (not the scalar) rows of a x - x b = 0,
-    // 6 per pair (the scalar rows vanish for exact data and only reweigh).
+    // Daniilidis' eq. 31, 6 rows per pair, unknowns [q0, q, q'0, q'] and
+    // a, b, a', b' the vector parts of the motions' dual quaternions:
+    //   [a - b    [a + b]x    0      0      ]
+    //   [a' - b'  [a' + b']x  a - b  [a + b]x]
+    // (the vector part of a x - x b = 0 without the terms in (a0 - b0) and
+    // (a'0 - b'0), which vanish for exact data: the paper's system).
     let mut t = DMatrix::<f64>::zeros(6 * pairs.len(), 8);
     for (k, p) in pairs.iter().enumerate() {
         // Same sign convention on both sides (w >= 0): needed for a x = x b.
         let qa = canonical(&p.a.rotation);
         let qb = canonical(&p.b.rotation);
-        let ta = p.a.translation.vector;
-        let tb = p.b.translation.vector;
-        let qa_d = Quaternion::from_imag(ta) * qa * 0.5;
-        let qb_d = Quaternion::from_imag(tb) * qb * 0.5;
-        let (la, _) = mult_matrices(&qa);
-        let (_, rb) = mult_matrices(&qb);
-        let (la_d, _) = mult_matrices(&qa_d);
-        let (_, rb_d) = mult_matrices(&qb_d);
-        let d = (la - rb).fixed_rows::<3>(1).into_owned();
-        let dd = (la_d - rb_d).fixed_rows::<3>(1).into_owned();
+        let qa_d = Quaternion::from_imag(p.a.translation.vector) * qa * 0.5;
+        let qb_d = Quaternion::from_imag(p.b.translation.vector) * qb * 0.5;
+        let (a, b) = (qa.imag(), qb.imag());
+        let (ad, bd) = (qa_d.imag(), qb_d.imag());
         let r0 = 6 * k;
-        t.view_mut((r0, 0), (3, 4)).copy_from(&d);
-        t.view_mut((r0 + 3, 0), (3, 4)).copy_from(&dd);
-        t.view_mut((r0 + 3, 4), (3, 4)).copy_from(&d);
+        t.view_mut((r0, 0), (3, 1)).copy_from(&(a - b));
+        t.view_mut((r0, 1), (3, 3)).copy_from(&skew(&(a + b)));
+        t.view_mut((r0 + 3, 0), (3, 1)).copy_from(&(ad - bd));
+        t.view_mut((r0 + 3, 1), (3, 3)).copy_from(&skew(&(ad + bd)));
+        t.view_mut((r0 + 3, 4), (3, 1)).copy_from(&(a - b));
+        t.view_mut((r0 + 3, 5), (3, 3)).copy_from(&skew(&(a + b)));
     }
     if t.nrows() < 8 {
         return Err(fail("too few equations"));
@@ -1394,8 +1378,11 @@ mod tests {
                     match label {
                         // OpenCV's own pair order: Park-Martin is the same
                         // algorithm, so the same numbers.
-                        "opencv-order" if method == HandEyeMethod::ParkMartin => {
-                            assert!(m < 5e-5 && deg < 1e-3, "{snapshot} park: {m} m {deg} deg");
+                        "opencv-order" if method != HandEyeMethod::TsaiLenz => {
+                            assert!(
+                                m < 5e-5 && deg < 1e-3,
+                                "{snapshot} {method}: {m} m {deg} deg"
+                            );
                         }
                         "default" => {
                             // The bound: within OpenCV's method
@@ -1410,6 +1397,123 @@ mod tests {
                         _ => {}
                     }
                 }
+            }
+        }
+    }
+
+    /// The whole initialisation on real data: OpenCV's ChArUco corners of the
+    /// 12 Franka images -> our planar PnP with the RealSense factory
+    /// intrinsics (compared with OpenCV's solvePnP poses of the same corners)
+    /// -> our hand-eye (compared with OpenCV's calibrateHandEye on its poses).
+    #[test]
+    fn franka_charuco_corners_pnp_then_handeye() {
+        use crate::camera::{CameraModel, LensModel};
+        use crate::pnp::{PnpOptions, planar_pnp};
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../shared/data/opencv-reference.json"
+        );
+        let text = std::fs::read_to_string(path)
+            .unwrap_or_else(|e| panic!("missing OpenCV reference figures {path}: {e}"));
+        let reference: serde_json::Value = serde_json::from_str(&text).expect("reference JSON");
+        let b = &reference["franka_handeye_charuco"]["B_commit0b9fe29_images"];
+        let num = |v: &serde_json::Value| v.as_f64().expect("number in opencv-reference.json");
+        let k = &b["intrinsics_from_charuco"]["realsense_factory_K"];
+        let dist: Vec<f64> = b["intrinsics_from_charuco"]["realsense_factory_dist"]
+            .as_array()
+            .expect("dist")
+            .iter()
+            .map(num)
+            .collect();
+        let cam = CameraModel::new(
+            LensModel::BrownConrady,
+            1280,
+            720,
+            num(&k[0][0]),
+            num(&k[1][1]),
+            num(&k[0][2]),
+            num(&k[1][2]),
+            &dist,
+        )
+        .expect("factory camera");
+        // OpenCV's ChArUco corner id -> board point: ((x+1) s, (y+1) s, 0),
+        // id = y (squares_x - 1) + x, squares_x = 5.
+        let sq = num(&b["board"]["square_length"]);
+        let sx = num(&b["board"]["board_size"][0]) as usize;
+        let (robot, _) = franka_poses("images_commit_0b9fe29");
+        let mut cams = Vec::new();
+        let (mut worst_mm, mut worst_deg, mut worst_rms) = (0.0f64, 0.0f64, 0.0f64);
+        for det in b["detections"].as_array().expect("detections") {
+            let ids = det["charuco_ids"].as_array().expect("ids");
+            let corners = det["charuco_corners"].as_array().expect("corners");
+            let pts: Vec<Vec3> = ids
+                .iter()
+                .map(|id| {
+                    let id = id.as_u64().expect("id") as usize;
+                    Vec3::new(
+                        ((id % (sx - 1)) + 1) as f64 * sq,
+                        ((id / (sx - 1)) + 1) as f64 * sq,
+                        0.0,
+                    )
+                })
+                .collect();
+            let px: Vec<nalgebra::Vector2<f64>> = corners
+                .iter()
+                .map(|c| nalgebra::Vector2::new(num(&c[0]), num(&c[1])))
+                .collect();
+            let sol = planar_pnp(&cam, &pts, &px, &PnpOptions::default()).expect("pnp");
+            let (rv, tv) = (&det["rvec"], &det["tvec"]);
+            let cv = iso_from_rotvec(
+                &Vec3::new(num(&rv[0]), num(&rv[1]), num(&rv[2])),
+                &Vec3::new(num(&tv[0]), num(&tv[1]), num(&tv[2])),
+            );
+            let (deg, m) = pose_distance(&sol.cam_from_board, &cv);
+            worst_mm = worst_mm.max(m * 1e3);
+            worst_deg = worst_deg.max(deg);
+            // Signed: ours minus OpenCV's (ours must not be worse).
+            worst_rms = worst_rms.max(sol.rms_px - num(&det["pnp_reproj_rms_px"]));
+            println!(
+                "{}: {:.2e} mm {:.2e} deg, rms {:.6} (OpenCV {:.6})",
+                det["pose"],
+                m * 1e3,
+                deg,
+                sol.rms_px,
+                num(&det["pnp_reproj_rms_px"])
+            );
+            cams.push(sol.cam_from_board);
+        }
+        println!(
+            "ChArUco PnP vs OpenCV solvePnP, 12 views: worst {worst_mm:.2e} mm, {worst_deg:.2e} deg, max (our rms - OpenCV rms) {worst_rms:.2e} px"
+        );
+        // OpenCV's corners and object points are float32 (1e-5 px rounding
+        // at 1000 px) and its solver stops at its own tolerance: agreement to
+        // 1 um, 1e-3 deg and 1e-5 px is the same minimum.
+        assert!(worst_mm < 1e-3 && worst_deg < 1e-3 && worst_rms < 1e-5);
+        let cv_he = &b["handeye_from_our_detection"];
+        for (method, name) in [
+            (HandEyeMethod::TsaiLenz, "TSAI"),
+            (HandEyeMethod::ParkMartin, "PARK"),
+            (HandEyeMethod::Daniilidis, "DANIILIDIS"),
+        ] {
+            let cv = opencv_x(&cv_he[name]);
+            for orientation in [PairOrientation::JFromI, PairOrientation::Both] {
+                let opts = HandEyeOptions {
+                    orientation,
+                    ..HandEyeOptions::default()
+                };
+                let sol = solve_eye_in_hand(&robot, &cams, method, &opts).expect("hand-eye");
+                let (deg, m) = pose_distance(&sol.tool_from_cam, &cv);
+                println!(
+                    "corners -> PnP -> {method} ({orientation:?}): vs OpenCV {name} {:.3} mm {:.3} deg; board scatter {:.3} mm (OpenCV {:.3})",
+                    m * 1e3,
+                    deg,
+                    sol.board_scatter.position_rms_m * 1e3,
+                    num(&cv_he[name]["target_in_base_pos_rms_dev_m"]) * 1e3
+                );
+                if orientation == PairOrientation::JFromI && method != HandEyeMethod::TsaiLenz {
+                    assert!(m < 5e-5 && deg < 1e-3, "{m} m {deg} deg");
+                }
+                assert!(m < 1.5e-3 && deg < 0.25, "{method}: {m} m {deg} deg");
             }
         }
     }

@@ -248,10 +248,10 @@ impl BallFilter {
         }
         let prior = (self.x, self.p, self.t);
         self.predict(t);
-        let mut h = Matrix3x6::zeros();
+        let mut h = Matrix3x6::<f64>::zeros();
         h.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
         let y = z - self.x.fixed_rows::<3>(0);
-        let s = h * self.p * h.transpose() + Matrix3::identity() * r;
+        let s: Matrix3<f64> = h * self.p * h.transpose() + Matrix3::identity() * r;
         let Some(s_inv) = s.try_inverse() else {
             (self.x, self.p, self.t) = prior;
             return Err(Rejection::Outlier);

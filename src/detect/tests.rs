@@ -154,3 +154,142 @@ fn fisheye_set_found_and_close_to_cornersubpix() {
     assert!(f.median <= 0.15, "fisheye median {}", f.median);
     assert!(f.orientations.iter().all(|&o| o == f.orientations[0]));
 }
+
+
+// ---------------------------------------------------------------- synthetic
+
+use crate::camera::{CameraModel, LensModel};
+use crate::geometry::{Iso3, Vec3, so3_exp};
+use crate::render::{Checkerboard, ImageFormation, RayMap, corner_truth, render_board};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+struct View {
+    img: GrayImage,
+    truth: Vec<Vector2<f64>>,
+}
+
+/// Renders `n` fully visible views of a `cols x rows` board through `cam`,
+/// squares `sq_px` px wide near the board centre, anywhere in the image (up
+/// to 0.6 square from the border), any roll, tilt up to ~40 degrees, blur
+/// sigma 0.5-1.5 px, noise 1-3 grey levels.
+fn synth_views(cam: &CameraModel, cols: usize, rows: usize, sq_px: (f64, f64), n: usize, seed: u64) -> Vec<View> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let board = Checkerboard {
+        cols,
+        rows,
+        square_m: 0.01,
+        margin_squares: 0.5,
+    };
+    let rays = RayMap::new(cam.width, cam.height, 4, |u, v| {
+        cam.unproject(&Vector2::new(u, v)).ok().map(|d| [d.x, d.y, d.z])
+    });
+    let centre = Vec3::new((cols as f64 - 1.0) * 0.005, (rows as f64 - 1.0) * 0.005, 0.0);
+    let (w, h) = (cam.width as f64, cam.height as f64);
+    let mut out = Vec::new();
+    let mut attempts = 0;
+    while out.len() < n && attempts < 20000 {
+        attempts += 1;
+        let s_px = rng.random_range(sq_px.0..sq_px.1);
+        let dist = cam.fx() * board.square_m / s_px;
+        let tilt = rng.random_range(0.0..0.7);
+        let az: f64 = rng.random_range(0.0..std::f64::consts::TAU);
+        let roll: f64 = rng.random_range(-3.14..3.14);
+        let q = so3_exp(&Vec3::new(tilt * az.cos(), tilt * az.sin(), 0.0)) * so3_exp(&Vec3::new(0.0, 0.0, roll));
+        let t = Vec3::new(0.0, 0.0, dist) - q * centre;
+        let looking = Iso3::from_parts(nalgebra::Translation3::from(t), q);
+        // Turn the line of sight so the board centre lands at a random pixel.
+        let target = Vector2::new(rng.random_range(0.0..w), rng.random_range(0.0..h));
+        let Ok(d) = cam.unproject(&target) else { continue };
+        let Some(r) = nalgebra::UnitQuaternion::rotation_between(&Vec3::z(), &d) else { continue };
+        let pose = Iso3::from_parts(nalgebra::Translation3::identity(), r) * looking;
+        let truth = corner_truth(&board, &pose, |p| {
+            cam.project(&Vec3::new(p[0], p[1], p[2])).map(|v| [v.x, v.y])
+        });
+        let Some(truth): Option<Vec<Vector2<f64>>> = truth.iter().map(|t| t.map(|t| Vector2::new(t[0], t[1]))).collect() else { continue };
+        // Fully visible, up to 0.6 of the local square from the border.
+        let margin = 0.6 * s_px;
+        if truth.iter().any(|p| p.x < margin || p.y < margin || p.x > w - 1.0 - margin || p.y > h - 1.0 - margin) {
+            continue;
+        }
+        let formation = ImageFormation {
+            blur_sigma_px: rng.random_range(0.5..1.5),
+            noise_sigma: rng.random_range(1.0..3.0),
+            illumination_gradient: rng.random_range(0.0..0.3),
+            vignetting: rng.random_range(0.0..0.3),
+            ..ImageFormation::default()
+        };
+        let img = render_board(&board, &pose, &rays, &formation, &mut rng);
+        out.push(View { img, truth });
+    }
+    assert_eq!(out.len(), n, "could not place {n} views");
+    out
+}
+
+struct SynthFigures {
+    found: usize,
+    views: usize,
+    rms: f64,
+    max: f64,
+    gross: usize,
+}
+
+/// Detects every view; errors under the best board symmetry allowed
+/// (`reversal_allowed` for even-parity boards, whose origin the colour
+/// cannot fix; otherwise the order must match the truth exactly).
+fn score(views: &[View], cols: usize, rows: usize, reversal_allowed: bool, opts: &DetectOptions) -> SynthFigures {
+    let (mut found, mut ss, mut n, mut max, mut gross) = (0, 0.0, 0usize, 0.0f64, 0);
+    for v in views {
+        let Ok(det) = detect_checkerboard(&v.img, cols, rows, opts) else { continue };
+        found += 1;
+        let (e, rev) = match_orientation(&det, &v.truth);
+        if !reversal_allowed {
+            assert!(!rev, "origin chosen wrongly on an odd-parity board");
+        }
+        for e in e {
+            ss += e * e;
+            n += 1;
+            max = max.max(e);
+            if e > 0.5 {
+                gross += 1;
+            }
+        }
+    }
+    SynthFigures { found, views: views.len(), rms: (ss / n.max(1) as f64).sqrt(), max, gross }
+}
+
+fn hand_camera(name: &str) -> CameraModel {
+    let rig = crate::rig::Rig::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/rigs/chiba-mvhand")))
+        .expect("rigs/chiba-mvhand must load");
+    rig.camera(name).unwrap_or_else(|| panic!("rig has no camera {name}")).model
+}
+
+#[test]
+fn synthetic_hand_cameras_tiny_squares() {
+    let opts = DetectOptions::default();
+    for (name, lens_seed) in [("thumb_tip", 11u64), ("thumb_pad", 12)] {
+        let cam = hand_camera(name);
+        assert_eq!((cam.width, cam.height), (320, 200));
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 16, lens_seed);
+        let f = score(&views, 7, 5, true, &opts);
+        eprintln!(
+            "{name} ({:?}) 7x5, 6-15 px squares: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
+            cam.lens, f.found, f.views, f.rms, f.max, f.gross
+        );
+        assert!(f.found * 100 >= 95 * f.views, "{name}: recall {}/{}", f.found, f.views);
+        assert!(f.rms <= 0.05, "{name}: RMS {}", f.rms);
+        assert_eq!(f.gross, 0, "{name}: gross errors");
+    }
+}
+
+#[test]
+fn synthetic_640x480_odd_parity_origin_by_colour() {
+    let cam = CameraModel::new(LensModel::BrownConrady, 640, 480, 536.0, 536.0, 342.4, 235.5, &[-0.265, -0.047, 0.0018, -0.0003, 0.252])
+        .expect("camera");
+    let views = synth_views(&cam, 9, 6, (15.0, 40.0), 10, 21);
+    let f = score(&views, 9, 6, false, &DetectOptions::default());
+    eprintln!("640x480 9x6: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}", f.found, f.views, f.rms, f.max, f.gross);
+    assert!(f.found * 100 >= 95 * f.views);
+    assert!(f.rms <= 0.05, "RMS {}", f.rms);
+    assert_eq!(f.gross, 0);
+}

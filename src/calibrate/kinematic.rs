@@ -1,0 +1,535 @@
+//! The kinematic bundle adjustment: one least-squares problem for the whole
+//! rig, every camera tied to the world through the arm's forward
+//! kinematics (no camera-to-camera overlap needed).
+//!
+//! A corner `P` of board `b` seen by camera `c` in frame `f` (arm at
+//! `q_f`, plus the encoder zero offsets `dq` when they are solved) predicts
+//!
+//! ```text
+//! p_mount  = mount_from_board_b * P                  (mount: world or tool)
+//! p_parent = parent_from_mount(q_f + dq) * p_mount    (identity, T(q) or T(q)^-1)
+//! uv       = project_c( cam_from_parent_c * p_parent )
+//! ```
+//!
+//! with `T(q) = world_from_tool(q)`, `parent` = `tool` for hand cameras
+//! (then `cam_from_parent` is the inverse of the notes' `T_tool_cam`) and
+//! `world` for the external cameras. Unknowns: every camera's pose (and
+//! optionally its lens), every board's pose in its mount frame, and
+//! optionally the joint offsets. All are global parameters: the problem
+//! has no per-view blocks, since the kinematics fixes every view.
+
+use nalgebra::{DVector, Matrix3, Matrix3x6, Matrix6xX, Point3, Vector2, Vector6};
+
+use crate::board::Mount;
+use crate::camera::{CameraModel, MAX_PARAMS};
+use crate::geometry::{Iso3, Vec3, perturb_left, skew};
+use crate::kinematics::Chain;
+use crate::rig::CameraKind;
+use crate::solver::{BlockProblem, Residual, SolverError};
+
+/// One observed corner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct KinObservation {
+    /// Camera index.
+    pub camera: usize,
+    /// Frame index.
+    pub frame: usize,
+    /// Board index.
+    pub board: usize,
+    /// Corner id.
+    pub corner: usize,
+    /// Observed pixel.
+    pub pixel: Vector2<f64>,
+    /// Information weight.
+    pub weight: f64,
+}
+
+/// Parameter state.
+#[derive(Debug, Clone)]
+pub struct KinState {
+    /// Lens models.
+    pub cameras: Vec<CameraModel>,
+    /// `cam_from_parent` (parent: tool for hand cameras, world for
+    /// external ones).
+    pub cam_from_parent: Vec<Iso3>,
+    /// `mount_from_board` per board.
+    pub mount_from_board: Vec<Iso3>,
+    /// Joint encoder zero offsets (rad), added to the recorded angles.
+    pub joint_offsets: Vec<f64>,
+}
+
+/// The problem.
+#[derive(Debug, Clone)]
+pub struct KinematicProblem {
+    /// The arm, base to tool.
+    pub chain: Chain,
+    /// Recorded joint angles per frame.
+    pub joints: Vec<Vec<f64>>,
+    /// Camera kinds (decide the parent frame).
+    pub kinds: Vec<CameraKind>,
+    /// Boards: corner positions and mount.
+    pub boards: Vec<(Vec<Vec3>, Mount)>,
+    /// Observations.
+    pub observations: Vec<KinObservation>,
+    /// Per observation: in the cost.
+    pub active: Vec<bool>,
+    lens_index: Vec<[Option<usize>; MAX_PARAMS]>,
+    pose_index: Vec<Option<usize>>,
+    board_index: Vec<Option<usize>>,
+    offset_index: Option<usize>,
+    num_global: usize,
+}
+
+/// What is solved.
+#[derive(Debug, Clone)]
+pub struct KinUnknowns {
+    /// Per camera, per lens parameter.
+    pub lens: Vec<[bool; MAX_PARAMS]>,
+    /// Per camera: its pose.
+    pub pose: Vec<bool>,
+    /// Per board: its pose.
+    pub board: Vec<bool>,
+    /// The joint offsets.
+    pub joint_offsets: bool,
+}
+
+/// Per-frame kinematics at the current offsets.
+struct FrameKin {
+    world_from_tool: Iso3,
+    jacobian: Option<Matrix6xX<f64>>,
+}
+
+impl KinematicProblem {
+    /// Sets up the problem.
+    pub fn new(
+        chain: Chain,
+        joints: Vec<Vec<f64>>,
+        kinds: Vec<CameraKind>,
+        boards: Vec<(Vec<Vec3>, Mount)>,
+        observations: Vec<KinObservation>,
+        cameras: &[CameraModel],
+        unknowns: &KinUnknowns,
+    ) -> Self {
+        let mut n = 0;
+        let mut lens_index = Vec::new();
+        let mut pose_index = Vec::new();
+        for (c, cam) in cameras.iter().enumerate() {
+            let mut idx = [None; MAX_PARAMS];
+            for (k, slot) in idx.iter_mut().enumerate().take(cam.lens.num_params()) {
+                if unknowns.lens.get(c).is_some_and(|m| m[k]) {
+                    *slot = Some(n);
+                    n += 1;
+                }
+            }
+            lens_index.push(idx);
+            if unknowns.pose.get(c).copied().unwrap_or(false) {
+                pose_index.push(Some(n));
+                n += 6;
+            } else {
+                pose_index.push(None);
+            }
+        }
+        let mut board_index = Vec::new();
+        for b in 0..boards.len() {
+            if unknowns.board.get(b).copied().unwrap_or(false) {
+                board_index.push(Some(n));
+                n += 6;
+            } else {
+                board_index.push(None);
+            }
+        }
+        let offset_index = unknowns.joint_offsets.then(|| {
+            let i = n;
+            n += chain.dof();
+            i
+        });
+        let active = vec![true; observations.len()];
+        Self {
+            chain,
+            joints,
+            kinds,
+            boards,
+            observations,
+            active,
+            lens_index,
+            pose_index,
+            board_index,
+            offset_index,
+            num_global: n,
+        }
+    }
+
+    /// Global index of lens parameter `k` of camera `c`, if solved.
+    pub fn lens_param_index(&self, c: usize, k: usize) -> Option<usize> {
+        self.lens_index
+            .get(c)
+            .and_then(|i| i.get(k).copied().flatten())
+    }
+
+    /// First global index of camera `c`'s pose, if solved.
+    pub fn pose_param_index(&self, c: usize) -> Option<usize> {
+        self.pose_index.get(c).copied().flatten()
+    }
+
+    /// First global index of board `b`'s pose, if solved.
+    pub fn board_param_index(&self, b: usize) -> Option<usize> {
+        self.board_index.get(b).copied().flatten()
+    }
+
+    /// First global index of the joint offsets, if solved.
+    pub fn offset_param_index(&self) -> Option<usize> {
+        self.offset_index
+    }
+
+    fn frame_kinematics(&self, s: &KinState, jacobians: bool) -> Vec<FrameKin> {
+        let n = self.chain.dof();
+        let mut q = vec![0.0; n];
+        self.joints
+            .iter()
+            .map(|qf| {
+                for (k, v) in q.iter_mut().enumerate() {
+                    *v = qf.get(k).copied().unwrap_or(0.0)
+                        + s.joint_offsets.get(k).copied().unwrap_or(0.0);
+                }
+                if jacobians && self.offset_index.is_some() {
+                    let mut j = Matrix6xX::zeros(n);
+                    let t = self.chain.jacobian_into(&q, &mut j);
+                    FrameKin {
+                        world_from_tool: t,
+                        jacobian: Some(j),
+                    }
+                } else {
+                    FrameKin {
+                        world_from_tool: self.chain.forward(&q),
+                        jacobian: None,
+                    }
+                }
+            })
+            .collect()
+    }
+
+    /// Point in the camera's parent frame, and `parent_from_mount`.
+    fn parent_point(
+        &self,
+        kind: CameraKind,
+        mount: Mount,
+        t: &Iso3,
+        p_mount: &Point3<f64>,
+    ) -> (Point3<f64>, Iso3) {
+        let parent_from_mount = match (kind, mount) {
+            (CameraKind::Hand, Mount::Tool) | (CameraKind::External, Mount::World) => {
+                Iso3::identity()
+            }
+            (CameraKind::External, Mount::Tool) => *t,
+            (CameraKind::Hand, Mount::World) => t.inverse(),
+        };
+        (parent_from_mount * p_mount, parent_from_mount)
+    }
+
+    /// Predicted pixel of one observation (`None` if it cannot be
+    /// projected).
+    pub fn predict(&self, s: &KinState, o: &KinObservation) -> Option<Vector2<f64>> {
+        let (pts, mount) = self.boards.get(o.board)?;
+        let p = pts.get(o.corner)?;
+        let q = self.joints.get(o.frame)?;
+        let qq: Vec<f64> = q
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + s.joint_offsets.get(k).copied().unwrap_or(0.0))
+            .collect();
+        let t = self.chain.forward(&qq);
+        let p_mount = s.mount_from_board.get(o.board)? * Point3::from(*p);
+        let (p_parent, _) = self.parent_point(*self.kinds.get(o.camera)?, *mount, &t, &p_mount);
+        let p_cam = s.cam_from_parent.get(o.camera)? * p_parent;
+        s.cameras.get(o.camera)?.project(&p_cam.coords)
+    }
+}
+
+impl BlockProblem for KinematicProblem {
+    type State = KinState;
+
+    fn num_global(&self) -> usize {
+        self.num_global
+    }
+
+    fn num_blocks(&self) -> usize {
+        0
+    }
+
+    fn evaluate(
+        &self,
+        s: &KinState,
+        jacobians: bool,
+        sink: &mut dyn FnMut(&Residual<'_>),
+    ) -> Result<(), SolverError> {
+        let kin = self.frame_kinematics(s, jacobians);
+        let dof = self.chain.dof();
+        let cap = MAX_PARAMS + 12 + dof;
+        let mut index = vec![0usize; cap];
+        let mut cols = vec![Vector2::zeros(); cap];
+        for (o, _) in self
+            .observations
+            .iter()
+            .zip(&self.active)
+            .filter(|(_, a)| **a)
+        {
+            let missing = || {
+                SolverError::Evaluation(format!(
+                    "observation of corner {} (board {}, frame {}, camera {}) is out of range",
+                    o.corner, o.board, o.frame, o.camera
+                ))
+            };
+            let (pts, mount) = self.boards.get(o.board).ok_or_else(missing)?;
+            let p = pts.get(o.corner).ok_or_else(missing)?;
+            let fk = kin.get(o.frame).ok_or_else(missing)?;
+            let kind = *self.kinds.get(o.camera).ok_or_else(missing)?;
+            let b_pose = s.mount_from_board.get(o.board).ok_or_else(missing)?;
+            let c_pose = s.cam_from_parent.get(o.camera).ok_or_else(missing)?;
+            let cam = s.cameras.get(o.camera).ok_or_else(missing)?;
+            let p_mount = b_pose * Point3::from(*p);
+            let (p_parent, parent_from_mount) =
+                self.parent_point(kind, *mount, &fk.world_from_tool, &p_mount);
+            let p_cam = c_pose * p_parent;
+            let Some((uv, d_point, d_params)) = cam.project_with_jacobians(&p_cam.coords) else {
+                return Err(SolverError::Evaluation(format!(
+                    "corner {} of board {} in frame {} does not project into camera {}",
+                    o.corner, o.board, o.frame, o.camera
+                )));
+            };
+            let r = uv - o.pixel;
+            if !jacobians {
+                sink(&Residual {
+                    r,
+                    weight: o.weight,
+                    global_index: &[],
+                    global_jacobian: &[],
+                    block: None,
+                });
+                continue;
+            }
+            let r_c: Matrix3<f64> = *c_pose.rotation.to_rotation_matrix().matrix();
+            let mut n = 0;
+            for k in 0..cam.lens.num_params() {
+                if let Some(i) = self.lens_param_index(o.camera, k) {
+                    index[n] = i;
+                    cols[n] = d_params.column(k).into_owned();
+                    n += 1;
+                }
+            }
+            if let Some(i0) = self.pose_param_index(o.camera) {
+                let mut dp = Matrix3x6::zeros();
+                dp.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+                dp.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&(-skew(&p_cam.coords)));
+                let j = d_point * dp;
+                for k in 0..6 {
+                    index[n] = i0 + k;
+                    cols[n] = j.column(k).into_owned();
+                    n += 1;
+                }
+            }
+            if let Some(i0) = self.board_param_index(o.board) {
+                let mut dp = Matrix3x6::zeros();
+                dp.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+                dp.fixed_view_mut::<3, 3>(0, 3)
+                    .copy_from(&(-skew(&p_mount.coords)));
+                let m: Matrix3<f64> = *parent_from_mount.rotation.to_rotation_matrix().matrix();
+                let j = d_point * r_c * m * dp;
+                for k in 0..6 {
+                    index[n] = i0 + k;
+                    cols[n] = j.column(k).into_owned();
+                    n += 1;
+                }
+            }
+            if let (Some(i0), Some(jac)) = (self.offset_index, fk.jacobian.as_ref()) {
+                let t = &fk.world_from_tool;
+                let o_w = t.translation.vector;
+                // World-frame point the kinematics moves, and the sign of
+                // its effect on p_parent.
+                let sensitivity: Option<nalgebra::Matrix3xX<f64>> = match (kind, *mount) {
+                    (CameraKind::External, Mount::Tool) => {
+                        let a = p_parent.coords - o_w;
+                        Some(jac.fixed_rows::<3>(0) - skew(&a) * jac.fixed_rows::<3>(3))
+                    }
+                    (CameraKind::Hand, Mount::World) => {
+                        let a = p_mount.coords - o_w;
+                        let rt: Matrix3<f64> = t.rotation.to_rotation_matrix().matrix().transpose();
+                        Some(-rt * (jac.fixed_rows::<3>(0) - skew(&a) * jac.fixed_rows::<3>(3)))
+                    }
+                    _ => None,
+                };
+                if let Some(sens) = sensitivity {
+                    let j = d_point * r_c * sens;
+                    for k in 0..dof {
+                        index[n] = i0 + k;
+                        cols[n] = j.column(k).into_owned();
+                        n += 1;
+                    }
+                }
+            }
+            sink(&Residual {
+                r,
+                weight: o.weight,
+                global_index: &index[..n],
+                global_jacobian: &cols[..n],
+                block: None,
+            });
+        }
+        Ok(())
+    }
+
+    fn retract(&self, s: &KinState, g: &DVector<f64>, _blocks: &[Vector6<f64>]) -> KinState {
+        let mut out = s.clone();
+        for (c, cam) in out.cameras.iter_mut().enumerate() {
+            let n = cam.lens.num_params();
+            let mut p = [0.0; MAX_PARAMS];
+            p[..n].copy_from_slice(cam.param_slice());
+            for (k, v) in p.iter_mut().enumerate().take(n) {
+                if let Some(i) = self.lens_param_index(c, k) {
+                    *v += g[i];
+                }
+            }
+            *cam = cam.with_params(&p[..n]);
+        }
+        for (c, pose) in out.cam_from_parent.iter_mut().enumerate() {
+            if let Some(i0) = self.pose_param_index(c) {
+                *pose = perturb_left(pose, &Vector6::from_fn(|k, _| g[i0 + k]));
+            }
+        }
+        for (b, pose) in out.mount_from_board.iter_mut().enumerate() {
+            if let Some(i0) = self.board_param_index(b) {
+                *pose = perturb_left(pose, &Vector6::from_fn(|k, _| g[i0 + k]));
+            }
+        }
+        if let Some(i0) = self.offset_index {
+            for (k, v) in out.joint_offsets.iter_mut().enumerate() {
+                *v += g[i0 + k];
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rig::Rig;
+
+    /// Every analytic column against central differences through
+    /// `retract`, on the default rig: a hand camera on the world board, an
+    /// external camera on the tool board, offsets solved.
+    #[test]
+    fn jacobians_match_finite_differences() {
+        let rig = Rig::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/rigs/chiba-mvhand"
+        )))
+        .unwrap();
+        let hand = rig
+            .cameras
+            .iter()
+            .position(|c| c.kind == CameraKind::Hand)
+            .unwrap();
+        let ext = rig
+            .cameras
+            .iter()
+            .position(|c| c.kind == CameraKind::External)
+            .unwrap();
+        let cams = [rig.cameras[hand].clone(), rig.cameras[ext].clone()];
+        let models = [cams[0].model, cams[1].model];
+        let boards: Vec<(Vec<Vec3>, Mount)> = rig
+            .targets
+            .iter()
+            .map(|t| (t.board.corners(), t.mount))
+            .collect();
+        let world_board = rig
+            .targets
+            .iter()
+            .position(|t| t.mount == Mount::World)
+            .unwrap();
+        let tool_board = rig
+            .targets
+            .iter()
+            .position(|t| t.mount == Mount::Tool)
+            .unwrap();
+        let q0 = rig.home_joints.clone();
+        let q1: Vec<f64> = q0
+            .iter()
+            .enumerate()
+            .map(|(k, v)| v + 0.05 * k as f64)
+            .collect();
+        let mut obs = Vec::new();
+        for f in 0..2 {
+            for k in [0, 5, 12] {
+                obs.push(KinObservation {
+                    camera: 0,
+                    frame: f,
+                    board: world_board,
+                    corner: k,
+                    pixel: Vector2::new(100.0, 80.0),
+                    weight: 1.0,
+                });
+                obs.push(KinObservation {
+                    camera: 1,
+                    frame: f,
+                    board: tool_board,
+                    corner: k,
+                    pixel: Vector2::new(250.0, 260.0),
+                    weight: 1.0,
+                });
+            }
+        }
+        let unknowns = KinUnknowns {
+            lens: vec![[true; MAX_PARAMS]; 2],
+            pose: vec![true; 2],
+            board: vec![true; boards.len()],
+            joint_offsets: true,
+        };
+        let prob = KinematicProblem::new(
+            rig.arm.clone(),
+            vec![q0, q1],
+            vec![cams[0].kind, cams[1].kind],
+            boards,
+            obs,
+            &models,
+            &unknowns,
+        );
+        let state = KinState {
+            cameras: models.to_vec(),
+            cam_from_parent: cams.iter().map(|c| c.parent_from_cam.inverse()).collect(),
+            mount_from_board: rig.targets.iter().map(|t| t.parent_from_board).collect(),
+            joint_offsets: vec![0.01; rig.arm.dof()],
+        };
+        let ng = prob.num_global();
+        let mut jac: Vec<Vec<Vector2<f64>>> = Vec::new();
+        prob.evaluate(&state, true, &mut |r| {
+            let mut row = vec![Vector2::zeros(); ng];
+            for (&i, c) in r.global_index.iter().zip(r.global_jacobian) {
+                row[i] += c;
+            }
+            jac.push(row);
+        })
+        .unwrap();
+        let resid = |s: &KinState| {
+            let mut v = Vec::new();
+            prob.evaluate(s, false, &mut |r| v.push(r.r)).unwrap();
+            v
+        };
+        let mut worst: f64 = 0.0;
+        for x in 0..ng {
+            let h = 1e-6;
+            let step = |sgn: f64| {
+                let mut g = DVector::zeros(ng);
+                g[x] = sgn * h;
+                resid(&prob.retract(&state, &g, &[]))
+            };
+            let (p, m) = (step(1.0), step(-1.0));
+            for (r, (a, b)) in p.iter().zip(&m).enumerate() {
+                let fd = (a - b) / (2.0 * h);
+                let an = jac[r][x];
+                worst = worst.max((fd - an).norm() / fd.norm().max(an.norm()).max(1.0));
+            }
+        }
+        assert!(worst < 1e-5, "worst relative Jacobian error {worst:e}");
+    }
+}
