@@ -14,6 +14,7 @@ pub mod diagnostics;
 pub mod init;
 pub mod kinematic;
 pub mod problem;
+pub mod rig_solve;
 
 use std::collections::BTreeMap;
 
@@ -354,7 +355,44 @@ fn usable_views<'a>(
 }
 
 /// Calibrates one camera from its views of `board`.
+///
+/// When the fit folds inside the image (the radial polynomial turns back
+/// where no corners constrain it) and `require_monotonic` is set, the
+/// highest radial coefficients (`k3`, then `k2` for Brown-Conrady; `k4`,
+/// then `k3` for Kannala-Brandt) are held at zero in turn and the fit is
+/// repeated; the warning says so. Only if that fails too is it an error.
 pub fn calibrate_camera(
+    board: &BoardSpec,
+    cam: &CameraViews,
+    opts: &CalibOptions,
+) -> Result<CameraCalibration, CalibError> {
+    let first = calibrate_camera_once(board, cam, opts);
+    let Err(CalibError::NonMonotonic { .. }) = &first else {
+        return first;
+    };
+    let order: &[&str] = match opts.lens {
+        LensModel::BrownConrady => &["k3", "k2"],
+        LensModel::KannalaBrandt => &["k4", "k3"],
+    };
+    let mut reduced = opts.clone();
+    for name in order {
+        if reduced.fixed.iter().any(|f| f == name) {
+            continue;
+        }
+        reduced.fixed.push(name.to_string());
+        if let Ok(mut cal) = calibrate_camera_once(board, cam, &reduced) {
+            cal.warnings.push(format!(
+                "{}: held {} at 0: with them free the distortion folds inside the image (too few corners near the image corners to pin the high-order terms)",
+                cam.name,
+                reduced.fixed.join(", ")
+            ));
+            return Ok(cal);
+        }
+    }
+    first
+}
+
+fn calibrate_camera_once(
     board: &BoardSpec,
     cam: &CameraViews,
     opts: &CalibOptions,

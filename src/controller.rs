@@ -144,7 +144,7 @@ impl Default for ControllerConfig {
             face_ball: 1.0,
             stereo_max_age_s: 0.02,
             hand_max_age_s: 0.1,
-            max_ray_gap_m: 0.03,
+            max_ray_gap_m: 0.1,
             orientation_weight_px: 200.0,
             damping_px_per_rad: 5.0,
             max_servo_step_rad: 0.05,

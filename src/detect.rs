@@ -104,9 +104,9 @@ impl Default for DetectOptions {
             pyramid_above: 1000,
             max_candidates: 4000,
             max_seeds: 40,
-            window_frac: 0.4,
+            window_frac: 0.3,
             min_window: 2.0,
-            max_window: 6.0,
+            max_window: 3.0,
         }
     }
 }

@@ -26,7 +26,7 @@ use serde::Serialize;
 
 use crate::bundle::Bundle;
 use crate::camera::CameraModel;
-use crate::controller::catch_planner::catch_normal;
+use crate::controller::catch_planner::{NormalIk, catch_normal};
 use crate::controller::kalman::FlightModel;
 use crate::controller::{
     CatchController, ControllerConfig, ControllerError, HandMeasurement, JointVec, MAX_DOF,
@@ -74,7 +74,7 @@ impl Default for Thrower {
             launch_std: Vec3::new(0.03, 0.03, 0.03),
             aim: Vec3::new(0.47, 0.0, 0.5),
             aim_std: Vec3::new(0.02, 0.04, 0.03),
-            flight_time_s: 0.65,
+            flight_time_s: 0.5,
             flight_time_std_s: 0.02,
         }
     }
@@ -141,6 +141,9 @@ pub struct SimOptions {
     pub tolerance_deg: f64,
     /// Simulated time after launch (s).
     pub duration_s: f64,
+    /// The arm's joints at the launch (`None`: the ready pose, see
+    /// [`ready_pose`]).
+    pub start_joints: Option<Vec<f64>>,
 }
 
 impl Default for SimOptions {
@@ -164,6 +167,7 @@ impl Default for SimOptions {
             tolerance_m: 0.015,
             tolerance_deg: 10.0,
             duration_s: 1.2,
+            start_joints: None,
         }
     }
 }
@@ -245,6 +249,22 @@ pub struct TraceSample {
     pub hand: Vec3,
     /// Tool position of the uncorrected plan.
     pub hand_plan: Vec3,
+}
+
+/// The ready pose the arm waits in: the palm centre at the thrower's mean
+/// aim point, facing the mean throw (IK from the rig's home joints).
+pub fn ready_pose(rig: &Rig, opts: &SimOptions) -> JointVec {
+    let th = &opts.thrower;
+    let model = FlightModel {
+        gravity: opts.controller.filter.model.gravity,
+        drag_per_m: opts.drag_per_m,
+    };
+    let v0 = aim_velocity(&model, &th.launch, &th.aim, th.flight_time_s);
+    let (_, v) = model.propagate(&th.launch, &v0, th.flight_time_s);
+    let z = catch_normal(&v, opts.controller.face_ball);
+    let home = JointVec::from_fn(|i, _| rig.home_joints.get(i).copied().unwrap_or(0.0));
+    let mut ik = NormalIk::new(&rig.arm);
+    ik.solve(&rig.arm, &th.aim, &z, &home, 200).q
 }
 
 /// The true camera set the world is imaged with.
@@ -444,7 +464,10 @@ fn simulate(
 
     let dt = 1e-3;
     let steps = (opts.duration_s / dt).round() as usize;
-    let mut q = JointVec::from_fn(|i, _| rig.home_joints.get(i).copied().unwrap_or(0.0));
+    let mut q = match &opts.start_joints {
+        Some(v) => JointVec::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0)),
+        None => ready_pose(rig, opts),
+    };
     let mut qd = JointVec::zeros();
     let lower = JointVec::from_fn(|i, _| arm.lower_limits().get(i).copied().unwrap_or(0.0));
     let upper = JointVec::from_fn(|i, _| arm.upper_limits().get(i).copied().unwrap_or(0.0));
@@ -478,7 +501,7 @@ fn simulate(
         stereo_frames: 0,
         hand_frames: 0,
     };
-    let mut sub_ball = |p: &mut Vec3, v: &mut Vec3| {
+    let sub_ball = |p: &mut Vec3, v: &mut Vec3| {
         (*p, *v) = truth_model.step(p, v, dt);
     };
     for k in 0..=steps {
@@ -631,4 +654,90 @@ fn simulate(
 }
 
 #[cfg(test)]
-mod tests;
+mod tests {
+    use super::*;
+
+    fn rig() -> Rig {
+        let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/rigs/chiba-mvhand"));
+        match Rig::load(path) {
+            Ok(r) => r,
+            Err(e) => panic!("the default rig is missing or broken: {e}"),
+        }
+    }
+
+    fn opts(trials: usize, servo: bool, freeze: bool) -> SimOptions {
+        let mut o = SimOptions {
+            trials,
+            seed: 7,
+            ..SimOptions::default()
+        };
+        o.controller.servo = servo;
+        o.controller.freeze_filter_after_convergence = freeze;
+        o
+    }
+
+    #[test]
+    fn truth_bundle_catches_at_least_as_well_as_the_nominal_one() {
+        let rig = rig();
+        let truth = crate::synth::perturbed_truth(&rig, 1);
+        let nominal = Bundle::nominal(&rig);
+        let o = opts(60, true, false);
+        let t = run_trials(&rig, &truth, &truth, &o).unwrap();
+        let n = run_trials(&rig, &truth, &nominal, &o).unwrap();
+        println!(
+            "60 throws, servo on: truth bundle {:.0} % (median {:.1} mm), nominal bundle {:.0} % (median {:.1} mm)",
+            t.success_rate * 100.0,
+            t.catch_error_mm.median.unwrap_or(f64::NAN),
+            n.success_rate * 100.0,
+            n.catch_error_mm.median.unwrap_or(f64::NAN)
+        );
+        assert!(t.success_rate >= 0.98, "{t:?}");
+        assert!(t.success_rate >= n.success_rate);
+        assert!(t.catch_error_mm.median < n.catch_error_mm.median);
+    }
+
+    #[test]
+    fn servo_corrects_a_frozen_estimate() {
+        let rig = rig();
+        let truth = crate::synth::perturbed_truth(&rig, 1);
+        let on = run_trials_detailed(&rig, &truth, &truth, &opts(40, true, true)).unwrap();
+        let off = run_trials_detailed(&rig, &truth, &truth, &opts(40, false, true)).unwrap();
+        let (a, b) = (on.0.catch_error_mm.median.unwrap(), off.0.catch_error_mm.median.unwrap());
+        println!("frozen filter, truth bundle: catch error median {a:.2} mm with servo, {b:.2} mm without");
+        assert!(a < 0.6 * b, "{a} vs {b}");
+        assert!(on.0.correction_mm.median.is_some() && off.0.correction_mm.median.is_none());
+        // Same seed, same throws (the two runs see the same estimate error).
+        for (x, y) in on.1.iter().zip(&off.1) {
+            assert_eq!(x.converged_s, y.converged_s);
+        }
+    }
+
+    #[test]
+    fn report_json_has_exactly_the_documented_keys_and_runs_are_reproducible() {
+        let rig = rig();
+        let truth = crate::synth::perturbed_truth(&rig, 2);
+        let o = opts(8, true, false);
+        let a = run_trials(&rig, &truth, &truth, &o).unwrap();
+        let b = run_trials(&rig, &truth, &truth, &o).unwrap();
+        assert_eq!(a, b);
+        let v = serde_json::to_value(&a).unwrap();
+        let keys = |v: &serde_json::Value| {
+            let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+            k.sort();
+            k
+        };
+        assert_eq!(
+            keys(&v),
+            ["catch_error_mm", "correction_mm", "first_correction_s", "success_rate", "trials"]
+        );
+        assert_eq!(keys(&v["catch_error_mm"]), ["max", "median", "p95"]);
+        assert_eq!(keys(&v["correction_mm"]), ["max", "median"]);
+        assert_eq!(keys(&v["first_correction_s"]), ["max", "median"]);
+        assert_eq!(v["trials"], 8);
+        let bad = SimOptions {
+            hand_drop: 1.5,
+            ..o.clone()
+        };
+        assert!(matches!(run_trials(&rig, &truth, &truth, &bad), Err(SimError::Options(_))));
+    }
+}

@@ -668,6 +668,72 @@ fn plan_stereo_frame(
     )))
 }
 
+/// The TRUE corners of every image of a capture set of `rig` made from
+/// the instance `truth`, with Gaussian noise of `noise_px` per axis: the
+/// detector's output for a perfect detector (tests, and calibration before
+/// detection). Keyed by `(frame, capture camera)`; projected with the
+/// frames' true joint angles.
+pub fn true_corners(
+    rig: &Rig,
+    truth: &Bundle,
+    set: &crate::capture::CaptureSet,
+    noise_px: f64,
+    seed: u64,
+) -> Result<crate::calibrate::rig_solve::Detections, SynthError> {
+    let inst = Instance::from_bundle(rig, truth)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xc0ffee);
+    let mut out = BTreeMap::new();
+    for (f, frame) in set.frames.iter().enumerate() {
+        let Some(q) = frame.joints.as_deref() else {
+            continue;
+        };
+        let world_from_tool = rig.arm.forward(q);
+        for (&k, path) in &frame.images {
+            let name = &set.cameras[k].name;
+            let Some(ci) = rig.cameras.iter().position(|c| &c.name == name) else {
+                continue;
+            };
+            let board = set.board_of(k);
+            let Some(ti) = rig.targets.iter().position(|t| t.name == board.name) else {
+                continue;
+            };
+            let world_from_board = match rig.targets[ti].mount {
+                Mount::World => inst.targets[ti],
+                Mount::Tool => world_from_tool * inst.targets[ti],
+            };
+            let (model, parent_from_cam) = inst.cameras[ci];
+            let world_from_cam = match rig.cameras[ci].kind {
+                CameraKind::Hand => world_from_tool * parent_from_cam,
+                CameraKind::External => parent_from_cam,
+            };
+            let cam_from_board = world_from_cam.inverse() * world_from_board;
+            let corners = board
+                .spec
+                .corners()
+                .iter()
+                .enumerate()
+                .filter_map(|(id, p)| {
+                    let uv = model.project(&(cam_from_board * Point3::from(*p)).coords)?;
+                    model.in_image(&uv, 0.0).then(|| {
+                        let n = Vector2::new(gauss(&mut rng), gauss(&mut rng)) * noise_px;
+                        (id, uv + n, 1.0)
+                    })
+                })
+                .collect();
+            out.insert(
+                (f, k),
+                crate::calibrate::ViewCorners {
+                    frame: f,
+                    label: path.display().to_string(),
+                    image_size: (model.width, model.height),
+                    corners,
+                },
+            );
+        }
+    }
+    Ok(out)
+}
+
 /// Cameras of the target's group that see the whole board at joints `q`.
 fn visible_views(
     rig: &Rig,

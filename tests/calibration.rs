@@ -225,8 +225,8 @@ fn fisheye_set_fits_both_models() {
     let board = board_of(set);
     let views = opencv_views(set, "fisheye");
     // OpenCV's own 5-coefficient fit of this lens folds before the image
-    // corners: tagan refuses it by default and names the fold...
-    let e = calibrate_camera(
+    // corners: by default tagan holds k3 and says why...
+    let held = calibrate_camera(
         &board,
         &views,
         &CalibOptions {
@@ -234,9 +234,15 @@ fn fisheye_set_fits_both_models() {
             ..CalibOptions::default()
         },
     )
-    .unwrap_err();
-    println!("fisheye brown5 (default): {e}");
-    assert!(matches!(e, CalibError::NonMonotonic { .. }));
+    .map_err(|e| e.to_string())
+    .unwrap();
+    println!(
+        "fisheye brown5 (default): rms {:.4} px, warnings {:?}",
+        held.stats.rms_px, held.warnings
+    );
+    assert!(held.warnings.iter().any(|w| w.contains("held k3 at 0")));
+    assert!(held.model.distortion()[4] == 0.0);
+    held.model.radial_distortion_is_monotonic().unwrap();
     // ...and fits it when asked, to compare with OpenCV.
     let brown = calibrate_camera(
         &board,

@@ -76,7 +76,7 @@ pub struct KinematicProblem {
     lens_index: Vec<[Option<usize>; MAX_PARAMS]>,
     pose_index: Vec<Option<usize>>,
     board_index: Vec<Option<usize>>,
-    offset_index: Option<usize>,
+    offset_index: Vec<Option<usize>>,
     num_global: usize,
 }
 
@@ -89,8 +89,10 @@ pub struct KinUnknowns {
     pub pose: Vec<bool>,
     /// Per board: its pose.
     pub board: Vec<bool>,
-    /// The joint offsets.
-    pub joint_offsets: bool,
+    /// Per joint: its zero offset. The first joint's offset is a rotation
+    /// of everything fixed in the world about its axis: leave it out when
+    /// world-fixed boards or cameras are solved (it is not observable).
+    pub joint_offsets: Vec<bool>,
 }
 
 /// Per-frame kinematics at the current offsets.
@@ -138,11 +140,19 @@ impl KinematicProblem {
                 board_index.push(None);
             }
         }
-        let offset_index = unknowns.joint_offsets.then(|| {
-            let i = n;
-            n += chain.dof();
-            i
-        });
+        let offset_index = (0..chain.dof())
+            .map(|k| {
+                unknowns
+                    .joint_offsets
+                    .get(k)
+                    .copied()
+                    .unwrap_or(false)
+                    .then(|| {
+                        n += 1;
+                        n - 1
+                    })
+            })
+            .collect();
         let active = vec![true; observations.len()];
         Self {
             chain,
@@ -176,9 +186,9 @@ impl KinematicProblem {
         self.board_index.get(b).copied().flatten()
     }
 
-    /// First global index of the joint offsets, if solved.
-    pub fn offset_param_index(&self) -> Option<usize> {
-        self.offset_index
+    /// Global index of joint `k`'s offset, if solved.
+    pub fn offset_param_index(&self, k: usize) -> Option<usize> {
+        self.offset_index.get(k).copied().flatten()
     }
 
     fn frame_kinematics(&self, s: &KinState, jacobians: bool) -> Vec<FrameKin> {
@@ -191,7 +201,7 @@ impl KinematicProblem {
                     *v = qf.get(k).copied().unwrap_or(0.0)
                         + s.joint_offsets.get(k).copied().unwrap_or(0.0);
                 }
-                if jacobians && self.offset_index.is_some() {
+                if jacobians && self.offset_index.iter().any(Option::is_some) {
                     let mut j = Matrix6xX::zeros(n);
                     let t = self.chain.jacobian_into(&q, &mut j);
                     FrameKin {
@@ -341,7 +351,7 @@ impl BlockProblem for KinematicProblem {
                     n += 1;
                 }
             }
-            if let (Some(i0), Some(jac)) = (self.offset_index, fk.jacobian.as_ref()) {
+            if let Some(jac) = fk.jacobian.as_ref() {
                 let t = &fk.world_from_tool;
                 let o_w = t.translation.vector;
                 // World-frame point the kinematics moves, and the sign of
@@ -361,9 +371,11 @@ impl BlockProblem for KinematicProblem {
                 if let Some(sens) = sensitivity {
                     let j = d_point * r_c * sens;
                     for k in 0..dof {
-                        index[n] = i0 + k;
-                        cols[n] = j.column(k).into_owned();
-                        n += 1;
+                        if let Some(i) = self.offset_param_index(k) {
+                            index[n] = i;
+                            cols[n] = j.column(k).into_owned();
+                            n += 1;
+                        }
                     }
                 }
             }
@@ -401,9 +413,9 @@ impl BlockProblem for KinematicProblem {
                 *pose = perturb_left(pose, &Vector6::from_fn(|k, _| g[i0 + k]));
             }
         }
-        if let Some(i0) = self.offset_index {
-            for (k, v) in out.joint_offsets.iter_mut().enumerate() {
-                *v += g[i0 + k];
+        for (k, v) in out.joint_offsets.iter_mut().enumerate() {
+            if let Some(i) = self.offset_param_index(k) {
+                *v += g[i];
             }
         }
         out
@@ -483,7 +495,7 @@ mod tests {
             lens: vec![[true; MAX_PARAMS]; 2],
             pose: vec![true; 2],
             board: vec![true; boards.len()],
-            joint_offsets: true,
+            joint_offsets: vec![true; rig.arm.dof()],
         };
         let prob = KinematicProblem::new(
             rig.arm.clone(),

@@ -90,12 +90,12 @@ impl Default for FilterOptions {
                 drag_per_m: 0.0,
             },
             measurement_std_m: 2e-3,
-            accel_noise: 0.5,
+            accel_noise: 0.05,
             initial_velocity_std: 5.0,
             gate_chi2: 40.0,
             convergence_time_s: 0.14,
             convergence_min_updates: 20,
-            convergence_velocity_std: 0.05,
+            convergence_velocity_std: 0.1,
         }
     }
 }

@@ -131,18 +131,18 @@ mod tests {
     fn triangulates_exact_projections_of_the_default_rig() {
         let rig = crate::controller::test_rig();
         let st = stereo_of(&rig);
+        let proj = |c: &StereoCamera, p: Vec3| {
+            c.model
+                .project(&(c.world_from_cam.inverse() * Point3::from(p)).coords)
+                .unwrap()
+        };
         let mut worst: f64 = 0.0;
         for p in [
             Vec3::new(0.5, 0.0, 0.5),
             Vec3::new(1.2, 0.1, 0.9),
             Vec3::new(0.4, -0.15, 0.4),
         ] {
-            let proj = |c: &StereoCamera| {
-                c.model
-                    .project(&(c.world_from_cam.inverse() * Point3::from(p)).coords)
-                    .unwrap()
-            };
-            let tri = st.triangulate(&proj(&st.left), &proj(&st.right)).unwrap();
+            let tri = st.triangulate(&proj(&st.left, p), &proj(&st.right, p)).unwrap();
             worst = worst.max((tri.p - p).norm());
         }
         assert!(worst < 1e-9, "{worst}");
@@ -150,10 +150,14 @@ mod tests {
             st.triangulate(&Vector2::new(f64::NAN, 1.0), &Vector2::new(1.0, 1.0)),
             Err(TriangulationFailure::NonFinite)
         );
-        // Two unrelated pixels: the rays miss by far more than 1 cm.
+        // Unrelated pixels: the rays miss, or meet behind a camera.
+        assert!(matches!(
+            st.triangulate(&Vector2::new(10.0, 10.0), &Vector2::new(500.0, 500.0)),
+            Err(TriangulationFailure::RaysMiss | TriangulationFailure::BehindCamera)
+        ));
+        let (a, b) = (proj(&st.left, Vec3::new(0.5, 0.0, 0.5)), proj(&st.right, Vec3::new(0.5, 0.0, 0.5)));
         assert_eq!(
-            st.triangulate(&Vector2::new(10.0, 10.0), &Vector2::new(500.0, 500.0))
-                .map(|t| t.p),
+            st.triangulate(&a, &(b + Vector2::new(0.0, 30.0))).map(|t| t.p),
             Err(TriangulationFailure::RaysMiss)
         );
     }

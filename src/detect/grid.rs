@@ -238,6 +238,7 @@ impl Field<'_> {
         pred: Vector2<f64>,
         spacing: f64,
         line_dir: f64,
+        from: Option<Vector2<f64>>,
         used: &HashMap<usize, ()>,
     ) -> Option<Cell> {
         let tol = self.rules.tol_frac * spacing;
@@ -249,6 +250,30 @@ impl Field<'_> {
             let n = (self.cands[k].p - pred).norm();
             if best.is_none_or(|(bn, _)| n < bn) {
                 best = Some((n, k));
+            }
+        }
+        if best.is_none()
+            && let Some(from) = from
+        {
+            // Strong distortion can shrink the next step below the
+            // extrapolation's tolerance: take the nearest candidate along
+            // the line instead.
+            let d = pred - from;
+            let dn = d.norm();
+            for k in self.index.within(self.cands, from, 1.3 * spacing) {
+                let v = self.cands[k].p - from;
+                let n = v.norm();
+                if used.contains_key(&k)
+                    || n < 0.35 * spacing
+                    || dn <= 0.0
+                    || v.dot(&d) / (n * dn) < (0.3f64).cos()
+                    || !self.has_edge_along(k, line_dir, 0.4)
+                {
+                    continue;
+                }
+                if best.is_none_or(|(bn, _)| n < bn) {
+                    best = Some((n, k));
+                }
             }
         }
         if let Some((_, k)) = best {
@@ -267,9 +292,11 @@ impl Field<'_> {
         if !self.img.inside(pred.x, pred.y, 1.0) {
             return None;
         }
-        let w = (0.3 * spacing).clamp(1.5, 5.0);
+        let w = (0.3 * spacing).clamp(1.5, 4.0);
         let s = refine_saddle(self.img, pred, w, tol)?;
-        let r = (0.25 * spacing).clamp(1.5, 5.0);
+        // A small ring: the squares may be much narrower than `spacing`
+        // across the line (foreshortening, fisheye edge).
+        let r = (0.25 * spacing).clamp(1.5, 3.0);
         ring_test(self.img, s.p, r, self.rules.min_contrast)?;
         Some(Cell {
             p: s.p,
@@ -345,7 +372,7 @@ impl Field<'_> {
             let pred = a + b - c0.p;
             let spacing = (a - c0.p).norm().min((b - c0.p).norm());
             let dir = (pred - a).y.atan2((pred - a).x);
-            let cell = self.find_near(pred, spacing, dir, &used)?;
+            let cell = self.find_near(pred, spacing, dir, None, &used)?;
             if let Some(k) = cell.cand {
                 used.insert(k, ());
             }
@@ -438,12 +465,15 @@ impl Field<'_> {
                 continue;
             }
             let d = pred - from;
-            let Some(cell) = self.find_near(pred, spacing, d.y.atan2(d.x), used) else {
+            let Some(cell) = self.find_near(pred, spacing, d.y.atan2(d.x), Some(from), used) else {
+                if std::env::var("TAGAN_DEBUG").is_ok() {
+                    eprintln!("  miss at {:.1},{:.1} spacing {spacing:.1}", pred.x, pred.y);
+                }
                 continue;
             };
             // The step must stay a plausible lattice step.
             let step = (cell.p - from).norm();
-            if step < 0.5 * spacing || step > 1.8 * spacing {
+            if step < 0.35 * spacing || step > 1.8 * spacing {
                 continue;
             }
             added.push((across, cell));
@@ -451,6 +481,9 @@ impl Field<'_> {
         let full = (cmax - cmin + 1) as usize;
         if self.rules.chessboard {
             if added.len() != full {
+                if std::env::var("TAGAN_DEBUG").is_ok() {
+                    eprintln!("axis {axis} sign {sign} new {new}: {}/{} ext {:?}", added.len(), full, lat.extent());
+                }
                 return false;
             }
             // The new squares must continue the colour alternation.

@@ -78,7 +78,7 @@ pub(crate) struct Ring {
     pub contrast: f32,
 }
 
-const RING_N: usize = 16;
+const RING_N: usize = 32;
 
 /// Samples a circle of radius `r` around `p`: an X-corner shows exactly two
 /// dark and two bright sectors, and opposite samples agree (point symmetry).
@@ -161,9 +161,9 @@ pub(crate) struct Saddle {
 }
 
 /// Saddle-point refinement: a weighted least-squares fit of the quadric
-/// `I = a x^2 + b xy + c y^2 + d x + e y + f` to the smoothed image in a
-/// disc of radius `w` around the current estimate (Gaussian weights,
-/// sigma `0.6 w`), moving to the quadric's stationary point
+/// `I = a x^2 + b xy + c y^2 + d x + e y + f` to the smoothed image,
+/// sampled (bilinearly) on a unit grid centred on the current estimate in a
+/// disc of radius `w + 1/2` (weights `(1 - r^2/(w + 1/2)^2)^2`), moving to the quadric's stationary point
 /// `-H^-1 (d, e)` until it moves less than 0.003 px. An X-corner's
 /// intensity is even under point reflection about the corner, so with a
 /// point-symmetric window the fit's gradient terms vanish exactly at the
@@ -208,23 +208,27 @@ struct QuadricFit {
 }
 
 fn fit_quadric(img: &FImage, c: Vector2<f64>, w: f64) -> Option<QuadricFit> {
-    let r = w.ceil() as isize + 1;
-    let (cx, cy) = (c.x.round() as isize, c.y.round() as isize);
-    let inv2s2 = 1.0 / (2.0 * (0.6 * w) * (0.6 * w));
+    // Samples on a grid centred on the estimate (bilinear), so the sample
+    // set is point-symmetric about it: a fit on the raw pixel grid of an
+    // off-centre point is biased because the corner is far from quadratic.
+    let rim = w + 0.5;
+    let r = rim.floor() as isize;
     let mut ata = Matrix6::<f64>::zeros();
     let mut atb = Vector6::<f64>::zeros();
-    let mut samples: Vec<(Vector6<f64>, f64, f64)> = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
+    let mut samples: Vec<(Vector6<f64>, f64, f64)> =
+        Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
     let mut sw = 0.0;
-    for y in cy - r..=cy + r {
-        for x in cx - r..=cx + r {
-            let dx = x as f64 - c.x;
-            let dy = y as f64 - c.y;
+    for iy in -r..=r {
+        for ix in -r..=r {
+            let (dx, dy) = (ix as f64, iy as f64);
             let d2 = dx * dx + dy * dy;
-            if d2 > w * w || x < 0 || y < 0 || x >= img.w as isize || y >= img.h as isize {
+            if d2 >= rim * rim {
                 continue;
             }
-            let wt = (-d2 * inv2s2).exp();
-            let v = img.at(x, y) as f64;
+            // Weights falling smoothly to zero at the rim.
+            let t = 1.0 - d2 / (rim * rim);
+            let wt = t * t;
+            let v = img.bilinear(c.x + dx, c.y + dy) as f64;
             let a = Vector6::new(dx * dx, dx * dy, dy * dy, dx, dy, 1.0);
             ata += a * a.transpose() * wt;
             atb += a * (v * wt);
@@ -268,6 +272,7 @@ fn fit_quadric(img: &FImage, c: Vector2<f64>, w: f64) -> Option<QuadricFit> {
 mod tests {
     use super::*;
 
+    pub(super) fn x_corner_pub(w: usize, h: usize, p: Vector2<f64>, shear: f64) -> FImage { x_corner(w, h, p, shear) }
     /// A blurred, sheared X-corner at a sub-pixel position.
     fn x_corner(w: usize, h: usize, p: Vector2<f64>, shear: f64) -> FImage {
         let mut data = vec![0.0f32; w * h];
@@ -333,5 +338,20 @@ mod tests {
                 .collect(),
         };
         assert!(ring_test(&l, Vector2::new(9.5, 9.5), 3.0, 10.0).is_none());
+    }
+}
+#[cfg(test)]
+mod dbg {
+    use super::*;
+    #[test]
+    fn zz_dbg_saddle() {
+        for t in [(15.0, 15.0), (15.5, 15.0), (15.3, 14.71), (15.25, 15.25)] {
+            let truth = Vector2::new(t.0, t.1);
+            for w in [2.0, 3.0, 4.0, 6.0] {
+                let img = super::tests::x_corner_pub(31, 31, truth, 0.0);
+                let Some(s) = refine_saddle(&img, Vector2::new(15.0, 15.0), w, 3.0) else { eprintln!("none"); continue };
+                eprintln!("truth {t:?} w {w}: err ({:.4}, {:.4})", s.p.x - truth.x, s.p.y - truth.y);
+            }
+        }
     }
 }

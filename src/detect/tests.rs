@@ -293,3 +293,148 @@ fn synthetic_640x480_odd_parity_origin_by_colour() {
     assert!(f.rms <= 0.05, "RMS {}", f.rms);
     assert_eq!(f.gross, 0);
 }
+
+#[test]
+fn charuco_franka_ids_and_corners_match_opencv() {
+    let refj = reference();
+    let dets = refj["franka_handeye_charuco"]["B_commit0b9fe29_images"]["detections"]
+        .as_array()
+        .cloned()
+        .expect("reference holds the Franka ChArUco detections");
+    let board = BoardSpec::Charuco {
+        squares_x: 5,
+        squares_y: 7,
+        square_m: 0.034,
+        marker_m: 0.028,
+        dictionary: "DICT_6X6_250".into(),
+    };
+    let paths: Vec<PathBuf> = dets
+        .iter()
+        .map(|d| {
+            let pose = d["pose"].as_str().expect("pose name");
+            data(&format!("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/{pose}/image.png"))
+        })
+        .collect();
+    let results = detect_files(&paths, &board, None, &DetectOptions::default());
+    let (mut ours, mut theirs, mut common) = (0, 0, 0);
+    let mut errs = Vec::new();
+    for (d, r) in dets.iter().zip(&results) {
+        let ids: Vec<usize> = d["charuco_ids"]
+            .as_array()
+            .map(|a| a.iter().filter_map(|v| v.as_u64().map(|v| v as usize)).collect())
+            .unwrap_or_default();
+        let corners = pts(&d["charuco_corners"]);
+        theirs += ids.len();
+        let det = match &r.result {
+            Ok(det) => det,
+            Err(e) => {
+                eprintln!("{}: {e}", r.path.display());
+                continue;
+            }
+        };
+        ours += det.corners.len();
+        let mut e_img = Vec::new();
+        for (id, p) in ids.iter().zip(&corners) {
+            if let Some(c) = det.corner(*id) {
+                common += 1;
+                e_img.push((c.px - p).norm());
+            }
+        }
+        let mut e2 = e_img.clone();
+        eprintln!(
+            "{}: {} corners ({} markers), OpenCV {}, common {}, median {:.3} max {:.3}",
+            d["pose"], det.corners.len(), det.markers.len(), ids.len(), e_img.len(),
+            quantile(&mut e2, 0.5), quantile(&mut e2, 1.0)
+        );
+        errs.extend(e_img);
+    }
+    let median = quantile(&mut errs, 0.5);
+    let p95 = quantile(&mut errs, 0.95);
+    let max = quantile(&mut errs, 1.0);
+    eprintln!("charuco: ours {ours}, OpenCV {theirs}, common ids {common}, median {median:.3} px, p95 {p95:.3}, max {max:.3}");
+    assert!(ours >= theirs, "fewer ChArUco corners than OpenCV: {ours} < {theirs}");
+    assert_eq!(common, theirs, "every OpenCV corner id must be found at the same place");
+    // A wrong id would sit a whole square (tens of px) away.
+    assert!(max < 1.0, "largest difference {max} px");
+    assert!(median <= 0.15, "median {median} px");
+}
+
+// ---------------------------------------------------------------- bad inputs
+
+#[test]
+fn bad_images_give_errors_and_the_batch_goes_on() {
+    let dir = std::env::temp_dir().join(format!("tagan-detect-bad-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let good = data("opencv_samples_stereo/left01.jpg");
+    // Truncated PNG: a real PNG cut in half.
+    let img = crate::capture::load_gray(&good, None).expect("left01 loads");
+    let png = dir.join("full.png");
+    img.save(&png).expect("write png");
+    let bytes = std::fs::read(&png).expect("read png");
+    let truncated = dir.join("truncated.png");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).expect("write");
+    let garbage = dir.join("garbage.jpg");
+    std::fs::write(&garbage, b"this is not an image at all \x00\x01\x02").expect("write");
+    let blank = dir.join("blank.png");
+    GrayImage::from_pixel(320, 200, image::Luma([128])).save(&blank).expect("write");
+    let tiny = dir.join("tiny.png");
+    GrayImage::from_pixel(3, 2, image::Luma([0])).save(&tiny).expect("write");
+    let missing = dir.join("does-not-exist.png");
+    let paths = vec![good.clone(), truncated.clone(), garbage.clone(), blank.clone(), tiny.clone(), missing.clone(), png.clone()];
+    let board = BoardSpec::Checkerboard { cols: 9, rows: 6, square_m: 0.025 };
+    let res = detect_files(&paths, &board, None, &DetectOptions::default());
+    assert_eq!(res.len(), paths.len());
+    assert!(res[0].result.is_ok() && res[6].result.is_ok(), "good images still detected");
+    for k in [1, 2, 5] {
+        assert!(res[k].is_read_error(), "{}: {:?}", paths[k].display(), res[k].result);
+    }
+    assert!(matches!(res[3].result, Err(DetectError::NotFound { .. })), "{:?}", res[3].result);
+    assert!(matches!(res[4].result, Err(DetectError::TooSmall { .. })), "{:?}", res[4].result);
+    // Wrong expected size on a real image: an error, not a wrong grid.
+    let img = crate::capture::load_gray(&good, None).expect("loads");
+    assert!(detect_checkerboard(&img, 10, 6, &DetectOptions::default()).is_err());
+    assert!(detect_checkerboard(&img, 9, 7, &DetectOptions::default()).is_err());
+    assert!(detect_checkerboard(&img, 1, 6, &DetectOptions::default()).is_err());
+    // Unknown dictionary, a raw Bayer request on a colour image.
+    let charuco = BoardSpec::Charuco { squares_x: 5, squares_y: 7, square_m: 0.034, marker_m: 0.028, dictionary: "DICT_4X4_50".into() };
+    assert!(matches!(detect_board(&img, &charuco, &DetectOptions::default()), Err(DetectError::Dictionary(_))));
+    let fe = data("fisheye_11x8_1280x960/001.jpg");
+    let r = detect_files(&[fe], &board, Some(BayerPattern::Rggb), &DetectOptions::default());
+    assert!(r[0].is_read_error());
+    // Random noise images: no panic, no board.
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    for _ in 0..3 {
+        let noise = GrayImage::from_fn(160, 120, |_, _| image::Luma([rng.random::<u8>()]));
+        assert!(detect_checkerboard(&noise, 9, 6, &DetectOptions::default()).is_err());
+    }
+    // The JSON records say what happened.
+    let recs: Vec<DetectionRecord> = res.iter().map(|r| r.record()).collect();
+    let json = serde_json::to_value(&recs).expect("serialises");
+    assert_eq!(json[0]["found"], true);
+    assert_eq!(json[0]["corners"].as_array().map(|a| a.len()), Some(54));
+    assert!(json[0]["error"].is_null());
+    assert!(json[0].get("ids").is_none(), "chessboard records have exactly the issue's keys");
+    assert_eq!(json[1]["found"], false);
+    assert!(json[1]["error"].as_str().is_some_and(|m| m.contains("truncated.png")));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn overlay_marks_origin_and_rows() {
+    let img = crate::capture::load_gray(&data("opencv_samples_stereo/left01.jpg"), None).expect("loads");
+    let det = detect_checkerboard(&img, 9, 6, &DetectOptions::default()).expect("found");
+    let ov = draw_overlay(&img, &det);
+    assert_eq!(ov.dimensions(), img.dimensions());
+    let c0 = det.corners[0].px;
+    // The origin circle (radius 6) is green.
+    let p = ov.get_pixel((c0.x + 6.0).round() as u32, c0.y.round() as u32).0;
+    assert_eq!(p, [0, 255, 0]);
+    // Somewhere on the segment between corners 0 and 1: the row-0 colour (red).
+    let m = (det.corners[0].px * 0.3 + det.corners[1].px * 0.7).map(|v| v.round() as u32);
+    let q = ov.get_pixel(m.x, m.y).0;
+    let near_red = (0..=2).any(|d| {
+        let r = ov.get_pixel(m.x, m.y + d - 1).0;
+        r[0] == 255 && r[2] == 0
+    });
+    assert!(near_red || (q[0] == 255 && q[2] == 0), "row 0 polyline missing: {q:?}");
+}

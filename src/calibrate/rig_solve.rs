@@ -1,0 +1,618 @@
+//! The whole-rig calibration: every camera's lens, every hand camera's
+//! `tool_from_cam`, the external cameras' `world_from_cam`, the boards'
+//! poses and optionally the joint offsets, in one kinematic bundle
+//! adjustment ([`super::kinematic`]), and the bundle it exports.
+//!
+//! Start: each camera alone ([`super::calibrate_camera`]) gives its lens
+//! and a board pose per view. Hand cameras then need `tool_from_cam`, the
+//! world board `world_from_board`: the rig's nominal mounting (CAD) is the
+//! start, the world board is the mean of what every hand view implies
+//! through the kinematics; external cameras' `world_from_cam` is the mean
+//! of what their views of the tool board imply. A closed-form hand-eye
+//! solution (`crate::handeye`) replaces the nominal when one is asked for.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector2;
+
+use super::kinematic::{KinObservation, KinState, KinUnknowns, KinematicProblem};
+use super::{
+    CalibError, CalibOptions, CameraCalibration, CameraViews, calibrate_camera, mean_pose,
+};
+use crate::board::Mount;
+use crate::bundle::{Bundle, CameraStatus, ResidualStats};
+use crate::camera::{CameraModel, MAX_PARAMS};
+use crate::geometry::{Iso3, PoseRecord};
+use crate::rig::{CameraKind, Rig};
+use crate::solver::{LmOptions, Loss, normal_equations, solve};
+
+/// Per-frame joint angles and per-camera views of a capture set.
+#[derive(Debug, Clone)]
+pub struct RigData {
+    /// Joint angles per frame (`None`: the frame has no arm state and can
+    /// only serve intrinsics).
+    pub joints: Vec<Option<Vec<f64>>>,
+    /// Per rig camera (rig order): its views (frame ids index `joints`).
+    pub views: Vec<CameraViews>,
+    /// Per rig camera: the rig target (index) it sees.
+    pub target_of_camera: Vec<usize>,
+}
+
+/// Corners found in a capture set, keyed by `(frame, capture-set camera
+/// index)`.
+pub type Detections = BTreeMap<(usize, usize), super::ViewCorners>;
+
+impl RigData {
+    /// Assembles the solver's input from a capture set of `rig` and the
+    /// corners found in its images. Capture cameras are matched to rig
+    /// cameras by name, boards to rig targets by name (else the target that
+    /// lists the camera).
+    pub fn from_capture(
+        rig: &Rig,
+        set: &crate::capture::CaptureSet,
+        detections: &Detections,
+    ) -> Result<RigData, CalibError> {
+        let mut views = Vec::with_capacity(rig.cameras.len());
+        let mut target_of_camera = Vec::with_capacity(rig.cameras.len());
+        for rc in &rig.cameras {
+            let k = set.camera_index(&rc.name);
+            let target = match k {
+                Some(k) => {
+                    let board = set.board_of(k);
+                    rig.targets
+                        .iter()
+                        .position(|t| t.name == board.name)
+                        .or_else(|| {
+                            rig.targets
+                                .iter()
+                                .position(|t| t.cameras.contains(&rc.name))
+                        })
+                }
+                None => rig
+                    .targets
+                    .iter()
+                    .position(|t| t.cameras.contains(&rc.name)),
+            }
+            .ok_or_else(|| {
+                CalibError::Invalid(format!(
+                    "camera {}: no target of rig {} is named like its board or lists it",
+                    rc.name, rig.name
+                ))
+            })?;
+            if let Some(k) = k
+                && set.board_of(k).spec != rig.targets[target].board
+            {
+                return Err(CalibError::Invalid(format!(
+                    "camera {}: the capture set's board ({}) is not the rig's target `{}` ({})",
+                    rc.name,
+                    set.board_of(k).spec.describe(),
+                    rig.targets[target].name,
+                    rig.targets[target].board.describe()
+                )));
+            }
+            target_of_camera.push(target);
+            let v: Vec<super::ViewCorners> = match k {
+                Some(k) => detections
+                    .iter()
+                    .filter(|((_, c), _)| *c == k)
+                    .map(|(_, v)| v.clone())
+                    .collect(),
+                None => Vec::new(),
+            };
+            views.push(CameraViews {
+                name: rc.name.clone(),
+                views: v,
+            });
+        }
+        let joints = set
+            .frames
+            .iter()
+            .map(|f| f.joints_for_solving().map(|q| q.to_vec()))
+            .collect();
+        Ok(RigData {
+            joints,
+            views,
+            target_of_camera,
+        })
+    }
+}
+
+/// Options of the whole-rig solve.
+#[derive(Debug, Clone)]
+pub struct RigOptions {
+    /// Per-camera calibration options (lens model from the rig).
+    pub camera: CalibOptions,
+    /// Solve the lenses in the joint problem too (else held at their
+    /// per-camera values).
+    pub refine_intrinsics: bool,
+    /// Solve joint encoder zero offsets (all but the first and the last
+    /// joint's, which world-fixed and tool-fixed poses absorb).
+    pub joint_offsets: bool,
+}
+
+impl Default for RigOptions {
+    fn default() -> Self {
+        Self {
+            camera: CalibOptions::default(),
+            refine_intrinsics: true,
+            joint_offsets: false,
+        }
+    }
+}
+
+/// One camera's outcome.
+#[derive(Debug, Clone)]
+pub struct RigCameraResult {
+    /// Name.
+    pub name: String,
+    /// Solved or not.
+    pub status: CameraStatus,
+    /// Lens.
+    pub model: CameraModel,
+    /// `tool_from_cam` or `world_from_cam`.
+    pub parent_from_cam: Iso3,
+    /// Residuals in the joint problem.
+    pub stats: ResidualStats,
+    /// Standard deviations: lens parameters, and the pose as
+    /// `rot_{x,y,z}_deg`, `trans_{x,y,z}_mm` (left perturbation of
+    /// `cam_from_parent`).
+    pub std: BTreeMap<String, f64>,
+    /// Why unsolved, and warnings.
+    pub notes: Vec<String>,
+    /// The camera's own calibration (intrinsics stage), if it ran.
+    pub intrinsic: Option<CameraCalibration>,
+}
+
+/// The whole rig's outcome.
+#[derive(Debug, Clone)]
+pub struct RigCalibration {
+    /// Per rig camera.
+    pub cameras: Vec<RigCameraResult>,
+    /// Per rig target: `parent_from_board`, if solved.
+    pub targets: Vec<Option<Iso3>>,
+    /// Standard deviations of the target poses (as for cameras).
+    pub target_std: Vec<BTreeMap<String, f64>>,
+    /// Joint offsets, if solved.
+    pub joint_offsets: Option<Vec<f64>>,
+    /// Corners rejected as outliers in the joint problem.
+    pub rejected: usize,
+    /// Iterations of the joint problem.
+    pub iterations: u64,
+    /// Its final cost.
+    pub final_cost: f64,
+    /// Its cost per accepted step.
+    pub cost_history: Vec<f64>,
+    /// RMS over every camera, px.
+    pub rms_px: f64,
+}
+
+fn pose_std(cov: &nalgebra::DMatrix<f64>, i0: usize, out: &mut BTreeMap<String, f64>) {
+    let names = [
+        "trans_x_mm",
+        "trans_y_mm",
+        "trans_z_mm",
+        "rot_x_deg",
+        "rot_y_deg",
+        "rot_z_deg",
+    ];
+    for (k, n) in names.iter().enumerate() {
+        let v = cov[(i0 + k, i0 + k)].max(0.0).sqrt();
+        out.insert(n.to_string(), if k < 3 { v * 1e3 } else { v.to_degrees() });
+    }
+}
+
+/// Spread of the tool's rotation axes between a camera's views: the
+/// smallest singular value of the angle-weighted relative rotation axes
+/// over the largest. Near 0: all motion about one axis.
+fn rotation_axis_spread(
+    rotations: &[nalgebra::UnitQuaternion<f64>],
+) -> (f64, nalgebra::Vector3<f64>) {
+    let mut m = nalgebra::Matrix3::zeros();
+    for i in 0..rotations.len() {
+        for j in i + 1..rotations.len() {
+            let rel = rotations[i].inverse() * rotations[j];
+            let v = crate::geometry::so3_log(&rel);
+            m += v * v.transpose();
+        }
+    }
+    let eig = nalgebra::SymmetricEigen::new(m);
+    let mut idx: Vec<usize> = (0..3).collect();
+    idx.sort_by(|a, b| eig.eigenvalues[*a].total_cmp(&eig.eigenvalues[*b]));
+    let big = eig.eigenvalues[idx[2]].max(1e-300);
+    let small = eig.eigenvalues[idx[0]].max(0.0);
+    let dominant = eig.eigenvectors.column(idx[2]).into_owned();
+    ((small / big).sqrt(), dominant)
+}
+
+/// Calibrates the whole rig.
+pub fn calibrate_rig(
+    rig: &Rig,
+    data: &RigData,
+    opts: &RigOptions,
+) -> Result<RigCalibration, CalibError> {
+    let nc = rig.cameras.len();
+    if data.views.len() != nc || data.target_of_camera.len() != nc {
+        return Err(CalibError::Invalid(format!(
+            "the data has {} cameras, the rig {} ({})",
+            data.views.len(),
+            nc,
+            rig.name
+        )));
+    }
+    // Stage 1: each camera alone.
+    let mut intrinsic: Vec<Option<CameraCalibration>> = Vec::with_capacity(nc);
+    let mut notes: Vec<Vec<String>> = vec![Vec::new(); nc];
+    for (c, rc) in rig.cameras.iter().enumerate() {
+        let target = &rig.targets[data.target_of_camera[c]];
+        let cam_opts = CalibOptions {
+            lens: rc.model.lens,
+            ..opts.camera.clone()
+        };
+        match calibrate_camera(&target.board, &data.views[c], &cam_opts) {
+            Ok(cal) => {
+                notes[c].extend(cal.warnings.iter().cloned());
+                intrinsic.push(Some(cal));
+            }
+            Err(e) => {
+                notes[c].push(format!("not solved: {e}"));
+                intrinsic.push(None);
+            }
+        }
+    }
+    let frame_pose = |f: usize| -> Option<Iso3> {
+        let q = data.joints.get(f)?.as_ref()?;
+        rig.arm.check_joints(q).ok()?;
+        Some(rig.arm.forward(q))
+    };
+    // Stage 2: starting poses. Boards first, from the nominal mountings.
+    let mut target_samples: Vec<Vec<Iso3>> = vec![Vec::new(); rig.targets.len()];
+    for (c, rc) in rig.cameras.iter().enumerate() {
+        let Some(cal) = &intrinsic[c] else { continue };
+        let t = data.target_of_camera[c];
+        let mount = rig.targets[t].mount;
+        for (label, cam_from_board) in &cal.board_poses {
+            let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
+                continue;
+            };
+            let Some(tq) = frame_pose(view.frame) else {
+                continue;
+            };
+            let parent_from_board = rc.parent_from_cam * cam_from_board;
+            let sample = match (rc.kind, mount) {
+                (CameraKind::Hand, Mount::World) => tq * parent_from_board,
+                (CameraKind::External, Mount::Tool) => tq.inverse() * parent_from_board,
+                _ => parent_from_board,
+            };
+            target_samples[t].push(sample);
+        }
+    }
+    let target_init: Vec<Iso3> = rig
+        .targets
+        .iter()
+        .zip(&target_samples)
+        .map(|(t, s)| {
+            if s.is_empty() {
+                t.parent_from_board
+            } else {
+                mean_pose(s)
+            }
+        })
+        .collect();
+    // External cameras: what their views imply given the tool board.
+    let mut cam_init: Vec<Iso3> = Vec::with_capacity(nc);
+    for (c, rc) in rig.cameras.iter().enumerate() {
+        let mut samples = Vec::new();
+        if let (CameraKind::External, Some(cal)) = (rc.kind, &intrinsic[c]) {
+            let t = data.target_of_camera[c];
+            for (label, cam_from_board) in &cal.board_poses {
+                let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
+                    continue;
+                };
+                let Some(tq) = frame_pose(view.frame) else {
+                    continue;
+                };
+                let world_from_board = match rig.targets[t].mount {
+                    Mount::Tool => tq * target_init[t],
+                    Mount::World => target_init[t],
+                };
+                samples.push(world_from_board * cam_from_board.inverse());
+            }
+        }
+        cam_init.push(if samples.is_empty() {
+            rc.parent_from_cam
+        } else {
+            mean_pose(&samples)
+        });
+    }
+    // Stage 3: the joint problem over the solved cameras' observations.
+    let mut obs = Vec::new();
+    for (c, _) in rig.cameras.iter().enumerate() {
+        if intrinsic[c].is_none() {
+            continue;
+        }
+        for v in &data.views[c].views {
+            if frame_pose(v.frame).is_none() {
+                continue;
+            }
+            for &(id, px, w) in &v.corners {
+                if !px.x.is_finite() || !px.y.is_finite() {
+                    continue;
+                }
+                obs.push(KinObservation {
+                    camera: c,
+                    frame: v.frame,
+                    board: data.target_of_camera[c],
+                    corner: id,
+                    pixel: px,
+                    weight: w,
+                });
+            }
+        }
+    }
+    if obs.is_empty() {
+        return Err(CalibError::Invalid(format!(
+            "rig {}: no camera could be calibrated, or no view has joint angles",
+            rig.name
+        )));
+    }
+    let models: Vec<CameraModel> = rig
+        .cameras
+        .iter()
+        .zip(&intrinsic)
+        .map(|(rc, cal)| cal.as_ref().map_or(rc.model, |c| c.model))
+        .collect();
+    let solved: Vec<bool> = intrinsic.iter().map(|c| c.is_some()).collect();
+    let unknowns = KinUnknowns {
+        lens: rig
+            .cameras
+            .iter()
+            .zip(&solved)
+            .map(|(rc, s)| {
+                if *s && opts.refine_intrinsics {
+                    super::free_mask(rc.model.lens, &opts.camera.fixed)
+                } else {
+                    [false; MAX_PARAMS]
+                }
+            })
+            .collect(),
+        pose: solved.clone(),
+        board: target_samples.iter().map(|s| !s.is_empty()).collect(),
+        // The first joint's offset is a rotation of the world-fixed board
+        // and cameras about its axis, the last joint's a constant rotation
+        // of the tool frame that the hand cameras' and the tool board's
+        // poses absorb: neither is observable, both are held at zero.
+        joint_offsets: (0..rig.arm.dof())
+            .map(|k| opts.joint_offsets && k > 0 && k + 1 < rig.arm.dof())
+            .collect(),
+    };
+    let boards = rig
+        .targets
+        .iter()
+        .map(|t| (t.board.corners(), t.mount))
+        .collect();
+    let joints: Vec<Vec<f64>> = data
+        .joints
+        .iter()
+        .map(|q| q.clone().unwrap_or_else(|| vec![0.0; rig.arm.dof()]))
+        .collect();
+    let problem = KinematicProblem::new(
+        rig.arm.clone(),
+        joints,
+        rig.cameras.iter().map(|c| c.kind).collect(),
+        boards,
+        obs,
+        &models,
+        &unknowns,
+    );
+    let state = KinState {
+        cameras: models.clone(),
+        cam_from_parent: cam_init.iter().map(|p| p.inverse()).collect(),
+        mount_from_board: target_init.clone(),
+        joint_offsets: vec![0.0; rig.arm.dof()],
+    };
+    let who = format!("rig {}", rig.name);
+    let err = |source| CalibError::Solver {
+        camera: who.clone(),
+        source,
+    };
+    let lm = LmOptions {
+        max_iterations: opts.camera.max_iterations,
+        loss: opts.camera.loss,
+        ..LmOptions::default()
+    };
+    let (first, mut problem) = solve(problem, state, &lm).map_err(err)?;
+    // Outliers: beyond `outlier_sigma` robust sigmas of their own camera.
+    let mut rejected = 0;
+    for c in 0..nc {
+        let idx: Vec<usize> = (0..problem.observations.len())
+            .filter(|&i| problem.observations[i].camera == c)
+            .collect();
+        let norms: Vec<f64> = idx
+            .iter()
+            .map(|&i| {
+                let o = &problem.observations[i];
+                problem
+                    .predict(&first.state, o)
+                    .map_or(f64::INFINITY, |p| (p - o.pixel).norm())
+            })
+            .collect();
+        let mut sorted = norms.clone();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
+        let sigma = median / (2.0 * std::f64::consts::LN_2).sqrt();
+        let threshold = (opts.camera.outlier_sigma * sigma).max(0.5);
+        for (&i, n) in idx.iter().zip(&norms) {
+            if *n > threshold {
+                problem.active[i] = false;
+                rejected += 1;
+            }
+        }
+    }
+    let plain = LmOptions {
+        loss: Loss::Squared,
+        ..lm
+    };
+    let (second, problem) = solve(problem, first.state, &plain).map_err(err)?;
+    let ne = normal_equations(&problem, &second.state, Loss::Squared).map_err(err)?;
+    let cov = ne.global_covariance().map_err(err)?;
+    // Results per camera.
+    let mut per_cam_norms: Vec<Vec<f64>> = vec![Vec::new(); nc];
+    let mut per_cam_views: Vec<std::collections::BTreeSet<usize>> = vec![Default::default(); nc];
+    for (o, a) in problem.observations.iter().zip(&problem.active) {
+        if !*a {
+            continue;
+        }
+        if let Some(p) = problem.predict(&second.state, o) {
+            per_cam_norms[o.camera].push((p - o.pixel).norm());
+            per_cam_views[o.camera].insert(o.frame);
+        }
+    }
+    let mut cameras = Vec::with_capacity(nc);
+    let mut all_sq = 0.0;
+    let mut all_n = 0usize;
+    for (c, rc) in rig.cameras.iter().enumerate() {
+        let mut norms = per_cam_norms[c].clone();
+        norms.sort_by(f64::total_cmp);
+        all_sq += norms.iter().map(|n| n * n).sum::<f64>();
+        all_n += norms.len();
+        let stats = ResidualStats {
+            rms_px: (norms.iter().map(|n| n * n).sum::<f64>() / norms.len().max(1) as f64).sqrt(),
+            p95_px: super::diagnostics::percentile(&norms, 0.95),
+            max_px: norms.last().copied().unwrap_or(0.0),
+            points: norms.len(),
+            views: per_cam_views[c].len(),
+        };
+        let mut std = BTreeMap::new();
+        for (k, pname) in rc.model.lens.param_names().iter().enumerate() {
+            if let Some(i) = problem.lens_param_index(c, k) {
+                std.insert(pname.to_string(), cov[(i, i)].max(0.0).sqrt());
+            } else if let Some(s) = intrinsic[c].as_ref().and_then(|cal| cal.std.get(*pname)) {
+                std.insert(pname.to_string(), *s);
+            }
+        }
+        if let Some(i0) = problem.pose_param_index(c) {
+            pose_std(&cov, i0, &mut std);
+        }
+
+        let mut cam_notes = notes[c].clone();
+        // Observability of the pose: the tool's rotations between views.
+        if rc.kind == CameraKind::Hand && solved[c] {
+            let rots: Vec<_> = per_cam_views[c]
+                .iter()
+                .filter_map(|&f| frame_pose(f).map(|t| t.rotation))
+                .collect();
+            let (spread, axis) = rotation_axis_spread(&rots);
+            if rots.len() >= 2 && spread < 0.1 {
+                cam_notes.push(format!(
+                    "{}: the tool rotates about one axis only between its views (about ({:.2}, {:.2}, {:.2}) in the world): its pose along that axis is poorly constrained; add views rotated about another axis",
+                    rc.name, axis.x, axis.y, axis.z
+                ));
+            }
+            let worst_t = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
+                .iter()
+                .filter_map(|k| std.get(*k))
+                .fold(0.0_f64, |a, b| a.max(*b));
+            if worst_t > 2.0 {
+                cam_notes.push(format!(
+                    "{}: its position is uncertain to {worst_t:.1} mm (1 sigma): add views from more arm poses",
+                    rc.name
+                ));
+            }
+        }
+        cameras.push(RigCameraResult {
+            name: rc.name.clone(),
+            status: if solved[c] {
+                CameraStatus::Ok
+            } else {
+                CameraStatus::Unsolved
+            },
+            model: if solved[c] {
+                second.state.cameras[c]
+            } else {
+                rc.model
+            },
+            parent_from_cam: if solved[c] {
+                second.state.cam_from_parent[c].inverse()
+            } else {
+                rc.parent_from_cam
+            },
+            stats,
+            std,
+            notes: cam_notes,
+            intrinsic: intrinsic[c].clone(),
+        });
+    }
+    let mut target_std = Vec::new();
+    let targets = (0..rig.targets.len())
+        .map(|b| {
+            let mut s = BTreeMap::new();
+            let out = problem.board_param_index(b).map(|i0| {
+                pose_std(&cov, i0, &mut s);
+                second.state.mount_from_board[b]
+            });
+            target_std.push(s);
+            out
+        })
+        .collect();
+    Ok(RigCalibration {
+        cameras,
+        targets,
+        target_std,
+        joint_offsets: opts
+            .joint_offsets
+            .then(|| second.state.joint_offsets.clone()),
+        rejected,
+        iterations: first.iterations + second.iterations,
+        final_cost: second.final_cost,
+        cost_history: second.cost_history,
+        rms_px: (all_sq / all_n.max(1) as f64).sqrt(),
+    })
+}
+
+impl RigCalibration {
+    /// The calibration bundle for `rig` (nominal values kept, and marked
+    /// `unsolved`, for cameras that could not be solved).
+    pub fn to_bundle(&self, rig: &Rig, capture_set: &str, method: &str) -> Bundle {
+        let mut b = Bundle::nominal(rig);
+        for (bc, r) in b.cameras.iter_mut().zip(&self.cameras) {
+            bc.lens = r.model.to_record();
+            bc.parent_from_cam = PoseRecord::from_iso(&r.parent_from_cam);
+            bc.status = r.status.clone();
+            bc.notes = r.notes.clone();
+            bc.residuals = (r.stats.points > 0).then_some(r.stats);
+            bc.std = r.std.clone();
+        }
+        for (bt, t) in b.targets.iter_mut().zip(&self.targets) {
+            if let Some(p) = t {
+                bt.parent_from_board = PoseRecord::from_iso(p);
+            }
+        }
+        b.joint_offsets = self.joint_offsets.clone();
+        b.refresh_stereo(rig);
+        b.provenance.capture_set = Some(capture_set.to_string());
+        b.provenance.method = method.to_string();
+        b.provenance.solver =
+            Some("Levenberg-Marquardt (argmin Solver), kinematic bundle adjustment".into());
+        b.provenance.iterations = Some(u32::try_from(self.iterations).unwrap_or(u32::MAX));
+        b.provenance.final_cost = Some(self.final_cost);
+        b
+    }
+}
+
+/// Corners a camera would see of a board: `(id, pixel)` for every corner
+/// that projects inside the image (used by tests and the synthetic
+/// pipeline before detection).
+pub fn project_board(
+    model: &CameraModel,
+    cam_from_board: &Iso3,
+    corners: &[crate::geometry::Vec3],
+) -> Vec<(usize, Vector2<f64>)> {
+    corners
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            let uv = model.project(&(cam_from_board * nalgebra::Point3::from(*p)).coords)?;
+            model.in_image(&uv, 0.0).then_some((i, uv))
+        })
+        .collect()
+}

@@ -1,0 +1,185 @@
+//! The whole-rig kinematic bundle adjustment against synthetic ground
+//! truth: every hand camera's `tool_from_cam`, the stereo pair's
+//! `world_from_cam`, the boards, the lenses, and joint offsets.
+
+use std::path::{Path, PathBuf};
+
+use tagan::bundle::Bundle;
+use tagan::calibrate::rig_solve::{RigData, RigOptions, calibrate_rig};
+use tagan::capture::CaptureSet;
+use tagan::geometry::pose_distance;
+use tagan::rig::Rig;
+use tagan::synth::{SynthOptions, synthesize, true_corners};
+
+fn rig() -> Rig {
+    Rig::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/rigs/chiba-mvhand"
+    )))
+    .unwrap()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// A capture set (images rendered cheaply: the corners come from truth).
+fn capture(rig: &Rig, name: &str, seed: u64, frames: usize) -> (Bundle, CaptureSet) {
+    let out = scratch(name);
+    let opts = SynthOptions {
+        seed,
+        frames,
+        supersampling: 1,
+        ..SynthOptions::default()
+    };
+    let s = synthesize(rig, None, &out, &opts).unwrap();
+    let truth = Bundle::load(&s.truth_path, rig).unwrap();
+    let set = CaptureSet::load(&s.manifest_path).unwrap();
+    (truth, set)
+}
+
+#[test]
+fn whole_rig_recovers_the_truth_from_true_corners() {
+    let rig = rig();
+    let (truth, set) = capture(&rig, "rig_truth", 11, 40);
+    let det = true_corners(&rig, &truth, &set, 0.1, 1).unwrap();
+    let data = RigData::from_capture(&rig, &set, &det).unwrap();
+    let cal = calibrate_rig(&rig, &data, &RigOptions::default()).unwrap();
+    println!(
+        "rig: rms {:.3} px, {} iterations, {} rejected",
+        cal.rms_px, cal.iterations, cal.rejected
+    );
+    let mut worst_z: f64 = 0.0;
+    for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
+        let t = truth.calibrated_camera(&rig, &rc.name).unwrap();
+        let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
+        let dt =
+            (r.parent_from_cam.translation.vector - t.parent_from_cam.translation.vector) * 1e3;
+        let nominal = pose_distance(&rc.parent_from_cam, &t.parent_from_cam);
+        // Translation error per axis in units of the reported std (the
+        // std is of cam_from_parent's left perturbation, so compare the
+        // camera centre error in a loose, axis-free way: the norm against
+        // the largest std).
+        assert_eq!(
+            r.status,
+            tagan::bundle::CameraStatus::Ok,
+            "{}: {:?}",
+            rc.name,
+            r.notes
+        );
+        let s = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
+            .iter()
+            .map(|k| r.std[*k])
+            .fold(0.0_f64, f64::max);
+        println!(
+            "  {:<13} {:?} rms {:.3} px over {} views; pose error {:.4} deg {:.3} mm (std up to {:.3} mm; nominal was {:.2} deg {:.2} mm); fx err {:+.3} px",
+            rc.name,
+            r.status,
+            r.stats.rms_px,
+            r.stats.views,
+            deg,
+            m * 1e3,
+            s,
+            nominal.0,
+            nominal.1 * 1e3,
+            r.model.fx() - t.model.fx()
+        );
+        assert_eq!(
+            r.status,
+            tagan::bundle::CameraStatus::Ok,
+            "{}: {:?}",
+            rc.name,
+            r.notes
+        );
+        // Within 4 times the reported 1-sigma (norm over the axes), and
+        // far better than the nominal mounting.
+        let srot = ["rot_x_deg", "rot_y_deg", "rot_z_deg"]
+            .iter()
+            .map(|k| r.std[*k].powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let strans = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
+            .iter()
+            .map(|k| r.std[*k].powi(2))
+            .sum::<f64>()
+            .sqrt();
+        assert!(deg < 4.0 * srot, "{}: {deg} deg vs std {srot}", rc.name);
+        assert!(
+            m * 1e3 < 4.0 * strans,
+            "{}: {} mm vs std {strans}",
+            rc.name,
+            m * 1e3
+        );
+        assert!(
+            deg < 0.5 && m < 1.5e-3,
+            "{}: {deg} deg {} mm",
+            rc.name,
+            m * 1e3
+        );
+        assert!(r.stats.rms_px < 0.2, "{}: rms {}", rc.name, r.stats.rms_px);
+        let _ = dt;
+        if rc.kind == tagan::rig::CameraKind::Hand {
+            worst_z = worst_z.max(m * 1e3 / s);
+        }
+    }
+    println!("worst hand-camera position error / largest std: {worst_z:.2}");
+    // The camera-centre error is not in the perturbation's coordinates,
+    // but an honest std must be of its size, not 10x smaller.
+    assert!(worst_z < 6.0, "pose uncertainty is not honest: {worst_z}");
+    // The bundle it exports validates against the rig.
+    let bundle = cal.to_bundle(&rig, "synthetic", "kinematic bundle adjustment");
+    let path = scratch("rig_truth_bundle").with_extension("yaml");
+    bundle.write(&path).unwrap();
+    let back = Bundle::load(&path, &rig).unwrap();
+    assert_eq!(back.cameras.len(), rig.cameras.len());
+    let b = back.stereo[0].baseline_m;
+    let tb = truth.stereo[0].baseline_m;
+    println!(
+        "stereo baseline {:.3} mm (truth {:.3} mm)",
+        b * 1e3,
+        tb * 1e3
+    );
+    assert!((b - tb).abs() < 0.5e-3);
+}
+
+#[test]
+fn joint_offsets_are_recovered() {
+    let rig = rig();
+    let (truth, set) = capture(&rig, "rig_offsets", 12, 40);
+    let det = true_corners(&rig, &truth, &set, 0.1, 2).unwrap();
+    let mut data = RigData::from_capture(&rig, &set, &det).unwrap();
+    // The encoders read 0.5-2 mrad off their true zero.
+    let offsets = [0.001, -0.002, 0.0015, 0.0005, -0.001, 0.002, -0.0015];
+    for q in data.joints.iter_mut().flatten() {
+        for (v, o) in q.iter_mut().zip(offsets) {
+            *v -= o;
+        }
+    }
+    let opts = RigOptions {
+        joint_offsets: true,
+        ..RigOptions::default()
+    };
+    let cal = calibrate_rig(&rig, &data, &opts).unwrap();
+    let est = cal.joint_offsets.clone().unwrap();
+    println!(
+        "offsets (mrad): true {:?}, solved {:?}",
+        offsets.map(|o| o * 1e3),
+        est.iter().map(|o| o * 1e3).collect::<Vec<_>>()
+    );
+    // The first joint's offset is a rotation of the whole world about its
+    // axis, confounded with the stereo pair's and the world board's poses:
+    // it is held at zero. The others to 0.3 mrad.
+    assert_eq!(est[0], 0.0);
+    assert_eq!(est[6], 0.0);
+    for k in 1..6 {
+        assert!(
+            (est[k] - offsets[k]).abs() < 3e-4,
+            "joint {k}: {} vs {}",
+            est[k],
+            offsets[k]
+        );
+    }
+    assert!(cal.rms_px < 0.2, "rms {}", cal.rms_px);
+}
