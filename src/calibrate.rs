@@ -827,22 +827,10 @@ pub fn stereo_from_mono(
 /// A view of a frame by one camera of a pair, with its mono board pose.
 type SeenBy<'a> = Option<(&'a ViewCorners, Iso3)>;
 
-/// Chordal L2 mean of rotations (quaternions aligned to the first), mean of
-/// translations.
+/// Mean of poses (chordal L2 mean of the rotations, mean of the
+/// translations; see [`crate::handeye::mean_pose`]).
 pub fn mean_pose(poses: &[Iso3]) -> Iso3 {
-    let Some(first) = poses.first() else {
-        return Iso3::identity();
-    };
-    let q0 = first.rotation.coords;
-    let mut q = nalgebra::Vector4::zeros();
-    let mut t = Vec3::zeros();
-    for p in poses {
-        let c = p.rotation.coords;
-        q += if c.dot(&q0) < 0.0 { -c } else { c };
-        t += p.translation.vector;
-    }
-    let rot = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::from(q));
-    Iso3::from_parts(nalgebra::Translation3::from(t / poses.len() as f64), rot)
+    crate::handeye::mean_pose(poses).0
 }
 
 /// Rodrigues vector of a pose's rotation (rad).

@@ -126,8 +126,11 @@ pub struct ControllerConfig {
     pub replan_stop_s: f64,
     /// No plan with less time than this to the catch (s).
     pub min_time_to_catch_s: f64,
-    /// IK iterations per plan.
+    /// IK iterations of the first plan.
     pub ik_iterations: usize,
+    /// IK iterations of a refresh (warm-started from the last `q_catch`;
+    /// bounds the worst-case step time).
+    pub replan_ik_iterations: usize,
     /// Accepted IK residual (m; the normal error in rad uses 10x this).
     pub ik_tolerance_m: f64,
     /// Prediction horizon for the catch point (s).
@@ -154,6 +157,7 @@ impl Default for ControllerConfig {
             replan_stop_s: 0.15,
             min_time_to_catch_s: 0.1,
             ik_iterations: 60,
+            replan_ik_iterations: 6,
             ik_tolerance_m: 2e-3,
             horizon_s: 2.0,
         }
@@ -332,13 +336,14 @@ impl CatchController {
         }
         let mut pair = [None, None];
         for (slot, c) in pair.iter_mut().zip(&ext) {
-            let cc = bundle
-                .calibrated_camera(rig, &c.name)
-                .map_err(|e| ControllerError::Bundle {
-                    rig: rig.name.clone(),
-                    camera: c.name.clone(),
-                    message: e.to_string(),
-                })?;
+            let cc =
+                bundle
+                    .calibrated_camera(rig, &c.name)
+                    .map_err(|e| ControllerError::Bundle {
+                        rig: rig.name.clone(),
+                        camera: c.name.clone(),
+                        message: e.to_string(),
+                    })?;
             *slot = Some(StereoCamera {
                 model: cc.model,
                 world_from_cam: cc.parent_from_cam,
@@ -349,10 +354,7 @@ impl CatchController {
         };
         if let Some(sel) = &cfg.hand_cameras {
             for name in sel {
-                if !rig
-                    .cameras_of(CameraKind::Hand)
-                    .any(|c| &c.name == name)
-                {
+                if !rig.cameras_of(CameraKind::Hand).any(|c| &c.name == name) {
                     return Err(ControllerError::Config(format!(
                         "hand camera `{name}` is not a hand camera of rig {}",
                         rig.name
@@ -364,14 +366,36 @@ impl CatchController {
             if v.is_finite() && ok {
                 Ok(())
             } else {
-                Err(ControllerError::Config(format!("{name} = {v} is out of range")))
+                Err(ControllerError::Config(format!(
+                    "{name} = {v} is out of range"
+                )))
             }
         };
-        check("damping_px_per_rad", cfg.damping_px_per_rad, cfg.damping_px_per_rad > 0.0)?;
-        check("orientation_weight_px", cfg.orientation_weight_px, cfg.orientation_weight_px >= 0.0)?;
-        check("max_servo_step_rad", cfg.max_servo_step_rad, cfg.max_servo_step_rad > 0.0)?;
-        check("hand_max_age_s", cfg.hand_max_age_s, cfg.hand_max_age_s > 0.0)?;
-        check("stereo_max_age_s", cfg.stereo_max_age_s, cfg.stereo_max_age_s > 0.0)?;
+        check(
+            "damping_px_per_rad",
+            cfg.damping_px_per_rad,
+            cfg.damping_px_per_rad > 0.0,
+        )?;
+        check(
+            "orientation_weight_px",
+            cfg.orientation_weight_px,
+            cfg.orientation_weight_px >= 0.0,
+        )?;
+        check(
+            "max_servo_step_rad",
+            cfg.max_servo_step_rad,
+            cfg.max_servo_step_rad > 0.0,
+        )?;
+        check(
+            "hand_max_age_s",
+            cfg.hand_max_age_s,
+            cfg.hand_max_age_s > 0.0,
+        )?;
+        check(
+            "stereo_max_age_s",
+            cfg.stereo_max_age_s,
+            cfg.stereo_max_age_s > 0.0,
+        )?;
         check("horizon_s", cfg.horizon_s, cfg.horizon_s > 0.0)?;
         let mut hand_names = Vec::new();
         let mut hand = Vec::new();
@@ -382,13 +406,16 @@ impl CatchController {
                 .as_ref()
                 .is_none_or(|s| s.iter().any(|n| n == &c.name));
             let cam = if selected {
-                bundle.calibrated_camera(rig, &c.name).ok().map(|cc| HandCam {
-                    model: cc.model,
-                    servo: ServoCamera {
-                        pinhole: Pinhole::of(&cc.model),
-                        tool_from_cam: cc.parent_from_cam,
-                    },
-                })
+                bundle
+                    .calibrated_camera(rig, &c.name)
+                    .ok()
+                    .map(|cc| HandCam {
+                        model: cc.model,
+                        servo: ServoCamera {
+                            pinhole: Pinhole::of(&cc.model),
+                            tool_from_cam: cc.parent_from_cam,
+                        },
+                    })
             } else {
                 None
             };
@@ -540,8 +567,8 @@ impl CatchController {
         if !self.started {
             self.traj = Quintic::hold(t, &self.q_cmd);
         }
-        let q_ok = input.q.len() >= self.dof
-            && input.q.iter().take(self.dof).all(|v| v.is_finite());
+        let q_ok =
+            input.q.len() >= self.dof && input.q.iter().take(self.dof).all(|v| v.is_finite());
         let q_meas = if q_ok {
             joint_vec(input.q.get(..self.dof).unwrap_or(&[]), 0.0)
         } else {
@@ -634,13 +661,23 @@ impl CatchController {
 
     fn clamp_position(&self, q: &JointVec) -> JointVec {
         JointVec::from_fn(|i, _| {
-            let v = if q[i].is_finite() { q[i] } else { self.q_cmd[i] };
+            let v = if q[i].is_finite() {
+                q[i]
+            } else {
+                self.q_cmd[i]
+            };
             v.clamp(self.lower[i], self.upper[i])
         })
     }
 
     fn stereo_update(&mut self, t: f64, s: &StereoMeasurement, rej: &mut Rejections) {
-        let all = [s.t_img, s.uv_left[0], s.uv_left[1], s.uv_right[0], s.uv_right[1]];
+        let all = [
+            s.t_img,
+            s.uv_left[0],
+            s.uv_left[1],
+            s.uv_right[0],
+            s.uv_right[1],
+        ];
         if !all.iter().all(|v| v.is_finite()) {
             rej.non_finite += 1;
             return;
@@ -686,8 +723,12 @@ impl CatchController {
         if cp.t - t < self.cfg.min_time_to_catch_s {
             return false;
         }
-        let seed = if self.catch.is_some() { self.q_catch } else { *q_meas };
-        let sol = self.ik.solve(&self.arm, &cp.p, &cp.z, &seed, self.cfg.ik_iterations);
+        let (seed, iterations) = if self.catch.is_some() {
+            (self.q_catch, self.cfg.replan_ik_iterations)
+        } else {
+            (*q_meas, self.cfg.ik_iterations)
+        };
+        let sol = self.ik.solve(&self.arm, &cp.p, &cp.z, &seed, iterations);
         if !(sol.position_error_m <= self.cfg.ik_tolerance_m
             && sol.normal_error_rad <= 10.0 * self.cfg.ik_tolerance_m)
         {
@@ -758,7 +799,11 @@ impl CatchController {
                 t_img = t_img.max(h.t_img);
             }
         }
-        let history = if t_img.is_finite() { self.history_at(t_img) } else { None };
+        let history = if t_img.is_finite() {
+            self.history_at(t_img)
+        } else {
+            None
+        };
         let Some((q_img, q_plan_img)) = history else {
             for h in hand {
                 self.classify_reject(t, h, rej);

@@ -300,7 +300,12 @@ fn gauss(rng: &mut ChaCha8Rng) -> f64 {
     rng.sample(StandardNormal)
 }
 
-fn project(model: &CameraModel, parent_from_cam: &Iso3, p_parent: &Vec3, margin: f64) -> Option<Vector2<f64>> {
+fn project(
+    model: &CameraModel,
+    parent_from_cam: &Iso3,
+    p_parent: &Vec3,
+    margin: f64,
+) -> Option<Vector2<f64>> {
     let x_c = (parent_from_cam.inverse() * Point3::from(*p_parent)).coords;
     if x_c.z <= 0.02 {
         return None;
@@ -326,7 +331,11 @@ pub fn summarize(results: &[TrialResult]) -> CatchReport {
         v
     };
     let err = sorted(&mut results.iter().map(|r| r.catch_error_m * 1e3));
-    let cor = sorted(&mut results.iter().filter_map(|r| r.correction_m.map(|c| c * 1e3)));
+    let cor = sorted(
+        &mut results
+            .iter()
+            .filter_map(|r| r.correction_m.map(|c| c * 1e3)),
+    );
     let first = sorted(&mut results.iter().filter_map(|r| r.first_correction_s));
     CatchReport {
         trials: n,
@@ -406,14 +415,19 @@ fn check_options(opts: &SimOptions) -> Result<(), SimError> {
         if v.is_finite() && v > 0.0 {
             Ok(())
         } else {
-            Err(SimError::Options(format!("{name} must be positive, got {v}")))
+            Err(SimError::Options(format!(
+                "{name} must be positive, got {v}"
+            )))
         }
     };
     pos("stereo_rate_hz", opts.stereo_rate_hz)?;
     pos("hand_rate_hz", opts.hand_rate_hz)?;
     pos("duration_s", opts.duration_s)?;
     pos("tolerance_m", opts.tolerance_m)?;
-    for (n, p) in [("stereo_drop", opts.stereo_drop), ("hand_drop", opts.hand_drop)] {
+    for (n, p) in [
+        ("stereo_drop", opts.stereo_drop),
+        ("hand_drop", opts.hand_drop),
+    ] {
         if !(0.0..=1.0).contains(&p) {
             return Err(SimError::Options(format!("{n} must be in [0, 1], got {p}")));
         }
@@ -454,7 +468,11 @@ fn simulate(
     };
     let th = &opts.thrower;
     let jitter = |m: &Vec3, s: &Vec3, rng: &mut ChaCha8Rng| {
-        Vec3::new(m.x + s.x * gauss(rng), m.y + s.y * gauss(rng), m.z + s.z * gauss(rng))
+        Vec3::new(
+            m.x + s.x * gauss(rng),
+            m.y + s.y * gauss(rng),
+            m.z + s.z * gauss(rng),
+        )
     };
     let launch = jitter(&th.launch, &th.launch_std, rng);
     let aim = jitter(&th.aim, &th.aim_std, rng);
@@ -619,8 +637,9 @@ fn simulate(
                 if ctl.offset().updates() > 0 {
                     let plan = ctl.plan_at(t).q;
                     let p_plan = arm.forward(plan.as_slice().get(..n).unwrap_or(&[]));
-                    result.correction_m =
-                        Some((p_plan.translation.vector - world_from_tool.translation.vector).norm());
+                    result.correction_m = Some(
+                        (p_plan.translation.vector - world_from_tool.translation.vector).norm(),
+                    );
                 }
                 break;
             }
@@ -702,8 +721,13 @@ mod tests {
         let truth = crate::synth::perturbed_truth(&rig, 1);
         let on = run_trials_detailed(&rig, &truth, &truth, &opts(40, true, true)).unwrap();
         let off = run_trials_detailed(&rig, &truth, &truth, &opts(40, false, true)).unwrap();
-        let (a, b) = (on.0.catch_error_mm.median.unwrap(), off.0.catch_error_mm.median.unwrap());
-        println!("frozen filter, truth bundle: catch error median {a:.2} mm with servo, {b:.2} mm without");
+        let (a, b) = (
+            on.0.catch_error_mm.median.unwrap(),
+            off.0.catch_error_mm.median.unwrap(),
+        );
+        println!(
+            "frozen filter, truth bundle: catch error median {a:.2} mm with servo, {b:.2} mm without"
+        );
         assert!(a < 0.6 * b, "{a} vs {b}");
         assert!(on.0.correction_mm.median.is_some() && off.0.correction_mm.median.is_none());
         // Same seed, same throws (the two runs see the same estimate error).
@@ -728,7 +752,13 @@ mod tests {
         };
         assert_eq!(
             keys(&v),
-            ["catch_error_mm", "correction_mm", "first_correction_s", "success_rate", "trials"]
+            [
+                "catch_error_mm",
+                "correction_mm",
+                "first_correction_s",
+                "success_rate",
+                "trials"
+            ]
         );
         assert_eq!(keys(&v["catch_error_mm"]), ["max", "median", "p95"]);
         assert_eq!(keys(&v["correction_mm"]), ["max", "median"]);
@@ -738,6 +768,9 @@ mod tests {
             hand_drop: 1.5,
             ..o.clone()
         };
-        assert!(matches!(run_trials(&rig, &truth, &truth, &bad), Err(SimError::Options(_))));
+        assert!(matches!(
+            run_trials(&rig, &truth, &truth, &bad),
+            Err(SimError::Options(_))
+        ));
     }
 }

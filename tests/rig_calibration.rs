@@ -183,3 +183,61 @@ fn joint_offsets_are_recovered() {
     }
     assert!(cal.rms_px < 0.2, "rms {}", cal.rms_px);
 }
+
+#[test]
+fn closed_form_hand_eye_start_survives_a_wrong_cad_model() {
+    let mut rig = rig();
+    let (truth, set) = capture(&rig, "rig_badcad", 13, 40);
+    let det = true_corners(&rig, &truth, &set, 0.1, 3).unwrap();
+    // The CAD mounting of every camera off by 25 deg and 40 mm: the
+    // nominal start is useless, the closed form is not.
+    for c in &mut rig.cameras {
+        let wrong = tagan::geometry::iso_from_rotvec(
+            &nalgebra::Vector3::new(0.3, -0.25, 0.1),
+            &nalgebra::Vector3::new(0.03, -0.02, 0.015),
+        );
+        c.parent_from_cam *= wrong;
+    }
+    let data = RigData::from_capture(&rig, &set, &det).unwrap();
+    let cal = calibrate_rig(&rig, &data, &RigOptions::default()).unwrap();
+    for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
+        let t = truth.calibrated_camera(&rig, &rc.name).unwrap();
+        let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
+        let strans = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
+            .iter()
+            .map(|k| r.std[*k].powi(2))
+            .sum::<f64>()
+            .sqrt();
+        println!(
+            "  {}: {deg:.3} deg {:.3} mm (std {strans:.3} mm)",
+            rc.name,
+            m * 1e3
+        );
+        assert!(
+            m * 1e3 < 4.0 * strans,
+            "{}: {} mm vs std {strans}",
+            rc.name,
+            m * 1e3
+        );
+        if rc.kind == tagan::rig::CameraKind::Hand {
+            assert!(
+                deg < 0.5 && m < 1.5e-3,
+                "{}: {deg} deg {} mm",
+                rc.name,
+                m * 1e3
+            );
+        }
+        assert!(
+            r.notes
+                .iter()
+                .any(|n| n.contains("from the nominal mounting")),
+            "{}: {:?}",
+            rc.name,
+            r.notes
+        );
+    }
+    println!(
+        "bad CAD: rms {:.3} px, {} iterations",
+        cal.rms_px, cal.iterations
+    );
+}

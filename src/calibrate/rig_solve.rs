@@ -125,6 +125,9 @@ pub struct RigOptions {
     /// Solve the lenses in the joint problem too (else held at their
     /// per-camera values).
     pub refine_intrinsics: bool,
+    /// Closed-form hand-eye start (`None`: start from the rig's nominal
+    /// mountings).
+    pub hand_eye: Option<crate::handeye::HandEyeMethod>,
     /// Solve joint encoder zero offsets (all but the first and the last
     /// joint's, which world-fixed and tool-fixed poses absorb).
     pub joint_offsets: bool,
@@ -135,6 +138,7 @@ impl Default for RigOptions {
         Self {
             camera: CalibOptions::default(),
             refine_intrinsics: true,
+            hand_eye: Some(crate::handeye::HandEyeMethod::ParkMartin),
             joint_offsets: false,
         }
     }
@@ -264,26 +268,74 @@ pub fn calibrate_rig(
         rig.arm.check_joints(q).ok()?;
         Some(rig.arm.forward(q))
     };
-    // Stage 2: starting poses. Boards first, from the nominal mountings.
+    // Stage 2: starting poses. Per camera, a closed-form hand-eye
+    // solution (eye-in-hand for hand cameras on the world board,
+    // eye-to-hand for external cameras on the tool board), else the rig's
+    // nominal mounting.
+    let mut cam_init: Vec<Iso3> = rig.cameras.iter().map(|c| c.parent_from_cam).collect();
     let mut target_samples: Vec<Vec<Iso3>> = vec![Vec::new(); rig.targets.len()];
+    let mut closed_form = vec![false; nc];
     for (c, rc) in rig.cameras.iter().enumerate() {
         let Some(cal) = &intrinsic[c] else { continue };
         let t = data.target_of_camera[c];
         let mount = rig.targets[t].mount;
+        let mut tq = Vec::new();
+        let mut cb = Vec::new();
         for (label, cam_from_board) in &cal.board_poses {
             let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
                 continue;
             };
-            let Some(tq) = frame_pose(view.frame) else {
-                continue;
+            if let Some(p) = frame_pose(view.frame) {
+                tq.push(p);
+                cb.push(*cam_from_board);
+            }
+        }
+        if let Some(method) = opts.hand_eye {
+            let he = crate::handeye::HandEyeOptions::default();
+            let solved = match (rc.kind, mount) {
+                (CameraKind::Hand, Mount::World) => {
+                    crate::handeye::solve_eye_in_hand(&tq, &cb, method, &he)
+                        .map(|s| (s.tool_from_cam, s.base_from_board, s.observability.warnings))
+                }
+                (CameraKind::External, Mount::Tool) => {
+                    crate::handeye::solve_eye_to_hand(&tq, &cb, method, &he)
+                        .map(|s| (s.base_from_cam, s.tool_from_board, s.observability.warnings))
+                }
+                _ => Err(crate::handeye::HandEyeError::TooFewViews { got: 0 }),
             };
+            match solved {
+                Ok((x, board, warnings)) => {
+                    let (deg, m) = crate::geometry::pose_distance(&rc.parent_from_cam, &x);
+                    if deg > 10.0 || m > 0.02 {
+                        notes[c].push(format!(
+                            "{}: the hand-eye start is {deg:.1} deg and {:.0} mm from the nominal mounting",
+                            rc.name,
+                            m * 1e3
+                        ));
+                    }
+                    notes[c].extend(warnings.into_iter().map(|w| format!("{}: {w}", rc.name)));
+                    cam_init[c] = x;
+                    target_samples[t].push(board);
+                    closed_form[c] = true;
+                    continue;
+                }
+                Err(e) => notes[c].push(format!(
+                    "{}: closed-form hand-eye failed ({e}); starting from the nominal mounting",
+                    rc.name
+                )),
+            }
+        }
+        // Nominal start: the boards from what each view implies.
+        for (p, cam_from_board) in tq.iter().zip(&cb) {
             let parent_from_board = rc.parent_from_cam * cam_from_board;
             let sample = match (rc.kind, mount) {
-                (CameraKind::Hand, Mount::World) => tq * parent_from_board,
-                (CameraKind::External, Mount::Tool) => tq.inverse() * parent_from_board,
+                (CameraKind::Hand, Mount::World) => p * parent_from_board,
+                (CameraKind::External, Mount::Tool) => p.inverse() * parent_from_board,
                 _ => parent_from_board,
             };
-            target_samples[t].push(sample);
+            if rc.kind == CameraKind::Hand {
+                target_samples[t].push(sample);
+            }
         }
     }
     let target_init: Vec<Iso3> = rig
@@ -298,31 +350,31 @@ pub fn calibrate_rig(
             }
         })
         .collect();
-    // External cameras: what their views imply given the tool board.
-    let mut cam_init: Vec<Iso3> = Vec::with_capacity(nc);
+    // External cameras without a closed form: what their views imply
+    // given the tool board.
     for (c, rc) in rig.cameras.iter().enumerate() {
-        let mut samples = Vec::new();
-        if let (CameraKind::External, Some(cal)) = (rc.kind, &intrinsic[c]) {
-            let t = data.target_of_camera[c];
-            for (label, cam_from_board) in &cal.board_poses {
-                let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
-                    continue;
-                };
-                let Some(tq) = frame_pose(view.frame) else {
-                    continue;
-                };
-                let world_from_board = match rig.targets[t].mount {
-                    Mount::Tool => tq * target_init[t],
-                    Mount::World => target_init[t],
-                };
-                samples.push(world_from_board * cam_from_board.inverse());
-            }
+        if closed_form[c] || rc.kind != CameraKind::External {
+            continue;
         }
-        cam_init.push(if samples.is_empty() {
-            rc.parent_from_cam
-        } else {
-            mean_pose(&samples)
-        });
+        let Some(cal) = &intrinsic[c] else { continue };
+        let t = data.target_of_camera[c];
+        let mut samples = Vec::new();
+        for (label, cam_from_board) in &cal.board_poses {
+            let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
+                continue;
+            };
+            let Some(tq) = frame_pose(view.frame) else {
+                continue;
+            };
+            let world_from_board = match rig.targets[t].mount {
+                Mount::Tool => tq * target_init[t],
+                Mount::World => target_init[t],
+            };
+            samples.push(world_from_board * cam_from_board.inverse());
+        }
+        if !samples.is_empty() {
+            cam_init[c] = mean_pose(&samples);
+        }
     }
     // Stage 3: the joint problem over the solved cameras' observations.
     let mut obs = Vec::new();

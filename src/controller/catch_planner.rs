@@ -73,20 +73,40 @@ pub fn find_catch(
     if !(dt > 0.0 && horizon_s.is_finite() && horizon_s > 0.0) {
         return None;
     }
-    let steps = ((horizon_s / dt).ceil() as usize).min(20_000);
+    // Coarse pass (5 dt), then a fine pass (dt) around the coarse best:
+    // bounds the step time when the plan is refreshed.
+    let coarse = 5.0 * dt;
+    let steps = ((horizon_s / coarse).ceil() as usize).min(20_000);
     let c = region.centre();
     let (mut pp, mut vv) = (*p, *v);
+    let mut prev = (t, pp, vv);
     let mut best: Option<(f64, f64, Vec3, Vec3)> = None;
+    let mut before_best = prev;
     for k in 0..=steps {
+        let tk = t + k as f64 * coarse;
         if region.contains(&pp) {
             let d = (pp - c).norm_squared();
             if best.is_none_or(|b| d < b.0) {
-                best = Some((d, t + k as f64 * dt, pp, vv));
+                best = Some((d, tk, pp, vv));
+                before_best = prev;
             }
         } else if best.is_some() {
             break; // left the region again
         }
-        (pp, vv) = model.step(&pp, &vv, dt);
+        prev = (tk, pp, vv);
+        (pp, vv) = model.step(&pp, &vv, coarse);
+    }
+    if best.is_some() {
+        let (t0, mut fp, mut fv) = before_best;
+        for k in 0..=10 {
+            if region.contains(&fp) {
+                let d = (fp - c).norm_squared();
+                if best.is_none_or(|b| d < b.0) {
+                    best = Some((d, t0 + k as f64 * dt, fp, fv));
+                }
+            }
+            (fp, fv) = model.step(&fp, &fv, dt);
+        }
     }
     best.map(|(_, t, p, v)| CatchPoint {
         t,
@@ -146,7 +166,8 @@ impl NormalIk {
             if err.fixed_rows::<3>(0).norm() < 1e-6 && err.fixed_rows::<3>(3).norm() < 1e-6 {
                 break;
             }
-            let world_from_tool = chain.jacobian_into(q.as_slice().get(..n).unwrap_or(&[]), &mut self.jac);
+            let world_from_tool =
+                chain.jacobian_into(q.as_slice().get(..n).unwrap_or(&[]), &mut self.jac);
             // Project the angular rows onto the plane normal to the current
             // tool z: rotation about the normal is free.
             let zc = world_from_tool.rotation * Vec3::z();
@@ -207,7 +228,9 @@ impl NormalIk {
         let mut dr = zc.cross(z);
         if zc.dot(z) < 0.0 {
             // Beyond 90 deg: keep pushing at full strength.
-            dr = dr.try_normalize(1e-12).unwrap_or_else(|| zc.cross(&Vec3::x()));
+            dr = dr
+                .try_normalize(1e-12)
+                .unwrap_or_else(|| zc.cross(&Vec3::x()));
         }
         let e = Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z);
         let c = e.norm_squared();
@@ -253,7 +276,16 @@ mod tests {
         assert!((cp.p - pc).norm() < 5e-3);
         assert!((cp.z - Vec3::new(1.0, 0.0, 1.0).normalize()).norm() < 1e-2);
         // Missing the region: no catch.
-        let away = find_catch(&model, 0.0, &(p0 + Vec3::new(0.0, 2.0, 0.0)), &v0, &region, 2.0, 1e-3, 1.0);
+        let away = find_catch(
+            &model,
+            0.0,
+            &(p0 + Vec3::new(0.0, 2.0, 0.0)),
+            &v0,
+            &region,
+            2.0,
+            1e-3,
+            1.0,
+        );
         assert!(away.is_none());
         // IK reaches the catch pose from home without allocating.
         let mut ik = NormalIk::new(&rig.arm);

@@ -156,7 +156,8 @@ pub fn centroid_bayer(
         w: roi.w + (roi.x0 & 1),
         h: roi.h + (roi.y0 & 1),
     };
-    let (x0, y0, x1, y1) = clip(&aligned, width & !1, height & !1).ok_or(CentroidError::EmptyRoi)?;
+    let (x0, y0, x1, y1) =
+        clip(&aligned, width & !1, height & !1).ok_or(CentroidError::EmptyRoi)?;
     let w = width as usize;
     let th = threshold as u32;
     let (mut m0, mut mx, mut my, mut count) = (0u64, 0u64, 0u64, 0u32);
@@ -272,7 +273,10 @@ mod tests {
             w: 10,
             h: 10,
         };
-        assert_eq!(centroid_gray(&img, 320, 200, &far, 60, 1), Err(CentroidError::EmptyRoi));
+        assert_eq!(
+            centroid_gray(&img, 320, 200, &far, 60, 1),
+            Err(CentroidError::EmptyRoi)
+        );
         assert!(matches!(
             centroid_gray(&img, 320, 200, &Roi::around(250.0, 150.0, 10), 60, 1),
             Err(CentroidError::NotFound { count: 0 })

@@ -201,7 +201,8 @@ impl BallFilter {
             let (p, v) = self.state();
             let j = self.opts.model.accel_jacobian(&v);
             let mut f = Matrix6::identity();
-            f.fixed_view_mut::<3, 3>(0, 3).copy_from(&(Mat3::identity() * h));
+            f.fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&(Mat3::identity() * h));
             f.fixed_view_mut::<3, 3>(3, 3)
                 .copy_from(&(Mat3::identity() + j * h));
             let mut qm = Matrix6::zeros();
@@ -249,7 +250,8 @@ impl BallFilter {
         let prior = (self.x, self.p, self.t);
         self.predict(t);
         let mut h = Matrix3x6::<f64>::zeros();
-        h.fixed_view_mut::<3, 3>(0, 0).copy_from(&Matrix3::identity());
+        h.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&Matrix3::identity());
         let y = z - self.x.fixed_rows::<3>(0);
         let s: Matrix3<f64> = h * self.p * h.transpose() + Matrix3::identity() * r;
         let Some(s_inv) = s.try_inverse() else {

@@ -57,7 +57,11 @@ impl Offset {
     /// the image time give the new measured offset. Non-finite input is
     /// ignored (returns false).
     pub fn measure(&mut self, q_corrected: &JointVec, q_plan_img: &JointVec) -> bool {
-        if !(q_corrected.iter().chain(q_plan_img.iter()).all(|v| v.is_finite())) {
+        if !(q_corrected
+            .iter()
+            .chain(q_plan_img.iter())
+            .all(|v| v.is_finite()))
+        {
             return false;
         }
         let (step, total) = (self.limits.max_step_rad, self.limits.max_total_rad);
@@ -111,8 +115,10 @@ mod tests {
     fn offset_holds_through_dropouts_and_never_jumps() {
         let limits = OffsetLimits::default();
         let mut off = Offset::new(7, limits);
-        let plan = |t: f64| JointVec::from_fn(|i, _| if i < 7 { t * (i as f64 + 1.0) } else { 0.0 });
-        let true_offset = JointVec::from_fn(|i, _| if i < 7 { 0.02 * (i as f64 - 3.0) } else { 0.0 });
+        let plan =
+            |t: f64| JointVec::from_fn(|i, _| if i < 7 { t * (i as f64 + 1.0) } else { 0.0 });
+        let true_offset =
+            JointVec::from_fn(|i, _| if i < 7 { 0.02 * (i as f64 - 3.0) } else { 0.0 });
         let dt = 1e-3;
         let mut prev_cmd = off.correct(&plan(0.0));
         let mut max_jump: f64 = 0.0;

@@ -238,9 +238,7 @@ impl DampedLeastSquares {
         r: &SVector<f64, R>,
         w: f64,
     ) -> bool {
-        if !(w.is_finite() && w >= 0.0)
-            || !j.iter().chain(r.iter()).all(|v| v.is_finite())
-        {
+        if !(w.is_finite() && w >= 0.0) || !j.iter().chain(r.iter()).all(|v| v.is_finite()) {
             return false;
         }
         self.a += j.transpose() * j * w;
@@ -256,7 +254,11 @@ impl DampedLeastSquares {
             return None;
         }
         let mut a = self.a;
-        let l2 = if lambda.is_finite() { lambda * lambda } else { 0.0 };
+        let l2 = if lambda.is_finite() {
+            lambda * lambda
+        } else {
+            0.0
+        };
         for i in 0..MAX_DOF {
             // Unused joints get a unit diagonal: their solution is 0.
             a[(i, i)] += if i < self.dof { l2 } else { 1.0 };
@@ -333,15 +335,13 @@ mod tests {
             assert!(rel_b < 1e-6, "{}: J_b relative error {rel_b}", rc.name);
             // The paper's abbreviated P = Abar / z is measurably wrong here.
             let iz = 1.0 / rows.depth;
-            let p_short = Matrix2x3::new(
-                cam.pinhole.fx * iz,
-                0.0,
-                0.0,
-                0.0,
-                cam.pinhole.fy * iz,
-                0.0,
-            );
-            let r_c_w = world_from_cam.rotation.inverse().to_rotation_matrix().into_inner();
+            let p_short =
+                Matrix2x3::new(cam.pinhole.fx * iz, 0.0, 0.0, 0.0, cam.pinhole.fy * iz, 0.0);
+            let r_c_w = world_from_cam
+                .rotation
+                .inverse()
+                .to_rotation_matrix()
+                .into_inner();
             let rel_short = (l_b(&p_short, &r_c_w) - fdb).norm() / fdb.norm();
             assert!(rel_short > 0.05, "{}: {rel_short}", rc.name);
             worst.0 = worst.0.max(rel_m);
@@ -400,14 +400,24 @@ mod tests {
         // solution; a rank-deficient one stays bounded.
         let mut dls = DampedLeastSquares::new(3);
         let j1 = Rows2::from_fn(|r, c| if c < 3 { (1 + r + 2 * c) as f64 } else { 0.0 });
-        let j2 = Rows2::from_fn(|r, c| if c < 3 { ((r * 3 + c) % 4) as f64 - 1.0 } else { 0.0 });
+        let j2 = Rows2::from_fn(|r, c| {
+            if c < 3 {
+                ((r * 3 + c) % 4) as f64 - 1.0
+            } else {
+                0.0
+            }
+        });
         let r1 = nalgebra::Vector2::new(1.0, -2.0);
         let r2 = nalgebra::Vector2::new(0.5, 3.0);
         assert!(dls.add_rows(&j1, &r1, 1.0));
         assert!(dls.add_rows(&j2, &r2, 4.0));
         let x = dls.solve(1e-9).unwrap();
         let jd = nalgebra::DMatrix::from_fn(4, 3, |r, c| {
-            if r < 2 { j1[(r, c)] } else { 2.0 * j2[(r - 2, c)] }
+            if r < 2 {
+                j1[(r, c)]
+            } else {
+                2.0 * j2[(r - 2, c)]
+            }
         });
         let rd = nalgebra::DVector::from_vec(vec![1.0, -2.0, 1.0, 6.0]);
         let ls = jd.svd(true, true).solve(&rd, 1e-12).unwrap();

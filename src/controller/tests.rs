@@ -71,7 +71,9 @@ impl Feeder {
     fn hand(&self, t: f64, world_from_tool: &Iso3, out: &mut Vec<HandMeasurement>) {
         let b = (world_from_tool.inverse() * Point3::from(self.ball(t))).coords;
         for (i, c) in self.hand.iter().enumerate() {
-            let Some((m, tool_from_cam)) = c else { continue };
+            let Some((m, tool_from_cam)) = c else {
+                continue;
+            };
             let x_c = (tool_from_cam.inverse() * Point3::from(b)).coords;
             if x_c.z < 0.02 {
                 continue;
@@ -91,7 +93,8 @@ fn ready(rig: &Rig) -> JointVec {
     let mut ik = NormalIk::new(&rig.arm);
     let home = joint_vec(&rig.home_joints, 0.0);
     let z = Vec3::new(0.6, 0.0, 0.8).normalize();
-    ik.solve(&rig.arm, &Vec3::new(0.47, 0.0, 0.5), &z, &home, 200).q
+    ik.solve(&rig.arm, &Vec3::new(0.47, 0.0, 0.5), &z, &home, 200)
+        .q
 }
 
 /// Checks the command invariants against the previous command.
@@ -101,9 +104,15 @@ fn check_command(ctl: &CatchController, out: &StepOutput, prev: &JointVec, dt: f
         assert!(out.q_cmd[i].is_finite() && out.qd_cmd[i].is_finite());
         if i < n {
             let (lo, hi) = (rig.arm.lower_limits()[i], rig.arm.upper_limits()[i]);
-            assert!(out.q_cmd[i] >= lo && out.q_cmd[i] <= hi, "joint {i} out of limits");
+            assert!(
+                out.q_cmd[i] >= lo && out.q_cmd[i] <= hi,
+                "joint {i} out of limits"
+            );
             let v = rig.arm.velocity_limits()[i];
-            assert!((out.q_cmd[i] - prev[i]).abs() <= v * dt + 1e-12, "joint {i} too fast");
+            assert!(
+                (out.q_cmd[i] - prev[i]).abs() <= v * dt + 1e-12,
+                "joint {i} too fast"
+            );
             assert!(out.qd_cmd[i].abs() <= v + 1e-12);
         } else {
             assert_eq!(out.q_cmd[i], 0.0);
@@ -160,7 +169,10 @@ fn clean_throw_plans_and_servos_without_rejections() {
     let conv = ctl.convergence_time().unwrap();
     let used: u32 = outs.iter().map(|o| o.cameras_used).sum();
     let rej = outs.iter().fold(0, |a, o| {
-        a + o.rejected.non_finite + o.rejected.stale + o.rejected.unknown_camera + o.rejected.inconsistent
+        a + o.rejected.non_finite
+            + o.rejected.stale
+            + o.rejected.unknown_camera
+            + o.rejected.inconsistent
     });
     let cp = *ctl.catch_point().unwrap();
     let hand = rig.arm.forward(&ctl.last_command().as_slice()[..7]);
@@ -191,20 +203,47 @@ fn hostile_measurements_are_rejected_and_the_command_stays_safe() {
         let k = (t * 1e3).round() as i64;
         if (300..320).contains(&k) {
             // NaN and infinite centroids, unknown cameras, stale and future stamps.
-            hand.push(HandMeasurement { camera: 0, t_img: t, uv: [f64::NAN, 50.0] });
-            hand.push(HandMeasurement { camera: 1, t_img: t, uv: [f64::INFINITY, 50.0] });
-            hand.push(HandMeasurement { camera: 99, t_img: t, uv: [100.0, 50.0] });
-            hand.push(HandMeasurement { camera: 2, t_img: t - 0.5, uv: [100.0, 50.0] });
-            hand.push(HandMeasurement { camera: 2, t_img: t + 0.5, uv: [100.0, 50.0] });
-            hand.push(HandMeasurement { camera: 2, t_img: f64::NAN, uv: [100.0, 50.0] });
+            hand.push(HandMeasurement {
+                camera: 0,
+                t_img: t,
+                uv: [f64::NAN, 50.0],
+            });
+            hand.push(HandMeasurement {
+                camera: 1,
+                t_img: t,
+                uv: [f64::INFINITY, 50.0],
+            });
+            hand.push(HandMeasurement {
+                camera: 99,
+                t_img: t,
+                uv: [100.0, 50.0],
+            });
+            hand.push(HandMeasurement {
+                camera: 2,
+                t_img: t - 0.5,
+                uv: [100.0, 50.0],
+            });
+            hand.push(HandMeasurement {
+                camera: 2,
+                t_img: t + 0.5,
+                uv: [100.0, 50.0],
+            });
+            hand.push(HandMeasurement {
+                camera: 2,
+                t_img: f64::NAN,
+                uv: [100.0, 50.0],
+            });
         }
         if (320..330).contains(&k) {
             q[3] = f64::NAN;
         }
-
     });
     let sum = |f: fn(&Rejections) -> u32| outs.iter().map(|o| f(&o.rejected)).sum::<u32>();
-    let (nf, st, un) = (sum(|r| r.non_finite), sum(|r| r.stale), sum(|r| r.unknown_camera));
+    let (nf, st, un) = (
+        sum(|r| r.non_finite),
+        sum(|r| r.stale),
+        sum(|r| r.unknown_camera),
+    );
     println!("hostile: rejected non-finite {nf}, stale {st}, unknown camera {un}");
     assert!(nf >= 40 + 10, "{nf}");
     assert!(st >= 40, "{st}");
@@ -213,13 +252,28 @@ fn hostile_measurements_are_rejected_and_the_command_stays_safe() {
     assert!(ctl.catch_point().is_some());
     // A non-finite clock is refused without moving the command.
     let before = *ctl.last_command();
-    let out = ctl.step(&StepInput { t: f64::NAN, q: &[0.0; 7], stereo: None, hand: &[] });
+    let out = ctl.step(&StepInput {
+        t: f64::NAN,
+        q: &[0.0; 7],
+        stereo: None,
+        hand: &[],
+    });
     assert_eq!(out.q_cmd, before);
     assert_eq!(out.rejected.non_finite, 1);
     // Time going backwards is refused too; a short joint vector is survived.
-    let out = ctl.step(&StepInput { t: 0.1, q: &[0.0; 7], stereo: None, hand: &[] });
+    let out = ctl.step(&StepInput {
+        t: 0.1,
+        q: &[0.0; 7],
+        stereo: None,
+        hand: &[],
+    });
     assert_eq!(out.q_cmd, before);
-    let out = ctl.step(&StepInput { t: 0.7, q: &[0.0; 2], stereo: None, hand: &[] });
+    let out = ctl.step(&StepInput {
+        t: 0.7,
+        q: &[0.0; 2],
+        stereo: None,
+        hand: &[],
+    });
     assert!(out.q_cmd.iter().all(|v| v.is_finite()) && out.rejected.non_finite == 1);
 }
 
@@ -231,7 +285,11 @@ fn a_camera_missing_from_the_bundle_is_unavailable_not_fatal() {
     bundle.cameras.retain(|c| c.name != "left_tip");
     let feeder = Feeder::new(&rig, &full);
     let mut ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
-    let idx = ctl.hand_camera_names().iter().position(|n| n == "left_tip").unwrap();
+    let idx = ctl
+        .hand_camera_names()
+        .iter()
+        .position(|n| n == "left_tip")
+        .unwrap();
     assert!(!ctl.hand_camera_available(idx));
     let outs = run(&mut ctl, &rig, &feeder, 0.6, |_, _, _| {});
     let unknown: u32 = outs.iter().map(|o| o.rejected.unknown_camera).sum();
@@ -266,7 +324,11 @@ fn a_ball_behind_the_cameras_gives_no_rows() {
         if t > 0.8 {
             hand.clear();
             for camera in 0..8 {
-                hand.push(HandMeasurement { camera, t_img: t, uv: [160.0, 100.0] });
+                hand.push(HandMeasurement {
+                    camera,
+                    t_img: t,
+                    uv: [160.0, 100.0],
+                });
             }
         }
     });
@@ -340,7 +402,12 @@ fn offset_is_held_through_a_vision_dropout() {
             }
         }
         let stereo = if k % 2 == 0 { feeder.stereo(t) } else { None };
-        let out = ctl2.step(&StepInput { t, q: &q.as_slice()[..7], stereo, hand: &hand });
+        let out = ctl2.step(&StepInput {
+            t,
+            q: &q.as_slice()[..7],
+            stereo,
+            hand: &hand,
+        });
         q = out.q_cmd;
         if t > 0.34 {
             samples.push((*ctl2.offset().applied(), out.q_cmd - ctl2.plan_at(t).q));
@@ -349,7 +416,10 @@ fn offset_is_held_through_a_vision_dropout() {
     let first = samples[0].0;
     assert!(first.amax() > 1e-4, "the bias produced no offset");
     for (off, diff) in &samples {
-        assert!((off - first).amax() < 1e-15, "offset moved during the dropout");
+        assert!(
+            (off - first).amax() < 1e-15,
+            "offset moved during the dropout"
+        );
         assert!((diff - first).amax() < 1e-9, "command is not plan + offset");
     }
 }

@@ -93,8 +93,8 @@ impl Quintic {
         for (i, c) in self.coeffs.iter().enumerate() {
             out.q[i] = c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))));
             if !at_end {
-                out.qd[i] = c[1]
-                    + s * (2.0 * c[2] + s * (3.0 * c[3] + s * (4.0 * c[4] + s * 5.0 * c[5])));
+                out.qd[i] =
+                    c[1] + s * (2.0 * c[2] + s * (3.0 * c[3] + s * (4.0 * c[4] + s * 5.0 * c[5])));
                 out.qdd[i] = 2.0 * c[2] + s * (6.0 * c[3] + s * (12.0 * c[4] + s * 20.0 * c[5]));
             }
         }

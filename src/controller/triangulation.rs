@@ -142,7 +142,9 @@ mod tests {
             Vec3::new(1.2, 0.1, 0.9),
             Vec3::new(0.4, -0.15, 0.4),
         ] {
-            let tri = st.triangulate(&proj(&st.left, p), &proj(&st.right, p)).unwrap();
+            let tri = st
+                .triangulate(&proj(&st.left, p), &proj(&st.right, p))
+                .unwrap();
             worst = worst.max((tri.p - p).norm());
         }
         assert!(worst < 1e-9, "{worst}");
@@ -155,9 +157,13 @@ mod tests {
             st.triangulate(&Vector2::new(10.0, 10.0), &Vector2::new(500.0, 500.0)),
             Err(TriangulationFailure::RaysMiss | TriangulationFailure::BehindCamera)
         ));
-        let (a, b) = (proj(&st.left, Vec3::new(0.5, 0.0, 0.5)), proj(&st.right, Vec3::new(0.5, 0.0, 0.5)));
+        let (a, b) = (
+            proj(&st.left, Vec3::new(0.5, 0.0, 0.5)),
+            proj(&st.right, Vec3::new(0.5, 0.0, 0.5)),
+        );
         assert_eq!(
-            st.triangulate(&a, &(b + Vector2::new(0.0, 30.0))).map(|t| t.p),
+            st.triangulate(&a, &(b + Vector2::new(0.0, 30.0)))
+                .map(|t| t.p),
             Err(TriangulationFailure::RaysMiss)
         );
     }

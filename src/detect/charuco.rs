@@ -245,6 +245,11 @@ pub fn detect_charuco(
             "ChArUco board needs at least 3x3 squares and a marker smaller than a square, got {squares_x}x{squares_y}, marker/square {marker_frac}"
         )));
     }
+    // Candidates at full resolution: at half resolution the ring test
+    // round a corner reaches the markers' black borders.
+    let mut full = *opts;
+    full.pyramid_above = u32::MAX;
+    let opts = &full;
     let prep = prepare(img, opts)?;
     let rules = GrowRules {
         max_extent: squares_x.max(squares_y) + 1,

@@ -51,6 +51,30 @@ impl FImage {
         (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy
     }
 
+    /// Bicubic (Keys, a = -1/2) value at `(x, y)`, clamped at the borders:
+    /// far less pull towards pixel centres than bilinear interpolation.
+    #[inline]
+    pub fn bicubic(&self, x: f64, y: f64) -> f32 {
+        if !(x.is_finite() && y.is_finite()) {
+            return 0.0;
+        }
+        let x0 = x.floor();
+        let y0 = y.floor();
+        let wx = keys(x - x0);
+        let wy = keys(y - y0);
+        let (xi, yi) = (x0 as isize, y0 as isize);
+        let mut acc = 0.0f64;
+        for (m, wyv) in wy.iter().enumerate() {
+            let yy = yi + m as isize - 1;
+            let mut row = 0.0f64;
+            for (k, wxv) in wx.iter().enumerate() {
+                row += wxv * self.at(xi + k as isize - 1, yy) as f64;
+            }
+            acc += wyv * row;
+        }
+        acc as f32
+    }
+
     /// Whether `(x, y)` lies inside the image with `margin` pixels to spare.
     pub fn inside(&self, x: f64, y: f64, margin: f64) -> bool {
         x >= margin
@@ -115,4 +139,18 @@ impl FImage {
         }
         FImage { w, h, data }
     }
+}
+
+/// Keys cubic convolution weights (a = -1/2) for taps at offsets -1, 0, 1, 2
+/// of a fractional position `t` in `[0, 1)`.
+#[inline]
+fn keys(t: f64) -> [f64; 4] {
+    let t2 = t * t;
+    let t3 = t2 * t;
+    [
+        -0.5 * t3 + t2 - 0.5 * t,
+        1.5 * t3 - 2.5 * t2 + 1.0,
+        -1.5 * t3 + 2.0 * t2 + 0.5 * t,
+        0.5 * t3 - 0.5 * t2,
+    ]
 }

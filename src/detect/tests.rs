@@ -438,3 +438,23 @@ fn overlay_marks_origin_and_rows() {
     });
     assert!(near_red || (q[0] == 255 && q[2] == 0), "row 0 polyline missing: {q:?}");
 }
+
+#[test]
+fn zz_ch() {
+    let p = data("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_00/image.png");
+    let img = crate::capture::load_gray(&p, None).unwrap();
+    img.save("/tmp/franka0.png").unwrap();
+    for pa in [1000, 5000] {
+        let mut o = DetectOptions::default();
+        o.pyramid_above = pa;
+        o.max_seeds = 400;
+        let prep = prepare(&img, &o).unwrap();
+        let r = detect_charuco(&img, 5, 7, 28.0 / 34.0, "DICT_6X6_250", &o);
+        eprintln!("pyr {pa}: cands {} -> {:?}", prep.cands.len(), r.as_ref().map(|d| d.corners.len()).err());
+        let rules = GrowRules { max_extent: 8, chessboard: false, tol_frac: 0.3, min_contrast: o.min_contrast };
+        let mut n = 0;
+        let mut big = (0, 0);
+        best_lattice(&prep, rules, &o, |lat| { n += 1; if lat.cells.len() > big.0 { big = (lat.cells.len(), 0); } None::<()> });
+        eprintln!("  lattices {n}, biggest {:?}", big);
+    }
+}
