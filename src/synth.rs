@@ -280,7 +280,10 @@ pub fn synthesize(
                 break;
             }
             let aim = hand_cams[k % hand_cams.len()];
-            planned.push(plan_hand_frame(rig, &inst, t, aim, &mut rng)?);
+            // Regions in an order that spreads a few views over the image.
+            const REGION_ORDER: [usize; 9] = [0, 8, 2, 6, 4, 1, 7, 3, 5];
+            let region = REGION_ORDER[(k / hand_cams.len()) % 9];
+            planned.push(plan_hand_frame(rig, &inst, t, aim, region, &mut rng)?);
         }
     }
     if let Some(t) = tool_t {
@@ -540,13 +543,17 @@ fn tilted(axis: &Vec3, max_tilt: f64, rng: &mut impl Rng) -> Vec3 {
 }
 
 /// A hand-session frame aimed at camera `aim`: the camera looks at the world
-/// board from 6-16 px squares, tilted up to 45 deg, the board anywhere in
-/// the image, any roll.
+/// board from 7-16 px squares, tilted up to 45 deg, any roll, with the
+/// board's centre in image region `region` (0..9, row-major 3x3), as a
+/// careful operator covers the whole image over a session (the distortion
+/// is only known where corners were seen). Regions near the border that
+/// cannot hold the whole board drift towards the centre.
 fn plan_hand_frame(
     rig: &Rig,
     inst: &Instance,
     target: usize,
     aim: usize,
+    region: usize,
     rng: &mut impl Rng,
 ) -> Result<PlannedFrame, SynthError> {
     let board = &rig.targets[target].board;
@@ -566,18 +573,27 @@ fn plan_hand_frame(
         let dist = (f * s / square_px).max(fit_x.min(fit_y));
         let dir = tilted(&viewer_side, 45f64.to_radians(), rng);
         let eye = centre.coords + dir * dist;
-        // Look near the centre, offset within the board so it lands off-centre too.
-        let look = centre.coords
-            + world_from_board.rotation
-                * Vec3::new(
-                    rng.random_range(-0.3..0.3) * cols as f64 * s,
-                    rng.random_range(-0.3..0.3) * rows as f64 * s,
-                    0.0,
-                );
-        let rot = look_rotation(
-            &(look - eye),
+        // Where the board centre should land: the region's centre, jittered,
+        // drifting to the image centre as attempts fail.
+        let (w, h) = (model.width as f64, model.height as f64);
+        let drift = (attempt as f64 / 300.0).min(1.0);
+        let want = Vector2::new(
+            w * ((region % 3) as f64 * 2.0 + 1.0) / 6.0 + rng.random_range(-w / 12.0..w / 12.0),
+            h * ((region / 3 % 3) as f64 * 2.0 + 1.0) / 6.0 + rng.random_range(-h / 12.0..h / 12.0),
+        );
+        let want = want * (1.0 - drift) + Vector2::new(model.cx(), model.cy()) * drift;
+        let Ok(ray) = model.unproject(&want) else {
+            continue;
+        };
+        let look_at_centre = look_rotation(
+            &(centre.coords - eye),
             rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
         );
+        // Turn the camera so that the ray through `want` points at the
+        // board centre.
+        let rot = look_at_centre
+            * UnitQuaternion::rotation_between(&ray, &Vec3::z())
+                .unwrap_or_else(UnitQuaternion::identity);
         let world_from_cam = Iso3::from_parts(Translation3::from(eye), rot);
         let world_from_tool = world_from_cam * tool_from_cam.inverse();
         // Keep the palm above the board plane.
