@@ -979,3 +979,75 @@ pub fn cross_validate(
         difference,
     })
 }
+
+/// A bundle for cameras calibrated without a rig (plain image sets): every
+/// camera in one `world` frame, the first camera of each stereo pair at its
+/// origin and its partner at `T_left_right`, single cameras at the origin.
+/// The rig is named `none:<name>` with no hash, so it cannot be mistaken
+/// for a rig's bundle.
+pub fn standalone_bundle(
+    name: &str,
+    cameras: &[CameraCalibration],
+    stereo: &[StereoCalibration],
+    capture_set: &str,
+) -> crate::bundle::Bundle {
+    use crate::bundle::{
+        Bundle, BundleCamera, BundleRig, CameraStatus, Provenance, SCHEMA_VERSION, StereoPair,
+    };
+    use crate::geometry::PoseRecord;
+    let mut pose: BTreeMap<&str, Iso3> = BTreeMap::new();
+    for s in stereo {
+        pose.entry(s.left.name.as_str())
+            .or_insert_with(Iso3::identity);
+        let l = pose[s.left.name.as_str()];
+        pose.insert(s.right.name.as_str(), l * s.left_from_right);
+    }
+    let iterations: u64 = cameras.iter().map(|c| c.iterations).sum();
+    Bundle {
+        schema_version: SCHEMA_VERSION,
+        rig: BundleRig {
+            name: format!("none:{name}"),
+            hash_sha256: String::new(),
+        },
+        provenance: Provenance {
+            created_utc: crate::fsutil::utc_timestamp(),
+            tool: format!("tagan {}", env!("CARGO_PKG_VERSION")),
+            method: "calibrate (intrinsics and stereo, no rig)".into(),
+            capture_set: Some(capture_set.to_string()),
+            solver: Some("Levenberg-Marquardt (argmin Solver), Schur complement".into()),
+            iterations: Some(u32::try_from(iterations).unwrap_or(u32::MAX)),
+            final_cost: Some(cameras.iter().map(|c| c.final_cost).sum()),
+            notes: None,
+        },
+        cameras: cameras
+            .iter()
+            .map(|c| BundleCamera {
+                name: c.name.clone(),
+                parent: "world".into(),
+                resolution: [c.model.width, c.model.height],
+                lens: c.model.to_record(),
+                parent_from_cam: PoseRecord::from_iso(
+                    &pose
+                        .get(c.name.as_str())
+                        .copied()
+                        .unwrap_or_else(Iso3::identity),
+                ),
+                status: CameraStatus::Ok,
+                notes: c.warnings.clone(),
+                residuals: Some(c.stats),
+                std: c.std.clone(),
+            })
+            .collect(),
+        stereo: stereo
+            .iter()
+            .map(|s| StereoPair {
+                left: s.left.name.clone(),
+                right: s.right.name.clone(),
+                left_from_right: PoseRecord::from_iso(&s.left_from_right),
+                baseline_m: s.baseline_m(),
+            })
+            .collect(),
+        targets: Vec::new(),
+        joint_offsets: None,
+    }
+}

@@ -397,6 +397,8 @@ impl CatchController {
             cfg.stereo_max_age_s > 0.0,
         )?;
         check("horizon_s", cfg.horizon_s, cfg.horizon_s > 0.0)?;
+        check("max_ray_gap_m", cfg.max_ray_gap_m, cfg.max_ray_gap_m > 0.0)?;
+        let max_gap = cfg.max_ray_gap_m;
         let mut hand_names = Vec::new();
         let mut hand = Vec::new();
         for c in rig.cameras_of(CameraKind::Hand) {
@@ -455,7 +457,7 @@ impl CatchController {
             stereo: Stereo {
                 left,
                 right,
-                max_gap_m: 0.03,
+                max_gap_m: max_gap,
             },
             hand_names,
             hand,
@@ -476,13 +478,7 @@ impl CatchController {
             last_hand_t: f64::NEG_INFINITY,
             first_correction_t: None,
             t_converged: None,
-        }
-        .with_gap())
-    }
-
-    fn with_gap(mut self) -> Self {
-        self.stereo.max_gap_m = self.cfg.max_ray_gap_m;
-        self
+        })
     }
 
     /// The rig's hand cameras in rig order (the index space of
@@ -631,7 +627,7 @@ impl CatchController {
                 }
             }
         }
-        self.offset.advance(dt);
+        self.offset.advance(t, dt);
 
         // 4. Command: plan + offset, then the safety limits.
         let want = self.offset.correct(&plan.q);
@@ -806,7 +802,7 @@ impl CatchController {
         };
         let Some((q_img, q_plan_img)) = history else {
             for h in hand {
-                self.classify_reject(t, h, rej);
+                self.classify_reject(h, rej);
             }
             return (0, false);
         };
@@ -850,7 +846,7 @@ impl CatchController {
                 continue;
             };
             let r = m_d - m_all;
-            if !(r.norm() <= self.cfg.max_residual_px) {
+            if !(r.norm().is_finite() && r.norm() <= self.cfg.max_residual_px) {
                 rej.inconsistent += 1;
                 continue;
             }
@@ -876,21 +872,20 @@ impl CatchController {
         if big > self.cfg.max_servo_step_rad {
             dq *= self.cfg.max_servo_step_rad / big;
         }
-        let ok = self.offset.measure(&(q_img + dq), &q_plan_img);
+        let ok = self.offset.measure(t_img, &(q_img + dq), &q_plan_img);
         if ok && self.first_correction_t.is_none() {
             self.first_correction_t = Some(t);
         }
         (used, ok)
     }
 
-    fn classify_reject(&self, t: f64, h: &HandMeasurement, rej: &mut Rejections) {
+    fn classify_reject(&self, h: &HandMeasurement, rej: &mut Rejections) {
         if self.hand.get(h.camera).is_none_or(|c| c.is_none()) {
             rej.unknown_camera += 1;
         } else if !(h.uv.iter().all(|v| v.is_finite()) && h.t_img.is_finite()) {
             rej.non_finite += 1;
-        } else if t - h.t_img < 0.0 || t - h.t_img > self.cfg.hand_max_age_s {
-            rej.stale += 1;
         } else {
+            // Too old, from the future, already used, or no joint history.
             rej.stale += 1;
         }
     }

@@ -5,9 +5,10 @@
 //!    and the saddle response `max(0, Ixy^2 - Ixx Iyy)` (minus the Hessian
 //!    determinant) is taken; its local maxima pass a ring test (a circle of
 //!    samples must show two dark and two bright sectors, point-symmetric),
-//!    which also gives each candidate its two edge directions. Images larger
-//!    than [`DetectOptions::pyramid_above`] px find candidates at half
-//!    resolution (the fisheye set), all refinement is at full resolution.
+//!    which also gives each candidate its two edge directions. Chessboards in
+//!    images larger than [`DetectOptions::pyramid_above`] px are first
+//!    looked for with candidates at half resolution, then at full resolution;
+//!    all refinement is at full resolution.
 //! 2. **Lattice.** From a seed, a 3x3 lattice along the seed's edges grows
 //!    a line at a time (quadratic extrapolation follows perspective and
 //!    strong lens curvature). On chessboards every new line must be complete
@@ -65,7 +66,7 @@ use crate::render::BayerPattern;
 
 use grid::{Cand, Field, GrowRules, Index, Lattice};
 use imgops::FImage;
-use saddle::{refine_saddle, ring_test, saddle_peaks};
+use saddle::{quick_saddle, refine_saddle, ring_test, saddle_peaks};
 
 /// Detector settings; the defaults suit everything from 320x200 hand-camera
 /// images with 6 px squares to 1280x960 fisheye views.
@@ -79,8 +80,9 @@ pub struct DetectOptions {
     pub min_response: f32,
     /// Minimum contrast between dark and bright squares, grey levels.
     pub min_contrast: f32,
-    /// Find candidates at half resolution when the larger image side
-    /// exceeds this (px).
+    /// Chessboards: when the larger image side exceeds this (px), look for
+    /// candidates at half resolution first and at full resolution only if
+    /// that finds no board.
     pub pyramid_above: u32,
     /// Largest number of candidates kept (strongest first).
     pub max_candidates: usize,
@@ -101,7 +103,7 @@ impl Default for DetectOptions {
             smooth_sigma: 1.0,
             min_response: 0.5,
             min_contrast: 12.0,
-            pyramid_above: 1000,
+            pyramid_above: 600,
             max_candidates: 4000,
             max_seeds: 40,
             window_frac: 0.3,
@@ -205,7 +207,9 @@ pub enum DetectError {
         best_cols: usize,
     },
     /// A ChArUco board whose markers could not be read.
-    #[error("no ChArUco markers decoded ({squares} squares examined, {corners} chessboard corners)")]
+    #[error(
+        "no ChArUco markers decoded ({squares} squares examined, {corners} chessboard corners)"
+    )]
     NoMarkers {
         /// White squares examined.
         squares: usize,
@@ -225,7 +229,11 @@ pub(crate) struct Prepared {
 }
 
 /// Smoothing, saddle response, ring test and a first saddle fit.
-pub(crate) fn prepare(gray: &GrayImage, opts: &DetectOptions) -> Result<Prepared, DetectError> {
+pub(crate) fn prepare(
+    gray: &GrayImage,
+    opts: &DetectOptions,
+    pyramid: bool,
+) -> Result<Prepared, DetectError> {
     let (w, h) = gray.dimensions();
     if w < 16 || h < 16 {
         return Err(DetectError::TooSmall {
@@ -235,7 +243,6 @@ pub(crate) fn prepare(gray: &GrayImage, opts: &DetectOptions) -> Result<Prepared
     }
     let full = FImage::from_gray(gray);
     let img = full.blurred(opts.smooth_sigma);
-    let pyramid = w.max(h) > opts.pyramid_above;
     let (det, scale) = if pyramid {
         (full.half().blurred(opts.smooth_sigma), 2.0)
     } else {
@@ -252,9 +259,10 @@ pub(crate) fn prepare(gray: &GrayImage, opts: &DetectOptions) -> Result<Prepared
         let Some(ring) = ring_test(&det, pd, 2.5, opts.min_contrast) else {
             continue;
         };
-        // Detection-level pixel x covers full-resolution pixels 2x, 2x+1.
-        let p0 = pd * scale + Vector2::repeat(0.5 * (scale - 1.0));
-        let p = refine_saddle(&img, p0, 2.5 * scale, 1.5 * scale).map_or(p0, |s| s.p);
+        // A quick fit at the detection level; detection-level pixel x
+        // covers full-resolution pixels 2x, 2x+1.
+        let pd = quick_saddle(&det, pd, 2.5, 1.5).unwrap_or(pd);
+        let p = pd * scale + Vector2::repeat(0.5 * (scale - 1.0));
         cands.push(Cand {
             p,
             dirs: ring.dirs,
@@ -320,7 +328,8 @@ pub(crate) fn refine_corner(
     spacing: f64,
     opts: &DetectOptions,
 ) -> Corner {
-    let w = (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
+    let w =
+        (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
     match refine_saddle(img, p, w, (0.25 * spacing).max(1.0)) {
         Some(s) => Corner {
             id,
@@ -483,26 +492,46 @@ pub fn detect_checkerboard(
             "a chessboard needs at least 2x2 inner corners, got {cols}x{rows}"
         )));
     }
-    let prep = prepare(img, opts)?;
     let rules = GrowRules {
         max_extent: cols.max(rows) + 1,
         chessboard: true,
         tol_frac: 0.3,
         min_contrast: opts.min_contrast,
     };
-    let (det, best) = best_lattice(&prep, rules, opts, |lat| {
-        [(rows, cols), (cols, rows)]
-            .into_iter()
-            .find_map(|(ti, tj)| trim_to(lat, ti, tj))
-            .and_then(|l| order_chessboard(&l, &prep.img, cols, rows, opts))
-    });
-    det.ok_or(DetectError::NotFound {
+    // Large images: candidates at half resolution first (4x less work),
+    // then at full resolution if that finds no board (small squares).
+    let levels: &[bool] = if img.width().max(img.height()) > opts.pyramid_above {
+        &[true, false]
+    } else {
+        &[false]
+    };
+    let mut err = None;
+    for &pyramid in levels {
+        let prep = prepare(img, opts, pyramid)?;
+        let (det, best) = best_lattice(&prep, rules, opts, |lat| {
+            [(rows, cols), (cols, rows)]
+                .into_iter()
+                .find_map(|(ti, tj)| trim_to(lat, ti, tj))
+                .and_then(|l| order_chessboard(&l, &prep.img, cols, rows, opts))
+        });
+        if let Some(det) = det {
+            return Ok(det);
+        }
+        err = Some(DetectError::NotFound {
+            cols,
+            rows,
+            candidates: prep.cands.len(),
+            best_rows: best.0,
+            best_cols: best.1,
+        });
+    }
+    Err(err.unwrap_or(DetectError::NotFound {
         cols,
         rows,
-        candidates: prep.cands.len(),
-        best_rows: best.0,
-        best_cols: best.1,
-    })
+        candidates: 0,
+        best_rows: 0,
+        best_cols: 0,
+    }))
 }
 
 pub use charuco::detect_charuco;
@@ -525,7 +554,14 @@ pub fn detect_board(
             square_m,
             marker_m,
             dictionary,
-        } => detect_charuco(img, *squares_x, *squares_y, marker_m / square_m, dictionary, opts),
+        } => detect_charuco(
+            img,
+            *squares_x,
+            *squares_y,
+            marker_m / square_m,
+            dictionary,
+            opts,
+        ),
     }
 }
 
@@ -641,7 +677,12 @@ fn circle(img: &mut RgbImage, p: Vector2<f64>, r: f64, c: Rgb<u8>) {
     let n = (r * 8.0).ceil().max(8.0) as usize;
     for t in 0..n {
         let a = t as f64 * std::f64::consts::TAU / n as f64;
-        put(img, (p.x + r * a.cos()).round() as i64, (p.y + r * a.sin()).round() as i64, c);
+        put(
+            img,
+            (p.x + r * a.cos()).round() as i64,
+            (p.y + r * a.sin()).round() as i64,
+            c,
+        );
     }
 }
 
@@ -657,7 +698,11 @@ pub fn draw_overlay(img: &GrayImage, det: &Detection) -> RgbImage {
     let cols = det.cols.max(1);
     let rows = det.rows.max(1);
     let row_colour = |r: usize| {
-        let t = if rows > 1 { r as f64 / (rows - 1) as f64 } else { 0.0 };
+        let t = if rows > 1 {
+            r as f64 / (rows - 1) as f64
+        } else {
+            0.0
+        };
         Rgb([(255.0 * (1.0 - t)) as u8, 64, (255.0 * t) as u8])
     };
     for pair in det.corners.windows(2) {
@@ -673,8 +718,18 @@ pub fn draw_overlay(img: &GrayImage, det: &Detection) -> RgbImage {
             Rgb([255, 255, 0])
         };
         let d = 2.0;
-        line(&mut out, c.px - Vector2::new(d, d), c.px + Vector2::new(d, d), col);
-        line(&mut out, c.px - Vector2::new(d, -d), c.px + Vector2::new(d, -d), col);
+        line(
+            &mut out,
+            c.px - Vector2::new(d, d),
+            c.px + Vector2::new(d, d),
+            col,
+        );
+        line(
+            &mut out,
+            c.px - Vector2::new(d, -d),
+            c.px + Vector2::new(d, -d),
+            col,
+        );
     }
     let green = Rgb([0, 255, 0]);
     if let Some(c0) = det.corners.first() {
@@ -689,3 +744,25 @@ pub fn draw_overlay(img: &GrayImage, det: &Detection) -> RgbImage {
 
 #[cfg(test)]
 mod tests;
+
+#[doc(hidden)]
+pub fn profile_stages(img: &GrayImage, cols: usize, rows: usize, opts: &DetectOptions) {
+    use std::time::Instant;
+    let t = Instant::now();
+    let full = FImage::from_gray(img);
+    let t1 = t.elapsed();
+    let s = full.blurred(opts.smooth_sigma);
+    let t2 = t.elapsed();
+    let half = full.half().blurred(opts.smooth_sigma);
+    let t3 = t.elapsed();
+    let peaks = saddle_peaks(&half, opts.min_response, 2);
+    let t4 = t.elapsed();
+    let prep = prepare(img, opts, true).unwrap();
+    let t5 = t.elapsed();
+    let rules = GrowRules { max_extent: cols.max(rows) + 1, chessboard: true, tol_frac: 0.3, min_contrast: opts.min_contrast };
+    let (l, _) = best_lattice(&prep, rules, opts, |lat| [(rows, cols), (cols, rows)].into_iter().find_map(|(ti, tj)| trim_to(lat, ti, tj)));
+    let t6 = t.elapsed();
+    let _ = order_chessboard(&l.unwrap(), &prep.img, cols, rows, opts);
+    let t7 = t.elapsed();
+    eprintln!("gray {:?} fullblur {:?} halfblur {:?} peaks {:?} ({}) prepare-all {:?} lattice {:?} order+refine {:?} {}", t1, t2 - t1, t3 - t2, t4 - t3, peaks.len(), t5 - t4, t6 - t5, t7 - t6, s.w);
+}

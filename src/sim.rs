@@ -17,6 +17,8 @@
 //! Everything is seeded: trial `i` uses its own generator from `(seed, i)`,
 //! so results do not depend on the number of threads.
 
+pub mod plot;
+
 use nalgebra::{Point3, Vector2};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -47,6 +49,9 @@ pub enum SimError {
     /// Bad options.
     #[error("simulation options: {0}")]
     Options(String),
+    /// Writing a plot failed (names the file).
+    #[error("plot: {0}")]
+    Plot(String),
 }
 
 /// The thrower: launch point and aim point (both with Gaussian spread) and
@@ -148,10 +153,14 @@ pub struct SimOptions {
 
 impl Default for SimOptions {
     fn default() -> Self {
+        let mut controller = ControllerConfig::default();
+        // The filter knows the ball's drag (set it to 0 for the paper's
+        // gravity-only estimate).
+        controller.filter.model.drag_per_m = 0.02;
         SimOptions {
             trials: 200,
             seed: 1,
-            controller: ControllerConfig::default(),
+            controller,
             thrower: Thrower::default(),
             drag_per_m: 0.02,
             stereo_rate_hz: 500.0,
@@ -408,6 +417,25 @@ pub fn trace_trial(
     let mut trace = Vec::new();
     let r = simulate(rig, &world, bundle, opts, &mut rng, Some(&mut trace))?;
     Ok((r, trace))
+}
+
+/// `--plot DIR`: throw `trial` twice with the same seed, with and without
+/// servoing, and writes the Fig. 7/8 plots of [`plot::write_plots`].
+pub fn plot_trial(
+    rig: &Rig,
+    truth: &Bundle,
+    bundle: &Bundle,
+    opts: &SimOptions,
+    trial: usize,
+    dir: &std::path::Path,
+) -> Result<Vec<std::path::PathBuf>, SimError> {
+    let mut on = opts.clone();
+    on.controller.servo = true;
+    let mut off = opts.clone();
+    off.controller.servo = false;
+    let (_, with) = trace_trial(rig, truth, bundle, &on, trial)?;
+    let (_, without) = trace_trial(rig, truth, bundle, &off, trial)?;
+    plot::write_plots(dir, &with, &without)
 }
 
 fn check_options(opts: &SimOptions) -> Result<(), SimError> {

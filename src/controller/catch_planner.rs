@@ -60,6 +60,7 @@ pub fn catch_normal(v: &Vec3, face_ball: f64) -> Vec3 {
 /// that is closest to the region's centre, and the ball still descending or
 /// moving toward the robot is not required. `None` if the flight never
 /// enters the region within the horizon.
+#[allow(clippy::too_many_arguments)]
 pub fn find_catch(
     model: &FlightModel,
     t: f64,

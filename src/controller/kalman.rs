@@ -6,6 +6,9 @@ use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector6};
 
 use crate::geometry::{Mat3, Vec3};
 
+/// A measurement this long (s) after the filter's state restarts it.
+pub const MAX_GAP_S: f64 = 0.5;
+
 /// The ball's flight model: gravity and quadratic drag.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FlightModel {
@@ -191,7 +194,7 @@ impl BallFilter {
     /// is ignored).
     pub fn predict(&mut self, t: f64) {
         let dt = t - self.t;
-        if !self.initialised || !(dt > 0.0) || !dt.is_finite() {
+        if !(self.initialised && dt.is_finite() && dt > 0.0) {
             return;
         }
         let n = ((dt / 2e-3).ceil() as usize).clamp(1, 4000);
@@ -223,13 +226,15 @@ impl BallFilter {
 
     /// Predicts to `t` and fuses a triangulated position `z` (world frame).
     /// The first measurement initialises the state with zero velocity and
-    /// [`FilterOptions::initial_velocity_std`].
+    /// [`FilterOptions::initial_velocity_std`]; so does one more than
+    /// [`MAX_GAP_S`] after the state (the ball was lost; this also bounds
+    /// the prediction work of one update).
     pub fn update(&mut self, t: f64, z: &Vec3) -> Result<(), Rejection> {
         if !(t.is_finite() && z.iter().all(|v| v.is_finite())) {
             return Err(Rejection::NonFinite);
         }
         let r = self.opts.measurement_std_m.powi(2);
-        if !self.initialised {
+        if !self.initialised || t - self.t > MAX_GAP_S {
             self.x = Vector6::new(z.x, z.y, z.z, 0.0, 0.0, 0.0);
             self.p = Matrix6::zeros();
             self.p
@@ -259,7 +264,7 @@ impl BallFilter {
             return Err(Rejection::Outlier);
         };
         let d2 = (y.transpose() * s_inv * y)[(0, 0)];
-        if !(d2 <= self.opts.gate_chi2) {
+        if !(d2.is_finite() && d2 <= self.opts.gate_chi2) {
             // Keep the prediction: the time has moved on either way.
             return Err(Rejection::Outlier);
         }
@@ -332,6 +337,10 @@ mod tests {
             f.update(t_end + 0.002, &(p + Vec3::new(0.5, 0.0, 0.0))),
             Err(Rejection::Outlier)
         );
+        // A measurement after a long gap restarts the filter (ball lost).
+        assert_eq!(f.update(t_end + 2.0, &p), Ok(()));
+        assert_eq!(f.updates(), 1);
+        assert!(!f.converged());
     }
 
     #[test]

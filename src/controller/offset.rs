@@ -7,6 +7,11 @@
 //! plan `q_plan = q_catch`). Between images (and through dropouts) the
 //! measured offset is held, so the command never jumps; the applied offset
 //! approaches the measured one at a bounded rate (the smooth blend).
+//!
+//! Optional latency compensation ([`OffsetLimits::extrapolate_s`]): the
+//! offset's trend between images (the estimate's error growing, e.g. a
+//! frozen filter) is extrapolated for at most that long after the newest
+//! image, then held. 0 gives the plain hold of eq. (15)-(16).
 
 use super::{JointVec, MAX_DOF};
 
@@ -19,6 +24,9 @@ pub struct OffsetLimits {
     pub max_total_rad: f64,
     /// Largest rate at which the applied offset follows (rad/s per joint).
     pub max_rate_rad_s: f64,
+    /// Extrapolate the offset's trend for at most this long after the
+    /// newest image (s); 0: hold it (plain eq. 15-16).
+    pub extrapolate_s: f64,
 }
 
 impl Default for OffsetLimits {
@@ -27,6 +35,7 @@ impl Default for OffsetLimits {
             max_step_rad: 0.05,
             max_total_rad: 0.35,
             max_rate_rad_s: 1.5,
+            extrapolate_s: 0.0,
         }
     }
 }
@@ -38,6 +47,8 @@ pub struct Offset {
     limits: OffsetLimits,
     target: JointVec,
     applied: JointVec,
+    trend: JointVec,
+    t_meas: f64,
     updates: u32,
 }
 
@@ -49,39 +60,58 @@ impl Offset {
             limits,
             target: JointVec::zeros(),
             applied: JointVec::zeros(),
+            trend: JointVec::zeros(),
+            t_meas: f64::NEG_INFINITY,
             updates: 0,
         }
     }
 
     /// Eq. (15) with the bounds: `q_corrected = q_img + dq` and the plan at
-    /// the image time give the new measured offset. Non-finite input is
-    /// ignored (returns false).
-    pub fn measure(&mut self, q_corrected: &JointVec, q_plan_img: &JointVec) -> bool {
-        if !(q_corrected
+    /// the image time `t_img` give the new measured offset. Non-finite
+    /// input is ignored (returns false).
+    pub fn measure(&mut self, t_img: f64, q_corrected: &JointVec, q_plan_img: &JointVec) -> bool {
+        let finite = q_corrected
             .iter()
             .chain(q_plan_img.iter())
-            .all(|v| v.is_finite()))
-        {
+            .all(|v| v.is_finite());
+        if !(t_img.is_finite() && finite) {
             return false;
         }
         let (step, total) = (self.limits.max_step_rad, self.limits.max_total_rad);
+        let gap = t_img - self.t_meas;
+        let with_trend = gap.is_finite() && gap > 1e-4 && gap <= 0.1;
         for i in 0..self.dof {
             let want = q_corrected[i] - q_plan_img[i];
             let moved = (want - self.target[i]).clamp(-step, step);
-            self.target[i] = (self.target[i] + moved).clamp(-total, total);
+            let new = (self.target[i] + moved).clamp(-total, total);
+            // Smoothed rate of change of the measured offset.
+            self.trend[i] = if with_trend {
+                0.5 * self.trend[i] + 0.5 * (new - self.target[i]) / gap
+            } else {
+                0.0
+            };
+            self.target[i] = new;
         }
+        self.t_meas = t_img;
         self.updates = self.updates.saturating_add(1);
         true
     }
 
-    /// Advances the applied offset toward the measured one over `dt`.
-    pub fn advance(&mut self, dt: f64) {
+    /// Advances the applied offset toward the measured one (extrapolated
+    /// to `t`, see [`OffsetLimits::extrapolate_s`]) over `dt`.
+    pub fn advance(&mut self, t: f64, dt: f64) {
         if !(dt.is_finite() && dt > 0.0) {
             return;
         }
-        let r = self.limits.max_rate_rad_s * dt;
+        let ahead = if t.is_finite() && self.t_meas.is_finite() {
+            (t - self.t_meas).clamp(0.0, self.limits.extrapolate_s.max(0.0))
+        } else {
+            0.0
+        };
+        let (r, total) = (self.limits.max_rate_rad_s * dt, self.limits.max_total_rad);
         for i in 0..self.dof {
-            let d = (self.target[i] - self.applied[i]).clamp(-r, r);
+            let goal = (self.target[i] + self.trend[i] * ahead).clamp(-total, total);
+            let d = (goal - self.applied[i]).clamp(-r, r);
             self.applied[i] += d;
         }
     }
@@ -129,9 +159,9 @@ mod tests {
             if vision {
                 // The servo says: be at plan + true offset at the image time.
                 let t_img = t - 0.02;
-                assert!(off.measure(&(plan(t_img) + true_offset), &plan(t_img)));
+                assert!(off.measure(t_img, &(plan(t_img) + true_offset), &plan(t_img)));
             }
-            off.advance(dt);
+            off.advance(t, dt);
             let cmd = off.correct(&plan(t));
             let jump = (cmd - prev_cmd - (plan(t) - plan(t - dt))).amax();
             max_jump = max_jump.max(jump);
@@ -148,11 +178,49 @@ mod tests {
         // NaN and huge corrections are bounded.
         let mut nan = JointVec::zeros();
         nan[2] = f64::NAN;
-        assert!(!off.measure(&nan, &plan(0.0)));
+        assert!(!off.measure(0.7, &nan, &plan(0.0)));
+        assert!(!off.measure(f64::NAN, &plan(0.0), &plan(0.0)));
         for _ in 0..100 {
-            off.measure(&JointVec::from_element(10.0), &JointVec::zeros());
+            off.measure(0.8, &JointVec::from_element(10.0), &JointVec::zeros());
         }
         assert!(off.target().amax() <= limits.max_total_rad + 1e-12);
         assert!(off.target()[7] == 0.0);
+    }
+
+    #[test]
+    fn extrapolation_follows_a_growing_offset_and_then_holds() {
+        let limits = OffsetLimits {
+            extrapolate_s: 0.04,
+            ..OffsetLimits::default()
+        };
+        let mut off = Offset::new(1, limits);
+        let mut plain = Offset::new(1, OffsetLimits::default());
+        // The needed offset grows at 0.2 rad/s; images every 1/60 s, 20 ms late.
+        let need = |t: f64| JointVec::from_fn(|i, _| if i == 0 { 0.2 * t } else { 0.0 });
+        let (mut lag_x, mut lag_p) = (0.0f64, 0.0f64);
+        for k in 0..=400 {
+            let t = k as f64 * 1e-3;
+            if k % 17 == 0 && t >= 0.02 {
+                let t_img = t - 0.02;
+                off.measure(t_img, &need(t_img), &JointVec::zeros());
+                plain.measure(t_img, &need(t_img), &JointVec::zeros());
+            }
+            off.advance(t, 1e-3);
+            plain.advance(t, 1e-3);
+            if t > 0.2 {
+                lag_x = lag_x.max((need(t)[0] - off.applied()[0]).abs());
+                lag_p = lag_p.max((need(t)[0] - plain.applied()[0]).abs());
+            }
+        }
+        println!("offset lag: {lag_x:.4} rad extrapolated, {lag_p:.4} rad held");
+        assert!(lag_x < 0.6 * lag_p, "{lag_x} vs {lag_p}");
+        // After the last image the extrapolation stops after 40 ms: held.
+        let t_last = 0.4;
+        for k in 1..=200 {
+            off.advance(t_last + k as f64 * 1e-3, 1e-3);
+        }
+        let a = off.applied()[0];
+        off.advance(t_last + 0.3, 1e-3);
+        assert_eq!(off.applied()[0], a);
     }
 }

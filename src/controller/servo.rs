@@ -48,7 +48,7 @@ impl Pinhole {
     /// Eq. (1): `m = Abar x_c / z`; `None` unless `z >= MIN_DEPTH_M` and
     /// finite.
     pub fn project(&self, x_c: &Vec3) -> Option<Vector2<f64>> {
-        if !(x_c.z >= MIN_DEPTH_M) || !x_c.iter().all(|v| v.is_finite()) {
+        if !(x_c.iter().all(|v| v.is_finite()) && x_c.z >= MIN_DEPTH_M) {
             return None;
         }
         Some(Vector2::new(
@@ -238,7 +238,7 @@ impl DampedLeastSquares {
         r: &SVector<f64, R>,
         w: f64,
     ) -> bool {
-        if !(w.is_finite() && w >= 0.0) || !j.iter().chain(r.iter()).all(|v| v.is_finite()) {
+        if !(w.is_finite() && w >= 0.0 && j.iter().chain(r.iter()).all(|v| v.is_finite())) {
             return false;
         }
         self.a += j.transpose() * j * w;

@@ -85,7 +85,7 @@ impl Stereo {
         let b = d1.dot(&d2);
         let (d, e) = (d1.dot(&w), d2.dot(&w));
         let den = 1.0 - b * b;
-        if !(den > 1e-10) {
+        if !(den.is_finite() && den > 1e-10) {
             return Err(TriangulationFailure::Parallel);
         }
         let s = (b * e - d) / den;
@@ -96,7 +96,7 @@ impl Stereo {
         let p1 = o1 + d1 * s;
         let p2 = o2 + d2 * t;
         let gap = (p1 - p2).norm();
-        if !(gap <= self.max_gap_m) {
+        if !(gap.is_finite() && gap <= self.max_gap_m) {
             return Err(TriangulationFailure::RaysMiss);
         }
         Ok(Triangulated {

@@ -17,8 +17,8 @@ use super::dict6x6::DICT_6X6_250;
 use super::grid::{GrowRules, Lattice};
 use super::imgops::FImage;
 use super::{
-    best_lattice, local_spacing, prepare, refine_corner, DetectError, DetectOptions, Detection,
-    OriginRule,
+    DetectError, DetectOptions, Detection, OriginRule, best_lattice, local_spacing, prepare,
+    refine_corner,
 };
 
 /// Largest Hamming distance accepted between a read marker and its code
@@ -52,7 +52,9 @@ fn homography(q: [Vector2<f64>; 4]) -> Option<Matrix3<f64>> {
         b[r + 1] = y;
     }
     let h = a.lu().solve(&b)?;
-    Some(Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0))
+    Some(Matrix3::new(
+        h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], 1.0,
+    ))
 }
 
 fn apply(h: &Matrix3<f64>, u: f64, v: f64) -> Vector2<f64> {
@@ -62,7 +64,12 @@ fn apply(h: &Matrix3<f64>, u: f64, v: f64) -> Vector2<f64> {
 
 /// Reads the 6x6 marker in the board square whose corners (board order
 /// TL, TR, BR, BL) are `q`; returns the 36 bits (1 = black, bit `y*6+x`).
-fn read_marker(img: &FImage, q: [Vector2<f64>; 4], marker_frac: f64, min_contrast: f32) -> Option<u64> {
+fn read_marker(
+    img: &FImage,
+    q: [Vector2<f64>; 4],
+    marker_frac: f64,
+    min_contrast: f32,
+) -> Option<u64> {
     let h = homography(q)?;
     let m0 = 0.5 * (1.0 - marker_frac);
     let cell = marker_frac / 8.0;
@@ -145,6 +152,9 @@ fn marker_square(id: usize, squares_x: usize, squares_y: usize) -> Option<(i32, 
     None
 }
 
+/// Markers voting for one labelling: count, summed Hamming distance, ids.
+type Votes = (u32, u32, Vec<usize>);
+
 /// Decodes the markers of a lattice and labels its corners.
 fn label(
     lat: &Lattice,
@@ -156,7 +166,7 @@ fn label(
 ) -> Option<Detection> {
     let (nx, ny) = (squares_x as i32 - 1, squares_y as i32 - 1);
     // (k, offset r, offset c) -> (votes, hamming sum, marker ids)
-    let mut votes: HashMap<(usize, i32, i32), (u32, u32, Vec<usize>)> = HashMap::new();
+    let mut votes: HashMap<(usize, i32, i32), Votes> = HashMap::new();
     for &(i, j) in lat.cells.keys() {
         let sq = [(i, j), (i, j + 1), (i + 1, j + 1), (i + 1, j)];
         if sq.iter().any(|&(a, b)| lat.get(a, b).is_none()) {
@@ -212,7 +222,9 @@ fn label(
         let spacing = local_spacing(lat, i, j);
         // Keep the window inside the marker-free margin round the corner.
         let mut o = *opts;
-        o.max_window = opts.max_window.min((1.2 * m0 * spacing).max(opts.min_window));
+        o.max_window = opts
+            .max_window
+            .min((1.2 * m0 * spacing).max(opts.min_window));
         corners.push(refine_corner(img, id, cell.p, spacing, &o));
     }
     corners.sort_by_key(|c| c.id);
@@ -247,10 +259,11 @@ pub fn detect_charuco(
     }
     // Candidates at full resolution: at half resolution the ring test
     // round a corner reaches the markers' black borders.
-    let mut full = *opts;
-    full.pyramid_above = u32::MAX;
-    let opts = &full;
-    let prep = prepare(img, opts)?;
+    // Marker interiors hold many X-corners that make poor seeds.
+    let mut more = *opts;
+    more.max_seeds = more.max_seeds.max(400);
+    let opts = &more;
+    let prep = prepare(img, opts, false)?;
     let rules = GrowRules {
         max_extent: squares_x.max(squares_y) + 1,
         chessboard: false,
@@ -262,7 +275,8 @@ pub fn detect_charuco(
     let (det, _) = best_lattice(&prep, rules, opts, |lat| {
         examined += lat.cells.len();
         corners_seen = corners_seen.max(lat.cells.len());
-        label(lat, &prep.img, squares_x, squares_y, marker_frac, opts).filter(|d| !d.corners.is_empty())
+        label(lat, &prep.img, squares_x, squares_y, marker_frac, opts)
+            .filter(|d| !d.corners.is_empty())
     });
     det.ok_or(DetectError::NoMarkers {
         squares: examined,

@@ -16,7 +16,7 @@ use std::collections::HashMap;
 use nalgebra::Vector2;
 
 use super::imgops::FImage;
-use super::saddle::{refine_saddle, ring_test};
+use super::saddle::{quick_saddle, ring_test};
 
 /// An X-corner candidate.
 #[derive(Debug, Clone, Copy)]
@@ -198,7 +198,7 @@ impl Field<'_> {
     }
 
     /// The nearest candidate from `from` along direction `theta` (within
-    /// 0.35 rad), up to `max_dist`.
+    /// 0.2 rad) with an edge along that line, up to `max_dist`.
     fn nearest_along(&self, from: usize, theta: f64, max_dist: f64) -> Option<usize> {
         let p = self.cands.get(from)?.p;
         let d = Vector2::new(theta.cos(), theta.sin());
@@ -214,7 +214,10 @@ impl Field<'_> {
                 if n < 2.0 {
                     continue;
                 }
-                if (v.dot(&d) / n) < (0.35f64).cos() {
+                // A grid neighbour lies on the seed's edge line and has an
+                // edge along it (marker interiors hold X-corners that do not).
+                if (v.dot(&d) / n) < (0.3f64).cos() || !self.has_edge_along(k, v.y.atan2(v.x), 0.3)
+                {
                     continue;
                 }
                 if best.is_none_or(|(bn, _)| n < bn) {
@@ -293,15 +296,16 @@ impl Field<'_> {
             return None;
         }
         let w = (0.3 * spacing).clamp(1.5, 4.0);
-        let s = refine_saddle(self.img, pred, w, tol)?;
+        let s = quick_saddle(self.img, pred, w, tol)?;
         // A small ring: the squares may be much narrower than `spacing`
         // across the line (foreshortening, fisheye edge).
         let r = (0.25 * spacing).clamp(1.5, 3.0);
-        ring_test(self.img, s.p, r, self.rules.min_contrast)?;
+        ring_test(self.img, s, r, self.rules.min_contrast)?;
         Some(Cell {
-            p: s.p,
+            p: s,
             cand: None,
-            response: (s.sharpness * s.sharpness) as f32,
+            // Probed corners rank below candidates when trimming lines.
+            response: 0.0,
         })
     }
 
@@ -329,7 +333,12 @@ impl Field<'_> {
             nb[t] = self.nearest_along(seed, theta, max_d)?;
         }
         let p = |k: usize| self.cands[k].p;
-        let (ap, am, bp, bm) = (p(nb[0]) - c0.p, p(nb[1]) - c0.p, p(nb[2]) - c0.p, p(nb[3]) - c0.p);
+        let (ap, am, bp, bm) = (
+            p(nb[0]) - c0.p,
+            p(nb[1]) - c0.p,
+            p(nb[2]) - c0.p,
+            p(nb[3]) - c0.p,
+        );
         let ratio_ok = |x: f64, y: f64| x > 0.0 && y > 0.0 && x / y < 1.8 && y / x < 1.8;
         if !ratio_ok(ap.norm(), am.norm())
             || !ratio_ok(bp.norm(), bm.norm())
@@ -352,7 +361,13 @@ impl Field<'_> {
         };
         let mut lat = Lattice::default();
         let mut used: HashMap<usize, ()> = HashMap::new();
-        for (i, j, k) in [(0, 0, seed), (0, 1, jp), (0, -1, jm), (1, 0, ip), (-1, 0, im)] {
+        for (i, j, k) in [
+            (0, 0, seed),
+            (0, 1, jp),
+            (0, -1, jm),
+            (1, 0, ip),
+            (-1, 0, im),
+        ] {
             if used.insert(k, ()).is_some() {
                 return None;
             }
@@ -451,10 +466,13 @@ impl Field<'_> {
                 (Some(a), Some(b), None) => Some((2.0 * a - b, (a - b).norm(), a)),
                 (Some(a), None, _) => {
                     // Parallelogram from a neighbour already placed on the new line.
-                    let from_prev = added.iter().find(|(c, _)| (c - across).abs() == 1).and_then(
-                        |(c, cell)| get(lat, new - sign, *c).map(|b| (cell.p - b + a, (cell.p - b).norm(), a)),
-                    );
-                    from_prev
+                    added
+                        .iter()
+                        .find(|(c, _)| (c - across).abs() == 1)
+                        .and_then(|(c, cell)| {
+                            get(lat, new - sign, *c)
+                                .map(|b| (cell.p - b + a, (cell.p - b).norm(), a))
+                        })
                 }
                 _ => None,
             };
@@ -466,9 +484,6 @@ impl Field<'_> {
             }
             let d = pred - from;
             let Some(cell) = self.find_near(pred, spacing, d.y.atan2(d.x), Some(from), used) else {
-                if std::env::var("TAGAN_DEBUG").is_ok() {
-                    eprintln!("  miss at {:.1},{:.1} spacing {spacing:.1}", pred.x, pred.y);
-                }
                 continue;
             };
             // The step must stay a plausible lattice step.
@@ -481,9 +496,6 @@ impl Field<'_> {
         let full = (cmax - cmin + 1) as usize;
         if self.rules.chessboard {
             if added.len() != full {
-                if std::env::var("TAGAN_DEBUG").is_ok() {
-                    eprintln!("axis {axis} sign {sign} new {new}: {}/{} ext {:?}", added.len(), full, lat.extent());
-                }
                 return false;
             }
             // The new squares must continue the colour alternation.

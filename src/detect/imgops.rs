@@ -96,16 +96,26 @@ impl FImage {
         let k: Vec<f32> = k.iter().map(|v| v / s).collect();
         let (w, h) = (self.w, self.h);
         let mut tmp = vec![0.0f32; w * h];
+        let ru = r as usize;
         for y in 0..h {
             let row = &self.data[y * w..(y + 1) * w];
             let out = &mut tmp[y * w..(y + 1) * w];
-            for (x, o) in out.iter_mut().enumerate() {
+            if w > 2 * ru {
+                // Interior: one pass per tap over contiguous slices (vectorises).
+                let n = w - 2 * ru;
+                for (t, kv) in k.iter().enumerate() {
+                    for (o, v) in out[ru..ru + n].iter_mut().zip(&row[t..t + n]) {
+                        *o += kv * v;
+                    }
+                }
+            }
+            for x in (0..w).filter(|&x| x < ru || x + ru >= w) {
                 let mut acc = 0.0;
                 for (t, kv) in k.iter().enumerate() {
                     let xx = (x as isize + t as isize - r).clamp(0, w as isize - 1) as usize;
                     acc += kv * row[xx];
                 }
-                *o = acc;
+                out[x] = acc;
             }
         }
         let mut out = vec![0.0f32; w * h];

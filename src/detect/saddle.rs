@@ -59,11 +59,7 @@ pub(crate) fn saddle_peaks(img: &FImage, threshold: f32, nms: usize) -> Vec<Peak
                     }
                 }
             }
-            out.push(Peak {
-                x,
-                y,
-                response: v,
-            });
+            out.push(Peak { x, y, response: v });
         }
     }
     out
@@ -74,20 +70,25 @@ pub(crate) fn saddle_peaks(img: &FImage, threshold: f32, nms: usize) -> Vec<Peak
 pub(crate) struct Ring {
     /// The two edge directions through the corner (radians, mod pi).
     pub dirs: [f64; 2],
-    /// Max minus min of the ring samples, grey levels.
-    pub contrast: f32,
 }
 
 const RING_N: usize = 32;
+
+/// `(cos, sin)` of the ring's sample angles.
+static RING: std::sync::LazyLock<[(f64, f64); RING_N]> = std::sync::LazyLock::new(|| {
+    std::array::from_fn(|k| {
+        let a = k as f64 * std::f64::consts::TAU / RING_N as f64;
+        (a.cos(), a.sin())
+    })
+});
 
 /// Samples a circle of radius `r` around `p`: an X-corner shows exactly two
 /// dark and two bright sectors, and opposite samples agree (point symmetry).
 /// Returns the edge directions, or `None` if this is not an X-corner.
 pub(crate) fn ring_test(img: &FImage, p: Vector2<f64>, r: f64, min_contrast: f32) -> Option<Ring> {
     let mut v = [0.0f32; RING_N];
-    for (k, s) in v.iter_mut().enumerate() {
-        let a = k as f64 * std::f64::consts::TAU / RING_N as f64;
-        *s = img.bilinear(p.x + r * a.cos(), p.y + r * a.sin());
+    for (s, (c, sn)) in v.iter_mut().zip(RING.iter()) {
+        *s = img.bilinear(p.x + r * c, p.y + r * sn);
     }
     let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
     for &s in &v {
@@ -138,12 +139,17 @@ pub(crate) fn ring_test(img: &FImage, p: Vector2<f64>, r: f64, min_contrast: f32
     let pi = std::f64::consts::PI;
     let avg_mod_pi = |a: f64, b: f64| {
         // Mean of two angles taken mod pi (doubled-angle average).
-        let (s, c) = ((2.0 * a).sin() + (2.0 * b).sin(), (2.0 * a).cos() + (2.0 * b).cos());
+        let (s, c) = (
+            (2.0 * a).sin() + (2.0 * b).sin(),
+            (2.0 * a).cos() + (2.0 * b).cos(),
+        );
         (s.atan2(c) / 2.0).rem_euclid(pi)
     };
     Some(Ring {
-        dirs: [avg_mod_pi(cross[0], cross[2]), avg_mod_pi(cross[1], cross[3])],
-        contrast,
+        dirs: [
+            avg_mod_pi(cross[0], cross[2]),
+            avg_mod_pi(cross[1], cross[3]),
+        ],
     })
 }
 
@@ -155,9 +161,6 @@ pub(crate) struct Saddle {
     /// Standard error of the position from the fit (px): the least-squares
     /// covariance of the gradient terms mapped through the inverse Hessian.
     pub sigma_px: f64,
-    /// `sqrt(-det H)` of the fitted quadric, grey levels per px^2: the
-    /// sharpness of the saddle.
-    pub sharpness: f64,
 }
 
 /// Saddle-point refinement: a weighted least-squares fit of the quadric
@@ -172,29 +175,61 @@ pub(crate) struct Saddle {
 /// The window shrinks near the image border (to stay symmetric). `None` if
 /// the window would be under 1.5 px, the quadric is not a saddle, or the
 /// point moves more than `max_move` from `p0`.
-pub(crate) fn refine_saddle(img: &FImage, p0: Vector2<f64>, w: f64, max_move: f64) -> Option<Saddle> {
+pub(crate) fn refine_saddle(
+    img: &FImage,
+    p0: Vector2<f64>,
+    w: f64,
+    max_move: f64,
+) -> Option<Saddle> {
+    refine_saddle_with(img, p0, w, max_move, 8, true)
+}
+
+/// A quick saddle fit for candidates: at most `iters` steps, bilinear
+/// (`fine: false`) or bicubic resampling; the last step's estimate is
+/// returned even if it has not converged.
+pub(crate) fn quick_saddle(
+    img: &FImage,
+    p0: Vector2<f64>,
+    w: f64,
+    max_move: f64,
+) -> Option<Vector2<f64>> {
+    refine_saddle_with(img, p0, w, max_move, 3, false).map(|s| s.p)
+}
+
+fn refine_saddle_with(
+    img: &FImage,
+    p0: Vector2<f64>,
+    w: f64,
+    max_move: f64,
+    iters: usize,
+    fine: bool,
+) -> Option<Saddle> {
     let mut c = p0;
-    for _ in 0..8 {
-        let border = c
-            .x
-            .min(c.y)
-            .min(img.w as f64 - 1.0 - c.x)
-            .min(img.h as f64 - 1.0 - c.y);
+    for it in 0..iters {
+        let border =
+            c.x.min(c.y)
+                .min(img.w as f64 - 1.0 - c.x)
+                .min(img.h as f64 - 1.0 - c.y);
         let w_eff = w.min(border);
         if !w_eff.is_finite() || w_eff < 1.5 {
             return None;
         }
-        let fit = fit_quadric(img, c, w_eff)?;
+        let fit = fit_quadric(img, c, w_eff, fine, false)?;
         c += fit.step;
         if (c - p0).norm() > max_move {
             return None;
         }
+        if !fine && it + 1 == iters {
+            return Some(Saddle {
+                p: c,
+                sigma_px: fit.sigma_px,
+            });
+        }
         if fit.step.norm() < 0.003 {
-            let fit = fit_quadric(img, c, w_eff)?;
+            let fit = fit_quadric(img, c, w_eff, fine, true)?;
             return Some(Saddle {
                 p: c + fit.step,
                 sigma_px: fit.sigma_px,
-                sharpness: fit.sharpness,
             });
         }
     }
@@ -204,10 +239,15 @@ pub(crate) fn refine_saddle(img: &FImage, p0: Vector2<f64>, w: f64, max_move: f6
 struct QuadricFit {
     step: Vector2<f64>,
     sigma_px: f64,
-    sharpness: f64,
 }
 
-fn fit_quadric(img: &FImage, c: Vector2<f64>, w: f64) -> Option<QuadricFit> {
+fn fit_quadric(
+    img: &FImage,
+    c: Vector2<f64>,
+    w: f64,
+    fine: bool,
+    with_sigma: bool,
+) -> Option<QuadricFit> {
     // Samples on a grid centred on the estimate (bilinear), so the sample
     // set is point-symmetric about it: a fit on the raw pixel grid of an
     // off-centre point is biased because the corner is far from quadratic,
@@ -229,7 +269,11 @@ fn fit_quadric(img: &FImage, c: Vector2<f64>, w: f64) -> Option<QuadricFit> {
             // Weights falling smoothly to zero at the rim.
             let t = 1.0 - d2 / (rim * rim);
             let wt = t * t;
-            let v = img.bicubic(c.x + dx, c.y + dy) as f64;
+            let v = if fine {
+                img.bicubic(c.x + dx, c.y + dy)
+            } else {
+                img.bilinear(c.x + dx, c.y + dy)
+            } as f64;
             let a = Vector6::new(dx * dx, dx * dy, dy * dy, dx, dy, 1.0);
             ata += a * a.transpose() * wt;
             atb += a * (v * wt);
@@ -244,29 +288,30 @@ fn fit_quadric(img: &FImage, c: Vector2<f64>, w: f64) -> Option<QuadricFit> {
     let q = chol.solve(&atb);
     let hess = Matrix2::new(2.0 * q[0], q[1], q[1], 2.0 * q[2]);
     let det = hess.determinant();
-    if !(det < 0.0) {
+    if det.is_nan() || det >= 0.0 {
         return None;
     }
     let hinv = hess.try_inverse()?;
     let step = -hinv * Vector2::new(q[3], q[4]);
-    let n = samples.len() as f64;
-    let rss: f64 = samples
-        .iter()
-        .map(|(a, v, wt)| wt * (a.dot(&q) - v).powi(2))
-        .sum();
-    let var = rss / sw * n / (n - 6.0).max(1.0);
-    let cov = chol.inverse() * var;
-    let cov_de = Matrix2::new(cov[(3, 3)], cov[(3, 4)], cov[(4, 3)], cov[(4, 4)]);
-    let cov_p = hinv * cov_de * hinv.transpose();
-    let sigma_px = (0.5 * cov_p.trace()).max(0.0).sqrt();
+    // The position's standard error, only where it is reported.
+    let sigma_px = if with_sigma {
+        let n = samples.len() as f64;
+        let rss: f64 = samples
+            .iter()
+            .map(|(a, v, wt)| wt * (a.dot(&q) - v).powi(2))
+            .sum();
+        let var = rss / sw * n / (n - 6.0).max(1.0);
+        let cov = chol.inverse() * var;
+        let cov_de = Matrix2::new(cov[(3, 3)], cov[(3, 4)], cov[(4, 3)], cov[(4, 4)]);
+        let cov_p = hinv * cov_de * hinv.transpose();
+        (0.5 * cov_p.trace()).max(0.0).sqrt()
+    } else {
+        f64::NAN
+    };
     if !(step.x.is_finite() && step.y.is_finite()) {
         return None;
     }
-    Some(QuadricFit {
-        step,
-        sigma_px,
-        sharpness: (-det).sqrt(),
-    })
+    Some(QuadricFit { step, sigma_px })
 }
 
 #[cfg(test)]
@@ -309,7 +354,7 @@ mod tests {
                 assert!(err < 0.025, "shear {shear}, window {w}: error {err} px");
             }
             let s = refine_saddle(&img, Vector2::new(15.0, 15.0), 3.0, 3.0).unwrap();
-            assert!(s.sigma_px.is_finite() && s.sigma_px >= 0.0 && s.sharpness > 1.0);
+            assert!(s.sigma_px.is_finite() && s.sigma_px >= 0.0);
             let ring = ring_test(&img, s.p, 3.0, 10.0).expect("ring test accepts an X-corner");
             let d = (ring.dirs[0] - ring.dirs[1]).abs();
             assert!(d > 0.5 && d < 2.7, "edge directions {:?}", ring.dirs);
@@ -322,7 +367,9 @@ mod tests {
         let edge = FImage {
             w,
             h,
-            data: (0..w * h).map(|i| if i % w < 10 { 30.0 } else { 220.0 }).collect(),
+            data: (0..w * h)
+                .map(|i| if i % w < 10 { 30.0 } else { 220.0 })
+                .collect(),
         };
         assert!(ring_test(&edge, Vector2::new(10.0, 10.0), 3.0, 10.0).is_none());
         let blob = FImage {
@@ -341,7 +388,13 @@ mod tests {
             w,
             h,
             data: (0..w * h)
-                .map(|i| if i % w < 10 && i / w < 10 { 30.0 } else { 220.0 })
+                .map(|i| {
+                    if i % w < 10 && i / w < 10 {
+                        30.0
+                    } else {
+                        220.0
+                    }
+                })
                 .collect(),
         };
         assert!(ring_test(&l, Vector2::new(9.5, 9.5), 3.0, 10.0).is_none());

@@ -73,7 +73,10 @@ struct SetFigures {
 fn run_set(folder: &str, set: &str, cols: usize, rows: usize, names: &[String]) -> SetFigures {
     let refj = reference();
     let per = &refj[folder][set]["per_image"];
-    let paths: Vec<PathBuf> = names.iter().map(|n| data(&format!("{folder}/{n}"))).collect();
+    let paths: Vec<PathBuf> = names
+        .iter()
+        .map(|n| data(&format!("{folder}/{n}")))
+        .collect();
     let board = BoardSpec::Checkerboard {
         cols,
         rows,
@@ -155,7 +158,6 @@ fn fisheye_set_found_and_close_to_cornersubpix() {
     assert!(f.orientations.iter().all(|&o| o == f.orientations[0]));
 }
 
-
 // ---------------------------------------------------------------- synthetic
 
 use crate::camera::{CameraModel, LensModel};
@@ -173,7 +175,14 @@ struct View {
 /// squares `sq_px` px wide near the board centre, anywhere in the image (up
 /// to 0.6 square from the border), any roll, tilt up to ~40 degrees, blur
 /// sigma 0.5-1.5 px, noise 1-3 grey levels.
-fn synth_views(cam: &CameraModel, cols: usize, rows: usize, sq_px: (f64, f64), n: usize, seed: u64) -> Vec<View> {
+fn synth_views(
+    cam: &CameraModel,
+    cols: usize,
+    rows: usize,
+    sq_px: (f64, f64),
+    n: usize,
+    seed: u64,
+) -> Vec<View> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let board = Checkerboard {
         cols,
@@ -182,9 +191,15 @@ fn synth_views(cam: &CameraModel, cols: usize, rows: usize, sq_px: (f64, f64), n
         margin_squares: 0.5,
     };
     let rays = RayMap::new(cam.width, cam.height, 4, |u, v| {
-        cam.unproject(&Vector2::new(u, v)).ok().map(|d| [d.x, d.y, d.z])
+        cam.unproject(&Vector2::new(u, v))
+            .ok()
+            .map(|d| [d.x, d.y, d.z])
     });
-    let centre = Vec3::new((cols as f64 - 1.0) * 0.005, (rows as f64 - 1.0) * 0.005, 0.0);
+    let centre = Vec3::new(
+        (cols as f64 - 1.0) * 0.005,
+        (rows as f64 - 1.0) * 0.005,
+        0.0,
+    );
     let (w, h) = (cam.width as f64, cam.height as f64);
     let mut out = Vec::new();
     let mut attempts = 0;
@@ -194,22 +209,36 @@ fn synth_views(cam: &CameraModel, cols: usize, rows: usize, sq_px: (f64, f64), n
         let dist = cam.fx() * board.square_m / s_px;
         let tilt = rng.random_range(0.0..0.7);
         let az: f64 = rng.random_range(0.0..std::f64::consts::TAU);
-        let roll: f64 = rng.random_range(-3.14..3.14);
-        let q = so3_exp(&Vec3::new(tilt * az.cos(), tilt * az.sin(), 0.0)) * so3_exp(&Vec3::new(0.0, 0.0, roll));
+        let roll: f64 = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+        let q = so3_exp(&Vec3::new(tilt * az.cos(), tilt * az.sin(), 0.0))
+            * so3_exp(&Vec3::new(0.0, 0.0, roll));
         let t = Vec3::new(0.0, 0.0, dist) - q * centre;
         let looking = Iso3::from_parts(nalgebra::Translation3::from(t), q);
         // Turn the line of sight so the board centre lands at a random pixel.
         let target = Vector2::new(rng.random_range(0.0..w), rng.random_range(0.0..h));
-        let Ok(d) = cam.unproject(&target) else { continue };
-        let Some(r) = nalgebra::UnitQuaternion::rotation_between(&Vec3::z(), &d) else { continue };
+        let Ok(d) = cam.unproject(&target) else {
+            continue;
+        };
+        let Some(r) = nalgebra::UnitQuaternion::rotation_between(&Vec3::z(), &d) else {
+            continue;
+        };
         let pose = Iso3::from_parts(nalgebra::Translation3::identity(), r) * looking;
         let truth = corner_truth(&board, &pose, |p| {
-            cam.project(&Vec3::new(p[0], p[1], p[2])).map(|v| [v.x, v.y])
+            cam.project(&Vec3::new(p[0], p[1], p[2]))
+                .map(|v| [v.x, v.y])
         });
-        let Some(truth): Option<Vec<Vector2<f64>>> = truth.iter().map(|t| t.map(|t| Vector2::new(t[0], t[1]))).collect() else { continue };
+        let Some(truth): Option<Vec<Vector2<f64>>> = truth
+            .iter()
+            .map(|t| t.map(|t| Vector2::new(t[0], t[1])))
+            .collect()
+        else {
+            continue;
+        };
         // Fully visible, up to 0.6 of the local square from the border.
         let margin = 0.6 * s_px;
-        if truth.iter().any(|p| p.x < margin || p.y < margin || p.x > w - 1.0 - margin || p.y > h - 1.0 - margin) {
+        if truth.iter().any(|p| {
+            p.x < margin || p.y < margin || p.x > w - 1.0 - margin || p.y > h - 1.0 - margin
+        }) {
             continue;
         }
         let formation = ImageFormation {
@@ -227,6 +256,8 @@ fn synth_views(cam: &CameraModel, cols: usize, rows: usize, sq_px: (f64, f64), n
 }
 
 struct SynthFigures {
+    /// RMS of the corners' own standard errors `1 / sqrt(quality)`.
+    sigma_rms: f64,
     found: usize,
     views: usize,
     rms: f64,
@@ -237,12 +268,22 @@ struct SynthFigures {
 /// Detects every view; errors under the best board symmetry allowed
 /// (`reversal_allowed` for even-parity boards, whose origin the colour
 /// cannot fix; otherwise the order must match the truth exactly).
-fn score(views: &[View], cols: usize, rows: usize, reversal_allowed: bool, opts: &DetectOptions) -> SynthFigures {
+fn score(
+    views: &[View],
+    cols: usize,
+    rows: usize,
+    reversal_allowed: bool,
+    opts: &DetectOptions,
+) -> SynthFigures {
     let (mut found, mut ss, mut n, mut max, mut gross) = (0, 0.0, 0usize, 0.0f64, 0);
+    let mut sig2 = 0.0;
     for v in views {
-        let Ok(det) = detect_checkerboard(&v.img, cols, rows, opts) else { continue };
+        let Ok(det) = detect_checkerboard(&v.img, cols, rows, opts) else {
+            continue;
+        };
         found += 1;
         let (e, rev) = match_orientation(&det, &v.truth);
+        sig2 += det.corners.iter().map(|c| 1.0 / c.quality).sum::<f64>();
         if !reversal_allowed {
             assert!(!rev, "origin chosen wrongly on an odd-parity board");
         }
@@ -255,13 +296,25 @@ fn score(views: &[View], cols: usize, rows: usize, reversal_allowed: bool, opts:
             }
         }
     }
-    SynthFigures { found, views: views.len(), rms: (ss / n.max(1) as f64).sqrt(), max, gross }
+    SynthFigures {
+        sigma_rms: (sig2 / n.max(1) as f64).sqrt(),
+        found,
+        views: views.len(),
+        rms: (ss / n.max(1) as f64).sqrt(),
+        max,
+        gross,
+    }
 }
 
 fn hand_camera(name: &str) -> CameraModel {
-    let rig = crate::rig::Rig::load(std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/rigs/chiba-mvhand")))
-        .expect("rigs/chiba-mvhand must load");
-    rig.camera(name).unwrap_or_else(|| panic!("rig has no camera {name}")).model
+    let rig = crate::rig::Rig::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/rigs/chiba-mvhand"
+    )))
+    .expect("rigs/chiba-mvhand must load");
+    rig.camera(name)
+        .unwrap_or_else(|| panic!("rig has no camera {name}"))
+        .model
 }
 
 #[test]
@@ -273,10 +326,15 @@ fn synthetic_hand_cameras_tiny_squares() {
         let views = synth_views(&cam, 7, 5, (6.0, 15.0), 16, lens_seed);
         let f = score(&views, 7, 5, true, &opts);
         eprintln!(
-            "{name} ({:?}) 7x5, 6-15 px squares: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
-            cam.lens, f.found, f.views, f.rms, f.max, f.gross
+            "{name} ({:?}) 7x5, 6-15 px squares: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}, fit sigma RMS {:.4} px",
+            cam.lens, f.found, f.views, f.rms, f.max, f.gross, f.sigma_rms
         );
-        assert!(f.found * 100 >= 95 * f.views, "{name}: recall {}/{}", f.found, f.views);
+        assert!(
+            f.found * 100 >= 95 * f.views,
+            "{name}: recall {}/{}",
+            f.found,
+            f.views
+        );
         assert!(f.rms <= 0.05, "{name}: RMS {}", f.rms);
         assert_eq!(f.gross, 0, "{name}: gross errors");
     }
@@ -284,11 +342,23 @@ fn synthetic_hand_cameras_tiny_squares() {
 
 #[test]
 fn synthetic_640x480_odd_parity_origin_by_colour() {
-    let cam = CameraModel::new(LensModel::BrownConrady, 640, 480, 536.0, 536.0, 342.4, 235.5, &[-0.265, -0.047, 0.0018, -0.0003, 0.252])
-        .expect("camera");
+    let cam = CameraModel::new(
+        LensModel::BrownConrady,
+        640,
+        480,
+        536.0,
+        536.0,
+        342.4,
+        235.5,
+        &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
+    )
+    .expect("camera");
     let views = synth_views(&cam, 9, 6, (15.0, 40.0), 10, 21);
     let f = score(&views, 9, 6, false, &DetectOptions::default());
-    eprintln!("640x480 9x6: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}", f.found, f.views, f.rms, f.max, f.gross);
+    eprintln!(
+        "640x480 9x6: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
+        f.found, f.views, f.rms, f.max, f.gross
+    );
     assert!(f.found * 100 >= 95 * f.views);
     assert!(f.rms <= 0.05, "RMS {}", f.rms);
     assert_eq!(f.gross, 0);
@@ -312,7 +382,9 @@ fn charuco_franka_ids_and_corners_match_opencv() {
         .iter()
         .map(|d| {
             let pose = d["pose"].as_str().expect("pose name");
-            data(&format!("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/{pose}/image.png"))
+            data(&format!(
+                "franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/{pose}/image.png"
+            ))
         })
         .collect();
     let results = detect_files(&paths, &board, None, &DetectOptions::default());
@@ -321,7 +393,11 @@ fn charuco_franka_ids_and_corners_match_opencv() {
     for (d, r) in dets.iter().zip(&results) {
         let ids: Vec<usize> = d["charuco_ids"]
             .as_array()
-            .map(|a| a.iter().filter_map(|v| v.as_u64().map(|v| v as usize)).collect())
+            .map(|a| {
+                a.iter()
+                    .filter_map(|v| v.as_u64().map(|v| v as usize))
+                    .collect()
+            })
             .unwrap_or_default();
         let corners = pts(&d["charuco_corners"]);
         theirs += ids.len();
@@ -343,17 +419,30 @@ fn charuco_franka_ids_and_corners_match_opencv() {
         let mut e2 = e_img.clone();
         eprintln!(
             "{}: {} corners ({} markers), OpenCV {}, common {}, median {:.3} max {:.3}",
-            d["pose"], det.corners.len(), det.markers.len(), ids.len(), e_img.len(),
-            quantile(&mut e2, 0.5), quantile(&mut e2, 1.0)
+            d["pose"],
+            det.corners.len(),
+            det.markers.len(),
+            ids.len(),
+            e_img.len(),
+            quantile(&mut e2, 0.5),
+            quantile(&mut e2, 1.0)
         );
         errs.extend(e_img);
     }
     let median = quantile(&mut errs, 0.5);
     let p95 = quantile(&mut errs, 0.95);
     let max = quantile(&mut errs, 1.0);
-    eprintln!("charuco: ours {ours}, OpenCV {theirs}, common ids {common}, median {median:.3} px, p95 {p95:.3}, max {max:.3}");
-    assert!(ours >= theirs, "fewer ChArUco corners than OpenCV: {ours} < {theirs}");
-    assert_eq!(common, theirs, "every OpenCV corner id must be found at the same place");
+    eprintln!(
+        "charuco: ours {ours}, OpenCV {theirs}, common ids {common}, median {median:.3} px, p95 {p95:.3}, max {max:.3}"
+    );
+    assert!(
+        ours >= theirs,
+        "fewer ChArUco corners than OpenCV: {ours} < {theirs}"
+    );
+    assert_eq!(
+        common, theirs,
+        "every OpenCV corner id must be found at the same place"
+    );
     // A wrong id would sit a whole square (tens of px) away.
     assert!(max < 1.0, "largest difference {max} px");
     assert!(median <= 0.15, "median {median} px");
@@ -376,30 +465,76 @@ fn bad_images_give_errors_and_the_batch_goes_on() {
     let garbage = dir.join("garbage.jpg");
     std::fs::write(&garbage, b"this is not an image at all \x00\x01\x02").expect("write");
     let blank = dir.join("blank.png");
-    GrayImage::from_pixel(320, 200, image::Luma([128])).save(&blank).expect("write");
+    GrayImage::from_pixel(320, 200, image::Luma([128]))
+        .save(&blank)
+        .expect("write");
     let tiny = dir.join("tiny.png");
-    GrayImage::from_pixel(3, 2, image::Luma([0])).save(&tiny).expect("write");
+    GrayImage::from_pixel(3, 2, image::Luma([0]))
+        .save(&tiny)
+        .expect("write");
     let missing = dir.join("does-not-exist.png");
-    let paths = vec![good.clone(), truncated.clone(), garbage.clone(), blank.clone(), tiny.clone(), missing.clone(), png.clone()];
-    let board = BoardSpec::Checkerboard { cols: 9, rows: 6, square_m: 0.025 };
+    let paths = vec![
+        good.clone(),
+        truncated.clone(),
+        garbage.clone(),
+        blank.clone(),
+        tiny.clone(),
+        missing.clone(),
+        png.clone(),
+    ];
+    let board = BoardSpec::Checkerboard {
+        cols: 9,
+        rows: 6,
+        square_m: 0.025,
+    };
     let res = detect_files(&paths, &board, None, &DetectOptions::default());
     assert_eq!(res.len(), paths.len());
-    assert!(res[0].result.is_ok() && res[6].result.is_ok(), "good images still detected");
+    assert!(
+        res[0].result.is_ok() && res[6].result.is_ok(),
+        "good images still detected"
+    );
     for k in [1, 2, 5] {
-        assert!(res[k].is_read_error(), "{}: {:?}", paths[k].display(), res[k].result);
+        assert!(
+            res[k].is_read_error(),
+            "{}: {:?}",
+            paths[k].display(),
+            res[k].result
+        );
     }
-    assert!(matches!(res[3].result, Err(DetectError::NotFound { .. })), "{:?}", res[3].result);
-    assert!(matches!(res[4].result, Err(DetectError::TooSmall { .. })), "{:?}", res[4].result);
+    assert!(
+        matches!(res[3].result, Err(DetectError::NotFound { .. })),
+        "{:?}",
+        res[3].result
+    );
+    assert!(
+        matches!(res[4].result, Err(DetectError::TooSmall { .. })),
+        "{:?}",
+        res[4].result
+    );
     // Wrong expected size on a real image: an error, not a wrong grid.
     let img = crate::capture::load_gray(&good, None).expect("loads");
     assert!(detect_checkerboard(&img, 10, 6, &DetectOptions::default()).is_err());
     assert!(detect_checkerboard(&img, 9, 7, &DetectOptions::default()).is_err());
     assert!(detect_checkerboard(&img, 1, 6, &DetectOptions::default()).is_err());
     // Unknown dictionary, a raw Bayer request on a colour image.
-    let charuco = BoardSpec::Charuco { squares_x: 5, squares_y: 7, square_m: 0.034, marker_m: 0.028, dictionary: "DICT_4X4_50".into() };
-    assert!(matches!(detect_board(&img, &charuco, &DetectOptions::default()), Err(DetectError::Dictionary(_))));
+    let charuco = BoardSpec::Charuco {
+        squares_x: 5,
+        squares_y: 7,
+        square_m: 0.034,
+        marker_m: 0.028,
+        dictionary: "DICT_4X4_50".into(),
+    };
+    assert!(matches!(
+        detect_board(&img, &charuco, &DetectOptions::default()),
+        Err(DetectError::Dictionary(_))
+    ));
     let fe = data("fisheye_11x8_1280x960/001.jpg");
-    let r = detect_files(&[fe], &board, Some(BayerPattern::Rggb), &DetectOptions::default());
+    let r = detect_files(
+        &[fe],
+        &board,
+        Some(BayerPattern::Rggb),
+        &DetectOptions::default(),
+    );
     assert!(r[0].is_read_error());
     // Random noise images: no panic, no board.
     let mut rng = ChaCha8Rng::seed_from_u64(5);
@@ -413,21 +548,31 @@ fn bad_images_give_errors_and_the_batch_goes_on() {
     assert_eq!(json[0]["found"], true);
     assert_eq!(json[0]["corners"].as_array().map(|a| a.len()), Some(54));
     assert!(json[0]["error"].is_null());
-    assert!(json[0].get("ids").is_none(), "chessboard records have exactly the issue's keys");
+    assert!(
+        json[0].get("ids").is_none(),
+        "chessboard records have exactly the issue's keys"
+    );
     assert_eq!(json[1]["found"], false);
-    assert!(json[1]["error"].as_str().is_some_and(|m| m.contains("truncated.png")));
+    assert!(
+        json[1]["error"]
+            .as_str()
+            .is_some_and(|m| m.contains("truncated.png"))
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn overlay_marks_origin_and_rows() {
-    let img = crate::capture::load_gray(&data("opencv_samples_stereo/left01.jpg"), None).expect("loads");
+    let img =
+        crate::capture::load_gray(&data("opencv_samples_stereo/left01.jpg"), None).expect("loads");
     let det = detect_checkerboard(&img, 9, 6, &DetectOptions::default()).expect("found");
     let ov = draw_overlay(&img, &det);
     assert_eq!(ov.dimensions(), img.dimensions());
     let c0 = det.corners[0].px;
     // The origin circle (radius 6) is green.
-    let p = ov.get_pixel((c0.x + 6.0).round() as u32, c0.y.round() as u32).0;
+    let p = ov
+        .get_pixel((c0.x + 6.0).round() as u32, c0.y.round() as u32)
+        .0;
     assert_eq!(p, [0, 255, 0]);
     // Somewhere on the segment between corners 0 and 1: the row-0 colour (red).
     let m = (det.corners[0].px * 0.3 + det.corners[1].px * 0.7).map(|v| v.round() as u32);
@@ -436,25 +581,85 @@ fn overlay_marks_origin_and_rows() {
         let r = ov.get_pixel(m.x, m.y + d - 1).0;
         r[0] == 255 && r[2] == 0
     });
-    assert!(near_red || (q[0] == 255 && q[2] == 0), "row 0 polyline missing: {q:?}");
+    assert!(
+        near_red || (q[0] == 255 && q[2] == 0),
+        "row 0 polyline missing: {q:?}"
+    );
 }
 
 #[test]
-fn zz_ch() {
-    let p = data("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_00/image.png");
-    let img = crate::capture::load_gray(&p, None).unwrap();
-    img.save("/tmp/franka0.png").unwrap();
-    for pa in [1000, 5000] {
-        let mut o = DetectOptions::default();
-        o.pyramid_above = pa;
-        o.max_seeds = 400;
-        let prep = prepare(&img, &o).unwrap();
-        let r = detect_charuco(&img, 5, 7, 28.0 / 34.0, "DICT_6X6_250", &o);
-        eprintln!("pyr {pa}: cands {} -> {:?}", prep.cands.len(), r.as_ref().map(|d| d.corners.len()).err());
-        let rules = GrowRules { max_extent: 8, chessboard: false, tol_frac: 0.3, min_contrast: o.min_contrast };
-        let mut n = 0;
-        let mut big = (0, 0);
-        best_lattice(&prep, rules, &o, |lat| { n += 1; if lat.cells.len() > big.0 { big = (lat.cells.len(), 0); } None::<()> });
-        eprintln!("  lattices {n}, biggest {:?}", big);
+fn charuco_partial_view_keeps_ids() {
+    let p =
+        data("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_00/image.png");
+    let img = crate::capture::load_gray(&p, None).expect("loads");
+    let opts = DetectOptions::default();
+    let full = detect_charuco(&img, 5, 7, 28.0 / 34.0, "DICT_6X6_250", &opts).expect("full view");
+    assert_eq!(full.corners.len(), 24);
+    // Keep only the part of the image left of the board's middle: a partial view.
+    let xs: Vec<f64> = full.corners.iter().map(|c| c.px.x).collect();
+    let mid = (xs.iter().cloned().fold(f64::INFINITY, f64::min)
+        + xs.iter().cloned().fold(f64::NEG_INFINITY, f64::max))
+        / 2.0;
+    let cut = mid as u32;
+    let part = image::imageops::crop_imm(&img, 0, 0, cut, img.height()).to_image();
+    let det =
+        detect_charuco(&part, 5, 7, 28.0 / 34.0, "DICT_6X6_250", &opts).expect("partial view");
+    eprintln!(
+        "partial view: {} of 24 corners, markers {:?}",
+        det.corners.len(),
+        det.markers
+    );
+    assert!(det.corners.len() >= 6 && det.corners.len() < 24);
+    for c in &det.corners {
+        let f = full.corner(c.id).expect("id of the full view");
+        assert!(
+            (f.px - c.px).norm() < 0.3,
+            "corner {} moved {} px",
+            c.id,
+            (f.px - c.px).norm()
+        );
     }
+}
+
+
+#[test]
+fn charuco_franka_board_pose_matches_stored_t_cam_target() {
+    use crate::geometry::{iso_from_rotvec, pose_distance};
+    use crate::pnp::{PnpOptions, planar_pnp};
+    let square = 0.034;
+    let (mut dt, mut dr) = (Vec::new(), Vec::new());
+    for k in 0..12 {
+        let dir = data(&format!("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_{k:02}"));
+        let text = std::fs::read_to_string(dir.join("data.json")).expect("data.json");
+        let j: serde_json::Value = serde_json::from_str(&text).expect("data.json parses");
+        let num = |v: &serde_json::Value| v.as_f64().or_else(|| v.get(0).and_then(|x| x.as_f64()));
+        let kk = &j["camera_intrinsics"];
+        let dist: Vec<f64> = j["dist_coeffs"].as_array().expect("dist").iter().filter_map(num).collect();
+        let cam = CameraModel::new(
+            LensModel::BrownConrady, 1280, 720,
+            num(&kk[0][0]).expect("fx"), num(&kk[1][1]).expect("fy"),
+            num(&kk[0][2]).expect("cx"), num(&kk[1][2]).expect("cy"), &dist,
+        )
+        .expect("camera");
+        let v3 = |key: &str| -> Vec3 {
+            let a: Vec<f64> = j[key].as_array().expect(key).iter().filter_map(num).collect();
+            Vec3::new(a[0], a[1], a[2])
+        };
+        let stored = iso_from_rotvec(&v3("T_cam_target_rvec"), &v3("T_cam_target_tvec"));
+        let img = crate::capture::load_gray(&dir.join("image.png"), None).expect("image");
+        let det = detect_charuco(&img, 5, 7, 28.0 / 34.0, "DICT_6X6_250", &DetectOptions::default()).expect("board");
+        // OpenCV's ChArUco frame: origin at the board's outer corner, so inner
+        // corner (r, c) is at ((c + 1) s, (r + 1) s, 0).
+        let pts: Vec<Vec3> = det.corners.iter().map(|c| Vec3::new((c.id % 4 + 1) as f64 * square, (c.id / 4 + 1) as f64 * square, 0.0)).collect();
+        let px: Vec<Vector2<f64>> = det.corners.iter().map(|c| c.px).collect();
+        let sol = planar_pnp(&cam, &pts, &px, &PnpOptions::default()).expect("pnp");
+        // pose_distance gives (rotation angle in deg, translation distance in m).
+        let (r_deg, t_m) = pose_distance(&sol.cam_from_board, &stored);
+        eprintln!("pose_{k:02}: {} corners, reprojection RMS {:.3} px, vs stored T_cam_target {:.3} mm {:.4} deg", pts.len(), sol.rms_px, t_m * 1e3, r_deg);
+        dt.push(t_m * 1e3);
+        dr.push(r_deg);
+    }
+    let (mt, mr) = (quantile(&mut dt, 1.0), quantile(&mut dr, 1.0));
+    eprintln!("charuco pose vs stored: median {:.2} mm / {:.3} deg, max {mt:.2} mm / {mr:.3} deg", quantile(&mut dt, 0.5), quantile(&mut dr, 0.5));
+    assert!(mt < 2.0 && mr < 0.2, "board pose far from OpenCV's: {mt} mm, {mr} deg");
 }

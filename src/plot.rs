@@ -1,0 +1,381 @@
+//! Pictures a person would rather look at than read: residual vector
+//! fields, per-view bar charts, and time series (the paper's Fig. 7 and 8).
+//!
+//! Drawn with plotters into an RGB buffer (the font is embedded: DejaVu
+//! Sans Mono, `assets/fonts`), encoded as PNG with `image`, written
+//! atomically.
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use plotters::prelude::*;
+
+use crate::fsutil::write_atomic;
+
+/// Why a picture could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// Drawing failed.
+    #[error("plotting {path}: {message}")]
+    Draw {
+        /// Output file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+    /// Writing failed.
+    #[error("writing {path}: {message}")]
+    Write {
+        /// Output file.
+        path: PathBuf,
+        /// What went wrong.
+        message: String,
+    },
+}
+
+static FONT: &[u8] = include_bytes!("../assets/fonts/DejaVuSansMono.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        // A failure leaves text undrawn; the charts are still written.
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// Draws into a `w x h` RGB canvas with `draw` and writes it as PNG.
+pub fn render_png(
+    path: &Path,
+    w: u32,
+    h: u32,
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), String>,
+) -> Result<(), PlotError> {
+    register_font();
+    let mut buf = vec![255u8; (w as usize) * (h as usize) * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| PlotError::Draw {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        draw(&root).map_err(|message| PlotError::Draw {
+            path: path.to_path_buf(),
+            message,
+        })?;
+        root.present().map_err(|e| PlotError::Draw {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    }
+    let img = image::RgbImage::from_raw(w, h, buf).ok_or_else(|| PlotError::Draw {
+        path: path.to_path_buf(),
+        message: "canvas size mismatch".into(),
+    })?;
+    let mut bytes = Vec::new();
+    img.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| PlotError::Write {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    write_atomic(path, &bytes).map_err(|e| PlotError::Write {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })
+}
+
+fn e2s<E: std::fmt::Display>(e: E) -> String {
+    e.to_string()
+}
+
+/// A residual vector field over a camera's image: each corner an arrow
+/// from where it was seen to where the model puts it, magnified by
+/// `magnify` (the scale bar says by how much); colour by size.
+pub fn residual_field(
+    path: &Path,
+    title: &str,
+    resolution: [u32; 2],
+    vectors: &[([f64; 2], [f64; 2])],
+    magnify: f64,
+) -> Result<(), PlotError> {
+    let (w, h) = (resolution[0] as f64, resolution[1] as f64);
+    let scale = (900.0 / w).min(600.0 / h).max(0.5);
+    let (cw, ch) = ((w * scale) as u32 + 80, (h * scale) as u32 + 110);
+    let max = vectors
+        .iter()
+        .map(|(_, r)| r[0].hypot(r[1]))
+        .fold(0.0_f64, f64::max)
+        .max(1e-9);
+    render_png(path, cw, ch, |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(0.0..w, h..0.0)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .x_desc("u (px)")
+            .y_desc("v (px)")
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(e2s)?;
+        for (p, r) in vectors {
+            let n = r[0].hypot(r[1]) / max;
+            let colour = RGBColor(
+                (40.0 + 215.0 * n) as u8,
+                (120.0 * (1.0 - n)) as u8,
+                (200.0 * (1.0 - n)) as u8,
+            );
+            let q = (p[0] + r[0] * magnify, p[1] + r[1] * magnify);
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![(p[0], p[1]), q],
+                    colour.stroke_width(1),
+                )))
+                .map_err(e2s)?;
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (p[0], p[1]),
+                    2,
+                    colour.filled(),
+                )))
+                .map_err(e2s)?;
+        }
+        // Scale bar: one pixel of residual.
+        let y = h * 0.95;
+        chart
+            .draw_series(std::iter::once(PathElement::new(
+                vec![(w * 0.05, y), (w * 0.05 + magnify, y)],
+                BLACK.stroke_width(3),
+            )))
+            .map_err(e2s)?
+            .label(format!("1 px residual (x{magnify:.0}); max {max:.2} px"))
+            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(3)));
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(e2s)?;
+        Ok(())
+    })
+}
+
+/// A bar per view (RMS residual, px), with a dashed line at `threshold`.
+pub fn view_bars(
+    path: &Path,
+    title: &str,
+    labels: &[String],
+    values: &[f64],
+    threshold: Option<f64>,
+) -> Result<(), PlotError> {
+    let n = values.len().max(1);
+    let top = values
+        .iter()
+        .copied()
+        .fold(0.0_f64, f64::max)
+        .max(threshold.unwrap_or(0.0))
+        * 1.15
+        + 1e-6;
+    let width = (60 + 22 * n as u32).clamp(420, 1600);
+    render_png(path, width, 360, |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(0.0..n as f64, 0.0..top)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n.min(25))
+            .x_label_formatter(&|x| {
+                let k = x.floor() as usize;
+                labels.get(k).map(|l| short_label(l)).unwrap_or_default()
+            })
+            .y_desc("RMS (px)")
+            .draw()
+            .map_err(e2s)?;
+        chart
+            .draw_series(values.iter().enumerate().map(|(k, v)| {
+                let over = threshold.is_some_and(|t| *v > t);
+                let c = if over {
+                    RGBColor(220, 60, 40)
+                } else {
+                    RGBColor(60, 120, 200)
+                };
+                Rectangle::new([(k as f64 + 0.1, 0.0), (k as f64 + 0.9, *v)], c.filled())
+            }))
+            .map_err(e2s)?;
+        if let Some(t) = threshold {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(0.0, t), (n as f64, t)],
+                    6,
+                    4,
+                    BLACK.stroke_width(1),
+                ))
+                .map_err(e2s)?;
+        }
+        Ok(())
+    })
+}
+
+fn short_label(l: &str) -> String {
+    let base = l.rsplit('/').next().unwrap_or(l);
+    let stem = base.split('.').next().unwrap_or(base);
+    stem.chars().take(8).collect()
+}
+
+/// One line of a time-series plot.
+pub struct Series<'a> {
+    /// Legend.
+    pub label: &'a str,
+    /// Points `(t, value)`.
+    pub points: &'a [(f64, f64)],
+    /// Colour.
+    pub colour: RGBColor,
+    /// Dashed.
+    pub dashed: bool,
+}
+
+/// Lines over a common x axis (e.g. the paper's Fig. 7 and 8).
+pub fn lines(
+    path: &Path,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series<'_>],
+) -> Result<(), PlotError> {
+    let all = series.iter().flat_map(|s| s.points.iter());
+    let (mut x0, mut x1, mut y0, mut y1) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for (x, y) in all {
+        if x.is_finite() && y.is_finite() {
+            x0 = x0.min(*x);
+            x1 = x1.max(*x);
+            y0 = y0.min(*y);
+            y1 = y1.max(*y);
+        }
+    }
+    if !(x0.is_finite() && y0.is_finite()) {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    let pad = (y1 - y0).abs().max(1e-9) * 0.08;
+    let (y0, y1) = (y0 - pad, y1 + pad);
+    let x1 = if x1 > x0 { x1 } else { x0 + 1.0 };
+    render_png(path, 800, 450, |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(60)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .x_desc(x_label)
+            .y_desc(y_label)
+            .light_line_style(RGBColor(235, 235, 235))
+            .draw()
+            .map_err(e2s)?;
+        for s in series {
+            let style = s.colour.stroke_width(2);
+            let pts: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .collect();
+            let c = s.colour;
+            if s.dashed {
+                chart
+                    .draw_series(DashedLineSeries::new(pts, 8, 5, style))
+                    .map_err(e2s)?
+                    .label(s.label)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+            } else {
+                chart
+                    .draw_series(LineSeries::new(pts, style))
+                    .map_err(e2s)?
+                    .label(s.label)
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(e2s)?;
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pictures_are_written_and_are_not_blank() {
+        let dir = std::env::temp_dir().join(format!("tagan-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let field = dir.join("field.png");
+        let vectors: Vec<_> = (0..50)
+            .map(|k| {
+                (
+                    [k as f64 * 6.0, 20.0 + k as f64 * 3.0],
+                    [0.1 * (k as f64).sin(), 0.05],
+                )
+            })
+            .collect();
+        residual_field(&field, "thumb_tip residuals", [320, 200], &vectors, 50.0).unwrap();
+        let bars = dir.join("bars.png");
+        let labels: Vec<String> = (0..12).map(|k| format!("f{k:03}_cam.png")).collect();
+        let values: Vec<f64> = (0..12).map(|k| 0.1 + 0.02 * k as f64).collect();
+        view_bars(&bars, "per view", &labels, &values, Some(0.3)).unwrap();
+        let line = dir.join("lines.png");
+        let pts: Vec<(f64, f64)> = (0..100)
+            .map(|k| (k as f64 * 0.01, (k as f64 * 0.1).sin()))
+            .collect();
+        lines(
+            &line,
+            "t",
+            "s",
+            "m",
+            &[Series {
+                label: "a",
+                points: &pts,
+                colour: RED,
+                dashed: false,
+            }],
+        )
+        .unwrap();
+        for p in [field, bars, line] {
+            let img = image::open(&p).unwrap().to_rgb8();
+            // Not blank: a good share of the pixels is drawn on, including
+            // dark text pixels.
+            let drawn = img.pixels().filter(|px| px.0 != [255, 255, 255]).count();
+            let dark = img
+                .pixels()
+                .filter(|px| px.0.iter().all(|c| *c < 80))
+                .count();
+            assert!(drawn > 2000, "{}: {drawn} drawn pixels", p.display());
+            assert!(dark > 200, "{}: {dark} dark pixels (no text?)", p.display());
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
