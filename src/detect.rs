@@ -744,25 +744,3 @@ pub fn draw_overlay(img: &GrayImage, det: &Detection) -> RgbImage {
 
 #[cfg(test)]
 mod tests;
-
-#[doc(hidden)]
-pub fn profile_stages(img: &GrayImage, cols: usize, rows: usize, opts: &DetectOptions) {
-    use std::time::Instant;
-    let t = Instant::now();
-    let full = FImage::from_gray(img);
-    let t1 = t.elapsed();
-    let s = full.blurred(opts.smooth_sigma);
-    let t2 = t.elapsed();
-    let half = full.half().blurred(opts.smooth_sigma);
-    let t3 = t.elapsed();
-    let peaks = saddle_peaks(&half, opts.min_response, 2);
-    let t4 = t.elapsed();
-    let prep = prepare(img, opts, true).unwrap();
-    let t5 = t.elapsed();
-    let rules = GrowRules { max_extent: cols.max(rows) + 1, chessboard: true, tol_frac: 0.3, min_contrast: opts.min_contrast };
-    let (l, _) = best_lattice(&prep, rules, opts, |lat| [(rows, cols), (cols, rows)].into_iter().find_map(|(ti, tj)| trim_to(lat, ti, tj)));
-    let t6 = t.elapsed();
-    let _ = order_chessboard(&l.unwrap(), &prep.img, cols, rows, opts);
-    let t7 = t.elapsed();
-    eprintln!("gray {:?} fullblur {:?} halfblur {:?} peaks {:?} ({}) prepare-all {:?} lattice {:?} order+refine {:?} {}", t1, t2 - t1, t3 - t2, t4 - t3, peaks.len(), t5 - t4, t6 - t5, t7 - t6, s.w);
-}

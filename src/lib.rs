@@ -19,6 +19,7 @@ pub mod calibrate;
 pub mod camera;
 pub mod capture;
 pub mod controller;
+pub mod detect;
 pub mod diff;
 pub mod fsutil;
 pub mod geometry;

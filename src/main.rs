@@ -3,7 +3,9 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
+
+mod cli;
 
 use tagan::bundle::Bundle;
 use tagan::rig::{CameraKind, Rig};
@@ -51,6 +53,104 @@ enum Command {
         #[arg(long)]
         decode: bool,
     },
+    /// Find checkerboard / ChArUco corners in images or a capture set.
+    Detect {
+        /// Checkerboard inner corners, COLSxROWS (e.g. 9x6).
+        #[arg(long)]
+        board: Option<String>,
+        /// A ChArUco board instead: SQUARES_XxSQUARES_Y (e.g. 5x7), with
+        /// --square, --marker and --dictionary.
+        #[arg(long)]
+        charuco: Option<String>,
+        /// Square side, metres (ChArUco; checkerboards do not need it).
+        #[arg(long, default_value_t = 0.025)]
+        square: f64,
+        /// ChArUco marker side, metres.
+        #[arg(long, default_value_t = 0.0)]
+        marker: f64,
+        /// ChArUco dictionary.
+        #[arg(long, default_value = "DICT_6X6_250")]
+        dictionary: String,
+        /// A capture set: detect every image with its camera's board.
+        #[arg(long)]
+        captures: Option<PathBuf>,
+        /// Print one JSON array.
+        #[arg(long)]
+        json: bool,
+        /// Write overlay PNGs (corners and ordering) here.
+        #[arg(long)]
+        overlay: Option<PathBuf>,
+        /// Images.
+        images: Vec<PathBuf>,
+    },
+    /// Calibrate: intrinsics and stereo, or the whole rig through the
+    /// kinematics when the capture set names a rig and has joint angles.
+    Calibrate(CalibrateArgs),
+    /// Residuals of a bundle on a capture set it was not solved from.
+    Validate {
+        /// The bundle.
+        #[arg(long)]
+        bundle: PathBuf,
+        /// The capture set.
+        #[arg(long)]
+        captures: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// Write pictures and an HTML page here.
+        #[arg(long)]
+        report: Option<PathBuf>,
+        /// Diagnostic: the true corners of this synthetic truth instead of detection.
+        #[arg(long)]
+        true_corners: Option<PathBuf>,
+        /// Noise added to --true-corners, px.
+        #[arg(long, default_value_t = 0.1)]
+        corner_noise: f64,
+    },
+    /// How far two bundles of one rig differ, per camera.
+    Diff {
+        /// First bundle.
+        a: PathBuf,
+        /// Second bundle.
+        b: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Simulated throws: the catch controller on a bundle, the world on the truth.
+    Catch {
+        /// Rig directory.
+        #[arg(long, default_value = "rigs/chiba-mvhand")]
+        rig: PathBuf,
+        /// The bundle the controller uses.
+        #[arg(long, conflicts_with = "nominal")]
+        bundle: Option<PathBuf>,
+        /// Use the rig's uncalibrated CAD values.
+        #[arg(long)]
+        nominal: bool,
+        /// The true calibration the world is imaged with (default: the
+        /// synthetic instance the bundle was made from).
+        #[arg(long)]
+        truth: Option<PathBuf>,
+        /// Throws.
+        #[arg(long, default_value_t = 200)]
+        trials: usize,
+        /// Seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Freeze the Kalman filter once converged (the paper's experiment).
+        #[arg(long)]
+        freeze_kf_after_convergence: bool,
+        /// No visual servoing (stereo and Kalman filter only).
+        #[arg(long)]
+        no_servo: bool,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// Write the paper's Fig. 7 and 8 for the first throw here.
+        #[arg(long)]
+        plot: Option<PathBuf>,
+    },
     /// Render a synthetic capture set with known truth.
     Synth {
         /// Rig directory.
@@ -96,6 +196,65 @@ fn main() -> std::process::ExitCode {
     }
 }
 
+/// `tagan calibrate`.
+#[derive(Args)]
+#[command(args_conflicts_with_subcommands = true)]
+struct CalibrateArgs {
+    #[command(subcommand)]
+    images: Option<CalibrateImages>,
+    /// The capture set.
+    #[arg(long)]
+    captures: Option<PathBuf>,
+    /// Write the bundle here (atomically).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Lens model: brown5 or kannala-brandt (default: the rig's per camera, else brown5).
+    #[arg(long)]
+    model: Option<String>,
+    /// Only these cameras (comma separated).
+    #[arg(long, value_delimiter = ',')]
+    cameras: Option<Vec<String>>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    json: bool,
+    /// Solve joint encoder zero offsets (rig calibration).
+    #[arg(long)]
+    joint_offsets: bool,
+    /// Hand-eye start: park, tsai, daniilidis, or nominal (the rig's CAD mounting).
+    #[arg(long, default_value = "park")]
+    hand_eye: String,
+    /// Diagnostic: the true corners of this synthetic truth instead of detection.
+    #[arg(long)]
+    true_corners: Option<PathBuf>,
+    /// Noise added to --true-corners, px.
+    #[arg(long, default_value_t = 0.1)]
+    corner_noise: f64,
+}
+
+#[derive(Subcommand)]
+enum CalibrateImages {
+    /// One camera from a folder of plain images.
+    Camera {
+        /// Checkerboard inner corners, COLSxROWS.
+        #[arg(long)]
+        board: String,
+        /// Square side, metres.
+        #[arg(long)]
+        square: f64,
+        /// Lens model: brown5 or kannala-brandt.
+        #[arg(long, default_value = "brown5")]
+        model: String,
+        /// Print a JSON summary.
+        #[arg(long)]
+        json: bool,
+        /// Write a bundle here.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Images.
+        images: Vec<PathBuf>,
+    },
+}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Demo {
@@ -106,6 +265,125 @@ fn run(cli: Cli) -> Result<()> {
         } => demo(&rig, &out, seed, frames),
         Command::Rig { rig, json } => describe_rig(&rig, json),
         Command::Captures { manifest, decode } => describe_captures(&manifest, decode),
+        Command::Detect {
+            board,
+            charuco,
+            square,
+            marker,
+            dictionary,
+            captures,
+            json,
+            overlay,
+            images,
+        } => {
+            let spec = match (board, charuco) {
+                (Some(b), None) => Some(cli::calibrate::parse_board(&b, square)?),
+                (None, Some(c)) => {
+                    let (x, y) = c
+                        .split_once(['x', 'X'])
+                        .with_context(|| format!("--charuco {c}: expected SQUARES_XxSQUARES_Y"))?;
+                    let spec = tagan::board::BoardSpec::Charuco {
+                        squares_x: x.parse().with_context(|| format!("--charuco {c}"))?,
+                        squares_y: y.parse().with_context(|| format!("--charuco {c}"))?,
+                        square_m: square,
+                        marker_m: marker,
+                        dictionary,
+                    };
+                    spec.validate().with_context(|| format!("--charuco {c}"))?;
+                    Some(spec)
+                }
+                (None, None) => None,
+                (Some(_), Some(_)) => anyhow::bail!("give --board or --charuco, not both"),
+            };
+            let all_read = cli::detect::run(
+                spec.as_ref(),
+                captures.as_deref(),
+                &images,
+                json,
+                overlay.as_deref(),
+            )?;
+            anyhow::ensure!(
+                all_read,
+                "some images could not be read (see the list above)"
+            );
+            Ok(())
+        }
+        Command::Calibrate(a) => match a.images {
+            Some(CalibrateImages::Camera {
+                board,
+                square,
+                model,
+                json,
+                out,
+                images,
+            }) => cli::calibrate::run_images(
+                &cli::calibrate::parse_board(&board, square)?,
+                cli::calibrate::parse_model(&model)?,
+                &images,
+                json,
+                out.as_deref(),
+            ),
+            None => {
+                let Some(captures) = a.captures else {
+                    anyhow::bail!("give --captures MANIFEST, or `calibrate camera ... IMAGE...`");
+                };
+                cli::calibrate::run(&cli::calibrate::Args {
+                    captures,
+                    out: a.out,
+                    model: a
+                        .model
+                        .as_deref()
+                        .map(cli::calibrate::parse_model)
+                        .transpose()?,
+                    cameras: a.cameras,
+                    json: a.json,
+                    joint_offsets: a.joint_offsets,
+                    hand_eye: cli::calibrate::parse_hand_eye(&a.hand_eye)?,
+                    true_corners: a.true_corners,
+                    corner_noise: a.corner_noise,
+                })
+            }
+        },
+        Command::Validate {
+            bundle,
+            captures,
+            json,
+            report,
+            true_corners,
+            corner_noise,
+        } => cli::validate::run(
+            &bundle,
+            &captures,
+            json,
+            report.as_deref(),
+            true_corners.as_deref(),
+            corner_noise,
+        )
+        .map(|_| ()),
+        Command::Diff { a, b, json } => cli::validate::diff(&a, &b, json),
+        Command::Catch {
+            rig,
+            bundle,
+            nominal,
+            truth,
+            trials,
+            seed,
+            freeze_kf_after_convergence,
+            no_servo,
+            json,
+            plot,
+        } => cli::catch::run(&cli::catch::Args {
+            rig,
+            bundle,
+            nominal,
+            truth,
+            trials,
+            seed,
+            freeze: freeze_kf_after_convergence,
+            no_servo,
+            json,
+            plot,
+        }),
         Command::Synth {
             rig,
             out,

@@ -77,8 +77,10 @@ cameras:
     bayer: rggb
 targets:
   # On the table in front of the robot, printed side up (board z points down).
+  # 8x5 inner corners (9x6 squares): cols + rows odd, so the square colours
+  # fix the origin in every view (a 7x5 board looks the same turned 180 deg).
   - name: hand_board
-    board: {type: checkerboard, cols: 7, rows: 5, square_m: 0.02}
+    board: {type: checkerboard, cols: 8, rows: 5, square_m: 0.02}
     mount: world
     pose: {quaternion_xyzw: [1.0, 0.0, 0.0, 0.0], translation_m: [0.44, 0.04, 0.08]}
   # Clipped 0.12 m in front of the palm, printed side facing out of the palm.

@@ -83,10 +83,14 @@ impl FImage {
             && y <= self.h as f64 - 1.0 - margin
     }
 
-    /// Separable Gaussian blur with clamped borders.
+    /// Separable Gaussian blur with clamped borders (sigma 1: the binomial
+    /// kernel `[1 4 6 4 1] / 16`, whose variance is exactly 1, on a fast path).
     pub fn blurred(&self, sigma: f64) -> FImage {
         if sigma <= 0.0 || self.w == 0 || self.h == 0 {
             return self.clone();
+        }
+        if (sigma - 1.0).abs() < 1e-12 && self.w >= 5 && self.h >= 5 {
+            return self.binomial5();
         }
         let r = (3.0 * sigma).ceil() as isize;
         let k: Vec<f32> = (-r..=r)
@@ -127,6 +131,45 @@ impl FImage {
                 for (d, s) in dst.iter_mut().zip(src) {
                     *d += kv * s;
                 }
+            }
+        }
+        FImage { w, h, data: out }
+    }
+
+    /// `[1 4 6 4 1] / 16` in x then y, clamped borders; written as sums of
+    /// shifted slices so that it vectorises.
+    fn binomial5(&self) -> FImage {
+        let (w, h) = (self.w, self.h);
+        let (a, b, c) = (1.0f32 / 16.0, 4.0f32 / 16.0, 6.0f32 / 16.0);
+        let mut tmp = vec![0.0f32; w * h];
+        for (row, out) in self.data.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
+            let n = w - 4;
+            let it = out[2..2 + n]
+                .iter_mut()
+                .zip(&row[0..n])
+                .zip(&row[1..1 + n])
+                .zip(&row[2..2 + n])
+                .zip(&row[3..3 + n])
+                .zip(&row[4..4 + n]);
+            for (((((o, &m2), &m1), &z), &p1), &p2) in it {
+                *o = a * (m2 + p2) + b * (m1 + p1) + c * z;
+            }
+            for x in [0, 1, w - 2, w - 1] {
+                let at = |d: isize| row[(x as isize + d).clamp(0, w as isize - 1) as usize];
+                out[x] = a * (at(-2) + at(2)) + b * (at(-1) + at(1)) + c * at(0);
+            }
+        }
+        let mut out = vec![0.0f32; w * h];
+        let row = |y: isize| {
+            let y = y.clamp(0, h as isize - 1) as usize;
+            &tmp[y * w..(y + 1) * w]
+        };
+        for (y, dst) in out.chunks_exact_mut(w).enumerate() {
+            let y = y as isize;
+            let (m2, m1, z, p1, p2) = (row(y - 2), row(y - 1), row(y), row(y + 1), row(y + 2));
+            let it = dst.iter_mut().zip(m2).zip(m1).zip(z).zip(p1).zip(p2);
+            for (((((o, &m2), &m1), &z), &p1), &p2) in it {
+                *o = a * (m2 + p2) + b * (m1 + p1) + c * z;
             }
         }
         FImage { w, h, data: out }

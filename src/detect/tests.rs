@@ -323,7 +323,7 @@ fn synthetic_hand_cameras_tiny_squares() {
     for (name, lens_seed) in [("thumb_tip", 11u64), ("thumb_pad", 12)] {
         let cam = hand_camera(name);
         assert_eq!((cam.width, cam.height), (320, 200));
-        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 16, lens_seed);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 40, lens_seed);
         let f = score(&views, 7, 5, true, &opts);
         eprintln!(
             "{name} ({:?}) 7x5, 6-15 px squares: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}, fit sigma RMS {:.4} px",
@@ -353,7 +353,7 @@ fn synthetic_640x480_odd_parity_origin_by_colour() {
         &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
     )
     .expect("camera");
-    let views = synth_views(&cam, 9, 6, (15.0, 40.0), 10, 21);
+    let views = synth_views(&cam, 9, 6, (15.0, 40.0), 20, 21);
     let f = score(&views, 9, 6, false, &DetectOptions::default());
     eprintln!(
         "640x480 9x6: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
@@ -621,7 +621,6 @@ fn charuco_partial_view_keeps_ids() {
     }
 }
 
-
 #[test]
 fn charuco_franka_board_pose_matches_stored_t_cam_target() {
     use crate::geometry::{iso_from_rotvec, pose_distance};
@@ -629,37 +628,157 @@ fn charuco_franka_board_pose_matches_stored_t_cam_target() {
     let square = 0.034;
     let (mut dt, mut dr) = (Vec::new(), Vec::new());
     for k in 0..12 {
-        let dir = data(&format!("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_{k:02}"));
+        let dir = data(&format!(
+            "franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_{k:02}"
+        ));
         let text = std::fs::read_to_string(dir.join("data.json")).expect("data.json");
         let j: serde_json::Value = serde_json::from_str(&text).expect("data.json parses");
         let num = |v: &serde_json::Value| v.as_f64().or_else(|| v.get(0).and_then(|x| x.as_f64()));
         let kk = &j["camera_intrinsics"];
-        let dist: Vec<f64> = j["dist_coeffs"].as_array().expect("dist").iter().filter_map(num).collect();
+        let dist: Vec<f64> = j["dist_coeffs"]
+            .as_array()
+            .expect("dist")
+            .iter()
+            .filter_map(num)
+            .collect();
         let cam = CameraModel::new(
-            LensModel::BrownConrady, 1280, 720,
-            num(&kk[0][0]).expect("fx"), num(&kk[1][1]).expect("fy"),
-            num(&kk[0][2]).expect("cx"), num(&kk[1][2]).expect("cy"), &dist,
+            LensModel::BrownConrady,
+            1280,
+            720,
+            num(&kk[0][0]).expect("fx"),
+            num(&kk[1][1]).expect("fy"),
+            num(&kk[0][2]).expect("cx"),
+            num(&kk[1][2]).expect("cy"),
+            &dist,
         )
         .expect("camera");
         let v3 = |key: &str| -> Vec3 {
-            let a: Vec<f64> = j[key].as_array().expect(key).iter().filter_map(num).collect();
+            let a: Vec<f64> = j[key]
+                .as_array()
+                .expect(key)
+                .iter()
+                .filter_map(num)
+                .collect();
             Vec3::new(a[0], a[1], a[2])
         };
         let stored = iso_from_rotvec(&v3("T_cam_target_rvec"), &v3("T_cam_target_tvec"));
         let img = crate::capture::load_gray(&dir.join("image.png"), None).expect("image");
-        let det = detect_charuco(&img, 5, 7, 28.0 / 34.0, "DICT_6X6_250", &DetectOptions::default()).expect("board");
+        let det = detect_charuco(
+            &img,
+            5,
+            7,
+            28.0 / 34.0,
+            "DICT_6X6_250",
+            &DetectOptions::default(),
+        )
+        .expect("board");
         // OpenCV's ChArUco frame: origin at the board's outer corner, so inner
         // corner (r, c) is at ((c + 1) s, (r + 1) s, 0).
-        let pts: Vec<Vec3> = det.corners.iter().map(|c| Vec3::new((c.id % 4 + 1) as f64 * square, (c.id / 4 + 1) as f64 * square, 0.0)).collect();
+        let pts: Vec<Vec3> = det
+            .corners
+            .iter()
+            .map(|c| {
+                Vec3::new(
+                    (c.id % 4 + 1) as f64 * square,
+                    (c.id / 4 + 1) as f64 * square,
+                    0.0,
+                )
+            })
+            .collect();
         let px: Vec<Vector2<f64>> = det.corners.iter().map(|c| c.px).collect();
         let sol = planar_pnp(&cam, &pts, &px, &PnpOptions::default()).expect("pnp");
         // pose_distance gives (rotation angle in deg, translation distance in m).
         let (r_deg, t_m) = pose_distance(&sol.cam_from_board, &stored);
-        eprintln!("pose_{k:02}: {} corners, reprojection RMS {:.3} px, vs stored T_cam_target {:.3} mm {:.4} deg", pts.len(), sol.rms_px, t_m * 1e3, r_deg);
+        eprintln!(
+            "pose_{k:02}: {} corners, reprojection RMS {:.3} px, vs stored T_cam_target {:.3} mm {:.4} deg",
+            pts.len(),
+            sol.rms_px,
+            t_m * 1e3,
+            r_deg
+        );
         dt.push(t_m * 1e3);
         dr.push(r_deg);
     }
     let (mt, mr) = (quantile(&mut dt, 1.0), quantile(&mut dr, 1.0));
-    eprintln!("charuco pose vs stored: median {:.2} mm / {:.3} deg, max {mt:.2} mm / {mr:.3} deg", quantile(&mut dt, 0.5), quantile(&mut dr, 0.5));
-    assert!(mt < 2.0 && mr < 0.2, "board pose far from OpenCV's: {mt} mm, {mr} deg");
+    eprintln!(
+        "charuco pose vs stored: median {:.2} mm / {:.3} deg, max {mt:.2} mm / {mr:.3} deg",
+        quantile(&mut dt, 0.5),
+        quantile(&mut dr, 0.5)
+    );
+    assert!(
+        mt < 2.0 && mr < 0.2,
+        "board pose far from OpenCV's: {mt} mm, {mr} deg"
+    );
+}
+
+#[test]
+fn raw_bayer_images_are_demosaiced_in_the_batch() {
+    let cam = hand_camera("stereo_left");
+    let board = Checkerboard {
+        cols: 9,
+        rows: 6,
+        square_m: 0.01,
+        margin_squares: 0.5,
+    };
+    let rays = RayMap::new(cam.width, cam.height, 4, |u, v| {
+        cam.unproject(&Vector2::new(u, v))
+            .ok()
+            .map(|d| [d.x, d.y, d.z])
+    });
+    let centre = Vec3::new(0.04, 0.025, 0.0);
+    let q = so3_exp(&Vec3::new(0.3, -0.2, 0.4));
+    let pose = Iso3::from_parts(
+        nalgebra::Translation3::from(Vec3::new(0.0, 0.0, 0.45) - q * centre),
+        q,
+    );
+    let formation = ImageFormation {
+        blur_sigma_px: 0.8,
+        noise_sigma: 2.0,
+        bayer: Some(BayerPattern::Rggb),
+        channel_gains: [0.9, 1.0, 0.8],
+        ..ImageFormation::default()
+    };
+    let raw = render_board(
+        &board,
+        &pose,
+        &rays,
+        &formation,
+        &mut ChaCha8Rng::seed_from_u64(9),
+    );
+    let path = std::env::temp_dir().join(format!("tagan-detect-bayer-{}.png", std::process::id()));
+    raw.save(&path).expect("write raw");
+    let spec = BoardSpec::Checkerboard {
+        cols: 9,
+        rows: 6,
+        square_m: 0.01,
+    };
+    let res = detect_files(
+        std::slice::from_ref(&path),
+        &spec,
+        Some(BayerPattern::Rggb),
+        &DetectOptions::default(),
+    );
+    let _ = std::fs::remove_file(&path);
+    let det = res[0]
+        .result
+        .as_ref()
+        .expect("board found in the demosaiced raw image");
+    let truth: Vec<Vector2<f64>> = corner_truth(&board, &pose, |p| {
+        cam.project(&Vec3::new(p[0], p[1], p[2]))
+            .map(|v| [v.x, v.y])
+    })
+    .into_iter()
+    .map(|t| {
+        t.map(|t| Vector2::new(t[0], t[1]))
+            .expect("all corners visible")
+    })
+    .collect();
+    let (mut e, rev) = match_orientation(det, &truth);
+    assert!(!rev, "9x6: origin fixed by the square colour");
+    let rms = (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt();
+    eprintln!(
+        "bayer rggb 512x512: RMS {rms:.4} px, max {:.3} px",
+        quantile(&mut e, 1.0)
+    );
+    assert!(rms < 0.05, "RMS {rms}");
 }

@@ -1,0 +1,87 @@
+//! `tagan detect`: corners of images or of a capture set.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+
+use tagan::board::BoardSpec;
+use tagan::capture::CaptureSet;
+use tagan::detect::{DetectOptions, ImageResult, detect_files, draw_overlay};
+use tagan::render::BayerPattern;
+
+/// Detects and prints; returns whether every image could be read.
+pub fn run(
+    board: Option<&BoardSpec>,
+    captures: Option<&Path>,
+    images: &[PathBuf],
+    json: bool,
+    overlay: Option<&Path>,
+) -> Result<bool> {
+    let opts = DetectOptions::default();
+    let mut jobs: Vec<(BoardSpec, Option<BayerPattern>, Vec<PathBuf>)> = Vec::new();
+    if let Some(m) = captures {
+        let set = CaptureSet::load(m)?;
+        for (k, cam) in set.cameras.iter().enumerate() {
+            let paths: Vec<PathBuf> = set
+                .frames
+                .iter()
+                .filter_map(|f| f.images.get(&k).cloned())
+                .collect();
+            jobs.push((set.board_of(k).spec.clone(), cam.bayer, paths));
+        }
+    }
+    if !images.is_empty() {
+        let Some(b) = board else {
+            bail!("give the board (--board COLSxROWS, or --charuco) for the images");
+        };
+        jobs.push((b.clone(), None, images.to_vec()));
+    }
+    if jobs.is_empty() {
+        bail!("nothing to detect: give IMAGE... or --captures MANIFEST");
+    }
+    let mut results: Vec<ImageResult> = Vec::new();
+    for (b, bayer, paths) in &jobs {
+        results.extend(detect_files(paths, b, *bayer, &opts));
+    }
+    if let Some(dir) = overlay {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for (r, bayer) in results.iter().zip(
+            jobs.iter()
+                .flat_map(|(_, b, p)| std::iter::repeat_n(*b, p.len())),
+        ) {
+            let Ok(det) = &r.result else { continue };
+            let img = tagan::capture::load_gray(&r.path, bayer)?;
+            let out = dir.join(format!(
+                "{}_overlay.png",
+                r.path
+                    .file_stem()
+                    .map(|s| s.to_string_lossy().to_string())
+                    .unwrap_or_default()
+            ));
+            let mut bytes = Vec::new();
+            draw_overlay(&img, det)
+                .write_to(
+                    &mut std::io::Cursor::new(&mut bytes),
+                    image::ImageFormat::Png,
+                )
+                .with_context(|| format!("encoding {}", out.display()))?;
+            tagan::fsutil::write_atomic(&out, &bytes)
+                .with_context(|| format!("writing {}", out.display()))?;
+        }
+    }
+    let all_read = !results.iter().any(ImageResult::is_read_error);
+    if json {
+        let records: Vec<_> = results.iter().map(ImageResult::record).collect();
+        println!("{}", serde_json::to_string_pretty(&records)?);
+    } else {
+        let found = results.iter().filter(|r| r.result.is_ok()).count();
+        println!("{found}/{} images with a board", results.len());
+        for r in &results {
+            match &r.result {
+                Ok(d) => println!("  {}: {} corners", r.path.display(), d.corners.len()),
+                Err(e) => println!("  {}: {e}", r.path.display()),
+            }
+        }
+    }
+    Ok(all_read)
+}
