@@ -35,6 +35,9 @@ enum Command {
         /// Frames (arm poses).
         #[arg(long, default_value_t = 40)]
         frames: usize,
+        /// Simulated throws per condition.
+        #[arg(long, default_value_t = 200)]
+        trials: usize,
     },
     /// Describe a rig: robot, cameras, nominal mountings and targets.
     Rig {
@@ -262,7 +265,8 @@ fn run(cli: Cli) -> Result<()> {
             out,
             seed,
             frames,
-        } => demo(&rig, &out, seed, frames),
+            trials,
+        } => cli::demo::run(&rig, &out, seed, frames, trials),
         Command::Rig { rig, json } => describe_rig(&rig, json),
         Command::Captures { manifest, decode } => describe_captures(&manifest, decode),
         Command::Detect {
@@ -425,25 +429,6 @@ fn run_synth(rig: &Rig, truth: Option<&Path>, out: &Path, opts: &SynthOptions) -
     for (name, n) in &summary.images_per_camera {
         println!("  {name:<16} {n:>3} images");
     }
-    Ok(())
-}
-
-fn demo(rig_dir: &Path, out: &Path, seed: u64, frames: usize) -> Result<()> {
-    let rig = Rig::load(rig_dir)?;
-    println!(
-        "tagan demo on rig `{}` ({} cameras, {}-DOF arm)",
-        rig.name,
-        rig.cameras.len(),
-        rig.arm.dof()
-    );
-    println!("step 1/1: synthesise a capture set with known truth");
-    let opts = SynthOptions {
-        seed,
-        frames,
-        ..SynthOptions::default()
-    };
-    run_synth(&rig, None, out, &opts)?;
-    println!("(detection, calibration, validation and the catch join the demo as they land)");
     Ok(())
 }
 

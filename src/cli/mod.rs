@@ -4,5 +4,6 @@
 pub mod calibrate;
 pub mod catch;
 pub mod corners;
+pub mod demo;
 pub mod detect;
 pub mod validate;

@@ -1,0 +1,184 @@
+//! `tagan demo`: synth -> detect -> calibrate -> validate -> export ->
+//! catch, end to end on a rig, with every camera's error against the
+//! synthetic truth.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+
+use tagan::bundle::Bundle;
+use tagan::calibrate::rig_solve::{RigData, RigOptions, calibrate_rig};
+use tagan::capture::CaptureSet;
+use tagan::geometry::pose_distance;
+use tagan::rig::Rig;
+use tagan::sim::{SimOptions, run_trials};
+use tagan::synth::{SynthOptions, synthesize};
+
+use super::corners::{detect_set, report_failures};
+
+/// Runs the demo into `out`.
+pub fn run(rig_dir: &Path, out: &Path, seed: u64, frames: usize, trials: usize) -> Result<()> {
+    let t_all = std::time::Instant::now();
+    let rig = Rig::load(rig_dir)?;
+    println!(
+        "tagan demo on rig `{}`: {} cameras, {}-DOF arm, output in {}",
+        rig.name,
+        rig.cameras.len(),
+        rig.arm.dof(),
+        out.display()
+    );
+    // 1. Synthesise.
+    let train_dir = out.join("train");
+    let s = synthesize(
+        &rig,
+        None,
+        &train_dir,
+        &SynthOptions {
+            seed,
+            frames,
+            ..SynthOptions::default()
+        },
+    )
+    .with_context(|| format!("synthesising a capture set of rig `{}`", rig.name))?;
+    let images: usize = s.images_per_camera.iter().map(|(_, n)| n).sum();
+    println!(
+        "1 synth:     {} frames, {images} images rendered in {:.1} s (truth: {})",
+        s.frames,
+        s.seconds,
+        s.truth_path.display()
+    );
+    let truth = Bundle::load(&s.truth_path, &rig)?;
+    // 2. Detect.
+    let set = CaptureSet::load(&s.manifest_path)?;
+    let t0 = std::time::Instant::now();
+    let found = detect_set(&set)?;
+    println!(
+        "2 detect:    boards in {}/{} images in {:.2} s",
+        found.detections.len(),
+        found.detections.len() + found.failures.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    report_failures(&found);
+    // 3. Calibrate.
+    let t0 = std::time::Instant::now();
+    let data = RigData::from_capture(&rig, &set, &found.detections)?;
+    let cal = calibrate_rig(&rig, &data, &RigOptions::default())?;
+    println!(
+        "3 calibrate: kinematic bundle adjustment of every camera in {:.2} s, {} iterations, RMS {:.3} px",
+        t0.elapsed().as_secs_f64(),
+        cal.iterations,
+        cal.rms_px
+    );
+    println!(
+        "  camera         views  RMS px   pose error vs truth      (1 sigma)         focal error   (CAD was)"
+    );
+    for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
+        let t = truth.calibrated_camera(&rig, &rc.name)?;
+        let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
+        let (cad_deg, cad_m) = pose_distance(&t.parent_from_cam, &rc.parent_from_cam);
+        let norm = |keys: [&str; 3]| {
+            keys.iter()
+                .filter_map(|k| r.std.get(*k))
+                .map(|v| v * v)
+                .sum::<f64>()
+                .sqrt()
+        };
+        println!(
+            "  {:<13} {:>5}  {:>6.3}   {:>6.3} deg {:>6.3} mm   ({:.3} deg {:.3} mm)   {:>+6.2} px    ({:.2} deg {:.2} mm)",
+            rc.name,
+            r.stats.views,
+            r.stats.rms_px,
+            deg,
+            m * 1e3,
+            norm(["rot_x_deg", "rot_y_deg", "rot_z_deg"]),
+            norm(["trans_x_mm", "trans_y_mm", "trans_z_mm"]),
+            r.model.fx() - t.model.fx(),
+            cad_deg,
+            cad_m * 1e3
+        );
+    }
+    // 4. Export.
+    let bundle = cal.to_bundle(
+        &rig,
+        &s.manifest_path.display().to_string(),
+        "tagan demo (synthetic capture, kinematic bundle adjustment)",
+    );
+    let bundle_path = out.join(format!("{}.yaml", rig.name));
+    bundle.write(&bundle_path)?;
+    Bundle::load(&bundle_path, &rig).context("re-reading the exported bundle")?;
+    println!(
+        "4 export:    {} (validated on reload)",
+        bundle_path.display()
+    );
+    // 5. Validate on held-out frames of the same instance.
+    let test_dir = out.join("heldout");
+    let h = synthesize(
+        &rig,
+        Some((&truth, &s.truth_path)),
+        &test_dir,
+        &SynthOptions {
+            seed: seed.wrapping_add(1000),
+            frames: (frames / 2).max(8),
+            ..SynthOptions::default()
+        },
+    )?;
+    let test_set = CaptureSet::load(&h.manifest_path)?;
+    let test_found = detect_set(&test_set)?;
+    let rep = tagan::validation::validate(&rig, &bundle, &test_set, &test_found.detections)?;
+    let nominal_rep = tagan::validation::validate(
+        &rig,
+        &Bundle::nominal(&rig),
+        &test_set,
+        &test_found.detections,
+    )?;
+    let page =
+        tagan::report::write_report(&out.join("report"), "tagan demo: held-out validation", &rep)?;
+    println!(
+        "5 validate:  held-out set of {} frames; report {}",
+        h.frames,
+        page.display()
+    );
+    for (c, n) in rep.cameras.iter().zip(&nominal_rep.cameras) {
+        let cl = c
+            .closed_loop
+            .map(|d| format!(", closed loop {:.2} mm median", d.median_mm))
+            .unwrap_or_default();
+        println!(
+            "  {:<13} RMS {:.3} px, max {:.3} px over {} corners (CAD values: {:.2} px){cl}",
+            c.name, c.stats.rms_px, c.stats.max_px, c.stats.points, n.stats.rms_px
+        );
+    }
+    for (pair, d) in &rep.stereo_closed_loop {
+        println!(
+            "  stereo {pair}: triangulated corners vs kinematics {:.2} mm median, {:.2} mm p95",
+            d.median_mm, d.p95_mm
+        );
+    }
+    // 6. Catch.
+    let opts = SimOptions {
+        trials,
+        seed,
+        ..SimOptions::default()
+    };
+    let with_cal = run_trials(&rig, &truth, &bundle, &opts)?;
+    let with_cad = run_trials(&rig, &truth, &Bundle::nominal(&rig), &opts)?;
+    let mut no_servo = opts.clone();
+    no_servo.controller.servo = false;
+    let cad_no_servo = run_trials(&rig, &truth, &Bundle::nominal(&rig), &no_servo)?;
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
+    println!("6 catch:     {trials} simulated throws each (world imaged with the truth)");
+    for (what, r) in [
+        ("calibrated bundle + servo", &with_cal),
+        ("CAD values + servo", &with_cad),
+        ("CAD values, no servo", &cad_no_servo),
+    ] {
+        println!(
+            "  {what:<26} success {:>5.1} %, catch error median {} mm, p95 {} mm",
+            r.success_rate * 100.0,
+            f(r.catch_error_mm.median),
+            f(r.catch_error_mm.p95)
+        );
+    }
+    println!("done in {:.1} s", t_all.elapsed().as_secs_f64());
+    Ok(())
+}
