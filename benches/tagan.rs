@@ -308,6 +308,14 @@ fn calibration_benches(filter: &Option<String>) {
             });
         }
     }
+    // For timing OpenCV on the very same corners (outside this repo).
+    if let Ok(path) = std::env::var("TAGAN_DUMP_CORNERS") {
+        let doc: Vec<Vec<[f64; 2]>> = views
+            .iter()
+            .map(|v| v.corners.iter().map(|(_, p, _)| [p.x, p.y]).collect())
+            .collect();
+        let _ = std::fs::write(&path, serde_json::to_string(&doc).unwrap_or_default());
+    }
     let syn = CameraViews {
         name: "synthetic".into(),
         views,

@@ -113,6 +113,27 @@ impl Default for DetectOptions {
     }
 }
 
+impl DetectOptions {
+    /// Checks that every setting is usable (finite, in range).
+    pub fn validate(&self) -> Result<(), DetectError> {
+        let bad = |field: &str, v: f64| DetectError::Options(format!("{field} = {v}"));
+        let checks = [
+            ("smooth_sigma", self.smooth_sigma, 0.0, 10.0),
+            ("min_response", self.min_response as f64, 0.0, f64::MAX),
+            ("min_contrast", self.min_contrast as f64, 0.0, 255.0),
+            ("window_frac", self.window_frac, 0.01, 2.0),
+            ("min_window", self.min_window, 1.5, 100.0),
+            ("max_window", self.max_window, self.min_window, 100.0),
+        ];
+        for (field, v, lo, hi) in checks {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(bad(field, v));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// One detected corner.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Corner {
@@ -216,16 +237,36 @@ pub enum DetectError {
         /// Chessboard corners in the lattice.
         corners: usize,
     },
+    /// A detector setting out of range.
+    #[error("detector option out of range: {0}")]
+    Options(String),
     /// An ArUco dictionary this detector does not know.
     #[error("unsupported ArUco dictionary `{0}` (supported: DICT_6X6_250)")]
     Dictionary(String),
 }
 
-/// Candidates and the smoothed image of one grey image.
+/// Candidates and the smoothed image of one grey image, at the detection
+/// level (full resolution, or half resolution with `scale == 2`): lattices
+/// grow in detection-level pixels, [`refine_corner`] maps to full resolution.
 pub(crate) struct Prepared {
+    /// Smoothed detection-level image.
     pub img: FImage,
+    /// Full-resolution pixels per detection-level pixel (1 or 2).
+    pub scale: f64,
+    /// The full-resolution image, unsmoothed (only kept when `scale != 1`:
+    /// refinement smooths a patch round each corner instead of the image).
+    raw: Option<FImage>,
+    smooth_sigma: f64,
     pub cands: Vec<Cand>,
     pub index: Index,
+}
+
+impl Prepared {
+    /// Full-resolution position of a detection-level position (level pixel
+    /// `x` covers full-resolution pixels `2x, 2x + 1`).
+    pub fn to_full(&self, p: Vector2<f64>) -> Vector2<f64> {
+        p * self.scale + Vector2::repeat(0.5 * (self.scale - 1.0))
+    }
 }
 
 /// Smoothing, saddle response, ring test and a first saddle fit.
@@ -242,13 +283,12 @@ pub(crate) fn prepare(
         });
     }
     let full = FImage::from_gray(gray);
-    let img = full.blurred(opts.smooth_sigma);
-    let (det, scale) = if pyramid {
-        (full.half().blurred(opts.smooth_sigma), 2.0)
+    let (img, scale, raw) = if pyramid {
+        (full.half().blurred(opts.smooth_sigma), 2.0, Some(full))
     } else {
-        (img.clone(), 1.0)
+        (full.blurred(opts.smooth_sigma), 1.0, None)
     };
-    let mut peaks = saddle_peaks(&det, opts.min_response, 2);
+    let mut peaks = saddle_peaks(&img, opts.min_response, 2);
     peaks.sort_by(|a, b| b.response.total_cmp(&a.response));
     let mut cands = Vec::new();
     for pk in peaks {
@@ -256,21 +296,25 @@ pub(crate) fn prepare(
             break;
         }
         let pd = Vector2::new(pk.x as f64, pk.y as f64);
-        let Some(ring) = ring_test(&det, pd, 2.5, opts.min_contrast) else {
+        let Some(ring) = ring_test(&img, pd, 2.5, opts.min_contrast) else {
             continue;
         };
-        // A quick fit at the detection level; detection-level pixel x
-        // covers full-resolution pixels 2x, 2x+1.
-        let pd = quick_saddle(&det, pd, 2.5, 1.5).unwrap_or(pd);
-        let p = pd * scale + Vector2::repeat(0.5 * (scale - 1.0));
+        let p = quick_saddle(&img, pd, 2.5, 1.5).unwrap_or(pd);
         cands.push(Cand {
             p,
             dirs: ring.dirs,
             response: pk.response,
         });
     }
-    let index = Index::new(&cands, w as usize, h as usize, 8.0 * scale);
-    Ok(Prepared { img, cands, index })
+    let index = Index::new(&cands, img.w, img.h, 8.0);
+    Ok(Prepared {
+        img,
+        scale,
+        raw,
+        smooth_sigma: opts.smooth_sigma,
+        cands,
+        index,
+    })
 }
 
 /// Grows lattices from the strongest seeds; returns them (largest first)
@@ -319,18 +363,43 @@ pub(crate) fn best_lattice<T>(
     (None, best)
 }
 
-/// Final saddle refinement of a corner with a window adapted to `spacing`
-/// (distance to the nearest neighbouring corner); never drops the corner.
+/// Final saddle refinement at full resolution of a corner at detection-level
+/// position `p`, with a window adapted to `spacing` (detection-level distance
+/// to the nearest neighbouring corner); never drops the corner.
 pub(crate) fn refine_corner(
-    img: &FImage,
+    prep: &Prepared,
     id: usize,
     p: Vector2<f64>,
     spacing: f64,
     opts: &DetectOptions,
 ) -> Corner {
+    let (p, spacing) = (prep.to_full(p), spacing * prep.scale);
     let w =
         (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
-    match refine_saddle(img, p, w, (0.25 * spacing).max(1.0)) {
+    let max_move = (0.25 * spacing).max(1.0);
+    let refined = match &prep.raw {
+        None => refine_saddle(&prep.img, p, w, max_move),
+        Some(raw) => {
+            // Smooth only a patch round the corner (the window, the largest
+            // move, the interpolation and smoothing footprints); keep the
+            // window inside the real image as the whole-image fit would.
+            let border =
+                p.x.min(p.y)
+                    .min(raw.w as f64 - 1.0 - p.x)
+                    .min(raw.h as f64 - 1.0 - p.y);
+            let w = w.min(border);
+            let r = (w + max_move).ceil() as isize + 3 + (3.0 * prep.smooth_sigma).ceil() as isize;
+            let (x0, y0) = (p.x.floor() as isize - r, p.y.floor() as isize - r);
+            let side = (2 * r + 2) as usize;
+            let patch = raw.patch(x0, y0, side, side).blurred(prep.smooth_sigma);
+            let o = Vector2::new(x0 as f64, y0 as f64);
+            refine_saddle(&patch, p - o, w, max_move).map(|mut s| {
+                s.p += o;
+                s
+            })
+        }
+    };
+    match refined {
         Some(s) => Corner {
             id,
             px: s.p,
@@ -403,7 +472,7 @@ fn rotate_index(k: usize, i: i32, j: i32, lat: &Lattice) -> (i32, i32) {
 /// Labels a complete lattice as the board's corners.
 fn order_chessboard(
     lat: &Lattice,
-    img: &FImage,
+    prep: &Prepared,
     cols: usize,
     rows: usize,
     opts: &DetectOptions,
@@ -434,7 +503,7 @@ fn order_chessboard(
                     pos[(r + 1) * cols + c],
                 ];
                 let centre = (q[0] + q[1] + q[2] + q[3]) / 4.0;
-                let v = img.bilinear(centre.x, centre.y) as f64;
+                let v = prep.img.bilinear(centre.x, centre.y) as f64;
                 score += if (r + c) % 2 == 0 { -v } else { v };
             }
         }
@@ -466,7 +535,7 @@ fn order_chessboard(
                     spacing = spacing.min((pos[rr as usize * cols + cc as usize] - p).norm());
                 }
             }
-            refine_corner(img, id, p, spacing, opts)
+            refine_corner(prep, id, p, spacing, opts)
         })
         .collect();
     Some(Detection {
@@ -492,6 +561,7 @@ pub fn detect_checkerboard(
             "a chessboard needs at least 2x2 inner corners, got {cols}x{rows}"
         )));
     }
+    opts.validate()?;
     let rules = GrowRules {
         max_extent: cols.max(rows) + 1,
         chessboard: true,
@@ -512,7 +582,7 @@ pub fn detect_checkerboard(
             [(rows, cols), (cols, rows)]
                 .into_iter()
                 .find_map(|(ti, tj)| trim_to(lat, ti, tj))
-                .and_then(|l| order_chessboard(&l, &prep.img, cols, rows, opts))
+                .and_then(|l| order_chessboard(&l, &prep, cols, rows, opts))
         });
         if let Some(det) = det {
             return Ok(det);

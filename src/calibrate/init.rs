@@ -266,9 +266,20 @@ pub fn initial_camera(
             candidates.push(c);
         }
     }
+    // Rank the candidates on a few views spread over the set: the start
+    // only has to be in the basin; the solver does the rest.
+    let step = views.len().div_ceil(6).max(1);
+    let probe: Vec<ViewPoints<'_>> = views
+        .iter()
+        .step_by(step)
+        .map(|v| ViewPoints {
+            board: v.board,
+            pixels: v.pixels,
+        })
+        .collect();
     candidates
         .into_iter()
-        .filter_map(|c| rms_with_homography_poses(&c, views).map(|r| (c, r)))
+        .filter_map(|c| rms_with_homography_poses(&c, &probe).map(|r| (c, r)))
         .min_by(|a, b| a.1.total_cmp(&b.1))
 }
 

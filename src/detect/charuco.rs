@@ -17,8 +17,8 @@ use super::dict6x6::DICT_6X6_250;
 use super::grid::{GrowRules, Lattice};
 use super::imgops::FImage;
 use super::{
-    DetectError, DetectOptions, Detection, OriginRule, best_lattice, local_spacing, prepare,
-    refine_corner,
+    DetectError, DetectOptions, Detection, OriginRule, Prepared, best_lattice, local_spacing,
+    prepare, refine_corner,
 };
 
 /// Largest Hamming distance accepted between a read marker and its code
@@ -158,7 +158,7 @@ type Votes = (u32, u32, Vec<usize>);
 /// Decodes the markers of a lattice and labels its corners.
 fn label(
     lat: &Lattice,
-    img: &FImage,
+    prep: &Prepared,
     squares_x: usize,
     squares_y: usize,
     marker_frac: f64,
@@ -183,7 +183,7 @@ fn label(
                 lat.get(a, b)
             };
             let q = [at(0, 0)?, at(0, 1)?, at(1, 1)?, at(1, 0)?];
-            let Some(code) = read_marker(img, q, marker_frac, opts.min_contrast) else {
+            let Some(code) = read_marker(&prep.img, q, marker_frac, opts.min_contrast) else {
                 continue;
             };
             let (id, d) = match_code(code);
@@ -225,7 +225,7 @@ fn label(
         o.max_window = opts
             .max_window
             .min((1.2 * m0 * spacing).max(opts.min_window));
-        corners.push(refine_corner(img, id, cell.p, spacing, &o));
+        corners.push(refine_corner(prep, id, cell.p, spacing, &o));
     }
     corners.sort_by_key(|c| c.id);
     Some(Detection {
@@ -259,6 +259,7 @@ pub fn detect_charuco(
     }
     // Candidates at full resolution: at half resolution the ring test
     // round a corner reaches the markers' black borders.
+    opts.validate()?;
     // Marker interiors hold many X-corners that make poor seeds.
     let mut more = *opts;
     more.max_seeds = more.max_seeds.max(400);
@@ -275,8 +276,7 @@ pub fn detect_charuco(
     let (det, _) = best_lattice(&prep, rules, opts, |lat| {
         examined += lat.cells.len();
         corners_seen = corners_seen.max(lat.cells.len());
-        label(lat, &prep.img, squares_x, squares_y, marker_frac, opts)
-            .filter(|d| !d.corners.is_empty())
+        label(lat, &prep, squares_x, squares_y, marker_frac, opts).filter(|d| !d.corners.is_empty())
     });
     det.ok_or(DetectError::NoMarkers {
         squares: examined,

@@ -75,6 +75,19 @@ impl FImage {
         acc as f32
     }
 
+    /// The `pw x ph` patch whose top-left pixel is `(x0, y0)`, clamped at
+    /// the borders (so blurring the patch matches blurring the image away
+    /// from the patch's own edges).
+    pub fn patch(&self, x0: isize, y0: isize, pw: usize, ph: usize) -> FImage {
+        let mut data = Vec::with_capacity(pw * ph);
+        for y in 0..ph as isize {
+            for x in 0..pw as isize {
+                data.push(self.at(x0 + x, y0 + y));
+            }
+        }
+        FImage { w: pw, h: ph, data }
+    }
+
     /// Whether `(x, y)` lies inside the image with `margin` pixels to spare.
     pub fn inside(&self, x: f64, y: f64, margin: f64) -> bool {
         x >= margin

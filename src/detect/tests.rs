@@ -182,6 +182,7 @@ fn synth_views(
     sq_px: (f64, f64),
     n: usize,
     seed: u64,
+    hard_light: bool,
 ) -> Vec<View> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let board = Checkerboard {
@@ -241,13 +242,20 @@ fn synth_views(
         }) {
             continue;
         }
-        let formation = ImageFormation {
+        let mut formation = ImageFormation {
             blur_sigma_px: rng.random_range(0.5..1.5),
             noise_sigma: rng.random_range(1.0..3.0),
             illumination_gradient: rng.random_range(0.0..0.3),
             vignetting: rng.random_range(0.0..0.3),
             ..ImageFormation::default()
         };
+        if hard_light {
+            // Low contrast (40-90 grey levels), strong gradient and vignetting.
+            formation.black_level = rng.random_range(70.0..100.0);
+            formation.white_level = formation.black_level + rng.random_range(40.0..90.0);
+            formation.illumination_gradient = rng.random_range(0.3..0.6);
+            formation.vignetting = rng.random_range(0.3..0.5);
+        }
         let img = render_board(&board, &pose, &rays, &formation, &mut rng);
         out.push(View { img, truth });
     }
@@ -323,11 +331,33 @@ fn synthetic_hand_cameras_tiny_squares() {
     for (name, lens_seed) in [("thumb_tip", 11u64), ("thumb_pad", 12)] {
         let cam = hand_camera(name);
         assert_eq!((cam.width, cam.height), (320, 200));
-        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 40, lens_seed);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 40, lens_seed, false);
         let f = score(&views, 7, 5, true, &opts);
         eprintln!(
             "{name} ({:?}) 7x5, 6-15 px squares: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}, fit sigma RMS {:.4} px",
             cam.lens, f.found, f.views, f.rms, f.max, f.gross, f.sigma_rms
+        );
+        assert!(
+            f.found * 100 >= 95 * f.views,
+            "{name}: recall {}/{}",
+            f.found,
+            f.views
+        );
+        assert!(f.rms <= 0.05, "{name}: RMS {}", f.rms);
+        assert_eq!(f.gross, 0, "{name}: gross errors");
+    }
+}
+
+#[test]
+fn synthetic_hand_cameras_low_contrast_uneven_light() {
+    let opts = DetectOptions::default();
+    for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
+        let cam = hand_camera(name);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, true);
+        let f = score(&views, 7, 5, true, &opts);
+        eprintln!(
+            "{name} low contrast: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
+            f.found, f.views, f.rms, f.max, f.gross
         );
         assert!(
             f.found * 100 >= 95 * f.views,
@@ -353,7 +383,7 @@ fn synthetic_640x480_odd_parity_origin_by_colour() {
         &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
     )
     .expect("camera");
-    let views = synth_views(&cam, 9, 6, (15.0, 40.0), 20, 21);
+    let views = synth_views(&cam, 9, 6, (15.0, 40.0), 20, 21, false);
     let f = score(&views, 9, 6, false, &DetectOptions::default());
     eprintln!(
         "640x480 9x6: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
@@ -450,6 +480,16 @@ fn charuco_franka_ids_and_corners_match_opencv() {
 
 // ---------------------------------------------------------------- bad inputs
 
+fn charuco_ok() -> BoardSpec {
+    BoardSpec::Charuco {
+        squares_x: 5,
+        squares_y: 7,
+        square_m: 0.034,
+        marker_m: 0.028,
+        dictionary: "DICT_6X6_250".into(),
+    }
+}
+
 #[test]
 fn bad_images_give_errors_and_the_batch_goes_on() {
     let dir = std::env::temp_dir().join(format!("tagan-detect-bad-{}", std::process::id()));
@@ -536,6 +576,21 @@ fn bad_images_give_errors_and_the_batch_goes_on() {
         &DetectOptions::default(),
     );
     assert!(r[0].is_read_error());
+    // Unusable options: an error naming the field, no panic.
+    let o = DetectOptions {
+        min_window: f64::NAN,
+        ..DetectOptions::default()
+    };
+    let e = detect_checkerboard(&img, 9, 6, &o).unwrap_err();
+    assert!(e.to_string().contains("min_window"), "{e}");
+    let o = DetectOptions {
+        smooth_sigma: 1e12,
+        ..DetectOptions::default()
+    };
+    assert!(matches!(
+        detect_board(&img, &charuco_ok(), &o),
+        Err(DetectError::Options(_))
+    ));
     // Random noise images: no panic, no board.
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     for _ in 0..3 {
