@@ -25,6 +25,7 @@ pub mod fsutil;
 pub mod geometry;
 pub mod handeye;
 pub mod kinematics;
+pub mod pipeline;
 pub mod plot;
 pub mod pnp;
 pub mod render;

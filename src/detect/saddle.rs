@@ -248,10 +248,11 @@ fn fit_quadric(
     fine: bool,
     with_sigma: bool,
 ) -> Option<QuadricFit> {
-    // Samples on a grid centred on the estimate (bilinear), so the sample
-    // set is point-symmetric about it: a fit on the raw pixel grid of an
-    // off-centre point is biased because the corner is far from quadratic,
-    // and bilinear resampling would pull the point towards pixel centres.
+    // Samples on a grid centred on the estimate, so the sample set is
+    // point-symmetric about it: a fit on the raw pixel grid of an off-centre
+    // point is biased because the corner is far from quadratic (and the fine
+    // fit resamples bicubically: bilinear resampling pulls the point towards
+    // pixel centres).
     let rim = w + 0.5;
     let r = rim.floor() as isize;
     let mut ata = Matrix6::<f64>::zeros();

@@ -1,0 +1,82 @@
+//! The steps the CLI, the demo and the workbench share: corners of a
+//! capture set (detected, or the synthetic truth), ready for the solvers.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use crate::bundle::Bundle;
+use crate::calibrate::ViewCorners;
+use crate::calibrate::rig_solve::Detections;
+use crate::capture::CaptureSet;
+use crate::detect::{DetectOptions, detect_files};
+use crate::rig::Rig;
+
+/// What the corner search found in a capture set.
+#[derive(Debug, Clone, Default)]
+pub struct CornerSet {
+    /// Views with a board, keyed by `(frame, capture camera)`.
+    pub detections: Detections,
+    /// Images without a board, or unreadable: `(path, why)`.
+    pub failures: Vec<(PathBuf, String)>,
+}
+
+/// Detects the board of every image of `set` (in parallel); an image that
+/// cannot be read or shows no board is listed in `failures` and the rest go
+/// on.
+pub fn detect_capture_set(set: &CaptureSet, opts: &DetectOptions) -> CornerSet {
+    let mut detections = BTreeMap::new();
+    let mut failures = Vec::new();
+    for (k, cam) in set.cameras.iter().enumerate() {
+        let items: Vec<(usize, PathBuf)> = set
+            .frames
+            .iter()
+            .enumerate()
+            .filter_map(|(f, fr)| fr.images.get(&k).map(|p| (f, p.clone())))
+            .collect();
+        let paths: Vec<PathBuf> = items.iter().map(|(_, p)| p.clone()).collect();
+        let board = &set.board_of(k).spec;
+        let results = detect_files(&paths, board, cam.bayer, opts);
+        for ((f, path), r) in items.iter().zip(results) {
+            let det = match r.result {
+                Ok(det) => det,
+                Err(e) => {
+                    failures.push((path.clone(), e.to_string()));
+                    continue;
+                }
+            };
+            match image::image_dimensions(path) {
+                Ok((w, h)) => {
+                    detections.insert(
+                        (*f, k),
+                        ViewCorners {
+                            frame: *f,
+                            label: path.display().to_string(),
+                            image_size: (w, h),
+                            corners: det.corners.iter().map(|c| (c.id, c.px, 1.0)).collect(),
+                        },
+                    );
+                }
+                Err(e) => failures.push((path.clone(), format!("reading its size: {e}"))),
+            }
+        }
+    }
+    CornerSet {
+        detections,
+        failures,
+    }
+}
+
+/// The true corners of a synthetic set made from `truth`, with Gaussian
+/// noise of `noise_px`, instead of detection (tells detector error from
+/// solver error).
+pub fn true_corner_set(
+    rig: &Rig,
+    set: &CaptureSet,
+    truth: &Bundle,
+    noise_px: f64,
+) -> Result<CornerSet, crate::synth::SynthError> {
+    Ok(CornerSet {
+        detections: crate::synth::true_corners(rig, truth, set, noise_px, 1)?,
+        failures: Vec::new(),
+    })
+}
