@@ -1,0 +1,373 @@
+# tagan calibration bundle (schema 1). Poses: parent_from_cam maps camera
+# coordinates to the parent frame (tool or world); quaternions are [x, y, z, w].
+schema_version: 1
+rig:
+  name: chiba-mvhand
+  hash_sha256: 79a19fc0421b69b93d344141a43a7ff14459405fa5b0e41e901fab57ac84b7d8
+provenance:
+  created_utc: "2026-12-14T19:04:04Z"
+  tool: tagan 0.1.0
+  method: synthetic-truth
+  capture_set: null
+  solver: null
+  iterations: null
+  final_cost: null
+  notes: tagan synth instance, seed 1
+cameras:
+- name: thumb_tip
+  parent: tool
+  resolution:
+  - 320
+  - 200
+  lens:
+    model: kannala-brandt
+    fx: 164.76301350894246
+    fy: 164.61895751840416
+    cx: 157.1636097576112
+    cy: 102.49680685761729
+    distortion:
+    - 0.021021575747163304
+    - -0.007157427117458905
+    - -0.003776934245393393
+    - -0.008931558685319741
+  parent_from_cam:
+    quaternion_xyzw:
+    - -0.24298871198496275
+    - 0.02137551573861282
+    - 0.9697844647131076
+    - 0.0042029960632912625
+    translation_m:
+    - 0.002787157861013155
+    - -0.0008557718751557765
+    - 0.07000113180851722
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+- name: left_tip
+  parent: tool
+  resolution:
+  - 320
+  - 200
+  lens:
+    model: kannala-brandt
+    fx: 168.75385670154242
+    fy: 168.73999105997842
+    cx: 161.92806841965682
+    cy: 97.47440548812312
+    distortion:
+    - 0.015367543322222723
+    - -0.0006380702443155835
+    - -0.0022810039064809755
+    - 0.001954402869007045
+  parent_from_cam:
+    quaternion_xyzw:
+    - -0.01959087672661044
+    - 0.18532170594668343
+    - 0.04364781609671165
+    - 0.9815125730239432
+    translation_m:
+    - -0.00823469111153573
+    - 0.02761016099857192
+    - 0.0715272665415286
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+- name: right_tip
+  parent: tool
+  resolution:
+  - 320
+  - 200
+  lens:
+    model: kannala-brandt
+    fx: 164.85742405788062
+    fy: 164.68072228876736
+    cx: 154.1854444018535
+    cy: 102.75104158766003
+    distortion:
+    - 0.02637875590938666
+    - -0.005946922234816765
+    - 0.0032636328326014078
+    - 0.005445972301117104
+  parent_from_cam:
+    quaternion_xyzw:
+    - 0.014713078123419095
+    - 0.27881594208595717
+    - -0.05450847532894136
+    - 0.958683483683832
+    translation_m:
+    - 0.001679820985984202
+    - -0.027727026316988212
+    - 0.0686757481407608
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+- name: thumb_pad
+  parent: tool
+  resolution:
+  - 320
+  - 200
+  lens:
+    model: brown-conrady
+    fx: 209.24558061802801
+    fy: 209.69255439707766
+    cx: 161.96332054081702
+    cy: 102.95236256253384
+    distortion:
+    - -0.20017029623729493
+    - 0.08496092776094252
+    - -0.00010329111876046199
+    - 0.00010334383105047184
+    - -0.01712341372328966
+  parent_from_cam:
+    quaternion_xyzw:
+    - 0.2037273882854269
+    - -0.004187343985028057
+    - -0.9790126000357987
+    - 0.0034563541333086905
+    translation_m:
+    - 0.01686825154703311
+    - -0.0006731330725710164
+    - 0.029113253191842495
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+- name: left_pad
+  parent: tool
+  resolution:
+  - 320
+  - 200
+  lens:
+    model: brown-conrady
+    fx: 219.907301568421
+    fy: 220.4274700290375
+    cx: 155.19730084397267
+    cy: 96.40722360973137
+    distortion:
+    - -0.27790342016504727
+    - 0.09224577606712435
+    - -0.0005292334918397493
+    - -0.00022866496876017156
+    - -0.005049129488958694
+  parent_from_cam:
+    quaternion_xyzw:
+    - -0.0029879172071441895
+    - 0.1642150301426179
+    - 0.037630666679506194
+    - 0.9857019981471469
+    translation_m:
+    - -0.02119236881325232
+    - 0.025935394223373407
+    - 0.03188634464989444
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+- name: right_pad
+  parent: tool
+  resolution:
+  - 320
+  - 200
+  lens:
+    model: brown-conrady
+    fx: 214.14632261812739
+    fy: 214.654714961537
+    cx: 155.56228663938185
+    cy: 98.69080029529125
+    distortion:
+    - -0.15306785547258403
+    - 0.1052372738074051
+    - -0.00031615111793133975
+    - 0.000023103866915516125
+    - -0.009806407458486533
+  parent_from_cam:
+    quaternion_xyzw:
+    - -0.00683815144513156
+    - 0.22653962190185145
+    - -0.05735860601145233
+    - 0.9722875241973448
+    translation_m:
+    - -0.01893123841749652
+    - -0.02794207510922623
+    - 0.028764717418056442
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+- name: palm_left
+  parent: tool
+  resolution:
+  - 320
+  - 200
+  lens:
+    model: brown-conrady
+    fx: 201.9148766935737
+    fy: 201.94418715239848
+    cx: 158.797946711407
+    cy: 100.32398955999388
+    distortion:
+    - -0.28707156236973097
+    - 0.10087720812849296
+    - -0.0003595871908637993
+    - 0.0019617591443130368
+    - -0.014771645603708302
+  parent_from_cam:
+    quaternion_xyzw:
+    - 0.004665458275050792
+    - 0.1229457683185281
+    - -0.012938301239920291
+    - 0.9923180800089632
+    translation_m:
+    - -0.017935085181116802
+    - 0.02467725144098859
+    - 0.005509658699777516
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+- name: palm_right
+  parent: tool
+  resolution:
+  - 320
+  - 200
+  lens:
+    model: brown-conrady
+    fx: 200.90235094807247
+    fy: 200.67464653439208
+    cx: 162.34071180033254
+    cy: 94.40715880669775
+    distortion:
+    - -0.27544020456056556
+    - 0.09529970765971954
+    - 0.0002859966411698943
+    - 0.00038648161959023046
+    - -0.014981096818008396
+  parent_from_cam:
+    quaternion_xyzw:
+    - 0.0006453069716701534
+    - 0.12878477042180997
+    - -0.0035117833857375297
+    - 0.9916661403233274
+    translation_m:
+    - -0.019436077991253554
+    - -0.025912304838855378
+    - 0.003028125754499304
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+- name: stereo_left
+  parent: world
+  resolution:
+  - 512
+  - 512
+  lens:
+    model: brown-conrady
+    fx: 863.246995104548
+    fy: 862.2721477223055
+    cx: 251.95604484623613
+    cy: 258.35602017949464
+    distortion:
+    - -0.08578041793650075
+    - 0.10744968058929513
+    - 0.0003643619398189375
+    - 0.000024104892899461073
+    - 0.0005574711534850397
+  parent_from_cam:
+    quaternion_xyzw:
+    - -0.6321291219692459
+    - -0.5323715834956891
+    - 0.375749877377095
+    - 0.419291425974561
+    translation_m:
+    - 2.200978230044316
+    - -0.25171242992369164
+    - 1.099687615594978
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+- name: stereo_right
+  parent: world
+  resolution:
+  - 512
+  - 512
+  lens:
+    model: brown-conrady
+    fx: 857.1362540572543
+    fy: 858.2628912262066
+    cx: 255.25312741197664
+    cy: 257.15520286896106
+    distortion:
+    - -0.06995348990623357
+    - 0.09710347960939963
+    - 0.0007373930407502542
+    - -0.000057392328296959525
+    - 0.000031071318143386114
+  parent_from_cam:
+    quaternion_xyzw:
+    - -0.5304850514756593
+    - -0.6212951523148638
+    - 0.43797594463598233
+    - 0.37517331433770185
+    translation_m:
+    - 2.200564047353447
+    - 0.2517827244289811
+    - 1.0993355012706048
+  status: ok
+  notes:
+  - synthetic ground truth
+  residuals: null
+  std: {}
+stereo:
+- left: stereo_left
+  right: stereo_right
+  left_from_right:
+    quaternion_xyzw:
+    - 0.014444513968750405
+    - -0.13829977520992676
+    - -0.06765536073022821
+    - 0.9879712953105232
+    translation_m:
+    - 0.49747764972307196
+    - -0.04088096221912979
+    - 0.06597272877839178
+  baseline_m: 0.5034954478328683
+targets:
+- name: hand_board
+  mount: world
+  parent_from_board:
+    quaternion_xyzw:
+    - 0.9999742089512976
+    - -0.0007581976091449105
+    - -0.005945286814681557
+    - 0.003957288630255202
+    translation_m:
+    - 0.44110229656022654
+    - 0.041785326238568336
+    - 0.07850956619506451
+- name: stereo_board
+  mount: tool
+  parent_from_board:
+    quaternion_xyzw:
+    - -0.9999913944227582
+    - -0.0009882951111789254
+    - 0.0031563613548164287
+    - 0.002504343466583916
+    translation_m:
+    - -0.16068091343618712
+    - 0.10217104802244437
+    - 0.11841467183250794
+joint_offsets: null

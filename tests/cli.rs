@@ -1,0 +1,284 @@
+//! The command line as a user runs it: real images, the shipped bundle,
+//! JSON shapes, and bad input that must fail cleanly without writing.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn tagan(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tagan"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("tagan runs")
+}
+
+fn json_of(out: &Output) -> Value {
+    assert!(
+        out.status.success(),
+        "tagan failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+fn shared(rel: &str) -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(rel);
+    assert!(
+        p.exists(),
+        "shared data missing: {} (it ships in shared/data)",
+        p.display()
+    );
+    p
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn images(dir: &str, prefix: &str) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(shared(dir))
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            let n = p.file_name()?.to_string_lossy().to_string();
+            (n.starts_with(prefix) && n.ends_with(".jpg")).then(|| p.display().to_string())
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn calibrate_camera_on_real_images_with_tagans_own_corners() {
+    let imgs = images("opencv_samples_stereo", "left");
+    assert_eq!(imgs.len(), 13);
+    let out_dir = scratch("cli_left");
+    let bundle = out_dir.join("left.yaml");
+    let mut args = vec![
+        "calibrate",
+        "camera",
+        "--board",
+        "9x6",
+        "--square",
+        "0.025",
+        "--json",
+        "--out",
+        bundle.to_str().unwrap(),
+    ];
+    args.extend(imgs.iter().map(String::as_str));
+    let v = json_of(&tagan(&args));
+    let cam = &v["cameras"][0];
+    let rms = cam["rms_px"].as_f64().unwrap();
+    println!(
+        "left, tagan corners: rms {rms:.4} px, fx {:.3} fy {:.3} cx {:.3} cy {:.3}, {} views",
+        cam["fx"], cam["fy"], cam["cx"], cam["cy"], cam["views_used"]
+    );
+    for key in [
+        "rms_px",
+        "fx",
+        "fy",
+        "cx",
+        "cy",
+        "distortion",
+        "views_used",
+        "per_view_rms_px",
+        "std",
+    ] {
+        assert!(!cam[key].is_null(), "missing {key}");
+    }
+    assert_eq!(cam["views_used"], 13);
+    // Our corners fit better than OpenCV's own fit on its corners.
+    assert!(rms < 0.4087, "rms {rms}");
+    // And the intrinsics land near OpenCV's (536.07, 536.02, 342.37,
+    // 235.54): within 1 % on the focal lengths, 3 px on the centre.
+    assert!((cam["fx"].as_f64().unwrap() / 536.07 - 1.0).abs() < 0.01);
+    assert!((cam["cx"].as_f64().unwrap() - 342.37).abs() < 3.0);
+    assert!(bundle.exists());
+}
+
+#[test]
+fn bad_input_fails_with_one_clear_line_and_writes_nothing() {
+    let imgs = images("opencv_samples_stereo", "left");
+    let out_dir = scratch("cli_bad");
+    let bundle = out_dir.join("never.yaml");
+    // Two views only.
+    let out = tagan(&[
+        "calibrate",
+        "camera",
+        "--board",
+        "9x6",
+        "--square",
+        "0.025",
+        "--out",
+        bundle.to_str().unwrap(),
+        &imgs[0],
+        &imgs[1],
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("2 usable views, need at least 3"), "{err}");
+    assert!(!bundle.exists());
+    // The wrong board size (larger than the printed one): no board found,
+    // named per image.
+    let mut args = vec![
+        "calibrate",
+        "camera",
+        "--board",
+        "10x7",
+        "--square",
+        "0.025",
+        "--out",
+    ];
+    args.push(bundle.to_str().unwrap());
+    args.extend(imgs.iter().map(String::as_str));
+    let out = tagan(&args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("left01.jpg") && err.contains("0 usable views"),
+        "{err}"
+    );
+    assert!(!bundle.exists());
+    // A corrupt image in a batch: that image is named, the rest go on.
+    let broken = out_dir.join("broken.jpg");
+    std::fs::write(&broken, b"\xff\xd8\xff not really a jpeg").unwrap();
+    let mut args = vec!["detect", "--board", "9x6", "--json"];
+    args.push(broken.to_str().unwrap());
+    args.push(&imgs[0]);
+    let out = tagan(&args);
+    assert!(
+        !out.status.success(),
+        "a batch with an unreadable image exits non-zero"
+    );
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v.as_array().unwrap().len(), 2);
+    assert_eq!(v[0]["found"], false);
+    assert!(v[0]["error"].as_str().unwrap().contains("broken.jpg"));
+    assert_eq!(v[1]["found"], true);
+    assert_eq!(v[1]["corners"].as_array().unwrap().len(), 54);
+    // A bundle with a NaN.
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("calibrations/chiba-mvhand.yaml"),
+    )
+    .unwrap();
+    let nan = out_dir.join("nan.yaml");
+    let bad = text.replacen("fx: 1", "fx: .nan\n    # was: 1", 1);
+    std::fs::write(&nan, bad).unwrap();
+    let out = tagan(&["catch", "--bundle", nan.to_str().unwrap(), "--trials", "2"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("lens.fx") && err.contains("not finite"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_shipped_bundle_loads_and_catches() {
+    // The bundle carries the rig's hash: any change to the rig files must
+    // come with a new calibration.
+    let v = json_of(&tagan(&[
+        "catch",
+        "--bundle",
+        "calibrations/chiba-mvhand.yaml",
+        "--trials",
+        "40",
+        "--json",
+    ]));
+    for key in [
+        "trials",
+        "success_rate",
+        "catch_error_mm",
+        "correction_mm",
+        "first_correction_s",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(v["trials"], 40);
+    assert!(v["catch_error_mm"]["median"].is_number());
+    let ours = v["success_rate"].as_f64().unwrap();
+    let nominal = json_of(&tagan(&[
+        "catch",
+        "--nominal",
+        "--truth",
+        "calibrations/chiba-mvhand.truth.yaml",
+        "--trials",
+        "40",
+        "--json",
+    ]));
+    let cad = nominal["success_rate"].as_f64().unwrap();
+    println!("shipped bundle: success {ours}, CAD values: {cad}");
+    assert!(ours >= 0.95 && ours > cad, "calibrated {ours} vs CAD {cad}");
+    // diff against the truth it was made from: JSON per camera, and every
+    // camera within a fraction of a degree and a millimetre.
+    let d = json_of(&tagan(&[
+        "diff",
+        "calibrations/chiba-mvhand.truth.yaml",
+        "calibrations/chiba-mvhand.yaml",
+        "--json",
+    ]));
+    let cams = d["cameras"].as_object().unwrap();
+    assert_eq!(cams.len(), 10);
+    for (name, c) in cams {
+        for key in ["rotation_deg", "translation_mm", "projection_diff_px_p95"] {
+            assert!(c[key].is_number(), "{name}: {key}");
+        }
+        assert!(c["rotation_deg"].as_f64().unwrap() < 0.1, "{name}: {c}");
+        assert!(c["translation_mm"].as_f64().unwrap() < 1.0, "{name}: {c}");
+    }
+}
+
+#[test]
+fn validate_writes_a_report_a_person_can_open() {
+    let dir = scratch("cli_validate");
+    let set = dir.join("set");
+    let out = tagan(&[
+        "synth",
+        "--truth",
+        "calibrations/chiba-mvhand.truth.yaml",
+        "--out",
+        set.to_str().unwrap(),
+        "--frames",
+        "10",
+        "--seed",
+        "5",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = dir.join("report");
+    let v = json_of(&tagan(&[
+        "validate",
+        "--bundle",
+        "calibrations/chiba-mvhand.yaml",
+        "--captures",
+        set.join("captures.yaml").to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+        "--json",
+    ]));
+    let cams = v["cameras"].as_array().unwrap();
+    assert!(!cams.is_empty());
+    for c in cams {
+        let rms = c["stats"]["rms_px"].as_f64().unwrap();
+        assert!(rms < 0.2, "{}: held-out rms {rms}", c["name"]);
+    }
+    let html = std::fs::read_to_string(report.join("index.html")).unwrap();
+    for c in cams {
+        let name = c["name"].as_str().unwrap();
+        assert!(html.contains(&format!("{name}_residuals.png")));
+        let png = report.join(format!("{name}_residuals.png"));
+        let img = image::open(&png).unwrap();
+        assert!(img.width() > 300);
+    }
+}
