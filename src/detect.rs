@@ -28,25 +28,40 @@
 //!    in the image as possible), which is consistent across views only while
 //!    the board is not turned more than 90 degrees; [`Detection::origin`]
 //!    says which rule was used.
-//! 4. **Refinement.** Each corner is refined by a saddle-point fit (a
-//!    quadric fitted to the smoothed intensity, moved to its stationary
-//!    point; unbiased for point-symmetric X-corners under perspective and
-//!    blur) in a window that adapts to the local square size
-//!    ([`DetectOptions::window_frac`] of the distance to the nearest
-//!    neighbour). A corner whose refinement fails is kept at its previous
-//!    position with `refined: false` and a low weight; corners are never
-//!    dropped silently.
+//! 4. **Refinement.** Each corner is refined by a saddle-point fit: a
+//!    quadric `a x^2 + b xy + c y^2 + d x + e y + f` fitted (weights
+//!    `(1 - r^2/R^2)^2`) to the smoothed intensity, resampled bicubically on
+//!    a unit grid centred on the current estimate, and the estimate moved to
+//!    the quadric's stationary point until it stops. An X-corner is even
+//!    under point reflection about its centre, also under perspective and
+//!    blur, so with the point-symmetric sample grid the linear terms vanish
+//!    at the corner; what remains is the quadric's misfit, under 0.025 px on
+//!    a sharp synthetic corner. The window radius adapts to the local square
+//!    size ([`DetectOptions::window_frac`] of the distance to the nearest
+//!    neighbour, within [`DetectOptions::min_window`] ..
+//!    [`DetectOptions::max_window`]; small windows were the most accurate
+//!    on the synthetic and the real sets). Only a patch round each corner is
+//!    smoothed at full resolution. A corner whose refinement fails is kept
+//!    at its previous position with `refined: false` and a low weight;
+//!    corners are never dropped silently. Known limit: the fit has no model
+//!    of an illumination ramp, which moves the stationary point by about
+//!    `H^-1 grad(L) f`; strong uneven light on a low-contrast board costs
+//!    accuracy (see the ignored test `synthetic_hand_cameras_low_contrast_uneven_light`).
 //!
 //! ChArUco boards ([`detect_charuco`]) use the same lattice with holes
-//! allowed, decode the ArUco marker in each white square through the
-//! square's own four corners, and label the corners from the markers'
-//! ids and orientations (a vote), so partial views work.
+//! allowed (candidates always at full resolution: at half resolution the
+//! ring round a corner reaches the markers), decode the ArUco marker in each
+//! white square through the square's own four corners, and label the
+//! corners from the markers' ids and orientations (a vote), so partial
+//! views work.
 //!
-//! Why not the `calib-targets` crate: measured on the same sets it finds
-//! fewer boards (12/13 left, 17/20 fisheye), has no expected-size check, and
-//! its dependency tree duplicates nalgebra (0.35 beside our 0.34), simba,
-//! wide, thiserror and syn and pulls tracing, kiddo, argmin and all `image`
-//! codecs.
+//! Why not the `calib-targets` crate (0.16.1, measured here): it finds fewer
+//! boards (12/13 left, 17/20 fisheye; 34-36/40 on 320x200 renders where this
+//! module finds 40/40), has no expected-size check, and its dependency tree
+//! duplicates nalgebra (0.35 beside our 0.34), simba, wide, safe_arch,
+//! thiserror and syn and pulls tracing, kiddo, argmin and most `image`
+//! codecs: a cold release build of tagan's dependencies went from 83 s to
+//! 348 s on this machine.
 
 mod charuco;
 mod dict6x6;

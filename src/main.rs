@@ -232,6 +232,12 @@ struct CalibrateArgs {
     /// Noise added to --true-corners, px.
     #[arg(long, default_value_t = 0.1)]
     corner_noise: f64,
+    /// Also calibrate without every K-th view and report the residuals on those (plain sets).
+    #[arg(long, default_value_t = 0)]
+    holdout: usize,
+    /// Also calibrate two halves apart and compare their projections (plain sets).
+    #[arg(long)]
+    cross_validate: bool,
 }
 
 #[derive(Subcommand)]
@@ -253,6 +259,12 @@ enum CalibrateImages {
         /// Write a bundle here.
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Also calibrate without every K-th view and report the residuals on those.
+        #[arg(long, default_value_t = 0)]
+        holdout: usize,
+        /// Also calibrate two halves apart and compare their projections.
+        #[arg(long)]
+        cross_validate: bool,
         /// Images.
         images: Vec<PathBuf>,
     },
@@ -319,6 +331,8 @@ fn run(cli: Cli) -> Result<()> {
                 model,
                 json,
                 out,
+                holdout,
+                cross_validate,
                 images,
             }) => cli::calibrate::run_images(
                 &cli::calibrate::parse_board(&board, square)?,
@@ -326,6 +340,10 @@ fn run(cli: Cli) -> Result<()> {
                 &images,
                 json,
                 out.as_deref(),
+                &cli::calibrate::Checks {
+                    holdout,
+                    cross_validate,
+                },
             ),
             None => {
                 let Some(captures) = a.captures else {
@@ -345,6 +363,10 @@ fn run(cli: Cli) -> Result<()> {
                     hand_eye: cli::calibrate::parse_hand_eye(&a.hand_eye)?,
                     true_corners: a.true_corners,
                     corner_noise: a.corner_noise,
+                    checks: cli::calibrate::Checks {
+                        holdout: a.holdout,
+                        cross_validate: a.cross_validate,
+                    },
                 })
             }
         },

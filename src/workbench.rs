@@ -1,1 +1,597 @@
-//! placeholder
+//! The workbench window (`tagan gui`): every camera, every residual and the
+//! catch, in one egui/eframe window.
+//!
+//! One file per tab under `workbench/`: [`rig_view`] (the arm, the hand
+//! cameras' frusta, the boards and the stereo pair in a 3-D orbit view),
+//! [`captures`] (frames x cameras, the image with detected and reprojected
+//! corners), [`residuals`] (per-view RMS bars with a draggable exclusion
+//! threshold, the per-camera table, heat map and coverage), [`solve`]
+//! (detection and the whole-rig calibration in a background thread),
+//! [`export`] (atomic bundle write, diff against the last export) and
+//! [`catch`] (the simulated throw, the paper's Fig. 7 and 8, Monte Carlo
+//! success rate).
+//!
+//! State rules: loading a file either succeeds and replaces what it
+//! replaces, or fails, shows why at the top of the window and changes
+//! nothing else; a solve replaces the calibration, the bundle and the
+//! residuals but never the open tab, the selected camera or the open view.
+//!
+//! [`Workbench`] is an [`eframe::App`] and also builds without a window
+//! ([`Workbench::new`] + [`Workbench::ui`]), which the headless tests use.
+
+pub mod captures;
+pub mod catch;
+pub mod export;
+pub mod jobs;
+pub mod residuals;
+pub mod rig_view;
+pub mod solve;
+#[cfg(test)]
+mod tests;
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use eframe::egui;
+
+use crate::bundle::{Bundle, BundleError};
+use crate::calibrate::rig_solve::RigCalibration;
+use crate::capture::{CaptureError, CaptureSet};
+use crate::pipeline::CornerSet;
+use crate::rig::{Rig, RigError};
+
+use self::jobs::{Job, JobMsg};
+use self::residuals::ResidualSet;
+
+/// Why the workbench could not start or load something.
+#[derive(Debug, thiserror::Error)]
+pub enum WorkbenchError {
+    /// The rig could not be loaded.
+    #[error("rig: {0}")]
+    Rig(#[from] RigError),
+    /// The capture set could not be loaded or does not fit the rig.
+    #[error("{0}")]
+    Capture(#[from] CaptureError),
+    /// The bundle could not be loaded or does not fit the rig.
+    #[error("{0}")]
+    Bundle(#[from] BundleError),
+    /// A file needs a rig loaded first.
+    #[error("load a rig before {0}")]
+    NoRig(String),
+    /// The window could not be opened (no display, no OpenGL).
+    #[error("window: {0}")]
+    Window(String),
+}
+
+/// The tabs of the window.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Tab {
+    /// The 3-D rig view.
+    Rig,
+    /// Frames x cameras browser.
+    Captures,
+    /// Residual charts and tables.
+    Residuals,
+    /// Detection and calibration.
+    Solve,
+    /// Bundle export and diff.
+    Export,
+    /// The simulated catch.
+    Catch,
+}
+
+impl Tab {
+    /// All tabs in display order.
+    pub const ALL: [Tab; 6] = [
+        Tab::Rig,
+        Tab::Captures,
+        Tab::Residuals,
+        Tab::Solve,
+        Tab::Export,
+        Tab::Catch,
+    ];
+
+    /// The tab's title.
+    pub fn title(self) -> &'static str {
+        match self {
+            Tab::Rig => "Rig",
+            Tab::Captures => "Captures",
+            Tab::Residuals => "Residuals",
+            Tab::Solve => "Solve",
+            Tab::Export => "Export",
+            Tab::Catch => "Catch",
+        }
+    }
+}
+
+/// Where the current bundle came from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum BundleOrigin {
+    /// The rig's nominal (CAD) values.
+    Nominal,
+    /// Loaded from a file.
+    File(PathBuf),
+    /// The last solve.
+    Solved,
+}
+
+/// A view of the capture set: `(frame, capture-set camera index)`.
+pub type ViewKey = (usize, usize);
+
+/// The workbench: all the window's state.
+pub struct Workbench {
+    pub(crate) rig: Option<Arc<Rig>>,
+    pub(crate) rig_path: Option<PathBuf>,
+    pub(crate) set: Option<Arc<CaptureSet>>,
+    pub(crate) corners: Option<Arc<CornerSet>>,
+    /// Failed views with the detector's reason.
+    pub(crate) failures: BTreeMap<ViewKey, String>,
+    pub(crate) calibration: Option<Arc<RigCalibration>>,
+    pub(crate) bundle: Option<Bundle>,
+    pub(crate) bundle_origin: BundleOrigin,
+    pub(crate) residuals: Option<ResidualSet>,
+    /// Views left out of the next solve, with the reason.
+    pub(crate) excluded: BTreeMap<ViewKey, String>,
+    /// Per rig camera: the exclusion threshold on a view's RMS, px.
+    pub(crate) thresholds: BTreeMap<usize, f64>,
+    pub(crate) tab: Tab,
+    /// Selected rig camera.
+    pub(crate) selected_camera: Option<usize>,
+    /// Frame shown in the rig view.
+    pub(crate) rig_frame: usize,
+    /// View open in the captures browser.
+    pub(crate) open_view: Option<ViewKey>,
+    pub(crate) orbit: rig_view::Orbit,
+    pub(crate) magnify: f32,
+    pub(crate) job: Option<Job>,
+    pub(crate) solve: solve::SolveState,
+    pub(crate) export: export::ExportState,
+    pub(crate) catch: catch::CatchState,
+    /// Load errors, newest last, shown at the top until dismissed.
+    pub(crate) errors: Vec<String>,
+    pub(crate) rig_field: String,
+    pub(crate) captures_field: String,
+    pub(crate) bundle_field: String,
+    pub(crate) textures: HashMap<PathBuf, Result<egui::TextureHandle, String>>,
+    /// The residual bar chart as last drawn (for hit tests and tests).
+    pub(crate) bars: Option<residuals::BarLayout>,
+}
+
+impl Workbench {
+    /// A workbench with the given files loaded (each failure is shown in the
+    /// window; nothing here panics or exits). No window is needed.
+    pub fn new(rig: Option<PathBuf>, captures: Option<PathBuf>, bundle: Option<PathBuf>) -> Self {
+        let mut wb = Workbench {
+            rig: None,
+            rig_path: None,
+            set: None,
+            corners: None,
+            failures: BTreeMap::new(),
+            calibration: None,
+            bundle: None,
+            bundle_origin: BundleOrigin::Nominal,
+            residuals: None,
+            excluded: BTreeMap::new(),
+            thresholds: BTreeMap::new(),
+            tab: Tab::Rig,
+            selected_camera: None,
+            rig_frame: 0,
+            open_view: None,
+            orbit: rig_view::Orbit::default(),
+            magnify: 50.0,
+            job: None,
+            solve: solve::SolveState::default(),
+            export: export::ExportState::default(),
+            catch: catch::CatchState::default(),
+            errors: Vec::new(),
+            rig_field: String::new(),
+            captures_field: String::new(),
+            bundle_field: String::new(),
+            textures: HashMap::new(),
+            bars: None,
+        };
+        if let Some(p) = rig {
+            wb.rig_field = p.display().to_string();
+            wb.report(wb_try(wb.load_rig(&p)));
+        }
+        if let Some(p) = captures {
+            wb.captures_field = p.display().to_string();
+            wb.report(wb_try(wb.load_captures(&p)));
+        }
+        if let Some(p) = bundle {
+            wb.bundle_field = p.display().to_string();
+            wb.report(wb_try(wb.load_bundle(&p)));
+        }
+        wb
+    }
+
+    fn report(&mut self, r: Option<String>) {
+        if let Some(e) = r {
+            self.errors.push(e);
+        }
+    }
+
+    /// Loads a rig (a directory with `rig.yaml`). On success the bundle
+    /// becomes the rig's nominal one and the capture set is dropped if it
+    /// was not made for this rig's cameras; on failure nothing changes.
+    pub fn load_rig(&mut self, path: &Path) -> Result<(), WorkbenchError> {
+        let rig = Rig::load(path)?;
+        self.rig_path = Some(path.to_path_buf());
+        self.bundle = Some(Bundle::nominal(&rig));
+        self.bundle_origin = BundleOrigin::Nominal;
+        self.calibration = None;
+        self.selected_camera = self
+            .selected_camera
+            .filter(|c| *c < rig.cameras.len())
+            .or((!rig.cameras.is_empty()).then_some(0));
+        self.rig = Some(Arc::new(rig));
+        self.refresh_residuals();
+        Ok(())
+    }
+
+    /// Loads a capture-set manifest. On failure nothing changes; on
+    /// success the corners, residuals and exclusions of the previous set
+    /// are dropped (they belong to other images).
+    pub fn load_captures(&mut self, path: &Path) -> Result<(), WorkbenchError> {
+        let set = CaptureSet::load(path)?;
+        if let Some(rig) = &self.rig
+            && !set.cameras.iter().any(|c| rig.camera(&c.name).is_some())
+        {
+            return Err(WorkbenchError::Capture(CaptureError::Invalid {
+                path: path.to_path_buf(),
+                field: "cameras".into(),
+                message: format!("none of its cameras is a camera of rig `{}`", rig.name),
+            }));
+        }
+        self.set = Some(Arc::new(set));
+        self.corners = None;
+        self.failures.clear();
+        self.residuals = None;
+        self.excluded.clear();
+        self.open_view = None;
+        self.rig_frame = 0;
+        self.textures.clear();
+        if self.catch.truth_field.is_empty()
+            && let Some(t) = path.parent().map(|d| d.join("truth.yaml"))
+            && t.exists()
+        {
+            self.catch.truth_field = t.display().to_string();
+        }
+        if self.export.path_field.is_empty()
+            && let (Some(rig), Some(dir)) = (&self.rig, path.parent())
+        {
+            self.export.path_field = dir
+                .join(format!("{}.bundle.yaml", rig.name))
+                .display()
+                .to_string();
+        }
+        Ok(())
+    }
+
+    /// Loads a bundle for the current rig (validated against it). On
+    /// failure nothing changes.
+    pub fn load_bundle(&mut self, path: &Path) -> Result<(), WorkbenchError> {
+        let rig = self
+            .rig
+            .clone()
+            .ok_or_else(|| WorkbenchError::NoRig(format!("loading bundle {}", path.display())))?;
+        let b = Bundle::load(path, &rig)?;
+        self.bundle = Some(b);
+        self.bundle_origin = BundleOrigin::File(path.to_path_buf());
+        self.calibration = None;
+        self.refresh_residuals();
+        Ok(())
+    }
+
+    /// Recomputes the residuals of the current bundle on the current
+    /// corners (cheap: a projection per corner).
+    pub(crate) fn refresh_residuals(&mut self) {
+        self.residuals = match (&self.rig, &self.set, &self.corners, &self.bundle) {
+            (Some(rig), Some(set), Some(c), Some(b)) => {
+                match residuals::compute(rig, b, set, &c.detections) {
+                    Ok(r) => Some(r),
+                    Err(e) => {
+                        self.errors.push(format!("residuals: {e}"));
+                        None
+                    }
+                }
+            }
+            _ => None,
+        };
+    }
+
+    /// Starts detection + calibration in the background (see
+    /// [`solve`]); returns false (and says why in the Solve tab) if it
+    /// cannot start.
+    pub fn start_solve(&mut self, ctx: Option<egui::Context>) -> bool {
+        solve::start(self, ctx)
+    }
+
+    /// True while a background job runs.
+    pub fn busy(&self) -> bool {
+        self.job.is_some()
+    }
+
+    /// Opens a tab.
+    pub fn set_tab(&mut self, tab: Tab) {
+        self.tab = tab;
+    }
+
+    /// The open tab.
+    pub fn tab(&self) -> Tab {
+        self.tab
+    }
+
+    /// The selected rig camera's name.
+    pub fn selected_camera_name(&self) -> Option<&str> {
+        let rig = self.rig.as_ref()?;
+        Some(rig.cameras.get(self.selected_camera?)?.name.as_str())
+    }
+
+    /// The current bundle (nominal, loaded or solved).
+    pub fn bundle(&self) -> Option<&Bundle> {
+        self.bundle.as_ref()
+    }
+
+    /// Selects a rig camera by name (false if there is none of that name).
+    pub fn select_camera(&mut self, name: &str) -> bool {
+        let Some(i) = self
+            .rig
+            .as_ref()
+            .and_then(|r| r.cameras.iter().position(|c| c.name == name))
+        else {
+            return false;
+        };
+        self.selected_camera = Some(i);
+        true
+    }
+
+    /// The rig camera index of a capture-set camera.
+    pub(crate) fn rig_index_of(&self, set_cam: usize) -> Option<usize> {
+        let name = &self.set.as_ref()?.cameras.get(set_cam)?.name;
+        self.rig.as_ref()?.cameras.iter().position(|c| &c.name == name)
+    }
+
+    /// The capture-set index of a rig camera.
+    pub(crate) fn set_index_of(&self, rig_cam: usize) -> Option<usize> {
+        let name = &self.rig.as_ref()?.cameras.get(rig_cam)?.name;
+        self.set.as_ref()?.camera_index(name)
+    }
+
+    /// Applies what the background job sent.
+    fn poll_job(&mut self) {
+        let Some(job) = &self.job else { return };
+        let mut msgs = Vec::new();
+        let mut finished = false;
+        loop {
+            match job.rx.try_recv() {
+                Ok(m) => msgs.push(m),
+                Err(std::sync::mpsc::TryRecvError::Empty) => break,
+                Err(std::sync::mpsc::TryRecvError::Disconnected) => {
+                    finished = true;
+                    break;
+                }
+            }
+        }
+        for m in msgs {
+            match m {
+                JobMsg::Finished => finished = true,
+                m => self.apply(m),
+            }
+        }
+        if finished {
+            if let Some(job) = self.job.take()
+                && let Some(h) = job.handle
+                && h.join().is_err()
+            {
+                let msg = "the background job panicked (a bug: please report it)".to_string();
+                self.solve.error = Some(msg.clone());
+                self.catch.error = Some(msg);
+            }
+            self.solve.running = false;
+            self.catch.running = false;
+        }
+    }
+
+    fn apply(&mut self, m: JobMsg) {
+        match m {
+            JobMsg::Stage { text, fraction } => {
+                self.solve.stage = text;
+                self.solve.fraction = fraction;
+            }
+            JobMsg::Detected(c) => {
+                self.failures = jobs::failure_map(self.set.as_deref(), &c);
+                self.corners = Some(Arc::new(c));
+                self.refresh_residuals();
+            }
+            JobMsg::Solved(out) => solve::apply(self, *out),
+            JobMsg::SolveFailed(e) => {
+                self.solve.error = Some(e);
+                self.solve.stage = "failed".into();
+            }
+            JobMsg::Catch(out) => self.catch.apply(*out),
+            JobMsg::CatchFailed(e) => self.catch.error = Some(e),
+            JobMsg::Finished => {}
+        }
+    }
+
+    /// Draws the whole window into `ui` (the root `Ui` of a frame).
+    pub fn ui(&mut self, ui: &mut egui::Ui) {
+        self.poll_job();
+        if self.job.is_some() {
+            ui.ctx()
+                .request_repaint_after(std::time::Duration::from_millis(100));
+        }
+        egui::Panel::top("wb_top").show(ui, |ui| self.top_bar(ui));
+        egui::Panel::bottom("wb_status").show(ui, |ui| self.status_bar(ui));
+        egui::Panel::left("wb_cameras")
+            .default_size(170.0)
+            .show(ui, |ui| self.camera_list(ui));
+        egui::CentralPanel::default_margins().show(ui, |ui| match self.tab {
+            Tab::Rig => rig_view::ui(self, ui),
+            Tab::Captures => captures::ui(self, ui),
+            Tab::Residuals => residuals::ui(self, ui),
+            Tab::Solve => solve::ui(self, ui),
+            Tab::Export => export::ui(self, ui),
+            Tab::Catch => catch::ui(self, ui),
+        });
+    }
+
+    fn top_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            ui.label("Rig");
+            ui.add(egui::TextEdit::singleline(&mut self.rig_field).desired_width(200.0));
+            if ui.button("Load rig").clicked() {
+                let p = PathBuf::from(self.rig_field.trim());
+                let r = wb_try(self.load_rig(&p));
+                self.report(r);
+            }
+            ui.label("Captures");
+            ui.add(egui::TextEdit::singleline(&mut self.captures_field).desired_width(240.0));
+            if ui.button("Load captures").clicked() {
+                let p = PathBuf::from(self.captures_field.trim());
+                let r = wb_try(self.load_captures(&p));
+                self.report(r);
+            }
+            ui.label("Bundle");
+            ui.add(egui::TextEdit::singleline(&mut self.bundle_field).desired_width(240.0));
+            if ui.button("Load bundle").clicked() {
+                let p = PathBuf::from(self.bundle_field.trim());
+                let r = wb_try(self.load_bundle(&p));
+                self.report(r);
+            }
+        });
+        if !self.errors.is_empty() {
+            let mut dismiss = false;
+            egui::Frame::new()
+                .fill(egui::Color32::from_rgb(90, 20, 20))
+                .inner_margin(6.0)
+                .show(ui, |ui| {
+                    for e in self.errors.iter().rev().take(3) {
+                        ui.colored_label(egui::Color32::WHITE, format!("Error: {e}"));
+                    }
+                    dismiss = ui.button("Dismiss").clicked();
+                });
+            if dismiss {
+                self.errors.clear();
+            }
+        }
+        ui.horizontal(|ui| {
+            for t in Tab::ALL {
+                ui.selectable_value(&mut self.tab, t, t.title());
+            }
+        });
+    }
+
+    fn status_bar(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal_wrapped(|ui| {
+            match &self.rig {
+                Some(r) => ui.label(format!(
+                    "rig {}: {} cameras, {}-DOF arm",
+                    r.name,
+                    r.cameras.len(),
+                    r.arm.dof()
+                )),
+                None => ui.label("no rig loaded"),
+            };
+            ui.separator();
+            match &self.set {
+                Some(s) => ui.label(format!(
+                    "captures {}: {} frames, {} cameras",
+                    s.path.display(),
+                    s.frames.len(),
+                    s.cameras.len()
+                )),
+                None => ui.label("no capture set"),
+            };
+            ui.separator();
+            ui.label(match &self.bundle_origin {
+                _ if self.bundle.is_none() => "no bundle".to_string(),
+                BundleOrigin::Nominal => "bundle: nominal (CAD)".to_string(),
+                BundleOrigin::File(p) => format!("bundle: {}", p.display()),
+                BundleOrigin::Solved => "bundle: solved".to_string(),
+            });
+            if self.job.is_some() {
+                ui.separator();
+                ui.spinner();
+                ui.label(self.solve.stage.clone());
+            }
+        });
+    }
+
+    fn camera_list(&mut self, ui: &mut egui::Ui) {
+        ui.heading("Cameras");
+        let Some(rig) = self.rig.clone() else {
+            ui.label("no rig");
+            return;
+        };
+        for (i, c) in rig.cameras.iter().enumerate() {
+            let status = self
+                .residuals
+                .as_ref()
+                .and_then(|r| r.cameras.get(i))
+                .map(|s| {
+                    if s.points > 0 {
+                        format!("{:.2} px", s.rms_px)
+                    } else {
+                        "-".into()
+                    }
+                })
+                .unwrap_or_default();
+            let unsolved = self.bundle.as_ref().and_then(|b| b.camera(&c.name)).is_some_and(|bc| {
+                bc.status == crate::bundle::CameraStatus::Unsolved
+            });
+            ui.horizontal(|ui| {
+                if ui
+                    .selectable_label(self.selected_camera == Some(i), c.name.as_str())
+                    .clicked()
+                {
+                    self.selected_camera = Some(i);
+                }
+                if unsolved {
+                    ui.colored_label(egui::Color32::from_rgb(230, 120, 60), "unsolved");
+                } else {
+                    ui.weak(status);
+                }
+            });
+        }
+    }
+}
+
+/// `Err` as the message to show.
+fn wb_try(r: Result<(), WorkbenchError>) -> Option<String> {
+    r.err().map(|e| e.to_string())
+}
+
+impl eframe::App for Workbench {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        Workbench::ui(self, ui);
+    }
+}
+
+/// Opens the window on `wb` and runs until it is closed.
+pub fn run_workbench(wb: Workbench) -> Result<(), WorkbenchError> {
+    let options = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_inner_size([1400.0, 900.0])
+            .with_title("tagan workbench"),
+        ..Default::default()
+    };
+    eframe::run_native(
+        "tagan workbench",
+        options,
+        Box::new(move |_cc| Ok(Box::new(wb))),
+    )
+    .map_err(|e| WorkbenchError::Window(e.to_string()))
+}
+
+/// `tagan gui`: opens the workbench window with the given files loaded
+/// (each load error is shown in the window).
+pub fn run_gui(
+    rig: Option<PathBuf>,
+    captures: Option<PathBuf>,
+    bundle: Option<PathBuf>,
+) -> Result<(), WorkbenchError> {
+    run_workbench(Workbench::new(rig, captures, bundle))
+}

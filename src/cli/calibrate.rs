@@ -73,6 +73,8 @@ pub struct Args {
     pub true_corners: Option<PathBuf>,
     /// Their noise, px.
     pub corner_noise: f64,
+    /// Held-out / cross-validation checks (plain sets).
+    pub checks: Checks,
 }
 
 /// Parses `park|tsai|daniilidis|nominal`.
@@ -102,6 +104,7 @@ fn camera_json(c: &CameraCalibration) -> Value {
         "per_view_rms_px": c.per_view.iter().map(|v| json!({"view": v.view, "rms_px": v.rms_px})).collect::<Vec<_>>(),
         "std": c.std,
         "rejected_corners": c.rejected.len(),
+        "rejected": c.rejected,
         "skipped_views": c.skipped,
         "warnings": c.warnings,
     })
@@ -291,6 +294,7 @@ fn calibrate_plain(args: &Args, set: &CaptureSet, found: &Found) -> Result<()> {
         );
     }
     let mut cals = Vec::new();
+    let mut checks_of: Vec<Value> = Vec::new();
     for &k in &chosen {
         let views = views_of(set, found, k);
         let cal = calibrate_camera(&set.board_of(k).spec, &views, &opts).with_context(|| {
@@ -300,6 +304,12 @@ fn calibrate_plain(args: &Args, set: &CaptureSet, found: &Found) -> Result<()> {
                 set.path.display()
             )
         })?;
+        checks_of.push(run_checks(
+            &set.board_of(k).spec,
+            &views,
+            &opts,
+            &args.checks,
+        )?);
         cals.push((k, views, cal));
     }
     // Pairs: cameras that see the same board in the same frames.
@@ -335,15 +345,20 @@ fn calibrate_plain(args: &Args, set: &CaptureSet, found: &Found) -> Result<()> {
     }
     if args.json {
         let doc = json!({
-            "cameras": cams.iter().map(camera_json).collect::<Vec<_>>(),
+            "cameras": cams.iter().zip(&checks_of).map(|(c, k)| {
+                let mut v = camera_json(c);
+                v["checks"] = k.clone();
+                v
+            }).collect::<Vec<_>>(),
             "pairs": pairs.iter().map(pair_json).collect::<Vec<_>>(),
             "images_without_board": found.failures.len(),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
     }
-    for c in &cams {
+    for (c, k) in cams.iter().zip(&checks_of) {
         print_camera(c);
+        print_checks(k);
     }
     for s in &pairs {
         let t = s.left_from_right.translation.vector * 1e3;
@@ -402,6 +417,7 @@ pub fn run_images(
     images: &[PathBuf],
     json: bool,
     out: Option<&Path>,
+    check: &Checks,
 ) -> Result<()> {
     if images.is_empty() {
         bail!("no images given");
@@ -437,14 +453,12 @@ pub fn run_images(
         name: "camera".into(),
         views,
     };
-    let cal = calibrate_camera(
-        board,
-        &cam,
-        &CalibOptions {
-            lens,
-            ..CalibOptions::default()
-        },
-    )?;
+    let opts = CalibOptions {
+        lens,
+        ..CalibOptions::default()
+    };
+    let cal = calibrate_camera(board, &cam, &opts)?;
+    let checks = run_checks(board, &cam, &opts, check)?;
     if let Some(out) = out {
         standalone_bundle(
             "images",
@@ -455,10 +469,65 @@ pub fn run_images(
         .write(out)?;
     }
     if json {
-        let doc = json!({"cameras": [camera_json(&cal)], "pairs": [], "images_without_board": failures.len()});
+        let mut c = camera_json(&cal);
+        c["checks"] = checks;
+        let doc = json!({"cameras": [c], "pairs": [], "images_without_board": failures.len()});
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print_camera(&cal);
+        print_checks(&checks);
     }
     Ok(())
+}
+
+/// Held-out and cross-validation checks to run after a calibration.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Checks {
+    /// Hold out every k-th view (0: off).
+    pub holdout: usize,
+    /// Calibrate two halves apart and compare.
+    pub cross_validate: bool,
+}
+
+fn run_checks(
+    board: &BoardSpec,
+    cam: &CameraViews,
+    opts: &CalibOptions,
+    check: &Checks,
+) -> Result<Value> {
+    let mut out = json!({});
+    if check.holdout > 0 {
+        let h = tagan::calibrate::held_out(board, cam, opts, check.holdout)
+            .with_context(|| format!("held-out check of {}", cam.name))?;
+        out["held_out"] = serde_json::to_value(&h)?;
+    }
+    if check.cross_validate {
+        let c = tagan::calibrate::cross_validate(board, cam, opts)
+            .with_context(|| format!("cross-validation of {}", cam.name))?;
+        out["cross_validation"] = serde_json::to_value(&c)?;
+    }
+    Ok(out)
+}
+
+fn print_checks(v: &Value) {
+    let f = |x: &Value| x.as_f64().unwrap_or(f64::NAN);
+    if let Some(h) = v.get("held_out") {
+        println!(
+            "  held out: trained on {} views ({:.4} px); {} views held out: {:.4} px",
+            h["train_views"],
+            f(&h["train_rms_px"]),
+            h["test_views"],
+            f(&h["test_rms_px"])
+        );
+    }
+    if let Some(c) = v.get("cross_validation") {
+        let d = &c["difference"];
+        println!(
+            "  cross-validation (two halves): projection difference median {:.3} px, p95 {:.3} px; their uncertainty predicts median {:.3} px, p95 {:.3} px",
+            f(&d["median_px"]),
+            f(&d["p95_px"]),
+            f(&d["predicted_median_px"]),
+            f(&d["predicted_p95_px"])
+        );
+    }
 }
