@@ -379,3 +379,117 @@ fn validation_on_held_out_frames_and_diff_after_a_hit() {
     );
     assert!(after.stats.rms_px > 5.0 * before.stats.rms_px);
 }
+
+#[test]
+fn bad_rig_input_fails_clearly_and_unsolvable_cameras_are_marked() {
+    let rig = rig();
+    let (truth, set) = capture(&rig, "rig_bad", 31, 24);
+    let det = true_corners(&rig, &truth, &set, 0.1, 6).unwrap();
+    let good = RigData::from_capture(&rig, &set, &det).unwrap();
+    let first_frame = good.views[0].views[0].frame;
+    let expect_err = |data: &RigData, needle: &str| {
+        let e = calibrate_rig(&rig, data, &RigOptions::default())
+            .err()
+            .unwrap_or_else(|| panic!("expected an error containing {needle:?}"))
+            .to_string();
+        assert!(e.contains(needle), "{e}");
+        println!("  {e}");
+    };
+    let mut d = good.clone();
+    d.joints[first_frame] = None;
+    expect_err(&d, "no joint angles");
+    let mut d = good.clone();
+    d.joints[first_frame].as_mut().unwrap().pop();
+    expect_err(&d, "joint angles");
+    let mut d = good.clone();
+    d.joints[first_frame].as_mut().unwrap()[3] = 3.5;
+    expect_err(&d, "j4");
+    // A camera that never sees the board: reported, the others solved.
+    let mut d = good.clone();
+    d.views[3].views.clear();
+    let cal = calibrate_rig(&rig, &d, &RigOptions::default()).unwrap();
+    let blind = &cal.cameras[3];
+    println!("  {}: {:?} {:?}", blind.name, blind.status, blind.notes);
+    assert_eq!(blind.status, tagan::bundle::CameraStatus::Unsolved);
+    assert!(blind.notes.iter().any(|n| n.contains("0 usable views")));
+    assert!(
+        cal.cameras
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| *k != 3)
+            .all(|(_, c)| c.status == tagan::bundle::CameraStatus::Ok)
+    );
+    let b = cal.to_bundle(&rig, "x", "y");
+    let path = scratch("rig_bad_bundle").with_extension("yaml");
+    b.write(&path).unwrap();
+    let back = Bundle::load(&path, &rig).unwrap();
+    assert_eq!(
+        back.cameras[3].status,
+        tagan::bundle::CameraStatus::Unsolved
+    );
+}
+
+/// How the hand-camera and stereo pose errors change with the number of
+/// frames and with encoder noise (true corners with 0.03 px noise, about
+/// what the detector reaches on these renders).
+#[test]
+fn accuracy_against_frames_and_encoder_noise() {
+    let rig = rig();
+    let mut rows = Vec::new();
+    for (frames, enc) in [(10, 0.0), (20, 0.0), (40, 0.0), (40, 1e-4), (40, 1e-3)] {
+        let out = scratch(&format!("rig_sweep_{frames}_{enc}"));
+        let s = synthesize(
+            &rig,
+            None,
+            &out,
+            &SynthOptions {
+                seed: 3,
+                frames,
+                supersampling: 1,
+                encoder_noise_rad: enc,
+                ..SynthOptions::default()
+            },
+        )
+        .unwrap();
+        let truth = Bundle::load(&s.truth_path, &rig).unwrap();
+        let set = CaptureSet::load(&s.manifest_path).unwrap();
+        let det = true_corners(&rig, &truth, &set, 0.03, 7).unwrap();
+        let data = RigData::from_capture(&rig, &set, &det).unwrap();
+        let cal = calibrate_rig(&rig, &data, &RigOptions::default()).unwrap();
+        let (mut hand_deg, mut hand_mm, mut ext_deg, mut ext_mm) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
+            if r.status != tagan::bundle::CameraStatus::Ok {
+                continue;
+            }
+            let t = truth.calibrated_camera(&rig, &rc.name).unwrap();
+            let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
+            if rc.kind == tagan::rig::CameraKind::Hand {
+                hand_deg = hand_deg.max(deg);
+                hand_mm = hand_mm.max(m * 1e3);
+            } else {
+                ext_deg = ext_deg.max(deg);
+                ext_mm = ext_mm.max(m * 1e3);
+            }
+        }
+        let unsolved = cal
+            .cameras
+            .iter()
+            .filter(|c| c.status != tagan::bundle::CameraStatus::Ok)
+            .count();
+        println!(
+            "  {frames:>2} frames, encoder noise {enc:.0e} rad: worst hand camera {hand_deg:.4} deg {hand_mm:.3} mm, worst stereo camera {ext_deg:.4} deg {ext_mm:.3} mm, RMS {:.3} px, {unsolved} unsolved",
+            cal.rms_px
+        );
+        rows.push((frames, enc, hand_deg, hand_mm, unsolved));
+    }
+    // More frames help; encoder noise of 1e-3 rad hurts.
+    let at = |f: usize, e: f64| rows.iter().find(|r| r.0 == f && r.1 == e).unwrap();
+    assert!(at(40, 0.0).3 < at(10, 0.0).3 || at(10, 0.0).4 > 0);
+    assert!(at(40, 1e-3).3 > at(40, 0.0).3);
+    // 40 clean frames: the bar for hand cameras.
+    assert!(
+        at(40, 0.0).2 < 0.05 && at(40, 0.0).3 < 0.3,
+        "{:?}",
+        at(40, 0.0)
+    );
+}

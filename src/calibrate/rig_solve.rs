@@ -243,6 +243,24 @@ pub fn calibrate_rig(
             rig.name
         )));
     }
+    // Every frame a view comes from needs valid joint angles: the solve
+    // ties the views together through them.
+    for (c, views) in data.views.iter().enumerate() {
+        for v in &views.views {
+            let Some(q) = data.joints.get(v.frame).and_then(|q| q.as_ref()) else {
+                return Err(CalibError::Invalid(format!(
+                    "frame {} ({}, camera {}): no joint angles; a rig calibration needs them for every frame (`joints` in the manifest)",
+                    v.frame, v.label, rig.cameras[c].name
+                )));
+            };
+            rig.arm.check_joints(q).map_err(|e| {
+                CalibError::Invalid(format!(
+                    "frame {} ({}): joint angles: {e}",
+                    v.frame, v.label
+                ))
+            })?;
+        }
+    }
     // Stage 1: each camera alone.
     let mut intrinsic: Vec<Option<CameraCalibration>> = Vec::with_capacity(nc);
     let mut notes: Vec<Vec<String>> = vec![Vec::new(); nc];

@@ -1,0 +1,210 @@
+//! Captures tab: a frames x cameras grid (found, failed with the
+//! detector's reason, excluded with the user's reason, no image), and the
+//! open view: the image with the detected corners (green circles), the
+//! bundle's reprojected corners (red crosses) and the residual vectors
+//! magnified (orange, with the scale drawn).
+
+use eframe::egui;
+
+use super::{ViewKey, Workbench};
+
+/// Draws the tab.
+pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
+    let Some(set) = wb.set.clone() else {
+        ui.label("Load a capture set first.");
+        return;
+    };
+    egui::Panel::left("capture_grid")
+        .default_size(430.0)
+        .show(ui, |ui| {
+            ui.label(
+                "Frames x cameras: ● found  ✖ no board (hover: why)  ⊘ excluded  · not detected yet",
+            );
+            egui::ScrollArea::both().show(ui, |ui| {
+                egui::Grid::new("frames_x_cameras").show(ui, |ui| {
+                    ui.label("frame");
+                    for c in &set.cameras {
+                        let short: String = c.name.chars().take(7).collect();
+                        ui.label(short).on_hover_text(c.name.as_str());
+                    }
+                    ui.end_row();
+                    for (f, fr) in set.frames.iter().enumerate() {
+                        ui.label(f.to_string());
+                        for k in 0..set.cameras.len() {
+                            if !fr.images.contains_key(&k) {
+                                ui.label("");
+                                continue;
+                            }
+                            let key = (f, k);
+                            let (sym, col, why) = cell(wb, key);
+                            let open = wb.open_view == Some(key);
+                            let r = ui
+                                .selectable_label(open, egui::RichText::new(sym).color(col))
+                                .on_hover_text(why);
+                            if r.clicked() {
+                                wb.open_view = Some(key);
+                                if let Some(rc) = wb.rig_index_of(k) {
+                                    wb.selected_camera = Some(rc);
+                                }
+                            }
+                        }
+                        ui.end_row();
+                    }
+                });
+            });
+        });
+    egui::CentralPanel::default_margins().show(ui, |ui| view(wb, ui));
+}
+
+fn cell(wb: &Workbench, key: ViewKey) -> (&'static str, egui::Color32, String) {
+    if let Some(why) = wb.failures.get(&key) {
+        return ("✖", egui::Color32::from_rgb(230, 70, 70), format!("no board: {why}"));
+    }
+    if let Some(why) = wb.excluded.get(&key) {
+        return ("⊘", egui::Color32::from_rgb(230, 160, 60), format!("excluded: {why}"));
+    }
+    let found = wb.corners.as_ref().and_then(|c| c.detections.get(&key));
+    match found {
+        Some(v) => {
+            let rms = wb
+                .residuals
+                .as_ref()
+                .and_then(|r| r.view(key))
+                .map(|v| format!(", RMS {:.2} px", v.rms_px))
+                .unwrap_or_default();
+            (
+                "●",
+                egui::Color32::from_rgb(90, 200, 110),
+                format!("{} corners{rms}", v.corners.len()),
+            )
+        }
+        None => ("·", egui::Color32::GRAY, "not detected yet (run a solve)".into()),
+    }
+}
+
+fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
+    let Some(key) = wb.open_view else {
+        ui.label("Click a cell of the grid (or a residual bar) to open a view.");
+        return;
+    };
+    let Some(set) = wb.set.clone() else { return };
+    let (f, k) = key;
+    let Some(path) = set.frames.get(f).and_then(|fr| fr.images.get(&k)).cloned() else {
+        ui.label("That view has no image.");
+        return;
+    };
+    let cam_name = set.cameras.get(k).map(|c| c.name.clone()).unwrap_or_default();
+    ui.heading(format!("frame {f}, camera {cam_name}"));
+    ui.label(path.display().to_string());
+    if let Some(why) = wb.failures.get(&key) {
+        ui.colored_label(egui::Color32::from_rgb(240, 90, 90), format!("Failed: {why}"));
+    }
+    let mut excluded = wb.excluded.contains_key(&key);
+    if let Some(why) = wb.excluded.get(&key) {
+        ui.colored_label(egui::Color32::from_rgb(240, 170, 60), format!("Excluded: {why}"));
+    }
+    if ui.checkbox(&mut excluded, "exclude this view from the next solve").changed() {
+        if excluded {
+            wb.excluded.insert(key, "excluded by hand".into());
+        } else {
+            wb.excluded.remove(&key);
+        }
+    }
+    ui.horizontal(|ui| {
+        ui.label("residual magnification");
+        ui.add(egui::Slider::new(&mut wb.magnify, 1.0..=500.0).logarithmic(true));
+    });
+    let fit = wb.residuals.as_ref().and_then(|r| r.view(key)).cloned();
+    let detected = wb.corners.as_ref().and_then(|c| c.detections.get(&key)).cloned();
+    if let Some(v) = &fit {
+        ui.label(format!(
+            "{} corners, RMS {:.3} px, max {:.3} px (current bundle)",
+            v.corners.len(),
+            v.rms_px,
+            v.max_px
+        ));
+    }
+    let tex = wb
+        .textures
+        .entry(path.clone())
+        .or_insert_with(|| {
+            set.load_image(k, &path)
+                .map(|img| {
+                    let ci = egui::ColorImage::from_gray(
+                        [img.width() as usize, img.height() as usize],
+                        img.as_raw(),
+                    );
+                    ui.ctx()
+                        .load_texture(path.display().to_string(), ci, egui::TextureOptions::NEAREST)
+                })
+                .map_err(|e| e.to_string())
+        })
+        .clone();
+    let tex = match tex {
+        Ok(t) => t,
+        Err(e) => {
+            ui.colored_label(egui::Color32::from_rgb(240, 90, 90), e);
+            return;
+        }
+    };
+    let [iw, ih] = tex.size();
+    let avail = ui.available_size() - egui::vec2(0.0, 30.0);
+    let s = (avail.x / iw as f32).min(avail.y / ih as f32).max(0.1);
+    let size = egui::vec2(iw as f32 * s, ih as f32 * s);
+    let (rect, _) = ui.allocate_exact_size(size, egui::Sense::hover());
+    let p = ui.painter_at(rect);
+    p.image(
+        tex.id(),
+        rect,
+        egui::Rect::from_min_max(egui::pos2(0.0, 0.0), egui::pos2(1.0, 1.0)),
+        egui::Color32::WHITE,
+    );
+    // Pixel centres: pixel (0, 0) covers [-0.5, 0.5]^2 (geometry.rs).
+    let to_screen =
+        |u: f64, v: f64| rect.min + egui::vec2((u as f32 + 0.5) * s, (v as f32 + 0.5) * s);
+    let green = egui::Color32::from_rgb(60, 230, 90);
+    let red = egui::Color32::from_rgb(240, 60, 60);
+    let orange = egui::Color32::from_rgb(255, 160, 30);
+    if let Some(v) = &fit {
+        for c in &v.corners {
+            let o = to_screen(c.observed[0], c.observed[1]);
+            p.circle_stroke(o, 3.0, egui::Stroke::new(1.2, green));
+            if let Some(pr) = c.predicted {
+                let q = to_screen(pr[0], pr[1]);
+                let d = 3.0;
+                p.line_segment([q - egui::vec2(d, d), q + egui::vec2(d, d)], (1.2, red));
+                p.line_segment([q - egui::vec2(d, -d), q + egui::vec2(d, -d)], (1.2, red));
+                // Residual = observed - predicted, drawn from the corner.
+                let m = wb.magnify as f64;
+                let tip = to_screen(
+                    c.observed[0] + m * (c.observed[0] - pr[0]),
+                    c.observed[1] + m * (c.observed[1] - pr[1]),
+                );
+                p.line_segment([o, tip], (1.5, orange));
+            }
+        }
+    } else if let Some(d) = &detected {
+        for (_, px, _) in &d.corners {
+            p.circle_stroke(to_screen(px.x, px.y), 3.0, egui::Stroke::new(1.2, green));
+        }
+    }
+    // Scale: how long 1 px of residual is drawn.
+    let len = wb.magnify * s;
+    let y = rect.bottom() - 12.0;
+    let x0 = rect.left() + 10.0;
+    p.line_segment(
+        [egui::pos2(x0, y), egui::pos2(x0 + len, y)],
+        (3.0, orange),
+    );
+    p.text(
+        egui::pos2(x0, y - 4.0),
+        egui::Align2::LEFT_BOTTOM,
+        format!("1 px residual (x{:.0})", wb.magnify),
+        egui::FontId::proportional(13.0),
+        orange,
+    );
+    ui.label(format!(
+        "green ○ detected, red × reprojected with the current bundle, orange: residual x{:.0}; scale bar = 1 px of residual",
+        wb.magnify
+    ));
+}

@@ -1,0 +1,227 @@
+//! Catch tab: the simulated throw ([`crate::sim`]) with the current bundle
+//! driving the controller and a truth bundle imaging the world: the ball's
+//! estimate against the truth (the paper's Fig. 7), the palm's path with
+//! and without the visual-servo correction (Fig. 8), and the Monte Carlo
+//! success rate with and without servoing.
+
+use std::path::PathBuf;
+
+use eframe::egui;
+use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints};
+
+use super::Workbench;
+use super::jobs::{CatchInput, CatchOutput, spawn_catch};
+use crate::bundle::Bundle;
+use crate::sim::{SimOptions, TraceSample};
+
+/// The Catch tab's state.
+#[derive(Clone)]
+pub struct CatchState {
+    /// The world's true calibration (e.g. `truth.yaml` of a synthetic set).
+    pub truth_field: String,
+    /// Monte Carlo throws.
+    pub trials: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Running.
+    pub running: bool,
+    /// Last error.
+    pub error: Option<String>,
+    /// Last result.
+    pub result: Option<std::sync::Arc<CatchOutput>>,
+}
+
+impl Default for CatchState {
+    fn default() -> Self {
+        Self {
+            truth_field: String::new(),
+            trials: 40,
+            seed: 1,
+            running: false,
+            error: None,
+            result: None,
+        }
+    }
+}
+
+impl CatchState {
+    /// Takes a finished simulation.
+    pub fn apply(&mut self, out: CatchOutput) {
+        self.result = Some(std::sync::Arc::new(out));
+        self.error = None;
+    }
+}
+
+/// Starts the simulation; false (with the reason shown) if it cannot.
+pub fn start(wb: &mut Workbench, ctx: Option<egui::Context>) -> bool {
+    if wb.job.is_some() {
+        wb.catch.error = Some("a job is already running".into());
+        return false;
+    }
+    let (Some(rig), Some(bundle)) = (wb.rig.clone(), wb.bundle.clone()) else {
+        wb.catch.error = Some("load a rig (and a bundle or solve) first".into());
+        return false;
+    };
+    let tp = PathBuf::from(wb.catch.truth_field.trim());
+    if wb.catch.truth_field.trim().is_empty() {
+        wb.catch.error = Some(
+            "give the world's true calibration (truth bundle), e.g. truth.yaml beside a synthetic capture set".into(),
+        );
+        return false;
+    }
+    let truth = match Bundle::load(&tp, &rig) {
+        Ok(t) => t,
+        Err(e) => {
+            wb.catch.error = Some(format!("truth: {e}"));
+            return false;
+        }
+    };
+    let options = SimOptions {
+        trials: wb.catch.trials.max(1),
+        seed: wb.catch.seed,
+        ..SimOptions::default()
+    };
+    match spawn_catch(
+        CatchInput {
+            rig,
+            truth,
+            bundle,
+            options,
+        },
+        ctx,
+    ) {
+        Ok(job) => {
+            wb.job = Some(job);
+            wb.catch.running = true;
+            wb.catch.error = None;
+            wb.solve.stage = "catch: starting".into();
+            true
+        }
+        Err(e) => {
+            wb.catch.error = Some(format!("could not start the simulation thread: {e}"));
+            false
+        }
+    }
+}
+
+fn xz(s: &[TraceSample], f: impl Fn(&TraceSample) -> Option<[f64; 2]>) -> PlotPoints<'static> {
+    s.iter().filter_map(f).collect()
+}
+
+/// Draws the tab.
+pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
+    ui.heading("Simulated catch with the current bundle");
+    ui.horizontal(|ui| {
+        ui.label("Truth bundle (the world)");
+        ui.add(egui::TextEdit::singleline(&mut wb.catch.truth_field).desired_width(380.0));
+        ui.label("throws");
+        ui.add(egui::DragValue::new(&mut wb.catch.trials).range(1..=2000));
+        ui.label("seed");
+        ui.add(egui::DragValue::new(&mut wb.catch.seed));
+        let can = wb.job.is_none() && wb.rig.is_some() && wb.bundle.is_some();
+        if ui.add_enabled(can, egui::Button::new("Run catch")).clicked() {
+            let ctx = ui.ctx().clone();
+            start(wb, Some(ctx));
+        }
+    });
+    if wb.catch.running {
+        ui.horizontal(|ui| {
+            ui.spinner();
+            ui.label(wb.solve.stage.clone());
+        });
+    }
+    if let Some(e) = &wb.catch.error {
+        ui.colored_label(egui::Color32::from_rgb(240, 90, 90), format!("Catch failed: {e}"));
+    }
+    let Some(r) = wb.catch.result.clone() else {
+        ui.label("No simulation yet.");
+        return;
+    };
+    let mm = |v: Option<f64>| v.map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
+    ui.label(format!(
+        "Success rate: {:.1} % with servoing, {:.1} % without ({} throws each, {:.1} s); catch error median {} mm, p95 {} mm (servo on)",
+        r.report.success_rate * 100.0,
+        r.report_no_servo.success_rate * 100.0,
+        r.report.trials,
+        r.seconds,
+        mm(r.report.catch_error_mm.median),
+        mm(r.report.catch_error_mm.p95),
+    ));
+    let w = (ui.available_width() / 2.0 - 10.0).max(200.0);
+    ui.horizontal(|ui| {
+        ui.vertical(|ui| {
+            ui.label("Fig. 7: ball, true vs estimate (side view x-z, m)");
+            Plot::new("fig7")
+                .width(w)
+                .height(300.0)
+                .data_aspect(1.0)
+                .legend(Legend::default())
+                .show(ui, |pu| {
+                    pu.line(Line::new("true", xz(&r.with_servo, |t| Some([t.ball.x, t.ball.z]))));
+                    pu.line(
+                        Line::new(
+                            "estimate",
+                            xz(&r.with_servo, |t| t.estimate.map(|e| [e.x, e.z])),
+                        )
+                        .style(LineStyle::dashed_loose()),
+                    );
+                });
+        });
+        ui.vertical(|ui| {
+            ui.label("Fig. 7: estimate - true ball position (mm) over time (s)");
+            Plot::new("fig7err")
+                .width(w)
+                .height(300.0)
+                .legend(Legend::default())
+                .show(ui, |pu| {
+                    for (name, k) in [("x", 0usize), ("y", 1), ("z", 2)] {
+                        pu.line(Line::new(
+                            name,
+                            xz(&r.with_servo, |t| t.estimate.map(|e| [t.t, (e - t.ball)[k] * 1e3])),
+                        ));
+                    }
+                });
+        });
+    });
+    ui.horizontal(|ui| {
+        ui.vertical(|ui| {
+            ui.label("Fig. 8: palm centre with and without correction (x-z, m)");
+            Plot::new("fig8")
+                .width(w)
+                .height(300.0)
+                .data_aspect(1.0)
+                .legend(Legend::default())
+                .show(ui, |pu| {
+                    pu.line(Line::new(
+                        "with correction",
+                        xz(&r.with_servo, |t| Some([t.hand.x, t.hand.z])),
+                    ));
+                    pu.line(
+                        Line::new(
+                            "without correction",
+                            xz(&r.without_servo, |t| Some([t.hand.x, t.hand.z])),
+                        )
+                        .style(LineStyle::dashed_loose()),
+                    );
+                    let last = r.with_servo.last().map(|s| s.t).unwrap_or(0.0);
+                    pu.line(Line::new(
+                        "ball (last 0.15 s)",
+                        xz(&r.with_servo, |t| (t.t > last - 0.15).then_some([t.ball.x, t.ball.z])),
+                    ));
+                });
+        });
+        ui.vertical(|ui| {
+            ui.label("Fig. 8: correction: hand minus uncorrected plan (mm) over time (s)");
+            Plot::new("fig8corr")
+                .width(w)
+                .height(300.0)
+                .legend(Legend::default())
+                .show(ui, |pu| {
+                    pu.line(Line::new(
+                        "|hand - plan|",
+                        xz(&r.with_servo, |t| Some([t.t, (t.hand - t.hand_plan).norm() * 1e3])),
+                    ));
+                });
+        });
+    });
+}

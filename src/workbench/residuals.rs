@@ -1,0 +1,567 @@
+//! Residuals tab: per-view RMS bars of the selected camera (click a bar to
+//! open the view; drag the threshold line to exclude the views above it
+//! from the next solve), the per-camera table, and the residual heat map
+//! and board coverage over the image area.
+//!
+//! Residuals are the current bundle's alone, as in
+//! [`crate::validation`]: every detected corner predicted through the
+//! lens, `T_parent_cam`, the target pose and the arm's forward kinematics
+//! at the frame's joints (with the bundle's joint offsets); nothing is
+//! rejected, so an outlier the solver set aside shows here.
+
+use nalgebra::{Point3, Vector2};
+
+use eframe::egui;
+use egui_plot::{Bar, BarChart, HLine, Plot, PlotPoint, PlotTransform};
+
+use super::{Tab, ViewKey, Workbench};
+use crate::board::Mount;
+use crate::bundle::{Bundle, CameraStatus};
+use crate::calibrate::diagnostics::percentile;
+use crate::calibrate::rig_solve::{Detections, RigData};
+use crate::camera::CameraModel;
+use crate::capture::CaptureSet;
+use crate::geometry::Iso3;
+use crate::rig::{CameraKind, Rig};
+
+/// One corner: where it was found and where the bundle puts it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CornerFit {
+    /// Corner id.
+    pub id: usize,
+    /// Detected pixel.
+    pub observed: [f64; 2],
+    /// Predicted pixel (`None`: behind the camera or no joint angles).
+    pub predicted: Option<[f64; 2]>,
+}
+
+/// One view's residuals.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewFit {
+    /// `(frame, capture-set camera)`.
+    pub key: ViewKey,
+    /// Rig camera index.
+    pub camera: usize,
+    /// Corners.
+    pub corners: Vec<CornerFit>,
+    /// RMS over the predicted corners, px.
+    pub rms_px: f64,
+    /// Largest, px.
+    pub max_px: f64,
+}
+
+/// One camera's summary over all its views.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CameraFit {
+    /// RMS, px.
+    pub rms_px: f64,
+    /// 95th percentile, px.
+    pub p95_px: f64,
+    /// Largest, px.
+    pub max_px: f64,
+    /// Predicted corners.
+    pub points: usize,
+    /// Views.
+    pub views: usize,
+}
+
+/// The residuals of a bundle on a capture set's corners.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ResidualSet {
+    /// Per view (sorted by camera, then frame).
+    pub views: Vec<ViewFit>,
+    /// Per rig camera.
+    pub cameras: Vec<CameraFit>,
+}
+
+impl ResidualSet {
+    /// The views of rig camera `c`.
+    pub fn of_camera(&self, c: usize) -> impl Iterator<Item = &ViewFit> {
+        self.views.iter().filter(move |v| v.camera == c)
+    }
+
+    /// The view `key`.
+    pub fn view(&self, key: ViewKey) -> Option<&ViewFit> {
+        self.views.iter().find(|v| v.key == key)
+    }
+}
+
+/// `cam_from_board` of rig camera `c` at a frame's tool pose, from the
+/// bundle's camera pose and target pose.
+pub fn cam_from_board(
+    kind: CameraKind,
+    mount: Mount,
+    parent_from_cam: &Iso3,
+    mount_from_board: &Iso3,
+    world_from_tool: Option<&Iso3>,
+) -> Option<Iso3> {
+    let parent_from_mount = match (kind, mount) {
+        (CameraKind::Hand, Mount::Tool) | (CameraKind::External, Mount::World) => Iso3::identity(),
+        (CameraKind::External, Mount::Tool) => *world_from_tool?,
+        (CameraKind::Hand, Mount::World) => world_from_tool?.inverse(),
+    };
+    Some(parent_from_cam.inverse() * parent_from_mount * mount_from_board)
+}
+
+/// The bundle's target poses in rig target order (nominal where missing).
+pub fn target_poses(rig: &Rig, bundle: &Bundle) -> Vec<Iso3> {
+    rig.targets
+        .iter()
+        .map(|t| {
+            bundle
+                .targets
+                .iter()
+                .find(|b| b.name == t.name)
+                .and_then(|b| b.parent_from_board.to_iso().ok())
+                .unwrap_or(t.parent_from_board)
+        })
+        .collect()
+}
+
+/// The arm's tool pose at frame `f`'s joints plus the bundle's offsets.
+pub fn frame_tool_pose(rig: &Rig, bundle: &Bundle, joints: Option<&[f64]>) -> Option<Iso3> {
+    let q = joints?;
+    let offsets = bundle.joint_offsets.clone().unwrap_or_default();
+    let qq: Vec<f64> = q
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v + offsets.get(k).copied().unwrap_or(0.0))
+        .collect();
+    rig.arm.forward_checked(&qq).ok()
+}
+
+/// Residuals of `bundle` on `detections` of `set`.
+pub fn compute(
+    rig: &Rig,
+    bundle: &Bundle,
+    set: &CaptureSet,
+    detections: &Detections,
+) -> Result<ResidualSet, String> {
+    let data = RigData::from_capture(rig, set, detections).map_err(|e| e.to_string())?;
+    let mut models: Vec<(CameraModel, Iso3)> = Vec::new();
+    for c in &rig.cameras {
+        let cc = bundle
+            .calibrated_camera(rig, &c.name)
+            .map_err(|e| e.to_string())?;
+        models.push((cc.model, cc.parent_from_cam));
+    }
+    let targets = target_poses(rig, bundle);
+    let mut out = ResidualSet::default();
+    for (c, views) in data.views.iter().enumerate() {
+        let rc = &rig.cameras[c];
+        let (model, parent_from_cam) = &models[c];
+        let t = data.target_of_camera[c];
+        let board = rig.targets[t].board.corners();
+        let Some(k) = set.camera_index(&rc.name) else {
+            continue;
+        };
+        let mut norms = Vec::new();
+        let mut nviews = 0;
+        for v in &views.views {
+            let tool = frame_tool_pose(
+                rig,
+                bundle,
+                data.joints.get(v.frame).and_then(|q| q.as_deref()),
+            );
+            let cb = cam_from_board(
+                rc.kind,
+                rig.targets[t].mount,
+                parent_from_cam,
+                &targets[t],
+                tool.as_ref(),
+            );
+            let mut corners = Vec::with_capacity(v.corners.len());
+            let mut sq = 0.0;
+            let mut n = 0usize;
+            let mut max = 0.0_f64;
+            for &(id, px, _) in &v.corners {
+                let predicted = cb.as_ref().and_then(|cb| {
+                    let p = board.get(id)?;
+                    let uv: Vector2<f64> = model.project(&(cb * Point3::from(*p)).coords)?;
+                    Some([uv.x, uv.y])
+                });
+                if let Some(p) = predicted {
+                    let e = ((p[0] - px.x).powi(2) + (p[1] - px.y).powi(2)).sqrt();
+                    sq += e * e;
+                    n += 1;
+                    max = max.max(e);
+                    norms.push(e);
+                }
+                corners.push(CornerFit {
+                    id,
+                    observed: [px.x, px.y],
+                    predicted,
+                });
+            }
+            if n > 0 {
+                nviews += 1;
+            }
+            out.views.push(ViewFit {
+                key: (v.frame, k),
+                camera: c,
+                corners,
+                rms_px: if n > 0 {
+                    (sq / n as f64).sqrt()
+                } else {
+                    f64::NAN
+                },
+                max_px: max,
+            });
+        }
+        norms.sort_by(f64::total_cmp);
+        out.cameras.push(CameraFit {
+            rms_px: (norms.iter().map(|e| e * e).sum::<f64>() / norms.len().max(1) as f64).sqrt(),
+            p95_px: percentile(&norms, 0.95),
+            max_px: norms.last().copied().unwrap_or(0.0),
+            points: norms.len(),
+            views: nviews,
+        });
+    }
+    out.views.sort_by_key(|v| (v.camera, v.key.0));
+    Ok(out)
+}
+
+/// The bar chart as drawn: where each bar is (for clicks and tests).
+#[derive(Debug, Clone)]
+pub struct BarLayout {
+    /// Plot to screen transform.
+    pub transform: PlotTransform,
+    /// `(x, height, view)` per bar.
+    pub bars: Vec<(f64, f64, ViewKey)>,
+    /// The camera charted.
+    pub camera: usize,
+}
+
+impl BarLayout {
+    /// The screen position of the middle of the bar of `view`.
+    pub fn screen_pos(&self, view: ViewKey) -> Option<egui::Pos2> {
+        let (x, h, _) = self.bars.iter().find(|b| b.2 == view)?;
+        Some(
+            self.transform
+                .position_from_point(&PlotPoint::new(*x, h * 0.5)),
+        )
+    }
+}
+
+/// Marks the views of camera `c` whose RMS exceeds `threshold` as
+/// excluded (and un-marks those the threshold excluded before and no
+/// longer does). Manual exclusions are kept.
+pub fn apply_threshold(wb: &mut Workbench, c: usize, threshold: f64) {
+    let Some(res) = &wb.residuals else { return };
+    let tag = "above the threshold";
+    let keys: Vec<(ViewKey, f64)> = res.of_camera(c).map(|v| (v.key, v.rms_px)).collect();
+    for (key, rms) in keys {
+        let by_threshold = wb.excluded.get(&key).is_some_and(|r| r.contains(tag));
+        if rms.is_finite() && rms > threshold {
+            wb.excluded.insert(
+                key,
+                format!("RMS {rms:.2} px is {tag} of {threshold:.2} px"),
+            );
+        } else if by_threshold {
+            wb.excluded.remove(&key);
+        }
+    }
+    wb.thresholds.insert(c, threshold);
+}
+
+/// Draws the tab.
+pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
+    let Some(rig) = wb.rig.clone() else {
+        ui.label("Load a rig first.");
+        return;
+    };
+    let Some(res) = wb.residuals.clone() else {
+        ui.label("No residuals yet: load a capture set and run a solve (Solve tab), or load a bundle after detection.");
+        return;
+    };
+    let c = wb.selected_camera.unwrap_or(0).min(rig.cameras.len().saturating_sub(1));
+    let Some(rc) = rig.cameras.get(c) else { return };
+    egui::ScrollArea::vertical().show(ui, |ui| {
+        ui.heading(format!("Residuals of {} (per view RMS, px)", rc.name));
+        let views: Vec<&ViewFit> = res.of_camera(c).collect();
+        let max_rms = views
+            .iter()
+            .map(|v| v.rms_px)
+            .filter(|r| r.is_finite())
+            .fold(0.0_f64, f64::max);
+        let mut threshold = wb
+            .thresholds
+            .get(&c)
+            .copied()
+            .unwrap_or((max_rms * 1.1).max(0.5));
+        ui.horizontal(|ui| {
+            ui.label("Exclusion threshold (px):");
+            let r = ui.add(
+                egui::DragValue::new(&mut threshold)
+                    .speed(0.01)
+                    .range(0.0..=1e4),
+            );
+            if r.changed() {
+                apply_threshold(wb, c, threshold);
+            }
+            let n_ex = views.iter().filter(|v| wb.excluded.contains_key(&v.key)).count();
+            ui.label(format!(
+                "{n_ex} of {} views excluded from the next solve (drag the red line; click a bar to open the view)",
+                views.len()
+            ));
+            if ui.button("Clear exclusions").clicked() {
+                let keys: Vec<ViewKey> = views.iter().map(|v| v.key).collect();
+                for k in keys {
+                    wb.excluded.remove(&k);
+                }
+                wb.thresholds.remove(&c);
+            }
+        });
+        let bars: Vec<Bar> = views
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let colour = if wb.excluded.contains_key(&v.key) {
+                    egui::Color32::from_rgb(200, 60, 60)
+                } else if wb.open_view == Some(v.key) {
+                    egui::Color32::from_rgb(240, 200, 60)
+                } else {
+                    egui::Color32::from_rgb(80, 140, 220)
+                };
+                Bar::new(i as f64, if v.rms_px.is_finite() { v.rms_px } else { 0.0 })
+                    .width(0.8)
+                    .fill(colour)
+                    .name(format!("frame {}", v.key.0))
+            })
+            .collect();
+        let layout: Vec<(f64, f64, ViewKey)> = views
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (i as f64, if v.rms_px.is_finite() { v.rms_px } else { 0.0 }, v.key))
+            .collect();
+        let resp = Plot::new(("residual_bars", c))
+            .height(240.0)
+            .allow_drag(false)
+            .allow_zoom(false)
+            .allow_scroll(false)
+            .allow_boxed_zoom(false)
+            .allow_double_click_reset(false)
+            .include_y(0.0)
+            .include_y(threshold * 1.05)
+            .x_axis_label("view (bar label: frame)")
+            .y_axis_label("RMS px")
+            .show(ui, |pu| {
+                pu.bar_chart(BarChart::new("RMS per view", bars));
+                pu.hline(
+                    HLine::new("threshold", threshold)
+                        .color(egui::Color32::from_rgb(230, 40, 40))
+                        .width(2.0),
+                );
+                pu.pointer_coordinate()
+            });
+        let pointer = resp.inner;
+        if resp.response.dragged()
+            && let Some(p) = pointer
+        {
+            let t = p.y.max(0.0);
+            apply_threshold(wb, c, t);
+        } else if resp.response.clicked()
+            && let Some(p) = pointer
+            && let Some((_, h, key)) = layout
+                .iter()
+                .find(|(x, _, _)| (p.x - x).abs() <= 0.4)
+            && p.y >= 0.0
+            && p.y <= h.max(max_rms * 0.05)
+        {
+            wb.open_view = Some(*key);
+            wb.tab = Tab::Captures;
+        }
+        wb.bars = Some(BarLayout {
+            transform: resp.transform,
+            bars: layout,
+            camera: c,
+        });
+
+        ui.separator();
+        ui.heading("Per camera");
+        summary_table(wb, ui, &rig, &res);
+        ui.separator();
+        ui.heading(format!("{}: residual heat map and coverage", rc.name));
+        heat_and_coverage(ui, rc.model.width, rc.model.height, &views);
+    });
+}
+
+fn fmt_std(std: &std::collections::BTreeMap<String, f64>, keys: [&str; 3]) -> String {
+    let v: Vec<f64> = keys.iter().filter_map(|k| std.get(*k).copied()).collect();
+    if v.len() < 3 {
+        return "-".into();
+    }
+    format!("{:.3}", v.iter().map(|x| x * x).sum::<f64>().sqrt())
+}
+
+fn summary_table(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig, res: &ResidualSet) {
+    egui::Grid::new("camera_summary")
+        .striped(true)
+        .num_columns(11)
+        .show(ui, |ui| {
+            for h in [
+                "camera",
+                "status",
+                "views",
+                "RMS px",
+                "p95 px",
+                "max px",
+                "σ fx px",
+                "σ rot deg",
+                "σ pos mm",
+                "solve RMS (inliers)",
+                "warnings",
+            ] {
+                ui.strong(h);
+            }
+            ui.end_row();
+            for (i, rc) in rig.cameras.iter().enumerate() {
+                let fit = res.cameras.get(i).copied().unwrap_or_default();
+                let bc = wb.bundle.as_ref().and_then(|b| b.camera(&rc.name));
+                let notes: Vec<String> = wb
+                    .calibration
+                    .as_ref()
+                    .and_then(|c| c.cameras.get(i))
+                    .map(|r| r.notes.clone())
+                    .or_else(|| bc.map(|b| b.notes.clone()))
+                    .unwrap_or_default();
+                if ui
+                    .selectable_label(wb.selected_camera == Some(i), rc.name.as_str())
+                    .clicked()
+                {
+                    wb.selected_camera = Some(i);
+                }
+                match bc.map(|b| &b.status) {
+                    Some(CameraStatus::Unsolved) => {
+                        ui.colored_label(egui::Color32::from_rgb(230, 120, 60), "unsolved")
+                    }
+                    Some(CameraStatus::Ok) => ui.label("ok"),
+                    None => ui.label("-"),
+                };
+                ui.label(fit.views.to_string());
+                if fit.points > 0 {
+                    ui.label(format!("{:.3}", fit.rms_px));
+                    ui.label(format!("{:.3}", fit.p95_px));
+                    ui.label(format!("{:.3}", fit.max_px));
+                } else {
+                    ui.label("-");
+                    ui.label("-");
+                    ui.label("-");
+                }
+                let std = bc.map(|b| b.std.clone()).unwrap_or_default();
+                ui.label(
+                    std.get("fx")
+                        .map(|v| format!("{v:.3}"))
+                        .unwrap_or_else(|| "-".into()),
+                );
+                ui.label(fmt_std(&std, ["rot_x_deg", "rot_y_deg", "rot_z_deg"]));
+                ui.label(fmt_std(&std, ["trans_x_mm", "trans_y_mm", "trans_z_mm"]));
+                ui.label(
+                    bc.and_then(|b| b.residuals)
+                        .map(|r| format!("{:.3}", r.rms_px))
+                        .unwrap_or_else(|| "-".into()),
+                );
+                if notes.is_empty() {
+                    ui.label("none");
+                } else {
+                    ui.colored_label(
+                        egui::Color32::from_rgb(230, 180, 60),
+                        format!("{} warning(s)", notes.len()),
+                    )
+                    .on_hover_text(notes.join("\n"));
+                }
+                ui.end_row();
+            }
+        });
+}
+
+/// Colour ramp from dark blue (0) to yellow (1).
+pub fn ramp(t: f32) -> egui::Color32 {
+    let t = t.clamp(0.0, 1.0);
+    let r = (255.0 * t.powf(0.8)) as u8;
+    let g = (230.0 * t) as u8;
+    let b = (160.0 * (1.0 - t) + 30.0) as u8;
+    egui::Color32::from_rgb(r, g, b)
+}
+
+const GX: usize = 16;
+const GY: usize = 10;
+
+fn heat_and_coverage(ui: &mut egui::Ui, w: u32, h: u32, views: &[&ViewFit]) {
+    let mut sum = [[0.0f64; GX]; GY];
+    let mut count = [[0usize; GX]; GY];
+    let mut seen = [[0usize; GX]; GY];
+    for v in views {
+        let mut this = [[false; GX]; GY];
+        for c in &v.corners {
+            let gx = ((c.observed[0] + 0.5) / w.max(1) as f64 * GX as f64).floor();
+            let gy = ((c.observed[1] + 0.5) / h.max(1) as f64 * GY as f64).floor();
+            if !(0.0..GX as f64).contains(&gx) || !(0.0..GY as f64).contains(&gy) {
+                continue;
+            }
+            let (gx, gy) = (gx as usize, gy as usize);
+            this[gy][gx] = true;
+            if let Some(p) = c.predicted {
+                sum[gy][gx] += ((p[0] - c.observed[0]).powi(2) + (p[1] - c.observed[1]).powi(2)).sqrt();
+                count[gy][gx] += 1;
+            }
+        }
+        for (row, trow) in seen.iter_mut().zip(&this) {
+            for (s, t) in row.iter_mut().zip(trow) {
+                *s += usize::from(*t);
+            }
+        }
+    }
+    let mean_max = (0..GY)
+        .flat_map(|y| (0..GX).map(move |x| (x, y)))
+        .filter(|&(x, y)| count[y][x] > 0)
+        .map(|(x, y)| sum[y][x] / count[y][x] as f64)
+        .fold(0.0_f64, f64::max);
+    let seen_max = seen.iter().flatten().copied().max().unwrap_or(0);
+    let covered = seen.iter().flatten().filter(|s| **s > 0).count();
+    ui.horizontal(|ui| {
+        let size = egui::vec2(360.0, 360.0 * h as f32 / w.max(1) as f32);
+        for (title, is_heat) in [("mean |residual| per cell", true), ("views with corners per cell", false)] {
+            ui.vertical(|ui| {
+                ui.label(if is_heat {
+                    format!("{title} (yellow = {mean_max:.2} px)")
+                } else {
+                    format!(
+                        "coverage: {title} ({covered}/{} cells seen, yellow = {seen_max})",
+                        GX * GY
+                    )
+                });
+                let (rect, _) = ui.allocate_exact_size(size, egui::Sense::hover());
+                let p = ui.painter_at(rect);
+                p.rect_filled(rect, 0.0, egui::Color32::from_gray(20));
+                let cw = rect.width() / GX as f32;
+                let ch = rect.height() / GY as f32;
+                for y in 0..GY {
+                    for x in 0..GX {
+                        let cell = egui::Rect::from_min_size(
+                            rect.min + egui::vec2(x as f32 * cw, y as f32 * ch),
+                            egui::vec2(cw - 1.0, ch - 1.0),
+                        );
+                        let colour = if is_heat {
+                            (count[y][x] > 0).then(|| {
+                                ramp((sum[y][x] / count[y][x] as f64 / mean_max.max(1e-9)) as f32)
+                            })
+                        } else {
+                            (seen[y][x] > 0)
+                                .then(|| ramp(seen[y][x] as f32 / seen_max.max(1) as f32))
+                        };
+                        if let Some(col) = colour {
+                            p.rect_filled(cell, 0.0, col);
+                        }
+                    }
+                }
+                p.rect_stroke(
+                    rect,
+                    0.0,
+                    egui::Stroke::new(1.0, egui::Color32::GRAY),
+                    egui::StrokeKind::Inside,
+                );
+            });
+        }
+    });
+}

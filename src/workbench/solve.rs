@@ -1,0 +1,222 @@
+//! Solve tab: detection and the whole-rig calibration
+//! ([`crate::calibrate::rig_solve::calibrate_rig`]) in a background thread,
+//! with the stage progress, the solver's cost per accepted step (after the
+//! solve: `calibrate_rig` has no progress callback) and the per-camera
+//! outcome; errors show here, in place.
+
+use std::sync::Arc;
+
+use eframe::egui;
+use egui_plot::{Line, Plot, PlotPoints};
+
+use super::jobs::{SolveInput, SolveOutput, spawn_solve};
+use super::{BundleOrigin, Workbench};
+use crate::bundle::CameraStatus;
+use crate::calibrate::rig_solve::RigOptions;
+
+/// The Solve tab's state.
+#[derive(Debug, Clone)]
+pub struct SolveState {
+    /// A solve runs.
+    pub running: bool,
+    /// Stage text.
+    pub stage: String,
+    /// Progress in [0, 1].
+    pub fraction: f32,
+    /// The last error, shown in place.
+    pub error: Option<String>,
+    /// Summary of the last successful solve.
+    pub summary: Option<String>,
+    /// Re-detect corners even if the set was detected before.
+    pub redetect: bool,
+    /// Refine the lenses in the joint problem.
+    pub refine_intrinsics: bool,
+    /// Solve joint offsets.
+    pub joint_offsets: bool,
+    /// When the running solve started.
+    pub started: Option<std::time::Instant>,
+    /// Solves finished.
+    pub solves: usize,
+}
+
+impl Default for SolveState {
+    fn default() -> Self {
+        Self {
+            running: false,
+            stage: "idle".into(),
+            fraction: 0.0,
+            error: None,
+            summary: None,
+            redetect: false,
+            refine_intrinsics: true,
+            joint_offsets: false,
+            started: None,
+            solves: 0,
+        }
+    }
+}
+
+/// Starts a solve; false (with the reason in the tab) if it cannot.
+pub fn start(wb: &mut Workbench, ctx: Option<egui::Context>) -> bool {
+    if wb.job.is_some() {
+        wb.solve.error = Some("a job is already running".into());
+        return false;
+    }
+    let (Some(rig), Some(set)) = (wb.rig.clone(), wb.set.clone()) else {
+        wb.solve.error = Some("load a rig and a capture set first".into());
+        return false;
+    };
+    let options = RigOptions {
+        refine_intrinsics: wb.solve.refine_intrinsics,
+        joint_offsets: wb.solve.joint_offsets,
+        ..RigOptions::default()
+    };
+    let input = SolveInput {
+        rig,
+        set,
+        corners: if wb.solve.redetect {
+            None
+        } else {
+            wb.corners.clone()
+        },
+        excluded: wb.excluded.keys().copied().collect(),
+        options,
+    };
+    match spawn_solve(input, ctx) {
+        Ok(job) => {
+            wb.job = Some(job);
+            wb.solve.running = true;
+            wb.solve.error = None;
+            wb.solve.stage = "starting".into();
+            wb.solve.fraction = 0.0;
+            wb.solve.started = Some(std::time::Instant::now());
+            true
+        }
+        Err(e) => {
+            wb.solve.error = Some(format!("could not start the solver thread: {e}"));
+            false
+        }
+    }
+}
+
+/// Takes a finished solve into the workbench (tab, selection and open view
+/// are left alone).
+pub fn apply(wb: &mut Workbench, out: SolveOutput) {
+    let cal = &out.calibration;
+    let solved = cal
+        .cameras
+        .iter()
+        .filter(|c| c.status == CameraStatus::Ok)
+        .count();
+    wb.solve.summary = Some(format!(
+        "Solved: {solved}/{} cameras calibrated, RMS {:.3} px over all cameras, {} iterations, final cost {:.4e}, {} outlier corners; {} views used, {} excluded; detection {:.1} s, calibration {:.1} s",
+        cal.cameras.len(),
+        cal.rms_px,
+        cal.iterations,
+        cal.final_cost,
+        cal.rejected,
+        out.used_views,
+        out.excluded_views,
+        out.detect_s,
+        out.solve_s
+    ));
+    wb.solve.stage = "done".into();
+    wb.solve.fraction = 1.0;
+    wb.solve.solves += 1;
+    wb.bundle = Some(out.bundle);
+    wb.bundle_origin = BundleOrigin::Solved;
+    wb.calibration = Some(Arc::new(out.calibration));
+    wb.refresh_residuals();
+}
+
+/// Draws the tab.
+pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
+    ui.heading("Detection and calibration");
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut wb.solve.redetect, "detect corners again");
+        ui.checkbox(&mut wb.solve.refine_intrinsics, "refine lenses in the joint problem");
+        ui.checkbox(&mut wb.solve.joint_offsets, "solve joint offsets");
+    });
+    ui.horizontal(|ui| {
+        let can = wb.job.is_none() && wb.rig.is_some() && wb.set.is_some();
+        if ui
+            .add_enabled(can, egui::Button::new("Run detection + calibration"))
+            .clicked()
+        {
+            let ctx = ui.ctx().clone();
+            start(wb, Some(ctx));
+        }
+        if !wb.excluded.is_empty() {
+            ui.label(format!(
+                "{} views excluded (Residuals tab / Captures tab)",
+                wb.excluded.len()
+            ));
+        }
+    });
+    if wb.solve.running {
+        let el = wb
+            .solve
+            .started
+            .map(|t| t.elapsed().as_secs_f64())
+            .unwrap_or(0.0);
+        ui.add(
+            egui::ProgressBar::new(wb.solve.fraction)
+                .show_percentage()
+                .text(format!("{} ({el:.1} s)", wb.solve.stage)),
+        );
+        ui.label("The solver reports its cost per step when it finishes (no live callback yet).");
+    }
+    if let Some(e) = &wb.solve.error {
+        egui::Frame::new()
+            .fill(egui::Color32::from_rgb(90, 20, 20))
+            .inner_margin(6.0)
+            .show(ui, |ui| {
+                ui.colored_label(egui::Color32::WHITE, format!("Solve failed: {e}"));
+            });
+    }
+    if let Some(s) = &wb.solve.summary {
+        ui.label(s.clone());
+    }
+    if let Some(c) = &wb.corners {
+        ui.label(format!(
+            "Corners: boards found in {} images, {} without a usable board (see the Captures tab for the reasons)",
+            c.detections.len(),
+            c.failures.len()
+        ));
+    }
+    let Some(cal) = wb.calibration.clone() else {
+        return;
+    };
+    ui.separator();
+    ui.label("Joint problem: cost per accepted step (final least-squares pass), log10");
+    let pts: PlotPoints = cal
+        .cost_history
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| **c > 0.0)
+        .map(|(i, c)| [i as f64, c.log10()])
+        .collect();
+    Plot::new("cost_history")
+        .height(180.0)
+        .x_axis_label("step")
+        .y_axis_label("log10 cost")
+        .show(ui, |pu| pu.line(Line::new("cost", pts)));
+    egui::Grid::new("solve_cams").striped(true).show(ui, |ui| {
+        for h in ["camera", "status", "views", "RMS px", "notes"] {
+            ui.strong(h);
+        }
+        ui.end_row();
+        for r in &cal.cameras {
+            ui.label(r.name.as_str());
+            ui.label(match r.status {
+                CameraStatus::Ok => "ok",
+                CameraStatus::Unsolved => "unsolved",
+            });
+            ui.label(r.stats.views.to_string());
+            ui.label(format!("{:.3}", r.stats.rms_px));
+            ui.label(r.notes.first().cloned().unwrap_or_default())
+                .on_hover_text(r.notes.join("\n"));
+            ui.end_row();
+        }
+    });
+}
