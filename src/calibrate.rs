@@ -74,6 +74,10 @@ pub struct CalibOptions {
     /// Fail when the fitted radial distortion folds inside the image (a
     /// model that maps two rays to one pixel). Off only to study a fit.
     pub require_monotonic: bool,
+    /// Start from this lens instead of the closed-form start (e.g. a
+    /// factory calibration; with every parameter in `fixed` it is held and
+    /// only the board poses are fitted).
+    pub initial: Option<CameraModel>,
 }
 
 impl Default for CalibOptions {
@@ -87,6 +91,7 @@ impl Default for CalibOptions {
             min_corners: 6,
             max_iterations: 300,
             require_monotonic: true,
+            initial: None,
         }
     }
 }
@@ -418,12 +423,29 @@ fn calibrate_camera_once(
             pixels: p,
         })
         .collect();
-    let (camera0, _) = init::initial_camera(opts.lens, width, height, &vp).ok_or_else(|| {
-        CalibError::Initialisation {
-            camera: cam.name.clone(),
-            why: "no homography-based start fits the corners (degenerate views?)".into(),
+    let camera0 = match opts.initial {
+        Some(m) if m.lens == opts.lens && (m.width, m.height) == (width, height) => m,
+        Some(m) => {
+            return Err(CalibError::Initialisation {
+                camera: cam.name.clone(),
+                why: format!(
+                    "the given lens is {} {}x{}, the views are {} {width}x{height}",
+                    m.lens.name(),
+                    m.width,
+                    m.height,
+                    opts.lens.name()
+                ),
+            });
         }
-    })?;
+        None => {
+            init::initial_camera(opts.lens, width, height, &vp)
+                .ok_or_else(|| CalibError::Initialisation {
+                    camera: cam.name.clone(),
+                    why: "no homography-based start fits the corners (degenerate views?)".into(),
+                })?
+                .0
+        }
+    };
     // Board poses from the starting camera; a view without one is skipped.
     let mut used: Vec<&ViewCorners> = Vec::new();
     let mut poses = Vec::new();

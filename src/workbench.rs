@@ -308,6 +308,31 @@ impl Workbench {
         solve::start(self, ctx)
     }
 
+    /// Starts the simulated catch with the current bundle in the
+    /// background (see [`catch`]); false (with the reason in the Catch
+    /// tab) if it cannot.
+    pub fn start_catch(&mut self, ctx: Option<egui::Context>) -> bool {
+        catch::start(self, ctx)
+    }
+
+    /// Opens view `(frame, camera name)` in the captures browser and
+    /// selects its camera; false if the capture set has no such view.
+    pub fn open_view(&mut self, frame: usize, camera: &str) -> bool {
+        let Some(k) = self.set.as_ref().and_then(|s| s.camera_index(camera)) else {
+            return false;
+        };
+        let has = self
+            .set
+            .as_ref()
+            .and_then(|s| s.frames.get(frame))
+            .is_some_and(|f| f.images.contains_key(&k));
+        if has {
+            self.open_view = Some((frame, k));
+            self.select_camera(camera);
+        }
+        has
+    }
+
     /// True while a background job runs.
     pub fn busy(&self) -> bool {
         self.job.is_some()
@@ -440,21 +465,21 @@ impl Workbench {
 
     fn top_bar(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
-            ui.label("Rig");
+            ui.label("Rig dir");
             ui.add(egui::TextEdit::singleline(&mut self.rig_field).desired_width(200.0));
             if ui.button("Load rig").clicked() {
                 let p = PathBuf::from(self.rig_field.trim());
                 let r = wb_try(self.load_rig(&p));
                 self.report(r);
             }
-            ui.label("Captures");
+            ui.label("Captures file");
             ui.add(egui::TextEdit::singleline(&mut self.captures_field).desired_width(240.0));
             if ui.button("Load captures").clicked() {
                 let p = PathBuf::from(self.captures_field.trim());
                 let r = wb_try(self.load_captures(&p));
                 self.report(r);
             }
-            ui.label("Bundle");
+            ui.label("Bundle file");
             ui.add(egui::TextEdit::singleline(&mut self.bundle_field).desired_width(240.0));
             if ui.button("Load bundle").clicked() {
                 let p = PathBuf::from(self.bundle_field.trim());

@@ -125,6 +125,9 @@ pub struct RigOptions {
     /// Solve the lenses in the joint problem too (else held at their
     /// per-camera values).
     pub refine_intrinsics: bool,
+    /// Hold every lens at the rig's nominal values (e.g. factory
+    /// intrinsics) and solve only poses.
+    pub hold_rig_lenses: bool,
     /// Closed-form hand-eye start (`None`: start from the rig's nominal
     /// mountings).
     pub hand_eye: Option<crate::handeye::HandEyeMethod>,
@@ -138,6 +141,7 @@ impl Default for RigOptions {
         Self {
             camera: CalibOptions::default(),
             refine_intrinsics: true,
+            hold_rig_lenses: false,
             hand_eye: Some(crate::handeye::HandEyeMethod::ParkMartin),
             joint_offsets: false,
         }
@@ -266,10 +270,20 @@ pub fn calibrate_rig(
     let mut notes: Vec<Vec<String>> = vec![Vec::new(); nc];
     for (c, rc) in rig.cameras.iter().enumerate() {
         let target = &rig.targets[data.target_of_camera[c]];
-        let cam_opts = CalibOptions {
+        let mut cam_opts = CalibOptions {
             lens: rc.model.lens,
             ..opts.camera.clone()
         };
+        if opts.hold_rig_lenses {
+            cam_opts.initial = Some(rc.model);
+            cam_opts.fixed = rc
+                .model
+                .lens
+                .param_names()
+                .iter()
+                .map(|s| s.to_string())
+                .collect();
+        }
         match calibrate_camera(&target.board, &data.views[c], &cam_opts) {
             Ok(cal) => {
                 notes[c].extend(cal.warnings.iter().cloned());
@@ -438,7 +452,7 @@ pub fn calibrate_rig(
             .iter()
             .zip(&solved)
             .map(|(rc, s)| {
-                if *s && opts.refine_intrinsics {
+                if *s && opts.refine_intrinsics && !opts.hold_rig_lenses {
                     super::free_mask(rc.model.lens, &opts.camera.fixed)
                 } else {
                     [false; MAX_PARAMS]

@@ -1,0 +1,308 @@
+//! Headless tests of the real window (egui_kittest: the UI is queried
+//! through its accessibility tree and driven by input events).
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use eframe::egui;
+use egui_kittest::Harness;
+use egui_kittest::kittest::Queryable;
+
+use super::{BundleOrigin, Tab, Workbench};
+use crate::bundle::Bundle;
+use crate::rig::Rig;
+use crate::synth::{SynthOptions, synthesize};
+
+fn rig_dir() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/rigs/chiba-mvhand"))
+}
+
+/// A small synthetic capture set of the bundled rig (made once).
+fn fixture() -> &'static (PathBuf, PathBuf) {
+    static F: OnceLock<(PathBuf, PathBuf)> = OnceLock::new();
+    F.get_or_init(|| {
+        let rig = Rig::load(&rig_dir()).expect("the bundled rig rigs/chiba-mvhand must load");
+        let dir = std::env::temp_dir().join(format!("tagan-workbench-{}", std::process::id()));
+        let s = synthesize(
+            &rig,
+            None,
+            &dir,
+            &SynthOptions {
+                seed: 7,
+                frames: 12,
+                supersampling: 1,
+                ..SynthOptions::default()
+            },
+        )
+        .expect("synthesising the test capture set");
+        (s.manifest_path, dir)
+    })
+}
+
+fn harness(wb: Workbench) -> Harness<'static, Workbench> {
+    Harness::builder()
+        .with_size(egui::vec2(1500.0, 1000.0))
+        .build_ui_state(|ui, wb: &mut Workbench| wb.ui(ui), wb)
+}
+
+/// Steps the window until the background job is done (the window keeps
+/// running frames meanwhile: it never waits on the job).
+fn wait_for_job(h: &mut Harness<'_, Workbench>, limit: Duration) -> usize {
+    let t0 = Instant::now();
+    let mut frames = 0;
+    while h.state().busy() {
+        h.step();
+        frames += 1;
+        assert!(
+            t0.elapsed() < limit,
+            "the background job did not finish within {limit:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    h.step();
+    h.step();
+    frames
+}
+
+fn click_at(h: &mut Harness<'_, Workbench>, pos: egui::Pos2) {
+    h.input_mut().events.push(egui::Event::PointerMoved(pos));
+    h.step();
+    for pressed in [true, false] {
+        h.input_mut().events.push(egui::Event::PointerButton {
+            pos,
+            button: egui::PointerButton::Primary,
+            pressed,
+            modifiers: egui::Modifiers::default(),
+        });
+        h.step();
+    }
+    h.step();
+}
+
+fn drag(h: &mut Harness<'_, Workbench>, from: egui::Pos2, to: egui::Pos2) {
+    h.input_mut().events.push(egui::Event::PointerMoved(from));
+    h.step();
+    h.input_mut().events.push(egui::Event::PointerButton {
+        pos: from,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: egui::Modifiers::default(),
+    });
+    h.step();
+    for k in 1..=6 {
+        let p = from + (to - from) * (k as f32 / 6.0);
+        h.input_mut().events.push(egui::Event::PointerMoved(p));
+        h.step();
+    }
+    h.input_mut().events.push(egui::Event::PointerButton {
+        pos: to,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: egui::Modifiers::default(),
+    });
+    h.step();
+    h.step();
+}
+
+#[test]
+fn solve_select_click_bar_exclude_export() {
+    let (manifest, dir) = fixture();
+    let rig = Rig::load(&rig_dir()).unwrap();
+    let wb = Workbench::new(Some(rig_dir()), Some(manifest.clone()), None);
+    assert!(wb.errors.is_empty(), "load errors: {:?}", wb.errors);
+    let mut h = harness(wb);
+    h.run_steps(2);
+    h.get_by_label_contains("rig chiba-mvhand: 10 cameras");
+    h.get_by_label_contains("frames, 10 cameras");
+    h.get_by_label("bundle: nominal (CAD)");
+
+    // Export the nominal bundle first: the later export is diffed against it.
+    let out = dir.join("exported.yaml");
+    h.state_mut().export.path_field = out.display().to_string();
+    h.get_by_label("Export").click();
+    h.run_steps(2);
+    h.get_by_label("Export bundle").click();
+    h.run_steps(2);
+    h.get_by_label_contains("wrote ");
+    let nominal = Bundle::load(&out, &rig).expect("the nominal export loads");
+    assert_eq!(nominal, Bundle::nominal(&rig));
+
+    // Select a camera on the Rig tab; the selection must survive the solve.
+    h.get_by_label("Rig").click();
+    h.run_steps(2);
+    h.get_by_label("thumb_pad").click();
+    h.run_steps(2);
+    assert_eq!(h.state().selected_camera_name(), Some("thumb_pad"));
+
+    // Solve in the background.
+    h.get_by_label("Solve").click();
+    h.run_steps(2);
+    h.get_by_label("Run detection + calibration").click();
+    h.step();
+    assert!(h.state().busy(), "the solve must run in the background");
+    let t0 = Instant::now();
+    let frames = wait_for_job(&mut h, Duration::from_secs(120));
+    eprintln!(
+        "solve: {:.1} s, {frames} window frames drawn meanwhile",
+        t0.elapsed().as_secs_f64()
+    );
+    assert!(frames > 3, "the window must keep drawing during the solve");
+    assert!(h.state().solve.error.is_none(), "{:?}", h.state().solve.error);
+    h.get_by_label_contains("Solved: ");
+    assert_eq!(h.state().tab(), Tab::Solve, "the open tab survives the solve");
+    assert_eq!(h.state().selected_camera_name(), Some("thumb_pad"));
+    assert_eq!(h.state().bundle_origin, BundleOrigin::Solved);
+    let cal = h.state().calibration.clone().unwrap();
+    eprintln!("solve summary: {}", h.state().solve.summary.clone().unwrap());
+
+    // Residuals: the heading names the selected camera; click the worst bar.
+    h.get_by_label("Residuals").click();
+    h.run_steps(3);
+    h.get_by_label_contains("Residuals of thumb_pad");
+    let res = h.state().residuals.clone().unwrap();
+    let c = rig.cameras.iter().position(|c| c.name == "thumb_pad").unwrap();
+    let views: Vec<_> = res.of_camera(c).cloned().collect();
+    assert!(views.len() >= 3, "thumb_pad has {} views", views.len());
+    let worst = views
+        .iter()
+        .max_by(|a, b| a.rms_px.total_cmp(&b.rms_px))
+        .unwrap()
+        .clone();
+    eprintln!(
+        "thumb_pad: {} views, worst view frame {} RMS {:.3} px, camera RMS {:.3} px (solve, inliers: {:.3} px)",
+        views.len(),
+        worst.key.0,
+        worst.rms_px,
+        res.cameras[c].rms_px,
+        cal.cameras[c].stats.rms_px
+    );
+    let pos = h.state().bars.as_ref().unwrap().screen_pos(worst.key).unwrap();
+    click_at(&mut h, pos);
+    assert_eq!(h.state().tab(), Tab::Captures, "clicking a bar opens the view");
+    assert_eq!(h.state().open_view, Some(worst.key));
+    h.get_by_label(&format!("frame {}, camera thumb_pad", worst.key.0));
+    h.get_by_label_contains(&format!("RMS {:.3} px", worst.rms_px));
+
+    // Drag the threshold to just under the worst view: it alone (and any
+    // tie) gets excluded, and the chart says so.
+    h.get_by_label("Residuals").click();
+    h.run_steps(3);
+    let mut sorted: Vec<f64> = views.iter().map(|v| v.rms_px).collect();
+    sorted.sort_by(f64::total_cmp);
+    let second = sorted[sorted.len() - 2];
+    let target = 0.5 * (second + worst.rms_px);
+    let (from, to) = {
+        let bars = h.state().bars.as_ref().unwrap();
+        let t = &bars.transform;
+        let x = bars.bars.last().unwrap().0 + 0.5;
+        (
+            t.position_from_point(&egui_plot::PlotPoint::new(x, worst.rms_px * 1.04)),
+            t.position_from_point(&egui_plot::PlotPoint::new(x, target)),
+        )
+    };
+    drag(&mut h, from, to);
+    let thr = h.state().thresholds.get(&c).copied().unwrap();
+    let expected: Vec<_> = views.iter().filter(|v| v.rms_px > thr).map(|v| v.key).collect();
+    eprintln!("threshold dragged to {thr:.3} px (aimed at {target:.3}); excluded {expected:?}");
+    assert!(thr > second && thr < worst.rms_px, "threshold {thr} not between {second} and {}", worst.rms_px);
+    assert_eq!(expected, vec![worst.key]);
+    let excluded: Vec<_> = h.state().excluded.keys().copied().collect();
+    assert_eq!(excluded, expected);
+    h.get_by_label_contains(&format!("1 of {} views excluded", views.len()));
+
+    // Export the solved bundle: the diff against the nominal export shows.
+    h.get_by_label("Export").click();
+    h.run_steps(2);
+    h.get_by_label("Export bundle").click();
+    h.run_steps(2);
+    h.get_by_label_contains("wrote ");
+    let back = Bundle::load(&out, &rig).expect("the exported bundle loads with Bundle::load");
+    assert_eq!(&back, h.state().bundle().unwrap());
+    let d = crate::diff::diff(&nominal, &back).unwrap();
+    h.get_by_label("Last export against the export before it");
+    let moved = d.cameras["thumb_pad"].translation_mm;
+    eprintln!("thumb_pad moved {moved:.3} mm from nominal; diff: {:?}", d.cameras["thumb_pad"]);
+    assert!(!h.query_all_by_label(&format!("{moved:.3}")).collect::<Vec<_>>().is_empty());
+
+    // Re-solve with the exclusion: the summary reports it, state survives.
+    h.get_by_label("Solve").click();
+    h.run_steps(2);
+    h.get_by_label("Run detection + calibration").click();
+    h.step();
+    wait_for_job(&mut h, Duration::from_secs(120));
+    h.get_by_label_contains("1 excluded");
+    assert_eq!(h.state().selected_camera_name(), Some("thumb_pad"));
+    assert_eq!(h.state().solve.solves, 2);
+
+    // A broken capture set and a broken bundle: error shown, nothing lost.
+    let broken = dir.join("broken.yaml");
+    std::fs::write(&broken, "cameras: [thumb_tip\nframes: {").unwrap();
+    let bundle_before = h.state().bundle().cloned();
+    let set_before = h.state().set.as_ref().map(|s| s.path.clone());
+    let res_before = h.state().residuals.clone();
+    h.state_mut().captures_field = broken.display().to_string();
+    h.get_by_label("Load captures").click();
+    h.run_steps(2);
+    h.get_by_label_contains(&format!("Error: capture set {}", broken.display()));
+    h.state_mut().bundle_field = broken.display().to_string();
+    h.get_by_label("Load bundle").click();
+    h.run_steps(2);
+    h.get_by_label_contains(&format!("Error: bundle {}", broken.display()));
+    assert_eq!(h.state().tab(), Tab::Solve);
+    assert_eq!(h.state().selected_camera_name(), Some("thumb_pad"));
+    assert_eq!(h.state().bundle().cloned(), bundle_before);
+    assert_eq!(h.state().set.as_ref().map(|s| s.path.clone()), set_before);
+    assert_eq!(h.state().residuals, res_before);
+    assert_eq!(h.state().excluded.keys().copied().collect::<Vec<_>>(), expected);
+}
+
+#[test]
+fn broken_files_at_start_show_errors_and_keep_state() {
+    let (manifest, dir) = fixture();
+    let bad = dir.join("not-a-bundle.yaml");
+    std::fs::write(&bad, "schema_version: 1\nrig: {name: other, hash_sha256: x}\n").unwrap();
+    let wb = Workbench::new(
+        Some(rig_dir()),
+        Some(manifest.clone()),
+        Some(bad.clone()),
+    );
+    let mut h = harness(wb);
+    h.run_steps(2);
+    h.get_by_label_contains(&format!("Error: bundle {}", bad.display()));
+    assert_eq!(h.state().bundle_origin, BundleOrigin::Nominal);
+    assert!(h.state().set.is_some());
+
+    // A rig directory that does not exist: the loaded rig stays.
+    h.get_by_label("Dismiss").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("Error:").is_none());
+    h.state_mut().rig_field = "/nonexistent/rig".into();
+    h.get_by_label("Load rig").click();
+    h.run_steps(2);
+    h.get_by_label_contains("Error: rig");
+    assert_eq!(h.state().rig.as_ref().map(|r| r.name.clone()), Some("chiba-mvhand".into()));
+    h.get_by_label_contains("rig chiba-mvhand: 10 cameras");
+
+    // A manifest whose images are missing fails on detection, in place.
+    let missing = dir.join("missing.yaml");
+    let text = std::fs::read_to_string(manifest).unwrap();
+    std::fs::write(&missing, text.replace("images/", "no-such-dir/")).unwrap();
+    h.state_mut().captures_field = missing.display().to_string();
+    h.get_by_label("Load captures").click();
+    h.run_steps(2);
+    let loaded = h.state().set.as_ref().map(|s| s.path.clone());
+    if loaded.as_deref() == Some(missing.as_path()) {
+        // The manifest itself is valid: running a solve reports every image.
+        h.get_by_label("Solve").click();
+        h.run_steps(2);
+        h.get_by_label("Run detection + calibration").click();
+        h.step();
+        wait_for_job(&mut h, Duration::from_secs(60));
+        h.get_by_label_contains("Solve failed: calibration");
+        h.get_by_label_contains("without a usable board");
+    } else {
+        h.get_by_label_contains("Error: ");
+    }
+    let _ = Path::new("");
+}

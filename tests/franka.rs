@@ -1,0 +1,181 @@
+//! Real eye-in-hand data nobody here made: the Franka Panda with a wrist
+//! RealSense and a ChArUco board (`../shared/data/franka_handeye_charuco`),
+//! calibrated end to end by tagan (its ChArUco detection, the Panda URDF,
+//! the kinematic bundle adjustment), against OpenCV's `calibrateHandEye`.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector2, Vector3};
+use serde_json::Value;
+
+use tagan::calibrate::rig_solve::{RigData, RigOptions, calibrate_rig};
+use tagan::capture::CaptureSet;
+use tagan::detect::DetectOptions;
+use tagan::geometry::{Iso3, Vec3};
+use tagan::pipeline::detect_capture_set;
+use tagan::rig::Rig;
+
+fn data_dir() -> PathBuf {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/franka_handeye_charuco/images_commit_0b9fe29/data/captured-data");
+    assert!(
+        p.exists(),
+        "shared data missing: {} (it ships in shared/data)",
+        p.display()
+    );
+    p
+}
+
+fn reference() -> Value {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/opencv-reference.json");
+    serde_json::from_str(&std::fs::read_to_string(&p).expect("opencv-reference.json")).unwrap()
+}
+
+fn opencv_pose(v: &Value) -> Iso3 {
+    let r = &v["R_cam2gripper"];
+    let m = Matrix3::from_fn(|i, j| r[i][j].as_f64().unwrap());
+    let t = &v["t_cam2gripper"];
+    let t = Vector3::new(
+        t[0].as_f64().unwrap(),
+        t[1].as_f64().unwrap(),
+        t[2].as_f64().unwrap(),
+    );
+    Iso3::from_parts(
+        nalgebra::Translation3::from(t),
+        UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m)),
+    )
+}
+
+#[test]
+fn franka_eye_in_hand_from_images_matches_opencv() {
+    let rig = Rig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("rigs/franka-panda")).unwrap();
+    let dir = data_dir();
+    // A capture manifest for the 12 real poses.
+    let mut yaml = format!(
+        "board: {{type: charuco, squares_x: 5, squares_y: 7, square_m: 0.034, marker_m: 0.028, dictionary: DICT_6X6_250}}\nrig: {}\ncameras: [wrist]\nframes:\n",
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("rigs/franka-panda")
+            .display()
+    );
+    for k in 0..12 {
+        let pose = dir.join(format!("pose_{k:02}"));
+        let d: Value =
+            serde_json::from_str(&std::fs::read_to_string(pose.join("data.json")).unwrap())
+                .unwrap();
+        let q: Vec<String> = d["joint_pose"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.to_string())
+            .collect();
+        yaml.push_str(&format!(
+            "  - joints: [{}]\n    images: {{wrist: {}}}\n",
+            q.join(", "),
+            pose.join("image.png").display()
+        ));
+    }
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("franka");
+    std::fs::create_dir_all(&tmp).unwrap();
+    let manifest = tmp.join("captures.yaml");
+    std::fs::write(&manifest, yaml).unwrap();
+    let set = CaptureSet::load(&manifest).unwrap();
+    let found = detect_capture_set(&set, &DetectOptions::default());
+    assert!(found.failures.is_empty(), "{:?}", found.failures);
+    let corners: usize = found.detections.values().map(|v| v.corners.len()).sum();
+    println!(
+        "franka: ChArUco corners in {} images: {corners}",
+        found.detections.len()
+    );
+    assert_eq!(found.detections.len(), 12);
+
+    let data = RigData::from_capture(&rig, &set, &found.detections).unwrap();
+    let board = &rig.targets[0].board;
+    let model = rig.cameras[0].model;
+    // Per view: base_from_tool from the recorded joints through the URDF,
+    // cam_from_board by PnP on tagan's corners with the factory lens.
+    let mut base_from_tool = Vec::new();
+    let mut cam_from_board = Vec::new();
+    for v in &data.views[0].views {
+        base_from_tool.push(rig.arm.forward(data.joints[v.frame].as_ref().unwrap()));
+        let pts: Vec<Vec3> = v
+            .corners
+            .iter()
+            .map(|(id, _, _)| board.corner(*id))
+            .collect();
+        let px: Vec<Vector2<f64>> = v.corners.iter().map(|(_, p, _)| *p).collect();
+        let sol =
+            tagan::pnp::planar_pnp(&model, &pts, &px, &tagan::pnp::PnpOptions::default()).unwrap();
+        cam_from_board.push(sol.cam_from_board);
+    }
+    let r = reference();
+    let cv = &r["franka_handeye_charuco"]["B_commit0b9fe29_images"]["handeye_from_our_detection"];
+    let cv_poses: Vec<(&str, Iso3)> = ["PARK", "HORAUD", "DANIILIDIS"]
+        .iter()
+        .map(|m| (*m, opencv_pose(&cv[*m])))
+        .collect();
+    let (mut cv_spread_mm, mut cv_spread_deg) = (0.0f64, 0.0f64);
+    for (_, p) in &cv_poses {
+        for (_, q) in &cv_poses {
+            let (d, m) = tagan::geometry::pose_distance(p, q);
+            cv_spread_deg = cv_spread_deg.max(d);
+            cv_spread_mm = cv_spread_mm.max(m * 1e3);
+        }
+    }
+    println!(
+        "franka: OpenCV Park/Horaud/Daniilidis spread {cv_spread_mm:.3} mm, {cv_spread_deg:.3} deg"
+    );
+    // tagan's closed forms on tagan's corners, against OpenCV's on OpenCV's.
+    for m in tagan::handeye::HandEyeMethod::ALL {
+        let he = tagan::handeye::solve_eye_in_hand(
+            &base_from_tool,
+            &cam_from_board,
+            m,
+            &Default::default(),
+        )
+        .unwrap();
+        let x = he.tool_from_cam;
+        let (deg, dist) = cv_poses
+            .iter()
+            .map(|(_, p)| tagan::geometry::pose_distance(p, &x))
+            .fold((f64::INFINITY, f64::INFINITY), |a, b| {
+                (a.0.min(b.0), a.1.min(b.1))
+            });
+        println!(
+            "  tagan {m:?}: t = {:?} m; nearest OpenCV result {:.3} mm, {deg:.3} deg; target-in-base scatter {:.3} mm RMS",
+            x.translation.vector.as_slice(),
+            dist * 1e3,
+            he.board_scatter.position_rms_m * 1e3
+        );
+        assert!(
+            dist * 1e3 < 1.5 && deg < 0.2,
+            "{m:?}: {} mm {deg} deg from OpenCV",
+            dist * 1e3
+        );
+    }
+    // The kinematic bundle adjustment on the pixels, factory lens held.
+    for (name, offsets) in [("rigid kinematics", false), ("with joint offsets", true)] {
+        let opts = RigOptions {
+            hold_rig_lenses: true,
+            joint_offsets: offsets,
+            ..RigOptions::default()
+        };
+        let cal = calibrate_rig(&rig, &data, &opts).unwrap();
+        let x = cal.cameras[0].parent_from_cam;
+        let (deg, dist) = tagan::geometry::pose_distance(&cv_poses[0].1, &x);
+        let (_, scatter) =
+            tagan::handeye::board_in_robot_frame(&base_from_tool, &cam_from_board, &x);
+        println!(
+            "  bundle adjustment, {name}: RMS {:.3} px, t = {:?} m, {:.3} mm and {deg:.3} deg from OpenCV Park, target-in-base scatter {:.3} mm; offsets {:?}",
+            cal.cameras[0].stats.rms_px,
+            x.translation.vector.as_slice(),
+            dist * 1e3,
+            scatter.position_rms_m * 1e3,
+            cal.joint_offsets
+        );
+        if offsets {
+            // A rigid URDF does not explain these images (3.4 px RMS, see the
+            // note); joint zero offsets bring the residual under 1 px.
+            assert!(cal.cameras[0].stats.rms_px < 1.0);
+        }
+    }
+}
