@@ -193,6 +193,10 @@ fn main() {
     );
 
     calibration_benches(&filter);
+    bench_detect(&filter);
+    bench_handeye(&filter);
+    bench_controller(&filter);
+    rig_solve_bench(&filter);
 }
 
 /// OpenCV's 13-view left set on OpenCV's corners, and a synthetic 40 x 35.
@@ -323,4 +327,388 @@ fn calibration_benches(filter: &Option<String>) {
     bench(filter, "calibrate/synthetic 40 views x 35 corners", || {
         black_box(calibrate_camera(&board7, &syn, &CalibOptions::default()).ok());
     });
+}
+// Snippet for /work/main/benches/tagan.rs (issue 6): the 1 kHz controller
+// step with 1, 3 and 8 hand cameras seeing the ball (median and p99 per
+// step), and the ball centroid per 512x512 Bayer and 320x200 grey frame.
+// Call `bench_controller(&filter)` from main(). Needs
+//   use tagan::bundle::Bundle;
+//   use tagan::controller::{CatchController, ControllerConfig, HandMeasurement, JointVec, StepInput, StereoMeasurement};
+//   use tagan::controller::centroid::{Roi, centroid_bayer, centroid_gray};
+//   use nalgebra::Point3;
+
+fn bench_controller(filter: &Option<String>) {
+    use nalgebra::Point3;
+    use tagan::bundle::Bundle;
+    use tagan::controller::centroid::{Roi, centroid_bayer, centroid_gray};
+    use tagan::controller::kalman::FlightModel;
+    use tagan::controller::{
+        CatchController, ControllerConfig, HandMeasurement, StepInput, StereoMeasurement,
+    };
+    use tagan::geometry::Vec3;
+    use tagan::rig::{CameraKind, Rig};
+
+    let rig = Rig::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/rigs/chiba-mvhand"
+    )))
+    .expect("rigs/chiba-mvhand");
+    let bundle = Bundle::nominal(&rig);
+    let ext: Vec<_> = rig
+        .cameras_of(CameraKind::External)
+        .map(|c| (c.model, c.parent_from_cam))
+        .collect();
+    let hand: Vec<_> = rig
+        .cameras_of(CameraKind::Hand)
+        .map(|c| (c.model, c.parent_from_cam))
+        .collect();
+    let model = FlightModel {
+        gravity: Vec3::new(0.0, 0.0, -9.81),
+        drag_per_m: 0.0,
+    };
+    let (p0, aim, tf) = (Vec3::new(1.55, 0.0, 0.75), Vec3::new(0.47, 0.0, 0.5), 0.5);
+    let v0 = (aim - p0 - model.gravity * (0.5 * tf * tf)) / tf;
+    let ball = |t: f64| model.propagate(&p0, &v0, t).0;
+    let stereo = |t: f64| {
+        let b = ball(t);
+        let pr = |(m, p): &(tagan::camera::CameraModel, tagan::geometry::Iso3)| {
+            m.project(&(p.inverse() * Point3::from(b)).coords)
+        };
+        let (l, r) = (pr(&ext[0])?, pr(&ext[1])?);
+        Some(StereoMeasurement {
+            t_img: t,
+            uv_left: [l.x, l.y],
+            uv_right: [r.x, r.y],
+        })
+    };
+    let mut ik = tagan::controller::catch_planner::NormalIk::new(&rig.arm);
+    let home =
+        tagan::controller::JointVec::from_fn(|i, _| rig.home_joints.get(i).copied().unwrap_or(0.0));
+    let ready = ik
+        .solve(
+            &rig.arm,
+            &aim,
+            &Vec3::new(0.6, 0.0, 0.8).normalize(),
+            &home,
+            200,
+        )
+        .q;
+    // Run to t = 0.2 s (planned, servoing), then snapshot.
+    let mut base = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
+    let mut q: Vec<f64> = ready.as_slice()[..7].to_vec();
+    for k in 0..200 {
+        let t = k as f64 * 1e-3;
+        let out = base.step(&StepInput {
+            t,
+            q: &q,
+            stereo: if k % 2 == 0 { stereo(t) } else { None },
+            hand: &[],
+        });
+        q.copy_from_slice(&out.q_cmd.as_slice()[..7]);
+    }
+    for n_cams in [1usize, 3, 8] {
+        let name = format!("controller step, {n_cams} hand cameras");
+        if let Some(pat) = filter
+            && !name.contains(pat.as_str())
+        {
+            continue;
+        }
+        let mut times = Vec::with_capacity(40_000);
+        let mut used_total = 0u64;
+        let mut frames: Vec<HandMeasurement> = Vec::with_capacity(16);
+        for _ in 0..200 {
+            let mut ctl = base.clone();
+            let mut q = q.clone();
+            for k in 200..400 {
+                let t = k as f64 * 1e-3;
+                // Every step brings an image of every chosen camera (taken
+                // 20 ms ago): the worst case of the servo path.
+                frames.clear();
+                let t_img = t - 0.02;
+                let wt = rig.arm.forward(&q);
+                let b = (wt.inverse() * Point3::from(ball(t_img))).coords;
+                for (i, (m, tc)) in hand.iter().enumerate() {
+                    if frames.len() == n_cams {
+                        break;
+                    }
+                    let xc = (tc.inverse() * Point3::from(b)).coords;
+                    if let Some(uv) = m.project(&xc).filter(|_| xc.z > 0.02) {
+                        frames.push(HandMeasurement {
+                            camera: i,
+                            t_img,
+                            uv: [uv.x, uv.y],
+                        });
+                    }
+                }
+                let s = if k % 2 == 0 { stereo(t) } else { None };
+                let t0 = Instant::now();
+                let out = ctl.step(&StepInput {
+                    t,
+                    q: &q,
+                    stereo: s,
+                    hand: &frames,
+                });
+                times.push(t0.elapsed().as_secs_f64());
+                used_total += out.cameras_used as u64;
+                q.copy_from_slice(&out.q_cmd.as_slice()[..7]);
+            }
+        }
+        times.sort_by(f64::total_cmp);
+        let pick = |p: f64| times[((times.len() - 1) as f64 * p) as usize] * 1e6;
+        println!(
+            "{name:<48} median {:>7.2} us   p99 {:>7.2} us   (mean {:.2} cameras used per step)",
+            pick(0.5),
+            pick(0.99),
+            used_total as f64 / times.len() as f64
+        );
+    }
+    // Centroids: a bright blurred ball in a 512x512 Bayer frame and a
+    // 320x200 grey frame; full frame and a 41x41 ROI.
+    let mut bayer = vec![18u8; 512 * 512];
+    for y in 0..512usize {
+        for x in 0..512usize {
+            let d2 = (x as f64 - 301.3).powi(2) + (y as f64 - 244.8).powi(2);
+            if d2 < 100.0 {
+                bayer[y * 512 + x] = 200;
+            }
+        }
+    }
+    let mut grey = vec![18u8; 320 * 200];
+    for y in 0..200usize {
+        for x in 0..320usize {
+            let d2 = (x as f64 - 101.3).powi(2) + (y as f64 - 57.8).powi(2);
+            if d2 < 36.0 {
+                grey[y * 320 + x] = 220;
+            }
+        }
+    }
+    bench(filter, "centroid Bayer 512x512 full frame", || {
+        black_box(centroid_bayer(black_box(&bayer), 512, 512, &Roi::full(512, 512), 300, 4).ok());
+    });
+    bench(filter, "centroid Bayer 512x512 ROI 41x41", || {
+        black_box(
+            centroid_bayer(
+                black_box(&bayer),
+                512,
+                512,
+                &Roi::around(300.0, 245.0, 20),
+                300,
+                4,
+            )
+            .ok(),
+        );
+    });
+    bench(filter, "centroid grey 320x200 full frame", || {
+        black_box(centroid_gray(black_box(&grey), 320, 200, &Roi::full(320, 200), 80, 4).ok());
+    });
+}
+
+fn bench_handeye(filter: &Option<String>) {
+    use rand::Rng;
+    use rand_distr::{Distribution, Normal};
+    use tagan::geometry::Vec3;
+    use tagan::handeye::{HandEyeMethod, HandEyeOptions, solve_eye_in_hand};
+    use tagan::pnp::{PnpOptions, homography_pose, planar_pnp, refine_pose};
+    {
+        // PnP: OpenCV's left sample camera, 9x6 board (54 corners), 0.3 px noise.
+        let cam = CameraModel::new(
+            LensModel::BrownConrady,
+            640,
+            480,
+            536.07,
+            536.02,
+            342.37,
+            235.54,
+            &[-0.2651, -0.0467, 0.0018, -0.0003, 0.2523],
+        )
+        .expect("camera");
+        let pts: Vec<Vec3> = (0..54)
+            .map(|i| Vec3::new((i % 9) as f64 * 0.025, (i / 9) as f64 * 0.025, 0.0))
+            .collect();
+        let truth = iso_from_rotvec(&[0.3, -0.4, 0.1].into(), &[-0.1, -0.06, 0.45].into());
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let noise = Normal::new(0.0, 0.3).expect("normal");
+        let px: Vec<nalgebra::Vector2<f64>> = pts
+            .iter()
+            .map(|p| {
+                cam.project(&(truth * nalgebra::Point3::from(*p)).coords)
+                    .expect("in view")
+                    + nalgebra::Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng))
+            })
+            .collect();
+        let opts = PnpOptions::default();
+        let init = homography_pose(&cam, &pts, &px, &opts).expect("init");
+        bench(filter, "pnp/homography init 54 pts", || {
+            black_box(homography_pose(&cam, black_box(&pts), &px, &opts).ok());
+        });
+        bench(filter, "pnp/refine 54 pts (from homography)", || {
+            black_box(refine_pose(&cam, black_box(&pts), &px, &init, &opts).ok());
+        });
+        bench(filter, "pnp/planar_pnp 54 pts (init + refine)", || {
+            black_box(planar_pnp(&cam, black_box(&pts), &px, &opts).ok());
+        });
+
+        // Hand-eye: 12 poses, rotations up to ~35 deg about random axes, noisy.
+        let x = iso_from_rotvec(&[0.1, -0.2, 1.6].into(), &[0.047, 0.009, -0.036].into());
+        let board = iso_from_rotvec(&[3.1, 0.05, 0.0].into(), &[0.55, -0.1, 0.02].into());
+        let centre = iso_from_rotvec(&[3.0, 0.0, 0.0].into(), &[0.5, 0.0, 0.45].into());
+        let robot: Vec<Iso3> = (0..12)
+            .map(|_| {
+                let w = Vec3::new(
+                    rng.random_range(-0.6..0.6),
+                    rng.random_range(-0.6..0.6),
+                    rng.random_range(-0.6..0.6),
+                );
+                let t = Vec3::new(
+                    rng.random_range(-0.1..0.1),
+                    rng.random_range(-0.1..0.1),
+                    0.0,
+                );
+                iso_from_rotvec(&Vec3::zeros(), &t) * centre * iso_from_rotvec(&w, &Vec3::zeros())
+            })
+            .collect();
+        let cams: Vec<Iso3> = robot
+            .iter()
+            .map(|r| {
+                let jitter = iso_from_rotvec(
+                    &Vec3::new(1e-3 * noise.sample(&mut rng), 0.0, 0.0),
+                    &Vec3::new(1e-3 * noise.sample(&mut rng), 0.0, 0.0),
+                );
+                jitter * x.inverse() * r.inverse() * board
+            })
+            .collect();
+        let he = HandEyeOptions::default();
+        for method in HandEyeMethod::ALL {
+            bench(
+                filter,
+                &format!("handeye/{method} 12 poses (66 pairs)"),
+                || {
+                    black_box(solve_eye_in_hand(black_box(&robot), &cams, method, &he).ok());
+                },
+            );
+        }
+    }
+}
+
+/// The full default-rig solve: 10 cameras, 40 frames, tagan's own corners.
+fn rig_solve_bench(filter: &Option<String>) {
+    use tagan::calibrate::rig_solve::{RigData, RigOptions, calibrate_rig};
+    if filter
+        .as_ref()
+        .is_some_and(|f| !"rig/calibrate_rig 10 cameras 40 frames".contains(f.as_str()))
+    {
+        return;
+    }
+    let rig = Rig::load(std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/rigs/chiba-mvhand"
+    )))
+    .expect("default rig");
+    let out = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-rig");
+    let s = tagan::synth::synthesize(
+        &rig,
+        None,
+        &out,
+        &tagan::synth::SynthOptions {
+            seed: 1,
+            frames: 40,
+            ..Default::default()
+        },
+    )
+    .expect("synthetic capture set");
+    let set = tagan::capture::CaptureSet::load(&s.manifest_path).expect("manifest");
+    let found = tagan::pipeline::detect_capture_set(&set, &tagan::detect::DetectOptions::default());
+    bench(filter, "detect/capture set 40 frames (120 images)", || {
+        black_box(tagan::pipeline::detect_capture_set(
+            &set,
+            &tagan::detect::DetectOptions::default(),
+        ));
+    });
+    let data = RigData::from_capture(&rig, &set, &found.detections).expect("rig data");
+    bench(filter, "rig/calibrate_rig 10 cameras 40 frames", || {
+        black_box(calibrate_rig(&rig, &data, &RigOptions::default()).ok());
+    });
+}
+
+fn bench_detect(filter: &Option<String>) {
+    use tagan::detect::{DetectOptions, detect_charuco, detect_checkerboard};
+    // ---- corner detection (issue 3): paste into main() of benches/tagan.rs;
+    // needs `use tagan::detect::{DetectOptions, detect_checkerboard, detect_charuco};`
+    {
+        let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+        let opts = DetectOptions::default();
+        let load = |rel: &str| tagan::capture::load_gray(&data.join(rel), None);
+        if let Ok(img) = load("opencv_samples_stereo/left01.jpg") {
+            bench(filter, "detect/chessboard 9x6 640x480 (left01)", || {
+                black_box(detect_checkerboard(black_box(&img), 9, 6, &opts).is_ok());
+            });
+        }
+        if let Ok(img) = load("fisheye_11x8_1280x960/001.jpg") {
+            bench(
+                filter,
+                "detect/chessboard 11x8 1280x960 fisheye (001)",
+                || {
+                    black_box(detect_checkerboard(black_box(&img), 11, 8, &opts).is_ok());
+                },
+            );
+        }
+        if let Ok(img) = load(
+            "franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_00/image.png",
+        ) {
+            bench(
+                filter,
+                "detect/charuco 5x7 1280x720 (franka pose_00)",
+                || {
+                    black_box(
+                        detect_charuco(black_box(&img), 5, 7, 28.0 / 34.0, "DICT_6X6_250", &opts)
+                            .is_ok(),
+                    );
+                },
+            );
+        }
+        // A 320x200 render through the thumb pad's lens, 7x5 board, ~10 px squares.
+        let rig = Rig::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/rigs/chiba-mvhand"
+        )));
+        if let Ok(rig) = rig
+            && let Some(cam) = rig.camera("thumb_pad")
+        {
+            let cam = cam.model;
+            let rays = RayMap::new(cam.width, cam.height, 4, |u, v| {
+                cam.unproject(&nalgebra::Vector2::new(u, v))
+                    .ok()
+                    .map(|d| [d.x, d.y, d.z])
+            });
+            let board = Checkerboard {
+                cols: 7,
+                rows: 5,
+                square_m: 0.01,
+                margin_squares: 0.5,
+            };
+            let pose = iso_from_rotvec(
+                &nalgebra::Vector3::new(0.3, -0.2, 0.1),
+                &nalgebra::Vector3::new(-0.03, -0.02, 0.21),
+            );
+            let formation = ImageFormation {
+                blur_sigma_px: 1.0,
+                noise_sigma: 2.0,
+                ..ImageFormation::default()
+            };
+            let img = render_board(
+                &board,
+                &pose,
+                &rays,
+                &formation,
+                &mut ChaCha8Rng::seed_from_u64(3),
+            );
+            assert!(
+                detect_checkerboard(&img, 7, 5, &opts).is_ok(),
+                "bench render must hold a board"
+            );
+            bench(filter, "detect/chessboard 7x5 320x200 render", || {
+                black_box(detect_checkerboard(black_box(&img), 7, 5, &opts).is_ok());
+            });
+        }
+    }
 }

@@ -59,7 +59,7 @@
 //! boards (12/13 left, 17/20 fisheye; 34-36/40 on 320x200 renders where this
 //! module finds 40/40), has no expected-size check, and its dependency tree
 //! duplicates nalgebra (0.35 beside our 0.34), simba, wide, safe_arch,
-//! thiserror and syn and pulls tracing, kiddo, argmin and most `image`
+//! thiserror and syn and pulls tracing, kiddo and most `image`
 //! codecs: a cold release build of tagan's dependencies went from 83 s to
 //! 348 s on this machine.
 

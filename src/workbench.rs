@@ -193,15 +193,18 @@ impl Workbench {
         };
         if let Some(p) = rig {
             wb.rig_field = p.display().to_string();
-            wb.report(wb_try(wb.load_rig(&p)));
+            let r = wb_try(wb.load_rig(&p));
+            wb.report(r);
         }
         if let Some(p) = captures {
             wb.captures_field = p.display().to_string();
-            wb.report(wb_try(wb.load_captures(&p)));
+            let r = wb_try(wb.load_captures(&p));
+            wb.report(r);
         }
         if let Some(p) = bundle {
             wb.bundle_field = p.display().to_string();
-            wb.report(wb_try(wb.load_bundle(&p)));
+            let r = wb_try(wb.load_bundle(&p));
+            wb.report(r);
         }
         wb
     }
@@ -376,12 +379,6 @@ impl Workbench {
     pub(crate) fn rig_index_of(&self, set_cam: usize) -> Option<usize> {
         let name = &self.set.as_ref()?.cameras.get(set_cam)?.name;
         self.rig.as_ref()?.cameras.iter().position(|c| &c.name == name)
-    }
-
-    /// The capture-set index of a rig camera.
-    pub(crate) fn set_index_of(&self, rig_cam: usize) -> Option<usize> {
-        let name = &self.rig.as_ref()?.cameras.get(rig_cam)?.name;
-        self.set.as_ref()?.camera_index(name)
     }
 
     /// Applies what the background job sent.

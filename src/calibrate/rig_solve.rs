@@ -232,6 +232,38 @@ fn rotation_axis_spread(
     ((small / big).sqrt(), dominant)
 }
 
+/// How far recorded joint angles may lie outside the URDF's limits (rad):
+/// the encoders' zero offsets, which this calibration can solve, are of
+/// this order.
+pub const JOINT_LIMIT_TOLERANCE_RAD: f64 = 0.01;
+
+/// Recorded angles: the right count, finite, within the limits (widened by
+/// [`JOINT_LIMIT_TOLERANCE_RAD`]).
+fn check_recorded_joints(rig: &Rig, q: &[f64]) -> Result<(), String> {
+    let arm = &rig.arm;
+    if q.len() != arm.dof() {
+        return Err(format!(
+            "{} values for the {} joints ({})",
+            q.len(),
+            arm.dof(),
+            arm.joint_names().join(", ")
+        ));
+    }
+    for (k, v) in q.iter().enumerate() {
+        let name = &arm.joint_names()[k];
+        if !v.is_finite() {
+            return Err(format!("joint `{name}` = {v} is not finite"));
+        }
+        let (lo, hi) = (arm.lower_limits()[k], arm.upper_limits()[k]);
+        if *v < lo - JOINT_LIMIT_TOLERANCE_RAD || *v > hi + JOINT_LIMIT_TOLERANCE_RAD {
+            return Err(format!(
+                "joint `{name}` = {v} is outside its limits [{lo:.3}, {hi:.3}]"
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Calibrates the whole rig.
 pub fn calibrate_rig(
     rig: &Rig,
@@ -257,7 +289,7 @@ pub fn calibrate_rig(
                     v.frame, v.label, rig.cameras[c].name
                 )));
             };
-            rig.arm.check_joints(q).map_err(|e| {
+            check_recorded_joints(rig, q).map_err(|e| {
                 CalibError::Invalid(format!(
                     "frame {} ({}): joint angles: {e}",
                     v.frame, v.label
@@ -297,7 +329,7 @@ pub fn calibrate_rig(
     }
     let frame_pose = |f: usize| -> Option<Iso3> {
         let q = data.joints.get(f)?.as_ref()?;
-        rig.arm.check_joints(q).ok()?;
+        check_recorded_joints(rig, q).ok()?;
         Some(rig.arm.forward(q))
     };
     // Stage 2: starting poses. Per camera, a closed-form hand-eye
