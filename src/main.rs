@@ -153,6 +153,13 @@ enum Command {
         /// Write the paper's Fig. 7 and 8 for the first throw here.
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Fraction of hand-camera frames lost (default 0.05).
+        #[arg(long)]
+        hand_frame_loss: Option<f64>,
+        /// The paper's experiment: filter frozen after convergence, gravity-only
+        /// model, a draggier ball, fingertip cameras only.
+        #[arg(long)]
+        paper: bool,
     },
     /// Render a synthetic capture set with known truth.
     Synth {
@@ -398,7 +405,11 @@ fn run(cli: Cli) -> Result<()> {
             no_servo,
             json,
             plot,
+            hand_frame_loss,
+            paper,
         } => cli::catch::run(&cli::catch::Args {
+            hand_frame_loss,
+            paper,
             rig,
             bundle,
             nominal,

@@ -462,22 +462,25 @@ impl Workbench {
 
     fn top_bar(&mut self, ui: &mut egui::Ui) {
         ui.horizontal(|ui| {
-            ui.label("Rig dir");
-            ui.add(egui::TextEdit::singleline(&mut self.rig_field).desired_width(200.0));
+            let l = ui.label("Rig dir");
+            ui.add(egui::TextEdit::singleline(&mut self.rig_field).desired_width(200.0))
+                .labelled_by(l.id);
             if ui.button("Load rig").clicked() {
                 let p = PathBuf::from(self.rig_field.trim());
                 let r = wb_try(self.load_rig(&p));
                 self.report(r);
             }
-            ui.label("Captures file");
-            ui.add(egui::TextEdit::singleline(&mut self.captures_field).desired_width(240.0));
+            let l = ui.label("Captures file");
+            ui.add(egui::TextEdit::singleline(&mut self.captures_field).desired_width(240.0))
+                .labelled_by(l.id);
             if ui.button("Load captures").clicked() {
                 let p = PathBuf::from(self.captures_field.trim());
                 let r = wb_try(self.load_captures(&p));
                 self.report(r);
             }
-            ui.label("Bundle file");
-            ui.add(egui::TextEdit::singleline(&mut self.bundle_field).desired_width(240.0));
+            let l = ui.label("Bundle file");
+            ui.add(egui::TextEdit::singleline(&mut self.bundle_field).desired_width(240.0))
+                .labelled_by(l.id);
             if ui.button("Load bundle").clicked() {
                 let p = PathBuf::from(self.bundle_field.trim());
                 let r = wb_try(self.load_bundle(&p));

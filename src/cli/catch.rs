@@ -30,6 +30,11 @@ pub struct Args {
     pub json: bool,
     /// Write plots here.
     pub plot: Option<PathBuf>,
+    /// Fraction of hand-camera frames lost.
+    pub hand_frame_loss: Option<f64>,
+    /// The paper's experiment: filter frozen after convergence and
+    /// gravity-only, a draggier ball, fingertip cameras only.
+    pub paper: bool,
 }
 
 /// The truth a bundle was made from: `truth.yaml` beside its capture set,
@@ -69,6 +74,25 @@ pub fn run(args: &Args) -> Result<()> {
     };
     opts.controller.servo = !args.no_servo;
     opts.controller.freeze_filter_after_convergence = args.freeze;
+    if let Some(loss) = args.hand_frame_loss {
+        if !(0.0..=1.0).contains(&loss) {
+            bail!("--hand-frame-loss {loss}: a fraction in [0, 1]");
+        }
+        opts.hand_drop = loss;
+    }
+    if args.paper {
+        // The paper's setting: the filter is frozen once converged and
+        // knows only gravity, while the real ball feels drag; only the
+        // fingertip cameras servo.
+        opts.controller.freeze_filter_after_convergence = true;
+        opts.controller.filter.model.drag_per_m = 0.0;
+        opts.drag_per_m = 0.1;
+        opts.controller.hand_cameras = Some(vec![
+            "thumb_tip".into(),
+            "left_tip".into(),
+            "right_tip".into(),
+        ]);
+    }
     let report = run_trials(&rig, &truth, &bundle, &opts)?;
     if let Some(dir) = &args.plot {
         std::fs::create_dir_all(dir)?;

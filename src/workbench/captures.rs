@@ -18,7 +18,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         .default_size(430.0)
         .show(ui, |ui| {
             ui.label(
-                "Frames x cameras: ● found  ✖ no board (hover: why)  ⊘ excluded  · not detected yet",
+                "Frames x cameras: ok = board found, X = no board (hover: why), ex = excluded, . = not detected yet",
             );
             egui::ScrollArea::both().show(ui, |ui| {
                 egui::Grid::new("frames_x_cameras").show(ui, |ui| {
@@ -58,10 +58,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
 
 fn cell(wb: &Workbench, key: ViewKey) -> (&'static str, egui::Color32, String) {
     if let Some(why) = wb.failures.get(&key) {
-        return ("✖", egui::Color32::from_rgb(230, 70, 70), format!("no board: {why}"));
+        return ("X", egui::Color32::from_rgb(230, 70, 70), format!("no board: {why}"));
     }
     if let Some(why) = wb.excluded.get(&key) {
-        return ("⊘", egui::Color32::from_rgb(230, 160, 60), format!("excluded: {why}"));
+        return ("ex", egui::Color32::from_rgb(230, 160, 60), format!("excluded: {why}"));
     }
     let found = wb.corners.as_ref().and_then(|c| c.detections.get(&key));
     match found {
@@ -73,12 +73,12 @@ fn cell(wb: &Workbench, key: ViewKey) -> (&'static str, egui::Color32, String) {
                 .map(|v| format!(", RMS {:.2} px", v.rms_px))
                 .unwrap_or_default();
             (
-                "●",
+                "ok",
                 egui::Color32::from_rgb(90, 200, 110),
                 format!("{} corners{rms}", v.corners.len()),
             )
         }
-        None => ("·", egui::Color32::GRAY, "not detected yet (run a solve)".into()),
+        None => (".", egui::Color32::GRAY, "not detected yet (run a solve)".into()),
     }
 }
 
@@ -111,8 +111,9 @@ fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
         }
     }
     ui.horizontal(|ui| {
-        ui.label("residual magnification");
-        ui.add(egui::Slider::new(&mut wb.magnify, 1.0..=500.0).logarithmic(true));
+        let l = ui.label("residual magnification");
+        ui.add(egui::Slider::new(&mut wb.magnify, 1.0..=500.0).logarithmic(true))
+            .labelled_by(l.id);
     });
     let fit = wb.residuals.as_ref().and_then(|r| r.view(key)).cloned();
     let detected = wb.corners.as_ref().and_then(|c| c.detections.get(&key)).cloned();
@@ -204,7 +205,7 @@ fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
         orange,
     );
     ui.label(format!(
-        "green ○ detected, red × reprojected with the current bundle, orange: residual x{:.0}; scale bar = 1 px of residual",
+        "green o: detected, red x: reprojected with the current bundle, orange: residual x{:.0}; scale bar = 1 px of residual",
         wb.magnify
     ));
 }

@@ -112,12 +112,14 @@ fn xz(s: &[TraceSample], f: impl Fn(&TraceSample) -> Option<[f64; 2]>) -> PlotPo
 pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     ui.heading("Simulated catch with the current bundle");
     ui.horizontal(|ui| {
-        ui.label("Truth bundle (the world)");
-        ui.add(egui::TextEdit::singleline(&mut wb.catch.truth_field).desired_width(380.0));
-        ui.label("throws");
-        ui.add(egui::DragValue::new(&mut wb.catch.trials).range(1..=2000));
-        ui.label("seed");
-        ui.add(egui::DragValue::new(&mut wb.catch.seed));
+        let l = ui.label("Truth bundle (the world)");
+        ui.add(egui::TextEdit::singleline(&mut wb.catch.truth_field).desired_width(380.0))
+            .labelled_by(l.id);
+        let l = ui.label("throws");
+        ui.add(egui::DragValue::new(&mut wb.catch.trials).range(1..=2000))
+            .labelled_by(l.id);
+        let l = ui.label("seed");
+        ui.add(egui::DragValue::new(&mut wb.catch.seed)).labelled_by(l.id);
         let can = wb.job.is_none() && wb.rig.is_some() && wb.bundle.is_some();
         if ui.add_enabled(can, egui::Button::new("Run catch")).clicked() {
             let ctx = ui.ctx().clone();

@@ -51,8 +51,9 @@ pub fn export(wb: &mut Workbench, path: PathBuf) -> Result<String, String> {
 pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     ui.heading("Export the bundle");
     ui.horizontal(|ui| {
-        ui.label("File");
-        ui.add(egui::TextEdit::singleline(&mut wb.export.path_field).desired_width(420.0));
+        let l = ui.label("File");
+        ui.add(egui::TextEdit::singleline(&mut wb.export.path_field).desired_width(420.0))
+            .labelled_by(l.id);
         let can = wb.bundle.is_some() && !wb.export.path_field.trim().is_empty();
         if ui.add_enabled(can, egui::Button::new("Export bundle")).clicked() {
             let p = PathBuf::from(wb.export.path_field.trim());
@@ -99,9 +100,9 @@ fn diff_table(ui: &mut egui::Ui, id: &str, d: &Result<BundleDiff, String>) {
         for h in [
             "camera",
             "moved mm",
-            "1σ mm",
+            "1 sigma mm",
             "turned deg",
-            "1σ deg",
+            "1 sigma deg",
             "projection p95 px",
             "verdict",
         ] {
@@ -124,9 +125,9 @@ fn diff_table(ui: &mut egui::Ui, id: &str, d: &Result<BundleDiff, String>) {
             );
             ui.label(format!("{:.2}", c.projection_diff_px_p95));
             if c.significant {
-                ui.colored_label(egui::Color32::from_rgb(240, 150, 60), "moved (> 3σ)");
+                ui.colored_label(egui::Color32::from_rgb(240, 150, 60), "moved (> 3 sigma)");
             } else {
-                ui.label("within 3σ");
+                ui.label("within 3 sigma");
             }
             ui.end_row();
         }

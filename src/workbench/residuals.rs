@@ -290,12 +290,14 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             .copied()
             .unwrap_or((max_rms * 1.1).max(0.5));
         ui.horizontal(|ui| {
-            ui.label("Exclusion threshold (px):");
-            let r = ui.add(
-                egui::DragValue::new(&mut threshold)
-                    .speed(0.01)
-                    .range(0.0..=1e4),
-            );
+            let l = ui.label("Exclusion threshold (px):");
+            let r = ui
+                .add(
+                    egui::DragValue::new(&mut threshold)
+                        .speed(0.01)
+                        .range(0.0..=1e4),
+                )
+                .labelled_by(l.id);
             if r.changed() {
                 apply_threshold(wb, c, threshold);
             }
@@ -406,9 +408,9 @@ fn summary_table(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig, res: &Residua
                 "RMS px",
                 "p95 px",
                 "max px",
-                "σ fx px",
-                "σ rot deg",
-                "σ pos mm",
+                "sigma fx px",
+                "sigma rot deg",
+                "sigma pos mm",
                 "solve RMS (inliers)",
                 "warnings",
             ] {

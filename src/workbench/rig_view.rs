@@ -187,8 +187,9 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     let (q, which) = frame_joints(wb, &rig);
     ui.horizontal(|ui| {
         if nframes > 0 {
-            ui.label("frame");
-            ui.add(egui::Slider::new(&mut wb.rig_frame, 0..=nframes - 1));
+            let l = ui.label("frame");
+            ui.add(egui::Slider::new(&mut wb.rig_frame, 0..=nframes - 1))
+                .labelled_by(l.id);
         }
         ui.label(format!(
             "{which}; drag to orbit, scroll to zoom, click a camera to select it"
