@@ -336,6 +336,8 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             .enumerate()
             .map(|(i, v)| (i as f64, if v.rms_px.is_finite() { v.rms_px } else { 0.0 }, v.key))
             .collect();
+        let nbars = layout.len();
+        let ymax = (max_rms * 1.25).max(1e-3);
         let resp = Plot::new(("residual_bars", c))
             .height(240.0)
             .allow_drag(false)
@@ -343,11 +345,13 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             .allow_scroll(false)
             .allow_boxed_zoom(false)
             .allow_double_click_reset(false)
-            .include_y(0.0)
-            .include_y(threshold * 1.05)
             .x_axis_label("view (bar label: frame)")
             .y_axis_label("RMS px")
             .show(ui, |pu| {
+                // Fixed bounds: a dragged threshold must not rescale the
+                // axis under the pointer.
+                pu.set_plot_bounds_x(-0.6..=(nbars as f64 - 0.4).max(0.6));
+                pu.set_plot_bounds_y(0.0..=ymax);
                 pu.bar_chart(BarChart::new("RMS per view", bars));
                 pu.hline(
                     HLine::new("threshold", threshold)

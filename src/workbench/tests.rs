@@ -1,7 +1,7 @@
 //! Headless tests of the real window (egui_kittest: the UI is queried
 //! through its accessibility tree and driven by input events).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -291,18 +291,14 @@ fn broken_files_at_start_show_errors_and_keep_state() {
     h.state_mut().captures_field = missing.display().to_string();
     h.get_by_label("Load captures").click();
     h.run_steps(2);
-    let loaded = h.state().set.as_ref().map(|s| s.path.clone());
-    if loaded.as_deref() == Some(missing.as_path()) {
-        // The manifest itself is valid: running a solve reports every image.
-        h.get_by_label("Solve").click();
-        h.run_steps(2);
-        h.get_by_label("Run detection + calibration").click();
-        h.step();
-        wait_for_job(&mut h, Duration::from_secs(60));
-        h.get_by_label_contains("Solve failed: calibration");
-        h.get_by_label_contains("without a usable board");
-    } else {
-        h.get_by_label_contains("Error: ");
-    }
-    let _ = Path::new("");
+    h.get_by_label_contains(&format!(
+        "Error: capture set {}: frames[0].images",
+        missing.display()
+    ));
+    h.get_by_label_contains("does not exist");
+    assert_eq!(
+        h.state().set.as_ref().map(|s| s.path.clone()),
+        Some(manifest.clone()),
+        "the previous capture set stays loaded"
+    );
 }
