@@ -374,6 +374,9 @@ pub enum HandEyeError {
         /// The second singular value of the stacked axes over sqrt(n).
         spread: f64,
     },
+    /// The nonlinear refinement failed.
+    #[error("hand-eye refinement failed: {0}")]
+    Refinement(String),
     /// A numerical step failed (e.g. a singular system from bad data).
     #[error("{method} hand-eye solve failed: {what}")]
     Numerical {
@@ -972,6 +975,34 @@ mod tests {
         }
     }
 
+    /// The point refinement converges to the truth on noise-free data
+    /// from a start 3 deg and 1 cm off.
+    #[test]
+    fn point_refinement_recovers_the_truth_from_a_perturbed_start() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let robot = robot_poses(12, &mut rng);
+        let cams = cams_for(&robot, &truth_x(), &truth_board());
+        let mut start = solve_eye_in_hand(
+            &robot,
+            &cams,
+            HandEyeMethod::ParkMartin,
+            &HandEyeOptions::default(),
+        )
+        .unwrap();
+        // Knock the start off by 3 deg / 1 cm.
+        start.tool_from_cam *=
+            iso_from_rotvec(&Vec3::new(0.05, 0.0, 0.0), &Vec3::new(0.01, 0.0, 0.0));
+        let pts: Vec<Vec3> = (0..12)
+            .map(|i| Vec3::new((i % 4) as f64 * 0.03, (i / 4) as f64 * 0.03, 0.0))
+            .collect();
+        let r = refine_eye_in_hand(&robot, &cams, &pts, &start).unwrap();
+        let (deg, m) = pose_distance(&r.tool_from_cam, &truth_x());
+        let (bdeg, bm) = pose_distance(&r.base_from_board, &truth_board());
+        assert!(deg < 1e-7 && m < 1e-9, "{deg} deg {m} m");
+        assert!(bdeg < 1e-7 && bm < 1e-9, "{bdeg} deg {bm} m");
+        assert!(r.rms_m < 1e-9);
+    }
+
     /// Eye-to-hand: camera in the world, board on the tool; exact on
     /// noise-free data.
     #[test]
@@ -1517,4 +1548,137 @@ mod tests {
             }
         }
     }
+}
+
+/// A refined eye-in-hand solution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefinedHandEye {
+    /// `X = tool_from_cam`.
+    pub tool_from_cam: Iso3,
+    /// `Z = base_from_board`.
+    pub base_from_board: Iso3,
+    /// RMS distance between `base_from_tool_i X cam_from_board_i P` and
+    /// `Z P` over every board point and view (m).
+    pub rms_m: f64,
+    /// Solver iterations.
+    pub iterations: u64,
+}
+
+/// The robot-world hand-eye problem on points: `X` and `Z` minimising
+/// `sum_i sum_j |base_from_tool_i X cam_from_board_i P_j - Z P_j|^2`, the
+/// corner-position disagreement across views (what the target-in-base
+/// scatter measures), from a closed-form start. Levenberg-Marquardt over
+/// both poses' left perturbations ([`crate::solver`]).
+pub fn refine_eye_in_hand(
+    base_from_tool: &[Iso3],
+    cam_from_board: &[Iso3],
+    board_points: &[Vec3],
+    start: &HandEyeSolution,
+) -> Result<RefinedHandEye, HandEyeError> {
+    use crate::solver::{BlockProblem, LmOptions, Residual, SolverError, solve};
+    use nalgebra::{DVector, Matrix3x6, Point3, Vector2, Vector6};
+    if base_from_tool.len() != cam_from_board.len() {
+        return Err(HandEyeError::LengthMismatch {
+            robot: base_from_tool.len(),
+            camera: cam_from_board.len(),
+        });
+    }
+    struct Points<'a> {
+        a: &'a [Iso3],
+        b: &'a [Iso3],
+        p: &'a [Vec3],
+    }
+    type State = (Iso3, Iso3);
+    impl BlockProblem for Points<'_> {
+        type State = State;
+        fn num_global(&self) -> usize {
+            12
+        }
+        fn num_blocks(&self) -> usize {
+            0
+        }
+        fn evaluate(
+            &self,
+            (x, z): &State,
+            jacobians: bool,
+            sink: &mut dyn FnMut(&Residual<'_>),
+        ) -> Result<(), SolverError> {
+            const IDX: [usize; 12] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11];
+            for (a, b) in self.a.iter().zip(self.b) {
+                let ra = a.rotation.to_rotation_matrix();
+                for p in self.p {
+                    let q_tool = x * (b * Point3::from(*p));
+                    let lhs = a * q_tool;
+                    let rhs = z * Point3::from(*p);
+                    let e = lhs - rhs;
+                    let mut jx = Matrix3x6::zeros();
+                    let mut jz = Matrix3x6::zeros();
+                    if jacobians {
+                        jx.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+                        jx.fixed_view_mut::<3, 3>(0, 3)
+                            .copy_from(&(-skew(&q_tool.coords)));
+                        jx = ra.matrix() * jx;
+                        jz.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+                        jz.fixed_view_mut::<3, 3>(0, 3)
+                            .copy_from(&(-skew(&rhs.coords)));
+                        jz = -jz;
+                    }
+                    // The 3-D residual as two 2-D ones: (x, y) and (z, 0).
+                    let mut c1 = [Vector2::zeros(); 12];
+                    let mut c2 = [Vector2::zeros(); 12];
+                    for k in 0..6 {
+                        c1[k] = Vector2::new(jx[(0, k)], jx[(1, k)]);
+                        c1[6 + k] = Vector2::new(jz[(0, k)], jz[(1, k)]);
+                        c2[k] = Vector2::new(jx[(2, k)], 0.0);
+                        c2[6 + k] = Vector2::new(jz[(2, k)], 0.0);
+                    }
+                    let (gi, g1, g2): (&[usize], &[Vector2<f64>], &[Vector2<f64>]) = if jacobians {
+                        (&IDX, &c1, &c2)
+                    } else {
+                        (&[], &[], &[])
+                    };
+                    sink(&Residual {
+                        r: Vector2::new(e.x, e.y),
+                        weight: 1.0,
+                        global_index: gi,
+                        global_jacobian: g1,
+                        block: None,
+                    });
+                    sink(&Residual {
+                        r: Vector2::new(e.z, 0.0),
+                        weight: 1.0,
+                        global_index: gi,
+                        global_jacobian: g2,
+                        block: None,
+                    });
+                }
+            }
+            Ok(())
+        }
+        fn retract(&self, (x, z): &State, g: &DVector<f64>, _: &[Vector6<f64>]) -> State {
+            (
+                crate::geometry::perturb_left(x, &Vector6::from_fn(|k, _| g[k])),
+                crate::geometry::perturb_left(z, &Vector6::from_fn(|k, _| g[6 + k])),
+            )
+        }
+    }
+    let problem = Points {
+        a: base_from_tool,
+        b: cam_from_board,
+        p: board_points,
+    };
+    let n = (base_from_tool.len() * board_points.len()).max(1) as f64;
+    let (rep, _) = solve(
+        problem,
+        (start.tool_from_cam, start.base_from_board),
+        &LmOptions::default(),
+    )
+    .map_err(|e| HandEyeError::Refinement(e.to_string()))?;
+    let (x, z) = rep.state;
+    Ok(RefinedHandEye {
+        tool_from_cam: x,
+        base_from_board: z,
+        rms_m: (2.0 * rep.final_cost / n).sqrt(),
+        iterations: rep.iterations,
+    })
 }

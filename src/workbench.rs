@@ -144,6 +144,8 @@ pub struct Workbench {
     pub(crate) open_view: Option<ViewKey>,
     pub(crate) orbit: rig_view::Orbit,
     pub(crate) magnify: f32,
+    /// Pick the magnification from the open view's largest residual.
+    pub(crate) auto_magnify: bool,
     pub(crate) job: Option<Job>,
     pub(crate) solve: solve::SolveState,
     pub(crate) export: export::ExportState,
@@ -156,6 +158,8 @@ pub struct Workbench {
     pub(crate) textures: HashMap<PathBuf, Result<egui::TextureHandle, String>>,
     /// The residual bar chart as last drawn (for hit tests and tests).
     pub(crate) bars: Option<residuals::BarLayout>,
+    /// The rig view's cameras as last drawn: `(rig camera, screen point)`.
+    pub(crate) rig_hits: Vec<(usize, egui::Pos2)>,
 }
 
 impl Workbench {
@@ -180,6 +184,7 @@ impl Workbench {
             open_view: None,
             orbit: rig_view::Orbit::default(),
             magnify: 50.0,
+            auto_magnify: true,
             job: None,
             solve: solve::SolveState::default(),
             export: export::ExportState::default(),
@@ -190,6 +195,7 @@ impl Workbench {
             bundle_field: String::new(),
             textures: HashMap::new(),
             bars: None,
+            rig_hits: Vec::new(),
         };
         if let Some(p) = rig {
             wb.rig_field = p.display().to_string();
@@ -334,6 +340,32 @@ impl Workbench {
             self.select_camera(camera);
         }
         has
+    }
+
+    /// Opens the view of camera `camera` with the largest residual RMS
+    /// under the current bundle; false without residuals for it.
+    pub fn open_worst_view(&mut self, camera: &str) -> bool {
+        let Some(c) = self
+            .rig
+            .as_ref()
+            .and_then(|r| r.cameras.iter().position(|x| x.name == camera))
+        else {
+            return false;
+        };
+        let worst = self.residuals.as_ref().and_then(|r| {
+            r.of_camera(c)
+                .filter(|v| v.rms_px.is_finite())
+                .max_by(|a, b| a.rms_px.total_cmp(&b.rms_px))
+                .map(|v| v.key)
+        });
+        match worst {
+            Some(k) => {
+                self.open_view = Some(k);
+                self.selected_camera = Some(c);
+                true
+            }
+            None => false,
+        }
     }
 
     /// True while a background job runs.

@@ -151,6 +151,35 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
             "{m:?}: {} mm {deg} deg from OpenCV",
             dist * 1e3
         );
+        if m == tagan::handeye::HandEyeMethod::ParkMartin {
+            // Refined on the board points (robot-world hand-eye): the
+            // corner-position disagreement across views, minimised.
+            let pts = board.corners();
+            let refined =
+                tagan::handeye::refine_eye_in_hand(&base_from_tool, &cam_from_board, &pts, &he)
+                    .unwrap();
+            let (_, scatter) = tagan::handeye::board_in_robot_frame(
+                &base_from_tool,
+                &cam_from_board,
+                &refined.tool_from_cam,
+            );
+            let (rdeg, rdist) = cv_poses
+                .iter()
+                .map(|(_, p)| tagan::geometry::pose_distance(p, &refined.tool_from_cam))
+                .fold((f64::INFINITY, f64::INFINITY), |a, b| {
+                    (a.0.min(b.0), a.1.min(b.1))
+                });
+            println!(
+                "  tagan Park + point refinement: t = {:?} m; corner RMS disagreement {:.3} mm; nearest OpenCV result {:.3} mm, {rdeg:.3} deg; target-in-base scatter {:.3} mm RMS ({} iterations)",
+                refined.tool_from_cam.translation.vector.as_slice(),
+                refined.rms_m * 1e3,
+                rdist * 1e3,
+                scatter.position_rms_m * 1e3,
+                refined.iterations
+            );
+            // It minimises the disagreement, so the scatter can only drop.
+            assert!(scatter.position_rms_m < he.board_scatter.position_rms_m);
+        }
     }
     // The kinematic bundle adjustment on the pixels, factory lens held.
     for (name, offsets) in [("rigid kinematics", false), ("with joint offsets", true)] {

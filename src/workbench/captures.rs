@@ -110,12 +110,13 @@ fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
             wb.excluded.remove(&key);
         }
     }
+    let fit = wb.residuals.as_ref().and_then(|r| r.view(key)).cloned();
     ui.horizontal(|ui| {
+        ui.checkbox(&mut wb.auto_magnify, "auto");
         let l = ui.label("residual magnification");
-        ui.add(egui::Slider::new(&mut wb.magnify, 1.0..=500.0).logarithmic(true))
+        ui.add(egui::Slider::new(&mut wb.magnify, 1.0..=5000.0).logarithmic(true))
             .labelled_by(l.id);
     });
-    let fit = wb.residuals.as_ref().and_then(|r| r.view(key)).cloned();
     let detected = wb.corners.as_ref().and_then(|c| c.detections.get(&key)).cloned();
     if let Some(v) = &fit {
         ui.label(format!(
@@ -152,6 +153,13 @@ fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
     let avail = ui.available_size() - egui::vec2(0.0, 30.0);
     let s = (avail.x / iw as f32).min(avail.y / ih as f32).max(0.1);
     let size = egui::vec2(iw as f32 * s, ih as f32 * s);
+    // Auto: the view's largest residual drawn 40 screen px long.
+    if wb.auto_magnify
+        && let Some(v) = &fit
+        && v.max_px > 0.0
+    {
+        wb.magnify = (40.0 / (v.max_px as f32 * s)).clamp(1.0, 5000.0);
+    }
     let (rect, _) = ui.allocate_exact_size(size, egui::Sense::hover());
     let p = ui.painter_at(rect);
     p.image(

@@ -35,7 +35,7 @@ impl Default for CatchState {
     fn default() -> Self {
         Self {
             truth_field: String::new(),
-            trials: 40,
+            trials: 200,
             seed: 1,
             running: false,
             error: None,
@@ -187,11 +187,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     });
     ui.horizontal(|ui| {
         ui.vertical(|ui| {
-            ui.label("Fig. 8: palm centre with and without correction (x-z, m)");
+            ui.label("Fig. 8: palm centre with and without correction, and the ball where it reaches the palm (x-z, m)");
             Plot::new("fig8")
                 .width(w)
                 .height(300.0)
-                .data_aspect(1.0)
                 .legend(Legend::default())
                 .show(ui, |pu| {
                     pu.line(Line::new(
@@ -205,11 +204,12 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
                         )
                         .style(LineStyle::dashed_loose()),
                     );
-                    let last = r.with_servo.last().map(|s| s.t).unwrap_or(0.0);
-                    pu.line(Line::new(
-                        "ball (last 0.15 s)",
-                        xz(&r.with_servo, |t| (t.t > last - 0.15).then_some([t.ball.x, t.ball.z])),
-                    ));
+                    if let Some(b) = r.with_servo.last() {
+                        pu.points(
+                            egui_plot::Points::new("ball at the catch", vec![[b.ball.x, b.ball.z]])
+                                .radius(5.0),
+                        );
+                    }
                 });
         });
         ui.vertical(|ui| {

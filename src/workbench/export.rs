@@ -20,6 +20,8 @@ pub struct ExportState {
     pub last: Option<(PathBuf, Bundle)>,
     /// The diff shown: the last export against the one before it.
     pub diff: Option<Result<BundleDiff, String>>,
+    /// The path last checked for an earlier export.
+    pub probed: Option<PathBuf>,
     /// The outcome of the last export.
     pub message: Option<Result<String, String>>,
 }
@@ -61,6 +63,24 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             wb.export.message = Some(r);
         }
     });
+    // The file at the export path is the last export until one is made here.
+    let field = PathBuf::from(wb.export.path_field.trim());
+    if wb.export.last.is_none()
+        && wb.export.probed.as_ref() != Some(&field)
+        && let Some(rig) = wb.rig.clone()
+    {
+        wb.export.probed = Some(field.clone());
+        if field.is_file() {
+            match Bundle::load(&field, &rig) {
+                Ok(b) => wb.export.last = Some((field, b)),
+                Err(e) => {
+                    wb.export.message = Some(Err(format!(
+                        "the file there is not a bundle of this rig and will be replaced: {e}"
+                    )))
+                }
+            }
+        }
+    }
     match &wb.export.message {
         Some(Ok(m)) => {
             ui.colored_label(egui::Color32::from_rgb(120, 200, 120), m.as_str());
@@ -124,10 +144,16 @@ fn diff_table(ui: &mut egui::Ui, id: &str, d: &Result<BundleDiff, String>) {
                     .unwrap_or_else(|| "-".into()),
             );
             ui.label(format!("{:.2}", c.projection_diff_px_p95));
+            let has_sigma = c.translation_sigma_mm.is_some()
+                || c.rotation_sigma_deg.is_some()
+                || c.projection_sigma_px_p95.is_some();
             if c.significant {
                 ui.colored_label(egui::Color32::from_rgb(240, 150, 60), "moved (> 3 sigma)");
-            } else {
+            } else if has_sigma {
                 ui.label("within 3 sigma");
+            } else {
+                // diff() needs the std of both bundles to combine them.
+                ui.weak("no uncertainty in one of the bundles");
             }
             ui.end_row();
         }

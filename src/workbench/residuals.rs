@@ -288,7 +288,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             .thresholds
             .get(&c)
             .copied()
-            .unwrap_or((max_rms * 1.1).max(0.5));
+            .unwrap_or(if max_rms > 0.0 { max_rms * 1.1 } else { 1.0 });
         ui.horizontal(|ui| {
             let l = ui.label("Exclusion threshold (px):");
             let r = ui

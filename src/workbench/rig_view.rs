@@ -32,10 +32,10 @@ pub struct Orbit {
 impl Default for Orbit {
     fn default() -> Self {
         Self {
-            yaw: -2.3,
-            pitch: 0.45,
-            dist: 3.6,
-            target: [0.9, 0.0, 0.5],
+            yaw: -2.2,
+            pitch: 0.5,
+            dist: 2.4,
+            target: [0.8, 0.0, 0.4],
         }
     }
 }
@@ -320,6 +320,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             hits.push((i, s));
         }
     }
+    wb.rig_hits = hits.clone();
     if resp.clicked()
         && let Some(pos) = resp.interact_pointer_pos()
         && let Some((i, _)) = hits

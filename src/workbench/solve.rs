@@ -188,19 +188,47 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         return;
     };
     ui.separator();
-    ui.label("Joint problem: cost per accepted step (final least-squares pass), log10");
-    let pts: PlotPoints = cal
-        .cost_history
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| **c > 0.0)
-        .map(|(i, c)| [i as f64, c.log10()])
-        .collect();
+    // `calibrate_rig` keeps the cost per accepted step of each camera's own
+    // (intrinsics) solve and of the joint problem's final plain pass only.
+    ui.label(
+        "Cost per accepted step, log10: each camera's own solve (stage 1), and the joint problem's final least-squares pass",
+    );
+    let joint = &cal.cost_history;
+    ui.label(format!(
+        "joint problem: {} iterations in all; final pass {} steps, cost {} -> {:.6e}",
+        cal.iterations,
+        joint.len().saturating_sub(1),
+        joint
+            .first()
+            .map(|c| format!("{c:.6e}"))
+            .unwrap_or_else(|| "-".into()),
+        cal.final_cost
+    ));
     Plot::new("cost_history")
-        .height(180.0)
+        .height(220.0)
         .x_axis_label("step")
         .y_axis_label("log10 cost")
-        .show(ui, |pu| pu.line(Line::new("cost", pts)));
+        .legend(egui_plot::Legend::default())
+        .show(ui, |pu| {
+            for r in &cal.cameras {
+                let Some(i) = &r.intrinsic else { continue };
+                let pts: PlotPoints = i
+                    .cost_history
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| **c > 0.0)
+                    .map(|(k, c)| [k as f64, c.log10()])
+                    .collect();
+                pu.line(Line::new(r.name.clone(), pts));
+            }
+            let pts: PlotPoints = joint
+                .iter()
+                .enumerate()
+                .filter(|(_, c)| **c > 0.0)
+                .map(|(k, c)| [k as f64, c.log10()])
+                .collect();
+            pu.line(Line::new("joint (final pass)", pts).width(3.0));
+        });
     egui::Grid::new("solve_cams").striped(true).show(ui, |ui| {
         for h in ["camera", "status", "views", "RMS px", "notes"] {
             ui.strong(h);

@@ -135,6 +135,19 @@ fn solve_select_click_bar_exclude_export() {
     h.run_steps(2);
     assert_eq!(h.state().selected_camera_name(), Some("thumb_pad"));
 
+    // Clicking a camera in the 3-D view selects it.
+    let (i, pos) = *h
+        .state()
+        .rig_hits
+        .iter()
+        .find(|(i, _)| rig.cameras[*i].name == "stereo_left")
+        .expect("stereo_left is drawn in the rig view");
+    click_at(&mut h, pos);
+    assert_eq!(h.state().selected_camera, Some(i));
+    h.get_by_label("thumb_pad").click();
+    h.run_steps(2);
+    assert_eq!(h.state().selected_camera_name(), Some("thumb_pad"));
+
     // Solve in the background.
     h.get_by_label("Solve").click();
     h.run_steps(2);
@@ -154,6 +167,34 @@ fn solve_select_click_bar_exclude_export() {
     assert_eq!(h.state().selected_camera_name(), Some("thumb_pad"));
     assert_eq!(h.state().bundle_origin, BundleOrigin::Solved);
     let cal = h.state().calibration.clone().unwrap();
+    let unsolved = cal
+        .cameras
+        .iter()
+        .filter(|c| c.status == crate::bundle::CameraStatus::Unsolved)
+        .count();
+    // Each unsolved camera is marked in the camera list and the solve table.
+    assert_eq!(h.query_all_by_label("unsolved").count(), 2 * unsolved);
+
+    // The residuals the window shows are the bundle's alone: the same
+    // numbers as `validation::validate` on the same corners.
+    {
+        let st = h.state();
+        let (set, corners) = (st.set.clone().unwrap(), st.corners.clone().unwrap());
+        let v = crate::validation::validate(&rig, st.bundle().unwrap(), &set, &corners.detections)
+            .unwrap();
+        let res = st.residuals.as_ref().unwrap();
+        for cv in &v.cameras {
+            let c = rig.cameras.iter().position(|c| c.name == cv.name).unwrap();
+            let mine = res.cameras[c];
+            assert_eq!(mine.points, cv.stats.points, "{}", cv.name);
+            assert!(
+                (mine.rms_px - cv.stats.rms_px).abs() < 1e-9 && (mine.max_px - cv.stats.max_px).abs() < 1e-9,
+                "{}: window {mine:?}, validate {:?}",
+                cv.name,
+                cv.stats
+            );
+        }
+    }
     eprintln!("solve summary: {}", h.state().solve.summary.clone().unwrap());
 
     // Residuals: the heading names the selected camera; click the worst bar.
@@ -301,4 +342,80 @@ fn broken_files_at_start_show_errors_and_keep_state() {
         Some(manifest.clone()),
         "the previous capture set stays loaded"
     );
+
+    // A valid set too small to calibrate: the solve fails, in place, and
+    // the window goes on.
+    let rig = Rig::load(&rig_dir()).unwrap();
+    let tiny = synthesize(
+        &rig,
+        None,
+        &dir.join("tiny"),
+        &SynthOptions {
+            seed: 9,
+            frames: 2,
+            supersampling: 1,
+            ..SynthOptions::default()
+        },
+    )
+    .unwrap();
+    h.get_by_label("Dismiss").click();
+    h.run_steps(2);
+    h.state_mut().captures_field = tiny.manifest_path.display().to_string();
+    h.get_by_label("Load captures").click();
+    h.run_steps(2);
+    assert!(h.query_by_label_contains("Error:").is_none());
+    h.get_by_label_contains("tiny/captures.yaml: 2 frames, 10 cameras");
+    h.get_by_label("Solve").click();
+    h.run_steps(2);
+    h.get_by_label("Run detection + calibration").click();
+    h.step();
+    wait_for_job(&mut h, Duration::from_secs(60));
+    let shown = h.get_by_label_contains("Solve failed: calibration: ");
+    eprintln!("shown in place: {:?}", shown.value());
+    assert!(h.state().calibration.is_none());
+    assert_eq!(h.state().bundle_origin, BundleOrigin::Nominal);
+    h.get_by_label("Run detection + calibration");
+}
+
+#[test]
+fn rig_scene_puts_cameras_on_their_links() {
+    // The frusta are drawn at FK(q) * tool_from_cam; the arm from the URDF
+    // links. Both must agree: the tool link at FK(q), and each hand
+    // camera's nominal pose at its URDF camera link (finger pre-shape).
+    let rig = Rig::load(&rig_dir()).unwrap();
+    let b = Bundle::nominal(&rig);
+    let q: Vec<f64> = rig.home_joints.iter().enumerate().map(|(k, v)| v + 0.1 * k as f64).collect();
+    let sc = super::rig_view::scene(&rig, &b, &q);
+    assert!(sc.notes.is_empty(), "{:?}", sc.notes);
+    let tool = rig.arm.forward(&q);
+    assert!((sc.tool.unwrap().translation.vector - tool.translation.vector).norm() < 1e-12);
+    let tool_link = rig.arm.tip_link();
+    let mut values: Vec<(&str, f64)> = rig
+        .arm
+        .joint_names()
+        .iter()
+        .map(String::as_str)
+        .zip(q.iter().copied())
+        .collect();
+    values.extend(rig.hand_preshape.iter().map(|(k, v)| (k.as_str(), *v)));
+    let tl = rig.robot.relative_pose(rig.arm.base_link(), tool_link, &values).unwrap();
+    assert!(
+        sc.links.iter().any(|(_, e)| (e - tl.translation.vector).norm() < 1e-12),
+        "a drawn link ends at the tool link"
+    );
+    let mut worst: f64 = 0.0;
+    for (rc, cam) in rig.cameras.iter().zip(&sc.cameras) {
+        let (pose, far) = cam.as_ref().unwrap();
+        if let Some(link) = &rc.link {
+            let l = rig.robot.relative_pose(rig.arm.base_link(), link, &values).unwrap();
+            let d = (pose.translation.vector - l.translation.vector).norm();
+            worst = worst.max(d);
+            assert!(d < 1e-6, "{}: frustum apex {d} m from its link {link}", rc.name);
+        }
+        // The frustum looks along the camera's +z.
+        let axis = pose.rotation * crate::geometry::Vec3::z();
+        let mid = far.iter().sum::<crate::geometry::Vec3>() / 4.0 - pose.translation.vector;
+        assert!(mid.normalize().dot(&axis) > 0.9, "{}", rc.name);
+    }
+    eprintln!("hand camera frusta vs URDF camera links: worst {worst:.2e} m");
 }
