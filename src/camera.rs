@@ -624,6 +624,18 @@ impl CameraModel {
         out
     }
 
+    /// A copy with parameter `k` moved by `delta(k)` where that is `Some`
+    /// (a solver's step on the free parameters). Not validated.
+    pub fn stepped(&self, delta: impl Fn(usize) -> Option<f64>) -> Self {
+        let mut out = *self;
+        for k in 0..self.lens.num_params() {
+            if let Some(d) = delta(k) {
+                out.params[k] += d;
+            }
+        }
+        out
+    }
+
     /// The radial coefficients: Brown `[k1, k2, k3]`, KB `[k1, k2, k3, k4]`
     /// (fixed-size, the unused last entry 0 for Brown).
     fn radial_coeffs(&self) -> ([f64; 4], usize) {

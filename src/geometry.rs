@@ -80,6 +80,15 @@ pub fn perturb_left(pose: &Iso3, delta: &Vector6<f64>) -> Iso3 {
     Iso3::from_parts(Translation3::from(translation), rotation)
 }
 
+/// `d(a_from_b * x_b) / d delta` at `delta = 0` for [`perturb_left`]:
+/// `[ I | -[p]x ]` with `p = a_from_b * x_b`.
+pub fn perturbation_jacobian(p: &Vec3) -> nalgebra::Matrix3x6<f64> {
+    let mut j = nalgebra::Matrix3x6::zeros();
+    j.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
+    j.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-skew(p)));
+    j
+}
+
 /// Rotation angle (deg) and translation distance (m) between two poses of
 /// the same frame: `a^-1 * b`.
 pub fn pose_distance(a: &Iso3, b: &Iso3) -> (f64, f64) {

@@ -48,6 +48,59 @@ pub struct Residual<'a> {
     pub block: Option<(usize, Matrix2x6<f64>)>,
 }
 
+/// The sparse global Jacobian of one residual, built column by column
+/// without allocation (capacity `N`; columns beyond it are dropped, so size
+/// `N` for the largest residual).
+#[derive(Debug, Clone)]
+pub struct GlobalColumns<const N: usize> {
+    index: [usize; N],
+    cols: [Vector2<f64>; N],
+    n: usize,
+}
+
+impl<const N: usize> Default for GlobalColumns<N> {
+    fn default() -> Self {
+        Self {
+            index: [0; N],
+            cols: [Vector2::zeros(); N],
+            n: 0,
+        }
+    }
+}
+
+impl<const N: usize> GlobalColumns<N> {
+    /// Empties it for the next residual.
+    pub fn clear(&mut self) {
+        self.n = 0;
+    }
+
+    /// Adds the column of global parameter `i`.
+    pub fn push(&mut self, i: usize, col: Vector2<f64>) {
+        if self.n < N {
+            self.index[self.n] = i;
+            self.cols[self.n] = col;
+            self.n += 1;
+        }
+    }
+
+    /// Adds the six columns of a pose starting at global index `i0`.
+    pub fn push_pose(&mut self, i0: usize, j: &Matrix2x6<f64>) {
+        for k in 0..6 {
+            self.push(i0 + k, j.column(k).into_owned());
+        }
+    }
+
+    /// Indices so far.
+    pub fn index(&self) -> &[usize] {
+        &self.index[..self.n]
+    }
+
+    /// Columns so far.
+    pub fn columns(&self) -> &[Vector2<f64>] {
+        &self.cols[..self.n]
+    }
+}
+
 /// Why a state could not be evaluated.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolverError {

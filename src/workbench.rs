@@ -410,7 +410,11 @@ impl Workbench {
     /// The rig camera index of a capture-set camera.
     pub(crate) fn rig_index_of(&self, set_cam: usize) -> Option<usize> {
         let name = &self.set.as_ref()?.cameras.get(set_cam)?.name;
-        self.rig.as_ref()?.cameras.iter().position(|c| &c.name == name)
+        self.rig
+            .as_ref()?
+            .cameras
+            .iter()
+            .position(|c| &c.name == name)
     }
 
     /// Applies what the background job sent.
@@ -596,9 +600,11 @@ impl Workbench {
                     }
                 })
                 .unwrap_or_default();
-            let unsolved = self.bundle.as_ref().and_then(|b| b.camera(&c.name)).is_some_and(|bc| {
-                bc.status == crate::bundle::CameraStatus::Unsolved
-            });
+            let unsolved = self
+                .bundle
+                .as_ref()
+                .and_then(|b| b.camera(&c.name))
+                .is_some_and(|bc| bc.status == crate::bundle::CameraStatus::Unsolved);
             ui.horizontal(|ui| {
                 if ui
                     .selectable_label(self.selected_camera == Some(i), c.name.as_str())

@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, Matrix3, SMatrix, SymmetricEigen, Vector2, Vector3};
 
 use crate::camera::{CameraModel, LensModel};
-use crate::geometry::{Iso3, Vec3, closest_rotation};
+use crate::geometry::{Iso3, Vec3};
 
 /// A planar homography `x ~ H (X, Y, 1)` by the normalised DLT (Hartley):
 /// both point sets are translated and scaled to unit RMS distance before
@@ -150,58 +150,22 @@ pub fn zhang_intrinsics(homographies: &[Matrix3<f64>]) -> Option<[f64; 4]> {
     out.iter().all(|x| x.is_finite()).then_some(out)
 }
 
-/// Board pose `cam_from_board` from a homography between the board plane
-/// (metres) and normalised image coordinates `(x/z, y/z)`.
-pub fn pose_from_normalised_homography(h: &Matrix3<f64>) -> Option<Iso3> {
-    let h1 = h.column(0).into_owned();
-    let h2 = h.column(1).into_owned();
-    let h3 = h.column(2).into_owned();
-    let n = 0.5 * (h1.norm() + h2.norm());
-    if n.is_nan() || n <= 1e-300 {
-        return None;
-    }
-    let mut lambda = 1.0 / n;
-    // The board is in front of the camera.
-    if h3.z * lambda < 0.0 {
-        lambda = -lambda;
-    }
-    let r1 = h1 * lambda;
-    let r2 = h2 * lambda;
-    let r3 = r1.cross(&r2);
-    let m = Matrix3::from_columns(&[r1, r2, r3]);
-    let rot = closest_rotation(&m);
-    let t = h3 * lambda;
-    let pose = Iso3::from_parts(
-        nalgebra::Translation3::from(t),
-        nalgebra::UnitQuaternion::from_rotation_matrix(&rot),
-    );
-    (t.iter().all(|v| v.is_finite())).then_some(pose)
-}
-
-/// Board pose from observed corners through a known lens: pixels are
-/// unprojected to normalised coordinates, then
-/// [`pose_from_normalised_homography`]. Corners whose ray is at or beyond
-/// 90 deg from the axis are skipped (a plane in front of the camera cannot
-/// be seen there).
+/// Board pose from observed corners through a known lens: the pixels are
+/// unprojected and a homography in normalised coordinates is decomposed
+/// ([`crate::pnp::homography_pose`]). `None` when the corners do not fix a
+/// pose (too few, collinear, behind the camera).
 pub fn board_pose(
     camera: &CameraModel,
     board_points: &[Vec3],
     pixels: &[Vector2<f64>],
 ) -> Option<Iso3> {
-    let mut plane = Vec::with_capacity(pixels.len());
-    let mut norm = Vec::with_capacity(pixels.len());
-    for (p, uv) in board_points.iter().zip(pixels) {
-        let Ok(ray) = camera.unproject(uv) else {
-            continue;
-        };
-        if ray.z <= 1e-6 {
-            continue;
-        }
-        plane.push(Vector2::new(p.x, p.y));
-        norm.push(Vector2::new(ray.x / ray.z, ray.y / ray.z));
-    }
-    let h = homography(&plane, &norm)?;
-    pose_from_normalised_homography(&h)
+    crate::pnp::homography_pose(
+        camera,
+        board_points,
+        pixels,
+        &crate::pnp::PnpOptions::default(),
+    )
+    .ok()
 }
 
 /// A view's corners: board points and pixels, matched by index.

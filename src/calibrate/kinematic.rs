@@ -18,14 +18,17 @@
 //! optionally the joint offsets. All are global parameters: the problem
 //! has no per-view blocks, since the kinematics fixes every view.
 
-use nalgebra::{DVector, Matrix3, Matrix3x6, Matrix6xX, Point3, Vector2, Vector6};
+use nalgebra::{DVector, Matrix3, Matrix6xX, Point3, Vector2, Vector6};
 
 use crate::board::Mount;
 use crate::camera::{CameraModel, MAX_PARAMS};
-use crate::geometry::{Iso3, Vec3, perturb_left, skew};
+use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian, skew};
 use crate::kinematics::Chain;
 use crate::rig::CameraKind;
-use crate::solver::{BlockProblem, Residual, SolverError};
+use crate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
+
+/// Joints whose zero offsets can be solved, at most (arms have 6-10).
+pub const MAX_OFFSET_JOINTS: usize = 32;
 
 /// One observed corner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -274,9 +277,7 @@ impl BlockProblem for KinematicProblem {
     ) -> Result<(), SolverError> {
         let kin = self.frame_kinematics(s, jacobians);
         let dof = self.chain.dof();
-        let cap = MAX_PARAMS + 12 + dof;
-        let mut index = vec![0usize; cap];
-        let mut cols = vec![Vector2::zeros(); cap];
+        let mut cols = GlobalColumns::<{ MAX_PARAMS + 12 + MAX_OFFSET_JOINTS }>::default();
         for (o, _) in self
             .observations
             .iter()
@@ -318,38 +319,21 @@ impl BlockProblem for KinematicProblem {
                 continue;
             }
             let r_c: Matrix3<f64> = *c_pose.rotation.to_rotation_matrix().matrix();
-            let mut n = 0;
+            cols.clear();
             for k in 0..cam.lens.num_params() {
                 if let Some(i) = self.lens_param_index(o.camera, k) {
-                    index[n] = i;
-                    cols[n] = d_params.column(k).into_owned();
-                    n += 1;
+                    cols.push(i, d_params.column(k).into_owned());
                 }
             }
             if let Some(i0) = self.pose_param_index(o.camera) {
-                let mut dp = Matrix3x6::zeros();
-                dp.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
-                dp.fixed_view_mut::<3, 3>(0, 3)
-                    .copy_from(&(-skew(&p_cam.coords)));
-                let j = d_point * dp;
-                for k in 0..6 {
-                    index[n] = i0 + k;
-                    cols[n] = j.column(k).into_owned();
-                    n += 1;
-                }
+                cols.push_pose(i0, &(d_point * perturbation_jacobian(&p_cam.coords)));
             }
             if let Some(i0) = self.board_param_index(o.board) {
-                let mut dp = Matrix3x6::zeros();
-                dp.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
-                dp.fixed_view_mut::<3, 3>(0, 3)
-                    .copy_from(&(-skew(&p_mount.coords)));
                 let m: Matrix3<f64> = *parent_from_mount.rotation.to_rotation_matrix().matrix();
-                let j = d_point * r_c * m * dp;
-                for k in 0..6 {
-                    index[n] = i0 + k;
-                    cols[n] = j.column(k).into_owned();
-                    n += 1;
-                }
+                cols.push_pose(
+                    i0,
+                    &(d_point * r_c * m * perturbation_jacobian(&p_mount.coords)),
+                );
             }
             if let Some(jac) = fk.jacobian.as_ref() {
                 let t = &fk.world_from_tool;
@@ -372,9 +356,7 @@ impl BlockProblem for KinematicProblem {
                     let j = d_point * r_c * sens;
                     for k in 0..dof {
                         if let Some(i) = self.offset_param_index(k) {
-                            index[n] = i;
-                            cols[n] = j.column(k).into_owned();
-                            n += 1;
+                            cols.push(i, j.column(k).into_owned());
                         }
                     }
                 }
@@ -382,8 +364,8 @@ impl BlockProblem for KinematicProblem {
             sink(&Residual {
                 r,
                 weight: o.weight,
-                global_index: &index[..n],
-                global_jacobian: &cols[..n],
+                global_index: cols.index(),
+                global_jacobian: cols.columns(),
                 block: None,
             });
         }
@@ -393,15 +375,7 @@ impl BlockProblem for KinematicProblem {
     fn retract(&self, s: &KinState, g: &DVector<f64>, _blocks: &[Vector6<f64>]) -> KinState {
         let mut out = s.clone();
         for (c, cam) in out.cameras.iter_mut().enumerate() {
-            let n = cam.lens.num_params();
-            let mut p = [0.0; MAX_PARAMS];
-            p[..n].copy_from_slice(cam.param_slice());
-            for (k, v) in p.iter_mut().enumerate().take(n) {
-                if let Some(i) = self.lens_param_index(c, k) {
-                    *v += g[i];
-                }
-            }
-            *cam = cam.with_params(&p[..n]);
+            *cam = cam.stepped(|k| self.lens_param_index(c, k).map(|i| g[i]));
         }
         for (c, pose) in out.cam_from_parent.iter_mut().enumerate() {
             if let Some(i0) = self.pose_param_index(c) {

@@ -13,11 +13,11 @@
 //! 6-DOF left perturbation of `c_from_ref`; each frame's
 //! `ref_from_board_f` is a block.
 
-use nalgebra::{DVector, Matrix2x6, Matrix3x6, Point3, Vector2, Vector6};
+use nalgebra::{DVector, Matrix2x6, Point3, Vector2, Vector6};
 
 use crate::camera::{CameraModel, MAX_PARAMS};
-use crate::geometry::{Iso3, Vec3, perturb_left, skew};
-use crate::solver::{BlockProblem, Residual, SolverError};
+use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian};
+use crate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 
 /// One observed corner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -150,8 +150,7 @@ impl BlockProblem for RigProblem {
         jacobians: bool,
         sink: &mut dyn FnMut(&Residual<'_>),
     ) -> Result<(), SolverError> {
-        let mut index = [0usize; MAX_PARAMS + 6];
-        let mut cols = [Vector2::zeros(); MAX_PARAMS + 6];
+        let mut cols = GlobalColumns::<{ MAX_PARAMS + 6 }>::default();
         for (o, _) in self
             .observations
             .iter()
@@ -188,38 +187,24 @@ impl BlockProblem for RigProblem {
                 });
                 continue;
             }
-            let mut n = 0;
+            cols.clear();
             for k in 0..cam.lens.num_params() {
                 if let Some(i) = self.lens_param_index(o.camera, k) {
-                    index[n] = i;
-                    cols[n] = d_params.column(k).into_owned();
-                    n += 1;
+                    cols.push(i, d_params.column(k).into_owned());
                 }
             }
             if let Some(i0) = self.pose_param_index(o.camera) {
-                // d p_cam / d (left perturbation of cam_from_ref) = [I | -[p_cam]x].
-                let mut dp = Matrix3x6::zeros();
-                dp.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
-                dp.fixed_view_mut::<3, 3>(0, 3)
-                    .copy_from(&(-skew(&p_cam.coords)));
-                let j = d_point * dp;
-                for k in 0..6 {
-                    index[n] = i0 + k;
-                    cols[n] = j.column(k).into_owned();
-                    n += 1;
-                }
+                cols.push_pose(i0, &(d_point * perturbation_jacobian(&p_cam.coords)));
             }
             // d p_cam / d (left perturbation of ref_from_board) = R_a [I | -[p_ref]x].
-            let mut dp = Matrix3x6::zeros();
-            dp.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
-            dp.fixed_view_mut::<3, 3>(0, 3)
-                .copy_from(&(-skew(&p_ref.coords)));
-            let jb: Matrix2x6<f64> = d_point * a.rotation.to_rotation_matrix().matrix() * dp;
+            let jb: Matrix2x6<f64> = d_point
+                * a.rotation.to_rotation_matrix().matrix()
+                * perturbation_jacobian(&p_ref.coords);
             sink(&Residual {
                 r,
                 weight: o.weight,
-                global_index: &index[..n],
-                global_jacobian: &cols[..n],
+                global_index: cols.index(),
+                global_jacobian: cols.columns(),
                 block: Some((o.frame, jb)),
             });
         }
@@ -229,15 +214,7 @@ impl BlockProblem for RigProblem {
     fn retract(&self, s: &RigState, g: &DVector<f64>, blocks: &[Vector6<f64>]) -> RigState {
         let mut out = s.clone();
         for (c, cam) in out.cameras.iter_mut().enumerate() {
-            let mut p = [0.0; MAX_PARAMS];
-            let n = cam.lens.num_params();
-            p[..n].copy_from_slice(cam.param_slice());
-            for (k, v) in p.iter_mut().enumerate().take(n) {
-                if let Some(i) = self.lens_param_index(c, k) {
-                    *v += g[i];
-                }
-            }
-            *cam = cam.with_params(&p[..n]);
+            *cam = cam.stepped(|k| self.lens_param_index(c, k).map(|i| g[i]));
         }
         for (c, pose) in out.cam_from_ref.iter_mut().enumerate() {
             if let Some(i0) = self.pose_param_index(c) {

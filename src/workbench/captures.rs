@@ -58,10 +58,18 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
 
 fn cell(wb: &Workbench, key: ViewKey) -> (&'static str, egui::Color32, String) {
     if let Some(why) = wb.failures.get(&key) {
-        return ("X", egui::Color32::from_rgb(230, 70, 70), format!("no board: {why}"));
+        return (
+            "X",
+            egui::Color32::from_rgb(230, 70, 70),
+            format!("no board: {why}"),
+        );
     }
     if let Some(why) = wb.excluded.get(&key) {
-        return ("ex", egui::Color32::from_rgb(230, 160, 60), format!("excluded: {why}"));
+        return (
+            "ex",
+            egui::Color32::from_rgb(230, 160, 60),
+            format!("excluded: {why}"),
+        );
     }
     let found = wb.corners.as_ref().and_then(|c| c.detections.get(&key));
     match found {
@@ -78,7 +86,11 @@ fn cell(wb: &Workbench, key: ViewKey) -> (&'static str, egui::Color32, String) {
                 format!("{} corners{rms}", v.corners.len()),
             )
         }
-        None => (".", egui::Color32::GRAY, "not detected yet (run a solve)".into()),
+        None => (
+            ".",
+            egui::Color32::GRAY,
+            "not detected yet (run a solve)".into(),
+        ),
     }
 }
 
@@ -93,17 +105,30 @@ fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.label("That view has no image.");
         return;
     };
-    let cam_name = set.cameras.get(k).map(|c| c.name.clone()).unwrap_or_default();
+    let cam_name = set
+        .cameras
+        .get(k)
+        .map(|c| c.name.clone())
+        .unwrap_or_default();
     ui.heading(format!("frame {f}, camera {cam_name}"));
     ui.label(path.display().to_string());
     if let Some(why) = wb.failures.get(&key) {
-        ui.colored_label(egui::Color32::from_rgb(240, 90, 90), format!("Failed: {why}"));
+        ui.colored_label(
+            egui::Color32::from_rgb(240, 90, 90),
+            format!("Failed: {why}"),
+        );
     }
     let mut excluded = wb.excluded.contains_key(&key);
     if let Some(why) = wb.excluded.get(&key) {
-        ui.colored_label(egui::Color32::from_rgb(240, 170, 60), format!("Excluded: {why}"));
+        ui.colored_label(
+            egui::Color32::from_rgb(240, 170, 60),
+            format!("Excluded: {why}"),
+        );
     }
-    if ui.checkbox(&mut excluded, "exclude this view from the next solve").changed() {
+    if ui
+        .checkbox(&mut excluded, "exclude this view from the next solve")
+        .changed()
+    {
         if excluded {
             wb.excluded.insert(key, "excluded by hand".into());
         } else {
@@ -117,7 +142,11 @@ fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.add(egui::Slider::new(&mut wb.magnify, 1.0..=5000.0).logarithmic(true))
             .labelled_by(l.id);
     });
-    let detected = wb.corners.as_ref().and_then(|c| c.detections.get(&key)).cloned();
+    let detected = wb
+        .corners
+        .as_ref()
+        .and_then(|c| c.detections.get(&key))
+        .cloned();
     if let Some(v) = &fit {
         ui.label(format!(
             "{} corners, RMS {:.3} px, max {:.3} px (current bundle)",
@@ -136,8 +165,11 @@ fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
                         [img.width() as usize, img.height() as usize],
                         img.as_raw(),
                     );
-                    ui.ctx()
-                        .load_texture(path.display().to_string(), ci, egui::TextureOptions::NEAREST)
+                    ui.ctx().load_texture(
+                        path.display().to_string(),
+                        ci,
+                        egui::TextureOptions::NEAREST,
+                    )
                 })
                 .map_err(|e| e.to_string())
         })
@@ -201,10 +233,7 @@ fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
     let len = wb.magnify * s;
     let y = rect.bottom() - 12.0;
     let x0 = rect.left() + 10.0;
-    p.line_segment(
-        [egui::pos2(x0, y), egui::pos2(x0 + len, y)],
-        (3.0, orange),
-    );
+    p.line_segment([egui::pos2(x0, y), egui::pos2(x0 + len, y)], (3.0, orange));
     p.text(
         egui::pos2(x0, y - 4.0),
         egui::Align2::LEFT_BOTTOM,

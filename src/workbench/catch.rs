@@ -119,9 +119,13 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.add(egui::DragValue::new(&mut wb.catch.trials).range(1..=2000))
             .labelled_by(l.id);
         let l = ui.label("seed");
-        ui.add(egui::DragValue::new(&mut wb.catch.seed)).labelled_by(l.id);
+        ui.add(egui::DragValue::new(&mut wb.catch.seed))
+            .labelled_by(l.id);
         let can = wb.job.is_none() && wb.rig.is_some() && wb.bundle.is_some();
-        if ui.add_enabled(can, egui::Button::new("Run catch")).clicked() {
+        if ui
+            .add_enabled(can, egui::Button::new("Run catch"))
+            .clicked()
+        {
             let ctx = ui.ctx().clone();
             start(wb, Some(ctx));
         }
@@ -133,7 +137,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         });
     }
     if let Some(e) = &wb.catch.error {
-        ui.colored_label(egui::Color32::from_rgb(240, 90, 90), format!("Catch failed: {e}"));
+        ui.colored_label(
+            egui::Color32::from_rgb(240, 90, 90),
+            format!("Catch failed: {e}"),
+        );
     }
     let Some(r) = wb.catch.result.clone() else {
         ui.label("No simulation yet.");
@@ -159,7 +166,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
                 .data_aspect(1.0)
                 .legend(Legend::default())
                 .show(ui, |pu| {
-                    pu.line(Line::new("true", xz(&r.with_servo, |t| Some([t.ball.x, t.ball.z]))));
+                    pu.line(Line::new(
+                        "true",
+                        xz(&r.with_servo, |t| Some([t.ball.x, t.ball.z])),
+                    ));
                     pu.line(
                         Line::new(
                             "estimate",
@@ -179,7 +189,9 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
                     for (name, k) in [("x", 0usize), ("y", 1), ("z", 2)] {
                         pu.line(Line::new(
                             name,
-                            xz(&r.with_servo, |t| t.estimate.map(|e| [t.t, (e - t.ball)[k] * 1e3])),
+                            xz(&r.with_servo, |t| {
+                                t.estimate.map(|e| [t.t, (e - t.ball)[k] * 1e3])
+                            }),
                         ));
                     }
                 });

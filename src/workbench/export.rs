@@ -57,7 +57,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.add(egui::TextEdit::singleline(&mut wb.export.path_field).desired_width(420.0))
             .labelled_by(l.id);
         let can = wb.bundle.is_some() && !wb.export.path_field.trim().is_empty();
-        if ui.add_enabled(can, egui::Button::new("Export bundle")).clicked() {
+        if ui
+            .add_enabled(can, egui::Button::new("Export bundle"))
+            .clicked()
+        {
             let p = PathBuf::from(wb.export.path_field.trim());
             let r = export(wb, p);
             wb.export.message = Some(r);
@@ -96,7 +99,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     // What would change: the current bundle against the last export.
     if let (Some((p, last)), Some(cur)) = (&wb.export.last, &wb.bundle) {
         ui.separator();
-        ui.label(format!("Current bundle against the last export ({})", p.display()));
+        ui.label(format!(
+            "Current bundle against the last export ({})",
+            p.display()
+        ));
         diff_table(ui, "pending", &diff(last, cur).map_err(|e| e.to_string()));
     }
     if let Some(d) = &wb.export.diff {

@@ -148,11 +148,23 @@ pub fn compute(
     let targets = target_poses(rig, bundle);
     let mut out = ResidualSet::default();
     for (c, views) in data.views.iter().enumerate() {
-        let rc = &rig.cameras[c];
-        let (model, parent_from_cam) = &models[c];
-        let t = data.target_of_camera[c];
-        let board = rig.targets[t].board.corners();
+        // `from_capture` gives one entry per rig camera and valid target
+        // indices; a mismatch leaves the camera out rather than panicking.
+        let (Some(rc), Some((model, parent_from_cam)), Some(&t)) = (
+            rig.cameras.get(c),
+            models.get(c),
+            data.target_of_camera.get(c),
+        ) else {
+            out.cameras.push(CameraFit::default());
+            continue;
+        };
+        let (Some(target), Some(mount_from_board)) = (rig.targets.get(t), targets.get(t)) else {
+            out.cameras.push(CameraFit::default());
+            continue;
+        };
+        let board = target.board.corners();
         let Some(k) = set.camera_index(&rc.name) else {
+            out.cameras.push(CameraFit::default());
             continue;
         };
         let mut norms = Vec::new();
@@ -165,9 +177,9 @@ pub fn compute(
             );
             let cb = cam_from_board(
                 rc.kind,
-                rig.targets[t].mount,
+                target.mount,
                 parent_from_cam,
-                &targets[t],
+                mount_from_board,
                 tool.as_ref(),
             );
             let mut corners = Vec::with_capacity(v.corners.len());
@@ -274,7 +286,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.label("No residuals yet: load a capture set and run a solve (Solve tab), or load a bundle after detection.");
         return;
     };
-    let c = wb.selected_camera.unwrap_or(0).min(rig.cameras.len().saturating_sub(1));
+    let c = wb
+        .selected_camera
+        .unwrap_or(0)
+        .min(rig.cameras.len().saturating_sub(1));
     let Some(rc) = rig.cameras.get(c) else { return };
     egui::ScrollArea::vertical().show(ui, |ui| {
         ui.heading(format!("Residuals of {} (per view RMS, px)", rc.name));
@@ -508,7 +523,8 @@ fn heat_and_coverage(ui: &mut egui::Ui, w: u32, h: u32, views: &[&ViewFit]) {
             let (gx, gy) = (gx as usize, gy as usize);
             this[gy][gx] = true;
             if let Some(p) = c.predicted {
-                sum[gy][gx] += ((p[0] - c.observed[0]).powi(2) + (p[1] - c.observed[1]).powi(2)).sqrt();
+                sum[gy][gx] +=
+                    ((p[0] - c.observed[0]).powi(2) + (p[1] - c.observed[1]).powi(2)).sqrt();
                 count[gy][gx] += 1;
             }
         }
@@ -527,7 +543,10 @@ fn heat_and_coverage(ui: &mut egui::Ui, w: u32, h: u32, views: &[&ViewFit]) {
     let covered = seen.iter().flatten().filter(|s| **s > 0).count();
     ui.horizontal(|ui| {
         let size = egui::vec2(360.0, 360.0 * h as f32 / w.max(1) as f32);
-        for (title, is_heat) in [("mean |residual| per cell", true), ("views with corners per cell", false)] {
+        for (title, is_heat) in [
+            ("mean |residual| per cell", true),
+            ("views with corners per cell", false),
+        ] {
             ui.vertical(|ui| {
                 ui.label(if is_heat {
                     format!("{title} (yellow = {mean_max:.2} px)")

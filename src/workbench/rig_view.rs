@@ -121,7 +121,11 @@ pub fn scene(rig: &Rig, bundle: &Bundle, q: &[f64]) -> Scene {
             CameraKind::Hand => tool.map(|t| t * cc.parent_from_cam),
             CameraKind::External => Some(cc.parent_from_cam),
         };
-        let depth = if rc.kind == CameraKind::Hand { 0.06 } else { 0.35 };
+        let depth = if rc.kind == CameraKind::Hand {
+            0.06
+        } else {
+            0.35
+        };
         let (w, h) = (cc.model.width as f64 - 1.0, cc.model.height as f64 - 1.0);
         let corners = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)].map(|(u, v)| {
             let ray = cc
@@ -245,7 +249,11 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         {
             let mut e = Vec3::zeros();
             e[k] = len;
-            seg(&o, &(pose * Point3::from(e)).coords, egui::Stroke::new(2.0, col));
+            seg(
+                &o,
+                &(pose * Point3::from(e)).coords,
+                egui::Stroke::new(2.0, col),
+            );
         }
     };
     axes(&Iso3::identity(), 0.2);
@@ -274,10 +282,15 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         .collect();
     for pair in ext.chunks(2) {
         if let [a, b] = pair
-            && let (Some(Some((pa, _))), Some(Some((pb, _)))) = (sc.cameras.get(*a), sc.cameras.get(*b))
+            && let (Some(Some((pa, _))), Some(Some((pb, _)))) =
+                (sc.cameras.get(*a), sc.cameras.get(*b))
         {
             let (ca, cb) = (pa.translation.vector, pb.translation.vector);
-            seg(&ca, &cb, egui::Stroke::new(1.5, egui::Color32::from_rgb(120, 200, 240)));
+            seg(
+                &ca,
+                &cb,
+                egui::Stroke::new(1.5, egui::Color32::from_rgb(120, 200, 240)),
+            );
             if let Some(m) = pr(&((ca + cb) * 0.5)) {
                 p.text(
                     m,

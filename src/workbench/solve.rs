@@ -134,7 +134,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     ui.heading("Detection and calibration");
     ui.horizontal(|ui| {
         ui.checkbox(&mut wb.solve.redetect, "detect corners again");
-        ui.checkbox(&mut wb.solve.refine_intrinsics, "refine lenses in the joint problem");
+        ui.checkbox(
+            &mut wb.solve.refine_intrinsics,
+            "refine lenses in the joint problem",
+        );
         ui.checkbox(&mut wb.solve.joint_offsets, "solve joint offsets");
     });
     ui.horizontal(|ui| {

@@ -161,9 +161,17 @@ fn solve_select_click_bar_exclude_export() {
         t0.elapsed().as_secs_f64()
     );
     assert!(frames > 3, "the window must keep drawing during the solve");
-    assert!(h.state().solve.error.is_none(), "{:?}", h.state().solve.error);
+    assert!(
+        h.state().solve.error.is_none(),
+        "{:?}",
+        h.state().solve.error
+    );
     h.get_by_label_contains("Solved: ");
-    assert_eq!(h.state().tab(), Tab::Solve, "the open tab survives the solve");
+    assert_eq!(
+        h.state().tab(),
+        Tab::Solve,
+        "the open tab survives the solve"
+    );
     assert_eq!(h.state().selected_camera_name(), Some("thumb_pad"));
     assert_eq!(h.state().bundle_origin, BundleOrigin::Solved);
     let cal = h.state().calibration.clone().unwrap();
@@ -188,21 +196,29 @@ fn solve_select_click_bar_exclude_export() {
             let mine = res.cameras[c];
             assert_eq!(mine.points, cv.stats.points, "{}", cv.name);
             assert!(
-                (mine.rms_px - cv.stats.rms_px).abs() < 1e-9 && (mine.max_px - cv.stats.max_px).abs() < 1e-9,
+                (mine.rms_px - cv.stats.rms_px).abs() < 1e-9
+                    && (mine.max_px - cv.stats.max_px).abs() < 1e-9,
                 "{}: window {mine:?}, validate {:?}",
                 cv.name,
                 cv.stats
             );
         }
     }
-    eprintln!("solve summary: {}", h.state().solve.summary.clone().unwrap());
+    eprintln!(
+        "solve summary: {}",
+        h.state().solve.summary.clone().unwrap()
+    );
 
     // Residuals: the heading names the selected camera; click the worst bar.
     h.get_by_label("Residuals").click();
     h.run_steps(3);
     h.get_by_label_contains("Residuals of thumb_pad");
     let res = h.state().residuals.clone().unwrap();
-    let c = rig.cameras.iter().position(|c| c.name == "thumb_pad").unwrap();
+    let c = rig
+        .cameras
+        .iter()
+        .position(|c| c.name == "thumb_pad")
+        .unwrap();
     let views: Vec<_> = res.of_camera(c).cloned().collect();
     assert!(views.len() >= 3, "thumb_pad has {} views", views.len());
     let worst = views
@@ -218,9 +234,19 @@ fn solve_select_click_bar_exclude_export() {
         res.cameras[c].rms_px,
         cal.cameras[c].stats.rms_px
     );
-    let pos = h.state().bars.as_ref().unwrap().screen_pos(worst.key).unwrap();
+    let pos = h
+        .state()
+        .bars
+        .as_ref()
+        .unwrap()
+        .screen_pos(worst.key)
+        .unwrap();
     click_at(&mut h, pos);
-    assert_eq!(h.state().tab(), Tab::Captures, "clicking a bar opens the view");
+    assert_eq!(
+        h.state().tab(),
+        Tab::Captures,
+        "clicking a bar opens the view"
+    );
     assert_eq!(h.state().open_view, Some(worst.key));
     h.get_by_label(&format!("frame {}, camera thumb_pad", worst.key.0));
     h.get_by_label_contains(&format!("RMS {:.3} px", worst.rms_px));
@@ -244,9 +270,17 @@ fn solve_select_click_bar_exclude_export() {
     };
     drag(&mut h, from, to);
     let thr = h.state().thresholds.get(&c).copied().unwrap();
-    let expected: Vec<_> = views.iter().filter(|v| v.rms_px > thr).map(|v| v.key).collect();
+    let expected: Vec<_> = views
+        .iter()
+        .filter(|v| v.rms_px > thr)
+        .map(|v| v.key)
+        .collect();
     eprintln!("threshold dragged to {thr:.3} px (aimed at {target:.3}); excluded {expected:?}");
-    assert!(thr > second && thr < worst.rms_px, "threshold {thr} not between {second} and {}", worst.rms_px);
+    assert!(
+        thr > second && thr < worst.rms_px,
+        "threshold {thr} not between {second} and {}",
+        worst.rms_px
+    );
     assert_eq!(expected, vec![worst.key]);
     let excluded: Vec<_> = h.state().excluded.keys().copied().collect();
     assert_eq!(excluded, expected);
@@ -263,8 +297,51 @@ fn solve_select_click_bar_exclude_export() {
     let d = crate::diff::diff(&nominal, &back).unwrap();
     h.get_by_label("Last export against the export before it");
     let moved = d.cameras["thumb_pad"].translation_mm;
-    eprintln!("thumb_pad moved {moved:.3} mm from nominal; diff: {:?}", d.cameras["thumb_pad"]);
-    assert!(!h.query_all_by_label(&format!("{moved:.3}")).collect::<Vec<_>>().is_empty());
+    eprintln!(
+        "thumb_pad moved {moved:.3} mm from nominal; diff: {:?}",
+        d.cameras["thumb_pad"]
+    );
+    assert!(
+        !h.query_all_by_label(&format!("{moved:.3}"))
+            .collect::<Vec<_>>()
+            .is_empty()
+    );
+
+    // The catch with the solved bundle; the rate shown is the simulator's.
+    let truth_path = dir.join("truth.yaml");
+    h.state_mut().catch.truth_field = truth_path.display().to_string();
+    h.state_mut().catch.trials = 20;
+    h.get_by_label("Catch").click();
+    h.run_steps(2);
+    h.get_by_label("Run catch").click();
+    h.step();
+    wait_for_job(&mut h, Duration::from_secs(120));
+    assert!(
+        h.state().catch.error.is_none(),
+        "{:?}",
+        h.state().catch.error
+    );
+    let truth = Bundle::load(&truth_path, &rig).unwrap();
+    let opts = crate::sim::SimOptions {
+        trials: 20,
+        seed: 1,
+        ..crate::sim::SimOptions::default()
+    };
+    let direct = crate::sim::run_trials(&rig, &truth, h.state().bundle().unwrap(), &opts).unwrap();
+    let shown = h
+        .get_by_label_contains("Success rate: ")
+        .value()
+        .unwrap_or_default();
+    eprintln!("catch: {shown}");
+    assert!(
+        shown.starts_with(&format!(
+            "Success rate: {:.1} % with servoing",
+            direct.success_rate * 100.0
+        )),
+        "{shown} vs {direct:?}"
+    );
+    let out = h.state().catch.result.clone().unwrap();
+    assert!(!out.with_servo.is_empty() && !out.without_servo.is_empty());
 
     // Re-solve with the exclusion: the summary reports it, state survives.
     h.get_by_label("Solve").click();
@@ -295,19 +372,22 @@ fn solve_select_click_bar_exclude_export() {
     assert_eq!(h.state().bundle().cloned(), bundle_before);
     assert_eq!(h.state().set.as_ref().map(|s| s.path.clone()), set_before);
     assert_eq!(h.state().residuals, res_before);
-    assert_eq!(h.state().excluded.keys().copied().collect::<Vec<_>>(), expected);
+    assert_eq!(
+        h.state().excluded.keys().copied().collect::<Vec<_>>(),
+        expected
+    );
 }
 
 #[test]
 fn broken_files_at_start_show_errors_and_keep_state() {
     let (manifest, dir) = fixture();
     let bad = dir.join("not-a-bundle.yaml");
-    std::fs::write(&bad, "schema_version: 1\nrig: {name: other, hash_sha256: x}\n").unwrap();
-    let wb = Workbench::new(
-        Some(rig_dir()),
-        Some(manifest.clone()),
-        Some(bad.clone()),
-    );
+    std::fs::write(
+        &bad,
+        "schema_version: 1\nrig: {name: other, hash_sha256: x}\n",
+    )
+    .unwrap();
+    let wb = Workbench::new(Some(rig_dir()), Some(manifest.clone()), Some(bad.clone()));
     let mut h = harness(wb);
     h.run_steps(2);
     h.get_by_label_contains(&format!("Error: bundle {}", bad.display()));
@@ -322,7 +402,10 @@ fn broken_files_at_start_show_errors_and_keep_state() {
     h.get_by_label("Load rig").click();
     h.run_steps(2);
     h.get_by_label_contains("Error: rig");
-    assert_eq!(h.state().rig.as_ref().map(|r| r.name.clone()), Some("chiba-mvhand".into()));
+    assert_eq!(
+        h.state().rig.as_ref().map(|r| r.name.clone()),
+        Some("chiba-mvhand".into())
+    );
     h.get_by_label_contains("rig chiba-mvhand: 10 cameras");
 
     // A manifest whose images are missing fails on detection, in place.
@@ -384,7 +467,12 @@ fn rig_scene_puts_cameras_on_their_links() {
     // camera's nominal pose at its URDF camera link (finger pre-shape).
     let rig = Rig::load(&rig_dir()).unwrap();
     let b = Bundle::nominal(&rig);
-    let q: Vec<f64> = rig.home_joints.iter().enumerate().map(|(k, v)| v + 0.1 * k as f64).collect();
+    let q: Vec<f64> = rig
+        .home_joints
+        .iter()
+        .enumerate()
+        .map(|(k, v)| v + 0.1 * k as f64)
+        .collect();
     let sc = super::rig_view::scene(&rig, &b, &q);
     assert!(sc.notes.is_empty(), "{:?}", sc.notes);
     let tool = rig.arm.forward(&q);
@@ -398,19 +486,31 @@ fn rig_scene_puts_cameras_on_their_links() {
         .zip(q.iter().copied())
         .collect();
     values.extend(rig.hand_preshape.iter().map(|(k, v)| (k.as_str(), *v)));
-    let tl = rig.robot.relative_pose(rig.arm.base_link(), tool_link, &values).unwrap();
+    let tl = rig
+        .robot
+        .relative_pose(rig.arm.base_link(), tool_link, &values)
+        .unwrap();
     assert!(
-        sc.links.iter().any(|(_, e)| (e - tl.translation.vector).norm() < 1e-12),
+        sc.links
+            .iter()
+            .any(|(_, e)| (e - tl.translation.vector).norm() < 1e-12),
         "a drawn link ends at the tool link"
     );
     let mut worst: f64 = 0.0;
     for (rc, cam) in rig.cameras.iter().zip(&sc.cameras) {
         let (pose, far) = cam.as_ref().unwrap();
         if let Some(link) = &rc.link {
-            let l = rig.robot.relative_pose(rig.arm.base_link(), link, &values).unwrap();
+            let l = rig
+                .robot
+                .relative_pose(rig.arm.base_link(), link, &values)
+                .unwrap();
             let d = (pose.translation.vector - l.translation.vector).norm();
             worst = worst.max(d);
-            assert!(d < 1e-6, "{}: frustum apex {d} m from its link {link}", rc.name);
+            assert!(
+                d < 1e-6,
+                "{}: frustum apex {d} m from its link {link}",
+                rc.name
+            );
         }
         // The frustum looks along the camera's +z.
         let axis = pose.rotation * crate::geometry::Vec3::z();
