@@ -83,6 +83,10 @@ enum Command {
         /// Write overlay PNGs (corners and ordering) here.
         #[arg(long)]
         overlay: Option<PathBuf>,
+        /// Diagnostic: print the TRUE corners of a synthetic --captures set
+        /// made from this truth bundle instead of detecting.
+        #[arg(long, requires = "captures")]
+        true_corners: Option<PathBuf>,
         /// Images.
         images: Vec<PathBuf>,
     },
@@ -297,8 +301,12 @@ fn run(cli: Cli) -> Result<()> {
             captures,
             json,
             overlay,
+            true_corners,
             images,
         } => {
+            if let (Some(t), Some(c)) = (&true_corners, &captures) {
+                return cli::detect::print_true_corners(c, t);
+            }
             let spec = match (board, charuco) {
                 (Some(b), None) => Some(cli::calibrate::parse_board(&b, square)?),
                 (None, Some(c)) => {

@@ -368,6 +368,20 @@ impl Workbench {
         }
     }
 
+    /// Sets the Export tab's file.
+    pub fn set_export_path(&mut self, path: &Path) {
+        self.export.path_field = path.display().to_string();
+    }
+
+    /// Writes the current bundle to `path` atomically, as the Export
+    /// button does (the outcome also shows in the Export tab).
+    pub fn export_bundle(&mut self, path: &Path) -> Result<String, String> {
+        self.set_export_path(path);
+        let r = export::export(self, path.to_path_buf());
+        self.export.message = Some(r.clone());
+        r
+    }
+
     /// True while a background job runs.
     pub fn busy(&self) -> bool {
         self.job.is_some()

@@ -85,3 +85,30 @@ pub fn run(
     }
     Ok(all_read)
 }
+
+/// The true corners of a synthetic capture set, in `detect --json`'s
+/// format (plus `ids`): ground truth for comparing detectors.
+pub fn print_true_corners(captures: &Path, truth: &Path) -> Result<()> {
+    let set = CaptureSet::load(captures)?;
+    let Some(rig_dir) = &set.rig else {
+        bail!("capture set {}: names no rig", captures.display());
+    };
+    let rig = tagan::rig::Rig::load(rig_dir)?;
+    let truth = tagan::bundle::Bundle::load(truth, &rig)?;
+    let found = tagan::pipeline::true_corner_set(&rig, &set, &truth, 0.0)?;
+    let records: Vec<serde_json::Value> = found
+        .detections
+        .values()
+        .map(|v| {
+            serde_json::json!({
+                "image": v.label,
+                "found": true,
+                "corners": v.corners.iter().map(|(_, p, _)| [p.x, p.y]).collect::<Vec<_>>(),
+                "ids": v.corners.iter().map(|(id, _, _)| *id).collect::<Vec<_>>(),
+                "error": null,
+            })
+        })
+        .collect();
+    println!("{}", serde_json::to_string_pretty(&records)?);
+    Ok(())
+}
