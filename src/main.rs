@@ -189,6 +189,14 @@ enum Command {
 }
 
 fn main() -> std::process::ExitCode {
+    // A closed pipe (`tagan ... | head`) ends the program quietly, as for
+    // other Unix tools, instead of a panic in println!.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any
+    // thread is started has no preconditions.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     match run(cli) {
         Ok(()) => std::process::ExitCode::SUCCESS,
