@@ -11,7 +11,16 @@
 //! * [`capture`]: capture-set manifests and image loading;
 //! * [`bundle`]: the calibration bundle the controller consumes;
 //! * [`render`]: honest synthetic images of boards;
-//! * [`synth`]: synthetic capture sets with known truth.
+//! * [`synth`]: synthetic capture sets with known truth;
+//! * [`detect`]: checkerboard and ChArUco corner detection;
+//! * [`pipeline`]: the capture-set steps the CLI, demo and window share;
+//! * [`solver`]: Levenberg-Marquardt on argmin over block normal equations;
+//! * [`calibrate`]: intrinsic, stereo and whole-rig (kinematic) calibration;
+//! * [`pnp`], [`handeye`]: closed-form and refined board and hand-eye poses;
+//! * [`validation`], [`diff`], [`report`], [`plot`]: what a bundle is worth;
+//! * [`controller`]: the 1 kHz catch controller (bundle + kinematics only);
+//! * [`sim`]: simulated throws against the true calibration;
+//! * [`workbench`]: the egui window (`tagan gui`).
 
 pub mod board;
 pub mod bundle;
@@ -35,3 +44,4 @@ pub mod sim;
 pub mod solver;
 pub mod synth;
 pub mod validation;
+pub mod workbench;

@@ -165,6 +165,19 @@ enum Command {
         #[arg(long)]
         paper: bool,
     },
+    /// Open the workbench window: the rig in 3-D, captures, residuals,
+    /// solve, export and the simulated catch. Load errors show in the window.
+    Gui {
+        /// Rig directory.
+        #[arg(long, default_value = "rigs/chiba-mvhand")]
+        rig: PathBuf,
+        /// Capture-set manifest (captures.yaml).
+        #[arg(long)]
+        captures: Option<PathBuf>,
+        /// Calibration bundle to start from (else the rig's nominal values).
+        #[arg(long)]
+        bundle: Option<PathBuf>,
+    },
     /// Render a synthetic capture set with known truth.
     Synth {
         /// Rig directory.
@@ -410,6 +423,11 @@ fn run(cli: Cli) -> Result<()> {
         )
         .map(|_| ()),
         Command::Diff { a, b, json } => cli::validate::diff(&a, &b, json),
+        Command::Gui {
+            rig,
+            captures,
+            bundle,
+        } => Ok(tagan::workbench::run_gui(Some(rig), captures, bundle)?),
         Command::Catch {
             rig,
             bundle,

@@ -143,6 +143,8 @@ pub struct Workbench {
     /// View open in the captures browser.
     pub(crate) open_view: Option<ViewKey>,
     pub(crate) orbit: rig_view::Orbit,
+    /// Centre the rig view on the hand at the next frame.
+    pub(crate) focus_hand: bool,
     pub(crate) magnify: f32,
     /// Pick the magnification from the open view's largest residual.
     pub(crate) auto_magnify: bool,
@@ -183,6 +185,7 @@ impl Workbench {
             rig_frame: 0,
             open_view: None,
             orbit: rig_view::Orbit::default(),
+            focus_hand: false,
             magnify: 50.0,
             auto_magnify: true,
             job: None,
@@ -368,6 +371,11 @@ impl Workbench {
         }
     }
 
+    /// Centres the rig view on the hand (as its "Focus on hand" button).
+    pub fn focus_hand(&mut self) {
+        self.focus_hand = true;
+    }
+
     /// Sets the Export tab's file.
     pub fn set_export_path(&mut self, path: &Path) {
         self.export.path_field = path.display().to_string();
@@ -511,11 +519,17 @@ impl Workbench {
     }
 
     fn top_bar(&mut self, ui: &mut egui::Ui) {
+        // Loading while a job runs would pair its result with other files.
+        let idle = self.job.is_none();
         ui.horizontal(|ui| {
             let l = ui.label("Rig dir");
             ui.add(egui::TextEdit::singleline(&mut self.rig_field).desired_width(200.0))
                 .labelled_by(l.id);
-            if ui.button("Load rig").clicked() {
+            if ui
+                .add_enabled(idle, egui::Button::new("Load rig"))
+                .on_disabled_hover_text("wait for the running job")
+                .clicked()
+            {
                 let p = PathBuf::from(self.rig_field.trim());
                 let r = wb_try(self.load_rig(&p));
                 self.report(r);
@@ -523,7 +537,11 @@ impl Workbench {
             let l = ui.label("Captures file");
             ui.add(egui::TextEdit::singleline(&mut self.captures_field).desired_width(240.0))
                 .labelled_by(l.id);
-            if ui.button("Load captures").clicked() {
+            if ui
+                .add_enabled(idle, egui::Button::new("Load captures"))
+                .on_disabled_hover_text("wait for the running job")
+                .clicked()
+            {
                 let p = PathBuf::from(self.captures_field.trim());
                 let r = wb_try(self.load_captures(&p));
                 self.report(r);
@@ -531,7 +549,11 @@ impl Workbench {
             let l = ui.label("Bundle file");
             ui.add(egui::TextEdit::singleline(&mut self.bundle_field).desired_width(240.0))
                 .labelled_by(l.id);
-            if ui.button("Load bundle").clicked() {
+            if ui
+                .add_enabled(idle, egui::Button::new("Load bundle"))
+                .on_disabled_hover_text("wait for the running job")
+                .clicked()
+            {
                 let p = PathBuf::from(self.bundle_field.trim());
                 let r = wb_try(self.load_bundle(&p));
                 self.report(r);

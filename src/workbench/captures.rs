@@ -15,17 +15,20 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         return;
     };
     egui::Panel::left("capture_grid")
-        .default_size(430.0)
+        .default_size(400.0)
         .show(ui, |ui| {
             ui.label(
                 "Frames x cameras: ok = board found, X = no board (hover: why), ex = excluded, . = not detected yet",
             );
             egui::ScrollArea::both().show(ui, |ui| {
-                egui::Grid::new("frames_x_cameras").show(ui, |ui| {
+                egui::Grid::new("frames_x_cameras")
+                    .min_col_width(22.0)
+                    .spacing([4.0, 2.0])
+                    .show(ui, |ui| {
                     ui.label("frame");
-                    for c in &set.cameras {
-                        let short: String = c.name.chars().take(7).collect();
-                        ui.label(short).on_hover_text(c.name.as_str());
+                    let short = short_names(&set.cameras.iter().map(|c| c.name.as_str()).collect::<Vec<_>>());
+                    for (c, s) in set.cameras.iter().zip(short) {
+                        ui.label(s).on_hover_text(c.name.as_str());
                     }
                     ui.end_row();
                     for (f, fr) in set.frames.iter().enumerate() {
@@ -54,6 +57,24 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             });
         });
     egui::CentralPanel::default_margins().show(ui, |ui| view(wb, ui));
+}
+
+/// Column headers: the initials of a name's `_`-separated parts
+/// (`thumb_tip` -> `tt`), or the column number where two would clash.
+fn short_names(names: &[&str]) -> Vec<String> {
+    let initials: Vec<String> = names
+        .iter()
+        .map(|n| n.split('_').filter_map(|p| p.chars().next()).collect())
+        .collect();
+    let unique = initials
+        .iter()
+        .enumerate()
+        .all(|(i, a)| initials.iter().skip(i + 1).all(|b| a != b));
+    if unique {
+        initials
+    } else {
+        (0..names.len()).map(|i| i.to_string()).collect()
+    }
 }
 
 fn cell(wb: &Workbench, key: ViewKey) -> (&'static str, egui::Color32, String) {
@@ -229,20 +250,27 @@ fn view(wb: &mut Workbench, ui: &mut egui::Ui) {
             p.circle_stroke(to_screen(px.x, px.y), 3.0, egui::Stroke::new(1.2, green));
         }
     }
-    // Scale: how long 1 px of residual is drawn.
-    let len = wb.magnify * s;
+    // Scale: a round residual length drawn 60-150 screen px long.
+    let per_px = wb.magnify * s;
+    let unit = [
+        0.001f32, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0,
+    ]
+    .into_iter()
+    .find(|u| u * per_px >= 60.0)
+    .unwrap_or(10.0);
+    let len = unit * per_px;
     let y = rect.bottom() - 12.0;
     let x0 = rect.left() + 10.0;
     p.line_segment([egui::pos2(x0, y), egui::pos2(x0 + len, y)], (3.0, orange));
     p.text(
         egui::pos2(x0, y - 4.0),
         egui::Align2::LEFT_BOTTOM,
-        format!("1 px residual (x{:.0})", wb.magnify),
+        format!("{unit} px of residual (drawn x{:.0})", wb.magnify),
         egui::FontId::proportional(13.0),
         orange,
     );
     ui.label(format!(
-        "green o: detected, red x: reprojected with the current bundle, orange: residual x{:.0}; scale bar = 1 px of residual",
+        "green o: detected, red x: reprojected with the current bundle, orange: residual (observed - reprojected) x{:.0}; the bar is the scale",
         wb.magnify
     ));
 }

@@ -109,7 +109,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.separator();
         ui.label("Last export against the export before it");
         diff_table(ui, "exported", d);
-    } else if wb.export.last.is_some() {
+    } else if matches!(wb.export.message, Some(Ok(_))) {
         ui.label("No earlier export to compare the last one with.");
     }
 }

@@ -198,11 +198,21 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.label(format!(
             "{which}; drag to orbit, scroll to zoom, click a camera to select it"
         ));
-        if ui.button("Reset view").clicked() {
+        if ui.button("Overview").clicked() {
             wb.orbit = Orbit::default();
+        }
+        if ui.button("Focus on hand").clicked() {
+            wb.focus_hand = true;
         }
     });
     let sc = scene(&rig, &bundle, &q);
+    if std::mem::take(&mut wb.focus_hand)
+        && let Some(t) = &sc.tool
+    {
+        let p = t.translation.vector;
+        wb.orbit.target = [p.x as f32, p.y as f32, p.z as f32];
+        wb.orbit.dist = 0.7;
+    }
     for n in &sc.notes {
         ui.colored_label(egui::Color32::from_rgb(240, 170, 60), n.as_str());
     }
@@ -309,7 +319,8 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         let col = if sel {
             egui::Color32::from_rgb(255, 220, 40)
         } else if rc.kind == CameraKind::Hand {
-            egui::Color32::from_rgb(80, 200, 220)
+            // Dimmed: ten frusta on a hand overlap.
+            egui::Color32::from_rgba_unmultiplied(80, 200, 220, 120)
         } else {
             egui::Color32::from_rgb(200, 120, 240)
         };

@@ -194,7 +194,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     // `calibrate_rig` keeps the cost per accepted step of each camera's own
     // (intrinsics) solve and of the joint problem's final plain pass only.
     ui.label(
-        "Cost per accepted step, log10: each camera's own solve (stage 1), and the joint problem's final least-squares pass",
+        "Cost per accepted step, log10: each camera's own solve (stage 1) and the joint problem. Only the final plain least-squares pass is recorded by the solver, which starts at the converged point: these curves are nearly flat. A live cost per iteration needs a progress hook in calibrate_rig.",
     );
     let joint = &cal.cost_history;
     ui.label(format!(
