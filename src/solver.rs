@@ -591,6 +591,19 @@ pub struct SolveReport<S> {
     pub converged: bool,
 }
 
+/// Called after every trial step with `(iteration, cost)`.
+pub type IterationObserver = Box<dyn FnMut(u64, f64) + Send>;
+
+/// An argmin observer that forwards the cost of each iteration.
+struct CostObserver(IterationObserver);
+
+impl<S: Clone> argmin::core::observers::Observe<LmState<S>> for CostObserver {
+    fn observe_iter(&mut self, state: &LmState<S>, _kv: &KV) -> Result<(), argmin::core::Error> {
+        (self.0)(state.get_iter(), state.get_cost());
+        Ok(())
+    }
+}
+
 /// Minimises `problem` from `initial` with [`LevenbergMarquardt`] through
 /// argmin's [`Executor`].
 pub fn solve<P: BlockProblem>(
@@ -598,10 +611,28 @@ pub fn solve<P: BlockProblem>(
     initial: P::State,
     options: &LmOptions,
 ) -> Result<(SolveReport<P::State>, P), SolverError> {
+    solve_observed(problem, initial, options, None)
+}
+
+/// [`solve`], reporting the cost of every iteration to `observer` (a
+/// progress display; it runs on the solving thread).
+pub fn solve_observed<P: BlockProblem>(
+    problem: P,
+    initial: P::State,
+    options: &LmOptions,
+    observer: Option<IterationObserver>,
+) -> Result<(SolveReport<P::State>, P), SolverError> {
     let solver = LevenbergMarquardt::new(*options);
-    let result = Executor::new(problem, solver)
+    let mut executor = Executor::new(problem, solver)
         .configure(|s| s.param(initial).max_iters(options.max_iterations))
-        .timer(false)
+        .timer(false);
+    if let Some(obs) = observer {
+        executor = executor.add_observer(
+            CostObserver(obs),
+            argmin::core::observers::ObserverMode::Always,
+        );
+    }
+    let result = executor
         .run()
         .map_err(|e| match e.downcast_ref::<SolverError>() {
             Some(se) => se.clone(),

@@ -480,6 +480,19 @@ impl Workbench {
                 self.solve.stage = text;
                 self.solve.fraction = fraction;
             }
+            JobMsg::Cost {
+                pass,
+                iteration,
+                cost,
+            } => {
+                if self.solve.live_costs.is_empty() || pass > 0 {
+                    self.solve.stage = format!(
+                        "solving: kinematic bundle adjustment, pass {pass}, step {iteration}, cost {cost:.4e}"
+                    );
+                    self.solve.fraction = if pass == 1 { 0.88 } else { 0.95 };
+                }
+                self.solve.live_costs.push((pass, iteration, cost));
+            }
             JobMsg::Detected(c) => {
                 self.failures = jobs::failure_map(self.set.as_deref(), &c);
                 self.corners = Some(Arc::new(c));

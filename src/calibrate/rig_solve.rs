@@ -24,7 +24,7 @@ use crate::bundle::{Bundle, CameraStatus, ResidualStats};
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, PoseRecord};
 use crate::rig::{CameraKind, Rig};
-use crate::solver::{LmOptions, Loss, normal_equations, solve};
+use crate::solver::{LmOptions, Loss, normal_equations};
 
 /// Per-frame joint angles and per-camera views of a capture set.
 #[derive(Debug, Clone)]
@@ -264,11 +264,45 @@ fn check_recorded_joints(rig: &Rig, q: &[f64]) -> Result<(), String> {
     Ok(())
 }
 
+/// Progress of [`calibrate_rig_with_progress`].
+#[derive(Debug, Clone, PartialEq)]
+pub enum RigProgress {
+    /// Calibrating camera `index` of `count` on its own.
+    Camera {
+        /// Its name.
+        name: String,
+        /// Index.
+        index: usize,
+        /// Cameras.
+        count: usize,
+    },
+    /// The joint problem: `pass` 1 is robust, 2 the final plain pass.
+    Iteration {
+        /// Pass.
+        pass: u8,
+        /// Trial step.
+        iteration: u64,
+        /// Cost after it (px^2).
+        cost: f64,
+    },
+}
+
 /// Calibrates the whole rig.
 pub fn calibrate_rig(
     rig: &Rig,
     data: &RigData,
     opts: &RigOptions,
+) -> Result<RigCalibration, CalibError> {
+    calibrate_rig_with_progress(rig, data, opts, std::sync::Arc::new(|_| {}))
+}
+
+/// [`calibrate_rig`], reporting each stage and the joint problem's cost per
+/// iteration to `progress` (called on the solving thread).
+pub fn calibrate_rig_with_progress(
+    rig: &Rig,
+    data: &RigData,
+    opts: &RigOptions,
+    progress: std::sync::Arc<dyn Fn(RigProgress) + Send + Sync>,
 ) -> Result<RigCalibration, CalibError> {
     let nc = rig.cameras.len();
     if data.views.len() != nc || data.target_of_camera.len() != nc {
@@ -301,6 +335,11 @@ pub fn calibrate_rig(
     let mut intrinsic: Vec<Option<CameraCalibration>> = Vec::with_capacity(nc);
     let mut notes: Vec<Vec<String>> = vec![Vec::new(); nc];
     for (c, rc) in rig.cameras.iter().enumerate() {
+        progress(RigProgress::Camera {
+            name: rc.name.clone(),
+            index: c,
+            count: nc,
+        });
         let target = &rig.targets[data.target_of_camera[c]];
         let mut cam_opts = CalibOptions {
             lens: rc.model.lens,
@@ -536,7 +575,18 @@ pub fn calibrate_rig(
         loss: opts.camera.loss,
         ..LmOptions::default()
     };
-    let (first, mut problem) = solve(problem, state, &lm).map_err(err)?;
+    let observer = |pass: u8| -> crate::solver::IterationObserver {
+        let p = progress.clone();
+        Box::new(move |iteration, cost| {
+            p(RigProgress::Iteration {
+                pass,
+                iteration,
+                cost,
+            })
+        })
+    };
+    let (first, mut problem) =
+        crate::solver::solve_observed(problem, state, &lm, Some(observer(1))).map_err(err)?;
     // Outliers: beyond `outlier_sigma` robust sigmas of their own camera.
     let mut rejected = 0;
     for c in 0..nc {
@@ -568,7 +618,9 @@ pub fn calibrate_rig(
         loss: Loss::Squared,
         ..lm
     };
-    let (second, problem) = solve(problem, first.state, &plain).map_err(err)?;
+    let (second, problem) =
+        crate::solver::solve_observed(problem, first.state, &plain, Some(observer(2)))
+            .map_err(err)?;
     let ne = normal_equations(&problem, &second.state, Loss::Squared).map_err(err)?;
     let cov = ne.global_covariance().map_err(err)?;
     // Results per camera.
@@ -680,7 +732,13 @@ pub fn calibrate_rig(
         rejected,
         iterations: first.iterations + second.iterations,
         final_cost: second.final_cost,
-        cost_history: second.cost_history,
+        // Both passes: the robust one from the start, then the plain one.
+        cost_history: first
+            .cost_history
+            .iter()
+            .chain(&second.cost_history)
+            .copied()
+            .collect(),
         rms_px: (all_sq / all_n.max(1) as f64).sqrt(),
     })
 }

@@ -13,7 +13,9 @@ use eframe::egui;
 use super::ViewKey;
 use crate::bundle::Bundle;
 use crate::calibrate::ViewCorners;
-use crate::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
+use crate::calibrate::rig_solve::{
+    RigCalibration, RigData, RigOptions, RigProgress, calibrate_rig_with_progress,
+};
 use crate::capture::CaptureSet;
 use crate::detect::{DetectOptions, detect_files};
 use crate::pipeline::CornerSet;
@@ -28,6 +30,16 @@ pub enum JobMsg {
         text: String,
         /// Progress.
         fraction: f32,
+    },
+    /// The joint problem's cost after one solver step (pass 1 robust, 2
+    /// plain).
+    Cost {
+        /// Pass.
+        pass: u8,
+        /// Step.
+        iteration: u64,
+        /// Cost, px^2.
+        cost: f64,
     },
     /// Detection finished.
     Detected(CornerSet),
@@ -239,8 +251,27 @@ fn run_solve(input: &SolveInput, tx: &Sender<JobMsg>, ctx: &Option<egui::Context
         },
     );
     let t1 = std::time::Instant::now();
+    let (ptx, pctx) = (tx.clone(), ctx.clone());
+    let progress = std::sync::Arc::new(move |p: RigProgress| {
+        let m = match p {
+            RigProgress::Camera { name, index, count } => JobMsg::Stage {
+                text: format!("solving: camera {}/{count} ({name}) alone", index + 1),
+                fraction: 0.65 + 0.2 * index as f32 / count.max(1) as f32,
+            },
+            RigProgress::Iteration {
+                pass,
+                iteration,
+                cost,
+            } => JobMsg::Cost {
+                pass,
+                iteration,
+                cost,
+            },
+        };
+        send(&ptx, &pctx, m);
+    });
     let result = RigData::from_capture(&input.rig, &input.set, &dets)
-        .and_then(|data| calibrate_rig(&input.rig, &data, &input.options));
+        .and_then(|data| calibrate_rig_with_progress(&input.rig, &data, &input.options, progress));
     match result {
         Ok(cal) => {
             let bundle = cal.to_bundle(

@@ -37,6 +37,9 @@ pub struct SolveState {
     pub started: Option<std::time::Instant>,
     /// Solves finished.
     pub solves: usize,
+    /// The running (or last) joint solve's cost per step: `(pass, step,
+    /// cost)`.
+    pub live_costs: Vec<(u8, u64, f64)>,
 }
 
 impl Default for SolveState {
@@ -52,6 +55,7 @@ impl Default for SolveState {
             joint_offsets: false,
             started: None,
             solves: 0,
+            live_costs: Vec::new(),
         }
     }
 }
@@ -90,6 +94,7 @@ pub fn start(wb: &mut Workbench, ctx: Option<egui::Context>) -> bool {
             wb.solve.stage = "starting".into();
             wb.solve.fraction = 0.0;
             wb.solve.started = Some(std::time::Instant::now());
+            wb.solve.live_costs.clear();
             true
         }
         Err(e) => {
@@ -167,7 +172,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
                 .show_percentage()
                 .text(format!("{} ({el:.1} s)", wb.solve.stage)),
         );
-        ui.label("The solver reports its cost per step when it finishes (no live callback yet).");
+        live_cost_plot(ui, &wb.solve.live_costs);
     }
     if let Some(e) = &wb.solve.error {
         egui::Frame::new()
@@ -191,11 +196,13 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         return;
     };
     ui.separator();
-    // `calibrate_rig` keeps the cost per accepted step of each camera's own
-    // (intrinsics) solve and of the joint problem's final plain pass only.
     ui.label(
-        "Cost per accepted step, log10: each camera's own solve (stage 1) and the joint problem. Only the final plain least-squares pass is recorded by the solver, which starts at the converged point: these curves are nearly flat. A live cost per iteration needs a progress hook in calibrate_rig.",
+        "Cost per accepted step, log10: each camera's own solve (stage 1) and the joint problem (its robust pass, then the plain pass after outlier rejection).",
     );
+    if !wb.solve.live_costs.is_empty() {
+        ui.label("The joint problem's cost per solver step, as it ran:");
+        live_cost_plot(ui, &wb.solve.live_costs);
+    }
     let joint = &cal.cost_history;
     ui.label(format!(
         "joint problem: {} iterations in all; final pass {} steps, cost {} -> {:.6e}",
@@ -230,7 +237,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
                 .filter(|(_, c)| **c > 0.0)
                 .map(|(k, c)| [k as f64, c.log10()])
                 .collect();
-            pu.line(Line::new("joint (final pass)", pts).width(3.0));
+            pu.line(Line::new("joint (both passes)", pts).width(3.0));
         });
     egui::Grid::new("solve_cams").striped(true).show(ui, |ui| {
         for h in ["camera", "status", "views", "RMS px", "notes"] {
@@ -250,4 +257,31 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             ui.end_row();
         }
     });
+}
+
+/// The joint problem's cost per solver step (log10), live while it runs.
+fn live_cost_plot(ui: &mut egui::Ui, costs: &[(u8, u64, f64)]) {
+    if costs.is_empty() {
+        return;
+    }
+    Plot::new("live_cost")
+        .height(160.0)
+        .x_axis_label("solver step")
+        .y_axis_label("log10 cost")
+        .legend(egui_plot::Legend::default())
+        .show(ui, |pu| {
+            for pass in [1u8, 2] {
+                let pts: PlotPoints = costs
+                    .iter()
+                    .filter(|(p, _, c)| *p == pass && *c > 0.0)
+                    .map(|(_, k, c)| [*k as f64, c.log10()])
+                    .collect();
+                let name = if pass == 1 {
+                    "pass 1 (robust)"
+                } else {
+                    "pass 2 (plain)"
+                };
+                pu.line(Line::new(name, pts));
+            }
+        });
 }

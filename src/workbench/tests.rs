@@ -215,6 +215,20 @@ fn solve_select_click_bar_exclude_export() {
         "solve summary: {}",
         h.state().solve.summary.clone().unwrap()
     );
+    // The solver's cost per step reached the window while it ran: both
+    // passes, ending at the final cost of the calibration shown.
+    {
+        let st = h.state();
+        let live = &st.solve.live_costs;
+        assert!(live.iter().any(|(p, _, _)| *p == 1) && live.iter().any(|(p, _, _)| *p == 2));
+        let last = live.last().unwrap().2;
+        let cal = st.calibration.as_ref().unwrap();
+        assert!(
+            (last - cal.final_cost).abs() <= 1e-9 * cal.final_cost.max(1.0),
+            "{last} vs {}",
+            cal.final_cost
+        );
+    }
 
     // Residuals: the heading names the selected camera; click the worst bar.
     h.get_by_label("Residuals").click();
