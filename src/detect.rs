@@ -442,10 +442,22 @@ pub(crate) fn local_spacing(lat: &Lattice, i: i32, j: i32) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// A surplus line whose mean saddle response reaches this fraction of the
+/// lattice's median corner response is a real board line, not clutter.
+const STRONG_SURPLUS_LINE: f32 = 0.5;
+
 /// Trims surplus border lines (weakest response first) so the lattice has
-/// extent `(ti, tj)`; `None` if it is smaller or has holes.
+/// extent `(ti, tj)`; `None` if it is smaller or has holes, or if a line to
+/// trim is as strong as the board's own lines: then the printed board is
+/// larger than the one asked for, and taking a sub-grid would make the
+/// origin depend on which line happened to be weaker.
 fn trim_to(lat: &Lattice, ti: usize, tj: usize) -> Option<Lattice> {
     let mut l = lat.clone();
+    let typical = {
+        let mut r: Vec<f32> = l.cells.values().map(|c| c.response).collect();
+        r.sort_by(f32::total_cmp);
+        r.get(r.len() / 2).copied().unwrap_or(0.0)
+    };
     loop {
         let (ni, nj) = l.extent();
         if ni < ti || nj < tj {
@@ -465,6 +477,9 @@ fn trim_to(lat: &Lattice, ti: usize, tj: usize) -> Option<Lattice> {
         } else {
             hi
         };
+        if l.line_response(axis, drop) >= STRONG_SURPLUS_LINE * typical {
+            return None;
+        }
         l.remove_line(axis, drop);
     }
     (l.cells.len() == ti * tj).then_some(l)
