@@ -147,6 +147,14 @@ fn bad_input_fails_with_one_clear_line_and_writes_nothing() {
         "{err}"
     );
     assert!(!bundle.exists());
+    // Smaller than the printed board: refused too, not taken as a sub-grid
+    // (whose origin would depend on which line looked weaker).
+    let out = tagan(&["detect", "--board", "8x6", &imgs[0]]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("no 8x6 board found") && text.contains("largest grid 9x6"),
+        "{text}"
+    );
     // A corrupt image in a batch: that image is named, the rest go on.
     let broken = out_dir.join("broken.jpg");
     std::fs::write(&broken, b"\xff\xd8\xff not really a jpeg").unwrap();
