@@ -16,8 +16,9 @@
 //!    background cannot join; a corner the candidate stage missed is probed
 //!    directly with the saddle fit.
 //! 3. **Size and order.** The lattice must cover the expected `cols x rows`
-//!    inner corners (either way round; surplus border lines with the weakest
-//!    response are trimmed). Corners are ordered row by row along the
+//!    inner corners (either way round; a surplus border line is trimmed only
+//!    when it is much weaker than the board's corners, i.e. clutter: a board
+//!    given smaller than the printed one is not found). Corners are ordered row by row along the
 //!    board's columns, id `r * cols + c`, with the handedness of a board seen
 //!    from its front. The origin is fixed by the square colour: the square
 //!    between corners 0 and `cols + 1` is black (as [`crate::render`] and
