@@ -78,7 +78,16 @@ pub struct CalibOptions {
     /// factory calibration; with every parameter in `fixed` it is held and
     /// only the board poses are fitted).
     pub initial: Option<CameraModel>,
+    /// A nominal lens (the rig's CAD value) to fall back on when the data
+    /// cannot keep the distortion monotonic: the last resort of
+    /// [`calibrate_camera`] is a fit whose distortion coefficients carry a
+    /// Gaussian prior around these values (sigma [`PRIOR_SIGMA`]).
+    pub prior: Option<CameraModel>,
 }
+
+/// Standard deviation of the distortion prior (dimensionless
+/// coefficients).
+pub const PRIOR_SIGMA: f64 = 0.02;
 
 impl Default for CalibOptions {
     fn default() -> Self {
@@ -92,6 +101,7 @@ impl Default for CalibOptions {
             max_iterations: 300,
             require_monotonic: true,
             initial: None,
+            prior: None,
         }
     }
 }
@@ -255,6 +265,11 @@ pub struct CameraCalibration {
     pub skipped: Vec<String>,
     /// Warnings about poorly observed parameters.
     pub warnings: Vec<String>,
+    /// Lens parameters held at their start (by name), including those
+    /// held automatically to keep the distortion monotonic.
+    pub fixed: Vec<String>,
+    /// Whether the distortion leans on the nominal lens (the prior).
+    pub used_prior: bool,
     /// Solver iterations (all passes).
     pub iterations: u64,
     /// Final cost (`1/2 sum |r|^2`, px^2).
@@ -362,24 +377,49 @@ fn usable_views<'a>(
 /// Calibrates one camera from its views of `board`.
 ///
 /// When the fit folds inside the image (the radial polynomial turns back
-/// where no corners constrain it) and `require_monotonic` is set, the
+/// where no corners constrain it) and `require_monotonic` is set, it is
+/// repeated from the nominal lens (`prior`, if given), then with the
 /// highest radial coefficients (`k3`, then `k2` for Brown-Conrady; `k4`,
-/// then `k3` for Kannala-Brandt) are held at zero in turn and the fit is
-/// repeated; the warning says so. Only if that fails too is it an error.
+/// then `k3` for Kannala-Brandt) held at zero in turn, then with a prior
+/// around the nominal coefficients; the warning says which. Only if all
+/// fail is it an error.
 pub fn calibrate_camera(
     board: &BoardSpec,
     cam: &CameraViews,
     opts: &CalibOptions,
 ) -> Result<CameraCalibration, CalibError> {
-    let first = calibrate_camera_once(board, cam, opts);
+    let plain = CalibOptions {
+        prior: None,
+        ..opts.clone()
+    };
+    let first = calibrate_camera_once(board, cam, &plain);
     let Err(CalibError::NonMonotonic { .. }) = &first else {
         return first;
     };
+    // A fold is often a wrong basin: start again from the nominal lens.
+    if let Some(nominal) = opts.prior
+        && nominal.lens == opts.lens
+        && opts.initial.is_none()
+        && let Ok(mut cal) = calibrate_camera_once(
+            board,
+            cam,
+            &CalibOptions {
+                initial: Some(nominal),
+                ..plain.clone()
+            },
+        )
+    {
+        cal.warnings.push(format!(
+            "{}: the closed-form start led to a folding distortion; started again from the nominal lens",
+            cam.name
+        ));
+        return Ok(cal);
+    }
     let order: &[&str] = match opts.lens {
         LensModel::BrownConrady => &["k3", "k2"],
         LensModel::KannalaBrandt => &["k4", "k3"],
     };
-    let mut reduced = opts.clone();
+    let mut reduced = plain.clone();
     for name in order {
         if reduced.fixed.iter().any(|f| f == name) {
             continue;
@@ -390,6 +430,21 @@ pub fn calibrate_camera(
                 "{}: held {} at 0: with them free the distortion folds inside the image (too few corners near the image corners to pin the high-order terms)",
                 cam.name,
                 reduced.fixed.join(", ")
+            ));
+            return Ok(cal);
+        }
+    }
+    if let Some(nominal) = opts.prior
+        && nominal.lens == opts.lens
+    {
+        let with_prior = CalibOptions {
+            prior: Some(nominal),
+            ..plain.clone()
+        };
+        if let Ok(mut cal) = calibrate_camera_once(board, cam, &with_prior) {
+            cal.warnings.push(format!(
+                "{}: the corners do not pin the distortion over the whole image (with it free, or k3/k2 held, it folds): fitted with a prior around the nominal lens's coefficients (sigma {PRIOR_SIGMA})",
+                cam.name
             ));
             return Ok(cal);
         }
@@ -479,7 +534,14 @@ fn calibrate_camera_once(
         }
     }
     let free = vec![free_mask(opts.lens, &opts.fixed)];
-    let problem = RigProblem::new(board.corners(), obs, &[camera0], free, used.len(), false);
+    let mut problem = RigProblem::new(board.corners(), obs, &[camera0], free, used.len(), false);
+    if let Some(nominal) = opts.prior {
+        let mut sig = [0.0; MAX_PARAMS];
+        for v in sig.iter_mut().skip(4).take(opts.lens.num_distortion()) {
+            *v = PRIOR_SIGMA;
+        }
+        problem.priors = vec![Some((nominal, sig))];
+    }
     let state = RigState {
         cameras: vec![camera0],
         cam_from_ref: vec![Iso3::identity()],
@@ -545,6 +607,23 @@ fn robust_fit(
         if *n > threshold {
             problem.active[i] = false;
             rejected.push((i, *n));
+        }
+    }
+    // A view left with too few inliers to fix its pose is dropped whole
+    // (its remaining corners are rejected too, and reported).
+    let mut inliers: BTreeMap<usize, usize> = BTreeMap::new();
+    for (o, a) in problem.observations.iter().zip(&problem.active) {
+        *inliers.entry(o.frame).or_default() += usize::from(*a);
+    }
+    for (i, (o, active)) in problem
+        .observations
+        .iter()
+        .zip(problem.active.iter_mut())
+        .enumerate()
+    {
+        if *active && inliers.get(&o.frame).copied().unwrap_or(0) < opts.min_corners {
+            *active = false;
+            rejected.push((i, norms[i]));
         }
     }
     let plain = LmOptions {
@@ -662,6 +741,8 @@ fn summarise_camera(
         rejected,
         skipped,
         warnings,
+        fixed: opts.fixed.clone(),
+        used_prior: opts.prior.is_some(),
         iterations: fit.iterations,
         final_cost: fit.final_cost,
         cost_history: fit.cost_history.clone(),

@@ -385,6 +385,11 @@ impl NormalEquations {
     pub fn global_information(&self) -> Result<DMatrix<f64>, SolverError> {
         let mut s = self.hgg.clone();
         for b in 0..self.bb.len() {
+            // A block no residual touches (a dropped view) couples to
+            // nothing and is left out.
+            if self.hbb[b].iter().all(|v| *v == 0.0) {
+                continue;
+            }
             let inv = self.hbb[b]
                 .try_inverse()
                 .ok_or_else(|| SolverError::Singular(format!("pose block {b}")))?;
@@ -400,7 +405,12 @@ impl NormalEquations {
     /// as OpenCV's `calibrateCamera`).
     pub fn global_covariance(&self) -> Result<DMatrix<f64>, SolverError> {
         let s = self.global_information()?;
-        let n = self.bg.len() + BLOCK * self.bb.len();
+        let live_blocks = self
+            .hbb
+            .iter()
+            .filter(|h| h.iter().any(|v| *v != 0.0))
+            .count();
+        let n = self.bg.len() + BLOCK * live_blocks;
         let m = 2 * self.residuals;
         if m <= n {
             return Err(SolverError::Singular(format!(

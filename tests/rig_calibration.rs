@@ -493,3 +493,57 @@ fn accuracy_against_frames_and_encoder_noise() {
         at(40, 0.0)
     );
 }
+
+/// The whole pipeline on rendered images (tagan's own corners), three
+/// seeds of 30 frames: every camera solved, hand cameras within the
+/// issue's bar (0.05 deg, 0.3 mm). Seed 21 once left palm_left unsolved
+/// (a folding fit from the closed-form start; now restarted from the CAD
+/// lens).
+#[test]
+fn rendered_sessions_calibrate_every_camera() {
+    let rig = rig();
+    for seed in [21, 22, 23] {
+        let out = scratch(&format!("rig_rendered_{seed}"));
+        let s = synthesize(
+            &rig,
+            None,
+            &out,
+            &SynthOptions {
+                seed,
+                frames: 30,
+                ..SynthOptions::default()
+            },
+        )
+        .unwrap();
+        let truth = Bundle::load(&s.truth_path, &rig).unwrap();
+        let set = CaptureSet::load(&s.manifest_path).unwrap();
+        let found = tagan::pipeline::detect_capture_set(&set, &Default::default());
+        let data = RigData::from_capture(&rig, &set, &found.detections).unwrap();
+        let cal = calibrate_rig(&rig, &data, &RigOptions::default()).unwrap();
+        let (mut worst_deg, mut worst_mm) = (0.0f64, 0.0f64);
+        for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
+            assert_eq!(
+                r.status,
+                tagan::bundle::CameraStatus::Ok,
+                "seed {seed} {}: {:?}",
+                rc.name,
+                r.notes
+            );
+            if rc.kind == tagan::rig::CameraKind::Hand {
+                let t = truth.calibrated_camera(&rig, &rc.name).unwrap();
+                let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
+                worst_deg = worst_deg.max(deg);
+                worst_mm = worst_mm.max(m * 1e3);
+            }
+        }
+        println!(
+            "  seed {seed}: {} images, RMS {:.3} px, worst hand camera {worst_deg:.4} deg {worst_mm:.3} mm",
+            found.detections.len(),
+            cal.rms_px
+        );
+        assert!(
+            worst_deg < 0.05 && worst_mm < 0.3,
+            "seed {seed}: {worst_deg} deg {worst_mm} mm"
+        );
+    }
+}

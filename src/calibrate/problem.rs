@@ -56,6 +56,9 @@ pub struct RigProblem {
     pub active: Vec<bool>,
     /// Per camera, per lens parameter: free (true) or held.
     pub free: Vec<[bool; MAX_PARAMS]>,
+    /// Per camera: an optional Gaussian prior on lens parameters, `(mean
+    /// lens, sigma per parameter)`; a sigma of 0 means no prior.
+    pub priors: Vec<Option<(CameraModel, [f64; MAX_PARAMS])>>,
     /// Per camera: its global parameter indices per lens parameter.
     lens_index: Vec<[Option<usize>; MAX_PARAMS]>,
     /// Per camera `c > 0`: the first of its 6 pose indices.
@@ -103,6 +106,7 @@ impl RigProblem {
             observations,
             active,
             free,
+            priors: Vec::new(),
             lens_index,
             pose_index,
             num_global: n,
@@ -208,10 +212,44 @@ impl BlockProblem for RigProblem {
                 block: Some((o.frame, jb)),
             });
         }
+        self.evaluate_priors(s, sink);
         Ok(())
     }
 
     fn retract(&self, s: &RigState, g: &DVector<f64>, blocks: &[Vector6<f64>]) -> RigState {
+        self.retract_state(s, g, blocks)
+    }
+}
+
+impl RigProblem {
+    /// Prior pseudo-residuals `((p - p0) / sigma, 0)` of the free lens
+    /// parameters that have one.
+    fn evaluate_priors(&self, s: &RigState, sink: &mut dyn FnMut(&Residual<'_>)) {
+        for (c, prior) in self.priors.iter().enumerate() {
+            let (Some((mean, sigma)), Some(cam)) = (prior, s.cameras.get(c)) else {
+                continue;
+            };
+            for (k, &sg) in sigma.iter().enumerate().take(cam.lens.num_params()) {
+                let Some(i) = self.lens_param_index(c, k) else {
+                    continue;
+                };
+                if sg <= 0.0 {
+                    continue;
+                }
+                let r = (cam.param_slice()[k] - mean.param_slice()[k]) / sg;
+                let col = [Vector2::new(1.0 / sg, 0.0)];
+                sink(&Residual {
+                    r: Vector2::new(r, 0.0),
+                    weight: 1.0,
+                    global_index: &[i],
+                    global_jacobian: &col,
+                    block: None,
+                });
+            }
+        }
+    }
+
+    fn retract_state(&self, s: &RigState, g: &DVector<f64>, blocks: &[Vector6<f64>]) -> RigState {
         let mut out = s.clone();
         for (c, cam) in out.cameras.iter_mut().enumerate() {
             *cam = cam.stepped(|k| self.lens_param_index(c, k).map(|i| g[i]));

@@ -345,6 +345,9 @@ pub fn calibrate_rig_with_progress(
             lens: rc.model.lens,
             ..opts.camera.clone()
         };
+        // The CAD lens is the last resort when the data cannot keep the
+        // distortion monotonic (see calibrate_camera).
+        cam_opts.prior = Some(rc.model);
         if opts.hold_rig_lenses {
             cam_opts.initial = Some(rc.model);
             cam_opts.fixed = rc
@@ -518,16 +521,28 @@ pub fn calibrate_rig_with_progress(
         .collect();
     let solved: Vec<bool> = intrinsic.iter().map(|c| c.is_some()).collect();
     let unknowns = KinUnknowns {
+        // The joint problem frees what each camera's own fit freed: terms
+        // held there to keep the distortion monotonic stay held, and a lens
+        // that needed the prior keeps its distortion.
         lens: rig
             .cameras
             .iter()
-            .zip(&solved)
-            .map(|(rc, s)| {
-                if *s && opts.refine_intrinsics && !opts.hold_rig_lenses {
-                    super::free_mask(rc.model.lens, &opts.camera.fixed)
-                } else {
-                    [false; MAX_PARAMS]
+            .zip(&intrinsic)
+            .map(|(rc, cal)| match cal {
+                Some(cal) if opts.refine_intrinsics && !opts.hold_rig_lenses => {
+                    let mut fixed = cal.fixed.clone();
+                    if cal.used_prior {
+                        fixed.extend(
+                            rc.model
+                                .lens
+                                .distortion_names()
+                                .iter()
+                                .map(|n| n.to_string()),
+                        );
+                    }
+                    super::free_mask(rc.model.lens, &fixed)
                 }
+                _ => [false; MAX_PARAMS],
             })
             .collect(),
         pose: solved.clone(),
@@ -663,6 +678,14 @@ pub fn calibrate_rig_with_progress(
         }
 
         let mut cam_notes = notes[c].clone();
+        if solved[c]
+            && let Err(e) = second.state.cameras[c].radial_distortion_is_monotonic()
+        {
+            cam_notes.push(format!(
+                "{}: after the joint solve the distortion folds inside the image ({e}); trust it only where corners were seen",
+                rc.name
+            ));
+        }
         // Observability of the pose: the tool's rotations between views.
         if rc.kind == CameraKind::Hand && solved[c] {
             let rots: Vec<_> = per_cam_views[c]
