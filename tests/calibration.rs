@@ -569,3 +569,69 @@ fn bad_input_gives_clear_errors() {
             .any(|m| m.contains("view01") && m.contains("not finite"))
     );
 }
+
+/// Views all facing the camera squarely leave the focal length trading
+/// against distance: the calibration says so, and its reported fx sigma is
+/// large; a handful of views and an uncovered image are named too.
+#[test]
+fn poorly_observed_parameters_are_named() {
+    let truth = CameraModel::new(
+        LensModel::BrownConrady,
+        320,
+        200,
+        212.0,
+        211.0,
+        161.5,
+        98.0,
+        &[-0.28, 0.09, 0.0005, -0.0004, -0.012],
+    )
+    .unwrap();
+    let board = BoardSpec::Checkerboard {
+        cols: 8,
+        rows: 5,
+        square_m: 0.02,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let noise = Normal::new(0.0, 0.1).unwrap();
+    let mut views = Vec::new();
+    for k in 0..5 {
+        // Fronto-parallel within ~3 deg, all near the image centre.
+        let tilt = Vec3::new(0.05 * (k as f64 - 2.0) / 2.0, 0.03, 0.1 * k as f64);
+        let pose = iso_from_rotvec(&tilt, &Vec3::new(-0.07, -0.04, 0.28 + 0.01 * k as f64));
+        let corners = (0..board.num_corners())
+            .filter_map(|id| {
+                let p = pose * nalgebra::Point3::from(board.corner(id));
+                let px = truth.project(&p.coords)?;
+                truth.in_image(&px, 2.0).then(|| {
+                    (
+                        id,
+                        px + Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng)),
+                        1.0,
+                    )
+                })
+            })
+            .collect();
+        views.push(ViewCorners {
+            frame: k,
+            label: format!("flat{k}"),
+            image_size: (320, 200),
+            corners,
+        });
+    }
+    let cal = calibrate_camera(
+        &board,
+        &CameraViews {
+            name: "flat".into(),
+            views,
+        },
+        &CalibOptions::default(),
+    )
+    .map_err(|e| e.to_string())
+    .unwrap();
+    println!("warnings: {:#?}\nstd fx {:.2}", cal.warnings, cal.std["fx"]);
+    let has = |s: &str| cal.warnings.iter().any(|w| w.contains(s));
+    assert!(has("fronto-parallel"), "{:?}", cal.warnings);
+    assert!(has("only 5 views"), "{:?}", cal.warnings);
+    assert!(has("no corners in the"), "{:?}", cal.warnings);
+    assert!(has("fx ="), "{:?}", cal.warnings);
+}
