@@ -36,6 +36,22 @@ impl FImage {
     /// Bilinear value at `(x, y)`, clamped at the borders.
     #[inline]
     pub fn bilinear(&self, x: f64, y: f64) -> f32 {
+        // Fast path inside the image: truncation is the floor there and
+        // the four samples need no clamping (same values as below).
+        if x >= 0.0 && y >= 0.0 && x < self.w as f64 - 1.0 && y < self.h as f64 - 1.0 {
+            let (xi, yi) = (x as usize, y as usize);
+            let fx = (x - xi as f64) as f32;
+            let fy = (y - yi as f64) as f32;
+            let i = yi * self.w + xi;
+            if let (Some(&a), Some(&b), Some(&c), Some(&d)) = (
+                self.data.get(i),
+                self.data.get(i + 1),
+                self.data.get(i + self.w),
+                self.data.get(i + self.w + 1),
+            ) {
+                return (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (c * (1.0 - fx) + d * fx) * fy;
+            }
+        }
         if !(x.is_finite() && y.is_finite()) {
             return 0.0;
         }
