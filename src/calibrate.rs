@@ -726,8 +726,7 @@ fn summarise_camera(
             )
         })
         .collect();
-    let mut warnings =
-        diagnostics::observability_warnings(name, &model, &std, &poses, &corners, opts);
+    let mut warnings = diagnostics::observability_warnings(name, &model, &std, &poses, &corners);
     warnings.extend(extra_warning);
     Ok(CameraCalibration {
         name: name.to_string(),

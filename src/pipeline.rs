@@ -24,8 +24,25 @@ pub struct CornerSet {
 /// cannot be read or shows no board is listed in `failures` and the rest go
 /// on.
 pub fn detect_capture_set(set: &CaptureSet, opts: &DetectOptions) -> CornerSet {
+    detect_capture_set_with_progress(set, opts, &mut |_, _| {})
+}
+
+/// Images detected per batch between progress reports (each batch runs in
+/// parallel).
+const PROGRESS_BATCH: usize = 8;
+
+/// [`detect_capture_set`], reporting `(images done, total)` after every
+/// batch of [`PROGRESS_BATCH`] images (for a progress bar).
+pub fn detect_capture_set_with_progress(
+    set: &CaptureSet,
+    opts: &DetectOptions,
+    progress: &mut dyn FnMut(usize, usize),
+) -> CornerSet {
     let mut detections = BTreeMap::new();
     let mut failures = Vec::new();
+    let total: usize = set.frames.iter().map(|f| f.images.len()).sum();
+    let mut done = 0;
+    progress(0, total);
     for (k, cam) in set.cameras.iter().enumerate() {
         let items: Vec<(usize, PathBuf)> = set
             .frames
@@ -33,31 +50,35 @@ pub fn detect_capture_set(set: &CaptureSet, opts: &DetectOptions) -> CornerSet {
             .enumerate()
             .filter_map(|(f, fr)| fr.images.get(&k).map(|p| (f, p.clone())))
             .collect();
-        let paths: Vec<PathBuf> = items.iter().map(|(_, p)| p.clone()).collect();
         let board = &set.board_of(k).spec;
-        let results = detect_files(&paths, board, cam.bayer, opts);
-        for ((f, path), r) in items.iter().zip(results) {
-            let det = match r.result {
-                Ok(det) => det,
-                Err(e) => {
-                    failures.push((path.clone(), e.to_string()));
-                    continue;
+        for chunk in items.chunks(PROGRESS_BATCH) {
+            let paths: Vec<PathBuf> = chunk.iter().map(|(_, p)| p.clone()).collect();
+            let results = detect_files(&paths, board, cam.bayer, opts);
+            for ((f, path), r) in chunk.iter().zip(results) {
+                let det = match r.result {
+                    Ok(det) => det,
+                    Err(e) => {
+                        failures.push((path.clone(), e.to_string()));
+                        continue;
+                    }
+                };
+                match image::image_dimensions(path) {
+                    Ok((w, h)) => {
+                        detections.insert(
+                            (*f, k),
+                            ViewCorners {
+                                frame: *f,
+                                label: path.display().to_string(),
+                                image_size: (w, h),
+                                corners: det.corners.iter().map(|c| (c.id, c.px, 1.0)).collect(),
+                            },
+                        );
+                    }
+                    Err(e) => failures.push((path.clone(), format!("reading its size: {e}"))),
                 }
-            };
-            match image::image_dimensions(path) {
-                Ok((w, h)) => {
-                    detections.insert(
-                        (*f, k),
-                        ViewCorners {
-                            frame: *f,
-                            label: path.display().to_string(),
-                            image_size: (w, h),
-                            corners: det.corners.iter().map(|c| (c.id, c.px, 1.0)).collect(),
-                        },
-                    );
-                }
-                Err(e) => failures.push((path.clone(), format!("reading its size: {e}"))),
             }
+            done += chunk.len();
+            progress(done, total);
         }
     }
     CornerSet {

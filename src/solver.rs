@@ -425,12 +425,6 @@ impl NormalEquations {
             .inverse();
         Ok(inv * sigma2)
     }
-
-    /// Covariance of one block given the globals' uncertainty is ignored
-    /// (conditional): `sigma^2 H_bb^-1`.
-    pub fn block_information(&self, b: usize) -> Option<Matrix6<f64>> {
-        self.hbb.get(b).copied()
-    }
 }
 
 /// Options of the Levenberg-Marquardt solver.

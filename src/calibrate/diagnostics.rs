@@ -8,9 +8,9 @@ use std::collections::BTreeMap;
 use nalgebra::{DMatrix, Vector2};
 use serde::Serialize;
 
-use super::{CalibOptions, CameraCalibration, CornerResidual, ViewResidual};
+use super::{CornerResidual, ViewResidual};
 use crate::bundle::ResidualStats;
-use crate::camera::{CameraModel, LensModel};
+use crate::camera::CameraModel;
 use crate::geometry::Iso3;
 
 /// Percentile `q` (0..1) of a sorted slice (nearest rank).
@@ -99,7 +99,6 @@ pub fn observability_warnings(
     std: &BTreeMap<String, f64>,
     poses: &[(String, Iso3)],
     corners: &[CornerResidual],
-    opts: &CalibOptions,
 ) -> Vec<String> {
     let mut w = Vec::new();
     if poses.len() < 6 {
@@ -131,17 +130,11 @@ pub fn observability_warnings(
         .map(|(_, r)| r)
         .collect();
     if !empty.is_empty() {
-        let what = match model.lens {
-            LensModel::BrownConrady | LensModel::KannalaBrandt => {
-                "the distortion fit there is an extrapolation"
-            }
-        };
         w.push(format!(
-            "{name}: no corners in the {} region(s) of the image: {what}; add views with the board there",
+            "{name}: no corners in the {} region(s) of the image: the distortion fit there is an extrapolation; add views with the board there",
             empty.join(", ")
         ));
     }
-    let _ = opts;
     w
 }
 
@@ -253,16 +246,4 @@ pub struct CrossValidation {
     pub fx: [f64; 2],
     /// Their projection difference against the predicted one.
     pub difference: ProjectionDiff,
-}
-
-/// Convenience: the calibration's own projection uncertainty at the image
-/// centre and corners, px.
-pub fn uncertainty_summary(cal: &CameraCalibration) -> (f64, f64) {
-    let m = &cal.model;
-    let c = Vector2::new(m.cx(), m.cy());
-    let corner = Vector2::new(m.width as f64 * 0.05, m.height as f64 * 0.05);
-    (
-        projection_sigma(m, &cal.covariance, &c).unwrap_or(f64::NAN),
-        projection_sigma(m, &cal.covariance, &corner).unwrap_or(f64::NAN),
-    )
 }

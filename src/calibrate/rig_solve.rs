@@ -13,8 +13,6 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::Vector2;
-
 use super::kinematic::{KinObservation, KinState, KinUnknowns, KinematicProblem};
 use super::{
     CalibError, CalibOptions, CameraCalibration, CameraViews, calibrate_camera, mean_pose,
@@ -794,22 +792,4 @@ impl RigCalibration {
         b.provenance.final_cost = Some(self.final_cost);
         b
     }
-}
-
-/// Corners a camera would see of a board: `(id, pixel)` for every corner
-/// that projects inside the image (used by tests and the synthetic
-/// pipeline before detection).
-pub fn project_board(
-    model: &CameraModel,
-    cam_from_board: &Iso3,
-    corners: &[crate::geometry::Vec3],
-) -> Vec<(usize, Vector2<f64>)> {
-    corners
-        .iter()
-        .enumerate()
-        .filter_map(|(i, p)| {
-            let uv = model.project(&(cam_from_board * nalgebra::Point3::from(*p)).coords)?;
-            model.in_image(&uv, 0.0).then_some((i, uv))
-        })
-        .collect()
 }

@@ -350,7 +350,8 @@ fn synthetic_hand_cameras_tiny_squares() {
 
 /// Beyond the conditions: contrast 40-90 grey levels, lighting
 /// gradient 0.3-0.6 and vignetting 0.3-0.5 together. Known shortfall
-/// (measured: left_tip 21/24 found, RMS 0.11 px; low contrast alone 24/24,
+/// (measured: left_tip 21/24 found, RMS 0.11 px; palm_left 22/24, 0.10 px;
+/// low contrast alone 24/24,
 /// 0.053 px; the lighting alone 24/24, 0.041 px): the saddle fit has no
 /// model of an illumination ramp, which moves its stationary point.
 #[test]
@@ -372,6 +373,27 @@ fn synthetic_hand_cameras_low_contrast_uneven_light() {
             f.views
         );
         assert!(f.rms <= 0.05, "{name}: RMS {}", f.rms);
+        assert_eq!(f.gross, 0, "{name}: gross errors");
+    }
+}
+
+/// The same hard conditions, held to the level the detector reaches now
+/// (a regression guard; the bar is the ignored test above):
+/// at least 20 of 24 boards per camera, RMS at most 0.15 px, no gross
+/// error on the boards it does find.
+#[test]
+fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
+    let opts = DetectOptions::default();
+    for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
+        let cam = hand_camera(name);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, true);
+        let f = score(&views, 7, 5, true, &opts);
+        eprintln!(
+            "{name} low contrast, current level: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
+            f.found, f.views, f.rms, f.max, f.gross
+        );
+        assert!(f.found >= 20, "{name}: recall {}/{}", f.found, f.views);
+        assert!(f.rms <= 0.15, "{name}: RMS {}", f.rms);
         assert_eq!(f.gross, 0, "{name}: gross errors");
     }
 }

@@ -3,7 +3,6 @@
 //! window never waits on them.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, channel};
 use std::thread::JoinHandle;
@@ -12,12 +11,11 @@ use eframe::egui;
 
 use super::ViewKey;
 use crate::bundle::Bundle;
-use crate::calibrate::ViewCorners;
 use crate::calibrate::rig_solve::{
     RigCalibration, RigData, RigOptions, RigProgress, calibrate_rig_with_progress,
 };
 use crate::capture::CaptureSet;
-use crate::detect::{DetectOptions, detect_files};
+use crate::detect::DetectOptions;
 use crate::pipeline::CornerSet;
 use crate::rig::Rig;
 use crate::sim::{CatchReport, SimOptions, TraceSample, run_trials, trace_trial};
@@ -101,62 +99,6 @@ fn send(tx: &Sender<JobMsg>, ctx: &Option<egui::Context>, m: JobMsg) {
     }
 }
 
-/// Detects every image of `set` like [`crate::pipeline::detect_capture_set`]
-/// but in chunks, reporting `(done, total)` after each.
-pub fn detect_with_progress(
-    set: &CaptureSet,
-    opts: &DetectOptions,
-    progress: &mut dyn FnMut(usize, usize),
-) -> CornerSet {
-    let mut detections = BTreeMap::new();
-    let mut failures = Vec::new();
-    let total: usize = set.frames.iter().map(|f| f.images.len()).sum();
-    let mut done = 0;
-    progress(0, total);
-    for (k, cam) in set.cameras.iter().enumerate() {
-        let items: Vec<(usize, PathBuf)> = set
-            .frames
-            .iter()
-            .enumerate()
-            .filter_map(|(f, fr)| fr.images.get(&k).map(|p| (f, p.clone())))
-            .collect();
-        let board = &set.board_of(k).spec;
-        for chunk in items.chunks(8) {
-            let paths: Vec<PathBuf> = chunk.iter().map(|(_, p)| p.clone()).collect();
-            let results = detect_files(&paths, board, cam.bayer, opts);
-            for ((f, path), r) in chunk.iter().zip(results) {
-                let det = match r.result {
-                    Ok(det) => det,
-                    Err(e) => {
-                        failures.push((path.clone(), e.to_string()));
-                        continue;
-                    }
-                };
-                match image::image_dimensions(path) {
-                    Ok((w, h)) => {
-                        detections.insert(
-                            (*f, k),
-                            ViewCorners {
-                                frame: *f,
-                                label: path.display().to_string(),
-                                image_size: (w, h),
-                                corners: det.corners.iter().map(|c| (c.id, c.px, 1.0)).collect(),
-                            },
-                        );
-                    }
-                    Err(e) => failures.push((path.clone(), format!("reading its size: {e}"))),
-                }
-            }
-            done += chunk.len();
-            progress(done, total);
-        }
-    }
-    CornerSet {
-        detections,
-        failures,
-    }
-}
-
 /// The failed views of `corners` keyed by `(frame, camera)`.
 pub fn failure_map(set: Option<&CaptureSet>, corners: &CornerSet) -> BTreeMap<ViewKey, String> {
     let mut out = BTreeMap::new();
@@ -209,16 +151,20 @@ fn run_solve(input: &SolveInput, tx: &Sender<JobMsg>, ctx: &Option<egui::Context
     let corners: Arc<CornerSet> = match &input.corners {
         Some(c) => c.clone(),
         None => {
-            let c = detect_with_progress(&input.set, &DetectOptions::default(), &mut |d, n| {
-                send(
-                    tx,
-                    ctx,
-                    JobMsg::Stage {
-                        text: format!("detecting {d}/{n} images"),
-                        fraction: 0.6 * d as f32 / n.max(1) as f32,
-                    },
-                );
-            });
+            let c = crate::pipeline::detect_capture_set_with_progress(
+                &input.set,
+                &DetectOptions::default(),
+                &mut |d, n| {
+                    send(
+                        tx,
+                        ctx,
+                        JobMsg::Stage {
+                            text: format!("detecting {d}/{n} images"),
+                            fraction: 0.6 * d as f32 / n.max(1) as f32,
+                        },
+                    );
+                },
+            );
             send(tx, ctx, JobMsg::Detected(c.clone()));
             Arc::new(c)
         }
