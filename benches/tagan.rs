@@ -201,16 +201,9 @@ fn main() {
 
 /// OpenCV's 13-view left set on OpenCV's corners, and a synthetic 40 x 35.
 fn calibration_benches(filter: &Option<String>) {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/opencv-reference.json"
-    );
-    let Ok(text) = std::fs::read_to_string(path) else {
-        println!("calibrate/*: skipped, {path} is missing");
-        return;
-    };
-    let r: serde_json::Value = serde_json::from_str(&text).expect("reference parses");
-    let set = &r["opencv_samples_stereo"]["left"];
+    let r = tagan::testdata::opencv_reference("opencv_samples_stereo")
+        .expect("the OpenCV samples' reference figures are vendored");
+    let set = &r["left"];
     let mut views = Vec::new();
     for (k, f) in set["views_used"]
         .as_array()
@@ -328,71 +321,21 @@ fn calibration_benches(filter: &Option<String>) {
         black_box(calibrate_camera(&board7, &syn, &CalibOptions::default()).ok());
     });
 }
-// Snippet for /work/main/benches/tagan.rs (issue 6): the 1 kHz controller
-// step with 1, 3 and 8 hand cameras seeing the ball (median and p99 per
-// step), and the ball centroid per 512x512 Bayer and 320x200 grey frame.
-// Call `bench_controller(&filter)` from main(). Needs
-//   use tagan::bundle::Bundle;
-//   use tagan::controller::{CatchController, ControllerConfig, HandMeasurement, JointVec, StepInput, StereoMeasurement};
-//   use tagan::controller::centroid::{Roi, centroid_bayer, centroid_gray};
-//   use nalgebra::Point3;
-
+/// The 1 kHz controller step with 1, 3 and 8 hand cameras seeing the ball
+/// (median and p99 per step), and the ball centroid per 512x512 Bayer and
+/// 320x200 grey frame.
 fn bench_controller(filter: &Option<String>) {
     use nalgebra::Point3;
     use tagan::bundle::Bundle;
     use tagan::controller::centroid::{Roi, centroid_bayer, centroid_gray};
-    use tagan::controller::kalman::FlightModel;
-    use tagan::controller::{
-        CatchController, ControllerConfig, HandMeasurement, StepInput, StereoMeasurement,
-    };
-    use tagan::geometry::Vec3;
-    use tagan::rig::{CameraKind, Rig};
+    use tagan::controller::{CatchController, ControllerConfig, HandMeasurement, StepInput};
+    use tagan::rig::Rig;
+    use tagan::testdata::{Throw, rig_dir};
 
-    let rig = Rig::load(std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/rigs/chiba-mvhand"
-    )))
-    .expect("rigs/chiba-mvhand");
+    let rig = Rig::load(&rig_dir("chiba-mvhand")).expect("rigs/chiba-mvhand");
     let bundle = Bundle::nominal(&rig);
-    let ext: Vec<_> = rig
-        .cameras_of(CameraKind::External)
-        .map(|c| (c.model, c.parent_from_cam))
-        .collect();
-    let hand: Vec<_> = rig
-        .cameras_of(CameraKind::Hand)
-        .map(|c| (c.model, c.parent_from_cam))
-        .collect();
-    let model = FlightModel {
-        gravity: Vec3::new(0.0, 0.0, -9.81),
-        drag_per_m: 0.0,
-    };
-    let (p0, aim, tf) = (Vec3::new(1.55, 0.0, 0.75), Vec3::new(0.47, 0.0, 0.5), 0.5);
-    let v0 = (aim - p0 - model.gravity * (0.5 * tf * tf)) / tf;
-    let ball = |t: f64| model.propagate(&p0, &v0, t).0;
-    let stereo = |t: f64| {
-        let b = ball(t);
-        let pr = |(m, p): &(tagan::camera::CameraModel, tagan::geometry::Iso3)| {
-            m.project(&(p.inverse() * Point3::from(b)).coords)
-        };
-        let (l, r) = (pr(&ext[0])?, pr(&ext[1])?);
-        Some(StereoMeasurement {
-            t_img: t,
-            uv_left: [l.x, l.y],
-            uv_right: [r.x, r.y],
-        })
-    };
-    let mut ik = tagan::controller::catch_planner::NormalIk::new(&rig.arm);
-    let home =
-        tagan::controller::JointVec::from_fn(|i, _| rig.home_joints.get(i).copied().unwrap_or(0.0));
-    let ready = ik
-        .solve(
-            &rig.arm,
-            &aim,
-            &Vec3::new(0.6, 0.0, 0.8).normalize(),
-            &home,
-            200,
-        )
-        .q;
+    let throw = Throw::new(&rig, &bundle);
+    let ready = Throw::ready(&rig);
     // Run to t = 0.2 s (planned, servoing), then snapshot.
     let mut base = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
     let mut q: Vec<f64> = ready.as_slice()[..7].to_vec();
@@ -401,7 +344,7 @@ fn bench_controller(filter: &Option<String>) {
         let out = base.step(&StepInput {
             t,
             q: &q,
-            stereo: if k % 2 == 0 { stereo(t) } else { None },
+            stereo: if k % 2 == 0 { throw.stereo(t) } else { None },
             hand: &[],
         });
         q.copy_from_slice(&out.q_cmd.as_slice()[..7]);
@@ -426,8 +369,13 @@ fn bench_controller(filter: &Option<String>) {
                 frames.clear();
                 let t_img = t - 0.02;
                 let wt = rig.arm.forward(&q);
-                let b = (wt.inverse() * Point3::from(ball(t_img))).coords;
-                for (i, (m, tc)) in hand.iter().enumerate() {
+                let b = (wt.inverse() * Point3::from(throw.ball(t_img))).coords;
+                for (i, (m, tc)) in throw
+                    .hand
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, c)| Some((i, c.as_ref()?)))
+                {
                     if frames.len() == n_cams {
                         break;
                     }
@@ -440,7 +388,7 @@ fn bench_controller(filter: &Option<String>) {
                         });
                     }
                 }
-                let s = if k % 2 == 0 { stereo(t) } else { None };
+                let s = if k % 2 == 0 { throw.stereo(t) } else { None };
                 let t0 = Instant::now();
                 let out = ctl.step(&StepInput {
                     t,
@@ -632,18 +580,19 @@ fn rig_solve_bench(filter: &Option<String>) {
 
 fn bench_detect(filter: &Option<String>) {
     use tagan::detect::{DetectOptions, detect_charuco, detect_checkerboard};
-    // ---- corner detection (issue 3): paste into main() of benches/tagan.rs;
-    // needs `use tagan::detect::{DetectOptions, detect_checkerboard, detect_charuco};`
     {
-        let data = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
         let opts = DetectOptions::default();
-        let load = |rel: &str| tagan::capture::load_gray(&data.join(rel), None);
-        if let Ok(img) = load("opencv_samples_stereo/left01.jpg") {
+        // Vendored sets always, external ones when TAGAN_TEST_DATA has them.
+        let load = |set: &str, rel: &str| {
+            let dir = tagan::testdata::image_set(set).ok_or(())?;
+            tagan::capture::load_gray(&dir.join(rel), None).map_err(|_| ())
+        };
+        if let Ok(img) = load("opencv_samples_stereo", "left01.jpg") {
             bench(filter, "detect/chessboard 9x6 640x480 (left01)", || {
                 black_box(detect_checkerboard(black_box(&img), 9, 6, &opts).is_ok());
             });
         }
-        if let Ok(img) = load("fisheye_11x8_1280x960/001.jpg") {
+        if let Ok(img) = load("fisheye_11x8_1280x960", "001.jpg") {
             bench(
                 filter,
                 "detect/chessboard 11x8 1280x960 fisheye (001)",
@@ -653,7 +602,8 @@ fn bench_detect(filter: &Option<String>) {
             );
         }
         if let Ok(img) = load(
-            "franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_00/image.png",
+            "franka_handeye_charuco",
+            "images_commit_0b9fe29/data/captured-data/pose_00/image.png",
         ) {
             bench(
                 filter,
@@ -667,10 +617,7 @@ fn bench_detect(filter: &Option<String>) {
             );
         }
         // A 320x200 render through the thumb pad's lens, 7x5 board, ~10 px squares.
-        let rig = Rig::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/rigs/chiba-mvhand"
-        )));
+        let rig = Rig::load(&tagan::testdata::rig_dir("chiba-mvhand"));
         if let Ok(rig) = rig
             && let Some(cam) = rig.camera("thumb_pad")
         {

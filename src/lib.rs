@@ -43,5 +43,6 @@ pub mod rig;
 pub mod sim;
 pub mod solver;
 pub mod synth;
+pub mod testdata;
 pub mod validation;
 pub mod workbench;

@@ -1,5 +1,6 @@
 //! Intrinsic and stereo calibration against OpenCV on real data nobody here
-//! made (`../shared/data`), and against synthetic ground truth.
+//! made (OpenCV's samples, vendored in `tests/data`; the fisheye set from
+//! `TAGAN_TEST_DATA`), and against synthetic ground truth.
 
 use nalgebra::Vector2;
 use rand::SeedableRng;
@@ -16,17 +17,6 @@ use tagan::calibrate::{
 use tagan::camera::{CameraModel, LensModel};
 use tagan::geometry::{Iso3, Vec3, iso_from_rotvec};
 use tagan::solver::Loss;
-
-fn reference() -> Value {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../shared/data/opencv-reference.json"
-    );
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| {
-        panic!("the OpenCV reference data is missing: {path}: {e} (it ships in shared/data)")
-    });
-    serde_json::from_str(&text).expect("opencv-reference.json parses")
-}
 
 /// OpenCV's corners of one camera of a set, as views.
 fn opencv_views(set: &Value, name: &str) -> CameraViews {
@@ -84,9 +74,11 @@ fn opencv_like(lens: LensModel) -> CalibOptions {
 
 #[test]
 fn opencv_stereo_samples_match_opencv_on_its_corners() {
-    let r = reference();
+    let Some(r) = tagan::testdata::opencv_reference("opencv_samples_stereo") else {
+        return;
+    };
     for side in ["left", "right"] {
-        let set = &r["opencv_samples_stereo"][side];
+        let set = &r[side];
         let cv = &set["calibration"]["default_5coef"];
         let views = opencv_views(set, side);
         let cal = calibrate_camera(
@@ -148,8 +140,10 @@ fn opencv_stereo_samples_match_opencv_on_its_corners() {
 
 #[test]
 fn robust_default_rejects_the_worst_corners_and_says_which() {
-    let r = reference();
-    let set = &r["opencv_samples_stereo"]["left"];
+    let Some(r) = tagan::testdata::opencv_reference("opencv_samples_stereo") else {
+        return;
+    };
+    let set = &r["left"];
     let views = opencv_views(set, "left");
     let cal = calibrate_camera(&board_of(set), &views, &CalibOptions::default()).unwrap();
     println!(
@@ -171,8 +165,10 @@ fn robust_default_rejects_the_worst_corners_and_says_which() {
 
 #[test]
 fn stereo_baseline_matches_opencv() {
-    let r = reference();
-    let s = &r["opencv_samples_stereo"];
+    let Some(r) = tagan::testdata::opencv_reference("opencv_samples_stereo") else {
+        return;
+    };
+    let s = &r;
     let board = board_of(&s["left"]);
     let (l, rv) = (
         opencv_views(&s["left"], "left"),
@@ -220,8 +216,10 @@ fn stereo_baseline_matches_opencv() {
 
 #[test]
 fn fisheye_set_fits_both_models() {
-    let r = reference();
-    let set = &r["fisheye_11x8_1280x960"]["mono"];
+    let Some(r) = tagan::testdata::opencv_reference("fisheye_11x8_1280x960") else {
+        return;
+    };
+    let set = &r["mono"];
     let board = board_of(set);
     let views = opencv_views(set, "fisheye");
     // OpenCV's own 5-coefficient fit of this lens folds before the image

@@ -24,18 +24,6 @@ fn json_of(out: &Output) -> Value {
         .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
 }
 
-fn shared(rel: &str) -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(rel);
-    assert!(
-        p.exists(),
-        "shared data missing: {} (it ships in shared/data)",
-        p.display()
-    );
-    p
-}
-
 fn scratch(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
     let _ = std::fs::remove_dir_all(&d);
@@ -43,8 +31,11 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-fn images(dir: &str, prefix: &str) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(shared(dir))
+/// The JPEGs of a real image set whose names start with `prefix`
+/// (vendored sets always exist; see `tagan::testdata`).
+fn images(set: &str, prefix: &str) -> Vec<String> {
+    let dir = tagan::testdata::image_set(set).expect("a vendored image set");
+    let mut v: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
         .filter_map(|e| {
             let p = e.ok()?.path();

@@ -1,5 +1,5 @@
 //! Real eye-in-hand data nobody here made: the Franka Panda with a wrist
-//! RealSense and a ChArUco board (`../shared/data/franka_handeye_charuco`),
+//! RealSense and a ChArUco board (`franka_handeye_charuco` in `TAGAN_TEST_DATA`),
 //! calibrated end to end by tagan (its ChArUco detection, the Panda URDF,
 //! the kinematic bundle adjustment), against OpenCV's `calibrateHandEye`.
 
@@ -15,20 +15,9 @@ use tagan::geometry::{Iso3, Vec3};
 use tagan::pipeline::detect_capture_set;
 use tagan::rig::Rig;
 
-fn data_dir() -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data/franka_handeye_charuco/images_commit_0b9fe29/data/captured-data");
-    assert!(
-        p.exists(),
-        "shared data missing: {} (it ships in shared/data)",
-        p.display()
-    );
-    p
-}
-
-fn reference() -> Value {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/opencv-reference.json");
-    serde_json::from_str(&std::fs::read_to_string(&p).expect("opencv-reference.json")).unwrap()
+/// The 12 recorded poses (external data: `None` skips the test).
+fn data_dir() -> Option<PathBuf> {
+    tagan::testdata::external("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data")
 }
 
 fn opencv_pose(v: &Value) -> Iso3 {
@@ -48,14 +37,14 @@ fn opencv_pose(v: &Value) -> Iso3 {
 
 #[test]
 fn franka_eye_in_hand_from_images_matches_opencv() {
-    let rig = Rig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("rigs/franka-panda")).unwrap();
-    let dir = data_dir();
+    let rig = Rig::load(&tagan::testdata::rig_dir("franka-panda")).unwrap();
+    let Some(dir) = data_dir() else {
+        return;
+    };
     // A capture manifest for the 12 real poses.
     let mut yaml = format!(
         "board: {{type: charuco, squares_x: 5, squares_y: 7, square_m: 0.034, marker_m: 0.028, dictionary: DICT_6X6_250}}\nrig: {}\ncameras: [wrist]\nframes:\n",
-        Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("rigs/franka-panda")
-            .display()
+        tagan::testdata::rig_dir("franka-panda").display()
     );
     for k in 0..12 {
         let pose = dir.join(format!("pose_{k:02}"));
@@ -107,8 +96,9 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
             tagan::pnp::planar_pnp(&model, &pts, &px, &tagan::pnp::PnpOptions::default()).unwrap();
         cam_from_board.push(sol.cam_from_board);
     }
-    let r = reference();
-    let cv = &r["franka_handeye_charuco"]["B_commit0b9fe29_images"]["handeye_from_our_detection"];
+    let r = tagan::testdata::opencv_reference("franka_handeye_charuco")
+        .expect("the Franka images are here, so is the reference");
+    let cv = &r["B_commit0b9fe29_images"]["handeye_from_our_detection"];
     let cv_poses: Vec<(&str, Iso3)> = ["PARK", "HORAUD", "DANIILIDIS"]
         .iter()
         .map(|m| (*m, opencv_pose(&cv[*m])))

@@ -1,101 +1,7 @@
 //! Controller tests: hostile input, dropouts, singular poses.
 
 use super::*;
-use crate::controller::kalman::FlightModel;
-use crate::rig::CameraKind;
-
-/// A throw through the catch region with exact stereo projections through
-/// the bundle's external cameras, and hand projections through its hand
-/// cameras with the arm at `q` (the controller's world is the bundle: no
-/// calibration error). Returns what the controller would receive at `t`.
-struct Feeder {
-    stereo: [(CameraModel, Iso3); 2],
-    hand: Vec<Option<(CameraModel, Iso3)>>,
-    p0: Vec3,
-    v0: Vec3,
-    model: FlightModel,
-}
-
-impl Feeder {
-    fn new(rig: &Rig, bundle: &Bundle) -> Feeder {
-        let ext: Vec<_> = rig
-            .cameras_of(CameraKind::External)
-            .map(|c| {
-                let cc = bundle.calibrated_camera(rig, &c.name).unwrap();
-                (cc.model, cc.parent_from_cam)
-            })
-            .collect();
-        let hand = rig
-            .cameras_of(CameraKind::Hand)
-            .map(|c| {
-                bundle
-                    .calibrated_camera(rig, &c.name)
-                    .ok()
-                    .map(|cc| (cc.model, cc.parent_from_cam))
-            })
-            .collect();
-        let model = FlightModel {
-            gravity: Vec3::new(0.0, 0.0, -9.81),
-            drag_per_m: 0.0,
-        };
-        // Through (0.47, 0, 0.5) at t = 0.5 s from (1.55, 0, 0.75).
-        let (p0, aim, tf) = (Vec3::new(1.55, 0.0, 0.75), Vec3::new(0.47, 0.0, 0.5), 0.5);
-        let v0 = (aim - p0 - model.gravity * (0.5 * tf * tf)) / tf;
-        Feeder {
-            stereo: [ext[0], ext[1]],
-            hand,
-            p0,
-            v0,
-            model,
-        }
-    }
-
-    fn ball(&self, t: f64) -> Vec3 {
-        self.model.propagate(&self.p0, &self.v0, t).0
-    }
-
-    fn stereo(&self, t: f64) -> Option<StereoMeasurement> {
-        let b = self.ball(t);
-        let pr = |(m, p): &(CameraModel, Iso3)| {
-            m.project(&(p.inverse() * Point3::from(b)).coords)
-                .filter(|uv| m.in_image(uv, 0.0))
-        };
-        let (l, r) = (pr(&self.stereo[0])?, pr(&self.stereo[1])?);
-        Some(StereoMeasurement {
-            t_img: t,
-            uv_left: [l.x, l.y],
-            uv_right: [r.x, r.y],
-        })
-    }
-
-    fn hand(&self, t: f64, world_from_tool: &Iso3, out: &mut Vec<HandMeasurement>) {
-        let b = (world_from_tool.inverse() * Point3::from(self.ball(t))).coords;
-        for (i, c) in self.hand.iter().enumerate() {
-            let Some((m, tool_from_cam)) = c else {
-                continue;
-            };
-            let x_c = (tool_from_cam.inverse() * Point3::from(b)).coords;
-            if x_c.z < 0.02 {
-                continue;
-            }
-            if let Some(uv) = m.project(&x_c).filter(|uv| m.in_image(uv, 0.0)) {
-                out.push(HandMeasurement {
-                    camera: i,
-                    t_img: t,
-                    uv: [uv.x, uv.y],
-                });
-            }
-        }
-    }
-}
-
-fn ready(rig: &Rig) -> JointVec {
-    let mut ik = NormalIk::new(&rig.arm);
-    let home = joint_vec(&rig.home_joints, 0.0);
-    let z = Vec3::new(0.6, 0.0, 0.8).normalize();
-    ik.solve(&rig.arm, &Vec3::new(0.47, 0.0, 0.5), &z, &home, 200)
-        .q
-}
+use crate::testdata::Throw;
 
 /// Checks the command invariants against the previous command.
 fn check_command(ctl: &CatchController, out: &StepOutput, prev: &JointVec, dt: f64, rig: &Rig) {
@@ -126,11 +32,11 @@ fn check_command(ctl: &CatchController, out: &StepOutput, prev: &JointVec, dt: f
 fn run(
     ctl: &mut CatchController,
     rig: &Rig,
-    feeder: &Feeder,
+    feeder: &Throw,
     t_end: f64,
     mut tamper: impl FnMut(f64, &mut Vec<HandMeasurement>, &mut JointVec),
 ) -> Vec<StepOutput> {
-    let mut q = ready(rig);
+    let mut q = Throw::ready(rig);
     let mut outs = Vec::new();
     let mut hand = Vec::new();
     let mut prev = q;
@@ -163,7 +69,7 @@ fn run(
 fn clean_throw_plans_and_servos_without_rejections() {
     let rig = test_rig();
     let bundle = Bundle::nominal(&rig);
-    let feeder = Feeder::new(&rig, &bundle);
+    let feeder = Throw::new(&rig, &bundle);
     let mut ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
     let outs = run(&mut ctl, &rig, &feeder, 0.6, |_, _, _| {});
     let conv = ctl.convergence_time().unwrap();
@@ -196,7 +102,7 @@ fn clean_throw_plans_and_servos_without_rejections() {
 fn hostile_measurements_are_rejected_and_the_command_stays_safe() {
     let rig = test_rig();
     let bundle = Bundle::nominal(&rig);
-    let feeder = Feeder::new(&rig, &bundle);
+    let feeder = Throw::new(&rig, &bundle);
     let mut ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
 
     let outs = run(&mut ctl, &rig, &feeder, 0.6, |t, hand, q| {
@@ -283,7 +189,7 @@ fn a_camera_missing_from_the_bundle_is_unavailable_not_fatal() {
     let full = Bundle::nominal(&rig);
     let mut bundle = full.clone();
     bundle.cameras.retain(|c| c.name != "left_tip");
-    let feeder = Feeder::new(&rig, &full);
+    let feeder = Throw::new(&rig, &full);
     let mut ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
     let idx = ctl
         .hand_camera_names()
@@ -316,7 +222,7 @@ fn a_camera_missing_from_the_bundle_is_unavailable_not_fatal() {
 fn a_ball_behind_the_cameras_gives_no_rows() {
     let rig = test_rig();
     let bundle = Bundle::nominal(&rig);
-    let feeder = Feeder::new(&rig, &bundle);
+    let feeder = Throw::new(&rig, &bundle);
     let mut ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
     // Long after the catch the estimate has fallen far below the palm,
     // behind every camera; report a centroid anyway.
@@ -342,7 +248,7 @@ fn a_ball_behind_the_cameras_gives_no_rows() {
 fn singular_arm_pose_keeps_the_step_bounded() {
     let rig = test_rig();
     let bundle = Bundle::nominal(&rig);
-    let feeder = Feeder::new(&rig, &bundle);
+    let feeder = Throw::new(&rig, &bundle);
     let mut ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
     // The stretched arm (all joints 0) is singular: check it.
     let q_sing = JointVec::zeros();
@@ -369,7 +275,7 @@ fn singular_arm_pose_keeps_the_step_bounded() {
 fn offset_is_held_through_a_vision_dropout() {
     let rig = test_rig();
     let bundle = Bundle::nominal(&rig);
-    let feeder = Feeder::new(&rig, &bundle);
+    let feeder = Throw::new(&rig, &bundle);
     // Bias the hand-camera centroids so the servo has something to correct.
     let mut ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
 
@@ -388,7 +294,7 @@ fn offset_is_held_through_a_vision_dropout() {
     // During the dropout the command is the plan plus a constant offset:
     // re-run the same throw and sample the offset.
     let mut ctl2 = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
-    let mut q = ready(&rig);
+    let mut q = Throw::ready(&rig);
     let mut hand = Vec::new();
     let mut samples = Vec::new();
     for k in 0..=450 {
