@@ -308,7 +308,7 @@ impl Bundle {
                     "made for a different version of rig `{}` (hash {}..., the rig files in {} hash to {}...): recalibrate or use the matching rig",
                     rig.name,
                     short(&self.rig.hash_sha256),
-                    rig.dir.display(),
+                    rig.origin,
                     short(&rig.hash)
                 ),
             ));

@@ -3,7 +3,8 @@
 //!
 //! ```yaml
 //! board: {type: checkerboard, cols: 9, rows: 6, square_m: 0.025}   # inner corners
-//! rig: ../rigs/chiba-mvhand          # optional; needed for hand-eye
+//! rig: rig                # optional, needed for hand-eye: a rig folder relative
+//!                          # to this file, or a bundled rig's name (chiba-mvhand)
 //! cameras: [left, right]
 //! frames:
 //!   - joints: [0.1, -0.2, 0.3, 1.2, 0.0, 0.4, 0.0]   # optional, arm joint angles, rad
@@ -127,7 +128,7 @@ pub struct ManifestFile {
     /// Several named boards.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub boards: Option<Vec<NamedBoard>>,
-    /// The rig directory, relative to the manifest.
+    /// The rig directory, relative to the manifest, or a bundled rig's name.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rig: Option<String>,
     /// Cameras.
@@ -172,7 +173,9 @@ pub struct CaptureSet {
     pub path: PathBuf,
     /// The boards.
     pub boards: Vec<NamedBoard>,
-    /// The rig directory, resolved.
+    /// The rig directory, resolved against the manifest's folder; a bare
+    /// bundled rig name (`rig: chiba-mvhand`) stays as it is when no such
+    /// folder is there (see [`crate::rig::Rig::load`]).
     pub rig: Option<PathBuf>,
     /// Cameras.
     pub cameras: Vec<CaptureCamera>,
@@ -315,7 +318,7 @@ impl CaptureSet {
         Ok(CaptureSet {
             path: path.to_path_buf(),
             boards,
-            rig: file.rig.map(|r| base.join(r)),
+            rig: file.rig.map(|r| resolve_rig(&base, &r)),
             cameras,
             frames,
         })
@@ -397,5 +400,15 @@ impl ManifestFile {
             path: path.to_path_buf(),
             source,
         })
+    }
+}
+
+/// The manifest's `rig:` relative to its folder, or a bundled rig's name.
+fn resolve_rig(base: &Path, rig: &str) -> PathBuf {
+    let local = base.join(rig);
+    if !local.exists() && crate::rig::bundled_rig(rig).is_some() {
+        PathBuf::from(rig)
+    } else {
+        local
     }
 }

@@ -24,7 +24,7 @@ enum Command {
     /// Run the main job end to end on the bundled default rig.
     Demo {
         /// Rig directory.
-        #[arg(long, default_value = "rigs/chiba-mvhand")]
+        #[arg(long, default_value = tagan::rig::DEFAULT_RIG)]
         rig: PathBuf,
         /// Output directory.
         #[arg(long, default_value = "target/tagan-demo")]
@@ -42,7 +42,7 @@ enum Command {
     /// Describe a rig: robot, cameras, nominal mountings and targets.
     Rig {
         /// Rig directory (or its rig.yaml).
-        #[arg(long, default_value = "rigs/chiba-mvhand")]
+        #[arg(long, default_value = tagan::rig::DEFAULT_RIG)]
         rig: PathBuf,
         /// Print JSON instead of text.
         #[arg(long)]
@@ -127,7 +127,7 @@ enum Command {
     /// Simulated throws: the catch controller on a bundle, the world on the truth.
     Catch {
         /// Rig directory.
-        #[arg(long, default_value = "rigs/chiba-mvhand")]
+        #[arg(long, default_value = tagan::rig::DEFAULT_RIG)]
         rig: PathBuf,
         /// The bundle the controller uses.
         #[arg(long, conflicts_with = "nominal")]
@@ -169,7 +169,7 @@ enum Command {
     /// solve, export and the simulated catch. Load errors show in the window.
     Gui {
         /// Rig directory.
-        #[arg(long, default_value = "rigs/chiba-mvhand")]
+        #[arg(long, default_value = tagan::rig::DEFAULT_RIG)]
         rig: PathBuf,
         /// Capture-set manifest (captures.yaml).
         #[arg(long)]
@@ -181,7 +181,7 @@ enum Command {
     /// Render a synthetic capture set with known truth.
     Synth {
         /// Rig directory.
-        #[arg(long, default_value = "rigs/chiba-mvhand")]
+        #[arg(long, default_value = tagan::rig::DEFAULT_RIG)]
         rig: PathBuf,
         /// Output directory (gets truth.yaml, captures.yaml, images/).
         #[arg(long)]
@@ -578,7 +578,7 @@ fn describe_rig(path: &Path, json: bool) -> Result<()> {
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(());
     }
-    println!("rig {} ({})", rig.name, rig.dir.display());
+    println!("rig {} ({})", rig.name, rig.origin);
     println!("  hash {}", rig.hash);
     println!(
         "  arm: {} joints {:?}",

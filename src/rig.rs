@@ -21,10 +21,14 @@ use crate::render::BayerPattern;
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
     /// The rig file could not be read.
-    #[error("cannot read rig file {path}: {source}")]
+    #[error(
+        "cannot read rig file {path}: {source} (a rig is a folder with rig.yaml, or a bundled rig: {bundled})"
+    )]
     Read {
         /// The file.
         path: PathBuf,
+        /// The names of the bundled rigs, for the message.
+        bundled: String,
         /// The cause.
         source: std::io::Error,
     },
@@ -204,8 +208,10 @@ pub struct RigTarget {
 pub struct Rig {
     /// Rig name.
     pub name: String,
-    /// Directory it was loaded from.
-    pub dir: PathBuf,
+    /// Where it was loaded from.
+    pub origin: RigOrigin,
+    /// Its files as read.
+    pub files: RigFiles,
     /// The robot.
     pub robot: Robot,
     /// Kinematic chain base -> tool (the arm joints, tool offset included).
@@ -224,9 +230,91 @@ pub struct Rig {
     pub hash: String,
 }
 
+/// A rig shipped inside the binary (the `rigs/` folder of the source), so
+/// that an installed `tagan` runs its main job from any directory.
+#[derive(Debug, Clone, Copy)]
+pub struct BundledRig {
+    /// The name users give (`--rig chiba-mvhand`), = the folder under `rigs/`.
+    pub name: &'static str,
+    /// `rig.yaml`.
+    pub rig_yaml: &'static str,
+    /// The URDF's file name, as `rig.yaml` names it.
+    pub urdf_file: &'static str,
+    /// The URDF.
+    pub urdf: &'static str,
+}
+
+/// Every bundled rig; the first is the default of the CLI and the window.
+pub const BUNDLED_RIGS: &[BundledRig] = &[
+    BundledRig {
+        name: "chiba-mvhand",
+        rig_yaml: include_str!("../rigs/chiba-mvhand/rig.yaml"),
+        urdf_file: "chiba_mvhand.urdf",
+        urdf: include_str!("../rigs/chiba-mvhand/chiba_mvhand.urdf"),
+    },
+    BundledRig {
+        name: "franka-panda",
+        rig_yaml: include_str!("../rigs/franka-panda/rig.yaml"),
+        urdf_file: "panda.urdf",
+        urdf: include_str!("../rigs/franka-panda/panda.urdf"),
+    },
+];
+
+/// The name of the default rig (`chiba-mvhand`).
+pub const DEFAULT_RIG: &str = BUNDLED_RIGS[0].name;
+
+/// The bundled rig called `name`.
+pub fn bundled_rig(name: &str) -> Option<&'static BundledRig> {
+    BUNDLED_RIGS.iter().find(|r| r.name == name)
+}
+
+fn bundled_names() -> String {
+    BUNDLED_RIGS
+        .iter()
+        .map(|r| r.name)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Where a rig was loaded from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RigOrigin {
+    /// A directory on disk holding `rig.yaml` and its URDF.
+    Dir(PathBuf),
+    /// Built into the binary.
+    Bundled(&'static str),
+}
+
+impl std::fmt::Display for RigOrigin {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RigOrigin::Dir(d) => write!(f, "{}", d.display()),
+            RigOrigin::Bundled(name) => write!(f, "bundled rig {name}"),
+        }
+    }
+}
+
+/// The two files a rig is made of, as read (hashed and copied verbatim).
+#[derive(Debug, Clone)]
+pub struct RigFiles {
+    /// `rig.yaml`.
+    pub rig_yaml: String,
+    /// The URDF's file name (relative to the rig directory).
+    pub urdf_file: String,
+    /// The URDF's bytes.
+    pub urdf: Vec<u8>,
+}
+
 impl Rig {
-    /// Loads `DIR/rig.yaml` (or a path to the yaml file itself) and its URDF.
+    /// Loads a rig: `DIR/rig.yaml` (or a path to the yaml file itself) and
+    /// its URDF; when no such path exists and `path` is the bare name of a
+    /// bundled rig (`chiba-mvhand`), that rig.
     pub fn load(path: &Path) -> Result<Rig, RigError> {
+        if !path.exists()
+            && let Some(b) = path.to_str().and_then(bundled_rig)
+        {
+            return Self::bundled(b);
+        }
         let file = if path.is_dir() {
             path.join("rig.yaml")
         } else {
@@ -238,6 +326,7 @@ impl Rig {
             .unwrap_or_else(|| PathBuf::from("."));
         let text = std::fs::read_to_string(&file).map_err(|source| RigError::Read {
             path: file.clone(),
+            bundled: bundled_names(),
             source,
         })?;
         let spec: RigFile = serde_saphyr::from_str(&text).map_err(|e| RigError::Parse {
@@ -247,28 +336,70 @@ impl Rig {
         let urdf_path = dir.join(&spec.urdf);
         let urdf_bytes = std::fs::read(&urdf_path).map_err(|source| RigError::Read {
             path: urdf_path.clone(),
+            bundled: bundled_names(),
             source,
         })?;
+        let files = RigFiles {
+            rig_yaml: text,
+            urdf_file: spec.urdf.clone(),
+            urdf: urdf_bytes,
+        };
+        Self::from_files(spec, files, RigOrigin::Dir(dir), file)
+    }
+
+    /// A rig built into the binary.
+    pub fn bundled(b: &'static BundledRig) -> Result<Rig, RigError> {
+        let file = PathBuf::from(format!("<bundled {}>/rig.yaml", b.name));
+        let spec: RigFile = serde_saphyr::from_str(b.rig_yaml).map_err(|e| RigError::Parse {
+            path: file.clone(),
+            message: e.to_string(),
+        })?;
+        let files = RigFiles {
+            rig_yaml: b.rig_yaml.to_string(),
+            urdf_file: b.urdf_file.to_string(),
+            urdf: b.urdf.as_bytes().to_vec(),
+        };
+        Self::from_files(spec, files, RigOrigin::Bundled(b.name), file)
+    }
+
+    /// Hashes the files, parses the URDF and builds the rig.
+    fn from_files(
+        spec: RigFile,
+        files: RigFiles,
+        origin: RigOrigin,
+        file: PathBuf,
+    ) -> Result<Rig, RigError> {
         let mut hasher = Sha256::new();
-        hasher.update(text.as_bytes());
-        hasher.update(&urdf_bytes);
+        hasher.update(files.rig_yaml.as_bytes());
+        hasher.update(&files.urdf);
         let hash = hex(&hasher.finalize());
-        let urdf_text = String::from_utf8_lossy(&urdf_bytes);
-        let robot = Robot::from_urdf_str(&urdf_text, &urdf_path.display().to_string()).map_err(
-            |source| RigError::Kinematics {
+        let urdf_name = match &origin {
+            RigOrigin::Dir(d) => d.join(&files.urdf_file).display().to_string(),
+            RigOrigin::Bundled(n) => format!("<bundled {n}>/{}", files.urdf_file),
+        };
+        let robot = Robot::from_urdf_str(&String::from_utf8_lossy(&files.urdf), &urdf_name)
+            .map_err(|source| RigError::Kinematics {
                 rig: file.clone(),
                 source: Box::new(source),
-            },
-        )?;
-        Self::build(spec, robot, dir, file, hash)
+            })?;
+        Self::build(spec, robot, file, hash, origin, files)
+    }
+
+    /// Writes the rig's two files, byte for byte, into `dir` (created), so
+    /// that a capture set or bundle can carry the rig it was made with.
+    pub fn write_to(&self, dir: &Path) -> std::io::Result<()> {
+        std::fs::create_dir_all(dir)?;
+        crate::fsutil::write_atomic(&dir.join("rig.yaml"), self.files.rig_yaml.as_bytes())?;
+        crate::fsutil::write_atomic(&dir.join(&self.files.urdf_file), &self.files.urdf)
     }
 
     fn build(
         spec: RigFile,
         robot: Robot,
-        dir: PathBuf,
         file: PathBuf,
         hash: String,
+        origin: RigOrigin,
+        files: RigFiles,
     ) -> Result<Rig, RigError> {
         let invalid = |field: String, message: String| RigError::Invalid {
             path: file.clone(),
@@ -432,7 +563,8 @@ impl Rig {
         }
         Ok(Rig {
             name: spec.name,
-            dir,
+            origin,
+            files,
             robot,
             arm,
             home_joints: spec.home_joints,

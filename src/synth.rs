@@ -222,6 +222,9 @@ struct PlannedFrame {
     views: Vec<(usize, Iso3)>,
 }
 
+/// The folder of a synthetic capture set that holds the copy of its rig.
+pub const RIG_COPY: &str = "rig";
+
 /// Renders a synthetic capture set of `rig` into `out_dir`.
 ///
 /// With `truth = None` a new instance is drawn from `opts.seed` and written
@@ -395,10 +398,14 @@ pub fn synthesize(
             })
         })
         .collect();
+    // The set carries a copy of its rig, so it can be moved as one folder.
+    let rig_dir = out_dir.join(RIG_COPY);
+    rig.write_to(&rig_dir)
+        .map_err(|e| write_err(&rig_dir, &e))?;
     let manifest = ManifestFile {
         board: None,
         boards: Some(boards),
-        rig: Some(relative_path(out_dir, &rig.dir)),
+        rig: Some(RIG_COPY.into()),
         cameras,
         frames,
     };
@@ -778,21 +785,4 @@ fn visible_views(
             sees_whole_board(&model, &cam_from_board, &t.board, 3.0).map(|_| (i, cam_from_board))
         })
         .collect()
-}
-
-/// `target` relative to `from_dir` (both made absolute), for manifests.
-pub fn relative_path(from_dir: &Path, target: &Path) -> String {
-    let abs = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
-    let (a, b) = (abs(from_dir), abs(target));
-    let ac: Vec<_> = a.components().collect();
-    let bc: Vec<_> = b.components().collect();
-    let common = ac.iter().zip(&bc).take_while(|(x, y)| x == y).count();
-    let mut out = PathBuf::new();
-    for _ in common..ac.len() {
-        out.push("..");
-    }
-    for c in &bc[common..] {
-        out.push(c.as_os_str());
-    }
-    out.to_string_lossy().into_owned()
 }

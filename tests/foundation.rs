@@ -316,3 +316,45 @@ fn synthetic_captures_are_complete_deterministic_and_reusable() {
     let set_c = CaptureSet::load(&sc.manifest_path).unwrap();
     assert_ne!(set_c.frames[0].joints, set.frames[0].joints);
 }
+
+#[test]
+fn bundled_rigs_are_the_rigs_folder_byte_for_byte() {
+    for b in tagan::rig::BUNDLED_RIGS {
+        let built_in = Rig::load(Path::new(b.name)).expect("a bundled rig by its bare name");
+        let on_disk = Rig::load(&root().join("rigs").join(b.name)).unwrap();
+        assert_eq!(built_in.hash, on_disk.hash, "{}", b.name);
+        assert_eq!(built_in.origin, tagan::rig::RigOrigin::Bundled(b.name));
+        assert_eq!(built_in.cameras.len(), on_disk.cameras.len());
+    }
+    // A path that does not exist and is no bundled name says both.
+    let e = Rig::load(Path::new("no-such-rig")).unwrap_err().to_string();
+    assert!(
+        e.contains("no-such-rig") && e.contains("chiba-mvhand"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_moved_capture_set_still_finds_its_rig() {
+    let rig = chiba();
+    let opts = SynthOptions {
+        seed: 3,
+        frames: 3,
+        supersampling: 1,
+        ..SynthOptions::default()
+    };
+    let a = scratch("move-a");
+    synthesize(&rig, None, &a.join("set"), &opts).unwrap();
+    let moved = scratch("move-b").join("elsewhere");
+    std::fs::rename(a.join("set"), &moved).unwrap();
+    let set = CaptureSet::load(&moved.join("captures.yaml")).unwrap();
+    let rig_path = set.rig.expect("the manifest names its rig");
+    assert!(rig_path.starts_with(&moved), "{}", rig_path.display());
+    let copy = Rig::load(&rig_path).unwrap();
+    assert_eq!(
+        copy.hash, rig.hash,
+        "the carried rig is the rig it was made with"
+    );
+    // The truth bundle validates against the carried rig.
+    Bundle::load(&moved.join("truth.yaml"), &copy).unwrap();
+}
