@@ -114,6 +114,89 @@ pub enum CameraStatus {
     Unsolved,
 }
 
+/// Why a calibration result is not fit for use.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "problem", rename_all = "snake_case")]
+pub enum Shortfall {
+    /// The camera could not be solved; the bundle holds its nominal values.
+    Unsolved {
+        /// Camera.
+        camera: String,
+        /// Why (the solver's note).
+        reason: String,
+    },
+    /// The camera's reprojection RMS is above the user's limit.
+    OverRms {
+        /// Camera.
+        camera: String,
+        /// Its RMS, px.
+        rms_px: f64,
+        /// The limit (`--max-rms`), px.
+        max_rms_px: f64,
+    },
+}
+
+impl std::fmt::Display for Shortfall {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Shortfall::Unsolved { camera, reason } => {
+                write!(f, "{camera}: unsolved (nominal values kept): {reason}")
+            }
+            Shortfall::OverRms {
+                camera,
+                rms_px,
+                max_rms_px,
+            } => write!(
+                f,
+                "{camera}: RMS {rms_px:.3} px above --max-rms {max_rms_px} px"
+            ),
+        }
+    }
+}
+
+/// Whether a result is usable: the list of its shortfalls (empty: usable).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Verdict {
+    /// Every shortfall, in camera order.
+    pub shortfalls: Vec<Shortfall>,
+}
+
+impl Verdict {
+    /// Judges cameras given as `(name, status, notes, rms_px)` against an
+    /// optional RMS limit.
+    pub fn judge<'a>(
+        cameras: impl IntoIterator<Item = (&'a str, &'a CameraStatus, &'a [String], Option<f64>)>,
+        max_rms_px: Option<f64>,
+    ) -> Verdict {
+        let mut shortfalls = Vec::new();
+        for (camera, status, notes, rms) in cameras {
+            if *status == CameraStatus::Unsolved {
+                shortfalls.push(Shortfall::Unsolved {
+                    camera: camera.to_string(),
+                    reason: notes
+                        .first()
+                        .cloned()
+                        .unwrap_or_else(|| "no reason given".into()),
+                });
+            } else if let (Some(limit), Some(rms)) = (max_rms_px, rms)
+                && !(rms <= limit)
+            {
+                shortfalls.push(Shortfall::OverRms {
+                    camera: camera.to_string(),
+                    rms_px: rms,
+                    max_rms_px: limit,
+                });
+            }
+        }
+        Verdict { shortfalls }
+    }
+
+    /// No shortfall.
+    pub fn is_usable(&self) -> bool {
+        self.shortfalls.is_empty()
+    }
+}
+
 /// One camera's calibration.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -208,6 +291,22 @@ pub struct CalibratedCamera {
 }
 
 impl Bundle {
+    /// Whether the bundle is usable: no camera unsolved, none above
+    /// `max_rms_px` on the data it was solved from.
+    pub fn verdict(&self, max_rms_px: Option<f64>) -> Verdict {
+        Verdict::judge(
+            self.cameras.iter().map(|c| {
+                (
+                    c.name.as_str(),
+                    &c.status,
+                    c.notes.as_slice(),
+                    c.residuals.map(|r| r.rms_px),
+                )
+            }),
+            max_rms_px,
+        )
+    }
+
     /// The rig's nominal (CAD) values as a bundle, as used by `--nominal`.
     pub fn nominal(rig: &Rig) -> Bundle {
         let cameras = rig

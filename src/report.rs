@@ -5,9 +5,10 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+use crate::bundle::CameraStatus;
 use crate::fsutil::write_atomic;
 use crate::plot::{PlotError, residual_field, view_bars};
-use crate::validation::ValidationReport;
+use crate::validation::{CameraValidation, ValidationReport};
 
 /// Why a report could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -31,6 +32,27 @@ fn esc(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
+/// The summary table's status cell: `unsolved` stands out.
+fn status_cell(c: &CameraValidation) -> &'static str {
+    match c.status {
+        CameraStatus::Ok => "ok",
+        CameraStatus::Unsolved => "<b style=\"color:#c00\">unsolved</b>",
+    }
+}
+
+/// The line at the top of a camera's section: an unsolved camera's
+/// residuals are those of its nominal (CAD) values, not a bad calibration.
+fn verdict_line(c: &CameraValidation) -> String {
+    match c.status {
+        CameraStatus::Ok => String::new(),
+        CameraStatus::Unsolved => format!(
+            "<p style=\"color:#c00\"><b>unsolved</b>: the bundle holds this camera's nominal values, \
+             so these residuals measure the CAD model, not a calibration. {}</p>",
+            esc(&c.notes.join("; "))
+        ),
+    }
+}
+
 /// Writes `dir/index.html` and the pictures for `report`; returns the page.
 pub fn write_report(
     dir: &Path,
@@ -48,7 +70,7 @@ pub fn write_report(
          <style>body{{font-family:sans-serif;margin:2em}}table{{border-collapse:collapse}}\
          td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}th{{background:#eee}}\
          .cam{{margin-top:2em}}img{{max-width:100%;border:1px solid #ddd}}</style></head><body>\
-         <h1>{t}</h1><h2>Summary</h2><table><tr><th>camera</th><th>RMS px</th><th>p95 px</th>\
+         <h1>{t}</h1><h2>Summary</h2><table><tr><th>camera</th><th>status</th><th>RMS px</th><th>p95 px</th>\
          <th>max px</th><th>corners</th><th>views</th><th>closed loop median mm</th><th>max mm</th></tr>",
         t = esc(title)
     );
@@ -60,8 +82,9 @@ pub fn write_report(
             });
         let _ = write!(
             html,
-            "<tr><td style=\"text-align:left\"><a href=\"#{n}\">{n}</a></td><td>{:.3}</td><td>{:.3}</td>\
+            "<tr><td style=\"text-align:left\"><a href=\"#{n}\">{n}</a></td><td>{}</td><td>{:.3}</td><td>{:.3}</td>\
              <td>{:.3}</td><td>{}</td><td>{}</td><td>{cl_med}</td><td>{cl_max}</td></tr>",
+            status_cell(c),
             c.stats.rms_px,
             c.stats.p95_px,
             c.stats.max_px,
@@ -115,9 +138,10 @@ pub fn write_report(
         )?;
         let _ = write!(
             html,
-            "<div class=\"cam\" id=\"{n}\"><h2>{n}</h2><p>RMS {:.3} px, p95 {:.3} px, max {:.3} px over {} corners in {} views.</p>\
+            "<div class=\"cam\" id=\"{n}\"><h2>{n}</h2>{}<p>RMS {:.3} px, p95 {:.3} px, max {:.3} px over {} corners in {} views.</p>\
              <img src=\"{field}\" alt=\"residual field\"><br><img src=\"{bars}\" alt=\"per-view RMS\">\
              <h3>Worst corners</h3><table><tr><th>view</th><th>corner</th><th>px</th></tr>",
+            verdict_line(c),
             c.stats.rms_px,
             c.stats.p95_px,
             c.stats.max_px,

@@ -21,7 +21,7 @@ use nalgebra::{Point3, Vector2};
 use serde::Serialize;
 
 use crate::board::Mount;
-use crate::bundle::{Bundle, ResidualStats};
+use crate::bundle::{Bundle, CameraStatus, ResidualStats, Verdict};
 use crate::calibrate::diagnostics::percentile;
 use crate::calibrate::kinematic::{KinObservation, KinState, KinUnknowns, KinematicProblem};
 use crate::calibrate::rig_solve::{Detections, RigData};
@@ -108,6 +108,11 @@ pub struct CameraValidation {
     pub worst: Vec<WorstCorner>,
     /// Closed loop through the kinematics, mm (hand cameras).
     pub closed_loop: Option<Distances>,
+    /// The bundle's status of the camera: `unsolved` means the residuals
+    /// are those of its nominal values, not of a calibration.
+    pub status: CameraStatus,
+    /// The bundle's notes on the camera (why unsolved, warnings).
+    pub notes: Vec<String>,
     /// `(observed pixel, residual)` of every corner, for pictures.
     #[serde(skip)]
     pub vectors: Vec<([f64; 2], [f64; 2])>,
@@ -124,6 +129,26 @@ pub struct ValidationReport {
     /// Stereo triangulation against the kinematics, mm, per pair
     /// (`left+right`).
     pub stereo_closed_loop: BTreeMap<String, Distances>,
+}
+
+impl ValidationReport {
+    /// Whether `bundle` is usable on this set: none of its cameras
+    /// unsolved (seen in the set or not), none above `max_rms_px` on these
+    /// (held-out) corners.
+    pub fn verdict(&self, bundle: &Bundle, max_rms_px: Option<f64>) -> Verdict {
+        Verdict::judge(
+            bundle.cameras.iter().map(|b| {
+                let seen = self.cameras.iter().find(|c| c.name == b.name);
+                (
+                    b.name.as_str(),
+                    &b.status,
+                    b.notes.as_slice(),
+                    seen.map(|c| c.stats.rms_px),
+                )
+            }),
+            max_rms_px,
+        )
+    }
 }
 
 /// Validates `bundle` on the corners found in `set`.
@@ -297,12 +322,15 @@ pub fn validate(
         } else {
             None
         };
+        let bc = bundle.cameras.iter().find(|b| b.name == rc.name);
         cameras.push(CameraValidation {
             name: rc.name.clone(),
             stats,
             per_view,
             worst,
             closed_loop,
+            status: bc.map(|b| b.status.clone()).unwrap_or_default(),
+            notes: bc.map(|b| b.notes.clone()).unwrap_or_default(),
             vectors,
             resolution: [rc.model.width, rc.model.height],
         });
