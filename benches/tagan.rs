@@ -14,7 +14,8 @@ use tagan::calibrate::{CalibOptions, CameraViews, ViewCorners, calibrate_camera}
 use tagan::camera::{CameraModel, LensModel};
 use tagan::geometry::{Iso3, iso_from_rotvec};
 use tagan::kinematics::{IkOptions, Robot};
-use tagan::render::{BayerPattern, Checkerboard, ImageFormation, RayMap, render_board};
+use tagan::capture::bayer::BayerPattern;
+use tagan::render::{Checkerboard, ImageFormation, RayMap, render_board};
 use tagan::rig::Rig;
 use tagan::solver::Loss;
 

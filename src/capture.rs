@@ -13,13 +13,15 @@
 //! and cameras as `{name: left, board: tool_board, bayer: rggb}`. Image paths
 //! are relative to the manifest.
 
+pub mod bayer;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use self::bayer::BayerPattern;
 use crate::board::{BoardSpec, Mount};
-use crate::render::BayerPattern;
 
 /// Errors reading a capture set; each names the file and the field or image.
 #[derive(Debug, thiserror::Error)]
@@ -377,7 +379,7 @@ pub fn load_gray(
                         .into(),
                 });
             }
-            Ok(crate::render::demosaic_to_gray(&img.to_luma8(), pattern))
+            Ok(bayer::demosaic_to_gray(&img.to_luma8(), pattern))
         }
         None => Ok(img.to_luma8()),
     }

@@ -78,7 +78,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::board::BoardSpec;
-use crate::render::BayerPattern;
+use crate::capture::bayer::BayerPattern;
 
 use grid::{Cand, Field, GrowRules, Index, Lattice};
 use imgops::FImage;

@@ -54,6 +54,7 @@
 //! top-left pixel. [`BayerPattern`]s are named by the top-left 2x2 block
 //! read row by row (`Rggb` = `R G / G B`).
 
+use crate::capture::bayer::{BayerPattern, gray_from_raw, quantise};
 use crate::geometry::*;
 use image::GrayImage;
 use nalgebra::Point3;
@@ -290,43 +291,6 @@ fn unit_bearing(d: [f64; 3]) -> Option<[f32; 3]> {
     ])
 }
 
-/// A colour-filter-array layout, named by the top-left 2x2 block read row by
-/// row (`Rggb` means `R G` on row 0 and `G B` on row 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum BayerPattern {
-    /// `R G / G B`.
-    Rggb,
-    /// `B G / G R`.
-    Bggr,
-    /// `G R / B G`.
-    Grbg,
-    /// `G B / R G`.
-    Gbrg,
-}
-
-impl BayerPattern {
-    /// All four layouts.
-    pub const ALL: [BayerPattern; 4] = [
-        BayerPattern::Rggb,
-        BayerPattern::Bggr,
-        BayerPattern::Grbg,
-        BayerPattern::Gbrg,
-    ];
-
-    /// The channel of pixel `(x, y)`: 0 red, 1 green, 2 blue (an index into
-    /// [`ImageFormation::channel_gains`]).
-    pub fn channel_at(self, x: u32, y: u32) -> usize {
-        let block = match self {
-            BayerPattern::Rggb => [[0, 1], [1, 2]],
-            BayerPattern::Bggr => [[2, 1], [1, 0]],
-            BayerPattern::Grbg => [[1, 0], [2, 1]],
-            BayerPattern::Gbrg => [[1, 2], [0, 1]],
-        };
-        block[(y & 1) as usize][(x & 1) as usize]
-    }
-}
-
 /// How the light from the board becomes an 8-bit image (all levels in grey
 /// levels of the 8-bit output, before vignetting and gains).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -428,15 +392,6 @@ impl LinearImage {
         let bytes = self.data.iter().map(|&v| quantise(v)).collect();
         gray_from_raw(self.width, self.height, bytes)
     }
-}
-
-fn quantise(v: f32) -> u8 {
-    // `as` saturates, and maps NaN to 0.
-    v.round().clamp(0.0, 255.0) as u8
-}
-
-fn gray_from_raw(width: u32, height: u32, bytes: Vec<u8>) -> GrayImage {
-    GrayImage::from_raw(width, height, bytes).unwrap_or_else(|| GrayImage::new(width, height))
 }
 
 /// One axis of the board: the positions of its edges and the class of a
@@ -1010,90 +965,6 @@ pub fn render_board(
     )
 }
 
-/// Reflect-101 border index (`-1 -> 1`), which keeps the Bayer parity.
-#[inline]
-fn reflect101(i: i64, n: i64) -> i64 {
-    if n <= 1 {
-        return 0;
-    }
-    let period = 2 * (n - 1);
-    let m = i.rem_euclid(period);
-    if m < n { m } else { period - m }
-}
-
-/// Demosaics a raw Bayer image into a grey image of the same size: bilinear
-/// interpolation of each channel (the mean of the same-channel sites in the
-/// 3x3 neighbourhood, reflect-101 borders), then Rec. 601 luma
-/// `0.299 R + 0.587 G + 0.114 B`, rounded to 8 bits. No white balance (for a
-/// grey target seen through unequal channel gains use
-/// [`demosaic_to_gray_balanced`]).
-pub fn demosaic_to_gray(raw: &GrayImage, pattern: BayerPattern) -> GrayImage {
-    demosaic_to_gray_balanced(raw, pattern, [1.0, 1.0, 1.0])
-}
-
-/// As [`demosaic_to_gray`], but each raw value is first divided by its
-/// channel's gain (`[r, g, b]`, as in [`ImageFormation::channel_gains`]), so
-/// a grey target comes out at its grey level. Gains that are not finite and
-/// positive are taken as 1.
-pub fn demosaic_to_gray_balanced(
-    raw: &GrayImage,
-    pattern: BayerPattern,
-    channel_gains: [f64; 3],
-) -> GrayImage {
-    let (w, h) = raw.dimensions();
-    let inv_gain = channel_gains.map(|g| {
-        if g.is_finite() && g > 0.0 {
-            1.0 / g as f32
-        } else {
-            1.0
-        }
-    });
-    let src = raw.as_raw();
-    let (wi, hi) = (w as i64, h as i64);
-    let mut out = vec![0u8; src.len()];
-    if w == 0 {
-        return gray_from_raw(w, h, out);
-    }
-    const LUMA: [f32; 3] = [0.299, 0.587, 0.114];
-    out.par_chunks_mut(w as usize)
-        .enumerate()
-        .for_each(|(y, row)| {
-            let y = y as i64;
-            for (x, o) in row.iter_mut().enumerate() {
-                let x = x as i64;
-                let own = pattern.channel_at(x as u32, y as u32);
-                let own_value = src[(y * wi + x) as usize] as f32 * inv_gain[own];
-                let mut sum = [0.0f32; 3];
-                let mut count = [0u32; 3];
-                for dy in -1..=1 {
-                    let yy = reflect101(y + dy, hi);
-                    for dx in -1..=1 {
-                        let xx = reflect101(x + dx, wi);
-                        let c = pattern.channel_at(xx as u32, yy as u32);
-                        if c == own {
-                            continue;
-                        }
-                        sum[c] += src[(yy * wi + xx) as usize] as f32 * inv_gain[c];
-                        count[c] += 1;
-                    }
-                }
-                let mut grey = 0.0;
-                for c in 0..3 {
-                    let value = if c == own {
-                        own_value
-                    } else if count[c] > 0 {
-                        sum[c] / count[c] as f32
-                    } else {
-                        own_value
-                    };
-                    grey += LUMA[c] * value;
-                }
-                *o = quantise(grey);
-            }
-        });
-    gray_from_raw(w, h, out)
-}
-
 /// The true pixel of every inner corner, row by row (index `r * cols + c`),
 /// through `project` (the true lens: a camera-frame point to a pixel, `None`
 /// where it has no image). `None` also for every corner when the camera sees
@@ -1122,6 +993,7 @@ pub fn corner_truth(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::capture::bayer::{demosaic_to_gray, demosaic_to_gray_balanced};
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
 

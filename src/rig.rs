@@ -15,7 +15,7 @@ use crate::board::{BoardSpec, Mount};
 use crate::camera::{CameraModel, LensRecord};
 use crate::geometry::{Iso3, PoseRecord};
 use crate::kinematics::{Chain, Robot};
-use crate::render::BayerPattern;
+use crate::capture::bayer::BayerPattern;
 
 /// Errors loading a rig. Each names the file and the field at fault.
 #[derive(Debug, thiserror::Error)]

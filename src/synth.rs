@@ -441,7 +441,7 @@ fn checkerboard_of(spec: &BoardSpec) -> Checkerboard {
 /// grey levels, contrast and lighting.
 fn formation_for(
     kind: CameraKind,
-    bayer: Option<crate::render::BayerPattern>,
+    bayer: Option<crate::capture::bayer::BayerPattern>,
     rng: &mut impl Rng,
 ) -> ImageFormation {
     let black = rng.random_range(20.0..45.0);

@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use tagan::board::BoardSpec;
 use tagan::capture::CaptureSet;
 use tagan::detect::{DetectOptions, ImageResult, detect_files, draw_overlay};
-use tagan::render::BayerPattern;
+use tagan::capture::bayer::BayerPattern;
 
 /// Detects and prints; returns whether every image could be read.
 pub fn run(
