@@ -15,7 +15,7 @@ use tagan::camera::{CameraModel, LensModel};
 use tagan::geometry::{Iso3, iso_from_rotvec};
 use tagan::kinematics::{IkOptions, Robot};
 use tagan::capture::bayer::BayerPattern;
-use tagan::render::{Checkerboard, ImageFormation, RayMap, render_board};
+use tagan::synth::render::{Checkerboard, ImageFormation, RayMap, render_board};
 use tagan::rig::Rig;
 use tagan::solver::Loss;
 

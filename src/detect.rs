@@ -21,7 +21,7 @@
 //!    given smaller than the printed one is not found). Corners are ordered row by row along the
 //!    board's columns, id `r * cols + c`, with the handedness of a board seen
 //!    from its front. The origin is fixed by the square colour: the square
-//!    between corners 0 and `cols + 1` is black (as [`crate::render`] and
+//!    between corners 0 and `cols + 1` is black (as [`crate::synth::render`] and
 //!    OpenCV's printed boards have it). That decides between the two
 //!    180-degree-related orders only when `cols + rows` is odd; when it is
 //!    even (e.g. 7x5) both orders have a black first square and the origin

@@ -10,8 +10,8 @@
 //! * [`rig`]: a robot with its cameras and targets (`rigs/*/rig.yaml`);
 //! * [`capture`]: capture-set manifests and image loading;
 //! * [`bundle`]: the calibration bundle the controller consumes;
-//! * [`render`]: honest synthetic images of boards;
-//! * [`synth`]: synthetic capture sets with known truth;
+//! * [`synth`]: synthetic capture sets with known truth, and
+//!   [`synth::render`], honest synthetic images of boards;
 //! * [`detect`]: checkerboard and ChArUco corner detection;
 //! * [`pipeline`]: the capture-set steps the CLI, demo and window share;
 //! * [`solver`]: Levenberg-Marquardt on argmin over block normal equations;
@@ -37,7 +37,6 @@ pub mod kinematics;
 pub mod pipeline;
 pub mod plot;
 pub mod pnp;
-pub mod render;
 pub mod report;
 pub mod rig;
 pub mod sim;

@@ -16,6 +16,8 @@
 //! seeded and deterministic. Occlusion of a board by the arm or the fingers
 //! is not modelled.
 
+pub mod render;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -32,7 +34,7 @@ use crate::camera::CameraModel;
 use crate::capture::{CameraEntry, FrameFile, ManifestFile, NamedBoard};
 use crate::geometry::{Iso3, PoseRecord, Vec3, perturb_left};
 use crate::kinematics::IkOptions;
-use crate::render::{Checkerboard, ImageFormation, RayMap, render_board};
+use self::render::{Checkerboard, ImageFormation, RayMap, render_board};
 use crate::rig::{CameraKind, Rig};
 
 /// Errors making a synthetic capture set.

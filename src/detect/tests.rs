@@ -162,7 +162,7 @@ fn fisheye_set_found_and_close_to_cornersubpix() {
 
 use crate::camera::{CameraModel, LensModel};
 use crate::geometry::{Iso3, Vec3, so3_exp};
-use crate::render::{Checkerboard, ImageFormation, RayMap, corner_truth, render_board};
+use crate::synth::render::{Checkerboard, ImageFormation, RayMap, corner_truth, render_board};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
