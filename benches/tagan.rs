@@ -12,12 +12,12 @@ use rand_chacha::ChaCha8Rng;
 use tagan::board::BoardSpec;
 use tagan::calibrate::{CalibOptions, CameraViews, ViewCorners, calibrate_camera};
 use tagan::camera::{CameraModel, LensModel};
+use tagan::capture::bayer::BayerPattern;
 use tagan::geometry::{Iso3, iso_from_rotvec};
 use tagan::kinematics::{IkOptions, Robot};
-use tagan::capture::bayer::BayerPattern;
-use tagan::synth::render::{Checkerboard, ImageFormation, RayMap, render_board};
 use tagan::rig::Rig;
 use tagan::solver::Loss;
+use tagan::synth::render::{Checkerboard, ImageFormation, RayMap, render_board};
 
 /// Times `f` in batches sized to ~20 ms and prints the median per call.
 fn bench(filter: &Option<String>, name: &str, mut f: impl FnMut()) {

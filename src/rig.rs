@@ -13,9 +13,9 @@ use sha2::{Digest, Sha256};
 
 use crate::board::{BoardSpec, Mount};
 use crate::camera::{CameraModel, LensRecord};
+use crate::capture::bayer::BayerPattern;
 use crate::geometry::{Iso3, PoseRecord};
 use crate::kinematics::{Chain, Robot};
-use crate::capture::bayer::BayerPattern;
 
 /// Errors loading a rig. Each names the file and the field at fault.
 #[derive(Debug, thiserror::Error)]

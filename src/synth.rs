@@ -30,8 +30,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use self::plan::{PlannedFrame, plan_frames};
 pub use self::plan::sees_whole_board;
+use self::plan::{PlannedFrame, plan_frames};
 use self::render::{Checkerboard, ImageFormation, RayMap, render_board};
 use self::truth::gauss;
 pub use self::truth::{Instance, perturbed_truth, true_corners};
@@ -68,7 +68,9 @@ pub enum SynthError {
     #[error("could not find reachable arm poses: {0}")]
     Unreachable(String),
     /// A target the renderer cannot draw; nothing is written.
-    #[error("synth cannot render {kind} target `{target}` yet (the renderer draws checkerboards only)")]
+    #[error(
+        "synth cannot render {kind} target `{target}` yet (the renderer draws checkerboards only)"
+    )]
     UnsupportedTarget {
         /// The target's name in the rig.
         target: String,

@@ -6,8 +6,8 @@ use anyhow::{Context, Result, bail};
 
 use tagan::board::BoardSpec;
 use tagan::capture::CaptureSet;
-use tagan::detect::{DetectOptions, ImageResult, detect_files, draw_overlay};
 use tagan::capture::bayer::BayerPattern;
+use tagan::detect::{DetectOptions, ImageResult, detect_files, draw_overlay};
 
 /// Detects and prints; returns whether every image could be read.
 pub fn run(

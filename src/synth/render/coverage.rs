@@ -398,21 +398,22 @@ impl SampleRows<'_> {
                 return v as f32;
             }
         }
+        let at = |sx: usize, sy: usize| self.at(sx, sy);
         let mut sum = 0.0;
         for ky in 0..n {
             let sy = py * n + ky;
             for kx in 0..n {
                 let sx = px * n + kx;
-                let p = self.at(sx, sy);
+                let p = at(sx, sy);
                 if p[0].is_nan() {
                     sum += scene.background;
                     continue;
                 }
                 let (a, b) = if analytic {
-                    let left = if sx > 0 { self.at(sx - 1, sy) } else { NO_HIT };
-                    let right = if sx + 1 < wn { self.at(sx + 1, sy) } else { NO_HIT };
-                    let up = if sy > 0 { self.at(sx, sy - 1) } else { NO_HIT };
-                    let down = if sy + 1 < hn { self.at(sx, sy + 1) } else { NO_HIT };
+                    let left = if sx > 0 { at(sx - 1, sy) } else { NO_HIT };
+                    let right = if sx + 1 < wn { at(sx + 1, sy) } else { NO_HIT };
+                    let up = if sy > 0 { at(sx, sy - 1) } else { NO_HIT };
+                    let down = if sy + 1 < hn { at(sx, sy + 1) } else { NO_HIT };
                     (footprint(p, left, right), footprint(p, up, down))
                 } else {
                     ([0.0; 2], [0.0; 2])

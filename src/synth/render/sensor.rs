@@ -48,7 +48,11 @@ impl LinearImage {
 }
 
 /// Adds sensor noise (deterministic for the seed) and quantises to 8 bits.
-pub(super) fn add_noise_and_quantise(img: &LinearImage, formation: &ImageFormation, seed: u64) -> GrayImage {
+pub(super) fn add_noise_and_quantise(
+    img: &LinearImage,
+    formation: &ImageFormation,
+    seed: u64,
+) -> GrayImage {
     let w = img.width as usize;
     let read_var = if formation.noise_sigma.is_finite() {
         formation.noise_sigma * formation.noise_sigma

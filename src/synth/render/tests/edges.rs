@@ -36,7 +36,12 @@ fn measure_edges(
 ) -> EdgeStats {
     let s = b.square_m;
     let mut stats = EdgeStats::default();
-    let contrast = f.white_level - f.black_level;
+    let images = Profiles {
+        sharp,
+        blurred,
+        blurred8,
+        f,
+    };
     for axis in 0..2 {
         // axis 0: line x = k s (k in 0..cols), parametrised by y, scanned
         // along image rows; axis 1: line y = j s, scanned along columns.
@@ -85,57 +90,81 @@ fn measure_edges(
                 // Square classes on the low and high side of the line.
                 let j = (t / s).floor() as i64 + 1;
                 let low_black = (k as i64 + j) % 2 == 0;
-                let first = e_true.floor() as i64 - 4;
-                let last = first + 9;
-                if first < 0 || last >= if axis == 0 { W as i64 } else { H as i64 } {
-                    continue;
-                }
-                let value = |i: i64| -> [f64; 3] {
-                    let (x, y) = if axis == 0 {
-                        (i as u32, row)
-                    } else {
-                        (row, i as u32)
-                    };
-                    let v = [
-                        sharp.get(x, y).map_or(f64::NAN, |v| v as f64),
-                        blurred.get(x, y).map_or(f64::NAN, |v| v as f64),
-                        blurred8.get_pixel(x, y)[0] as f64,
-                    ];
-                    // Normalised so that the low side is 0.
-                    v.map(|v| {
-                        let g = (v - f.black_level) / contrast;
-                        if low_black { g } else { 1.0 - g }
-                    })
-                };
-                let g: Vec<[f64; 3]> = (first..=last).map(value).collect();
-                // Area: the 6 sharp pixels around the edge.
-                let mass_window = &g[2..8];
-                assert!(
-                    mass_window[0][0].abs() < 1e-4 && (mass_window[5][0] - 1.0).abs() < 1e-4,
-                    "axis {axis} line {k} row {row}: window ends not saturated: {g:?}"
-                );
-                let mass =
-                    (first + 7) as f64 + 0.5 - mass_window.iter().map(|x| x[0]).sum::<f64>();
-                stats.mass.push(mass - e_true);
-                let crossing = |channel: usize| {
-                    (0..9).find_map(|i| {
-                        let (g0, g1) = (g[i][channel], g[i + 1][channel]);
-                        (g0 < 0.5 && g1 >= 0.5)
-                            .then(|| (first + i as i64) as f64 + (0.5 - g0) / (g1 - g0))
-                    })
-                };
-                for (channel, out) in [&mut stats.mid_sharp, &mut stats.mid, &mut stats.mid8]
-                    .into_iter()
-                    .enumerate()
-                {
-                    if let Some(c) = crossing(channel) {
-                        out.push(c - e_true);
-                    }
-                }
+                record_crossing(&mut stats, &images, axis, k, row, e_true, low_black);
             }
         }
     }
     stats
+}
+
+/// The renders whose profiles are measured across each edge crossing.
+struct Profiles<'a> {
+    sharp: &'a LinearImage,
+    blurred: &'a LinearImage,
+    blurred8: &'a GrayImage,
+    f: &'a ImageFormation,
+}
+
+/// Records where the sharp area centroid and the midpoint crossings of the
+/// three renders put the crossing of line `k` with image row (axis 0) or
+/// column (axis 1) `row`, against its true position `e_true` (the low side
+/// black if `low_black`); crossings too near the image border are skipped.
+fn record_crossing(
+    stats: &mut EdgeStats,
+    images: &Profiles,
+    axis: usize,
+    k: usize,
+    row: u32,
+    e_true: f64,
+    low_black: bool,
+) {
+    let f = images.f;
+    let contrast = f.white_level - f.black_level;
+    let first = e_true.floor() as i64 - 4;
+    let last = first + 9;
+    if first < 0 || last >= if axis == 0 { W as i64 } else { H as i64 } {
+        return;
+    }
+    let value = |i: i64| -> [f64; 3] {
+        let (x, y) = if axis == 0 {
+            (i as u32, row)
+        } else {
+            (row, i as u32)
+        };
+        let v = [
+            images.sharp.get(x, y).map_or(f64::NAN, |v| v as f64),
+            images.blurred.get(x, y).map_or(f64::NAN, |v| v as f64),
+            images.blurred8.get_pixel(x, y)[0] as f64,
+        ];
+        // Normalised so that the low side is 0.
+        v.map(|v| {
+            let g = (v - f.black_level) / contrast;
+            if low_black { g } else { 1.0 - g }
+        })
+    };
+    let g: Vec<[f64; 3]> = (first..=last).map(value).collect();
+    // Area: the 6 sharp pixels around the edge.
+    let mass_window = &g[2..8];
+    assert!(
+        mass_window[0][0].abs() < 1e-4 && (mass_window[5][0] - 1.0).abs() < 1e-4,
+        "axis {axis} line {k} row {row}: window ends not saturated: {g:?}"
+    );
+    let mass = (first + 7) as f64 + 0.5 - mass_window.iter().map(|x| x[0]).sum::<f64>();
+    stats.mass.push(mass - e_true);
+    let crossing = |channel: usize| {
+        (0..9).find_map(|i| {
+            let (g0, g1) = (g[i][channel], g[i + 1][channel]);
+            (g0 < 0.5 && g1 >= 0.5).then(|| (first + i as i64) as f64 + (0.5 - g0) / (g1 - g0))
+        })
+    };
+    for (channel, out) in [&mut stats.mid_sharp, &mut stats.mid, &mut stats.mid8]
+        .into_iter()
+        .enumerate()
+    {
+        if let Some(c) = crossing(channel) {
+            out.push(c - e_true);
+        }
+    }
 }
 
 fn check_exactness(
