@@ -1,0 +1,369 @@
+//! The robot: the link/joint tree parsed from URDF (via urdf-rs) and
+//! validated, its queries, and the pose between any two links.
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+
+use nalgebra::{Translation3, Unit, UnitQuaternion};
+
+use super::KinematicsError;
+use super::joint::{JointInfo, JointKind, joint_motion};
+use crate::geometry::{Iso3, Vec3};
+
+/// A robot: the parsed and validated URDF link/joint tree.
+#[derive(Debug, Clone)]
+pub struct Robot {
+    pub(super) name: String,
+    pub(super) source: String,
+    pub(super) root: String,
+    pub(super) links: Vec<String>,
+    pub(super) link_set: HashSet<String>,
+    pub(super) joints: Vec<JointInfo>,
+    pub(super) joint_index: HashMap<String, usize>,
+    /// child link -> index of the joint whose child it is
+    pub(super) parent_joint: HashMap<String, usize>,
+}
+
+fn finite3(v: &[f64; 3]) -> bool {
+    v.iter().all(|x| x.is_finite())
+}
+
+/// `R = Rz(yaw) Ry(pitch) Rx(roll)` (URDF fixed-axis rpy) with translation.
+fn pose_from_xyz_rpy(xyz: &[f64; 3], rpy: &[f64; 3]) -> Iso3 {
+    let rx = UnitQuaternion::from_axis_angle(&Vec3::x_axis(), rpy[0]);
+    let ry = UnitQuaternion::from_axis_angle(&Vec3::y_axis(), rpy[1]);
+    let rz = UnitQuaternion::from_axis_angle(&Vec3::z_axis(), rpy[2]);
+    Iso3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), rz * ry * rx)
+}
+
+impl Robot {
+    /// Loads and validates a URDF file. Errors name `path`.
+    pub fn from_urdf_file(path: &Path) -> Result<Robot, KinematicsError> {
+        let text = std::fs::read_to_string(path).map_err(|e| KinematicsError::Read {
+            file: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Robot::from_urdf_str(&text, &path.display().to_string())
+    }
+
+    /// Parses and validates URDF text; `source` (e.g. the file name) is used
+    /// in error messages.
+    pub fn from_urdf_str(text: &str, source: &str) -> Result<Robot, KinematicsError> {
+        let file = source.to_string();
+        let urdf = urdf_rs::read_from_string(text).map_err(|e| KinematicsError::Parse {
+            file: file.clone(),
+            message: e.to_string(),
+        })?;
+        let invalid = |message: String| KinematicsError::Invalid {
+            file: file.clone(),
+            message,
+        };
+        if urdf.links.is_empty() {
+            return Err(invalid("the robot has no links".into()));
+        }
+        let mut links = Vec::with_capacity(urdf.links.len());
+        let mut link_set = HashSet::new();
+        for l in &urdf.links {
+            if !link_set.insert(l.name.clone()) {
+                return Err(invalid(format!("link `{}` is defined twice", l.name)));
+            }
+            links.push(l.name.clone());
+        }
+        let mut joints = Vec::with_capacity(urdf.joints.len());
+        let mut joint_index = HashMap::new();
+        let mut parent_joint = HashMap::new();
+        for j in &urdf.joints {
+            if joint_index.contains_key(&j.name) {
+                return Err(invalid(format!("joint `{}` is defined twice", j.name)));
+            }
+            for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+                if !link_set.contains(link) {
+                    return Err(KinematicsError::MissingLink {
+                        file: file.clone(),
+                        joint: j.name.clone(),
+                        role,
+                        link: link.clone(),
+                    });
+                }
+            }
+            if j.parent.link == j.child.link {
+                return Err(invalid(format!(
+                    "joint `{}` has link `{}` as both parent and child",
+                    j.name, j.child.link
+                )));
+            }
+            if let Some(&other) = parent_joint.get(&j.child.link) {
+                let other: &JointInfo = &joints[other];
+                return Err(invalid(format!(
+                    "link `{}` is the child of two joints, `{}` and `{}`",
+                    j.child.link, other.name, j.name
+                )));
+            }
+            let kind = JointKind::from_urdf(&j.joint_type);
+            let (xyz, rpy) = (&j.origin.xyz.0, &j.origin.rpy.0);
+            if !finite3(xyz) || !finite3(rpy) {
+                return Err(invalid(format!(
+                    "joint `{}` has a non-finite origin",
+                    j.name
+                )));
+            }
+            let axis_raw = Vec3::new(j.axis.xyz.0[0], j.axis.xyz.0[1], j.axis.xyz.0[2]);
+            let norm = axis_raw.norm();
+            let axis = if kind.is_movable() {
+                if !norm.is_finite() || norm < 1e-9 {
+                    return Err(invalid(format!(
+                        "joint `{}` has a zero or non-finite axis {:?}",
+                        j.name, j.axis.xyz.0
+                    )));
+                }
+                axis_raw / norm
+            } else if norm.is_finite() && norm > 1e-9 {
+                axis_raw / norm
+            } else {
+                Vec3::x()
+            };
+            let (lower, upper) = match kind {
+                JointKind::Revolute | JointKind::Prismatic => {
+                    let (lo, up) = (j.limit.lower, j.limit.upper);
+                    if lo.is_nan() || up.is_nan() || lo > up {
+                        return Err(invalid(format!(
+                            "joint `{}` has limits lower = {lo} > upper = {up}",
+                            j.name
+                        )));
+                    }
+                    (lo, up)
+                }
+                _ => (f64::NEG_INFINITY, f64::INFINITY),
+            };
+            let velocity = if j.limit.velocity.is_finite() && j.limit.velocity > 0.0 {
+                j.limit.velocity
+            } else {
+                f64::INFINITY
+            };
+            parent_joint.insert(j.child.link.clone(), joints.len());
+            joint_index.insert(j.name.clone(), joints.len());
+            joints.push(JointInfo {
+                name: j.name.clone(),
+                kind,
+                parent: j.parent.link.clone(),
+                child: j.child.link.clone(),
+                origin: pose_from_xyz_rpy(xyz, rpy),
+                axis,
+                lower,
+                upper,
+                velocity,
+                effort: j.limit.effort,
+                mimic: j.mimic.as_ref().map(|m| m.joint.clone()),
+            });
+        }
+        let roots: Vec<&String> = links
+            .iter()
+            .filter(|l| !parent_joint.contains_key(*l))
+            .collect();
+        let root = match roots.as_slice() {
+            [r] => (*r).clone(),
+            [] => {
+                return Err(invalid(
+                    "every link has a parent joint: the joints form a cycle".into(),
+                ));
+            }
+            many => {
+                let names: Vec<String> = many.iter().map(|s| format!("`{s}`")).collect();
+                return Err(invalid(format!(
+                    "the links do not form one tree: {} links have no parent joint ({})",
+                    many.len(),
+                    names.join(", ")
+                )));
+            }
+        };
+        // With exactly one root and at most one parent per link, a link that
+        // cannot reach the root within |links| steps sits on a cycle.
+        for l in &links {
+            let mut cur = l;
+            let mut steps = 0;
+            while let Some(&ji) = parent_joint.get(cur) {
+                cur = &joints[ji].parent;
+                steps += 1;
+                if steps > links.len() {
+                    return Err(invalid(format!(
+                        "link `{l}` is on a cycle of joints (it never reaches the root `{root}`)"
+                    )));
+                }
+            }
+        }
+        Ok(Robot {
+            name: urdf.name,
+            source: file,
+            root,
+            links,
+            link_set,
+            joints,
+            joint_index,
+            parent_joint,
+        })
+    }
+
+    /// The robot's name (the URDF `<robot name=...>`).
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The file (or source name) the robot was loaded from.
+    pub fn source(&self) -> &str {
+        &self.source
+    }
+
+    /// The root link of the tree.
+    pub fn root_link(&self) -> &str {
+        &self.root
+    }
+
+    /// Whether the robot has a link of that name.
+    pub fn has_link(&self, link: &str) -> bool {
+        self.link_set.contains(link)
+    }
+
+    /// All link names, in file order.
+    pub fn link_names(&self) -> Vec<&str> {
+        self.links.iter().map(String::as_str).collect()
+    }
+
+    /// All joints, in file order.
+    pub fn joints(&self) -> &[JointInfo] {
+        &self.joints
+    }
+
+    /// The joint of that name.
+    pub fn joint(&self, name: &str) -> Option<&JointInfo> {
+        self.joint_index.get(name).map(|&i| &self.joints[i])
+    }
+
+    /// Joint indices from the root down to `link` (root first).
+    pub(super) fn path_from_root(&self, link: &str) -> Vec<usize> {
+        let mut path = Vec::new();
+        let mut cur = link;
+        while let Some(&ji) = self.parent_joint.get(cur) {
+            path.push(ji);
+            cur = &self.joints[ji].parent;
+        }
+        path.reverse();
+        path
+    }
+
+    pub(super) fn check_link(
+        &self,
+        base: &str,
+        tip: &str,
+        link: &str,
+    ) -> Result<(), KinematicsError> {
+        if self.has_link(link) {
+            Ok(())
+        } else {
+            Err(KinematicsError::UnknownLink {
+                file: self.source.clone(),
+                base: base.into(),
+                tip: tip.into(),
+                link: link.into(),
+            })
+        }
+    }
+
+    /// `a_from_b` for any two links of the tree (they need not be on one
+    /// chain: the pose goes through their common ancestors), with the movable
+    /// joints on the way given by name in `joint_values`. Every movable
+    /// joint between the two links must be given a finite value within its
+    /// limits; values for other joints are allowed (and ignored) as long as
+    /// the joint exists.
+    ///
+    /// Use it for e.g. `tool_from_cam` at a finger pre-shape.
+    pub fn relative_pose(
+        &self,
+        frame_a: &str,
+        frame_b: &str,
+        joint_values: &[(&str, f64)],
+    ) -> Result<Iso3, KinematicsError> {
+        self.check_link(frame_a, frame_b, frame_a)?;
+        self.check_link(frame_a, frame_b, frame_b)?;
+        let mut values: HashMap<&str, f64> = HashMap::new();
+        for &(name, v) in joint_values {
+            let Some(j) = self.joint(name) else {
+                return Err(KinematicsError::JointValue {
+                    message: format!(
+                        "a value is given for joint `{name}`, which does not exist in {}",
+                        self.source
+                    ),
+                });
+            };
+            if j.kind.is_movable() {
+                if !v.is_finite() {
+                    return Err(KinematicsError::NonFinite {
+                        joint: name.into(),
+                        index: self.joint_index.get(name).copied().unwrap_or(0),
+                        value: v,
+                    });
+                }
+                if v < j.lower || v > j.upper {
+                    return Err(KinematicsError::OutOfLimits {
+                        joint: name.into(),
+                        value: v,
+                        lower: j.lower,
+                        upper: j.upper,
+                    });
+                }
+            }
+            values.insert(name, v);
+        }
+        // Only the joints below the common ancestor matter (joints above it
+        // cancel), so only those need values.
+        let pa = self.path_from_root(frame_a);
+        let pb = self.path_from_root(frame_b);
+        let common = pa.iter().zip(&pb).take_while(|(x, y)| x == y).count();
+        let sub = |path: &[usize]| -> Result<Iso3, KinematicsError> {
+            let mut t = Iso3::identity();
+            for &ji in path {
+                t *= parent_from_child(self, &self.joints[ji], &values, frame_a, frame_b)?;
+            }
+            Ok(t)
+        };
+        let anc_from_a = sub(&pa[common..])?;
+        let anc_from_b = sub(&pb[common..])?;
+        Ok(anc_from_a.inverse() * anc_from_b)
+    }
+}
+
+/// `parent_from_child` of one joint at the value in `values`.
+fn parent_from_child(
+    robot: &Robot,
+    j: &JointInfo,
+    values: &HashMap<&str, f64>,
+    frame_a: &str,
+    frame_b: &str,
+) -> Result<Iso3, KinematicsError> {
+    match j.kind {
+        JointKind::Fixed => Ok(j.origin),
+        JointKind::Revolute | JointKind::Continuous | JointKind::Prismatic => {
+            let Some(&v) = values.get(j.name.as_str()) else {
+                return Err(KinematicsError::JointValue {
+                    message: format!(
+                        "pose of `{frame_b}` in `{frame_a}`: movable joint `{}` on the way was \
+                         given no value",
+                        j.name
+                    ),
+                });
+            };
+            Ok(j.origin
+                * joint_motion(
+                    &Unit::new_normalize(j.axis),
+                    j.kind == JointKind::Prismatic,
+                    v,
+                ))
+        }
+        other => Err(KinematicsError::UnsupportedJoint {
+            file: robot.source.clone(),
+            base: frame_a.into(),
+            tip: frame_b.into(),
+            joint: j.name.clone(),
+            kind: other.as_str(),
+        }),
+    }
+}
