@@ -99,6 +99,67 @@ impl Chain {
         seed: &[f64],
         opts: &IkOptions,
     ) -> Result<IkSolution, KinematicsError> {
+        let (posture, gain) = self.check_ik_input(target, seed, opts)?;
+        let n = self.dof();
+        let mut rng = SplitMix64(0x9e37_79b9_7f4a_7c15 ^ (n as u64));
+        let mut q = DVector::from_column_slice(seed);
+        let mut best: Option<(f64, DVector<f64>, f64, f64)> = None;
+        let mut iterations = 0;
+        let mut attempts = 0;
+        let mut work = IkWork::new(n);
+        for attempt in 0..=opts.restarts {
+            attempts += 1;
+            if attempt > 0 {
+                for i in 0..n {
+                    let lo = self.lower[i].max(-std::f64::consts::PI);
+                    let hi = self.upper[i].min(std::f64::consts::PI);
+                    q[i] = lo + (hi - lo) * rng.next_f64();
+                }
+            }
+            self.clamp_joints(q.as_mut_slice());
+            let (converged, cost, ep, er) = self.dls_attempt(
+                target,
+                &mut q,
+                posture.as_ref(),
+                gain,
+                opts,
+                &mut work,
+                &mut iterations,
+            );
+            if converged {
+                return Ok(IkSolution {
+                    q: q.as_slice().to_vec(),
+                    iterations,
+                    position_error_m: ep,
+                    rotation_error_rad: er,
+                });
+            }
+            if best.as_ref().is_none_or(|b| cost < b.0) {
+                best = Some((cost, q.clone(), ep, er));
+            }
+        }
+        let (_, best_q, ep, er) = best.unwrap_or((f64::INFINITY, q, f64::INFINITY, f64::INFINITY));
+        Err(KinematicsError::IkDidNotConverge {
+            tip: self.tip.clone(),
+            iterations,
+            attempts,
+            position_error_m: ep,
+            rotation_error_rad: er,
+            position_tolerance_m: opts.position_tolerance_m,
+            rotation_tolerance_rad: opts.rotation_tolerance_rad,
+            best_q: best_q.as_slice().to_vec(),
+        })
+    }
+
+    /// Checks the input of [`Chain::inverse`]: the seed (length, finite),
+    /// the target (finite), the options; returns the posture as a vector
+    /// and the posture gain clamped to `0..=1` (0 if not finite).
+    fn check_ik_input(
+        &self,
+        target: &Iso3,
+        seed: &[f64],
+        opts: &IkOptions,
+    ) -> Result<(Option<DVector<f64>>, f64), KinematicsError> {
         let n = self.dof();
         let bad = |message: String| KinematicsError::IkInput {
             tip: self.tip.clone(),
@@ -162,55 +223,7 @@ impl Chain {
         } else {
             0.0
         };
-
-        let mut rng = SplitMix64(0x9e37_79b9_7f4a_7c15 ^ (n as u64));
-        let mut q = DVector::from_column_slice(seed);
-        let mut best: Option<(f64, DVector<f64>, f64, f64)> = None;
-        let mut iterations = 0;
-        let mut attempts = 0;
-        let mut work = IkWork::new(n);
-        for attempt in 0..=opts.restarts {
-            attempts += 1;
-            if attempt > 0 {
-                for i in 0..n {
-                    let lo = self.lower[i].max(-std::f64::consts::PI);
-                    let hi = self.upper[i].min(std::f64::consts::PI);
-                    q[i] = lo + (hi - lo) * rng.next_f64();
-                }
-            }
-            self.clamp_joints(q.as_mut_slice());
-            let (converged, cost, ep, er) = self.dls_attempt(
-                target,
-                &mut q,
-                posture.as_ref(),
-                gain,
-                opts,
-                &mut work,
-                &mut iterations,
-            );
-            if converged {
-                return Ok(IkSolution {
-                    q: q.as_slice().to_vec(),
-                    iterations,
-                    position_error_m: ep,
-                    rotation_error_rad: er,
-                });
-            }
-            if best.as_ref().is_none_or(|b| cost < b.0) {
-                best = Some((cost, q.clone(), ep, er));
-            }
-        }
-        let (_, best_q, ep, er) = best.unwrap_or((f64::INFINITY, q, f64::INFINITY, f64::INFINITY));
-        Err(KinematicsError::IkDidNotConverge {
-            tip: self.tip.clone(),
-            iterations,
-            attempts,
-            position_error_m: ep,
-            rotation_error_rad: er,
-            position_tolerance_m: opts.position_tolerance_m,
-            rotation_tolerance_rad: opts.rotation_tolerance_rad,
-            best_q: best_q.as_slice().to_vec(),
-        })
+        Ok((posture, gain))
     }
 
     /// One damped-least-squares descent from `q` (updated in place).

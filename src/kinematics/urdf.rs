@@ -76,121 +76,13 @@ impl Robot {
             if joint_index.contains_key(&j.name) {
                 return Err(invalid(format!("joint `{}` is defined twice", j.name)));
             }
-            for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
-                if !link_set.contains(link) {
-                    return Err(KinematicsError::MissingLink {
-                        file: file.clone(),
-                        joint: j.name.clone(),
-                        role,
-                        link: link.clone(),
-                    });
-                }
-            }
-            if j.parent.link == j.child.link {
-                return Err(invalid(format!(
-                    "joint `{}` has link `{}` as both parent and child",
-                    j.name, j.child.link
-                )));
-            }
-            if let Some(&other) = parent_joint.get(&j.child.link) {
-                let other: &JointInfo = &joints[other];
-                return Err(invalid(format!(
-                    "link `{}` is the child of two joints, `{}` and `{}`",
-                    j.child.link, other.name, j.name
-                )));
-            }
-            let kind = JointKind::from_urdf(&j.joint_type);
-            let (xyz, rpy) = (&j.origin.xyz.0, &j.origin.rpy.0);
-            if !finite3(xyz) || !finite3(rpy) {
-                return Err(invalid(format!(
-                    "joint `{}` has a non-finite origin",
-                    j.name
-                )));
-            }
-            let axis_raw = Vec3::new(j.axis.xyz.0[0], j.axis.xyz.0[1], j.axis.xyz.0[2]);
-            let norm = axis_raw.norm();
-            let axis = if kind.is_movable() {
-                if !norm.is_finite() || norm < 1e-9 {
-                    return Err(invalid(format!(
-                        "joint `{}` has a zero or non-finite axis {:?}",
-                        j.name, j.axis.xyz.0
-                    )));
-                }
-                axis_raw / norm
-            } else if norm.is_finite() && norm > 1e-9 {
-                axis_raw / norm
-            } else {
-                Vec3::x()
-            };
-            let (lower, upper) = match kind {
-                JointKind::Revolute | JointKind::Prismatic => {
-                    let (lo, up) = (j.limit.lower, j.limit.upper);
-                    if lo.is_nan() || up.is_nan() || lo > up {
-                        return Err(invalid(format!(
-                            "joint `{}` has limits lower = {lo} > upper = {up}",
-                            j.name
-                        )));
-                    }
-                    (lo, up)
-                }
-                _ => (f64::NEG_INFINITY, f64::INFINITY),
-            };
-            let velocity = if j.limit.velocity.is_finite() && j.limit.velocity > 0.0 {
-                j.limit.velocity
-            } else {
-                f64::INFINITY
-            };
+            check_joint_links(j, &file, &link_set, &joints, &parent_joint, &invalid)?;
+            let info = joint_info(j, &invalid)?;
             parent_joint.insert(j.child.link.clone(), joints.len());
             joint_index.insert(j.name.clone(), joints.len());
-            joints.push(JointInfo {
-                name: j.name.clone(),
-                kind,
-                parent: j.parent.link.clone(),
-                child: j.child.link.clone(),
-                origin: pose_from_xyz_rpy(xyz, rpy),
-                axis,
-                lower,
-                upper,
-                velocity,
-                effort: j.limit.effort,
-                mimic: j.mimic.as_ref().map(|m| m.joint.clone()),
-            });
+            joints.push(info);
         }
-        let roots: Vec<&String> = links
-            .iter()
-            .filter(|l| !parent_joint.contains_key(*l))
-            .collect();
-        let root = match roots.as_slice() {
-            [r] => (*r).clone(),
-            [] => {
-                return Err(invalid(
-                    "every link has a parent joint: the joints form a cycle".into(),
-                ));
-            }
-            many => {
-                let names: Vec<String> = many.iter().map(|s| format!("`{s}`")).collect();
-                return Err(invalid(format!(
-                    "the links do not form one tree: {} links have no parent joint ({})",
-                    many.len(),
-                    names.join(", ")
-                )));
-            }
-        };
-        // With exactly one root and at most one parent per link, a link that
-        // cannot reach the root within |links| steps sits on a cycle.
-        for l in &links {
-            let mut cur = l;
-            let mut steps = 0;
-            while let Some(&ji) = parent_joint.get(cur) {
-                cur = &joints[ji].parent;
-                steps += 1;
-                if steps > links.len() {
-                    return Err(invalid(format!(
-                        "link `{l}` is on a cycle of joints (it never reaches the root `{root}`)"
-                    )));
-                }
-            }
-        }
+        let root = tree_root(&links, &joints, &parent_joint, &invalid)?;
         Ok(Robot {
             name: urdf.name,
             source: file,
@@ -329,6 +221,149 @@ impl Robot {
         let anc_from_b = sub(&pb[common..])?;
         Ok(anc_from_a.inverse() * anc_from_b)
     }
+}
+
+/// The structural checks of one joint against the links and the joints
+/// before it: both links exist, they differ, the child has no other parent.
+fn check_joint_links(
+    j: &urdf_rs::Joint,
+    file: &str,
+    link_set: &HashSet<String>,
+    joints: &[JointInfo],
+    parent_joint: &HashMap<String, usize>,
+    invalid: &impl Fn(String) -> KinematicsError,
+) -> Result<(), KinematicsError> {
+    for (role, link) in [("parent", &j.parent.link), ("child", &j.child.link)] {
+        if !link_set.contains(link) {
+            return Err(KinematicsError::MissingLink {
+                file: file.to_string(),
+                joint: j.name.clone(),
+                role,
+                link: link.clone(),
+            });
+        }
+    }
+    if j.parent.link == j.child.link {
+        return Err(invalid(format!(
+            "joint `{}` has link `{}` as both parent and child",
+            j.name, j.child.link
+        )));
+    }
+    if let Some(&other) = parent_joint.get(&j.child.link) {
+        let other: &JointInfo = &joints[other];
+        return Err(invalid(format!(
+            "link `{}` is the child of two joints, `{}` and `{}`",
+            j.child.link, other.name, j.name
+        )));
+    }
+    Ok(())
+}
+
+/// One joint's kind, origin, unit axis, limits and mimic, validated.
+fn joint_info(
+    j: &urdf_rs::Joint,
+    invalid: &impl Fn(String) -> KinematicsError,
+) -> Result<JointInfo, KinematicsError> {
+    let kind = JointKind::from_urdf(&j.joint_type);
+    let (xyz, rpy) = (&j.origin.xyz.0, &j.origin.rpy.0);
+    if !finite3(xyz) || !finite3(rpy) {
+        return Err(invalid(format!(
+            "joint `{}` has a non-finite origin",
+            j.name
+        )));
+    }
+    let axis_raw = Vec3::new(j.axis.xyz.0[0], j.axis.xyz.0[1], j.axis.xyz.0[2]);
+    let norm = axis_raw.norm();
+    let axis = if kind.is_movable() {
+        if !norm.is_finite() || norm < 1e-9 {
+            return Err(invalid(format!(
+                "joint `{}` has a zero or non-finite axis {:?}",
+                j.name, j.axis.xyz.0
+            )));
+        }
+        axis_raw / norm
+    } else if norm.is_finite() && norm > 1e-9 {
+        axis_raw / norm
+    } else {
+        Vec3::x()
+    };
+    let (lower, upper) = match kind {
+        JointKind::Revolute | JointKind::Prismatic => {
+            let (lo, up) = (j.limit.lower, j.limit.upper);
+            if lo.is_nan() || up.is_nan() || lo > up {
+                return Err(invalid(format!(
+                    "joint `{}` has limits lower = {lo} > upper = {up}",
+                    j.name
+                )));
+            }
+            (lo, up)
+        }
+        _ => (f64::NEG_INFINITY, f64::INFINITY),
+    };
+    let velocity = if j.limit.velocity.is_finite() && j.limit.velocity > 0.0 {
+        j.limit.velocity
+    } else {
+        f64::INFINITY
+    };
+    Ok(JointInfo {
+        name: j.name.clone(),
+        kind,
+        parent: j.parent.link.clone(),
+        child: j.child.link.clone(),
+        origin: pose_from_xyz_rpy(xyz, rpy),
+        axis,
+        lower,
+        upper,
+        velocity,
+        effort: j.limit.effort,
+        mimic: j.mimic.as_ref().map(|m| m.joint.clone()),
+    })
+}
+
+/// The one root link of the tree; errors if the links do not form one tree
+/// or the joints form a cycle.
+fn tree_root(
+    links: &[String],
+    joints: &[JointInfo],
+    parent_joint: &HashMap<String, usize>,
+    invalid: &impl Fn(String) -> KinematicsError,
+) -> Result<String, KinematicsError> {
+    let roots: Vec<&String> = links
+        .iter()
+        .filter(|l| !parent_joint.contains_key(*l))
+        .collect();
+    let root = match roots.as_slice() {
+        [r] => (*r).clone(),
+        [] => {
+            return Err(invalid(
+                "every link has a parent joint: the joints form a cycle".into(),
+            ));
+        }
+        many => {
+            let names: Vec<String> = many.iter().map(|s| format!("`{s}`")).collect();
+            return Err(invalid(format!(
+                "the links do not form one tree: {} links have no parent joint ({})",
+                many.len(),
+                names.join(", ")
+            )));
+        }
+    };
+    // With exactly one root and at most one parent per link, a link that
+    // cannot reach the root within |links| steps sits on a cycle.
+    for l in links {
+        let mut cur = l;
+        let mut steps = 0;
+        while let Some(&ji) = parent_joint.get(cur) {
+            cur = &joints[ji].parent;
+            steps += 1;
+            if steps > links.len() {
+                return Err(invalid(format!(
+                    "link `{l}` is on a cycle of joints (it never reaches the root `{root}`)"
+                )));
+            }
+        }
+    }
+    Ok(root)
 }
 
 /// `parent_from_child` of one joint at the value in `values`.
