@@ -6,6 +6,7 @@ use nalgebra::{DVector, Matrix6, Matrix6xX, Vector6};
 
 use super::KinematicsError;
 use super::chain::Chain;
+use super::restart_rng::SplitMix64;
 use crate::geometry::{Iso3, so3_log};
 
 /// Options of [`Chain::inverse`].
@@ -316,19 +317,5 @@ impl IkWork {
             q_new: DVector::zeros(n),
             dq: DVector::zeros(n),
         }
-    }
-}
-
-/// A tiny deterministic generator for IK restarts.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next_f64(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
     }
 }

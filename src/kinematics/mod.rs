@@ -23,6 +23,7 @@
 pub mod chain;
 pub mod ik;
 pub mod joint;
+mod restart_rng;
 #[cfg(test)]
 mod tests;
 pub mod urdf;
