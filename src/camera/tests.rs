@@ -139,25 +139,6 @@ pub(super) fn random_valid_point(
 // Agreement with OpenCV's calibrateCamera on the reference data.
 // ------------------------------------------------------------------
 
-fn reference_json() -> serde_json::Value {
-    let candidates = [
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../shared/data/opencv-reference.json"
-        ),
-        "/work/shared/data/opencv-reference.json",
-    ];
-    for path in candidates {
-        if let Ok(text) = std::fs::read_to_string(path) {
-            return serde_json::from_str(&text)
-                .unwrap_or_else(|e| panic!("{path} is not valid JSON: {e}"));
-        }
-    }
-    panic!(
-        "OpenCV reference data is missing: looked for {candidates:?} (shared/data/opencv-reference.json)"
-    )
-}
-
 fn f64s(v: &serde_json::Value) -> Vec<f64> {
     v.as_array()
         .unwrap_or_else(|| panic!("expected an array, got {v}"))
@@ -171,7 +152,7 @@ fn f64s(v: &serde_json::Value) -> Vec<f64> {
 
 /// Returns the largest relative and absolute difference of per-view RMS.
 fn check_opencv_set(d: &serde_json::Value, set: &str, cam_key: &str) -> (f64, f64) {
-    let m = &d[set][cam_key];
+    let m = &d[cam_key];
     let cal = &m["calibration"]["default_5coef"];
     let size = f64s(&m["image_size"]);
     let pattern = f64s(&m["pattern_inner"]);
@@ -237,8 +218,11 @@ fn check_opencv_set(d: &serde_json::Value, set: &str, cam_key: &str) -> (f64, f6
 
 #[test]
 fn agrees_with_opencv_projection() {
-    let d = reference_json();
-    check_opencv_set(&d, "opencv_samples_stereo", "left");
-    check_opencv_set(&d, "opencv_samples_stereo", "right");
-    check_opencv_set(&d, "fisheye_11x8_1280x960", "mono");
+    let samples = crate::testdata::opencv_reference("opencv_samples_stereo")
+        .expect("the OpenCV samples' figures are vendored");
+    check_opencv_set(&samples, "opencv_samples_stereo", "left");
+    check_opencv_set(&samples, "opencv_samples_stereo", "right");
+    if let Some(fisheye) = crate::testdata::opencv_reference("fisheye_11x8_1280x960") {
+        check_opencv_set(&fisheye, "fisheye_11x8_1280x960", "mono");
+    }
 }

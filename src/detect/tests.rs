@@ -4,22 +4,12 @@
 use super::*;
 use std::path::PathBuf;
 
-const DATA: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data");
-
-fn data(rel: &str) -> PathBuf {
-    let p = PathBuf::from(DATA).join(rel);
-    assert!(
-        p.exists(),
-        "real data missing: {} (the public calibration sets must be at ../shared/data, see its README.md)",
-        p.display()
-    );
-    p
-}
-
-fn reference() -> serde_json::Value {
-    let p = data("opencv-reference.json");
-    let text = std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+/// A file of a real image set (`SET/...`): vendored sets always, external
+/// ones from `TAGAN_TEST_DATA` (`None`: the calling test skips, see
+/// [`crate::testdata`]).
+fn data(rel: &str) -> Option<PathBuf> {
+    let (set, rest) = rel.split_once('/').expect("SET/FILE");
+    Some(crate::testdata::image_set(set)?.join(rest))
 }
 
 fn pts(v: &serde_json::Value) -> Vec<Vector2<f64>> {
@@ -70,13 +60,17 @@ struct SetFigures {
     orientations: Vec<bool>,
 }
 
-fn run_set(folder: &str, set: &str, cols: usize, rows: usize, names: &[String]) -> SetFigures {
-    let refj = reference();
-    let per = &refj[folder][set]["per_image"];
-    let paths: Vec<PathBuf> = names
-        .iter()
-        .map(|n| data(&format!("{folder}/{n}")))
-        .collect();
+fn run_set(
+    folder: &str,
+    set: &str,
+    cols: usize,
+    rows: usize,
+    names: &[String],
+) -> Option<SetFigures> {
+    let refj = crate::testdata::opencv_reference(folder)?;
+    let per = &refj[set]["per_image"];
+    let dir = crate::testdata::image_set(folder)?;
+    let paths: Vec<PathBuf> = names.iter().map(|n| dir.join(n)).collect();
     let board = BoardSpec::Checkerboard {
         cols,
         rows,
@@ -110,13 +104,13 @@ fn run_set(folder: &str, set: &str, cols: usize, rows: usize, names: &[String]) 
     }
     let median = quantile(&mut errs, 0.5);
     let p95 = quantile(&mut errs, 0.95);
-    SetFigures {
+    Some(SetFigures {
         found,
         total: names.len(),
         median,
         p95,
         orientations,
-    }
+    })
 }
 
 fn names(prefix: &str) -> Vec<String> {
@@ -129,7 +123,8 @@ fn names(prefix: &str) -> Vec<String> {
 #[test]
 fn opencv_stereo_samples_all_found_and_close_to_cornersubpix() {
     for side in ["left", "right"] {
-        let f = run_set("opencv_samples_stereo", side, 9, 6, &names(side));
+        let f = run_set("opencv_samples_stereo", side, 9, 6, &names(side))
+            .expect("the OpenCV samples are vendored");
         eprintln!(
             "{side}: found {}/{}, vs OpenCV cornerSubPix median {:.3} px, p95 {:.3} px",
             f.found, f.total, f.median, f.p95
@@ -148,7 +143,9 @@ fn opencv_stereo_samples_all_found_and_close_to_cornersubpix() {
 #[test]
 fn fisheye_set_found_and_close_to_cornersubpix() {
     let names: Vec<String> = (1..=20).map(|i| format!("{i:03}.jpg")).collect();
-    let f = run_set("fisheye_11x8_1280x960", "mono", 11, 8, &names);
+    let Some(f) = run_set("fisheye_11x8_1280x960", "mono", 11, 8, &names) else {
+        return;
+    };
     eprintln!(
         "fisheye: found {}/{}, vs OpenCV cornerSubPix median {:.3} px, p95 {:.3} px",
         f.found, f.total, f.median, f.p95
@@ -424,8 +421,10 @@ fn synthetic_640x480_odd_parity_origin_by_colour() {
 
 #[test]
 fn charuco_franka_ids_and_corners_match_opencv() {
-    let refj = reference();
-    let dets = refj["franka_handeye_charuco"]["B_commit0b9fe29_images"]["detections"]
+    let Some(refj) = crate::testdata::opencv_reference("franka_handeye_charuco") else {
+        return;
+    };
+    let dets = refj["B_commit0b9fe29_images"]["detections"]
         .as_array()
         .cloned()
         .expect("reference holds the Franka ChArUco detections");
@@ -443,6 +442,7 @@ fn charuco_franka_ids_and_corners_match_opencv() {
             data(&format!(
                 "franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/{pose}/image.png"
             ))
+            .expect("the reference is external, so are the images")
         })
         .collect();
     let results = detect_files(&paths, &board, None, &DetectOptions::default());
@@ -522,7 +522,7 @@ fn charuco_ok() -> BoardSpec {
 fn bad_images_give_errors_and_the_batch_goes_on() {
     let dir = std::env::temp_dir().join(format!("tagan-detect-bad-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
-    let good = data("opencv_samples_stereo/left01.jpg");
+    let good = data("opencv_samples_stereo/left01.jpg").expect("vendored");
     // Truncated PNG: a real PNG cut in half.
     let img = crate::capture::load_gray(&good, None).expect("left01 loads");
     let png = dir.join("full.png");
@@ -596,14 +596,16 @@ fn bad_images_give_errors_and_the_batch_goes_on() {
         detect_board(&img, &charuco, &DetectOptions::default()),
         Err(DetectError::Dictionary(_))
     ));
-    let fe = data("fisheye_11x8_1280x960/001.jpg");
-    let r = detect_files(
-        &[fe],
-        &board,
-        Some(BayerPattern::Rggb),
-        &DetectOptions::default(),
-    );
-    assert!(r[0].is_read_error());
+    // A colour image declared Bayer (external set: checked when present).
+    if let Some(fe) = data("fisheye_11x8_1280x960/001.jpg") {
+        let r = detect_files(
+            &[fe],
+            &board,
+            Some(BayerPattern::Rggb),
+            &DetectOptions::default(),
+        );
+        assert!(r[0].is_read_error());
+    }
     // Unusable options: an error naming the field, no panic.
     let o = DetectOptions {
         min_window: f64::NAN,
@@ -646,8 +648,11 @@ fn bad_images_give_errors_and_the_batch_goes_on() {
 
 #[test]
 fn overlay_marks_origin_and_rows() {
-    let img =
-        crate::capture::load_gray(&data("opencv_samples_stereo/left01.jpg"), None).expect("loads");
+    let img = crate::capture::load_gray(
+        &data("opencv_samples_stereo/left01.jpg").expect("vendored"),
+        None,
+    )
+    .expect("loads");
     let det = detect_checkerboard(&img, 9, 6, &DetectOptions::default()).expect("found");
     let ov = draw_overlay(&img, &det);
     assert_eq!(ov.dimensions(), img.dimensions());
@@ -672,8 +677,11 @@ fn overlay_marks_origin_and_rows() {
 
 #[test]
 fn charuco_partial_view_keeps_ids() {
-    let p =
-        data("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_00/image.png");
+    let Some(p) =
+        data("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_00/image.png")
+    else {
+        return;
+    };
     let img = crate::capture::load_gray(&p, None).expect("loads");
     let opts = DetectOptions::default();
     let full = detect_charuco(&img, 5, 7, 28.0 / 34.0, "DICT_6X6_250", &opts).expect("full view");
@@ -710,10 +718,12 @@ fn charuco_franka_board_pose_matches_stored_t_cam_target() {
     use crate::pnp::{PnpOptions, planar_pnp};
     let square = 0.034;
     let (mut dt, mut dr) = (Vec::new(), Vec::new());
+    let Some(poses) = data("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data")
+    else {
+        return;
+    };
     for k in 0..12 {
-        let dir = data(&format!(
-            "franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_{k:02}"
-        ));
+        let dir = poses.join(format!("pose_{k:02}"));
         let text = std::fs::read_to_string(dir.join("data.json")).expect("data.json");
         let j: serde_json::Value = serde_json::from_str(&text).expect("data.json parses");
         let num = |v: &serde_json::Value| v.as_f64().or_else(|| v.get(0).and_then(|x| x.as_f64()));

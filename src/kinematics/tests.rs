@@ -39,23 +39,9 @@ const HAND_CAMERAS: [&str; 8] = [
     "palm_right_cam",
 ];
 
-/// A file under shared/: `CARGO_MANIFEST_DIR/../shared/<rel>`, else
-/// `/work/shared/<rel>`; fails the test if neither exists.
-fn shared_data(rel: &str) -> PathBuf {
-    let candidates = [
-        PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/")).join(rel),
-        PathBuf::from("/work/shared/").join(rel),
-    ];
-    for c in &candidates {
-        if c.exists() {
-            return c.clone();
-        }
-    }
-    panic!("test data is missing: none of {candidates:?} exists");
-}
-
 fn panda() -> Robot {
-    let path = shared_data("data/urdf_franka_panda/panda.urdf");
+    // The Panda URDF (MIT) ships with its rig.
+    let path = crate::testdata::rig_dir("franka-panda").join("panda.urdf");
     match Robot::from_urdf_file(&path) {
         Ok(r) => r,
         Err(e) => panic!("{e}"),

@@ -78,10 +78,13 @@ fn panda_fk_reproduces_recorded_o_t_ee() {
         .unwrap()
         .with_tip_offset(Iso3::translation(0.0, 0.0, 0.1034));
     let (mut max_m, mut max_deg): (f64, f64) = (0.0, 0.0);
+    let Some(poses) = crate::testdata::external(
+        "franka_handeye_charuco/images_commit_0b9fe29/data/captured-data",
+    ) else {
+        return;
+    };
     for i in 0..12 {
-        let path = shared_data(&format!(
-            "data/franka_handeye_charuco/images_commit_0b9fe29/data/captured-data/pose_{i:02}/data.json"
-        ));
+        let path = poses.join(format!("pose_{i:02}/data.json"));
         let text = std::fs::read_to_string(&path).unwrap();
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         let q: Vec<f64> = v["joint_pose"]
