@@ -16,7 +16,7 @@ use tagan::geometry::{Iso3, iso_from_rotvec};
 use tagan::kinematics::{IkOptions, Robot};
 use tagan::render::{BayerPattern, Checkerboard, ImageFormation, RayMap, render_board};
 use tagan::rig::Rig;
-use tagan::solver::Loss;
+use tagan::calibrate::solver::Loss;
 
 /// Times `f` in batches sized to ~20 ms and prints the median per call.
 fn bench(filter: &Option<String>, name: &str, mut f: impl FnMut()) {
@@ -507,8 +507,8 @@ fn bench_handeye(filter: &Option<String>) {
     use rand::Rng;
     use rand_distr::{Distribution, Normal};
     use tagan::geometry::Vec3;
-    use tagan::handeye::{HandEyeMethod, HandEyeOptions, solve_eye_in_hand};
-    use tagan::pnp::{PnpOptions, homography_pose, planar_pnp, refine_pose};
+    use tagan::calibrate::handeye::{HandEyeMethod, HandEyeOptions, solve_eye_in_hand};
+    use tagan::calibrate::pnp::{PnpOptions, homography_pose, planar_pnp, refine_pose};
     {
         // PnP: OpenCV's left sample camera, 9x6 board (54 corners), 0.3 px noise.
         let cam = CameraModel::new(

@@ -2,7 +2,7 @@
 //!
 //! Problem setup ([`problem`]), closed-form starting points ([`init`]) and
 //! diagnostics ([`diagnostics`]) are separate, as in mrcal; the solver is
-//! [`crate::solver`]. One camera: Zhang's closed form (or a focal sweep for
+//! [`crate::calibrate::solver`]. One camera: Zhang's closed form (or a focal sweep for
 //! fisheye lenses), then Levenberg-Marquardt over intrinsics, distortion and
 //! every view's board pose with a robust loss; corners beyond
 //! [`CalibOptions::outlier_sigma`] robust standard deviations are rejected
@@ -11,10 +11,13 @@
 //! pair: one joint problem over both cameras and their relative pose.
 
 pub mod diagnostics;
+pub mod handeye;
 pub mod init;
 pub mod kinematic;
+pub mod pnp;
 pub mod problem;
 pub mod rig_solve;
+pub mod solver;
 
 use std::collections::BTreeMap;
 
@@ -25,7 +28,7 @@ use crate::board::BoardSpec;
 use crate::bundle::ResidualStats;
 use crate::camera::{CameraError, CameraModel, LensModel, MAX_PARAMS};
 use crate::geometry::{Iso3, Vec3, so3_log};
-use crate::solver::{LmOptions, Loss, SolverError, normal_equations, solve};
+use crate::calibrate::solver::{LmOptions, Loss, SolverError, normal_equations, solve};
 
 use self::init::ViewPoints;
 use self::problem::{Observation, RigProblem, RigState};
@@ -930,9 +933,9 @@ pub fn stereo_from_mono(
 type SeenBy<'a> = Option<(&'a ViewCorners, Iso3)>;
 
 /// Mean of poses (chordal L2 mean of the rotations, mean of the
-/// translations; see [`crate::handeye::mean_pose`]).
+/// translations; see [`crate::calibrate::handeye::mean_pose`]).
 pub fn mean_pose(poses: &[Iso3]) -> Iso3 {
-    crate::handeye::mean_pose(poses).0
+    crate::calibrate::handeye::mean_pose(poses).0
 }
 
 /// Rodrigues vector of a pose's rotation (rad).

@@ -14,9 +14,11 @@
 //! * [`synth`]: synthetic capture sets with known truth;
 //! * [`detect`]: checkerboard and ChArUco corner detection;
 //! * [`pipeline`]: the capture-set steps the CLI, demo and window share;
-//! * [`solver`]: Levenberg-Marquardt on argmin over block normal equations;
-//! * [`calibrate`]: intrinsic, stereo and whole-rig (kinematic) calibration;
-//! * [`pnp`], [`handeye`]: closed-form and refined board and hand-eye poses;
+//! * [`calibrate`]: all estimation: intrinsic, stereo and whole-rig
+//!   (kinematic) calibration, with its solver ([`calibrate::solver`],
+//!   Levenberg-Marquardt on argmin over block normal equations) and the
+//!   closed-form and refined board and hand-eye poses ([`calibrate::pnp`],
+//!   [`calibrate::handeye`]);
 //! * [`validation`], [`diff`], [`report`], [`plot`]: what a bundle is worth;
 //! * [`controller`]: the 1 kHz catch controller (bundle + kinematics only);
 //! * [`sim`]: simulated throws against the true calibration;
@@ -32,16 +34,13 @@ pub mod detect;
 pub mod diff;
 pub mod fsutil;
 pub mod geometry;
-pub mod handeye;
 pub mod kinematics;
 pub mod pipeline;
 pub mod plot;
-pub mod pnp;
 pub mod render;
 pub mod report;
 pub mod rig;
 pub mod sim;
-pub mod solver;
 pub mod synth;
 pub mod validation;
 pub mod workbench;

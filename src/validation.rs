@@ -278,11 +278,11 @@ pub fn validate(
                     .map(|(id, _, _)| rig.targets[t].board.corner(*id))
                     .collect();
                 let px: Vec<Vector2<f64>> = v.corners.iter().map(|(_, p, _)| *p).collect();
-                let Ok(sol) = crate::pnp::planar_pnp(
+                let Ok(sol) = crate::calibrate::pnp::planar_pnp(
                     &models[c],
                     &pts,
                     &px,
-                    &crate::pnp::PnpOptions::default(),
+                    &crate::calibrate::pnp::PnpOptions::default(),
                 ) else {
                     continue;
                 };

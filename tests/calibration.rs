@@ -15,7 +15,7 @@ use tagan::calibrate::{
 };
 use tagan::camera::{CameraModel, LensModel};
 use tagan::geometry::{Iso3, Vec3, iso_from_rotvec};
-use tagan::solver::Loss;
+use tagan::calibrate::solver::Loss;
 
 fn reference() -> Value {
     let path = concat!(

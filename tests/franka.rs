@@ -104,7 +104,7 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
             .collect();
         let px: Vec<Vector2<f64>> = v.corners.iter().map(|(_, p, _)| *p).collect();
         let sol =
-            tagan::pnp::planar_pnp(&model, &pts, &px, &tagan::pnp::PnpOptions::default()).unwrap();
+            tagan::calibrate::pnp::planar_pnp(&model, &pts, &px, &tagan::calibrate::pnp::PnpOptions::default()).unwrap();
         cam_from_board.push(sol.cam_from_board);
     }
     let r = reference();
@@ -125,8 +125,8 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
         "franka: OpenCV Park/Horaud/Daniilidis spread {cv_spread_mm:.3} mm, {cv_spread_deg:.3} deg"
     );
     // tagan's closed forms on tagan's corners, against OpenCV's on OpenCV's.
-    for m in tagan::handeye::HandEyeMethod::ALL {
-        let he = tagan::handeye::solve_eye_in_hand(
+    for m in tagan::calibrate::handeye::HandEyeMethod::ALL {
+        let he = tagan::calibrate::handeye::solve_eye_in_hand(
             &base_from_tool,
             &cam_from_board,
             m,
@@ -151,14 +151,14 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
             "{m:?}: {} mm {deg} deg from OpenCV",
             dist * 1e3
         );
-        if m == tagan::handeye::HandEyeMethod::ParkMartin {
+        if m == tagan::calibrate::handeye::HandEyeMethod::ParkMartin {
             // Refined on the board points (robot-world hand-eye): the
             // corner-position disagreement across views, minimised.
             let pts = board.corners();
             let refined =
-                tagan::handeye::refine_eye_in_hand(&base_from_tool, &cam_from_board, &pts, &he)
+                tagan::calibrate::handeye::refine_eye_in_hand(&base_from_tool, &cam_from_board, &pts, &he)
                     .unwrap();
-            let (_, scatter) = tagan::handeye::board_in_robot_frame(
+            let (_, scatter) = tagan::calibrate::handeye::board_in_robot_frame(
                 &base_from_tool,
                 &cam_from_board,
                 &refined.tool_from_cam,
@@ -192,7 +192,7 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
         let x = cal.cameras[0].parent_from_cam;
         let (deg, dist) = tagan::geometry::pose_distance(&cv_poses[0].1, &x);
         let (_, scatter) =
-            tagan::handeye::board_in_robot_frame(&base_from_tool, &cam_from_board, &x);
+            tagan::calibrate::handeye::board_in_robot_frame(&base_from_tool, &cam_from_board, &x);
         println!(
             "  bundle adjustment, {name}: RMS {:.3} px, t = {:?} m, {:.3} mm and {deg:.3} deg from OpenCV Park, target-in-base scatter {:.3} mm; offsets {:?}",
             cal.cameras[0].stats.rms_px,

@@ -152,18 +152,18 @@ pub fn zhang_intrinsics(homographies: &[Matrix3<f64>]) -> Option<[f64; 4]> {
 
 /// Board pose from observed corners through a known lens: the pixels are
 /// unprojected and a homography in normalised coordinates is decomposed
-/// ([`crate::pnp::homography_pose`]). `None` when the corners do not fix a
+/// ([`crate::calibrate::pnp::homography_pose`]). `None` when the corners do not fix a
 /// pose (too few, collinear, behind the camera).
 pub fn board_pose(
     camera: &CameraModel,
     board_points: &[Vec3],
     pixels: &[Vector2<f64>],
 ) -> Option<Iso3> {
-    crate::pnp::homography_pose(
+    crate::calibrate::pnp::homography_pose(
         camera,
         board_points,
         pixels,
-        &crate::pnp::PnpOptions::default(),
+        &crate::calibrate::pnp::PnpOptions::default(),
     )
     .ok()
 }

@@ -25,7 +25,7 @@ use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian, skew};
 use crate::kinematics::Chain;
 use crate::rig::CameraKind;
-use crate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
+use crate::calibrate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 
 /// Joints whose zero offsets can be solved, at most (arms have 6-10).
 pub const MAX_OFFSET_JOINTS: usize = 32;

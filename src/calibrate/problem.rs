@@ -17,7 +17,7 @@ use nalgebra::{DVector, Matrix2x6, Point3, Vector2, Vector6};
 
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian};
-use crate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
+use crate::calibrate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 
 /// One observed corner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -272,7 +272,7 @@ mod tests {
     use super::*;
     use crate::camera::LensModel;
     use crate::geometry::iso_from_rotvec;
-    use crate::solver::{Loss, normal_equations};
+    use crate::calibrate::solver::{Loss, normal_equations};
 
     /// The analytic Jacobians of the rig problem against central
     /// differences of its residuals, through `retract` (so the manifold

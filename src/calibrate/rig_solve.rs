@@ -9,7 +9,7 @@
 //! start, the world board is the mean of what every hand view implies
 //! through the kinematics; external cameras' `world_from_cam` is the mean
 //! of what their views of the tool board imply. A closed-form hand-eye
-//! solution (`crate::handeye`) replaces the nominal when one is asked for.
+//! solution (`crate::calibrate::handeye`) replaces the nominal when one is asked for.
 
 use std::collections::BTreeMap;
 
@@ -22,7 +22,7 @@ use crate::bundle::{Bundle, CameraStatus, ResidualStats};
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, PoseRecord};
 use crate::rig::{CameraKind, Rig};
-use crate::solver::{LmOptions, Loss, normal_equations};
+use crate::calibrate::solver::{LmOptions, Loss, normal_equations};
 
 /// Per-frame joint angles and per-camera views of a capture set.
 #[derive(Debug, Clone)]
@@ -128,7 +128,7 @@ pub struct RigOptions {
     pub hold_rig_lenses: bool,
     /// Closed-form hand-eye start (`None`: start from the rig's nominal
     /// mountings).
-    pub hand_eye: Option<crate::handeye::HandEyeMethod>,
+    pub hand_eye: Option<crate::calibrate::handeye::HandEyeMethod>,
     /// Solve joint encoder zero offsets (all but the first and the last
     /// joint's, which world-fixed and tool-fixed poses absorb).
     pub joint_offsets: bool,
@@ -140,7 +140,7 @@ impl Default for RigOptions {
             camera: CalibOptions::default(),
             refine_intrinsics: true,
             hold_rig_lenses: false,
-            hand_eye: Some(crate::handeye::HandEyeMethod::ParkMartin),
+            hand_eye: Some(crate::calibrate::handeye::HandEyeMethod::ParkMartin),
             joint_offsets: false,
         }
     }
@@ -395,17 +395,17 @@ pub fn calibrate_rig_with_progress(
             }
         }
         if let Some(method) = opts.hand_eye {
-            let he = crate::handeye::HandEyeOptions::default();
+            let he = crate::calibrate::handeye::HandEyeOptions::default();
             let solved = match (rc.kind, mount) {
                 (CameraKind::Hand, Mount::World) => {
-                    crate::handeye::solve_eye_in_hand(&tq, &cb, method, &he)
+                    crate::calibrate::handeye::solve_eye_in_hand(&tq, &cb, method, &he)
                         .map(|s| (s.tool_from_cam, s.base_from_board, s.observability.warnings))
                 }
                 (CameraKind::External, Mount::Tool) => {
-                    crate::handeye::solve_eye_to_hand(&tq, &cb, method, &he)
+                    crate::calibrate::handeye::solve_eye_to_hand(&tq, &cb, method, &he)
                         .map(|s| (s.base_from_cam, s.tool_from_board, s.observability.warnings))
                 }
-                _ => Err(crate::handeye::HandEyeError::TooFewViews { got: 0 }),
+                _ => Err(crate::calibrate::handeye::HandEyeError::TooFewViews { got: 0 }),
             };
             match solved {
                 Ok((x, board, warnings)) => {
@@ -588,7 +588,7 @@ pub fn calibrate_rig_with_progress(
         loss: opts.camera.loss,
         ..LmOptions::default()
     };
-    let observer = |pass: u8| -> crate::solver::IterationObserver {
+    let observer = |pass: u8| -> crate::calibrate::solver::IterationObserver {
         let p = progress.clone();
         Box::new(move |iteration, cost| {
             p(RigProgress::Iteration {
@@ -599,7 +599,7 @@ pub fn calibrate_rig_with_progress(
         })
     };
     let (first, mut problem) =
-        crate::solver::solve_observed(problem, state, &lm, Some(observer(1))).map_err(err)?;
+        crate::calibrate::solver::solve_observed(problem, state, &lm, Some(observer(1))).map_err(err)?;
     // Outliers: beyond `outlier_sigma` robust sigmas of their own camera.
     let mut rejected = 0;
     for c in 0..nc {
@@ -632,7 +632,7 @@ pub fn calibrate_rig_with_progress(
         ..lm
     };
     let (second, problem) =
-        crate::solver::solve_observed(problem, first.state, &plain, Some(observer(2)))
+        crate::calibrate::solver::solve_observed(problem, first.state, &plain, Some(observer(2)))
             .map_err(err)?;
     let ne = normal_equations(&problem, &second.state, Loss::Squared).map_err(err)?;
     let cov = ne.global_covariance().map_err(err)?;

@@ -16,7 +16,7 @@ use tagan::calibrate::{
 };
 use tagan::camera::LensModel;
 use tagan::capture::CaptureSet;
-use tagan::handeye::HandEyeMethod;
+use tagan::calibrate::handeye::HandEyeMethod;
 use tagan::rig::Rig;
 
 use super::corners::{Found, detect_set, report_failures, true_set};
