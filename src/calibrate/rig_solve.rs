@@ -538,7 +538,7 @@ pub fn calibrate_rig_with_progress(
                                 .map(|n| n.to_string()),
                         );
                     }
-                    super::free_mask(rc.model.lens, &fixed)
+                    super::intrinsic::free_mask(rc.model.lens, &fixed)
                 }
                 _ => [false; MAX_PARAMS],
             })

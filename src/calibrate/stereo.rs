@@ -1,0 +1,294 @@
+//! A stereo pair: each camera alone, then one joint problem over both
+//! cameras' intrinsics, their relative pose and the board pose of every
+//! frame either camera saw; and the bundle of cameras calibrated without a
+//! rig.
+
+use std::collections::BTreeMap;
+
+use super::intrinsic::{CameraCalibration, calibrate_camera, free_mask, summarise_camera};
+use super::problem::{Observation, RigProblem, RigState};
+use super::robust::robust_fit;
+use super::{CalibError, CalibOptions, CameraViews, ViewCorners, mean_pose};
+use crate::board::BoardSpec;
+use crate::camera::MAX_PARAMS;
+use crate::geometry::Iso3;
+
+/// A calibrated stereo pair.
+#[derive(Debug, Clone)]
+pub struct StereoCalibration {
+    /// The left camera (as solved jointly, or held).
+    pub left: CameraCalibration,
+    /// The right camera.
+    pub right: CameraCalibration,
+    /// `T_left_right`.
+    pub left_from_right: Iso3,
+    /// Standard deviations of the relative pose: rotation (deg) and
+    /// translation (mm) per axis, in the right camera's perturbation.
+    pub pose_std: BTreeMap<String, f64>,
+    /// RMS over both cameras, px.
+    pub rms_px: f64,
+    /// Frames seen by both.
+    pub common_frames: usize,
+    /// Solver iterations.
+    pub iterations: u64,
+}
+
+impl StereoCalibration {
+    /// Distance between the optical centres, metres.
+    pub fn baseline_m(&self) -> f64 {
+        self.left_from_right.translation.vector.norm()
+    }
+}
+
+/// Calibrates a stereo pair: each camera alone first, then one joint
+/// problem over both cameras' intrinsics (unless `hold_intrinsics`), their
+/// relative pose and the board pose of every frame either camera saw.
+pub fn calibrate_stereo(
+    board: &BoardSpec,
+    left: &CameraViews,
+    right: &CameraViews,
+    opts: &CalibOptions,
+    hold_intrinsics: bool,
+) -> Result<StereoCalibration, CalibError> {
+    let lf: std::collections::BTreeSet<usize> = left.views.iter().map(|v| v.frame).collect();
+    if !right.views.iter().any(|v| lf.contains(&v.frame)) {
+        return Err(CalibError::NoOverlap {
+            left: left.name.clone(),
+            right: right.name.clone(),
+        });
+    }
+    let lcal = calibrate_camera(board, left, opts)?;
+    let rcal = calibrate_camera(board, right, opts)?;
+    stereo_from_mono(board, left, right, &lcal, &rcal, opts, hold_intrinsics)
+}
+
+/// The joint stereo problem, started from two mono calibrations.
+pub fn stereo_from_mono(
+    board: &BoardSpec,
+    left: &CameraViews,
+    right: &CameraViews,
+    lcal: &CameraCalibration,
+    rcal: &CameraCalibration,
+    opts: &CalibOptions,
+    hold_intrinsics: bool,
+) -> Result<StereoCalibration, CalibError> {
+    let pair = format!("{}+{}", left.name, right.name);
+    let lpose: BTreeMap<&str, Iso3> = lcal
+        .board_poses
+        .iter()
+        .map(|(l, p)| (l.as_str(), *p))
+        .collect();
+    let rpose: BTreeMap<&str, Iso3> = rcal
+        .board_poses
+        .iter()
+        .map(|(l, p)| (l.as_str(), *p))
+        .collect();
+    // Frames: every frame id with a solved pose in either camera.
+    let mut frames: BTreeMap<usize, [SeenBy<'_>; 2]> = BTreeMap::new();
+    for v in &left.views {
+        if let Some(p) = lpose.get(v.label.as_str()) {
+            frames.entry(v.frame).or_default()[0] = Some((v, *p));
+        }
+    }
+    for v in &right.views {
+        if let Some(p) = rpose.get(v.label.as_str()) {
+            frames.entry(v.frame).or_default()[1] = Some((v, *p));
+        }
+    }
+    // Relative pose right_from_left from the common frames: chordal mean
+    // of rotations, mean of translations.
+    let rels: Vec<Iso3> = frames
+        .values()
+        .filter_map(|[l, r]| Some(r.as_ref()?.1 * l.as_ref()?.1.inverse()))
+        .collect();
+    if rels.is_empty() {
+        return Err(CalibError::NoOverlap {
+            left: left.name.clone(),
+            right: right.name.clone(),
+        });
+    }
+    let right_from_left = mean_pose(&rels);
+    let mut obs = Vec::new();
+    let mut blocks = Vec::new();
+    let mut labels: [Vec<String>; 2] = [Vec::new(), Vec::new()];
+    let mut frame_ids = Vec::new();
+    for (fid, [l, r]) in &frames {
+        let f = blocks.len();
+        let pose = match (l, r) {
+            (Some((_, p)), _) => *p,
+            (None, Some((_, p))) => right_from_left.inverse() * p,
+            (None, None) => continue,
+        };
+        blocks.push(pose);
+        frame_ids.push(*fid);
+        for (c, side) in [l, r].iter().enumerate() {
+            labels[c].push(
+                side.as_ref()
+                    .map(|(v, _)| v.label.clone())
+                    .unwrap_or_default(),
+            );
+        }
+        for (c, side) in [(0usize, l), (1usize, r)] {
+            if let Some((v, _)) = side {
+                for &(id, px, w) in &v.corners {
+                    obs.push(Observation {
+                        camera: c,
+                        frame: f,
+                        corner: id,
+                        pixel: px,
+                        weight: w,
+                    });
+                }
+            }
+        }
+    }
+    let mask = if hold_intrinsics {
+        [false; MAX_PARAMS]
+    } else {
+        free_mask(opts.lens, &opts.fixed)
+    };
+    let cams = [lcal.model, rcal.model];
+    let problem = RigProblem::new(
+        board.corners(),
+        obs,
+        &cams,
+        vec![mask; 2],
+        blocks.len(),
+        true,
+    );
+    let state = RigState {
+        cameras: cams.to_vec(),
+        cam_from_ref: vec![Iso3::identity(), right_from_left],
+        ref_from_board: blocks,
+    };
+    let fit = robust_fit(problem, state, opts, &pair)?;
+    // Per-camera summaries over the joint fit: views are the frames that
+    // camera saw.
+    let per_cam =
+        |c: usize, name: &str, base: &CameraCalibration| -> Result<CameraCalibration, CalibError> {
+            let mut s = summarise_camera(
+                name,
+                &fit,
+                c,
+                &labels[c],
+                &frame_ids,
+                base.skipped.clone(),
+                opts,
+            )?;
+            if hold_intrinsics {
+                s.std = base.std.clone();
+                s.covariance = base.covariance.clone();
+            }
+            Ok(s)
+        };
+    let lout = per_cam(0, &left.name, lcal)?;
+    let rout = per_cam(1, &right.name, rcal)?;
+    let mut pose_std = BTreeMap::new();
+    if let Some(i0) = fit.problem.pose_param_index(1) {
+        let names = [
+            "trans_x_mm",
+            "trans_y_mm",
+            "trans_z_mm",
+            "rot_x_deg",
+            "rot_y_deg",
+            "rot_z_deg",
+        ];
+        for (k, n) in names.iter().enumerate() {
+            let v = fit.covariance[(i0 + k, i0 + k)].max(0.0).sqrt();
+            let scaled = if k < 3 { v * 1e3 } else { v.to_degrees() };
+            pose_std.insert(n.to_string(), scaled);
+        }
+    }
+    let all: Vec<f64> = lout
+        .corners
+        .iter()
+        .chain(&rout.corners)
+        .filter(|c| c.inlier)
+        .map(|c| c.residual[0].powi(2) + c.residual[1].powi(2))
+        .collect();
+    let rms = (all.iter().sum::<f64>() / all.len().max(1) as f64).sqrt();
+    Ok(StereoCalibration {
+        left: lout,
+        right: rout,
+        left_from_right: fit.state.cam_from_ref[1].inverse(),
+        pose_std,
+        rms_px: rms,
+        common_frames: rels.len(),
+        iterations: fit.iterations,
+    })
+}
+
+/// A view of a frame by one camera of a pair, with its mono board pose.
+type SeenBy<'a> = Option<(&'a ViewCorners, Iso3)>;
+
+/// A bundle for cameras calibrated without a rig (plain image sets): every
+/// camera in one `world` frame, the first camera of each stereo pair at its
+/// origin and its partner at `T_left_right`, single cameras at the origin.
+/// The rig is named `none:<name>` with no hash, so it cannot be mistaken
+/// for a rig's bundle.
+pub fn standalone_bundle(
+    name: &str,
+    cameras: &[CameraCalibration],
+    stereo: &[StereoCalibration],
+    capture_set: &str,
+) -> crate::bundle::Bundle {
+    use crate::bundle::{
+        Bundle, BundleCamera, BundleRig, CameraStatus, Provenance, SCHEMA_VERSION, StereoPair,
+    };
+    use crate::geometry::PoseRecord;
+    let mut pose: BTreeMap<&str, Iso3> = BTreeMap::new();
+    for s in stereo {
+        pose.entry(s.left.name.as_str())
+            .or_insert_with(Iso3::identity);
+        let l = pose[s.left.name.as_str()];
+        pose.insert(s.right.name.as_str(), l * s.left_from_right);
+    }
+    let iterations: u64 = cameras.iter().map(|c| c.iterations).sum();
+    Bundle {
+        schema_version: SCHEMA_VERSION,
+        rig: BundleRig {
+            name: format!("none:{name}"),
+            hash_sha256: String::new(),
+        },
+        provenance: Provenance {
+            created_utc: crate::fsutil::utc_timestamp(),
+            tool: format!("tagan {}", env!("CARGO_PKG_VERSION")),
+            method: "calibrate (intrinsics and stereo, no rig)".into(),
+            capture_set: Some(capture_set.to_string()),
+            solver: Some("Levenberg-Marquardt (argmin Solver), Schur complement".into()),
+            iterations: Some(u32::try_from(iterations).unwrap_or(u32::MAX)),
+            final_cost: Some(cameras.iter().map(|c| c.final_cost).sum()),
+            notes: None,
+        },
+        cameras: cameras
+            .iter()
+            .map(|c| BundleCamera {
+                name: c.name.clone(),
+                parent: "world".into(),
+                resolution: [c.model.width, c.model.height],
+                lens: c.model.to_record(),
+                parent_from_cam: PoseRecord::from_iso(
+                    &pose
+                        .get(c.name.as_str())
+                        .copied()
+                        .unwrap_or_else(Iso3::identity),
+                ),
+                status: CameraStatus::Ok,
+                notes: c.warnings.clone(),
+                residuals: Some(c.stats),
+                std: c.std.clone(),
+            })
+            .collect(),
+        stereo: stereo
+            .iter()
+            .map(|s| StereoPair {
+                left: s.left.name.clone(),
+                right: s.right.name.clone(),
+                left_from_right: PoseRecord::from_iso(&s.left_from_right),
+                baseline_m: s.baseline_m(),
+            })
+            .collect(),
+        targets: Vec::new(),
+        joint_offsets: None,
+    }
+}
