@@ -3,6 +3,7 @@
 
 use crate::calibrate::solver::SolverError;
 use crate::camera::CameraError;
+use crate::kinematics::KinematicsError;
 
 /// Why a calibration failed.
 #[derive(Debug, thiserror::Error)]
@@ -83,9 +84,67 @@ pub enum CalibError {
         /// Right camera.
         right: String,
     },
-    /// The two cameras' views disagree about a fact they share.
-    #[error("{0}")]
-    Invalid(String),
+    /// The rig data has a different number of cameras than the rig.
+    #[error("the data has {data_cameras} cameras, the rig {rig_cameras} ({rig})")]
+    CameraCountMismatch {
+        /// Rig name.
+        rig: String,
+        /// Cameras of the rig.
+        rig_cameras: usize,
+        /// Cameras in the data.
+        data_cameras: usize,
+    },
+    /// A view's frame has no joint angles (a rig calibration needs them).
+    #[error(
+        "frame {frame} ({label}, camera {camera}): no joint angles; a rig calibration needs them for every frame (`joints` in the manifest)"
+    )]
+    MissingJoints {
+        /// Frame id.
+        frame: usize,
+        /// The view (image).
+        label: String,
+        /// Camera.
+        camera: String,
+    },
+    /// A view's frame has joint angles the arm cannot take.
+    #[error("frame {frame} ({label}): joint angles: {source}")]
+    BadJoints {
+        /// Frame id.
+        frame: usize,
+        /// The view (image).
+        label: String,
+        /// What is wrong with them.
+        source: KinematicsError,
+    },
+    /// No camera of the rig could be calibrated, or no view has joint
+    /// angles: the joint problem has no observations.
+    #[error("rig {rig}: no camera could be calibrated, or no view has joint angles")]
+    NothingToSolve {
+        /// Rig name.
+        rig: String,
+    },
+    /// No target of the rig is named like a camera's board or lists it.
+    #[error("camera {camera}: no target of rig {rig} is named like its board or lists it")]
+    NoTarget {
+        /// Camera.
+        camera: String,
+        /// Rig name.
+        rig: String,
+    },
+    /// A capture set's board is not the rig target it was matched to.
+    #[error(
+        "camera {camera}: the capture set's board ({board}) is not the rig's target `{target}` ({target_board})"
+    )]
+    BoardMismatch {
+        /// Camera.
+        camera: String,
+        /// The capture set's board, described.
+        board: String,
+        /// The rig target's name.
+        target: String,
+        /// The rig target's board, described.
+        target_board: String,
+    },
 }
 
 fn reasons_suffix(r: &[String]) -> String {

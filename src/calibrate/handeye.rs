@@ -72,7 +72,10 @@
 
 use nalgebra::{DMatrix, Matrix3, Quaternion, UnitQuaternion};
 
-use crate::geometry::{Iso3, Mat3, Vec3, closest_rotation, skew};
+use nalgebra::{DVector, Matrix3x6, Point3, Vector2, Vector6};
+
+use crate::calibrate::solver::{BlockProblem, Residual, SolverError};
+use crate::geometry::{Iso3, Mat3, Vec3, closest_rotation, perturbation_jacobian, skew};
 
 /// A closed-form `A X = X B` solver.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -912,6 +915,85 @@ pub struct RefinedHandEye {
     pub iterations: u64,
 }
 
+/// The point problem of [`refine_eye_in_hand`]: per view the robot pose
+/// `a`, the board pose `b`, and the board points `p`.
+struct Points<'a> {
+    a: &'a [Iso3],
+    b: &'a [Iso3],
+    p: &'a [Vec3],
+}
+
+/// `(X, Z) = (tool_from_cam, base_from_board)`.
+type PointsState = (Iso3, Iso3);
+
+impl BlockProblem for Points<'_> {
+    type State = PointsState;
+    fn num_global(&self) -> usize {
+        12
+    }
+    fn num_blocks(&self) -> usize {
+        0
+    }
+    fn evaluate(
+        &self,
+        (x, z): &PointsState,
+        jacobians: bool,
+        sink: &mut dyn FnMut(&Residual<'_>),
+    ) -> Result<(), SolverError> {
+        const IDX: [usize; 12] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11];
+        for (a, b) in self.a.iter().zip(self.b) {
+            let ra = a.rotation.to_rotation_matrix();
+            for p in self.p {
+                let q_tool = x * (b * Point3::from(*p));
+                let lhs = a * q_tool;
+                let rhs = z * Point3::from(*p);
+                let e = lhs - rhs;
+                let mut jx = Matrix3x6::zeros();
+                let mut jz = Matrix3x6::zeros();
+                if jacobians {
+                    jx = ra.matrix() * perturbation_jacobian(&q_tool.coords);
+                    jz = -perturbation_jacobian(&rhs.coords);
+                }
+                // The 3-D residual as two 2-D ones: (x, y) and (z, 0).
+                let mut c1 = [Vector2::zeros(); 12];
+                let mut c2 = [Vector2::zeros(); 12];
+                for k in 0..6 {
+                    c1[k] = Vector2::new(jx[(0, k)], jx[(1, k)]);
+                    c1[6 + k] = Vector2::new(jz[(0, k)], jz[(1, k)]);
+                    c2[k] = Vector2::new(jx[(2, k)], 0.0);
+                    c2[6 + k] = Vector2::new(jz[(2, k)], 0.0);
+                }
+                let (gi, g1, g2): (&[usize], &[Vector2<f64>], &[Vector2<f64>]) = if jacobians {
+                    (&IDX, &c1, &c2)
+                } else {
+                    (&[], &[], &[])
+                };
+                sink(&Residual {
+                    r: Vector2::new(e.x, e.y),
+                    weight: 1.0,
+                    global_index: gi,
+                    global_jacobian: g1,
+                    block: None,
+                });
+                sink(&Residual {
+                    r: Vector2::new(e.z, 0.0),
+                    weight: 1.0,
+                    global_index: gi,
+                    global_jacobian: g2,
+                    block: None,
+                });
+            }
+        }
+        Ok(())
+    }
+    fn retract(&self, (x, z): &PointsState, g: &DVector<f64>, _: &[Vector6<f64>]) -> PointsState {
+        (
+            crate::geometry::perturb_left(x, &Vector6::from_fn(|k, _| g[k])),
+            crate::geometry::perturb_left(z, &Vector6::from_fn(|k, _| g[6 + k])),
+        )
+    }
+}
+
 /// The robot-world hand-eye problem on points: `X` and `Z` minimising
 /// `sum_i sum_j |base_from_tool_i X cam_from_board_i P_j - Z P_j|^2`, the
 /// corner-position disagreement across views (what the target-in-base
@@ -923,92 +1005,12 @@ pub fn refine_eye_in_hand(
     board_points: &[Vec3],
     start: &HandEyeSolution,
 ) -> Result<RefinedHandEye, HandEyeError> {
-    use crate::calibrate::solver::{BlockProblem, LmOptions, Residual, SolverError, solve};
-    use nalgebra::{DVector, Matrix3x6, Point3, Vector2, Vector6};
+    use crate::calibrate::solver::{LmOptions, solve};
     if base_from_tool.len() != cam_from_board.len() {
         return Err(HandEyeError::LengthMismatch {
             robot: base_from_tool.len(),
             camera: cam_from_board.len(),
         });
-    }
-    struct Points<'a> {
-        a: &'a [Iso3],
-        b: &'a [Iso3],
-        p: &'a [Vec3],
-    }
-    type State = (Iso3, Iso3);
-    impl BlockProblem for Points<'_> {
-        type State = State;
-        fn num_global(&self) -> usize {
-            12
-        }
-        fn num_blocks(&self) -> usize {
-            0
-        }
-        fn evaluate(
-            &self,
-            (x, z): &State,
-            jacobians: bool,
-            sink: &mut dyn FnMut(&Residual<'_>),
-        ) -> Result<(), SolverError> {
-            const IDX: [usize; 12] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11];
-            for (a, b) in self.a.iter().zip(self.b) {
-                let ra = a.rotation.to_rotation_matrix();
-                for p in self.p {
-                    let q_tool = x * (b * Point3::from(*p));
-                    let lhs = a * q_tool;
-                    let rhs = z * Point3::from(*p);
-                    let e = lhs - rhs;
-                    let mut jx = Matrix3x6::zeros();
-                    let mut jz = Matrix3x6::zeros();
-                    if jacobians {
-                        jx.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
-                        jx.fixed_view_mut::<3, 3>(0, 3)
-                            .copy_from(&(-skew(&q_tool.coords)));
-                        jx = ra.matrix() * jx;
-                        jz.fixed_view_mut::<3, 3>(0, 0).fill_with_identity();
-                        jz.fixed_view_mut::<3, 3>(0, 3)
-                            .copy_from(&(-skew(&rhs.coords)));
-                        jz = -jz;
-                    }
-                    // The 3-D residual as two 2-D ones: (x, y) and (z, 0).
-                    let mut c1 = [Vector2::zeros(); 12];
-                    let mut c2 = [Vector2::zeros(); 12];
-                    for k in 0..6 {
-                        c1[k] = Vector2::new(jx[(0, k)], jx[(1, k)]);
-                        c1[6 + k] = Vector2::new(jz[(0, k)], jz[(1, k)]);
-                        c2[k] = Vector2::new(jx[(2, k)], 0.0);
-                        c2[6 + k] = Vector2::new(jz[(2, k)], 0.0);
-                    }
-                    let (gi, g1, g2): (&[usize], &[Vector2<f64>], &[Vector2<f64>]) = if jacobians {
-                        (&IDX, &c1, &c2)
-                    } else {
-                        (&[], &[], &[])
-                    };
-                    sink(&Residual {
-                        r: Vector2::new(e.x, e.y),
-                        weight: 1.0,
-                        global_index: gi,
-                        global_jacobian: g1,
-                        block: None,
-                    });
-                    sink(&Residual {
-                        r: Vector2::new(e.z, 0.0),
-                        weight: 1.0,
-                        global_index: gi,
-                        global_jacobian: g2,
-                        block: None,
-                    });
-                }
-            }
-            Ok(())
-        }
-        fn retract(&self, (x, z): &State, g: &DVector<f64>, _: &[Vector6<f64>]) -> State {
-            (
-                crate::geometry::perturb_left(x, &Vector6::from_fn(|k, _| g[k])),
-                crate::geometry::perturb_left(z, &Vector6::from_fn(|k, _| g[6 + k])),
-            )
-        }
     }
     let problem = Points {
         a: base_from_tool,

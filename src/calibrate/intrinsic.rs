@@ -271,29 +271,7 @@ fn calibrate_camera_once(
             pixels: p,
         })
         .collect();
-    let camera0 = match opts.initial {
-        Some(m) if m.lens == opts.lens && (m.width, m.height) == (width, height) => m,
-        Some(m) => {
-            return Err(CalibError::Initialisation {
-                camera: cam.name.clone(),
-                why: format!(
-                    "the given lens is {} {}x{}, the views are {} {width}x{height}",
-                    m.lens.name(),
-                    m.width,
-                    m.height,
-                    opts.lens.name()
-                ),
-            });
-        }
-        None => {
-            init::initial_camera(opts.lens, width, height, &vp)
-                .ok_or_else(|| CalibError::Initialisation {
-                    camera: cam.name.clone(),
-                    why: "no homography-based start fits the corners (degenerate views?)".into(),
-                })?
-                .0
-        }
-    };
+    let camera0 = starting_camera(cam, opts, (width, height), &vp)?;
     // Board poses from the starting camera; a view without one is skipped.
     let mut used: Vec<&ViewCorners> = Vec::new();
     let mut poses = Vec::new();
@@ -342,32 +320,49 @@ fn calibrate_camera_once(
     };
     let labels: Vec<String> = used.iter().map(|v| v.label.clone()).collect();
     let frames: Vec<usize> = used.iter().map(|v| v.frame).collect();
-    let fit = robust_fit(problem, state, opts, &cam.name)?;
+    let fit = robust_fit(problem, state, opts, &cam.name, None)?;
     let cal = summarise_camera(&cam.name, &fit, 0, &labels, &frames, skipped, opts)?;
     Ok(cal)
 }
 
-/// Residuals, standard deviations and warnings of camera `c` of a fit.
-pub(super) fn summarise_camera(
-    name: &str,
-    fit: &Fit,
-    c: usize,
-    labels: &[String],
-    frames: &[usize],
-    skipped: Vec<String>,
+/// The camera the fit starts from: the given lens (`opts.initial`), else
+/// the closed-form start of [`init::initial_camera`].
+fn starting_camera(
+    cam: &CameraViews,
     opts: &CalibOptions,
-) -> Result<CameraCalibration, CalibError> {
-    let model = fit.state.cameras[c];
-    let mut extra_warning = None;
-    if let Err(source) = model.radial_distortion_is_monotonic() {
-        if opts.require_monotonic {
-            return Err(CalibError::NonMonotonic {
-                camera: name.to_string(),
-                source,
-            });
+    (width, height): (u32, u32),
+    vp: &[ViewPoints<'_>],
+) -> Result<CameraModel, CalibError> {
+    match opts.initial {
+        Some(m) if m.lens == opts.lens && (m.width, m.height) == (width, height) => Ok(m),
+        Some(m) => {
+            Err(CalibError::Initialisation {
+                camera: cam.name.clone(),
+                why: format!(
+                    "the given lens is {} {}x{}, the views are {} {width}x{height}",
+                    m.lens.name(),
+                    m.width,
+                    m.height,
+                    opts.lens.name()
+                ),
+            })
         }
-        extra_warning = Some(format!("{name}: {source}"));
+        None => init::initial_camera(opts.lens, width, height, vp)
+            .map(|(camera, _)| camera)
+            .ok_or_else(|| CalibError::Initialisation {
+                camera: cam.name.clone(),
+                why: "no homography-based start fits the corners (degenerate views?)".into(),
+            }),
     }
+}
+
+/// Standard deviations (by name) and covariance of camera `c`'s lens
+/// parameters in a fit (held parameters have none, and zero rows).
+fn lens_std(
+    fit: &Fit<RigProblem>,
+    c: usize,
+    model: &CameraModel,
+) -> (BTreeMap<String, f64>, DMatrix<f64>) {
     let np = model.lens.num_params();
     let mut cov = DMatrix::zeros(np, np);
     let mut std = BTreeMap::new();
@@ -381,6 +376,15 @@ pub(super) fn summarise_camera(
             }
         }
     }
+    (std, cov)
+}
+
+/// Camera `c`'s corner residuals at the solution, and its rejected corners.
+fn corner_residuals(
+    fit: &Fit<RigProblem>,
+    c: usize,
+    labels: &[String],
+) -> (Vec<CornerResidual>, Vec<RejectedCorner>) {
     let mut corners = Vec::new();
     let mut rejected = Vec::new();
     let rejected_set: BTreeMap<usize, f64> = fit.rejected.iter().copied().collect();
@@ -408,6 +412,32 @@ pub(super) fn summarise_camera(
             });
         }
     }
+    (corners, rejected)
+}
+
+/// Residuals, standard deviations and warnings of camera `c` of a fit.
+pub(super) fn summarise_camera(
+    name: &str,
+    fit: &Fit<RigProblem>,
+    c: usize,
+    labels: &[String],
+    frames: &[usize],
+    skipped: Vec<String>,
+    opts: &CalibOptions,
+) -> Result<CameraCalibration, CalibError> {
+    let model = fit.state.cameras[c];
+    let mut extra_warning = None;
+    if let Err(source) = model.radial_distortion_is_monotonic() {
+        if opts.require_monotonic {
+            return Err(CalibError::NonMonotonic {
+                camera: name.to_string(),
+                source,
+            });
+        }
+        extra_warning = Some(format!("{name}: {source}"));
+    }
+    let (std, cov) = lens_std(fit, c, &model);
+    let (corners, rejected) = corner_residuals(fit, c, labels);
     let (stats, per_view) = diagnostics::residual_stats(&corners, labels, frames);
     // Board poses of the blocks this camera saw.
     let mut seen = vec![false; labels.len()];

@@ -25,6 +25,7 @@ use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian, skew};
 use crate::kinematics::Chain;
 use crate::rig::CameraKind;
+use super::robust::RobustProblem;
 use crate::calibrate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 
 /// Joints whose zero offsets can be solved, at most (arms have 6-10).
@@ -393,6 +394,38 @@ impl BlockProblem for KinematicProblem {
             }
         }
         out
+    }
+}
+
+impl RobustProblem for KinematicProblem {
+    fn num_observations(&self) -> usize {
+        self.observations.len()
+    }
+
+    fn residual_norm(&self, s: &KinState, i: usize) -> f64 {
+        let o = &self.observations[i];
+        self.predict(s, o)
+            .map_or(f64::INFINITY, |p| (p - o.pixel).norm())
+    }
+
+    fn is_active(&self, i: usize) -> bool {
+        self.active[i]
+    }
+
+    fn deactivate(&mut self, i: usize) {
+        self.active[i] = false;
+    }
+
+    /// Each camera has its own threshold (cameras differ in resolution and
+    /// lens).
+    fn threshold_group(&self, i: usize) -> usize {
+        self.observations[i].camera
+    }
+
+    /// One camera's image of one frame.
+    fn view_of(&self, i: usize) -> (usize, usize) {
+        let o = &self.observations[i];
+        (o.camera, o.frame)
     }
 }
 

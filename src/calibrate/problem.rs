@@ -17,6 +17,7 @@ use nalgebra::{DVector, Matrix2x6, Point3, Vector2, Vector6};
 
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian};
+use super::robust::RobustProblem;
 use crate::calibrate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 
 /// One observed corner.
@@ -264,6 +265,38 @@ impl RigProblem {
             *pose = perturb_left(pose, d);
         }
         out
+    }
+}
+
+impl RobustProblem for RigProblem {
+    fn num_observations(&self) -> usize {
+        self.observations.len()
+    }
+
+    fn residual_norm(&self, s: &RigState, i: usize) -> f64 {
+        let o = &self.observations[i];
+        self.predict(s, o)
+            .map_or(f64::INFINITY, |p| (p - o.pixel).norm())
+    }
+
+    fn is_active(&self, i: usize) -> bool {
+        self.active[i]
+    }
+
+    fn deactivate(&mut self, i: usize) {
+        self.active[i] = false;
+    }
+
+    /// One threshold for every camera of the problem (a stereo pair shares
+    /// it).
+    fn threshold_group(&self, _i: usize) -> usize {
+        0
+    }
+
+    /// The frame: its board pose (a block) is what its corners fix, in
+    /// every camera that saw it.
+    fn view_of(&self, i: usize) -> (usize, usize) {
+        (0, self.observations[i].frame)
     }
 }
 

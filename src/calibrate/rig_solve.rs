@@ -11,18 +11,24 @@
 //! of what their views of the tool board imply. A closed-form hand-eye
 //! solution (`crate::calibrate::handeye`) replaces the nominal when one is asked for.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, BTreeSet};
 
+use super::handeye::{
+    HandEyeError, HandEyeMethod, HandEyeOptions, solve_eye_in_hand, solve_eye_to_hand,
+};
+use super::intrinsic::free_mask;
 use super::kinematic::{KinObservation, KinState, KinUnknowns, KinematicProblem};
+use super::robust::{Fit, robust_fit};
 use super::{
     CalibError, CalibOptions, CameraCalibration, CameraViews, calibrate_camera, mean_pose,
 };
 use crate::board::Mount;
 use crate::bundle::{Bundle, CameraStatus, ResidualStats};
+use crate::calibrate::solver::IterationObserver;
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, PoseRecord};
+use crate::kinematics::KinematicsError;
 use crate::rig::{CameraKind, Rig};
-use crate::calibrate::solver::{LmOptions, Loss, normal_equations};
 
 /// Per-frame joint angles and per-camera views of a capture set.
 #[derive(Debug, Clone)]
@@ -71,22 +77,19 @@ impl RigData {
                     .iter()
                     .position(|t| t.cameras.contains(&rc.name)),
             }
-            .ok_or_else(|| {
-                CalibError::Invalid(format!(
-                    "camera {}: no target of rig {} is named like its board or lists it",
-                    rc.name, rig.name
-                ))
+            .ok_or_else(|| CalibError::NoTarget {
+                camera: rc.name.clone(),
+                rig: rig.name.clone(),
             })?;
             if let Some(k) = k
                 && set.board_of(k).spec != rig.targets[target].board
             {
-                return Err(CalibError::Invalid(format!(
-                    "camera {}: the capture set's board ({}) is not the rig's target `{}` ({})",
-                    rc.name,
-                    set.board_of(k).spec.describe(),
-                    rig.targets[target].name,
-                    rig.targets[target].board.describe()
-                )));
+                return Err(CalibError::BoardMismatch {
+                    camera: rc.name.clone(),
+                    board: set.board_of(k).spec.describe(),
+                    target: rig.targets[target].name.clone(),
+                    target_board: rig.targets[target].board.describe(),
+                });
             }
             target_of_camera.push(target);
             let v: Vec<super::ViewCorners> = match k {
@@ -128,7 +131,7 @@ pub struct RigOptions {
     pub hold_rig_lenses: bool,
     /// Closed-form hand-eye start (`None`: start from the rig's nominal
     /// mountings).
-    pub hand_eye: Option<crate::calibrate::handeye::HandEyeMethod>,
+    pub hand_eye: Option<HandEyeMethod>,
     /// Solve joint encoder zero offsets (all but the first and the last
     /// joint's, which world-fixed and tool-fixed poses absorb).
     pub joint_offsets: bool,
@@ -140,7 +143,7 @@ impl Default for RigOptions {
             camera: CalibOptions::default(),
             refine_intrinsics: true,
             hold_rig_lenses: false,
-            hand_eye: Some(crate::calibrate::handeye::HandEyeMethod::ParkMartin),
+            hand_eye: Some(HandEyeMethod::ParkMartin),
             joint_offsets: false,
         }
     }
@@ -235,31 +238,18 @@ fn rotation_axis_spread(
 /// this order.
 pub const JOINT_LIMIT_TOLERANCE_RAD: f64 = 0.01;
 
-/// Recorded angles: the right count, finite, within the limits (widened by
-/// [`JOINT_LIMIT_TOLERANCE_RAD`]).
-fn check_recorded_joints(rig: &Rig, q: &[f64]) -> Result<(), String> {
-    let arm = &rig.arm;
-    if q.len() != arm.dof() {
-        return Err(format!(
-            "{} values for the {} joints ({})",
-            q.len(),
-            arm.dof(),
-            arm.joint_names().join(", ")
-        ));
-    }
-    for (k, v) in q.iter().enumerate() {
-        let name = &arm.joint_names()[k];
-        if !v.is_finite() {
-            return Err(format!("joint `{name}` = {v} is not finite"));
-        }
-        let (lo, hi) = (arm.lower_limits()[k], arm.upper_limits()[k]);
-        if *v < lo - JOINT_LIMIT_TOLERANCE_RAD || *v > hi + JOINT_LIMIT_TOLERANCE_RAD {
-            return Err(format!(
-                "joint `{name}` = {v} is outside its limits [{lo:.3}, {hi:.3}]"
-            ));
-        }
-    }
-    Ok(())
+/// Recorded angles: [`crate::kinematics::Chain::check_joints`] with the
+/// limits widened by [`JOINT_LIMIT_TOLERANCE_RAD`] (angles that far out are
+/// checked as if at the limit).
+fn check_recorded_joints(rig: &Rig, q: &[f64]) -> Result<(), KinematicsError> {
+    let (lo, hi, tol) = (rig.arm.lower_limits(), rig.arm.upper_limits(), JOINT_LIMIT_TOLERANCE_RAD);
+    let at_limits: Vec<f64> = q
+        .iter()
+        .zip(lo.iter().zip(hi))
+        .map(|(&v, (&l, &h))| if v >= l - tol && v <= h + tol { v.clamp(l, h) } else { v })
+        .chain(q.iter().skip(lo.len()).copied())
+        .collect();
+    rig.arm.check_joints(&at_limits)
 }
 
 /// Progress of [`calibrate_rig_with_progress`].
@@ -302,34 +292,54 @@ pub fn calibrate_rig_with_progress(
     opts: &RigOptions,
     progress: std::sync::Arc<dyn Fn(RigProgress) + Send + Sync>,
 ) -> Result<RigCalibration, CalibError> {
+    check_inputs(rig, data)?;
+    let (intrinsic, mut notes) = solve_cameras_alone(rig, data, opts, progress.as_ref());
+    let starts = hand_eye_starts(rig, data, opts, &intrinsic, &mut notes);
+    let (problem, state) = build_problem(rig, data, opts, &intrinsic, &starts)?;
+    let fit = solve_jointly(rig, opts, problem, state, &progress)?;
+    Ok(summarise(rig, data, opts, &intrinsic, &notes, &fit))
+}
+
+/// The data fits the rig: one entry per rig camera, and valid joint angles
+/// for every frame a view comes from (the solve ties the views together
+/// through them).
+fn check_inputs(rig: &Rig, data: &RigData) -> Result<(), CalibError> {
     let nc = rig.cameras.len();
     if data.views.len() != nc || data.target_of_camera.len() != nc {
-        return Err(CalibError::Invalid(format!(
-            "the data has {} cameras, the rig {} ({})",
-            data.views.len(),
-            nc,
-            rig.name
-        )));
+        return Err(CalibError::CameraCountMismatch {
+            rig: rig.name.clone(),
+            rig_cameras: nc,
+            data_cameras: data.views.len(),
+        });
     }
-    // Every frame a view comes from needs valid joint angles: the solve
-    // ties the views together through them.
     for (c, views) in data.views.iter().enumerate() {
         for v in &views.views {
             let Some(q) = data.joints.get(v.frame).and_then(|q| q.as_ref()) else {
-                return Err(CalibError::Invalid(format!(
-                    "frame {} ({}, camera {}): no joint angles; a rig calibration needs them for every frame (`joints` in the manifest)",
-                    v.frame, v.label, rig.cameras[c].name
-                )));
+                return Err(CalibError::MissingJoints {
+                    frame: v.frame,
+                    label: v.label.clone(),
+                    camera: rig.cameras[c].name.clone(),
+                });
             };
-            check_recorded_joints(rig, q).map_err(|e| {
-                CalibError::Invalid(format!(
-                    "frame {} ({}): joint angles: {e}",
-                    v.frame, v.label
-                ))
+            check_recorded_joints(rig, q).map_err(|source| CalibError::BadJoints {
+                frame: v.frame,
+                label: v.label.clone(),
+                source,
             })?;
         }
     }
-    // Stage 1: each camera alone.
+    Ok(())
+}
+
+/// Stage 1: each camera alone (its lens and a board pose per view). A
+/// camera that cannot be calibrated is `None`, with the reason in its notes.
+fn solve_cameras_alone(
+    rig: &Rig,
+    data: &RigData,
+    opts: &RigOptions,
+    progress: &(dyn Fn(RigProgress) + Send + Sync),
+) -> (Vec<Option<CameraCalibration>>, Vec<Vec<String>>) {
+    let nc = rig.cameras.len();
     let mut intrinsic: Vec<Option<CameraCalibration>> = Vec::with_capacity(nc);
     let mut notes: Vec<Vec<String>> = vec![Vec::new(); nc];
     for (c, rc) in rig.cameras.iter().enumerate() {
@@ -367,82 +377,66 @@ pub fn calibrate_rig_with_progress(
             }
         }
     }
-    let frame_pose = |f: usize| -> Option<Iso3> {
-        let q = data.joints.get(f)?.as_ref()?;
-        check_recorded_joints(rig, q).ok()?;
-        Some(rig.arm.forward(q))
-    };
-    // Stage 2: starting poses. Per camera, a closed-form hand-eye
-    // solution (eye-in-hand for hand cameras on the world board,
-    // eye-to-hand for external cameras on the tool board), else the rig's
-    // nominal mounting.
-    let mut cam_init: Vec<Iso3> = rig.cameras.iter().map(|c| c.parent_from_cam).collect();
+    (intrinsic, notes)
+}
+
+/// `world_from_tool` of frame `f`, if it has valid joint angles.
+fn frame_pose(rig: &Rig, data: &RigData, f: usize) -> Option<Iso3> {
+    let q = data.joints.get(f)?.as_ref()?;
+    check_recorded_joints(rig, q).ok()?;
+    Some(rig.arm.forward(q))
+}
+
+/// Starting poses of the joint problem.
+struct Starts {
+    /// Per camera: `parent_from_cam`.
+    cam: Vec<Iso3>,
+    /// Per target: `mount_from_board`.
+    target: Vec<Iso3>,
+    /// Per target: whether any view says where it is (else it is held).
+    target_seen: Vec<bool>,
+}
+
+/// Stage 2: starting poses. Per camera, a closed-form hand-eye solution
+/// (eye-in-hand for hand cameras on the world board, eye-to-hand for
+/// external cameras on the tool board), else the rig's nominal mounting;
+/// the targets from what the views imply; external cameras without a
+/// closed form from what their views of the tool board imply.
+fn hand_eye_starts(
+    rig: &Rig,
+    data: &RigData,
+    opts: &RigOptions,
+    intrinsic: &[Option<CameraCalibration>],
+    notes: &mut [Vec<String>],
+) -> Starts {
+    let mut cam: Vec<Iso3> = rig.cameras.iter().map(|c| c.parent_from_cam).collect();
     let mut target_samples: Vec<Vec<Iso3>> = vec![Vec::new(); rig.targets.len()];
-    let mut closed_form = vec![false; nc];
+    let mut closed_form = vec![false; rig.cameras.len()];
     for (c, rc) in rig.cameras.iter().enumerate() {
         let Some(cal) = &intrinsic[c] else { continue };
         let t = data.target_of_camera[c];
-        let mount = rig.targets[t].mount;
-        let mut tq = Vec::new();
-        let mut cb = Vec::new();
-        for (label, cam_from_board) in &cal.board_poses {
-            let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
-                continue;
-            };
-            if let Some(p) = frame_pose(view.frame) {
-                tq.push(p);
-                cb.push(*cam_from_board);
-            }
-        }
-        if let Some(method) = opts.hand_eye {
-            let he = crate::calibrate::handeye::HandEyeOptions::default();
-            let solved = match (rc.kind, mount) {
-                (CameraKind::Hand, Mount::World) => {
-                    crate::calibrate::handeye::solve_eye_in_hand(&tq, &cb, method, &he)
-                        .map(|s| (s.tool_from_cam, s.base_from_board, s.observability.warnings))
-                }
-                (CameraKind::External, Mount::Tool) => {
-                    crate::calibrate::handeye::solve_eye_to_hand(&tq, &cb, method, &he)
-                        .map(|s| (s.base_from_cam, s.tool_from_board, s.observability.warnings))
-                }
-                _ => Err(crate::calibrate::handeye::HandEyeError::TooFewViews { got: 0 }),
-            };
-            match solved {
-                Ok((x, board, warnings)) => {
-                    let (deg, m) = crate::geometry::pose_distance(&rc.parent_from_cam, &x);
-                    if deg > 10.0 || m > 0.02 {
-                        notes[c].push(format!(
-                            "{}: the hand-eye start is {deg:.1} deg and {:.0} mm from the nominal mounting",
-                            rc.name,
-                            m * 1e3
-                        ));
-                    }
-                    notes[c].extend(warnings.into_iter().map(|w| format!("{}: {w}", rc.name)));
-                    cam_init[c] = x;
-                    target_samples[t].push(board);
-                    closed_form[c] = true;
-                    continue;
-                }
-                Err(e) => notes[c].push(format!(
-                    "{}: closed-form hand-eye failed ({e}); starting from the nominal mounting",
-                    rc.name
-                )),
-            }
+        let (tq, cb) = robot_and_board_poses(rig, data, c, cal);
+        if let Some(method) = opts.hand_eye
+            && let Some((x, board)) = closed_form_start(rig, c, t, method, &tq, &cb, &mut notes[c])
+        {
+            cam[c] = x;
+            target_samples[t].push(board);
+            closed_form[c] = true;
+            continue;
         }
         // Nominal start: the boards from what each view implies.
-        for (p, cam_from_board) in tq.iter().zip(&cb) {
-            let parent_from_board = rc.parent_from_cam * cam_from_board;
-            let sample = match (rc.kind, mount) {
-                (CameraKind::Hand, Mount::World) => p * parent_from_board,
-                (CameraKind::External, Mount::Tool) => p.inverse() * parent_from_board,
-                _ => parent_from_board,
-            };
-            if rc.kind == CameraKind::Hand {
-                target_samples[t].push(sample);
+        if rc.kind == CameraKind::Hand {
+            let mount = rig.targets[t].mount;
+            for (p, cam_from_board) in tq.iter().zip(&cb) {
+                let parent_from_board = rc.parent_from_cam * cam_from_board;
+                target_samples[t].push(match mount {
+                    Mount::World => p * parent_from_board,
+                    Mount::Tool => parent_from_board,
+                });
             }
         }
     }
-    let target_init: Vec<Iso3> = rig
+    let target: Vec<Iso3> = rig
         .targets
         .iter()
         .zip(&target_samples)
@@ -454,97 +448,141 @@ pub fn calibrate_rig_with_progress(
             }
         })
         .collect();
-    // External cameras without a closed form: what their views imply
-    // given the tool board.
     for (c, rc) in rig.cameras.iter().enumerate() {
         if closed_form[c] || rc.kind != CameraKind::External {
             continue;
         }
-        let Some(cal) = &intrinsic[c] else { continue };
-        let t = data.target_of_camera[c];
-        let mut samples = Vec::new();
-        for (label, cam_from_board) in &cal.board_poses {
-            let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
-                continue;
-            };
-            let Some(tq) = frame_pose(view.frame) else {
-                continue;
-            };
-            let world_from_board = match rig.targets[t].mount {
-                Mount::Tool => tq * target_init[t],
-                Mount::World => target_init[t],
-            };
-            samples.push(world_from_board * cam_from_board.inverse());
-        }
-        if !samples.is_empty() {
-            cam_init[c] = mean_pose(&samples);
+        if let Some(cal) = &intrinsic[c]
+            && let Some(p) = external_start(rig, data, c, cal, &target)
+        {
+            cam[c] = p;
         }
     }
-    // Stage 3: the joint problem over the solved cameras' observations.
-    let mut obs = Vec::new();
-    for (c, _) in rig.cameras.iter().enumerate() {
-        if intrinsic[c].is_none() {
+    Starts {
+        cam,
+        target,
+        target_seen: target_samples.iter().map(|s| !s.is_empty()).collect(),
+    }
+}
+
+/// Camera `c`'s views that have both a board pose and valid joint angles:
+/// `world_from_tool` and `cam_from_board` per view.
+fn robot_and_board_poses(
+    rig: &Rig,
+    data: &RigData,
+    c: usize,
+    cal: &CameraCalibration,
+) -> (Vec<Iso3>, Vec<Iso3>) {
+    let mut tq = Vec::new();
+    let mut cb = Vec::new();
+    for (label, cam_from_board) in &cal.board_poses {
+        let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
             continue;
-        }
-        for v in &data.views[c].views {
-            if frame_pose(v.frame).is_none() {
-                continue;
-            }
-            for &(id, px, w) in &v.corners {
-                if !px.x.is_finite() || !px.y.is_finite() {
-                    continue;
-                }
-                obs.push(KinObservation {
-                    camera: c,
-                    frame: v.frame,
-                    board: data.target_of_camera[c],
-                    corner: id,
-                    pixel: px,
-                    weight: w,
-                });
-            }
+        };
+        if let Some(p) = frame_pose(rig, data, view.frame) {
+            tq.push(p);
+            cb.push(*cam_from_board);
         }
     }
+    (tq, cb)
+}
+
+/// The closed-form hand-eye start of camera `c` on target `t`:
+/// `(parent_from_cam, mount_from_board)`, or `None` (with a note) when it
+/// fails.
+fn closed_form_start(
+    rig: &Rig,
+    c: usize,
+    t: usize,
+    method: HandEyeMethod,
+    tq: &[Iso3],
+    cb: &[Iso3],
+    notes: &mut Vec<String>,
+) -> Option<(Iso3, Iso3)> {
+    let rc = &rig.cameras[c];
+    let he = HandEyeOptions::default();
+    let solved = match (rc.kind, rig.targets[t].mount) {
+        (CameraKind::Hand, Mount::World) => solve_eye_in_hand(tq, cb, method, &he)
+            .map(|s| (s.tool_from_cam, s.base_from_board, s.observability.warnings)),
+        (CameraKind::External, Mount::Tool) => solve_eye_to_hand(tq, cb, method, &he)
+            .map(|s| (s.base_from_cam, s.tool_from_board, s.observability.warnings)),
+        _ => Err(HandEyeError::TooFewViews { got: 0 }),
+    };
+    match solved {
+        Ok((x, board, warnings)) => {
+            let (deg, m) = crate::geometry::pose_distance(&rc.parent_from_cam, &x);
+            if deg > 10.0 || m > 0.02 {
+                notes.push(format!(
+                    "{}: the hand-eye start is {deg:.1} deg and {:.0} mm from the nominal mounting",
+                    rc.name,
+                    m * 1e3
+                ));
+            }
+            notes.extend(warnings.into_iter().map(|w| format!("{}: {w}", rc.name)));
+            Some((x, board))
+        }
+        Err(e) => {
+            notes.push(format!(
+                "{}: closed-form hand-eye failed ({e}); starting from the nominal mounting",
+                rc.name
+            ));
+            None
+        }
+    }
+}
+
+/// `world_from_cam` of external camera `c` without a closed form: the mean
+/// of what its views imply given the targets' starts.
+fn external_start(
+    rig: &Rig,
+    data: &RigData,
+    c: usize,
+    cal: &CameraCalibration,
+    target_init: &[Iso3],
+) -> Option<Iso3> {
+    let t = data.target_of_camera[c];
+    let mut samples = Vec::new();
+    for (label, cam_from_board) in &cal.board_poses {
+        let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
+            continue;
+        };
+        let Some(tq) = frame_pose(rig, data, view.frame) else {
+            continue;
+        };
+        let world_from_board = match rig.targets[t].mount {
+            Mount::Tool => tq * target_init[t],
+            Mount::World => target_init[t],
+        };
+        samples.push(world_from_board * cam_from_board.inverse());
+    }
+    (!samples.is_empty()).then(|| mean_pose(&samples))
+}
+
+/// Stage 3: the joint problem over the solved cameras' observations, and
+/// its starting state.
+fn build_problem(
+    rig: &Rig,
+    data: &RigData,
+    opts: &RigOptions,
+    intrinsic: &[Option<CameraCalibration>],
+    starts: &Starts,
+) -> Result<(KinematicProblem, KinState), CalibError> {
+    let obs = joint_observations(rig, data, intrinsic);
     if obs.is_empty() {
-        return Err(CalibError::Invalid(format!(
-            "rig {}: no camera could be calibrated, or no view has joint angles",
-            rig.name
-        )));
+        return Err(CalibError::NothingToSolve {
+            rig: rig.name.clone(),
+        });
     }
     let models: Vec<CameraModel> = rig
         .cameras
         .iter()
-        .zip(&intrinsic)
+        .zip(intrinsic)
         .map(|(rc, cal)| cal.as_ref().map_or(rc.model, |c| c.model))
         .collect();
-    let solved: Vec<bool> = intrinsic.iter().map(|c| c.is_some()).collect();
     let unknowns = KinUnknowns {
-        // The joint problem frees what each camera's own fit freed: terms
-        // held there to keep the distortion monotonic stay held, and a lens
-        // that needed the prior keeps its distortion.
-        lens: rig
-            .cameras
-            .iter()
-            .zip(&intrinsic)
-            .map(|(rc, cal)| match cal {
-                Some(cal) if opts.refine_intrinsics && !opts.hold_rig_lenses => {
-                    let mut fixed = cal.fixed.clone();
-                    if cal.used_prior {
-                        fixed.extend(
-                            rc.model
-                                .lens
-                                .distortion_names()
-                                .iter()
-                                .map(|n| n.to_string()),
-                        );
-                    }
-                    super::intrinsic::free_mask(rc.model.lens, &fixed)
-                }
-                _ => [false; MAX_PARAMS],
-            })
-            .collect(),
-        pose: solved.clone(),
-        board: target_samples.iter().map(|s| !s.is_empty()).collect(),
+        lens: lens_unknowns(rig, opts, intrinsic),
+        pose: intrinsic.iter().map(|c| c.is_some()).collect(),
+        board: starts.target_seen.clone(),
         // The first joint's offset is a rotation of the world-fixed board
         // and cameras about its axis, the last joint's a constant rotation
         // of the tool frame that the hand cameras' and the tool board's
@@ -573,22 +611,89 @@ pub fn calibrate_rig_with_progress(
         &unknowns,
     );
     let state = KinState {
-        cameras: models.clone(),
-        cam_from_parent: cam_init.iter().map(|p| p.inverse()).collect(),
-        mount_from_board: target_init.clone(),
+        cameras: models,
+        cam_from_parent: starts.cam.iter().map(|p| p.inverse()).collect(),
+        mount_from_board: starts.target.clone(),
         joint_offsets: vec![0.0; rig.arm.dof()],
     };
-    let who = format!("rig {}", rig.name);
-    let err = |source| CalibError::Solver {
-        camera: who.clone(),
-        source,
-    };
-    let lm = LmOptions {
-        max_iterations: opts.camera.max_iterations,
-        loss: opts.camera.loss,
-        ..LmOptions::default()
-    };
-    let observer = |pass: u8| -> crate::calibrate::solver::IterationObserver {
+    Ok((problem, state))
+}
+
+/// The finite corners of the solved cameras' views that have joint angles.
+fn joint_observations(
+    rig: &Rig,
+    data: &RigData,
+    intrinsic: &[Option<CameraCalibration>],
+) -> Vec<KinObservation> {
+    let mut obs = Vec::new();
+    for c in 0..rig.cameras.len() {
+        if intrinsic[c].is_none() {
+            continue;
+        }
+        for v in &data.views[c].views {
+            if frame_pose(rig, data, v.frame).is_none() {
+                continue;
+            }
+            for &(id, px, w) in &v.corners {
+                if !px.x.is_finite() || !px.y.is_finite() {
+                    continue;
+                }
+                obs.push(KinObservation {
+                    camera: c,
+                    frame: v.frame,
+                    board: data.target_of_camera[c],
+                    corner: id,
+                    pixel: px,
+                    weight: w,
+                });
+            }
+        }
+    }
+    obs
+}
+
+/// The free lens parameters per camera: what each camera's own fit freed
+/// (terms held there to keep the distortion monotonic stay held, and a
+/// lens that needed the prior keeps its distortion); none when the lenses
+/// are held.
+fn lens_unknowns(
+    rig: &Rig,
+    opts: &RigOptions,
+    intrinsic: &[Option<CameraCalibration>],
+) -> Vec<[bool; MAX_PARAMS]> {
+    rig.cameras
+        .iter()
+        .zip(intrinsic)
+        .map(|(rc, cal)| match cal {
+            Some(cal) if opts.refine_intrinsics && !opts.hold_rig_lenses => {
+                let mut fixed = cal.fixed.clone();
+                if cal.used_prior {
+                    fixed.extend(
+                        rc.model
+                            .lens
+                            .distortion_names()
+                            .iter()
+                            .map(|n| n.to_string()),
+                    );
+                }
+                free_mask(rc.model.lens, &fixed)
+            }
+            _ => [false; MAX_PARAMS],
+        })
+        .collect()
+}
+
+/// Stage 4: the robust two-pass fit of the joint problem (outliers beyond
+/// `outlier_sigma` robust sigmas of their own camera), reporting every
+/// iteration.
+fn solve_jointly(
+    rig: &Rig,
+    opts: &RigOptions,
+    problem: KinematicProblem,
+    state: KinState,
+    progress: &std::sync::Arc<dyn Fn(RigProgress) + Send + Sync>,
+) -> Result<Fit<KinematicProblem>, CalibError> {
+    let observer = |pass: u8| -> IterationObserver {
         let p = progress.clone();
         Box::new(move |iteration, cost| {
             p(RigProgress::Iteration {
@@ -598,170 +703,194 @@ pub fn calibrate_rig_with_progress(
             })
         })
     };
-    let (first, mut problem) =
-        crate::calibrate::solver::solve_observed(problem, state, &lm, Some(observer(1))).map_err(err)?;
-    // Outliers: beyond `outlier_sigma` robust sigmas of their own camera.
-    let mut rejected = 0;
-    for c in 0..nc {
-        let idx: Vec<usize> = (0..problem.observations.len())
-            .filter(|&i| problem.observations[i].camera == c)
-            .collect();
-        let norms: Vec<f64> = idx
-            .iter()
-            .map(|&i| {
-                let o = &problem.observations[i];
-                problem
-                    .predict(&first.state, o)
-                    .map_or(f64::INFINITY, |p| (p - o.pixel).norm())
-            })
-            .collect();
-        let mut sorted = norms.clone();
-        sorted.sort_by(f64::total_cmp);
-        let median = sorted.get(sorted.len() / 2).copied().unwrap_or(0.0);
-        let sigma = median / (2.0 * std::f64::consts::LN_2).sqrt();
-        let threshold = (opts.camera.outlier_sigma * sigma).max(0.5);
-        for (&i, n) in idx.iter().zip(&norms) {
-            if *n > threshold {
-                problem.active[i] = false;
-                rejected += 1;
-            }
-        }
-    }
-    let plain = LmOptions {
-        loss: Loss::Squared,
-        ..lm
-    };
-    let (second, problem) =
-        crate::calibrate::solver::solve_observed(problem, first.state, &plain, Some(observer(2)))
-            .map_err(err)?;
-    let ne = normal_equations(&problem, &second.state, Loss::Squared).map_err(err)?;
-    let cov = ne.global_covariance().map_err(err)?;
-    // Results per camera.
-    let mut per_cam_norms: Vec<Vec<f64>> = vec![Vec::new(); nc];
-    let mut per_cam_views: Vec<std::collections::BTreeSet<usize>> = vec![Default::default(); nc];
+    robust_fit(
+        problem,
+        state,
+        &opts.camera,
+        &format!("rig {}", rig.name),
+        Some(&observer),
+    )
+}
+
+/// Stage 5: the results per camera and target.
+fn summarise(
+    rig: &Rig,
+    data: &RigData,
+    opts: &RigOptions,
+    intrinsic: &[Option<CameraCalibration>],
+    notes: &[Vec<String>],
+    fit: &Fit<KinematicProblem>,
+) -> RigCalibration {
+    let nc = rig.cameras.len();
+    let problem = &fit.problem;
+    let mut norms: Vec<Vec<f64>> = vec![Vec::new(); nc];
+    let mut views: Vec<BTreeSet<usize>> = vec![BTreeSet::new(); nc];
     for (o, a) in problem.observations.iter().zip(&problem.active) {
         if !*a {
             continue;
         }
-        if let Some(p) = problem.predict(&second.state, o) {
-            per_cam_norms[o.camera].push((p - o.pixel).norm());
-            per_cam_views[o.camera].insert(o.frame);
+        if let Some(p) = problem.predict(&fit.state, o) {
+            norms[o.camera].push((p - o.pixel).norm());
+            views[o.camera].insert(o.frame);
         }
     }
     let mut cameras = Vec::with_capacity(nc);
     let mut all_sq = 0.0;
     let mut all_n = 0usize;
-    for (c, rc) in rig.cameras.iter().enumerate() {
-        let mut norms = per_cam_norms[c].clone();
-        norms.sort_by(f64::total_cmp);
-        all_sq += norms.iter().map(|n| n * n).sum::<f64>();
-        all_n += norms.len();
-        let stats = ResidualStats {
-            rms_px: (norms.iter().map(|n| n * n).sum::<f64>() / norms.len().max(1) as f64).sqrt(),
-            p95_px: super::diagnostics::percentile(&norms, 0.95),
-            max_px: norms.last().copied().unwrap_or(0.0),
-            points: norms.len(),
-            views: per_cam_views[c].len(),
+    for c in 0..nc {
+        let mut n = norms[c].clone();
+        n.sort_by(f64::total_cmp);
+        all_sq += n.iter().map(|n| n * n).sum::<f64>();
+        all_n += n.len();
+        let seen = CameraSeen {
+            norms: &n,
+            views: &views[c],
         };
-        let mut std = BTreeMap::new();
-        for (k, pname) in rc.model.lens.param_names().iter().enumerate() {
-            if let Some(i) = problem.lens_param_index(c, k) {
-                std.insert(pname.to_string(), cov[(i, i)].max(0.0).sqrt());
-            } else if let Some(s) = intrinsic[c].as_ref().and_then(|cal| cal.std.get(*pname)) {
-                std.insert(pname.to_string(), *s);
-            }
-        }
-        if let Some(i0) = problem.pose_param_index(c) {
-            pose_std(&cov, i0, &mut std);
-        }
-
-        let mut cam_notes = notes[c].clone();
-        if solved[c]
-            && let Err(e) = second.state.cameras[c].radial_distortion_is_monotonic()
-        {
-            cam_notes.push(format!(
-                "{}: after the joint solve the distortion folds inside the image ({e}); trust it only where corners were seen",
-                rc.name
-            ));
-        }
-        // Observability of the pose: the tool's rotations between views.
-        if rc.kind == CameraKind::Hand && solved[c] {
-            let rots: Vec<_> = per_cam_views[c]
-                .iter()
-                .filter_map(|&f| frame_pose(f).map(|t| t.rotation))
-                .collect();
-            let (spread, axis) = rotation_axis_spread(&rots);
-            if rots.len() >= 2 && spread < 0.1 {
-                cam_notes.push(format!(
-                    "{}: the tool rotates about one axis only between its views (about ({:.2}, {:.2}, {:.2}) in the world): its pose along that axis is poorly constrained; add views rotated about another axis",
-                    rc.name, axis.x, axis.y, axis.z
-                ));
-            }
-            let worst_t = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
-                .iter()
-                .filter_map(|k| std.get(*k))
-                .fold(0.0_f64, |a, b| a.max(*b));
-            if worst_t > 2.0 {
-                cam_notes.push(format!(
-                    "{}: its position is uncertain to {worst_t:.1} mm (1 sigma): add views from more arm poses",
-                    rc.name
-                ));
-            }
-        }
-        cameras.push(RigCameraResult {
-            name: rc.name.clone(),
-            status: if solved[c] {
-                CameraStatus::Ok
-            } else {
-                CameraStatus::Unsolved
-            },
-            model: if solved[c] {
-                second.state.cameras[c]
-            } else {
-                rc.model
-            },
-            parent_from_cam: if solved[c] {
-                second.state.cam_from_parent[c].inverse()
-            } else {
-                rc.parent_from_cam
-            },
-            stats,
-            std,
-            notes: cam_notes,
-            intrinsic: intrinsic[c].clone(),
-        });
+        let cal = intrinsic[c].as_ref();
+        cameras.push(camera_result(rig, data, c, cal, &notes[c], fit, &seen));
     }
     let mut target_std = Vec::new();
     let targets = (0..rig.targets.len())
         .map(|b| {
             let mut s = BTreeMap::new();
             let out = problem.board_param_index(b).map(|i0| {
-                pose_std(&cov, i0, &mut s);
-                second.state.mount_from_board[b]
+                pose_std(&fit.covariance, i0, &mut s);
+                fit.state.mount_from_board[b]
             });
             target_std.push(s);
             out
         })
         .collect();
-    Ok(RigCalibration {
+    RigCalibration {
         cameras,
         targets,
         target_std,
-        joint_offsets: opts
-            .joint_offsets
-            .then(|| second.state.joint_offsets.clone()),
-        rejected,
-        iterations: first.iterations + second.iterations,
-        final_cost: second.final_cost,
+        joint_offsets: opts.joint_offsets.then(|| fit.state.joint_offsets.clone()),
+        rejected: fit.rejected.len(),
+        iterations: fit.iterations,
+        final_cost: fit.final_cost,
         // Both passes: the robust one from the start, then the plain one.
-        cost_history: first
-            .cost_history
+        cost_history: fit
+            .robust_history
             .iter()
-            .chain(&second.cost_history)
+            .chain(&fit.cost_history)
             .copied()
             .collect(),
         rms_px: (all_sq / all_n.max(1) as f64).sqrt(),
-    })
+    }
+}
+
+/// What the joint solve saw of one camera: its inliers' residual norms
+/// (sorted, px) and the frames they come from.
+struct CameraSeen<'a> {
+    norms: &'a [f64],
+    views: &'a BTreeSet<usize>,
+}
+
+/// One camera's outcome of the joint solve (`cal`: its own calibration,
+/// `None` if it could not be solved and keeps its nominal values).
+fn camera_result(
+    rig: &Rig,
+    data: &RigData,
+    c: usize,
+    cal: Option<&CameraCalibration>,
+    notes: &[String],
+    fit: &Fit<KinematicProblem>,
+    seen: &CameraSeen<'_>,
+) -> RigCameraResult {
+    let rc = &rig.cameras[c];
+    let norms = seen.norms;
+    let stats = ResidualStats {
+        rms_px: (norms.iter().map(|n| n * n).sum::<f64>() / norms.len().max(1) as f64).sqrt(),
+        p95_px: super::diagnostics::percentile(norms, 0.95),
+        max_px: norms.last().copied().unwrap_or(0.0),
+        points: norms.len(),
+        views: seen.views.len(),
+    };
+    let mut std = BTreeMap::new();
+    for (k, pname) in rc.model.lens.param_names().iter().enumerate() {
+        if let Some(i) = fit.problem.lens_param_index(c, k) {
+            std.insert(pname.to_string(), fit.covariance[(i, i)].max(0.0).sqrt());
+        } else if let Some(s) = cal.and_then(|cal| cal.std.get(*pname)) {
+            std.insert(pname.to_string(), *s);
+        }
+    }
+    if let Some(i0) = fit.problem.pose_param_index(c) {
+        pose_std(&fit.covariance, i0, &mut std);
+    }
+    let solved = cal.is_some();
+    let mut notes = notes.to_vec();
+    if solved {
+        notes.extend(joint_solve_warnings(rig, data, c, fit, seen.views, &std));
+    }
+    RigCameraResult {
+        name: rc.name.clone(),
+        status: if solved {
+            CameraStatus::Ok
+        } else {
+            CameraStatus::Unsolved
+        },
+        model: if solved {
+            fit.state.cameras[c]
+        } else {
+            rc.model
+        },
+        parent_from_cam: if solved {
+            fit.state.cam_from_parent[c].inverse()
+        } else {
+            rc.parent_from_cam
+        },
+        stats,
+        std,
+        notes,
+        intrinsic: cal.cloned(),
+    }
+}
+
+/// Warnings about a solved camera after the joint solve: a folding
+/// distortion, and (hand cameras) a pose the views do not pin down.
+fn joint_solve_warnings(
+    rig: &Rig,
+    data: &RigData,
+    c: usize,
+    fit: &Fit<KinematicProblem>,
+    views: &BTreeSet<usize>,
+    std: &BTreeMap<String, f64>,
+) -> Vec<String> {
+    let rc = &rig.cameras[c];
+    let mut out = Vec::new();
+    if let Err(e) = fit.state.cameras[c].radial_distortion_is_monotonic() {
+        out.push(format!(
+            "{}: after the joint solve the distortion folds inside the image ({e}); trust it only where corners were seen",
+            rc.name
+        ));
+    }
+    if rc.kind != CameraKind::Hand {
+        return out;
+    }
+    // Observability of the pose: the tool's rotations between views.
+    let rots: Vec<_> = views
+        .iter()
+        .filter_map(|&f| frame_pose(rig, data, f).map(|t| t.rotation))
+        .collect();
+    let (spread, axis) = rotation_axis_spread(&rots);
+    if rots.len() >= 2 && spread < 0.1 {
+        out.push(format!(
+            "{}: the tool rotates about one axis only between its views (about ({:.2}, {:.2}, {:.2}) in the world): its pose along that axis is poorly constrained; add views rotated about another axis",
+            rc.name, axis.x, axis.y, axis.z
+        ));
+    }
+    let worst_t = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
+        .iter()
+        .filter_map(|k| std.get(*k))
+        .fold(0.0_f64, |a, b| a.max(*b));
+    if worst_t > 2.0 {
+        out.push(format!(
+            "{}: its position is uncertain to {worst_t:.1} mm (1 sigma): add views from more arm poses",
+            rc.name
+        ));
+    }
+    out
 }
 
 impl RigCalibration {

@@ -7,7 +7,7 @@ use std::collections::BTreeMap;
 
 use super::intrinsic::{CameraCalibration, calibrate_camera, free_mask, summarise_camera};
 use super::problem::{Observation, RigProblem, RigState};
-use super::robust::robust_fit;
+use super::robust::{Fit, robust_fit};
 use super::{CalibError, CalibOptions, CameraViews, ViewCorners, mean_pose};
 use crate::board::BoardSpec;
 use crate::camera::MAX_PARAMS;
@@ -73,28 +73,7 @@ pub fn stereo_from_mono(
     hold_intrinsics: bool,
 ) -> Result<StereoCalibration, CalibError> {
     let pair = format!("{}+{}", left.name, right.name);
-    let lpose: BTreeMap<&str, Iso3> = lcal
-        .board_poses
-        .iter()
-        .map(|(l, p)| (l.as_str(), *p))
-        .collect();
-    let rpose: BTreeMap<&str, Iso3> = rcal
-        .board_poses
-        .iter()
-        .map(|(l, p)| (l.as_str(), *p))
-        .collect();
-    // Frames: every frame id with a solved pose in either camera.
-    let mut frames: BTreeMap<usize, [SeenBy<'_>; 2]> = BTreeMap::new();
-    for v in &left.views {
-        if let Some(p) = lpose.get(v.label.as_str()) {
-            frames.entry(v.frame).or_default()[0] = Some((v, *p));
-        }
-    }
-    for v in &right.views {
-        if let Some(p) = rpose.get(v.label.as_str()) {
-            frames.entry(v.frame).or_default()[1] = Some((v, *p));
-        }
-    }
+    let frames = pair_frames(left, right, lcal, rcal);
     // Relative pose right_from_left from the common frames: chordal mean
     // of rotations, mean of translations.
     let rels: Vec<Iso3> = frames
@@ -108,11 +87,122 @@ pub fn stereo_from_mono(
         });
     }
     let right_from_left = mean_pose(&rels);
+    let joint = pair_observations(&frames, &right_from_left);
+    let mask = if hold_intrinsics {
+        [false; MAX_PARAMS]
+    } else {
+        free_mask(opts.lens, &opts.fixed)
+    };
+    let cams = [lcal.model, rcal.model];
+    let problem = RigProblem::new(
+        board.corners(),
+        joint.observations,
+        &cams,
+        vec![mask; 2],
+        joint.blocks.len(),
+        true,
+    );
+    let state = RigState {
+        cameras: cams.to_vec(),
+        cam_from_ref: vec![Iso3::identity(), right_from_left],
+        ref_from_board: joint.blocks,
+    };
+    let fit = robust_fit(problem, state, opts, &pair, None)?;
+    // Per-camera summaries over the joint fit: views are the frames that
+    // camera saw.
+    let per_cam =
+        |c: usize, name: &str, base: &CameraCalibration| -> Result<CameraCalibration, CalibError> {
+            let mut s = summarise_camera(
+                name,
+                &fit,
+                c,
+                &joint.labels[c],
+                &joint.frame_ids,
+                base.skipped.clone(),
+                opts,
+            )?;
+            if hold_intrinsics {
+                s.std = base.std.clone();
+                s.covariance = base.covariance.clone();
+            }
+            Ok(s)
+        };
+    let lout = per_cam(0, &left.name, lcal)?;
+    let rout = per_cam(1, &right.name, rcal)?;
+    let all: Vec<f64> = lout
+        .corners
+        .iter()
+        .chain(&rout.corners)
+        .filter(|c| c.inlier)
+        .map(|c| c.residual[0].powi(2) + c.residual[1].powi(2))
+        .collect();
+    let rms = (all.iter().sum::<f64>() / all.len().max(1) as f64).sqrt();
+    Ok(StereoCalibration {
+        left: lout,
+        right: rout,
+        left_from_right: fit.state.cam_from_ref[1].inverse(),
+        pose_std: relative_pose_std(&fit),
+        rms_px: rms,
+        common_frames: rels.len(),
+        iterations: fit.iterations,
+    })
+}
+
+/// Every frame id with a solved board pose in either camera, with the view
+/// and the pose per camera.
+fn pair_frames<'a>(
+    left: &'a CameraViews,
+    right: &'a CameraViews,
+    lcal: &CameraCalibration,
+    rcal: &CameraCalibration,
+) -> BTreeMap<usize, [SeenBy<'a>; 2]> {
+    let lpose: BTreeMap<&str, Iso3> = lcal
+        .board_poses
+        .iter()
+        .map(|(l, p)| (l.as_str(), *p))
+        .collect();
+    let rpose: BTreeMap<&str, Iso3> = rcal
+        .board_poses
+        .iter()
+        .map(|(l, p)| (l.as_str(), *p))
+        .collect();
+    let mut frames: BTreeMap<usize, [SeenBy<'a>; 2]> = BTreeMap::new();
+    for v in &left.views {
+        if let Some(p) = lpose.get(v.label.as_str()) {
+            frames.entry(v.frame).or_default()[0] = Some((v, *p));
+        }
+    }
+    for v in &right.views {
+        if let Some(p) = rpose.get(v.label.as_str()) {
+            frames.entry(v.frame).or_default()[1] = Some((v, *p));
+        }
+    }
+    frames
+}
+
+/// The joint problem's data: one block (board pose in the left camera) per
+/// frame, and every corner of both cameras.
+struct PairObservations {
+    observations: Vec<Observation>,
+    /// `left_from_board` per frame (block).
+    blocks: Vec<Iso3>,
+    /// Per camera, per block: the view's label (empty if it did not see it).
+    labels: [Vec<String>; 2],
+    /// Frame id per block.
+    frame_ids: Vec<usize>,
+}
+
+/// Blocks and observations of the pair's frames; a frame only the right
+/// camera saw starts from its pose through `right_from_left`.
+fn pair_observations(
+    frames: &BTreeMap<usize, [SeenBy<'_>; 2]>,
+    right_from_left: &Iso3,
+) -> PairObservations {
     let mut obs = Vec::new();
     let mut blocks = Vec::new();
     let mut labels: [Vec<String>; 2] = [Vec::new(), Vec::new()];
     let mut frame_ids = Vec::new();
-    for (fid, [l, r]) in &frames {
+    for (fid, [l, r]) in frames {
         let f = blocks.len();
         let pose = match (l, r) {
             (Some((_, p)), _) => *p,
@@ -142,47 +232,17 @@ pub fn stereo_from_mono(
             }
         }
     }
-    let mask = if hold_intrinsics {
-        [false; MAX_PARAMS]
-    } else {
-        free_mask(opts.lens, &opts.fixed)
-    };
-    let cams = [lcal.model, rcal.model];
-    let problem = RigProblem::new(
-        board.corners(),
-        obs,
-        &cams,
-        vec![mask; 2],
-        blocks.len(),
-        true,
-    );
-    let state = RigState {
-        cameras: cams.to_vec(),
-        cam_from_ref: vec![Iso3::identity(), right_from_left],
-        ref_from_board: blocks,
-    };
-    let fit = robust_fit(problem, state, opts, &pair)?;
-    // Per-camera summaries over the joint fit: views are the frames that
-    // camera saw.
-    let per_cam =
-        |c: usize, name: &str, base: &CameraCalibration| -> Result<CameraCalibration, CalibError> {
-            let mut s = summarise_camera(
-                name,
-                &fit,
-                c,
-                &labels[c],
-                &frame_ids,
-                base.skipped.clone(),
-                opts,
-            )?;
-            if hold_intrinsics {
-                s.std = base.std.clone();
-                s.covariance = base.covariance.clone();
-            }
-            Ok(s)
-        };
-    let lout = per_cam(0, &left.name, lcal)?;
-    let rout = per_cam(1, &right.name, rcal)?;
+    PairObservations {
+        observations: obs,
+        blocks,
+        labels,
+        frame_ids,
+    }
+}
+
+/// Standard deviations of the right camera's pose: translation (mm) and
+/// rotation (deg) per axis.
+fn relative_pose_std(fit: &Fit<RigProblem>) -> BTreeMap<String, f64> {
     let mut pose_std = BTreeMap::new();
     if let Some(i0) = fit.problem.pose_param_index(1) {
         let names = [
@@ -199,23 +259,7 @@ pub fn stereo_from_mono(
             pose_std.insert(n.to_string(), scaled);
         }
     }
-    let all: Vec<f64> = lout
-        .corners
-        .iter()
-        .chain(&rout.corners)
-        .filter(|c| c.inlier)
-        .map(|c| c.residual[0].powi(2) + c.residual[1].powi(2))
-        .collect();
-    let rms = (all.iter().sum::<f64>() / all.len().max(1) as f64).sqrt();
-    Ok(StereoCalibration {
-        left: lout,
-        right: rout,
-        left_from_right: fit.state.cam_from_ref[1].inverse(),
-        pose_std,
-        rms_px: rms,
-        common_frames: rels.len(),
-        iterations: fit.iterations,
-    })
+    pose_std
 }
 
 /// A view of a frame by one camera of a pair, with its mono board pose.
