@@ -10,13 +10,13 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tagan::board::BoardSpec;
+use tagan::calibrate::solver::Loss;
 use tagan::calibrate::{CalibOptions, CameraViews, ViewCorners, calibrate_camera};
 use tagan::camera::{CameraModel, LensModel};
 use tagan::geometry::{Iso3, iso_from_rotvec};
 use tagan::kinematics::{IkOptions, Robot};
 use tagan::render::{BayerPattern, Checkerboard, ImageFormation, RayMap, render_board};
 use tagan::rig::Rig;
-use tagan::calibrate::solver::Loss;
 
 /// Times `f` in batches sized to ~20 ms and prints the median per call.
 fn bench(filter: &Option<String>, name: &str, mut f: impl FnMut()) {
@@ -506,9 +506,9 @@ fn bench_controller(filter: &Option<String>) {
 fn bench_handeye(filter: &Option<String>) {
     use rand::Rng;
     use rand_distr::{Distribution, Normal};
-    use tagan::geometry::Vec3;
     use tagan::calibrate::handeye::{HandEyeMethod, HandEyeOptions, solve_eye_in_hand};
     use tagan::calibrate::pnp::{PnpOptions, homography_pose, planar_pnp, refine_pose};
+    use tagan::geometry::Vec3;
     {
         // PnP: OpenCV's left sample camera, 9x6 board (54 corners), 0.3 px noise.
         let cam = CameraModel::new(

@@ -5,8 +5,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use crate::bundle::Bundle;
-use crate::calibrate::ViewCorners;
-use crate::calibrate::rig_solve::Detections;
+use crate::calibrate::{Detections, ViewCorners};
 use crate::capture::CaptureSet;
 use crate::detect::{DetectOptions, detect_files};
 use crate::rig::Rig;

@@ -695,7 +695,7 @@ pub fn true_corners(
     set: &crate::capture::CaptureSet,
     noise_px: f64,
     seed: u64,
-) -> Result<crate::calibrate::rig_solve::Detections, SynthError> {
+) -> Result<crate::calibrate::Detections, SynthError> {
     let inst = Instance::from_bundle(rig, truth)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xc0ffee);
     let mut out = BTreeMap::new();

@@ -22,9 +22,10 @@ use serde::Serialize;
 
 use crate::board::Mount;
 use crate::bundle::{Bundle, ResidualStats};
+use crate::calibrate::Detections;
 use crate::calibrate::diagnostics::percentile;
 use crate::calibrate::kinematic::{KinObservation, KinState, KinUnknowns, KinematicProblem};
-use crate::calibrate::rig_solve::{Detections, RigData};
+use crate::calibrate::rig_solve::RigData;
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::capture::CaptureSet;
 use crate::geometry::{Iso3, Vec3};

@@ -9,13 +9,13 @@ use serde_json::Value;
 
 use tagan::board::BoardSpec;
 use tagan::calibrate::diagnostics::projection_sigma;
+use tagan::calibrate::solver::Loss;
 use tagan::calibrate::{
     CalibError, CalibOptions, CameraViews, ViewCorners, calibrate_camera, calibrate_stereo,
     cross_validate, held_out, stereo_from_mono,
 };
 use tagan::camera::{CameraModel, LensModel};
 use tagan::geometry::{Iso3, Vec3, iso_from_rotvec};
-use tagan::calibrate::solver::Loss;
 
 fn reference() -> Value {
     let path = concat!(

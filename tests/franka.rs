@@ -103,8 +103,13 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
             .map(|(id, _, _)| board.corner(*id))
             .collect();
         let px: Vec<Vector2<f64>> = v.corners.iter().map(|(_, p, _)| *p).collect();
-        let sol =
-            tagan::calibrate::pnp::planar_pnp(&model, &pts, &px, &tagan::calibrate::pnp::PnpOptions::default()).unwrap();
+        let sol = tagan::calibrate::pnp::planar_pnp(
+            &model,
+            &pts,
+            &px,
+            &tagan::calibrate::pnp::PnpOptions::default(),
+        )
+        .unwrap();
         cam_from_board.push(sol.cam_from_board);
     }
     let r = reference();
@@ -155,9 +160,13 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
             // Refined on the board points (robot-world hand-eye): the
             // corner-position disagreement across views, minimised.
             let pts = board.corners();
-            let refined =
-                tagan::calibrate::handeye::refine_eye_in_hand(&base_from_tool, &cam_from_board, &pts, &he)
-                    .unwrap();
+            let refined = tagan::calibrate::handeye::refine_eye_in_hand(
+                &base_from_tool,
+                &cam_from_board,
+                &pts,
+                &he,
+            )
+            .unwrap();
             let (_, scatter) = tagan::calibrate::handeye::board_in_robot_frame(
                 &base_from_tool,
                 &cam_from_board,

@@ -379,7 +379,7 @@ pub enum HandEyeError {
     },
     /// The nonlinear refinement failed.
     #[error("hand-eye refinement failed: {0}")]
-    Refinement(String),
+    Refinement(#[source] crate::calibrate::solver::SolverError),
     /// A numerical step failed (e.g. a singular system from bad data).
     #[error("{method} hand-eye solve failed: {what}")]
     Numerical {
@@ -900,7 +900,6 @@ pub fn solve_eye_to_hand(
     })
 }
 
-
 /// A refined eye-in-hand solution.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RefinedHandEye {
@@ -1023,7 +1022,7 @@ pub fn refine_eye_in_hand(
         (start.tool_from_cam, start.base_from_board),
         &LmOptions::default(),
     )
-    .map_err(|e| HandEyeError::Refinement(e.to_string()))?;
+    .map_err(HandEyeError::Refinement)?;
     let (x, z) = rep.state;
     Ok(RefinedHandEye {
         tool_from_cam: x,

@@ -2,89 +2,19 @@
 //! poses from homographies, and a focal-length sweep for lenses where
 //! Zhang's pinhole assumption is too far off (fisheye).
 
-use nalgebra::{DMatrix, Matrix3, SMatrix, SymmetricEigen, Vector2, Vector3};
+use nalgebra::{DMatrix, Matrix3, SymmetricEigen, Vector2};
 
 use crate::camera::{CameraModel, LensModel};
 use crate::geometry::{Iso3, Vec3};
 
-/// A planar homography `x ~ H (X, Y, 1)` by the normalised DLT (Hartley):
-/// both point sets are translated and scaled to unit RMS distance before
-/// the smallest eigenvector of `A'A` is taken. `None` for fewer than 4
-/// points or a degenerate (e.g. collinear) configuration.
+/// A planar homography `x ~ H (X, Y, 1)`, scaled to `H[2][2] = 1`: the
+/// normalised DLT of [`crate::calibrate::pnp::homography`]. `None` for
+/// fewer than 4 points or a degenerate (e.g. collinear) configuration.
 pub fn homography(plane: &[Vector2<f64>], image: &[Vector2<f64>]) -> Option<Matrix3<f64>> {
-    if plane.len() < 4 || plane.len() != image.len() {
-        return None;
-    }
-    let tp = normalising_transform(plane)?;
-    let ti = normalising_transform(image)?;
-    let mut ata = SMatrix::<f64, 9, 9>::zeros();
-    for (p, q) in plane.iter().zip(image) {
-        let a = tp * Vector3::new(p.x, p.y, 1.0);
-        let b = ti * Vector3::new(q.x, q.y, 1.0);
-        let r1 = SMatrix::<f64, 1, 9>::from_row_slice(&[
-            -a.x,
-            -a.y,
-            -1.0,
-            0.0,
-            0.0,
-            0.0,
-            b.x * a.x,
-            b.x * a.y,
-            b.x,
-        ]);
-        let r2 = SMatrix::<f64, 1, 9>::from_row_slice(&[
-            0.0,
-            0.0,
-            0.0,
-            -a.x,
-            -a.y,
-            -1.0,
-            b.y * a.x,
-            b.y * a.y,
-            b.y,
-        ]);
-        ata += r1.transpose() * r1 + r2.transpose() * r2;
-    }
-    let eig = SymmetricEigen::new(ata);
-    let (k, smallest) = eig
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))?;
-    // A second (near-)zero eigenvalue means the points do not fix H.
-    let mut sorted: Vec<f64> = eig.eigenvalues.iter().copied().collect();
-    sorted.sort_by(f64::total_cmp);
-    if sorted[1] <= 1e-9 * sorted[8].max(1e-300) || !smallest.is_finite() {
-        return None;
-    }
-    let h = eig.eigenvectors.column(k);
-    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
-    let ti_inv = ti.try_inverse()?;
-    let hm = ti_inv * hn * tp;
+    let hm = crate::calibrate::pnp::homography(plane, image).ok()?;
     let s = hm[(2, 2)];
     let out = if s.abs() > 1e-12 { hm / s } else { hm };
     out.iter().all(|v| v.is_finite()).then_some(out)
-}
-
-fn normalising_transform(pts: &[Vector2<f64>]) -> Option<Matrix3<f64>> {
-    let n = pts.len() as f64;
-    let c = pts.iter().fold(Vector2::zeros(), |a, p| a + p) / n;
-    let rms = (pts.iter().map(|p| (p - c).norm_squared()).sum::<f64>() / n).sqrt();
-    if rms.is_nan() || rms <= 1e-12 || !rms.is_finite() {
-        return None;
-    }
-    let s = std::f64::consts::SQRT_2 / rms;
-    Some(Matrix3::new(
-        s,
-        0.0,
-        -s * c.x,
-        0.0,
-        s,
-        -s * c.y,
-        0.0,
-        0.0,
-        1.0,
-    ))
 }
 
 /// Pinhole intrinsics `(fx, fy, cx, cy)` from three or more homographies

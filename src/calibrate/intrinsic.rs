@@ -335,18 +335,16 @@ fn starting_camera(
 ) -> Result<CameraModel, CalibError> {
     match opts.initial {
         Some(m) if m.lens == opts.lens && (m.width, m.height) == (width, height) => Ok(m),
-        Some(m) => {
-            Err(CalibError::Initialisation {
-                camera: cam.name.clone(),
-                why: format!(
-                    "the given lens is {} {}x{}, the views are {} {width}x{height}",
-                    m.lens.name(),
-                    m.width,
-                    m.height,
-                    opts.lens.name()
-                ),
-            })
-        }
+        Some(m) => Err(CalibError::Initialisation {
+            camera: cam.name.clone(),
+            why: format!(
+                "the given lens is {} {}x{}, the views are {} {width}x{height}",
+                m.lens.name(),
+                m.width,
+                m.height,
+                opts.lens.name()
+            ),
+        }),
         None => init::initial_camera(opts.lens, width, height, vp)
             .map(|(camera, _)| camera)
             .ok_or_else(|| CalibError::Initialisation {

@@ -20,13 +20,13 @@
 
 use nalgebra::{DVector, Matrix3, Matrix6xX, Point3, Vector2, Vector6};
 
+use super::robust::RobustProblem;
 use crate::board::Mount;
+use crate::calibrate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian, skew};
 use crate::kinematics::Chain;
 use crate::rig::CameraKind;
-use super::robust::RobustProblem;
-use crate::calibrate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 
 /// Joints whose zero offsets can be solved, at most (arms have 6-10).
 pub const MAX_OFFSET_JOINTS: usize = 32;
@@ -259,6 +259,33 @@ impl KinematicProblem {
     }
 }
 
+/// `d p_parent / d q` at a frame (`None` when the kinematics does not move
+/// the point relative to the camera's parent, or was not differentiated):
+/// the world-frame point the kinematics moves, and the sign of its effect.
+fn offset_sensitivity(
+    fk: &FrameKin,
+    kind: CameraKind,
+    mount: Mount,
+    p_parent: &Point3<f64>,
+    p_mount: &Point3<f64>,
+) -> Option<nalgebra::Matrix3xX<f64>> {
+    let jac = fk.jacobian.as_ref()?;
+    let t = &fk.world_from_tool;
+    let o_w = t.translation.vector;
+    match (kind, mount) {
+        (CameraKind::External, Mount::Tool) => {
+            let a = p_parent.coords - o_w;
+            Some(jac.fixed_rows::<3>(0) - skew(&a) * jac.fixed_rows::<3>(3))
+        }
+        (CameraKind::Hand, Mount::World) => {
+            let a = p_mount.coords - o_w;
+            let rt: Matrix3<f64> = t.rotation.to_rotation_matrix().matrix().transpose();
+            Some(-rt * (jac.fixed_rows::<3>(0) - skew(&a) * jac.fixed_rows::<3>(3)))
+        }
+        _ => None,
+    }
+}
+
 impl BlockProblem for KinematicProblem {
     type State = KinState;
 
@@ -285,11 +312,11 @@ impl BlockProblem for KinematicProblem {
             .zip(&self.active)
             .filter(|(_, a)| **a)
         {
-            let missing = || {
-                SolverError::Evaluation(format!(
-                    "observation of corner {} (board {}, frame {}, camera {}) is out of range",
-                    o.corner, o.board, o.frame, o.camera
-                ))
+            let missing = || SolverError::OutOfRange {
+                corner: o.corner,
+                board: Some(o.board),
+                frame: o.frame,
+                camera: o.camera,
             };
             let (pts, mount) = self.boards.get(o.board).ok_or_else(missing)?;
             let p = pts.get(o.corner).ok_or_else(missing)?;
@@ -303,10 +330,12 @@ impl BlockProblem for KinematicProblem {
                 self.parent_point(kind, *mount, &fk.world_from_tool, &p_mount);
             let p_cam = c_pose * p_parent;
             let Some((uv, d_point, d_params)) = cam.project_with_jacobians(&p_cam.coords) else {
-                return Err(SolverError::Evaluation(format!(
-                    "corner {} of board {} in frame {} does not project into camera {}",
-                    o.corner, o.board, o.frame, o.camera
-                )));
+                return Err(SolverError::NotProjectable {
+                    corner: o.corner,
+                    board: Some(o.board),
+                    frame: o.frame,
+                    camera: o.camera,
+                });
             };
             let r = uv - o.pixel;
             if !jacobians {
@@ -336,29 +365,11 @@ impl BlockProblem for KinematicProblem {
                     &(d_point * r_c * m * perturbation_jacobian(&p_mount.coords)),
                 );
             }
-            if let Some(jac) = fk.jacobian.as_ref() {
-                let t = &fk.world_from_tool;
-                let o_w = t.translation.vector;
-                // World-frame point the kinematics moves, and the sign of
-                // its effect on p_parent.
-                let sensitivity: Option<nalgebra::Matrix3xX<f64>> = match (kind, *mount) {
-                    (CameraKind::External, Mount::Tool) => {
-                        let a = p_parent.coords - o_w;
-                        Some(jac.fixed_rows::<3>(0) - skew(&a) * jac.fixed_rows::<3>(3))
-                    }
-                    (CameraKind::Hand, Mount::World) => {
-                        let a = p_mount.coords - o_w;
-                        let rt: Matrix3<f64> = t.rotation.to_rotation_matrix().matrix().transpose();
-                        Some(-rt * (jac.fixed_rows::<3>(0) - skew(&a) * jac.fixed_rows::<3>(3)))
-                    }
-                    _ => None,
-                };
-                if let Some(sens) = sensitivity {
-                    let j = d_point * r_c * sens;
-                    for k in 0..dof {
-                        if let Some(i) = self.offset_param_index(k) {
-                            cols.push(i, j.column(k).into_owned());
-                        }
+            if let Some(sens) = offset_sensitivity(fk, kind, *mount, &p_parent, &p_mount) {
+                let j = d_point * r_c * sens;
+                for k in 0..dof {
+                    if let Some(i) = self.offset_param_index(k) {
+                        cols.push(i, j.column(k).into_owned());
                     }
                 }
             }

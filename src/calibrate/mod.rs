@@ -21,8 +21,9 @@
 //! 5. checks of a fit: diagnostics ([`diagnostics`]), held-out views and
 //!    cross-validation ([`holdout`]).
 //!
-//! Setup, starts and diagnostics are separate, as in mrcal. The types every
-//! stage shares (a camera's views, the options, the error) are here.
+//! Setup, starts and diagnostics are separate, as in mrcal. The input every
+//! stage shares (corners per view, [`observations`]), the options and the
+//! error ([`error`]) are re-exported here.
 
 pub mod diagnostics;
 pub mod error;
@@ -31,6 +32,7 @@ pub mod holdout;
 pub mod init;
 pub mod intrinsic;
 pub mod kinematic;
+pub mod observations;
 pub mod pnp;
 pub mod problem;
 pub mod rig_solve;
@@ -38,10 +40,8 @@ pub mod robust;
 pub mod solver;
 pub mod stereo;
 
-use nalgebra::Vector2;
-
-use crate::camera::{CameraModel, LensModel};
 use crate::calibrate::solver::Loss;
+use crate::camera::{CameraModel, LensModel};
 use crate::geometry::{Iso3, so3_log};
 
 pub use self::error::CalibError;
@@ -49,30 +49,8 @@ pub use self::holdout::{cross_validate, held_out, residuals_with_fixed_model};
 pub use self::intrinsic::{
     CameraCalibration, CornerResidual, RejectedCorner, ViewResidual, calibrate_camera,
 };
+pub use self::observations::{CameraViews, Detections, ViewCorners};
 pub use self::stereo::{StereoCalibration, calibrate_stereo, standalone_bundle, stereo_from_mono};
-
-/// Corners seen in one view (one image).
-#[derive(Debug, Clone, PartialEq)]
-pub struct ViewCorners {
-    /// Frame id shared by the cameras that saw the board at the same time
-    /// (stereo pairs are matched on it).
-    pub frame: usize,
-    /// What to call the view in messages (the image path).
-    pub label: String,
-    /// Image size `(width, height)` the corners were found in.
-    pub image_size: (u32, u32),
-    /// `(corner id, pixel, weight)`.
-    pub corners: Vec<(usize, Vector2<f64>, f64)>,
-}
-
-/// One camera's views.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CameraViews {
-    /// Camera name.
-    pub name: String,
-    /// Its views.
-    pub views: Vec<ViewCorners>,
-}
 
 /// What to solve and how.
 #[derive(Debug, Clone, PartialEq)]

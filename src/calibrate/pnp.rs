@@ -22,7 +22,7 @@
 use nalgebra::{DMatrix, Matrix2x6, Matrix3, Matrix6, Vector2, Vector3, Vector6};
 
 use crate::camera::{CameraError, CameraModel};
-use crate::geometry::{Iso3, Mat3, Vec3, closest_rotation, perturb_left, skew};
+use crate::geometry::{Iso3, Mat3, Vec3, closest_rotation, perturb_left, perturbation_jacobian};
 
 /// Why a planar PnP failed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -233,29 +233,18 @@ fn spread_ratio(pts: &[Vector2<f64>]) -> f64 {
     }
 }
 
-/// Initial pose from the board-to-normalised-image homography (steps 1-3 of
-/// the module docs).
-pub fn homography_pose(
-    camera: &CameraModel,
-    board_points: &[Vec3],
-    pixels: &[Vector2<f64>],
-    opts: &PnpOptions,
-) -> Result<Iso3, PnpError> {
-    check_input(board_points, pixels)?;
-    let min_z = opts.max_init_angle_deg.to_radians().cos();
-    let mut src = Vec::with_capacity(pixels.len());
-    let mut dst = Vec::with_capacity(pixels.len());
-    for (index, (p, uv)) in board_points.iter().zip(pixels).enumerate() {
-        let b = camera.unproject(uv).map_err(|source| PnpError::Unproject {
-            index,
-            u: uv.x,
-            v: uv.y,
-            source,
-        })?;
-        if b.z > min_z {
-            src.push(Vector2::new(p.x, p.y));
-            dst.push(Vector2::new(b.x / b.z, b.y / b.z));
-        }
+/// The planar homography `dst ~ H (src, 1)` by the normalised DLT
+/// (Hartley: both point sets centred and scaled to mean distance sqrt 2;
+/// the null vector from the SVD of the DLT matrix itself, not from the
+/// eigenvectors of `A'A`, whose condition number is its square). `H` is
+/// returned unscaled. Errors on fewer than 4 points, collinear or
+/// coincident points, or points that do not fix `H`.
+pub fn homography(src: &[Vector2<f64>], dst: &[Vector2<f64>]) -> Result<Matrix3<f64>, PnpError> {
+    if src.len() != dst.len() {
+        return Err(PnpError::LengthMismatch {
+            points: src.len(),
+            pixels: dst.len(),
+        });
     }
     if src.len() < 4 {
         return Err(PnpError::TooFewPoints {
@@ -266,22 +255,22 @@ pub fn homography_pose(
     // Why both checks: collinear board corners make the DLT rank-deficient;
     // collinear image points mean the board is seen edge-on.
     const MIN_SPREAD: f64 = 1e-6;
-    if spread_ratio(&src) < MIN_SPREAD {
+    if spread_ratio(src) < MIN_SPREAD {
         return Err(PnpError::Degenerate {
             what: "the board corners are collinear".into(),
         });
     }
-    if spread_ratio(&dst) < MIN_SPREAD {
+    if spread_ratio(dst) < MIN_SPREAD {
         return Err(PnpError::Degenerate {
             what: "the image corners are collinear (board seen edge-on)".into(),
         });
     }
-    let ts = normaliser(&src, "board corners")?;
-    let td = normaliser(&dst, "image corners")?;
+    let ts = normaliser(src, "board corners")?;
+    let td = normaliser(dst, "image corners")?;
     // The DLT rows; padded to at least 9 rows so the SVD has the full V.
     let rows = (2 * src.len()).max(9);
     let mut a = DMatrix::<f64>::zeros(rows, 9);
-    for (k, (s, d)) in src.iter().zip(&dst).enumerate() {
+    for (k, (s, d)) in src.iter().zip(dst).enumerate() {
         let p = ts * Vector3::new(s.x, s.y, 1.0);
         let q = td * Vector3::new(d.x, d.y, 1.0);
         let (x, y) = (q.x / q.z, q.y / q.z);
@@ -313,6 +302,40 @@ pub fn homography_pose(
         what: "image normalisation is singular".into(),
     })?;
     let hm = td_inv * hn * ts;
+    Ok(hm)
+}
+
+/// Initial pose from the board-to-normalised-image homography (steps 1-3 of
+/// the module docs).
+pub fn homography_pose(
+    camera: &CameraModel,
+    board_points: &[Vec3],
+    pixels: &[Vector2<f64>],
+    opts: &PnpOptions,
+) -> Result<Iso3, PnpError> {
+    check_input(board_points, pixels)?;
+    let min_z = opts.max_init_angle_deg.to_radians().cos();
+    let mut src = Vec::with_capacity(pixels.len());
+    let mut dst = Vec::with_capacity(pixels.len());
+    for (index, (p, uv)) in board_points.iter().zip(pixels).enumerate() {
+        let b = camera.unproject(uv).map_err(|source| PnpError::Unproject {
+            index,
+            u: uv.x,
+            v: uv.y,
+            source,
+        })?;
+        if b.z > min_z {
+            src.push(Vector2::new(p.x, p.y));
+            dst.push(Vector2::new(b.x / b.z, b.y / b.z));
+        }
+    }
+    if src.len() < 4 {
+        return Err(PnpError::TooFewPoints {
+            got: src.len(),
+            min: 4,
+        });
+    }
+    let hm = homography(&src, &dst)?;
     // H ~ [r1 r2 t]: the sign that puts the corners in front of the camera.
     let mean_depth: f64 = src
         .iter()
@@ -374,10 +397,7 @@ fn normal_equations(
         let pc = (pose * nalgebra::Point3::from(*p)).coords;
         let (proj, jp, _) = camera.project_with_jacobians(&pc).ok_or(index)?;
         // d p_cam / d delta = [I | -[p_cam]x] (geometry::perturb_left).
-        let mut jd = Matrix2x6::zeros();
-        jd.fixed_view_mut::<2, 3>(0, 0).copy_from(&jp);
-        jd.fixed_view_mut::<2, 3>(0, 3)
-            .copy_from(&(-jp * skew(&pc)));
+        let jd: Matrix2x6<f64> = jp * perturbation_jacobian(&pc);
         let r = proj - uv;
         jtj += jd.transpose() * jd;
         jtr += jd.transpose() * r;

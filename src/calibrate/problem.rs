@@ -15,10 +15,10 @@
 
 use nalgebra::{DVector, Matrix2x6, Point3, Vector2, Vector6};
 
-use crate::camera::{CameraModel, MAX_PARAMS};
-use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian};
 use super::robust::RobustProblem;
 use crate::calibrate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
+use crate::camera::{CameraModel, MAX_PARAMS};
+use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian};
 
 /// One observed corner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -168,18 +168,22 @@ impl BlockProblem for RigProblem {
                 s.cam_from_ref.get(o.camera),
                 s.cameras.get(o.camera),
             ) else {
-                return Err(SolverError::Evaluation(format!(
-                    "observation of corner {} in frame {} by camera {} is out of range",
-                    o.corner, o.frame, o.camera
-                )));
+                return Err(SolverError::OutOfRange {
+                    corner: o.corner,
+                    board: None,
+                    frame: o.frame,
+                    camera: o.camera,
+                });
             };
             let p_ref = b * Point3::from(*p);
             let p_cam = a * p_ref;
             let Some((uv, d_point, d_params)) = cam.project_with_jacobians(&p_cam.coords) else {
-                return Err(SolverError::Evaluation(format!(
-                    "corner {} of frame {} does not project into camera {} (behind it or outside the lens model)",
-                    o.corner, o.frame, o.camera
-                )));
+                return Err(SolverError::NotProjectable {
+                    corner: o.corner,
+                    board: None,
+                    frame: o.frame,
+                    camera: o.camera,
+                });
             };
             let r = uv - o.pixel;
             if !jacobians {
@@ -303,9 +307,9 @@ impl RobustProblem for RigProblem {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::calibrate::solver::{Loss, normal_equations};
     use crate::camera::LensModel;
     use crate::geometry::iso_from_rotvec;
-    use crate::calibrate::solver::{Loss, normal_equations};
 
     /// The analytic Jacobians of the rig problem against central
     /// differences of its residuals, through `retract` (so the manifold

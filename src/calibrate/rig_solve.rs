@@ -20,7 +20,8 @@ use super::intrinsic::free_mask;
 use super::kinematic::{KinObservation, KinState, KinUnknowns, KinematicProblem};
 use super::robust::{Fit, robust_fit};
 use super::{
-    CalibError, CalibOptions, CameraCalibration, CameraViews, calibrate_camera, mean_pose,
+    CalibError, CalibOptions, CameraCalibration, CameraViews, Detections, calibrate_camera,
+    mean_pose,
 };
 use crate::board::Mount;
 use crate::bundle::{Bundle, CameraStatus, ResidualStats};
@@ -41,10 +42,6 @@ pub struct RigData {
     /// Per rig camera: the rig target (index) it sees.
     pub target_of_camera: Vec<usize>,
 }
-
-/// Corners found in a capture set, keyed by `(frame, capture-set camera
-/// index)`.
-pub type Detections = BTreeMap<(usize, usize), super::ViewCorners>;
 
 impl RigData {
     /// Assembles the solver's input from a capture set of `rig` and the
@@ -242,11 +239,21 @@ pub const JOINT_LIMIT_TOLERANCE_RAD: f64 = 0.01;
 /// limits widened by [`JOINT_LIMIT_TOLERANCE_RAD`] (angles that far out are
 /// checked as if at the limit).
 fn check_recorded_joints(rig: &Rig, q: &[f64]) -> Result<(), KinematicsError> {
-    let (lo, hi, tol) = (rig.arm.lower_limits(), rig.arm.upper_limits(), JOINT_LIMIT_TOLERANCE_RAD);
+    let (lo, hi, tol) = (
+        rig.arm.lower_limits(),
+        rig.arm.upper_limits(),
+        JOINT_LIMIT_TOLERANCE_RAD,
+    );
     let at_limits: Vec<f64> = q
         .iter()
         .zip(lo.iter().zip(hi))
-        .map(|(&v, (&l, &h))| if v >= l - tol && v <= h + tol { v.clamp(l, h) } else { v })
+        .map(|(&v, (&l, &h))| {
+            if v >= l - tol && v <= h + tol {
+                v.clamp(l, h)
+            } else {
+                v
+            }
+        })
         .chain(q.iter().skip(lo.len()).copied())
         .collect();
     rig.arm.check_joints(&at_limits)

@@ -110,7 +110,10 @@ fn reject_outliers<P: RobustProblem>(
     let norms: Vec<f64> = (0..n).map(|i| problem.residual_norm(state, i)).collect();
     let mut groups: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
     for (i, v) in norms.iter().enumerate() {
-        groups.entry(problem.threshold_group(i)).or_default().push(*v);
+        groups
+            .entry(problem.threshold_group(i))
+            .or_default()
+            .push(*v);
     }
     let thresholds: BTreeMap<usize, f64> = groups
         .into_iter()

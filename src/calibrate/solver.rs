@@ -101,20 +101,111 @@ impl<const N: usize> GlobalColumns<N> {
     }
 }
 
-/// Why a state could not be evaluated.
+/// Why a state could not be evaluated or solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolverError {
-    /// A residual could not be computed (a point behind the camera, outside
-    /// the lens's domain, non-finite values).
-    #[error("cannot evaluate residuals: {0}")]
-    Evaluation(String),
-    /// The normal equations are singular even with damping: some parameter
+    /// An observation names a corner, board, frame or camera the problem
+    /// does not have.
+    #[error(
+        "cannot evaluate residuals: observation of corner {corner}{} in frame {frame} by camera {camera} is out of range",
+        of_board(.board)
+    )]
+    OutOfRange {
+        /// Corner id.
+        corner: usize,
+        /// Board index (problems with several boards).
+        board: Option<usize>,
+        /// Frame index.
+        frame: usize,
+        /// Camera index.
+        camera: usize,
+    },
+    /// A corner does not project (behind the camera, outside the lens's
+    /// domain).
+    #[error(
+        "cannot evaluate residuals: corner {corner}{} of frame {frame} does not project into camera {camera} (behind it or outside the lens model)",
+        of_board(.board)
+    )]
+    NotProjectable {
+        /// Corner id.
+        corner: usize,
+        /// Board index (problems with several boards).
+        board: Option<usize>,
+        /// Frame index.
+        frame: usize,
+        /// Camera index.
+        camera: usize,
+    },
+    /// A value came out NaN or infinite.
+    #[error("cannot evaluate residuals: non-finite {what}")]
+    NonFinite {
+        /// What (the cost).
+        what: &'static str,
+    },
+    /// A residual's Jacobian does not match its parameter indices (a bug in
+    /// the problem).
+    #[error(
+        "solver failed: a residual has {indices} global indices but {columns} Jacobian columns"
+    )]
+    JacobianShape {
+        /// Global indices given.
+        indices: usize,
+        /// Jacobian columns given.
+        columns: usize,
+    },
+    /// A residual names a global parameter or block the problem does not
+    /// have (a bug in the problem).
+    #[error("solver failed: {what} index {index} >= {count}")]
+    IndexOutOfRange {
+        /// `global` or `block`.
+        what: &'static str,
+        /// The index.
+        index: usize,
+        /// How many there are.
+        count: usize,
+    },
+    /// A view's pose block is singular even with damping: the view does not
+    /// fix its pose.
+    #[error(
+        "the normal equations are singular (pose block {block}): a parameter is not constrained by the data"
+    )]
+    SingularBlock {
+        /// Block index.
+        block: usize,
+    },
+    /// The reduced system in the globals is singular: some global parameter
     /// is not constrained by the data.
-    #[error("the normal equations are singular ({0}): a parameter is not constrained by the data")]
-    Singular(String),
-    /// The solver itself failed.
-    #[error("solver failed: {0}")]
-    Failed(String),
+    #[error(
+        "the normal equations are singular (global parameters): a parameter is not constrained by the data"
+    )]
+    SingularGlobals,
+    /// Fewer residual coordinates than parameters: no variance estimate.
+    #[error(
+        "the normal equations are singular ({coordinates} residual coordinates for {parameters} parameters): a parameter is not constrained by the data"
+    )]
+    TooFewResiduals {
+        /// Residual coordinates (2 per corner).
+        coordinates: usize,
+        /// Parameters (globals and live blocks).
+        parameters: usize,
+    },
+    /// The solver lost its own state (a bug).
+    #[error("solver failed: {what}")]
+    Internal {
+        /// What went missing.
+        what: &'static str,
+    },
+    /// argmin failed.
+    #[error("solver failed: {message}")]
+    Argmin {
+        /// argmin's message.
+        message: String,
+    },
+}
+
+/// ` of board {b}` when there is a board index.
+fn of_board(board: &Option<usize>) -> String {
+    board.map(|b| format!(" of board {b}")).unwrap_or_default()
 }
 
 /// A least-squares problem with global parameters and independent pose
@@ -226,7 +317,7 @@ pub fn cost<P: BlockProblem>(
         n += 1;
     })?;
     if !c.is_finite() {
-        return Err(SolverError::Evaluation("non-finite cost".into()));
+        return Err(SolverError::NonFinite { what: "cost" });
     }
     Ok((c, n))
 }
@@ -249,7 +340,7 @@ pub fn normal_equations<P: BlockProblem>(
         weighted_sq: 0.0,
         residuals: 0,
     };
-    let mut bad: Option<String> = None;
+    let mut bad: Option<SolverError> = None;
     problem.evaluate(state, true, &mut |res| {
         let s2 = res.weight * res.r.norm_squared();
         let w = res.weight * loss.weight(s2);
@@ -257,12 +348,19 @@ pub fn normal_equations<P: BlockProblem>(
         ne.weighted_sq += w * res.r.norm_squared();
         ne.residuals += 1;
         if res.global_index.len() != res.global_jacobian.len() {
-            bad = Some("global Jacobian and index lengths differ".into());
+            bad = Some(SolverError::JacobianShape {
+                indices: res.global_index.len(),
+                columns: res.global_jacobian.len(),
+            });
             return;
         }
         for (a, (&i, ci)) in res.global_index.iter().zip(res.global_jacobian).enumerate() {
             if i >= ng {
-                bad = Some(format!("global index {i} >= {ng}"));
+                bad = Some(SolverError::IndexOutOfRange {
+                    what: "global",
+                    index: i,
+                    count: ng,
+                });
                 return;
             }
             ne.bg[i] -= w * ci.dot(&res.r);
@@ -277,7 +375,11 @@ pub fn normal_equations<P: BlockProblem>(
         if let Some((b, jb)) = &res.block {
             let b = *b;
             if b >= nb {
-                bad = Some(format!("block {b} >= {nb}"));
+                bad = Some(SolverError::IndexOutOfRange {
+                    what: "block",
+                    index: b,
+                    count: nb,
+                });
                 return;
             }
             ne.hbb[b] += w * jb.transpose() * jb;
@@ -290,11 +392,11 @@ pub fn normal_equations<P: BlockProblem>(
             }
         }
     })?;
-    if let Some(msg) = bad {
-        return Err(SolverError::Failed(msg));
+    if let Some(e) = bad {
+        return Err(e);
     }
     if !ne.cost.is_finite() {
-        return Err(SolverError::Evaluation("non-finite cost".into()));
+        return Err(SolverError::NonFinite { what: "cost" });
     }
     Ok(ne)
 }
@@ -332,7 +434,7 @@ impl NormalEquations {
             }
             let chol = h
                 .cholesky()
-                .ok_or_else(|| SolverError::Singular(format!("pose block {b}")))?;
+                .ok_or(SolverError::SingularBlock { block: b })?;
             let inv = chol.inverse();
             if ng > 0 {
                 let hgb = self.hgb.columns(BLOCK * b, BLOCK);
@@ -346,9 +448,7 @@ impl NormalEquations {
             // Symmetrise against round-off before Cholesky.
             let st = s.transpose();
             let s = (s + st) * 0.5;
-            let chol = s
-                .cholesky()
-                .ok_or_else(|| SolverError::Singular("global parameters".into()))?;
+            let chol = s.cholesky().ok_or(SolverError::SingularGlobals)?;
             chol.solve(&rhs)
         } else {
             DVector::zeros(0)
@@ -392,7 +492,7 @@ impl NormalEquations {
             }
             let inv = self.hbb[b]
                 .try_inverse()
-                .ok_or_else(|| SolverError::Singular(format!("pose block {b}")))?;
+                .ok_or(SolverError::SingularBlock { block: b })?;
             let hgb = self.hgb.columns(BLOCK * b, BLOCK);
             s -= hgb * inv * hgb.transpose();
         }
@@ -413,15 +513,16 @@ impl NormalEquations {
         let n = self.bg.len() + BLOCK * live_blocks;
         let m = 2 * self.residuals;
         if m <= n {
-            return Err(SolverError::Singular(format!(
-                "{m} residual coordinates for {n} parameters"
-            )));
+            return Err(SolverError::TooFewResiduals {
+                coordinates: m,
+                parameters: n,
+            });
         }
         let sigma2 = self.weighted_sq / (m - n) as f64;
         let inv = s
             .clone()
             .cholesky()
-            .ok_or_else(|| SolverError::Singular("global parameters".into()))?
+            .ok_or(SolverError::SingularGlobals)?
             .inverse();
         Ok(inv * sigma2)
     }
@@ -495,9 +596,11 @@ impl<O: BlockProblem> Solver<O, LmState<O::State>> for LevenbergMarquardt {
         problem: &mut Problem<O>,
         mut state: LmState<O::State>,
     ) -> Result<(LmState<O::State>, Option<KV>), argmin::core::Error> {
-        let param = state
-            .take_param()
-            .ok_or_else(|| to_argmin(SolverError::Failed("no initial parameters".into())))?;
+        let param = state.take_param().ok_or_else(|| {
+            to_argmin(SolverError::Internal {
+                what: "no initial parameters",
+            })
+        })?;
         let loss = self.options.loss;
         let ne = problem.problem("normal_equations", |p| {
             normal_equations(p, &param, loss).map_err(to_argmin)
@@ -513,12 +616,16 @@ impl<O: BlockProblem> Solver<O, LmState<O::State>> for LevenbergMarquardt {
         problem: &mut Problem<O>,
         mut state: LmState<O::State>,
     ) -> Result<(LmState<O::State>, Option<KV>), argmin::core::Error> {
-        let param = state
-            .take_param()
-            .ok_or_else(|| to_argmin(SolverError::Failed("lost the parameters".into())))?;
+        let param = state.take_param().ok_or_else(|| {
+            to_argmin(SolverError::Internal {
+                what: "lost the parameters",
+            })
+        })?;
         let current = state.get_cost();
         let Some(ne) = self.normal.as_ref() else {
-            return Err(to_argmin(SolverError::Failed("not initialised".into())));
+            return Err(to_argmin(SolverError::Internal {
+                what: "not initialised",
+            }));
         };
         let step = match ne.solve(self.lambda) {
             Ok(s) => s,
@@ -640,15 +747,17 @@ pub fn solve_observed<P: BlockProblem>(
         .run()
         .map_err(|e| match e.downcast_ref::<SolverError>() {
             Some(se) => se.clone(),
-            None => SolverError::Failed(e.to_string()),
+            None => SolverError::Argmin {
+                message: e.to_string(),
+            },
         })?;
     let mut state = result.state;
     let status = state.get_termination_status().clone();
     let iterations = state.get_iter();
     let final_cost = state.get_cost();
-    let param = state
-        .take_param()
-        .ok_or_else(|| SolverError::Failed("no solution returned".into()))?;
+    let param = state.take_param().ok_or(SolverError::Internal {
+        what: "no solution returned",
+    })?;
     let history = result.solver.cost_history.clone();
     let converged = matches!(
         status,
@@ -659,10 +768,9 @@ pub fn solve_observed<P: BlockProblem>(
         (TerminationStatus::Terminated(r), None) => r.text().to_string(),
         (TerminationStatus::NotTerminated, None) => "not terminated".into(),
     };
-    let problem = result
-        .problem
-        .problem
-        .ok_or_else(|| SolverError::Failed("argmin kept the problem".into()))?;
+    let problem = result.problem.problem.ok_or(SolverError::Internal {
+        what: "argmin kept the problem",
+    })?;
     Ok((
         SolveReport {
             state: param,

@@ -9,6 +9,7 @@ use serde_json::{Value, json};
 
 use tagan::board::BoardSpec;
 use tagan::bundle::Bundle;
+use tagan::calibrate::handeye::HandEyeMethod;
 use tagan::calibrate::rig_solve::{RigData, RigOptions, calibrate_rig};
 use tagan::calibrate::{
     CalibOptions, CameraCalibration, CameraViews, StereoCalibration, ViewCorners, calibrate_camera,
@@ -16,7 +17,6 @@ use tagan::calibrate::{
 };
 use tagan::camera::LensModel;
 use tagan::capture::CaptureSet;
-use tagan::calibrate::handeye::HandEyeMethod;
 use tagan::rig::Rig;
 
 use super::corners::{Found, detect_set, report_failures, true_set};

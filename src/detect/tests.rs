@@ -706,8 +706,8 @@ fn charuco_partial_view_keeps_ids() {
 
 #[test]
 fn charuco_franka_board_pose_matches_stored_t_cam_target() {
-    use crate::geometry::{iso_from_rotvec, pose_distance};
     use crate::calibrate::pnp::{PnpOptions, planar_pnp};
+    use crate::geometry::{iso_from_rotvec, pose_distance};
     let square = 0.034;
     let (mut dt, mut dr) = (Vec::new(), Vec::new());
     for k in 0..12 {

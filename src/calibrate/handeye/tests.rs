@@ -92,8 +92,7 @@ fn point_refinement_recovers_the_truth_from_a_perturbed_start() {
     )
     .unwrap();
     // Knock the start off by 3 deg / 1 cm.
-    start.tool_from_cam *=
-        iso_from_rotvec(&Vec3::new(0.05, 0.0, 0.0), &Vec3::new(0.01, 0.0, 0.0));
+    start.tool_from_cam *= iso_from_rotvec(&Vec3::new(0.05, 0.0, 0.0), &Vec3::new(0.01, 0.0, 0.0));
     let pts: Vec<Vec3> = (0..12)
         .map(|i| Vec3::new((i % 4) as f64 * 0.03, (i / 4) as f64 * 0.03, 0.0))
         .collect();
@@ -112,8 +111,7 @@ fn eye_to_hand_noise_free_exact() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let robot = robot_poses(10, &mut rng);
     let base_from_cam = iso_from_rotvec(&Vec3::new(2.0, 0.3, -0.4), &Vec3::new(1.2, 0.3, 0.8));
-    let tool_from_board =
-        iso_from_rotvec(&Vec3::new(0.0, 0.1, 0.7), &Vec3::new(0.01, -0.02, 0.12));
+    let tool_from_board = iso_from_rotvec(&Vec3::new(0.0, 0.1, 0.7), &Vec3::new(0.01, -0.02, 0.12));
     let cams: Vec<Iso3> = robot
         .iter()
         .map(|r| base_from_cam.inverse() * r * tool_from_board)
@@ -387,8 +385,8 @@ fn franka_poses(snapshot: &str) -> (Vec<Iso3>, Vec<Iso3>) {
         let path = format!("{FRANKA}/{snapshot}/data/captured-data/pose_{k:02}/data.json");
         let text = std::fs::read_to_string(&path)
             .unwrap_or_else(|e| panic!("missing real hand-eye data {path}: {e}"));
-        let p: FrankaPose = serde_json::from_str(&text)
-            .unwrap_or_else(|e| panic!("{path}: bad data.json: {e}"));
+        let p: FrankaPose =
+            serde_json::from_str(&text).unwrap_or_else(|e| panic!("{path}: bad data.json: {e}"));
         let m: [f64; 16] = p
             .o_t_ee
             .as_slice()
@@ -540,8 +538,8 @@ fn franka_real_data_matches_opencv() {
 /// -> our hand-eye (compared with OpenCV's calibrateHandEye on its poses).
 #[test]
 fn franka_charuco_corners_pnp_then_handeye() {
-    use crate::camera::{CameraModel, LensModel};
     use crate::calibrate::pnp::{PnpOptions, planar_pnp};
+    use crate::camera::{CameraModel, LensModel};
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../shared/data/opencv-reference.json"
