@@ -113,8 +113,8 @@ pub enum CalibError {
         frame: usize,
         /// The view (image).
         label: String,
-        /// What is wrong with them.
-        source: KinematicsError,
+        /// What is wrong with them (boxed: the error stays small).
+        source: Box<KinematicsError>,
     },
     /// No camera of the rig could be calibrated, or no view has joint
     /// angles: the joint problem has no observations.

@@ -331,7 +331,7 @@ fn check_inputs(rig: &Rig, data: &RigData) -> Result<(), CalibError> {
             check_recorded_joints(rig, q).map_err(|source| CalibError::BadJoints {
                 frame: v.frame,
                 label: v.label.clone(),
-                source,
+                source: Box::new(source),
             })?;
         }
     }
@@ -633,8 +633,8 @@ fn joint_observations(
     intrinsic: &[Option<CameraCalibration>],
 ) -> Vec<KinObservation> {
     let mut obs = Vec::new();
-    for c in 0..rig.cameras.len() {
-        if intrinsic[c].is_none() {
+    for (c, cal) in intrinsic.iter().enumerate() {
+        if cal.is_none() {
             continue;
         }
         for v in &data.views[c].views {
