@@ -10,13 +10,13 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use tagan::board::BoardSpec;
+use tagan::calibrate::solver::Loss;
 use tagan::calibrate::{CalibOptions, CameraViews, ViewCorners, calibrate_camera};
 use tagan::camera::{CameraModel, LensModel};
 use tagan::capture::bayer::BayerPattern;
 use tagan::geometry::{Iso3, iso_from_rotvec};
 use tagan::kinematics::{IkOptions, Robot};
 use tagan::rig::Rig;
-use tagan::solver::Loss;
 use tagan::synth::render::{Checkerboard, ImageFormation, RayMap, render_board};
 
 /// Times `f` in batches sized to ~20 ms and prints the median per call.
@@ -455,9 +455,9 @@ fn bench_controller(filter: &Option<String>) {
 fn bench_handeye(filter: &Option<String>) {
     use rand::Rng;
     use rand_distr::{Distribution, Normal};
+    use tagan::calibrate::handeye::{HandEyeMethod, HandEyeOptions, solve_eye_in_hand};
+    use tagan::calibrate::pnp::{PnpOptions, homography_pose, planar_pnp, refine_pose};
     use tagan::geometry::Vec3;
-    use tagan::handeye::{HandEyeMethod, HandEyeOptions, solve_eye_in_hand};
-    use tagan::pnp::{PnpOptions, homography_pose, planar_pnp, refine_pose};
     {
         // PnP: OpenCV's left sample camera, 9x6 board (54 corners), 0.3 px noise.
         let cam = CameraModel::new(

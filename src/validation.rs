@@ -22,9 +22,10 @@ use serde::Serialize;
 
 use crate::board::Mount;
 use crate::bundle::{Bundle, CameraStatus, ResidualStats, Verdict};
+use crate::calibrate::Detections;
 use crate::calibrate::diagnostics::percentile;
 use crate::calibrate::kinematic::{KinObservation, KinState, KinUnknowns, KinematicProblem};
-use crate::calibrate::rig_solve::{Detections, RigData};
+use crate::calibrate::rig_solve::RigData;
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::capture::CaptureSet;
 use crate::geometry::{Iso3, Vec3};
@@ -303,11 +304,11 @@ pub fn validate(
                     .map(|(id, _, _)| rig.targets[t].board.corner(*id))
                     .collect();
                 let px: Vec<Vector2<f64>> = v.corners.iter().map(|(_, p, _)| *p).collect();
-                let Ok(sol) = crate::pnp::planar_pnp(
+                let Ok(sol) = crate::calibrate::pnp::planar_pnp(
                     &models[c],
                     &pts,
                     &px,
-                    &crate::pnp::PnpOptions::default(),
+                    &crate::calibrate::pnp::PnpOptions::default(),
                 ) else {
                     continue;
                 };

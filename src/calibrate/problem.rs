@@ -15,9 +15,10 @@
 
 use nalgebra::{DVector, Matrix2x6, Point3, Vector2, Vector6};
 
+use super::robust::RobustProblem;
+use crate::calibrate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, Vec3, perturb_left, perturbation_jacobian};
-use crate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 
 /// One observed corner.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -167,18 +168,22 @@ impl BlockProblem for RigProblem {
                 s.cam_from_ref.get(o.camera),
                 s.cameras.get(o.camera),
             ) else {
-                return Err(SolverError::Evaluation(format!(
-                    "observation of corner {} in frame {} by camera {} is out of range",
-                    o.corner, o.frame, o.camera
-                )));
+                return Err(SolverError::OutOfRange {
+                    corner: o.corner,
+                    board: None,
+                    frame: o.frame,
+                    camera: o.camera,
+                });
             };
             let p_ref = b * Point3::from(*p);
             let p_cam = a * p_ref;
             let Some((uv, d_point, d_params)) = cam.project_with_jacobians(&p_cam.coords) else {
-                return Err(SolverError::Evaluation(format!(
-                    "corner {} of frame {} does not project into camera {} (behind it or outside the lens model)",
-                    o.corner, o.frame, o.camera
-                )));
+                return Err(SolverError::NotProjectable {
+                    corner: o.corner,
+                    board: None,
+                    frame: o.frame,
+                    camera: o.camera,
+                });
             };
             let r = uv - o.pixel;
             if !jacobians {
@@ -267,12 +272,44 @@ impl RigProblem {
     }
 }
 
+impl RobustProblem for RigProblem {
+    fn num_observations(&self) -> usize {
+        self.observations.len()
+    }
+
+    fn residual_norm(&self, s: &RigState, i: usize) -> f64 {
+        let o = &self.observations[i];
+        self.predict(s, o)
+            .map_or(f64::INFINITY, |p| (p - o.pixel).norm())
+    }
+
+    fn is_active(&self, i: usize) -> bool {
+        self.active[i]
+    }
+
+    fn deactivate(&mut self, i: usize) {
+        self.active[i] = false;
+    }
+
+    /// One threshold for every camera of the problem (a stereo pair shares
+    /// it).
+    fn threshold_group(&self, _i: usize) -> usize {
+        0
+    }
+
+    /// The frame: its board pose (a block) is what its corners fix, in
+    /// every camera that saw it.
+    fn view_of(&self, i: usize) -> (usize, usize) {
+        (0, self.observations[i].frame)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::calibrate::solver::{Loss, normal_equations};
     use crate::camera::LensModel;
     use crate::geometry::iso_from_rotvec;
-    use crate::solver::{Loss, normal_equations};
 
     /// The analytic Jacobians of the rig problem against central
     /// differences of its residuals, through `retract` (so the manifold
