@@ -20,7 +20,7 @@
 //! * [`validation`], [`diff`], [`report`], [`plot`]: what a bundle is worth;
 //! * [`controller`]: the 1 kHz catch controller (bundle + kinematics only);
 //! * [`sim`]: simulated throws against the true calibration;
-//! * [`workbench`]: the egui window (`tagan gui`).
+//! * [`workbench`]: the egui window (`tagan gui`, cargo feature `gui`).
 
 pub mod board;
 pub mod bundle;
@@ -44,4 +44,5 @@ pub mod sim;
 pub mod solver;
 pub mod synth;
 pub mod validation;
+#[cfg(feature = "gui")]
 pub mod workbench;

@@ -16,19 +16,10 @@ use tagan::calibrate::{
 };
 use tagan::camera::LensModel;
 use tagan::capture::CaptureSet;
-use tagan::handeye::HandEyeMethod;
 use tagan::rig::Rig;
 
 use super::corners::{Found, detect_set, report_failures, true_set};
-
-/// Parses `brown5` / `kannala-brandt`.
-pub fn parse_model(s: &str) -> Result<LensModel> {
-    match s {
-        "brown5" | "brown-conrady" | "brown" => Ok(LensModel::BrownConrady),
-        "kannala-brandt" | "kb" | "fisheye" => Ok(LensModel::KannalaBrandt),
-        other => bail!("unknown lens model `{other}` (use brown5 or kannala-brandt)"),
-    }
-}
+use super::values::{HandEyeArg, LensArg};
 
 /// Parses `COLSxROWS`.
 pub fn parse_board(s: &str, square: f64) -> Result<BoardSpec> {
@@ -53,39 +44,93 @@ pub fn parse_board(s: &str, square: f64) -> Result<BoardSpec> {
     Ok(b)
 }
 
-/// Options of `tagan calibrate`.
-pub struct Args {
-    /// Capture set.
-    pub captures: PathBuf,
-    /// Output bundle.
+/// Arguments of `tagan calibrate`.
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
+pub struct CalibrateArgs {
+    #[command(subcommand)]
+    pub images: Option<CalibrateImages>,
+    /// The capture set.
+    #[arg(long)]
+    pub captures: Option<PathBuf>,
+    /// Write the bundle here (atomically).
+    #[arg(long)]
     pub out: Option<PathBuf>,
-    /// Lens model for every camera (else the rig's, else brown5).
-    pub model: Option<LensModel>,
-    /// Only these cameras.
+    /// Lens model: brown5 or kannala-brandt (default: the rig's per camera, else brown5).
+    #[arg(long)]
+    pub model: Option<LensArg>,
+    /// Only these cameras (comma separated).
+    #[arg(long, value_delimiter = ',')]
     pub cameras: Option<Vec<String>>,
-    /// Print JSON.
+    /// Print a JSON summary.
+    #[arg(long)]
     pub json: bool,
-    /// Solve joint offsets.
+    /// Solve joint encoder zero offsets (rig calibration).
+    #[arg(long)]
     pub joint_offsets: bool,
-    /// Hand-eye start.
-    pub hand_eye: Option<HandEyeMethod>,
-    /// Use the true corners of this synthetic truth instead of detecting.
+    /// Hand-eye start: park, tsai, daniilidis, or nominal (the rig's CAD mounting).
+    #[arg(long, default_value = "park")]
+    pub hand_eye: HandEyeArg,
+    /// Diagnostic: the true corners of this synthetic truth instead of detection.
+    #[arg(long)]
     pub true_corners: Option<PathBuf>,
-    /// Their noise, px.
+    /// Noise added to --true-corners, px.
+    #[arg(long, default_value_t = 0.1)]
     pub corner_noise: f64,
-    /// Held-out / cross-validation checks (plain sets).
-    pub checks: Checks,
+    /// Also calibrate without every K-th view and report the residuals on those (plain sets).
+    #[arg(long, default_value_t = 0)]
+    pub holdout: usize,
+    /// Also calibrate two halves apart and compare their projections (plain sets).
+    #[arg(long)]
+    pub cross_validate: bool,
 }
 
-/// Parses `park|tsai|daniilidis|nominal`.
-pub fn parse_hand_eye(s: &str) -> Result<Option<HandEyeMethod>> {
-    Ok(match s {
-        "park" | "park-martin" => Some(HandEyeMethod::ParkMartin),
-        "tsai" | "tsai-lenz" => Some(HandEyeMethod::TsaiLenz),
-        "daniilidis" => Some(HandEyeMethod::Daniilidis),
-        "nominal" | "cad" => None,
-        other => bail!("unknown hand-eye method `{other}` (park, tsai, daniilidis or nominal)"),
-    })
+/// The subcommands of `tagan calibrate`.
+#[derive(clap::Subcommand)]
+pub enum CalibrateImages {
+    /// One camera from a folder of plain images.
+    Camera(CameraArgs),
+}
+
+/// Arguments of `tagan calibrate camera`.
+#[derive(clap::Args)]
+pub struct CameraArgs {
+    /// Checkerboard inner corners, COLSxROWS.
+    #[arg(long)]
+    pub board: String,
+    /// Square side, metres.
+    #[arg(long)]
+    pub square: f64,
+    /// Lens model: brown5 or kannala-brandt.
+    #[arg(long, default_value = "brown5")]
+    pub model: LensArg,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+    /// Write a bundle here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Also calibrate without every K-th view and report the residuals on those.
+    #[arg(long, default_value_t = 0)]
+    pub holdout: usize,
+    /// Also calibrate two halves apart and compare their projections.
+    #[arg(long)]
+    pub cross_validate: bool,
+    /// Images.
+    pub images: Vec<PathBuf>,
+}
+
+/// Runs `tagan calibrate camera ...` or `tagan calibrate --captures ...`.
+pub fn run(args: &CalibrateArgs) -> Result<()> {
+    match &args.images {
+        Some(CalibrateImages::Camera(c)) => run_images(c),
+        None => {
+            let Some(captures) = &args.captures else {
+                bail!("give --captures MANIFEST, or `calibrate camera ... IMAGE...`");
+            };
+            run_captures(args, captures)
+        }
+    }
 }
 
 fn pose_json(p: &tagan::geometry::Iso3) -> Value {
@@ -122,13 +167,13 @@ fn pair_json(s: &StereoCalibration) -> Value {
 }
 
 /// Runs `tagan calibrate --captures ...`.
-pub fn run(args: &Args) -> Result<()> {
-    let set = CaptureSet::load(&args.captures)?;
+fn run_captures(args: &CalibrateArgs, captures: &Path) -> Result<()> {
+    let set = CaptureSet::load(captures)?;
     let rig = match &set.rig {
         Some(dir) => Some(Rig::load(dir).with_context(|| {
             format!(
                 "loading the rig the capture set {} names",
-                args.captures.display()
+                captures.display()
             )
         })?),
         None => None,
@@ -141,12 +186,18 @@ pub fn run(args: &Args) -> Result<()> {
     report_failures(&found);
     let has_joints = set.frames.iter().any(|f| f.joints_for_solving().is_some());
     match rig {
-        Some(rig) if has_joints => calibrate_whole_rig(args, &rig, &set, &found),
+        Some(rig) if has_joints => calibrate_whole_rig(args, captures, &rig, &set, &found),
         _ => calibrate_plain(args, &set, &found),
     }
 }
 
-fn calibrate_whole_rig(args: &Args, rig: &Rig, set: &CaptureSet, found: &Found) -> Result<()> {
+fn calibrate_whole_rig(
+    args: &CalibrateArgs,
+    captures: &Path,
+    rig: &Rig,
+    set: &CaptureSet,
+    found: &Found,
+) -> Result<()> {
     let mut data = RigData::from_capture(rig, set, &found.detections)?;
     if let Some(only) = &args.cameras {
         for (v, rc) in data.views.iter_mut().zip(&rig.cameras) {
@@ -157,18 +208,18 @@ fn calibrate_whole_rig(args: &Args, rig: &Rig, set: &CaptureSet, found: &Found) 
     }
     let mut opts = RigOptions {
         joint_offsets: args.joint_offsets,
-        hand_eye: args.hand_eye,
+        hand_eye: args.hand_eye.into(),
         ..RigOptions::default()
     };
     if let Some(m) = args.model {
-        opts.camera.lens = m;
+        opts.camera.lens = m.into();
     }
     let t0 = std::time::Instant::now();
     let cal = calibrate_rig(rig, &data, &opts)?;
     let secs = t0.elapsed().as_secs_f64();
     let bundle = cal.to_bundle(
         rig,
-        &args.captures.display().to_string(),
+        &captures.display().to_string(),
         "tagan calibrate (kinematic bundle adjustment)",
     );
     if let Some(out) = &args.out {
@@ -274,8 +325,8 @@ fn views_of(set: &CaptureSet, found: &Found, k: usize) -> CameraViews {
     }
 }
 
-fn calibrate_plain(args: &Args, set: &CaptureSet, found: &Found) -> Result<()> {
-    let lens = args.model.unwrap_or(LensModel::BrownConrady);
+fn calibrate_plain(args: &CalibrateArgs, set: &CaptureSet, found: &Found) -> Result<()> {
+    let lens = args.model.map_or(LensModel::BrownConrady, LensModel::from);
     let opts = CalibOptions {
         lens,
         ..CalibOptions::default()
@@ -308,7 +359,10 @@ fn calibrate_plain(args: &Args, set: &CaptureSet, found: &Found) -> Result<()> {
             &set.board_of(k).spec,
             &views,
             &opts,
-            &args.checks,
+            &Checks {
+                holdout: args.holdout,
+                cross_validate: args.cross_validate,
+            },
         )?);
         cals.push((k, views, cal));
     }
@@ -411,14 +465,9 @@ fn print_camera(c: &CameraCalibration) {
 }
 
 /// `tagan calibrate camera --board 9x6 --square 0.025 IMAGE...`.
-pub fn run_images(
-    board: &BoardSpec,
-    lens: LensModel,
-    images: &[PathBuf],
-    json: bool,
-    out: Option<&Path>,
-    check: &Checks,
-) -> Result<()> {
+fn run_images(args: &CameraArgs) -> Result<()> {
+    let board = &parse_board(&args.board, args.square)?;
+    let images = &args.images;
     if images.is_empty() {
         bail!("no images given");
     }
@@ -454,12 +503,16 @@ pub fn run_images(
         views,
     };
     let opts = CalibOptions {
-        lens,
+        lens: args.model.into(),
         ..CalibOptions::default()
     };
     let cal = calibrate_camera(board, &cam, &opts)?;
-    let checks = run_checks(board, &cam, &opts, check)?;
-    if let Some(out) = out {
+    let check = Checks {
+        holdout: args.holdout,
+        cross_validate: args.cross_validate,
+    };
+    let checks = run_checks(board, &cam, &opts, &check)?;
+    if let Some(out) = &args.out {
         standalone_bundle(
             "images",
             std::slice::from_ref(&cal),
@@ -468,7 +521,7 @@ pub fn run_images(
         )
         .write(out)?;
     }
-    if json {
+    if args.json {
         let mut c = camera_json(&cal);
         c["checks"] = checks;
         let doc = json!({"cameras": [c], "pairs": [], "images_without_board": failures.len()});

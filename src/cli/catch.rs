@@ -8,32 +8,48 @@ use tagan::bundle::Bundle;
 use tagan::rig::Rig;
 use tagan::sim::{SimOptions, plot_trial, run_trials};
 
-/// Options of `tagan catch`.
-pub struct Args {
+use super::values::count;
+
+/// Arguments of `tagan catch`.
+#[derive(clap::Args)]
+pub struct CatchArgs {
     /// Rig directory.
+    #[arg(long, default_value = "rigs/chiba-mvhand")]
     pub rig: PathBuf,
-    /// Bundle the controller uses.
+    /// The bundle the controller uses.
+    #[arg(long, conflicts_with = "nominal")]
     pub bundle: Option<PathBuf>,
-    /// Use the rig's CAD values instead.
+    /// Use the rig's uncalibrated CAD values.
+    #[arg(long)]
     pub nominal: bool,
-    /// The world's true calibration.
+    /// The true calibration the world is imaged with (default: the
+    /// synthetic instance the bundle was made from).
+    #[arg(long)]
     pub truth: Option<PathBuf>,
     /// Throws.
+    #[arg(long, default_value_t = 200, value_parser = count)]
     pub trials: usize,
     /// Seed.
+    #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Freeze the filter once converged (the paper's experiment).
-    pub freeze: bool,
-    /// No visual servoing.
+    /// Freeze the Kalman filter once converged (the paper's experiment).
+    #[arg(long)]
+    pub freeze_kf_after_convergence: bool,
+    /// No visual servoing (stereo and Kalman filter only).
+    #[arg(long)]
     pub no_servo: bool,
     /// Print JSON.
+    #[arg(long)]
     pub json: bool,
-    /// Write plots here.
+    /// Write the paper's Fig. 7 and 8 for the first throw here.
+    #[arg(long)]
     pub plot: Option<PathBuf>,
-    /// Fraction of hand-camera frames lost.
+    /// Fraction of hand-camera frames lost (default 0.05).
+    #[arg(long)]
     pub hand_frame_loss: Option<f64>,
-    /// The paper's experiment: filter frozen after convergence and
-    /// gravity-only, a draggier ball, fingertip cameras only.
+    /// The paper's experiment: filter frozen after convergence, gravity-only
+    /// model, a draggier ball, fingertip cameras only.
+    #[arg(long)]
     pub paper: bool,
 }
 
@@ -50,7 +66,7 @@ fn default_truth(bundle: Option<&Path>, b: Option<&Bundle>) -> Option<PathBuf> {
 }
 
 /// Runs the Monte Carlo throws.
-pub fn run(args: &Args) -> Result<()> {
+pub fn run(args: &CatchArgs) -> Result<()> {
     let rig = Rig::load(&args.rig)?;
     let bundle = match (&args.bundle, args.nominal) {
         (Some(p), false) => Bundle::load(p, &rig)?,
@@ -73,7 +89,7 @@ pub fn run(args: &Args) -> Result<()> {
         ..SimOptions::default()
     };
     opts.controller.servo = !args.no_servo;
-    opts.controller.freeze_filter_after_convergence = args.freeze;
+    opts.controller.freeze_filter_after_convergence = args.freeze_kf_after_convergence;
     if let Some(loss) = args.hand_frame_loss {
         if !(0.0..=1.0).contains(&loss) {
             bail!("--hand-frame-loss {loss}: a fraction in [0, 1]");
@@ -119,7 +135,7 @@ pub fn run(args: &Args) -> Result<()> {
         "catch: {} throws with {which}{}{}; world = {}",
         report.trials,
         if args.no_servo { ", no servo" } else { "" },
-        if args.freeze {
+        if args.freeze_kf_after_convergence {
             ", filter frozen after convergence"
         } else {
             ""

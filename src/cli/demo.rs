@@ -2,7 +2,7 @@
 //! catch, end to end on a rig, with every camera's error against the
 //! synthetic truth.
 
-use std::path::Path;
+use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
@@ -15,11 +15,33 @@ use tagan::sim::{SimOptions, run_trials};
 use tagan::synth::{SynthOptions, synthesize};
 
 use super::corners::{detect_set, report_failures};
+use super::values::count;
 
-/// Runs the demo into `out`.
-pub fn run(rig_dir: &Path, out: &Path, seed: u64, frames: usize, trials: usize) -> Result<()> {
+/// Arguments of `tagan demo`.
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    /// Rig directory.
+    #[arg(long, default_value = "rigs/chiba-mvhand")]
+    pub rig: PathBuf,
+    /// Output directory.
+    #[arg(long, default_value = "target/tagan-demo")]
+    pub out: PathBuf,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Frames (arm poses).
+    #[arg(long, default_value_t = 40, value_parser = count)]
+    pub frames: usize,
+    /// Simulated throws per condition.
+    #[arg(long, default_value_t = 200, value_parser = count)]
+    pub trials: usize,
+}
+
+/// Runs the demo into `--out`.
+pub fn run(args: &DemoArgs) -> Result<()> {
+    let (out, seed, frames, trials) = (&args.out, args.seed, args.frames, args.trials);
     let t_all = std::time::Instant::now();
-    let rig = Rig::load(rig_dir)?;
+    let rig = Rig::load(&args.rig)?;
     println!(
         "tagan demo on rig `{}`: {} cameras, {}-DOF arm, output in {}",
         rig.name,

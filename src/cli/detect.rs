@@ -9,8 +9,89 @@ use tagan::capture::CaptureSet;
 use tagan::detect::{DetectOptions, ImageResult, detect_files, draw_overlay};
 use tagan::render::BayerPattern;
 
+use super::calibrate::parse_board;
+
+/// Arguments of `tagan detect`.
+#[derive(clap::Args)]
+pub struct DetectArgs {
+    /// Checkerboard inner corners, COLSxROWS (e.g. 9x6).
+    #[arg(long)]
+    pub board: Option<String>,
+    /// A ChArUco board instead: SQUARES_XxSQUARES_Y (e.g. 5x7), with
+    /// --square, --marker and --dictionary.
+    #[arg(long)]
+    pub charuco: Option<String>,
+    /// Square side, metres (ChArUco; checkerboards do not need it).
+    #[arg(long, default_value_t = 0.025)]
+    pub square: f64,
+    /// ChArUco marker side, metres.
+    #[arg(long, default_value_t = 0.0)]
+    pub marker: f64,
+    /// ChArUco dictionary.
+    #[arg(long, default_value = "DICT_6X6_250")]
+    pub dictionary: String,
+    /// A capture set: detect every image with its camera's board.
+    #[arg(long)]
+    pub captures: Option<PathBuf>,
+    /// Print one JSON array.
+    #[arg(long)]
+    pub json: bool,
+    /// Write overlay PNGs (corners and ordering) here.
+    #[arg(long)]
+    pub overlay: Option<PathBuf>,
+    /// Diagnostic: print the TRUE corners of a synthetic --captures set
+    /// made from this truth bundle instead of detecting.
+    #[arg(long, requires = "captures")]
+    pub true_corners: Option<PathBuf>,
+    /// Images.
+    pub images: Vec<PathBuf>,
+}
+
+/// Detects and prints; an error if some image could not be read.
+pub fn run(args: &DetectArgs) -> Result<()> {
+    if let (Some(t), Some(c)) = (&args.true_corners, &args.captures) {
+        return print_true_corners(c, t);
+    }
+    let spec = board_spec(args)?;
+    let all_read = detect_and_print(
+        spec.as_ref(),
+        args.captures.as_deref(),
+        &args.images,
+        args.json,
+        args.overlay.as_deref(),
+    )?;
+    anyhow::ensure!(
+        all_read,
+        "some images could not be read (see the list above)"
+    );
+    Ok(())
+}
+
+/// The board of `--board` or `--charuco`, if one is given.
+fn board_spec(args: &DetectArgs) -> Result<Option<BoardSpec>> {
+    Ok(match (&args.board, &args.charuco) {
+        (Some(b), None) => Some(parse_board(b, args.square)?),
+        (None, Some(c)) => {
+            let (x, y) = c
+                .split_once(['x', 'X'])
+                .with_context(|| format!("--charuco {c}: expected SQUARES_XxSQUARES_Y"))?;
+            let spec = BoardSpec::Charuco {
+                squares_x: x.parse().with_context(|| format!("--charuco {c}"))?,
+                squares_y: y.parse().with_context(|| format!("--charuco {c}"))?,
+                square_m: args.square,
+                marker_m: args.marker,
+                dictionary: args.dictionary.clone(),
+            };
+            spec.validate().with_context(|| format!("--charuco {c}"))?;
+            Some(spec)
+        }
+        (None, None) => None,
+        (Some(_), Some(_)) => bail!("give --board or --charuco, not both"),
+    })
+}
+
 /// Detects and prints; returns whether every image could be read.
-pub fn run(
+fn detect_and_print(
     board: Option<&BoardSpec>,
     captures: Option<&Path>,
     images: &[PathBuf],
@@ -88,7 +169,7 @@ pub fn run(
 
 /// The true corners of a synthetic capture set, in `detect --json`'s
 /// format (plus `ids`): ground truth for comparing detectors.
-pub fn print_true_corners(captures: &Path, truth: &Path) -> Result<()> {
+fn print_true_corners(captures: &Path, truth: &Path) -> Result<()> {
     let set = CaptureSet::load(captures)?;
     let Some(rig_dir) = &set.rig else {
         bail!("capture set {}: names no rig", captures.display());

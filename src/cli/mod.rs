@@ -1,9 +1,17 @@
-//! The command implementations behind `main.rs`: argument handling and
-//! printing only; the work is the library's.
+//! The commands behind `main.rs`, one module per command: its clap
+//! arguments struct and its `run`. Argument handling and printing only;
+//! the work is the library's.
 
 pub mod calibrate;
+pub mod captures;
 pub mod catch;
 pub mod corners;
 pub mod demo;
 pub mod detect;
+pub mod diff;
+#[cfg(feature = "gui")]
+pub mod gui;
+pub mod rig;
+pub mod synth;
 pub mod validate;
+pub mod values;

@@ -1,8 +1,9 @@
-//! `tagan validate` and `tagan diff`.
+//! `tagan validate`: residuals of a bundle on a capture set it was not
+//! solved from, with an optional HTML report.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 
 use tagan::bundle::Bundle;
 use tagan::capture::CaptureSet;
@@ -11,15 +12,32 @@ use tagan::validation::{ValidationReport, validate};
 
 use super::corners::{detect_set, report_failures, true_set};
 
+/// Arguments of `tagan validate`.
+#[derive(clap::Args)]
+pub struct ValidateArgs {
+    /// The bundle.
+    #[arg(long)]
+    pub bundle: PathBuf,
+    /// The capture set.
+    #[arg(long)]
+    pub captures: PathBuf,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write pictures and an HTML page here.
+    #[arg(long)]
+    pub report: Option<PathBuf>,
+    /// Diagnostic: the true corners of this synthetic truth instead of detection.
+    #[arg(long)]
+    pub true_corners: Option<PathBuf>,
+    /// Noise added to --true-corners, px.
+    #[arg(long, default_value_t = 0.1)]
+    pub corner_noise: f64,
+}
+
 /// Validates a bundle on a capture set; returns the report.
-pub fn run(
-    bundle: &Path,
-    captures: &Path,
-    json: bool,
-    report: Option<&Path>,
-    true_corners: Option<&Path>,
-    corner_noise: f64,
-) -> Result<ValidationReport> {
+pub fn run(args: &ValidateArgs) -> Result<ValidationReport> {
+    let (bundle, captures, json) = (&args.bundle, &args.captures, args.json);
     let set = CaptureSet::load(captures)?;
     let Some(rig_dir) = &set.rig else {
         bail!(
@@ -29,13 +47,13 @@ pub fn run(
     };
     let rig = Rig::load(rig_dir)?;
     let b = Bundle::load(bundle, &rig)?;
-    let found = match true_corners {
-        Some(t) => true_set(&rig, &set, &Bundle::load(t, &rig)?, corner_noise)?,
+    let found = match &args.true_corners {
+        Some(t) => true_set(&rig, &set, &Bundle::load(t, &rig)?, args.corner_noise)?,
         None => detect_set(&set)?,
     };
     report_failures(&found);
     let rep = validate(&rig, &b, &set, &found.detections)?;
-    if let Some(dir) = report {
+    if let Some(dir) = &args.report {
         let page = tagan::report::write_report(
             dir,
             &format!("{} on {}", bundle.display(), captures.display()),
@@ -76,38 +94,4 @@ pub fn run(
         );
     }
     Ok(rep)
-}
-
-/// `tagan diff A B`.
-pub fn diff(a: &PathBuf, b: &PathBuf, json: bool) -> Result<()> {
-    let read = |p: &PathBuf| -> Result<Bundle> {
-        let text =
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-        Ok(Bundle::from_yaml(&text, p)?)
-    };
-    let (ba, bb) = (read(a)?, read(b)?);
-    let d = tagan::diff::diff(&ba, &bb)?;
-    if json {
-        println!("{}", serde_json::to_string_pretty(&d)?);
-        return Ok(());
-    }
-    println!("{} -> {} (rig {}):", a.display(), b.display(), d.rig);
-    for (name, c) in &d.cameras {
-        let sig = |v: Option<f64>| v.map(|s| format!(" (1 sigma {s:.3})")).unwrap_or_default();
-        println!(
-            "  {name:<13} {}rotation {:.3} deg{}, translation {:.3} mm{}, projection p95 {:.3} px, max {:.3} px{}",
-            if c.significant { "MOVED " } else { "" },
-            c.rotation_deg,
-            sig(c.rotation_sigma_deg),
-            c.translation_mm,
-            sig(c.translation_sigma_mm),
-            c.projection_diff_px_p95,
-            c.projection_diff_px_max,
-            sig(c.projection_sigma_px_p95),
-        );
-    }
-    for n in &d.unmatched {
-        println!("  {n}: only in one of the bundles");
-    }
-    Ok(())
 }

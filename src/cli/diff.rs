@@ -1,0 +1,54 @@
+//! `tagan diff`: how far two bundles of one rig differ, per camera.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use tagan::bundle::Bundle;
+
+/// Arguments of `tagan diff`.
+#[derive(clap::Args)]
+pub struct DiffArgs {
+    /// First bundle.
+    pub a: PathBuf,
+    /// Second bundle.
+    pub b: PathBuf,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `tagan diff A B`.
+pub fn run(args: &DiffArgs) -> Result<()> {
+    let (a, b) = (&args.a, &args.b);
+    let read = |p: &Path| -> Result<Bundle> {
+        let text =
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+        Ok(Bundle::from_yaml(&text, p)?)
+    };
+    let (ba, bb) = (read(a)?, read(b)?);
+    let d = tagan::diff::diff(&ba, &bb)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&d)?);
+        return Ok(());
+    }
+    println!("{} -> {} (rig {}):", a.display(), b.display(), d.rig);
+    for (name, c) in &d.cameras {
+        let sig = |v: Option<f64>| v.map(|s| format!(" (1 sigma {s:.3})")).unwrap_or_default();
+        println!(
+            "  {name:<13} {}rotation {:.3} deg{}, translation {:.3} mm{}, projection p95 {:.3} px, max {:.3} px{}",
+            if c.significant { "MOVED " } else { "" },
+            c.rotation_deg,
+            sig(c.rotation_sigma_deg),
+            c.translation_mm,
+            sig(c.translation_sigma_mm),
+            c.projection_diff_px_p95,
+            c.projection_diff_px_max,
+            sig(c.projection_sigma_px_p95),
+        );
+    }
+    for n in &d.unmatched {
+        println!("  {n}: only in one of the bundles");
+    }
+    Ok(())
+}

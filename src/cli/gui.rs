@@ -1,0 +1,29 @@
+//! `tagan gui`: the workbench window (cargo feature `gui`).
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+
+/// Arguments of `tagan gui`.
+#[derive(clap::Args)]
+pub struct GuiArgs {
+    /// Rig directory.
+    #[arg(long, default_value = "rigs/chiba-mvhand")]
+    pub rig: PathBuf,
+    /// Capture-set manifest (captures.yaml).
+    #[arg(long)]
+    pub captures: Option<PathBuf>,
+    /// Calibration bundle to start from (else the rig's nominal values).
+    #[arg(long)]
+    pub bundle: Option<PathBuf>,
+}
+
+/// Opens the window with the given files loaded; their load errors show in
+/// the window, only a window that cannot open is an error here.
+pub fn run(args: &GuiArgs) -> Result<()> {
+    Ok(tagan::workbench::run_gui(
+        Some(args.rig.clone()),
+        args.captures.clone(),
+        args.bundle.clone(),
+    )?)
+}

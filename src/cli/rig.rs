@@ -1,0 +1,115 @@
+//! `tagan rig`: a rig described, in text or JSON: robot, cameras, nominal
+//! mountings and targets.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use serde_json::{Value, json};
+
+use tagan::rig::{CameraKind, Rig};
+
+/// Arguments of `tagan rig`.
+#[derive(clap::Args)]
+pub struct RigArgs {
+    /// Rig directory (or its rig.yaml).
+    #[arg(long, default_value = "rigs/chiba-mvhand")]
+    pub rig: PathBuf,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Loads the rig and prints it.
+pub fn run(args: &RigArgs) -> Result<()> {
+    let rig = Rig::load(&args.rig)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rig_json(&rig))?);
+    } else {
+        print_rig(&rig);
+    }
+    Ok(())
+}
+
+fn rig_json(rig: &Rig) -> Value {
+    let cams: Vec<_> = rig
+        .cameras
+        .iter()
+        .map(|c| {
+            let t = c.parent_from_cam.translation.vector;
+            let (h, v) = c.model.field_of_view_deg();
+            json!({
+                "name": c.name,
+                "kind": c.kind,
+                "parent": c.kind.parent_frame(),
+                "lens": c.model.to_record(),
+                "resolution": [c.model.width, c.model.height],
+                "rate_hz": c.rate_hz,
+                "fov_deg": [h, v],
+                "translation_m": [t.x, t.y, t.z],
+            })
+        })
+        .collect();
+    json!({
+        "name": rig.name,
+        "hash_sha256": rig.hash,
+        "dof": rig.arm.dof(),
+        "joints": rig.arm.joint_names(),
+        "cameras": cams,
+        "targets": rig.targets.iter().map(|t| json!({"name": t.name, "board": t.board.describe(), "mount": t.mount, "cameras": t.cameras})).collect::<Vec<_>>(),
+    })
+}
+
+fn print_rig(rig: &Rig) {
+    println!("rig {} ({})", rig.name, rig.dir.display());
+    println!("  hash {}", rig.hash);
+    println!(
+        "  arm: {} joints {:?}",
+        rig.arm.dof(),
+        rig.arm.joint_names()
+    );
+    for (k, name) in rig.arm.joint_names().iter().enumerate() {
+        println!(
+            "    {name:<8} [{:>7.1}, {:>7.1}] deg, {:>4.1} rad/s",
+            rig.arm.lower_limits()[k].to_degrees(),
+            rig.arm.upper_limits()[k].to_degrees(),
+            rig.arm.velocity_limits()[k]
+        );
+    }
+    println!("  cameras:");
+    for c in &rig.cameras {
+        let t = c.parent_from_cam.translation.vector * 1e3;
+        let axis = c.parent_from_cam.rotation * nalgebra::Vector3::z();
+        let (h, v) = c.model.field_of_view_deg();
+        let kind = match c.kind {
+            CameraKind::Hand => "hand",
+            CameraKind::External => "external",
+        };
+        println!(
+            "    {:<15} {kind:<8} {}x{} @{:>4} Hz {:?} f={:.0}px fov {:.0}x{:.0} deg, in {} at ({:.0}, {:.0}, {:.0}) mm, axis ({:.2}, {:.2}, {:.2})",
+            c.name,
+            c.model.width,
+            c.model.height,
+            c.rate_hz,
+            c.model.lens,
+            c.model.fx(),
+            h,
+            v,
+            c.kind.parent_frame(),
+            t.x,
+            t.y,
+            t.z,
+            axis.x,
+            axis.y,
+            axis.z
+        );
+    }
+    for t in &rig.targets {
+        println!(
+            "  target {}: {}, mounted on the {:?}, for {:?}",
+            t.name,
+            t.board.describe(),
+            t.mount,
+            t.cameras
+        );
+    }
+}

@@ -1,0 +1,66 @@
+//! `tagan synth`: a synthetic capture set rendered with known truth.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+
+use tagan::bundle::Bundle;
+use tagan::rig::Rig;
+use tagan::synth::{SynthOptions, synthesize};
+
+use super::values::count;
+
+/// Arguments of `tagan synth`.
+#[derive(clap::Args)]
+pub struct SynthArgs {
+    /// Rig directory.
+    #[arg(long, default_value = "rigs/chiba-mvhand")]
+    pub rig: PathBuf,
+    /// Output directory (gets truth.yaml, captures.yaml, images/).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Frames (arm poses).
+    #[arg(long, default_value_t = 40, value_parser = count)]
+    pub frames: usize,
+    /// Reuse this truth bundle (same instance, new arm poses).
+    #[arg(long)]
+    pub truth: Option<PathBuf>,
+    /// Encoder noise (rad, standard deviation) for `joints_measured`.
+    #[arg(long, default_value_t = 0.0)]
+    pub encoder_noise: f64,
+}
+
+/// Renders the set into `--out` and prints what it wrote.
+pub fn run(args: &SynthArgs) -> Result<()> {
+    let rig = Rig::load(&args.rig)?;
+    let opts = SynthOptions {
+        seed: args.seed,
+        frames: args.frames,
+        encoder_noise_rad: args.encoder_noise,
+        ..SynthOptions::default()
+    };
+    let truth_bundle = match &args.truth {
+        Some(p) => Some((Bundle::load(p, &rig)?, p.clone())),
+        None => None,
+    };
+    let summary = synthesize(
+        &rig,
+        truth_bundle.as_ref().map(|(b, p)| (b, p.as_path())),
+        &args.out,
+        &opts,
+    )
+    .with_context(|| format!("synthesising a capture set of rig `{}`", rig.name))?;
+    println!(
+        "synth: rig {}, seed {}, {} frames in {:.1} s",
+        rig.name, opts.seed, summary.frames, summary.seconds
+    );
+    println!("  truth:    {}", summary.truth_path.display());
+    println!("  captures: {}", summary.manifest_path.display());
+    for (name, n) in &summary.images_per_camera {
+        println!("  {name:<16} {n:>3} images");
+    }
+    Ok(())
+}
