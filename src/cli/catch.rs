@@ -83,32 +83,7 @@ pub fn run(args: &CatchArgs) -> Result<()> {
             "no truth to simulate the world with: give --truth FILE (the synthetic instance, e.g. calibrations/chiba-mvhand.truth.yaml)"
         ),
     };
-    let mut opts = SimOptions {
-        trials: args.trials,
-        seed: args.seed,
-        ..SimOptions::default()
-    };
-    opts.controller.servo = !args.no_servo;
-    opts.controller.freeze_filter_after_convergence = args.freeze_kf_after_convergence;
-    if let Some(loss) = args.hand_frame_loss {
-        if !(0.0..=1.0).contains(&loss) {
-            bail!("--hand-frame-loss {loss}: a fraction in [0, 1]");
-        }
-        opts.hand_drop = loss;
-    }
-    if args.paper {
-        // The paper's setting: the filter is frozen once converged and
-        // knows only gravity, while the real ball feels drag; only the
-        // fingertip cameras servo.
-        opts.controller.freeze_filter_after_convergence = true;
-        opts.controller.filter.model.drag_per_m = 0.0;
-        opts.drag_per_m = 0.1;
-        opts.controller.hand_cameras = Some(vec![
-            "thumb_tip".into(),
-            "left_tip".into(),
-            "right_tip".into(),
-        ]);
-    }
+    let opts = sim_options(args)?;
     let report = run_trials(&rig, &truth, &bundle, &opts)?;
     if let Some(dir) = &args.plot {
         std::fs::create_dir_all(dir)?;
@@ -147,4 +122,35 @@ pub fn run(args: &CatchArgs) -> Result<()> {
     println!("  success rate {:.1} %", report.success_rate * 100.0);
     println!("  {}", serde_json::to_string(&report)?);
     Ok(())
+}
+
+/// The simulation options the flags ask for.
+fn sim_options(args: &CatchArgs) -> Result<SimOptions> {
+    let mut opts = SimOptions {
+        trials: args.trials,
+        seed: args.seed,
+        ..SimOptions::default()
+    };
+    opts.controller.servo = !args.no_servo;
+    opts.controller.freeze_filter_after_convergence = args.freeze_kf_after_convergence;
+    if let Some(loss) = args.hand_frame_loss {
+        if !(0.0..=1.0).contains(&loss) {
+            bail!("--hand-frame-loss {loss}: a fraction in [0, 1]");
+        }
+        opts.hand_drop = loss;
+    }
+    if args.paper {
+        // The paper's setting: the filter is frozen once converged and
+        // knows only gravity, while the real ball feels drag; only the
+        // fingertip cameras servo.
+        opts.controller.freeze_filter_after_convergence = true;
+        opts.controller.filter.model.drag_per_m = 0.0;
+        opts.drag_per_m = 0.1;
+        opts.controller.hand_cameras = Some(vec![
+            "thumb_tip".into(),
+            "left_tip".into(),
+            "right_tip".into(),
+        ]);
+    }
+    Ok(opts)
 }

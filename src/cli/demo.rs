@@ -2,19 +2,19 @@
 //! catch, end to end on a rig, with every camera's error against the
 //! synthetic truth.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
 use tagan::bundle::Bundle;
-use tagan::calibrate::rig_solve::{RigData, RigOptions, calibrate_rig};
+use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
 use tagan::capture::CaptureSet;
 use tagan::geometry::pose_distance;
 use tagan::rig::Rig;
 use tagan::sim::{SimOptions, run_trials};
-use tagan::synth::{SynthOptions, synthesize};
+use tagan::synth::{SynthOptions, SynthSummary, synthesize};
 
-use super::corners::{detect_set, report_failures};
+use super::corners::{Found, detect_set, report_failures};
 use super::values::count;
 
 /// Arguments of `tagan demo`.
@@ -49,10 +49,32 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         rig.arm.dof(),
         out.display()
     );
-    // 1. Synthesise.
+    let s = synth_step(&rig, out, seed, frames)?;
+    let truth = Bundle::load(&s.truth_path, &rig)?;
+    // 2. Detect.
+    let set = CaptureSet::load(&s.manifest_path)?;
+    let t0 = std::time::Instant::now();
+    let found = detect_set(&set)?;
+    println!(
+        "2 detect:    boards in {}/{} images in {:.2} s",
+        found.detections.len(),
+        found.detections.len() + found.failures.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    report_failures(&found);
+    let cal = calibrate_step(&rig, &set, &found, &truth)?;
+    let bundle = export_step(&rig, &cal, &s, out)?;
+    validate_step(&rig, &truth, &s, &bundle, out, seed, frames)?;
+    catch_step(&rig, &truth, &bundle, seed, trials)?;
+    println!("done in {:.1} s", t_all.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// 1. Synthesises the training set into `out/train`.
+fn synth_step(rig: &Rig, out: &Path, seed: u64, frames: usize) -> Result<SynthSummary> {
     let train_dir = out.join("train");
     let s = synthesize(
-        &rig,
+        rig,
         None,
         &train_dir,
         &SynthOptions {
@@ -69,22 +91,19 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         s.seconds,
         s.truth_path.display()
     );
-    let truth = Bundle::load(&s.truth_path, &rig)?;
-    // 2. Detect.
-    let set = CaptureSet::load(&s.manifest_path)?;
+    Ok(s)
+}
+
+/// 3. Calibrates the whole rig and prints every camera's error against the truth.
+fn calibrate_step(
+    rig: &Rig,
+    set: &CaptureSet,
+    found: &Found,
+    truth: &Bundle,
+) -> Result<RigCalibration> {
     let t0 = std::time::Instant::now();
-    let found = detect_set(&set)?;
-    println!(
-        "2 detect:    boards in {}/{} images in {:.2} s",
-        found.detections.len(),
-        found.detections.len() + found.failures.len(),
-        t0.elapsed().as_secs_f64()
-    );
-    report_failures(&found);
-    // 3. Calibrate.
-    let t0 = std::time::Instant::now();
-    let data = RigData::from_capture(&rig, &set, &found.detections)?;
-    let cal = calibrate_rig(&rig, &data, &RigOptions::default())?;
+    let data = RigData::from_capture(rig, set, &found.detections)?;
+    let cal = calibrate_rig(rig, &data, &RigOptions::default())?;
     println!(
         "3 calibrate: kinematic bundle adjustment of every camera in {:.2} s, {} iterations, RMS {:.3} px",
         t0.elapsed().as_secs_f64(),
@@ -95,7 +114,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         "  camera         views  RMS px   pose error vs truth      (1 sigma)         focal error   (CAD was)"
     );
     for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
-        let t = truth.calibrated_camera(&rig, &rc.name)?;
+        let t = truth.calibrated_camera(rig, &rc.name)?;
         let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
         let (cad_deg, cad_m) = pose_distance(&t.parent_from_cam, &rc.parent_from_cam);
         let norm = |keys: [&str; 3]| {
@@ -119,24 +138,40 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             cad_m * 1e3
         );
     }
-    // 4. Export.
+    Ok(cal)
+}
+
+/// 4. Exports the bundle to `out/RIG.yaml` and checks it reloads.
+fn export_step(rig: &Rig, cal: &RigCalibration, s: &SynthSummary, out: &Path) -> Result<Bundle> {
     let bundle = cal.to_bundle(
-        &rig,
+        rig,
         &s.manifest_path.display().to_string(),
         "tagan demo (synthetic capture, kinematic bundle adjustment)",
     );
     let bundle_path = out.join(format!("{}.yaml", rig.name));
     bundle.write(&bundle_path)?;
-    Bundle::load(&bundle_path, &rig).context("re-reading the exported bundle")?;
+    Bundle::load(&bundle_path, rig).context("re-reading the exported bundle")?;
     println!(
         "4 export:    {} (validated on reload)",
         bundle_path.display()
     );
-    // 5. Validate on held-out frames of the same instance.
+    Ok(bundle)
+}
+
+/// 5. Validates on held-out frames of the same instance, against the CAD values too.
+fn validate_step(
+    rig: &Rig,
+    truth: &Bundle,
+    s: &SynthSummary,
+    bundle: &Bundle,
+    out: &Path,
+    seed: u64,
+    frames: usize,
+) -> Result<()> {
     let test_dir = out.join("heldout");
     let h = synthesize(
-        &rig,
-        Some((&truth, &s.truth_path)),
+        rig,
+        Some((truth, &s.truth_path)),
         &test_dir,
         &SynthOptions {
             seed: seed.wrapping_add(1000),
@@ -146,10 +181,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     )?;
     let test_set = CaptureSet::load(&h.manifest_path)?;
     let test_found = detect_set(&test_set)?;
-    let rep = tagan::validation::validate(&rig, &bundle, &test_set, &test_found.detections)?;
+    let rep = tagan::validation::validate(rig, bundle, &test_set, &test_found.detections)?;
     let nominal_rep = tagan::validation::validate(
-        &rig,
-        &Bundle::nominal(&rig),
+        rig,
+        &Bundle::nominal(rig),
         &test_set,
         &test_found.detections,
     )?;
@@ -176,17 +211,21 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             d.median_mm, d.p95_mm
         );
     }
-    // 6. Catch.
+    Ok(())
+}
+
+/// 6. Simulated throws with the calibrated bundle and with the CAD values.
+fn catch_step(rig: &Rig, truth: &Bundle, bundle: &Bundle, seed: u64, trials: usize) -> Result<()> {
     let opts = SimOptions {
         trials,
         seed,
         ..SimOptions::default()
     };
-    let with_cal = run_trials(&rig, &truth, &bundle, &opts)?;
-    let with_cad = run_trials(&rig, &truth, &Bundle::nominal(&rig), &opts)?;
+    let with_cal = run_trials(rig, truth, bundle, &opts)?;
+    let with_cad = run_trials(rig, truth, &Bundle::nominal(rig), &opts)?;
     let mut no_servo = opts.clone();
     no_servo.controller.servo = false;
-    let cad_no_servo = run_trials(&rig, &truth, &Bundle::nominal(&rig), &no_servo)?;
+    let cad_no_servo = run_trials(rig, truth, &Bundle::nominal(rig), &no_servo)?;
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
     println!("6 catch:     {trials} simulated throws each (world imaged with the truth)");
     for (what, r) in [
@@ -201,6 +240,5 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             f(r.catch_error_mm.p95)
         );
     }
-    println!("done in {:.1} s", t_all.elapsed().as_secs_f64());
     Ok(())
 }

@@ -90,6 +90,9 @@ fn board_spec(args: &DetectArgs) -> Result<Option<BoardSpec>> {
     })
 }
 
+/// Images of one board and Bayer pattern.
+type Job = (BoardSpec, Option<BayerPattern>, Vec<PathBuf>);
+
 /// Detects and prints; returns whether every image could be read.
 fn detect_and_print(
     board: Option<&BoardSpec>,
@@ -99,7 +102,39 @@ fn detect_and_print(
     overlay: Option<&Path>,
 ) -> Result<bool> {
     let opts = DetectOptions::default();
-    let mut jobs: Vec<(BoardSpec, Option<BayerPattern>, Vec<PathBuf>)> = Vec::new();
+    let jobs = jobs_of(board, captures, images)?;
+    let mut results: Vec<ImageResult> = Vec::new();
+    for (b, bayer, paths) in &jobs {
+        results.extend(detect_files(paths, b, *bayer, &opts));
+    }
+    if let Some(dir) = overlay {
+        write_overlays(dir, &results, &jobs)?;
+    }
+    let all_read = !results.iter().any(ImageResult::is_read_error);
+    if json {
+        let records: Vec<_> = results.iter().map(ImageResult::record).collect();
+        println!("{}", serde_json::to_string_pretty(&records)?);
+    } else {
+        let found = results.iter().filter(|r| r.result.is_ok()).count();
+        println!("{found}/{} images with a board", results.len());
+        for r in &results {
+            match &r.result {
+                Ok(d) => println!("  {}: {} corners", r.path.display(), d.corners.len()),
+                Err(e) => println!("  {}: {e}", r.path.display()),
+            }
+        }
+    }
+    Ok(all_read)
+}
+
+/// The images to detect in groups, each with its board and Bayer pattern:
+/// every camera of the capture set, then the images on the command line.
+fn jobs_of(
+    board: Option<&BoardSpec>,
+    captures: Option<&Path>,
+    images: &[PathBuf],
+) -> Result<Vec<Job>> {
+    let mut jobs: Vec<Job> = Vec::new();
     if let Some(m) = captures {
         let set = CaptureSet::load(m)?;
         for (k, cam) in set.cameras.iter().enumerate() {
@@ -120,51 +155,36 @@ fn detect_and_print(
     if jobs.is_empty() {
         bail!("nothing to detect: give IMAGE... or --captures MANIFEST");
     }
-    let mut results: Vec<ImageResult> = Vec::new();
-    for (b, bayer, paths) in &jobs {
-        results.extend(detect_files(paths, b, *bayer, &opts));
+    Ok(jobs)
+}
+
+/// Writes `DIR/STEM_overlay.png` for every image with a board.
+fn write_overlays(dir: &Path, results: &[ImageResult], jobs: &[Job]) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for (r, bayer) in results.iter().zip(
+        jobs.iter()
+            .flat_map(|(_, b, p)| std::iter::repeat_n(*b, p.len())),
+    ) {
+        let Ok(det) = &r.result else { continue };
+        let img = tagan::capture::load_gray(&r.path, bayer)?;
+        let out = dir.join(format!(
+            "{}_overlay.png",
+            r.path
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default()
+        ));
+        let mut bytes = Vec::new();
+        draw_overlay(&img, det)
+            .write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )
+            .with_context(|| format!("encoding {}", out.display()))?;
+        tagan::fsutil::write_atomic(&out, &bytes)
+            .with_context(|| format!("writing {}", out.display()))?;
     }
-    if let Some(dir) = overlay {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        for (r, bayer) in results.iter().zip(
-            jobs.iter()
-                .flat_map(|(_, b, p)| std::iter::repeat_n(*b, p.len())),
-        ) {
-            let Ok(det) = &r.result else { continue };
-            let img = tagan::capture::load_gray(&r.path, bayer)?;
-            let out = dir.join(format!(
-                "{}_overlay.png",
-                r.path
-                    .file_stem()
-                    .map(|s| s.to_string_lossy().to_string())
-                    .unwrap_or_default()
-            ));
-            let mut bytes = Vec::new();
-            draw_overlay(&img, det)
-                .write_to(
-                    &mut std::io::Cursor::new(&mut bytes),
-                    image::ImageFormat::Png,
-                )
-                .with_context(|| format!("encoding {}", out.display()))?;
-            tagan::fsutil::write_atomic(&out, &bytes)
-                .with_context(|| format!("writing {}", out.display()))?;
-        }
-    }
-    let all_read = !results.iter().any(ImageResult::is_read_error);
-    if json {
-        let records: Vec<_> = results.iter().map(ImageResult::record).collect();
-        println!("{}", serde_json::to_string_pretty(&records)?);
-    } else {
-        let found = results.iter().filter(|r| r.result.is_ok()).count();
-        println!("{found}/{} images with a board", results.len());
-        for r in &results {
-            match &r.result {
-                Ok(d) => println!("  {}: {} corners", r.path.display(), d.corners.len()),
-                Err(e) => println!("  {}: {e}", r.path.display()),
-            }
-        }
-    }
-    Ok(all_read)
+    Ok(())
 }
 
 /// The true corners of a synthetic capture set, in `detect --json`'s
