@@ -13,5 +13,7 @@ pub mod diff;
 pub mod gui;
 pub mod rig;
 pub mod synth;
+#[cfg(test)]
+mod tests;
 pub mod validate;
 pub mod values;

@@ -1,0 +1,229 @@
+//! `tagan calibrate` without the kinematics: each camera of a plain
+//! capture set alone, then its stereo pairs, and `tagan calibrate camera`
+//! on images from the command line.
+
+use anyhow::{Context, Result, bail};
+use serde_json::{Value, json};
+
+use tagan::calibrate::{
+    CalibOptions, CameraCalibration, CameraViews, StereoCalibration, ViewCorners, calibrate_camera,
+    standalone_bundle, stereo_from_mono,
+};
+use tagan::camera::LensModel;
+use tagan::capture::CaptureSet;
+
+use super::summary::{camera_json, pair_json, print_camera, print_checks, run_checks};
+use super::{CalibrateArgs, CameraArgs, parse_board};
+use crate::cli::corners::{Found, report_failures};
+
+/// A camera calibrated alone: its index in the set, its views, its fit.
+type Solo = (usize, CameraViews, CameraCalibration);
+
+/// Calibrates each chosen camera alone, then every pair that shares views.
+pub(super) fn calibrate_plain(args: &CalibrateArgs, set: &CaptureSet, found: &Found) -> Result<()> {
+    let lens = args.model.map_or(LensModel::BrownConrady, LensModel::from);
+    let opts = CalibOptions {
+        lens,
+        ..CalibOptions::default()
+    };
+    let (cals, checks_of) = calibrate_each(args, set, found, &opts)?;
+    let pairs = stereo_pairs(set, &cals, &opts)?;
+    let cams: Vec<CameraCalibration> = cals.iter().map(|(_, _, c)| c.clone()).collect();
+    let name = set
+        .path
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let bundle = standalone_bundle(&name, &cams, &pairs, &set.path.display().to_string());
+    if let Some(out) = &args.out {
+        bundle.write(out)?;
+    }
+    if args.json {
+        let doc = json!({
+            "cameras": cams.iter().zip(&checks_of).map(|(c, k)| {
+                let mut v = camera_json(c);
+                v["checks"] = k.clone();
+                v
+            }).collect::<Vec<_>>(),
+            "pairs": pairs.iter().map(pair_json).collect::<Vec<_>>(),
+            "images_without_board": found.failures.len(),
+        });
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(());
+    }
+    for (c, k) in cams.iter().zip(&checks_of) {
+        print_camera(c);
+        print_checks(k);
+    }
+    print_pairs(&pairs);
+    if let Some(out) = &args.out {
+        println!("wrote {}", out.display());
+    }
+    Ok(())
+}
+
+/// Each chosen camera calibrated alone, with its views and its checks.
+fn calibrate_each(
+    args: &CalibrateArgs,
+    set: &CaptureSet,
+    found: &Found,
+    opts: &CalibOptions,
+) -> Result<(Vec<Solo>, Vec<Value>)> {
+    let chosen: Vec<usize> = (0..set.cameras.len())
+        .filter(|k| {
+            args.cameras
+                .as_ref()
+                .is_none_or(|o| o.contains(&set.cameras[*k].name))
+        })
+        .collect();
+    if chosen.is_empty() {
+        bail!(
+            "none of the cameras {:?} is in the capture set",
+            args.cameras
+        );
+    }
+    let mut cals = Vec::new();
+    let mut checks_of: Vec<Value> = Vec::new();
+    for &k in &chosen {
+        let views = views_of(set, found, k);
+        let cal = calibrate_camera(&set.board_of(k).spec, &views, opts).with_context(|| {
+            format!(
+                "calibrating camera {} of {}",
+                views.name,
+                set.path.display()
+            )
+        })?;
+        checks_of.push(run_checks(
+            &set.board_of(k).spec,
+            &views,
+            opts,
+            &args.checks(),
+        )?);
+        cals.push((k, views, cal));
+    }
+    Ok((cals, checks_of))
+}
+
+/// Stereo pairs: cameras that see the same board in the same frames.
+fn stereo_pairs(
+    set: &CaptureSet,
+    cals: &[Solo],
+    opts: &CalibOptions,
+) -> Result<Vec<StereoCalibration>> {
+    let mut pairs = Vec::new();
+    for i in 0..cals.len() {
+        for j in i + 1..cals.len() {
+            let (ki, vi, ci) = &cals[i];
+            let (kj, vj, cj) = &cals[j];
+            if set.board_of(*ki).spec != set.board_of(*kj).spec {
+                continue;
+            }
+            let shared = vi
+                .views
+                .iter()
+                .any(|a| vj.views.iter().any(|b| b.frame == a.frame));
+            if !shared {
+                continue;
+            }
+            let s = stereo_from_mono(&set.board_of(*ki).spec, vi, vj, ci, cj, opts, false)
+                .with_context(|| format!("stereo calibration of {} and {}", vi.name, vj.name))?;
+            pairs.push(s);
+        }
+    }
+    Ok(pairs)
+}
+
+/// Prints each stereo pair's fit and baseline.
+fn print_pairs(pairs: &[StereoCalibration]) {
+    for s in pairs {
+        let t = s.left_from_right.translation.vector * 1e3;
+        println!(
+            "pair {}+{}: RMS {:.4} px over {} common frames, T_left_right t ({:.2}, {:.2}, {:.2}) mm, baseline {:.3} mm",
+            s.left.name,
+            s.right.name,
+            s.rms_px,
+            s.common_frames,
+            t.x,
+            t.y,
+            t.z,
+            s.baseline_m() * 1e3
+        );
+    }
+}
+
+fn views_of(set: &CaptureSet, found: &Found, k: usize) -> CameraViews {
+    CameraViews {
+        name: set.cameras[k].name.clone(),
+        views: found
+            .detections
+            .iter()
+            .filter(|((_, c), _)| *c == k)
+            .map(|(_, v)| v.clone())
+            .collect(),
+    }
+}
+
+/// `tagan calibrate camera --board 9x6 --square 0.025 IMAGE...`.
+pub(super) fn run_images(args: &CameraArgs) -> Result<()> {
+    let board = &parse_board(&args.board, args.square)?;
+    let images = &args.images;
+    if images.is_empty() {
+        bail!("no images given");
+    }
+    let results = tagan::detect::detect_files(
+        images,
+        board,
+        None,
+        &tagan::detect::DetectOptions::default(),
+    );
+    let mut views = Vec::new();
+    let mut failures = Vec::new();
+    for (k, r) in results.into_iter().enumerate() {
+        match r.result {
+            Ok(det) => {
+                let (w, h) = image::image_dimensions(&r.path)
+                    .with_context(|| format!("reading the size of {}", r.path.display()))?;
+                views.push(ViewCorners {
+                    frame: k,
+                    label: r.path.display().to_string(),
+                    image_size: (w, h),
+                    corners: det.corners.iter().map(|c| (c.id, c.px, 1.0)).collect(),
+                });
+            }
+            Err(e) => failures.push((r.path.clone(), e.to_string())),
+        }
+    }
+    report_failures(&Found {
+        detections: Default::default(),
+        failures: failures.clone(),
+    });
+    let cam = CameraViews {
+        name: "camera".into(),
+        views,
+    };
+    let opts = CalibOptions {
+        lens: args.model.into(),
+        ..CalibOptions::default()
+    };
+    let cal = calibrate_camera(board, &cam, &opts)?;
+    let checks = run_checks(board, &cam, &opts, &args.checks())?;
+    if let Some(out) = &args.out {
+        standalone_bundle(
+            "images",
+            std::slice::from_ref(&cal),
+            &[],
+            "command-line images",
+        )
+        .write(out)?;
+    }
+    if args.json {
+        let mut c = camera_json(&cal);
+        c["checks"] = checks;
+        let doc = json!({"cameras": [c], "pairs": [], "images_without_board": failures.len()});
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        print_camera(&cal);
+        print_checks(&checks);
+    }
+    Ok(())
+}
