@@ -39,7 +39,7 @@ pub struct DemoArgs {
 
 /// Runs the demo into `--out`.
 pub fn run(args: &DemoArgs) -> Result<()> {
-    let (out, seed, frames, trials) = (&args.out, args.seed, args.frames, args.trials);
+    let out = &args.out;
     let t_all = std::time::Instant::now();
     let rig = Rig::load(&args.rig)?;
     println!(
@@ -49,7 +49,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         rig.arm.dof(),
         out.display()
     );
-    let s = synth_step(&rig, out, seed, frames)?;
+    let s = synth_step(&rig, args)?;
     let truth = Bundle::load(&s.truth_path, &rig)?;
     // 2. Detect.
     let set = CaptureSet::load(&s.manifest_path)?;
@@ -64,22 +64,22 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     report_failures(&found);
     let cal = calibrate_step(&rig, &set, &found, &truth)?;
     let bundle = export_step(&rig, &cal, &s, out)?;
-    validate_step(&rig, &truth, &s, &bundle, out, seed, frames)?;
-    catch_step(&rig, &truth, &bundle, seed, trials)?;
+    validate_step(&rig, &truth, &s, &bundle, args)?;
+    catch_step(&rig, &truth, &bundle, args)?;
     println!("done in {:.1} s", t_all.elapsed().as_secs_f64());
     Ok(())
 }
 
 /// 1. Synthesises the training set into `out/train`.
-fn synth_step(rig: &Rig, out: &Path, seed: u64, frames: usize) -> Result<SynthSummary> {
-    let train_dir = out.join("train");
+fn synth_step(rig: &Rig, args: &DemoArgs) -> Result<SynthSummary> {
+    let train_dir = args.out.join("train");
     let s = synthesize(
         rig,
         None,
         &train_dir,
         &SynthOptions {
-            seed,
-            frames,
+            seed: args.seed,
+            frames: args.frames,
             ..SynthOptions::default()
         },
     )
@@ -164,18 +164,16 @@ fn validate_step(
     truth: &Bundle,
     s: &SynthSummary,
     bundle: &Bundle,
-    out: &Path,
-    seed: u64,
-    frames: usize,
+    args: &DemoArgs,
 ) -> Result<()> {
-    let test_dir = out.join("heldout");
+    let test_dir = args.out.join("heldout");
     let h = synthesize(
         rig,
         Some((truth, &s.truth_path)),
         &test_dir,
         &SynthOptions {
-            seed: seed.wrapping_add(1000),
-            frames: (frames / 2).max(8),
+            seed: args.seed.wrapping_add(1000),
+            frames: (args.frames / 2).max(8),
             ..SynthOptions::default()
         },
     )?;
@@ -188,8 +186,11 @@ fn validate_step(
         &test_set,
         &test_found.detections,
     )?;
-    let page =
-        tagan::report::write_report(&out.join("report"), "tagan demo: held-out validation", &rep)?;
+    let page = tagan::report::write_report(
+        &args.out.join("report"),
+        "tagan demo: held-out validation",
+        &rep,
+    )?;
     println!(
         "5 validate:  held-out set of {} frames; report {}",
         h.frames,
@@ -215,7 +216,8 @@ fn validate_step(
 }
 
 /// 6. Simulated throws with the calibrated bundle and with the CAD values.
-fn catch_step(rig: &Rig, truth: &Bundle, bundle: &Bundle, seed: u64, trials: usize) -> Result<()> {
+fn catch_step(rig: &Rig, truth: &Bundle, bundle: &Bundle, args: &DemoArgs) -> Result<()> {
+    let (seed, trials) = (args.seed, args.trials);
     let opts = SimOptions {
         trials,
         seed,
