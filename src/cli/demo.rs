@@ -2,24 +2,46 @@
 //! catch, end to end on a rig, with every camera's error against the
 //! synthetic truth.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
 use tagan::bundle::Bundle;
-use tagan::calibrate::rig_solve::{RigData, RigOptions, calibrate_rig};
+use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
 use tagan::capture::CaptureSet;
 use tagan::geometry::pose_distance;
 use tagan::rig::Rig;
 use tagan::sim::{SimOptions, run_trials};
-use tagan::synth::{SynthOptions, synthesize};
+use tagan::synth::{SynthOptions, SynthSummary, synthesize};
 
-use super::corners::{detect_set, report_failures};
+use super::corners::{Found, detect_set, report_failures};
+use super::values::count;
 
-/// Runs the demo into `out`.
-pub fn run(rig_dir: &Path, out: &Path, seed: u64, frames: usize, trials: usize) -> Result<()> {
+/// Arguments of `tagan demo`.
+#[derive(clap::Args)]
+pub struct DemoArgs {
+    /// Rig: a folder holding rig.yaml, or a bundled rig's name (chiba-mvhand, franka-panda).
+    #[arg(long, default_value = tagan::rig::DEFAULT_RIG)]
+    pub rig: PathBuf,
+    /// Output directory.
+    #[arg(long, default_value = "target/tagan-demo")]
+    pub out: PathBuf,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Frames (arm poses).
+    #[arg(long, default_value_t = 40, value_parser = count)]
+    pub frames: usize,
+    /// Simulated throws per condition.
+    #[arg(long, default_value_t = 200, value_parser = count)]
+    pub trials: usize,
+}
+
+/// Runs the demo into `--out`.
+pub fn run(args: &DemoArgs) -> Result<()> {
+    let out = &args.out;
     let t_all = std::time::Instant::now();
-    let rig = Rig::load(rig_dir)?;
+    let rig = Rig::load(&args.rig)?;
     println!(
         "tagan demo on rig `{}`: {} cameras, {}-DOF arm, output in {}",
         rig.name,
@@ -27,26 +49,7 @@ pub fn run(rig_dir: &Path, out: &Path, seed: u64, frames: usize, trials: usize) 
         rig.arm.dof(),
         out.display()
     );
-    // 1. Synthesise.
-    let train_dir = out.join("train");
-    let s = synthesize(
-        &rig,
-        None,
-        &train_dir,
-        &SynthOptions {
-            seed,
-            frames,
-            ..SynthOptions::default()
-        },
-    )
-    .with_context(|| format!("synthesising a capture set of rig `{}`", rig.name))?;
-    let images: usize = s.images_per_camera.iter().map(|(_, n)| n).sum();
-    println!(
-        "1 synth:     {} frames, {images} images rendered in {:.1} s (truth: {})",
-        s.frames,
-        s.seconds,
-        s.truth_path.display()
-    );
+    let s = synth_step(&rig, args)?;
     let truth = Bundle::load(&s.truth_path, &rig)?;
     // 2. Detect.
     let set = CaptureSet::load(&s.manifest_path)?;
@@ -59,10 +62,48 @@ pub fn run(rig_dir: &Path, out: &Path, seed: u64, frames: usize, trials: usize) 
         t0.elapsed().as_secs_f64()
     );
     report_failures(&found);
-    // 3. Calibrate.
+    let cal = calibrate_step(&rig, &set, &found, &truth)?;
+    let bundle = export_step(&rig, &cal, &s, out)?;
+    validate_step(&rig, &truth, &s, &bundle, args)?;
+    catch_step(&rig, &truth, &bundle, args)?;
+    println!("done in {:.1} s", t_all.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// 1. Synthesises the training set into `out/train`.
+fn synth_step(rig: &Rig, args: &DemoArgs) -> Result<SynthSummary> {
+    let train_dir = args.out.join("train");
+    let s = synthesize(
+        rig,
+        None,
+        &train_dir,
+        &SynthOptions {
+            seed: args.seed,
+            frames: args.frames,
+            ..SynthOptions::default()
+        },
+    )
+    .with_context(|| format!("synthesising a capture set of rig `{}`", rig.name))?;
+    let images: usize = s.images_per_camera.iter().map(|(_, n)| n).sum();
+    println!(
+        "1 synth:     {} frames, {images} images rendered in {:.1} s (truth: {})",
+        s.frames,
+        s.seconds,
+        s.truth_path.display()
+    );
+    Ok(s)
+}
+
+/// 3. Calibrates the whole rig and prints every camera's error against the truth.
+fn calibrate_step(
+    rig: &Rig,
+    set: &CaptureSet,
+    found: &Found,
+    truth: &Bundle,
+) -> Result<RigCalibration> {
     let t0 = std::time::Instant::now();
-    let data = RigData::from_capture(&rig, &set, &found.detections)?;
-    let cal = calibrate_rig(&rig, &data, &RigOptions::default())?;
+    let data = RigData::from_capture(rig, set, &found.detections)?;
+    let cal = calibrate_rig(rig, &data, &RigOptions::default())?;
     println!(
         "3 calibrate: kinematic bundle adjustment of every camera in {:.2} s, {} iterations, RMS {:.3} px",
         t0.elapsed().as_secs_f64(),
@@ -73,7 +114,7 @@ pub fn run(rig_dir: &Path, out: &Path, seed: u64, frames: usize, trials: usize) 
         "  camera         views  RMS px   pose error vs truth      (1 sigma)         focal error   (CAD was)"
     );
     for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
-        let t = truth.calibrated_camera(&rig, &rc.name)?;
+        let t = truth.calibrated_camera(rig, &rc.name)?;
         let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
         let (cad_deg, cad_m) = pose_distance(&t.parent_from_cam, &rc.parent_from_cam);
         let norm = |keys: [&str; 3]| {
@@ -97,42 +138,59 @@ pub fn run(rig_dir: &Path, out: &Path, seed: u64, frames: usize, trials: usize) 
             cad_m * 1e3
         );
     }
-    // 4. Export.
+    Ok(cal)
+}
+
+/// 4. Exports the bundle to `out/RIG.yaml` and checks it reloads.
+fn export_step(rig: &Rig, cal: &RigCalibration, s: &SynthSummary, out: &Path) -> Result<Bundle> {
     let bundle = cal.to_bundle(
-        &rig,
+        rig,
         &s.manifest_path.display().to_string(),
         "tagan demo (synthetic capture, kinematic bundle adjustment)",
     );
     let bundle_path = out.join(format!("{}.yaml", rig.name));
     bundle.write(&bundle_path)?;
-    Bundle::load(&bundle_path, &rig).context("re-reading the exported bundle")?;
+    Bundle::load(&bundle_path, rig).context("re-reading the exported bundle")?;
     println!(
         "4 export:    {} (validated on reload)",
         bundle_path.display()
     );
-    // 5. Validate on held-out frames of the same instance.
-    let test_dir = out.join("heldout");
+    Ok(bundle)
+}
+
+/// 5. Validates on held-out frames of the same instance, against the CAD values too.
+fn validate_step(
+    rig: &Rig,
+    truth: &Bundle,
+    s: &SynthSummary,
+    bundle: &Bundle,
+    args: &DemoArgs,
+) -> Result<()> {
+    let test_dir = args.out.join("heldout");
     let h = synthesize(
-        &rig,
-        Some((&truth, &s.truth_path)),
+        rig,
+        Some((truth, &s.truth_path)),
         &test_dir,
         &SynthOptions {
-            seed: seed.wrapping_add(1000),
-            frames: (frames / 2).max(8),
+            seed: args.seed.wrapping_add(1000),
+            frames: (args.frames / 2).max(8),
             ..SynthOptions::default()
         },
     )?;
     let test_set = CaptureSet::load(&h.manifest_path)?;
     let test_found = detect_set(&test_set)?;
-    let rep = tagan::validation::validate(&rig, &bundle, &test_set, &test_found.detections)?;
+    let rep = tagan::validation::validate(rig, bundle, &test_set, &test_found.detections)?;
     let nominal_rep = tagan::validation::validate(
-        &rig,
-        &Bundle::nominal(&rig),
+        rig,
+        &Bundle::nominal(rig),
         &test_set,
         &test_found.detections,
     )?;
-    let page =
-        tagan::report::write_report(&out.join("report"), "tagan demo: held-out validation", &rep)?;
+    let page = tagan::report::write_report(
+        &args.out.join("report"),
+        "tagan demo: held-out validation",
+        &rep,
+    )?;
     println!(
         "5 validate:  held-out set of {} frames; report {}",
         h.frames,
@@ -154,17 +212,22 @@ pub fn run(rig_dir: &Path, out: &Path, seed: u64, frames: usize, trials: usize) 
             d.median_mm, d.p95_mm
         );
     }
-    // 6. Catch.
+    Ok(())
+}
+
+/// 6. Simulated throws with the calibrated bundle and with the CAD values.
+fn catch_step(rig: &Rig, truth: &Bundle, bundle: &Bundle, args: &DemoArgs) -> Result<()> {
+    let (seed, trials) = (args.seed, args.trials);
     let opts = SimOptions {
         trials,
         seed,
         ..SimOptions::default()
     };
-    let with_cal = run_trials(&rig, &truth, &bundle, &opts)?;
-    let with_cad = run_trials(&rig, &truth, &Bundle::nominal(&rig), &opts)?;
+    let with_cal = run_trials(rig, truth, bundle, &opts)?;
+    let with_cad = run_trials(rig, truth, &Bundle::nominal(rig), &opts)?;
     let mut no_servo = opts.clone();
     no_servo.controller.servo = false;
-    let cad_no_servo = run_trials(&rig, &truth, &Bundle::nominal(&rig), &no_servo)?;
+    let cad_no_servo = run_trials(rig, truth, &Bundle::nominal(rig), &no_servo)?;
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
     println!("6 catch:     {trials} simulated throws each (world imaged with the truth)");
     for (what, r) in [
@@ -179,6 +242,5 @@ pub fn run(rig_dir: &Path, out: &Path, seed: u64, frames: usize, trials: usize) 
             f(r.catch_error_mm.p95)
         );
     }
-    println!("done in {:.1} s", t_all.elapsed().as_secs_f64());
     Ok(())
 }
