@@ -114,6 +114,15 @@ pub enum CameraStatus {
     Unsolved,
 }
 
+impl std::fmt::Display for CameraStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            CameraStatus::Ok => "ok",
+            CameraStatus::Unsolved => "unsolved",
+        })
+    }
+}
+
 /// Why a calibration result is not fit for use.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(tag = "problem", rename_all = "snake_case")]
@@ -179,7 +188,7 @@ impl Verdict {
                         .unwrap_or_else(|| "no reason given".into()),
                 });
             } else if let (Some(limit), Some(rms)) = (max_rms_px, rms)
-                && !(rms <= limit)
+                && (rms.is_nan() || rms > limit)
             {
                 shortfalls.push(Shortfall::OverRms {
                     camera: camera.to_string(),

@@ -3,6 +3,7 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
+use tagan::bundle::Verdict;
 
 mod cli;
 
@@ -41,21 +42,28 @@ enum Command {
     Synth(cli::synth::SynthArgs),
 }
 
-fn run(command: &Command) -> Result<()> {
+/// Runs the command; the verdict says whether what it made is usable
+/// (commands that judge nothing are always usable).
+fn run(command: &Command) -> Result<Verdict> {
+    let usable = |r: Result<()>| r.map(|()| Verdict::default());
     match command {
         Command::Demo(a) => cli::demo::run(a),
-        Command::Rig(a) => cli::rig::run(a),
-        Command::Captures(a) => cli::captures::run(a),
-        Command::Detect(a) => cli::detect::run(a),
+        Command::Rig(a) => usable(cli::rig::run(a)),
+        Command::Captures(a) => usable(cli::captures::run(a)),
+        Command::Detect(a) => usable(cli::detect::run(a)),
         Command::Calibrate(a) => cli::calibrate::run(a),
-        Command::Validate(a) => cli::validate::run(a).map(|_| ()),
-        Command::Diff(a) => cli::diff::run(a),
-        Command::Catch(a) => cli::catch::run(a),
+        Command::Validate(a) => cli::validate::run(a),
+        Command::Diff(a) => usable(cli::diff::run(a)),
+        Command::Catch(a) => usable(cli::catch::run(a)),
         #[cfg(feature = "gui")]
-        Command::Gui(a) => cli::gui::run(a),
-        Command::Synth(a) => cli::synth::run(a),
+        Command::Gui(a) => usable(cli::gui::run(a)),
+        Command::Synth(a) => usable(cli::synth::run(a)),
     }
 }
+
+/// Exit code 3: the outputs are written, but the result is not usable
+/// (ARCHITECTURE.md lists the codes).
+const NOT_USABLE: u8 = 3;
 
 fn main() -> std::process::ExitCode {
     // A closed pipe (`tagan ... | head`) ends the program quietly, as for
@@ -68,7 +76,14 @@ fn main() -> std::process::ExitCode {
     }
     let cli = Cli::parse();
     match run(&cli.command) {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+        Ok(v) if v.is_usable() => std::process::ExitCode::SUCCESS,
+        Ok(v) => {
+            eprintln!("not usable:");
+            for s in &v.shortfalls {
+                eprintln!("  {s}");
+            }
+            std::process::ExitCode::from(NOT_USABLE)
+        }
         Err(e) => {
             // One line per cause, outermost first; no backtrace for users.
             // Library errors already carry their cause in their message:

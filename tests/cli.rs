@@ -281,3 +281,198 @@ fn validate_writes_a_report_a_person_can_open() {
         assert!(img.width() > 300);
     }
 }
+
+/// Runs tagan in `dir` (not the project folder).
+fn tagan_in(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tagan"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("tagan runs")
+}
+
+#[test]
+fn runs_from_an_empty_folder_with_the_bundled_rig() {
+    let dir = scratch("empty-folder");
+    let out = tagan_in(&dir, &["rig", "--json"]);
+    let v = json_of(&out);
+    assert_eq!(v["name"], "chiba-mvhand");
+    assert_eq!(v["cameras"].as_array().unwrap().len(), 10);
+    let out = tagan_in(&dir, &["synth", "--out", "set", "--frames", "2"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // The set carries its rig: a copy, not a path back to the project.
+    assert!(dir.join("set/rig/rig.yaml").is_file());
+    let out = tagan_in(&dir, &["captures", "set/captures.yaml"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn nonsense_counts_are_usage_errors() {
+    for args in [
+        &["demo", "--trials", "0"][..],
+        &["demo", "--frames", "0"],
+        &["catch", "--nominal", "--trials", "0"],
+        &["synth", "--out", "x", "--frames", "-3"],
+        &[
+            "validate",
+            "--bundle",
+            "b",
+            "--captures",
+            "c",
+            "--max-rms",
+            "0",
+        ],
+    ] {
+        let out = tagan(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+    }
+}
+
+/// Exit codes a script can act on: 0 usable, 3 written but not usable
+/// (an unsolved camera, or above `--max-rms`), and every output says which.
+#[test]
+fn unsolved_cameras_and_max_rms_exit_3_and_say_so() {
+    let dir = scratch("verdict");
+    // 12 frames of seed 1 leave the two finger-pad cameras with too few
+    // views (the demo shows the same).
+    let small = dir.join("small");
+    let out = tagan(&["synth", "--out", small.to_str().unwrap(), "--frames", "12"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let manifest = small.join("captures.yaml");
+    let bundle = dir.join("small.yaml");
+    let args = [
+        "calibrate",
+        "--captures",
+        manifest.to_str().unwrap(),
+        "--out",
+        bundle.to_str().unwrap(),
+    ];
+    let out = tagan(&args);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stdout.contains("unsolved") && stderr.contains("unsolved"),
+        "{stdout}\n{stderr}"
+    );
+    assert!(bundle.is_file(), "the bundle is still written, marked");
+    let text = std::fs::read_to_string(&bundle).unwrap();
+    assert!(text.contains("status: unsolved"), "{text}");
+    let out = tagan(&[&args[..], &["--json"]].concat());
+    assert_eq!(out.status.code(), Some(3));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["verdict"]["usable"], false);
+    let unsolved: Vec<&str> = v["cameras"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["status"] == "unsolved")
+        .map(|c| c["name"].as_str().unwrap())
+        .collect();
+    let named: Vec<&str> = v["verdict"]["shortfalls"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["camera"].as_str().unwrap())
+        .collect();
+    assert!(!unsolved.is_empty());
+    assert_eq!(unsolved, named);
+    // validate on the same set: exit 3, JSON and report say unsolved.
+    let report = dir.join("report");
+    let out = tagan(&[
+        "validate",
+        "--bundle",
+        bundle.to_str().unwrap(),
+        "--captures",
+        manifest.to_str().unwrap(),
+        "--json",
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(3));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["verdict"]["usable"], false);
+    let page = std::fs::read_to_string(report.join("index.html")).unwrap();
+    assert!(page.contains("unsolved"));
+}
+
+#[test]
+fn a_solved_rig_exits_0_unless_above_max_rms() {
+    let dir = scratch("max-rms");
+    let set = dir.join("set");
+    let out = tagan(&["synth", "--out", set.to_str().unwrap(), "--frames", "40"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let manifest = set.join("captures.yaml");
+    let m = manifest.to_str().unwrap();
+    let out = tagan(&["calibrate", "--captures", m, "--json"]);
+    let v = json_of(&out);
+    assert_eq!(v["verdict"]["usable"], true, "{v}");
+    // Every camera above 1e-4 px: not usable, each named with its RMS.
+    let out = tagan(&["calibrate", "--captures", m, "--max-rms", "0.0001"]);
+    assert_eq!(out.status.code(), Some(3));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("above --max-rms"), "{stderr}");
+    let out = tagan(&["calibrate", "--captures", m, "--max-rms", "5"]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Seed 1 with 30 frames drives palm_left's focal length negative in the
+/// joint solve: the camera is reported unsolved (exit 3) and the bundle
+/// written still loads (an invalid lens is never exported). The root cause
+/// is open: once the joint solve keeps this lens valid, this set solves and
+/// the test needs another broken case.
+#[test]
+fn a_lens_the_joint_solve_breaks_is_unsolved_not_exported() {
+    let dir = scratch("broken-lens");
+    let set = dir.join("set");
+    let out = tagan(&["synth", "--out", set.to_str().unwrap(), "--frames", "30"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bundle = dir.join("b.yaml");
+    let out = tagan(&[
+        "calibrate",
+        "--captures",
+        set.join("captures.yaml").to_str().unwrap(),
+        "--out",
+        bundle.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("invalid lens"), "{stderr}");
+    let rig = tagan::rig::Rig::load(&set.join("rig")).unwrap();
+    tagan::bundle::Bundle::load(&bundle, &rig).expect("the written bundle is valid");
+}

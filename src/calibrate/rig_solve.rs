@@ -825,8 +825,18 @@ fn camera_result(
     if let Some(i0) = fit.problem.pose_param_index(c) {
         pose_std(&fit.covariance, i0, &mut std);
     }
-    let solved = cal.is_some();
+    // A joint solve that drives a lens out of its valid range (seen: fx < 0
+    // for palm_left on a 30-frame session) leaves the camera unsolved with
+    // its nominal values: an invalid lens is never exported.
+    let invalid = cal.and(fit.state.cameras[c].validate().err());
+    let solved = cal.is_some() && invalid.is_none();
     let mut notes = notes.to_vec();
+    if let Some(e) = invalid {
+        notes.insert(
+            0,
+            format!("not solved: the joint solve left an invalid lens ({e}); nominal values kept"),
+        );
+    }
     if solved {
         notes.extend(joint_solve_warnings(rig, data, c, fit, seen.views, &std));
     }

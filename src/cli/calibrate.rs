@@ -14,12 +14,12 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 
 use tagan::board::BoardSpec;
-use tagan::bundle::Bundle;
+use tagan::bundle::{Bundle, Verdict};
 use tagan::capture::CaptureSet;
 use tagan::rig::Rig;
 
 use super::corners::{detect_set, report_failures, true_set};
-use super::values::HandEyeArg;
+use super::values::{HandEyeArg, positive_px};
 use summary::Checks;
 use tagan::camera::LensModel;
 
@@ -58,6 +58,10 @@ pub struct CalibrateArgs {
     /// Write the bundle here (atomically).
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Exit with code 3 (result not usable) when a camera's reprojection
+    /// RMS is above this many pixels; an unsolved camera always does.
+    #[arg(long, value_parser = positive_px)]
+    pub max_rms: Option<f64>,
     /// Lens model: brown5 or kannala-brandt (default: the rig's per camera, else brown5).
     #[arg(long)]
     pub model: Option<LensModel>,
@@ -112,6 +116,10 @@ pub struct CameraArgs {
     /// Write a bundle here.
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Exit with code 3 (result not usable) when a camera's reprojection
+    /// RMS is above this many pixels; an unsolved camera always does.
+    #[arg(long, value_parser = positive_px)]
+    pub max_rms: Option<f64>,
     /// Also calibrate without every K-th view and report the residuals on those.
     #[arg(long, default_value_t = 0)]
     pub holdout: usize,
@@ -143,7 +151,7 @@ impl CameraArgs {
 }
 
 /// Runs `tagan calibrate camera ...` or `tagan calibrate --captures ...`.
-pub fn run(args: &CalibrateArgs) -> Result<()> {
+pub fn run(args: &CalibrateArgs) -> Result<Verdict> {
     match &args.images {
         Some(CalibrateImages::Camera(c)) => plain::run_images(c),
         None => {
@@ -156,7 +164,7 @@ pub fn run(args: &CalibrateArgs) -> Result<()> {
 }
 
 /// Runs `tagan calibrate --captures ...`.
-fn run_captures(args: &CalibrateArgs, captures: &Path) -> Result<()> {
+fn run_captures(args: &CalibrateArgs, captures: &Path) -> Result<Verdict> {
     let set = CaptureSet::load(captures)?;
     let rig = match &set.rig {
         Some(dir) => Some(Rig::load(dir).with_context(|| {

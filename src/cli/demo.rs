@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use tagan::bundle::Bundle;
+use tagan::bundle::{Bundle, CameraStatus, Verdict};
 use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
 use tagan::capture::CaptureSet;
 use tagan::geometry::pose_distance;
@@ -15,7 +15,7 @@ use tagan::sim::{SimOptions, run_trials};
 use tagan::synth::{SynthOptions, SynthSummary, synthesize};
 
 use super::corners::{Found, detect_set, report_failures};
-use super::values::count;
+use super::values::{count, positive_px};
 
 /// Arguments of `tagan demo`.
 #[derive(clap::Args)]
@@ -35,10 +35,14 @@ pub struct DemoArgs {
     /// Simulated throws per condition.
     #[arg(long, default_value_t = 200, value_parser = count)]
     pub trials: usize,
+    /// Exit with code 3 (not usable) when a camera's held-out RMS is above
+    /// this many pixels; an unsolved camera always does.
+    #[arg(long, value_parser = positive_px)]
+    pub max_rms: Option<f64>,
 }
 
-/// Runs the demo into `--out`.
-pub fn run(args: &DemoArgs) -> Result<()> {
+/// Runs the demo into `--out`; the verdict is the held-out validation's.
+pub fn run(args: &DemoArgs) -> Result<Verdict> {
     let out = &args.out;
     let t_all = std::time::Instant::now();
     let rig = Rig::load(&args.rig)?;
@@ -64,10 +68,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     report_failures(&found);
     let cal = calibrate_step(&rig, &set, &found, &truth)?;
     let bundle = export_step(&rig, &cal, &s, out)?;
-    validate_step(&rig, &truth, &s, &bundle, args)?;
+    let verdict = validate_step(&rig, &truth, &s, &bundle, args)?;
     catch_step(&rig, &truth, &bundle, args)?;
     println!("done in {:.1} s", t_all.elapsed().as_secs_f64());
-    Ok(())
+    Ok(verdict)
 }
 
 /// 1. Synthesises the training set into `out/train`.
@@ -111,7 +115,7 @@ fn calibrate_step(
         cal.rms_px
     );
     println!(
-        "  camera         views  RMS px   pose error vs truth      (1 sigma)         focal error   (CAD was)"
+        "  camera        status    views  RMS px   pose error vs truth      (1 sigma)         focal error   (CAD was)"
     );
     for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
         let t = truth.calibrated_camera(rig, &rc.name)?;
@@ -125,8 +129,9 @@ fn calibrate_step(
                 .sqrt()
         };
         println!(
-            "  {:<13} {:>5}  {:>6.3}   {:>6.3} deg {:>6.3} mm   ({:.3} deg {:.3} mm)   {:>+6.2} px    ({:.2} deg {:.2} mm)",
+            "  {:<13} {:<8} {:>5}  {:>6.3}   {:>6.3} deg {:>6.3} mm   ({:.3} deg {:.3} mm)   {:>+6.2} px    ({:.2} deg {:.2} mm)",
             rc.name,
+            r.status.to_string(),
             r.stats.views,
             r.stats.rms_px,
             deg,
@@ -165,7 +170,7 @@ fn validate_step(
     s: &SynthSummary,
     bundle: &Bundle,
     args: &DemoArgs,
-) -> Result<()> {
+) -> Result<Verdict> {
     let test_dir = args.out.join("heldout");
     let h = synthesize(
         rig,
@@ -201,8 +206,13 @@ fn validate_step(
             .closed_loop
             .map(|d| format!(", closed loop {:.2} mm median", d.median_mm))
             .unwrap_or_default();
+        let unsolved = if c.status == CameraStatus::Unsolved {
+            " UNSOLVED (nominal values kept)"
+        } else {
+            ""
+        };
         println!(
-            "  {:<13} RMS {:.3} px, max {:.3} px over {} corners (CAD values: {:.2} px){cl}",
+            "  {:<13}{unsolved} RMS {:.3} px, max {:.3} px over {} corners (CAD values: {:.2} px){cl}",
             c.name, c.stats.rms_px, c.stats.max_px, c.stats.points, n.stats.rms_px
         );
     }
@@ -212,7 +222,7 @@ fn validate_step(
             d.median_mm, d.p95_mm
         );
     }
-    Ok(())
+    Ok(rep.verdict(bundle, args.max_rms))
 }
 
 /// 6. Simulated throws with the calibrated bundle and with the CAD values.

@@ -17,3 +17,8 @@ pub mod synth;
 mod tests;
 pub mod validate;
 pub mod values;
+
+/// A verdict in `--json` output: `{"usable": bool, "shortfalls": [...]}`.
+pub fn verdict_json(v: &tagan::bundle::Verdict) -> serde_json::Value {
+    serde_json::json!({"usable": v.is_usable(), "shortfalls": v.shortfalls})
+}

@@ -5,12 +5,13 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 
-use tagan::bundle::Bundle;
+use tagan::bundle::{Bundle, CameraStatus, Verdict};
 use tagan::capture::CaptureSet;
 use tagan::rig::Rig;
-use tagan::validation::{ValidationReport, validate};
+use tagan::validation::validate;
 
 use super::corners::{detect_set, report_failures, true_set};
+use super::values::positive_px;
 
 /// Arguments of `tagan validate`.
 #[derive(clap::Args)]
@@ -33,10 +34,14 @@ pub struct ValidateArgs {
     /// Noise added to --true-corners, px.
     #[arg(long, default_value_t = 0.1)]
     pub corner_noise: f64,
+    /// Exit with code 3 (not usable) when a camera's RMS on this set is
+    /// above this many pixels; an unsolved camera always does.
+    #[arg(long, value_parser = positive_px)]
+    pub max_rms: Option<f64>,
 }
 
-/// Validates a bundle on a capture set; returns the report.
-pub fn run(args: &ValidateArgs) -> Result<ValidationReport> {
+/// Validates a bundle on a capture set; returns whether it is usable there.
+pub fn run(args: &ValidateArgs) -> Result<Verdict> {
     let (bundle, captures, json) = (&args.bundle, &args.captures, args.json);
     let set = CaptureSet::load(captures)?;
     let Some(rig_dir) = &set.rig else {
@@ -53,6 +58,7 @@ pub fn run(args: &ValidateArgs) -> Result<ValidationReport> {
     };
     report_failures(&found);
     let rep = validate(&rig, &b, &set, &found.detections)?;
+    let verdict = rep.verdict(&b, args.max_rms);
     if let Some(dir) = &args.report {
         let page = tagan::report::write_report(
             dir,
@@ -64,8 +70,10 @@ pub fn run(args: &ValidateArgs) -> Result<ValidationReport> {
         }
     }
     if json {
-        println!("{}", serde_json::to_string_pretty(&rep)?);
-        return Ok(rep);
+        let mut doc = serde_json::to_value(&rep)?;
+        doc["verdict"] = super::verdict_json(&verdict);
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+        return Ok(verdict);
     }
     println!(
         "validation of {} on {}:",
@@ -82,8 +90,13 @@ pub fn run(args: &ValidateArgs) -> Result<ValidationReport> {
                 )
             })
             .unwrap_or_default();
+        let unsolved = if c.status == CameraStatus::Unsolved {
+            " UNSOLVED (nominal values)"
+        } else {
+            ""
+        };
         println!(
-            "  {:<13} RMS {:.3} px, p95 {:.3}, max {:.3} over {} corners in {} views{cl}",
+            "  {:<13}{unsolved} RMS {:.3} px, p95 {:.3}, max {:.3} over {} corners in {} views{cl}",
             c.name, c.stats.rms_px, c.stats.p95_px, c.stats.max_px, c.stats.points, c.stats.views
         );
     }
@@ -93,5 +106,5 @@ pub fn run(args: &ValidateArgs) -> Result<ValidationReport> {
             d.median_mm, d.p95_mm, d.max_mm, d.points
         );
     }
-    Ok(rep)
+    Ok(verdict)
 }

@@ -45,6 +45,15 @@ pub fn count(s: &str) -> Result<usize, String> {
     }
 }
 
+/// A positive, finite number of pixels (`--max-rms`).
+pub fn positive_px(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(_) => Err("must be a positive number of pixels".into()),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -83,5 +92,9 @@ mod tests {
         assert!(count("0").is_err());
         assert!(count("-1").is_err());
         assert!(count("x").is_err());
+        assert_eq!(positive_px("0.5"), Ok(0.5));
+        for bad in ["0", "-1", "nan", "inf", "x"] {
+            assert!(positive_px(bad).is_err(), "{bad}");
+        }
     }
 }

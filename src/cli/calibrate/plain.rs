@@ -5,6 +5,7 @@
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
+use tagan::bundle::Verdict;
 use tagan::calibrate::{
     CalibOptions, CameraCalibration, CameraViews, StereoCalibration, ViewCorners, calibrate_camera,
     standalone_bundle, stereo_from_mono,
@@ -15,12 +16,17 @@ use tagan::capture::CaptureSet;
 use super::summary::{camera_json, pair_json, print_camera, print_checks, run_checks};
 use super::{CalibrateArgs, CameraArgs, parse_board};
 use crate::cli::corners::{Found, report_failures};
+use crate::cli::verdict_json;
 
 /// A camera calibrated alone: its index in the set, its views, its fit.
 type Solo = (usize, CameraViews, CameraCalibration);
 
 /// Calibrates each chosen camera alone, then every pair that shares views.
-pub(super) fn calibrate_plain(args: &CalibrateArgs, set: &CaptureSet, found: &Found) -> Result<()> {
+pub(super) fn calibrate_plain(
+    args: &CalibrateArgs,
+    set: &CaptureSet,
+    found: &Found,
+) -> Result<Verdict> {
     let lens = args.model.unwrap_or(LensModel::BrownConrady);
     let opts = CalibOptions {
         lens,
@@ -38,8 +44,10 @@ pub(super) fn calibrate_plain(args: &CalibrateArgs, set: &CaptureSet, found: &Fo
     if let Some(out) = &args.out {
         bundle.write(out)?;
     }
+    let verdict = bundle.verdict(args.max_rms);
     if args.json {
         let doc = json!({
+            "verdict": verdict_json(&verdict),
             "cameras": cams.iter().zip(&checks_of).map(|(c, k)| {
                 let mut v = camera_json(c);
                 v["checks"] = k.clone();
@@ -49,7 +57,7 @@ pub(super) fn calibrate_plain(args: &CalibrateArgs, set: &CaptureSet, found: &Fo
             "images_without_board": found.failures.len(),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
-        return Ok(());
+        return Ok(verdict);
     }
     for (c, k) in cams.iter().zip(&checks_of) {
         print_camera(c);
@@ -59,7 +67,7 @@ pub(super) fn calibrate_plain(args: &CalibrateArgs, set: &CaptureSet, found: &Fo
     if let Some(out) = &args.out {
         println!("wrote {}", out.display());
     }
-    Ok(())
+    Ok(verdict)
 }
 
 /// Each chosen camera calibrated alone, with its views and its checks.
@@ -164,7 +172,7 @@ fn views_of(set: &CaptureSet, found: &Found, k: usize) -> CameraViews {
 }
 
 /// `tagan calibrate camera --board 9x6 --square 0.025 IMAGE...`.
-pub(super) fn run_images(args: &CameraArgs) -> Result<()> {
+pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
     let board = &parse_board(&args.board, args.square)?;
     let images = &args.images;
     if images.is_empty() {
@@ -207,23 +215,29 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<()> {
     };
     let cal = calibrate_camera(board, &cam, &opts)?;
     let checks = run_checks(board, &cam, &opts, &args.checks())?;
+    let bundle = standalone_bundle(
+        "images",
+        std::slice::from_ref(&cal),
+        &[],
+        "command-line images",
+    );
     if let Some(out) = &args.out {
-        standalone_bundle(
-            "images",
-            std::slice::from_ref(&cal),
-            &[],
-            "command-line images",
-        )
-        .write(out)?;
+        bundle.write(out)?;
     }
+    let verdict = bundle.verdict(args.max_rms);
     if args.json {
         let mut c = camera_json(&cal);
         c["checks"] = checks;
-        let doc = json!({"cameras": [c], "pairs": [], "images_without_board": failures.len()});
+        let doc = json!({
+            "verdict": verdict_json(&verdict),
+            "cameras": [c],
+            "pairs": [],
+            "images_without_board": failures.len(),
+        });
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print_camera(&cal);
         print_checks(&checks);
     }
-    Ok(())
+    Ok(verdict)
 }

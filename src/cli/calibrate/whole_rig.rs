@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::Result;
 use serde_json::{Value, json};
 
-use tagan::bundle::Bundle;
+use tagan::bundle::{Bundle, Verdict};
 use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
 use tagan::capture::CaptureSet;
 use tagan::rig::Rig;
@@ -15,6 +15,7 @@ use tagan::rig::Rig;
 use super::CalibrateArgs;
 use super::summary::{camera_json, pose_json};
 use crate::cli::corners::Found;
+use crate::cli::verdict_json;
 
 /// Calibrates every camera through the kinematics; writes the bundle if
 /// asked and prints the summary.
@@ -24,7 +25,7 @@ pub(super) fn calibrate_whole_rig(
     rig: &Rig,
     set: &CaptureSet,
     found: &Found,
-) -> Result<()> {
+) -> Result<Verdict> {
     let mut data = RigData::from_capture(rig, set, &found.detections)?;
     if let Some(only) = &args.cameras {
         for (v, rc) in data.views.iter_mut().zip(&rig.cameras) {
@@ -52,16 +53,18 @@ pub(super) fn calibrate_whole_rig(
     if let Some(out) = &args.out {
         bundle.write(out)?;
     }
+    let verdict = bundle.verdict(args.max_rms);
     if args.json {
-        let doc = whole_rig_json(rig, &cal, &bundle, secs, found);
+        let mut doc = whole_rig_json(rig, &cal, &bundle, secs, found);
+        doc["verdict"] = verdict_json(&verdict);
         println!("{}", serde_json::to_string_pretty(&doc)?);
-        return Ok(());
+        return Ok(verdict);
     }
     print_whole_rig(rig, &cal, &bundle, secs);
     if let Some(out) = &args.out {
         println!("wrote {}", out.display());
     }
-    Ok(())
+    Ok(verdict)
 }
 
 /// The `--json` summary of a whole-rig calibration.
@@ -122,9 +125,9 @@ fn print_whole_rig(rig: &Rig, cal: &RigCalibration, bundle: &Bundle, secs: f64) 
     for c in &cal.cameras {
         let t = c.parent_from_cam.translation.vector * 1e3;
         println!(
-            "  {:<13} {:?} RMS {:.3} px ({} views)  f {:.1} c ({:.1}, {:.1})  T_parent_cam t ({:.1}, {:.1}, {:.1}) mm  std t {:.2} mm r {:.3} deg",
+            "  {:<13} {:<8} RMS {:.3} px ({} views)  f {:.1} c ({:.1}, {:.1})  T_parent_cam t ({:.1}, {:.1}, {:.1}) mm  std t {:.2} mm r {:.3} deg",
             c.name,
-            c.status,
+            c.status.to_string(),
             c.stats.rms_px,
             c.stats.views,
             c.model.fx(),
