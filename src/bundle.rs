@@ -87,7 +87,9 @@ pub struct Provenance {
     pub notes: Option<String>,
 }
 
-/// Reprojection residual statistics of one camera, pixels.
+/// Reprojection residual statistics of one camera, pixels (built from the
+/// residual norms by [`ResidualStats::from_norms`], defined in
+/// [`crate::calibrate::diagnostics`]).
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ResidualStats {
@@ -380,13 +382,18 @@ impl Bundle {
     /// exactly the rig's cameras with the right parent frames and image
     /// sizes, finite numbers, valid lenses and poses, consistent stereo pairs.
     pub fn validate(&self, rig: &Rig, path: &Path) -> Result<(), BundleError> {
-        let invalid = |field: String, message: String| BundleError::Invalid {
-            path: path.to_path_buf(),
-            field,
-            message,
-        };
+        self.check_header(rig, path)?;
+        self.check_cameras(rig, path)?;
+        self.check_stereo(path)?;
+        self.check_targets(path)?;
+        self.check_joint_offsets(rig, path)
+    }
+
+    /// The schema version, and the rig's name and hash.
+    fn check_header(&self, rig: &Rig, path: &Path) -> Result<(), BundleError> {
         if self.schema_version != SCHEMA_VERSION {
-            return Err(invalid(
+            return Err(invalid_field(
+                path,
                 "schema_version".into(),
                 format!(
                     "version {} is not the supported version {SCHEMA_VERSION}",
@@ -395,13 +402,15 @@ impl Bundle {
             ));
         }
         if self.rig.name != rig.name {
-            return Err(invalid(
+            return Err(invalid_field(
+                path,
                 "rig.name".into(),
                 format!("made for rig `{}`, not `{}`", self.rig.name, rig.name),
             ));
         }
         if self.rig.hash_sha256 != rig.hash {
-            return Err(invalid(
+            return Err(invalid_field(
+                path,
                 "rig.hash_sha256".into(),
                 format!(
                     "made for a different version of rig `{}` (hash {}..., the rig files in {} hash to {}...): recalibrate or use the matching rig",
@@ -412,102 +421,99 @@ impl Bundle {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// Every camera against the rig's, then every rig camera present.
+    fn check_cameras(&self, rig: &Rig, path: &Path) -> Result<(), BundleError> {
         for (i, c) in self.cameras.iter().enumerate() {
             let field = |f: &str| format!("cameras[{i}] ({}).{f}", c.name);
-            let Some(rc) = rig.camera(&c.name) else {
-                return Err(invalid(
-                    field("name"),
-                    format!("rig `{}` has no camera `{}`", rig.name, c.name),
-                ));
-            };
-            if self.cameras[..i].iter().any(|o| o.name == c.name) {
-                return Err(invalid(field("name"), "duplicate camera".into()));
-            }
-            if c.parent != rc.kind.parent_frame() {
-                return Err(invalid(
-                    field("parent"),
-                    format!(
-                        "`{}`, but the rig mounts this camera in `{}`",
-                        c.parent,
-                        rc.kind.parent_frame()
-                    ),
-                ));
-            }
-            if c.resolution != [rc.model.width, rc.model.height] {
-                return Err(invalid(
-                    field("resolution"),
-                    format!(
-                        "{:?}, but the rig's camera is {}x{}",
-                        c.resolution, rc.model.width, rc.model.height
-                    ),
-                ));
-            }
-            let lens = &c.lens;
-            for (name, v) in [
-                ("fx", lens.fx),
-                ("fy", lens.fy),
-                ("cx", lens.cx),
-                ("cy", lens.cy),
-            ] {
-                if !v.is_finite() {
-                    return Err(invalid(
-                        field(&format!("lens.{name}")),
-                        format!("{v} is not finite"),
-                    ));
-                }
-            }
-            for (k, v) in lens.distortion.iter().enumerate() {
-                if !v.is_finite() {
-                    return Err(invalid(
-                        field(&format!("lens.distortion[{k}]")),
-                        format!("{v} is not finite"),
-                    ));
-                }
-            }
-            CameraModel::from_record(lens, c.resolution[0], c.resolution[1])
-                .map_err(|e| invalid(field("lens"), e.to_string()))?;
-            c.parent_from_cam
-                .to_iso()
-                .map_err(|e| invalid(field("parent_from_cam"), e.to_string()))?;
-            if let Some(r) = &c.residuals
-                && [r.rms_px, r.p95_px, r.max_px]
-                    .iter()
-                    .any(|v| !v.is_finite())
-            {
-                return Err(invalid(field("residuals"), "non-finite statistic".into()));
-            }
-            for (k, v) in &c.std {
-                if !(v.is_finite() && *v >= 0.0) {
-                    return Err(invalid(
-                        field(&format!("std.{k}")),
-                        format!("{v} is not a finite, non-negative standard deviation"),
-                    ));
-                }
-            }
+            self.check_camera_identity(i, c, rig, path, &field)?;
+            check_camera_numbers(c, path, &field)?;
         }
         for rc in &rig.cameras {
             if !self.cameras.iter().any(|c| c.name == rc.name) {
-                return Err(invalid(
+                return Err(invalid_field(
+                    path,
                     "cameras".into(),
                     format!("rig camera `{}` is missing from the bundle", rc.name),
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Camera `i` is a rig camera, named once, with the rig's parent frame
+    /// and image size.
+    fn check_camera_identity(
+        &self,
+        i: usize,
+        c: &BundleCamera,
+        rig: &Rig,
+        path: &Path,
+        field: &dyn Fn(&str) -> String,
+    ) -> Result<(), BundleError> {
+        let Some(rc) = rig.camera(&c.name) else {
+            return Err(invalid_field(
+                path,
+                field("name"),
+                format!("rig `{}` has no camera `{}`", rig.name, c.name),
+            ));
+        };
+        if self.cameras[..i].iter().any(|o| o.name == c.name) {
+            return Err(invalid_field(
+                path,
+                field("name"),
+                "duplicate camera".into(),
+            ));
+        }
+        if c.parent != rc.kind.parent_frame() {
+            return Err(invalid_field(
+                path,
+                field("parent"),
+                format!(
+                    "`{}`, but the rig mounts this camera in `{}`",
+                    c.parent,
+                    rc.kind.parent_frame()
+                ),
+            ));
+        }
+        if c.resolution != [rc.model.width, rc.model.height] {
+            return Err(invalid_field(
+                path,
+                field("resolution"),
+                format!(
+                    "{:?}, but the rig's camera is {}x{}",
+                    c.resolution, rc.model.width, rc.model.height
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Every stereo pair names bundle cameras, has a valid pose and a
+    /// baseline matching it.
+    fn check_stereo(&self, path: &Path) -> Result<(), BundleError> {
         for (i, s) in self.stereo.iter().enumerate() {
             let field = |f: &str| format!("stereo[{i}].{f}");
             for name in [&s.left, &s.right] {
                 if !self.cameras.iter().any(|c| &c.name == name) {
-                    return Err(invalid(field("left"), format!("unknown camera `{name}`")));
+                    return Err(invalid_field(
+                        path,
+                        field("left"),
+                        format!("unknown camera `{name}`"),
+                    ));
                 }
             }
             let pose = s
                 .left_from_right
                 .to_iso()
-                .map_err(|e| invalid(field("left_from_right"), e.to_string()))?;
+                .map_err(|e| invalid_field(path, field("left_from_right"), e.to_string()))?;
             if !s.baseline_m.is_finite()
                 || (pose.translation.vector.norm() - s.baseline_m).abs() > 1e-6
             {
-                return Err(invalid(
+                return Err(invalid_field(
+                    path,
                     field("baseline_m"),
                     format!(
                         "{} does not match |t| of left_from_right ({})",
@@ -517,18 +523,30 @@ impl Bundle {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Every target pose is valid.
+    fn check_targets(&self, path: &Path) -> Result<(), BundleError> {
         for (i, t) in self.targets.iter().enumerate() {
             t.parent_from_board.to_iso().map_err(|e| {
-                invalid(
+                invalid_field(
+                    path,
                     format!("targets[{i}] ({}).parent_from_board", t.name),
                     e.to_string(),
                 )
             })?;
         }
+        Ok(())
+    }
+
+    /// Joint offsets, if any: one finite value per arm joint.
+    fn check_joint_offsets(&self, rig: &Rig, path: &Path) -> Result<(), BundleError> {
         if let Some(offsets) = &self.joint_offsets
             && (offsets.len() != rig.arm.dof() || offsets.iter().any(|v| !v.is_finite()))
         {
-            return Err(invalid(
+            return Err(invalid_field(
+                path,
                 "joint_offsets".into(),
                 format!("need {} finite values", rig.arm.dof()),
             ));
@@ -630,6 +648,74 @@ fn stereo_pairs_of(rig: &Rig, bundle: &Bundle) -> Vec<StereoPair> {
             })
         })
         .collect()
+}
+
+/// The error of [`Bundle::validate`] for `field` of the bundle at `path`.
+fn invalid_field(path: &Path, field: String, message: String) -> BundleError {
+    BundleError::Invalid {
+        path: path.to_path_buf(),
+        field,
+        message,
+    }
+}
+
+/// A camera's numbers: finite intrinsics and distortion, a valid lens and
+/// pose, finite residual statistics and valid standard deviations.
+fn check_camera_numbers(
+    c: &BundleCamera,
+    path: &Path,
+    field: &dyn Fn(&str) -> String,
+) -> Result<(), BundleError> {
+    let lens = &c.lens;
+    for (name, v) in [
+        ("fx", lens.fx),
+        ("fy", lens.fy),
+        ("cx", lens.cx),
+        ("cy", lens.cy),
+    ] {
+        if !v.is_finite() {
+            return Err(invalid_field(
+                path,
+                field(&format!("lens.{name}")),
+                format!("{v} is not finite"),
+            ));
+        }
+    }
+    for (k, v) in lens.distortion.iter().enumerate() {
+        if !v.is_finite() {
+            return Err(invalid_field(
+                path,
+                field(&format!("lens.distortion[{k}]")),
+                format!("{v} is not finite"),
+            ));
+        }
+    }
+    CameraModel::from_record(lens, c.resolution[0], c.resolution[1])
+        .map_err(|e| invalid_field(path, field("lens"), e.to_string()))?;
+    c.parent_from_cam
+        .to_iso()
+        .map_err(|e| invalid_field(path, field("parent_from_cam"), e.to_string()))?;
+    if let Some(r) = &c.residuals
+        && [r.rms_px, r.p95_px, r.max_px]
+            .iter()
+            .any(|v| !v.is_finite())
+    {
+        return Err(invalid_field(
+            path,
+            field("residuals"),
+            "non-finite statistic".into(),
+        ));
+    }
+    for (k, v) in &c.std {
+        if !(v.is_finite() && *v >= 0.0) {
+            return Err(invalid_field(
+                path,
+                field(&format!("std.{k}")),
+                format!("{v} is not a finite, non-negative standard deviation"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 fn short(h: &str) -> &str {

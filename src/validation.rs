@@ -29,7 +29,7 @@ use crate::calibrate::rig_solve::RigData;
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::capture::CaptureSet;
 use crate::geometry::{Iso3, Vec3};
-use crate::rig::{CameraKind, Rig};
+use crate::rig::{CameraKind, Rig, RigCamera};
 
 /// Why validation could not run.
 #[derive(Debug, thiserror::Error)]
@@ -159,184 +159,277 @@ pub fn validate(
     set: &CaptureSet,
     detections: &Detections,
 ) -> Result<ValidationReport, ValidationError> {
-    let data = RigData::from_capture(rig, set, detections)
-        .map_err(|e| ValidationError::Capture(e.to_string()))?;
-    let mut models = Vec::new();
-    let mut parent_from_cam = Vec::new();
-    for c in &rig.cameras {
-        let cc = bundle.calibrated_camera(rig, &c.name)?;
-        models.push(cc.model);
-        parent_from_cam.push(cc.parent_from_cam);
-    }
-    let targets: Vec<Iso3> = rig
-        .targets
-        .iter()
-        .map(|t| {
-            bundle
-                .targets
-                .iter()
-                .find(|b| b.name == t.name)
-                .and_then(|b| b.parent_from_board.to_iso().ok())
-                .unwrap_or(t.parent_from_board)
-        })
+    let setup = Setup::new(rig, bundle, set, detections)?;
+    let problem = setup.problem();
+    let state = setup.state();
+    let cameras = (0..rig.cameras.len())
+        .filter_map(|c| camera_validation(&setup, bundle, &problem, &state, c))
         .collect();
-    let offsets = bundle
-        .joint_offsets
-        .clone()
-        .unwrap_or_else(|| vec![0.0; rig.arm.dof()]);
-    let frame_pose = |f: usize| -> Option<Iso3> {
-        let q = data.joints.get(f)?.as_ref()?;
-        let qq: Vec<f64> = q.iter().zip(&offsets).map(|(a, b)| a + b).collect();
-        Some(rig.arm.forward(&qq))
-    };
-    let mut obs = Vec::new();
-    for (c, views) in data.views.iter().enumerate() {
-        for v in &views.views {
-            if frame_pose(v.frame).is_none() {
-                continue;
-            }
-            for &(id, px, w) in &v.corners {
-                obs.push(KinObservation {
-                    camera: c,
-                    frame: v.frame,
-                    board: data.target_of_camera[c],
-                    corner: id,
-                    pixel: px,
-                    weight: w,
-                });
-            }
+    Ok(ValidationReport {
+        cameras,
+        stereo_closed_loop: stereo_closed_loops(&setup, bundle),
+    })
+}
+
+/// What validation predicts from: the capture set's corners and joints,
+/// and the bundle's values (lenses, poses, targets and joint offsets).
+struct Setup<'a> {
+    rig: &'a Rig,
+    data: RigData,
+    models: Vec<CameraModel>,
+    parent_from_cam: Vec<Iso3>,
+    /// The targets' `parent_from_board` (the bundle's, else the rig's).
+    targets: Vec<Iso3>,
+    offsets: Vec<f64>,
+}
+
+impl<'a> Setup<'a> {
+    /// Reads the capture's data and takes every value from the bundle (the
+    /// rig's nominal target pose where the bundle has none).
+    fn new(
+        rig: &'a Rig,
+        bundle: &Bundle,
+        set: &CaptureSet,
+        detections: &Detections,
+    ) -> Result<Setup<'a>, ValidationError> {
+        let data = RigData::from_capture(rig, set, detections)
+            .map_err(|e| ValidationError::Capture(e.to_string()))?;
+        let mut models = Vec::new();
+        let mut parent_from_cam = Vec::new();
+        for c in &rig.cameras {
+            let cc = bundle.calibrated_camera(rig, &c.name)?;
+            models.push(cc.model);
+            parent_from_cam.push(cc.parent_from_cam);
         }
-    }
-    let problem = KinematicProblem::new(
-        rig.arm.clone(),
-        data.joints
+        let targets: Vec<Iso3> = rig
+            .targets
             .iter()
-            .map(|q| q.clone().unwrap_or_else(|| vec![0.0; rig.arm.dof()]))
-            .collect(),
-        rig.cameras.iter().map(|c| c.kind).collect(),
-        rig.targets
-            .iter()
-            .map(|t| (t.board.corners(), t.mount))
-            .collect(),
-        obs,
-        &models,
-        &KinUnknowns {
-            lens: vec![[false; MAX_PARAMS]; rig.cameras.len()],
-            pose: vec![false; rig.cameras.len()],
-            board: vec![false; rig.targets.len()],
-            joint_offsets: vec![false; rig.arm.dof()],
-        },
-    );
-    let state = KinState {
-        cameras: models.clone(),
-        cam_from_parent: parent_from_cam.iter().map(|p| p.inverse()).collect(),
-        mount_from_board: targets.clone(),
-        joint_offsets: offsets.clone(),
-    };
-    let mut cameras = Vec::new();
-    for (c, rc) in rig.cameras.iter().enumerate() {
-        let mut norms = Vec::new();
-        let mut vectors = Vec::new();
-        let mut per_view: BTreeMap<usize, (f64, f64, usize)> = BTreeMap::new();
-        let mut worst = Vec::new();
-        let label_of: BTreeMap<usize, &str> = data.views[c]
-            .views
-            .iter()
-            .map(|v| (v.frame, v.label.as_str()))
-            .collect();
-        for o in problem.observations.iter().filter(|o| o.camera == c) {
-            // A corner the bundle cannot project at all counts as lost, at
-            // the size of the image diagonal.
-            let r = problem
-                .predict(&state, o)
-                .map(|p| p - o.pixel)
-                .unwrap_or_else(|| {
-                    Vector2::new(f64::from(rc.model.width), f64::from(rc.model.height))
-                });
-            let n = r.norm();
-            norms.push(n);
-            vectors.push(([o.pixel.x, o.pixel.y], [r.x, r.y]));
-            let e = per_view.entry(o.frame).or_insert((0.0, 0.0, 0));
-            e.0 += n * n;
-            e.1 = e.1.max(n);
-            e.2 += 1;
-            worst.push(WorstCorner {
-                view: label_of.get(&o.frame).copied().unwrap_or("").to_string(),
-                corner: o.corner,
-                residual_px: n,
-            });
-        }
-        if norms.is_empty() {
-            continue;
-        }
-        worst.sort_by(|a, b| b.residual_px.total_cmp(&a.residual_px));
-        worst.truncate(10);
-        let mut sorted = norms.clone();
-        sorted.sort_by(f64::total_cmp);
-        let stats = ResidualStats {
-            rms_px: (sorted.iter().map(|n| n * n).sum::<f64>() / sorted.len() as f64).sqrt(),
-            p95_px: percentile(&sorted, 0.95),
-            max_px: sorted[sorted.len() - 1],
-            points: sorted.len(),
-            views: per_view.len(),
-        };
-        let per_view = per_view
-            .iter()
-            .map(|(&f, &(sq, max, n))| ViewValidation {
-                view: label_of.get(&f).copied().unwrap_or("").to_string(),
-                frame: f,
-                rms_px: (sq / n.max(1) as f64).sqrt(),
-                max_px: max,
-                points: n,
+            .map(|t| {
+                bundle
+                    .targets
+                    .iter()
+                    .find(|b| b.name == t.name)
+                    .and_then(|b| b.parent_from_board.to_iso().ok())
+                    .unwrap_or(t.parent_from_board)
             })
             .collect();
-        // Closed loop for hand cameras on a world board.
-        let t = data.target_of_camera[c];
-        let closed_loop = if rc.kind == CameraKind::Hand && rig.targets[t].mount == Mount::World {
-            let mut d = Vec::new();
-            for v in &data.views[c].views {
-                let Some(tq) = frame_pose(v.frame) else {
+        let offsets = bundle
+            .joint_offsets
+            .clone()
+            .unwrap_or_else(|| vec![0.0; rig.arm.dof()]);
+        Ok(Setup {
+            rig,
+            data,
+            models,
+            parent_from_cam,
+            targets,
+            offsets,
+        })
+    }
+
+    /// `world_from_tool` of frame `f` with the bundle's joint offsets
+    /// (`None`: the frame has no arm state).
+    fn frame_pose(&self, f: usize) -> Option<Iso3> {
+        let q = self.data.joints.get(f)?.as_ref()?;
+        let qq: Vec<f64> = q.iter().zip(&self.offsets).map(|(a, b)| a + b).collect();
+        Some(self.rig.arm.forward(&qq))
+    }
+
+    /// The kinematic problem of every corner in a frame with arm state,
+    /// nothing unknown (it only predicts).
+    fn problem(&self) -> KinematicProblem {
+        let rig = self.rig;
+        let data = &self.data;
+        let mut obs = Vec::new();
+        for (c, views) in data.views.iter().enumerate() {
+            for v in &views.views {
+                if self.frame_pose(v.frame).is_none() {
                     continue;
-                };
-                let pts: Vec<Vec3> = v
-                    .corners
-                    .iter()
-                    .map(|(id, _, _)| rig.targets[t].board.corner(*id))
-                    .collect();
-                let px: Vec<Vector2<f64>> = v.corners.iter().map(|(_, p, _)| *p).collect();
-                let Ok(sol) = crate::calibrate::pnp::planar_pnp(
-                    &models[c],
-                    &pts,
-                    &px,
-                    &crate::calibrate::pnp::PnpOptions::default(),
-                ) else {
-                    continue;
-                };
-                let world_from_board_view = tq * parent_from_cam[c] * sol.cam_from_board;
-                for p in &pts {
-                    let a = world_from_board_view * Point3::from(*p);
-                    let b = targets[t] * Point3::from(*p);
-                    d.push((a - b).norm() * 1e3);
+                }
+                for &(id, px, w) in &v.corners {
+                    obs.push(KinObservation {
+                        camera: c,
+                        frame: v.frame,
+                        board: data.target_of_camera[c],
+                        corner: id,
+                        pixel: px,
+                        weight: w,
+                    });
                 }
             }
-            Distances::of(d)
-        } else {
-            None
-        };
-        let bc = bundle.cameras.iter().find(|b| b.name == rc.name);
-        cameras.push(CameraValidation {
-            name: rc.name.clone(),
-            stats,
-            per_view,
-            worst,
-            closed_loop,
-            status: bc.map(|b| b.status.clone()).unwrap_or_default(),
-            notes: bc.map(|b| b.notes.clone()).unwrap_or_default(),
-            vectors,
-            resolution: [rc.model.width, rc.model.height],
+        }
+        KinematicProblem::new(
+            rig.arm.clone(),
+            data.joints
+                .iter()
+                .map(|q| q.clone().unwrap_or_else(|| vec![0.0; rig.arm.dof()]))
+                .collect(),
+            rig.cameras.iter().map(|c| c.kind).collect(),
+            rig.targets
+                .iter()
+                .map(|t| (t.board.corners(), t.mount))
+                .collect(),
+            obs,
+            &self.models,
+            &KinUnknowns {
+                lens: vec![[false; MAX_PARAMS]; rig.cameras.len()],
+                pose: vec![false; rig.cameras.len()],
+                board: vec![false; rig.targets.len()],
+                joint_offsets: vec![false; rig.arm.dof()],
+            },
+        )
+    }
+
+    /// The bundle's values as the kinematic problem's state.
+    fn state(&self) -> KinState {
+        KinState {
+            cameras: self.models.clone(),
+            cam_from_parent: self.parent_from_cam.iter().map(|p| p.inverse()).collect(),
+            mount_from_board: self.targets.clone(),
+            joint_offsets: self.offsets.clone(),
+        }
+    }
+}
+
+/// Camera `c`'s validation (`None`: no corner of it in the set).
+fn camera_validation(
+    setup: &Setup<'_>,
+    bundle: &Bundle,
+    problem: &KinematicProblem,
+    state: &KinState,
+    c: usize,
+) -> Option<CameraValidation> {
+    let rc = &setup.rig.cameras[c];
+    let label_of: BTreeMap<usize, &str> = setup.data.views[c]
+        .views
+        .iter()
+        .map(|v| (v.frame, v.label.as_str()))
+        .collect();
+    let res = camera_residuals(problem, state, c, rc, &label_of);
+    if res.norms.is_empty() {
+        return None;
+    }
+    let mut worst = res.worst;
+    worst.sort_by(|a, b| b.residual_px.total_cmp(&a.residual_px));
+    worst.truncate(10);
+    let stats = ResidualStats::from_norms(&res.norms, res.per_view.len());
+    let per_view = res
+        .per_view
+        .iter()
+        .map(|(&f, &(sq, max, n))| ViewValidation {
+            view: label_of.get(&f).copied().unwrap_or("").to_string(),
+            frame: f,
+            rms_px: (sq / n.max(1) as f64).sqrt(),
+            max_px: max,
+            points: n,
+        })
+        .collect();
+    let bc = bundle.cameras.iter().find(|b| b.name == rc.name);
+    Some(CameraValidation {
+        name: rc.name.clone(),
+        stats,
+        per_view,
+        worst,
+        closed_loop: hand_closed_loop(setup, c),
+        status: bc.map(|b| b.status.clone()).unwrap_or_default(),
+        notes: bc.map(|b| b.notes.clone()).unwrap_or_default(),
+        vectors: res.vectors,
+        resolution: [rc.model.width, rc.model.height],
+    })
+}
+
+/// One camera's residuals, corner by corner.
+struct CameraResiduals {
+    /// Residual norms, px, in observation order.
+    norms: Vec<f64>,
+    /// `(observed pixel, residual)` of every corner.
+    vectors: Vec<([f64; 2], [f64; 2])>,
+    /// Per frame: sum of squared norms, largest norm, corners.
+    per_view: BTreeMap<usize, (f64, f64, usize)>,
+    /// Every corner (unsorted).
+    worst: Vec<WorstCorner>,
+}
+
+/// Predicts every corner of camera `c` (rig camera `rc`) from the bundle
+/// and measures it against the observed pixel.
+fn camera_residuals(
+    problem: &KinematicProblem,
+    state: &KinState,
+    c: usize,
+    rc: &RigCamera,
+    label_of: &BTreeMap<usize, &str>,
+) -> CameraResiduals {
+    let mut res = CameraResiduals {
+        norms: Vec::new(),
+        vectors: Vec::new(),
+        per_view: BTreeMap::new(),
+        worst: Vec::new(),
+    };
+    for o in problem.observations.iter().filter(|o| o.camera == c) {
+        // A corner the bundle cannot project at all counts as lost, at
+        // the size of the image diagonal.
+        let r = problem
+            .predict(state, o)
+            .map(|p| p - o.pixel)
+            .unwrap_or_else(|| Vector2::new(f64::from(rc.model.width), f64::from(rc.model.height)));
+        let n = r.norm();
+        res.norms.push(n);
+        res.vectors.push(([o.pixel.x, o.pixel.y], [r.x, r.y]));
+        let e = res.per_view.entry(o.frame).or_insert((0.0, 0.0, 0));
+        e.0 += n * n;
+        e.1 = e.1.max(n);
+        e.2 += 1;
+        res.worst.push(WorstCorner {
+            view: label_of.get(&o.frame).copied().unwrap_or("").to_string(),
+            corner: o.corner,
+            residual_px: n,
         });
     }
-    // Stereo closed loop.
+    res
+}
+
+/// Closed loop of a hand camera on a world board (`None` for other
+/// cameras): the board from each view alone (PnP), carried into the world
+/// through the kinematics, against the bundle's board pose.
+fn hand_closed_loop(setup: &Setup<'_>, c: usize) -> Option<Distances> {
+    let (rig, data) = (setup.rig, &setup.data);
+    let t = data.target_of_camera[c];
+    if !(rig.cameras[c].kind == CameraKind::Hand && rig.targets[t].mount == Mount::World) {
+        return None;
+    }
+    let mut d = Vec::new();
+    for v in &data.views[c].views {
+        let Some(tq) = setup.frame_pose(v.frame) else {
+            continue;
+        };
+        let pts: Vec<Vec3> = v
+            .corners
+            .iter()
+            .map(|(id, _, _)| rig.targets[t].board.corner(*id))
+            .collect();
+        let px: Vec<Vector2<f64>> = v.corners.iter().map(|(_, p, _)| *p).collect();
+        let Ok(sol) = crate::calibrate::pnp::planar_pnp(
+            &setup.models[c],
+            &pts,
+            &px,
+            &crate::calibrate::pnp::PnpOptions::default(),
+        ) else {
+            continue;
+        };
+        let world_from_board_view = tq * setup.parent_from_cam[c] * sol.cam_from_board;
+        for p in &pts {
+            let a = world_from_board_view * Point3::from(*p);
+            let b = setup.targets[t] * Point3::from(*p);
+            d.push((a - b).norm() * 1e3);
+        }
+    }
+    Distances::of(d)
+}
+
+/// Stereo closed loop of every bundle pair whose cameras see the same
+/// target, keyed `left+right`.
+fn stereo_closed_loops(setup: &Setup<'_>, bundle: &Bundle) -> BTreeMap<String, Distances> {
+    let (rig, data) = (setup.rig, &setup.data);
     let mut stereo_closed_loop = BTreeMap::new();
     for pair in &bundle.stereo {
         let (Some(l), Some(r)) = (
@@ -345,44 +438,49 @@ pub fn validate(
         ) else {
             continue;
         };
-        let t = data.target_of_camera[l];
-        if data.target_of_camera[r] != t {
+        if data.target_of_camera[r] != data.target_of_camera[l] {
             continue;
         }
-        let mut d = Vec::new();
-        for vl in &data.views[l].views {
-            let Some(vr) = data.views[r].views.iter().find(|v| v.frame == vl.frame) else {
-                continue;
-            };
-            let Some(tq) = frame_pose(vl.frame) else {
-                continue;
-            };
-            let world_from_board = match rig.targets[t].mount {
-                Mount::Tool => tq * targets[t],
-                Mount::World => targets[t],
-            };
-            for (id, pl, _) in &vl.corners {
-                let Some((_, pr, _)) = vr.corners.iter().find(|(i, _, _)| i == id) else {
-                    continue;
-                };
-                let Some(x) = triangulate(
-                    (&models[l], &parent_from_cam[l], pl),
-                    (&models[r], &parent_from_cam[r], pr),
-                ) else {
-                    continue;
-                };
-                let truth = world_from_board * Point3::from(rig.targets[t].board.corner(*id));
-                d.push((x - truth.coords).norm() * 1e3);
-            }
-        }
-        if let Some(dist) = Distances::of(d) {
+        if let Some(dist) = Distances::of(stereo_distances(setup, l, r)) {
             stereo_closed_loop.insert(format!("{}+{}", pair.left, pair.right), dist);
         }
     }
-    Ok(ValidationReport {
-        cameras,
-        stereo_closed_loop,
-    })
+    stereo_closed_loop
+}
+
+/// Every corner cameras `l` and `r` see in the same frame, triangulated,
+/// against where the kinematics puts it (mm).
+fn stereo_distances(setup: &Setup<'_>, l: usize, r: usize) -> Vec<f64> {
+    let (rig, data) = (setup.rig, &setup.data);
+    let t = data.target_of_camera[l];
+    let (models, parent_from_cam) = (&setup.models, &setup.parent_from_cam);
+    let mut d = Vec::new();
+    for vl in &data.views[l].views {
+        let Some(vr) = data.views[r].views.iter().find(|v| v.frame == vl.frame) else {
+            continue;
+        };
+        let Some(tq) = setup.frame_pose(vl.frame) else {
+            continue;
+        };
+        let world_from_board = match rig.targets[t].mount {
+            Mount::Tool => tq * setup.targets[t],
+            Mount::World => setup.targets[t],
+        };
+        for (id, pl, _) in &vl.corners {
+            let Some((_, pr, _)) = vr.corners.iter().find(|(i, _, _)| i == id) else {
+                continue;
+            };
+            let Some(x) = triangulate(
+                (&models[l], &parent_from_cam[l], pl),
+                (&models[r], &parent_from_cam[r], pr),
+            ) else {
+                continue;
+            };
+            let truth = world_from_board * Point3::from(rig.targets[t].board.corner(*id));
+            d.push((x - truth.coords).norm() * 1e3);
+        }
+    }
+    d
 }
 
 /// Midpoint of the shortest segment between the two viewing rays of a

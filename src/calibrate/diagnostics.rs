@@ -22,6 +22,24 @@ pub fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[k - 1]
 }
 
+impl ResidualStats {
+    /// The statistics of residual norms (px, any order) seen in `views`
+    /// views: RMS, 95th [`percentile`] and maximum; all 0 without norms.
+    /// (Defined here, next to the percentile, so that the bundle format does
+    /// not depend on the calibration code.)
+    pub fn from_norms(norms: &[f64], views: usize) -> ResidualStats {
+        let mut sorted = norms.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        ResidualStats {
+            rms_px: (sorted.iter().map(|n| n * n).sum::<f64>() / sorted.len().max(1) as f64).sqrt(),
+            p95_px: percentile(&sorted, 0.95),
+            max_px: sorted.last().copied().unwrap_or(0.0),
+            points: sorted.len(),
+            views,
+        }
+    }
+}
+
 /// Residual statistics over the inliers, and per view.
 pub fn residual_stats(
     corners: &[CornerResidual],
@@ -38,15 +56,7 @@ pub fn residual_stats(
         e.1 = e.1.max(n);
         e.2 += 1;
     }
-    norms.sort_by(f64::total_cmp);
-    let rms = (norms.iter().map(|n| n * n).sum::<f64>() / norms.len().max(1) as f64).sqrt();
-    let stats = ResidualStats {
-        rms_px: rms,
-        p95_px: percentile(&norms, 0.95),
-        max_px: norms.last().copied().unwrap_or(0.0),
-        points: norms.len(),
-        views: per.len(),
-    };
+    let stats = ResidualStats::from_norms(&norms, per.len());
     let per_view = per
         .iter()
         .map(|(&v, &(sq, max, n))| ViewResidual {

@@ -806,14 +806,7 @@ fn camera_result(
     seen: &CameraSeen<'_>,
 ) -> RigCameraResult {
     let rc = &rig.cameras[c];
-    let norms = seen.norms;
-    let stats = ResidualStats {
-        rms_px: (norms.iter().map(|n| n * n).sum::<f64>() / norms.len().max(1) as f64).sqrt(),
-        p95_px: super::diagnostics::percentile(norms, 0.95),
-        max_px: norms.last().copied().unwrap_or(0.0),
-        points: norms.len(),
-        views: seen.views.len(),
-    };
+    let stats = ResidualStats::from_norms(seen.norms, seen.views.len());
     let mut std = BTreeMap::new();
     for (k, pname) in rc.model.lens.param_names().iter().enumerate() {
         if let Some(i) = fit.problem.lens_param_index(c, k) {
