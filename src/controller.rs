@@ -299,6 +299,170 @@ fn joint_vec(v: &[f64], fill: f64) -> JointVec {
     JointVec::from_fn(|i, _| v.get(i).copied().unwrap_or(fill))
 }
 
+/// A rig that lacks what the controller needs.
+fn rig_err(rig: &Rig, message: String) -> ControllerError {
+    ControllerError::Rig {
+        rig: rig.name.clone(),
+        message,
+    }
+}
+
+/// The arm's number of joints, 1..=[`MAX_DOF`].
+fn arm_dof(rig: &Rig) -> Result<usize, ControllerError> {
+    let dof = rig.arm.dof();
+    if dof == 0 || dof > MAX_DOF {
+        return Err(rig_err(
+            rig,
+            format!("the arm has {dof} joints; the controller handles 1..={MAX_DOF}"),
+        ));
+    }
+    Ok(dof)
+}
+
+/// The rig's catch region.
+fn catch_region(rig: &Rig) -> Result<Region, ControllerError> {
+    rig.catch_region
+        .map(|r| Region {
+            min: Vec3::from(r.min_m),
+            max: Vec3::from(r.max_m),
+        })
+        .ok_or_else(|| rig_err(rig, "no catch_region".into()))
+}
+
+/// The first two external cameras of the rig, with the bundle's lenses and
+/// world poses.
+fn stereo_pair(
+    rig: &Rig,
+    bundle: &Bundle,
+) -> Result<(StereoCamera, StereoCamera), ControllerError> {
+    let ext: Vec<_> = rig.cameras_of(CameraKind::External).collect();
+    if ext.len() < 2 {
+        return Err(rig_err(
+            rig,
+            format!("needs two external cameras, has {}", ext.len()),
+        ));
+    }
+    let mut pair = [None, None];
+    for (slot, c) in pair.iter_mut().zip(&ext) {
+        let cc = bundle
+            .calibrated_camera(rig, &c.name)
+            .map_err(|e| ControllerError::Bundle {
+                rig: rig.name.clone(),
+                camera: c.name.clone(),
+                message: e.to_string(),
+            })?;
+        *slot = Some(StereoCamera {
+            model: cc.model,
+            world_from_cam: cc.parent_from_cam,
+        });
+    }
+    let [Some(left), Some(right)] = pair else {
+        return Err(rig_err(rig, "stereo pair incomplete".into()));
+    };
+    Ok((left, right))
+}
+
+/// The configuration: selected hand cameras are the rig's, gains, ages,
+/// horizon and ray gap in range.
+fn check_config(rig: &Rig, cfg: &ControllerConfig) -> Result<(), ControllerError> {
+    if let Some(sel) = &cfg.hand_cameras {
+        for name in sel {
+            if !rig.cameras_of(CameraKind::Hand).any(|c| &c.name == name) {
+                return Err(ControllerError::Config(format!(
+                    "hand camera `{name}` is not a hand camera of rig {}",
+                    rig.name
+                )));
+            }
+        }
+    }
+    let check = |name: &str, v: f64, ok: bool| {
+        if v.is_finite() && ok {
+            Ok(())
+        } else {
+            Err(ControllerError::Config(format!(
+                "{name} = {v} is out of range"
+            )))
+        }
+    };
+    check(
+        "damping_px_per_rad",
+        cfg.damping_px_per_rad,
+        cfg.damping_px_per_rad > 0.0,
+    )?;
+    check(
+        "orientation_weight_px",
+        cfg.orientation_weight_px,
+        cfg.orientation_weight_px >= 0.0,
+    )?;
+    check(
+        "max_servo_step_rad",
+        cfg.max_servo_step_rad,
+        cfg.max_servo_step_rad > 0.0,
+    )?;
+    check(
+        "hand_max_age_s",
+        cfg.hand_max_age_s,
+        cfg.hand_max_age_s > 0.0,
+    )?;
+    check(
+        "stereo_max_age_s",
+        cfg.stereo_max_age_s,
+        cfg.stereo_max_age_s > 0.0,
+    )?;
+    check("horizon_s", cfg.horizon_s, cfg.horizon_s > 0.0)?;
+    check("max_ray_gap_m", cfg.max_ray_gap_m, cfg.max_ray_gap_m > 0.0)
+}
+
+/// The rig's hand cameras in rig order: their names, and each one's lens
+/// and `tool_from_cam` if the bundle has it and it is selected.
+fn hand_cameras(
+    rig: &Rig,
+    bundle: &Bundle,
+    cfg: &ControllerConfig,
+) -> (Vec<String>, Vec<Option<HandCam>>) {
+    let mut hand_names = Vec::new();
+    let mut hand = Vec::new();
+    for c in rig.cameras_of(CameraKind::Hand) {
+        hand_names.push(c.name.clone());
+        let selected = cfg
+            .hand_cameras
+            .as_ref()
+            .is_none_or(|s| s.iter().any(|n| n == &c.name));
+        let cam = if selected {
+            bundle
+                .calibrated_camera(rig, &c.name)
+                .ok()
+                .map(|cc| HandCam {
+                    model: cc.model,
+                    servo: ServoCamera {
+                        pinhole: Pinhole::of(&cc.model),
+                        tool_from_cam: cc.parent_from_cam,
+                    },
+                })
+        } else {
+            None
+        };
+        hand.push(cam);
+    }
+    (hand_names, hand)
+}
+
+/// Lower and upper position limits and velocity limits of the first `dof`
+/// joints (a missing or unusable velocity limit is 1 rad/s; unused entries
+/// 0).
+fn joint_limits(arm: &Chain, dof: usize) -> (JointVec, JointVec, JointVec) {
+    let lower = joint_vec(arm.lower_limits(), 0.0);
+    let upper = joint_vec(arm.upper_limits(), 0.0);
+    let vmax = JointVec::from_fn(|i, _| {
+        arm.velocity_limits()
+            .get(i)
+            .copied()
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .unwrap_or(if i < dof { 1.0 } else { 0.0 })
+    });
+    (lower, upper, vmax)
+}
+
 impl CatchController {
     /// Builds the controller for `rig` on the calibration `bundle`.
     ///
@@ -310,129 +474,13 @@ impl CatchController {
         bundle: &Bundle,
         cfg: ControllerConfig,
     ) -> Result<CatchController, ControllerError> {
-        let rig_err = |message: String| ControllerError::Rig {
-            rig: rig.name.clone(),
-            message,
-        };
-        let dof = rig.arm.dof();
-        if dof == 0 || dof > MAX_DOF {
-            return Err(rig_err(format!(
-                "the arm has {dof} joints; the controller handles 1..={MAX_DOF}"
-            )));
-        }
-        let region = rig
-            .catch_region
-            .map(|r| Region {
-                min: Vec3::from(r.min_m),
-                max: Vec3::from(r.max_m),
-            })
-            .ok_or_else(|| rig_err("no catch_region".into()))?;
-        let ext: Vec<_> = rig.cameras_of(CameraKind::External).collect();
-        if ext.len() < 2 {
-            return Err(rig_err(format!(
-                "needs two external cameras, has {}",
-                ext.len()
-            )));
-        }
-        let mut pair = [None, None];
-        for (slot, c) in pair.iter_mut().zip(&ext) {
-            let cc =
-                bundle
-                    .calibrated_camera(rig, &c.name)
-                    .map_err(|e| ControllerError::Bundle {
-                        rig: rig.name.clone(),
-                        camera: c.name.clone(),
-                        message: e.to_string(),
-                    })?;
-            *slot = Some(StereoCamera {
-                model: cc.model,
-                world_from_cam: cc.parent_from_cam,
-            });
-        }
-        let [Some(left), Some(right)] = pair else {
-            return Err(rig_err("stereo pair incomplete".into()));
-        };
-        if let Some(sel) = &cfg.hand_cameras {
-            for name in sel {
-                if !rig.cameras_of(CameraKind::Hand).any(|c| &c.name == name) {
-                    return Err(ControllerError::Config(format!(
-                        "hand camera `{name}` is not a hand camera of rig {}",
-                        rig.name
-                    )));
-                }
-            }
-        }
-        let check = |name: &str, v: f64, ok: bool| {
-            if v.is_finite() && ok {
-                Ok(())
-            } else {
-                Err(ControllerError::Config(format!(
-                    "{name} = {v} is out of range"
-                )))
-            }
-        };
-        check(
-            "damping_px_per_rad",
-            cfg.damping_px_per_rad,
-            cfg.damping_px_per_rad > 0.0,
-        )?;
-        check(
-            "orientation_weight_px",
-            cfg.orientation_weight_px,
-            cfg.orientation_weight_px >= 0.0,
-        )?;
-        check(
-            "max_servo_step_rad",
-            cfg.max_servo_step_rad,
-            cfg.max_servo_step_rad > 0.0,
-        )?;
-        check(
-            "hand_max_age_s",
-            cfg.hand_max_age_s,
-            cfg.hand_max_age_s > 0.0,
-        )?;
-        check(
-            "stereo_max_age_s",
-            cfg.stereo_max_age_s,
-            cfg.stereo_max_age_s > 0.0,
-        )?;
-        check("horizon_s", cfg.horizon_s, cfg.horizon_s > 0.0)?;
-        check("max_ray_gap_m", cfg.max_ray_gap_m, cfg.max_ray_gap_m > 0.0)?;
+        let dof = arm_dof(rig)?;
+        let region = catch_region(rig)?;
+        let (left, right) = stereo_pair(rig, bundle)?;
+        check_config(rig, &cfg)?;
         let max_gap = cfg.max_ray_gap_m;
-        let mut hand_names = Vec::new();
-        let mut hand = Vec::new();
-        for c in rig.cameras_of(CameraKind::Hand) {
-            hand_names.push(c.name.clone());
-            let selected = cfg
-                .hand_cameras
-                .as_ref()
-                .is_none_or(|s| s.iter().any(|n| n == &c.name));
-            let cam = if selected {
-                bundle
-                    .calibrated_camera(rig, &c.name)
-                    .ok()
-                    .map(|cc| HandCam {
-                        model: cc.model,
-                        servo: ServoCamera {
-                            pinhole: Pinhole::of(&cc.model),
-                            tool_from_cam: cc.parent_from_cam,
-                        },
-                    })
-            } else {
-                None
-            };
-            hand.push(cam);
-        }
-        let lower = joint_vec(rig.arm.lower_limits(), 0.0);
-        let upper = joint_vec(rig.arm.upper_limits(), 0.0);
-        let vmax = JointVec::from_fn(|i, _| {
-            rig.arm
-                .velocity_limits()
-                .get(i)
-                .copied()
-                .filter(|v| v.is_finite() && *v > 0.0)
-                .unwrap_or(if i < dof { 1.0 } else { 0.0 })
-        });
+        let (hand_names, hand) = hand_cameras(rig, bundle, &cfg);
+        let (lower, upper, vmax) = joint_limits(&rig.arm, dof);
         let mut home = joint_vec(&rig.home_joints, 0.0);
         for i in 0..MAX_DOF {
             home[i] = home[i].clamp(lower[i], upper[i]);

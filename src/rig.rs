@@ -393,6 +393,8 @@ impl Rig {
         crate::fsutil::write_atomic(&dir.join(&self.files.urdf_file), &self.files.urdf)
     }
 
+    /// Validates a parsed rig file section by section and builds the rig;
+    /// every error names `file` and the field at fault.
     fn build(
         spec: RigFile,
         robot: Robot,
@@ -401,166 +403,12 @@ impl Rig {
         origin: RigOrigin,
         files: RigFiles,
     ) -> Result<Rig, RigError> {
-        let invalid = |field: String, message: String| RigError::Invalid {
-            path: file.clone(),
-            field,
-            message,
-        };
-        let kin = |source| RigError::Kinematics {
-            rig: file.clone(),
-            source: Box::new(source),
-        };
-        let tool_offset = match &spec.tool_offset {
-            Some(p) => p
-                .to_iso()
-                .map_err(|e| invalid("tool_offset".into(), e.to_string()))?,
-            None => Iso3::identity(),
-        };
-        let arm = robot
-            .chain(&spec.base_link, &spec.tool_link)
-            .map_err(kin)?
-            .with_tip_offset(tool_offset);
-        if arm.joint_names() != spec.arm_joints.as_slice() {
-            return Err(invalid(
-                "arm_joints".into(),
-                format!(
-                    "the URDF chain {} -> {} has joints {:?}, the rig lists {:?}",
-                    spec.base_link,
-                    spec.tool_link,
-                    arm.joint_names(),
-                    spec.arm_joints
-                ),
-            ));
-        }
-        arm.check_joints(&spec.home_joints)
-            .map_err(|e| invalid("home_joints".into(), e.to_string()))?;
-        for (joint, value) in &spec.hand_preshape {
-            if robot.joint(joint).is_none() {
-                return Err(invalid(
-                    format!("hand_preshape.{joint}"),
-                    format!("no joint `{joint}` in the URDF"),
-                ));
-            }
-            if !value.is_finite() {
-                return Err(invalid(
-                    format!("hand_preshape.{joint}"),
-                    "not a finite angle".into(),
-                ));
-            }
-        }
-        let world_from_tool_home = arm.forward(&spec.home_joints);
-
-        let mut cameras = Vec::with_capacity(spec.cameras.len());
-        for (i, c) in spec.cameras.iter().enumerate() {
-            let field = |f: &str| format!("cameras[{i}] ({}).{f}", c.name);
-            if cameras.iter().any(|k: &RigCamera| k.name == c.name) {
-                return Err(invalid(field("name"), "duplicate camera name".into()));
-            }
-            let [w, h] = c.resolution;
-            let model = CameraModel::from_record(&c.lens, w, h)
-                .map_err(|e| invalid(field("lens"), e.to_string()))?;
-            if !(c.rate_hz.is_finite() && c.rate_hz > 0.0) {
-                return Err(invalid(field("rate_hz"), "must be positive".into()));
-            }
-            let (kind, parent_from_cam) = match (&c.link, &c.tool_pose, &c.world_pose) {
-                (None, Some(pose), None) => (
-                    CameraKind::Hand,
-                    pose.to_iso()
-                        .map_err(|e| invalid(field("tool_pose"), e.to_string()))?,
-                ),
-                (Some(link), None, None) => {
-                    if !robot.has_link(link) {
-                        return Err(invalid(
-                            field("link"),
-                            format!("no link `{link}` in the URDF {}", spec.urdf),
-                        ));
-                    }
-                    let chain = robot.chain(&spec.base_link, link).map_err(kin)?;
-                    let q = chain_values(
-                        &chain,
-                        &spec.arm_joints,
-                        &spec.home_joints,
-                        &spec.hand_preshape,
-                    )
-                    .map_err(|m| invalid(field("link"), m))?;
-                    let world_from_cam = chain.forward(&q);
-                    (
-                        CameraKind::Hand,
-                        world_from_tool_home.inverse() * world_from_cam,
-                    )
-                }
-                (None, None, Some(pose)) => (
-                    CameraKind::External,
-                    pose.to_iso()
-                        .map_err(|e| invalid(field("world_pose"), e.to_string()))?,
-                ),
-                _ => {
-                    return Err(invalid(
-                        field("link"),
-                        "give exactly one of `link` or `tool_pose` (hand camera) or `world_pose` (external camera)"
-                            .into(),
-                    ));
-                }
-            };
-            cameras.push(RigCamera {
-                name: c.name.clone(),
-                kind,
-                model,
-                parent_from_cam,
-                rate_hz: c.rate_hz,
-                bayer: c.bayer,
-                link: c.link.clone(),
-            });
-        }
-
-        let mut targets = Vec::with_capacity(spec.targets.len());
-        for (i, t) in spec.targets.iter().enumerate() {
-            let field = |f: &str| format!("targets[{i}] ({}).{f}", t.name);
-            t.board
-                .validate()
-                .map_err(|e| invalid(field("board"), e.to_string()))?;
-            let pose = t
-                .pose
-                .to_iso()
-                .map_err(|e| invalid(field("pose"), e.to_string()))?;
-            for c in &t.cameras {
-                if !cameras.iter().any(|k| &k.name == c) {
-                    return Err(invalid(field("cameras"), format!("unknown camera `{c}`")));
-                }
-            }
-            let wanted = match t.mount {
-                Mount::World => CameraKind::Hand,
-                Mount::Tool => CameraKind::External,
-            };
-            let cams = if t.cameras.is_empty() {
-                cameras
-                    .iter()
-                    .filter(|k| k.kind == wanted)
-                    .map(|k| k.name.clone())
-                    .collect()
-            } else {
-                t.cameras.clone()
-            };
-            targets.push(RigTarget {
-                name: t.name.clone(),
-                board: t.board.clone(),
-                mount: t.mount,
-                parent_from_board: pose,
-                cameras: cams,
-            });
-        }
-        if let Some(region) = &spec.catch_region
-            && (0..3).any(|k| {
-                !(region.min_m[k].is_finite()
-                    && region.max_m[k].is_finite()
-                    && region.min_m[k] < region.max_m[k])
-            })
-        {
-            return Err(invalid(
-                "catch_region".into(),
-                "min_m must be below max_m on every axis".into(),
-            ));
-        }
+        let at = FieldErrors(&file);
+        let arm = build_arm(&spec, &robot, at)?;
+        check_preshape(&spec, &robot, at)?;
+        let cameras = build_cameras(&spec, &robot, &arm, at)?;
+        let targets = build_targets(&spec, &cameras, at)?;
+        check_catch_region(&spec, at)?;
         Ok(Rig {
             name: spec.name,
             origin,
@@ -590,6 +438,230 @@ impl Rig {
     pub fn cameras_of(&self, kind: CameraKind) -> impl Iterator<Item = &RigCamera> {
         self.cameras.iter().filter(move |c| c.kind == kind)
     }
+}
+
+/// The rig file named by the errors of [`Rig::build`]'s stages.
+#[derive(Clone, Copy)]
+struct FieldErrors<'a>(&'a Path);
+
+impl FieldErrors<'_> {
+    /// `field` holds an unusable value.
+    fn invalid(self, field: String, message: String) -> RigError {
+        RigError::Invalid {
+            path: self.0.to_path_buf(),
+            field,
+            message,
+        }
+    }
+
+    /// The URDF has no such chain.
+    fn kin(self, source: crate::kinematics::KinematicsError) -> RigError {
+        RigError::Kinematics {
+            rig: self.0.to_path_buf(),
+            source: Box::new(source),
+        }
+    }
+}
+
+/// The arm: the chain base -> tool (with the tool offset), whose joints
+/// must be the rig's `arm_joints`, and valid home joints.
+fn build_arm(spec: &RigFile, robot: &Robot, at: FieldErrors<'_>) -> Result<Chain, RigError> {
+    let tool_offset = match &spec.tool_offset {
+        Some(p) => p
+            .to_iso()
+            .map_err(|e| at.invalid("tool_offset".into(), e.to_string()))?,
+        None => Iso3::identity(),
+    };
+    let arm = robot
+        .chain(&spec.base_link, &spec.tool_link)
+        .map_err(|e| at.kin(e))?
+        .with_tip_offset(tool_offset);
+    if arm.joint_names() != spec.arm_joints.as_slice() {
+        return Err(at.invalid(
+            "arm_joints".into(),
+            format!(
+                "the URDF chain {} -> {} has joints {:?}, the rig lists {:?}",
+                spec.base_link,
+                spec.tool_link,
+                arm.joint_names(),
+                spec.arm_joints
+            ),
+        ));
+    }
+    arm.check_joints(&spec.home_joints)
+        .map_err(|e| at.invalid("home_joints".into(), e.to_string()))?;
+    Ok(arm)
+}
+
+/// Every pre-shape joint exists in the URDF and has a finite angle.
+fn check_preshape(spec: &RigFile, robot: &Robot, at: FieldErrors<'_>) -> Result<(), RigError> {
+    for (joint, value) in &spec.hand_preshape {
+        if robot.joint(joint).is_none() {
+            return Err(at.invalid(
+                format!("hand_preshape.{joint}"),
+                format!("no joint `{joint}` in the URDF"),
+            ));
+        }
+        if !value.is_finite() {
+            return Err(at.invalid(
+                format!("hand_preshape.{joint}"),
+                "not a finite angle".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The cameras, in file order: unique names, valid lenses and rates, and
+/// exactly one mounting each.
+fn build_cameras(
+    spec: &RigFile,
+    robot: &Robot,
+    arm: &Chain,
+    at: FieldErrors<'_>,
+) -> Result<Vec<RigCamera>, RigError> {
+    let world_from_tool_home = arm.forward(&spec.home_joints);
+    let mut cameras = Vec::with_capacity(spec.cameras.len());
+    for (i, c) in spec.cameras.iter().enumerate() {
+        let field = |f: &str| format!("cameras[{i}] ({}).{f}", c.name);
+        if cameras.iter().any(|k: &RigCamera| k.name == c.name) {
+            return Err(at.invalid(field("name"), "duplicate camera name".into()));
+        }
+        let [w, h] = c.resolution;
+        let model = CameraModel::from_record(&c.lens, w, h)
+            .map_err(|e| at.invalid(field("lens"), e.to_string()))?;
+        if !(c.rate_hz.is_finite() && c.rate_hz > 0.0) {
+            return Err(at.invalid(field("rate_hz"), "must be positive".into()));
+        }
+        let (kind, parent_from_cam) =
+            camera_mount(spec, robot, c, &world_from_tool_home, &field, at)?;
+        cameras.push(RigCamera {
+            name: c.name.clone(),
+            kind,
+            model,
+            parent_from_cam,
+            rate_hz: c.rate_hz,
+            bayer: c.bayer,
+            link: c.link.clone(),
+        });
+    }
+    Ok(cameras)
+}
+
+/// A camera's kind and nominal `parent_from_cam`, from exactly one of its
+/// `tool_pose`, URDF `link` (at the home joints and the pre-shape) or
+/// `world_pose`.
+fn camera_mount(
+    spec: &RigFile,
+    robot: &Robot,
+    c: &RigCameraFile,
+    world_from_tool_home: &Iso3,
+    field: &dyn Fn(&str) -> String,
+    at: FieldErrors<'_>,
+) -> Result<(CameraKind, Iso3), RigError> {
+    Ok(match (&c.link, &c.tool_pose, &c.world_pose) {
+        (None, Some(pose), None) => (
+            CameraKind::Hand,
+            pose.to_iso()
+                .map_err(|e| at.invalid(field("tool_pose"), e.to_string()))?,
+        ),
+        (Some(link), None, None) => {
+            if !robot.has_link(link) {
+                return Err(at.invalid(
+                    field("link"),
+                    format!("no link `{link}` in the URDF {}", spec.urdf),
+                ));
+            }
+            let chain = robot.chain(&spec.base_link, link).map_err(|e| at.kin(e))?;
+            let q = chain_values(
+                &chain,
+                &spec.arm_joints,
+                &spec.home_joints,
+                &spec.hand_preshape,
+            )
+            .map_err(|m| at.invalid(field("link"), m))?;
+            let world_from_cam = chain.forward(&q);
+            (
+                CameraKind::Hand,
+                world_from_tool_home.inverse() * world_from_cam,
+            )
+        }
+        (None, None, Some(pose)) => (
+            CameraKind::External,
+            pose.to_iso()
+                .map_err(|e| at.invalid(field("world_pose"), e.to_string()))?,
+        ),
+        _ => {
+            return Err(at.invalid(
+                field("link"),
+                "give exactly one of `link` or `tool_pose` (hand camera) or `world_pose` (external camera)"
+                    .into(),
+            ));
+        }
+    })
+}
+
+/// The targets: valid boards and poses, known cameras (all cameras of the
+/// kind that sees the mount when none are listed).
+fn build_targets(
+    spec: &RigFile,
+    cameras: &[RigCamera],
+    at: FieldErrors<'_>,
+) -> Result<Vec<RigTarget>, RigError> {
+    let mut targets = Vec::with_capacity(spec.targets.len());
+    for (i, t) in spec.targets.iter().enumerate() {
+        let field = |f: &str| format!("targets[{i}] ({}).{f}", t.name);
+        t.board
+            .validate()
+            .map_err(|e| at.invalid(field("board"), e.to_string()))?;
+        let pose = t
+            .pose
+            .to_iso()
+            .map_err(|e| at.invalid(field("pose"), e.to_string()))?;
+        for c in &t.cameras {
+            if !cameras.iter().any(|k| &k.name == c) {
+                return Err(at.invalid(field("cameras"), format!("unknown camera `{c}`")));
+            }
+        }
+        let wanted = match t.mount {
+            Mount::World => CameraKind::Hand,
+            Mount::Tool => CameraKind::External,
+        };
+        let cams = if t.cameras.is_empty() {
+            cameras
+                .iter()
+                .filter(|k| k.kind == wanted)
+                .map(|k| k.name.clone())
+                .collect()
+        } else {
+            t.cameras.clone()
+        };
+        targets.push(RigTarget {
+            name: t.name.clone(),
+            board: t.board.clone(),
+            mount: t.mount,
+            parent_from_board: pose,
+            cameras: cams,
+        });
+    }
+    Ok(targets)
+}
+
+/// The catch region, if given, is a finite non-empty box.
+fn check_catch_region(spec: &RigFile, at: FieldErrors<'_>) -> Result<(), RigError> {
+    if let Some(region) = &spec.catch_region
+        && (0..3).any(|k| {
+            !(region.min_m[k].is_finite()
+                && region.max_m[k].is_finite()
+                && region.min_m[k] < region.max_m[k])
+        })
+    {
+        return Err(at.invalid(
+            "catch_region".into(),
+            "min_m must be below max_m on every axis".into(),
+        ));
+    }
+    Ok(())
 }
 
 /// Joint values for a chain from the arm configuration and the pre-shape.
