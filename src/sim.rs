@@ -32,9 +32,10 @@ use crate::controller::catch_planner::{NormalIk, catch_normal};
 use crate::controller::kalman::FlightModel;
 use crate::controller::{
     CatchController, ControllerConfig, ControllerError, HandMeasurement, JointVec, MAX_DOF,
-    StepInput, StereoMeasurement,
+    StepInput, StepOutput, StereoMeasurement,
 };
 use crate::geometry::{Iso3, Vec3};
+use crate::kinematics::Chain;
 use crate::rig::{CameraKind, Rig};
 
 /// Errors setting up a simulation.
@@ -479,6 +480,9 @@ struct Pending<T> {
     item: T,
 }
 
+/// One throw: the world imaged with the true cameras, the controller on
+/// `bundle`, the arm tracking its commands at 1 kHz, until the ball reaches
+/// the palm, falls or the time is up.
 fn simulate(
     rig: &Rig,
     world: &World,
@@ -489,12 +493,88 @@ fn simulate(
 ) -> Result<TrialResult, SimError> {
     let mut ctl = CatchController::new(rig, bundle, opts.controller.clone())?;
     let arm = &rig.arm;
-    let n = arm.dof().min(MAX_DOF);
     let truth_model = FlightModel {
         gravity: opts.controller.filter.model.gravity,
         drag_per_m: opts.drag_per_m,
     };
-    let th = &opts.thrower;
+    let (mut ball, mut ball_v) = throw(&truth_model, &opts.thrower, rng);
+    let dt = 1e-3;
+    let steps = (opts.duration_s / dt).round() as usize;
+    let mut servo = ArmServo::new(rig, opts);
+    let n = servo.n;
+    let mut cameras = Cameras::new(world, opts, dt);
+    let mut prev_local: Option<Vec3> = None;
+    let mut closest = f64::INFINITY;
+    let mut result = TrialResult::unjudged();
+    for k in 0..=steps {
+        let t = k as f64 * dt;
+        let qs = servo.joints();
+        let world_from_tool = arm.forward(qs);
+        // Cameras expose now; frames arrive after their latency.
+        cameras.expose(k, t, &world_from_tool, &ball, rng);
+        let stereo = cameras.deliver(t);
+        let out = ctl.step(&StepInput {
+            t,
+            q: qs,
+            stereo,
+            hand: &cameras.hand_batch,
+        });
+        if let Some(tr) = trace.as_deref_mut() {
+            tr.push(trace_sample(&ctl, arm, n, t, &ball, &world_from_tool));
+        }
+        // Judge the catch: the ball crossing the palm plane near the palm.
+        let local = (world_from_tool.inverse() * Point3::from(ball)).coords;
+        closest = closest.min(local.norm());
+        if let Some(lateral) = palm_crossing(prev_local, &local) {
+            let at = Crossing {
+                t,
+                lateral,
+                world_from_tool: &world_from_tool,
+                ball: &ball,
+                ball_v: &ball_v,
+            };
+            judge_catch(&ctl, arm, n, &at, opts, &mut result);
+            break;
+        }
+        prev_local = Some(local);
+        servo.track(&out, &opts.arm, dt);
+        (ball, ball_v) = truth_model.step(&ball, &ball_v, dt);
+        if ball.z < -0.2 {
+            break;
+        }
+    }
+    if !result.reached_palm {
+        result.catch_error_m = closest;
+    }
+    result.first_correction_s = ctl.first_correction_time();
+    result.converged_s = ctl.convergence_time();
+    result.stereo_frames = cameras.stereo_frames;
+    result.hand_frames = cameras.hand_frames;
+    Ok(result)
+}
+
+impl TrialResult {
+    /// A throw not judged yet: no catch, infinitely far.
+    fn unjudged() -> TrialResult {
+        TrialResult {
+            success: false,
+            catch_error_m: f64::INFINITY,
+            normal_error_deg: f64::NAN,
+            reached_palm: false,
+            t_catch: None,
+            correction_m: None,
+            first_correction_s: None,
+            converged_s: None,
+            estimate_error_at_catch: None,
+            stereo_frames: 0,
+            hand_frames: 0,
+        }
+    }
+}
+
+/// The thrower's throw: launch point, aim point and flight time drawn with
+/// their spread (in that order); the launch point and velocity.
+fn throw(truth_model: &FlightModel, th: &Thrower, rng: &mut ChaCha8Rng) -> (Vec3, Vec3) {
     let jitter = |m: &Vec3, s: &Vec3, rng: &mut ChaCha8Rng| {
         Vec3::new(
             m.x + s.x * gauss(rng),
@@ -505,65 +585,126 @@ fn simulate(
     let launch = jitter(&th.launch, &th.launch_std, rng);
     let aim = jitter(&th.aim, &th.aim_std, rng);
     let t_flight = (th.flight_time_s + th.flight_time_std_s * gauss(rng)).max(0.2);
-    let mut ball_v = aim_velocity(&truth_model, &launch, &aim, t_flight);
-    let mut ball = launch;
+    let ball_v = aim_velocity(truth_model, &launch, &aim, t_flight);
+    (launch, ball_v)
+}
 
-    let dt = 1e-3;
-    let steps = (opts.duration_s / dt).round() as usize;
-    let mut q = match &opts.start_joints {
-        Some(v) => JointVec::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0)),
-        None => ready_pose(rig, opts),
-    };
-    let mut qd = JointVec::zeros();
-    let lower = JointVec::from_fn(|i, _| arm.lower_limits().get(i).copied().unwrap_or(0.0));
-    let upper = JointVec::from_fn(|i, _| arm.upper_limits().get(i).copied().unwrap_or(0.0));
-    let vmax = JointVec::from_fn(|i, _| {
-        arm.velocity_limits()
-            .get(i)
-            .copied()
-            .filter(|v| v.is_finite())
-            .unwrap_or(if i < n { 3.0 } else { 0.0 })
-    });
-    let stereo_period = (1.0 / (opts.stereo_rate_hz * dt)).round().max(1.0) as usize;
-    let hand_period_s = 1.0 / opts.hand_rate_hz;
-    let mut next_hand = 0.0;
-    let mut stereo_queue: Vec<Pending<StereoMeasurement>> = Vec::new();
-    let mut hand_queue: Vec<Pending<HandMeasurement>> = Vec::new();
-    let mut hand_batch: Vec<HandMeasurement> = Vec::with_capacity(world.hand.len());
-    let (mut stereo_frames, mut hand_frames) = (0u32, 0u32);
+/// The arm's joints, tracking the commands (PD with acceleration and
+/// velocity limits, stopped at the position limits).
+struct ArmServo {
+    /// Joints simulated (the arm's, at most [`MAX_DOF`]).
+    n: usize,
+    q: JointVec,
+    qd: JointVec,
+    lower: JointVec,
+    upper: JointVec,
+    vmax: JointVec,
+}
 
-    let mut prev_local: Option<Vec3> = None;
-    let mut closest = f64::INFINITY;
-    let mut result = TrialResult {
-        success: false,
-        catch_error_m: f64::INFINITY,
-        normal_error_deg: f64::NAN,
-        reached_palm: false,
-        t_catch: None,
-        correction_m: None,
-        first_correction_s: None,
-        converged_s: None,
-        estimate_error_at_catch: None,
-        stereo_frames: 0,
-        hand_frames: 0,
-    };
-    let sub_ball = |p: &mut Vec3, v: &mut Vec3| {
-        (*p, *v) = truth_model.step(p, v, dt);
-    };
-    for k in 0..=steps {
-        let t = k as f64 * dt;
-        let qs = q.as_slice().get(..n).unwrap_or(&[]);
-        let world_from_tool = arm.forward(qs);
-        // Cameras expose now; frames arrive after their latency.
-        if k % stereo_period == 0 {
-            let [(ml, pl), (mr, pr)] = &world.stereo;
+impl ArmServo {
+    /// At rest in the start joints (the ready pose if none are given).
+    fn new(rig: &Rig, opts: &SimOptions) -> ArmServo {
+        let arm = &rig.arm;
+        let n = arm.dof().min(MAX_DOF);
+        let q = match &opts.start_joints {
+            Some(v) => JointVec::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0)),
+            None => ready_pose(rig, opts),
+        };
+        let lower = JointVec::from_fn(|i, _| arm.lower_limits().get(i).copied().unwrap_or(0.0));
+        let upper = JointVec::from_fn(|i, _| arm.upper_limits().get(i).copied().unwrap_or(0.0));
+        let vmax = JointVec::from_fn(|i, _| {
+            arm.velocity_limits()
+                .get(i)
+                .copied()
+                .filter(|v| v.is_finite())
+                .unwrap_or(if i < n { 3.0 } else { 0.0 })
+        });
+        ArmServo {
+            n,
+            q,
+            qd: JointVec::zeros(),
+            lower,
+            upper,
+            vmax,
+        }
+    }
+
+    /// The joint positions now.
+    fn joints(&self) -> &[f64] {
+        self.q.as_slice().get(..self.n).unwrap_or(&[])
+    }
+
+    /// One step `dt` towards the controller's command.
+    fn track(&mut self, out: &StepOutput, model: &ArmModel, dt: f64) {
+        let (q, qd) = (&mut self.q, &mut self.qd);
+        for i in 0..self.n {
+            let a = (model.kp * (out.q_cmd[i] - q[i]) + model.kd * (out.qd_cmd[i] - qd[i]))
+                .clamp(-model.accel_limit, model.accel_limit);
+            qd[i] = (qd[i] + a * dt).clamp(-self.vmax[i], self.vmax[i]);
+            q[i] += qd[i] * dt;
+            if q[i] < self.lower[i] || q[i] > self.upper[i] {
+                q[i] = q[i].clamp(self.lower[i], self.upper[i]);
+                qd[i] = 0.0;
+            }
+        }
+    }
+}
+
+/// The cameras of a throw: exposures at their rates (with drops and pixel
+/// noise), frames queued until their latency has passed.
+struct Cameras<'a> {
+    world: &'a World,
+    opts: &'a SimOptions,
+    dt: f64,
+    /// Control steps between stereo exposures.
+    stereo_period: usize,
+    hand_period_s: f64,
+    next_hand: f64,
+    stereo_queue: Vec<Pending<StereoMeasurement>>,
+    hand_queue: Vec<Pending<HandMeasurement>>,
+    /// The hand frames delivered this step.
+    hand_batch: Vec<HandMeasurement>,
+    stereo_frames: u32,
+    hand_frames: u32,
+}
+
+impl<'a> Cameras<'a> {
+    fn new(world: &'a World, opts: &'a SimOptions, dt: f64) -> Cameras<'a> {
+        Cameras {
+            world,
+            opts,
+            dt,
+            stereo_period: (1.0 / (opts.stereo_rate_hz * dt)).round().max(1.0) as usize,
+            hand_period_s: 1.0 / opts.hand_rate_hz,
+            next_hand: 0.0,
+            stereo_queue: Vec::new(),
+            hand_queue: Vec::new(),
+            hand_batch: Vec::with_capacity(world.hand.len()),
+            stereo_frames: 0,
+            hand_frames: 0,
+        }
+    }
+
+    /// Step `k` (time `t`): the cameras due now image the ball (stereo
+    /// first, then each hand camera).
+    fn expose(
+        &mut self,
+        k: usize,
+        t: f64,
+        world_from_tool: &Iso3,
+        ball: &Vec3,
+        rng: &mut ChaCha8Rng,
+    ) {
+        let opts = self.opts;
+        if k % self.stereo_period == 0 {
+            let [(ml, pl), (mr, pr)] = &self.world.stereo;
             if let (Some(a), Some(b)) = (
-                project(ml, pl, &ball, opts.margin_px),
-                project(mr, pr, &ball, opts.margin_px),
+                project(ml, pl, ball, opts.margin_px),
+                project(mr, pr, ball, opts.margin_px),
             ) && !rng.random_bool(opts.stereo_drop)
             {
                 let s = opts.stereo_noise_px;
-                stereo_queue.push(Pending {
+                self.stereo_queue.push(Pending {
                     at: t + opts.stereo_latency_s,
                     item: StereoMeasurement {
                         t_img: t,
@@ -573,15 +714,15 @@ fn simulate(
                 });
             }
         }
-        if t + 0.5 * dt >= next_hand {
-            next_hand += hand_period_s;
-            let ball_tool = (world_from_tool.inverse() * Point3::from(ball)).coords;
-            for (i, (m, tool_from_cam)) in world.hand.iter().enumerate() {
+        if t + 0.5 * self.dt >= self.next_hand {
+            self.next_hand += self.hand_period_s;
+            let ball_tool = (world_from_tool.inverse() * Point3::from(*ball)).coords;
+            for (i, (m, tool_from_cam)) in self.world.hand.iter().enumerate() {
                 if let Some(uv) = project(m, tool_from_cam, &ball_tool, opts.margin_px)
                     && !rng.random_bool(opts.hand_drop)
                 {
                     let s = opts.hand_noise_px;
-                    hand_queue.push(Pending {
+                    self.hand_queue.push(Pending {
                         at: t + opts.hand_latency_s,
                         item: HandMeasurement {
                             camera: i,
@@ -592,9 +733,13 @@ fn simulate(
                 }
             }
         }
-        // Deliver what has arrived (the newest stereo frame only).
+    }
+
+    /// Delivers what has arrived by `t`: the newest stereo frame only
+    /// (returned), every hand frame (into `hand_batch`).
+    fn deliver(&mut self, t: f64) -> Option<StereoMeasurement> {
         let mut stereo = None;
-        stereo_queue.retain(|p| {
+        self.stereo_queue.retain(|p| {
             if p.at <= t + 1e-9 {
                 stereo = Some(p.item);
                 false
@@ -603,101 +748,102 @@ fn simulate(
             }
         });
         if stereo.is_some() {
-            stereo_frames += 1;
+            self.stereo_frames += 1;
         }
-        hand_batch.clear();
-        hand_queue.retain(|p| {
+        self.hand_batch.clear();
+        let batch = &mut self.hand_batch;
+        self.hand_queue.retain(|p| {
             if p.at <= t + 1e-9 {
-                hand_batch.push(p.item);
+                batch.push(p.item);
                 false
             } else {
                 true
             }
         });
-        hand_frames += hand_batch.len() as u32;
-        let out = ctl.step(&StepInput {
-            t,
-            q: qs,
-            stereo,
-            hand: &hand_batch,
-        });
-
-        if let Some(tr) = trace.as_deref_mut() {
-            let estimate = ctl
-                .filter()
-                .is_initialised()
-                .then(|| ctl.filter().predict_at(t).0);
-            let plan = ctl.plan_at(t).q;
-            tr.push(TraceSample {
-                t,
-                ball,
-                estimate,
-                hand: world_from_tool.translation.vector,
-                hand_plan: arm
-                    .forward(plan.as_slice().get(..n).unwrap_or(&[]))
-                    .translation
-                    .vector,
-            });
-        }
-
-        // Judge the catch: the ball crossing the palm plane near the palm.
-        let local = (world_from_tool.inverse() * Point3::from(ball)).coords;
-        closest = closest.min(local.norm());
-        if let Some(prev) = prev_local
-            && prev.z > 0.0
-            && local.z <= 0.0
-        {
-            let f = prev.z / (prev.z - local.z);
-            let at = prev + (local - prev) * f;
-            let lateral = (at.x * at.x + at.y * at.y).sqrt();
-            if lateral < 0.3 {
-                let z_tool = world_from_tool.rotation * Vec3::z();
-                let want = catch_normal(&ball_v, opts.controller.face_ball);
-                let angle = z_tool.dot(&want).clamp(-1.0, 1.0).acos().to_degrees();
-                result.reached_palm = true;
-                result.catch_error_m = lateral;
-                result.normal_error_deg = angle;
-                result.t_catch = Some(t);
-                result.success = lateral <= opts.tolerance_m && angle <= opts.tolerance_deg;
-                if ctl.filter().is_initialised() {
-                    result.estimate_error_at_catch = Some(ctl.filter().predict_at(t).0 - ball);
-                }
-                if ctl.offset().updates() > 0 {
-                    let plan = ctl.plan_at(t).q;
-                    let p_plan = arm.forward(plan.as_slice().get(..n).unwrap_or(&[]));
-                    result.correction_m = Some(
-                        (p_plan.translation.vector - world_from_tool.translation.vector).norm(),
-                    );
-                }
-                break;
-            }
-        }
-        prev_local = Some(local);
-
-        // The arm tracks the command (PD with acceleration and velocity limits).
-        for i in 0..n {
-            let a = (opts.arm.kp * (out.q_cmd[i] - q[i]) + opts.arm.kd * (out.qd_cmd[i] - qd[i]))
-                .clamp(-opts.arm.accel_limit, opts.arm.accel_limit);
-            qd[i] = (qd[i] + a * dt).clamp(-vmax[i], vmax[i]);
-            q[i] += qd[i] * dt;
-            if q[i] < lower[i] || q[i] > upper[i] {
-                q[i] = q[i].clamp(lower[i], upper[i]);
-                qd[i] = 0.0;
-            }
-        }
-        sub_ball(&mut ball, &mut ball_v);
-        if ball.z < -0.2 {
-            break;
-        }
+        self.hand_frames += self.hand_batch.len() as u32;
+        stereo
     }
-    if !result.reached_palm {
-        result.catch_error_m = closest;
+}
+
+/// The tool pose of the controller's uncorrected plan at `t`.
+fn plan_pose(ctl: &CatchController, arm: &Chain, n: usize, t: f64) -> Iso3 {
+    let plan = ctl.plan_at(t).q;
+    arm.forward(plan.as_slice().get(..n).unwrap_or(&[]))
+}
+
+/// The trace of step `t`.
+fn trace_sample(
+    ctl: &CatchController,
+    arm: &Chain,
+    n: usize,
+    t: f64,
+    ball: &Vec3,
+    world_from_tool: &Iso3,
+) -> TraceSample {
+    let estimate = ctl
+        .filter()
+        .is_initialised()
+        .then(|| ctl.filter().predict_at(t).0);
+    TraceSample {
+        t,
+        ball: *ball,
+        estimate,
+        hand: world_from_tool.translation.vector,
+        hand_plan: plan_pose(ctl, arm, n, t).translation.vector,
     }
-    result.first_correction_s = ctl.first_correction_time();
-    result.converged_s = ctl.convergence_time();
-    result.stereo_frames = stereo_frames;
-    result.hand_frames = hand_frames;
-    Ok(result)
+}
+
+/// Whether the ball (tool frame, the step before and now) crossed the
+/// palm plane `z = 0` near the palm: its distance from the palm centre
+/// there.
+fn palm_crossing(prev_local: Option<Vec3>, local: &Vec3) -> Option<f64> {
+    let prev = prev_local?;
+    if !(prev.z > 0.0 && local.z <= 0.0) {
+        return None;
+    }
+    let f = prev.z / (prev.z - local.z);
+    let at = prev + (local - prev) * f;
+    let lateral = (at.x * at.x + at.y * at.y).sqrt();
+    (lateral < 0.3).then_some(lateral)
+}
+
+/// The moment the ball crosses the palm plane near the palm.
+struct Crossing<'a> {
+    t: f64,
+    /// Ball centre to palm centre in the palm plane (m).
+    lateral: f64,
+    world_from_tool: &'a Iso3,
+    ball: &'a Vec3,
+    ball_v: &'a Vec3,
+}
+
+/// Judges the catch at `at` into `result`: position and normal errors,
+/// success, the filter's error and the servo's correction.
+fn judge_catch(
+    ctl: &CatchController,
+    arm: &Chain,
+    n: usize,
+    at: &Crossing<'_>,
+    opts: &SimOptions,
+    result: &mut TrialResult,
+) {
+    let (t, lateral) = (at.t, at.lateral);
+    let z_tool = at.world_from_tool.rotation * Vec3::z();
+    let want = catch_normal(at.ball_v, opts.controller.face_ball);
+    let angle = z_tool.dot(&want).clamp(-1.0, 1.0).acos().to_degrees();
+    result.reached_palm = true;
+    result.catch_error_m = lateral;
+    result.normal_error_deg = angle;
+    result.t_catch = Some(t);
+    result.success = lateral <= opts.tolerance_m && angle <= opts.tolerance_deg;
+    if ctl.filter().is_initialised() {
+        result.estimate_error_at_catch = Some(ctl.filter().predict_at(t).0 - at.ball);
+    }
+    if ctl.offset().updates() > 0 {
+        let p_plan = plan_pose(ctl, arm, n, t);
+        result.correction_m =
+            Some((p_plan.translation.vector - at.world_from_tool.translation.vector).norm());
+    }
 }
 
 #[cfg(test)]
