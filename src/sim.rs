@@ -324,12 +324,11 @@ fn project(
     model.in_image(&uv, margin).then_some(uv)
 }
 
+/// Percentile `p` (0..1) of a sorted slice by
+/// [`crate::calibrate::diagnostics::percentile`] (nearest rank); `None`
+/// without data.
 fn percentile(sorted: &[f64], p: f64) -> Option<f64> {
-    if sorted.is_empty() {
-        return None;
-    }
-    let k = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted.get(k.min(sorted.len() - 1)).copied()
+    (!sorted.is_empty()).then(|| crate::calibrate::diagnostics::percentile(sorted, p))
 }
 
 /// Summarises trial results into the report.
