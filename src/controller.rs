@@ -638,28 +638,7 @@ impl CatchController {
         }
 
         // 2. Planning.
-        match self.phase {
-            Phase::Waiting => {
-                if self.filter.is_initialised() {
-                    self.phase = Phase::Tracking;
-                }
-            }
-            Phase::Tracking => {
-                if self.filter.converged() && t - self.t_plan >= 0.01 && self.plan(t, &q_meas) {
-                    self.phase = Phase::Catching;
-                    self.t_converged = Some(t);
-                    if self.cfg.freeze_filter_after_convergence {
-                        self.frozen = true;
-                    }
-                }
-            }
-            Phase::Catching => {
-                let before_catch = self.catch.is_some_and(|c| t < c.t - self.cfg.replan_stop_s);
-                if !self.frozen && before_catch && t - self.t_plan >= self.cfg.replan_period_s {
-                    self.plan(t, &q_meas);
-                }
-            }
-        }
+        self.advance_phase(t, &q_meas);
         let plan = self.traj.eval(t);
         self.push_history(t, &q_meas, &plan.q);
 
@@ -678,6 +657,45 @@ impl CatchController {
         self.offset.advance(t, dt);
 
         // 4. Command: plan + offset, then the safety limits.
+        let (q_new, qd) = self.limit_command(&plan, dt);
+        self.q_cmd = self.clamp_position(&q_new);
+        self.output(qd, rej, used, corrected)
+    }
+
+    /// Step 2: waiting -> tracking once the filter has a ball, tracking ->
+    /// catching at the first plan after convergence (freezing the filter if
+    /// so configured), periodic replanning while catching.
+    fn advance_phase(&mut self, t: f64, q_meas: &JointVec) {
+        match self.phase {
+            Phase::Waiting => {
+                if self.filter.is_initialised() {
+                    self.phase = Phase::Tracking;
+                }
+            }
+            Phase::Tracking => {
+                if self.filter.converged() && t - self.t_plan >= 0.01 && self.plan(t, q_meas) {
+                    self.phase = Phase::Catching;
+                    self.t_converged = Some(t);
+                    if self.cfg.freeze_filter_after_convergence {
+                        self.frozen = true;
+                    }
+                }
+            }
+            Phase::Catching => {
+                let before_catch = self.catch.is_some_and(|c| t < c.t - self.cfg.replan_stop_s);
+                if !self.frozen && before_catch && t - self.t_plan >= self.cfg.replan_period_s {
+                    self.plan(t, q_meas);
+                }
+            }
+        }
+    }
+
+    /// Step 4: the plan plus the offset within the position limits, moving
+    /// at most `velocity_limit * dt` from the last command, and the
+    /// velocity feed-forward within the velocity limits (unused joints 0).
+    /// Returns the command before its final position clamp, and the
+    /// feed-forward.
+    fn limit_command(&self, plan: &JointState, dt: f64) -> (JointVec, JointVec) {
         let want = self.offset.correct(&plan.q);
         let mut q_new = self.clamp_position(&want);
         let mut qd = plan.qd;
@@ -699,8 +717,7 @@ impl CatchController {
                 qd[i] = 0.0;
             }
         }
-        self.q_cmd = self.clamp_position(&q_new);
-        self.output(qd, rej, used, corrected)
+        (q_new, qd)
     }
 
     fn clamp_position(&self, q: &JointVec) -> JointVec {
@@ -832,17 +849,7 @@ impl CatchController {
         rej: &mut Rejections,
     ) -> (u32, bool) {
         // The newest usable image time: one stacked update per image.
-        let mut t_img = f64::NEG_INFINITY;
-        for h in hand {
-            let ok_cam = self.hand.get(h.camera).is_some_and(|c| c.is_some());
-            let fresh = h.t_img.is_finite()
-                && t - h.t_img >= 0.0
-                && t - h.t_img <= self.cfg.hand_max_age_s
-                && h.t_img > self.last_hand_t;
-            if ok_cam && fresh && h.uv.iter().all(|v| v.is_finite()) {
-                t_img = t_img.max(h.t_img);
-            }
-        }
+        let t_img = self.newest_image_time(t, hand);
         let history = if t_img.is_finite() {
             self.history_at(t_img)
         } else {
@@ -864,41 +871,8 @@ impl CatchController {
         self.dls.clear();
         let mut used = 0;
         for h in hand {
-            let cam = match self.hand.get(h.camera) {
-                Some(Some(c)) => *c,
-                _ => {
-                    rej.unknown_camera += 1;
-                    continue;
-                }
-            };
-            if !(h.uv.iter().all(|v| v.is_finite()) && h.t_img.is_finite()) {
-                rej.non_finite += 1;
-                continue;
-            }
-            if (h.t_img - t_img).abs() > 1.5e-3 {
-                rej.stale += 1;
-                continue;
-            }
-            let Ok(m_all) = cam.model.undistort_pixel(&Vector2::new(h.uv[0], h.uv[1])) else {
-                rej.geometry += 1;
-                continue;
-            };
-            let Some(rows) = camera_rows(&cam.servo, &world_from_tool, &self.jac, &x_hat) else {
-                rej.geometry += 1;
-                continue;
-            };
-            let plan_cam = world_from_tool_plan * cam.servo.tool_from_cam;
-            let x_c_plan = (plan_cam.inverse() * Point3::from(x_hat)).coords;
-            let Some(m_d) = cam.servo.pinhole.project(&x_c_plan) else {
-                rej.geometry += 1;
-                continue;
-            };
-            let r = m_d - m_all;
-            if !(r.norm().is_finite() && r.norm() <= self.cfg.max_residual_px) {
-                rej.inconsistent += 1;
-                continue;
-            }
-            if self.dls.add_rows(&rows.j_m, &r, 1.0) {
+            let frames = (&world_from_tool, &world_from_tool_plan);
+            if self.add_camera_rows(h, t_img, frames, &x_hat, rej) {
                 used += 1;
             }
         }
@@ -925,6 +899,74 @@ impl CatchController {
             self.first_correction_t = Some(t);
         }
         (used, ok)
+    }
+
+    /// The newest exposure time among `hand` of a usable camera, fresh (not
+    /// older than the age limit, newer than the last update) and finite
+    /// (`-inf` if none).
+    fn newest_image_time(&self, t: f64, hand: &[HandMeasurement]) -> f64 {
+        let mut t_img = f64::NEG_INFINITY;
+        for h in hand {
+            let ok_cam = self.hand.get(h.camera).is_some_and(|c| c.is_some());
+            let fresh = h.t_img.is_finite()
+                && t - h.t_img >= 0.0
+                && t - h.t_img <= self.cfg.hand_max_age_s
+                && h.t_img > self.last_hand_t;
+            if ok_cam && fresh && h.uv.iter().all(|v| v.is_finite()) {
+                t_img = t_img.max(h.t_img);
+            }
+        }
+        t_img
+    }
+
+    /// Adds the two image rows of measurement `h` (eq. 10) to the damped
+    /// least squares: the Jacobian at the measured joints (`frames.0`,
+    /// `world_from_tool` at `t_img`, with `self.jac`), the residual between
+    /// the estimate projected at the plan (`frames.1`) and the undistorted
+    /// centroid. `false` (counted in `rej`) if the measurement is rejected.
+    fn add_camera_rows(
+        &mut self,
+        h: &HandMeasurement,
+        t_img: f64,
+        (world_from_tool, world_from_tool_plan): (&Iso3, &Iso3),
+        x_hat: &Vec3,
+        rej: &mut Rejections,
+    ) -> bool {
+        let cam = match self.hand.get(h.camera) {
+            Some(Some(c)) => *c,
+            _ => {
+                rej.unknown_camera += 1;
+                return false;
+            }
+        };
+        if !(h.uv.iter().all(|v| v.is_finite()) && h.t_img.is_finite()) {
+            rej.non_finite += 1;
+            return false;
+        }
+        if (h.t_img - t_img).abs() > 1.5e-3 {
+            rej.stale += 1;
+            return false;
+        }
+        let Ok(m_all) = cam.model.undistort_pixel(&Vector2::new(h.uv[0], h.uv[1])) else {
+            rej.geometry += 1;
+            return false;
+        };
+        let Some(rows) = camera_rows(&cam.servo, world_from_tool, &self.jac, x_hat) else {
+            rej.geometry += 1;
+            return false;
+        };
+        let plan_cam = world_from_tool_plan * cam.servo.tool_from_cam;
+        let x_c_plan = (plan_cam.inverse() * Point3::from(*x_hat)).coords;
+        let Some(m_d) = cam.servo.pinhole.project(&x_c_plan) else {
+            rej.geometry += 1;
+            return false;
+        };
+        let r = m_d - m_all;
+        if !(r.norm().is_finite() && r.norm() <= self.cfg.max_residual_px) {
+            rej.inconsistent += 1;
+            return false;
+        }
+        self.dls.add_rows(&rows.j_m, &r, 1.0)
     }
 
     fn classify_reject(&self, h: &HandMeasurement, rej: &mut Rejections) {
