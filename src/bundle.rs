@@ -181,7 +181,11 @@ impl Verdict {
                         .unwrap_or_else(|| "no reason given".into()),
                 });
             } else if let (Some(limit), Some(rms)) = (max_rms_px, rms)
-                && !(rms <= limit)
+                // Not at or below the limit: a NaN counts as over.
+                && !matches!(
+                    rms.partial_cmp(&limit),
+                    Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+                )
             {
                 shortfalls.push(Shortfall::OverRms {
                     camera: camera.to_string(),

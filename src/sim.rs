@@ -695,7 +695,7 @@ impl<'a> Cameras<'a> {
         rng: &mut ChaCha8Rng,
     ) {
         let opts = self.opts;
-        if k % self.stereo_period == 0 {
+        if k.is_multiple_of(self.stereo_period) {
             let [(ml, pl), (mr, pr)] = &self.world.stereo;
             if let (Some(a), Some(b)) = (
                 project(ml, pl, ball, opts.margin_px),
