@@ -299,6 +299,170 @@ fn joint_vec(v: &[f64], fill: f64) -> JointVec {
     JointVec::from_fn(|i, _| v.get(i).copied().unwrap_or(fill))
 }
 
+/// A rig that lacks what the controller needs.
+fn rig_err(rig: &Rig, message: String) -> ControllerError {
+    ControllerError::Rig {
+        rig: rig.name.clone(),
+        message,
+    }
+}
+
+/// The arm's number of joints, 1..=[`MAX_DOF`].
+fn arm_dof(rig: &Rig) -> Result<usize, ControllerError> {
+    let dof = rig.arm.dof();
+    if dof == 0 || dof > MAX_DOF {
+        return Err(rig_err(
+            rig,
+            format!("the arm has {dof} joints; the controller handles 1..={MAX_DOF}"),
+        ));
+    }
+    Ok(dof)
+}
+
+/// The rig's catch region.
+fn catch_region(rig: &Rig) -> Result<Region, ControllerError> {
+    rig.catch_region
+        .map(|r| Region {
+            min: Vec3::from(r.min_m),
+            max: Vec3::from(r.max_m),
+        })
+        .ok_or_else(|| rig_err(rig, "no catch_region".into()))
+}
+
+/// The first two external cameras of the rig, with the bundle's lenses and
+/// world poses.
+fn stereo_pair(
+    rig: &Rig,
+    bundle: &Bundle,
+) -> Result<(StereoCamera, StereoCamera), ControllerError> {
+    let ext: Vec<_> = rig.cameras_of(CameraKind::External).collect();
+    if ext.len() < 2 {
+        return Err(rig_err(
+            rig,
+            format!("needs two external cameras, has {}", ext.len()),
+        ));
+    }
+    let mut pair = [None, None];
+    for (slot, c) in pair.iter_mut().zip(&ext) {
+        let cc = bundle
+            .calibrated_camera(rig, &c.name)
+            .map_err(|e| ControllerError::Bundle {
+                rig: rig.name.clone(),
+                camera: c.name.clone(),
+                message: e.to_string(),
+            })?;
+        *slot = Some(StereoCamera {
+            model: cc.model,
+            world_from_cam: cc.parent_from_cam,
+        });
+    }
+    let [Some(left), Some(right)] = pair else {
+        return Err(rig_err(rig, "stereo pair incomplete".into()));
+    };
+    Ok((left, right))
+}
+
+/// The configuration: selected hand cameras are the rig's, gains, ages,
+/// horizon and ray gap in range.
+fn check_config(rig: &Rig, cfg: &ControllerConfig) -> Result<(), ControllerError> {
+    if let Some(sel) = &cfg.hand_cameras {
+        for name in sel {
+            if !rig.cameras_of(CameraKind::Hand).any(|c| &c.name == name) {
+                return Err(ControllerError::Config(format!(
+                    "hand camera `{name}` is not a hand camera of rig {}",
+                    rig.name
+                )));
+            }
+        }
+    }
+    let check = |name: &str, v: f64, ok: bool| {
+        if v.is_finite() && ok {
+            Ok(())
+        } else {
+            Err(ControllerError::Config(format!(
+                "{name} = {v} is out of range"
+            )))
+        }
+    };
+    check(
+        "damping_px_per_rad",
+        cfg.damping_px_per_rad,
+        cfg.damping_px_per_rad > 0.0,
+    )?;
+    check(
+        "orientation_weight_px",
+        cfg.orientation_weight_px,
+        cfg.orientation_weight_px >= 0.0,
+    )?;
+    check(
+        "max_servo_step_rad",
+        cfg.max_servo_step_rad,
+        cfg.max_servo_step_rad > 0.0,
+    )?;
+    check(
+        "hand_max_age_s",
+        cfg.hand_max_age_s,
+        cfg.hand_max_age_s > 0.0,
+    )?;
+    check(
+        "stereo_max_age_s",
+        cfg.stereo_max_age_s,
+        cfg.stereo_max_age_s > 0.0,
+    )?;
+    check("horizon_s", cfg.horizon_s, cfg.horizon_s > 0.0)?;
+    check("max_ray_gap_m", cfg.max_ray_gap_m, cfg.max_ray_gap_m > 0.0)
+}
+
+/// The rig's hand cameras in rig order: their names, and each one's lens
+/// and `tool_from_cam` if the bundle has it and it is selected.
+fn hand_cameras(
+    rig: &Rig,
+    bundle: &Bundle,
+    cfg: &ControllerConfig,
+) -> (Vec<String>, Vec<Option<HandCam>>) {
+    let mut hand_names = Vec::new();
+    let mut hand = Vec::new();
+    for c in rig.cameras_of(CameraKind::Hand) {
+        hand_names.push(c.name.clone());
+        let selected = cfg
+            .hand_cameras
+            .as_ref()
+            .is_none_or(|s| s.iter().any(|n| n == &c.name));
+        let cam = if selected {
+            bundle
+                .calibrated_camera(rig, &c.name)
+                .ok()
+                .map(|cc| HandCam {
+                    model: cc.model,
+                    servo: ServoCamera {
+                        pinhole: Pinhole::of(&cc.model),
+                        tool_from_cam: cc.parent_from_cam,
+                    },
+                })
+        } else {
+            None
+        };
+        hand.push(cam);
+    }
+    (hand_names, hand)
+}
+
+/// Lower and upper position limits and velocity limits of the first `dof`
+/// joints (a missing or unusable velocity limit is 1 rad/s; unused entries
+/// 0).
+fn joint_limits(arm: &Chain, dof: usize) -> (JointVec, JointVec, JointVec) {
+    let lower = joint_vec(arm.lower_limits(), 0.0);
+    let upper = joint_vec(arm.upper_limits(), 0.0);
+    let vmax = JointVec::from_fn(|i, _| {
+        arm.velocity_limits()
+            .get(i)
+            .copied()
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .unwrap_or(if i < dof { 1.0 } else { 0.0 })
+    });
+    (lower, upper, vmax)
+}
+
 impl CatchController {
     /// Builds the controller for `rig` on the calibration `bundle`.
     ///
@@ -310,129 +474,13 @@ impl CatchController {
         bundle: &Bundle,
         cfg: ControllerConfig,
     ) -> Result<CatchController, ControllerError> {
-        let rig_err = |message: String| ControllerError::Rig {
-            rig: rig.name.clone(),
-            message,
-        };
-        let dof = rig.arm.dof();
-        if dof == 0 || dof > MAX_DOF {
-            return Err(rig_err(format!(
-                "the arm has {dof} joints; the controller handles 1..={MAX_DOF}"
-            )));
-        }
-        let region = rig
-            .catch_region
-            .map(|r| Region {
-                min: Vec3::from(r.min_m),
-                max: Vec3::from(r.max_m),
-            })
-            .ok_or_else(|| rig_err("no catch_region".into()))?;
-        let ext: Vec<_> = rig.cameras_of(CameraKind::External).collect();
-        if ext.len() < 2 {
-            return Err(rig_err(format!(
-                "needs two external cameras, has {}",
-                ext.len()
-            )));
-        }
-        let mut pair = [None, None];
-        for (slot, c) in pair.iter_mut().zip(&ext) {
-            let cc =
-                bundle
-                    .calibrated_camera(rig, &c.name)
-                    .map_err(|e| ControllerError::Bundle {
-                        rig: rig.name.clone(),
-                        camera: c.name.clone(),
-                        message: e.to_string(),
-                    })?;
-            *slot = Some(StereoCamera {
-                model: cc.model,
-                world_from_cam: cc.parent_from_cam,
-            });
-        }
-        let [Some(left), Some(right)] = pair else {
-            return Err(rig_err("stereo pair incomplete".into()));
-        };
-        if let Some(sel) = &cfg.hand_cameras {
-            for name in sel {
-                if !rig.cameras_of(CameraKind::Hand).any(|c| &c.name == name) {
-                    return Err(ControllerError::Config(format!(
-                        "hand camera `{name}` is not a hand camera of rig {}",
-                        rig.name
-                    )));
-                }
-            }
-        }
-        let check = |name: &str, v: f64, ok: bool| {
-            if v.is_finite() && ok {
-                Ok(())
-            } else {
-                Err(ControllerError::Config(format!(
-                    "{name} = {v} is out of range"
-                )))
-            }
-        };
-        check(
-            "damping_px_per_rad",
-            cfg.damping_px_per_rad,
-            cfg.damping_px_per_rad > 0.0,
-        )?;
-        check(
-            "orientation_weight_px",
-            cfg.orientation_weight_px,
-            cfg.orientation_weight_px >= 0.0,
-        )?;
-        check(
-            "max_servo_step_rad",
-            cfg.max_servo_step_rad,
-            cfg.max_servo_step_rad > 0.0,
-        )?;
-        check(
-            "hand_max_age_s",
-            cfg.hand_max_age_s,
-            cfg.hand_max_age_s > 0.0,
-        )?;
-        check(
-            "stereo_max_age_s",
-            cfg.stereo_max_age_s,
-            cfg.stereo_max_age_s > 0.0,
-        )?;
-        check("horizon_s", cfg.horizon_s, cfg.horizon_s > 0.0)?;
-        check("max_ray_gap_m", cfg.max_ray_gap_m, cfg.max_ray_gap_m > 0.0)?;
+        let dof = arm_dof(rig)?;
+        let region = catch_region(rig)?;
+        let (left, right) = stereo_pair(rig, bundle)?;
+        check_config(rig, &cfg)?;
         let max_gap = cfg.max_ray_gap_m;
-        let mut hand_names = Vec::new();
-        let mut hand = Vec::new();
-        for c in rig.cameras_of(CameraKind::Hand) {
-            hand_names.push(c.name.clone());
-            let selected = cfg
-                .hand_cameras
-                .as_ref()
-                .is_none_or(|s| s.iter().any(|n| n == &c.name));
-            let cam = if selected {
-                bundle
-                    .calibrated_camera(rig, &c.name)
-                    .ok()
-                    .map(|cc| HandCam {
-                        model: cc.model,
-                        servo: ServoCamera {
-                            pinhole: Pinhole::of(&cc.model),
-                            tool_from_cam: cc.parent_from_cam,
-                        },
-                    })
-            } else {
-                None
-            };
-            hand.push(cam);
-        }
-        let lower = joint_vec(rig.arm.lower_limits(), 0.0);
-        let upper = joint_vec(rig.arm.upper_limits(), 0.0);
-        let vmax = JointVec::from_fn(|i, _| {
-            rig.arm
-                .velocity_limits()
-                .get(i)
-                .copied()
-                .filter(|v| v.is_finite() && *v > 0.0)
-                .unwrap_or(if i < dof { 1.0 } else { 0.0 })
-        });
+        let (hand_names, hand) = hand_cameras(rig, bundle, &cfg);
+        let (lower, upper, vmax) = joint_limits(&rig.arm, dof);
         let mut home = joint_vec(&rig.home_joints, 0.0);
         for i in 0..MAX_DOF {
             home[i] = home[i].clamp(lower[i], upper[i]);
@@ -590,28 +638,7 @@ impl CatchController {
         }
 
         // 2. Planning.
-        match self.phase {
-            Phase::Waiting => {
-                if self.filter.is_initialised() {
-                    self.phase = Phase::Tracking;
-                }
-            }
-            Phase::Tracking => {
-                if self.filter.converged() && t - self.t_plan >= 0.01 && self.plan(t, &q_meas) {
-                    self.phase = Phase::Catching;
-                    self.t_converged = Some(t);
-                    if self.cfg.freeze_filter_after_convergence {
-                        self.frozen = true;
-                    }
-                }
-            }
-            Phase::Catching => {
-                let before_catch = self.catch.is_some_and(|c| t < c.t - self.cfg.replan_stop_s);
-                if !self.frozen && before_catch && t - self.t_plan >= self.cfg.replan_period_s {
-                    self.plan(t, &q_meas);
-                }
-            }
-        }
+        self.advance_phase(t, &q_meas);
         let plan = self.traj.eval(t);
         self.push_history(t, &q_meas, &plan.q);
 
@@ -630,6 +657,45 @@ impl CatchController {
         self.offset.advance(t, dt);
 
         // 4. Command: plan + offset, then the safety limits.
+        let (q_new, qd) = self.limit_command(&plan, dt);
+        self.q_cmd = self.clamp_position(&q_new);
+        self.output(qd, rej, used, corrected)
+    }
+
+    /// Step 2: waiting -> tracking once the filter has a ball, tracking ->
+    /// catching at the first plan after convergence (freezing the filter if
+    /// so configured), periodic replanning while catching.
+    fn advance_phase(&mut self, t: f64, q_meas: &JointVec) {
+        match self.phase {
+            Phase::Waiting => {
+                if self.filter.is_initialised() {
+                    self.phase = Phase::Tracking;
+                }
+            }
+            Phase::Tracking => {
+                if self.filter.converged() && t - self.t_plan >= 0.01 && self.plan(t, q_meas) {
+                    self.phase = Phase::Catching;
+                    self.t_converged = Some(t);
+                    if self.cfg.freeze_filter_after_convergence {
+                        self.frozen = true;
+                    }
+                }
+            }
+            Phase::Catching => {
+                let before_catch = self.catch.is_some_and(|c| t < c.t - self.cfg.replan_stop_s);
+                if !self.frozen && before_catch && t - self.t_plan >= self.cfg.replan_period_s {
+                    self.plan(t, q_meas);
+                }
+            }
+        }
+    }
+
+    /// Step 4: the plan plus the offset within the position limits, moving
+    /// at most `velocity_limit * dt` from the last command, and the
+    /// velocity feed-forward within the velocity limits (unused joints 0).
+    /// Returns the command before its final position clamp, and the
+    /// feed-forward.
+    fn limit_command(&self, plan: &JointState, dt: f64) -> (JointVec, JointVec) {
         let want = self.offset.correct(&plan.q);
         let mut q_new = self.clamp_position(&want);
         let mut qd = plan.qd;
@@ -651,8 +717,7 @@ impl CatchController {
                 qd[i] = 0.0;
             }
         }
-        self.q_cmd = self.clamp_position(&q_new);
-        self.output(qd, rej, used, corrected)
+        (q_new, qd)
     }
 
     fn clamp_position(&self, q: &JointVec) -> JointVec {
@@ -784,17 +849,7 @@ impl CatchController {
         rej: &mut Rejections,
     ) -> (u32, bool) {
         // The newest usable image time: one stacked update per image.
-        let mut t_img = f64::NEG_INFINITY;
-        for h in hand {
-            let ok_cam = self.hand.get(h.camera).is_some_and(|c| c.is_some());
-            let fresh = h.t_img.is_finite()
-                && t - h.t_img >= 0.0
-                && t - h.t_img <= self.cfg.hand_max_age_s
-                && h.t_img > self.last_hand_t;
-            if ok_cam && fresh && h.uv.iter().all(|v| v.is_finite()) {
-                t_img = t_img.max(h.t_img);
-            }
-        }
+        let t_img = self.newest_image_time(t, hand);
         let history = if t_img.is_finite() {
             self.history_at(t_img)
         } else {
@@ -816,41 +871,8 @@ impl CatchController {
         self.dls.clear();
         let mut used = 0;
         for h in hand {
-            let cam = match self.hand.get(h.camera) {
-                Some(Some(c)) => *c,
-                _ => {
-                    rej.unknown_camera += 1;
-                    continue;
-                }
-            };
-            if !(h.uv.iter().all(|v| v.is_finite()) && h.t_img.is_finite()) {
-                rej.non_finite += 1;
-                continue;
-            }
-            if (h.t_img - t_img).abs() > 1.5e-3 {
-                rej.stale += 1;
-                continue;
-            }
-            let Ok(m_all) = cam.model.undistort_pixel(&Vector2::new(h.uv[0], h.uv[1])) else {
-                rej.geometry += 1;
-                continue;
-            };
-            let Some(rows) = camera_rows(&cam.servo, &world_from_tool, &self.jac, &x_hat) else {
-                rej.geometry += 1;
-                continue;
-            };
-            let plan_cam = world_from_tool_plan * cam.servo.tool_from_cam;
-            let x_c_plan = (plan_cam.inverse() * Point3::from(x_hat)).coords;
-            let Some(m_d) = cam.servo.pinhole.project(&x_c_plan) else {
-                rej.geometry += 1;
-                continue;
-            };
-            let r = m_d - m_all;
-            if !(r.norm().is_finite() && r.norm() <= self.cfg.max_residual_px) {
-                rej.inconsistent += 1;
-                continue;
-            }
-            if self.dls.add_rows(&rows.j_m, &r, 1.0) {
+            let frames = (&world_from_tool, &world_from_tool_plan);
+            if self.add_camera_rows(h, t_img, frames, &x_hat, rej) {
                 used += 1;
             }
         }
@@ -877,6 +899,74 @@ impl CatchController {
             self.first_correction_t = Some(t);
         }
         (used, ok)
+    }
+
+    /// The newest exposure time among `hand` of a usable camera, fresh (not
+    /// older than the age limit, newer than the last update) and finite
+    /// (`-inf` if none).
+    fn newest_image_time(&self, t: f64, hand: &[HandMeasurement]) -> f64 {
+        let mut t_img = f64::NEG_INFINITY;
+        for h in hand {
+            let ok_cam = self.hand.get(h.camera).is_some_and(|c| c.is_some());
+            let fresh = h.t_img.is_finite()
+                && t - h.t_img >= 0.0
+                && t - h.t_img <= self.cfg.hand_max_age_s
+                && h.t_img > self.last_hand_t;
+            if ok_cam && fresh && h.uv.iter().all(|v| v.is_finite()) {
+                t_img = t_img.max(h.t_img);
+            }
+        }
+        t_img
+    }
+
+    /// Adds the two image rows of measurement `h` (eq. 10) to the damped
+    /// least squares: the Jacobian at the measured joints (`frames.0`,
+    /// `world_from_tool` at `t_img`, with `self.jac`), the residual between
+    /// the estimate projected at the plan (`frames.1`) and the undistorted
+    /// centroid. `false` (counted in `rej`) if the measurement is rejected.
+    fn add_camera_rows(
+        &mut self,
+        h: &HandMeasurement,
+        t_img: f64,
+        (world_from_tool, world_from_tool_plan): (&Iso3, &Iso3),
+        x_hat: &Vec3,
+        rej: &mut Rejections,
+    ) -> bool {
+        let cam = match self.hand.get(h.camera) {
+            Some(Some(c)) => *c,
+            _ => {
+                rej.unknown_camera += 1;
+                return false;
+            }
+        };
+        if !(h.uv.iter().all(|v| v.is_finite()) && h.t_img.is_finite()) {
+            rej.non_finite += 1;
+            return false;
+        }
+        if (h.t_img - t_img).abs() > 1.5e-3 {
+            rej.stale += 1;
+            return false;
+        }
+        let Ok(m_all) = cam.model.undistort_pixel(&Vector2::new(h.uv[0], h.uv[1])) else {
+            rej.geometry += 1;
+            return false;
+        };
+        let Some(rows) = camera_rows(&cam.servo, world_from_tool, &self.jac, x_hat) else {
+            rej.geometry += 1;
+            return false;
+        };
+        let plan_cam = world_from_tool_plan * cam.servo.tool_from_cam;
+        let x_c_plan = (plan_cam.inverse() * Point3::from(*x_hat)).coords;
+        let Some(m_d) = cam.servo.pinhole.project(&x_c_plan) else {
+            rej.geometry += 1;
+            return false;
+        };
+        let r = m_d - m_all;
+        if !(r.norm().is_finite() && r.norm() <= self.cfg.max_residual_px) {
+            rej.inconsistent += 1;
+            return false;
+        }
+        self.dls.add_rows(&rows.j_m, &r, 1.0)
     }
 
     fn classify_reject(&self, h: &HandMeasurement, rej: &mut Rejections) {
