@@ -209,6 +209,83 @@ impl Verdict {
     }
 }
 
+/// 1-sigma of a pose: translation (mm) and rotation (deg) per axis of the
+/// solver's left perturbation (`geometry::perturb_left`: `(rho, phi)`).
+///
+/// Schema 1 stores it flat in a camera's `std` map under the keys
+/// [`PoseStd::TRANSLATION_KEYS`] and [`PoseStd::ROTATION_KEYS`]; those
+/// names are written here only, so no caller can mistype one.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PoseStd {
+    /// Translation, mm, per axis.
+    pub translation_mm: [f64; 3],
+    /// Rotation, deg, per axis.
+    pub rotation_deg: [f64; 3],
+}
+
+impl PoseStd {
+    /// The `std` keys of the translation sigmas.
+    pub const TRANSLATION_KEYS: [&'static str; 3] = ["trans_x_mm", "trans_y_mm", "trans_z_mm"];
+    /// The `std` keys of the rotation sigmas.
+    pub const ROTATION_KEYS: [&'static str; 3] = ["rot_x_deg", "rot_y_deg", "rot_z_deg"];
+
+    /// From the diagonal of a pose block `(rho [m], phi [rad])` starting at
+    /// row `i0` of a covariance.
+    pub fn from_covariance(cov: &nalgebra::DMatrix<f64>, i0: usize) -> PoseStd {
+        let sd = |k: usize| cov[(i0 + k, i0 + k)].max(0.0).sqrt();
+        PoseStd {
+            translation_mm: [0, 1, 2].map(|k| sd(k) * 1e3),
+            rotation_deg: [3, 4, 5].map(|k| sd(k).to_degrees()),
+        }
+    }
+
+    /// Reads it from a `std` map; `None` unless all six keys are there.
+    pub fn from_map(map: &BTreeMap<String, f64>) -> Option<PoseStd> {
+        let get = |keys: [&str; 3]| -> Option<[f64; 3]> {
+            Some([*map.get(keys[0])?, *map.get(keys[1])?, *map.get(keys[2])?])
+        };
+        Some(PoseStd {
+            translation_mm: get(Self::TRANSLATION_KEYS)?,
+            rotation_deg: get(Self::ROTATION_KEYS)?,
+        })
+    }
+
+    /// Writes it into a `std` map.
+    pub fn insert_into(&self, map: &mut BTreeMap<String, f64>) {
+        let pairs = Self::TRANSLATION_KEYS
+            .iter()
+            .zip(self.translation_mm)
+            .chain(Self::ROTATION_KEYS.iter().zip(self.rotation_deg));
+        for (k, v) in pairs {
+            map.insert((*k).to_string(), v);
+        }
+    }
+
+    /// Root sum of squares of the translation sigmas, mm.
+    pub fn translation_norm_mm(&self) -> f64 {
+        self.translation_mm
+            .iter()
+            .map(|v| v * v)
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// Root sum of squares of the rotation sigmas, deg.
+    pub fn rotation_norm_deg(&self) -> f64 {
+        self.rotation_deg.iter().map(|v| v * v).sum::<f64>().sqrt()
+    }
+
+    /// The largest translation sigma, mm.
+    pub fn max_translation_mm(&self) -> f64 {
+        self.translation_mm.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// The largest rotation sigma, deg.
+    pub fn max_rotation_deg(&self) -> f64 {
+        self.rotation_deg.iter().copied().fold(0.0, f64::max)
+    }
+}
+
 /// One camera's calibration.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -232,10 +309,18 @@ pub struct BundleCamera {
     /// Residual statistics on the data it was solved from.
     #[serde(default)]
     pub residuals: Option<ResidualStats>,
-    /// Standard deviations of parameters, by name (`fx`, `k1`, `rot_x_deg`,
-    /// `trans_x_mm`, ...).
+    /// Standard deviations of parameters, by name: the lens parameters
+    /// (`fx`, `k1`, ...) and the pose ([`PoseStd`], read it with
+    /// [`BundleCamera::pose_std`]).
     #[serde(default)]
     pub std: BTreeMap<String, f64>,
+}
+
+impl BundleCamera {
+    /// The 1-sigma of `parent_from_cam`, if the bundle has it.
+    pub fn pose_std(&self) -> Option<PoseStd> {
+        PoseStd::from_map(&self.std)
+    }
 }
 
 /// A stereo pair's relative pose.

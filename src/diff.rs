@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use nalgebra::DMatrix;
 use serde::Serialize;
 
-use crate::bundle::{Bundle, BundleCamera};
+use crate::bundle::{Bundle, BundleCamera, PoseStd};
 use crate::calibrate::diagnostics::projection_difference;
 use crate::camera::CameraModel;
 use crate::geometry::pose_distance;
@@ -64,13 +64,11 @@ pub enum DiffError {
     },
 }
 
-fn combined(a: &BundleCamera, b: &BundleCamera, keys: [&str; 3], scale: f64) -> Option<f64> {
-    let mut s = 0.0;
-    for k in keys {
-        let (x, y) = (a.std.get(k)?, b.std.get(k)?);
-        s += x * x + y * y;
-    }
-    Some(s.sqrt() * scale)
+/// Root sum of squares of both bundles' sigmas of one pose part
+/// (`part` picks translation or rotation), `None` unless both have them.
+fn combined(a: &BundleCamera, b: &BundleCamera, part: fn(&PoseStd) -> [f64; 3]) -> Option<f64> {
+    let (x, y) = (part(&a.pose_std()?), part(&b.pose_std()?));
+    Some(x.iter().chain(&y).map(|v| v * v).sum::<f64>().sqrt())
 }
 
 fn diag_cov(model: &CameraModel, c: &BundleCamera) -> Option<DMatrix<f64>> {
@@ -128,9 +126,8 @@ pub fn diff(a: &Bundle, b: &Bundle) -> Result<BundleDiff, DiffError> {
         ] {
             intrinsics_px.insert(n.to_string(), y - x);
         }
-        let rotation_sigma_deg = combined(ca, cb, ["rot_x_deg", "rot_y_deg", "rot_z_deg"], 1.0);
-        let translation_sigma_mm =
-            combined(ca, cb, ["trans_x_mm", "trans_y_mm", "trans_z_mm"], 1.0);
+        let rotation_sigma_deg = combined(ca, cb, |p| p.rotation_deg);
+        let translation_sigma_mm = combined(ca, cb, |p| p.translation_mm);
         let projection_sigma_px_p95 = covs.is_some().then_some(proj.predicted_p95_px);
         let significant = rotation_sigma_deg.is_some_and(|s| rotation_deg > 3.0 * s)
             || translation_sigma_mm.is_some_and(|s| translation_mm > 3.0 * s)

@@ -69,10 +69,9 @@ fn whole_rig_recovers_the_truth_from_true_corners() {
             rc.name,
             r.notes
         );
-        let s = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
-            .iter()
-            .map(|k| r.std[*k])
-            .fold(0.0_f64, f64::max);
+        let sd =
+            tagan::bundle::PoseStd::from_map(&r.std).expect("a solved camera has a pose sigma");
+        let s = sd.max_translation_mm();
         println!(
             "  {:<13} {:?} rms {:.3} px over {} views; pose error {:.4} deg {:.3} mm (std up to {:.3} mm; nominal was {:.2} deg {:.2} mm); fx err {:+.3} px",
             rc.name,
@@ -95,16 +94,7 @@ fn whole_rig_recovers_the_truth_from_true_corners() {
         );
         // Within 4 times the reported 1-sigma (norm over the axes), and
         // far better than the nominal mounting.
-        let srot = ["rot_x_deg", "rot_y_deg", "rot_z_deg"]
-            .iter()
-            .map(|k| r.std[*k].powi(2))
-            .sum::<f64>()
-            .sqrt();
-        let strans = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
-            .iter()
-            .map(|k| r.std[*k].powi(2))
-            .sum::<f64>()
-            .sqrt();
+        let (srot, strans) = (sd.rotation_norm_deg(), sd.translation_norm_mm());
         assert!(deg < 4.0 * srot, "{}: {deg} deg vs std {srot}", rc.name);
         assert!(
             m * 1e3 < 4.0 * strans,
@@ -206,11 +196,9 @@ fn closed_form_hand_eye_start_survives_a_wrong_cad_model() {
     for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
         let t = truth.calibrated_camera(&rig, &rc.name).unwrap();
         let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
-        let strans = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
-            .iter()
-            .map(|k| r.std[*k].powi(2))
-            .sum::<f64>()
-            .sqrt();
+        let strans = tagan::bundle::PoseStd::from_map(&r.std)
+            .expect("a solved camera has a pose sigma")
+            .translation_norm_mm();
         println!(
             "  {}: {deg:.3} deg {:.3} mm (std {strans:.3} mm)",
             rc.name,

@@ -24,7 +24,7 @@ use super::{
     mean_pose,
 };
 use crate::board::Mount;
-use crate::bundle::{Bundle, CameraStatus, ResidualStats};
+use crate::bundle::{Bundle, CameraStatus, PoseStd, ResidualStats};
 use crate::calibrate::solver::IterationObserver;
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, PoseRecord};
@@ -193,18 +193,7 @@ pub struct RigCalibration {
 }
 
 fn pose_std(cov: &nalgebra::DMatrix<f64>, i0: usize, out: &mut BTreeMap<String, f64>) {
-    let names = [
-        "trans_x_mm",
-        "trans_y_mm",
-        "trans_z_mm",
-        "rot_x_deg",
-        "rot_y_deg",
-        "rot_z_deg",
-    ];
-    for (k, n) in names.iter().enumerate() {
-        let v = cov[(i0 + k, i0 + k)].max(0.0).sqrt();
-        out.insert(n.to_string(), if k < 3 { v * 1e3 } else { v.to_degrees() });
-    }
+    PoseStd::from_covariance(cov, i0).insert_into(out);
 }
 
 /// Spread of the tool's rotation axes between a camera's views: the
@@ -890,10 +879,7 @@ fn joint_solve_warnings(
             rc.name, axis.x, axis.y, axis.z
         ));
     }
-    let worst_t = ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
-        .iter()
-        .filter_map(|k| std.get(*k))
-        .fold(0.0_f64, |a, b| a.max(*b));
+    let worst_t = PoseStd::from_map(std).map_or(0.0, |p| p.max_translation_mm());
     if worst_t > 2.0 {
         out.push(format!(
             "{}: its position is uncertain to {worst_t:.1} mm (1 sigma): add views from more arm poses",

@@ -10,6 +10,7 @@ use super::problem::{Observation, RigProblem, RigState};
 use super::robust::{Fit, robust_fit};
 use super::{CalibError, CalibOptions, CameraViews, ViewCorners, mean_pose};
 use crate::board::BoardSpec;
+use crate::bundle::PoseStd;
 use crate::camera::MAX_PARAMS;
 use crate::geometry::Iso3;
 
@@ -245,19 +246,7 @@ fn pair_observations(
 fn relative_pose_std(fit: &Fit<RigProblem>) -> BTreeMap<String, f64> {
     let mut pose_std = BTreeMap::new();
     if let Some(i0) = fit.problem.pose_param_index(1) {
-        let names = [
-            "trans_x_mm",
-            "trans_y_mm",
-            "trans_z_mm",
-            "rot_x_deg",
-            "rot_y_deg",
-            "rot_z_deg",
-        ];
-        for (k, n) in names.iter().enumerate() {
-            let v = fit.covariance[(i0 + k, i0 + k)].max(0.0).sqrt();
-            let scaled = if k < 3 { v * 1e3 } else { v.to_degrees() };
-            pose_std.insert(n.to_string(), scaled);
-        }
+        PoseStd::from_covariance(&fit.covariance, i0).insert_into(&mut pose_std);
     }
     pose_std
 }

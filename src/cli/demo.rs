@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use tagan::bundle::{Bundle, CameraStatus, Verdict};
+use tagan::bundle::{Bundle, CameraStatus, PoseStd, Verdict};
 use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
 use tagan::capture::CaptureSet;
 use tagan::geometry::pose_distance;
@@ -121,13 +121,7 @@ fn calibrate_step(
         let t = truth.calibrated_camera(rig, &rc.name)?;
         let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
         let (cad_deg, cad_m) = pose_distance(&t.parent_from_cam, &rc.parent_from_cam);
-        let norm = |keys: [&str; 3]| {
-            keys.iter()
-                .filter_map(|k| r.std.get(*k))
-                .map(|v| v * v)
-                .sum::<f64>()
-                .sqrt()
-        };
+        let sd = PoseStd::from_map(&r.std).unwrap_or_default();
         println!(
             "  {:<13} {:<8} {:>5}  {:>6.3}   {:>6.3} deg {:>6.3} mm   ({:.3} deg {:.3} mm)   {:>+6.2} px    ({:.2} deg {:.2} mm)",
             rc.name,
@@ -136,8 +130,8 @@ fn calibrate_step(
             r.stats.rms_px,
             deg,
             m * 1e3,
-            norm(["rot_x_deg", "rot_y_deg", "rot_z_deg"]),
-            norm(["trans_x_mm", "trans_y_mm", "trans_z_mm"]),
+            sd.rotation_norm_deg(),
+            sd.translation_norm_mm(),
             r.model.fx() - t.model.fx(),
             cad_deg,
             cad_m * 1e3

@@ -16,7 +16,7 @@ use egui_plot::{Bar, BarChart, HLine, Plot, PlotPoint, PlotTransform};
 
 use super::{Tab, ViewKey, Workbench};
 use crate::board::Mount;
-use crate::bundle::{Bundle, CameraStatus};
+use crate::bundle::{Bundle, CameraStatus, PoseStd};
 use crate::calibrate::Detections;
 use crate::calibrate::diagnostics::percentile;
 use crate::calibrate::rig_solve::RigData;
@@ -408,12 +408,9 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     });
 }
 
-fn fmt_std(std: &std::collections::BTreeMap<String, f64>, keys: [&str; 3]) -> String {
-    let v: Vec<f64> = keys.iter().filter_map(|k| std.get(*k).copied()).collect();
-    if v.len() < 3 {
-        return "-".into();
-    }
-    format!("{:.3}", v.iter().map(|x| x * x).sum::<f64>().sqrt())
+/// A pose sigma's root sum of squares, or `-` without one.
+fn fmt_std(std: Option<PoseStd>, norm: fn(&PoseStd) -> f64) -> String {
+    std.map_or_else(|| "-".into(), |p| format!("{:.3}", norm(&p)))
 }
 
 fn summary_table(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig, res: &ResidualSet) {
@@ -476,8 +473,9 @@ fn summary_table(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig, res: &Residua
                         .map(|v| format!("{v:.3}"))
                         .unwrap_or_else(|| "-".into()),
                 );
-                ui.label(fmt_std(&std, ["rot_x_deg", "rot_y_deg", "rot_z_deg"]));
-                ui.label(fmt_std(&std, ["trans_x_mm", "trans_y_mm", "trans_z_mm"]));
+                let pose = bc.and_then(|b| b.pose_std());
+                ui.label(fmt_std(pose, PoseStd::rotation_norm_deg));
+                ui.label(fmt_std(pose, PoseStd::translation_norm_mm));
                 ui.label(
                     bc.and_then(|b| b.residuals)
                         .map(|r| format!("{:.3}", r.rms_px))

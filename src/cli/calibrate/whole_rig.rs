@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::Result;
 use serde_json::{Value, json};
 
-use tagan::bundle::{Bundle, Verdict};
+use tagan::bundle::{Bundle, PoseStd, Verdict};
 use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
 use tagan::capture::CaptureSet;
 use tagan::rig::Rig;
@@ -124,6 +124,7 @@ fn print_whole_rig(rig: &Rig, cal: &RigCalibration, bundle: &Bundle, secs: f64) 
     );
     for c in &cal.cameras {
         let t = c.parent_from_cam.translation.vector * 1e3;
+        let sd = PoseStd::from_map(&c.std).unwrap_or_default();
         println!(
             "  {:<13} {:<8} RMS {:.3} px ({} views)  f {:.1} c ({:.1}, {:.1})  T_parent_cam t ({:.1}, {:.1}, {:.1}) mm  std t {:.2} mm r {:.3} deg",
             c.name,
@@ -136,14 +137,8 @@ fn print_whole_rig(rig: &Rig, cal: &RigCalibration, bundle: &Bundle, secs: f64) 
             t.x,
             t.y,
             t.z,
-            ["trans_x_mm", "trans_y_mm", "trans_z_mm"]
-                .iter()
-                .filter_map(|k| c.std.get(*k))
-                .fold(0.0_f64, |a, b| a.max(*b)),
-            ["rot_x_deg", "rot_y_deg", "rot_z_deg"]
-                .iter()
-                .filter_map(|k| c.std.get(*k))
-                .fold(0.0_f64, |a, b| a.max(*b)),
+            sd.max_translation_mm(),
+            sd.max_rotation_deg(),
         );
         for n in &c.notes {
             println!("      note: {n}");
