@@ -460,17 +460,7 @@ fn bench_handeye(filter: &Option<String>) {
     use tagan::geometry::Vec3;
     {
         // PnP: OpenCV's left sample camera, 9x6 board (54 corners), 0.3 px noise.
-        let cam = CameraModel::new(
-            LensModel::BrownConrady,
-            640,
-            480,
-            536.07,
-            536.02,
-            342.37,
-            235.54,
-            &[-0.2651, -0.0467, 0.0018, -0.0003, 0.2523],
-        )
-        .expect("camera");
+        let cam = tagan::testdata::opencv_left_camera();
         let pts: Vec<Vec3> = (0..54)
             .map(|i| Vec3::new((i % 9) as f64 * 0.025, (i / 9) as f64 * 0.025, 0.0))
             .collect();

@@ -127,6 +127,23 @@ pub fn image_set(name: &str) -> Option<PathBuf> {
     external(name)
 }
 
+/// OpenCV's `calibrateCamera` lens of the left sample camera (640x480,
+/// 5 coefficients, rounded as the README quotes it): the fixture lens of
+/// the camera, PnP and benchmark tests.
+pub fn opencv_left_camera() -> CameraModel {
+    CameraModel::new(
+        crate::camera::LensModel::BrownConrady,
+        640,
+        480,
+        536.07,
+        536.02,
+        342.37,
+        235.54,
+        &[-0.2651, -0.0467, 0.0018, -0.0003, 0.2523],
+    )
+    .expect("a valid lens")
+}
+
 /// A bundled rig directory (`rigs/NAME`).
 pub fn rig_dir(name: &str) -> PathBuf {
     Path::new(PROJECT_DIR).join("rigs").join(name)

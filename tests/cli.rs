@@ -282,6 +282,18 @@ fn validate_writes_a_report_a_person_can_open() {
     }
 }
 
+/// Renders a synthetic capture set of the default rig (seed 1) into `out`.
+fn synth(out: &Path, frames: usize) {
+    let frames = frames.to_string();
+    let out_s = out.to_str().unwrap();
+    let run = tagan(&["synth", "--out", out_s, "--frames", &frames]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+}
+
 /// Runs tagan in `dir` (not the project folder).
 fn tagan_in(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_tagan"))
@@ -344,12 +356,7 @@ fn unsolved_cameras_and_max_rms_exit_3_and_say_so() {
     // 12 frames of seed 1 leave the two finger-pad cameras with too few
     // views (the demo shows the same).
     let small = dir.join("small");
-    let out = tagan(&["synth", "--out", small.to_str().unwrap(), "--frames", "12"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    synth(small.as_path(), 12);
     let manifest = small.join("captures.yaml");
     let bundle = dir.join("small.yaml");
     let args = [
@@ -417,12 +424,7 @@ fn unsolved_cameras_and_max_rms_exit_3_and_say_so() {
 fn a_solved_rig_exits_0_unless_above_max_rms() {
     let dir = scratch("max-rms");
     let set = dir.join("set");
-    let out = tagan(&["synth", "--out", set.to_str().unwrap(), "--frames", "40"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    synth(set.as_path(), 40);
     let manifest = set.join("captures.yaml");
     let m = manifest.to_str().unwrap();
     let out = tagan(&["calibrate", "--captures", m, "--json"]);
@@ -451,12 +453,7 @@ fn a_solved_rig_exits_0_unless_above_max_rms() {
 fn a_lens_the_joint_solve_breaks_is_unsolved_not_exported() {
     let dir = scratch("broken-lens");
     let set = dir.join("set");
-    let out = tagan(&["synth", "--out", set.to_str().unwrap(), "--frames", "30"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    synth(set.as_path(), 30);
     let bundle = dir.join("b.yaml");
     let out = tagan(&[
         "calibrate",

@@ -500,17 +500,7 @@ mod tests {
     use rand_distr::{Distribution, Normal};
 
     fn brown() -> CameraModel {
-        CameraModel::new(
-            LensModel::BrownConrady,
-            640,
-            480,
-            536.07,
-            536.02,
-            342.37,
-            235.54,
-            &[-0.2651, -0.0467, 0.0018, -0.0003, 0.2523],
-        )
-        .unwrap()
+        crate::testdata::opencv_left_camera()
     }
 
     fn fisheye() -> CameraModel {
