@@ -111,6 +111,26 @@ fn xz(s: &[TraceSample], f: impl Fn(&TraceSample) -> Option<[f64; 2]>) -> PlotPo
 /// Draws the tab.
 pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     ui.heading("Simulated catch with the current bundle");
+    controls(wb, ui);
+    status(wb, ui);
+    let Some(r) = wb.catch.result.clone() else {
+        ui.label("No simulation yet.");
+        return;
+    };
+    summary(ui, &r);
+    let w = (ui.available_width() / 2.0 - 10.0).max(200.0);
+    ui.horizontal(|ui| {
+        fig7_ball(ui, &r, w);
+        fig7_error(ui, &r, w);
+    });
+    ui.horizontal(|ui| {
+        fig8_palm(ui, &r, w);
+        fig8_correction(ui, &r, w);
+    });
+}
+
+/// The truth bundle, throws and seed fields and the Run button.
+fn controls(wb: &mut Workbench, ui: &mut egui::Ui) {
     ui.horizontal(|ui| {
         let l = ui.label("Truth bundle (the world)");
         ui.add(egui::TextEdit::singleline(&mut wb.catch.truth_field).desired_width(380.0))
@@ -130,6 +150,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             start(wb, Some(ctx));
         }
     });
+}
+
+/// The spinner while running, and the last error.
+fn status(wb: &Workbench, ui: &mut egui::Ui) {
     if wb.catch.running {
         ui.horizontal(|ui| {
             ui.spinner();
@@ -142,10 +166,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             format!("Catch failed: {e}"),
         );
     }
-    let Some(r) = wb.catch.result.clone() else {
-        ui.label("No simulation yet.");
-        return;
-    };
+}
+
+/// The success rates and the catch error, one line.
+fn summary(ui: &mut egui::Ui, r: &CatchOutput) {
     let mm = |v: Option<f64>| v.map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
     ui.label(format!(
         "Success rate: {:.1} % with servoing, {:.1} % without ({} throws each, {:.1} s); catch error median {} mm, p95 {} mm (servo on)",
@@ -156,86 +180,99 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         mm(r.report.catch_error_mm.median),
         mm(r.report.catch_error_mm.p95),
     ));
-    let w = (ui.available_width() / 2.0 - 10.0).max(200.0);
-    ui.horizontal(|ui| {
-        ui.vertical(|ui| {
-            ui.label("Fig. 7: ball, true vs estimate (side view x-z, m)");
-            Plot::new("fig7")
-                .width(w)
-                .height(300.0)
-                .data_aspect(1.0)
-                .legend(Legend::default())
-                .show(ui, |pu| {
-                    pu.line(Line::new(
-                        "true",
-                        xz(&r.with_servo, |t| Some([t.ball.x, t.ball.z])),
-                    ));
-                    pu.line(
-                        Line::new(
-                            "estimate",
-                            xz(&r.with_servo, |t| t.estimate.map(|e| [e.x, e.z])),
-                        )
-                        .style(LineStyle::dashed_loose()),
-                    );
-                });
-        });
-        ui.vertical(|ui| {
-            ui.label("Fig. 7: estimate - true ball position (mm) over time (s)");
-            Plot::new("fig7err")
-                .width(w)
-                .height(300.0)
-                .legend(Legend::default())
-                .show(ui, |pu| {
-                    for (name, k) in [("x", 0usize), ("y", 1), ("z", 2)] {
-                        pu.line(Line::new(
-                            name,
-                            xz(&r.with_servo, |t| {
-                                t.estimate.map(|e| [t.t, (e - t.ball)[k] * 1e3])
-                            }),
-                        ));
-                    }
-                });
-        });
+}
+
+/// Fig. 7: the ball's true and estimated paths, side view.
+fn fig7_ball(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
+    ui.vertical(|ui| {
+        ui.label("Fig. 7: ball, true vs estimate (side view x-z, m)");
+        Plot::new("fig7")
+            .width(w)
+            .height(300.0)
+            .data_aspect(1.0)
+            .legend(Legend::default())
+            .show(ui, |pu| {
+                pu.line(Line::new(
+                    "true",
+                    xz(&r.with_servo, |t| Some([t.ball.x, t.ball.z])),
+                ));
+                pu.line(
+                    Line::new(
+                        "estimate",
+                        xz(&r.with_servo, |t| t.estimate.map(|e| [e.x, e.z])),
+                    )
+                    .style(LineStyle::dashed_loose()),
+                );
+            });
     });
-    ui.horizontal(|ui| {
-        ui.vertical(|ui| {
-            ui.label("Fig. 8: palm centre with and without correction, and the ball where it reaches the palm (x-z, m)");
-            Plot::new("fig8")
-                .width(w)
-                .height(300.0)
-                .legend(Legend::default())
-                .show(ui, |pu| {
+}
+
+/// Fig. 7: the estimate's error per axis over time.
+fn fig7_error(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
+    ui.vertical(|ui| {
+        ui.label("Fig. 7: estimate - true ball position (mm) over time (s)");
+        Plot::new("fig7err")
+            .width(w)
+            .height(300.0)
+            .legend(Legend::default())
+            .show(ui, |pu| {
+                for (name, k) in [("x", 0usize), ("y", 1), ("z", 2)] {
                     pu.line(Line::new(
-                        "with correction",
-                        xz(&r.with_servo, |t| Some([t.hand.x, t.hand.z])),
+                        name,
+                        xz(&r.with_servo, |t| {
+                            t.estimate.map(|e| [t.t, (e - t.ball)[k] * 1e3])
+                        }),
                     ));
-                    pu.line(
-                        Line::new(
-                            "without correction",
-                            xz(&r.without_servo, |t| Some([t.hand.x, t.hand.z])),
-                        )
-                        .style(LineStyle::dashed_loose()),
+                }
+            });
+    });
+}
+
+/// Fig. 8: the palm's path with and without correction, and the ball at the catch.
+fn fig8_palm(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
+    ui.vertical(|ui| {
+        ui.label("Fig. 8: palm centre with and without correction, and the ball where it reaches the palm (x-z, m)");
+        Plot::new("fig8")
+            .width(w)
+            .height(300.0)
+            .legend(Legend::default())
+            .show(ui, |pu| {
+                pu.line(Line::new(
+                    "with correction",
+                    xz(&r.with_servo, |t| Some([t.hand.x, t.hand.z])),
+                ));
+                pu.line(
+                    Line::new(
+                        "without correction",
+                        xz(&r.without_servo, |t| Some([t.hand.x, t.hand.z])),
+                    )
+                    .style(LineStyle::dashed_loose()),
+                );
+                if let Some(b) = r.with_servo.last() {
+                    pu.points(
+                        egui_plot::Points::new("ball at the catch", vec![[b.ball.x, b.ball.z]])
+                            .radius(5.0),
                     );
-                    if let Some(b) = r.with_servo.last() {
-                        pu.points(
-                            egui_plot::Points::new("ball at the catch", vec![[b.ball.x, b.ball.z]])
-                                .radius(5.0),
-                        );
-                    }
-                });
-        });
-        ui.vertical(|ui| {
-            ui.label("Fig. 8: correction: hand minus uncorrected plan (mm) over time (s)");
-            Plot::new("fig8corr")
-                .width(w)
-                .height(300.0)
-                .legend(Legend::default())
-                .show(ui, |pu| {
-                    pu.line(Line::new(
-                        "|hand - plan|",
-                        xz(&r.with_servo, |t| Some([t.t, (t.hand - t.hand_plan).norm() * 1e3])),
-                    ));
-                });
-        });
+                }
+            });
+    });
+}
+
+/// Fig. 8: the size of the servo correction over time.
+fn fig8_correction(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
+    ui.vertical(|ui| {
+        ui.label("Fig. 8: correction: hand minus uncorrected plan (mm) over time (s)");
+        Plot::new("fig8corr")
+            .width(w)
+            .height(300.0)
+            .legend(Legend::default())
+            .show(ui, |pu| {
+                pu.line(Line::new(
+                    "|hand - plan|",
+                    xz(&r.with_servo, |t| {
+                        Some([t.t, (t.hand - t.hand_plan).norm() * 1e3])
+                    }),
+                ));
+            });
     });
 }

@@ -300,104 +300,8 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             .map(|v| v.rms_px)
             .filter(|r| r.is_finite())
             .fold(0.0_f64, f64::max);
-        let mut threshold = wb
-            .thresholds
-            .get(&c)
-            .copied()
-            .unwrap_or(if max_rms > 0.0 { max_rms * 1.1 } else { 1.0 });
-        ui.horizontal(|ui| {
-            let l = ui.label("Exclusion threshold (px):");
-            let r = ui
-                .add(
-                    egui::DragValue::new(&mut threshold)
-                        .speed(0.01)
-                        .range(0.0..=1e4),
-                )
-                .labelled_by(l.id);
-            if r.changed() {
-                apply_threshold(wb, c, threshold);
-            }
-            let n_ex = views.iter().filter(|v| wb.excluded.contains_key(&v.key)).count();
-            ui.label(format!(
-                "{n_ex} of {} views excluded from the next solve (drag the red line; click a bar to open the view)",
-                views.len()
-            ));
-            if ui.button("Clear exclusions").clicked() {
-                let keys: Vec<ViewKey> = views.iter().map(|v| v.key).collect();
-                for k in keys {
-                    wb.excluded.remove(&k);
-                }
-                wb.thresholds.remove(&c);
-            }
-        });
-        let bars: Vec<Bar> = views
-            .iter()
-            .enumerate()
-            .map(|(i, v)| {
-                let colour = if wb.excluded.contains_key(&v.key) {
-                    egui::Color32::from_rgb(200, 60, 60)
-                } else if wb.open_view == Some(v.key) {
-                    egui::Color32::from_rgb(240, 200, 60)
-                } else {
-                    egui::Color32::from_rgb(80, 140, 220)
-                };
-                Bar::new(i as f64, if v.rms_px.is_finite() { v.rms_px } else { 0.0 })
-                    .width(0.8)
-                    .fill(colour)
-                    .name(format!("frame {}", v.key.0))
-            })
-            .collect();
-        let layout: Vec<(f64, f64, ViewKey)> = views
-            .iter()
-            .enumerate()
-            .map(|(i, v)| (i as f64, if v.rms_px.is_finite() { v.rms_px } else { 0.0 }, v.key))
-            .collect();
-        let nbars = layout.len();
-        let ymax = (max_rms * 1.25).max(1e-3);
-        let resp = Plot::new(("residual_bars", c))
-            .height(240.0)
-            .allow_drag(false)
-            .allow_zoom(false)
-            .allow_scroll(false)
-            .allow_boxed_zoom(false)
-            .allow_double_click_reset(false)
-            .x_axis_label("view (bar label: frame)")
-            .y_axis_label("RMS px")
-            .show(ui, |pu| {
-                // Fixed bounds: a dragged threshold must not rescale the
-                // axis under the pointer.
-                pu.set_plot_bounds_x(-0.6..=(nbars as f64 - 0.4).max(0.6));
-                pu.set_plot_bounds_y(0.0..=ymax);
-                pu.bar_chart(BarChart::new("RMS per view", bars));
-                pu.hline(
-                    HLine::new("threshold", threshold)
-                        .color(egui::Color32::from_rgb(230, 40, 40))
-                        .width(2.0),
-                );
-                pu.pointer_coordinate()
-            });
-        let pointer = resp.inner;
-        if resp.response.dragged()
-            && let Some(p) = pointer
-        {
-            let t = p.y.max(0.0);
-            apply_threshold(wb, c, t);
-        } else if resp.response.clicked()
-            && let Some(p) = pointer
-            && let Some((_, h, key)) = layout
-                .iter()
-                .find(|(x, _, _)| (p.x - x).abs() <= 0.4)
-            && p.y >= 0.0
-            && p.y <= h.max(max_rms * 0.05)
-        {
-            wb.open_view = Some(*key);
-            wb.tab = Tab::Captures;
-        }
-        wb.bars = Some(BarLayout {
-            transform: resp.transform,
-            bars: layout,
-            camera: c,
-        });
+        let threshold = threshold_controls(wb, ui, c, &views, max_rms);
+        bar_plot(wb, ui, c, &views, max_rms, threshold);
 
         ui.separator();
         ui.heading("Per camera");
@@ -405,6 +309,132 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.separator();
         ui.heading(format!("{}: residual heat map and coverage", rc.name));
         heat_and_coverage(ui, rc.model.width, rc.model.height, &views);
+    });
+}
+
+/// Camera `c`'s exclusion threshold field, the exclusion count and the
+/// Clear button; returns the threshold drawn.
+fn threshold_controls(
+    wb: &mut Workbench,
+    ui: &mut egui::Ui,
+    c: usize,
+    views: &[&ViewFit],
+    max_rms: f64,
+) -> f64 {
+    let mut threshold =
+        wb.thresholds
+            .get(&c)
+            .copied()
+            .unwrap_or(if max_rms > 0.0 { max_rms * 1.1 } else { 1.0 });
+    ui.horizontal(|ui| {
+        let l = ui.label("Exclusion threshold (px):");
+        let r = ui
+            .add(
+                egui::DragValue::new(&mut threshold)
+                    .speed(0.01)
+                    .range(0.0..=1e4),
+            )
+            .labelled_by(l.id);
+        if r.changed() {
+            apply_threshold(wb, c, threshold);
+        }
+        let n_ex = views.iter().filter(|v| wb.excluded.contains_key(&v.key)).count();
+        ui.label(format!(
+            "{n_ex} of {} views excluded from the next solve (drag the red line; click a bar to open the view)",
+            views.len()
+        ));
+        if ui.button("Clear exclusions").clicked() {
+            let keys: Vec<ViewKey> = views.iter().map(|v| v.key).collect();
+            for k in keys {
+                wb.excluded.remove(&k);
+            }
+            wb.thresholds.remove(&c);
+        }
+    });
+    threshold
+}
+
+/// One bar per view of camera `c` (red: excluded, yellow: open) and the
+/// threshold line: dragging moves the threshold, a click opens the view.
+fn bar_plot(
+    wb: &mut Workbench,
+    ui: &mut egui::Ui,
+    c: usize,
+    views: &[&ViewFit],
+    max_rms: f64,
+    threshold: f64,
+) {
+    let bars: Vec<Bar> = views
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let colour = if wb.excluded.contains_key(&v.key) {
+                egui::Color32::from_rgb(200, 60, 60)
+            } else if wb.open_view == Some(v.key) {
+                egui::Color32::from_rgb(240, 200, 60)
+            } else {
+                egui::Color32::from_rgb(80, 140, 220)
+            };
+            Bar::new(i as f64, if v.rms_px.is_finite() { v.rms_px } else { 0.0 })
+                .width(0.8)
+                .fill(colour)
+                .name(format!("frame {}", v.key.0))
+        })
+        .collect();
+    let layout: Vec<(f64, f64, ViewKey)> = views
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            (
+                i as f64,
+                if v.rms_px.is_finite() { v.rms_px } else { 0.0 },
+                v.key,
+            )
+        })
+        .collect();
+    let nbars = layout.len();
+    let ymax = (max_rms * 1.25).max(1e-3);
+    let resp = Plot::new(("residual_bars", c))
+        .height(240.0)
+        .allow_drag(false)
+        .allow_zoom(false)
+        .allow_scroll(false)
+        .allow_boxed_zoom(false)
+        .allow_double_click_reset(false)
+        .x_axis_label("view (bar label: frame)")
+        .y_axis_label("RMS px")
+        .show(ui, |pu| {
+            // Fixed bounds: a dragged threshold must not rescale the
+            // axis under the pointer.
+            pu.set_plot_bounds_x(-0.6..=(nbars as f64 - 0.4).max(0.6));
+            pu.set_plot_bounds_y(0.0..=ymax);
+            pu.bar_chart(BarChart::new("RMS per view", bars));
+            pu.hline(
+                HLine::new("threshold", threshold)
+                    .color(egui::Color32::from_rgb(230, 40, 40))
+                    .width(2.0),
+            );
+            pu.pointer_coordinate()
+        });
+    let pointer = resp.inner;
+    if resp.response.dragged()
+        && let Some(p) = pointer
+    {
+        let t = p.y.max(0.0);
+        apply_threshold(wb, c, t);
+    } else if resp.response.clicked()
+        && let Some(p) = pointer
+        && let Some((_, h, key)) = layout.iter().find(|(x, _, _)| (p.x - x).abs() <= 0.4)
+        && p.y >= 0.0
+        && p.y <= h.max(max_rms * 0.05)
+    {
+        wb.open_view = Some(*key);
+        wb.tab = Tab::Captures;
+    }
+    wb.bars = Some(BarLayout {
+        transform: resp.transform,
+        bars: layout,
+        camera: c,
     });
 }
 

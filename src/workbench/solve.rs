@@ -12,7 +12,7 @@ use egui_plot::{Line, Plot, PlotPoints};
 use super::jobs::{SolveInput, SolveOutput, spawn_solve};
 use super::{BundleOrigin, Workbench};
 use crate::bundle::CameraStatus;
-use crate::calibrate::rig_solve::RigOptions;
+use crate::calibrate::rig_solve::{RigCalibration, RigOptions};
 
 /// The Solve tab's state.
 #[derive(Debug, Clone)]
@@ -137,6 +137,27 @@ pub fn apply(wb: &mut Workbench, out: SolveOutput) {
 /// Draws the tab.
 pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     ui.heading("Detection and calibration");
+    options(wb, ui);
+    run_row(wb, ui);
+    progress(wb, ui);
+    outcome(wb, ui);
+    let Some(cal) = wb.calibration.clone() else {
+        return;
+    };
+    ui.separator();
+    ui.label(
+        "Cost per accepted step, log10: each camera's own solve (stage 1) and the joint problem (its robust pass, then the plain pass after outlier rejection).",
+    );
+    if !wb.solve.live_costs.is_empty() {
+        ui.label("The joint problem's cost per solver step, as it ran:");
+        live_cost_plot(ui, &wb.solve.live_costs);
+    }
+    cost_history(ui, &cal);
+    camera_table(ui, &cal);
+}
+
+/// The solve's option checkboxes.
+fn options(wb: &mut Workbench, ui: &mut egui::Ui) {
     ui.horizontal(|ui| {
         ui.checkbox(&mut wb.solve.redetect, "detect corners again");
         ui.checkbox(
@@ -145,6 +166,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         );
         ui.checkbox(&mut wb.solve.joint_offsets, "solve joint offsets");
     });
+}
+
+/// The Run button and the count of excluded views.
+fn run_row(wb: &mut Workbench, ui: &mut egui::Ui) {
     ui.horizontal(|ui| {
         let can = wb.job.is_none() && wb.rig.is_some() && wb.set.is_some();
         if ui
@@ -161,6 +186,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             ));
         }
     });
+}
+
+/// The progress bar and live cost plot while a solve runs.
+fn progress(wb: &Workbench, ui: &mut egui::Ui) {
     if wb.solve.running {
         let el = wb
             .solve
@@ -174,6 +203,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         );
         live_cost_plot(ui, &wb.solve.live_costs);
     }
+}
+
+/// The last error, the last summary and the corner detection's counts.
+fn outcome(wb: &Workbench, ui: &mut egui::Ui) {
     if let Some(e) = &wb.solve.error {
         egui::Frame::new()
             .fill(egui::Color32::from_rgb(90, 20, 20))
@@ -192,17 +225,11 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             c.failures.len()
         ));
     }
-    let Some(cal) = wb.calibration.clone() else {
-        return;
-    };
-    ui.separator();
-    ui.label(
-        "Cost per accepted step, log10: each camera's own solve (stage 1) and the joint problem (its robust pass, then the plain pass after outlier rejection).",
-    );
-    if !wb.solve.live_costs.is_empty() {
-        ui.label("The joint problem's cost per solver step, as it ran:");
-        live_cost_plot(ui, &wb.solve.live_costs);
-    }
+}
+
+/// The cost per accepted step (log10) of each camera's own solve and of
+/// the joint problem.
+fn cost_history(ui: &mut egui::Ui, cal: &RigCalibration) {
     let joint = &cal.cost_history;
     ui.label(format!(
         "joint problem: {} iterations in all; final pass {} steps, cost {} -> {:.6e}",
@@ -239,6 +266,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
                 .collect();
             pu.line(Line::new("joint (both passes)", pts).width(3.0));
         });
+}
+
+/// Per camera: status, views, RMS and the first note (hover: all).
+fn camera_table(ui: &mut egui::Ui, cal: &RigCalibration) {
     egui::Grid::new("solve_cams").striped(true).show(ui, |ui| {
         for h in ["camera", "status", "views", "RMS px", "notes"] {
             ui.strong(h);
