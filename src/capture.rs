@@ -212,7 +212,26 @@ impl CaptureSet {
             .parent()
             .map(Path::to_path_buf)
             .unwrap_or_else(|| PathBuf::from("."));
-        let boards = match (file.board, file.boards) {
+        let boards = Self::validate_boards(file.board, file.boards, &invalid)?;
+        let cameras = Self::validate_cameras(&file.cameras, &boards, &invalid)?;
+        let frames = Self::validate_frames(&file.frames, &cameras, &base, &invalid)?;
+        Ok(CaptureSet {
+            path: path.to_path_buf(),
+            boards,
+            rig: file.rig.map(|r| resolve_rig(&base, &r)),
+            cameras,
+            frames,
+        })
+    }
+
+    /// The boards: `board` (one, named `board`) or `boards` (a list), each
+    /// valid and named once.
+    fn validate_boards(
+        board: Option<BoardSpec>,
+        boards: Option<Vec<NamedBoard>>,
+        invalid: &impl Fn(String, String) -> CaptureError,
+    ) -> Result<Vec<NamedBoard>, CaptureError> {
+        let boards = match (board, boards) {
             (Some(spec), None) => vec![NamedBoard {
                 name: "board".into(),
                 mount: Mount::World,
@@ -243,11 +262,20 @@ impl CaptureSet {
                 ));
             }
         }
-        if file.cameras.is_empty() {
+        Ok(boards)
+    }
+
+    /// The cameras: named once each, each with the index of the board it sees.
+    fn validate_cameras(
+        entries: &[CameraEntry],
+        boards: &[NamedBoard],
+        invalid: &impl Fn(String, String) -> CaptureError,
+    ) -> Result<Vec<CaptureCamera>, CaptureError> {
+        if entries.is_empty() {
             return Err(invalid("cameras".into(), "no cameras listed".into()));
         }
-        let mut cameras = Vec::with_capacity(file.cameras.len());
-        for (i, c) in file.cameras.iter().enumerate() {
+        let mut cameras = Vec::with_capacity(entries.len());
+        for (i, c) in entries.iter().enumerate() {
             let name = c.name().to_string();
             if name.is_empty() || cameras.iter().any(|k: &CaptureCamera| k.name == name) {
                 return Err(invalid(
@@ -276,11 +304,22 @@ impl CaptureSet {
             };
             cameras.push(CaptureCamera { name, board, bayer });
         }
-        if file.frames.is_empty() {
+        Ok(cameras)
+    }
+
+    /// The frames: finite joint angles, images of listed cameras that exist
+    /// (paths resolved against `base`).
+    fn validate_frames(
+        entries: &[FrameFile],
+        cameras: &[CaptureCamera],
+        base: &Path,
+        invalid: &impl Fn(String, String) -> CaptureError,
+    ) -> Result<Vec<CaptureFrame>, CaptureError> {
+        if entries.is_empty() {
             return Err(invalid("frames".into(), "no frames".into()));
         }
-        let mut frames = Vec::with_capacity(file.frames.len());
-        for (k, f) in file.frames.iter().enumerate() {
+        let mut frames = Vec::with_capacity(entries.len());
+        for (k, f) in entries.iter().enumerate() {
             for (key, q) in [
                 ("joints", &f.joints),
                 ("joints_measured", &f.joints_measured),
@@ -317,13 +356,7 @@ impl CaptureSet {
                 images,
             });
         }
-        Ok(CaptureSet {
-            path: path.to_path_buf(),
-            boards,
-            rig: file.rig.map(|r| resolve_rig(&base, &r)),
-            cameras,
-            frames,
-        })
+        Ok(frames)
     }
 
     /// Index of the camera called `name`.
