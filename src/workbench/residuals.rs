@@ -416,6 +416,18 @@ fn bar_plot(
             );
             pu.pointer_coordinate()
         });
+    bar_input(wb, resp, layout, c, max_rms);
+}
+
+/// A drag on the bar plot moves camera `c`'s threshold, a click on a bar
+/// opens its view; stores the chart as drawn ([`BarLayout`]).
+fn bar_input(
+    wb: &mut Workbench,
+    resp: egui_plot::PlotResponse<Option<egui_plot::PlotPoint>>,
+    layout: Vec<(f64, f64, ViewKey)>,
+    c: usize,
+    max_rms: f64,
+) {
     let pointer = resp.inner;
     if resp.response.dragged()
         && let Some(p) = pointer
