@@ -2,14 +2,16 @@
 //! robot hand with many small cameras, and the catch controller that runs on
 //! what it calibrates.
 //!
-//! One module per concept:
+//! One module per concept (layers and rules: `ARCHITECTURE.md`):
 //! * [`geometry`]: frame conventions (read first) and rigid-body helpers;
 //! * [`camera`]: lens models (Brown-Conrady, Kannala-Brandt);
 //! * [`kinematics`]: URDF forward kinematics, Jacobians, inverse kinematics;
 //! * [`board`]: calibration targets;
-//! * [`rig`]: a robot with its cameras and targets (`rigs/*/rig.yaml`);
-//! * [`capture`]: capture-set manifests and image loading;
-//! * [`bundle`]: the calibration bundle the controller consumes;
+//! * [`rig`]: a robot with its cameras and targets (`rigs/*/rig.yaml`, also
+//!   built into the binary);
+//! * [`capture`]: capture-set manifests and image loading ([`capture::bayer`]);
+//! * [`bundle`]: the calibration bundle the controller consumes, and its
+//!   verdict (usable or not, and why);
 //! * [`synth`]: synthetic capture sets with known truth, and
 //!   [`synth::render`], honest synthetic images of boards;
 //! * [`detect`]: checkerboard and ChArUco corner detection;
@@ -20,9 +22,12 @@
 //!   closed-form and refined board and hand-eye poses ([`calibrate::pnp`],
 //!   [`calibrate::handeye`]);
 //! * [`validation`], [`diff`], [`report`], [`plot`]: what a bundle is worth;
-//! * [`controller`]: the 1 kHz catch controller (bundle + kinematics only);
+//! * [`controller`]: the 1 kHz catch controller (bundle, rig, camera and
+//!   kinematics only);
 //! * [`sim`]: simulated throws against the true calibration;
-//! * [`workbench`]: the egui window (`tagan gui`, cargo feature `gui`).
+//! * [`workbench`]: the egui window (`tagan gui`, cargo feature `gui`);
+//! * [`testdata`]: where tests and benches find real data, and their shared
+//!   fixtures (not used by the rest of the library).
 
 pub mod board;
 pub mod bundle;
