@@ -674,6 +674,21 @@ impl Bundle {
         self.cameras.iter().find(|c| c.name == name)
     }
 
+    /// The bundle's target poses (`world_from_board` / `tool_from_board`)
+    /// in rig target order, the rig's nominal one where the bundle has none.
+    pub fn target_poses(&self, rig: &Rig) -> Vec<Iso3> {
+        rig.targets
+            .iter()
+            .map(|t| {
+                self.targets
+                    .iter()
+                    .find(|b| b.name == t.name)
+                    .and_then(|b| b.parent_from_board.to_iso().ok())
+                    .unwrap_or(t.parent_from_board)
+            })
+            .collect()
+    }
+
     /// A validated camera in the controller's terms (lens model and pose).
     /// Call after [`Bundle::validate`]; errors only on invalid data.
     pub fn calibrated_camera(

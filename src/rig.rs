@@ -21,14 +21,12 @@ use crate::kinematics::{Chain, Robot};
 #[derive(Debug, thiserror::Error)]
 pub enum RigError {
     /// The rig file could not be read.
-    #[error(
-        "cannot read rig file {path}: {source} (a rig is a folder with rig.yaml, or a bundled rig: {bundled})"
-    )]
+    #[error("cannot read rig file {path}: {source}{hint}")]
     Read {
         /// The file.
         path: PathBuf,
-        /// The names of the bundled rigs, for the message.
-        bundled: String,
+        /// What to give instead (for a missing rig.yaml: the bundled rigs).
+        hint: String,
         /// The cause.
         source: std::io::Error,
     },
@@ -326,7 +324,10 @@ impl Rig {
             .unwrap_or_else(|| PathBuf::from("."));
         let text = std::fs::read_to_string(&file).map_err(|source| RigError::Read {
             path: file.clone(),
-            bundled: bundled_names(),
+            hint: format!(
+                " (a rig is a folder with rig.yaml, or a bundled rig: {})",
+                bundled_names()
+            ),
             source,
         })?;
         let spec: RigFile = serde_saphyr::from_str(&text).map_err(|e| RigError::Parse {
@@ -336,7 +337,7 @@ impl Rig {
         let urdf_path = dir.join(&spec.urdf);
         let urdf_bytes = std::fs::read(&urdf_path).map_err(|source| RigError::Read {
             path: urdf_path.clone(),
-            bundled: bundled_names(),
+            hint: String::new(),
             source,
         })?;
         let files = RigFiles {
@@ -437,6 +438,13 @@ impl Rig {
     /// Cameras of one kind.
     pub fn cameras_of(&self, kind: CameraKind) -> impl Iterator<Item = &RigCamera> {
         self.cameras.iter().filter(move |c| c.kind == kind)
+    }
+
+    /// Indices (in [`Rig::cameras`]) of the cameras of one kind.
+    pub fn camera_indices(&self, kind: CameraKind) -> Vec<usize> {
+        (0..self.cameras.len())
+            .filter(|&i| self.cameras[i].kind == kind)
+            .collect()
     }
 }
 

@@ -201,18 +201,7 @@ impl<'a> Setup<'a> {
             models.push(cc.model);
             parent_from_cam.push(cc.parent_from_cam);
         }
-        let targets: Vec<Iso3> = rig
-            .targets
-            .iter()
-            .map(|t| {
-                bundle
-                    .targets
-                    .iter()
-                    .find(|b| b.name == t.name)
-                    .and_then(|b| b.parent_from_board.to_iso().ok())
-                    .unwrap_or(t.parent_from_board)
-            })
-            .collect();
+        let targets = bundle.target_poses(rig);
         let offsets = bundle
             .joint_offsets
             .clone()

@@ -189,13 +189,7 @@ fn plan_stereo_frame(
 ) -> Result<PlannedFrame, SynthError> {
     let board = &rig.targets[target].board;
     let tool_from_board = inst.targets[target];
-    let externals: Vec<usize> = rig
-        .cameras
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| c.kind == CameraKind::External)
-        .map(|(i, _)| i)
-        .collect();
+    let externals = rig.camera_indices(CameraKind::External);
     if externals.is_empty() {
         return Err(SynthError::Rig {
             rig: rig.name.clone(),
@@ -291,13 +285,7 @@ pub(super) fn plan_frames(
     };
     let n_hand = frames.saturating_sub(n_stereo);
     let mut planned = Vec::with_capacity(frames);
-    let hand_cams: Vec<usize> = rig
-        .cameras
-        .iter()
-        .enumerate()
-        .filter(|(_, c)| c.kind == CameraKind::Hand)
-        .map(|(i, _)| i)
-        .collect();
+    let hand_cams = rig.camera_indices(CameraKind::Hand);
     if let Some(t) = world_t {
         for k in 0..n_hand {
             if hand_cams.is_empty() {

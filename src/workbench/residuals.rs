@@ -104,21 +104,6 @@ pub fn cam_from_board(
     Some(parent_from_cam.inverse() * parent_from_mount * mount_from_board)
 }
 
-/// The bundle's target poses in rig target order (nominal where missing).
-pub fn target_poses(rig: &Rig, bundle: &Bundle) -> Vec<Iso3> {
-    rig.targets
-        .iter()
-        .map(|t| {
-            bundle
-                .targets
-                .iter()
-                .find(|b| b.name == t.name)
-                .and_then(|b| b.parent_from_board.to_iso().ok())
-                .unwrap_or(t.parent_from_board)
-        })
-        .collect()
-}
-
 /// The arm's tool pose at frame `f`'s joints plus the bundle's offsets.
 pub fn frame_tool_pose(rig: &Rig, bundle: &Bundle, joints: Option<&[f64]>) -> Option<Iso3> {
     let q = joints?;
@@ -146,7 +131,7 @@ pub fn compute(
             .map_err(|e| e.to_string())?;
         models.push((cc.model, cc.parent_from_cam));
     }
-    let targets = target_poses(rig, bundle);
+    let targets = bundle.target_poses(rig);
     let mut out = ResidualSet::default();
     for (c, views) in data.views.iter().enumerate() {
         // `from_capture` gives one entry per rig camera and valid target

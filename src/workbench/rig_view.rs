@@ -9,7 +9,7 @@ use nalgebra::{Point3, Vector2};
 use eframe::egui;
 
 use super::Workbench;
-use super::residuals::{frame_tool_pose, target_poses};
+use super::residuals::frame_tool_pose;
 use crate::board::Mount;
 use crate::bundle::Bundle;
 use crate::geometry::{Iso3, Vec3};
@@ -141,7 +141,7 @@ pub fn scene(rig: &Rig, bundle: &Bundle, q: &[f64]) -> Scene {
         });
         cameras.push(world_from_cam.map(|wc| (wc, corners.map(|c| (wc * Point3::from(c)).coords))));
     }
-    let targets = target_poses(rig, bundle);
+    let targets = bundle.target_poses(rig);
     let boards = rig
         .targets
         .iter()
@@ -351,13 +351,7 @@ impl View {
 
     /// Stereo pair: the baseline between the external cameras' centres.
     fn stereo_baseline(&self, rig: &Rig, sc: &Scene) {
-        let ext: Vec<usize> = rig
-            .cameras
-            .iter()
-            .enumerate()
-            .filter(|(_, c)| c.kind == CameraKind::External)
-            .map(|(i, _)| i)
-            .collect();
+        let ext = rig.camera_indices(CameraKind::External);
         for pair in ext.chunks(2) {
             if let [a, b] = pair
                 && let (Some(Some((pa, _))), Some(Some((pb, _)))) =
