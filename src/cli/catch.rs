@@ -6,7 +6,7 @@ use anyhow::{Result, bail};
 
 use tagan::bundle::Bundle;
 use tagan::rig::Rig;
-use tagan::sim::{SimOptions, plot_trial, run_trials};
+use tagan::sim::{Scenario, SimOptions, plot_trial, run_trials};
 
 use super::values::count;
 
@@ -47,10 +47,11 @@ pub struct CatchArgs {
     /// Fraction of hand-camera frames lost (default 0.05).
     #[arg(long)]
     pub hand_frame_loss: Option<f64>,
-    /// The paper's experiment: filter frozen after convergence, gravity-only
-    /// model, a draggier ball, fingertip cameras only.
-    #[arg(long)]
-    pub paper: bool,
+    /// The throw: `paper` (0.9 s from 3 m, palm up, from the home posture,
+    /// gravity-only filter frozen once converged) or `easy` (0.5 s from
+    /// 1.1 m into a waiting palm, live filter).
+    #[arg(long, value_enum, default_value = "paper")]
+    pub scenario: Scenario,
 }
 
 /// The truth a bundle was made from: `truth.yaml` beside its capture set,
@@ -110,7 +111,7 @@ pub fn run(args: &CatchArgs) -> Result<()> {
         "catch: {} throws with {which}{}{}; world = {}",
         report.trials,
         if args.no_servo { ", no servo" } else { "" },
-        if args.freeze_kf_after_convergence {
+        if opts.controller.freeze_filter_after_convergence {
             ", filter frozen after convergence"
         } else {
             ""
@@ -129,28 +130,17 @@ fn sim_options(args: &CatchArgs) -> Result<SimOptions> {
     let mut opts = SimOptions {
         trials: args.trials,
         seed: args.seed,
-        ..SimOptions::default()
+        ..SimOptions::scenario(args.scenario)
     };
     opts.controller.servo = !args.no_servo;
-    opts.controller.freeze_filter_after_convergence = args.freeze_kf_after_convergence;
+    if args.freeze_kf_after_convergence {
+        opts.controller.freeze_filter_after_convergence = true;
+    }
     if let Some(loss) = args.hand_frame_loss {
         if !(0.0..=1.0).contains(&loss) {
             bail!("--hand-frame-loss {loss}: a fraction in [0, 1]");
         }
-        opts.hand_drop = loss;
-    }
-    if args.paper {
-        // The paper's setting: the filter is frozen once converged and
-        // knows only gravity, while the real ball feels drag; only the
-        // fingertip cameras servo.
-        opts.controller.freeze_filter_after_convergence = true;
-        opts.controller.filter.model.drag_per_m = 0.0;
-        opts.drag_per_m = 0.1;
-        opts.controller.hand_cameras = Some(vec![
-            "thumb_tip".into(),
-            "left_tip".into(),
-            "right_tip".into(),
-        ]);
+        opts.world.hand.drop = loss;
     }
     Ok(opts)
 }
