@@ -295,7 +295,11 @@ pub fn summarize(results: &[TrialResult]) -> CatchReport {
     let caught = results.iter().filter(|r| r.success).count();
     CatchReport {
         trials: n,
-        success_rate: if n == 0 { 0.0 } else { caught as f64 / n as f64 },
+        success_rate: if n == 0 {
+            0.0
+        } else {
+            caught as f64 / n as f64
+        },
         catch_error_mm: spread3(results.iter().map(|r| r.catch_error_m * 1e3)),
         estimate_error_mm: spread3(
             results
@@ -307,7 +311,11 @@ pub fn summarize(results: &[TrialResult]) -> CatchReport {
                 .iter()
                 .filter_map(|r| r.arrival_error_s.map(|e| e.abs() * 1e3)),
         ),
-        correction_mm: spread2(results.iter().filter_map(|r| r.correction_m.map(|c| c * 1e3))),
+        correction_mm: spread2(
+            results
+                .iter()
+                .filter_map(|r| r.correction_m.map(|c| c * 1e3)),
+        ),
         first_correction_s: spread2(results.iter().filter_map(|r| r.first_correction_s)),
     }
 }
@@ -505,5 +513,48 @@ mod tests {
             run_trials(&rig, &truth, &truth, &bad),
             Err(SimError::Options(_))
         ));
+    }
+
+    #[test]
+    fn the_world_is_drawn_apart_from_the_controllers_model() {
+        let rig = rig();
+        let truth = crate::synth::perturbed_truth(&rig, 1);
+        let o = SimOptions::scenario(Scenario::Easy);
+        let w = World::from_truth(&rig, &truth, &o).unwrap();
+        let filter = o.controller.filter.model;
+        // Gravity: the site's, not the controller's.
+        assert!((o.world.gravity - filter.gravity).norm() > 5e-3);
+        // Camera clocks: each camera at its rig rate.
+        let hand_rates: Vec<f64> = rig
+            .cameras_of(crate::rig::CameraKind::Hand)
+            .map(|c| c.rate_hz)
+            .collect();
+        for (c, r) in w.hand.iter().zip(&hand_rates) {
+            assert!((c.period_s * r - 1.0).abs() < 1e-12);
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let dir = o.thrower.aim - o.thrower.launch;
+        let mut rel = Vec::new();
+        for _ in 0..100 {
+            let d = o.world.draw(&dir, &w.joint_offsets, &w.periods_s, &mut rng);
+            // Drag and spin: drawn per throw, never the filter's.
+            assert!(d.flight.drag_per_m != filter.drag_per_m);
+            rel.push(d.flight.drag_per_m / filter.drag_per_m - 1.0);
+            // The true arm: encoder + offsets, not the controller's chain.
+            let q = crate::controller::JointVec::from_fn(|i, _| {
+                rig.home_joints.get(i).copied().unwrap_or(0.0)
+            });
+            let n = rig.arm.dof();
+            let model = rig.arm.forward(&q.as_slice()[..n]);
+            let truth_q = q + d.joint_offsets;
+            let real = rig.arm.forward(&truth_q.as_slice()[..n]);
+            assert!((model.translation.vector - real.translation.vector).norm() > 1e-5);
+        }
+        let spread = rel.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        println!(
+            "drawn drag vs the filter's: up to {:.0} % apart",
+            spread * 100.0
+        );
+        assert!(spread > 0.1 && spread <= 0.35);
     }
 }
