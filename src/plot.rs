@@ -226,6 +226,138 @@ pub fn view_bars(
     })
 }
 
+/// One panel of [`hbar_panels`]: a value per row.
+pub struct HBarPanel<'a> {
+    /// Panel title.
+    pub title: &'a str,
+    /// Unit of the values (axis and value text).
+    pub unit: &'a str,
+    /// One value per row; `None` draws no bar and writes `-`.
+    pub values: &'a [Option<f64>],
+    /// Axis maximum (e.g. 100 for percentages); `None`: from the data.
+    pub max: Option<f64>,
+}
+
+const PANEL_COLOURS: [RGBColor; 3] = [
+    RGBColor(60, 120, 200),
+    RGBColor(220, 130, 40),
+    RGBColor(60, 160, 90),
+];
+
+/// Horizontal bars, one row per label (the first at the top), in panels
+/// side by side that share the rows (the labels on the first); each bar
+/// has its value written at its end.
+pub fn hbar_panels(
+    path: &Path,
+    title: &str,
+    labels: &[String],
+    panels: &[HBarPanel<'_>],
+) -> Result<(), PlotError> {
+    let n = labels.len().max(1);
+    let label_w = 20 + 8 * labels.iter().map(|l| l.chars().count()).max().unwrap_or(4) as u32;
+    let panel_w = 440u32;
+    let width = label_w + panel_w * panels.len().max(1) as u32;
+    let height = 110 + 24 * n as u32;
+    let breaks: Vec<u32> = (1..panels.len() as u32)
+        .map(|k| label_w + panel_w * k)
+        .collect();
+    render_png(path, width, height, |root| {
+        let root = root.titled(title, ("sans-serif", 17)).map_err(e2s)?;
+        let areas = root.split_by_breakpoints(&breaks, &[] as &[u32]);
+        for (k, (panel, area)) in panels.iter().zip(&areas).enumerate() {
+            let names = if k == 0 { labels } else { &[] };
+            let colour = PANEL_COLOURS[k % PANEL_COLOURS.len()];
+            hbar_panel(
+                area,
+                names,
+                n,
+                panel,
+                colour,
+                if k == 0 { label_w } else { 10 },
+            )?;
+        }
+        Ok(())
+    })
+}
+
+/// One panel of [`hbar_panels`].
+fn hbar_panel(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    labels: &[String],
+    n: usize,
+    panel: &HBarPanel<'_>,
+    colour: RGBColor,
+    label_w: u32,
+) -> Result<(), String> {
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
+    let data_max = panel
+        .values
+        .iter()
+        .flatten()
+        .copied()
+        .fold(0.0_f64, f64::max);
+    let top = panel.max.unwrap_or(data_max * 1.15).max(1e-6);
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            format!("{} ({})", panel.title, panel.unit),
+            ("sans-serif", 15),
+        )
+        .margin(8)
+        .x_label_area_size(30)
+        .y_label_area_size(label_w)
+        .build_cartesian_2d(0.0..top, (0..n).into_segmented())
+        .map_err(e2s)?;
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(n)
+        .y_label_style(("sans-serif", 13))
+        .y_label_formatter(&|v| match v {
+            SegmentValue::CenterOf(j) if *j < n => {
+                labels.get(n - 1 - j).cloned().unwrap_or_default()
+            }
+            _ => String::new(),
+        })
+        .x_desc(panel.unit)
+        .light_line_style(RGBColor(235, 235, 235))
+        .draw()
+        .map_err(e2s)?;
+    let row = |k: usize| n - 1 - k;
+    chart
+        .draw_series(panel.values.iter().enumerate().filter_map(|(k, v)| {
+            let v = (*v)?.clamp(0.0, top);
+            let mut r = Rectangle::new(
+                [
+                    (0.0, SegmentValue::Exact(row(k))),
+                    (v, SegmentValue::Exact(row(k) + 1)),
+                ],
+                colour.filled(),
+            );
+            r.set_margin(3, 3, 0, 0);
+            Some(r)
+        }))
+        .map_err(e2s)?;
+    chart
+        .draw_series(panel.values.iter().enumerate().map(|(k, v)| {
+            let text = v.map_or("-".to_string(), |x| format!("{x:.1}"));
+            let x = v.unwrap_or(0.0).clamp(0.0, top);
+            // Inside the bar's end when the bar is long, after it otherwise.
+            let inside = x > 0.8 * top;
+            let (dx, hpos, c) = if inside {
+                (-4, HPos::Right, WHITE)
+            } else {
+                (4, HPos::Left, BLACK)
+            };
+            let style = ("sans-serif", 12)
+                .into_font()
+                .color(&c)
+                .pos(Pos::new(hpos, VPos::Center));
+            EmptyElement::at((x, SegmentValue::CenterOf(row(k)))) + Text::new(text, (dx, 0), style)
+        }))
+        .map_err(e2s)?;
+    Ok(())
+}
+
 fn short_label(l: &str) -> String {
     let base = l.rsplit('/').next().unwrap_or(l);
     let stem = base.split('.').next().unwrap_or(base);

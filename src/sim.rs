@@ -22,6 +22,7 @@
 pub mod plot;
 pub mod scenario;
 pub mod sensors;
+pub mod study;
 mod throw;
 pub mod world;
 
@@ -295,7 +296,11 @@ pub fn summarize(results: &[TrialResult]) -> CatchReport {
     let caught = results.iter().filter(|r| r.success).count();
     CatchReport {
         trials: n,
-        success_rate: if n == 0 { 0.0 } else { caught as f64 / n as f64 },
+        success_rate: if n == 0 {
+            0.0
+        } else {
+            caught as f64 / n as f64
+        },
         catch_error_mm: spread3(results.iter().map(|r| r.catch_error_m * 1e3)),
         estimate_error_mm: spread3(
             results
@@ -307,7 +312,11 @@ pub fn summarize(results: &[TrialResult]) -> CatchReport {
                 .iter()
                 .filter_map(|r| r.arrival_error_s.map(|e| e.abs() * 1e3)),
         ),
-        correction_mm: spread2(results.iter().filter_map(|r| r.correction_m.map(|c| c * 1e3))),
+        correction_mm: spread2(
+            results
+                .iter()
+                .filter_map(|r| r.correction_m.map(|c| c * 1e3)),
+        ),
         first_correction_s: spread2(results.iter().filter_map(|r| r.first_correction_s)),
     }
 }
