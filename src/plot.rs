@@ -305,7 +305,7 @@ fn hbar_panel(
         .margin(8)
         .x_label_area_size(30)
         .y_label_area_size(label_w)
-        .build_cartesian_2d(0.0..top, (0..n).into_segmented())
+        .build_cartesian_2d(0.0..top, (0..n - 1).into_segmented())
         .map_err(e2s)?;
     chart
         .configure_mesh()
@@ -318,8 +318,9 @@ fn hbar_panel(
             }
             _ => String::new(),
         })
+        .x_labels(8)
         .x_desc(panel.unit)
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(RGBColor(245, 245, 245))
         .draw()
         .map_err(e2s)?;
     let row = |k: usize| n - 1 - k;

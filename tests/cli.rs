@@ -181,6 +181,68 @@ fn bad_input_fails_with_one_clear_line_and_writes_nothing() {
 }
 
 #[test]
+fn catch_study_runs_every_row_with_the_documented_keys() {
+    let dir = scratch("cli_study");
+    let v = json_of(&tagan(&[
+        "catch",
+        "--study",
+        "--bundle",
+        "calibrations/chiba-mvhand.yaml",
+        "--trials",
+        "2",
+        "--scenario",
+        "easy",
+        "--json",
+        "--plot",
+        dir.to_str().unwrap(),
+    ]));
+    assert_eq!(v["trials"], 2);
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 22);
+    let mut keys: Vec<&str> = rows[0]
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(|k| k.as_str())
+        .collect();
+    keys.sort();
+    assert_eq!(
+        keys,
+        [
+            "arrival_error_ms",
+            "cameras",
+            "catch_error_mm",
+            "correction_mm",
+            "estimate_error_mm",
+            "frame_loss",
+            "hand",
+            "servo",
+            "stereo",
+            "success_rate"
+        ]
+    );
+    for r in rows {
+        assert_eq!(r.as_object().unwrap().len(), 10);
+        for k in ["stereo", "hand"] {
+            let s = r[k].as_str().unwrap();
+            assert!(["truth", "calibrated", "cad"].contains(&s), "{k}: {s}");
+        }
+        let c = r["cameras"].as_str().unwrap();
+        assert!(["all", "fingertips", "pads", "palm"].contains(&c), "{c}");
+        let rate = r["success_rate"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&rate));
+        for k in ["median", "p95", "max"] {
+            assert!(r["catch_error_mm"].get(k).is_some(), "catch_error_mm.{k}");
+        }
+    }
+    assert_eq!(rows[21]["frame_loss"], 0.3);
+    assert!(image::open(dir.join("study.png")).is_ok());
+    // The study compares the calibrated bundle: it needs one.
+    let out = tagan(&["catch", "--study", "--nominal", "--trials", "2"]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
 fn the_shipped_bundle_loads_and_catches() {
     // The bundle carries the rig's hash: any change to the rig files must
     // come with a new calibration.

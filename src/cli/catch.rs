@@ -2,10 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 
 use tagan::bundle::Bundle;
 use tagan::rig::Rig;
+use tagan::sim::study::{StudyReport, run_study, write_study_plot};
 use tagan::sim::{Scenario, SimOptions, plot_trial, run_trials};
 
 use super::values::count;
@@ -38,10 +39,17 @@ pub struct CatchArgs {
     /// No visual servoing (stereo and Kalman filter only).
     #[arg(long)]
     pub no_servo: bool,
+    /// The study: what each calibration buys. The same throws caught with
+    /// the stereo pair and the hand cameras each from the truth, the
+    /// --bundle or the CAD values, servo on and off, fewer hand cameras and
+    /// more frame loss (22 rows).
+    #[arg(long, requires = "bundle", conflicts_with_all = ["no_servo", "nominal"])]
+    pub study: bool,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
-    /// Write the paper's Fig. 7 and 8 for the first throw here.
+    /// Write the paper's Fig. 7 and 8 for the first throw here (with
+    /// --study: the study's bar chart).
     #[arg(long)]
     pub plot: Option<PathBuf>,
     /// Fraction of hand-camera frames lost (default 0.05).
@@ -85,6 +93,9 @@ pub fn run(args: &CatchArgs) -> Result<()> {
         ),
     };
     let opts = sim_options(args)?;
+    if args.study {
+        return study(args, &rig, &truth, &bundle, &opts);
+    }
     let report = run_trials(&rig, &truth, &bundle, &opts)?;
     if let Some(dir) = &args.plot {
         std::fs::create_dir_all(dir)?;
@@ -123,6 +134,78 @@ pub fn run(args: &CatchArgs) -> Result<()> {
     println!("  success rate {:.1} %", report.success_rate * 100.0);
     println!("  {}", serde_json::to_string(&report)?);
     Ok(())
+}
+
+/// `--study`: runs the study's rows and prints the table (or the JSON).
+fn study(
+    args: &CatchArgs,
+    rig: &Rig,
+    truth: &Bundle,
+    bundle: &Bundle,
+    opts: &SimOptions,
+) -> Result<()> {
+    let report = run_study(rig, truth, bundle, opts)?;
+    let plot = match &args.plot {
+        Some(dir) => {
+            std::fs::create_dir_all(dir)
+                .with_context(|| format!("creating the plot folder {}", dir.display()))?;
+            Some(write_study_plot(&report, &dir.join("study.png"))?)
+        }
+        None => None,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&report)?);
+        return Ok(());
+    }
+    print_study(&report, args);
+    if let Some(p) = plot {
+        println!("plot: {}", p.display());
+    }
+    Ok(())
+}
+
+/// The study table, one line per row.
+fn print_study(report: &StudyReport, args: &CatchArgs) {
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
+    println!(
+        "catch study: {} throws per row, seed {}, scenario {:?}; calibrated = {}",
+        report.trials,
+        report.seed,
+        args.scenario,
+        args.bundle
+            .as_ref()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default()
+    );
+    println!(
+        "  {:<11} {:<11} {:<5} {:<10} {:>5} {:>8}  {:>15} {:>6}  {:>15}  {:>17}",
+        "stereo",
+        "hand",
+        "servo",
+        "cameras",
+        "loss",
+        "success",
+        "catch mm median",
+        "p95",
+        "estimate median",
+        "correction median"
+    );
+    for r in &report.rows {
+        let w = &r.row;
+        println!(
+            "  {:<11} {:<11} {:<5} {:<10} {:>3.0} % {:>6.1} %  {:>15} {:>6}  {:>15}  {:>17}",
+            w.stereo.name(),
+            w.hand.name(),
+            if w.servo { "on" } else { "off" },
+            w.cameras.name(),
+            w.frame_loss * 100.0,
+            r.success_rate * 100.0,
+            f(r.catch_error_mm.median),
+            f(r.catch_error_mm.p95),
+            f(r.estimate_error_mm.median),
+            f(r.correction_mm.median),
+        );
+    }
 }
 
 /// The simulation options the flags ask for.
