@@ -11,7 +11,8 @@ use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate
 use tagan::capture::CaptureSet;
 use tagan::geometry::pose_distance;
 use tagan::rig::Rig;
-use tagan::sim::{SimOptions, run_trials};
+use tagan::sim::SimOptions;
+use tagan::sim::study::{STORY_NAMES, run_rows, story_rows};
 use tagan::synth::{SynthOptions, SynthSummary, synthesize};
 
 use super::corners::{Found, detect_set, report_failures};
@@ -219,7 +220,9 @@ fn validate_step(
     Ok(rep.verdict(bundle, args.max_rms))
 }
 
-/// 6. Simulated throws with the calibrated bundle and with the CAD values.
+/// 6. The study's four story rows ([`story_rows`]): the same throws with
+/// everything calibrated, the hand cameras at CAD, no servo, and everything
+/// CAD.
 fn catch_step(rig: &Rig, truth: &Bundle, bundle: &Bundle, args: &DemoArgs) -> Result<()> {
     let (seed, trials) = (args.seed, args.trials);
     let opts = SimOptions {
@@ -227,23 +230,19 @@ fn catch_step(rig: &Rig, truth: &Bundle, bundle: &Bundle, args: &DemoArgs) -> Re
         seed,
         ..SimOptions::default()
     };
-    let with_cal = run_trials(rig, truth, bundle, &opts)?;
-    let with_cad = run_trials(rig, truth, &Bundle::nominal(rig), &opts)?;
-    let mut no_servo = opts.clone();
-    no_servo.controller.servo = false;
-    let cad_no_servo = run_trials(rig, truth, &Bundle::nominal(rig), &no_servo)?;
+    let study = run_rows(rig, truth, bundle, &opts, &story_rows(), &mut |_, _| {})?;
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
-    println!("6 catch:     {trials} simulated throws each (world imaged with the truth)");
-    for (what, r) in [
-        ("calibrated bundle + servo", &with_cal),
-        ("CAD values + servo", &with_cad),
-        ("CAD values, no servo", &cad_no_servo),
-    ] {
+    println!(
+        "6 catch:     {trials} simulated throws each, the same throws (world imaged with the truth)"
+    );
+    for (what, r) in STORY_NAMES.iter().zip(&study.rows) {
         println!(
-            "  {what:<26} success {:>5.1} %, catch error median {} mm, p95 {} mm",
+            "  {what:<32} success {:>5.1} %, catch error median {} mm, p95 {} mm; estimate error median {} mm, correction median {} mm",
             r.success_rate * 100.0,
             f(r.catch_error_mm.median),
-            f(r.catch_error_mm.p95)
+            f(r.catch_error_mm.p95),
+            f(r.estimate_error_mm.median),
+            f(r.correction_mm.median)
         );
     }
     Ok(())

@@ -213,6 +213,14 @@ impl StudyRow {
     }
 }
 
+/// What each of [`story_rows`] is, in its order.
+pub const STORY_NAMES: [&str; 4] = [
+    "everything calibrated + servo",
+    "hand cameras at CAD + servo",
+    "everything calibrated, no servo",
+    "everything CAD + servo",
+];
+
 /// The four rows that tell the story: everything calibrated (servo on);
 /// the hand cameras at their CAD values (stereo calibrated, servo on); no
 /// servo (everything calibrated); everything CAD (servo on).
@@ -435,6 +443,15 @@ mod tests {
         for r in story_rows() {
             assert!(t.contains(&r), "{r:?}");
         }
+        // The names say what the rows are.
+        let [all, hand_cad, no_servo, cad] = story_rows();
+        assert!(STORY_NAMES[0].contains("calibrated") && all.servo && all.hand == all.stereo);
+        assert!(STORY_NAMES[1].contains("hand") && hand_cad.hand == Source::Cad);
+        assert_eq!(hand_cad.stereo, Source::Calibrated);
+        assert!(STORY_NAMES[2].contains("no servo") && !no_servo.servo);
+        assert!(
+            STORY_NAMES[3].contains("CAD") && cad.stereo == Source::Cad && cad.hand == Source::Cad
+        );
         assert_eq!(t.iter().filter(|r| r.cameras == CameraSet::All).count(), 19);
         assert_eq!(t.iter().filter(|r| r.frame_loss == 0.3).count(), 1);
         assert!(labels.contains("S:cal H:cad servo"));
