@@ -327,6 +327,13 @@ impl Workbench {
         catch::start(self, ctx)
     }
 
+    /// Starts the study (what each calibration buys) with the current
+    /// bundle as the calibrated one in the background (see [`catch`]);
+    /// false (with the reason in the Catch tab) if it cannot.
+    pub fn start_study(&mut self, ctx: Option<egui::Context>) -> bool {
+        catch::start_study(self, ctx)
+    }
+
     /// Opens view `(frame, camera name)` in the captures browser and
     /// selects its camera; false if the capture set has no such view.
     pub fn open_view(&mut self, frame: usize, camera: &str) -> bool {
@@ -505,6 +512,7 @@ impl Workbench {
             }
             JobMsg::Catch(out) => self.catch.apply(*out),
             JobMsg::CatchFailed(e) => self.catch.error = Some(e),
+            JobMsg::Study(out) => self.catch.apply_study(*out),
             JobMsg::Finished => {}
         }
     }

@@ -2,7 +2,8 @@
 //! driving the controller and a truth bundle imaging the world: the ball's
 //! estimate against the truth (the paper's Fig. 7), the palm's path with
 //! and without the visual-servo correction (Fig. 8), and the Monte Carlo
-//! success rate with and without servoing.
+//! success rate with and without servoing; and the study
+//! ([`crate::sim::study`]): what each calibration buys, as a table.
 
 use std::path::PathBuf;
 
@@ -10,9 +11,10 @@ use eframe::egui;
 use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints};
 
 use super::Workbench;
-use super::jobs::{CatchInput, CatchOutput, spawn_catch};
+use super::jobs::{CatchInput, CatchOutput, Job, StudyOutput, spawn_catch, spawn_study};
 use crate::bundle::Bundle;
-use crate::sim::{SimOptions, TraceSample};
+use crate::sim::study::StudyResult;
+use crate::sim::{Scenario, SimOptions, TraceSample};
 
 /// The Catch tab's state.
 #[derive(Clone)]
@@ -23,12 +25,16 @@ pub struct CatchState {
     pub trials: usize,
     /// Seed.
     pub seed: u64,
+    /// The throw.
+    pub scenario: Scenario,
     /// Running.
     pub running: bool,
     /// Last error.
     pub error: Option<String>,
     /// Last result.
     pub result: Option<std::sync::Arc<CatchOutput>>,
+    /// Last study.
+    pub study: Option<std::sync::Arc<StudyOutput>>,
 }
 
 impl Default for CatchState {
@@ -37,9 +43,11 @@ impl Default for CatchState {
             truth_field: String::new(),
             trials: 200,
             seed: 1,
+            scenario: Scenario::Paper,
             running: false,
             error: None,
             result: None,
+            study: None,
         }
     }
 }
@@ -50,58 +58,86 @@ impl CatchState {
         self.result = Some(std::sync::Arc::new(out));
         self.error = None;
     }
+
+    /// Takes a finished study.
+    pub fn apply_study(&mut self, out: StudyOutput) {
+        self.study = Some(std::sync::Arc::new(out));
+        self.error = None;
+    }
 }
 
 /// Starts the simulation; false (with the reason shown) if it cannot.
 pub fn start(wb: &mut Workbench, ctx: Option<egui::Context>) -> bool {
+    launch(wb, ctx, "catch", spawn_catch)
+}
+
+/// Starts the study with the tab's throws, seed and scenario; false (with
+/// the reason shown) if it cannot.
+pub fn start_study(wb: &mut Workbench, ctx: Option<egui::Context>) -> bool {
+    launch(wb, ctx, "study", spawn_study)
+}
+
+/// Starts `spawn` on the tab's input.
+fn launch(
+    wb: &mut Workbench,
+    ctx: Option<egui::Context>,
+    what: &str,
+    spawn: fn(CatchInput, Option<egui::Context>) -> std::io::Result<Job>,
+) -> bool {
+    let Some(input) = input(wb) else {
+        return false;
+    };
+    match spawn(input, ctx) {
+        Ok(job) => {
+            wb.job = Some(job);
+            wb.catch.running = true;
+            wb.catch.error = None;
+            wb.solve.stage = format!("{what}: starting");
+            true
+        }
+        Err(e) => {
+            wb.catch.error = Some(format!("could not start the {what} thread: {e}"));
+            false
+        }
+    }
+}
+
+/// The rig, the truth, the current bundle and the tab's options; `None`
+/// (with the reason shown) if something is missing.
+fn input(wb: &mut Workbench) -> Option<CatchInput> {
     if wb.job.is_some() {
         wb.catch.error = Some("a job is already running".into());
-        return false;
+        return None;
     }
     let (Some(rig), Some(bundle)) = (wb.rig.clone(), wb.bundle.clone()) else {
         wb.catch.error = Some("load a rig (and a bundle or solve) first".into());
-        return false;
+        return None;
     };
     let tp = PathBuf::from(wb.catch.truth_field.trim());
     if wb.catch.truth_field.trim().is_empty() {
         wb.catch.error = Some(
             "give the world's true calibration (truth bundle), e.g. truth.yaml beside a synthetic capture set".into(),
         );
-        return false;
+        return None;
     }
     let truth = match Bundle::load(&tp, &rig) {
         Ok(t) => t,
         Err(e) => {
             wb.catch.error = Some(format!("truth: {e}"));
-            return false;
+            return None;
         }
     };
     let options = SimOptions {
         trials: wb.catch.trials.max(1),
         seed: wb.catch.seed,
-        ..SimOptions::default()
+        ..SimOptions::scenario(wb.catch.scenario)
     };
-    match spawn_catch(
-        CatchInput {
-            rig,
-            truth,
-            bundle,
-            options,
-        },
-        ctx,
-    ) {
-        Ok(job) => {
-            wb.job = Some(job);
-            wb.catch.running = true;
-            wb.catch.error = None;
-            wb.solve.stage = "catch: starting".into();
-            true
-        }
-        Err(e) => {
-            wb.catch.error = Some(format!("could not start the simulation thread: {e}"));
-            false
-        }
-    }
+    Some(CatchInput {
+        rig,
+        truth,
+        bundle,
+        options,
+    })
 }
 
 fn xz(s: &[TraceSample], f: impl Fn(&TraceSample) -> Option<[f64; 2]>) -> PlotPoints<'static> {
@@ -113,6 +149,14 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     ui.heading("Simulated catch with the current bundle");
     controls(wb, ui);
     status(wb, ui);
+    egui::ScrollArea::vertical().show(ui, |ui| results(wb, ui));
+}
+
+/// The study table and the simulation's figures, whichever there are.
+fn results(wb: &Workbench, ui: &mut egui::Ui) {
+    if let Some(s) = wb.catch.study.clone() {
+        study_table(ui, &s);
+    }
     let Some(r) = wb.catch.result.clone() else {
         ui.label("No simulation yet.");
         return;
@@ -141,6 +185,13 @@ fn controls(wb: &mut Workbench, ui: &mut egui::Ui) {
         let l = ui.label("seed");
         ui.add(egui::DragValue::new(&mut wb.catch.seed))
             .labelled_by(l.id);
+        egui::ComboBox::from_label("scenario")
+            .selected_text(scenario_name(wb.catch.scenario))
+            .show_ui(ui, |ui| {
+                for s in [Scenario::Paper, Scenario::Easy] {
+                    ui.selectable_value(&mut wb.catch.scenario, s, scenario_name(s));
+                }
+            });
         let can = wb.job.is_none() && wb.rig.is_some() && wb.bundle.is_some();
         if ui
             .add_enabled(can, egui::Button::new("Run catch"))
@@ -149,7 +200,79 @@ fn controls(wb: &mut Workbench, ui: &mut egui::Ui) {
             let ctx = ui.ctx().clone();
             start(wb, Some(ctx));
         }
+        if ui
+            .add_enabled(can, egui::Button::new("Study"))
+            .on_hover_text("the same throws with the stereo pair and the hand cameras each from the truth, this bundle or the CAD values, servo on and off, fewer hand cameras, more frame loss")
+            .clicked()
+        {
+            let ctx = ui.ctx().clone();
+            start_study(wb, Some(ctx));
+        }
     });
+}
+
+fn scenario_name(s: Scenario) -> &'static str {
+    match s {
+        Scenario::Paper => "paper",
+        Scenario::Easy => "easy",
+    }
+}
+
+/// The study: one grid row per condition, the columns of `tagan catch
+/// --study`.
+fn study_table(ui: &mut egui::Ui, s: &StudyOutput) {
+    ui.label(format!(
+        "Study: what each calibration buys ({} throws per row, seed {}, {:.1} s); calibrated = the current bundle",
+        s.report.trials, s.report.seed, s.seconds
+    ));
+    egui::Grid::new("study_table")
+        .striped(true)
+        .num_columns(STUDY_COLUMNS.len())
+        .show(ui, |ui| {
+            for h in STUDY_COLUMNS {
+                ui.strong(h);
+            }
+            ui.end_row();
+            for r in &s.report.rows {
+                for cell in study_cells(r) {
+                    ui.label(cell);
+                }
+                ui.end_row();
+            }
+        });
+    ui.separator();
+}
+
+/// The study table's header.
+pub(crate) const STUDY_COLUMNS: [&str; 10] = [
+    "stereo",
+    "hand",
+    "servo",
+    "cameras",
+    "hand frame loss",
+    "success",
+    "catch error median (mm)",
+    "catch error p95 (mm)",
+    "estimate error median (mm)",
+    "correction median (mm)",
+];
+
+/// One row of the study table, as shown.
+pub(crate) fn study_cells(r: &StudyResult) -> [String; 10] {
+    let mm = |v: Option<f64>| v.map(|x| format!("{x:.1}")).unwrap_or_else(|| "-".into());
+    let w = &r.row;
+    [
+        w.stereo.name().into(),
+        w.hand.name().into(),
+        if w.servo { "on" } else { "off" }.into(),
+        w.cameras.name().into(),
+        format!("{:.0} %", w.frame_loss * 100.0),
+        format!("{:.1} %", r.success_rate * 100.0),
+        mm(r.catch_error_mm.median),
+        mm(r.catch_error_mm.p95),
+        mm(r.estimate_error_mm.median),
+        mm(r.correction_mm.median),
+    ]
 }
 
 /// The spinner while running, and the last error.

@@ -18,6 +18,7 @@ use crate::capture::CaptureSet;
 use crate::detect::DetectOptions;
 use crate::pipeline::CornerSet;
 use crate::rig::Rig;
+use crate::sim::study::{StudyReport, StudyRow, run_rows};
 use crate::sim::{CatchReport, SimOptions, TraceSample, run_trials, trace_trial};
 
 /// What a job sends to the window.
@@ -47,8 +48,10 @@ pub enum JobMsg {
     SolveFailed(String),
     /// The catch simulation finished.
     Catch(Box<CatchOutput>),
-    /// The catch simulation failed.
+    /// The catch simulation or the study failed.
     CatchFailed(String),
+    /// The study finished.
+    Study(Box<StudyOutput>),
     /// The job is done (sent last).
     Finished,
 }
@@ -87,6 +90,14 @@ pub struct CatchOutput {
     pub with_servo: Vec<TraceSample>,
     /// Trial 0 traced without servoing.
     pub without_servo: Vec<TraceSample>,
+    /// Seconds.
+    pub seconds: f64,
+}
+
+/// What the study produced.
+pub struct StudyOutput {
+    /// Its rows.
+    pub report: StudyReport,
     /// Seconds.
     pub seconds: f64,
 }
@@ -302,6 +313,45 @@ pub fn spawn_catch(input: CatchInput, ctx: Option<egui::Context>) -> std::io::Re
                 Ok(out) => send(&tx, &ctx, JobMsg::Catch(Box::new(out))),
                 Err(e) => send(&tx, &ctx, JobMsg::CatchFailed(format!("catch: {e}"))),
             }
+            send(&tx, &ctx, JobMsg::Finished);
+        })?;
+    Ok(Job {
+        rx,
+        handle: Some(handle),
+    })
+}
+
+/// Starts the study ([`crate::sim::study`]): `input.bundle` is the
+/// calibrated one, every row with `input.options`.
+pub fn spawn_study(input: CatchInput, ctx: Option<egui::Context>) -> std::io::Result<Job> {
+    let (tx, rx) = channel();
+    let handle = std::thread::Builder::new()
+        .name("tagan-study".into())
+        .spawn(move || {
+            let t0 = std::time::Instant::now();
+            let o = &input.options;
+            let rows = StudyRow::table_with_loss(o.world.hand.drop);
+            let mut progress = |k: usize, n: usize| {
+                let text = format!("study: row {}/{n} ({} throws each)", k + 1, o.trials);
+                let fraction = k as f32 / n.max(1) as f32;
+                send(&tx, &ctx, JobMsg::Stage { text, fraction });
+            };
+            let r = run_rows(
+                &input.rig,
+                &input.truth,
+                &input.bundle,
+                o,
+                &rows,
+                &mut progress,
+            );
+            let m = match r {
+                Ok(report) => JobMsg::Study(Box::new(StudyOutput {
+                    report,
+                    seconds: t0.elapsed().as_secs_f64(),
+                })),
+                Err(e) => JobMsg::CatchFailed(format!("study: {e}")),
+            };
+            send(&tx, &ctx, m);
             send(&tx, &ctx, JobMsg::Finished);
         })?;
     Ok(Job {

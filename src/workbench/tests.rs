@@ -482,6 +482,62 @@ fn broken_files_at_start_show_errors_and_keep_state() {
 }
 
 #[test]
+fn catch_tab_study_shows_the_table_of_the_tabs_options() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let bundle_path = root.join("calibrations/chiba-mvhand.yaml");
+    let truth_path = root.join("calibrations/chiba-mvhand.truth.yaml");
+    let wb = Workbench::new(Some(rig_dir()), None, Some(bundle_path));
+    let mut h = harness(wb);
+    h.run_steps(2);
+    assert!(h.state().errors.is_empty(), "{:?}", h.state().errors);
+    h.state_mut().catch.truth_field = truth_path.display().to_string();
+    h.state_mut().catch.trials = 3;
+    h.state_mut().catch.seed = 5;
+    h.state_mut().catch.scenario = crate::sim::Scenario::Easy;
+    h.get_by_label("Catch").click();
+    h.run_steps(2);
+    assert!(h.query_by_label("catch error p95 (mm)").is_none());
+    h.get_by_label("Study").click();
+    h.step();
+    wait_for_job(&mut h, Duration::from_secs(120));
+    assert!(
+        h.state().catch.error.is_none(),
+        "{:?}",
+        h.state().catch.error
+    );
+    for col in super::catch::STUDY_COLUMNS {
+        h.get_by_label(col);
+    }
+    assert_eq!(h.query_all_by_label("fingertips").count(), 1);
+    assert_eq!(h.query_all_by_label("palm").count(), 1);
+    assert_eq!(h.query_all_by_label("30 %").count(), 1);
+    // The study of the tab's throws, seed and scenario, every cell shown.
+    let rig = Rig::load(&rig_dir()).unwrap();
+    let truth = Bundle::load(&truth_path, &rig).unwrap();
+    let opts = crate::sim::SimOptions {
+        trials: 3,
+        seed: 5,
+        ..crate::sim::SimOptions::scenario(crate::sim::Scenario::Easy)
+    };
+    let direct =
+        crate::sim::study::run_study(&rig, &truth, h.state().bundle().unwrap(), &opts).unwrap();
+    let shown = h.state().catch.study.clone().unwrap();
+    assert_eq!(shown.report, direct);
+    let mut cells: std::collections::BTreeMap<String, usize> = Default::default();
+    for r in &direct.rows {
+        for c in super::catch::study_cells(r).into_iter().skip(5) {
+            *cells.entry(c).or_default() += 1;
+        }
+    }
+    for (text, n) in cells {
+        assert!(
+            h.query_all_by_label(&text).count() >= n,
+            "`{text}` shown fewer than {n} times"
+        );
+    }
+}
+
+#[test]
 fn rig_scene_puts_cameras_on_their_links() {
     // The frusta are drawn at FK(q) * tool_from_cam; the arm from the URDF
     // links. Both must agree: the tool link at FK(q), and each hand
