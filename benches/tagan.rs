@@ -3,6 +3,8 @@
 //! machine is noisy, so compare ratios, not absolute numbers.
 //!
 //! `cargo bench -- NAME` runs only the benchmarks whose name contains NAME.
+//! The Monte Carlo wall time (1000 simulated throws, some seconds) runs
+//! only when asked for by name: `cargo bench --bench tagan -- montecarlo`.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -198,6 +200,43 @@ fn main() {
     bench_handeye(&filter);
     bench_controller(&filter);
     rig_solve_bench(&filter);
+    montecarlo_bench(&filter);
+}
+
+/// Wall time of the Monte Carlo: 1000 throws of the default (paper)
+/// scenario with the shipped bundle and its truth, 3 runs (opt-in by name).
+fn montecarlo_bench(filter: &Option<String>) {
+    use tagan::bundle::Bundle;
+    use tagan::sim::{SimOptions, run_trials};
+    let name = "sim/montecarlo 1000 paper throws (shipped bundle)";
+    if !filter.as_ref().is_some_and(|f| name.contains(f.as_str())) {
+        return;
+    }
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let rig = Rig::load(&root.join("rigs/chiba-mvhand")).expect("rigs/chiba-mvhand");
+    let load = |p: &str| Bundle::load(&root.join(p), &rig).expect(p);
+    let bundle = load("calibrations/chiba-mvhand.yaml");
+    let truth = load("calibrations/chiba-mvhand.truth.yaml");
+    let opts = SimOptions {
+        trials: 1000,
+        ..SimOptions::default()
+    };
+    let mut walls = Vec::new();
+    for _ in 0..3 {
+        let t = Instant::now();
+        let r = run_trials(&rig, &truth, &bundle, &opts).expect("the simulation runs");
+        walls.push(t.elapsed().as_secs_f64());
+        black_box(r);
+    }
+    walls.sort_by(f64::total_cmp);
+    let med = walls[1];
+    println!(
+        "{name:<44} median {med:.2} s wall, {:.0} throws/s  (min {:.2} s, max {:.2} s, 3 runs, {} threads)",
+        opts.trials as f64 / med,
+        walls[0],
+        walls[2],
+        rayon::current_num_threads()
+    );
 }
 
 /// OpenCV's 13-view left set on OpenCV's corners, and a synthetic 40 x 35.
