@@ -220,9 +220,9 @@ fn validate_step(
     Ok(rep.verdict(bundle, args.max_rms))
 }
 
-/// 6. The study's four story rows ([`story_rows`]): the same throws with
-/// everything calibrated, the hand cameras at CAD, no servo, and everything
-/// CAD.
+/// Step 6: the study's four story rows ([`story_rows`]), the same throws
+/// with everything calibrated, the hand cameras at CAD, no servo, and
+/// everything CAD.
 fn catch_step(rig: &Rig, truth: &Bundle, bundle: &Bundle, args: &DemoArgs) -> Result<()> {
     let (seed, trials) = (args.seed, args.trials);
     let opts = SimOptions {
