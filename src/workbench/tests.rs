@@ -126,7 +126,10 @@ fn solve_select_click_bar_exclude_export() {
     h.run_steps(2);
     h.get_by_label_contains("wrote ");
     let nominal = Bundle::load(&out, &rig).expect("the nominal export loads");
-    assert_eq!(nominal, Bundle::nominal(&rig));
+    // Equal but for the creation time (stamped to the second by each call).
+    let mut want = Bundle::nominal(&rig);
+    want.provenance.created_utc = nominal.provenance.created_utc.clone();
+    assert_eq!(nominal, want);
 
     // Select a camera on the Rig tab; the selection must survive the solve.
     h.get_by_label("Rig").click();
