@@ -16,6 +16,10 @@
 //! within 10 deg of the normal the catch rule asks for given the ball's
 //! true velocity ([`CatchCriteria`]).
 //!
+//! The study ([`study`]) runs the same throws with the controller's stereo
+//! pair and hand cameras each from the truth, a calibrated bundle or the
+//! CAD values: what each calibration buys.
+//!
 //! Everything is seeded: trial `i` uses its own generator from `(seed, i)`,
 //! so results do not depend on the number of threads.
 
@@ -296,11 +300,7 @@ pub fn summarize(results: &[TrialResult]) -> CatchReport {
     let caught = results.iter().filter(|r| r.success).count();
     CatchReport {
         trials: n,
-        success_rate: if n == 0 {
-            0.0
-        } else {
-            caught as f64 / n as f64
-        },
+        success_rate: if n == 0 { 0.0 } else { caught as f64 / n as f64 },
         catch_error_mm: spread3(results.iter().map(|r| r.catch_error_m * 1e3)),
         estimate_error_mm: spread3(
             results
@@ -312,11 +312,7 @@ pub fn summarize(results: &[TrialResult]) -> CatchReport {
                 .iter()
                 .filter_map(|r| r.arrival_error_s.map(|e| e.abs() * 1e3)),
         ),
-        correction_mm: spread2(
-            results
-                .iter()
-                .filter_map(|r| r.correction_m.map(|c| c * 1e3)),
-        ),
+        correction_mm: spread2(results.iter().filter_map(|r| r.correction_m.map(|c| c * 1e3))),
         first_correction_s: spread2(results.iter().filter_map(|r| r.first_correction_s)),
     }
 }

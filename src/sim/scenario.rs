@@ -130,12 +130,7 @@ pub fn aim_velocity(flight: &TrueFlight, launch: &Vec3, aim: &Vec3, t: f64) -> V
 pub fn ready_pose(rig: &Rig, thrower: &Thrower, world: &WorldSpec, face_ball: f64) -> JointVec {
     let b = &world.ball;
     let flight = world.flight(b.mass_kg, b.drag_coefficient, Vec3::zeros());
-    let v0 = aim_velocity(
-        &flight,
-        &thrower.launch,
-        &thrower.aim,
-        thrower.flight_time_s,
-    );
+    let v0 = aim_velocity(&flight, &thrower.launch, &thrower.aim, thrower.flight_time_s);
     let (_, v) = flight.propagate(&thrower.launch, &v0, thrower.flight_time_s);
     let z = catch_normal(&v, face_ball);
     let home = JointVec::from_fn(|i, _| rig.home_joints.get(i).copied().unwrap_or(0.0));

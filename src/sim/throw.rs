@@ -17,8 +17,8 @@ use crate::kinematics::Chain;
 use crate::rig::Rig;
 
 use super::scenario::{aim_velocity, start_joints};
-use super::sensors::World;
 use super::world::{CameraLink, TrueFlight, WorldDraw};
+use super::sensors::World;
 use super::{SimError, SimOptions, TraceSample, TrialResult, gauss};
 
 /// The control period (s).
@@ -59,15 +59,7 @@ pub(super) fn simulate(
             hand: &cameras.hand_batch,
         });
         if let Some(tr) = trace.as_deref_mut() {
-            tr.push(trace_sample(
-                &ctl,
-                arm,
-                &draw,
-                n,
-                t,
-                &ball,
-                &world_from_tool,
-            ));
+            tr.push(trace_sample(&ctl, arm, &draw, n, t, &ball, &world_from_tool));
         }
         let local = (world_from_tool.inverse() * Point3::from(ball)).coords;
         closest = closest.min(local.norm());
@@ -146,13 +138,7 @@ impl ArmServo {
         let lim = |v: &[f64], i: usize| v.get(i).copied().unwrap_or(0.0);
         let vmax = JointVec::from_fn(|i, _| {
             let v = lim(arm.velocity_limits(), i);
-            if v.is_finite() && v > 0.0 {
-                v
-            } else if i < n {
-                3.0
-            } else {
-                0.0
-            }
+            if v.is_finite() && v > 0.0 { v } else if i < n { 3.0 } else { 0.0 }
         });
         ArmServo {
             n,
@@ -173,7 +159,12 @@ impl ArmServo {
     }
 
     /// The encoder readings with their noise.
-    fn read_encoders(&self, truth: &super::world::ArmTruth, rng: &mut ChaCha8Rng, out: &mut [f64]) {
+    fn read_encoders(
+        &self,
+        truth: &super::world::ArmTruth,
+        rng: &mut ChaCha8Rng,
+        out: &mut [f64],
+    ) {
         for (i, v) in out.iter_mut().enumerate() {
             *v = self.q[i] + truth.encoder_noise_rad * gauss(rng);
         }

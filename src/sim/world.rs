@@ -261,10 +261,7 @@ impl WorldSpec {
         let spread = |s: f64, rng: &mut ChaCha8Rng| 1.0 + s * rng.random_range(-1.0..=1.0);
         let mass = b.mass_kg * spread(b.mass_spread, rng);
         let c_d = b.drag_coefficient * spread(b.drag_spread, rng);
-        let back = dir
-            .cross(&Vec3::z())
-            .try_normalize(1e-9)
-            .unwrap_or(Vec3::y());
+        let back = dir.cross(&Vec3::z()).try_normalize(1e-9).unwrap_or(Vec3::y());
         let tilt = Vec3::new(gauss(rng), gauss(rng), gauss(rng)) * 0.4;
         let axis = (back + tilt).try_normalize(1e-9).unwrap_or(back);
         let rate = rng.random_range(0.0..=b.spin_rps_max.max(0.0)) * std::f64::consts::TAU;
@@ -303,20 +300,11 @@ pub fn check(spec: &WorldSpec) -> Result<(), String> {
     let non_negative = [
         ("world.ball.drag_coefficient", b.drag_coefficient),
         ("world.ball.spin_rps_max", b.spin_rps_max),
-        (
-            "world.arm.joint_offset_std_rad",
-            spec.arm.joint_offset_std_rad,
-        ),
+        ("world.arm.joint_offset_std_rad", spec.arm.joint_offset_std_rad),
         ("world.arm.encoder_noise_rad", spec.arm.encoder_noise_rad),
         ("world.stereo.latency_s", spec.stereo.latency_s),
-        (
-            "world.stereo.latency_jitter_s",
-            spec.stereo.latency_jitter_s,
-        ),
-        (
-            "world.stereo.exposure_jitter_s",
-            spec.stereo.exposure_jitter_s,
-        ),
+        ("world.stereo.latency_jitter_s", spec.stereo.latency_jitter_s),
+        ("world.stereo.exposure_jitter_s", spec.stereo.exposure_jitter_s),
         ("world.hand.latency_s", spec.hand.latency_s),
         ("world.hand.latency_jitter_s", spec.hand.latency_jitter_s),
         ("world.hand.exposure_jitter_s", spec.hand.exposure_jitter_s),
@@ -400,14 +388,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let k0 = spec.ball.nominal_drag_per_m();
         let draws: Vec<_> = (0..200)
-            .map(|_| {
-                spec.draw(
-                    &Vec3::new(-1.0, 0.0, 0.0),
-                    &[],
-                    &[1e-3, 1.0 / 120.0],
-                    &mut rng,
-                )
-            })
+            .map(|_| spec.draw(&Vec3::new(-1.0, 0.0, 0.0), &[], &[1e-3, 1.0 / 120.0], &mut rng))
             .collect();
         let ks: Vec<f64> = draws.iter().map(|d| d.flight.drag_per_m).collect();
         let lo = ks.iter().cloned().fold(f64::INFINITY, f64::min);
