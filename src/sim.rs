@@ -16,12 +16,17 @@
 //! within 10 deg of the normal the catch rule asks for given the ball's
 //! true velocity ([`CatchCriteria`]).
 //!
+//! The study ([`study`]) runs the same throws with the controller's stereo
+//! pair and hand cameras each from the truth, a calibrated bundle or the
+//! CAD values: what each calibration buys.
+//!
 //! Everything is seeded: trial `i` uses its own generator from `(seed, i)`,
 //! so results do not depend on the number of threads.
 
 pub mod plot;
 pub mod scenario;
 pub mod sensors;
+pub mod study;
 mod throw;
 pub mod world;
 
