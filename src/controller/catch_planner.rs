@@ -1,14 +1,95 @@
 //! The catch point, time and pose (paper sec. 4.1): where the predicted
 //! flight meets the hand's catch region, a palm orientation facing the
-//! incoming ball, and an allocation-free inverse kinematics for `q_catch`
-//! that leaves the rotation about the palm normal free.
+//! incoming ball, an allocation-free inverse kinematics for `q_catch`
+//! that leaves the rotation about the palm normal free, and the check that
+//! the quintic toward it respects the arm's velocity and acceleration
+//! limits ([`check_limits`]). Why a plan was refused is a [`PlanFailure`].
 
 use nalgebra::{Matrix6, Matrix6xX, Vector6};
 
 use super::kalman::FlightModel;
+use super::trajectory::Quintic;
 use super::{JointVec, MAX_DOF};
 use crate::geometry::Vec3;
 use crate::kinematics::Chain;
+
+/// Why a catch plan was refused (fixed-size, allocation-free).
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum PlanFailure {
+    /// The predicted flight does not enter the catch region within the
+    /// horizon.
+    #[error("the predicted flight does not enter the catch region")]
+    NoCatchPoint,
+    /// The catch would come too soon to move there.
+    #[error("the catch is {time_to_catch_s:.3} s away, less than the {min_s:.3} s needed")]
+    TooLate {
+        /// Time left to the catch (s).
+        time_to_catch_s: f64,
+        /// The least time accepted (s).
+        min_s: f64,
+    },
+    /// The inverse kinematics found no catch pose within tolerance (out of
+    /// reach, or no palm orientation facing the ball there).
+    #[error("no catch pose: {position_error_m:.2e} m and {normal_error_rad:.2e} rad off")]
+    IkFailed {
+        /// Remaining position error (m).
+        position_error_m: f64,
+        /// Remaining palm-normal error (rad).
+        normal_error_rad: f64,
+    },
+    /// The trajectory would exceed a joint's velocity limit.
+    #[error("joint {joint} would need {peak_rad_s:.2} rad/s, its limit is {limit_rad_s:.2}")]
+    TooFast {
+        /// Joint index.
+        joint: usize,
+        /// Peak velocity of the trajectory (rad/s).
+        peak_rad_s: f64,
+        /// The joint's limit (rad/s).
+        limit_rad_s: f64,
+    },
+    /// The trajectory would exceed the joint acceleration limit.
+    #[error("joint {joint} would need {peak_rad_s2:.1} rad/s^2, the limit is {limit_rad_s2:.1}")]
+    TooHard {
+        /// Joint index.
+        joint: usize,
+        /// Peak acceleration of the trajectory (rad/s^2).
+        peak_rad_s2: f64,
+        /// The limit (rad/s^2).
+        limit_rad_s2: f64,
+    },
+}
+
+/// Checks the first `dof` joints of `traj` against the velocity limits
+/// `vmax` and the acceleration limit `amax` ([`Quintic::peaks`]): the
+/// first joint over a limit (velocity before acceleration) is the error.
+/// A non-finite peak fails too.
+pub fn check_limits(
+    traj: &Quintic,
+    dof: usize,
+    vmax: &JointVec,
+    amax: f64,
+) -> Result<(), PlanFailure> {
+    let (vel, acc) = traj.peaks();
+    for joint in 0..dof.min(MAX_DOF) {
+        if !(vel[joint] <= vmax[joint]) {
+            return Err(PlanFailure::TooFast {
+                joint,
+                peak_rad_s: vel[joint],
+                limit_rad_s: vmax[joint],
+            });
+        }
+    }
+    for joint in 0..dof.min(MAX_DOF) {
+        if !(acc[joint] <= amax) {
+            return Err(PlanFailure::TooHard {
+                joint,
+                peak_rad_s2: acc[joint],
+                limit_rad_s2: amax,
+            });
+        }
+    }
+    Ok(())
+}
 
 /// An axis-aligned box in the world frame (the rig's `catch_region`).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -256,6 +337,49 @@ fn clamp_into(q: &mut JointVec, lo: &[f64], hi: &[f64], n: usize) {
 mod tests {
     use super::*;
     use crate::controller::test_rig;
+    use crate::controller::trajectory::JointState;
+
+    #[test]
+    fn limits_refuse_a_fast_or_hard_trajectory_naming_the_joint() {
+        let rest = JointState {
+            q: JointVec::zeros(),
+            qd: JointVec::zeros(),
+            qdd: JointVec::zeros(),
+        };
+        let vmax = JointVec::from_element(5.0);
+        // Joint 2 moves 1 rad in 0.5 s: peak 3.75 rad/s, 23.1 rad/s^2.
+        let mut q1 = JointVec::zeros();
+        q1[2] = 1.0;
+        let tr = Quintic::new(0.0, 0.5, &rest, &q1);
+        assert_eq!(check_limits(&tr, 7, &vmax, 60.0), Ok(()));
+        match check_limits(&tr, 7, &vmax, 20.0) {
+            Err(PlanFailure::TooHard {
+                joint: 2,
+                peak_rad_s2,
+                limit_rad_s2,
+            }) => assert!(peak_rad_s2 > 23.0 && peak_rad_s2 < 23.1 && limit_rad_s2 == 20.0),
+            other => panic!("{other:?}"),
+        }
+        // In 0.3 s: 6.25 rad/s, over joint 2's limit of 5.
+        let fast = Quintic::new(0.0, 0.3, &rest, &q1);
+        match check_limits(&fast, 7, &vmax, 1e3) {
+            Err(PlanFailure::TooFast {
+                joint: 2,
+                peak_rad_s,
+                limit_rad_s,
+            }) => assert!((peak_rad_s - 6.25).abs() < 1e-9 && limit_rad_s == 5.0),
+            other => panic!("{other:?}"),
+        }
+        // Joints past `dof` are not checked; NaN fails.
+        assert_eq!(check_limits(&fast, 2, &vmax, 1e3), Ok(()));
+        let mut nan = q1;
+        nan[0] = f64::NAN;
+        let bad = Quintic::new(0.0, 0.3, &rest, &nan);
+        assert!(matches!(
+            check_limits(&bad, 7, &vmax, 1e3),
+            Err(PlanFailure::TooFast { joint: 0, .. })
+        ));
+    }
 
     #[test]
     fn catch_point_and_ik_for_a_throw_into_the_region() {

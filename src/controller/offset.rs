@@ -52,12 +52,29 @@ pub struct Offset {
     updates: u32,
 }
 
+impl OffsetLimits {
+    /// The limits with every field that is not finite and >= 0 replaced by
+    /// 0 (no offset, no extrapolation): the clamps of the offset can never
+    /// see a NaN or inverted bound, whoever built the limits.
+    pub fn sanitised(&self) -> OffsetLimits {
+        let ok = |v: f64| if v.is_finite() && v >= 0.0 { v } else { 0.0 };
+        OffsetLimits {
+            max_step_rad: ok(self.max_step_rad),
+            max_total_rad: ok(self.max_total_rad),
+            max_rate_rad_s: ok(self.max_rate_rad_s),
+            extrapolate_s: ok(self.extrapolate_s),
+        }
+    }
+}
+
 impl Offset {
-    /// Zero offset for `dof` joints.
+    /// Zero offset for `dof` joints, with the limits
+    /// [`OffsetLimits::sanitised`] (the controller refuses bad limits
+    /// earlier, in its configuration check).
     pub fn new(dof: usize, limits: OffsetLimits) -> Offset {
         Offset {
             dof: dof.min(MAX_DOF),
-            limits,
+            limits: limits.sanitised(),
             target: JointVec::zeros(),
             applied: JointVec::zeros(),
             trend: JointVec::zeros(),
@@ -104,11 +121,12 @@ impl Offset {
             return;
         }
         let ahead = if t.is_finite() && self.t_meas.is_finite() {
-            (t - self.t_meas).clamp(0.0, self.limits.extrapolate_s.max(0.0))
+            (t - self.t_meas).clamp(0.0, self.limits.extrapolate_s)
         } else {
             0.0
         };
-        let (r, total) = (self.limits.max_rate_rad_s * dt, self.limits.max_total_rad);
+        let r = (self.limits.max_rate_rad_s * dt).min(f64::MAX);
+        let total = self.limits.max_total_rad;
         for i in 0..self.dof {
             let goal = (self.target[i] + self.trend[i] * ahead).clamp(-total, total);
             let d = (goal - self.applied[i]).clamp(-r, r);
@@ -129,6 +147,11 @@ impl Offset {
     /// The latest measured offset.
     pub fn target(&self) -> &JointVec {
         &self.target
+    }
+
+    /// The limits in use (sanitised).
+    pub fn limits(&self) -> &OffsetLimits {
+        &self.limits
     }
 
     /// Number of measurements taken.
@@ -185,6 +208,35 @@ mod tests {
         }
         assert!(off.target().amax() <= limits.max_total_rad + 1e-12);
         assert!(off.target()[7] == 0.0);
+    }
+
+    #[test]
+    fn bad_limits_are_sanitised_and_never_panic() {
+        let bad = OffsetLimits {
+            max_step_rad: f64::NAN,
+            max_total_rad: -0.3,
+            max_rate_rad_s: f64::INFINITY,
+            extrapolate_s: f64::NAN,
+        };
+        let mut off = Offset::new(7, bad);
+        let l = *off.limits();
+        assert_eq!(
+            (
+                l.max_step_rad,
+                l.max_total_rad,
+                l.max_rate_rad_s,
+                l.extrapolate_s
+            ),
+            (0.0, 0.0, 0.0, 0.0)
+        );
+        // Measuring and advancing with them is safe and moves nothing.
+        assert!(off.measure(0.1, &JointVec::from_element(1.0), &JointVec::zeros()));
+        off.advance(0.2, 1e-3);
+        off.advance(0.3, 1e300);
+        assert_eq!(*off.applied(), JointVec::zeros());
+        // Good limits pass through unchanged.
+        let good = OffsetLimits::default();
+        assert_eq!(good.sanitised(), good);
     }
 
     #[test]

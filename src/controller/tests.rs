@@ -214,7 +214,7 @@ fn a_camera_missing_from_the_bundle_is_unavailable_not_fatal() {
     };
     assert!(matches!(
         CatchController::new(&rig, &full, cfg),
-        Err(ControllerError::Config(_))
+        Err(ControllerError::UnknownHandCamera { .. })
     ));
 }
 
@@ -223,7 +223,12 @@ fn a_ball_behind_the_cameras_gives_no_rows() {
     let rig = test_rig();
     let bundle = Bundle::nominal(&rig);
     let feeder = Throw::new(&rig, &bundle);
-    let mut ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
+    // Keep catching long after the catch (no settle into waiting).
+    let cfg = ControllerConfig {
+        settle_s: 1.0,
+        ..ControllerConfig::default()
+    };
+    let mut ctl = CatchController::new(&rig, &bundle, cfg).unwrap();
     // Long after the catch the estimate has fallen far below the palm,
     // behind every camera; report a centroid anyway.
     let outs = run(&mut ctl, &rig, &feeder, 1.0, |t, hand, _| {
@@ -292,9 +297,37 @@ fn offset_is_held_through_a_vision_dropout() {
     assert!(!corrected_late);
     assert!(ctl.offset().updates() > 3);
     // During the dropout the command is the plan plus a constant offset:
-    // re-run the same throw and sample the offset.
-    let mut ctl2 = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
-    let mut q = Throw::ready(&rig);
+    // re-run the same throw and sample the offset. Held at once by eq.
+    // (15)-(16); with the trend extrapolated (the default), held once the
+    // extrapolation time after the last image (0.289 s) has passed.
+    for (extrapolate_s, from) in [(0.0, 0.34), (0.03, 0.38)] {
+        let mut cfg = ControllerConfig::default();
+        cfg.offset.extrapolate_s = extrapolate_s;
+        let samples = dropout_offsets(&rig, &bundle, &feeder, cfg, from);
+        let first = samples[0].0;
+        assert!(first.amax() > 1e-4, "the bias produced no offset");
+        for (off, diff) in &samples {
+            assert!(
+                (off - first).amax() < 1e-15,
+                "offset moved during the dropout (extrapolate_s {extrapolate_s})"
+            );
+            assert!((diff - first).amax() < 1e-9, "command is not plan + offset");
+        }
+    }
+}
+
+/// The throw with a 6 px bias in every hand image until 0.3 s, then none:
+/// the applied offset and the command minus the plan at each step after
+/// `from` (to 0.45 s).
+fn dropout_offsets(
+    rig: &Rig,
+    bundle: &Bundle,
+    feeder: &Throw,
+    cfg: ControllerConfig,
+    from: f64,
+) -> Vec<(JointVec, JointVec)> {
+    let mut ctl = CatchController::new(rig, bundle, cfg).unwrap();
+    let mut q = Throw::ready(rig);
     let mut hand = Vec::new();
     let mut samples = Vec::new();
     for k in 0..=450 {
@@ -308,24 +341,61 @@ fn offset_is_held_through_a_vision_dropout() {
             }
         }
         let stereo = if k % 2 == 0 { feeder.stereo(t) } else { None };
-        let out = ctl2.step(&StepInput {
+        let out = ctl.step(&StepInput {
             t,
             q: &q.as_slice()[..7],
             stereo,
             hand: &hand,
         });
         q = out.q_cmd;
-        if t > 0.34 {
-            samples.push((*ctl2.offset().applied(), out.q_cmd - ctl2.plan_at(t).q));
+        if t > from {
+            samples.push((*ctl.offset().applied(), out.q_cmd - ctl.plan_at(t).q));
         }
     }
-    let first = samples[0].0;
-    assert!(first.amax() > 1e-4, "the bias produced no offset");
-    for (off, diff) in &samples {
-        assert!(
-            (off - first).amax() < 1e-15,
-            "offset moved during the dropout"
+    samples
+}
+
+/// Catch-error medians (mm) over 60 throws of the simulator (seed 7), the
+/// world imaged with the controller's own bundle, servo on and off.
+fn sim_medians(freeze: bool, tweak: impl Fn(&mut ControllerConfig)) -> (f64, f64) {
+    let rig = test_rig();
+    let truth = crate::synth::perturbed_truth(&rig, 1);
+    let mut o = crate::sim::SimOptions {
+        trials: 60,
+        seed: 7,
+        ..crate::sim::SimOptions::default()
+    };
+    o.controller.freeze_filter_after_convergence = freeze;
+    tweak(&mut o.controller);
+    let mut med = [0.0; 2];
+    for (slot, servo) in med.iter_mut().zip([true, false]) {
+        o.controller.servo = servo;
+        let r = crate::sim::run_trials(&rig, &truth, &truth, &o).unwrap();
+        *slot = r.catch_error_mm.median.unwrap();
+    }
+    (med[0], med[1])
+}
+
+/// Eq. (10) with `m_d` from the running plan's flight: with a live,
+/// replanning filter the servo now corrects (projecting the current
+/// estimate, it did not: 1.45 mm with, 1.44 mm without). The latency
+/// compensation (on by default) helps with both filters.
+#[test]
+fn servo_corrects_a_live_estimate_and_latency_compensation_helps() {
+    let plain = |c: &mut ControllerConfig| {
+        c.latency_dx = false;
+        c.offset.extrapolate_s = 0.0;
+    };
+    for freeze in [false, true] {
+        let (on_plain, off) = sim_medians(freeze, plain);
+        let (on_dx, _) = sim_medians(freeze, |c| c.offset.extrapolate_s = 0.0);
+        let (on_ex, _) = sim_medians(freeze, |c| c.latency_dx = false);
+        let (on, _) = sim_medians(freeze, |_| {});
+        println!(
+            "freeze {freeze}: catch error median without servo {off:.2} mm; with servo {on_plain:.2} mm plain, \
+             {on_dx:.2} mm with J_b dx, {on_ex:.2} mm with the offset extrapolated, {on:.2} mm with both (default)"
         );
-        assert!((diff - first).amax() < 1e-9, "command is not plan + offset");
+        assert!(on_plain < 0.6 * off, "{on_plain} vs {off}");
+        assert!(on < 0.95 * on_plain, "{on} vs {on_plain}");
     }
 }

@@ -101,17 +101,35 @@ impl Quintic {
         out
     }
 
-    /// Largest absolute joint velocity along the trajectory per joint
-    /// (sampled at 64 points), for checking against velocity limits.
-    pub fn peak_velocity(&self) -> JointVec {
-        let mut peak = JointVec::zeros();
+    /// Largest absolute joint velocity and acceleration along the
+    /// trajectory per joint, sampled at 65 evenly spaced instants (the ends
+    /// included; a rest-to-rest quintic's velocity peak, at the middle, is
+    /// hit exactly, its acceleration peaks to within 0.2 %): for checking a
+    /// plan against the joint limits. A non-finite coefficient gives a NaN
+    /// peak (which no limit accepts).
+    pub fn peaks(&self) -> (JointVec, JointVec) {
+        let mut vel = JointVec::zeros();
+        let mut acc = JointVec::zeros();
         for k in 0..=64 {
-            let st = self.eval(self.t0 + self.duration * k as f64 / 64.0);
-            for i in 0..MAX_DOF {
-                peak[i] = peak[i].max(st.qd[i].abs());
+            let s = self.duration * k as f64 / 64.0;
+            for (i, c) in self.coeffs.iter().enumerate() {
+                let qd =
+                    c[1] + s * (2.0 * c[2] + s * (3.0 * c[3] + s * (4.0 * c[4] + s * 5.0 * c[5])));
+                let qdd = 2.0 * c[2] + s * (6.0 * c[3] + s * (12.0 * c[4] + s * 20.0 * c[5]));
+                vel[i] = larger(vel[i], qd.abs());
+                acc[i] = larger(acc[i], qdd.abs());
             }
         }
-        peak
+        (vel, acc)
+    }
+}
+
+/// The larger of two magnitudes; NaN if either is (unlike `f64::max`).
+fn larger(a: f64, b: f64) -> f64 {
+    if a.is_nan() || b.is_nan() {
+        f64::NAN
+    } else {
+        a.max(b)
     }
 }
 
@@ -149,5 +167,36 @@ mod tests {
         assert!((tr.eval(5.0).q - q1).norm() < 1e-9);
         assert!(tr.eval(f64::NAN).q.iter().all(|v| v.is_finite()));
         assert!(Quintic::new(0.0, f64::NAN, &start, &q1).eval(0.0).q == q1);
+    }
+
+    #[test]
+    fn peaks_match_the_rest_to_rest_formulas() {
+        // From rest to rest over T: peak velocity 15/8 h/T, peak
+        // acceleration 10/sqrt(3) h/T^2.
+        let rest = JointState {
+            q: JointVec::zeros(),
+            qd: JointVec::zeros(),
+            qdd: JointVec::zeros(),
+        };
+        let q1 = JointVec::from_fn(|i, _| 0.1 * (i as f64 - 3.0));
+        let t = 0.4;
+        let (vel, acc) = Quintic::new(1.0, t, &rest, &q1).peaks();
+        for i in 0..MAX_DOF {
+            let h = q1[i].abs();
+            assert!(
+                (vel[i] - 15.0 / 8.0 * h / t).abs() <= 1e-12 + 1e-9 * h,
+                "{i}"
+            );
+            let want = 10.0 / 3f64.sqrt() * h / (t * t);
+            assert!(acc[i] <= want + 1e-9 && acc[i] >= 0.998 * want, "{i}");
+        }
+        // A start with velocity: the peak is at least the start velocity.
+        let moving = JointState {
+            qd: JointVec::from_element(2.0),
+            ..rest
+        };
+        let (vel, _) = Quintic::new(0.0, t, &moving, &JointVec::zeros()).peaks();
+        assert!(vel.iter().all(|v| *v >= 2.0));
+        assert_eq!(Quintic::hold(0.0, &q1).peaks().0, JointVec::zeros());
     }
 }

@@ -1,0 +1,312 @@
+//! The controller's settings, their validation, and the errors of building
+//! a controller.
+//!
+//! [`check_config`] checks every numeric field (the filter's and the
+//! offset limits' included) before anything is built, so the step never
+//! meets a NaN limit or gain; an error names the field by its path
+//! (`offset.max_total_rad`), the value and the rule it breaks.
+
+use super::kalman::FilterOptions;
+use super::offset::OffsetLimits;
+use crate::rig::{CameraKind, Rig};
+
+/// Errors building a controller (never raised by the step).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControllerError {
+    /// The rig does not define what the controller needs.
+    #[error("rig {rig}: {message}")]
+    Rig {
+        /// Rig name.
+        rig: String,
+        /// What is missing.
+        message: String,
+    },
+    /// The bundle lacks an external camera or has unusable data for it.
+    #[error("bundle for rig {rig}: camera `{camera}`: {message}")]
+    Bundle {
+        /// Rig name.
+        rig: String,
+        /// The camera.
+        camera: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The bundle's joint offsets do not fit the arm.
+    #[error("bundle for rig {rig}: joint_offsets: {message}")]
+    JointOffsets {
+        /// Rig name.
+        rig: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A configuration value is out of range.
+    #[error("controller configuration: {field} = {value} is out of range (must be {rule})")]
+    Config {
+        /// The field's path in [`ControllerConfig`], e.g.
+        /// `offset.max_total_rad`.
+        field: &'static str,
+        /// Its value (integers converted).
+        value: f64,
+        /// The rule it breaks, e.g. `finite and > 0`.
+        rule: &'static str,
+    },
+    /// [`ControllerConfig::hand_cameras`] names a camera that is not one of
+    /// the rig's hand cameras.
+    #[error("controller configuration: hand_cameras: `{camera}` is not a hand camera of rig {rig}")]
+    UnknownHandCamera {
+        /// Rig name.
+        rig: String,
+        /// The name given.
+        camera: String,
+    },
+}
+
+/// Controller settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// The ball filter.
+    pub filter: FilterOptions,
+    /// Stop fusing stereo measurements once the filter has converged
+    /// (prediction only), as in the paper's experiment.
+    pub freeze_filter_after_convergence: bool,
+    /// Visual servoing from the hand cameras on or off.
+    pub servo: bool,
+    /// Hand cameras to use by name (`None`: all the bundle has).
+    pub hand_cameras: Option<Vec<String>>,
+    /// Palm normal: 1 faces the incoming ball, 0 points up (see
+    /// [`super::catch_planner::catch_normal`]).
+    pub face_ball: f64,
+    /// Stereo measurements older than this (s) are stale.
+    pub stereo_max_age_s: f64,
+    /// Hand-camera measurements older than this (s) are stale.
+    pub hand_max_age_s: f64,
+    /// Largest stereo ray gap accepted (m).
+    pub max_ray_gap_m: f64,
+    /// Weight of the orientation rows, in pixels per unit of `e` (eq. 14).
+    pub orientation_weight_px: f64,
+    /// Damping of eq. (10)/(14) in pixels per radian.
+    pub damping_px_per_rad: f64,
+    /// Largest joint step of one servo update (rad, per joint).
+    pub max_servo_step_rad: f64,
+    /// Pixel residuals larger than this mark a row inconsistent (rejected).
+    pub max_residual_px: f64,
+    /// The latency term `J_b dx` of eq. (10): `dx` is how much more the
+    /// current estimate says the ball moves between the exposure and now
+    /// than the plan's flight does (the growth of the plan's error over the
+    /// latency). Off: `dx = 0`.
+    pub latency_dx: bool,
+    /// Limits of the correction offset.
+    pub offset: OffsetLimits,
+    /// Replanning period with an unfrozen filter (s).
+    pub replan_period_s: f64,
+    /// No replanning closer than this to the catch (s).
+    pub replan_stop_s: f64,
+    /// No plan with less time than this to the catch (s).
+    pub min_time_to_catch_s: f64,
+    /// IK iterations of the first plan.
+    pub ik_iterations: usize,
+    /// IK iterations of a refresh (warm-started from the last `q_catch`;
+    /// bounds the worst-case step time).
+    pub replan_ik_iterations: usize,
+    /// Accepted IK residual (m; the normal error in rad uses 10x this).
+    pub ik_tolerance_m: f64,
+    /// Prediction horizon for the catch point (s).
+    pub horizon_s: f64,
+    /// Largest joint acceleration a plan may ask for (rad/s^2, every
+    /// joint); the velocity limits are the URDF's.
+    pub max_joint_accel_rad_s2: f64,
+    /// Back to waiting (ready for the next throw) this long after the
+    /// planned catch time (s).
+    pub settle_s: f64,
+    /// While tracking, back to waiting when the filter has accepted no
+    /// stereo measurement for this long (s).
+    pub ball_lost_s: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            filter: FilterOptions::default(),
+            freeze_filter_after_convergence: false,
+            servo: true,
+            hand_cameras: None,
+            face_ball: 1.0,
+            stereo_max_age_s: 0.02,
+            hand_max_age_s: 0.1,
+            max_ray_gap_m: 0.1,
+            orientation_weight_px: 200.0,
+            damping_px_per_rad: 5.0,
+            max_servo_step_rad: 0.05,
+            max_residual_px: 120.0,
+            latency_dx: true,
+            offset: OffsetLimits {
+                extrapolate_s: 0.03,
+                ..OffsetLimits::default()
+            },
+            replan_period_s: 0.02,
+            replan_stop_s: 0.15,
+            min_time_to_catch_s: 0.1,
+            ik_iterations: 60,
+            replan_ik_iterations: 6,
+            ik_tolerance_m: 2e-3,
+            horizon_s: 2.0,
+            max_joint_accel_rad_s2: 60.0,
+            settle_s: 0.3,
+            ball_lost_s: 0.1,
+        }
+    }
+}
+
+/// Largest IK iteration count accepted (bounds the planning step).
+pub const MAX_IK_ITERATIONS: usize = 1000;
+
+/// What a numeric field must satisfy.
+#[derive(Debug, Clone, Copy)]
+enum Rule {
+    Finite,
+    Positive,
+    NonNegative,
+    Unit,
+    Iterations,
+    Count,
+}
+
+impl Rule {
+    fn holds(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Rule::Finite => true,
+                Rule::Positive => v > 0.0,
+                Rule::NonNegative => v >= 0.0,
+                Rule::Unit => (0.0..=1.0).contains(&v),
+                Rule::Iterations => (1.0..=MAX_IK_ITERATIONS as f64).contains(&v),
+                Rule::Count => v >= 1.0,
+            }
+    }
+
+    fn text(self) -> &'static str {
+        match self {
+            Rule::Finite => "finite",
+            Rule::Positive => "finite and > 0",
+            Rule::NonNegative => "finite and >= 0",
+            Rule::Unit => "in [0, 1]",
+            Rule::Iterations => "an integer in 1..=1000",
+            Rule::Count => "an integer >= 1",
+        }
+    }
+}
+
+/// The filter's numeric fields.
+fn filter_fields(f: &FilterOptions) -> [(&'static str, f64, Rule); 11] {
+    let g = f.model.gravity;
+    [
+        ("filter.model.gravity[0]", g.x, Rule::Finite),
+        ("filter.model.gravity[1]", g.y, Rule::Finite),
+        ("filter.model.gravity[2]", g.z, Rule::Finite),
+        (
+            "filter.model.drag_per_m",
+            f.model.drag_per_m,
+            Rule::NonNegative,
+        ),
+        (
+            "filter.measurement_std_m",
+            f.measurement_std_m,
+            Rule::Positive,
+        ),
+        ("filter.accel_noise", f.accel_noise, Rule::NonNegative),
+        (
+            "filter.initial_velocity_std",
+            f.initial_velocity_std,
+            Rule::Positive,
+        ),
+        ("filter.gate_chi2", f.gate_chi2, Rule::Positive),
+        (
+            "filter.convergence_time_s",
+            f.convergence_time_s,
+            Rule::NonNegative,
+        ),
+        (
+            "filter.convergence_min_updates",
+            f64::from(f.convergence_min_updates),
+            Rule::Count,
+        ),
+        (
+            "filter.convergence_velocity_std",
+            f.convergence_velocity_std,
+            Rule::Positive,
+        ),
+    ]
+}
+
+/// The offset limits' numeric fields.
+fn offset_fields(o: &OffsetLimits) -> [(&'static str, f64, Rule); 4] {
+    [
+        ("offset.max_step_rad", o.max_step_rad, Rule::Positive),
+        ("offset.max_total_rad", o.max_total_rad, Rule::Positive),
+        ("offset.max_rate_rad_s", o.max_rate_rad_s, Rule::Positive),
+        ("offset.extrapolate_s", o.extrapolate_s, Rule::NonNegative),
+    ]
+}
+
+/// The remaining numeric fields of the configuration.
+fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 18] {
+    use Rule::*;
+    [
+        ("face_ball", c.face_ball, Unit),
+        ("stereo_max_age_s", c.stereo_max_age_s, Positive),
+        ("hand_max_age_s", c.hand_max_age_s, Positive),
+        ("max_ray_gap_m", c.max_ray_gap_m, Positive),
+        (
+            "orientation_weight_px",
+            c.orientation_weight_px,
+            NonNegative,
+        ),
+        ("damping_px_per_rad", c.damping_px_per_rad, Positive),
+        ("max_servo_step_rad", c.max_servo_step_rad, Positive),
+        ("max_residual_px", c.max_residual_px, Positive),
+        ("replan_period_s", c.replan_period_s, Positive),
+        ("replan_stop_s", c.replan_stop_s, NonNegative),
+        ("min_time_to_catch_s", c.min_time_to_catch_s, NonNegative),
+        ("ik_iterations", c.ik_iterations as f64, Iterations),
+        (
+            "replan_ik_iterations",
+            c.replan_ik_iterations as f64,
+            Iterations,
+        ),
+        ("ik_tolerance_m", c.ik_tolerance_m, Positive),
+        ("horizon_s", c.horizon_s, Positive),
+        ("max_joint_accel_rad_s2", c.max_joint_accel_rad_s2, Positive),
+        ("settle_s", c.settle_s, NonNegative),
+        ("ball_lost_s", c.ball_lost_s, Positive),
+    ]
+}
+
+/// Checks the configuration: every numeric field finite and in range (the
+/// error names the first field that is not), the selected hand cameras the
+/// rig's.
+pub fn check_config(rig: &Rig, cfg: &ControllerConfig) -> Result<(), ControllerError> {
+    if let Some(sel) = &cfg.hand_cameras
+        && let Some(name) = sel
+            .iter()
+            .find(|n| !rig.cameras_of(CameraKind::Hand).any(|c| &c.name == *n))
+    {
+        return Err(ControllerError::UnknownHandCamera {
+            rig: rig.name.clone(),
+            camera: name.clone(),
+        });
+    }
+    let fields = filter_fields(&cfg.filter)
+        .into_iter()
+        .chain(offset_fields(&cfg.offset))
+        .chain(own_fields(cfg));
+    for (field, value, rule) in fields {
+        if !rule.holds(value) {
+            return Err(ControllerError::Config {
+                field,
+                value,
+                rule: rule.text(),
+            });
+        }
+    }
+    Ok(())
+}
