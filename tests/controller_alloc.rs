@@ -1,13 +1,14 @@
 //! The 1 kHz step allocates nothing: a counting global allocator around
 //! every `CatchController::step` of a full throw (tracking, planning,
-//! replanning, servoing with all hand cameras, dropouts, hostile input).
+//! replanning, servoing with all hand cameras, dropouts, hostile input,
+//! the return to waiting after the catch).
 //! One test per binary, so no other thread allocates meanwhile.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use tagan::bundle::Bundle;
-use tagan::controller::{CatchController, ControllerConfig, HandMeasurement, StepInput};
+use tagan::controller::{CatchController, ControllerConfig, HandMeasurement, Phase, StepInput};
 use tagan::rig::Rig;
 use tagan::testdata::{Throw, rig_dir};
 
@@ -47,7 +48,8 @@ fn the_step_never_allocates() {
         let mut q: Vec<f64> = ready.as_slice()[..rig.arm.dof()].to_vec();
         let mut frames: Vec<HandMeasurement> = Vec::with_capacity(64);
         let (mut steps, mut allocs, mut used, mut planned) = (0, 0, 0, false);
-        for k in 0..800 {
+        let mut settled = false;
+        for k in 0..1000 {
             let t = k as f64 * 1e-3;
             let stereo = if k % 2 == 0 { throw.stereo(t) } else { None };
             frames.clear();
@@ -81,14 +83,15 @@ fn the_step_never_allocates() {
             steps += 1;
             used += out.cameras_used;
             planned |= ctl.catch_point().is_some();
+            settled |= planned && out.phase != Phase::Catching;
             for (qi, c) in q.iter_mut().zip(out.q_cmd.iter()) {
                 *qi = *c;
             }
         }
         println!(
-            "freeze {freeze}: {steps} steps, {used} camera rows, planned {planned}, {allocs} allocations"
+            "freeze {freeze}: {steps} steps, {used} camera rows, planned {planned}, back from catching {settled}, {allocs} allocations"
         );
-        assert!(planned && used > 20, "{used}");
+        assert!(planned && settled && used > 20, "{used}");
         assert_eq!(allocs, 0, "the step allocated {allocs} times");
     }
 }

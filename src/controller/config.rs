@@ -196,88 +196,110 @@ impl Rule {
     }
 }
 
-/// The filter's numeric fields.
+/// The filter's numeric fields (destructured: a new field does not
+/// compile until it is checked here).
 fn filter_fields(f: &FilterOptions) -> [(&'static str, f64, Rule); 11] {
-    let g = f.model.gravity;
+    use Rule::*;
+    let FilterOptions {
+        model,
+        measurement_std_m,
+        accel_noise,
+        initial_velocity_std,
+        gate_chi2,
+        convergence_time_s,
+        convergence_min_updates,
+        convergence_velocity_std,
+    } = *f;
+    let g = model.gravity;
     [
-        ("filter.model.gravity[0]", g.x, Rule::Finite),
-        ("filter.model.gravity[1]", g.y, Rule::Finite),
-        ("filter.model.gravity[2]", g.z, Rule::Finite),
-        (
-            "filter.model.drag_per_m",
-            f.model.drag_per_m,
-            Rule::NonNegative,
-        ),
-        (
-            "filter.measurement_std_m",
-            f.measurement_std_m,
-            Rule::Positive,
-        ),
-        ("filter.accel_noise", f.accel_noise, Rule::NonNegative),
-        (
-            "filter.initial_velocity_std",
-            f.initial_velocity_std,
-            Rule::Positive,
-        ),
-        ("filter.gate_chi2", f.gate_chi2, Rule::Positive),
-        (
-            "filter.convergence_time_s",
-            f.convergence_time_s,
-            Rule::NonNegative,
-        ),
+        ("filter.model.gravity[0]", g.x, Finite),
+        ("filter.model.gravity[1]", g.y, Finite),
+        ("filter.model.gravity[2]", g.z, Finite),
+        ("filter.model.drag_per_m", model.drag_per_m, NonNegative),
+        ("filter.measurement_std_m", measurement_std_m, Positive),
+        ("filter.accel_noise", accel_noise, NonNegative),
+        ("filter.initial_velocity_std", initial_velocity_std, Positive),
+        ("filter.gate_chi2", gate_chi2, Positive),
+        ("filter.convergence_time_s", convergence_time_s, NonNegative),
         (
             "filter.convergence_min_updates",
-            f64::from(f.convergence_min_updates),
-            Rule::Count,
+            f64::from(convergence_min_updates),
+            Count,
         ),
         (
             "filter.convergence_velocity_std",
-            f.convergence_velocity_std,
-            Rule::Positive,
+            convergence_velocity_std,
+            Positive,
         ),
     ]
 }
 
-/// The offset limits' numeric fields.
+/// The offset limits' numeric fields (destructured, as above).
 fn offset_fields(o: &OffsetLimits) -> [(&'static str, f64, Rule); 4] {
+    let OffsetLimits {
+        max_step_rad,
+        max_total_rad,
+        max_rate_rad_s,
+        extrapolate_s,
+    } = *o;
     [
-        ("offset.max_step_rad", o.max_step_rad, Rule::Positive),
-        ("offset.max_total_rad", o.max_total_rad, Rule::Positive),
-        ("offset.max_rate_rad_s", o.max_rate_rad_s, Rule::Positive),
-        ("offset.extrapolate_s", o.extrapolate_s, Rule::NonNegative),
+        ("offset.max_step_rad", max_step_rad, Rule::Positive),
+        ("offset.max_total_rad", max_total_rad, Rule::Positive),
+        ("offset.max_rate_rad_s", max_rate_rad_s, Rule::Positive),
+        ("offset.extrapolate_s", extrapolate_s, Rule::NonNegative),
     ]
 }
 
-/// The remaining numeric fields of the configuration.
+/// The remaining numeric fields of the configuration (destructured: a new
+/// field does not compile until it is listed; the filter and offset are
+/// checked by their own functions, the rest are not numbers).
 fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 18] {
     use Rule::*;
+    let ControllerConfig {
+        filter: _,
+        freeze_filter_after_convergence: _,
+        servo: _,
+        hand_cameras: _,
+        latency_dx: _,
+        offset: _,
+        face_ball,
+        stereo_max_age_s,
+        hand_max_age_s,
+        max_ray_gap_m,
+        orientation_weight_px,
+        damping_px_per_rad,
+        max_servo_step_rad,
+        max_residual_px,
+        replan_period_s,
+        replan_stop_s,
+        min_time_to_catch_s,
+        ik_iterations,
+        replan_ik_iterations,
+        ik_tolerance_m,
+        horizon_s,
+        max_joint_accel_rad_s2,
+        settle_s,
+        ball_lost_s,
+    } = *c;
     [
-        ("face_ball", c.face_ball, Unit),
-        ("stereo_max_age_s", c.stereo_max_age_s, Positive),
-        ("hand_max_age_s", c.hand_max_age_s, Positive),
-        ("max_ray_gap_m", c.max_ray_gap_m, Positive),
-        (
-            "orientation_weight_px",
-            c.orientation_weight_px,
-            NonNegative,
-        ),
-        ("damping_px_per_rad", c.damping_px_per_rad, Positive),
-        ("max_servo_step_rad", c.max_servo_step_rad, Positive),
-        ("max_residual_px", c.max_residual_px, Positive),
-        ("replan_period_s", c.replan_period_s, Positive),
-        ("replan_stop_s", c.replan_stop_s, NonNegative),
-        ("min_time_to_catch_s", c.min_time_to_catch_s, NonNegative),
-        ("ik_iterations", c.ik_iterations as f64, Iterations),
-        (
-            "replan_ik_iterations",
-            c.replan_ik_iterations as f64,
-            Iterations,
-        ),
-        ("ik_tolerance_m", c.ik_tolerance_m, Positive),
-        ("horizon_s", c.horizon_s, Positive),
-        ("max_joint_accel_rad_s2", c.max_joint_accel_rad_s2, Positive),
-        ("settle_s", c.settle_s, NonNegative),
-        ("ball_lost_s", c.ball_lost_s, Positive),
+        ("face_ball", face_ball, Unit),
+        ("stereo_max_age_s", stereo_max_age_s, Positive),
+        ("hand_max_age_s", hand_max_age_s, Positive),
+        ("max_ray_gap_m", max_ray_gap_m, Positive),
+        ("orientation_weight_px", orientation_weight_px, NonNegative),
+        ("damping_px_per_rad", damping_px_per_rad, Positive),
+        ("max_servo_step_rad", max_servo_step_rad, Positive),
+        ("max_residual_px", max_residual_px, Positive),
+        ("replan_period_s", replan_period_s, Positive),
+        ("replan_stop_s", replan_stop_s, NonNegative),
+        ("min_time_to_catch_s", min_time_to_catch_s, NonNegative),
+        ("ik_iterations", ik_iterations as f64, Iterations),
+        ("replan_ik_iterations", replan_ik_iterations as f64, Iterations),
+        ("ik_tolerance_m", ik_tolerance_m, Positive),
+        ("horizon_s", horizon_s, Positive),
+        ("max_joint_accel_rad_s2", max_joint_accel_rad_s2, Positive),
+        ("settle_s", settle_s, NonNegative),
+        ("ball_lost_s", ball_lost_s, Positive),
     ]
 }
 

@@ -1,7 +1,13 @@
-//! Controller tests: hostile input, dropouts, singular poses.
+//! Controller tests: hostile input, dropouts, singular poses, the servo
+//! in the simulator; the configuration check ([`config`]), throws and plans
+//! ([`throws`]), and the hostile-input property test ([`hostile`]).
 
 use super::*;
 use crate::testdata::Throw;
+
+mod config;
+mod hostile;
+mod throws;
 
 /// Checks the command invariants against the previous command.
 fn check_command(ctl: &CatchController, out: &StepOutput, prev: &JointVec, dt: f64, rig: &Rig) {
@@ -9,7 +15,12 @@ fn check_command(ctl: &CatchController, out: &StepOutput, prev: &JointVec, dt: f
     for i in 0..MAX_DOF {
         assert!(out.q_cmd[i].is_finite() && out.qd_cmd[i].is_finite());
         if i < n {
-            let (lo, hi) = (rig.arm.lower_limits()[i], rig.arm.upper_limits()[i]);
+            // The limits bound the model angles, encoder + offset.
+            let off = ctl.joint_offsets()[i];
+            let (lo, hi) = (
+                rig.arm.lower_limits()[i] - off,
+                rig.arm.upper_limits()[i] - off,
+            );
             assert!(
                 out.q_cmd[i] >= lo && out.q_cmd[i] <= hi,
                 "joint {i} out of limits"
