@@ -322,14 +322,14 @@ fn calibration_benches(filter: &Option<String>) {
         black_box(calibrate_camera(&board7, &syn, &CalibOptions::default()).ok());
     });
 }
-/// The 1 kHz controller step with 1, 3 and 8 hand cameras seeing the ball
-/// (median and p99 per step), and the ball centroid per 512x512 Bayer and
-/// 320x200 grey frame.
+/// The 1 kHz controller step with 1, 3 and 8 hand cameras seeing the ball:
+/// the first-plan step on its own (the IK of up to 60 iterations; many
+/// copies of the controller one step before it) and the steady steps of
+/// the catch (servoing every step, replanning every 20 ms), median and p99
+/// each; then the ball centroids ([`bench_centroids`]).
 fn bench_controller(filter: &Option<String>) {
-    use nalgebra::Point3;
     use tagan::bundle::Bundle;
-    use tagan::controller::centroid::{Roi, centroid_bayer, centroid_gray};
-    use tagan::controller::{CatchController, ControllerConfig, HandMeasurement, StepInput};
+    use tagan::controller::{CatchController, ControllerConfig};
     use tagan::rig::Rig;
     use tagan::testdata::{Throw, rig_dir};
 
@@ -337,19 +337,10 @@ fn bench_controller(filter: &Option<String>) {
     let bundle = Bundle::nominal(&rig);
     let throw = Throw::new(&rig, &bundle);
     let ready = Throw::ready(&rig);
+    let fresh = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
+    let first_plans = first_plan_starts(&rig, &bundle, &throw, &fresh);
     // Run to t = 0.2 s (planned, servoing), then snapshot.
-    let mut base = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
-    let mut q: Vec<f64> = ready.as_slice()[..7].to_vec();
-    for k in 0..200 {
-        let t = k as f64 * 1e-3;
-        let out = base.step(&StepInput {
-            t,
-            q: &q,
-            stereo: if k % 2 == 0 { throw.stereo(t) } else { None },
-            hand: &[],
-        });
-        q.copy_from_slice(&out.q_cmd.as_slice()[..7]);
-    }
+    let (base, q, _) = run_until(&throw, fresh, &ready, |_, k| k == 200);
     for n_cams in [1usize, 3, 8] {
         let name = format!("controller step, {n_cams} hand cameras");
         if let Some(pat) = filter
@@ -357,60 +348,145 @@ fn bench_controller(filter: &Option<String>) {
         {
             continue;
         }
-        let mut times = Vec::with_capacity(40_000);
-        let mut used_total = 0u64;
-        let mut frames: Vec<HandMeasurement> = Vec::with_capacity(16);
-        for _ in 0..200 {
-            let mut ctl = base.clone();
-            let mut q = q.clone();
-            for k in 200..400 {
-                let t = k as f64 * 1e-3;
-                // Every step brings an image of every chosen camera (taken
-                // 20 ms ago): the worst case of the servo path.
-                frames.clear();
-                let t_img = t - 0.02;
-                let wt = rig.arm.forward(&q);
-                let b = (wt.inverse() * Point3::from(throw.ball(t_img))).coords;
-                for (i, (m, tc)) in throw
-                    .hand
-                    .iter()
-                    .enumerate()
-                    .filter_map(|(i, c)| Some((i, c.as_ref()?)))
-                {
-                    if frames.len() == n_cams {
-                        break;
-                    }
-                    let xc = (tc.inverse() * Point3::from(b)).coords;
-                    if let Some(uv) = m.project(&xc).filter(|_| xc.z > 0.02) {
-                        frames.push(HandMeasurement {
-                            camera: i,
-                            t_img,
-                            uv: [uv.x, uv.y],
-                        });
-                    }
-                }
-                let s = if k % 2 == 0 { throw.stereo(t) } else { None };
-                let t0 = Instant::now();
-                let out = ctl.step(&StepInput {
-                    t,
-                    q: &q,
-                    stereo: s,
-                    hand: &frames,
-                });
-                times.push(t0.elapsed().as_secs_f64());
-                used_total += out.cameras_used as u64;
-                q.copy_from_slice(&out.q_cmd.as_slice()[..7]);
-            }
+        for (label, before_plan, q_plan, k_plan) in &first_plans {
+            let mut first = time_first_plan(&rig, &throw, before_plan, q_plan, *k_plan, n_cams);
+            let (fm, f99) = median_p99_us(&mut first);
+            println!(
+                "{name:<40} first plan {label:<13} median {fm:>7.2} us   p99 {f99:>7.2} us   ({} steps)",
+                first.len()
+            );
         }
-        times.sort_by(f64::total_cmp);
-        let pick = |p: f64| times[((times.len() - 1) as f64 * p) as usize] * 1e6;
+        let (mut times, used) = time_steady(&rig, &throw, &base, &q, n_cams);
+        let (m, p99) = median_p99_us(&mut times);
         println!(
-            "{name:<48} median {:>7.2} us   p99 {:>7.2} us   (mean {:.2} cameras used per step)",
-            pick(0.5),
-            pick(0.99),
-            used_total as f64 / times.len() as f64
+            "{name:<40} steady                   median {m:>7.2} us   p99 {p99:>7.2} us   (mean {:.2} cameras used per step)",
+            used as f64 / times.len() as f64
         );
     }
+    bench_centroids(filter);
+}
+
+/// The controllers one step before their first planning attempt: from the
+/// ready pose and from 0.15 rad off it in every joint (the IK converges in
+/// a few iterations), and an attempt whose IK fails (a catch region out of
+/// reach: every iteration runs, and the attempt repeats every 10 ms while
+/// tracking). Each with its label, joints and step index.
+fn first_plan_starts(
+    rig: &Rig,
+    bundle: &tagan::bundle::Bundle,
+    throw: &tagan::testdata::Throw,
+    fresh: &tagan::controller::CatchController,
+) -> Vec<(
+    &'static str,
+    tagan::controller::CatchController,
+    Vec<f64>,
+    usize,
+)> {
+    use tagan::controller::{CatchController, ControllerConfig, JointVec, Phase};
+    let ready = tagan::testdata::Throw::ready(rig);
+    let off = ready + JointVec::from_fn(|i, _| if i < 7 { 0.15 } else { 0.0 });
+    let mut far = rig.clone();
+    far.catch_region = Some(tagan::rig::CatchRegion {
+        min_m: [0.95, -0.2, 0.8],
+        max_m: [1.25, 0.2, 1.1],
+    });
+    let far_cfg = ControllerConfig {
+        min_time_to_catch_s: 0.0,
+        ..ControllerConfig::default()
+    };
+    let unreachable = CatchController::new(&far, bundle, far_cfg).unwrap();
+    let starts = [
+        ("from ready", fresh, ready),
+        ("0.15 rad off", fresh, off),
+        ("IK fails", &unreachable, ready),
+    ];
+    starts
+        .iter()
+        .map(|(label, ctl, q0)| {
+            let (c, q, k) = run_until(throw, (*ctl).clone(), q0, |c, _| {
+                c.phase() == Phase::Catching || c.last_plan_failure().is_some()
+            });
+            (*label, c, q, k)
+        })
+        .collect()
+}
+
+/// Times step `k` (the first planning attempt) of 2000 copies of
+/// `before_plan`, with `n_cams` hand images taken 20 ms before (s each).
+fn time_first_plan(
+    rig: &Rig,
+    throw: &tagan::testdata::Throw,
+    before_plan: &tagan::controller::CatchController,
+    q: &[f64],
+    k: usize,
+    n_cams: usize,
+) -> Vec<f64> {
+    use tagan::controller::{Phase, StepInput};
+    let mut frames = Vec::with_capacity(16);
+    let mut first = Vec::with_capacity(2000);
+    let t = k as f64 * 1e-3;
+    for _ in 0..2000 {
+        let mut ctl = before_plan.clone();
+        servo_frames(rig, throw, q, t - 0.02, n_cams, &mut frames);
+        let stereo = if k.is_multiple_of(2) {
+            throw.stereo(t)
+        } else {
+            None
+        };
+        let input = StepInput {
+            t,
+            q,
+            stereo,
+            hand: &frames,
+        };
+        let t0 = Instant::now();
+        let out = ctl.step(&input);
+        first.push(t0.elapsed().as_secs_f64());
+        let attempted = out.phase == Phase::Catching || ctl.last_plan_failure().is_some();
+        assert!(attempted, "the timed step plans");
+    }
+    first
+}
+
+/// Times the steps from 0.2 to 0.4 s of 200 copies of `base`, every step
+/// bringing an image of `n_cams` cameras (taken 20 ms ago: the worst case
+/// of the servo path). Returns the times (s) and the camera rows used.
+fn time_steady(
+    rig: &Rig,
+    throw: &tagan::testdata::Throw,
+    base: &tagan::controller::CatchController,
+    q0: &[f64],
+    n_cams: usize,
+) -> (Vec<f64>, u64) {
+    use tagan::controller::StepInput;
+    let mut frames = Vec::with_capacity(16);
+    let mut times = Vec::with_capacity(40_000);
+    let mut used = 0u64;
+    for _ in 0..200 {
+        let mut ctl = base.clone();
+        let mut q = q0.to_vec();
+        for k in 200..400 {
+            let t = k as f64 * 1e-3;
+            servo_frames(rig, throw, &q, t - 0.02, n_cams, &mut frames);
+            let s = if k % 2 == 0 { throw.stereo(t) } else { None };
+            let t0 = Instant::now();
+            let out = ctl.step(&StepInput {
+                t,
+                q: &q,
+                stereo: s,
+                hand: &frames,
+            });
+            times.push(t0.elapsed().as_secs_f64());
+            used += out.cameras_used as u64;
+            q.copy_from_slice(&out.q_cmd.as_slice()[..7]);
+        }
+    }
+    (times, used)
+}
+
+/// The ball centroid per 512x512 Bayer and 320x200 grey frame.
+fn bench_centroids(filter: &Option<String>) {
+    use tagan::controller::centroid::{Roi, centroid_bayer, centroid_gray};
     // Centroids: a bright blurred ball in a 512x512 Bayer frame and a
     // 320x200 grey frame; full frame and a 41x41 ROI.
     let mut bayer = vec![18u8; 512 * 512];
@@ -450,6 +526,75 @@ fn bench_controller(filter: &Option<String>) {
     bench(filter, "centroid grey 320x200 full frame", || {
         black_box(centroid_gray(black_box(&grey), 320, 200, &Roi::full(320, 200), 80, 4).ok());
     });
+}
+
+/// Median and 99th percentile of `times` (s), in microseconds.
+fn median_p99_us(times: &mut [f64]) -> (f64, f64) {
+    times.sort_by(f64::total_cmp);
+    let pick = |p: f64| times[((times.len() - 1) as f64 * p) as usize] * 1e6;
+    (pick(0.5), pick(0.99))
+}
+
+/// Steps `ctl` through the test throw from `ready` (stereo at 500 Hz, no
+/// hand frames, the arm following the command) until `stop(ctl, k)` holds
+/// after step `k`; returns the controller as it was before that step, the
+/// joints then, and `k`.
+fn run_until(
+    throw: &tagan::testdata::Throw,
+    mut ctl: tagan::controller::CatchController,
+    ready: &tagan::controller::JointVec,
+    stop: impl Fn(&tagan::controller::CatchController, usize) -> bool,
+) -> (tagan::controller::CatchController, Vec<f64>, usize) {
+    let mut q: Vec<f64> = ready.as_slice()[..7].to_vec();
+    for k in 0..2000 {
+        let t = k as f64 * 1e-3;
+        let before = (ctl.clone(), q.clone());
+        let out = ctl.step(&tagan::controller::StepInput {
+            t,
+            q: &q,
+            stereo: if k % 2 == 0 { throw.stereo(t) } else { None },
+            hand: &[],
+        });
+        if stop(&ctl, k) {
+            return (before.0, before.1, k);
+        }
+        q.copy_from_slice(&out.q_cmd.as_slice()[..7]);
+    }
+    panic!("the throw never reached the benchmark's start");
+}
+
+/// The exact images of the test throw's ball at `t_img` in the first
+/// `n_cams` hand cameras that see it, with the arm at `q`.
+fn servo_frames(
+    rig: &Rig,
+    throw: &tagan::testdata::Throw,
+    q: &[f64],
+    t_img: f64,
+    n_cams: usize,
+    frames: &mut Vec<tagan::controller::HandMeasurement>,
+) {
+    use nalgebra::Point3;
+    frames.clear();
+    let wt = rig.arm.forward(q);
+    let b = (wt.inverse() * Point3::from(throw.ball(t_img))).coords;
+    let cams = throw
+        .hand
+        .iter()
+        .enumerate()
+        .filter_map(|(i, c)| Some((i, c.as_ref()?)));
+    for (i, (m, tc)) in cams {
+        if frames.len() == n_cams {
+            break;
+        }
+        let xc = (tc.inverse() * Point3::from(b)).coords;
+        if let Some(uv) = m.project(&xc).filter(|_| xc.z > 0.02) {
+            frames.push(tagan::controller::HandMeasurement {
+                camera: i,
+                t_img,
+                uv: [uv.x, uv.y],
+            });
+        }
+    }
 }
 
 fn bench_handeye(filter: &Option<String>) {

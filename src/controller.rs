@@ -13,8 +13,8 @@
 //!    plan leaves its reason in [`CatchController::last_plan_failure`]);
 //!    with an unfrozen filter the plan is refreshed periodically. After
 //!    the catch (plus [`ControllerConfig::settle_s`]), or when the tracked
-//!    ball is lost, the controller returns to waiting for the next throw,
-//!    holding its command;
+//!    ball is lost ([`ControllerConfig::ball_lost_s`]), the controller
+//!    returns to waiting for the next throw, holding its command;
 //! 3. every hand camera that sees the ball adds two rows to the stacked
 //!    image Jacobian, plus the orientation rows (eq. 1-14, [`servo`]); the
 //!    damped least-squares step gives the corrected configuration, turned
@@ -254,6 +254,8 @@ pub struct CatchController {
     last_stereo_t: f64,
     /// Exposure time of the last stereo frame the filter accepted.
     last_ball_t: f64,
+    /// ... and of the last it rejected as an outlier.
+    last_outlier_t: f64,
     last_hand_t: f64,
     first_correction_t: Option<f64>,
     t_converged: Option<f64>,
@@ -368,7 +370,9 @@ fn joint_limits(rig: &Rig, dof: usize) -> Result<(JointVec, JointVec, JointVec),
     let arm = &rig.arm;
     let lower = joint_vec(arm.lower_limits(), 0.0);
     let upper = joint_vec(arm.upper_limits(), 0.0);
-    if let Some(i) = (0..dof).find(|&i| !(lower[i] <= upper[i])) {
+    if let Some(i) =
+        (0..dof).find(|&i| lower[i].is_nan() || upper[i].is_nan() || lower[i] > upper[i])
+    {
         return Err(rig_err(
             rig,
             format!(
@@ -472,6 +476,7 @@ impl CatchController {
             q_out: home - enc_offset,
             last_stereo_t: f64::NEG_INFINITY,
             last_ball_t: f64::NEG_INFINITY,
+            last_outlier_t: f64::NEG_INFINITY,
             last_hand_t: f64::NEG_INFINITY,
             first_correction_t: None,
             t_converged: None,

@@ -184,12 +184,14 @@ fn bad_input_fails_with_one_clear_line_and_writes_nothing() {
 fn the_shipped_bundle_loads_and_catches() {
     // The bundle carries the rig's hash: any change to the rig files must
     // come with a new calibration.
+    // 200 throws: with the controller's latency compensation the CAD values
+    // catch all of 40 (at a median error 8x the calibrated one's).
     let v = json_of(&tagan(&[
         "catch",
         "--bundle",
         "calibrations/chiba-mvhand.yaml",
         "--trials",
-        "40",
+        "200",
         "--json",
     ]));
     for key in [
@@ -201,7 +203,7 @@ fn the_shipped_bundle_loads_and_catches() {
     ] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
-    assert_eq!(v["trials"], 40);
+    assert_eq!(v["trials"], 200);
     assert!(v["catch_error_mm"]["median"].is_number());
     let ours = v["success_rate"].as_f64().unwrap();
     let nominal = json_of(&tagan(&[
@@ -210,7 +212,7 @@ fn the_shipped_bundle_loads_and_catches() {
         "--truth",
         "calibrations/chiba-mvhand.truth.yaml",
         "--trials",
-        "40",
+        "200",
         "--json",
     ]));
     let cad = nominal["success_rate"].as_f64().unwrap();

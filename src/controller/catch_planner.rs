@@ -71,7 +71,7 @@ pub fn check_limits(
 ) -> Result<(), PlanFailure> {
     let (vel, acc) = traj.peaks();
     for joint in 0..dof.min(MAX_DOF) {
-        if !(vel[joint] <= vmax[joint]) {
+        if vel[joint].is_nan() || vel[joint] > vmax[joint] {
             return Err(PlanFailure::TooFast {
                 joint,
                 peak_rad_s: vel[joint],
@@ -80,7 +80,7 @@ pub fn check_limits(
         }
     }
     for joint in 0..dof.min(MAX_DOF) {
-        if !(acc[joint] <= amax) {
+        if acc[joint].is_nan() || acc[joint] > amax {
             return Err(PlanFailure::TooHard {
                 joint,
                 peak_rad_s2: acc[joint],

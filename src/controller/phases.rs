@@ -2,7 +2,7 @@
 //! (paper sec. 4.1): waiting -> tracking -> catching -> waiting.
 
 use super::catch_planner::{PlanFailure, check_limits, find_catch};
-use super::kalman::BallFilter;
+use super::kalman::{BallFilter, MAX_GAP_S};
 use super::offset::Offset;
 use super::trajectory::{JointState, Quintic};
 use super::{CatchController, JointVec, Phase, PlanBasis};
@@ -25,7 +25,7 @@ impl CatchController {
                 }
             }
             Phase::Tracking => {
-                if !(t - self.last_ball_t <= self.cfg.ball_lost_s) {
+                if self.ball_lost(t) {
                     self.reset(t);
                 } else if self.filter.converged()
                     && t - self.t_plan >= FIRST_PLAN_RETRY_S
@@ -43,7 +43,7 @@ impl CatchController {
                     self.reset(t);
                     return;
                 };
-                if !(t <= cp.t + self.cfg.settle_s) {
+                if t > cp.t + self.cfg.settle_s {
                     self.reset(t);
                 } else if !self.frozen
                     && t < cp.t - self.cfg.replan_stop_s
@@ -53,6 +53,16 @@ impl CatchController {
                 }
             }
         }
+    }
+
+    /// Whether the tracked ball is lost at `t`: no stereo frame accepted for
+    /// [`super::ControllerConfig::ball_lost_s`] while frames contradicting the
+    /// filter (outliers) came, or none for [`MAX_GAP_S`] (the filter would
+    /// restart).
+    fn ball_lost(&self, t: f64) -> bool {
+        let silent = t - self.last_ball_t;
+        let contradicted = self.last_outlier_t > self.last_ball_t;
+        (contradicted && silent > self.cfg.ball_lost_s) || silent > MAX_GAP_S
     }
 
     /// Back to waiting for the next throw: a new filter, no offset, no plan,
@@ -117,7 +127,7 @@ impl CatchController {
         )
         .ok_or(PlanFailure::NoCatchPoint)?;
         let ahead = cp.t - t;
-        if !(ahead >= self.cfg.min_time_to_catch_s) {
+        if ahead.is_nan() || ahead < self.cfg.min_time_to_catch_s {
             return Err(PlanFailure::TooLate {
                 time_to_catch_s: ahead,
                 min_s: self.cfg.min_time_to_catch_s,

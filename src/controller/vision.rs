@@ -56,7 +56,10 @@ impl CatchController {
                 Ok(()) => self.last_ball_t = s.t_img,
                 Err(kalman::Rejection::Stale) => rej.stale += 1,
                 Err(kalman::Rejection::NonFinite) => rej.non_finite += 1,
-                Err(kalman::Rejection::Outlier) => rej.geometry += 1,
+                Err(kalman::Rejection::Outlier) => {
+                    self.last_outlier_t = s.t_img;
+                    rej.geometry += 1;
+                }
             },
             Err(_) => rej.geometry += 1,
         }

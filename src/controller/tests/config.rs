@@ -7,11 +7,21 @@ type Setter = fn(&mut ControllerConfig, f64);
 /// Every numeric field of the configuration, by path, with a setter.
 fn fields() -> Vec<(&'static str, Setter)> {
     vec![
-        ("filter.model.gravity[0]", |c, v| c.filter.model.gravity.x = v),
-        ("filter.model.gravity[1]", |c, v| c.filter.model.gravity.y = v),
-        ("filter.model.gravity[2]", |c, v| c.filter.model.gravity.z = v),
-        ("filter.model.drag_per_m", |c, v| c.filter.model.drag_per_m = v),
-        ("filter.measurement_std_m", |c, v| c.filter.measurement_std_m = v),
+        ("filter.model.gravity[0]", |c, v| {
+            c.filter.model.gravity.x = v
+        }),
+        ("filter.model.gravity[1]", |c, v| {
+            c.filter.model.gravity.y = v
+        }),
+        ("filter.model.gravity[2]", |c, v| {
+            c.filter.model.gravity.z = v
+        }),
+        ("filter.model.drag_per_m", |c, v| {
+            c.filter.model.drag_per_m = v
+        }),
+        ("filter.measurement_std_m", |c, v| {
+            c.filter.measurement_std_m = v
+        }),
         ("filter.accel_noise", |c, v| c.filter.accel_noise = v),
         ("filter.initial_velocity_std", |c, v| {
             c.filter.initial_velocity_std = v
@@ -40,7 +50,9 @@ fn fields() -> Vec<(&'static str, Setter)> {
         ("min_time_to_catch_s", |c, v| c.min_time_to_catch_s = v),
         ("ik_tolerance_m", |c, v| c.ik_tolerance_m = v),
         ("horizon_s", |c, v| c.horizon_s = v),
-        ("max_joint_accel_rad_s2", |c, v| c.max_joint_accel_rad_s2 = v),
+        ("max_joint_accel_rad_s2", |c, v| {
+            c.max_joint_accel_rad_s2 = v
+        }),
         ("settle_s", |c, v| c.settle_s = v),
         ("ball_lost_s", |c, v| c.ball_lost_s = v),
     ]
@@ -103,8 +115,12 @@ fn nan_and_negative_limits_are_refused_with_a_readable_message() {
         ("offset.max_rate_rad_s", |c, v| c.offset.max_rate_rad_s = v),
         ("offset.extrapolate_s", |c, v| c.offset.extrapolate_s = v),
         ("min_time_to_catch_s", |c, v| c.min_time_to_catch_s = v),
-        ("filter.model.drag_per_m", |c, v| c.filter.model.drag_per_m = v),
-        ("max_joint_accel_rad_s2", |c, v| c.max_joint_accel_rad_s2 = v),
+        ("filter.model.drag_per_m", |c, v| {
+            c.filter.model.drag_per_m = v
+        }),
+        ("max_joint_accel_rad_s2", |c, v| {
+            c.max_joint_accel_rad_s2 = v
+        }),
         ("settle_s", |c, v| c.settle_s = v),
     ];
     for (path, set) in negative {
@@ -115,11 +131,15 @@ fn nan_and_negative_limits_are_refused_with_a_readable_message() {
         assert!(msg.contains("= -0.01 is out of range"), "{msg}");
     }
     // Zero where a positive value is needed; face_ball outside [0, 1].
-    let mut cfg = ControllerConfig::default();
-    cfg.replan_period_s = 0.0;
+    let cfg = ControllerConfig {
+        replan_period_s: 0.0,
+        ..ControllerConfig::default()
+    };
     assert_eq!(refused(&rig, &bundle, cfg).0, "replan_period_s");
-    let mut cfg = ControllerConfig::default();
-    cfg.face_ball = 1.5;
+    let cfg = ControllerConfig {
+        face_ball: 1.5,
+        ..ControllerConfig::default()
+    };
     let (field, msg) = refused(&rig, &bundle, cfg);
     assert_eq!(field, "face_ball");
     assert!(msg.ends_with("(must be in [0, 1])"), "{msg}");

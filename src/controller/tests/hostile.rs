@@ -14,7 +14,10 @@ fn hostile_f64(rng: &mut ChaCha8Rng, lo: f64, hi: f64) -> f64 {
         0 => f64::NAN,
         1 => f64::INFINITY,
         2 => f64::NEG_INFINITY,
-        3 => (if rng.random_bool(0.5) { 1.0 } else { -1.0 }) * 10f64.powf(rng.random_range(3.0..300.0)),
+        3 => {
+            (if rng.random_bool(0.5) { 1.0 } else { -1.0 })
+                * 10f64.powf(rng.random_range(3.0..300.0))
+        }
         4 => rng.random_range(-20.0..20.0),
         _ => rng.random_range(lo..hi),
     }
@@ -40,7 +43,9 @@ fn joint_reading(rng: &mut ChaCha8Rng, cmd: &JointVec, n: usize, out: &mut Vec<f
     out.clear();
     out.extend_from_slice(&cmd.as_slice()[..n]);
     match rng.random_range(0..100) {
-        0..=2 => out.iter_mut().for_each(|v| *v = hostile_f64(rng, -3.0, 3.0)),
+        0..=2 => out
+            .iter_mut()
+            .for_each(|v| *v = hostile_f64(rng, -3.0, 3.0)),
         3 => {
             let k = rng.random_range(0..n);
             out[k] = hostile_f64(rng, -3.0, 3.0);
@@ -108,7 +113,13 @@ fn hand_frames(
 /// unused joints 0, the velocity feed-forward within the limits, and a
 /// move of at most `vmax * dt` from the previous command (`None`: none
 /// yet); a refused step (`dt = None`) repeats the previous command.
-fn check(rig: &Rig, ctl: &CatchController, out: &StepOutput, prev: Option<&JointVec>, dt: Option<f64>) {
+fn check(
+    rig: &Rig,
+    ctl: &CatchController,
+    out: &StepOutput,
+    prev: Option<&JointVec>,
+    dt: Option<f64>,
+) {
     let n = rig.arm.dof();
     for i in 0..MAX_DOF {
         let (q, qd) = (out.q_cmd[i], out.qd_cmd[i]);
@@ -118,7 +129,10 @@ fn check(rig: &Rig, ctl: &CatchController, out: &StepOutput, prev: Option<&Joint
             continue;
         }
         let off = ctl.joint_offsets()[i];
-        let (lo, hi) = (rig.arm.lower_limits()[i] - off, rig.arm.upper_limits()[i] - off);
+        let (lo, hi) = (
+            rig.arm.lower_limits()[i] - off,
+            rig.arm.upper_limits()[i] - off,
+        );
         assert!(q >= lo && q <= hi, "joint {i}: {q} outside [{lo}, {hi}]");
         let v = rig.arm.velocity_limits()[i];
         assert!(qd.abs() <= v, "joint {i}: qd {qd}");
@@ -144,7 +158,11 @@ fn hostile_inputs_keep_the_command_finite_bounded_and_smooth() {
     let (mut q, mut hand) = (Vec::with_capacity(8), Vec::with_capacity(16));
     let (mut steps, mut plans, mut used, mut refused) = (0u32, 0u32, 0u32, 0u32);
     for episode in 0..50 {
-        let bundle = if episode % 2 == 0 { &nominal } else { &offset_bundle };
+        let bundle = if episode % 2 == 0 {
+            &nominal
+        } else {
+            &offset_bundle
+        };
         let cfg = ControllerConfig {
             freeze_filter_after_convergence: episode % 4 >= 2,
             ..ControllerConfig::default()

@@ -85,22 +85,32 @@ fn miss_m(rig: &Rig, q_enc: &JointVec, off: &JointVec, th: &Throw, s: f64) -> f6
 }
 
 #[test]
-fn a_second_throw_is_caught_after_the_first() {
+fn later_throws_are_caught_after_the_first() {
     let rig = test_rig();
     let bundle = Bundle::nominal(&rig);
     let first = Throw::new(&rig, &bundle);
     let blip = Throw::new(&rig, &bundle);
     let second = throw_to(&rig, &bundle, Vec3::new(0.45, 0.06, 0.47));
+    let third = throw_to(&rig, &bundle, Vec3::new(0.5, -0.05, 0.52));
     // Throw 1 seen until just after its catch (0.5 s); a ball glimpsed for
-    // 40 ms at 0.9 s (tracked, never converged, lost); throw 2 at 1.2 s.
+    // 40 ms at 0.9 s (tracked, never converged, gone: given up 0.5 s after
+    // its last frame); throw 2 at 1.6 s; another glimpse at 2.5 s and,
+    // 0.16 s after it, throw 3 (contradicting the filter: given up 0.1 s
+    // after the glimpse's last frame accepted, once throw 3's are refused).
     let stream = Stream {
-        throws: vec![(0.0, 0.52, &first), (0.9, 0.94, &blip), (1.2, 1.72, &second)],
+        throws: vec![
+            (0.0, 0.52, &first),
+            (0.9, 0.94, &blip),
+            (1.6, 2.12, &second),
+            (2.5, 2.54, &blip),
+            (2.7, 3.22, &third),
+        ],
         start: Throw::ready(&rig),
         true_offsets: JointVec::zeros(),
     };
     let mut ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
     // Every command was checked against the velocity limit in `run`.
-    let (outs, plans) = stream.run(&mut ctl, &rig, 1800);
+    let (outs, plans) = stream.run(&mut ctl, &rig, 3300);
     let changes: Vec<(f64, Phase)> = outs
         .windows(2)
         .enumerate()
@@ -113,18 +123,28 @@ fn a_second_throw_is_caught_after_the_first() {
     let seq: Vec<Phase> = std::iter::once(outs[0].phase)
         .chain(changes.iter().map(|c| c.1))
         .collect();
-    assert_eq!(
-        seq,
-        [Tracking, Catching, Waiting, Tracking, Waiting, Tracking, Catching],
-        "{changes:?}"
-    );
-    // Waiting again 0.3 s (settle_s) after the first catch; the blip lost
-    // 0.1 s (ball_lost_s) after its last frame.
-    assert!((0.79..0.81).contains(&changes[1].0), "{changes:?}");
-    assert!((1.03..1.05).contains(&changes[3].0), "{changes:?}");
-    // Both throws planned, and the hand meets each ball at its catch.
-    assert_eq!(plans.len(), 2);
-    for (cp, (t0, th)) in plans.iter().zip([(0.0, &first), (1.2, &second)]) {
+    let cycle = [Waiting, Tracking, Catching];
+    let want: Vec<Phase> = [Tracking, Catching]
+        .into_iter()
+        .chain([Waiting, Tracking])
+        .chain(cycle)
+        .chain([Waiting, Tracking])
+        .chain(cycle)
+        .collect();
+    assert_eq!(seq, want, "{changes:?}");
+    let at = |i: usize| changes[i].0;
+    // Waiting again 0.3 s (settle_s) after the first catch; the glimpse
+    // given up 0.5 s after its last frame; the second glimpse at the first
+    // frame of throw 3 (0.16 s > 0.1 s after its last accepted frame), and
+    // throw 3 tracked from the next frame on.
+    assert!((0.79..0.81).contains(&at(1)), "{changes:?}");
+    assert!((1.43..1.45).contains(&at(3)), "{changes:?}");
+    assert!((2.7..2.702).contains(&at(8)), "{changes:?}");
+    assert!((2.7..2.71).contains(&at(9)), "{changes:?}");
+    // Each throw planned once tracked, and the hand meets each ball.
+    assert_eq!(plans.len(), 3);
+    let thrown = [(0.0, &first), (1.6, &second), (2.7, &third)];
+    for (cp, (t0, th)) in plans.iter().zip(thrown) {
         // On this throw's flight (exact data), within its time.
         assert!((cp.p - th.ball(cp.t - t0)).norm() < 2e-3, "{cp:?}");
         assert!(cp.t > t0 + 0.3 && cp.t < t0 + 0.6, "{}", cp.t);
@@ -273,7 +293,10 @@ fn bundle_joint_offsets_are_applied() {
     let want = rig.arm.forward(&(q_enc + off).as_slice()[..n]);
     let plain = rig.arm.forward(&q_enc.as_slice()[..n]);
     let d = (pose.translation.vector - want.translation.vector).norm();
-    assert!(d < 1e-12 && pose.rotation.angle_to(&want.rotation) < 1e-12, "{d}");
+    assert!(
+        d < 1e-12 && pose.rotation.angle_to(&want.rotation) < 1e-12,
+        "{d}"
+    );
     assert!((plain.translation.vector - want.translation.vector).norm() > 5e-3);
     // A world whose joints are off by the offsets, no servo: the controller
     // with them puts the hand on the ball, the one without misses.
