@@ -1,0 +1,351 @@
+//! The controller's settings, their validation, and the errors of building
+//! a controller.
+//!
+//! [`check_config`] checks every numeric field (the filter's and the
+//! offset limits' included) before anything is built, so the step never
+//! meets a NaN limit or gain; an error names the field by its path
+//! (`offset.max_total_rad`), the value and the rule it breaks.
+
+use super::kalman::FilterOptions;
+use super::offset::OffsetLimits;
+use crate::rig::{CameraKind, Rig};
+
+/// Errors building a controller (never raised by the step).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControllerError {
+    /// The rig does not define what the controller needs.
+    #[error("rig {rig}: {message}")]
+    Rig {
+        /// Rig name.
+        rig: String,
+        /// What is missing.
+        message: String,
+    },
+    /// The bundle lacks an external camera or has unusable data for it.
+    #[error("bundle for rig {rig}: camera `{camera}`: {message}")]
+    Bundle {
+        /// Rig name.
+        rig: String,
+        /// The camera.
+        camera: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The bundle's joint offsets do not fit the arm.
+    #[error("bundle for rig {rig}: joint_offsets: {message}")]
+    JointOffsets {
+        /// Rig name.
+        rig: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A configuration value is out of range.
+    #[error("controller configuration: {field} = {value} is out of range (must be {rule})")]
+    Config {
+        /// The field's path in [`ControllerConfig`], e.g.
+        /// `offset.max_total_rad`.
+        field: &'static str,
+        /// Its value (integers converted).
+        value: f64,
+        /// The rule it breaks, e.g. `finite and > 0`.
+        rule: &'static str,
+    },
+    /// [`ControllerConfig::hand_cameras`] names a camera that is not one of
+    /// the rig's hand cameras.
+    #[error("controller configuration: hand_cameras: `{camera}` is not a hand camera of rig {rig}")]
+    UnknownHandCamera {
+        /// Rig name.
+        rig: String,
+        /// The name given.
+        camera: String,
+    },
+}
+
+/// Controller settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// The ball filter.
+    pub filter: FilterOptions,
+    /// Stop fusing stereo measurements once the filter has converged
+    /// (prediction only), as in the paper's experiment.
+    pub freeze_filter_after_convergence: bool,
+    /// Visual servoing from the hand cameras on or off.
+    pub servo: bool,
+    /// Hand cameras to use by name (`None`: all the bundle has).
+    pub hand_cameras: Option<Vec<String>>,
+    /// Palm normal: 1 faces the incoming ball, 0 points up (see
+    /// [`super::catch_planner::catch_normal`]).
+    pub face_ball: f64,
+    /// Stereo measurements older than this (s) are stale.
+    pub stereo_max_age_s: f64,
+    /// Hand-camera measurements older than this (s) are stale.
+    pub hand_max_age_s: f64,
+    /// Largest stereo ray gap accepted (m).
+    pub max_ray_gap_m: f64,
+    /// Weight of the orientation rows, in pixels per unit of `e` (eq. 14).
+    pub orientation_weight_px: f64,
+    /// Damping of eq. (10)/(14) in pixels per radian.
+    pub damping_px_per_rad: f64,
+    /// Largest joint step of one servo update (rad, per joint).
+    pub max_servo_step_rad: f64,
+    /// Pixel residuals larger than this mark a row inconsistent (rejected).
+    pub max_residual_px: f64,
+    /// The latency term `J_b dx` of eq. (10): `dx` is how much more the
+    /// current estimate says the ball moves between the exposure and now
+    /// than the plan's flight does (the growth of the plan's error over the
+    /// latency). Off: `dx = 0`. On by default: in the simulator it lowers
+    /// the median catch error with a live filter (0.71 -> 0.59 mm over 60
+    /// throws; with a frozen filter `dx` is 0).
+    pub latency_dx: bool,
+    /// Limits of the correction offset. By default the offset's trend is
+    /// extrapolated 30 ms past the newest image (about the hand cameras'
+    /// 20 ms latency plus half their 60 Hz frame period): in the simulator
+    /// it lowers the median catch error with a live filter (0.71 -> 0.55
+    /// mm) and a frozen one (0.52 -> 0.48 mm).
+    pub offset: OffsetLimits,
+    /// Replanning period with an unfrozen filter (s).
+    pub replan_period_s: f64,
+    /// No replanning closer than this to the catch (s).
+    pub replan_stop_s: f64,
+    /// No plan with less time than this to the catch (s).
+    pub min_time_to_catch_s: f64,
+    /// IK iterations of the first plan.
+    pub ik_iterations: usize,
+    /// IK iterations of a refresh (warm-started from the last `q_catch`;
+    /// bounds the worst-case step time).
+    pub replan_ik_iterations: usize,
+    /// Accepted IK residual (m; the normal error in rad uses 10x this).
+    pub ik_tolerance_m: f64,
+    /// Prediction horizon for the catch point (s).
+    pub horizon_s: f64,
+    /// Largest joint acceleration a plan may ask for (rad/s^2, every
+    /// joint); the velocity limits are the URDF's.
+    pub max_joint_accel_rad_s2: f64,
+    /// Back to waiting (ready for the next throw) this long after the
+    /// planned catch time (s).
+    pub settle_s: f64,
+    /// While tracking, back to waiting when the stereo frames have
+    /// contradicted the filter this long (s): none accepted since, and
+    /// some rejected as outliers (a glitch that started the filter, or a
+    /// new ball). A ball merely out of view is given up after
+    /// [`super::kalman::MAX_GAP_S`] without a frame.
+    pub ball_lost_s: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        ControllerConfig {
+            filter: FilterOptions::default(),
+            freeze_filter_after_convergence: false,
+            servo: true,
+            hand_cameras: None,
+            face_ball: 1.0,
+            stereo_max_age_s: 0.02,
+            hand_max_age_s: 0.1,
+            max_ray_gap_m: 0.1,
+            orientation_weight_px: 200.0,
+            damping_px_per_rad: 5.0,
+            max_servo_step_rad: 0.05,
+            max_residual_px: 120.0,
+            latency_dx: true,
+            offset: OffsetLimits {
+                extrapolate_s: 0.03,
+                ..OffsetLimits::default()
+            },
+            replan_period_s: 0.02,
+            replan_stop_s: 0.15,
+            min_time_to_catch_s: 0.1,
+            ik_iterations: 60,
+            replan_ik_iterations: 6,
+            ik_tolerance_m: 2e-3,
+            horizon_s: 2.0,
+            max_joint_accel_rad_s2: 60.0,
+            settle_s: 0.3,
+            ball_lost_s: 0.1,
+        }
+    }
+}
+
+/// Largest IK iteration count accepted (bounds the planning step).
+pub const MAX_IK_ITERATIONS: usize = 1000;
+
+/// What a numeric field must satisfy.
+#[derive(Debug, Clone, Copy)]
+enum Rule {
+    Finite,
+    Positive,
+    NonNegative,
+    Unit,
+    Iterations,
+    Count,
+}
+
+impl Rule {
+    fn holds(self, v: f64) -> bool {
+        v.is_finite()
+            && match self {
+                Rule::Finite => true,
+                Rule::Positive => v > 0.0,
+                Rule::NonNegative => v >= 0.0,
+                Rule::Unit => (0.0..=1.0).contains(&v),
+                Rule::Iterations => (1.0..=MAX_IK_ITERATIONS as f64).contains(&v),
+                Rule::Count => v >= 1.0,
+            }
+    }
+
+    fn text(self) -> &'static str {
+        match self {
+            Rule::Finite => "finite",
+            Rule::Positive => "finite and > 0",
+            Rule::NonNegative => "finite and >= 0",
+            Rule::Unit => "in [0, 1]",
+            Rule::Iterations => "an integer in 1..=1000",
+            Rule::Count => "an integer >= 1",
+        }
+    }
+}
+
+/// The filter's numeric fields (destructured: a new field does not
+/// compile until it is checked here).
+fn filter_fields(f: &FilterOptions) -> [(&'static str, f64, Rule); 11] {
+    use Rule::*;
+    let FilterOptions {
+        model,
+        measurement_std_m,
+        accel_noise,
+        initial_velocity_std,
+        gate_chi2,
+        convergence_time_s,
+        convergence_min_updates,
+        convergence_velocity_std,
+    } = *f;
+    let g = model.gravity;
+    [
+        ("filter.model.gravity[0]", g.x, Finite),
+        ("filter.model.gravity[1]", g.y, Finite),
+        ("filter.model.gravity[2]", g.z, Finite),
+        ("filter.model.drag_per_m", model.drag_per_m, NonNegative),
+        ("filter.measurement_std_m", measurement_std_m, Positive),
+        ("filter.accel_noise", accel_noise, NonNegative),
+        (
+            "filter.initial_velocity_std",
+            initial_velocity_std,
+            Positive,
+        ),
+        ("filter.gate_chi2", gate_chi2, Positive),
+        ("filter.convergence_time_s", convergence_time_s, NonNegative),
+        (
+            "filter.convergence_min_updates",
+            f64::from(convergence_min_updates),
+            Count,
+        ),
+        (
+            "filter.convergence_velocity_std",
+            convergence_velocity_std,
+            Positive,
+        ),
+    ]
+}
+
+/// The offset limits' numeric fields (destructured, as above).
+fn offset_fields(o: &OffsetLimits) -> [(&'static str, f64, Rule); 4] {
+    let OffsetLimits {
+        max_step_rad,
+        max_total_rad,
+        max_rate_rad_s,
+        extrapolate_s,
+    } = *o;
+    [
+        ("offset.max_step_rad", max_step_rad, Rule::Positive),
+        ("offset.max_total_rad", max_total_rad, Rule::Positive),
+        ("offset.max_rate_rad_s", max_rate_rad_s, Rule::Positive),
+        ("offset.extrapolate_s", extrapolate_s, Rule::NonNegative),
+    ]
+}
+
+/// The remaining numeric fields of the configuration (destructured: a new
+/// field does not compile until it is listed; the filter and offset are
+/// checked by their own functions, the rest are not numbers).
+fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 18] {
+    use Rule::*;
+    let ControllerConfig {
+        filter: _,
+        freeze_filter_after_convergence: _,
+        servo: _,
+        hand_cameras: _,
+        latency_dx: _,
+        offset: _,
+        face_ball,
+        stereo_max_age_s,
+        hand_max_age_s,
+        max_ray_gap_m,
+        orientation_weight_px,
+        damping_px_per_rad,
+        max_servo_step_rad,
+        max_residual_px,
+        replan_period_s,
+        replan_stop_s,
+        min_time_to_catch_s,
+        ik_iterations,
+        replan_ik_iterations,
+        ik_tolerance_m,
+        horizon_s,
+        max_joint_accel_rad_s2,
+        settle_s,
+        ball_lost_s,
+    } = *c;
+    [
+        ("face_ball", face_ball, Unit),
+        ("stereo_max_age_s", stereo_max_age_s, Positive),
+        ("hand_max_age_s", hand_max_age_s, Positive),
+        ("max_ray_gap_m", max_ray_gap_m, Positive),
+        ("orientation_weight_px", orientation_weight_px, NonNegative),
+        ("damping_px_per_rad", damping_px_per_rad, Positive),
+        ("max_servo_step_rad", max_servo_step_rad, Positive),
+        ("max_residual_px", max_residual_px, Positive),
+        ("replan_period_s", replan_period_s, Positive),
+        ("replan_stop_s", replan_stop_s, NonNegative),
+        ("min_time_to_catch_s", min_time_to_catch_s, NonNegative),
+        ("ik_iterations", ik_iterations as f64, Iterations),
+        (
+            "replan_ik_iterations",
+            replan_ik_iterations as f64,
+            Iterations,
+        ),
+        ("ik_tolerance_m", ik_tolerance_m, Positive),
+        ("horizon_s", horizon_s, Positive),
+        ("max_joint_accel_rad_s2", max_joint_accel_rad_s2, Positive),
+        ("settle_s", settle_s, NonNegative),
+        ("ball_lost_s", ball_lost_s, Positive),
+    ]
+}
+
+/// Checks the configuration: every numeric field finite and in range (the
+/// error names the first field that is not), the selected hand cameras the
+/// rig's.
+pub fn check_config(rig: &Rig, cfg: &ControllerConfig) -> Result<(), ControllerError> {
+    if let Some(sel) = &cfg.hand_cameras
+        && let Some(name) = sel
+            .iter()
+            .find(|n| !rig.cameras_of(CameraKind::Hand).any(|c| &c.name == *n))
+    {
+        return Err(ControllerError::UnknownHandCamera {
+            rig: rig.name.clone(),
+            camera: name.clone(),
+        });
+    }
+    let fields = filter_fields(&cfg.filter)
+        .into_iter()
+        .chain(offset_fields(&cfg.offset))
+        .chain(own_fields(cfg));
+    for (field, value, rule) in fields {
+        if !rule.holds(value) {
+            return Err(ControllerError::Config {
+                field,
+                value,
+                rule: rule.text(),
+            });
+        }
+    }
+    Ok(())
+}
