@@ -49,8 +49,18 @@ pub struct Offset {
     applied: JointVec,
     trend: JointVec,
     t_meas: f64,
+    /// The measured offset at `t_ref`, the start of the trend's span.
+    ref_target: JointVec,
+    t_ref: f64,
     updates: u32,
 }
+
+/// The trend is taken over at least this span (s): frames of several
+/// cameras interleave at ~1 ms, and a rate over one such gap would turn
+/// centroid noise into rate noise.
+pub const TREND_SPAN_S: f64 = 0.02;
+/// A longer span than this between offsets (s) restarts the trend.
+pub const TREND_MAX_SPAN_S: f64 = 0.15;
 
 impl OffsetLimits {
     /// The limits with every field that is not finite and >= 0 replaced by
@@ -79,6 +89,8 @@ impl Offset {
             applied: JointVec::zeros(),
             trend: JointVec::zeros(),
             t_meas: f64::NEG_INFINITY,
+            ref_target: JointVec::zeros(),
+            t_ref: f64::NEG_INFINITY,
             updates: 0,
         }
     }
@@ -95,23 +107,31 @@ impl Offset {
             return false;
         }
         let (step, total) = (self.limits.max_step_rad, self.limits.max_total_rad);
-        let gap = t_img - self.t_meas;
-        let with_trend = gap.is_finite() && gap > 1e-4 && gap <= 0.1;
         for i in 0..self.dof {
             let want = q_corrected[i] - q_plan_img[i];
             let moved = (want - self.target[i]).clamp(-step, step);
-            let new = (self.target[i] + moved).clamp(-total, total);
-            // Smoothed rate of change of the measured offset.
-            self.trend[i] = if with_trend {
-                0.5 * self.trend[i] + 0.5 * (new - self.target[i]) / gap
-            } else {
-                0.0
-            };
-            self.target[i] = new;
+            self.target[i] = (self.target[i] + moved).clamp(-total, total);
         }
+        self.update_trend(t_img);
         self.t_meas = t_img;
         self.updates = self.updates.saturating_add(1);
         true
+    }
+
+    /// The smoothed rate of change of the measured offset, over spans of
+    /// [`TREND_SPAN_S`] to [`TREND_MAX_SPAN_S`].
+    fn update_trend(&mut self, t_img: f64) {
+        let span = t_img - self.t_ref;
+        if !(span.is_finite() && span <= TREND_MAX_SPAN_S) {
+            self.trend = JointVec::zeros();
+        } else if span >= TREND_SPAN_S {
+            let rate = (self.target - self.ref_target) / span;
+            self.trend = (self.trend + rate) * 0.5;
+        } else {
+            return;
+        }
+        self.ref_target = self.target;
+        self.t_ref = t_img;
     }
 
     /// Advances the applied offset toward the measured one (extrapolated

@@ -374,7 +374,7 @@ fn sim_medians(freeze: bool, tweak: impl Fn(&mut ControllerConfig)) -> (f64, f64
     let mut o = crate::sim::SimOptions {
         trials: 60,
         seed: 7,
-        ..crate::sim::SimOptions::default()
+        ..crate::sim::SimOptions::scenario(crate::sim::Scenario::Easy)
     };
     o.controller.freeze_filter_after_convergence = freeze;
     tweak(&mut o.controller);
