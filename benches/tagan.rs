@@ -447,6 +447,49 @@ fn bench_controller(filter: &Option<String>) {
             .ok(),
         );
     });
+    // Worst case for the row skip: a bright vertical stripe in every row.
+    let mut striped = bayer.clone();
+    for row in striped.chunks_exact_mut(512) {
+        row[100..104].fill(250);
+    }
+    bench(
+        filter,
+        "centroid Bayer 512x512 full frame, every row lit",
+        || {
+            black_box(
+                centroid_bayer(black_box(&striped), 512, 512, &Roi::full(512, 512), 300, 4).ok(),
+            );
+        },
+    );
+    for half in [16u32, 32] {
+        let side = 2 * half;
+        bench(filter, &format!("centroid Bayer ROI {side}x{side}"), || {
+            black_box(
+                centroid_bayer(
+                    black_box(&bayer),
+                    512,
+                    512,
+                    &Roi::around(301.0, 245.0, half),
+                    300,
+                    4,
+                )
+                .ok(),
+            );
+        });
+        bench(filter, &format!("centroid grey ROI {side}x{side}"), || {
+            black_box(
+                centroid_gray(
+                    black_box(&grey),
+                    320,
+                    200,
+                    &Roi::around(101.0, 58.0, half),
+                    80,
+                    4,
+                )
+                .ok(),
+            );
+        });
+    }
     bench(filter, "centroid grey 320x200 full frame", || {
         black_box(centroid_gray(black_box(&grey), 320, 200, &Roi::full(320, 200), 80, 4).ok());
     });

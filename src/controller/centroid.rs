@@ -170,21 +170,55 @@ pub fn centroid_bayer(
         ) else {
             break;
         };
-        let (mut r0, mut rx) = (0u32, 0u64);
-        for (i, (pa, pb)) in a.chunks_exact(2).zip(b.chunks_exact(2)).enumerate() {
-            let s = pa.iter().chain(pb).map(|&v| v as u32).sum::<u32>();
-            let wgt = s.saturating_sub(th);
-            r0 += wgt;
-            rx += (wgt as u64) * (i as u64);
-            count += (wgt > 0) as u32;
-        }
+        let (r0, rx, n) = cell_row(a, b, th);
         // Cell i covers columns x0 + 2i, x0 + 2i + 1: its centre is x0 + 2i + 0.5.
-        m0 += r0 as u64;
-        mx += 2 * rx + (r0 as u64) * (x0 as u64);
-        my += (r0 as u64) * (y as u64);
+        m0 += r0;
+        mx += 2 * rx + r0 * (x0 as u64);
+        my += r0 * (y as u64);
+        count += n;
         y += 2;
     }
     finish(m0, mx, my, count, min_count, 0.5)
+}
+
+/// One row of 2x2 cells (`a`, `b`: the two pixel rows, equal even
+/// lengths): the sum of the weights, the sum of weight times cell index, and
+/// the number of cells above `th`. A row pair whose brightest pixels cannot
+/// make a cell exceed `th` (a cell sum is at most `2 max(a) + 2 max(b)`) is
+/// skipped after a cheap maximum; a ball's ROI is mostly such rows.
+#[inline]
+fn cell_row(a: &[u8], b: &[u8], th: u32) -> (u64, u64, u32) {
+    let peak = |r: &[u8]| r.iter().fold(0u8, |m, &v| m.max(v)) as u32;
+    if 2 * (peak(a) + peak(b)) <= th {
+        return (0, 0, 0);
+    }
+    // Blocks of CELL_BLOCK cells keep the inner sums in u32 (vectorised).
+    let (mut r0, mut rx, mut n) = (0u64, 0u64, 0u32);
+    let block = 2 * CELL_BLOCK;
+    for (k, (ba, bb)) in a.chunks(block).zip(b.chunks(block)).enumerate() {
+        let (s0, sx, sn) = cell_block(ba, bb, th);
+        r0 += s0 as u64;
+        rx += sx as u64 + s0 as u64 * (k * CELL_BLOCK) as u64;
+        n += sn;
+    }
+    (r0, rx, n)
+}
+
+/// Cells per block of [`cell_block`]: its sums stay below `1020 * 64^2`.
+const CELL_BLOCK: usize = 64;
+
+/// [`cell_row`] over at most [`CELL_BLOCK`] cells, indices from 0.
+#[inline]
+fn cell_block(a: &[u8], b: &[u8], th: u32) -> (u32, u32, u32) {
+    let (mut r0, mut rx, mut n) = (0u32, 0u32, 0u32);
+    for (i, (pa, pb)) in a.chunks_exact(2).zip(b.chunks_exact(2)).enumerate() {
+        let s = pa[0] as u32 + pa[1] as u32 + pb[0] as u32 + pb[1] as u32;
+        let wgt = s.saturating_sub(th);
+        r0 += wgt;
+        rx += wgt * i as u32;
+        n += (wgt > 0) as u32;
+    }
+    (r0, rx, n)
 }
 
 fn finish(
@@ -283,5 +317,69 @@ mod tests {
         ));
         let r = Roi::around(f64::NAN, f64::INFINITY, u32::MAX);
         assert!(centroid_gray(&img, 320, 200, &r, 60, 1).is_ok());
+    }
+
+    /// The centroid over 2x2 cells written out plainly (no row skipping):
+    /// the reference the fast [`centroid_bayer`] must reproduce.
+    fn reference_bayer(raw: &[u8], width: u32, roi: &Roi, th: u32) -> Option<(f64, f64, u32)> {
+        let (x0, y0) = ((roi.x0 & !1) as usize, (roi.y0 & !1) as usize);
+        let x1 = ((roi.x0 + roi.w) as usize).min(width as usize & !1);
+        let y1 = ((roi.y0 + roi.h) as usize).min(raw.len() / width as usize & !1);
+        let (mut m0, mut mx, mut my, mut n) = (0.0, 0.0, 0.0, 0u32);
+        for cy in (y0..y1.saturating_sub(1)).step_by(2) {
+            for cx in (x0..x1.saturating_sub(1)).step_by(2) {
+                let at = |x: usize, y: usize| raw[y * width as usize + x] as f64;
+                let s = at(cx, cy) + at(cx + 1, cy) + at(cx, cy + 1) + at(cx + 1, cy + 1);
+                let wgt = (s - th as f64).max(0.0);
+                m0 += wgt;
+                mx += wgt * (cx as f64 + 0.5);
+                my += wgt * (cy as f64 + 0.5);
+                n += (wgt > 0.0) as u32;
+            }
+        }
+        (m0 > 0.0).then(|| (mx / m0, my / m0, n))
+    }
+
+    #[test]
+    fn fast_bayer_centroid_matches_the_reference_on_random_images() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut compared, mut skipped_rows_seen) = (0, false);
+        for trial in 0..400 {
+            let (w, h) = (rng.random_range(2..90u32), rng.random_range(2..70u32));
+            // Dark background with bright blobs, so some row pairs are skipped.
+            let bright: u8 = rng.random_range(0..=255);
+            let mut raw: Vec<u8> = (0..w * h).map(|_| rng.random_range(0..40u8)).collect();
+            for _ in 0..rng.random_range(0..4) {
+                let i = rng.random_range(0..raw.len());
+                raw[i] = bright;
+            }
+            if trial % 7 == 0 {
+                raw.iter_mut().for_each(|v| *v = rng.random());
+            }
+            let roi = Roi {
+                x0: rng.random_range(0..w),
+                y0: rng.random_range(0..h),
+                w: rng.random_range(1..w + 3),
+                h: rng.random_range(1..h + 3),
+            };
+            let th: u16 = rng.random_range(0..=1020);
+            skipped_rows_seen |= th > 160;
+            let fast = centroid_bayer(&raw, w, h, &roi, th, 1).ok();
+            let slow = reference_bayer(&raw, w, &roi, th as u32);
+            match (fast, slow) {
+                (Some(c), Some((u, v, n))) => {
+                    assert!(
+                        (c.uv.x - u).abs() < 1e-9 && (c.uv.y - v).abs() < 1e-9,
+                        "{trial}"
+                    );
+                    assert_eq!(c.count, n, "{trial}");
+                    compared += 1;
+                }
+                (None, None) => {}
+                (f, s) => panic!("trial {trial}: fast {f:?} vs reference {s:?}"),
+            }
+        }
+        assert!(compared > 100 && skipped_rows_seen, "{compared}");
     }
 }
