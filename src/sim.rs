@@ -17,6 +17,7 @@
 //! Everything is seeded: trial `i` uses its own generator from `(seed, i)`,
 //! so results do not depend on the number of threads.
 
+pub mod imaging;
 pub mod plot;
 
 use nalgebra::{Point3, Vector2};

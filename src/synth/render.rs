@@ -68,6 +68,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 pub use self::checkerboard::Checkerboard;
+pub(crate) use self::optics::gaussian_kernel;
 pub use self::rays::{MAX_RAY_SAMPLES, MAX_SAMPLES_PER_AXIS, RayMap, RenderError};
 pub use self::sensor::LinearImage;
 use crate::capture::bayer::BayerPattern;

@@ -18,7 +18,7 @@ fn reflect(i: isize, n: usize) -> usize {
 }
 
 /// A normalised, sampled Gaussian of standard deviation `sigma` px.
-fn gaussian_kernel(sigma: f64) -> Vec<f32> {
+pub(crate) fn gaussian_kernel(sigma: f64) -> Vec<f32> {
     let radius = (4.0 * sigma).ceil().clamp(1.0, 1000.0) as isize;
     let weights: Vec<f64> = (-radius..=radius)
         .map(|k| (-0.5 * (k as f64 / sigma).powi(2)).exp())
