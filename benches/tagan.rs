@@ -197,7 +197,72 @@ fn main() {
     bench_detect(&filter);
     bench_handeye(&filter);
     bench_controller(&filter);
+    bench_imaging(&filter, &rig);
     rig_solve_bench(&filter);
+}
+
+/// One simulated ball image (render + the controller's centroid) per
+/// typical case: hand fingertip camera (Kannala-Brandt, grey) at several
+/// ranges, with motion blur, with the fingers as occluders (the palm
+/// camera, where they hide part of the ball, and a fingertip, where none
+/// is relevant), and the external stereo camera (raw Bayer).
+fn bench_imaging(filter: &Option<String>, rig: &Rig) {
+    use nalgebra::Point3;
+    use tagan::geometry::Vec3;
+    use tagan::sim::imaging::{BallAppearance, BallCamera, BallImager, finger_capsules};
+
+    let look = BallAppearance::default();
+    let fingers = finger_capsules(rig).expect("finger capsules");
+    let mut imager = BallImager::new();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let cam = |name: &str| {
+        let c = rig.camera(name).expect("camera");
+        BallCamera::new(c.model, &c.parent_from_cam, c.bayer)
+    };
+    // A point `range` m in front of the camera, a little off its axis.
+    let ahead = |cam: &BallCamera, range: f64| {
+        let p_cam = Point3::new(0.05 * range, -0.03 * range, range);
+        (cam.cam_from_parent.inverse() * p_cam).coords
+    };
+    let tip = cam("thumb_tip");
+    let palm = cam("palm_right");
+    let stereo = cam("stereo_left");
+    let mut run = |name: &str, c: &BallCamera, range: f64, motion_px: f64, occ: &[_]| {
+        let a = ahead(c, range);
+        // Sideways motion of `motion_px` pixels at this range.
+        let side = c.cam_from_parent.inverse().rotation * Vec3::x();
+        let b = a + side * (motion_px * range / c.model.fx());
+        let m = imager.measure(c, &look, &a, &b, occ, &mut rng);
+        assert!(m.is_some(), "{name}: the ball is measured");
+        let side_px = 2.0 * c.model.fx() * look.radius_m / range;
+        bench(
+            filter,
+            &format!("imaging/{name} ({side_px:.0} px ball)"),
+            || {
+                black_box(imager.measure(c, &look, &a, &b, occ, &mut rng));
+            },
+        );
+    };
+    run("hand tip 0.15 m still", &tip, 0.15, 0.0, &[]);
+    run("hand tip 0.3 m still", &tip, 0.3, 0.0, &[]);
+    run("hand tip 0.3 m, 5 px motion", &tip, 0.3, 5.0, &[]);
+    run("hand tip 1 m, 2 px motion", &tip, 1.0, 2.0, &[]);
+    run(
+        "hand tip 0.3 m, fingers (none in view)",
+        &tip,
+        0.3,
+        0.0,
+        &fingers,
+    );
+    run(
+        "hand palm 0.3 m, fingers hiding part",
+        &palm,
+        0.3,
+        0.0,
+        &fingers,
+    );
+    run("stereo Bayer 1.8 m, 1 px motion", &stereo, 1.8, 1.0, &[]);
+    run("stereo Bayer 2.5 m, 1 px motion", &stereo, 2.5, 1.0, &[]);
 }
 
 /// OpenCV's 13-view left set on OpenCV's corners, and a synthetic 40 x 35.

@@ -47,10 +47,18 @@ impl BayerPattern {
     }
 }
 
-/// Rounds and clamps a grey level to 8 bits (shared with the renderer).
+/// Rounds (half away from zero) and clamps a grey level to 8 bits, NaN to
+/// 0 (shared with the renderers). Exactly `v.round().clamp(0.0, 255.0) as
+/// u8`, without `round`'s library call (it is one on baseline x86-64).
+#[inline]
 pub(crate) fn quantise(v: f32) -> u8 {
-    // `as` saturates, and maps NaN to 0.
-    v.round().clamp(0.0, 255.0) as u8
+    let c = v.clamp(0.0, 255.0);
+    if c.is_nan() {
+        return 0;
+    }
+    // The integer part, and the fraction (exact: both below 256).
+    let t = c as u8;
+    t + (c - t as f32 >= 0.5) as u8
 }
 
 /// A grey image of `bytes` (row-major), or a black one if the size is wrong.
@@ -146,6 +154,33 @@ pub fn demosaic_to_gray_balanced(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn quantise_rounds_as_round_does() {
+        let reference = |v: f32| v.round().clamp(0.0, 255.0) as u8;
+        let mut values: Vec<f32> = (0..2_700_000).map(|k| -3.0 + k as f32 * 1e-4).collect();
+        // Every half-integer and its neighbours, and the odd ones out.
+        for k in -4..520 {
+            let h = k as f32 * 0.5;
+            let b = h.to_bits();
+            values.extend([
+                h,
+                f32::from_bits(b.wrapping_add(1)),
+                f32::from_bits(b.wrapping_sub(1)),
+            ]);
+        }
+        values.extend([
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            -0.0,
+            1e30,
+            -1e30,
+        ]);
+        for v in values {
+            assert_eq!(quantise(v), reference(v), "{v:e}");
+        }
+    }
 
     #[test]
     fn layouts_read_row_by_row() {

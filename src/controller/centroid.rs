@@ -4,7 +4,14 @@
 //! cameras) are both handled without demosaicing: on a mosaic the moments
 //! are taken over 2x2 cells (the sum of one R, two G and one B sample, the
 //! same for every layout), so the colour filter's checkerboard does not
-//! bias the centroid.
+//! make the centroid jump from pixel to pixel. A cell's sum is counted at
+//! the cell's centre, though, so when the sites respond unequally to the
+//! ball (red and blue gains differ) the centroid is offset by a constant
+//! `-(g_right - g_left) / (2 g_cell)` px along x, where `g_right` and
+//! `g_left` are the summed gains of the cell's right and left column and
+//! `g_cell` of all four (likewise rows along y): -0.029 px on both axes
+//! for an RGGB mosaic with gains 0.6 / 1.0 / 0.8 (measured in
+//! `sim::imaging`'s tests). Subtract it, or white-balance, if that matters.
 //!
 //! Weights are `value - threshold` above the threshold (sub-pixel accurate
 //! for a blurred ball). No allocation; fast enough for 512x512 at 1 kHz
@@ -324,7 +331,7 @@ mod tests {
     fn reference_bayer(raw: &[u8], width: u32, roi: &Roi, th: u32) -> Option<(f64, f64, u32)> {
         let (x0, y0) = ((roi.x0 & !1) as usize, (roi.y0 & !1) as usize);
         let x1 = ((roi.x0 + roi.w) as usize).min(width as usize & !1);
-        let y1 = ((roi.y0 + roi.h) as usize).min(raw.len() / width as usize & !1);
+        let y1 = ((roi.y0 + roi.h) as usize).min((raw.len() / width as usize) & !1);
         let (mut m0, mut mx, mut my, mut n) = (0.0, 0.0, 0.0, 0u32);
         for cy in (y0..y1.saturating_sub(1)).step_by(2) {
             for cx in (x0..x1.saturating_sub(1)).step_by(2) {

@@ -22,8 +22,8 @@
 //! 2. **Motion blur.** The ball moves in a straight line from its centre
 //!    at the start to its centre at the end of the exposure; the outline at
 //!    the start, middle and end is projected and the outlines in between
-//!    interpolated (quadratically, vertex by vertex), at most 0.5 px apart,
-//!    averaged over the exposure.
+//!    interpolated (quadratically, vertex by vertex), 1.5 blur sigmas apart
+//!    (0.5 to 1 px), averaged over the exposure.
 //! 3. **Area coverage.** Each polygon's exact area coverage of every pixel
 //!    (signed-area accumulation), so the centroid is sub-pixel accurate.
 //! 4. **Occlusion.** [`Capsule`]s (finger segments) between the camera and
@@ -84,8 +84,11 @@ use crate::controller::centroid::{Roi, centroid_bayer, centroid_gray};
 use crate::geometry::{Iso3, Vec3};
 use crate::synth::render::gaussian_kernel;
 
-/// Largest spacing of the outlines that sample the motion blur (px).
-const MOTION_STEP_PX: f64 = 0.5;
+/// Spacing of the outlines that sample the motion blur: 1.5 blur sigmas
+/// (the ripple of the sampling, 2 exp(-2 pi^2 / 1.5^2), is then below
+/// 1e-3 of the contrast), within
+/// these limits (px).
+const MOTION_STEP_PX: [f64; 2] = [0.5, 1.0];
 /// Most outlines per exposure.
 const MAX_MOTION_STEPS: usize = 48;
 /// How far past the image corners (rad) the field limit of a camera lies.
@@ -207,6 +210,8 @@ pub struct BallCamera {
     pub bayer: Option<BayerPattern>,
     /// Field limit: rays further from the axis (rad) land off the image.
     max_angle: f64,
+    /// Its cosine and sine.
+    limit_cos_sin: [f64; 2],
 }
 
 impl BallCamera {
@@ -220,6 +225,7 @@ impl BallCamera {
             cam_from_parent: parent_from_cam.inverse(),
             bayer,
             max_angle,
+            limit_cos_sin: [max_angle.cos(), max_angle.sin()],
         }
     }
 
@@ -230,11 +236,11 @@ impl BallCamera {
 
     /// `d` (unit), or the ray at the field limit with its azimuth.
     fn limit_ray(&self, d: &Vec3) -> Vec3 {
-        if d.z >= self.max_angle.cos() {
+        let [c, s] = self.limit_cos_sin;
+        if d.z >= c {
             return *d;
         }
         let rho = d.x.hypot(d.y);
-        let (s, c) = self.max_angle.sin_cos();
         if rho > 1e-12 {
             Vec3::new(s * d.x / rho, s * d.y / rho, c)
         } else {
@@ -311,6 +317,7 @@ pub struct Measured {
 /// render allocates nothing once they have grown. One per thread.
 #[derive(Debug, Clone, Default)]
 pub struct BallImager {
+    circle: Vec<[f64; 2]>,
     key: [Vec<[f64; 2]>; 3],
     poly: Vec<[f64; 2]>,
     cov: Coverage,
@@ -321,8 +328,8 @@ pub struct BallImager {
     kernel: Vec<f32>,
     kernel_sigma: f64,
     caps_cam: Vec<Capsule>,
-    relevant: Vec<Capsule>,
-    corners: Vec<bool>,
+    relevant: Vec<occlusion::Front>,
+    corners: Vec<occlusion::Corner>,
 }
 
 /// Where the ball is during one exposure (camera frame) and how it is
@@ -335,6 +342,8 @@ struct Placement {
     origin: [f64; 2],
     /// Blur kernel radius (px).
     kr: usize,
+    /// The part of the coverage grid the ball can cover, `[x0, y0, x1, y1)`.
+    active: [usize; 4],
     steps: usize,
 }
 
@@ -406,11 +415,15 @@ impl BallImager {
         }
         let alpha = (r / centres[1].norm()).asin();
         let n = silhouette::vertex_count(cam, alpha);
+        if self.circle.len() != n {
+            silhouette::unit_circle(n, &mut self.circle);
+        }
         let (e1, _) = silhouette::tangent_frame(&centres[1].normalize());
         for (k, c) in centres.iter().enumerate() {
-            silhouette::outline(cam, c, r, &e1, n, &mut self.key[k])?;
+            silhouette::outline(cam, c, r, &e1, &self.circle, &mut self.key[k])?;
         }
-        let steps = (silhouette::motion_px(&self.key) / MOTION_STEP_PX).ceil() as usize;
+        let step = (1.5 * look.blur_px).clamp(MOTION_STEP_PX[0], MOTION_STEP_PX[1]);
+        let steps = (silhouette::motion_px(&self.key) / step).ceil() as usize;
         let kr = self.kernel_for(look.blur_px);
         let margin = look.roi_margin_px.max(0.0) + 3.0 * look.blur_px.max(0.0) + 1.0;
         let roi = tracker_roi(cam, silhouette::bounds(&self.key), margin)?;
@@ -418,10 +431,12 @@ impl BallImager {
             roi.x0 as f64 - kr as f64 - 0.5,
             roi.y0 as f64 - kr as f64 - 0.5,
         ];
+        let active = active_cells(silhouette::bounds(&self.key), origin, &roi, kr);
         Some(Placement {
             centres,
             roi,
             origin,
+            active,
             kr,
             steps: steps.clamp(1, MAX_MOTION_STEPS),
         })
@@ -487,7 +502,7 @@ impl BallImager {
             return;
         }
         let occ = Occluders {
-            caps: &self.relevant,
+            fronts: &self.relevant,
             centre: p.centres[1],
             radius: r,
         };
@@ -505,7 +520,8 @@ impl BallImager {
         if p.kr == 0 {
             raster::copy_plain(&self.cov, &mut self.lin);
         } else {
-            raster::blur_valid(&self.cov, &self.kernel, &mut self.tmp, &mut self.lin);
+            let k = &self.kernel;
+            raster::blur_valid(&self.cov, k, p.active, &mut self.tmp, &mut self.lin);
         }
     }
 
@@ -551,6 +567,24 @@ fn tracker_roi(cam: &BallCamera, b: [f64; 4], margin: f64) -> Option<Roi> {
         w: x1 - x0,
         h: y1 - y0,
     })
+}
+
+/// The cells of the coverage grid (origin at pixel `origin`, the ROI grown
+/// by `kr`) that the outlines' bounds `[u0, v0, u1, v1]` (grown by a pixel
+/// for the interpolation between outlines) can reach.
+fn active_cells(b: [f64; 4], origin: [f64; 2], roi: &Roi, kr: usize) -> [usize; 4] {
+    let (w, h) = (
+        (roi.w as usize + 2 * kr) as f64,
+        (roi.h as usize + 2 * kr) as f64,
+    );
+    let lo = |v: f64, o: f64, n: f64| (v - o - 1.0).floor().clamp(0.0, n) as usize;
+    let hi = |v: f64, o: f64, n: f64| (v - o + 2.0).ceil().clamp(0.0, n) as usize;
+    [
+        lo(b[0], origin[0], w),
+        lo(b[1], origin[1], h),
+        hi(b[2], origin[0], w),
+        hi(b[3], origin[1], h),
+    ]
 }
 
 /// Whether a measuring cell (`cell` x `cell` pixels) on the image border

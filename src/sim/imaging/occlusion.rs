@@ -36,36 +36,37 @@ fn sphere_entry(d: &Vec3, c: &Vec3, r: f64) -> Option<f64> {
     (h >= 0.0).then(|| b - h.sqrt())
 }
 
-/// Where the ray `t d` from the camera enters the capsule: the nearest of
-/// the entries into its body (the infinite cylinder within the segment)
-/// and into its two end spheres, which is the entry into their union.
+/// Where the ray `t d` from the camera (`d` unit) enters the capsule
+/// (I. Quilez's ray-capsule test): the capsule lies inside the infinite
+/// cylinder about its axis, so a ray that misses the cylinder misses it;
+/// a ray entering the cylinder within the segment enters the capsule
+/// there, one entering beyond an end enters (or misses) that end's sphere.
 pub(super) fn capsule_entry(d: &Vec3, cap: &Capsule) -> Option<f64> {
-    let (pa, r) = (&cap.a, cap.radius_m);
+    let r = cap.radius_m;
     let ba = cap.b - cap.a;
-    let oa = -pa;
+    let oa = -cap.a;
     let baba = ba.norm_squared();
     let bard = ba.dot(d);
     let baoa = ba.dot(&oa);
     let a = baba - bard * bard;
-    let mut best = f64::INFINITY;
-    if a > 1e-12 * baba.max(1e-300) {
-        let b = baba * d.dot(&oa) - baoa * bard;
-        let c = baba * oa.norm_squared() - baoa * baoa - r * r * baba;
-        let h = b * b - a * c;
-        if h >= 0.0 {
-            let t = (-b - h.sqrt()) / a;
-            let y = baoa + t * bard;
-            if y > 0.0 && y < baba {
-                best = t;
-            }
-        }
+    if a <= 1e-12 * baba {
+        // Along the axis (or a sphere): the nearer end sphere.
+        let ends = [&cap.a, &cap.b].map(|c| sphere_entry(d, c, r).unwrap_or(f64::INFINITY));
+        let t = ends[0].min(ends[1]);
+        return t.is_finite().then_some(t);
     }
-    for c in [&cap.a, &cap.b] {
-        if let Some(t) = sphere_entry(d, c, r) {
-            best = best.min(t);
-        }
+    let b = baba * d.dot(&oa) - baoa * bard;
+    let c = baba * oa.norm_squared() - baoa * baoa - r * r * baba;
+    let h = b * b - a * c;
+    if h < 0.0 {
+        return None;
     }
-    best.is_finite().then_some(best)
+    let t = (-b - h.sqrt()) / a;
+    let y = baoa + t * bard;
+    if y > 0.0 && y < baba {
+        return Some(t);
+    }
+    sphere_entry(d, if y <= 0.0 { &cap.a } else { &cap.b }, r)
 }
 
 /// The capsules (camera frame) that can hide part of a ball whose images
@@ -77,7 +78,7 @@ pub(super) fn relevant(
     axis: &Vec3,
     half_angle: f64,
     far: f64,
-    out: &mut Vec<Capsule>,
+    out: &mut Vec<Front>,
 ) {
     out.clear();
     const SAMPLES: usize = 8;
@@ -99,7 +100,7 @@ pub(super) fn relevant(
             dist - r < far && angle - (r / dist).asin() < half_angle
         });
         if hit {
-            out.push(*cap);
+            out.push(Front::new(cap));
         }
     }
 }
@@ -181,10 +182,37 @@ impl RayFit {
     }
 }
 
+/// A capsule with what its ray test needs: the cone (about `dir`, cosine
+/// `cos_reach`) outside which no ray from the camera meets it.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Front {
+    cap: Capsule,
+    dir: Vec3,
+    cos_reach: f64,
+}
+
+impl Front {
+    pub fn new(cap: &Capsule) -> Front {
+        let mid = 0.5 * (cap.a + cap.b);
+        let reach = 0.5 * (cap.b - cap.a).norm() + cap.radius_m;
+        let dist = mid.norm();
+        let (dir, cos_reach) = if dist > reach {
+            (mid / dist, (1.0 - (reach / dist).powi(2)).sqrt())
+        } else {
+            (Vec3::z(), -1.0)
+        };
+        Front {
+            cap: *cap,
+            dir,
+            cos_reach,
+        }
+    }
+}
+
 /// What hides the ball along a ray: the relevant capsules and the ball at
 /// mid-exposure (centre, radius), camera frame.
 pub(super) struct Occluders<'a> {
-    pub caps: &'a [Capsule],
+    pub fronts: &'a [Front],
     pub centre: Vec3,
     pub radius: f64,
 }
@@ -195,48 +223,69 @@ impl Occluders<'_> {
         let along = d.dot(&self.centre);
         let miss2 = (self.centre - d * along).norm_squared();
         let t_ball = along - (self.radius * self.radius - miss2).max(0.0).sqrt();
-        self.caps
-            .iter()
-            .any(|c| capsule_entry(d, c).is_some_and(|t| t > SURFACE_TOL_M && t < t_ball))
+        self.fronts.iter().any(|f| {
+            d.dot(&f.dir) >= f.cos_reach
+                && capsule_entry(d, &f.cap).is_some_and(|t| t > SURFACE_TOL_M && t < t_ball)
+        })
     }
+}
+
+/// A pixel corner of the coverage grid: not yet looked at, or its ray
+/// and whether the ball is hidden there.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) enum Corner {
+    #[default]
+    Unknown,
+    /// No ray (outside the lens's valid region): nothing hidden.
+    NoRay,
+    Ray(Vec3, bool),
 }
 
 /// Scales every covered pixel of `cov` by the fraction of it that the
 /// occluders leave visible. `origin` is the pixel `(u, v)` of grid corner
 /// `(0, 0)`; `ray` gives the unit ray of a pixel (`None`: nothing there
 /// to hide). Corners are tested first; a pixel whose four corners agree
-/// is taken as wholly hidden or visible, the others are sub-sampled
-/// (a capsule thinner than a pixel between corners is missed).
+/// is taken as wholly hidden or visible, the others are sub-sampled 4 x 4
+/// (rays interpolated between the corners'). A capsule thinner than a
+/// pixel between corners is missed.
 pub(super) fn apply(
     cov: &mut Coverage,
     origin: [f64; 2],
     ray: &impl Fn(f64, f64) -> Option<Vec3>,
     occ: &Occluders<'_>,
-    corners: &mut Vec<bool>,
+    corners: &mut Vec<Corner>,
 ) {
     let (w, h) = (cov.w, cov.h);
     corners.clear();
-    corners.resize((w + 1) * (h + 1), false);
-    let hidden_at =
-        |x: f64, y: f64| ray(origin[0] + x, origin[1] + y).is_some_and(|d| occ.hidden(&d));
+    corners.resize((w + 1) * (h + 1), Corner::Unknown);
+    let mut corner = |x: usize, y: usize| {
+        let c = &mut corners[y * (w + 1) + x];
+        if let Corner::Unknown = c {
+            *c = match ray(origin[0] + x as f64, origin[1] + y as f64) {
+                Some(d) => Corner::Ray(d, occ.hidden(&d)),
+                None => Corner::NoRay,
+            };
+        }
+        *c
+    };
     for y in 0..h {
         let Some((x0, x1)) = covered_span(cov, y) else {
             continue;
         };
-        for yy in [y, y + 1] {
-            for xx in x0..=x1 + 1 {
-                corners[yy * (w + 1) + xx] = hidden_at(xx as f64, yy as f64);
-            }
-        }
         for x in x0..=x1 {
-            let c = [(x, y), (x + 1, y), (x, y + 1), (x + 1, y + 1)]
-                .map(|(i, j)| corners[j * (w + 1) + i]);
-            let vis = if c.iter().all(|&k| k) {
+            let c = [
+                corner(x, y),
+                corner(x + 1, y),
+                corner(x, y + 1),
+                corner(x + 1, y + 1),
+            ];
+            let hidden = c.map(|k| matches!(k, Corner::Ray(_, true)));
+            let vis = if hidden.iter().all(|&k| k) {
                 0.0
-            } else if c.iter().all(|&k| !k) {
+            } else if hidden.iter().all(|&k| !k) {
                 1.0
             } else {
-                visible_fraction(x as f64, y as f64, &hidden_at)
+                visible_fraction(&c, occ)
             };
             *cov.at_mut(x, y) *= vis;
         }
@@ -250,14 +299,29 @@ fn covered_span(cov: &Coverage, y: usize) -> Option<(usize, usize)> {
     Some((first, last))
 }
 
-/// The fraction of pixel `(x, y)`'s sub-samples not hidden.
-fn visible_fraction(x: f64, y: f64, hidden_at: &impl Fn(f64, f64) -> bool) -> f32 {
+/// The fraction of a pixel's 4 x 4 sub-samples not hidden, their rays
+/// interpolated bilinearly between the corners' (`c`: top-left,
+/// top-right, bottom-left, bottom-right; all with rays, or the pixel is
+/// taken as visible where it has none).
+fn visible_fraction(c: &[Corner; 4], occ: &Occluders<'_>) -> f32 {
+    let [
+        Corner::Ray(a, _),
+        Corner::Ray(b, _),
+        Corner::Ray(cc, _),
+        Corner::Ray(d, _),
+    ] = *c
+    else {
+        return 1.0;
+    };
     let n = EDGE_SAMPLES;
     let mut seen = 0;
     for j in 0..n {
+        let fy = (j as f64 + 0.5) / n as f64;
+        let (left, right) = (a + (cc - a) * fy, b + (d - b) * fy);
         for i in 0..n {
-            let (sx, sy) = ((i as f64 + 0.5) / n as f64, (j as f64 + 0.5) / n as f64);
-            seen += !hidden_at(x + sx, y + sy) as usize;
+            let fx = (i as f64 + 0.5) / n as f64;
+            let r = (left + (right - left) * fx).normalize();
+            seen += !occ.hidden(&r) as usize;
         }
     }
     seen as f32 / (n * n) as f32

@@ -46,6 +46,11 @@ impl Coverage {
     /// its side, which keeps the winding of every point inside the grid.
     fn clipped_line(&mut self, a: &[f64; 2], b: &[f64; 2], weight: f32) {
         let wmax = self.w as f64;
+        let inside = |p: &[f64; 2]| p[0] >= 0.0 && p[0] <= wmax;
+        if inside(a) && inside(b) {
+            let f = |p: &[f64; 2]| [p[0] as f32, p[1] as f32];
+            return self.line(f(a), f(b), weight);
+        }
         let mut cuts = [0.0, 1.0, 1.0, 1.0];
         let mut n = 1;
         let dx = b[0] - a[0];
@@ -84,7 +89,7 @@ impl Coverage {
         }
         let mut x = p0[0] + (y_start - p0[1]) * dxdy;
         let stride = self.w + 2;
-        for y in (y_start as usize)..(y_end.ceil() as usize).min(self.h) {
+        for y in (y_start as usize)..ceil_index(y_end).min(self.h) {
             let dy = ((y + 1) as f32).min(y_end) - (y as f32).max(y_start);
             let x_next = (x + dxdy * dy).clamp(0.0, self.w as f32);
             let row = &mut self.cells[y * stride..(y + 1) * stride];
@@ -121,15 +126,23 @@ impl Coverage {
     }
 }
 
+/// `ceil(x)` of a non-negative `x` as an index (no library call).
+#[inline]
+fn ceil_index(x: f32) -> usize {
+    let i = x as usize;
+    if (i as f32) < x { i + 1 } else { i }
+}
+
 /// The area of one edge's crossing of one pixel row (height `d`, signed,
 /// from `x0` to `x1`) split over the cells it passes (the trapezoid to the
 /// right of the edge, the rest carried by the row's running sum).
 #[inline]
 fn deposit(row: &mut [f32], x0: f32, x1: f32, d: f32) {
     let (xa, xb) = if x0 < x1 { (x0, x1) } else { (x1, x0) };
-    let fa = xa.floor();
-    let ia = fa as usize;
-    let ib = xb.ceil() as usize;
+    // Non-negative: `as` is the floor (without a library call).
+    let ia = xa as usize;
+    let fa = ia as f32;
+    let ib = ceil_index(xb);
     if ib <= ia + 1 {
         // Within one cell: the edge's mean position splits the deposit.
         let xm = 0.5 * (x0 + x1) - fa;
@@ -140,7 +153,7 @@ fn deposit(row: &mut [f32], x0: f32, x1: f32, d: f32) {
     let s = 1.0 / (xb - xa);
     let fa_frac = xa - fa;
     let a0 = 0.5 * s * (1.0 - fa_frac) * (1.0 - fa_frac);
-    let fb_frac = xb - xb.ceil() + 1.0;
+    let fb_frac = xb - ib as f32 + 1.0;
     let am = 0.5 * s * fb_frac * fb_frac;
     row[ia] += d * a0;
     if ib == ia + 2 {
@@ -157,10 +170,17 @@ fn deposit(row: &mut [f32], x0: f32, x1: f32, d: f32) {
     row[ib] += d * am;
 }
 
-/// Separable Gaussian blur of `src` (`w x h`, via `at`) into `out`
-/// (`(w - 2r) x (h - 2r)`, the "valid" part, `r = kernel.len() / 2`),
-/// with `tmp` as scratch.
-pub(super) fn blur_valid(src: &Coverage, kernel: &[f32], tmp: &mut Vec<f32>, out: &mut Vec<f32>) {
+/// Separable Gaussian blur of `src` (`w x h`) into `out` (`(w - 2r) x
+/// (h - 2r)`, the "valid" part, `r = kernel.len() / 2`), with `tmp` as
+/// scratch. Only `active` (`[x0, y0, x1, y1)` of `src`) may be non-zero;
+/// the rest is not read.
+pub(super) fn blur_valid(
+    src: &Coverage,
+    kernel: &[f32],
+    active: [usize; 4],
+    tmp: &mut Vec<f32>,
+    out: &mut Vec<f32>,
+) {
     let r = kernel.len() / 2;
     let (w, h) = (src.w, src.h);
     let (ow, oh) = (w.saturating_sub(2 * r), h.saturating_sub(2 * r));
@@ -168,18 +188,27 @@ pub(super) fn blur_valid(src: &Coverage, kernel: &[f32], tmp: &mut Vec<f32>, out
     tmp.resize(ow * h, 0.0);
     out.clear();
     out.resize(ow * oh, 0.0);
-    if ow == 0 || oh == 0 {
+    let [ax0, ay0, ax1, ay1] = active;
+    // Outputs that the active part reaches.
+    let (ox0, ox1) = (ax0.saturating_sub(2 * r), ax1.min(ow));
+    let (oy0, oy1) = (ay0.saturating_sub(2 * r), ay1.min(oh));
+    if ox1 <= ox0 || oy1 <= oy0 {
         return;
     }
     let stride = w + 2;
-    for (y, t) in tmp.chunks_exact_mut(ow).enumerate() {
+    for y in ay0..ay1.min(h) {
         let row = &src.cells[y * stride..y * stride + w];
-        for (x, o) in t.iter_mut().enumerate() {
-            *o = kernel.iter().zip(&row[x..]).map(|(k, v)| k * v).sum();
+        let t = &mut tmp[y * ow + ox0..y * ow + ox1];
+        for (j, k) in kernel.iter().enumerate() {
+            for (t, &v) in t.iter_mut().zip(&row[ox0 + j..]) {
+                *t += k * v;
+            }
         }
     }
-    for (y, o) in out.chunks_exact_mut(ow).enumerate() {
-        for (k, t) in kernel.iter().zip(tmp[y * ow..].chunks_exact(ow)) {
+    for oy in oy0..oy1 {
+        let o = &mut out[oy * ow + ox0..oy * ow + ox1];
+        for (j, k) in kernel.iter().enumerate() {
+            let t = &tmp[(oy + j) * ow + ox0..(oy + j) * ow + ox1];
             for (o, &v) in o.iter_mut().zip(t) {
                 *o += k * v;
             }
@@ -243,7 +272,7 @@ mod tests {
         c.accumulate();
         let kernel = [0.1f32, 0.2, 0.4, 0.2, 0.1];
         let (mut tmp, mut out) = (Vec::new(), Vec::new());
-        blur_valid(&c, &kernel, &mut tmp, &mut out);
+        blur_valid(&c, &kernel, [0, 0, 20, 20], &mut tmp, &mut out);
         assert_eq!(out.len(), 16 * 16);
         let mass: f32 = out.iter().sum();
         assert!((mass - 4.5 * 3.0).abs() < 1e-4, "{mass}");

@@ -22,19 +22,79 @@ pub(super) struct Exposure<'a> {
     pub cell_threshold: f64,
 }
 
-impl Exposure<'_> {
-    /// The linear level and noise standard deviation of ROI pixel `(x, y)`
-    /// covered to `b` by the ball.
+/// The sensor's response at one site: level `offset + slope * coverage`,
+/// noise variance `read2 + shot * level`.
+#[derive(Clone, Copy)]
+struct Site {
+    offset: f32,
+    slope: f32,
+    read2: f32,
+    shot: f32,
+}
+
+impl Site {
     #[inline]
-    fn level(&self, x: usize, y: usize, b: f32) -> (f64, f64) {
+    fn level(&self, b: f32) -> f32 {
+        self.offset + self.slope * b
+    }
+
+    #[inline]
+    fn noisy(&self, b: f32, rng: &mut ChaCha8Rng) -> u8 {
+        let v = self.level(b);
+        let z: f32 = rng.sample(StandardNormal);
+        quantise(v + (self.read2 + self.shot * v.max(0.0)).sqrt() * z)
+    }
+}
+
+impl Exposure<'_> {
+    /// The sites of a 2x2 block at the ROI's origin (all alike for grey).
+    fn sites(&self) -> [[Site; 2]; 2] {
         let l = self.look;
-        let mut v = l.background_level + (l.ball_level - l.background_level) * b as f64;
-        if let Some(p) = self.bayer {
-            let ch = p.channel_at(self.roi.x0 + x as u32, self.roi.y0 + y as u32);
-            v *= l.channel_gains[ch];
+        let site = |g: f64| Site {
+            offset: (g * l.background_level) as f32,
+            slope: (g * (l.ball_level - l.background_level)) as f32,
+            read2: (l.read_noise_dn * l.read_noise_dn) as f32,
+            shot: (l.shot_noise.max(0.0) * g) as f32,
+        };
+        let gain = |x: u32, y: u32| match self.bayer {
+            Some(p) => l.channel_gains[p.channel_at(self.roi.x0 + x, self.roi.y0 + y)],
+            None => 1.0,
+        };
+        [
+            [site(gain(0, 0)), site(gain(1, 0))],
+            [site(gain(0, 1)), site(gain(1, 1))],
+        ]
+    }
+
+    /// The largest coverage at which no measuring cell can reach the
+    /// threshold even with [`NOISE_REACH`] sigmas of noise on every site
+    /// (-1: every cell can; 1 or more: none can).
+    fn quiet_coverage(&self, sites: &[[Site; 2]; 2]) -> f32 {
+        let cell: &[Site] = match self.bayer {
+            Some(_) => sites.as_flattened(),
+            None => &sites[0][..1],
+        };
+        let reach = |b: f32| -> f64 {
+            cell.iter()
+                .map(|s| {
+                    let v = s.level(b) as f64;
+                    v + NOISE_REACH * (s.read2 as f64 + s.shot as f64 * v.max(0.0)).sqrt() + 0.5
+                })
+                .sum()
+        };
+        let th = self.cell_threshold;
+        if reach(1.0) <= th && reach(0.0) <= th {
+            return 2.0;
         }
-        let var = l.read_noise_dn * l.read_noise_dn + l.shot_noise * v.max(0.0);
-        (v, var.sqrt())
+        if reach(0.0) > th || reach(1.0) <= reach(0.0) {
+            return -1.0;
+        }
+        let (mut lo, mut hi) = (0.0f32, 1.0f32);
+        for _ in 0..30 {
+            let mid = 0.5 * (lo + hi);
+            if reach(mid) <= th { lo = mid } else { hi = mid }
+        }
+        lo
     }
 
     /// Writes the 8-bit ROI image of the blurred coverage `lin` (ROI
@@ -46,27 +106,38 @@ impl Exposure<'_> {
         let (w, h) = (self.roi.w as usize, self.roi.h as usize);
         out.clear();
         out.resize(w * h, 0);
-        let cell = if self.bayer.is_some() { 2 } else { 1 };
-        for cy in (0..h).step_by(cell) {
-            for cx in (0..w).step_by(cell) {
-                let (x1, y1) = ((cx + cell).min(w), (cy + cell).min(h));
-                let reach: f64 = (cy..y1)
-                    .flat_map(|y| (cx..x1).map(move |x| (x, y)))
-                    .map(|(x, y)| {
-                        let (v, s) = self.level(x, y, lin[y * w + x]);
-                        v + NOISE_REACH * s + 0.5
-                    })
-                    .sum();
-                let noisy = reach > self.cell_threshold;
-                for y in cy..y1 {
-                    for x in cx..x1 {
-                        let (v, s) = self.level(x, y, lin[y * w + x]);
-                        let z: f64 = if noisy {
-                            rng.sample(StandardNormal)
+        let sites = self.sites();
+        let quiet = self.quiet_coverage(&sites);
+        if self.bayer.is_none() {
+            let s = sites[0][0];
+            for (o, &b) in out.iter_mut().zip(lin) {
+                *o = if b <= quiet {
+                    quantise(s.level(b))
+                } else {
+                    s.noisy(b, rng)
+                };
+            }
+            return;
+        }
+        // Whole 2x2 cells (the ROI is even-aligned; an odd last row or
+        // column belongs to no cell and is written without noise).
+        for cy in (0..h).step_by(2) {
+            for cx in (0..w).step_by(2) {
+                let full = cx + 1 < w && cy + 1 < h;
+                let at = |x: usize, y: usize| lin[y * w + x];
+                let loud = full
+                    && (at(cx, cy) > quiet
+                        || at(cx + 1, cy) > quiet
+                        || at(cx, cy + 1) > quiet
+                        || at(cx + 1, cy + 1) > quiet);
+                for y in cy..(cy + 2).min(h) {
+                    for x in cx..(cx + 2).min(w) {
+                        let (s, b) = (sites[y & 1][x & 1], at(x, y));
+                        out[y * w + x] = if loud {
+                            s.noisy(b, rng)
                         } else {
-                            0.0
+                            quantise(s.level(b))
                         };
-                        out[y * w + x] = quantise((v + s * z) as f32);
                     }
                 }
             }

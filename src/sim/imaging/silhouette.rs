@@ -44,7 +44,8 @@ pub(super) fn vertex_count(cam: &BallCamera, alpha: f64) -> usize {
 }
 
 /// The outline of the sphere (`centre`, `radius`; camera frame, the camera
-/// outside it) as `n` pixels, starting along `e1` (unit, re-orthogonalised
+/// outside it) as pixels, one per point `(cos, sin)` of `circle` (from
+/// [`unit_circle`]), starting along `e1` (unit, re-orthogonalised
 /// to the centre's direction so that consecutive outlines correspond
 /// vertex by vertex). Rays beyond the camera's field limit are pulled back
 /// onto it along their azimuth: they land just outside the image, which
@@ -55,7 +56,7 @@ pub(super) fn outline(
     centre: &Vec3,
     radius: f64,
     e1: &Vec3,
-    n: usize,
+    circle: &[[f64; 2]],
     out: &mut Vec<[f64; 2]>,
 ) -> Option<()> {
     out.clear();
@@ -65,12 +66,20 @@ pub(super) fn outline(
     let v = c.cross(&u);
     let sin_a = radius / dist;
     let cos_a = (1.0 - sin_a * sin_a).sqrt();
-    for k in 0..n {
-        let phi = std::f64::consts::TAU * k as f64 / n as f64;
-        let d = c * cos_a + (u * phi.cos() + v * phi.sin()) * sin_a;
+    for &[cos, sin] in circle {
+        let d = c * cos_a + (u * cos + v * sin) * sin_a;
         out.push(project_dir(cam, &cam.limit_ray(&d))?);
     }
     Some(())
+}
+
+/// `n` points evenly around the unit circle, into `out`.
+pub(super) fn unit_circle(n: usize, out: &mut Vec<[f64; 2]>) {
+    out.clear();
+    out.extend((0..n).map(|k| {
+        let (s, c) = (std::f64::consts::TAU * k as f64 / n as f64).sin_cos();
+        [c, s]
+    }));
 }
 
 /// The outline at exposure fraction `tau` from the outlines at 0, 1/2 and
