@@ -132,16 +132,11 @@ pub fn centroid_gray(
     let (mut m0, mut mx, mut my, mut count) = (0u64, 0u64, 0u64, 0u32);
     for (y, row) in img.chunks_exact(w).enumerate().take(y1).skip(y0) {
         let Some(seg) = row.get(x0..x1) else { continue };
-        let (mut r0, mut rx) = (0u32, 0u64);
-        for (i, &px) in seg.iter().enumerate() {
-            let wgt = (px as u32).saturating_sub(th);
-            r0 += wgt;
-            rx += (wgt as u64) * (i as u64);
-            count += (wgt > 0) as u32;
-        }
-        m0 += r0 as u64;
-        mx += rx + (r0 as u64) * (x0 as u64);
-        my += (r0 as u64) * (y as u64);
+        let (r0, rx, n) = pixel_row(seg, th);
+        m0 += r0;
+        mx += rx + r0 * (x0 as u64);
+        my += r0 * (y as u64);
+        count += n;
     }
     finish(m0, mx, my, count, min_count, 0.0)
 }
@@ -188,6 +183,30 @@ pub fn centroid_bayer(
     finish(m0, mx, my, count, min_count, 0.5)
 }
 
+/// One row of grey pixels: the sum of the weights, the sum of weight
+/// times index, and the number of pixels above `th`; a row whose brightest
+/// pixel is not above `th` is skipped after a cheap maximum.
+#[inline]
+fn pixel_row(seg: &[u8], th: u32) -> (u64, u64, u32) {
+    if seg.iter().fold(0u8, |m, &v| m.max(v)) as u32 <= th {
+        return (0, 0, 0);
+    }
+    let (mut r0, mut rx, mut n) = (0u64, 0u64, 0u32);
+    for (k, block) in seg.chunks(CELL_BLOCK).enumerate() {
+        let (mut s0, mut sx, mut sn) = (0u32, 0u32, 0u32);
+        for (i, &px) in block.iter().enumerate() {
+            let wgt = (px as u32).saturating_sub(th);
+            s0 += wgt;
+            sx += wgt * i as u32;
+            sn += (wgt > 0) as u32;
+        }
+        r0 += s0 as u64;
+        rx += sx as u64 + s0 as u64 * (k * CELL_BLOCK) as u64;
+        n += sn;
+    }
+    (r0, rx, n)
+}
+
 /// One row of 2x2 cells (`a`, `b`: the two pixel rows, equal even
 /// lengths): the sum of the weights, the sum of weight times cell index, and
 /// the number of cells above `th`. A row pair whose brightest pixels cannot
@@ -211,7 +230,8 @@ fn cell_row(a: &[u8], b: &[u8], th: u32) -> (u64, u64, u32) {
     (r0, rx, n)
 }
 
-/// Cells per block of [`cell_block`]: its sums stay below `1020 * 64^2`.
+/// Cells (or grey pixels) per block of [`cell_block`] and [`pixel_row`]:
+/// their sums stay below `1020 * 64^2`.
 const CELL_BLOCK: usize = 64;
 
 /// [`cell_row`] over at most [`CELL_BLOCK`] cells, indices from 0.
@@ -345,6 +365,66 @@ mod tests {
             }
         }
         (m0 > 0.0).then(|| (mx / m0, my / m0, n))
+    }
+
+    /// The grey centroid written out plainly: the reference of
+    /// [`centroid_gray`].
+    fn reference_gray(img: &[u8], width: u32, roi: &Roi, th: u32) -> Option<(f64, f64, u32)> {
+        let (x1, y1) = (
+            ((roi.x0 + roi.w) as usize).min(width as usize),
+            ((roi.y0 + roi.h) as usize).min(img.len() / width as usize),
+        );
+        let (mut m0, mut mx, mut my, mut n) = (0.0, 0.0, 0.0, 0u32);
+        for y in roi.y0 as usize..y1 {
+            for x in roi.x0 as usize..x1 {
+                let wgt = (img[y * width as usize + x] as f64 - th as f64).max(0.0);
+                m0 += wgt;
+                mx += wgt * x as f64;
+                my += wgt * y as f64;
+                n += (wgt > 0.0) as u32;
+            }
+        }
+        (m0 > 0.0).then(|| (mx / m0, my / m0, n))
+    }
+
+    #[test]
+    fn fast_gray_centroid_matches_the_reference_on_random_images() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let mut compared = 0;
+        for trial in 0..400 {
+            let (w, h) = (rng.random_range(1..200u32), rng.random_range(1..60u32));
+            let bright: u8 = rng.random_range(0..=255);
+            let mut img: Vec<u8> = (0..w * h).map(|_| rng.random_range(0..40u8)).collect();
+            for _ in 0..rng.random_range(0..6) {
+                let i = rng.random_range(0..img.len());
+                img[i] = bright;
+            }
+            if trial % 7 == 0 {
+                img.iter_mut().for_each(|v| *v = rng.random());
+            }
+            let roi = Roi {
+                x0: rng.random_range(0..w),
+                y0: rng.random_range(0..h),
+                w: rng.random_range(1..w + 3),
+                h: rng.random_range(1..h + 3),
+            };
+            let th: u8 = rng.random_range(0..=255);
+            let fast = centroid_gray(&img, w, h, &roi, th, 1).ok();
+            match (fast, reference_gray(&img, w, &roi, th as u32)) {
+                (Some(c), Some((u, v, n))) => {
+                    assert!(
+                        (c.uv.x - u).abs() < 1e-9 && (c.uv.y - v).abs() < 1e-9,
+                        "{trial}"
+                    );
+                    assert_eq!(c.count, n, "{trial}");
+                    compared += 1;
+                }
+                (None, None) => {}
+                (f, r) => panic!("trial {trial}: fast {f:?} vs reference {r:?}"),
+            }
+        }
+        assert!(compared > 100, "{compared}");
     }
 
     #[test]

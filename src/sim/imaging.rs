@@ -42,11 +42,29 @@
 //!    rounding and clamping.
 //! 7. **Tracker.** The ROI is placed where a tracker with a perfect
 //!    prediction would put it: the bounding box of the outlines during the
-//!    exposure grown by [`BallAppearance::roi_margin_px`] and three blur
-//!    sigmas, clipped to the image (even-aligned on a mosaic). The centroid
-//!    is thresholded at [`BallAppearance::threshold`] (on a mosaic, the
-//!    threshold times the four gains of a 2x2 cell). A blob that reaches
-//!    the image border is reported by [`Measured::touches_border`].
+//!    exposure grown by [`BallAppearance::roi_margin_px`], three blur
+//!    sigmas and a pixel, clipped to the image (even-aligned on a mosaic).
+//!    The centroid is thresholded at [`BallAppearance::threshold`] (on a
+//!    mosaic, the threshold times the four gains of a 2x2 cell). A blob
+//!    that reaches the image border is reported by
+//!    [`Measured::touches_border`]. On a mosaic whose red and blue gains
+//!    differ, the controller's 2x2-cell centroid is offset by a constant
+//!    (-0.029 px on both axes for the default gains; see
+//!    [`crate::controller::centroid`]): the measurement keeps it, as the
+//!    real controller would.
+//!
+//! # Accuracy and cost
+//!
+//! Against the area centroid of the sphere's true image (brute-force
+//! sub-pixel unprojection) the noise-free measurement is within 0.01 px
+//! for both lens models, on and off the axis; the image centroid itself
+//! lies 0.01 to 0.1 px (up to 1 px at the border) from the projection of
+//! the ball's centre. With the default appearance the centroid's noise is
+//! about 0.01 px (grey) to 0.02 px (mosaic): a flat bright disc on a dark
+//! background is measured far better than a real ball (no shading,
+//! texture or clutter). A typical render and measurement (a 7 to 23 px
+//! ball) takes 5 to 20 us; a 45 px ball about 33 us; a ball partly behind
+//! a finger about 100 us (`cargo bench --bench tagan -- imaging`).
 //!
 //! # What is not
 //!
@@ -466,7 +484,7 @@ impl BallImager {
             silhouette::interpolate(&self.key, tau, shift, &mut self.poly);
             self.cov.add_polygon(&self.poly, weight);
         }
-        self.cov.accumulate();
+        self.cov.accumulate(p.active);
     }
 
     /// Hides what the capsules hide.

@@ -99,13 +99,16 @@ impl Coverage {
     }
 
     /// Turns the deposits into coverage in place: the running sum of each
-    /// row, clamped to `[0, 1]`. Returns the value of row `y`, column `x`
-    /// through [`Coverage::at`] afterwards.
-    pub fn accumulate(&mut self) {
+    /// row, clamped to `[0, 1]`, over `active` (`[x0, y0, x1, y1)`, where
+    /// the polygons lie; elsewhere the grid stays 0). Read it with
+    /// [`Coverage::at`] afterwards.
+    pub fn accumulate(&mut self, active: [usize; 4]) {
         let stride = self.w + 2;
-        for row in self.cells.chunks_exact_mut(stride) {
+        let [x0, y0, x1, y1] = active;
+        let (x0, x1) = (x0.min(stride), (x1 + 2).min(stride));
+        for row in self.cells.chunks_exact_mut(stride).take(y1).skip(y0) {
             let mut acc = 0.0f32;
-            for c in row.iter_mut() {
+            for c in row[x0..x1.max(x0)].iter_mut() {
                 acc += *c;
                 *c = acc.clamp(0.0, 1.0);
             }
@@ -248,18 +251,18 @@ mod tests {
         for pts in [tri.to_vec(), tri.iter().rev().copied().collect()] {
             c.reset(10, 8);
             c.add_polygon(&pts, 1.0);
-            c.accumulate();
+            c.accumulate([0, 0, c.w, c.h]);
             assert!((total(&c) - area).abs() < 1e-4, "{} vs {area}", total(&c));
         }
         // A unit square at (2.25, 3.5): pixel (2, 3) holds 0.75 * 0.5.
         c.reset(6, 6);
         c.add_polygon(&[[2.25, 3.5], [3.25, 3.5], [3.25, 4.5], [2.25, 4.5]], 1.0);
-        c.accumulate();
+        c.accumulate([0, 0, c.w, c.h]);
         assert!((c.at(2, 3) - 0.375).abs() < 1e-6 && (c.at(3, 4) - 0.125).abs() < 1e-6);
         // A square hanging over every side keeps only its part in the grid.
         c.reset(4, 4);
         c.add_polygon(&[[-3.0, -2.0], [6.5, -2.0], [6.5, 2.5], [-3.0, 2.5]], 0.5);
-        c.accumulate();
+        c.accumulate([0, 0, c.w, c.h]);
         assert!((total(&c) - 0.5 * 4.0 * 2.5).abs() < 1e-5, "{}", total(&c));
         assert!((c.at(3, 2) - 0.25).abs() < 1e-6 && c.at(0, 3) == 0.0);
     }
@@ -269,7 +272,7 @@ mod tests {
         let mut c = Coverage::default();
         c.reset(20, 20);
         c.add_polygon(&[[8.0, 8.0], [12.5, 8.0], [12.5, 11.0], [8.0, 11.0]], 1.0);
-        c.accumulate();
+        c.accumulate([0, 0, c.w, c.h]);
         let kernel = [0.1f32, 0.2, 0.4, 0.2, 0.1];
         let (mut tmp, mut out) = (Vec::new(), Vec::new());
         blur_valid(&c, &kernel, [0, 0, 20, 20], &mut tmp, &mut out);

@@ -90,7 +90,7 @@ impl Exposure<'_> {
             return -1.0;
         }
         let (mut lo, mut hi) = (0.0f32, 1.0f32);
-        for _ in 0..30 {
+        for _ in 0..16 {
             let mid = 0.5 * (lo + hi);
             if reach(mid) <= th { lo = mid } else { hi = mid }
         }
