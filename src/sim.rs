@@ -121,8 +121,6 @@ pub struct SimOptions {
     pub thrower: Thrower,
     /// The world (its own ball, gravity, arm and camera timing).
     pub world: WorldSpec,
-    /// Centroid noise of the point-ball cameras (px, per axis).
-    pub point_noise_px: f64,
     /// The arm's joint servo.
     pub arm: ArmModel,
     /// Success.
@@ -143,7 +141,6 @@ impl SimOptions {
             controller: s.controller(&world),
             thrower: s.thrower(),
             world,
-            point_noise_px: 0.3,
             arm: ArmModel::default(),
             criteria: CatchCriteria::default(),
             duration_s: 1.5,
@@ -409,12 +406,6 @@ fn check_options(opts: &SimOptions) -> Result<(), SimError> {
                 "{name} must be finite and > 0, got {v}"
             )));
         }
-    }
-    if !(opts.point_noise_px.is_finite() && opts.point_noise_px >= 0.0) {
-        return Err(SimError::Options(format!(
-            "point_noise_px must be finite and >= 0, got {}",
-            opts.point_noise_px
-        )));
     }
     world::check(&opts.world).map_err(SimError::Options)
 }

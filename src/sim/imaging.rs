@@ -142,9 +142,6 @@ pub struct BallAppearance {
     pub read_noise_dn: f64,
     /// Shot noise: its variance is `shot_noise * level` DN^2.
     pub shot_noise: f64,
-    /// Exposure time (s): the caller images the ball from its centre at
-    /// the start to its centre at the end of it.
-    pub exposure_s: f64,
     /// Optical blur, standard deviation (px; 0: none).
     pub blur_px: f64,
     /// Red, green, blue response of a raw mosaic to the grey levels.
@@ -169,7 +166,6 @@ impl Default for BallAppearance {
             background_level: 20.0,
             read_noise_dn: 2.0,
             shot_noise: 0.05,
-            exposure_s: 0.002,
             blur_px: 0.7,
             channel_gains: [0.6, 1.0, 0.8],
             threshold: 60,

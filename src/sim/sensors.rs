@@ -2,35 +2,23 @@
 //! pose (from a truth bundle), its rig image size, Bayer pattern and frame
 //! period, and how it measures the ball.
 
-use nalgebra::Point3;
 use rand_chacha::ChaCha8Rng;
 
 use crate::bundle::Bundle;
-use crate::camera::CameraModel;
-use crate::geometry::{Iso3, Vec3};
+use crate::geometry::Vec3;
 use crate::rig::{CameraKind, Rig, RigCamera};
 
+use super::imaging::{BallAppearance, BallCamera, BallImager, Capsule, finger_capsules};
 use super::world::CameraLink;
 use super::{SimError, SimOptions, gauss};
 
-/// A finger segment that can hide the ball from a hand camera (tool frame).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Occluder {
-    /// Segment start (m).
-    pub a: Vec3,
-    /// Segment end (m).
-    pub b: Vec3,
-    /// Radius (m).
-    pub radius_m: f64,
-}
 
 /// One true camera.
 #[derive(Debug, Clone)]
 pub struct TrueCamera {
-    /// The true lens.
-    pub model: CameraModel,
-    /// The true pose in its parent frame (tool or world).
-    pub parent_from_cam: Iso3,
+    /// The true lens and pose in its parent frame (tool or world), and the
+    /// sensor's Bayer pattern.
+    pub camera: BallCamera,
     /// Frame period (s).
     pub period_s: f64,
 }
@@ -53,35 +41,37 @@ impl TrueCamera {
             )));
         }
         Ok(TrueCamera {
-            model: cc.model,
-            parent_from_cam: cc.parent_from_cam,
+            camera: BallCamera::new(cc.model, &cc.parent_from_cam, cam.bayer),
             period_s: 1.0 / rate,
         })
     }
 
     /// What the camera measures of a ball whose centre moves from `p0` to
     /// `p1` (parent frame) during the exposure, with `occluders` (parent
-    /// frame) in the way: the distorted centroid, or `None` if the ball is
-    /// not seen.
+    /// frame) in the way: the ball imaged through the true lens and
+    /// measured by the controller's centroid ([`super::imaging`]), plus
+    /// the centroid jitter the rendering leaves out; `None` if not seen or
+    /// cut by the image border.
+    #[allow(clippy::too_many_arguments)]
     pub fn measure(
         &self,
-        p0: &Vec3,
-        p1: &Vec3,
-        _occluders: &[Occluder],
-        opts: &SimOptions,
+        imager: &mut BallImager,
+        look: &BallAppearance,
+        (p0, p1): (&Vec3, &Vec3),
+        occluders: &[Capsule],
+        jitter_px: f64,
         rng: &mut ChaCha8Rng,
     ) -> Option<[f64; 2]> {
-        let mid = (p0 + p1) * 0.5;
-        let x_c = (self.parent_from_cam.inverse() * Point3::from(mid)).coords;
-        if x_c.z <= 0.02 {
+        let m = imager.measure(&self.camera, look, p0, p1, occluders, rng)?;
+        // The camera's tracker drops a blob cut by the image border (its
+        // centroid is pulled inward by pixels).
+        if m.touches_border {
             return None;
         }
-        let uv = self.model.project(&x_c)?;
-        if !self.model.in_image(&uv, 3.0) {
-            return None;
-        }
-        let s = opts.point_noise_px;
-        Some([uv.x + s * gauss(rng), uv.y + s * gauss(rng)])
+        Some([
+            m.uv[0] + jitter_px * gauss(rng),
+            m.uv[1] + jitter_px * gauss(rng),
+        ])
     }
 }
 
@@ -95,7 +85,9 @@ pub struct World {
     /// The stereo pair's frame period (s).
     pub stereo_period_s: f64,
     /// The fingers, tool frame.
-    pub fingers: Vec<Occluder>,
+    pub fingers: Vec<Capsule>,
+    /// The ball as the cameras see it (the world's ball radius).
+    pub look: BallAppearance,
     /// The truth bundle's joint offsets (rad; empty if none).
     pub joint_offsets: Vec<f64>,
     /// Frame periods in the order of [`super::world::WorldDraw::phase_s`]:
@@ -126,7 +118,11 @@ impl World {
             hand,
             stereo,
             stereo_period_s,
-            fingers: Vec::new(),
+            fingers: finger_capsules(rig).map_err(|e| SimError::Truth(e.to_string()))?,
+            look: BallAppearance {
+                radius_m: opts.world.ball.radius_m,
+                ..opts.world.look
+            },
             joint_offsets: truth.joint_offsets.clone().unwrap_or_default(),
             periods_s,
         })

@@ -17,6 +17,7 @@ use crate::kinematics::Chain;
 use crate::rig::Rig;
 
 use super::scenario::{aim_velocity, start_joints};
+use super::imaging::BallImager;
 use super::sensors::World;
 use super::world::{CameraLink, TrueFlight, WorldDraw};
 use super::{SimError, SimOptions, TraceSample, TrialResult, gauss};
@@ -213,6 +214,7 @@ struct Cameras<'a> {
     hand_queue: Vec<Pending<HandMeasurement>>,
     /// The hand frames delivered this step.
     hand_batch: Vec<HandMeasurement>,
+    imager: BallImager,
     stereo_frames: u32,
     hand_frames: u32,
 }
@@ -239,6 +241,7 @@ impl<'a> Cameras<'a> {
             stereo_queue: Vec::new(),
             hand_queue: Vec::new(),
             hand_batch: Vec::with_capacity(nh),
+            imager: BallImager::new(),
             stereo_frames: 0,
             hand_frames: 0,
         }
@@ -282,8 +285,9 @@ impl<'a> Cameras<'a> {
         let (start, len) = exposure(link, stamp, rng);
         let (p0, p1) = (at(start - t), at(start + len - t));
         let [l, r] = &self.world.stereo;
-        let ml = l.measure(&p0, &p1, &[], self.opts, rng);
-        let mr = r.measure(&p0, &p1, &[], self.opts, rng);
+        let (look, jitter) = (&self.world.look, self.opts.world.centroid_jitter_px);
+        let ml = l.measure(&mut self.imager, look, (&p0, &p1), &[], jitter, rng);
+        let mr = r.measure(&mut self.imager, look, (&p0, &p1), &[], jitter, rng);
         if let (Some(a), Some(b)) = (ml, mr)
             && !rng.random_bool(link.drop)
         {
@@ -316,7 +320,9 @@ impl<'a> Cameras<'a> {
         let p0 = (tool_from_world * Point3::from(at(start - t))).coords;
         let p1 = (tool_from_world * Point3::from(at(start + len - t))).coords;
         let cam = &self.world.hand[i];
-        if let Some(uv) = cam.measure(&p0, &p1, &self.world.fingers, self.opts, rng)
+        let (look, jitter) = (&self.world.look, self.opts.world.centroid_jitter_px);
+        let fingers = &self.world.fingers;
+        if let Some(uv) = cam.measure(&mut self.imager, look, (&p0, &p1), fingers, jitter, rng)
             && !rng.random_bool(link.drop)
         {
             self.hand_queue.push(Pending {

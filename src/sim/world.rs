@@ -30,6 +30,7 @@ use crate::controller::JointVec;
 use crate::geometry::Vec3;
 
 use super::gauss;
+use super::imaging::BallAppearance;
 
 /// Gravity at Chiba (35.6 deg N, near sea level; m/s^2): the world's, which
 /// the controller's nominal 9.81 does not know.
@@ -134,6 +135,12 @@ pub struct WorldSpec {
     pub stereo: CameraLink,
     /// The hand cameras (USB: long latency with jitter).
     pub hand: CameraLink,
+    /// How the ball looks to the cameras ([`super::imaging`]; its radius
+    /// is replaced by [`BallSpec::radius_m`]).
+    pub look: BallAppearance,
+    /// Centroid jitter the rendering leaves out (px, per axis): the ball's
+    /// shading and texture, flicker of the lighting.
+    pub centroid_jitter_px: f64,
 }
 
 impl Default for WorldSpec {
@@ -158,6 +165,8 @@ impl Default for WorldSpec {
                 exposure_s: 0.002,
                 drop: 0.05,
             },
+            look: BallAppearance::default(),
+            centroid_jitter_px: 0.1,
         }
     }
 }
@@ -308,6 +317,7 @@ pub fn check(spec: &WorldSpec) -> Result<(), String> {
             spec.arm.joint_offset_std_rad,
         ),
         ("world.arm.encoder_noise_rad", spec.arm.encoder_noise_rad),
+        ("world.centroid_jitter_px", spec.centroid_jitter_px),
         ("world.stereo.latency_s", spec.stereo.latency_s),
         (
             "world.stereo.latency_jitter_s",
