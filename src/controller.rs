@@ -4,7 +4,8 @@
 //! Per step ([`CatchController::step`]):
 //! 1. the stereo pair's centroids are undistorted with the bundle's lenses
 //!    and triangulated ([`triangulation`]); the ball filter ([`kalman`])
-//!    fuses them (position, velocity, gravity, optional drag);
+//!    fuses them (position, velocity, gravity, optional drag), each with
+//!    the covariance its centroid noise gives through the pair's geometry;
 //! 2. once the filter converges, the catch point and time are where the
 //!    predicted flight meets the rig's catch region, with the palm facing
 //!    the ball; an allocation-free IK gives `q_catch` and a quintic joint
@@ -110,6 +111,10 @@ pub struct ControllerConfig {
     pub hand_max_age_s: f64,
     /// Largest stereo ray gap accepted (m).
     pub max_ray_gap_m: f64,
+    /// Standard deviation of a stereo centroid (px, per axis): each
+    /// triangulated position enters the filter with the covariance it
+    /// implies (see [`triangulation::Stereo::covariance`]).
+    pub stereo_centroid_std_px: f64,
     /// Weight of the orientation rows, in pixels per unit of `e` (eq. 14).
     pub orientation_weight_px: f64,
     /// Damping of eq. (10)/(14) in pixels per radian.
@@ -148,6 +153,7 @@ impl Default for ControllerConfig {
             stereo_max_age_s: 0.02,
             hand_max_age_s: 0.1,
             max_ray_gap_m: 0.1,
+            stereo_centroid_std_px: 0.2,
             orientation_weight_px: 200.0,
             damping_px_per_rad: 5.0,
             max_servo_step_rad: 0.05,
@@ -410,7 +416,12 @@ fn check_config(rig: &Rig, cfg: &ControllerConfig) -> Result<(), ControllerError
         cfg.stereo_max_age_s > 0.0,
     )?;
     check("horizon_s", cfg.horizon_s, cfg.horizon_s > 0.0)?;
-    check("max_ray_gap_m", cfg.max_ray_gap_m, cfg.max_ray_gap_m > 0.0)
+    check("max_ray_gap_m", cfg.max_ray_gap_m, cfg.max_ray_gap_m > 0.0)?;
+    check(
+        "stereo_centroid_std_px",
+        cfg.stereo_centroid_std_px,
+        cfg.stereo_centroid_std_px > 0.0,
+    )
 }
 
 /// The rig's hand cameras in rig order: their names, and each one's lens
@@ -478,7 +489,7 @@ impl CatchController {
         let region = catch_region(rig)?;
         let (left, right) = stereo_pair(rig, bundle)?;
         check_config(rig, &cfg)?;
-        let max_gap = cfg.max_ray_gap_m;
+        let (max_gap, centroid_std_px) = (cfg.max_ray_gap_m, cfg.stereo_centroid_std_px);
         let (hand_names, hand) = hand_cameras(rig, bundle, &cfg);
         let (lower, upper, vmax) = joint_limits(&rig.arm, dof);
         let mut home = joint_vec(&rig.home_joints, 0.0);
@@ -506,6 +517,7 @@ impl CatchController {
                 left,
                 right,
                 max_gap_m: max_gap,
+                centroid_std_px,
             },
             hand_names,
             hand,
@@ -755,7 +767,7 @@ impl CatchController {
         let uv_l = Vector2::new(s.uv_left[0], s.uv_left[1]);
         let uv_r = Vector2::new(s.uv_right[0], s.uv_right[1]);
         match self.stereo.triangulate(&uv_l, &uv_r) {
-            Ok(tri) => match self.filter.update(s.t_img, &tri.p) {
+            Ok(tri) => match self.filter.update(s.t_img, &tri.p, &tri.cov_m2) {
                 Ok(()) => {}
                 Err(kalman::Rejection::Stale) => rej.stale += 1,
                 Err(kalman::Rejection::NonFinite) => rej.non_finite += 1,

@@ -61,17 +61,21 @@ cameras:
     lens: {model: brown-conrady, fx: 210.0, fy: 210.0, cx: 159.5, cy: 99.5, distortion: [-0.28, 0.09, 0.0, 0.0, -0.012]}
     resolution: [320, 200]
     rate_hz: 120
-  # The external high-speed stereo pair on the thrower's side, 1.8 m from
-  # the catch region, 0.5 m baseline, looking at (0.5, 0, 0.5).
+  # The external high-speed stereo pair: on a bar 1.0 m high, 0.6 m
+  # baseline, beside and a little behind the robot (midpoint (-0.5, -1.25,
+  # 1.0)), both aimed at (1.35, 0.6, 0.7), i.e. across the workspace towards
+  # the thrower. Wide lenses (fx 420 px, 63 deg across) so that both cameras
+  # see a 3 m throw from the launch (~4 m away) to the catch and the board in
+  # the catch region (~1.7 m away) with room to spare; see the README.
   - name: stereo_left
-    world_pose: {quaternion_xyzw: [-0.617074483303, -0.53296506339, 0.378419404839, 0.43813933549], translation_m: [2.2, -0.25, 1.1]}
-    lens: {model: brown-conrady, fx: 900.0, fy: 900.0, cx: 255.5, cy: 255.5, distortion: [-0.08, 0.1, 0.0, 0.0, 0.0]}
+    world_pose: {quaternion_xyzw: [-0.672039686127, 0.323980883612, -0.289164377535, 0.599819147819], translation_m: [-0.71, -1.04, 1.0]}
+    lens: {model: brown-conrady, fx: 420.0, fy: 420.0, cx: 255.5, cy: 255.5, distortion: [-0.08, 0.1, 0.0, 0.0, 0.0]}
     resolution: [512, 512]
     rate_hz: 1000
     bayer: rggb
   - name: stereo_right
-    world_pose: {quaternion_xyzw: [-0.53296506339, -0.617074483303, 0.43813933549, 0.378419404839], translation_m: [2.2, 0.25, 1.1]}
-    lens: {model: brown-conrady, fx: 900.0, fy: 900.0, cx: 255.5, cy: 255.5, distortion: [-0.08, 0.1, 0.0, 0.0, 0.0]}
+    world_pose: {quaternion_xyzw: [-0.704292899063, 0.246114739510, -0.219666094676, 0.628606279141], translation_m: [-0.29, -1.46, 1.0]}
+    lens: {model: brown-conrady, fx: 420.0, fy: 420.0, cx: 255.5, cy: 255.5, distortion: [-0.08, 0.1, 0.0, 0.0, 0.0]}
     resolution: [512, 512]
     rate_hz: 1000
     bayer: rggb
@@ -83,9 +87,12 @@ targets:
     board: {type: checkerboard, cols: 8, rows: 5, square_m: 0.02}
     mount: world
     pose: {quaternion_xyzw: [1.0, 0.0, 0.0, 0.0], translation_m: [0.44, 0.04, 0.08]}
-  # Clipped 0.12 m in front of the palm, printed side facing out of the palm.
+  # Clipped 0.12 m in front of the palm, printed side facing out of the palm,
+  # centred on the palm axis. 9x6 inner corners (10x7 squares of 70 mm,
+  # 0.7 x 0.49 m): cols + rows odd, like the hand board. Large squares
+  # because the wide stereo lenses see them from ~1.7 m (~18 px a square).
   - name: stereo_board
-    board: {type: checkerboard, cols: 9, rows: 6, square_m: 0.04}
+    board: {type: checkerboard, cols: 9, rows: 6, square_m: 0.07}
     mount: tool
-    pose: {quaternion_xyzw: [1.0, 0.0, 0.0, 0.0], translation_m: [-0.16, 0.1, 0.12]}
+    pose: {quaternion_xyzw: [1.0, 0.0, 0.0, 0.0], translation_m: [-0.28, 0.175, 0.12]}
 catch_region: {min_m: [0.35, -0.2, 0.35], max_m: [0.6, 0.2, 0.65]}

@@ -68,7 +68,9 @@ impl FlightModel {
 pub struct FilterOptions {
     /// The flight model the filter assumes.
     pub model: FlightModel,
-    /// Standard deviation of one triangulated position (m, per axis).
+    /// Standard deviation (m, per axis) added to each measurement's own
+    /// covariance: what the centroid noise does not explain (calibration
+    /// error, centroid bias).
     pub measurement_std_m: f64,
     /// White acceleration noise spectral density (m^2/s^3): model error.
     pub accel_noise: f64,
@@ -224,22 +226,22 @@ impl BallFilter {
         self.t = t;
     }
 
-    /// Predicts to `t` and fuses a triangulated position `z` (world frame).
+    /// Predicts to `t` and fuses a triangulated position `z` (world frame)
+    /// with covariance `z_cov` (m^2; the filter adds
+    /// [`FilterOptions::measurement_std_m`] per axis).
     /// The first measurement initialises the state with zero velocity and
     /// [`FilterOptions::initial_velocity_std`]; so does one more than
     /// [`MAX_GAP_S`] after the state (the ball was lost; this also bounds
     /// the prediction work of one update).
-    pub fn update(&mut self, t: f64, z: &Vec3) -> Result<(), Rejection> {
-        if !(t.is_finite() && z.iter().all(|v| v.is_finite())) {
+    pub fn update(&mut self, t: f64, z: &Vec3, z_cov: &Mat3) -> Result<(), Rejection> {
+        if !(t.is_finite() && z.iter().chain(z_cov.iter()).all(|v| v.is_finite())) {
             return Err(Rejection::NonFinite);
         }
-        let r = self.opts.measurement_std_m.powi(2);
+        let r = z_cov + Mat3::identity() * self.opts.measurement_std_m.powi(2);
         if !self.initialised || t - self.t > MAX_GAP_S {
             self.x = Vector6::new(z.x, z.y, z.z, 0.0, 0.0, 0.0);
             self.p = Matrix6::zeros();
-            self.p
-                .fixed_view_mut::<3, 3>(0, 0)
-                .copy_from(&(Mat3::identity() * r));
+            self.p.fixed_view_mut::<3, 3>(0, 0).copy_from(&r);
             self.p
                 .fixed_view_mut::<3, 3>(3, 3)
                 .copy_from(&(Mat3::identity() * self.opts.initial_velocity_std.powi(2)));
@@ -258,7 +260,7 @@ impl BallFilter {
         h.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&Matrix3::identity());
         let y = z - self.x.fixed_rows::<3>(0);
-        let s: Matrix3<f64> = h * self.p * h.transpose() + Matrix3::identity() * r;
+        let s: Matrix3<f64> = h * self.p * h.transpose() + r;
         let Some(s_inv) = s.try_inverse() else {
             (self.x, self.p, self.t) = prior;
             return Err(Rejection::Outlier);
@@ -272,7 +274,7 @@ impl BallFilter {
         let x_new = self.x + k * y;
         let ikh = Matrix6::identity() - k * h;
         // Joseph form keeps P symmetric positive definite.
-        let p_new = ikh * self.p * ikh.transpose() + k * (Matrix3::identity() * r) * k.transpose();
+        let p_new = ikh * self.p * ikh.transpose() + k * r * k.transpose();
         if !(x_new.iter().all(|v| v.is_finite()) && p_new.iter().all(|v| v.is_finite())) {
             (self.x, self.p, self.t) = prior;
             return Err(Rejection::NonFinite);
@@ -299,17 +301,19 @@ mod tests {
         };
         let opts = FilterOptions {
             model,
+            measurement_std_m: 0.0,
             ..FilterOptions::default()
         };
         let mut f = BallFilter::new(opts);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
         let noise = Normal::new(0.0, 2e-3).unwrap();
+        let r = Mat3::identity() * 4e-6;
         let (mut p, mut v) = (Vec3::new(1.6, 0.0, 0.8), Vec3::new(-2.0, 0.1, 2.0));
         let mut converged_at = None;
         for k in 0..150 {
             let t = k as f64 * 2e-3;
             let z = p + Vec3::from_fn(|_, _| noise.sample(&mut rng));
-            f.update(t, &z).unwrap();
+            f.update(t, &z, &r).unwrap();
             if converged_at.is_none() && f.converged() {
                 converged_at = Some(t);
             }
@@ -328,17 +332,21 @@ mod tests {
         // Hostile input: rejected, state untouched.
         let before = f;
         assert_eq!(
-            f.update(t_end + 0.002, &Vec3::new(f64::NAN, 0.0, 0.0)),
+            f.update(t_end + 0.002, &Vec3::new(f64::NAN, 0.0, 0.0), &r),
             Err(Rejection::NonFinite)
         );
-        assert_eq!(f.update(0.1, &p), Err(Rejection::Stale));
+        assert_eq!(
+            f.update(t_end + 0.002, &p, &(r * f64::NAN)),
+            Err(Rejection::NonFinite)
+        );
+        assert_eq!(f.update(0.1, &p, &r), Err(Rejection::Stale));
         assert_eq!(f, before);
         assert_eq!(
-            f.update(t_end + 0.002, &(p + Vec3::new(0.5, 0.0, 0.0))),
+            f.update(t_end + 0.002, &(p + Vec3::new(0.5, 0.0, 0.0)), &r),
             Err(Rejection::Outlier)
         );
         // A measurement after a long gap restarts the filter (ball lost).
-        assert_eq!(f.update(t_end + 2.0, &p), Ok(()));
+        assert_eq!(f.update(t_end + 2.0, &p, &r), Ok(()));
         assert_eq!(f.updates(), 1);
         assert!(!f.converged());
     }

@@ -1,12 +1,15 @@
 //! Triangulation of the ball from the external stereo pair's centroids
 //! (paper sec. 4.1): each centroid is undistorted into a bearing with the
 //! bundle's lens model, and the ball is the midpoint of the shortest segment
-//! between the two rays.
+//! between the two rays. Each position carries its first-order covariance
+//! for the centroid noise, which the ball filter uses as the measurement
+//! noise: a wide pair a few metres away sees depth along its rays several
+//! times worse than across them.
 
-use nalgebra::Vector2;
+use nalgebra::{Point3, Vector2};
 
 use crate::camera::CameraModel;
-use crate::geometry::{Iso3, Vec3};
+use crate::geometry::{Iso3, Mat3, Vec3};
 
 /// One external camera as the controller knows it (from the bundle).
 #[derive(Debug, Clone, Copy)]
@@ -39,6 +42,10 @@ pub struct Triangulated {
     pub p: Vec3,
     /// Distance between the two rays at their closest approach (m).
     pub gap_m: f64,
+    /// Covariance of `p` (m^2, world) for centroids with
+    /// [`Stereo::centroid_std_px`] of noise per pixel axis
+    /// ([`Stereo::covariance`]).
+    pub cov_m2: Mat3,
 }
 
 /// The stereo pair.
@@ -50,6 +57,9 @@ pub struct Stereo {
     pub right: StereoCamera,
     /// Largest accepted ray gap (m).
     pub max_gap_m: f64,
+    /// Standard deviation of a centroid (px, per axis), for
+    /// [`Triangulated::cov_m2`].
+    pub centroid_std_px: f64,
 }
 
 impl Stereo {
@@ -99,10 +109,32 @@ impl Stereo {
         if !(gap.is_finite() && gap <= self.max_gap_m) {
             return Err(TriangulationFailure::RaysMiss);
         }
+        let p = (p1 + p2) * 0.5;
+        let cov_m2 = self.covariance(&p).ok_or(TriangulationFailure::Parallel)?;
         Ok(Triangulated {
-            p: (p1 + p2) * 0.5,
+            p,
             gap_m: gap,
+            cov_m2,
         })
+    }
+
+    /// First-order covariance (m^2, world) of a position triangulated at `p`
+    /// from both centroids, each with `centroid_std_px` of noise per axis:
+    /// `(sum_i J_i^T J_i)^-1 sigma^2`, `J_i` the 2x3 Jacobian of camera `i`'s
+    /// pixel with respect to the world point (its lens, distortion
+    /// included). `None` if `p` does not project into both cameras or the
+    /// rays are parallel.
+    pub fn covariance(&self, p: &Vec3) -> Option<Mat3> {
+        let mut info = Mat3::zeros();
+        for c in [&self.left, &self.right] {
+            let cam_from_world = c.world_from_cam.inverse();
+            let p_cam = (cam_from_world * Point3::from(*p)).coords;
+            let (_, d_uv_d_pcam, _) = c.model.project_with_jacobians(&p_cam)?;
+            let j = d_uv_d_pcam * cam_from_world.rotation.to_rotation_matrix().matrix();
+            info += j.transpose() * j;
+        }
+        let cov = info.try_inverse()? * self.centroid_std_px.powi(2);
+        cov.iter().all(|v| v.is_finite()).then_some(cov)
     }
 }
 
@@ -110,8 +142,6 @@ impl Stereo {
 mod tests {
     use super::*;
     use crate::rig::{CameraKind, Rig};
-
-    use nalgebra::Point3;
 
     fn stereo_of(rig: &Rig) -> Stereo {
         let mut ext = rig.cameras_of(CameraKind::External).map(|c| StereoCamera {
@@ -124,6 +154,7 @@ mod tests {
             left,
             right,
             max_gap_m: 0.01,
+            centroid_std_px: 0.2,
         }
     }
 
@@ -166,5 +197,53 @@ mod tests {
                 .map(|t| t.p),
             Err(TriangulationFailure::RaysMiss)
         );
+    }
+
+    /// The reported covariance is that of positions triangulated from
+    /// noisy centroids (Monte Carlo), near the pair and far from it.
+    #[test]
+    fn covariance_matches_noisy_triangulations() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let rig = crate::controller::test_rig();
+        // 4 m away the noisy rays miss each other by a few mm.
+        let st = Stereo {
+            max_gap_m: 0.1,
+            ..stereo_of(&rig)
+        };
+        let proj = |c: &StereoCamera, p: Vec3| {
+            c.model
+                .project(&(c.world_from_cam.inverse() * Point3::from(p)).coords)
+                .unwrap()
+        };
+        let noise = Normal::new(0.0, st.centroid_std_px).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        for p in [Vec3::new(0.47, 0.0, 0.5), Vec3::new(3.2, 0.3, 0.95)] {
+            let (a, b) = (proj(&st.left, p), proj(&st.right, p));
+            let cov = st.triangulate(&a, &b).unwrap().cov_m2;
+            let n = 4000;
+            let mut mc = Mat3::zeros();
+            for _ in 0..n {
+                let mut jitter = || Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng));
+                let (na, nb) = (a + jitter(), b + jitter());
+                let d = st.triangulate(&na, &nb).unwrap().p - p;
+                mc += d * d.transpose() / n as f64;
+            }
+            // Compare along the principal axes of the reported covariance.
+            let eig = cov.symmetric_eigen();
+            for k in 0..3 {
+                let axis = eig.eigenvectors.column(k);
+                let (want, got) = (eig.eigenvalues[k], (axis.transpose() * mc * axis)[(0, 0)]);
+                println!(
+                    "{p:?}: axis {k}: std {:.3} mm, Monte Carlo {:.3} mm",
+                    want.sqrt() * 1e3,
+                    got.sqrt() * 1e3
+                );
+                assert!(
+                    (got / want - 1.0).abs() < 0.1,
+                    "{p:?} axis {k}: {got} vs {want}"
+                );
+            }
+        }
     }
 }
