@@ -32,10 +32,10 @@ pub struct Orbit {
 impl Default for Orbit {
     fn default() -> Self {
         Self {
-            yaw: -2.2,
-            pitch: 0.5,
-            dist: 2.4,
-            target: [0.8, 0.0, 0.4],
+            yaw: -1.6,
+            pitch: 0.55,
+            dist: 2.6,
+            target: [0.1, -0.55, 0.65],
         }
     }
 }
