@@ -4,7 +4,8 @@
 //! Per step ([`CatchController::step`]):
 //! 1. the stereo pair's centroids are undistorted with the bundle's lenses
 //!    and triangulated ([`triangulation`]); the ball filter ([`kalman`])
-//!    fuses them (position, velocity, gravity, optional drag);
+//!    fuses them (position, velocity, gravity, optional drag), each with
+//!    the covariance its centroid noise gives through the pair's geometry;
 //! 2. once the filter converges, the catch point and time are where the
 //!    predicted flight meets the rig's catch region, with the palm facing
 //!    the ball; an allocation-free IK gives `q_catch` and a quintic joint
@@ -426,7 +427,7 @@ impl CatchController {
         config::check_config(rig, &cfg)?;
         let enc_offset = encoder_offsets(rig, bundle, dof)?;
         let (lower, upper, vmax) = joint_limits(rig, dof)?;
-        let max_gap = cfg.max_ray_gap_m;
+        let (max_gap, centroid_std_px) = (cfg.max_ray_gap_m, cfg.stereo_centroid_std_px);
         let (hand_names, hand) = hand_cameras(rig, bundle, &cfg);
         let home = JointVec::from_fn(|i, _| {
             let h = rig.home_joints.get(i).copied().filter(|v| v.is_finite());
@@ -455,6 +456,7 @@ impl CatchController {
                 left,
                 right,
                 max_gap_m: max_gap,
+                centroid_std_px,
             },
             hand_names,
             hand,

@@ -82,6 +82,10 @@ pub struct ControllerConfig {
     pub hand_max_age_s: f64,
     /// Largest stereo ray gap accepted (m).
     pub max_ray_gap_m: f64,
+    /// Standard deviation of a stereo centroid (px, per axis): each
+    /// triangulated position enters the filter with the covariance it
+    /// implies (see [`super::triangulation::Stereo::covariance`]).
+    pub stereo_centroid_std_px: f64,
     /// Weight of the orientation rows, in pixels per unit of `e` (eq. 14).
     pub orientation_weight_px: f64,
     /// Damping of eq. (10)/(14) in pixels per radian.
@@ -143,6 +147,7 @@ impl Default for ControllerConfig {
             stereo_max_age_s: 0.02,
             hand_max_age_s: 0.1,
             max_ray_gap_m: 0.1,
+            stereo_centroid_std_px: 0.2,
             orientation_weight_px: 200.0,
             damping_px_per_rad: 5.0,
             max_servo_step_rad: 0.05,
@@ -266,7 +271,7 @@ fn offset_fields(o: &OffsetLimits) -> [(&'static str, f64, Rule); 4] {
 /// The remaining numeric fields of the configuration (destructured: a new
 /// field does not compile until it is listed; the filter and offset are
 /// checked by their own functions, the rest are not numbers).
-fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 18] {
+fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 19] {
     use Rule::*;
     let ControllerConfig {
         filter: _,
@@ -279,6 +284,7 @@ fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 18] {
         stereo_max_age_s,
         hand_max_age_s,
         max_ray_gap_m,
+        stereo_centroid_std_px,
         orientation_weight_px,
         damping_px_per_rad,
         max_servo_step_rad,
@@ -299,6 +305,7 @@ fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 18] {
         ("stereo_max_age_s", stereo_max_age_s, Positive),
         ("hand_max_age_s", hand_max_age_s, Positive),
         ("max_ray_gap_m", max_ray_gap_m, Positive),
+        ("stereo_centroid_std_px", stereo_centroid_std_px, Positive),
         ("orientation_weight_px", orientation_weight_px, NonNegative),
         ("damping_px_per_rad", damping_px_per_rad, Positive),
         ("max_servo_step_rad", max_servo_step_rad, Positive),

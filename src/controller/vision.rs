@@ -52,7 +52,7 @@ impl CatchController {
         let uv_l = Vector2::new(s.uv_left[0], s.uv_left[1]);
         let uv_r = Vector2::new(s.uv_right[0], s.uv_right[1]);
         match self.stereo.triangulate(&uv_l, &uv_r) {
-            Ok(tri) => match self.filter.update(s.t_img, &tri.p) {
+            Ok(tri) => match self.filter.update(s.t_img, &tri.p, &tri.cov_m2) {
                 Ok(()) => self.last_ball_t = s.t_img,
                 Err(kalman::Rejection::Stale) => rej.stale += 1,
                 Err(kalman::Rejection::NonFinite) => rej.non_finite += 1,
