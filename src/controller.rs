@@ -186,6 +186,8 @@ pub struct PlanBasis {
     pub p: Vec3,
     /// Ball velocity (m/s, world).
     pub v: Vec3,
+    /// Which plan (counts the plans made).
+    pub plan: u32,
 }
 
 impl PlanBasis {
@@ -258,6 +260,8 @@ pub struct CatchController {
     /// ... and of the last it rejected as an outlier.
     last_outlier_t: f64,
     last_hand_t: f64,
+    /// Each hand camera's newest accepted frame (rig hand order).
+    latest: Vec<Option<HandMeasurement>>,
     first_correction_t: Option<f64>,
     t_converged: Option<f64>,
 }
@@ -429,6 +433,7 @@ impl CatchController {
         let (lower, upper, vmax) = joint_limits(rig, dof)?;
         let (max_gap, centroid_std_px) = (cfg.max_ray_gap_m, cfg.stereo_centroid_std_px);
         let (hand_names, hand) = hand_cameras(rig, bundle, &cfg);
+        let latest = vec![None; hand.len()];
         let home = JointVec::from_fn(|i, _| {
             let h = rig.home_joints.get(i).copied().filter(|v| v.is_finite());
             h.unwrap_or(0.0).clamp(lower[i], upper[i])
@@ -480,6 +485,7 @@ impl CatchController {
             last_ball_t: f64::NEG_INFINITY,
             last_outlier_t: f64::NEG_INFINITY,
             last_hand_t: f64::NEG_INFINITY,
+            latest,
             first_correction_t: None,
             t_converged: None,
         })

@@ -39,6 +39,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::bundle::Bundle;
+use crate::controller::catch_planner::PlanFailure;
 use crate::controller::{CatchController, ControllerConfig, ControllerError};
 use crate::geometry::Vec3;
 use crate::rig::Rig;
@@ -216,8 +217,13 @@ pub struct TrialResult {
     pub correction_m: Option<f64>,
     /// First servo correction (s after launch).
     pub first_correction_s: Option<f64>,
+    /// Last servo correction before the catch (s after launch).
+    pub last_correction_s: Option<f64>,
     /// Filter convergence, i.e. first plan (s after launch).
     pub converged_s: Option<f64>,
+    /// Why the controller's first refused planning attempt failed (a plan
+    /// may have been made later).
+    pub plan_failure: Option<PlanFailure>,
     /// Estimate minus truth of the ball position at the catch (m, world).
     pub estimate_error_at_catch: Option<Vec3>,
     /// Stereo frames delivered with the ball in both images.
@@ -238,7 +244,9 @@ impl TrialResult {
             arrival_error_s: None,
             correction_m: None,
             first_correction_s: None,
+            last_correction_s: None,
             converged_s: None,
+            plan_failure: None,
             estimate_error_at_catch: None,
             stereo_frames: 0,
             hand_frames: 0,

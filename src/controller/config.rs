@@ -80,6 +80,11 @@ pub struct ControllerConfig {
     pub stereo_max_age_s: f64,
     /// Hand-camera measurements older than this (s) are stale.
     pub hand_max_age_s: f64,
+    /// Each hand camera's newest frame enters the stacked update while it
+    /// is at most this much older than the newest frame of any camera (s):
+    /// the cameras run on their own clocks, and only frames of several
+    /// cameras together see the ball's depth.
+    pub stack_window_s: f64,
     /// Largest stereo ray gap accepted (m).
     pub max_ray_gap_m: f64,
     /// Standard deviation of a stereo centroid (px, per axis): each
@@ -88,6 +93,9 @@ pub struct ControllerConfig {
     pub stereo_centroid_std_px: f64,
     /// Weight of the orientation rows, in pixels per unit of `e` (eq. 14).
     pub orientation_weight_px: f64,
+    /// Weight of a row holding the plan's turn about the palm normal (px
+    /// per rad; 0 leaves it free as in eq. 11-14).
+    pub yaw_weight_px: f64,
     /// Damping of eq. (10)/(14) in pixels per radian.
     pub damping_px_per_rad: f64,
     /// Largest joint step of one servo update (rad, per joint).
@@ -146,9 +154,11 @@ impl Default for ControllerConfig {
             face_ball: 1.0,
             stereo_max_age_s: 0.02,
             hand_max_age_s: 0.1,
+            stack_window_s: 0.012,
             max_ray_gap_m: 0.1,
             stereo_centroid_std_px: 0.2,
             orientation_weight_px: 200.0,
+            yaw_weight_px: 1000.0,
             damping_px_per_rad: 5.0,
             max_servo_step_rad: 0.05,
             max_residual_px: 120.0,
@@ -271,7 +281,7 @@ fn offset_fields(o: &OffsetLimits) -> [(&'static str, f64, Rule); 4] {
 /// The remaining numeric fields of the configuration (destructured: a new
 /// field does not compile until it is listed; the filter and offset are
 /// checked by their own functions, the rest are not numbers).
-fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 19] {
+fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 21] {
     use Rule::*;
     let ControllerConfig {
         filter: _,
@@ -283,9 +293,11 @@ fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 19] {
         face_ball,
         stereo_max_age_s,
         hand_max_age_s,
+        stack_window_s,
         max_ray_gap_m,
         stereo_centroid_std_px,
         orientation_weight_px,
+        yaw_weight_px,
         damping_px_per_rad,
         max_servo_step_rad,
         max_residual_px,
@@ -304,9 +316,11 @@ fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 19] {
         ("face_ball", face_ball, Unit),
         ("stereo_max_age_s", stereo_max_age_s, Positive),
         ("hand_max_age_s", hand_max_age_s, Positive),
+        ("stack_window_s", stack_window_s, Positive),
         ("max_ray_gap_m", max_ray_gap_m, Positive),
         ("stereo_centroid_std_px", stereo_centroid_std_px, Positive),
         ("orientation_weight_px", orientation_weight_px, NonNegative),
+        ("yaw_weight_px", yaw_weight_px, NonNegative),
         ("damping_px_per_rad", damping_px_per_rad, Positive),
         ("max_servo_step_rad", max_servo_step_rad, Positive),
         ("max_residual_px", max_residual_px, Positive),

@@ -34,7 +34,7 @@ impl Default for OffsetLimits {
         OffsetLimits {
             max_step_rad: 0.05,
             max_total_rad: 0.35,
-            max_rate_rad_s: 1.5,
+            max_rate_rad_s: 3.0,
             extrapolate_s: 0.0,
         }
     }

@@ -79,6 +79,7 @@ impl CatchController {
         self.basis = None;
         self.t_plan = f64::NEG_INFINITY;
         self.last_hand_t = self.last_hand_t.max(t);
+        self.latest.iter_mut().for_each(|m| *m = None);
     }
 
     /// Advances the running plan's flight to `t` (one flight-model step at
@@ -161,7 +162,8 @@ impl CatchController {
         self.traj = traj;
         self.q_catch = sol.q;
         self.catch = Some(cp);
-        self.basis = Some(PlanBasis { t, p, v });
+        let plan = self.basis.map_or(0, |b| b.plan.wrapping_add(1));
+        self.basis = Some(PlanBasis { t, p, v, plan });
         Ok(())
     }
 }

@@ -19,6 +19,9 @@ pub const MIN_DEPTH_M: f64 = 1e-3;
 /// A 2 x MAX_DOF block of Jacobian rows (unused columns are zero).
 pub type Rows2 = SMatrix<f64, 2, MAX_DOF>;
 /// A 3 x MAX_DOF block of Jacobian rows (unused columns are zero).
+/// One row over the joints.
+pub type Rows1 = SMatrix<f64, 1, MAX_DOF>;
+/// Three rows over the joints.
 pub type Rows3 = SMatrix<f64, 3, MAX_DOF>;
 
 /// The pinhole part of a lens: `Abar = [fx 0 cx; 0 fy cy]`.

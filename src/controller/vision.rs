@@ -101,53 +101,52 @@ impl CatchController {
         }
     }
 
-    /// Step 3: one stacked update of eq. (10)/(14) from the newest usable
-    /// exposure among `hand`, turned into the offset of eq. (15). Returns
-    /// the cameras used and whether the offset was measured.
+    /// Step 3: one stacked update of eq. (10)/(14) over every hand
+    /// camera's newest frame ([`Self::accept_hand`]), turned into the offset
+    /// of eq. (15). The cameras expose on their own clocks, so each frame
+    /// is linearised at its own exposure (its joints, plan and plan flight
+    /// from the history) and asks for the offset `o*` that satisfies it:
+    /// `J_i (o* - o_i) = r_i` with `o_i = q(t_i) - q_plan(t_i)` the offset
+    /// the arm had then; solved for `o* - o_ref` about the newest frame's.
+    /// Returns the cameras used and whether the offset was measured.
     pub(super) fn servo_update(
         &mut self,
         t: f64,
         hand: &[HandMeasurement],
         rej: &mut Rejections,
     ) -> (u32, bool) {
-        let t_img = self.newest_image_time(t, hand);
-        let found = if t_img.is_finite() {
-            self.history_at(t_img).and_then(|e| e.basis.map(|b| (e, b)))
-        } else {
-            None
-        };
-        let Some((entry, basis)) = found else {
-            for h in hand {
-                self.classify_reject(h, rej);
-            }
+        if self.accept_hand(t, hand, rej) == 0 {
+            return (0, false);
+        }
+        let t_ref = self
+            .latest
+            .iter()
+            .flatten()
+            .map(|h| h.t_img)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let Some(reference) = self.history_at(t_ref).filter(|e| e.basis.is_some()) else {
             return (0, false);
         };
-        let points = self.ball_points(t, t_img, &basis);
-        let n = self.dof;
-        let qs = entry.q.as_slice().get(..n).unwrap_or(&[]);
-        let world_from_tool = self.arm.jacobian_into(qs, &mut self.jac);
-        let world_from_tool_plan = self
-            .arm
-            .forward(entry.q_plan.as_slice().get(..n).unwrap_or(&[]));
         self.dls.clear();
+        self.add_orientation_rows(&reference);
+        let o_ref = reference.q - reference.q_plan;
+        let plan = reference.basis.map(|b| b.plan);
         let mut used = 0;
-        for h in hand {
-            let frames = (&world_from_tool, &world_from_tool_plan);
-            if self.add_camera_rows(h, t_img, frames, &points, rej) {
+        for i in 0..self.latest.len() {
+            let Some(h) = self.latest.get(i).copied().flatten() else {
+                continue;
+            };
+            if t_ref - h.t_img > self.cfg.stack_window_s {
+                continue;
+            }
+            if self.add_frame(t, &h, (&o_ref, plan), rej) {
                 used += 1;
             }
         }
         if used == 0 {
             return (0, false);
         }
-        self.last_hand_t = t_img;
-        // Orientation rows (eq. 11-14): keep the plan's palm normal.
-        let z_d = world_from_tool_plan.rotation * Vec3::z();
-        let z = world_from_tool.rotation * Vec3::z();
-        let e = servo::orientation_error(&z_d, &z);
-        let je = orientation_jacobian(&z_d, &z, &self.jac);
-        let w = self.cfg.orientation_weight_px;
-        self.dls.add_rows(&je, &(-e), w * w);
+        self.last_hand_t = t_ref;
         let Some(mut dq) = self.dls.solve(self.cfg.damping_px_per_rad) else {
             return (0, false);
         };
@@ -155,11 +154,123 @@ impl CatchController {
         if big > self.cfg.max_servo_step_rad {
             dq *= self.cfg.max_servo_step_rad / big;
         }
-        let ok = self.offset.measure(t_img, &(entry.q + dq), &entry.q_plan);
+        let ok = self
+            .offset
+            .measure(t_ref, &(reference.q + dq), &reference.q_plan);
         if ok && self.first_correction_t.is_none() {
             self.first_correction_t = Some(t);
         }
         (used, ok)
+    }
+
+    /// Keeps each camera's newest usable frame among `hand` (known,
+    /// available, finite, not older than the age limit nor from the
+    /// future, newer than that camera's last); the others are counted in
+    /// `rej`. Returns how many were new.
+    fn accept_hand(&mut self, t: f64, hand: &[HandMeasurement], rej: &mut Rejections) -> u32 {
+        let mut fresh = 0;
+        for h in hand {
+            let known = self.hand.get(h.camera).is_some_and(|c| c.is_some());
+            let finite = h.t_img.is_finite() && h.uv.iter().all(|v| v.is_finite());
+            let age = t - h.t_img;
+            let newer = self
+                .latest
+                .get(h.camera)
+                .copied()
+                .flatten()
+                .is_none_or(|old| h.t_img > old.t_img);
+            if known && finite && (0.0..=self.cfg.hand_max_age_s).contains(&age) && newer {
+                if let Some(slot) = self.latest.get_mut(h.camera) {
+                    *slot = Some(*h);
+                    fresh += 1;
+                }
+            } else {
+                self.classify_reject(h, rej);
+            }
+        }
+        fresh
+    }
+
+    /// Orientation rows (eq. 11-14) at the reference frame: keep the
+    /// plan's palm normal.
+    fn add_orientation_rows(&mut self, e: &HistoryEntry) {
+        let n = self.dof;
+        let world_from_tool = self
+            .arm
+            .jacobian_into(e.q.as_slice().get(..n).unwrap_or(&[]), &mut self.jac);
+        let world_from_tool_plan = self
+            .arm
+            .forward(e.q_plan.as_slice().get(..n).unwrap_or(&[]));
+        let z_d = world_from_tool_plan.rotation * Vec3::z();
+        let z = world_from_tool.rotation * Vec3::z();
+        let err = servo::orientation_error(&z_d, &z);
+        let je = orientation_jacobian(&z_d, &z, &self.jac);
+        let w = self.cfg.orientation_weight_px;
+        self.dls.add_rows(&je, &(-err), w * w);
+        self.add_yaw_row(&world_from_tool, &world_from_tool_plan);
+    }
+
+    /// The turn about the palm normal, which eq. (11)-(14) leave free,
+    /// held to the plan's with [`super::ControllerConfig::yaw_weight_px`]
+    /// (0: free): otherwise the damped solution spends the directions the
+    /// images do not see (the ball's depth while it is far) on joint
+    /// motions that drift the hand sideways.
+    fn add_yaw_row(&mut self, world_from_tool: &Iso3, world_from_tool_plan: &Iso3) {
+        let w = self.cfg.yaw_weight_px;
+        if w <= 0.0 {
+            return;
+        }
+        let z = world_from_tool.rotation * Vec3::z();
+        let x = world_from_tool.rotation * Vec3::x();
+        let x_d = world_from_tool_plan.rotation * Vec3::x();
+        // Angle from x to the plan's x about z (small-angle, in the palm plane).
+        let yaw = z.dot(&x.cross(&x_d));
+        let mut row = servo::Rows1::zeros();
+        for (k, col) in self.jac.column_iter().take(super::MAX_DOF).enumerate() {
+            row[(0, k)] = z.dot(&Vec3::new(col[3], col[4], col[5]));
+        }
+        self.dls
+            .add_rows(&row, &nalgebra::SVector::<f64, 1>::new(yaw), w * w);
+    }
+
+    /// Adds frame `h`'s two rows, linearised at its own exposure, asking
+    /// for the offset about `o_ref` (see [`Self::servo_update`]); only a
+    /// frame taken under the same plan (offsets from different plans do
+    /// not compare).
+    fn add_frame(
+        &mut self,
+        t: f64,
+        h: &HandMeasurement,
+        (o_ref, plan): (&JointVec, Option<u32>),
+        rej: &mut Rejections,
+    ) -> bool {
+        let Some((entry, basis)) = self
+            .history_at(h.t_img)
+            .and_then(|e| e.basis.map(|b| (e, b)))
+            .filter(|(_, b)| Some(b.plan) == plan)
+        else {
+            rej.stale += 1;
+            return false;
+        };
+        let points = self.ball_points(t, h.t_img, &basis);
+        let n = self.dof;
+        let qs = entry.q.as_slice().get(..n).unwrap_or(&[]);
+        let world_from_tool = self.arm.jacobian_into(qs, &mut self.jac);
+        let world_from_tool_plan = self
+            .arm
+            .forward(entry.q_plan.as_slice().get(..n).unwrap_or(&[]));
+        let shift = o_ref - (entry.q - entry.q_plan);
+        let mut points = points;
+        if self.frozen {
+            // A frozen estimate drifts from the ball; the servo has kept the
+            // hand-to-ball relation of the plan, so the ball is best placed
+            // where the plan's flight is, moved with the hand's correction.
+            let moved =
+                world_from_tool.translation.vector - world_from_tool_plan.translation.vector;
+            points.x_hat = points.x_plan + moved;
+        }
+        let frames = (&world_from_tool, &world_from_tool_plan);
+        self.add_camera_rows(h, frames, &points, &shift, rej)
     }
 
     /// The estimate and the plan's flight at the exposure `t_img` (the
@@ -180,37 +291,19 @@ impl CatchController {
         BallPoints { x_hat, x_plan, dx }
     }
 
-    /// The newest exposure time among `hand` of a usable camera, fresh (not
-    /// older than the age limit, newer than the last update) and finite
-    /// (`-inf` if none).
-    fn newest_image_time(&self, t: f64, hand: &[HandMeasurement]) -> f64 {
-        let mut t_img = f64::NEG_INFINITY;
-        for h in hand {
-            let ok_cam = self.hand.get(h.camera).is_some_and(|c| c.is_some());
-            let fresh = h.t_img.is_finite()
-                && t - h.t_img >= 0.0
-                && t - h.t_img <= self.cfg.hand_max_age_s
-                && h.t_img > self.last_hand_t;
-            if ok_cam && fresh && h.uv.iter().all(|v| v.is_finite()) {
-                t_img = t_img.max(h.t_img);
-            }
-        }
-        t_img
-    }
-
     /// Adds the two image rows of measurement `h` (eq. 10) to the damped
     /// least squares: the Jacobian at the measured joints (`frames.0`,
-    /// `world_from_tool` at `t_img`, with `self.jac`) and the estimate
-    /// `x_hat`; the residual `m_d - m_all - J_b dx`, `m_d` the plan's
+    /// `world_from_tool` at the exposure, with `self.jac`) and the estimate
+    /// `x_hat`; the residual `m_d - m_all - J_b dx - J_m shift`, `m_d` the plan's
     /// flight `x_plan` projected with the arm at the plan (`frames.1`),
     /// `m_all` the undistorted centroid. `false` (counted in `rej`) if the
     /// measurement is rejected.
     fn add_camera_rows(
         &mut self,
         h: &HandMeasurement,
-        t_img: f64,
         (world_from_tool, world_from_tool_plan): (&Iso3, &Iso3),
         points: &BallPoints,
+        shift: &JointVec,
         rej: &mut Rejections,
     ) -> bool {
         let cam = match self.hand.get(h.camera) {
@@ -222,10 +315,6 @@ impl CatchController {
         };
         if !(h.uv.iter().all(|v| v.is_finite()) && h.t_img.is_finite()) {
             rej.non_finite += 1;
-            return false;
-        }
-        if (h.t_img - t_img).abs() > HISTORY_MATCH_S {
-            rej.stale += 1;
             return false;
         }
         let Ok(m_all) = cam.model.undistort_pixel(&Vector2::new(h.uv[0], h.uv[1])) else {
@@ -242,7 +331,7 @@ impl CatchController {
             rej.geometry += 1;
             return false;
         };
-        let r = m_d - m_all - rows.j_b * points.dx;
+        let r = m_d - m_all - rows.j_b * points.dx - rows.j_m * shift;
         if !(r.norm().is_finite() && r.norm() <= self.cfg.max_residual_px) {
             rej.inconsistent += 1;
             return false;

@@ -323,6 +323,11 @@ pub struct Measured {
     /// Whether the thresholded blob reaches the image border (the
     /// centroid is then of a partial ball, biased inward).
     pub touches_border: bool,
+    /// Whether an occluder (a finger) came within the ball's view cone:
+    /// the centroid may be of a partly hidden ball. A tracker knows where
+    /// the fingers are in its image (they are fixed to the camera during a
+    /// catch) and can drop such a blob like one at the border.
+    pub near_occluder: bool,
     /// Where the tracker looked.
     pub roi: Roi,
 }
@@ -401,7 +406,11 @@ impl BallImager {
             cell_threshold: look.cell_threshold(cam.bayer) as f64,
         };
         exposure.expose(&self.lin, rng, &mut self.image);
-        self.centroid(cam, look, &place.roi)
+        let near = !self.relevant.is_empty();
+        self.centroid(cam, look, &place.roi).map(|m| Measured {
+            near_occluder: near,
+            ..m
+        })
     }
 
     /// The outlines, the motion steps, the ROI and the coverage grid.
@@ -491,6 +500,7 @@ impl BallImager {
         p: &Placement,
         occluders: &[Capsule],
     ) {
+        self.relevant.clear();
         if occluders.is_empty() {
             return;
         }
@@ -555,6 +565,7 @@ impl BallImager {
             count: c.count,
             mass: c.mass,
             touches_border: touches_border(&self.image, roi, &cam.model, cell, th as u32),
+            near_occluder: false,
             roi: *roi,
         })
     }

@@ -1,8 +1,8 @@
 //! The throws: the thrower, the named scenarios, and where the arm starts.
 //!
 //! [`Scenario::Paper`] (the default) is the paper's experiment (sec. 5):
-//! about 0.9 s of flight from about 3 m, the arm starting from its home
-//! posture, a palm-up catch, a gravity-only filter frozen once it converges,
+//! about 0.9 s of flight from about 3 m, the arm starting from a palm-up
+//! waiting posture 0.22 m from the catch region's centre, a palm-up catch, a gravity-only filter frozen once it converges,
 //! so the estimate at the catch is off by what the frozen filter cannot
 //! know (the ball's drag and spin, the stereo pair's geometry and noise).
 //! [`Scenario::Easy`] is the earlier short throw: 0.5 s from 1.1 m into a
@@ -37,8 +37,11 @@ pub struct Thrower {
 /// Where the arm waits for the throw.
 #[derive(Debug, Clone, PartialEq)]
 pub enum StartPose {
-    /// The rig's home joints (the paper's experiment).
+    /// The rig's home joints.
     Home,
+    /// Palm up with the palm centre at this point (m, world; IK from the
+    /// rig's home joints): the paper's catch-ready posture.
+    PalmUpAt(Vec3),
     /// The palm already at the thrower's mean aim point, facing the mean
     /// throw ([`ready_pose`]).
     Ready,
@@ -102,7 +105,12 @@ impl Scenario {
     /// Where the arm starts.
     pub fn start(self) -> StartPose {
         match self {
-            Scenario::Paper => StartPose::Home,
+            // The rig's home faces the palm down at the table (for the
+            // calibration views); turning it up in the 0.75 s left after
+            // the filter converges needs 8.1-8.7 rad/s of joint 6 (limit
+            // 8). The arm waits palm up 0.22 m from the catch region's
+            // centre instead.
+            Scenario::Paper => StartPose::PalmUpAt(Vec3::new(0.35, -0.15, 0.4)),
             Scenario::Easy => StartPose::Ready,
         }
     }
@@ -154,6 +162,11 @@ pub fn start_joints(
     let from = |v: &[f64]| JointVec::from_fn(|i, _| v.get(i).copied().unwrap_or(0.0));
     match start {
         StartPose::Home => from(&rig.home_joints),
+        StartPose::PalmUpAt(p) => {
+            let mut ik = NormalIk::new(&rig.arm);
+            ik.solve(&rig.arm, p, &Vec3::z(), &from(&rig.home_joints), 200)
+                .q
+        }
         StartPose::Ready => ready_pose(rig, thrower, world, face_ball),
         StartPose::Joints(q) => from(q),
     }

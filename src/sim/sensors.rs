@@ -12,7 +12,6 @@ use super::imaging::{BallAppearance, BallCamera, BallImager, Capsule, finger_cap
 use super::world::CameraLink;
 use super::{SimError, SimOptions, gauss};
 
-
 /// One true camera.
 #[derive(Debug, Clone)]
 pub struct TrueCamera {
@@ -50,8 +49,8 @@ impl TrueCamera {
     /// `p1` (parent frame) during the exposure, with `occluders` (parent
     /// frame) in the way: the ball imaged through the true lens and
     /// measured by the controller's centroid ([`super::imaging`]), plus
-    /// the centroid jitter the rendering leaves out; `None` if not seen or
-    /// cut by the image border.
+    /// the centroid jitter the rendering leaves out; `None` if not seen,
+    /// cut by the image border or next to a finger.
     #[allow(clippy::too_many_arguments)]
     pub fn measure(
         &self,
@@ -63,9 +62,9 @@ impl TrueCamera {
         rng: &mut ChaCha8Rng,
     ) -> Option<[f64; 2]> {
         let m = imager.measure(&self.camera, look, p0, p1, occluders, rng)?;
-        // The camera's tracker drops a blob cut by the image border (its
-        // centroid is pulled inward by pixels).
-        if m.touches_border {
+        // The camera's tracker drops a blob cut by the image border or
+        // next to a finger (its centroid is pulled by pixels).
+        if m.touches_border || m.near_occluder {
             return None;
         }
         Some([
@@ -118,7 +117,11 @@ impl World {
             hand,
             stereo,
             stereo_period_s,
-            fingers: finger_capsules(rig).map_err(|e| SimError::Truth(e.to_string()))?,
+            fingers: if opts.world.fingers_occlude {
+                finger_capsules(rig).map_err(|e| SimError::Truth(e.to_string()))?
+            } else {
+                Vec::new()
+            },
             look: BallAppearance {
                 radius_m: opts.world.ball.radius_m,
                 ..opts.world.look

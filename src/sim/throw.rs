@@ -16,8 +16,8 @@ use crate::geometry::{Iso3, Vec3};
 use crate::kinematics::Chain;
 use crate::rig::Rig;
 
-use super::scenario::{aim_velocity, start_joints};
 use super::imaging::BallImager;
+use super::scenario::{aim_velocity, start_joints};
 use super::sensors::World;
 use super::world::{CameraLink, TrueFlight, WorldDraw};
 use super::{SimError, SimOptions, TraceSample, TrialResult, gauss};
@@ -59,6 +59,12 @@ pub(super) fn simulate(
             stereo,
             hand: &cameras.hand_batch,
         });
+        if out.corrected {
+            result.last_correction_s = Some(t);
+        }
+        if result.plan_failure.is_none() {
+            result.plan_failure = ctl.last_plan_failure();
+        }
         if let Some(tr) = trace.as_deref_mut() {
             tr.push(trace_sample(
                 &ctl,
@@ -95,6 +101,7 @@ pub(super) fn simulate(
     }
     result.first_correction_s = ctl.first_correction_time();
     result.converged_s = ctl.convergence_time();
+
     result.stereo_frames = cameras.stereo_frames;
     result.hand_frames = cameras.hand_frames;
     Ok(result)

@@ -141,6 +141,9 @@ pub struct WorldSpec {
     /// Centroid jitter the rendering leaves out (px, per axis): the ball's
     /// shading and texture, flicker of the lighting.
     pub centroid_jitter_px: f64,
+    /// The fingers (at the rig's preshape) hide the ball from the hand
+    /// cameras.
+    pub fingers_occlude: bool,
 }
 
 impl Default for WorldSpec {
@@ -167,6 +170,7 @@ impl Default for WorldSpec {
             },
             look: BallAppearance::default(),
             centroid_jitter_px: 0.1,
+            fingers_occlude: true,
         }
     }
 }
