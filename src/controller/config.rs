@@ -160,7 +160,7 @@ impl Default for ControllerConfig {
             orientation_weight_px: 200.0,
             yaw_weight_px: 1000.0,
             damping_px_per_rad: 5.0,
-            max_servo_step_rad: 0.05,
+            max_servo_step_rad: 0.2,
             max_residual_px: 120.0,
             latency_dx: true,
             offset: OffsetLimits {

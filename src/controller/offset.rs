@@ -32,9 +32,9 @@ pub struct OffsetLimits {
 impl Default for OffsetLimits {
     fn default() -> Self {
         OffsetLimits {
-            max_step_rad: 0.05,
-            max_total_rad: 0.35,
-            max_rate_rad_s: 3.0,
+            max_step_rad: 0.2,
+            max_total_rad: 0.7,
+            max_rate_rad_s: 6.0,
             extrapolate_s: 0.0,
         }
     }
