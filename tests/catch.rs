@@ -1,6 +1,6 @@
 //! The paper's throw needs the hand cameras, and their calibration: the
 //! study's story rows on the shipped bundle (made by `tagan synth --seed 1`
-//! + `tagan calibrate`), the world imaged with its truth and drawn apart
+//! then `tagan calibrate`), the world imaged with its truth and drawn apart
 //! from the controller's model (`tagan::sim::world`).
 
 use std::path::Path;
