@@ -16,11 +16,13 @@
 //!    the catch (plus [`ControllerConfig::settle_s`]), or when the tracked
 //!    ball is lost ([`ControllerConfig::ball_lost_s`]), the controller
 //!    returns to waiting for the next throw, holding its command;
-//! 3. every hand camera that sees the ball adds two rows to the stacked
-//!    image Jacobian, plus the orientation rows (eq. 1-14, [`servo`]); the
-//!    damped least-squares step gives the corrected configuration, turned
-//!    into an offset from the plan that holds through dropouts (eq. 15-16,
-//!    [`offset`]);
+//! 3. every hand camera's newest frame (within
+//!    [`ControllerConfig::stack_window_s`] of the newest of all) adds two
+//!    rows to the stacked image Jacobian, plus the orientation rows (eq.
+//!    1-14, [`servo`]) and a row holding the turn about the palm normal
+//!    ([`ControllerConfig::yaw_weight_px`]); the damped least-squares step
+//!    gives the corrected configuration, turned into an offset from the
+//!    plan that holds through dropouts (eq. 15-16, [`offset`]);
 //! 4. the command `q_plan(t) + offset` is clamped into the joint position
 //!    limits and rate-limited to the joint velocity limits.
 //!
@@ -33,8 +35,16 @@
 //! (undistorted), taken with the arm at `q(t_img)`. The joint history keeps,
 //! per step, the plan's configuration and its flight, so an image exposed
 //! before the latest replan is compared with the plan that was running
-//! when it was taken. The Jacobians are linearised at the best current
-//! estimate `x_hat(t_img)` and `q(t_img)`. The correction `dq` then moves
+//! when it was taken. The hand cameras run on their own clocks: each frame
+//! is linearised at its own exposure (its `q`, plan and plan flight) and
+//! asks for the offset `o*` with `J_i (o* - o_i) = r_i`, `o_i` the offset
+//! the arm had then, so the frames of several cameras, taken a few
+//! milliseconds apart, are solved together and see the ball's depth (one
+//! camera's two rows do not). The Jacobians are linearised at the best
+//! current estimate: `x_hat(t_img)` from a live filter; with the filter
+//! frozen, the plan's flight moved by the hand's correction (the ball the
+//! servo has been tracking), since the frozen estimate drifts from the
+//! ball by tens of millimetres. The correction `dq` then moves
 //! the hand by the plan's error `x(t_img) - x_plan(t_img)` (with the filter
 //! frozen `x_plan = x_hat`; with a live filter, projecting the current
 //! estimate instead would cancel the correction against every update of

@@ -34,7 +34,7 @@ impl Default for OffsetLimits {
         OffsetLimits {
             max_step_rad: 0.2,
             max_total_rad: 0.7,
-            max_rate_rad_s: 6.0,
+            max_rate_rad_s: 3.0,
             extrapolate_s: 0.0,
         }
     }

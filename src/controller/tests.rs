@@ -314,6 +314,9 @@ fn offset_is_held_through_a_vision_dropout() {
     for (extrapolate_s, from) in [(0.0, 0.34), (0.03, 0.38)] {
         let mut cfg = ControllerConfig::default();
         cfg.offset.extrapolate_s = extrapolate_s;
+        // Small per-image steps, so that the applied offset has caught up
+        // with the measured one when the sampling starts.
+        cfg.offset.max_step_rad = 0.05;
         let samples = dropout_offsets(&rig, &bundle, &feeder, cfg, from);
         let first = samples[0].0;
         assert!(first.amax() > 1e-4, "the bias produced no offset");
