@@ -65,7 +65,7 @@ fn the_papers_throw_needs_the_calibrated_hand_cameras() {
 }
 
 #[test]
-fn lost_frames_still_catch_and_fewer_cameras_see_less_depth() {
+fn lost_frames_or_fingertip_cameras_only_still_catch() {
     let (rig, truth, cal) = shipped();
     let base = SimOptions {
         trials: 60,
@@ -98,6 +98,9 @@ fn lost_frames_still_catch_and_fewer_cameras_see_less_depth() {
     }
     let [all, tips, lossy] = [0, 1, 2].map(|i| &rep.rows[i]);
     assert!(lossy.success_rate >= 0.9, "{lossy:?}");
-    // Three fingertip cameras see the ball's depth worse than eight.
-    assert!(tips.success_rate < all.success_rate, "{tips:?}");
+    // The paper's three fingertip cameras alone still catch, less closely
+    // than all eight.
+    assert!(tips.success_rate >= 0.9, "{tips:?}");
+    let median = |r: &tagan::sim::study::StudyResult| r.catch_error_mm.median.unwrap();
+    assert!(median(tips) > median(all), "{tips:?}");
 }

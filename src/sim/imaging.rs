@@ -323,11 +323,11 @@ pub struct Measured {
     /// Whether the thresholded blob reaches the image border (the
     /// centroid is then of a partial ball, biased inward).
     pub touches_border: bool,
-    /// Whether an occluder (a finger) came within the ball's view cone:
-    /// the centroid may be of a partly hidden ball. A tracker knows where
-    /// the fingers are in its image (they are fixed to the camera during a
-    /// catch) and can drop such a blob like one at the border.
-    pub near_occluder: bool,
+    /// Whether an occluder (a finger) hid part of the ball: the centroid
+    /// is of a partial ball. A tracker knows where the fingers are in its
+    /// image (they are fixed to the camera during a catch) and can drop
+    /// such a blob like one at the border.
+    pub occluded: bool,
     /// Where the tracker looked.
     pub roi: Roi,
 }
@@ -348,6 +348,8 @@ pub struct BallImager {
     kernel_sigma: f64,
     caps_cam: Vec<Capsule>,
     relevant: Vec<occlusion::Front>,
+    /// Whether the last render's occluders hid part of the ball.
+    occluded: bool,
     corners: Vec<occlusion::Corner>,
 }
 
@@ -406,11 +408,9 @@ impl BallImager {
             cell_threshold: look.cell_threshold(cam.bayer) as f64,
         };
         exposure.expose(&self.lin, rng, &mut self.image);
-        let near = !self.relevant.is_empty();
-        self.centroid(cam, look, &place.roi).map(|m| Measured {
-            near_occluder: near,
-            ..m
-        })
+        let occluded = self.occluded;
+        self.centroid(cam, look, &place.roi)
+            .map(|m| Measured { occluded, ..m })
     }
 
     /// The outlines, the motion steps, the ROI and the coverage grid.
@@ -500,7 +500,7 @@ impl BallImager {
         p: &Placement,
         occluders: &[Capsule],
     ) {
-        self.relevant.clear();
+        self.occluded = false;
         if occluders.is_empty() {
             return;
         }
@@ -536,7 +536,7 @@ impl BallImager {
             Some(f) => Some(f.ray(u, v)),
             None => model.unproject(&Vector2::new(u, v)).ok(),
         };
-        occlusion::apply(&mut self.cov, p.origin, &ray, &occ, &mut self.corners);
+        self.occluded = occlusion::apply(&mut self.cov, p.origin, &ray, &occ, &mut self.corners);
     }
 
     /// The blurred coverage of the ROI.
@@ -565,7 +565,7 @@ impl BallImager {
             count: c.count,
             mass: c.mass,
             touches_border: touches_border(&self.image, roi, &cam.model, cell, th as u32),
-            near_occluder: false,
+            occluded: false,
             roi: *roi,
         })
     }

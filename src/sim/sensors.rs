@@ -64,7 +64,7 @@ impl TrueCamera {
         let m = imager.measure(&self.camera, look, p0, p1, occluders, rng)?;
         // The camera's tracker drops a blob cut by the image border or
         // next to a finger (its centroid is pulled by pixels).
-        if m.touches_border || m.near_occluder {
+        if m.touches_border || m.occluded {
             return None;
         }
         Some([

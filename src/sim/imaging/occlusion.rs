@@ -254,7 +254,8 @@ pub(super) fn apply(
     ray: &impl Fn(f64, f64) -> Option<Vec3>,
     occ: &Occluders<'_>,
     corners: &mut Vec<Corner>,
-) {
+) -> bool {
+    let mut any_hidden = false;
     let (w, h) = (cov.w, cov.h);
     corners.clear();
     corners.resize((w + 1) * (h + 1), Corner::Unknown);
@@ -287,9 +288,13 @@ pub(super) fn apply(
             } else {
                 visible_fraction(&c, occ)
             };
+            if vis < 1.0 && cov.at(x, y) > 0.0 {
+                any_hidden = true;
+            }
             *cov.at_mut(x, y) *= vis;
         }
     }
+    any_hidden
 }
 
 /// The first and last covered pixel of row `y`.
