@@ -460,12 +460,14 @@ fn bench_controller(filter: &Option<String>) {
                 first.len()
             );
         }
-        let (mut times, used) = time_steady(&rig, &throw, &base, &q, n_cams);
-        let (m, p99) = median_p99_us(&mut times);
-        println!(
-            "{name:<40} steady                   median {m:>7.2} us   p99 {p99:>7.2} us   (mean {:.2} cameras used per step)",
-            used as f64 / times.len() as f64
-        );
+        for (label, spread_s) in [("steady", 0.0), ("steady, own clocks", 1e-3)] {
+            let (mut times, used) = time_steady(&rig, &throw, &base, &q, n_cams, spread_s);
+            let (m, p99) = median_p99_us(&mut times);
+            println!(
+                "{name:<40} {label:<24} median {m:>7.2} us   p99 {p99:>7.2} us   (mean {:.2} cameras used per step)",
+                used as f64 / times.len() as f64
+            );
+        }
     }
     bench_centroids(filter);
 }
@@ -554,13 +556,16 @@ fn time_first_plan(
 
 /// Times the steps from 0.2 to 0.4 s of 200 copies of `base`, every step
 /// bringing an image of `n_cams` cameras (taken 20 ms ago: the worst case
-/// of the servo path). Returns the times (s) and the camera rows used.
+/// of the servo path; camera `i`'s stamped `i * spread_s` earlier still, as
+/// from free-running clocks, so that every frame has its own history step).
+/// Returns the times (s) and the camera rows used.
 fn time_steady(
     rig: &Rig,
     throw: &tagan::testdata::Throw,
     base: &tagan::controller::CatchController,
     q0: &[f64],
     n_cams: usize,
+    spread_s: f64,
 ) -> (Vec<f64>, u64) {
     use tagan::controller::StepInput;
     let mut frames = Vec::with_capacity(16);
@@ -572,6 +577,9 @@ fn time_steady(
         for k in 200..400 {
             let t = k as f64 * 1e-3;
             servo_frames(rig, throw, &q, t - 0.02, n_cams, &mut frames);
+            for (i, f) in frames.iter_mut().enumerate() {
+                f.t_img -= i as f64 * spread_s;
+            }
             let s = if k % 2 == 0 { throw.stereo(t) } else { None };
             let t0 = Instant::now();
             let out = ctl.step(&StepInput {

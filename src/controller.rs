@@ -223,6 +223,9 @@ struct HistoryEntry {
     q_plan: JointVec,
     /// The running plan's flight, advanced to `t` (`None`: no plan).
     basis: Option<PlanBasis>,
+    /// The filter's estimate (position, velocity) at `t` (zero before it
+    /// has a ball).
+    estimate: (Vec3, Vec3),
 }
 
 /// The catch controller. Build with [`CatchController::new`], then call
@@ -453,6 +456,7 @@ impl CatchController {
             q: home,
             q_plan: home,
             basis: None,
+            estimate: (Vec3::zeros(), Vec3::zeros()),
         };
         Ok(CatchController {
             filter: BallFilter::new(cfg.filter),

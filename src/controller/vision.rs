@@ -16,6 +16,7 @@ use crate::geometry::{Iso3, Vec3};
 const HISTORY_MATCH_S: f64 = 1.5e-3;
 
 /// The ball positions one servo update needs (world, m).
+#[derive(Debug, Clone, Copy)]
 struct BallPoints {
     /// The best current estimate at the exposure: the linearisation point.
     x_hat: Vec3,
@@ -23,6 +24,23 @@ struct BallPoints {
     x_plan: Vec3,
     /// The latency displacement `dx` of eq. (10) (zero when off).
     dx: Vec3,
+}
+
+/// The estimate and the plan's flight now (for the latency term `dx`).
+type Now = Option<(Vec3, Vec3)>;
+
+/// What a frame's rows need of its exposure step: shared by the frames
+/// of one step (synchronised cameras), so computed once per step.
+#[derive(Debug, Clone, Copy)]
+struct Linearisation {
+    /// The history step's time.
+    t: f64,
+    /// `world_from_tool` at the measured and at the planned joints.
+    frames: (Iso3, Iso3),
+    /// The ball positions.
+    points: BallPoints,
+    /// `o_ref - o_i`.
+    shift: JointVec,
 }
 
 impl CatchController {
@@ -70,12 +88,20 @@ impl CatchController {
     pub(super) fn push_history(&mut self, t: f64, q: &JointVec, q_plan: &JointVec) {
         self.head = (self.head + 1) % HISTORY;
         let basis = self.basis;
+        // The filter's state is at most a stereo period old (or, frozen,
+        // predicted to now): a step or two of the flight model.
+        let estimate = if self.filter.is_initialised() {
+            self.filter.predict_at(t)
+        } else {
+            (Vec3::zeros(), Vec3::zeros())
+        };
         if let Some(e) = self.history.get_mut(self.head) {
             *e = HistoryEntry {
                 t,
                 q: *q,
                 q_plan: *q_plan,
                 basis,
+                estimate,
             };
         }
         self.filled = (self.filled + 1).min(HISTORY);
@@ -132,6 +158,9 @@ impl CatchController {
         let o_ref = reference.q - reference.q_plan;
         let plan = reference.basis.map(|b| b.plan);
         let mut used = 0;
+        // The orientation rows left `self.jac` at no frame's step.
+        let mut cache = None;
+        let now = self.now_points(t, &reference);
         for i in 0..self.latest.len() {
             let Some(h) = self.latest.get(i).copied().flatten() else {
                 continue;
@@ -139,7 +168,7 @@ impl CatchController {
             if t_ref - h.t_img > self.cfg.stack_window_s {
                 continue;
             }
-            if self.add_frame(t, &h, (&o_ref, plan), rej) {
+            if self.add_frame(&h, (&o_ref, plan), &now, &mut cache, rej) {
                 used += 1;
             }
         }
@@ -239,9 +268,10 @@ impl CatchController {
     /// not compare).
     fn add_frame(
         &mut self,
-        t: f64,
         h: &HandMeasurement,
         (o_ref, plan): (&JointVec, Option<u32>),
+        now: &Now,
+        cache: &mut Option<Linearisation>,
         rej: &mut Rejections,
     ) -> bool {
         let Some((entry, basis)) = self
@@ -252,43 +282,85 @@ impl CatchController {
             rej.stale += 1;
             return false;
         };
-        let points = self.ball_points(t, h.t_img, &basis);
+        let lin = match *cache {
+            Some(c) if c.t == entry.t => c,
+            _ => self.linearise(h.t_img, &entry, &basis, (o_ref, now)),
+        };
+        *cache = Some(lin);
+        let frames = (&lin.frames.0, &lin.frames.1);
+        self.add_camera_rows(h, frames, &lin.points, &lin.shift, rej)
+    }
+
+    /// The Jacobian (into `self.jac`), poses and ball positions at history
+    /// step `entry` for an exposure at `t_img`.
+    fn linearise(
+        &mut self,
+        t_img: f64,
+        entry: &HistoryEntry,
+        basis: &PlanBasis,
+        (o_ref, now): (&JointVec, &Now),
+    ) -> Linearisation {
         let n = self.dof;
         let qs = entry.q.as_slice().get(..n).unwrap_or(&[]);
         let world_from_tool = self.arm.jacobian_into(qs, &mut self.jac);
         let world_from_tool_plan = self
             .arm
             .forward(entry.q_plan.as_slice().get(..n).unwrap_or(&[]));
-        let shift = o_ref - (entry.q - entry.q_plan);
-        let mut points = points;
-        if self.frozen {
+        let points = if self.frozen {
             // A frozen estimate drifts from the ball; the servo has kept the
             // hand-to-ball relation of the plan, so the ball is best placed
-            // where the plan's flight is, moved with the hand's correction.
+            // where the plan's flight is, moved with the hand's correction
+            // (and the latency term is zero: the estimate is the plan's).
+            let (x_plan, _) = basis.at(&self.cfg.filter.model, t_img);
             let moved =
                 world_from_tool.translation.vector - world_from_tool_plan.translation.vector;
-            points.x_hat = points.x_plan + moved;
+            BallPoints {
+                x_hat: x_plan + moved,
+                x_plan,
+                dx: Vec3::zeros(),
+            }
+        } else {
+            self.ball_points(t_img, entry, basis, now)
+        };
+        Linearisation {
+            t: entry.t,
+            frames: (world_from_tool, world_from_tool_plan),
+            points,
+            shift: o_ref - (entry.q - entry.q_plan),
         }
-        let frames = (&world_from_tool, &world_from_tool_plan);
-        self.add_camera_rows(h, frames, &points, &shift, rej)
     }
 
-    /// The estimate and the plan's flight at the exposure `t_img` (the
-    /// flight from `basis`, the history's at that step), and the latency
-    /// displacement `dx = (x_hat(t) - x_hat(t_img)) - (x_plan(t) -
-    /// x_plan(t_img))` if [`super::ControllerConfig::latency_dx`].
-    fn ball_points(&self, t: f64, t_img: f64, basis: &PlanBasis) -> BallPoints {
+    /// The estimate and the plan's flight at the exposure `t_img` (both from
+    /// the history step `entry`: the estimate then, the flight from
+    /// `basis`), and the latency displacement `dx = (x_hat(t) - x_hat(t_img))
+    /// - (x_plan(t) - x_plan(t_img))` from the values `now` (zero without).
+    fn ball_points(
+        &self,
+        t_img: f64,
+        entry: &HistoryEntry,
+        basis: &PlanBasis,
+        now: &Now,
+    ) -> BallPoints {
         let model = self.cfg.filter.model;
-        let (x_hat, _) = self.filter.predict_at(t_img);
+        let (p, v) = entry.estimate;
+        let (x_hat, _) = model.propagate(&p, &v, t_img - entry.t);
         let (x_plan, _) = basis.at(&model, t_img);
-        let dx = if self.cfg.latency_dx {
-            let (x_hat_now, _) = self.filter.predict_at(t);
-            let (x_plan_now, _) = basis.at(&model, t);
-            (x_hat_now - x_hat) - (x_plan_now - x_plan)
-        } else {
-            Vec3::zeros()
+        let dx = match now {
+            Some((x_hat_now, x_plan_now)) => (x_hat_now - x_hat) - (x_plan_now - x_plan),
+            None => Vec3::zeros(),
         };
         BallPoints { x_hat, x_plan, dx }
+    }
+
+    /// The estimate and the reference plan's flight now, for the latency
+    /// term (`None` when it is off or the filter is frozen).
+    fn now_points(&self, t: f64, reference: &HistoryEntry) -> Now {
+        let basis = reference
+            .basis
+            .filter(|_| self.cfg.latency_dx && !self.frozen)?;
+        let (x_hat_now, _) = self.filter.predict_at(t);
+        let (x_plan_now, _) = basis.at(&self.cfg.filter.model, t);
+        Some((x_hat_now, x_plan_now))
     }
 
     /// Adds the two image rows of measurement `h` (eq. 10) to the damped
