@@ -9,7 +9,6 @@
 //! waiting palm that faces the ball, with a live filter that models drag.
 
 use crate::controller::catch_planner::{NormalIk, catch_normal};
-use crate::controller::kalman::FlightModel;
 use crate::controller::{ControllerConfig, JointVec};
 use crate::geometry::Vec3;
 use crate::rig::Rig;
@@ -169,14 +168,5 @@ pub fn start_joints(
         }
         StartPose::Ready => ready_pose(rig, thrower, world, face_ball),
         StartPose::Joints(q) => from(q),
-    }
-}
-
-/// The flight model a controller would be told for `world`'s nominal ball
-/// (gravity 9.81, the ball's nominal drag): for tests and tools.
-pub fn nominal_flight_model(world: &WorldSpec) -> FlightModel {
-    FlightModel {
-        gravity: Vec3::new(0.0, 0.0, -9.81),
-        drag_per_m: world.ball.nominal_drag_per_m(),
     }
 }
