@@ -387,42 +387,68 @@ mod tests {
         (m0 > 0.0).then(|| (mx / m0, my / m0, n))
     }
 
+    /// A random `w x h` image (sizes drawn from `ws` and `hs`): a dark
+    /// background with a few bright pixels (so that row pairs are skipped),
+    /// every 7th trial uniform noise; and a random ROI, possibly beyond the
+    /// image.
+    fn random_case(
+        rng: &mut rand_chacha::ChaCha8Rng,
+        trial: usize,
+        ws: std::ops::Range<u32>,
+        hs: std::ops::Range<u32>,
+        blobs: usize,
+    ) -> (Vec<u8>, u32, u32, Roi) {
+        use rand::Rng;
+        let (w, h) = (rng.random_range(ws), rng.random_range(hs));
+        let bright: u8 = rng.random_range(0..=255);
+        let mut img: Vec<u8> = (0..w * h).map(|_| rng.random_range(0..40u8)).collect();
+        for _ in 0..rng.random_range(0..blobs) {
+            let i = rng.random_range(0..img.len());
+            img[i] = bright;
+        }
+        if trial.is_multiple_of(7) {
+            img.iter_mut().for_each(|v| *v = rng.random());
+        }
+        let roi = Roi {
+            x0: rng.random_range(0..w),
+            y0: rng.random_range(0..h),
+            w: rng.random_range(1..w + 3),
+            h: rng.random_range(1..h + 3),
+        };
+        (img, w, h, roi)
+    }
+
+    /// Asserts that the fast centroid equals the reference one (1e-9 px,
+    /// same count) or both find nothing; true if both found one.
+    fn same_centroid(
+        trial: usize,
+        fast: Option<Centroid>,
+        reference: Option<(f64, f64, u32)>,
+    ) -> bool {
+        match (fast, reference) {
+            (Some(c), Some((u, v, n))) => {
+                assert!(
+                    (c.uv.x - u).abs() < 1e-9 && (c.uv.y - v).abs() < 1e-9,
+                    "{trial}"
+                );
+                assert_eq!(c.count, n, "{trial}");
+                true
+            }
+            (None, None) => false,
+            (f, r) => panic!("trial {trial}: fast {f:?} vs reference {r:?}"),
+        }
+    }
+
     #[test]
     fn fast_gray_centroid_matches_the_reference_on_random_images() {
         use rand::{Rng, SeedableRng};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
         let mut compared = 0;
         for trial in 0..400 {
-            let (w, h) = (rng.random_range(1..200u32), rng.random_range(1..60u32));
-            let bright: u8 = rng.random_range(0..=255);
-            let mut img: Vec<u8> = (0..w * h).map(|_| rng.random_range(0..40u8)).collect();
-            for _ in 0..rng.random_range(0..6) {
-                let i = rng.random_range(0..img.len());
-                img[i] = bright;
-            }
-            if trial % 7 == 0 {
-                img.iter_mut().for_each(|v| *v = rng.random());
-            }
-            let roi = Roi {
-                x0: rng.random_range(0..w),
-                y0: rng.random_range(0..h),
-                w: rng.random_range(1..w + 3),
-                h: rng.random_range(1..h + 3),
-            };
+            let (img, w, h, roi) = random_case(&mut rng, trial, 1..200, 1..60, 6);
             let th: u8 = rng.random_range(0..=255);
             let fast = centroid_gray(&img, w, h, &roi, th, 1).ok();
-            match (fast, reference_gray(&img, w, &roi, th as u32)) {
-                (Some(c), Some((u, v, n))) => {
-                    assert!(
-                        (c.uv.x - u).abs() < 1e-9 && (c.uv.y - v).abs() < 1e-9,
-                        "{trial}"
-                    );
-                    assert_eq!(c.count, n, "{trial}");
-                    compared += 1;
-                }
-                (None, None) => {}
-                (f, r) => panic!("trial {trial}: fast {f:?} vs reference {r:?}"),
-            }
+            compared += same_centroid(trial, fast, reference_gray(&img, w, &roi, th as u32)) as u32;
         }
         assert!(compared > 100, "{compared}");
     }
@@ -433,39 +459,12 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let (mut compared, mut skipped_rows_seen) = (0, false);
         for trial in 0..400 {
-            let (w, h) = (rng.random_range(2..90u32), rng.random_range(2..70u32));
-            // Dark background with bright blobs, so some row pairs are skipped.
-            let bright: u8 = rng.random_range(0..=255);
-            let mut raw: Vec<u8> = (0..w * h).map(|_| rng.random_range(0..40u8)).collect();
-            for _ in 0..rng.random_range(0..4) {
-                let i = rng.random_range(0..raw.len());
-                raw[i] = bright;
-            }
-            if trial % 7 == 0 {
-                raw.iter_mut().for_each(|v| *v = rng.random());
-            }
-            let roi = Roi {
-                x0: rng.random_range(0..w),
-                y0: rng.random_range(0..h),
-                w: rng.random_range(1..w + 3),
-                h: rng.random_range(1..h + 3),
-            };
+            let (raw, w, h, roi) = random_case(&mut rng, trial, 2..90, 2..70, 4);
             let th: u16 = rng.random_range(0..=1020);
             skipped_rows_seen |= th > 160;
             let fast = centroid_bayer(&raw, w, h, &roi, th, 1).ok();
-            let slow = reference_bayer(&raw, w, &roi, th as u32);
-            match (fast, slow) {
-                (Some(c), Some((u, v, n))) => {
-                    assert!(
-                        (c.uv.x - u).abs() < 1e-9 && (c.uv.y - v).abs() < 1e-9,
-                        "{trial}"
-                    );
-                    assert_eq!(c.count, n, "{trial}");
-                    compared += 1;
-                }
-                (None, None) => {}
-                (f, s) => panic!("trial {trial}: fast {f:?} vs reference {s:?}"),
-            }
+            compared +=
+                same_centroid(trial, fast, reference_bayer(&raw, w, &roi, th as u32)) as u32;
         }
         assert!(compared > 100 && skipped_rows_seen, "{compared}");
     }

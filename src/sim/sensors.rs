@@ -50,8 +50,7 @@ impl TrueCamera {
     /// frame) in the way: the ball imaged through the true lens and
     /// measured by the controller's centroid ([`super::imaging`]), plus
     /// the centroid jitter the rendering leaves out; `None` if not seen,
-    /// cut by the image border or next to a finger.
-    #[allow(clippy::too_many_arguments)]
+    /// cut by the image border or partly hidden by a finger.
     pub fn measure(
         &self,
         imager: &mut BallImager,
@@ -63,7 +62,7 @@ impl TrueCamera {
     ) -> Option<[f64; 2]> {
         let m = imager.measure(&self.camera, look, p0, p1, occluders, rng)?;
         // The camera's tracker drops a blob cut by the image border or
-        // next to a finger (its centroid is pulled by pixels).
+        // partly hidden by a finger (its centroid is pulled by pixels).
         if m.touches_border || m.occluded {
             return None;
         }
