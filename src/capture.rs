@@ -10,11 +10,19 @@
 //!   - joints: [0.1, -0.2, 0.3, 1.2, 0.0, 0.4, 0.0]   # optional, arm joint angles, rad
 //!     images: {left: left01.jpg, right: right01.jpg}
 //! ```
+//! Recordings (a moving arm): `joint_trajectory: joints.csv` names the
+//! joint states with their stamps ([`trajectory`]); each frame then has
+//! `time_s` (the images' stamp, s, on the joint-state clock up to each
+//! camera's time offset), optionally `image_times_s: {left: 12.3401}` per
+//! camera, and its `joints` may be left out: they are the trajectory
+//! interpolated at `time_s` (refused across a gap longer than
+//! `joint_max_gap_ms`, default 50).
 //! Several boards: `boards: [{name: hand_board, mount: world, type: ...}, ...]`
 //! and cameras as `{name: left, board: tool_board, bayer: rggb}`. Image paths
 //! are relative to the manifest.
 
 pub mod bayer;
+pub mod trajectory;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -22,6 +30,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use self::bayer::BayerPattern;
+use self::trajectory::JointTrajectory;
 use crate::board::{BoardSpec, Mount};
 
 /// Errors reading a capture set; each names the file and the field or image.
@@ -118,6 +127,13 @@ pub struct FrameFile {
     pub joints_measured: Option<Vec<f64>>,
     /// Image per camera, relative to the manifest. A camera may be absent.
     pub images: BTreeMap<String, String>,
+    /// The images' time stamp (s, joint-state clock up to each camera's
+    /// offset).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_s: Option<f64>,
+    /// Per camera, its own image's stamp where it differs from `time_s`.
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub image_times_s: BTreeMap<String, f64>,
 }
 
 /// The manifest as written.
@@ -137,7 +153,17 @@ pub struct ManifestFile {
     pub cameras: Vec<CameraEntry>,
     /// Frames.
     pub frames: Vec<FrameFile>,
+    /// The recorded joint states (CSV, relative to the manifest).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_trajectory: Option<String>,
+    /// Longest gap between joint samples a frame's joints are
+    /// interpolated across, ms (default [`DEFAULT_MAX_GAP_MS`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub joint_max_gap_ms: Option<f64>,
 }
+
+/// Default longest gap between joint samples interpolated across, ms.
+pub const DEFAULT_MAX_GAP_MS: f64 = 50.0;
 
 /// A camera of a loaded capture set.
 #[derive(Debug, Clone, PartialEq)]
@@ -159,9 +185,18 @@ pub struct CaptureFrame {
     pub joints_measured: Option<Vec<f64>>,
     /// Image path per camera index.
     pub images: BTreeMap<usize, PathBuf>,
+    /// The images' stamp (s), if recorded.
+    pub time_s: Option<f64>,
+    /// Per camera index, its own image's stamp where it differs.
+    pub image_times_s: BTreeMap<usize, f64>,
 }
 
 impl CaptureFrame {
+    /// Camera `camera`'s image stamp: its own, else the frame's.
+    pub fn image_time_s(&self, camera: usize) -> Option<f64> {
+        self.image_times_s.get(&camera).copied().or(self.time_s)
+    }
+
     /// The joint angles a solver should use: the measured ones if present.
     pub fn joints_for_solving(&self) -> Option<&[f64]> {
         self.joints_measured.as_deref().or(self.joints.as_deref())
@@ -183,6 +218,10 @@ pub struct CaptureSet {
     pub cameras: Vec<CaptureCamera>,
     /// Frames.
     pub frames: Vec<CaptureFrame>,
+    /// The recorded joint states, if the manifest names them.
+    pub trajectory: Option<JointTrajectory>,
+    /// Longest gap between joint samples interpolated across, s.
+    pub max_gap_s: f64,
 }
 
 impl CaptureSet {
@@ -214,14 +253,57 @@ impl CaptureSet {
             .unwrap_or_else(|| PathBuf::from("."));
         let boards = Self::validate_boards(file.board, file.boards, &invalid)?;
         let cameras = Self::validate_cameras(&file.cameras, &boards, &invalid)?;
-        let frames = Self::validate_frames(&file.frames, &cameras, &base, &invalid)?;
+        let mut frames = Self::validate_frames(&file.frames, &cameras, &base, &invalid)?;
+        let trajectory = match &file.joint_trajectory {
+            Some(rel) => Some(JointTrajectory::read(&base.join(rel)).map_err(|m| {
+                invalid(
+                    "joint_trajectory".into(),
+                    format!("{}: {m}", base.join(rel).display()),
+                )
+            })?),
+            None => None,
+        };
+        let max_gap_ms = file.joint_max_gap_ms.unwrap_or(DEFAULT_MAX_GAP_MS);
+        if !(max_gap_ms.is_finite() && max_gap_ms > 0.0) {
+            return Err(invalid(
+                "joint_max_gap_ms".into(),
+                format!("{max_gap_ms} is not a positive duration"),
+            ));
+        }
+        let max_gap_s = max_gap_ms * 1e-3;
+        if let Some(traj) = &trajectory {
+            Self::interpolate_joints(&mut frames, traj, max_gap_s, &invalid)?;
+        }
         Ok(CaptureSet {
             path: path.to_path_buf(),
             boards,
             rig: file.rig.map(|r| resolve_rig(&base, &r)),
             cameras,
             frames,
+            trajectory,
+            max_gap_s,
         })
+    }
+
+    /// Frames with a stamp and no joints get the trajectory's at their
+    /// stamp.
+    fn interpolate_joints(
+        frames: &mut [CaptureFrame],
+        traj: &JointTrajectory,
+        max_gap_s: f64,
+        invalid: &impl Fn(String, String) -> CaptureError,
+    ) -> Result<(), CaptureError> {
+        for (k, f) in frames.iter_mut().enumerate() {
+            if f.joints.is_some() || f.joints_measured.is_some() {
+                continue;
+            }
+            let Some(t) = f.time_s else { continue };
+            let s = traj
+                .sample(t, max_gap_s)
+                .map_err(|e| invalid(format!("frames[{k}].time_s"), e.to_string()))?;
+            f.joints_measured = Some(s.q);
+        }
+        Ok(())
     }
 
     /// The boards: `board` (one, named `board`) or `boards` (a list), each
@@ -333,6 +415,23 @@ impl CaptureSet {
                     ));
                 }
             }
+            let stamps = f.time_s.iter().chain(f.image_times_s.values());
+            if stamps.clone().any(|t| !t.is_finite()) {
+                return Err(invalid(
+                    format!("frames[{k}].time_s"),
+                    "not a finite time".into(),
+                ));
+            }
+            let mut image_times_s = BTreeMap::new();
+            for (cam, t) in &f.image_times_s {
+                let Some(ci) = cameras.iter().position(|c| &c.name == cam) else {
+                    return Err(invalid(
+                        format!("frames[{k}].image_times_s.{cam}"),
+                        format!("camera `{cam}` is not listed under `cameras`"),
+                    ));
+                };
+                image_times_s.insert(ci, *t);
+            }
             let mut images = BTreeMap::new();
             for (cam, rel) in &f.images {
                 let Some(ci) = cameras.iter().position(|c| &c.name == cam) else {
@@ -354,6 +453,8 @@ impl CaptureSet {
                 joints: f.joints.clone(),
                 joints_measured: f.joints_measured.clone(),
                 images,
+                time_s: f.time_s,
+                image_times_s,
             });
         }
         Ok(frames)

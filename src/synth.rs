@@ -309,6 +309,7 @@ fn write_manifest(
                 joints: Some(f.q.clone()),
                 joints_measured: measured,
                 images: BTreeMap::new(),
+                ..FrameFile::default()
             }
         })
         .collect();
@@ -348,6 +349,8 @@ fn write_manifest(
         rig: Some(RIG_COPY.into()),
         cameras,
         frames,
+        joint_trajectory: None,
+        joint_max_gap_ms: None,
     };
     let manifest_path = out_dir.join("captures.yaml");
     manifest
