@@ -181,10 +181,11 @@ impl JointTrajectory {
                 last_s,
             });
         }
-        // Segment [i, i + 1] holding time_s.
+        // Segment (t_i, t_i+1] holding time_s (the first for the first
+        // sample).
         let i = self
             .times_s
-            .partition_point(|t| *t <= time_s)
+            .partition_point(|t| *t < time_s)
             .saturating_sub(1)
             .min(self.times_s.len() - 2);
         let (t0, t1) = (self.times_s[i], self.times_s[i + 1]);
