@@ -14,9 +14,9 @@
 //! joint states with their stamps ([`trajectory`]); each frame then has
 //! `time_s` (the images' stamp, s, on the joint-state clock up to each
 //! camera's time offset), optionally `image_times_s: {left: 12.3401}` per
-//! camera, and its `joints` may be left out: they are the trajectory
-//! interpolated at `time_s` (refused across a gap longer than
-//! `joint_max_gap_ms`, default 50).
+//! camera; its `joints_measured` are the trajectory interpolated at
+//! `time_s` (refused across a gap longer than `joint_max_gap_ms`, default
+//! 50), and `joints` may be left out.
 //! Several boards: `boards: [{name: hand_board, mount: world, type: ...}, ...]`
 //! and cameras as `{name: left, board: tool_board, bayer: rggb}`. Image paths
 //! are relative to the manifest.
@@ -285,8 +285,8 @@ impl CaptureSet {
         })
     }
 
-    /// Frames with a stamp and no joints get the trajectory's at their
-    /// stamp.
+    /// Frames with a stamp and no measured joints get the trajectory's at
+    /// their stamp as `joints_measured` (what the encoders read then).
     fn interpolate_joints(
         frames: &mut [CaptureFrame],
         traj: &JointTrajectory,
@@ -294,7 +294,7 @@ impl CaptureSet {
         invalid: &impl Fn(String, String) -> CaptureError,
     ) -> Result<(), CaptureError> {
         for (k, f) in frames.iter_mut().enumerate() {
-            if f.joints.is_some() || f.joints_measured.is_some() {
+            if f.joints_measured.is_some() {
                 continue;
             }
             let Some(t) = f.time_s else { continue };
