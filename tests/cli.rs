@@ -508,13 +508,13 @@ fn a_solved_rig_exits_0_unless_above_max_rms() {
     );
 }
 
-/// Seed 1 with 30 frames drives palm_left's focal length negative in the
-/// joint solve: the camera is reported unsolved (exit 3) and the bundle
-/// written still loads (an invalid lens is never exported). The root cause
-/// is open: once the joint solve keeps this lens valid, this set solves and
-/// the test needs another broken case.
+/// Seed 1 with 30 frames used to drive palm_left's focal length negative
+/// in the rigid joint solve: its closed-form hand-eye start (7 views) lay
+/// 320 mm from the nominal mounting. The start now falls back to the
+/// nominal mounting when that explains the views better, and every camera
+/// solves.
 #[test]
-fn a_lens_the_joint_solve_breaks_is_unsolved_not_exported() {
+fn a_wandering_hand_eye_start_falls_back_to_the_nominal_mounting() {
     let dir = scratch("broken-lens");
     let set = dir.join("set");
     synth(set.as_path(), 30);
@@ -523,17 +523,26 @@ fn a_lens_the_joint_solve_breaks_is_unsolved_not_exported() {
         "calibrate",
         "--captures",
         set.join("captures.yaml").to_str().unwrap(),
+        "--kinematics",
+        "rigid",
+        "--json",
         "--out",
         bundle.to_str().unwrap(),
     ]);
-    assert_eq!(
-        out.status.code(),
-        Some(3),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let v = json_of(&out);
+    assert_eq!(v["verdict"]["usable"], true, "{v}");
+    let palm = v["cameras"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "palm_left")
+        .unwrap();
+    assert!(palm["rms_px"].as_f64().unwrap() < 0.1, "{palm}");
+    let notes = palm["notes"].to_string();
+    assert!(
+        notes.contains("starting from the nominal mounting"),
+        "{notes}"
     );
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("invalid lens"), "{stderr}");
     let rig = tagan::rig::Rig::load(&set.join("rig")).unwrap();
     tagan::bundle::Bundle::load(&bundle, &rig).expect("the written bundle is valid");
 }

@@ -183,8 +183,12 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
     // The kinematic bundle adjustment on the pixels, factory lens held.
     for (name, offsets) in [("rigid kinematics", false), ("with joint offsets", true)] {
         let opts = RigOptions {
-            hold_rig_lenses: true,
-            joint_offsets: offsets,
+            hold: tagan::calibrate::rig_solve::LensHold::all_lenses(),
+            kinematics: if offsets {
+                tagan::calibrate::rig_solve::KinematicModel::JointOffsets
+            } else {
+                tagan::calibrate::rig_solve::KinematicModel::Rigid
+            },
             ..RigOptions::default()
         };
         let cal = calibrate_rig(&rig, &data, &opts).unwrap();

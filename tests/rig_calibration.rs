@@ -151,7 +151,7 @@ fn joint_offsets_are_recovered() {
         }
     }
     let opts = RigOptions {
-        joint_offsets: true,
+        kinematics: tagan::calibrate::rig_solve::KinematicModel::JointOffsets,
         ..RigOptions::default()
     };
     let cal = calibrate_rig(&rig, &data, &opts).unwrap();

@@ -123,6 +123,15 @@ pub enum CalibError {
         /// Rig name.
         rig: String,
     },
+    /// A lens hold (`--fix-lens`, `--fix`) names a camera or parameter the
+    /// rig does not have.
+    #[error("hold `{hold}`: {why}")]
+    BadHold {
+        /// The camera or parameter named.
+        hold: String,
+        /// What is wrong.
+        why: String,
+    },
     /// No target of the rig is named like a camera's board or lists it.
     #[error("camera {camera}: no target of rig {rig} is named like its board or lists it")]
     NoTarget {

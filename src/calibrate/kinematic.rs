@@ -82,6 +82,9 @@ pub struct KinematicProblem {
     board_index: Vec<Option<usize>>,
     offset_index: Vec<Option<usize>>,
     num_global: usize,
+    unknowns: KinUnknowns,
+    /// The lenses the parameter layout was made for.
+    lens_models: Vec<CameraModel>,
 }
 
 /// What is solved.
@@ -170,7 +173,44 @@ impl KinematicProblem {
             board_index,
             offset_index,
             num_global: n,
+            unknowns: unknowns.clone(),
+            lens_models: cameras.to_vec(),
         }
+    }
+
+    /// What is solved.
+    pub fn unknowns(&self) -> &KinUnknowns {
+        &self.unknowns
+    }
+
+    /// The same problem over only the observations `keep` accepts (all
+    /// active again), with the unknowns no kept observation sees held:
+    /// a camera left without views keeps its pose and lens, a board
+    /// nobody sees its pose.
+    pub fn restricted(&self, keep: impl Fn(&KinObservation) -> bool) -> KinematicProblem {
+        let obs: Vec<KinObservation> = self.observations.iter().copied().filter(keep).collect();
+        let mut u = self.unknowns.clone();
+        for (c, pose) in u.pose.iter_mut().enumerate() {
+            if !obs.iter().any(|o| o.camera == c) {
+                *pose = false;
+                if let Some(l) = u.lens.get_mut(c) {
+                    *l = [false; MAX_PARAMS];
+                }
+            }
+        }
+        for (b, board) in u.board.iter_mut().enumerate() {
+            *board &= obs.iter().any(|o| o.board == b);
+        }
+        let models: Vec<CameraModel> = self.lens_models.clone();
+        KinematicProblem::new(
+            self.chain.clone(),
+            self.joints.clone(),
+            self.kinds.clone(),
+            self.boards.clone(),
+            obs,
+            &models,
+            &u,
+        )
     }
 
     /// Global index of lens parameter `k` of camera `c`, if solved.

@@ -32,6 +32,8 @@ pub mod holdout;
 pub mod init;
 pub mod intrinsic;
 pub mod kinematic;
+pub mod lens_hold;
+pub mod model_select;
 pub mod observations;
 pub mod pnp;
 pub mod problem;

@@ -18,10 +18,12 @@ use super::handeye::{
 };
 use super::intrinsic::free_mask;
 use super::kinematic::{KinObservation, KinState, KinUnknowns, KinematicProblem};
+pub use super::lens_hold::LensHold;
+pub use super::model_select::KinematicModel;
 use super::robust::{Fit, robust_fit};
 use super::{
-    CalibError, CalibOptions, CameraCalibration, CameraViews, Detections, calibrate_camera,
-    mean_pose,
+    CalibError, CalibOptions, CameraCalibration, CameraViews, Detections, ViewResidual,
+    calibrate_camera, mean_pose,
 };
 use crate::board::Mount;
 use crate::bundle::{Bundle, CameraStatus, PoseStd, ResidualStats};
@@ -123,15 +125,14 @@ pub struct RigOptions {
     /// Solve the lenses in the joint problem too (else held at their
     /// per-camera values).
     pub refine_intrinsics: bool,
-    /// Hold every lens at the rig's nominal values (e.g. factory
-    /// intrinsics) and solve only poses.
-    pub hold_rig_lenses: bool,
+    /// Lens parameters held at the rig's nominal values (factory
+    /// intrinsics, or values the user trusts).
+    pub hold: LensHold,
     /// Closed-form hand-eye start (`None`: start from the rig's nominal
     /// mountings).
     pub hand_eye: Option<HandEyeMethod>,
-    /// Solve joint encoder zero offsets (all but the first and the last
-    /// joint's, which world-fixed and tool-fixed poses absorb).
-    pub joint_offsets: bool,
+    /// The arm's kinematic error model.
+    pub kinematics: KinematicModel,
 }
 
 impl Default for RigOptions {
@@ -139,9 +140,9 @@ impl Default for RigOptions {
         Self {
             camera: CalibOptions::default(),
             refine_intrinsics: true,
-            hold_rig_lenses: false,
+            hold: LensHold::default(),
             hand_eye: Some(HandEyeMethod::ParkMartin),
-            joint_offsets: false,
+            kinematics: KinematicModel::Rigid,
         }
     }
 }
@@ -157,8 +158,12 @@ pub struct RigCameraResult {
     pub model: CameraModel,
     /// `tool_from_cam` or `world_from_cam`.
     pub parent_from_cam: Iso3,
-    /// Residuals in the joint problem.
+    /// Residuals in the joint problem (its inliers).
     pub stats: ResidualStats,
+    /// Per view: residuals in the joint problem (its inliers).
+    pub per_view: Vec<ViewResidual>,
+    /// This camera's corners rejected as outliers in the joint problem.
+    pub rejected: usize,
     /// Standard deviations: lens parameters, and the pose as
     /// `rot_{x,y,z}_deg`, `trans_{x,y,z}_mm` (left perturbation of
     /// `cam_from_parent`).
@@ -288,12 +293,46 @@ pub fn calibrate_rig_with_progress(
     opts: &RigOptions,
     progress: std::sync::Arc<dyn Fn(RigProgress) + Send + Sync>,
 ) -> Result<RigCalibration, CalibError> {
+    let solved = solve_rig(rig, data, opts, &progress)?;
+    Ok(solved.summarise(rig, data, opts))
+}
+
+/// Stages 1-4 of a rig calibration: what [`SolvedRig::summarise`] reports
+/// and what cross-validation ([`super::model_select`]) refits.
+pub(crate) struct SolvedRig {
+    /// Per camera: its own calibration (stage 1), if it could be solved.
+    pub intrinsic: Vec<Option<CameraCalibration>>,
+    /// Per camera: notes of stages 1-2.
+    pub notes: Vec<Vec<String>>,
+    /// The joint problem's fit.
+    pub fit: Fit<KinematicProblem>,
+}
+
+/// Runs stages 1-4.
+pub(crate) fn solve_rig(
+    rig: &Rig,
+    data: &RigData,
+    opts: &RigOptions,
+    progress: &std::sync::Arc<dyn Fn(RigProgress) + Send + Sync>,
+) -> Result<SolvedRig, CalibError> {
+    opts.hold.check(rig)?;
     check_inputs(rig, data)?;
     let (intrinsic, mut notes) = solve_cameras_alone(rig, data, opts, progress.as_ref());
     let starts = hand_eye_starts(rig, data, opts, &intrinsic, &mut notes);
     let (problem, state) = build_problem(rig, data, opts, &intrinsic, &starts)?;
-    let fit = solve_jointly(rig, opts, problem, state, &progress)?;
-    Ok(summarise(rig, data, opts, &intrinsic, &notes, &fit))
+    let fit = solve_jointly(rig, opts, problem, state, progress)?;
+    Ok(SolvedRig {
+        intrinsic,
+        notes,
+        fit,
+    })
+}
+
+impl SolvedRig {
+    /// Stage 5: the results per camera and target.
+    pub fn summarise(&self, rig: &Rig, data: &RigData, opts: &RigOptions) -> RigCalibration {
+        summarise(rig, data, opts, &self.intrinsic, &self.notes, &self.fit)
+    }
 }
 
 /// The data fits the rig: one entry per rig camera, and valid joint angles
@@ -352,15 +391,11 @@ fn solve_cameras_alone(
         // The CAD lens is the last resort when the data cannot keep the
         // distortion monotonic (see calibrate_camera).
         cam_opts.prior = Some(rc.model);
-        if opts.hold_rig_lenses {
+        let held = opts.hold.held_params(rc);
+        if !held.is_empty() {
+            // Held parameters keep the rig's values: start from its lens.
             cam_opts.initial = Some(rc.model);
-            cam_opts.fixed = rc
-                .model
-                .lens
-                .param_names()
-                .iter()
-                .map(|s| s.to_string())
-                .collect();
+            cam_opts.fixed.extend(held);
         }
         match calibrate_camera(&target.board, &data.views[c], &cam_opts) {
             Ok(cal) => {
@@ -498,15 +533,34 @@ fn closed_form_start(
     let rc = &rig.cameras[c];
     let he = HandEyeOptions::default();
     let solved = match (rc.kind, rig.targets[t].mount) {
-        (CameraKind::Hand, Mount::World) => solve_eye_in_hand(tq, cb, method, &he)
-            .map(|s| (s.tool_from_cam, s.base_from_board, s.observability.warnings)),
-        (CameraKind::External, Mount::Tool) => solve_eye_to_hand(tq, cb, method, &he)
-            .map(|s| (s.base_from_cam, s.tool_from_board, s.observability.warnings)),
+        (CameraKind::Hand, Mount::World) => solve_eye_in_hand(tq, cb, method, &he).map(|s| {
+            let w = s.observability.warnings;
+            (s.tool_from_cam, s.base_from_board, s.board_scatter, w)
+        }),
+        (CameraKind::External, Mount::Tool) => solve_eye_to_hand(tq, cb, method, &he).map(|s| {
+            let w = s.observability.warnings;
+            (s.base_from_cam, s.tool_from_board, s.board_scatter, w)
+        }),
         _ => Err(HandEyeError::TooFewViews { got: 0 }),
     };
     match solved {
-        Ok((x, board, warnings)) => {
+        Ok((x, board, scatter, warnings)) => {
             let (deg, m) = crate::geometry::pose_distance(&rc.parent_from_cam, &x);
+            let nominal = nominal_board_scatter(rc.kind, tq, cb, &rc.parent_from_cam);
+            if (deg > 10.0 || m > 0.02) && nominal.1 < scatter.position_rms_m {
+                // Few or nearly parallel views can make the closed form
+                // wander (seen: 320 mm off on a palm camera with 7 views);
+                // the nominal mounting that explains the views better is
+                // the safer start.
+                notes.push(format!(
+                    "{}: the closed-form hand-eye start ({deg:.1} deg and {:.0} mm from the nominal mounting) scatters the board by {:.1} mm across the views, the nominal mounting by {:.1} mm: starting from the nominal mounting",
+                    rc.name,
+                    m * 1e3,
+                    scatter.position_rms_m * 1e3,
+                    nominal.1 * 1e3
+                ));
+                return Some((rc.parent_from_cam, nominal.0));
+            }
             if deg > 10.0 || m > 0.02 {
                 notes.push(format!(
                     "{}: the hand-eye start is {deg:.1} deg and {:.0} mm from the nominal mounting",
@@ -525,6 +579,18 @@ fn closed_form_start(
             None
         }
     }
+}
+
+/// The board's pose in its mount frame implied by the mounting `x`
+/// (`parent_from_cam`) averaged over the views, and its position scatter
+/// across the views (m).
+fn nominal_board_scatter(kind: CameraKind, tq: &[Iso3], cb: &[Iso3], x: &Iso3) -> (Iso3, f64) {
+    let robot: Vec<Iso3> = match kind {
+        CameraKind::Hand => tq.to_vec(),
+        CameraKind::External => tq.iter().map(Iso3::inverse).collect(),
+    };
+    let (board, scatter) = super::handeye::board_in_robot_frame(&robot, cb, x);
+    (board, scatter.position_rms_m)
 }
 
 /// `world_from_cam` of external camera `c` without a closed form: the mean
@@ -584,7 +650,7 @@ fn build_problem(
         // of the tool frame that the hand cameras' and the tool board's
         // poses absorb: neither is observable, both are held at zero.
         joint_offsets: (0..rig.arm.dof())
-            .map(|k| opts.joint_offsets && k > 0 && k + 1 < rig.arm.dof())
+            .map(|k| opts.kinematics.solves_joint_offsets() && k > 0 && k + 1 < rig.arm.dof())
             .collect(),
     };
     let boards = rig
@@ -651,7 +717,7 @@ fn joint_observations(
 /// The free lens parameters per camera: what each camera's own fit freed
 /// (terms held there to keep the distortion monotonic stay held, and a
 /// lens that needed the prior keeps its distortion); none when the lenses
-/// are held.
+/// are not refined.
 fn lens_unknowns(
     rig: &Rig,
     opts: &RigOptions,
@@ -661,7 +727,7 @@ fn lens_unknowns(
         .iter()
         .zip(intrinsic)
         .map(|(rc, cal)| match cal {
-            Some(cal) if opts.refine_intrinsics && !opts.hold_rig_lenses => {
+            Some(cal) if opts.refine_intrinsics => {
                 let mut fixed = cal.fixed.clone();
                 if cal.used_prior {
                     fixed.extend(
@@ -743,7 +809,17 @@ fn summarise(
             views: &views[c],
         };
         let cal = intrinsic[c].as_ref();
-        cameras.push(camera_result(rig, data, c, cal, &notes[c], fit, &seen));
+        let mut r = camera_result(rig, data, c, cal, &notes[c], fit, &seen);
+        r.per_view = per_view_residuals(data, c, fit);
+        r.rejected = fit
+            .rejected
+            .iter()
+            .filter(|(i, _)| problem.observations[*i].camera == c)
+            .count();
+        if let Some(w) = noise_floor_warning(&r, opts.kinematics) {
+            r.notes.push(w);
+        }
+        cameras.push(r);
     }
     let mut target_std = Vec::new();
     let targets = (0..rig.targets.len())
@@ -761,7 +837,10 @@ fn summarise(
         cameras,
         targets,
         target_std,
-        joint_offsets: opts.joint_offsets.then(|| fit.state.joint_offsets.clone()),
+        joint_offsets: opts
+            .kinematics
+            .solves_joint_offsets()
+            .then(|| fit.state.joint_offsets.clone()),
         rejected: fit.rejected.len(),
         iterations: fit.iterations,
         final_cost: fit.final_cost,
@@ -774,6 +853,56 @@ fn summarise(
             .collect(),
         rms_px: (all_sq / all_n.max(1) as f64).sqrt(),
     }
+}
+
+/// Camera `c`'s inlier residuals in the joint problem, per view.
+fn per_view_residuals(data: &RigData, c: usize, fit: &Fit<KinematicProblem>) -> Vec<ViewResidual> {
+    let p = &fit.problem;
+    let mut by_frame: BTreeMap<usize, Vec<f64>> = BTreeMap::new();
+    for (o, a) in p.observations.iter().zip(&p.active) {
+        if *a
+            && o.camera == c
+            && let Some(uv) = p.predict(&fit.state, o)
+        {
+            by_frame
+                .entry(o.frame)
+                .or_default()
+                .push((uv - o.pixel).norm());
+        }
+    }
+    by_frame
+        .into_iter()
+        .map(|(frame, n)| ViewResidual {
+            view: data.views[c]
+                .views
+                .iter()
+                .find(|v| v.frame == frame)
+                .map_or_else(|| format!("frame {frame}"), |v| v.label.clone()),
+            frame,
+            rms_px: (n.iter().map(|e| e * e).sum::<f64>() / n.len() as f64).sqrt(),
+            max_px: n.iter().copied().fold(0.0, f64::max),
+            points: n.len(),
+        })
+        .collect()
+}
+
+/// The joint solve leaves a camera's residual this many times the one its
+/// own fit (free board poses) reaches: the kinematics does not explain
+/// its views.
+pub const NOISE_FLOOR_RATIO: f64 = 3.0;
+
+/// A warning, with the figures, when the kinematic model leaves a solved
+/// camera's residual far above its corner noise (its own fit's RMS).
+fn noise_floor_warning(r: &RigCameraResult, model: KinematicModel) -> Option<String> {
+    let own = r.intrinsic.as_ref()?.stats.rms_px;
+    let rms = r.stats.rms_px;
+    (r.status == CameraStatus::Ok && rms > NOISE_FLOOR_RATIO * own && rms - own > 0.2).then(|| {
+        format!(
+            "{}: the `{model}` kinematic model leaves {rms:.2} px RMS, {:.0}x the {own:.2} px of the camera's own fit with free board poses: the arm's kinematics does not explain these views (another kinematic model, the URDF, or the joint angles' timing)",
+            r.name,
+            rms / own.max(1e-9)
+        )
+    })
 }
 
 /// What the joint solve saw of one camera: its inliers' residual norms
@@ -840,6 +969,8 @@ fn camera_result(
             rc.parent_from_cam
         },
         stats,
+        per_view: Vec::new(),
+        rejected: 0,
         std,
         notes,
         intrinsic: cal.cloned(),

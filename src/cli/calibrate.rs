@@ -21,6 +21,7 @@ use tagan::rig::Rig;
 use super::corners::{detect_set, report_failures, true_set};
 use super::values::{HandEyeArg, positive_px};
 use summary::Checks;
+use tagan::calibrate::rig_solve::KinematicModel;
 use tagan::camera::LensModel;
 
 /// Parses `COLSxROWS`.
@@ -71,9 +72,26 @@ pub struct CalibrateArgs {
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,
-    /// Solve joint encoder zero offsets (rig calibration).
+    /// Kinematic error model of the arm (rig calibration): rigid or
+    /// joint-offsets. Default: both are fitted and the one that predicts
+    /// held-out frames best is used.
     #[arg(long)]
+    pub kinematics: Option<KinematicModel>,
+    /// The same as `--kinematics joint-offsets`.
+    #[arg(long, conflicts_with = "kinematics")]
     pub joint_offsets: bool,
+    /// Folds of the cross-validation over frames that picks the kinematic
+    /// model (default 12; with a named model 0, i.e. no cross-validation).
+    #[arg(long)]
+    pub cv_folds: Option<usize>,
+    /// Hold these cameras' lenses at the rig's values (factory
+    /// intrinsics): camera names, or `all` (rig calibration).
+    #[arg(long, value_delimiter = ',')]
+    pub fix_lens: Vec<String>,
+    /// Hold single lens parameters at the rig's values: PARAM (every camera
+    /// that has it) or CAMERA:PARAM, e.g. `--fix k3` (rig calibration).
+    #[arg(long, value_delimiter = ',')]
+    pub fix: Vec<String>,
     /// Hand-eye start: park, tsai, daniilidis, or nominal (the rig's CAD mounting).
     #[arg(long, default_value = "park")]
     pub hand_eye: HandEyeArg,
@@ -131,6 +149,25 @@ pub struct CameraArgs {
 }
 
 impl CalibrateArgs {
+    /// The kinematic model the user named, if any.
+    fn named_kinematics(&self) -> Option<KinematicModel> {
+        self.kinematics
+            .or(self.joint_offsets.then_some(KinematicModel::JointOffsets))
+    }
+
+    /// Whether any option only a rig calibration can use was given.
+    fn rig_only_options(&self) -> Option<&'static str> {
+        if self.named_kinematics().is_some() {
+            Some("--kinematics / --joint-offsets")
+        } else if self.cv_folds.is_some() {
+            Some("--cv-folds")
+        } else if !self.fix_lens.is_empty() || !self.fix.is_empty() {
+            Some("--fix-lens / --fix")
+        } else {
+            None
+        }
+    }
+
     /// The checks `--holdout` and `--cross-validate` ask for.
     fn checks(&self) -> Checks {
         Checks {
@@ -186,6 +223,14 @@ fn run_captures(args: &CalibrateArgs, captures: &Path) -> Result<Verdict> {
         Some(rig) if has_joints => {
             whole_rig::calibrate_whole_rig(args, captures, &rig, &set, &found)
         }
-        _ => plain::calibrate_plain(args, &set, &found),
+        _ => {
+            if let Some(flag) = args.rig_only_options() {
+                bail!(
+                    "{flag}: only for a rig calibration, and {} names no rig or has no joint angles",
+                    captures.display()
+                );
+            }
+            plain::calibrate_plain(args, &set, &found)
+        }
     }
 }

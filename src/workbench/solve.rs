@@ -12,7 +12,7 @@ use egui_plot::{Line, Plot, PlotPoints};
 use super::jobs::{SolveInput, SolveOutput, spawn_solve};
 use super::{BundleOrigin, Workbench};
 use crate::bundle::CameraStatus;
-use crate::calibrate::rig_solve::{RigCalibration, RigOptions};
+use crate::calibrate::rig_solve::{KinematicModel, RigCalibration, RigOptions};
 
 /// The Solve tab's state.
 #[derive(Debug, Clone)]
@@ -72,7 +72,11 @@ pub fn start(wb: &mut Workbench, ctx: Option<egui::Context>) -> bool {
     };
     let options = RigOptions {
         refine_intrinsics: wb.solve.refine_intrinsics,
-        joint_offsets: wb.solve.joint_offsets,
+        kinematics: if wb.solve.joint_offsets {
+            KinematicModel::JointOffsets
+        } else {
+            KinematicModel::Rigid
+        },
         ..RigOptions::default()
     };
     let input = SolveInput {

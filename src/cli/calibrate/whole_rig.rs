@@ -4,11 +4,12 @@
 
 use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
 use tagan::bundle::{Bundle, PoseStd, Verdict};
-use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
+use tagan::calibrate::model_select::{ModelSelection, SelectOptions, calibrate_rig_selecting};
+use tagan::calibrate::rig_solve::{LensHold, RigCalibration, RigCameraResult, RigData, RigOptions};
 use tagan::capture::CaptureSet;
 use tagan::rig::Rig;
 
@@ -35,15 +36,19 @@ pub(super) fn calibrate_whole_rig(
         }
     }
     let mut opts = RigOptions {
-        joint_offsets: args.joint_offsets,
         hand_eye: args.hand_eye.into(),
+        hold: LensHold::none()
+            .fix_lenses(&args.fix_lens)
+            .fix_params(&args.fix),
         ..RigOptions::default()
     };
     if let Some(m) = args.model {
         opts.camera.lens = m;
     }
+    let select = selection_options(args)?;
     let t0 = std::time::Instant::now();
-    let cal = calibrate_rig(rig, &data, &opts)?;
+    let (cal, selection) =
+        calibrate_rig_selecting(rig, &data, &opts, &select, std::sync::Arc::new(|_| {}))?;
     let secs = t0.elapsed().as_secs_f64();
     let bundle = cal.to_bundle(
         rig,
@@ -56,10 +61,12 @@ pub(super) fn calibrate_whole_rig(
     let verdict = bundle.verdict(args.max_rms);
     if args.json {
         let mut doc = whole_rig_json(rig, &cal, &bundle, secs, found);
+        doc["kinematic_model"] = serde_json::to_value(&selection)?;
         doc["verdict"] = verdict_json(&verdict);
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(verdict);
     }
+    print_selection(&selection);
     print_whole_rig(rig, &cal, &bundle, secs);
     if let Some(out) = &args.out {
         println!("wrote {}", out.display());
@@ -75,29 +82,7 @@ fn whole_rig_json(
     secs: f64,
     found: &Found,
 ) -> Value {
-    let cams: Vec<Value> = cal
-        .cameras
-        .iter()
-        .map(|c| {
-            let mut v = c
-                .intrinsic
-                .as_ref()
-                .map(camera_json)
-                .unwrap_or_else(|| json!({"name": c.name}));
-            v["status"] = json!(c.status);
-            v["rms_px"] = json!(c.stats.rms_px);
-            v["fx"] = json!(c.model.fx());
-            v["fy"] = json!(c.model.fy());
-            v["cx"] = json!(c.model.cx());
-            v["cy"] = json!(c.model.cy());
-            v["distortion"] = json!(c.model.distortion());
-            v["views_used"] = json!(c.stats.views);
-            v["std"] = json!(c.std);
-            v["T_parent_cam"] = pose_json(&c.parent_from_cam);
-            v["notes"] = json!(c.notes);
-            v
-        })
-        .collect();
+    let cams: Vec<Value> = cal.cameras.iter().map(rig_camera_json).collect();
     let pairs: Vec<Value> = bundle
         .stereo
         .iter()
@@ -107,13 +92,95 @@ fn whole_rig_json(
         "rig": rig.name,
         "rms_px": cal.rms_px,
         "iterations": cal.iterations,
-        "rejected_corners": cal.rejected,
         "seconds": secs,
         "cameras": cams,
         "pairs": pairs,
         "joint_offsets": cal.joint_offsets,
         "images_without_board": found.failures.len(),
     })
+}
+
+/// One camera of the `--json` summary: the joint solve's figures at the
+/// top level, the camera's own fit (free board pose per view, the first
+/// stage) under `own_fit`.
+fn rig_camera_json(c: &RigCameraResult) -> Value {
+    json!({
+        "name": c.name,
+        "status": c.status,
+        "lens": c.model.lens.name(),
+        "rms_px": c.stats.rms_px,
+        "fx": c.model.fx(), "fy": c.model.fy(), "cx": c.model.cx(), "cy": c.model.cy(),
+        "distortion": c.model.distortion(),
+        "views_used": c.stats.views,
+        "per_view_rms_px": c.per_view.iter().map(|v| json!({"view": v.view, "rms_px": v.rms_px, "max_px": v.max_px, "corners": v.points})).collect::<Vec<_>>(),
+        "rejected_corners": c.rejected,
+        "std": c.std,
+        "T_parent_cam": pose_json(&c.parent_from_cam),
+        "notes": c.notes,
+        "own_fit": c.intrinsic.as_ref().map(camera_json),
+    })
+}
+
+/// The kinematic models to fit and the folds that score them, from the
+/// arguments: a named model alone (scored only with `--cv-folds`), else
+/// every model, chosen by held-out prediction.
+fn selection_options(args: &CalibrateArgs) -> Result<SelectOptions> {
+    let default = SelectOptions::default();
+    let select = match args.named_kinematics() {
+        Some(m) => SelectOptions {
+            candidates: vec![m],
+            folds: args.cv_folds.unwrap_or(0),
+        },
+        None => SelectOptions {
+            folds: args.cv_folds.unwrap_or(default.folds),
+            ..default
+        },
+    };
+    if select.candidates.len() > 1 && select.folds < 2 {
+        bail!(
+            "--cv-folds {}: choosing the kinematic model needs at least 2 folds; or name one with --kinematics",
+            select.folds
+        );
+    }
+    Ok(select)
+}
+
+/// The kinematic-model table: every model's training and held-out RMS.
+fn print_selection(s: &ModelSelection) {
+    if s.folds == 0 {
+        return;
+    }
+    println!(
+        "kinematic model by prediction: each of {} folds of frames predicted by the model fitted to the others (RMS px)",
+        s.folds
+    );
+    println!(
+        "  {:<14} {:>8} {:>15} {:>9}   per camera (held-out median)",
+        "model", "train", "held-out median", "max"
+    );
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+    for m in &s.scores {
+        let per: Vec<String> = m
+            .per_camera
+            .iter()
+            .filter_map(|c| c.median_px.map(|x| format!("{} {x:.2}", c.camera)))
+            .collect();
+        let mark = if m.model == s.chosen { "<- used" } else { "" };
+        println!(
+            "  {:<14} {:>8} {:>15} {:>9}   {} {mark}",
+            m.model.name(),
+            f(m.train_rms_px),
+            f(m.held_out_median_px),
+            f(m.held_out_max_px),
+            per.join(", ")
+        );
+        if let Some(e) = &m.error {
+            println!("      failed: {e}");
+        }
+        for e in m.failed_folds.iter().take(3) {
+            println!("      a fold failed: {e}");
+        }
+    }
 }
 
 /// The text summary of a whole-rig calibration.
