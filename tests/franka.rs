@@ -35,18 +35,13 @@ fn opencv_pose(v: &Value) -> Iso3 {
     )
 }
 
-#[test]
-fn franka_eye_in_hand_from_images_matches_opencv() {
-    let rig = Rig::load(&tagan::testdata::rig_dir("franka-panda")).unwrap();
-    let Some(dir) = data_dir() else {
-        return;
-    };
-    // A capture manifest for the 12 real poses.
+/// A capture manifest of the real poses `poses`, written as `tmp/name`.
+fn write_manifest(dir: &Path, tmp: &Path, name: &str, poses: &[usize]) -> PathBuf {
     let mut yaml = format!(
         "board: {{type: charuco, squares_x: 5, squares_y: 7, square_m: 0.034, marker_m: 0.028, dictionary: DICT_6X6_250}}\nrig: {}\ncameras: [wrist]\nframes:\n",
         tagan::testdata::rig_dir("franka-panda").display()
     );
-    for k in 0..12 {
+    for k in poses {
         let pose = dir.join(format!("pose_{k:02}"));
         let d: Value =
             serde_json::from_str(&std::fs::read_to_string(pose.join("data.json")).unwrap())
@@ -63,10 +58,104 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
             pose.join("image.png").display()
         ));
     }
-    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("franka");
-    std::fs::create_dir_all(&tmp).unwrap();
-    let manifest = tmp.join("captures.yaml");
+    std::fs::create_dir_all(tmp).unwrap();
+    let manifest = tmp.join(name);
     std::fs::write(&manifest, yaml).unwrap();
+    manifest
+}
+
+fn tagan_json(args: &[&str]) -> Value {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tagan"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "tagan {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    0.5 * (v[(n - 1) / 2] + v[n / 2])
+}
+
+/// The protocol through the command line, with no model flag:
+/// calibrate on 11 of the 12 real poses, predict the 12th image's corners
+/// from the bundle alone (`tagan validate`: board pose, kinematics,
+/// `T_tool_cam`, lens; nothing re-fitted), RMS per fold. OpenCV's
+/// `calibrateHandEye` reaches 3.9-4.2 px median on this protocol, tagan's
+/// rigid model 5.6 px.
+#[test]
+fn franka_held_out_poses_are_predicted_through_the_cli() {
+    let Some(dir) = data_dir() else {
+        return;
+    };
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("franka-loo");
+    for (label, extra) in [
+        ("free lens", &[][..]),
+        ("factory lens held", &["--fix-lens", "all"][..]),
+    ] {
+        let (mut held_out, mut chosen, mut internal) = (Vec::new(), Vec::new(), Vec::new());
+        for k in 0..12 {
+            let train: Vec<usize> = (0..12).filter(|&i| i != k).collect();
+            let m_train = write_manifest(&dir, &tmp, &format!("train{k}.yaml"), &train);
+            let m_test = write_manifest(&dir, &tmp, &format!("test{k}.yaml"), &[k]);
+            let bundle = tmp.join(format!("bundle{k}.yaml"));
+            let mut args = vec![
+                "calibrate",
+                "--captures",
+                m_train.to_str().unwrap(),
+                "--json",
+                "--out",
+                bundle.to_str().unwrap(),
+            ];
+            args.extend_from_slice(extra);
+            let cal = tagan_json(&args);
+            let sel = &cal["kinematic_model"];
+            chosen.push(sel["chosen"].as_str().unwrap().to_string());
+            let used = sel["scores"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|s| s["model"] == sel["chosen"])
+                .unwrap();
+            internal.push(used["held_out_median_px"].as_f64().unwrap());
+            let v = tagan_json(&[
+                "validate",
+                "--bundle",
+                bundle.to_str().unwrap(),
+                "--captures",
+                m_test.to_str().unwrap(),
+                "--json",
+            ]);
+            held_out.push(v["cameras"][0]["stats"]["rms_px"].as_f64().unwrap());
+        }
+        let (med, max) = (
+            median(held_out.clone()),
+            held_out.iter().copied().fold(0.0, f64::max),
+        );
+        println!(
+            "franka leave-one-pose-out, {label}: held-out median {med:.3} px, max {max:.3} px; folds {held_out:.2?}; models chosen {chosen:?}; the calibrations' own cross-validation median {:.3} px",
+            median(internal.clone())
+        );
+        assert!(med <= 1.5, "{label}: held-out median {med} px");
+        assert!(chosen.iter().all(|c| c == "joint-offsets"), "{chosen:?}");
+    }
+}
+
+#[test]
+fn franka_eye_in_hand_from_images_matches_opencv() {
+    let rig = Rig::load(&tagan::testdata::rig_dir("franka-panda")).unwrap();
+    let Some(dir) = data_dir() else {
+        return;
+    };
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("franka");
+    let all: Vec<usize> = (0..12).collect();
+    let manifest = write_manifest(&dir, &tmp, "captures.yaml", &all);
     let set = CaptureSet::load(&manifest).unwrap();
     let found = detect_capture_set(&set, &DetectOptions::default());
     assert!(found.failures.is_empty(), "{:?}", found.failures);

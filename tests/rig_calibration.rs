@@ -535,3 +535,58 @@ fn rendered_sessions_calibrate_every_camera() {
         );
     }
 }
+
+/// The kinematic model is chosen by held-out prediction: on a world whose
+/// encoders read off their true zero, the joint-offset model predicts the
+/// held-out frames at the corner noise and is chosen; on a world without
+/// offsets both predict alike and the simpler rigid model is chosen.
+#[test]
+fn the_kinematic_model_is_chosen_by_held_out_prediction() {
+    use tagan::calibrate::model_select::{SelectOptions, calibrate_rig_selecting};
+    use tagan::calibrate::rig_solve::KinematicModel;
+    let rig = rig();
+    let (truth, set) = capture(&rig, "rig_select", 13, 24);
+    let det = true_corners(&rig, &truth, &set, 0.1, 3).unwrap();
+    let clean = RigData::from_capture(&rig, &set, &det).unwrap();
+    let mut offset = clean.clone();
+    let offsets = [0.0, -0.002, 0.0015, 0.001, -0.001, 0.002, 0.0];
+    for q in offset.joints.iter_mut().flatten() {
+        for (v, o) in q.iter_mut().zip(offsets) {
+            *v -= o;
+        }
+    }
+    let select = SelectOptions::default();
+    for (name, data, expected) in [
+        ("no offsets", &clean, KinematicModel::Rigid),
+        ("offsets", &offset, KinematicModel::JointOffsets),
+    ] {
+        let (cal, sel) = calibrate_rig_selecting(
+            &rig,
+            data,
+            &RigOptions::default(),
+            &select,
+            std::sync::Arc::new(|_| {}),
+        )
+        .unwrap();
+        let med = |m: KinematicModel| {
+            sel.scores
+                .iter()
+                .find(|s| s.model == m)
+                .and_then(|s| s.held_out_median_px)
+                .unwrap()
+        };
+        let (rigid, jo) = (med(KinematicModel::Rigid), med(KinematicModel::JointOffsets));
+        println!(
+            "{name}: held-out median rigid {rigid:.3} px, joint offsets {jo:.3} px over {} folds; chose {}",
+            sel.folds, sel.chosen
+        );
+        assert_eq!(sel.chosen, expected, "{name}");
+        assert_eq!(cal.joint_offsets.is_some(), expected == KinematicModel::JointOffsets);
+        // The chosen model predicts held-out frames at the corner noise
+        // (0.1 px per axis: about 0.14 px per corner).
+        assert!(med(expected) < 0.2, "{name}: {}", med(expected));
+        if expected == KinematicModel::JointOffsets {
+            assert!(rigid > 3.0 * jo, "{name}: rigid {rigid}, offsets {jo}");
+        }
+    }
+}
