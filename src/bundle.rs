@@ -674,8 +674,17 @@ impl Bundle {
         self.cameras.iter().find(|c| c.name == name)
     }
 
-    /// The bundle's target poses (`world_from_board` / `tool_from_board`)
-    /// in rig target order, the rig's nominal one where the bundle has none.
+    /// The bundle's pose of target `name` (`world_from_board` or
+    /// `tool_from_board`), if it has one.
+    pub fn target_pose(&self, name: &str) -> Option<Iso3> {
+        self.targets
+            .iter()
+            .find(|b| b.name == name)
+            .and_then(|b| b.parent_from_board.to_iso().ok())
+    }
+
+    /// Every rig target's `parent_from_board`: the bundle's, else the rig's
+    /// nominal pose (for display; validation requires the bundle's).
     pub fn target_poses(&self, rig: &Rig) -> Vec<Iso3> {
         rig.targets
             .iter()

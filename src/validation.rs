@@ -40,6 +40,16 @@ pub enum ValidationError {
     /// The capture set does not fit the rig.
     #[error("capture set: {0}")]
     Capture(String),
+    /// A camera of the set sees a target the bundle has no pose for.
+    #[error(
+        "the bundle has no pose for target `{target}`, which camera `{camera}` sees in this set: the calibration had no view of it; calibrate with views of it, or validate on views of the targets the bundle has"
+    )]
+    MissingTarget {
+        /// The target.
+        target: String,
+        /// A camera of the set that sees it.
+        camera: String,
+    },
 }
 
 /// A corner with a large residual.
@@ -178,14 +188,36 @@ struct Setup<'a> {
     data: RigData,
     models: Vec<CameraModel>,
     parent_from_cam: Vec<Iso3>,
-    /// The targets' `parent_from_board` (the bundle's, else the rig's).
+    /// The targets' `parent_from_board` (the bundle's for every target the
+    /// set's cameras see).
     targets: Vec<Iso3>,
     offsets: Vec<f64>,
 }
 
+/// Every target's pose: the bundle's, required for the targets a camera of
+/// the set sees (never the rig's nominal pose in their place); the rig's
+/// for the others, which nothing here projects.
+fn needed_targets(
+    rig: &Rig,
+    bundle: &Bundle,
+    data: &RigData,
+) -> Result<Vec<Iso3>, ValidationError> {
+    let poses = bundle.target_poses(rig);
+    for (c, views) in data.views.iter().enumerate() {
+        let t = &rig.targets[data.target_of_camera[c]];
+        if !views.views.is_empty() && bundle.target_pose(&t.name).is_none() {
+            return Err(ValidationError::MissingTarget {
+                target: t.name.clone(),
+                camera: rig.cameras[c].name.clone(),
+            });
+        }
+    }
+    Ok(poses)
+}
+
 impl<'a> Setup<'a> {
-    /// Reads the capture's data and takes every value from the bundle (the
-    /// rig's nominal target pose where the bundle has none).
+    /// Reads the capture's data and takes every value from the bundle (a
+    /// target the set's cameras see must be in it).
     fn new(
         rig: &'a Rig,
         bundle: &Bundle,
@@ -201,7 +233,7 @@ impl<'a> Setup<'a> {
             models.push(cc.model);
             parent_from_cam.push(cc.parent_from_cam);
         }
-        let targets = bundle.target_poses(rig);
+        let targets = needed_targets(rig, bundle, &data)?;
         let offsets = bundle
             .joint_offsets
             .clone()

@@ -494,6 +494,24 @@ fn a_solved_rig_exits_0_unless_above_max_rms() {
     let out = tagan(&["calibrate", "--captures", m, "--json"]);
     let v = json_of(&out);
     assert_eq!(v["verdict"]["usable"], true, "{v}");
+    // The kinematic model was chosen by prediction, with the table.
+    let sel = &v["kinematic_model"];
+    assert_eq!(sel["choice"], "by-prediction");
+    let scores = sel["scores"].as_array().unwrap();
+    assert_eq!(scores.len(), 2);
+    for sc in scores {
+        assert!(sc["held_out_median_px"].as_f64().unwrap() > 0.0, "{sc}");
+        assert_eq!(sc["per_camera"].as_array().unwrap().len(), 10);
+    }
+    // Per camera: the joint solve's figures at the top, the camera's own
+    // fit (free board poses) apart under own_fit.
+    for c in v["cameras"].as_array().unwrap() {
+        let views = c["per_view_rms_px"].as_array().unwrap();
+        assert_eq!(views.len() as u64, c["views_used"].as_u64().unwrap(), "{c}");
+        assert!(c["rejected_corners"].is_u64());
+        assert!(c["own_fit"]["per_view_rms_px"].is_array(), "{c}");
+    }
+    assert!(v.get("rejected_corners").is_none(), "counted per camera only");
     // Every camera above 1e-4 px: not usable, each named with its RMS.
     let out = tagan(&["calibrate", "--captures", m, "--max-rms", "0.0001"]);
     assert_eq!(out.status.code(), Some(3));
@@ -545,4 +563,43 @@ fn a_wandering_hand_eye_start_falls_back_to_the_nominal_mounting() {
     );
     let rig = tagan::rig::Rig::load(&set.join("rig")).unwrap();
     tagan::bundle::Bundle::load(&bundle, &rig).expect("the written bundle is valid");
+}
+
+/// A bundle calibrated from the hand cameras alone has no pose for the
+/// stereo pair's board: validating it on views of that board is refused
+/// with the target named, never done against the rig's nominal pose.
+#[test]
+fn validate_refuses_a_bundle_without_a_target_it_needs() {
+    let dir = scratch("missing-target");
+    let set = dir.join("set");
+    synth(set.as_path(), 16);
+    let manifest = set.join("captures.yaml");
+    let bundle = dir.join("hand-only.yaml");
+    let out = tagan(&[
+        "calibrate",
+        "--captures",
+        manifest.to_str().unwrap(),
+        "--cameras",
+        "thumb_tip,left_tip,right_tip,palm_right",
+        "--kinematics",
+        "rigid",
+        "--out",
+        bundle.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(3), "the other cameras are unsolved");
+    let text = std::fs::read_to_string(&bundle).unwrap();
+    assert!(text.contains("hand_board") && !text.contains("stereo_board"), "{text}");
+    let out = tagan(&[
+        "validate",
+        "--bundle",
+        bundle.to_str().unwrap(),
+        "--captures",
+        manifest.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("no pose for target `stereo_board`") && stderr.contains("stereo_"),
+        "{stderr}"
+    );
 }

@@ -1033,11 +1033,19 @@ impl RigCalibration {
             bc.residuals = (r.stats.points > 0).then_some(r.stats);
             bc.std = r.std.clone();
         }
+        // Only the targets this calibration solved: a nominal pose in the
+        // bundle would read as a calibrated one.
+        let solved: Vec<bool> = self.targets.iter().map(Option::is_some).collect();
         for (bt, t) in b.targets.iter_mut().zip(&self.targets) {
             if let Some(p) = t {
                 bt.parent_from_board = PoseRecord::from_iso(p);
             }
         }
+        let mut k = 0;
+        b.targets.retain(|_| {
+            k += 1;
+            solved[k - 1]
+        });
         b.joint_offsets = self.joint_offsets.clone();
         b.refresh_stereo(rig);
         b.provenance.capture_set = Some(capture_set.to_string());
