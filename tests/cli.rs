@@ -511,7 +511,10 @@ fn a_solved_rig_exits_0_unless_above_max_rms() {
         assert!(c["rejected_corners"].is_u64());
         assert!(c["own_fit"]["per_view_rms_px"].is_array(), "{c}");
     }
-    assert!(v.get("rejected_corners").is_none(), "counted per camera only");
+    assert!(
+        v.get("rejected_corners").is_none(),
+        "counted per camera only"
+    );
     // Every camera above 1e-4 px: not usable, each named with its RMS.
     let out = tagan(&["calibrate", "--captures", m, "--max-rms", "0.0001"]);
     assert_eq!(out.status.code(), Some(3));
@@ -588,7 +591,10 @@ fn validate_refuses_a_bundle_without_a_target_it_needs() {
     ]);
     assert_eq!(out.status.code(), Some(3), "the other cameras are unsolved");
     let text = std::fs::read_to_string(&bundle).unwrap();
-    assert!(text.contains("hand_board") && !text.contains("stereo_board"), "{text}");
+    assert!(
+        text.contains("hand_board") && !text.contains("stereo_board"),
+        "{text}"
+    );
     let out = tagan(&[
         "validate",
         "--bundle",

@@ -575,13 +575,19 @@ fn the_kinematic_model_is_chosen_by_held_out_prediction() {
                 .and_then(|s| s.held_out_median_px)
                 .unwrap()
         };
-        let (rigid, jo) = (med(KinematicModel::Rigid), med(KinematicModel::JointOffsets));
+        let (rigid, jo) = (
+            med(KinematicModel::Rigid),
+            med(KinematicModel::JointOffsets),
+        );
         println!(
             "{name}: held-out median rigid {rigid:.3} px, joint offsets {jo:.3} px over {} folds; chose {}",
             sel.folds, sel.chosen
         );
         assert_eq!(sel.chosen, expected, "{name}");
-        assert_eq!(cal.joint_offsets.is_some(), expected == KinematicModel::JointOffsets);
+        assert_eq!(
+            cal.joint_offsets.is_some(),
+            expected == KinematicModel::JointOffsets
+        );
         // The chosen model predicts held-out frames at the corner noise
         // (0.1 px per axis: about 0.14 px per corner).
         assert!(med(expected) < 0.2, "{name}: {}", med(expected));

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 
 use tagan::bundle::{Bundle, CameraStatus, PoseStd, Verdict};
-use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
+use tagan::calibrate::model_select::{SelectOptions, calibrate_rig_selecting};
+use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions};
 use tagan::capture::CaptureSet;
 use tagan::geometry::pose_distance;
 use tagan::rig::Rig;
@@ -108,12 +109,34 @@ fn calibrate_step(
 ) -> Result<RigCalibration> {
     let t0 = std::time::Instant::now();
     let data = RigData::from_capture(rig, set, &found.detections)?;
-    let cal = calibrate_rig(rig, &data, &RigOptions::default())?;
+    let (cal, sel) = calibrate_rig_selecting(
+        rig,
+        &data,
+        &RigOptions::default(),
+        &SelectOptions::default(),
+        std::sync::Arc::new(|_| {}),
+    )?;
     println!(
         "3 calibrate: kinematic bundle adjustment of every camera in {:.2} s, {} iterations, RMS {:.3} px",
         t0.elapsed().as_secs_f64(),
         cal.iterations,
         cal.rms_px
+    );
+    let held: Vec<String> = sel
+        .scores
+        .iter()
+        .map(|s| {
+            let m = s
+                .held_out_median_px
+                .map_or("-".into(), |x| format!("{x:.3}"));
+            format!("{} {m} px", s.model)
+        })
+        .collect();
+    println!(
+        "  kinematic model `{}`, chosen by held-out prediction over {} folds of frames (median: {})",
+        sel.chosen,
+        sel.folds,
+        held.join(", ")
     );
     println!(
         "  camera        status    views  RMS px   pose error vs truth      (1 sigma)         focal error   (CAD was)"

@@ -11,9 +11,8 @@ use eframe::egui;
 
 use super::ViewKey;
 use crate::bundle::Bundle;
-use crate::calibrate::rig_solve::{
-    RigCalibration, RigData, RigOptions, RigProgress, calibrate_rig_with_progress,
-};
+use crate::calibrate::model_select::{ModelSelection, SelectOptions, calibrate_rig_selecting};
+use crate::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, RigProgress};
 use crate::capture::CaptureSet;
 use crate::detect::DetectOptions;
 use crate::pipeline::CornerSet;
@@ -68,6 +67,8 @@ pub struct Job {
 pub struct SolveOutput {
     /// The whole-rig calibration.
     pub calibration: RigCalibration,
+    /// The kinematic models fitted, their held-out prediction, the one used.
+    pub selection: ModelSelection,
     /// Its bundle.
     pub bundle: Bundle,
     /// Views used / excluded by the user.
@@ -140,6 +141,8 @@ pub struct SolveInput {
     pub excluded: Vec<ViewKey>,
     /// Solver options.
     pub options: RigOptions,
+    /// The kinematic models to fit and how the one used is chosen.
+    pub select: SelectOptions,
 }
 
 /// Starts detection (unless corners are given) and calibration.
@@ -227,10 +230,11 @@ fn run_solve(input: &SolveInput, tx: &Sender<JobMsg>, ctx: &Option<egui::Context
         };
         send(&ptx, &pctx, m);
     });
-    let result = RigData::from_capture(&input.rig, &input.set, &dets)
-        .and_then(|data| calibrate_rig_with_progress(&input.rig, &data, &input.options, progress));
+    let result = RigData::from_capture(&input.rig, &input.set, &dets).and_then(|data| {
+        calibrate_rig_selecting(&input.rig, &data, &input.options, &input.select, progress)
+    });
     match result {
-        Ok(cal) => {
+        Ok((cal, selection)) => {
             let bundle = cal.to_bundle(
                 &input.rig,
                 &input.set.path.display().to_string(),
@@ -241,6 +245,7 @@ fn run_solve(input: &SolveInput, tx: &Sender<JobMsg>, ctx: &Option<egui::Context
                 ctx,
                 JobMsg::Solved(Box::new(SolveOutput {
                     calibration: cal,
+                    selection,
                     bundle,
                     used_views: dets.len(),
                     excluded_views,

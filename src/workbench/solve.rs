@@ -12,6 +12,7 @@ use egui_plot::{Line, Plot, PlotPoints};
 use super::jobs::{SolveInput, SolveOutput, spawn_solve};
 use super::{BundleOrigin, Workbench};
 use crate::bundle::CameraStatus;
+use crate::calibrate::model_select::{ModelSelection, SelectOptions};
 use crate::calibrate::rig_solve::{KinematicModel, RigCalibration, RigOptions};
 
 /// The Solve tab's state.
@@ -31,8 +32,10 @@ pub struct SolveState {
     pub redetect: bool,
     /// Refine the lenses in the joint problem.
     pub refine_intrinsics: bool,
-    /// Solve joint offsets.
-    pub joint_offsets: bool,
+    /// The kinematic model (`None`: chosen by held-out prediction).
+    pub kinematics: Option<KinematicModel>,
+    /// The last solve's model table.
+    pub selection: Option<ModelSelection>,
     /// When the running solve started.
     pub started: Option<std::time::Instant>,
     /// Solves finished.
@@ -52,7 +55,8 @@ impl Default for SolveState {
             summary: None,
             redetect: false,
             refine_intrinsics: true,
-            joint_offsets: false,
+            kinematics: None,
+            selection: None,
             started: None,
             solves: 0,
             live_costs: Vec::new(),
@@ -72,12 +76,14 @@ pub fn start(wb: &mut Workbench, ctx: Option<egui::Context>) -> bool {
     };
     let options = RigOptions {
         refine_intrinsics: wb.solve.refine_intrinsics,
-        kinematics: if wb.solve.joint_offsets {
-            KinematicModel::JointOffsets
-        } else {
-            KinematicModel::Rigid
-        },
         ..RigOptions::default()
+    };
+    let select = match wb.solve.kinematics {
+        Some(m) => SelectOptions {
+            candidates: vec![m],
+            folds: 0,
+        },
+        None => SelectOptions::default(),
     };
     let input = SolveInput {
         rig,
@@ -89,6 +95,7 @@ pub fn start(wb: &mut Workbench, ctx: Option<egui::Context>) -> bool {
         },
         excluded: wb.excluded.keys().copied().collect(),
         options,
+        select,
     };
     match spawn_solve(input, ctx) {
         Ok(job) => {
@@ -132,6 +139,7 @@ pub fn apply(wb: &mut Workbench, out: SolveOutput) {
     wb.solve.stage = "done".into();
     wb.solve.fraction = 1.0;
     wb.solve.solves += 1;
+    wb.solve.selection = Some(out.selection);
     wb.bundle = Some(out.bundle);
     wb.bundle_origin = BundleOrigin::Solved;
     wb.calibration = Some(Arc::new(out.calibration));
@@ -156,6 +164,9 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.label("The joint problem's cost per solver step, as it ran:");
         live_cost_plot(ui, &wb.solve.live_costs);
     }
+    if let Some(sel) = &wb.solve.selection {
+        model_table(ui, sel);
+    }
     cost_history(ui, &cal);
     camera_table(ui, &cal);
 }
@@ -168,7 +179,46 @@ fn options(wb: &mut Workbench, ui: &mut egui::Ui) {
             &mut wb.solve.refine_intrinsics,
             "refine lenses in the joint problem",
         );
-        ui.checkbox(&mut wb.solve.joint_offsets, "solve joint offsets");
+        let name = |m: Option<KinematicModel>| {
+            m.map_or("chosen by held-out prediction".to_string(), |m| {
+                m.name().to_string()
+            })
+        };
+        egui::ComboBox::from_label("kinematic model")
+            .selected_text(name(wb.solve.kinematics))
+            .show_ui(ui, |ui| {
+                ui.selectable_value(&mut wb.solve.kinematics, None, name(None));
+                for m in KinematicModel::ALL {
+                    ui.selectable_value(&mut wb.solve.kinematics, Some(m), name(Some(m)));
+                }
+            });
+    });
+}
+
+/// The kinematic models fitted and their held-out prediction.
+fn model_table(ui: &mut egui::Ui, sel: &ModelSelection) {
+    if sel.folds == 0 {
+        ui.label(format!("kinematic model: {} (named)", sel.chosen));
+        return;
+    }
+    ui.label(format!(
+        "Kinematic model by prediction: each of {} folds of frames predicted by the model fitted to the others (RMS px).",
+        sel.folds
+    ));
+    let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
+    egui::Grid::new("model_table").striped(true).show(ui, |ui| {
+        for h in ["model", "train", "held-out median", "max", ""] {
+            ui.strong(h);
+        }
+        ui.end_row();
+        for m in &sel.scores {
+            ui.label(m.model.name());
+            ui.label(f(m.train_rms_px));
+            ui.label(f(m.held_out_median_px));
+            ui.label(f(m.held_out_max_px));
+            ui.label(if m.model == sel.chosen { "used" } else { "" });
+            ui.end_row();
+        }
     });
 }
 
