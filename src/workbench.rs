@@ -488,17 +488,18 @@ impl Workbench {
                 self.solve.fraction = fraction;
             }
             JobMsg::Cost {
+                model,
                 pass,
                 iteration,
                 cost,
             } => {
                 if self.solve.live_costs.is_empty() || pass > 0 {
                     self.solve.stage = format!(
-                        "solving: kinematic bundle adjustment, pass {pass}, step {iteration}, cost {cost:.4e}"
+                        "solving: kinematic bundle adjustment, model {model}, pass {pass}, step {iteration}, cost {cost:.4e}"
                     );
                     self.solve.fraction = if pass == 1 { 0.88 } else { 0.95 };
                 }
-                self.solve.live_costs.push((pass, iteration, cost));
+                self.solve.live_costs.push((model, pass, iteration, cost));
             }
             JobMsg::Detected(c) => {
                 self.failures = jobs::failure_map(self.set.as_deref(), &c);

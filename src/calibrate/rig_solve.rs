@@ -267,6 +267,8 @@ pub enum RigProgress {
     },
     /// The joint problem: `pass` 1 is robust, 2 the final plain pass.
     Iteration {
+        /// The kinematic model being fitted.
+        model: KinematicModel,
         /// Pass.
         pass: u8,
         /// Trial step.
@@ -757,8 +759,10 @@ fn solve_jointly(
 ) -> Result<Fit<KinematicProblem>, CalibError> {
     let observer = |pass: u8| -> IterationObserver {
         let p = progress.clone();
+        let model = opts.kinematics;
         Box::new(move |iteration, cost| {
             p(RigProgress::Iteration {
+                model,
                 pass,
                 iteration,
                 cost,

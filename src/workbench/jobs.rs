@@ -12,7 +12,9 @@ use eframe::egui;
 use super::ViewKey;
 use crate::bundle::Bundle;
 use crate::calibrate::model_select::{ModelSelection, SelectOptions, calibrate_rig_selecting};
-use crate::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, RigProgress};
+use crate::calibrate::rig_solve::{
+    KinematicModel, RigCalibration, RigData, RigOptions, RigProgress,
+};
 use crate::capture::CaptureSet;
 use crate::detect::DetectOptions;
 use crate::pipeline::CornerSet;
@@ -32,6 +34,8 @@ pub enum JobMsg {
     /// The joint problem's cost after one solver step (pass 1 robust, 2
     /// plain).
     Cost {
+        /// The kinematic model being fitted.
+        model: KinematicModel,
         /// Pass.
         pass: u8,
         /// Step.
@@ -219,10 +223,12 @@ fn run_solve(input: &SolveInput, tx: &Sender<JobMsg>, ctx: &Option<egui::Context
                 fraction: 0.65 + 0.2 * index as f32 / count.max(1) as f32,
             },
             RigProgress::Iteration {
+                model,
                 pass,
                 iteration,
                 cost,
             } => JobMsg::Cost {
+                model,
                 pass,
                 iteration,
                 cost,

@@ -40,9 +40,9 @@ pub struct SolveState {
     pub started: Option<std::time::Instant>,
     /// Solves finished.
     pub solves: usize,
-    /// The running (or last) joint solve's cost per step: `(pass, step,
-    /// cost)`.
-    pub live_costs: Vec<(u8, u64, f64)>,
+    /// The running (or last) joint solves' cost per step: `(model, pass,
+    /// step, cost)`.
+    pub live_costs: Vec<(KinematicModel, u8, u64, f64)>,
 }
 
 impl Default for SolveState {
@@ -345,28 +345,30 @@ fn camera_table(ui: &mut egui::Ui, cal: &RigCalibration) {
 }
 
 /// The joint problem's cost per solver step (log10), live while it runs.
-fn live_cost_plot(ui: &mut egui::Ui, costs: &[(u8, u64, f64)]) {
+fn live_cost_plot(ui: &mut egui::Ui, costs: &[(KinematicModel, u8, u64, f64)]) {
     if costs.is_empty() {
         return;
     }
+    let models: Vec<KinematicModel> = KinematicModel::ALL
+        .into_iter()
+        .filter(|m| costs.iter().any(|c| c.0 == *m))
+        .collect();
     Plot::new("live_cost")
         .height(160.0)
         .x_axis_label("solver step")
         .y_axis_label("log10 cost")
         .legend(egui_plot::Legend::default())
         .show(ui, |pu| {
-            for pass in [1u8, 2] {
-                let pts: PlotPoints = costs
-                    .iter()
-                    .filter(|(p, _, c)| *p == pass && *c > 0.0)
-                    .map(|(_, k, c)| [*k as f64, c.log10()])
-                    .collect();
-                let name = if pass == 1 {
-                    "pass 1 (robust)"
-                } else {
-                    "pass 2 (plain)"
-                };
-                pu.line(Line::new(name, pts));
+            for &model in &models {
+                for pass in [1u8, 2] {
+                    let pts: PlotPoints = costs
+                        .iter()
+                        .filter(|(m, p, _, c)| *m == model && *p == pass && *c > 0.0)
+                        .map(|(_, _, k, c)| [*k as f64, c.log10()])
+                        .collect();
+                    let name = if pass == 1 { "robust" } else { "plain" };
+                    pu.line(Line::new(format!("{model}, pass {pass} ({name})"), pts));
+                }
             }
         });
 }

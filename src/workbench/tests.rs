@@ -222,9 +222,15 @@ fn solve_select_click_bar_exclude_export() {
     // passes, ending at the final cost of the calibration shown.
     {
         let st = h.state();
-        let live = &st.solve.live_costs;
-        assert!(live.iter().any(|(p, _, _)| *p == 1) && live.iter().any(|(p, _, _)| *p == 2));
-        let last = live.last().unwrap().2;
+        let chosen = st.solve.selection.as_ref().unwrap().chosen;
+        let live: Vec<_> = st
+            .solve
+            .live_costs
+            .iter()
+            .filter(|c| c.0 == chosen)
+            .collect();
+        assert!(live.iter().any(|c| c.1 == 1) && live.iter().any(|c| c.1 == 2));
+        let last = live.last().unwrap().3;
         let cal = st.calibration.as_ref().unwrap();
         assert!(
             (last - cal.final_cost).abs() <= 1e-9 * cal.final_cost.max(1.0),
