@@ -314,7 +314,16 @@ pub struct BundleCamera {
     /// [`BundleCamera::pose_std`]).
     #[serde(default)]
     pub std: BTreeMap<String, f64>,
+    /// Its time offset, s: the camera's exposure happened at joint-clock
+    /// time `image stamp + time_offset_s` (solved from a moving-arm
+    /// capture; its 1-sigma under [`TIME_OFFSET_STD_KEY`] in `std`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_offset_s: Option<f64>,
 }
+
+/// The key of a camera's time-offset standard deviation (s) in
+/// [`BundleCamera::std`].
+pub const TIME_OFFSET_STD_KEY: &str = "time_offset_s";
 
 impl BundleCamera {
     /// The 1-sigma of `parent_from_cam`, if the bundle has it.
@@ -419,6 +428,7 @@ impl Bundle {
                 notes: vec!["nominal (CAD) values".into()],
                 residuals: None,
                 std: BTreeMap::new(),
+                time_offset_s: None,
             })
             .collect::<Vec<_>>();
         let mut bundle = Bundle {
@@ -814,6 +824,15 @@ fn check_camera_numbers(
             path,
             field("residuals"),
             "non-finite statistic".into(),
+        ));
+    }
+    if let Some(v) = c.time_offset_s
+        && !v.is_finite()
+    {
+        return Err(invalid_field(
+            path,
+            field("time_offset_s"),
+            format!("{v} is not a finite time offset"),
         ));
     }
     for (k, v) in &c.std {

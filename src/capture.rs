@@ -220,6 +220,8 @@ pub struct CaptureSet {
     pub frames: Vec<CaptureFrame>,
     /// The recorded joint states, if the manifest names them.
     pub trajectory: Option<JointTrajectory>,
+    /// The trajectory's CSV file, resolved against the manifest's folder.
+    pub trajectory_path: Option<PathBuf>,
     /// Longest gap between joint samples interpolated across, s.
     pub max_gap_s: f64,
 }
@@ -281,6 +283,7 @@ impl CaptureSet {
             cameras,
             frames,
             trajectory,
+            trajectory_path: file.joint_trajectory.as_ref().map(|rel| base.join(rel)),
             max_gap_s,
         })
     }

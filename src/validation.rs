@@ -276,6 +276,7 @@ impl<'a> Setup<'a> {
             cam_from_parent: self.parent_from_cam.iter().map(|p| p.inverse()).collect(),
             mount_from_board: self.targets.clone(),
             joint_offsets: self.offsets.clone(),
+            time_offsets: vec![0.0; self.models.len()],
         }
     }
 }

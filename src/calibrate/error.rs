@@ -131,6 +131,36 @@ pub enum CalibError {
         /// Rig name.
         rig: String,
     },
+    /// The joint trajectory has no column for one of the arm's joints.
+    #[error(
+        "joint trajectory {csv}: no column for the rig's joint `{joint}` (its columns: {columns})"
+    )]
+    TrajectoryJoint {
+        /// The rig joint missing.
+        joint: String,
+        /// The trajectory's CSV file.
+        csv: String,
+        /// The columns it has.
+        columns: String,
+    },
+    /// An image stamp the joint trajectory cannot give joints at.
+    #[error("frame {frame}, camera {camera}: image stamp: {message}")]
+    Stamp {
+        /// Frame id.
+        frame: usize,
+        /// Camera.
+        camera: String,
+        /// Why (outside the recording, in a gap).
+        message: String,
+    },
+    /// Time offsets asked for data without a trajectory or stamps.
+    #[error(
+        "rig {rig}: time offsets need a recorded joint trajectory and image stamps (`joint_trajectory:` and per-frame `time_s` in the manifest)"
+    )]
+    NoTiming {
+        /// Rig name.
+        rig: String,
+    },
     /// A capture set's board is not the rig target it was matched to.
     #[error(
         "camera {camera}: the capture set's board ({board}) is not the rig's target `{target}` ({target_board})"

@@ -17,10 +17,20 @@
 //! optionally its lens), every board's pose in its mount frame, and
 //! optionally the joint offsets. All are global parameters: the problem
 //! has no per-view blocks, since the kinematics fixes every view.
+//!
+//! A moving arm ([`KinematicProblem::with_timing`]): the joints of camera
+//! `c`'s view in frame `f` are the recorded trajectory at its image stamp,
+//! `q = traj(t_stamp + dt_c) + dq`, with `dt_c` the camera's time offset
+//! ([`super::timing`]), optionally solved; its Jacobian column is
+//! `d r / d q * q_dot`. The kinematics is evaluated once per distinct
+//! (frame, camera) stamp.
 
 use nalgebra::{DVector, Matrix3, Matrix6xX, Point3, Vector2, Vector6};
 
+use std::collections::BTreeMap;
+
 use super::robust::RobustProblem;
+use super::timing::ViewTiming;
 use crate::board::Mount;
 use crate::calibrate::solver::{BlockProblem, GlobalColumns, Residual, SolverError};
 use crate::camera::{CameraModel, MAX_PARAMS};
@@ -60,6 +70,9 @@ pub struct KinState {
     pub mount_from_board: Vec<Iso3>,
     /// Joint encoder zero offsets (rad), added to the recorded angles.
     pub joint_offsets: Vec<f64>,
+    /// Per camera: its time offset (s; see [`super::timing`]); used only
+    /// with [`KinematicProblem::with_timing`].
+    pub time_offsets: Vec<f64>,
 }
 
 /// The problem.
@@ -81,7 +94,29 @@ pub struct KinematicProblem {
     pose_index: Vec<Option<usize>>,
     board_index: Vec<Option<usize>>,
     offset_index: Vec<Option<usize>>,
+    /// Image stamps and the joint trajectory, for a moving arm.
+    timing: Option<ViewTiming>,
+    /// The arm states the kinematics is evaluated at: one per frame, then
+    /// one per stamped (frame, camera) view.
+    samples: Vec<ArmSample>,
+    /// `(frame, camera)` of a stamped view -> its index in `samples`.
+    sample_of: BTreeMap<(usize, usize), usize>,
+    time_index: Vec<Option<usize>>,
     num_global: usize,
+}
+
+/// Where the arm is for a group of observations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ArmSample {
+    /// The frame's recorded joints.
+    Frame(usize),
+    /// The trajectory at a camera's image stamp in a frame.
+    View {
+        /// Frame index.
+        frame: usize,
+        /// Camera index.
+        camera: usize,
+    },
 }
 
 /// What is solved.
@@ -99,10 +134,12 @@ pub struct KinUnknowns {
     pub joint_offsets: Vec<bool>,
 }
 
-/// Per-frame kinematics at the current offsets.
+/// One arm sample's kinematics at the current offsets.
 struct FrameKin {
     world_from_tool: Iso3,
     jacobian: Option<Matrix6xX<f64>>,
+    /// Joint rates of a stamped view (rad/s).
+    q_dot: Option<Vec<f64>>,
 }
 
 impl KinematicProblem {
@@ -158,6 +195,8 @@ impl KinematicProblem {
             })
             .collect();
         let active = vec![true; observations.len()];
+        let samples = (0..joints.len()).map(ArmSample::Frame).collect();
+        let time_index = vec![None; kinds.len()];
         Self {
             chain,
             joints,
@@ -169,8 +208,38 @@ impl KinematicProblem {
             pose_index,
             board_index,
             offset_index,
+            timing: None,
+            samples,
+            sample_of: BTreeMap::new(),
+            time_index,
             num_global: n,
         }
+    }
+
+    /// The arm moves: every observation of a view with an image stamp in
+    /// `timing` takes its joints from the trajectory at that stamp (plus
+    /// its camera's time offset), the others keep their frame's; camera
+    /// `c`'s time offset is solved where `solve[c]` (appended after the
+    /// other unknowns).
+    pub fn with_timing(mut self, timing: ViewTiming, solve: &[bool]) -> Self {
+        for o in &self.observations {
+            let key = (o.frame, o.camera);
+            if timing.stamp(o.camera, o.frame).is_some() && !self.sample_of.contains_key(&key) {
+                self.sample_of.insert(key, self.samples.len());
+                self.samples.push(ArmSample::View {
+                    frame: o.frame,
+                    camera: o.camera,
+                });
+            }
+        }
+        for (c, slot) in self.time_index.iter_mut().enumerate() {
+            if solve.get(c).copied().unwrap_or(false) {
+                *slot = Some(self.num_global);
+                self.num_global += 1;
+            }
+        }
+        self.timing = Some(timing);
+        self
     }
 
     /// Global index of lens parameter `k` of camera `c`, if solved.
@@ -195,29 +264,64 @@ impl KinematicProblem {
         self.offset_index.get(k).copied().flatten()
     }
 
-    fn frame_kinematics(&self, s: &KinState, jacobians: bool) -> Vec<FrameKin> {
-        let n = self.chain.dof();
-        let mut q = vec![0.0; n];
-        self.joints
+    /// Global index of camera `c`'s time offset, if solved.
+    pub fn time_offset_param_index(&self, c: usize) -> Option<usize> {
+        self.time_index.get(c).copied().flatten()
+    }
+
+    /// The arm sample observation `o` is seen at.
+    fn sample_index(&self, o: &KinObservation) -> usize {
+        self.sample_of
+            .get(&(o.frame, o.camera))
+            .copied()
+            .unwrap_or(o.frame)
+    }
+
+    /// Joint angles (offsets added) of an arm sample, and a stamped view's
+    /// joint rates; `None` for a frame out of range.
+    fn sample_joints(&self, s: &KinState, a: ArmSample) -> Option<(Vec<f64>, Option<Vec<f64>>)> {
+        let (mut q, q_dot) = match (a, &self.timing) {
+            (ArmSample::View { frame, camera }, Some(t)) => {
+                let dt = s.time_offsets.get(camera).copied().unwrap_or(0.0);
+                let js = t.joints_at(camera, frame, dt)?;
+                (js.q, Some(js.q_dot))
+            }
+            (ArmSample::Frame(f) | ArmSample::View { frame: f, .. }, _) => {
+                (self.joints.get(f)?.clone(), None)
+            }
+        };
+        q.resize(self.chain.dof(), 0.0);
+        for (v, o) in q.iter_mut().zip(&s.joint_offsets) {
+            *v += o;
+        }
+        Some((q, q_dot))
+    }
+
+    /// Kinematics of every arm sample (`None` for a frame out of range),
+    /// with the chain's Jacobian where an offset or a time offset needs it.
+    fn frame_kinematics(&self, s: &KinState, jacobians: bool) -> Vec<Option<FrameKin>> {
+        let any_offset = self.offset_index.iter().any(Option::is_some);
+        self.samples
             .iter()
-            .map(|qf| {
-                for (k, v) in q.iter_mut().enumerate() {
-                    *v = qf.get(k).copied().unwrap_or(0.0)
-                        + s.joint_offsets.get(k).copied().unwrap_or(0.0);
-                }
-                if jacobians && self.offset_index.iter().any(Option::is_some) {
-                    let mut j = Matrix6xX::zeros(n);
+            .map(|&a| {
+                let (q, q_dot) = self.sample_joints(s, a)?;
+                let timed = matches!(a, ArmSample::View { camera, .. }
+                    if self.time_offset_param_index(camera).is_some());
+                Some(if jacobians && (any_offset || timed) {
+                    let mut j = Matrix6xX::zeros(q.len());
                     let t = self.chain.jacobian_into(&q, &mut j);
                     FrameKin {
                         world_from_tool: t,
                         jacobian: Some(j),
+                        q_dot,
                     }
                 } else {
                     FrameKin {
                         world_from_tool: self.chain.forward(&q),
                         jacobian: None,
+                        q_dot,
                     }
-                }
+                })
             })
             .collect()
     }
@@ -245,13 +349,8 @@ impl KinematicProblem {
     pub fn predict(&self, s: &KinState, o: &KinObservation) -> Option<Vector2<f64>> {
         let (pts, mount) = self.boards.get(o.board)?;
         let p = pts.get(o.corner)?;
-        let q = self.joints.get(o.frame)?;
-        let qq: Vec<f64> = q
-            .iter()
-            .enumerate()
-            .map(|(k, v)| v + s.joint_offsets.get(k).copied().unwrap_or(0.0))
-            .collect();
-        let t = self.chain.forward(&qq);
+        let (q, _) = self.sample_joints(s, *self.samples.get(self.sample_index(o))?)?;
+        let t = self.chain.forward(&q);
         let p_mount = s.mount_from_board.get(o.board)? * Point3::from(*p);
         let (p_parent, _) = self.parent_point(*self.kinds.get(o.camera)?, *mount, &t, &p_mount);
         let p_cam = s.cam_from_parent.get(o.camera)? * p_parent;
@@ -305,7 +404,7 @@ impl BlockProblem for KinematicProblem {
     ) -> Result<(), SolverError> {
         let kin = self.frame_kinematics(s, jacobians);
         let dof = self.chain.dof();
-        let mut cols = GlobalColumns::<{ MAX_PARAMS + 12 + MAX_OFFSET_JOINTS }>::default();
+        let mut cols = GlobalColumns::<{ MAX_PARAMS + 13 + MAX_OFFSET_JOINTS }>::default();
         for (o, _) in self
             .observations
             .iter()
@@ -320,7 +419,10 @@ impl BlockProblem for KinematicProblem {
             };
             let (pts, mount) = self.boards.get(o.board).ok_or_else(missing)?;
             let p = pts.get(o.corner).ok_or_else(missing)?;
-            let fk = kin.get(o.frame).ok_or_else(missing)?;
+            let fk = kin
+                .get(self.sample_index(o))
+                .and_then(Option::as_ref)
+                .ok_or_else(missing)?;
             let kind = *self.kinds.get(o.camera).ok_or_else(missing)?;
             let b_pose = s.mount_from_board.get(o.board).ok_or_else(missing)?;
             let c_pose = s.cam_from_parent.get(o.camera).ok_or_else(missing)?;
@@ -372,6 +474,11 @@ impl BlockProblem for KinematicProblem {
                         cols.push(i, j.column(k).into_owned());
                     }
                 }
+                if let (Some(i), Some(q_dot)) = (self.time_offset_param_index(o.camera), &fk.q_dot)
+                {
+                    let rate = nalgebra::DVector::from_column_slice(q_dot);
+                    cols.push(i, &j * rate);
+                }
             }
             sink(&Residual {
                 r,
@@ -401,6 +508,12 @@ impl BlockProblem for KinematicProblem {
         }
         for (k, v) in out.joint_offsets.iter_mut().enumerate() {
             if let Some(i) = self.offset_param_index(k) {
+                *v += g[i];
+            }
+        }
+        out.time_offsets.resize(self.kinds.len(), 0.0);
+        for (c, v) in out.time_offsets.iter_mut().enumerate() {
+            if let Some(i) = self.time_offset_param_index(c) {
                 *v += g[i];
             }
         }
@@ -443,11 +556,35 @@ impl RobustProblem for KinematicProblem {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::capture::trajectory::JointTrajectory;
     use crate::rig::Rig;
+
+    /// A smooth joint trajectory through `q0` (t = 0) and `q1` (t = 1),
+    /// sampled every 10 ms, and stamps of three of the four views (the
+    /// external camera's frame 0 keeps its frame's joints), each mid-way
+    /// between samples so the central differences stay on one segment.
+    fn timing(names: &[String], q0: &[f64], q1: &[f64]) -> ViewTiming {
+        let times: Vec<f64> = (0..=100).map(|i| i as f64 * 0.01).collect();
+        let rows = times
+            .iter()
+            .map(|t| {
+                (0..q0.len())
+                    .map(|k| q0[k] + (q1[k] - q0[k]) * t + 0.05 * (3.0 * t + k as f64).sin())
+                    .collect()
+            })
+            .collect();
+        let trajectory = JointTrajectory::new(names.to_vec(), times, rows).unwrap();
+        let stamps = vec![
+            BTreeMap::from([(0, 0.3355), (1, 0.6125)]),
+            BTreeMap::from([(1, 0.4445)]),
+        ];
+        ViewTiming { trajectory, stamps }
+    }
 
     /// Every analytic column against central differences through
     /// `retract`, on the default rig: a hand camera on the world board, an
-    /// external camera on the tool board, offsets solved.
+    /// external camera on the tool board, joint offsets solved; then again
+    /// with a moving arm (stamped views, both cameras' time offsets).
     #[test]
     fn jacobians_match_finite_differences() {
         let rig = Rig::load(std::path::Path::new(concat!(
@@ -517,7 +654,7 @@ mod tests {
         };
         let prob = KinematicProblem::new(
             rig.arm.clone(),
-            vec![q0, q1],
+            vec![q0.clone(), q1.clone()],
             vec![cams[0].kind, cams[1].kind],
             boards,
             obs,
@@ -529,10 +666,41 @@ mod tests {
             cam_from_parent: cams.iter().map(|c| c.parent_from_cam.inverse()).collect(),
             mount_from_board: rig.targets.iter().map(|t| t.parent_from_board).collect(),
             joint_offsets: vec![0.01; rig.arm.dof()],
+            time_offsets: vec![0.002, -0.003],
         };
+        let worst = worst_jacobian_error(&prob, &state);
+        assert!(worst < 1e-5, "worst relative Jacobian error {worst:e}");
+        let moving = prob
+            .clone()
+            .with_timing(timing(rig.arm.joint_names(), &q0, &q1), &[true, true]);
+        assert_eq!(moving.num_global(), prob.num_global() + 2);
+        assert_eq!(moving.samples.len(), 2 + 3);
+        let worst = worst_jacobian_error(&moving, &state);
+        assert!(
+            worst < 1e-5,
+            "moving arm: worst relative Jacobian error {worst:e}"
+        );
+        // The time columns are not zero: the offsets are observable.
+        let i = moving.time_offset_param_index(1).unwrap();
+        let mut seen = 0.0f64;
+        moving
+            .evaluate(&state, true, &mut |r| {
+                for (&k, c) in r.global_index.iter().zip(r.global_jacobian) {
+                    if k == i {
+                        seen = seen.max(c.norm());
+                    }
+                }
+            })
+            .unwrap();
+        assert!(seen > 1.0, "time-offset column {seen} px/s");
+    }
+
+    /// The largest relative difference between the analytic Jacobian and
+    /// central differences through `retract`.
+    fn worst_jacobian_error(prob: &KinematicProblem, state: &KinState) -> f64 {
         let ng = prob.num_global();
         let mut jac: Vec<Vec<Vector2<f64>>> = Vec::new();
-        prob.evaluate(&state, true, &mut |r| {
+        prob.evaluate(state, true, &mut |r| {
             let mut row = vec![Vector2::zeros(); ng];
             for (&i, c) in r.global_index.iter().zip(r.global_jacobian) {
                 row[i] += c;
@@ -551,7 +719,7 @@ mod tests {
             let step = |sgn: f64| {
                 let mut g = DVector::zeros(ng);
                 g[x] = sgn * h;
-                resid(&prob.retract(&state, &g, &[]))
+                resid(&prob.retract(state, &g, &[]))
             };
             let (p, m) = (step(1.0), step(-1.0));
             for (r, (a, b)) in p.iter().zip(&m).enumerate() {
@@ -560,6 +728,6 @@ mod tests {
                 worst = worst.max((fd - an).norm() / fd.norm().max(an.norm()).max(1.0));
             }
         }
-        assert!(worst < 1e-5, "worst relative Jacobian error {worst:e}");
+        worst
     }
 }

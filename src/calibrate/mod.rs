@@ -39,6 +39,7 @@ pub mod rig_solve;
 pub mod robust;
 pub mod solver;
 pub mod stereo;
+pub mod timing;
 
 use crate::calibrate::solver::Loss;
 use crate::camera::{CameraModel, LensModel};

@@ -19,6 +19,7 @@ use super::handeye::{
 use super::intrinsic::free_mask;
 use super::kinematic::{KinObservation, KinState, KinUnknowns, KinematicProblem};
 use super::robust::{Fit, robust_fit};
+use super::timing::{STILL_RAD_S, ViewTiming};
 use super::{
     CalibError, CalibOptions, CameraCalibration, CameraViews, Detections, calibrate_camera,
     mean_pose,
@@ -41,6 +42,10 @@ pub struct RigData {
     pub views: Vec<CameraViews>,
     /// Per rig camera: the rig target (index) it sees.
     pub target_of_camera: Vec<usize>,
+    /// A moving arm: the joint trajectory and each view's image stamp
+    /// (then a view's joints are the trajectory at its own stamp, see
+    /// [`RigData::view_joints`]).
+    pub timing: Option<ViewTiming>,
 }
 
 impl RigData {
@@ -102,16 +107,34 @@ impl RigData {
                 views: v,
             });
         }
-        let joints = set
-            .frames
-            .iter()
-            .map(|f| f.joints_for_solving().map(|q| q.to_vec()))
-            .collect();
+        let timing = ViewTiming::from_capture(rig, set)?;
+        // A stamped frame's joints: the trajectory (in the arm's joint
+        // order) at its stamp.
+        let joints =
+            set.frames
+                .iter()
+                .map(|f| {
+                    let from_traj = timing.as_ref().zip(f.time_s).and_then(|(t, s)| {
+                        t.trajectory.sample(s, set.max_gap_s).ok().map(|js| js.q)
+                    });
+                    from_traj.or_else(|| f.joints_for_solving().map(|q| q.to_vec()))
+                })
+                .collect();
         Ok(RigData {
             joints,
             views,
             target_of_camera,
+            timing,
         })
+    }
+
+    /// The joints of camera `c`'s view in frame `f`: the trajectory at its
+    /// image stamp when it has one, else the frame's.
+    pub fn view_joints(&self, c: usize, f: usize) -> Option<Vec<f64>> {
+        match self.timing.as_ref().and_then(|t| t.joints_at(c, f, 0.0)) {
+            Some(js) => Some(js.q),
+            None => self.joints.get(f)?.clone(),
+        }
     }
 }
 
@@ -132,6 +155,10 @@ pub struct RigOptions {
     /// Solve joint encoder zero offsets (all but the first and the last
     /// joint's, which world-fixed and tool-fixed poses absorb).
     pub joint_offsets: bool,
+    /// Solve one time offset per camera between its image stamps and the
+    /// joint trajectory (needs [`RigData::timing`]; see
+    /// [`super::timing`]).
+    pub time_offsets: bool,
 }
 
 impl Default for RigOptions {
@@ -142,6 +169,7 @@ impl Default for RigOptions {
             hold_rig_lenses: false,
             hand_eye: Some(HandEyeMethod::ParkMartin),
             joint_offsets: false,
+            time_offsets: false,
         }
     }
 }
@@ -167,6 +195,11 @@ pub struct RigCameraResult {
     pub notes: Vec<String>,
     /// The camera's own calibration (intrinsics stage), if it ran.
     pub intrinsic: Option<CameraCalibration>,
+    /// Its time offset (s, [`super::timing`]) when time offsets were
+    /// asked for: solved, or 0 when held.
+    pub time_offset_s: Option<f64>,
+    /// The time offset's standard deviation (s), when solved.
+    pub time_offset_std_s: Option<f64>,
 }
 
 /// The whole rig's outcome.
@@ -288,10 +321,19 @@ pub fn calibrate_rig_with_progress(
     opts: &RigOptions,
     progress: std::sync::Arc<dyn Fn(RigProgress) + Send + Sync>,
 ) -> Result<RigCalibration, CalibError> {
+    if opts.time_offsets && data.timing.is_none() {
+        return Err(CalibError::NoTiming {
+            rig: rig.name.clone(),
+        });
+    }
     check_inputs(rig, data)?;
     let (intrinsic, mut notes) = solve_cameras_alone(rig, data, opts, progress.as_ref());
     let starts = hand_eye_starts(rig, data, opts, &intrinsic, &mut notes);
-    let (problem, state) = build_problem(rig, data, opts, &intrinsic, &starts)?;
+    let time_solve = time_offset_unknowns(rig, data, opts, &intrinsic, &mut notes);
+    let (mut problem, state) = build_problem(rig, data, opts, &intrinsic, &starts)?;
+    if let Some(t) = &data.timing {
+        problem = problem.with_timing(t.clone(), &time_solve);
+    }
     let fit = solve_jointly(rig, opts, problem, state, &progress)?;
     Ok(summarise(rig, data, opts, &intrinsic, &notes, &fit))
 }
@@ -310,14 +352,14 @@ fn check_inputs(rig: &Rig, data: &RigData) -> Result<(), CalibError> {
     }
     for (c, views) in data.views.iter().enumerate() {
         for v in &views.views {
-            let Some(q) = data.joints.get(v.frame).and_then(|q| q.as_ref()) else {
+            let Some(q) = data.view_joints(c, v.frame) else {
                 return Err(CalibError::MissingJoints {
                     frame: v.frame,
                     label: v.label.clone(),
                     camera: rig.cameras[c].name.clone(),
                 });
             };
-            check_recorded_joints(rig, q).map_err(|source| CalibError::BadJoints {
+            check_recorded_joints(rig, &q).map_err(|source| CalibError::BadJoints {
                 frame: v.frame,
                 label: v.label.clone(),
                 source: Box::new(source),
@@ -376,11 +418,43 @@ fn solve_cameras_alone(
     (intrinsic, notes)
 }
 
-/// `world_from_tool` of frame `f`, if it has valid joint angles.
-fn frame_pose(rig: &Rig, data: &RigData, f: usize) -> Option<Iso3> {
-    let q = data.joints.get(f)?.as_ref()?;
-    check_recorded_joints(rig, q).ok()?;
-    Some(rig.arm.forward(q))
+/// `world_from_tool` at camera `c`'s view in frame `f`, if it has valid
+/// joint angles.
+fn view_pose(rig: &Rig, data: &RigData, c: usize, f: usize) -> Option<Iso3> {
+    let q = data.view_joints(c, f)?;
+    check_recorded_joints(rig, &q).ok()?;
+    Some(rig.arm.forward(&q))
+}
+
+/// Per camera: whether its time offset is solved (time offsets asked for,
+/// the camera calibrated, and the arm moving in one of its views; a
+/// camera whose every view is still gets a note and keeps 0).
+fn time_offset_unknowns(
+    rig: &Rig,
+    data: &RigData,
+    opts: &RigOptions,
+    intrinsic: &[Option<CameraCalibration>],
+    notes: &mut [Vec<String>],
+) -> Vec<bool> {
+    let Some(timing) = data.timing.as_ref().filter(|_| opts.time_offsets) else {
+        return vec![false; rig.cameras.len()];
+    };
+    (0..rig.cameras.len())
+        .map(|c| {
+            if intrinsic[c].is_none() {
+                return false;
+            }
+            let frames = data.views[c].views.iter().map(|v| v.frame);
+            let moving = timing.max_speed(c, frames) > STILL_RAD_S;
+            if !moving {
+                notes[c].push(format!(
+                    "{}: the arm stands still in every view of this camera: its time offset is not observable and is held at 0",
+                    rig.cameras[c].name
+                ));
+            }
+            moving
+        })
+        .collect()
 }
 
 /// Starting poses of the joint problem.
@@ -475,7 +549,7 @@ fn robot_and_board_poses(
         let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
             continue;
         };
-        if let Some(p) = frame_pose(rig, data, view.frame) {
+        if let Some(p) = view_pose(rig, data, c, view.frame) {
             tq.push(p);
             cb.push(*cam_from_board);
         }
@@ -542,7 +616,7 @@ fn external_start(
         let Some(view) = data.views[c].views.iter().find(|v| &v.label == label) else {
             continue;
         };
-        let Some(tq) = frame_pose(rig, data, view.frame) else {
+        let Some(tq) = view_pose(rig, data, c, view.frame) else {
             continue;
         };
         let world_from_board = match rig.targets[t].mount {
@@ -611,6 +685,7 @@ fn build_problem(
         cam_from_parent: starts.cam.iter().map(|p| p.inverse()).collect(),
         mount_from_board: starts.target.clone(),
         joint_offsets: vec![0.0; rig.arm.dof()],
+        time_offsets: vec![0.0; rig.cameras.len()],
     };
     Ok((problem, state))
 }
@@ -627,7 +702,7 @@ fn joint_observations(
             continue;
         }
         for v in &data.views[c].views {
-            if frame_pose(rig, data, v.frame).is_none() {
+            if view_pose(rig, data, c, v.frame).is_none() {
                 continue;
             }
             for &(id, px, w) in &v.corners {
@@ -743,7 +818,14 @@ fn summarise(
             views: &views[c],
         };
         let cal = intrinsic[c].as_ref();
-        cameras.push(camera_result(rig, data, c, cal, &notes[c], fit, &seen));
+        let mut r = camera_result(rig, data, c, cal, &notes[c], fit, &seen);
+        if opts.time_offsets && r.status == CameraStatus::Ok {
+            r.time_offset_s = Some(fit.state.time_offsets.get(c).copied().unwrap_or(0.0));
+            r.time_offset_std_s = problem
+                .time_offset_param_index(c)
+                .map(|i| fit.covariance[(i, i)].max(0.0).sqrt());
+        }
+        cameras.push(r);
     }
     let mut target_std = Vec::new();
     let targets = (0..rig.targets.len())
@@ -843,6 +925,8 @@ fn camera_result(
         std,
         notes,
         intrinsic: cal.cloned(),
+        time_offset_s: None,
+        time_offset_std_s: None,
     }
 }
 
@@ -870,7 +954,7 @@ fn joint_solve_warnings(
     // Observability of the pose: the tool's rotations between views.
     let rots: Vec<_> = views
         .iter()
-        .filter_map(|&f| frame_pose(rig, data, f).map(|t| t.rotation))
+        .filter_map(|&f| view_pose(rig, data, c, f).map(|t| t.rotation))
         .collect();
     let (spread, axis) = rotation_axis_spread(&rots);
     if rots.len() >= 2 && spread < 0.1 {
@@ -901,6 +985,10 @@ impl RigCalibration {
             bc.notes = r.notes.clone();
             bc.residuals = (r.stats.points > 0).then_some(r.stats);
             bc.std = r.std.clone();
+            bc.time_offset_s = r.time_offset_s;
+            if let Some(sd) = r.time_offset_std_s {
+                bc.std.insert(crate::bundle::TIME_OFFSET_STD_KEY.into(), sd);
+            }
         }
         for (bt, t) in b.targets.iter_mut().zip(&self.targets) {
             if let Some(p) = t {

@@ -310,6 +310,7 @@ pub fn standalone_bundle(
                 notes: c.warnings.clone(),
                 residuals: Some(c.stats),
                 std: c.std.clone(),
+                time_offset_s: None,
             })
             .collect(),
         stereo: stereo

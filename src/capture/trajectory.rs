@@ -181,13 +181,7 @@ impl JointTrajectory {
                 last_s,
             });
         }
-        // Segment (t_i, t_i+1] holding time_s (the first for the first
-        // sample).
-        let i = self
-            .times_s
-            .partition_point(|t| *t < time_s)
-            .saturating_sub(1)
-            .min(self.times_s.len() - 2);
+        let i = self.segment(time_s);
         let (t0, t1) = (self.times_s[i], self.times_s[i + 1]);
         if t1 - t0 > max_gap_s {
             return Err(TrajectoryError::Gap {
@@ -196,12 +190,49 @@ impl JointTrajectory {
                 max_gap_ms: max_gap_s * 1e3,
             });
         }
+        Ok(self.interpolate(i, time_s))
+    }
+
+    /// Index `i` of the segment `(t_i, t_i+1]` holding `time_s` (the first
+    /// for the first sample).
+    fn segment(&self, time_s: f64) -> usize {
+        self.times_s
+            .partition_point(|t| *t < time_s)
+            .saturating_sub(1)
+            .min(self.times_s.len() - 2)
+    }
+
+    /// Segment `i` interpolated at `time_s`.
+    fn interpolate(&self, i: usize, time_s: f64) -> JointSample {
+        let (t0, t1) = (self.times_s[i], self.times_s[i + 1]);
         let a = (time_s - t0) / (t1 - t0);
         let (q0, q1) = (&self.positions[i], &self.positions[i + 1]);
-        Ok(JointSample {
+        JointSample {
             q: q0.iter().zip(q1).map(|(x, y)| x + a * (y - x)).collect(),
-            q_dot: q0.iter().zip(q1).map(|(x, y)| (y - x) / (t1 - t0)).collect(),
-        })
+            q_dot: q0
+                .iter()
+                .zip(q1)
+                .map(|(x, y)| (y - x) / (t1 - t0))
+                .collect(),
+        }
+    }
+
+    /// Linear interpolation at `time_s` that never fails: a time outside
+    /// the recording is clamped to its first or last sample (velocity 0
+    /// there), a gap is interpolated across. For solvers that move a time
+    /// offset and must keep evaluating; check the stamps with
+    /// [`JointTrajectory::sample`] first.
+    pub fn sample_clamped(&self, time_s: f64) -> JointSample {
+        let (first_s, last_s) = self.span_s();
+        let n = self.times_s.len();
+        if !(time_s > first_s && time_s < last_s) {
+            let row = &self.positions[if time_s >= last_s { n - 1 } else { 0 }];
+            return JointSample {
+                q: row.clone(),
+                q_dot: vec![0.0; row.len()],
+            };
+        }
+        self.interpolate(self.segment(time_s), time_s)
     }
 
     /// The columns reordered to `order` (joint names): the trajectory of
@@ -209,7 +240,12 @@ impl JointTrajectory {
     pub fn select(&self, order: &[String]) -> Result<JointTrajectory, String> {
         let idx: Vec<usize> = order
             .iter()
-            .map(|n| self.names.iter().position(|m| m == n).ok_or_else(|| n.clone()))
+            .map(|n| {
+                self.names
+                    .iter()
+                    .position(|m| m == n)
+                    .ok_or_else(|| n.clone())
+            })
             .collect::<Result<_, _>>()?;
         Ok(JointTrajectory {
             names: order.to_vec(),
@@ -323,13 +359,29 @@ mod tests {
             t.sample(0.2, 0.05),
             Err(TrajectoryError::OutsideRecording { .. })
         ));
-        let back = JointTrajectory::new(
-            vec!["a".into()],
-            vec![0.0, 0.02, 0.01],
-            vec![vec![0.0]; 3],
-        );
+        let back =
+            JointTrajectory::new(vec!["a".into()], vec![0.0, 0.02, 0.01], vec![vec![0.0]; 3]);
         let e = back.unwrap_err().to_string();
         assert!(e.contains("sample 2") && e.contains("backwards"), "{e}");
+    }
+
+    #[test]
+    fn clamped_sampling_never_fails() {
+        let t = traj();
+        // Inside: as the checked sampling (a gap is interpolated across).
+        assert_eq!(t.sample_clamped(0.015), t.sample(0.015, 0.05).unwrap());
+        let across = t.sample_clamped(0.06);
+        assert!((across.q[0] - 0.3).abs() < 1e-12 && across.q_dot[0] == 0.0);
+        // Outside and NaN: the end samples, standing still.
+        for (time, q) in [
+            (-1.0, [0.0, 1.0]),
+            (5.0, [0.3, 0.9]),
+            (f64::NAN, [0.0, 1.0]),
+        ] {
+            let s = t.sample_clamped(time);
+            assert_eq!(s.q, q.to_vec(), "{time}");
+            assert_eq!(s.q_dot, vec![0.0, 0.0]);
+        }
     }
 
     #[test]
