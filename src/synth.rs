@@ -13,11 +13,17 @@
 //! Images go through the TRUE distorted lens (supersampled area coverage),
 //! optical blur, vignetting, uneven lighting, sensor noise and 8-bit
 //! quantisation; external cameras record a raw Bayer mosaic. Everything is
-//! seeded and deterministic. Occlusion of a board by the arm or the fingers
+//! seeded and deterministic.
+//!
+//! With an arm speed (`arm_speed_rad_s > 0`) the session is recorded on a
+//! moving arm ([`motion`]): the same poses and images, passed at speed,
+//! each camera stamping its images with its own true time offset, the
+//! joint states in `joints.csv` on their own clock. Occlusion of a board by the arm or the fingers
 //! is not modelled.
 
 pub mod render;
 
+mod motion;
 mod plan;
 mod truth;
 
@@ -67,6 +73,9 @@ pub enum SynthError {
     /// No reachable pose was found for a frame.
     #[error("could not find reachable arm poses: {0}")]
     Unreachable(String),
+    /// Options that cannot be used together or at all.
+    #[error("synth options: {0}")]
+    Options(String),
     /// A target the renderer cannot draw; nothing is written.
     #[error(
         "synth cannot render {kind} target `{target}` yet (the renderer draws checkerboards only)"
@@ -93,6 +102,12 @@ pub struct SynthOptions {
     pub encoder_noise_rad: f64,
     /// Sub-pixel samples per axis for area coverage.
     pub supersampling: u32,
+    /// Arm speed as each image is exposed, rad/s (norm over the joints);
+    /// 0: the arm stands still at every pose (no joint trajectory).
+    pub arm_speed_rad_s: f64,
+    /// True time offsets, s, by camera name, `all` for every camera not
+    /// named (moving sessions only; see [`motion`]).
+    pub time_offsets_s: BTreeMap<String, f64>,
 }
 
 impl Default for SynthOptions {
@@ -103,6 +118,8 @@ impl Default for SynthOptions {
             stereo_fraction: 0.3,
             encoder_noise_rad: 0.0,
             supersampling: 4,
+            arm_speed_rad_s: 0.0,
+            time_offsets_s: BTreeMap::new(),
         }
     }
 }
@@ -151,10 +168,16 @@ pub fn synthesize(
     }
     std::fs::create_dir_all(out_dir.join("images")).map_err(|e| write_err(out_dir, &e))?;
 
+    let offsets = time_offsets(rig, truth.map(|(b, _)| b), opts)?;
     let (truth_bundle, truth_path) = match truth {
         Some((b, p)) => (b.clone(), p.to_path_buf()),
         None => {
-            let b = perturbed_truth(rig, opts.seed);
+            let mut b = perturbed_truth(rig, opts.seed);
+            if opts.arm_speed_rad_s > 0.0 {
+                for (bc, dt) in b.cameras.iter_mut().zip(&offsets) {
+                    bc.time_offset_s = Some(*dt);
+                }
+            }
             let p = out_dir.join("truth.yaml");
             b.write(&p)?;
             (b, p)
@@ -180,15 +203,20 @@ pub fn synthesize(
         .collect();
     let ray_maps = ray_maps(rig, &inst, &planned, opts.supersampling);
     let image_names = render_images(rig, &planned, &jobs, &ray_maps, out_dir, opts.seed)?;
-    let manifest_path = write_manifest(
+    let mut frames = manifest_frames(
         rig,
         &planned,
         &jobs,
         &image_names,
-        out_dir,
         opts.encoder_noise_rad,
         &mut rng,
-    )?;
+    );
+    let trajectory = if opts.arm_speed_rad_s > 0.0 {
+        Some(write_motion(rig, &planned, &offsets, &mut frames, out_dir, opts)?)
+    } else {
+        None
+    };
+    let manifest_path = write_manifest(rig, frames, trajectory, out_dir)?;
 
     let images_per_camera = rig
         .cameras
@@ -284,19 +312,17 @@ fn render_images(
         .collect()
 }
 
-/// Writes the manifest `out_dir/captures.yaml`: per frame the true joints
-/// (and, with `encoder_noise_rad > 0`, noisy measured ones drawn from `rng`)
-/// and each camera's image; the rig's boards; each camera with its board
-/// and Bayer layout.
-fn write_manifest(
+/// The manifest's frames: per frame the true joints (and, with
+/// `encoder_noise_rad > 0`, noisy measured ones drawn from `rng`) and each
+/// camera's image.
+fn manifest_frames(
     rig: &Rig,
     planned: &[PlannedFrame],
     jobs: &[(usize, usize, Iso3)],
     image_names: &[String],
-    out_dir: &Path,
     encoder_noise_rad: f64,
     rng: &mut impl Rng,
-) -> Result<PathBuf, SynthError> {
+) -> Vec<FrameFile> {
     let mut frames: Vec<FrameFile> = planned
         .iter()
         .map(|f| {
@@ -318,6 +344,110 @@ fn write_manifest(
             .images
             .insert(rig.cameras[*c].name.clone(), name.clone());
     }
+    frames
+}
+
+/// The camera offsets of a session: `time_offsets_s` resolved per rig
+/// camera (`all`, then each named camera), or a reused truth's. Offsets
+/// need a moving arm; names must be rig cameras; values finite.
+fn time_offsets(
+    rig: &Rig,
+    truth: Option<&Bundle>,
+    opts: &SynthOptions,
+) -> Result<Vec<f64>, SynthError> {
+    let speed = opts.arm_speed_rad_s;
+    if !(speed.is_finite() && speed >= 0.0) {
+        return Err(SynthError::Options(format!(
+            "arm speed {speed} rad/s is not a finite, non-negative speed"
+        )));
+    }
+    let given = &opts.time_offsets_s;
+    if speed == 0.0 && given.values().any(|v| *v != 0.0) {
+        return Err(SynthError::Options(
+            "time offsets need a moving arm (an arm speed > 0)".into(),
+        ));
+    }
+    for (name, v) in given {
+        if name != "all" && rig.camera(name).is_none() {
+            return Err(SynthError::Options(format!(
+                "time offset for `{name}`: rig {} has no such camera",
+                rig.name
+            )));
+        }
+        if !v.is_finite() {
+            return Err(SynthError::Options(format!(
+                "time offset for `{name}`: {v} is not finite"
+            )));
+        }
+    }
+    let all = given.get("all").copied().unwrap_or(0.0);
+    Ok(rig
+        .cameras
+        .iter()
+        .map(|c| {
+            let reused = truth
+                .and_then(|b| b.cameras.iter().find(|bc| bc.name == c.name))
+                .and_then(|bc| bc.time_offset_s);
+            reused
+                .or_else(|| given.get(&c.name).copied())
+                .unwrap_or(all)
+        })
+        .collect())
+}
+
+/// The joint-state file of a moving session.
+const JOINTS_CSV: &str = "joints.csv";
+
+/// A moving session ([`motion`]): writes `out_dir/joints.csv` (the joint
+/// states on their own clock), and stamps every frame with its exposure
+/// time and each camera's image with `t_k - dt_c`; the frames keep their
+/// true joints, their measured ones come from the recording.
+fn write_motion(
+    rig: &Rig,
+    planned: &[PlannedFrame],
+    offsets: &[f64],
+    frames: &mut [FrameFile],
+    out_dir: &Path,
+    opts: &SynthOptions,
+) -> Result<String, SynthError> {
+    let poses: Vec<Vec<f64>> = planned.iter().map(|f| f.q.clone()).collect();
+    let motion = motion::Motion::new(&poses, opts.arm_speed_rad_s, opts.seed);
+    let max_offset = offsets.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let rec = motion
+        .record(
+            rig.arm.joint_names(),
+            max_offset,
+            opts.encoder_noise_rad,
+            opts.seed,
+        )
+        .map_err(|e| SynthError::Options(format!("the joint recording: {e}")))?;
+    let path = out_dir.join(JOINTS_CSV);
+    crate::fsutil::write_atomic(&path, rec.to_csv().as_bytes())
+        .map_err(|e| write_err(&path, &e))?;
+    for (f, t) in frames.iter_mut().zip(&motion.times_s) {
+        f.joints_measured = None;
+        f.time_s = Some(*t);
+        f.image_times_s = f
+            .images
+            .keys()
+            .filter_map(|name| {
+                let c = rig.cameras.iter().position(|c| &c.name == name)?;
+                Some((name.clone(), t - offsets[c]))
+            })
+            .collect();
+    }
+    Ok(JOINTS_CSV.into())
+}
+
+/// Writes the manifest `out_dir/captures.yaml`: the frames, the rig's
+/// boards, each camera with its board and Bayer layout, and the joint
+/// trajectory's file of a moving session.
+fn write_manifest(
+    rig: &Rig,
+    frames: Vec<FrameFile>,
+    joint_trajectory: Option<String>,
+    out_dir: &Path,
+) -> Result<PathBuf, SynthError> {
     let boards: Vec<NamedBoard> = rig
         .targets
         .iter()
@@ -349,7 +479,7 @@ fn write_manifest(
         rig: Some(RIG_COPY.into()),
         cameras,
         frames,
-        joint_trajectory: None,
+        joint_trajectory,
         joint_max_gap_ms: None,
     };
     let manifest_path = out_dir.join("captures.yaml");

@@ -74,6 +74,11 @@ pub struct CalibrateArgs {
     /// Solve joint encoder zero offsets (rig calibration).
     #[arg(long)]
     pub joint_offsets: bool,
+    /// Solve each camera's time offset between its image stamps and the
+    /// joint trajectory (rig calibration of a moving-arm capture set: needs
+    /// `joint_trajectory` and image stamps in the manifest).
+    #[arg(long)]
+    pub time_offsets: bool,
     /// Hand-eye start: park, tsai, daniilidis, or nominal (the rig's CAD mounting).
     #[arg(long, default_value = "park")]
     pub hand_eye: HandEyeArg,
@@ -166,6 +171,12 @@ pub fn run(args: &CalibrateArgs) -> Result<Verdict> {
 /// Runs `tagan calibrate --captures ...`.
 fn run_captures(args: &CalibrateArgs, captures: &Path) -> Result<Verdict> {
     let set = CaptureSet::load(captures)?;
+    if args.time_offsets && set.trajectory.is_none() {
+        bail!(
+            "--time-offsets: capture set {} has no joint trajectory (`joint_trajectory:` in the manifest) to time the images against",
+            captures.display()
+        );
+    }
     let rig = match &set.rig {
         Some(dir) => Some(Rig::load(dir).with_context(|| {
             format!(
@@ -186,6 +197,9 @@ fn run_captures(args: &CalibrateArgs, captures: &Path) -> Result<Verdict> {
         Some(rig) if has_joints => {
             whole_rig::calibrate_whole_rig(args, captures, &rig, &set, &found)
         }
+        _ if args.time_offsets => bail!(
+            "--time-offsets needs a rig calibration: a capture set that names its rig and has joint angles"
+        ),
         _ => plain::calibrate_plain(args, &set, &found),
     }
 }

@@ -31,6 +31,29 @@ pub struct SynthArgs {
     /// Encoder noise (rad, standard deviation) for `joints_measured`.
     #[arg(long, default_value_t = 0.0)]
     pub encoder_noise: f64,
+    /// A moving arm: its speed (rad/s, norm over the joints) as each image
+    /// is exposed; the joint states go to joints.csv (0: a static session).
+    #[arg(long, default_value_t = 0.0)]
+    pub arm_speed: f64,
+    /// True camera time offsets, ms: CAMERA=MS[,CAMERA=MS...], `all=MS`
+    /// for every camera not named (needs --arm-speed > 0).
+    #[arg(long, value_delimiter = ',', value_parser = camera_offset)]
+    pub time_offset_ms: Vec<(String, f64)>,
+}
+
+/// Parses `CAMERA=MS`.
+fn camera_offset(s: &str) -> Result<(String, f64), String> {
+    let (name, ms) = s
+        .split_once('=')
+        .ok_or_else(|| format!("`{s}`: expected CAMERA=MS (or all=MS)"))?;
+    let ms: f64 = ms
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: `{ms}` is not a number of milliseconds"))?;
+    if !ms.is_finite() || name.trim().is_empty() {
+        return Err(format!("`{s}`: expected CAMERA=MS with a finite MS"));
+    }
+    Ok((name.trim().to_string(), ms))
 }
 
 /// Renders the set into `--out` and prints what it wrote.
@@ -40,6 +63,12 @@ pub fn run(args: &SynthArgs) -> Result<()> {
         seed: args.seed,
         frames: args.frames,
         encoder_noise_rad: args.encoder_noise,
+        arm_speed_rad_s: args.arm_speed,
+        time_offsets_s: args
+            .time_offset_ms
+            .iter()
+            .map(|(c, ms)| (c.clone(), ms * 1e-3))
+            .collect(),
         ..SynthOptions::default()
     };
     let truth_bundle = match &args.truth {
@@ -59,6 +88,12 @@ pub fn run(args: &SynthArgs) -> Result<()> {
     );
     println!("  truth:    {}", summary.truth_path.display());
     println!("  captures: {}", summary.manifest_path.display());
+    if opts.arm_speed_rad_s > 0.0 {
+        println!(
+            "  moving arm at {} rad/s; joint states in joints.csv",
+            opts.arm_speed_rad_s
+        );
+    }
     for (name, n) in &summary.images_per_camera {
         println!("  {name:<16} {n:>3} images");
     }

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use anyhow::Result;
+use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
 use tagan::bundle::{Bundle, PoseStd, Verdict};
@@ -27,6 +27,12 @@ pub(super) fn calibrate_whole_rig(
     found: &Found,
 ) -> Result<Verdict> {
     let mut data = RigData::from_capture(rig, set, &found.detections)?;
+    if args.time_offsets && data.timing.is_none() {
+        bail!(
+            "--time-offsets: capture set {} has no image stamps (`time_s` per frame) for the rig's cameras",
+            captures.display()
+        );
+    }
     if let Some(only) = &args.cameras {
         for (v, rc) in data.views.iter_mut().zip(&rig.cameras) {
             if !only.contains(&rc.name) {
@@ -36,6 +42,7 @@ pub(super) fn calibrate_whole_rig(
     }
     let mut opts = RigOptions {
         joint_offsets: args.joint_offsets,
+        time_offsets: args.time_offsets,
         hand_eye: args.hand_eye.into(),
         ..RigOptions::default()
     };
@@ -95,6 +102,10 @@ fn whole_rig_json(
             v["std"] = json!(c.std);
             v["T_parent_cam"] = pose_json(&c.parent_from_cam);
             v["notes"] = json!(c.notes);
+            if let Some(dt) = c.time_offset_s {
+                v["time_offset_ms"] = json!(dt * 1e3);
+                v["time_offset_std_ms"] = json!(c.time_offset_std_s.map(|s| s * 1e3));
+            }
             v
         })
         .collect();
@@ -140,6 +151,16 @@ fn print_whole_rig(rig: &Rig, cal: &RigCalibration, bundle: &Bundle, secs: f64) 
             sd.max_translation_mm(),
             sd.max_rotation_deg(),
         );
+        if let Some(dt) = c.time_offset_s {
+            match c.time_offset_std_s {
+                Some(sd) => println!(
+                    "      time offset {:+.3} ms (std {:.3} ms)",
+                    dt * 1e3,
+                    sd * 1e3
+                ),
+                None => println!("      time offset {:+.3} ms (held)", dt * 1e3),
+            }
+        }
         for n in &c.notes {
             println!("      note: {n}");
         }
