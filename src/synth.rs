@@ -212,7 +212,14 @@ pub fn synthesize(
         &mut rng,
     );
     let trajectory = if opts.arm_speed_rad_s > 0.0 {
-        Some(write_motion(rig, &planned, &offsets, &mut frames, out_dir, opts)?)
+        Some(write_motion(
+            rig,
+            &planned,
+            &offsets,
+            &mut frames,
+            out_dir,
+            opts,
+        )?)
     } else {
         None
     };

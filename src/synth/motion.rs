@@ -144,7 +144,11 @@ mod tests {
     /// (the velocity's norm the arm speed), and the record samples it.
     #[test]
     fn passes_each_pose_with_its_velocity() {
-        let poses = vec![vec![0.0, 1.0, -0.5], vec![0.4, 0.8, -0.2], vec![0.1, 1.2, 0.0]];
+        let poses = vec![
+            vec![0.0, 1.0, -0.5],
+            vec![0.4, 0.8, -0.2],
+            vec![0.1, 1.2, 0.0],
+        ];
         let m = Motion::new(&poses, 0.4, 3);
         let h = 1e-5;
         for (k, q) in poses.iter().enumerate() {
