@@ -166,9 +166,9 @@ pub fn synthesize(
     for t in [world_t, tool_t].into_iter().flatten() {
         checkerboard_of(&rig.targets[t])?;
     }
+    let offsets = time_offsets(rig, truth.map(|(b, _)| b), opts)?;
     std::fs::create_dir_all(out_dir.join("images")).map_err(|e| write_err(out_dir, &e))?;
 
-    let offsets = time_offsets(rig, truth.map(|(b, _)| b), opts)?;
     let (truth_bundle, truth_path) = match truth {
         Some((b, p)) => (b.clone(), p.to_path_buf()),
         None => {

@@ -181,6 +181,8 @@ struct Setup<'a> {
     /// The targets' `parent_from_board` (the bundle's, else the rig's).
     targets: Vec<Iso3>,
     offsets: Vec<f64>,
+    /// Per camera: the bundle's time offset (s; 0 where it has none).
+    time_offsets: Vec<f64>,
 }
 
 impl<'a> Setup<'a> {
@@ -206,6 +208,18 @@ impl<'a> Setup<'a> {
             .joint_offsets
             .clone()
             .unwrap_or_else(|| vec![0.0; rig.arm.dof()]);
+        let time_offsets = rig
+            .cameras
+            .iter()
+            .map(|c| {
+                bundle
+                    .cameras
+                    .iter()
+                    .find(|b| b.name == c.name)
+                    .and_then(|b| b.time_offset_s)
+                    .unwrap_or(0.0)
+            })
+            .collect();
         Ok(Setup {
             rig,
             data,
@@ -213,13 +227,24 @@ impl<'a> Setup<'a> {
             parent_from_cam,
             targets,
             offsets,
+            time_offsets,
         })
     }
 
-    /// `world_from_tool` of frame `f` with the bundle's joint offsets
-    /// (`None`: the frame has no arm state).
-    fn frame_pose(&self, f: usize) -> Option<Iso3> {
-        let q = self.data.joints.get(f)?.as_ref()?;
+    /// `world_from_tool` at camera `c`'s view in frame `f` with the
+    /// bundle's joint offsets (and, for a stamped view of a moving arm, its
+    /// time offset; `None`: the frame has no arm state).
+    fn view_pose(&self, c: usize, f: usize) -> Option<Iso3> {
+        let dt = self.time_offsets.get(c).copied().unwrap_or(0.0);
+        let q = match self
+            .data
+            .timing
+            .as_ref()
+            .and_then(|t| t.joints_at(c, f, dt))
+        {
+            Some(js) => js.q,
+            None => self.data.joints.get(f)?.clone()?,
+        };
         let qq: Vec<f64> = q.iter().zip(&self.offsets).map(|(a, b)| a + b).collect();
         Some(self.rig.arm.forward(&qq))
     }
@@ -232,7 +257,7 @@ impl<'a> Setup<'a> {
         let mut obs = Vec::new();
         for (c, views) in data.views.iter().enumerate() {
             for v in &views.views {
-                if self.frame_pose(v.frame).is_none() {
+                if self.view_pose(c, v.frame).is_none() {
                     continue;
                 }
                 for &(id, px, w) in &v.corners {
@@ -247,7 +272,7 @@ impl<'a> Setup<'a> {
                 }
             }
         }
-        KinematicProblem::new(
+        let problem = KinematicProblem::new(
             rig.arm.clone(),
             data.joints
                 .iter()
@@ -266,7 +291,11 @@ impl<'a> Setup<'a> {
                 board: vec![false; rig.targets.len()],
                 joint_offsets: vec![false; rig.arm.dof()],
             },
-        )
+        );
+        match &data.timing {
+            Some(t) => problem.with_timing(t.clone(), &[]),
+            None => problem,
+        }
     }
 
     /// The bundle's values as the kinematic problem's state.
@@ -276,7 +305,7 @@ impl<'a> Setup<'a> {
             cam_from_parent: self.parent_from_cam.iter().map(|p| p.inverse()).collect(),
             mount_from_board: self.targets.clone(),
             joint_offsets: self.offsets.clone(),
-            time_offsets: vec![0.0; self.models.len()],
+            time_offsets: self.time_offsets.clone(),
         }
     }
 }
@@ -389,7 +418,7 @@ fn hand_closed_loop(setup: &Setup<'_>, c: usize) -> Option<Distances> {
     }
     let mut d = Vec::new();
     for v in &data.views[c].views {
-        let Some(tq) = setup.frame_pose(v.frame) else {
+        let Some(tq) = setup.view_pose(c, v.frame) else {
             continue;
         };
         let pts: Vec<Vec3> = v
@@ -449,7 +478,7 @@ fn stereo_distances(setup: &Setup<'_>, l: usize, r: usize) -> Vec<f64> {
         let Some(vr) = data.views[r].views.iter().find(|v| v.frame == vl.frame) else {
             continue;
         };
-        let Some(tq) = setup.frame_pose(vl.frame) else {
+        let Some(tq) = setup.view_pose(l, vl.frame) else {
             continue;
         };
         let world_from_board = match rig.targets[t].mount {

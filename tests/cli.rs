@@ -537,3 +537,91 @@ fn a_lens_the_joint_solve_breaks_is_unsolved_not_exported() {
     let rig = tagan::rig::Rig::load(&set.join("rig")).unwrap();
     tagan::bundle::Bundle::load(&bundle, &rig).expect("the written bundle is valid");
 }
+
+/// A moving-arm synthetic set through the command line: `synth
+/// --arm-speed --time-offset-ms`, then `calibrate --time-offsets --json`
+/// gives each camera's offset in ms next to the truth's; a static set
+/// refuses `--time-offsets`, and offsets without a moving arm are refused.
+#[test]
+fn time_offsets_from_a_moving_arm_set() {
+    let dir = scratch("time-offsets");
+    let set = dir.join("set");
+    let s = set.to_str().unwrap();
+    let run = tagan(&[
+        "synth",
+        "--out",
+        s,
+        "--frames",
+        "24",
+        "--seed",
+        "4",
+        "--arm-speed",
+        "0.4",
+        "--time-offset-ms",
+        "all=5,palm_left=15",
+    ]);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(set.join("joints.csv").is_file());
+    let m = set.join("captures.yaml");
+    let truth = set.join("truth.yaml");
+    let out = tagan(&[
+        "calibrate",
+        "--captures",
+        m.to_str().unwrap(),
+        "--true-corners",
+        truth.to_str().unwrap(),
+        "--time-offsets",
+        "--json",
+    ]);
+    let v = json_of(&out);
+    let mut solved = 0;
+    for c in v["cameras"].as_array().unwrap() {
+        let (Some(ms), Some(sd)) = (
+            c["time_offset_ms"].as_f64(),
+            c["time_offset_std_ms"].as_f64(),
+        ) else {
+            continue;
+        };
+        let want = if c["name"] == "palm_left" { 15.0 } else { 5.0 };
+        assert!(
+            (ms - want).abs() < 1.0 && sd > 0.0,
+            "{}: {ms} ms (std {sd})",
+            c["name"]
+        );
+        solved += 1;
+    }
+    assert!(solved >= 6, "{v}");
+    // A static set has nothing to time the images against.
+    let still = dir.join("still");
+    synth(still.as_path(), 4);
+    let sm = still.join("captures.yaml");
+    let out = tagan(&[
+        "calibrate",
+        "--captures",
+        sm.to_str().unwrap(),
+        "--time-offsets",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("--time-offsets") && stderr.contains("joint trajectory"),
+        "{stderr}"
+    );
+    let x = dir.join("x");
+    let out = tagan(&[
+        "synth",
+        "--out",
+        x.to_str().unwrap(),
+        "--frames",
+        "2",
+        "--time-offset-ms",
+        "all=5",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("moving arm"));
+    assert!(!x.exists(), "a refused synth writes nothing");
+}
