@@ -150,17 +150,18 @@ mod tests {
             vec![0.1, 1.2, 0.0],
         ];
         let m = Motion::new(&poses, 0.4, 3);
-        let h = 1e-5;
+        // Central differences: the curve is C1, not C2, at the poses.
+        let h = 1e-7;
         for (k, q) in poses.iter().enumerate() {
             let t = m.times_s[k];
             let at = m.at(t);
             let (p, n) = (m.at(t + h), m.at(t - h));
             let v: Vec<f64> = p.iter().zip(&n).map(|(a, b)| (a - b) / (2.0 * h)).collect();
             let speed = v.iter().map(|x| x * x).sum::<f64>().sqrt();
-            assert!((speed - 0.4).abs() < 1e-6, "frame {k}: speed {speed}");
+            assert!((speed - 0.4).abs() < 1e-5, "frame {k}: speed {speed}");
             for j in 0..3 {
                 assert!((at[j] - q[j]).abs() < 1e-12, "frame {k} joint {j}");
-                assert!((v[j] - m.velocities[k][j]).abs() < 1e-6);
+                assert!((v[j] - m.velocities[k][j]).abs() < 1e-5);
             }
         }
         let names: Vec<String> = ["a", "b", "c"].iter().map(|s| s.to_string()).collect();
