@@ -92,6 +92,11 @@ pub struct CalibrateArgs {
     /// that has it) or CAMERA:PARAM, e.g. `--fix k3` (rig calibration).
     #[arg(long, value_delimiter = ',')]
     pub fix: Vec<String>,
+    /// Solve each camera's time offset between its image stamps and the
+    /// joint trajectory (rig calibration of a moving-arm capture set: needs
+    /// `joint_trajectory` and image stamps in the manifest).
+    #[arg(long)]
+    pub time_offsets: bool,
     /// Hand-eye start: park, tsai, daniilidis, or nominal (the rig's CAD mounting).
     #[arg(long, default_value = "park")]
     pub hand_eye: HandEyeArg,
@@ -163,6 +168,8 @@ impl CalibrateArgs {
             Some("--cv-folds")
         } else if !self.fix_lens.is_empty() || !self.fix.is_empty() {
             Some("--fix-lens / --fix")
+        } else if self.time_offsets {
+            Some("--time-offsets")
         } else {
             None
         }
@@ -203,6 +210,12 @@ pub fn run(args: &CalibrateArgs) -> Result<Verdict> {
 /// Runs `tagan calibrate --captures ...`.
 fn run_captures(args: &CalibrateArgs, captures: &Path) -> Result<Verdict> {
     let set = CaptureSet::load(captures)?;
+    if args.time_offsets && set.trajectory.is_none() {
+        bail!(
+            "--time-offsets: capture set {} has no joint trajectory (`joint_trajectory:` in the manifest) to time the images against",
+            captures.display()
+        );
+    }
     let rig = match &set.rig {
         Some(dir) => Some(Rig::load(dir).with_context(|| {
             format!(

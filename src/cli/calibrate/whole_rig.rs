@@ -28,6 +28,12 @@ pub(super) fn calibrate_whole_rig(
     found: &Found,
 ) -> Result<Verdict> {
     let mut data = RigData::from_capture(rig, set, &found.detections)?;
+    if args.time_offsets && data.timing.is_none() {
+        bail!(
+            "--time-offsets: capture set {} has no image stamps (`time_s` per frame) for the rig's cameras",
+            captures.display()
+        );
+    }
     if let Some(only) = &args.cameras {
         for (v, rc) in data.views.iter_mut().zip(&rig.cameras) {
             if !only.contains(&rc.name) {
@@ -36,6 +42,7 @@ pub(super) fn calibrate_whole_rig(
         }
     }
     let mut opts = RigOptions {
+        time_offsets: args.time_offsets,
         hand_eye: args.hand_eye.into(),
         hold: LensHold::none()
             .fix_lenses(&args.fix_lens)
@@ -118,6 +125,8 @@ fn rig_camera_json(c: &RigCameraResult) -> Value {
         "T_parent_cam": pose_json(&c.parent_from_cam),
         "notes": c.notes,
         "own_fit": c.intrinsic.as_ref().map(camera_json),
+        "time_offset_ms": c.time_offset_s.map(|dt| dt * 1e3),
+        "time_offset_std_ms": c.time_offset_std_s.map(|s| s * 1e3),
     })
 }
 
@@ -207,6 +216,16 @@ fn print_whole_rig(rig: &Rig, cal: &RigCalibration, bundle: &Bundle, secs: f64) 
             sd.max_translation_mm(),
             sd.max_rotation_deg(),
         );
+        if let Some(dt) = c.time_offset_s {
+            match c.time_offset_std_s {
+                Some(sd) => println!(
+                    "      time offset {:+.3} ms (std {:.3} ms)",
+                    dt * 1e3,
+                    sd * 1e3
+                ),
+                None => println!("      time offset {:+.3} ms (held)", dt * 1e3),
+            }
+        }
         for n in &c.notes {
             println!("      note: {n}");
         }
