@@ -22,6 +22,7 @@
 //! are relative to the manifest.
 
 pub mod bayer;
+pub mod import;
 pub mod trajectory;
 
 use std::collections::BTreeMap;

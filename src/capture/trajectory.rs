@@ -200,7 +200,11 @@ impl JointTrajectory {
         let (q0, q1) = (&self.positions[i], &self.positions[i + 1]);
         Ok(JointSample {
             q: q0.iter().zip(q1).map(|(x, y)| x + a * (y - x)).collect(),
-            q_dot: q0.iter().zip(q1).map(|(x, y)| (y - x) / (t1 - t0)).collect(),
+            q_dot: q0
+                .iter()
+                .zip(q1)
+                .map(|(x, y)| (y - x) / (t1 - t0))
+                .collect(),
         })
     }
 
@@ -209,7 +213,12 @@ impl JointTrajectory {
     pub fn select(&self, order: &[String]) -> Result<JointTrajectory, String> {
         let idx: Vec<usize> = order
             .iter()
-            .map(|n| self.names.iter().position(|m| m == n).ok_or_else(|| n.clone()))
+            .map(|n| {
+                self.names
+                    .iter()
+                    .position(|m| m == n)
+                    .ok_or_else(|| n.clone())
+            })
             .collect::<Result<_, _>>()?;
         Ok(JointTrajectory {
             names: order.to_vec(),
@@ -323,11 +332,8 @@ mod tests {
             t.sample(0.2, 0.05),
             Err(TrajectoryError::OutsideRecording { .. })
         ));
-        let back = JointTrajectory::new(
-            vec!["a".into()],
-            vec![0.0, 0.02, 0.01],
-            vec![vec![0.0]; 3],
-        );
+        let back =
+            JointTrajectory::new(vec!["a".into()], vec![0.0, 0.02, 0.01], vec![vec![0.0]; 3]);
         let e = back.unwrap_err().to_string();
         assert!(e.contains("sample 2") && e.contains("backwards"), "{e}");
     }

@@ -1,5 +1,8 @@
 //! `tagan captures`: a capture set checked and summarised: boards,
-//! cameras, frames and (optionally) every image decoded.
+//! cameras, frames and (optionally) every image decoded; `tagan captures
+//! import` makes one from a recording ([`import`]).
+
+pub mod import;
 
 use std::path::PathBuf;
 
@@ -9,17 +12,37 @@ use tagan::capture::CaptureSet;
 
 /// Arguments of `tagan captures`.
 #[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct CapturesArgs {
-    /// The manifest (captures.yaml).
-    pub manifest: PathBuf,
+    /// Make a capture set from a recording instead.
+    #[command(subcommand)]
+    pub command: Option<CapturesCommand>,
+    /// The manifest (captures.yaml) to check.
+    #[arg(required = true)]
+    pub manifest: Option<PathBuf>,
     /// Also decode every image (slower; finds corrupt files).
     #[arg(long)]
     pub decode: bool,
 }
 
-/// Loads the set, prints its summary, and decodes every image if asked.
+/// The subcommands of `tagan captures`.
+#[derive(clap::Subcommand)]
+pub enum CapturesCommand {
+    /// A capture set from a ROS 2 bag (MCAP) or a folder of stamped images
+    /// with their joint states.
+    Import(import::ImportArgs),
+}
+
+/// Loads the set, prints its summary, and decodes every image if asked;
+/// or runs the subcommand.
 pub fn run(args: &CapturesArgs) -> Result<()> {
-    let set = CaptureSet::load(&args.manifest)?;
+    if let Some(CapturesCommand::Import(a)) = &args.command {
+        return import::run(a);
+    }
+    let Some(manifest) = &args.manifest else {
+        anyhow::bail!("give a manifest (captures.yaml) or a subcommand");
+    };
+    let set = CaptureSet::load(manifest)?;
     print_summary(&set);
     if args.decode {
         decode_all(&set)?;
