@@ -32,8 +32,10 @@ pub struct Frame {
 pub const SPEED_HALF_WINDOW_S: f64 = 0.05;
 
 /// Frames are grouped from images no further apart than this, s: the
-/// option, else half the shortest median image period of any camera
-/// (else of the rig's rate).
+/// option, else half the shortest image period of any camera with images,
+/// a camera's period being the shorter of its rig frame rate's and its
+/// median recorded one (a sparse recording does not widen the tolerance
+/// past what the cameras can do).
 pub fn sync_tolerance_s(images: &[StagedImage], rate_hz: &[f64], opts: &ImportOptions) -> f64 {
     if let Some(ms) = opts.sync_ms {
         return ms * 1e-3;
@@ -45,6 +47,9 @@ pub fn sync_tolerance_s(images: &[StagedImage], rate_hz: &[f64], opts: &ImportOp
             .filter(|i| i.camera == c)
             .map(|i| i.time_s)
             .collect();
+        if t.is_empty() {
+            continue;
+        }
         t.sort_by(f64::total_cmp);
         let mut d: Vec<f64> = t
             .windows(2)
@@ -52,10 +57,19 @@ pub fn sync_tolerance_s(images: &[StagedImage], rate_hz: &[f64], opts: &ImportOp
             .filter(|d| *d > 0.0)
             .collect();
         d.sort_by(f64::total_cmp);
-        let period = d.get(d.len() / 2).copied().unwrap_or(1.0 / rate);
-        shortest = shortest.min(period);
+        let nominal = if *rate > 0.0 {
+            1.0 / rate
+        } else {
+            f64::INFINITY
+        };
+        let recorded = d.get(d.len() / 2).copied().unwrap_or(f64::INFINITY);
+        shortest = shortest.min(nominal.min(recorded));
     }
-    0.5 * shortest
+    if shortest.is_finite() {
+        0.5 * shortest
+    } else {
+        0.0
+    }
 }
 
 /// Groups images (any order) into frames: an image joins the open frame
@@ -204,7 +218,8 @@ mod tests {
         assert_eq!(frames[0].images.len(), 2);
         assert_eq!(frames[0].time_s, 0.9999);
         let opts = ImportOptions::default();
-        assert!((sync_tolerance_s(&images, &[120.0, 120.0], &opts) - 0.5).abs() < 1e-3);
+        assert!((sync_tolerance_s(&images, &[120.0, 120.0], &opts) - 0.5 / 120.0).abs() < 1e-9);
+        assert!((sync_tolerance_s(&images, &[0.1, 0.1], &opts) - 0.5).abs() < 1e-3);
         // Still until 2.5 s, then moving at 1 rad/s.
         let times: Vec<f64> = (0..=40).map(|k| k as f64 * 0.1).collect();
         let rows = times.iter().map(|t| vec![(t - 2.5f64).max(0.0)]).collect();

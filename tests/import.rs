@@ -1,0 +1,615 @@
+//! `tagan captures import` on a ROS 2 bag written here from a synthetic
+//! session: the imported set calibrates to the same rig as the synthetic
+//! set's own manifest; bad bags are refused with one line naming the topic
+//! or field, and nothing is written.
+
+use std::collections::BTreeMap;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::Instant;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use tagan::bundle::Bundle;
+use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
+use tagan::capture::CaptureSet;
+use tagan::detect::DetectOptions;
+use tagan::geometry::pose_distance;
+use tagan::rig::Rig;
+use tagan::synth::{SynthOptions, synthesize};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn tagan(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tagan"))
+        .args(args)
+        .output()
+        .expect("runs tagan")
+}
+
+/// A little-endian CDR encoder (ROS 2's `cdr` message encoding), written
+/// apart from the importer's reader.
+struct Cdr(Vec<u8>);
+
+impl Cdr {
+    fn new() -> Self {
+        Cdr(vec![0, 1, 0, 0])
+    }
+    fn align(&mut self, n: usize) {
+        while (self.0.len() - 4) % n != 0 {
+            self.0.push(0);
+        }
+    }
+    fn u8(&mut self, v: u8) -> &mut Self {
+        self.0.push(v);
+        self
+    }
+    fn u32(&mut self, v: u32) -> &mut Self {
+        self.align(4);
+        self.0.extend(v.to_le_bytes());
+        self
+    }
+    fn f64(&mut self, v: f64) -> &mut Self {
+        self.align(8);
+        self.0.extend(v.to_le_bytes());
+        self
+    }
+    fn string(&mut self, s: &str) -> &mut Self {
+        self.u32(s.len() as u32 + 1);
+        self.0.extend(s.as_bytes());
+        self.0.push(0);
+        self
+    }
+    fn bytes(&mut self, b: &[u8]) -> &mut Self {
+        self.u32(b.len() as u32);
+        self.0.extend(b);
+        self
+    }
+    /// `std_msgs/Header` with a stamp (0 = unstamped).
+    fn header(&mut self, t: f64) -> &mut Self {
+        let sec = t.floor();
+        self.u32(sec as i32 as u32);
+        self.u32(((t - sec) * 1e9).round() as u32);
+        self.string("frame")
+    }
+}
+
+/// How a camera's images go on the bag.
+#[derive(Clone, Copy, PartialEq)]
+enum Form {
+    Mono,
+    Rgb,
+    Bgr,
+    Bayer,
+    Png,
+    Float,
+}
+
+fn image_msg(t: f64, img: &image::GrayImage, form: Form) -> Vec<u8> {
+    let mut c = Cdr::new();
+    c.header(t);
+    if form == Form::Png {
+        let mut png = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut png, image::ImageFormat::Png).unwrap();
+        c.string("png").bytes(png.get_ref());
+        return c.0;
+    }
+    let (enc, ch) = match form {
+        Form::Mono => ("mono8", 1),
+        Form::Bayer => ("bayer_rggb8", 1),
+        Form::Rgb => ("rgb8", 3),
+        Form::Bgr => ("bgr8", 3),
+        _ => ("32FC1", 4),
+    };
+    let data: Vec<u8> = img
+        .as_raw()
+        .iter()
+        .flat_map(|&v| std::iter::repeat_n(v, ch))
+        .collect();
+    c.u32(img.height()).u32(img.width()).string(enc).u8(0);
+    c.u32(img.width() * ch as u32).bytes(&data);
+    c.0
+}
+
+fn joint_msg(t: f64, names: &[String], q: &[f64]) -> Vec<u8> {
+    let mut c = Cdr::new();
+    c.header(t);
+    c.u32(names.len() as u32);
+    for n in names {
+        c.string(n);
+    }
+    c.u32(q.len() as u32);
+    for v in q {
+        c.f64(*v);
+    }
+    c.u32(0).u32(0); // velocity, effort
+    c.0
+}
+
+/// Messages `(log time s, topic, schema, data)` written as an MCAP bag in
+/// log-time order.
+fn write_bag(path: &Path, mut msgs: Vec<(f64, String, &str, Vec<u8>)>) {
+    msgs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut w = mcap::Writer::new(BufWriter::new(std::fs::File::create(path).unwrap())).unwrap();
+    let mut channels: BTreeMap<String, u16> = BTreeMap::new();
+    for (k, (t, topic, schema, data)) in msgs.iter().enumerate() {
+        let id = *channels.entry(topic.clone()).or_insert_with(|| {
+            let def = format!("# {schema} (definition abridged)\nstd_msgs/Header header\n");
+            let s = w.add_schema(schema, "ros2msg", def.as_bytes()).unwrap();
+            w.add_channel(s, topic, "cdr", &BTreeMap::new()).unwrap()
+        });
+        let ns = (t * 1e9).round() as u64;
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: k as u32,
+            log_time: ns,
+            publish_time: ns,
+        };
+        w.write_to_known_channel(&header, data).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+const JOINTS_TOPIC: &str = "/joint_states";
+
+/// The image topic of a camera.
+fn topic_of(camera: &str) -> String {
+    format!("/{camera}/image")
+}
+
+/// The arm still at `q[k]` for 0.3 s either side of `t[k]`, a smooth move
+/// between.
+fn arm_at(t: f64, stamps: &[f64], q: &[Vec<f64>]) -> Vec<f64> {
+    let k = stamps.partition_point(|s| *s <= t);
+    if k == 0 {
+        return q[0].clone();
+    }
+    if k == stamps.len() {
+        return q[k - 1].clone();
+    }
+    let (t0, t1) = (stamps[k - 1] + 0.3, stamps[k] - 0.3);
+    let a = ((t - t0) / (t1 - t0)).clamp(0.0, 1.0);
+    let s = 0.5 - 0.5 * (std::f64::consts::PI * a).cos();
+    q[k - 1]
+        .iter()
+        .zip(&q[k])
+        .map(|(x, y)| x + s * (y - x))
+        .collect()
+}
+
+/// Joint states at 100 Hz (+-1 ms jitter) over the session, names shuffled
+/// with a gripper joint the rig lacks.
+fn joint_messages(
+    rig: &Rig,
+    stamps: &[f64],
+    q: &[Vec<f64>],
+    rng: &mut ChaCha8Rng,
+) -> Vec<(f64, String, &'static str, Vec<u8>)> {
+    let rig_names = rig.arm.joint_names();
+    let order = [3usize, 0, 6, 2, 5, 1, 4];
+    let mut names: Vec<String> = order.iter().map(|&i| rig_names[i].clone()).collect();
+    names.insert(2, "gripper_finger".into());
+    let (start, end) = (stamps[0] - 1.0, stamps[stamps.len() - 1] + 1.0);
+    let n = ((end - start) / 0.01) as usize;
+    (0..n)
+        .map(|i| {
+            let t = start + i as f64 * 0.01 + rng.random_range(-1e-3..1e-3);
+            let qa = arm_at(t, stamps, q);
+            let mut v: Vec<f64> = order.iter().map(|&j| qa[j]).collect();
+            v.insert(2, 0.01);
+            (
+                t,
+                JOINTS_TOPIC.to_string(),
+                "sensor_msgs/msg/JointState",
+                joint_msg(t, &names, &v),
+            )
+        })
+        .collect()
+}
+
+/// The synthetic session as a bag; returns the number of images meant to
+/// be dropped (moving arm, damaged PNG).
+fn session_bag(rig: &Rig, set: &CaptureSet, path: &Path) -> usize {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let stamps: Vec<f64> = (0..set.frames.len()).map(|k| 100.0 + k as f64).collect();
+    let q: Vec<Vec<f64>> = set
+        .frames
+        .iter()
+        .map(|f| f.joints.clone().unwrap())
+        .collect();
+    let form = |cam: &str| match cam {
+        "stereo_left" | "stereo_right" => Form::Bayer,
+        "thumb_tip" => Form::Png,
+        "left_tip" => Form::Rgb,
+        "right_tip" => Form::Bgr,
+        _ => Form::Mono,
+    };
+    let mut msgs = joint_messages(rig, &stamps, &q, &mut rng);
+    for (k, f) in set.frames.iter().enumerate() {
+        for (&c, p) in &f.images {
+            let cam = &set.cameras[c].name;
+            let img = image::open(p).unwrap().to_luma8();
+            let t = stamps[k] + rng.random_range(-0.2e-3..0.2e-3);
+            // The palm cameras' driver leaves the header stamp at zero: the
+            // bag's log time stands in.
+            let header_t = if cam.starts_with("palm") { 0.0 } else { t };
+            msgs.push((
+                t,
+                topic_of(cam),
+                schema(form(cam)),
+                image_msg(header_t, &img, form(cam)),
+            ));
+        }
+    }
+    // Two images while the arm moves, one damaged PNG.
+    let blank = image::GrayImage::new(320, 200);
+    for k in [2, 5] {
+        let t = stamps[k] + 0.5;
+        msgs.push((
+            t,
+            topic_of("thumb_pad"),
+            schema(Form::Mono),
+            image_msg(t, &blank, Form::Mono),
+        ));
+    }
+    let mut bad = Cdr::new();
+    bad.header(stamps[3] + 0.01)
+        .string("png")
+        .bytes(b"\x89PNG\r\n\x1a\nnot really");
+    msgs.push((
+        stamps[3] + 0.01,
+        topic_of("thumb_tip"),
+        schema(Form::Png),
+        bad.0,
+    ));
+    write_bag(path, msgs);
+    3
+}
+
+fn schema(form: Form) -> &'static str {
+    if form == Form::Png {
+        "sensor_msgs/msg/CompressedImage"
+    } else {
+        "sensor_msgs/msg/Image"
+    }
+}
+
+fn calibrate(rig: &Rig, set: &CaptureSet) -> RigCalibration {
+    let corners = tagan::pipeline::detect_capture_set(set, &DetectOptions::default());
+    let data = RigData::from_capture(rig, set, &corners.detections).unwrap();
+    calibrate_rig(rig, &data, &RigOptions::default()).unwrap()
+}
+
+#[test]
+fn a_bag_of_a_session_calibrates_like_its_manifest() {
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("import_session");
+    let opts = SynthOptions {
+        seed: 5,
+        frames: 18,
+        supersampling: 1,
+        ..SynthOptions::default()
+    };
+    let s = synthesize(&rig, None, &dir.join("synth"), &opts).unwrap();
+    let synth = CaptureSet::load(&s.manifest_path).unwrap();
+    let bag = dir.join("session.mcap");
+    let to_drop = session_bag(&rig, &synth, &bag);
+    let map = dir.join("map.yaml");
+    let mut yaml = format!("joints: {JOINTS_TOPIC}\ncameras:\n");
+    for c in &synth.cameras {
+        yaml += &format!("  {}: {}\n", topic_of(&c.name), c.name);
+    }
+    std::fs::write(&map, yaml).unwrap();
+    let out = dir.join("imported");
+    let start = Instant::now();
+    let run = tagan(&[
+        "captures",
+        "import",
+        bag.to_str().unwrap(),
+        "--map",
+        map.to_str().unwrap(),
+        "--rig",
+        "chiba-mvhand",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let secs = start.elapsed().as_secs_f64();
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    println!(
+        "import in {secs:.2} s ({} bytes of bag):\n{stdout}",
+        std::fs::metadata(&bag).unwrap().len()
+    );
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert_eq!(stdout.matches("  dropped ").count(), to_drop, "{stdout}");
+    assert!(
+        stdout.contains("rad/s") && stdout.contains("does not decode"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("/palm_left/image") && stdout.contains("log time"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("gripper_finger"), "{stdout}");
+
+    let imported = CaptureSet::load(&out.join("captures.yaml")).unwrap();
+    assert_eq!(imported.frames.len(), synth.frames.len());
+    for (a, b) in imported.frames.iter().zip(&synth.frames) {
+        let (qa, qb) = (a.joints_for_solving().unwrap(), b.joints.as_ref().unwrap());
+        let dq = qa
+            .iter()
+            .zip(qb)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(dq < 1e-12, "joints off by {dq} rad");
+        assert_eq!(a.images.len(), b.images.len());
+    }
+    let stereo = imported.camera_index("stereo_left").unwrap();
+    assert!(imported.cameras[stereo].bayer.is_some());
+
+    let truth = Bundle::load(&s.truth_path, &rig).unwrap();
+    let t0 = Instant::now();
+    let (ci, cs) = (calibrate(&rig, &imported), calibrate(&rig, &synth));
+    println!(
+        "two calibrations in {:.1} s; rms {:.4} vs {:.4} px",
+        t0.elapsed().as_secs_f64(),
+        ci.rms_px,
+        cs.rms_px
+    );
+    assert!((ci.rms_px - cs.rms_px).abs() <= 0.01 * cs.rms_px);
+    for (a, b) in ci.cameras.iter().zip(&cs.cameras) {
+        let (deg, m) = pose_distance(&a.parent_from_cam, &b.parent_from_cam);
+        let t = truth.calibrated_camera(&rig, &a.name).unwrap();
+        let (tdeg, tm) = pose_distance(&t.parent_from_cam, &a.parent_from_cam);
+        let dp = a
+            .model
+            .param_slice()
+            .iter()
+            .zip(b.model.param_slice())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        println!(
+            "  {:<13} import vs manifest {deg:.5} deg {:.5} mm, lens {dp:.2e}; vs truth {tdeg:.3} deg {:.3} mm",
+            a.name,
+            m * 1e3,
+            tm * 1e3
+        );
+        assert_eq!(a.status, b.status, "{}", a.name);
+        assert!(deg < 0.005 && m < 0.05e-3 && dp < 1e-3, "{}", a.name);
+        assert!(tdeg < 1.0 && tm < 5e-3, "{} far from the truth", a.name);
+    }
+}
+
+/// What is wrong with a small bag.
+#[derive(Clone, Copy, PartialEq)]
+enum Fault {
+    None,
+    MissingJoint,
+    Backwards,
+    Float,
+}
+
+/// Three still frames of `thumb_tip` (blank images) and joint states.
+fn small_bag(rig: &Rig, path: &Path, fault: Fault) {
+    let mut names: Vec<String> = rig.arm.joint_names().to_vec();
+    if fault == Fault::MissingJoint {
+        names[6] = "elbow".into();
+    }
+    let q = vec![0.1; names.len()];
+    let mut msgs: Vec<(f64, String, &str, Vec<u8>)> = (0..400)
+        .map(|i| {
+            let mut t = 9.0 + i as f64 * 0.01;
+            if fault == Fault::Backwards && i == 5 {
+                t -= 0.02;
+            }
+            (
+                t,
+                JOINTS_TOPIC.into(),
+                "sensor_msgs/msg/JointState",
+                joint_msg(t, &names, &q),
+            )
+        })
+        .collect();
+    let form = if fault == Fault::Float {
+        Form::Float
+    } else {
+        Form::Mono
+    };
+    let blank = image::GrayImage::new(320, 200);
+    for k in 0..3 {
+        let t = 10.0 + k as f64;
+        msgs.push((
+            t,
+            topic_of("thumb_tip"),
+            "sensor_msgs/msg/Image",
+            image_msg(t, &blank, form),
+        ));
+    }
+    // Written in message order (the backwards stamp stays at index 5).
+    let mut w = mcap::Writer::new(BufWriter::new(std::fs::File::create(path).unwrap())).unwrap();
+    let js = w
+        .add_schema("sensor_msgs/msg/JointState", "ros2msg", b"")
+        .unwrap();
+    let is = w
+        .add_schema("sensor_msgs/msg/Image", "ros2msg", b"")
+        .unwrap();
+    let jc = w
+        .add_channel(js, JOINTS_TOPIC, "cdr", &BTreeMap::new())
+        .unwrap();
+    let ic = w
+        .add_channel(is, &topic_of("thumb_tip"), "cdr", &BTreeMap::new())
+        .unwrap();
+    for (k, (t, topic, _, data)) in msgs.iter().enumerate() {
+        let header = mcap::records::MessageHeader {
+            channel_id: if topic == JOINTS_TOPIC { jc } else { ic },
+            sequence: k as u32,
+            log_time: (t * 1e9) as u64,
+            publish_time: (t * 1e9) as u64,
+        };
+        w.write_to_known_channel(&header, data).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+fn import_small(bag: &Path, out: &Path, topic: &str, extra: &[&str]) -> Output {
+    let map = format!("{topic}=thumb_tip");
+    let mut args = vec![
+        "captures",
+        "import",
+        bag.to_str().unwrap(),
+        "--topic",
+        &map,
+        "--joints-topic",
+        JOINTS_TOPIC,
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    tagan(&args)
+}
+
+#[test]
+fn bad_bags_are_refused_with_one_line_and_nothing_written() {
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("import_bad");
+    let good = dir.join("good.mcap");
+    small_bag(&rig, &good, Fault::None);
+    let out = dir.join("ok");
+    let run = import_small(&good, &out, &topic_of("thumb_tip"), &["--every", "2"]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        stdout.contains("imported 2 frames") && stdout.contains("1 thinned"),
+        "{stdout}"
+    );
+    assert_eq!(
+        std::fs::read_dir(out.join("images/thumb_tip"))
+            .unwrap()
+            .count(),
+        2
+    );
+
+    let cases = [
+        (
+            Fault::None,
+            "/hand/missing",
+            vec!["/hand/missing", "/thumb_tip/image", JOINTS_TOPIC],
+        ),
+        (Fault::MissingJoint, "", vec!["`j7`", "elbow"]),
+        (
+            Fault::Backwards,
+            "",
+            vec![JOINTS_TOPIC, "message 5", "backwards"],
+        ),
+        (Fault::Float, "", vec!["/thumb_tip/image", "32FC1"]),
+    ];
+    for (k, (fault, topic, words)) in cases.into_iter().enumerate() {
+        let bag = dir.join(format!("bad{k}.mcap"));
+        small_bag(&rig, &bag, fault);
+        let out = dir.join(format!("out{k}"));
+        let topic = if topic.is_empty() {
+            topic_of("thumb_tip")
+        } else {
+            topic.to_string()
+        };
+        let run = import_small(&bag, &out, &topic, &[]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        println!("{stderr}");
+        assert_eq!(run.status.code(), Some(1), "{stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        for w in words {
+            assert!(stderr.contains(w), "`{w}` not in {stderr}");
+        }
+        assert!(!out.exists(), "{} written", out.display());
+    }
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".import-"))
+        .collect();
+    assert!(left.is_empty(), "staging folders left: {left:?}");
+}
+
+#[test]
+fn a_folder_of_stamped_images_imports_with_json_joint_states() {
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("import_folder");
+    let opts = SynthOptions {
+        seed: 9,
+        frames: 8,
+        supersampling: 1,
+        ..SynthOptions::default()
+    };
+    let s = synthesize(&rig, None, &dir.join("synth"), &opts).unwrap();
+    let synth = CaptureSet::load(&s.manifest_path).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let stamps: Vec<f64> = (0..synth.frames.len()).map(|k| 50.0 + k as f64).collect();
+    let q: Vec<Vec<f64>> = synth
+        .frames
+        .iter()
+        .map(|f| f.joints.clone().unwrap())
+        .collect();
+    let images = dir.join("images");
+    std::fs::create_dir_all(&images).unwrap();
+    for (k, f) in synth.frames.iter().enumerate() {
+        for (&c, p) in &f.images {
+            let t = stamps[k] + rng.random_range(-0.2e-3..0.2e-3);
+            let name = format!("{}_{t:.6}.png", synth.cameras[c].name);
+            std::fs::copy(p, images.join(name)).unwrap();
+        }
+    }
+    let names: Vec<String> = rig.arm.joint_names().iter().rev().cloned().collect();
+    let dump: Vec<serde_json::Value> = (0..((stamps.len() + 1) * 100))
+        .map(|i| {
+            let t = stamps[0] - 0.5 + i as f64 * 0.01 + rng.random_range(-1e-3..1e-3);
+            let qa: Vec<f64> = arm_at(t, &stamps, &q).into_iter().rev().collect();
+            serde_json::json!({"time_s": t, "name": names, "position": qa})
+        })
+        .collect();
+    let joints = dir.join("joints.json");
+    std::fs::write(&joints, serde_json::to_string(&dump).unwrap()).unwrap();
+    let out = dir.join("imported");
+    let run = tagan(&[
+        "captures",
+        "import",
+        "--images",
+        images.to_str().unwrap(),
+        "--joints",
+        joints.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(stdout.contains(" 0 dropped"), "{stdout}");
+    let imported = CaptureSet::load(&out.join("captures.yaml")).unwrap();
+    assert_eq!(imported.frames.len(), synth.frames.len());
+    for (a, b) in imported.frames.iter().zip(&synth.frames) {
+        let (qa, qb) = (a.joints_for_solving().unwrap(), b.joints.as_ref().unwrap());
+        assert!(qa.iter().zip(qb).all(|(x, y)| (x - y).abs() < 1e-12));
+        assert_eq!(a.images.len(), b.images.len());
+    }
+    let c = imported.camera_index("stereo_right").unwrap();
+    assert_eq!(
+        imported.cameras[c].bayer,
+        rig.camera("stereo_right").unwrap().bayer
+    );
+}
