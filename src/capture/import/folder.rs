@@ -132,6 +132,9 @@ fn read_joints(
                 path: path.to_path_buf(),
                 message: e.to_string(),
             })?;
+        if entries.is_empty() {
+            return Err(ImportError::NoJointStates { origin: source });
+        }
         let messages: Vec<JointMessage> = entries
             .into_iter()
             .enumerate()

@@ -44,7 +44,9 @@ pub fn merge(
         s.into_iter().collect::<Vec<_>>().join(", ")
     };
     if messages.is_empty() {
-        return Err(ImportError::NoJointStates { origin: sources() });
+        return Err(ImportError::NoJointStates {
+            origin: "the recording".into(),
+        });
     }
     let series: Vec<Series> = wanted
         .iter()

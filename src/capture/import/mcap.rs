@@ -71,7 +71,7 @@ pub fn import_mcap(
             reader.message(topic, role, compressed, &m.data, m.log_time as f64 * 1e-9)?;
         }
         done += 1;
-        if done % 64 == 0 {
+        if done.is_multiple_of(64) {
             progress(done, total);
         }
     }

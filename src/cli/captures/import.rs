@@ -107,7 +107,7 @@ fn options(args: &ImportArgs) -> Result<ImportOptions> {
     if let Some(ms) = args.sync_ms {
         positive("sync-ms", ms)?;
     }
-    if !(args.min_interval_s >= 0.0) {
+    if args.min_interval_s.is_nan() || args.min_interval_s < 0.0 {
         bail!(
             "--min-interval-s {}: must be 0 or more",
             args.min_interval_s
