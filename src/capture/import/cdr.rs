@@ -162,11 +162,11 @@ mod tests {
 
     #[test]
     fn reads_aligned_fields_and_refuses_short_or_huge_lengths() {
-        // LE: u8 7, pad to 4, u32 2, then string "ab\0" (len 3), pad to 8,
-        // f64 1.5.
+        // LE: u8 7, pad to 4, u32 2, then string "ab\0" (len 3) ending at
+        // body offset 15, one pad byte to 16, f64 1.5.
         let mut m = vec![0, 1, 0, 0, 7, 0, 0, 0, 2, 0, 0, 0];
         m.extend([3, 0, 0, 0, b'a', b'b', 0]);
-        m.extend([0; 5]);
+        m.push(0);
         m.extend(1.5f64.to_le_bytes());
         let mut r = CdrReader::new(&m).unwrap();
         assert_eq!(r.u8("a").unwrap(), 7);
