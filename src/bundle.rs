@@ -379,6 +379,11 @@ pub struct Bundle {
     /// Joint encoder zero offsets (rad), when solved.
     #[serde(default)]
     pub joint_offsets: Option<Vec<f64>>,
+    /// Link-length errors per arm joint (m; the translation from the
+    /// previous joint lengthened along itself, see
+    /// [`crate::kinematics::Chain::forward_with_links`]), when solved.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_length_errors_m: Option<Vec<f64>>,
 }
 
 /// A camera of a validated bundle, in the controller's terms.
@@ -459,6 +464,7 @@ impl Bundle {
                 })
                 .collect(),
             joint_offsets: None,
+            link_length_errors_m: None,
         };
         bundle.stereo = stereo_pairs_of(rig, &bundle);
         bundle
@@ -645,18 +651,34 @@ impl Bundle {
         Ok(())
     }
 
-    /// Joint offsets, if any: one finite value per arm joint.
+    /// Joint offsets and link-length errors, if any: one finite value per
+    /// arm joint.
     fn check_joint_offsets(&self, rig: &Rig, path: &Path) -> Result<(), BundleError> {
-        if let Some(offsets) = &self.joint_offsets
-            && (offsets.len() != rig.arm.dof() || offsets.iter().any(|v| !v.is_finite()))
-        {
-            return Err(invalid_field(
-                path,
-                "joint_offsets".into(),
-                format!("need {} finite values", rig.arm.dof()),
-            ));
+        for (field, v) in [
+            ("joint_offsets", &self.joint_offsets),
+            ("link_length_errors_m", &self.link_length_errors_m),
+        ] {
+            if let Some(v) = v
+                && (v.len() != rig.arm.dof() || v.iter().any(|x| !x.is_finite()))
+            {
+                return Err(invalid_field(
+                    path,
+                    field.into(),
+                    format!("need {} finite values", rig.arm.dof()),
+                ));
+            }
         }
         Ok(())
+    }
+
+    /// The arm as this bundle calibrated it: the rig's chain with the
+    /// link-length errors built in (the joint offsets stay apart: they
+    /// are added to the encoder readings).
+    pub fn arm(&self, rig: &Rig) -> crate::kinematics::Chain {
+        match &self.link_length_errors_m {
+            Some(dl) => rig.arm.with_link_errors(dl),
+            None => rig.arm.clone(),
+        }
     }
 
     /// Writes the bundle atomically (temporary file, then rename).

@@ -194,6 +194,8 @@ struct Setup<'a> {
     offsets: Vec<f64>,
     /// Per camera: the bundle's time offset (s; 0 where it has none).
     time_offsets: Vec<f64>,
+    /// The arm with the bundle's link-length errors.
+    arm: crate::kinematics::Chain,
 }
 
 /// Every target's pose: the bundle's, required for the targets a camera of
@@ -260,6 +262,7 @@ impl<'a> Setup<'a> {
             targets,
             offsets,
             time_offsets,
+            arm: bundle.arm(rig),
         })
     }
 
@@ -278,7 +281,7 @@ impl<'a> Setup<'a> {
             None => self.data.joints.get(f)?.clone()?,
         };
         let qq: Vec<f64> = q.iter().zip(&self.offsets).map(|(a, b)| a + b).collect();
-        Some(self.rig.arm.forward(&qq))
+        Some(self.arm.forward(&qq))
     }
 
     /// The kinematic problem of every corner in a frame with arm state,
@@ -305,7 +308,7 @@ impl<'a> Setup<'a> {
             }
         }
         let problem = KinematicProblem::new(
-            rig.arm.clone(),
+            self.arm.clone(),
             data.joints
                 .iter()
                 .map(|q| q.clone().unwrap_or_else(|| vec![0.0; rig.arm.dof()]))
@@ -322,6 +325,7 @@ impl<'a> Setup<'a> {
                 pose: vec![false; rig.cameras.len()],
                 board: vec![false; rig.targets.len()],
                 joint_offsets: vec![false; rig.arm.dof()],
+                links: vec![false; rig.arm.dof()],
             },
         );
         match &data.timing {
@@ -338,6 +342,7 @@ impl<'a> Setup<'a> {
             mount_from_board: self.targets.clone(),
             joint_offsets: self.offsets.clone(),
             time_offsets: self.time_offsets.clone(),
+            link_errors: Vec::new(),
         }
     }
 }

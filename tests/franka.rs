@@ -143,7 +143,8 @@ fn franka_held_out_poses_are_predicted_through_the_cli() {
             median(internal.clone())
         );
         assert!(med <= 1.5, "{label}: held-out median {med} px");
-        assert!(chosen.iter().all(|c| c == "joint-offsets"), "{chosen:?}");
+        // The rigid URDF does not explain these images: never chosen.
+        assert!(chosen.iter().all(|c| c != "rigid"), "{chosen:?}");
     }
 }
 

@@ -41,6 +41,32 @@ use crate::rig::CameraKind;
 /// Joints whose zero offsets can be solved, at most (arms have 6-10).
 pub const MAX_OFFSET_JOINTS: usize = 32;
 
+/// A parameter is separable when at least this fraction of its normal
+/// matrix diagonal is left after the other unknowns explain what they can
+/// (a column 1 % of whose length is new).
+pub const SEPARABLE_FRACTION: f64 = 1e-4;
+
+/// `(H_kk - H_kS H_SS^-1 H_Sk) / H_kk`: how much of parameter `k`'s
+/// information is its own beside the set `S` (0 when `H_kk` is 0; a
+/// singular `H_SS` gets a tiny ridge).
+fn schur_fraction(h: &nalgebra::DMatrix<f64>, s: &[usize], k: usize) -> f64 {
+    let hkk = h[(k, k)];
+    if hkk <= 0.0 {
+        return 0.0;
+    }
+    let m = s.len();
+    let mut hss = nalgebra::DMatrix::<f64>::from_fn(m, m, |i, j| h[(s[i], s[j])]);
+    let ridge = 1e-12 * (0..m).map(|i| hss[(i, i)]).fold(0.0, f64::max);
+    for i in 0..m {
+        hss[(i, i)] += ridge;
+    }
+    let hsk = nalgebra::DVector::<f64>::from_fn(m, |i, _| h[(s[i], k)]);
+    let Some(chol) = hss.cholesky() else {
+        return 0.0;
+    };
+    (hkk - hsk.dot(&chol.solve(&hsk))) / hkk
+}
+
 /// One observed corner.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct KinObservation {
@@ -73,6 +99,9 @@ pub struct KinState {
     /// Per camera: its time offset (s; see [`super::timing`]); used only
     /// with [`KinematicProblem::with_timing`].
     pub time_offsets: Vec<f64>,
+    /// Per joint: its link-length error (m, see
+    /// [`Chain::forward_with_links`]).
+    pub link_errors: Vec<f64>,
 }
 
 /// The problem.
@@ -94,6 +123,7 @@ pub struct KinematicProblem {
     pose_index: Vec<Option<usize>>,
     board_index: Vec<Option<usize>>,
     offset_index: Vec<Option<usize>>,
+    link_index: Vec<Option<usize>>,
     /// Image stamps and the joint trajectory, for a moving arm.
     timing: Option<ViewTiming>,
     /// The arm states the kinematics is evaluated at: one per frame, then
@@ -135,12 +165,18 @@ pub struct KinUnknowns {
     /// of everything fixed in the world about its axis: leave it out when
     /// world-fixed boards or cameras are solved (it is not observable).
     pub joint_offsets: Vec<bool>,
+    /// Per joint: its link-length error (only joints with a link, see
+    /// [`Chain::link_direction`]; the first joint's is a translation of
+    /// everything fixed in the world, not observable beside it either).
+    pub links: Vec<bool>,
 }
 
 /// One arm sample's kinematics at the current offsets.
 struct FrameKin {
     world_from_tool: Iso3,
     jacobian: Option<Matrix6xX<f64>>,
+    /// The tip's twist per metre of each link-length error.
+    link_jacobian: Option<Matrix6xX<f64>>,
     /// Joint rates of a stamped view (rad/s).
     q_dot: Option<Vec<f64>>,
 }
@@ -184,19 +220,18 @@ impl KinematicProblem {
                 board_index.push(None);
             }
         }
-        let offset_index = (0..chain.dof())
-            .map(|k| {
-                unknowns
-                    .joint_offsets
-                    .get(k)
-                    .copied()
-                    .unwrap_or(false)
-                    .then(|| {
+        let mut per_joint = |mask: &[bool], has: &dyn Fn(usize) -> bool| -> Vec<Option<usize>> {
+            (0..chain.dof())
+                .map(|k| {
+                    (mask.get(k).copied().unwrap_or(false) && has(k)).then(|| {
                         n += 1;
                         n - 1
                     })
-            })
-            .collect();
+                })
+                .collect()
+        };
+        let offset_index = per_joint(&unknowns.joint_offsets, &|_| true);
+        let link_index = per_joint(&unknowns.links, &|k| chain.link_direction(k).is_some());
         let active = vec![true; observations.len()];
         let samples = (0..joints.len()).map(ArmSample::Frame).collect();
         let time_index = vec![None; kinds.len()];
@@ -211,6 +246,7 @@ impl KinematicProblem {
             pose_index,
             board_index,
             offset_index,
+            link_index,
             timing: None,
             samples,
             sample_of: BTreeMap::new(),
@@ -244,6 +280,18 @@ impl KinematicProblem {
         for (b, board) in u.board.iter_mut().enumerate() {
             *board &= obs.iter().any(|o| o.board == b);
         }
+        self.rebuilt(obs, &u)
+    }
+
+    /// The same problem with other unknowns (all observations active
+    /// again).
+    pub fn with_unknowns(&self, u: &KinUnknowns) -> KinematicProblem {
+        self.rebuilt(self.observations.clone(), u)
+    }
+
+    /// The problem over `obs` with unknowns `u`, timing kept (time
+    /// offsets solved for the cameras that still have observations).
+    fn rebuilt(&self, obs: Vec<KinObservation>, u: &KinUnknowns) -> KinematicProblem {
         let solve_time: Vec<bool> = self
             .time_index
             .iter()
@@ -257,12 +305,40 @@ impl KinematicProblem {
             self.boards.clone(),
             obs,
             &self.lens_models,
-            &u,
+            u,
         );
         match &self.timing {
             Some(t) => problem.with_timing(t.clone(), &solve_time),
             None => problem,
         }
+    }
+
+    /// Which of the global parameters `candidates` the data tells apart
+    /// from every other unknown, at `state`: in candidate order, each is
+    /// kept when the part of its Jacobian column the other kept columns do
+    /// not explain (its Schur complement in the normal matrix `J'J`) is at
+    /// least [`SEPARABLE_FRACTION`] of its squared norm.
+    pub fn separable(&self, state: &KinState, candidates: &[usize]) -> Vec<bool> {
+        let n = self.num_global;
+        let mut h = nalgebra::DMatrix::<f64>::zeros(n, n);
+        let _ = self.evaluate(state, true, &mut |r| {
+            for (a, ca) in r.global_index.iter().zip(r.global_jacobian) {
+                for (b, cb) in r.global_index.iter().zip(r.global_jacobian) {
+                    h[(*a, *b)] += r.weight * ca.dot(cb);
+                }
+            }
+        });
+        let mut kept: Vec<usize> = (0..n).filter(|i| !candidates.contains(i)).collect();
+        candidates
+            .iter()
+            .map(|&k| {
+                let ok = schur_fraction(&h, &kept, k) >= SEPARABLE_FRACTION;
+                if ok {
+                    kept.push(k);
+                }
+                ok
+            })
+            .collect()
     }
 
     /// The arm moves: every observation of a view with an image stamp in
@@ -308,6 +384,11 @@ impl KinematicProblem {
         self.board_index.get(b).copied().flatten()
     }
 
+    /// Global index of joint `k`'s link-length error, if solved.
+    pub fn link_param_index(&self, k: usize) -> Option<usize> {
+        self.link_index.get(k).copied().flatten()
+    }
+
     /// Global index of joint `k`'s offset, if solved.
     pub fn offset_param_index(&self, k: usize) -> Option<usize> {
         self.offset_index.get(k).copied().flatten()
@@ -350,24 +431,31 @@ impl KinematicProblem {
     /// with the chain's Jacobian where an offset or a time offset needs it.
     fn frame_kinematics(&self, s: &KinState, jacobians: bool) -> Vec<Option<FrameKin>> {
         let any_offset = self.offset_index.iter().any(Option::is_some);
+        let any_link = self.link_index.iter().any(Option::is_some);
+        let dl = &s.link_errors;
         self.samples
             .iter()
             .map(|&a| {
                 let (q, q_dot) = self.sample_joints(s, a)?;
                 let timed = matches!(a, ArmSample::View { camera, .. }
                     if self.time_offset_param_index(camera).is_some());
-                Some(if jacobians && (any_offset || timed) {
+                Some(if jacobians && (any_offset || timed || any_link) {
                     let mut j = Matrix6xX::zeros(q.len());
-                    let t = self.chain.jacobian_into(&q, &mut j);
+                    let mut l = any_link.then(|| Matrix6xX::zeros(q.len()));
+                    let t = self
+                        .chain
+                        .jacobian_with_links_into(&q, dl, &mut j, l.as_mut());
                     FrameKin {
                         world_from_tool: t,
                         jacobian: Some(j),
+                        link_jacobian: l,
                         q_dot,
                     }
                 } else {
                     FrameKin {
-                        world_from_tool: self.chain.forward(&q),
+                        world_from_tool: self.chain.forward_with_links(&q, dl),
                         jacobian: None,
+                        link_jacobian: None,
                         q_dot,
                     }
                 })
@@ -399,7 +487,7 @@ impl KinematicProblem {
         let (pts, mount) = self.boards.get(o.board)?;
         let p = pts.get(o.corner)?;
         let (q, _) = self.sample_joints(s, *self.samples.get(self.sample_index(o))?)?;
-        let t = self.chain.forward(&q);
+        let t = self.chain.forward_with_links(&q, &s.link_errors);
         let p_mount = s.mount_from_board.get(o.board)? * Point3::from(*p);
         let (p_parent, _) = self.parent_point(*self.kinds.get(o.camera)?, *mount, &t, &p_mount);
         let p_cam = s.cam_from_parent.get(o.camera)? * p_parent;
@@ -407,18 +495,18 @@ impl KinematicProblem {
     }
 }
 
-/// `d p_parent / d q` at a frame (`None` when the kinematics does not move
-/// the point relative to the camera's parent, or was not differentiated):
-/// the world-frame point the kinematics moves, and the sign of its effect.
+/// `d p_parent / d x` at a frame for tip twists `jac` per unit of `x`
+/// (joint angles, or link-length errors); `None` when the kinematics does
+/// not move the point relative to the camera's parent: the world-frame
+/// point the kinematics moves, and the sign of its effect.
 fn offset_sensitivity(
-    fk: &FrameKin,
+    jac: &Matrix6xX<f64>,
+    t: &Iso3,
     kind: CameraKind,
     mount: Mount,
     p_parent: &Point3<f64>,
     p_mount: &Point3<f64>,
 ) -> Option<nalgebra::Matrix3xX<f64>> {
-    let jac = fk.jacobian.as_ref()?;
-    let t = &fk.world_from_tool;
     let o_w = t.translation.vector;
     match (kind, mount) {
         (CameraKind::External, Mount::Tool) => {
@@ -453,7 +541,7 @@ impl BlockProblem for KinematicProblem {
     ) -> Result<(), SolverError> {
         let kin = self.frame_kinematics(s, jacobians);
         let dof = self.chain.dof();
-        let mut cols = GlobalColumns::<{ MAX_PARAMS + 13 + MAX_OFFSET_JOINTS }>::default();
+        let mut cols = GlobalColumns::<{ MAX_PARAMS + 13 + 2 * MAX_OFFSET_JOINTS }>::default();
         for (o, _) in self
             .observations
             .iter()
@@ -516,7 +604,24 @@ impl BlockProblem for KinematicProblem {
                     &(d_point * r_c * m * perturbation_jacobian(&p_mount.coords)),
                 );
             }
-            if let Some(sens) = offset_sensitivity(fk, kind, *mount, &p_parent, &p_mount) {
+            let t = &fk.world_from_tool;
+            if let Some(sens) = fk
+                .link_jacobian
+                .as_ref()
+                .and_then(|l| offset_sensitivity(l, t, kind, *mount, &p_parent, &p_mount))
+            {
+                let j = d_point * r_c * sens;
+                for k in 0..dof {
+                    if let Some(i) = self.link_param_index(k) {
+                        cols.push(i, j.column(k).into_owned());
+                    }
+                }
+            }
+            if let Some(sens) = fk
+                .jacobian
+                .as_ref()
+                .and_then(|jac| offset_sensitivity(jac, t, kind, *mount, &p_parent, &p_mount))
+            {
                 let j = d_point * r_c * sens;
                 for k in 0..dof {
                     if let Some(i) = self.offset_param_index(k) {
@@ -557,6 +662,12 @@ impl BlockProblem for KinematicProblem {
         }
         for (k, v) in out.joint_offsets.iter_mut().enumerate() {
             if let Some(i) = self.offset_param_index(k) {
+                *v += g[i];
+            }
+        }
+        out.link_errors.resize(self.chain.dof(), 0.0);
+        for (k, v) in out.link_errors.iter_mut().enumerate() {
+            if let Some(i) = self.link_param_index(k) {
                 *v += g[i];
             }
         }
@@ -632,7 +743,8 @@ mod tests {
 
     /// Every analytic column against central differences through
     /// `retract`, on the default rig: a hand camera on the world board, an
-    /// external camera on the tool board, joint offsets solved; then again
+    /// external camera on the tool board, joint offsets and link lengths
+    /// solved; then again
     /// with a moving arm (stamped views, both cameras' time offsets).
     #[test]
     fn jacobians_match_finite_differences() {
@@ -700,6 +812,7 @@ mod tests {
             pose: vec![true; 2],
             board: vec![true; boards.len()],
             joint_offsets: vec![true; rig.arm.dof()],
+            links: vec![true; rig.arm.dof()],
         };
         let prob = KinematicProblem::new(
             rig.arm.clone(),
@@ -716,7 +829,14 @@ mod tests {
             mount_from_board: rig.targets.iter().map(|t| t.parent_from_board).collect(),
             joint_offsets: vec![0.01; rig.arm.dof()],
             time_offsets: vec![0.002, -0.003],
+            link_errors: (0..rig.arm.dof())
+                .map(|k| 0.001 * k as f64 - 0.002)
+                .collect(),
         };
+        let links = (0..rig.arm.dof())
+            .filter(|&k| prob.link_param_index(k).is_some())
+            .count();
+        assert!(links >= 3, "{links} link-length columns");
         let worst = worst_jacobian_error(&prob, &state);
         assert!(worst < 1e-5, "worst relative Jacobian error {worst:e}");
         let moving = prob

@@ -35,23 +35,37 @@ pub enum KinematicModel {
     /// The URDF with every joint's encoder zero offset (all but the first
     /// and the last, which world-fixed and tool-fixed poses absorb).
     JointOffsets,
+    /// Joint offsets and every link's length error (the translation
+    /// between consecutive joints lengthened along itself; all links but
+    /// the base's, which world-fixed poses absorb).
+    LinkLengths,
 }
 
 impl KinematicModel {
     /// Every model, simplest first.
-    pub const ALL: [KinematicModel; 2] = [KinematicModel::Rigid, KinematicModel::JointOffsets];
+    pub const ALL: [KinematicModel; 3] = [
+        KinematicModel::Rigid,
+        KinematicModel::JointOffsets,
+        KinematicModel::LinkLengths,
+    ];
 
     /// Its name at the command line and in reports.
     pub fn name(self) -> &'static str {
         match self {
             KinematicModel::Rigid => "rigid",
             KinematicModel::JointOffsets => "joint-offsets",
+            KinematicModel::LinkLengths => "link-lengths",
         }
     }
 
     /// Whether the joint zero offsets are solved.
     pub fn solves_joint_offsets(self) -> bool {
-        self == KinematicModel::JointOffsets
+        self != KinematicModel::Rigid
+    }
+
+    /// Whether the link-length errors are solved.
+    pub fn solves_link_lengths(self) -> bool {
+        self == KinematicModel::LinkLengths
     }
 }
 

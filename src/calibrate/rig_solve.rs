@@ -218,6 +218,10 @@ pub struct RigCalibration {
     pub target_std: Vec<BTreeMap<String, f64>>,
     /// Joint offsets, if solved.
     pub joint_offsets: Option<Vec<f64>>,
+    /// Link-length errors per joint (m), if solved.
+    pub link_errors: Option<Vec<f64>>,
+    /// Notes on the kinematic model.
+    pub notes: Vec<String>,
     /// Corners rejected as outliers in the joint problem.
     pub rejected: usize,
     /// Iterations of the joint problem.
@@ -339,6 +343,8 @@ pub(crate) struct SolvedRig {
     pub intrinsic: Vec<Option<CameraCalibration>>,
     /// Per camera: notes of stages 1-2.
     pub notes: Vec<Vec<String>>,
+    /// Notes on the kinematic model (parameters held as not separable).
+    pub kinematics_notes: Vec<String>,
     /// The joint problem's fit.
     pub fit: Fit<KinematicProblem>,
 }
@@ -364,18 +370,58 @@ pub(crate) fn solve_rig(
     if let Some(t) = &data.timing {
         problem = problem.with_timing(t.clone(), &time_solve);
     }
+    let mut kinematics_notes = Vec::new();
+    let problem = hold_inseparable_links(rig, problem, &state, &mut kinematics_notes);
     let fit = solve_jointly(rig, opts, problem, state, progress)?;
     Ok(SolvedRig {
         intrinsic,
         notes,
+        kinematics_notes,
         fit,
     })
+}
+
+/// Link-length errors the views cannot tell apart from the other unknowns
+/// ([`KinematicProblem::separable`] at the start) are held at the URDF's
+/// lengths, with a note naming the joints.
+fn hold_inseparable_links(
+    rig: &Rig,
+    problem: KinematicProblem,
+    state: &KinState,
+    notes: &mut Vec<String>,
+) -> KinematicProblem {
+    let links: Vec<(usize, usize)> = (0..rig.arm.dof())
+        .filter_map(|k| problem.link_param_index(k).map(|i| (k, i)))
+        .collect();
+    if links.is_empty() {
+        return problem;
+    }
+    let index: Vec<usize> = links.iter().map(|l| l.1).collect();
+    let keep = problem.separable(state, &index);
+    let mut u = problem.unknowns().clone();
+    let mut held = Vec::new();
+    for ((k, _), ok) in links.iter().zip(&keep) {
+        if !ok {
+            u.links[*k] = false;
+            held.push(rig.arm.joint_names()[*k].as_str());
+        }
+    }
+    if held.is_empty() {
+        return problem;
+    }
+    notes.push(format!(
+        "the link lengths before joint(s) {} cannot be told apart from the other unknowns on these views: held at the URDF's",
+        held.join(", ")
+    ));
+    problem.with_unknowns(&u)
 }
 
 impl SolvedRig {
     /// Stage 5: the results per camera and target.
     pub fn summarise(&self, rig: &Rig, data: &RigData, opts: &RigOptions) -> RigCalibration {
-        summarise(rig, data, opts, &self.intrinsic, &self.notes, &self.fit)
+        let mut cal = summarise(rig, data, opts, &self.intrinsic, &self.notes, &self.fit);
+        cal.notes = self.kinematics_notes.clone();
+        cal
     }
 }
 
@@ -728,6 +774,9 @@ fn build_problem(
         joint_offsets: (0..rig.arm.dof())
             .map(|k| opts.kinematics.solves_joint_offsets() && k > 0 && k + 1 < rig.arm.dof())
             .collect(),
+        links: (0..rig.arm.dof())
+            .map(|k| opts.kinematics.solves_link_lengths() && k > 0)
+            .collect(),
     };
     let boards = rig
         .targets
@@ -753,6 +802,7 @@ fn build_problem(
         cam_from_parent: starts.cam.iter().map(|p| p.inverse()).collect(),
         mount_from_board: starts.target.clone(),
         joint_offsets: vec![0.0; rig.arm.dof()],
+        link_errors: vec![0.0; rig.arm.dof()],
         time_offsets: vec![0.0; rig.cameras.len()],
     };
     Ok((problem, state))
@@ -926,6 +976,11 @@ fn summarise(
             .kinematics
             .solves_joint_offsets()
             .then(|| fit.state.joint_offsets.clone()),
+        link_errors: opts
+            .kinematics
+            .solves_link_lengths()
+            .then(|| fit.state.link_errors.clone()),
+        notes: Vec::new(),
         rejected: fit.rejected.len(),
         iterations: fit.iterations,
         final_cost: fit.final_cost,
@@ -1138,6 +1193,7 @@ impl RigCalibration {
             solved[k - 1]
         });
         b.joint_offsets = self.joint_offsets.clone();
+        b.link_length_errors_m = self.link_errors.clone();
         b.refresh_stereo(rig);
         b.provenance.capture_set = Some(capture_set.to_string());
         b.provenance.method = method.to_string();

@@ -324,5 +324,6 @@ pub fn standalone_bundle(
             .collect(),
         targets: Vec::new(),
         joint_offsets: None,
+        link_length_errors_m: None,
     }
 }

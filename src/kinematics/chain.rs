@@ -9,6 +9,10 @@ use super::joint::{JointKind, joint_motion};
 use super::urdf::Robot;
 use crate::geometry::{Iso3, Vec3};
 
+/// Links shorter than this (m) have no length error: the joint frames
+/// coincide.
+pub const MIN_LINK_M: f64 = 1e-3;
+
 #[derive(Clone, Debug)]
 pub(super) struct ChainJoint {
     /// Constant transform from the previous joint's moving frame (or the
@@ -213,13 +217,54 @@ impl Chain {
     /// relies on that). No limits or finiteness checks (see
     /// [`Chain::forward_checked`]). Does not allocate.
     pub fn forward(&self, q: &[f64]) -> Iso3 {
+        self.forward_with_links(q, &[])
+    }
+
+    /// [`Chain::forward`] with link-length errors: joint `k`'s constant
+    /// transform from the previous joint is lengthened by `dl[k]` metres
+    /// along its own translation (missing values 0; a joint whose
+    /// translation is shorter than [`MIN_LINK_M`] has no length to err).
+    pub fn forward_with_links(&self, q: &[f64], dl: &[f64]) -> Iso3 {
         let mut t = Iso3::identity();
         for (i, j) in self.joints.iter().enumerate() {
             let qi = q.get(i).copied().unwrap_or(0.0);
-            t *= j.pre;
+            t *= self.pre(i, dl);
             t *= j.motion(qi);
         }
         t * self.tip_offset
+    }
+
+    /// The chain with link-length errors `dl` built in (as in
+    /// [`Chain::forward_with_links`]): what a calibration that solved them
+    /// hands to the controller.
+    pub fn with_link_errors(&self, dl: &[f64]) -> Chain {
+        let mut out = self.clone();
+        for k in 0..out.joints.len() {
+            out.joints[k].pre = self.pre(k, dl);
+        }
+        out
+    }
+
+    /// Joint `k`'s constant transform with its link-length error.
+    #[inline]
+    fn pre(&self, k: usize, dl: &[f64]) -> Iso3 {
+        let j = &self.joints[k];
+        let e = dl.get(k).copied().unwrap_or(0.0);
+        match self.link_direction(k) {
+            Some(u) if e != 0.0 => {
+                let mut p = j.pre;
+                p.translation.vector += e * u;
+                p
+            }
+            _ => j.pre,
+        }
+    }
+
+    /// Unit direction of joint `k`'s translation from the previous joint's
+    /// frame (in that frame), if it is at least [`MIN_LINK_M`] long.
+    pub fn link_direction(&self, k: usize) -> Option<Vec3> {
+        let t = self.joints.get(k)?.pre.translation.vector;
+        (t.norm() >= MIN_LINK_M).then(|| t.normalize())
     }
 
     /// [`Chain::forward`] after [`Chain::check_joints`].
@@ -236,15 +281,36 @@ impl Chain {
     /// Does not allocate when `jac` already has `dof` columns (it is resized
     /// otherwise). `q` as in [`Chain::forward`].
     pub fn jacobian_into(&self, q: &[f64], jac: &mut Matrix6xX<f64>) -> Iso3 {
+        self.jacobian_with_links_into(q, &[], jac, None)
+    }
+
+    /// [`Chain::jacobian_into`] with link-length errors `dl` (as in
+    /// [`Chain::forward_with_links`]); with `links`, also the tip's twist
+    /// per metre of each joint's link-length error (a pure translation
+    /// along the link's world direction; zero for joints without a link).
+    pub fn jacobian_with_links_into(
+        &self,
+        q: &[f64],
+        dl: &[f64],
+        jac: &mut Matrix6xX<f64>,
+        mut links: Option<&mut Matrix6xX<f64>>,
+    ) -> Iso3 {
         let n = self.dof();
         if jac.ncols() != n {
             *jac = Matrix6xX::zeros(n);
+        }
+        if let Some(l) = links.as_deref_mut() {
+            *l = Matrix6xX::zeros(n);
         }
         // First pass: joint origins (rows 0..3) and world axes (rows 3..6).
         let mut t = Iso3::identity();
         for (i, j) in self.joints.iter().enumerate() {
             let qi = q.get(i).copied().unwrap_or(0.0);
-            t *= j.pre;
+            if let (Some(l), Some(u)) = (links.as_deref_mut(), self.link_direction(i)) {
+                let d = t.rotation * u;
+                l.fixed_view_mut::<3, 1>(0, i).copy_from(&d);
+            }
+            t *= self.pre(i, dl);
             let axis_w = t.rotation * j.axis.into_inner();
             let p = t.translation.vector;
             let mut col = jac.column_mut(i);

@@ -113,7 +113,7 @@ pub fn frame_tool_pose(rig: &Rig, bundle: &Bundle, joints: Option<&[f64]>) -> Op
         .enumerate()
         .map(|(k, v)| v + offsets.get(k).copied().unwrap_or(0.0))
         .collect();
-    rig.arm.forward_checked(&qq).ok()
+    bundle.arm(rig).forward_checked(&qq).ok()
 }
 
 /// Residuals of `bundle` on `detections` of `set`.

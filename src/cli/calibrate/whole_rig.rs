@@ -103,6 +103,8 @@ fn whole_rig_json(
         "cameras": cams,
         "pairs": pairs,
         "joint_offsets": cal.joint_offsets,
+        "link_length_errors_m": cal.link_errors,
+        "kinematics_notes": cal.notes,
         "images_without_board": found.failures.len(),
     })
 }
@@ -198,6 +200,30 @@ fn print_whole_rig(rig: &Rig, cal: &RigCalibration, bundle: &Bundle, secs: f64) 
         "calibrated rig {} in {secs:.2} s: {} iterations, RMS {:.3} px, {} corners rejected",
         rig.name, cal.iterations, cal.rms_px, cal.rejected
     );
+    let names = rig.arm.joint_names();
+    if let Some(o) = &cal.joint_offsets {
+        let v: Vec<String> = names
+            .iter()
+            .zip(o)
+            .map(|(n, x)| format!("{n} {:+.2}", x * 1e3))
+            .collect();
+        println!("  joint zero offsets (mrad): {}", v.join(", "));
+    }
+    if let Some(l) = &cal.link_errors {
+        let v: Vec<String> = names
+            .iter()
+            .zip(l)
+            .filter(|(_, x)| **x != 0.0)
+            .map(|(n, x)| format!("{n} {:+.2}", x * 1e3))
+            .collect();
+        println!(
+            "  link-length errors before each joint (mm): {}",
+            v.join(", ")
+        );
+    }
+    for n in &cal.notes {
+        println!("  note: {n}");
+    }
     for c in &cal.cameras {
         let t = c.parent_from_cam.translation.vector * 1e3;
         let sd = PoseStd::from_map(&c.std).unwrap_or_default();

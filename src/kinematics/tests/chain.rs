@@ -113,3 +113,62 @@ fn panda_fk_reproduces_recorded_o_t_ee() {
     );
     assert!(max_deg < 1e-3, "rotation error {max_deg} deg");
 }
+
+/// Link-length errors: the twist columns against central differences of
+/// `forward_with_links`, at random joints and random (nonzero) errors;
+/// joint columns with errors applied against differences in q.
+#[test]
+fn link_length_columns_match_finite_differences() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let p = panda();
+    let c = chiba();
+    for chain in [
+        p.chain("panda_link0", "panda_hand").unwrap(),
+        c.chain("base_link", "tool").unwrap(),
+    ] {
+        let n = chain.dof();
+        let links = (0..n)
+            .filter(|&k| chain.link_direction(k).is_some())
+            .count();
+        assert!(links >= 3, "{links} links");
+        let (mut jac, mut lj) = (Matrix6xX::zeros(n), Matrix6xX::zeros(n));
+        let h = 1e-6;
+        for _ in 0..10 {
+            let q = random_q(&chain, &mut rng, 0.0);
+            let dl: Vec<f64> = (0..n).map(|_| rng.random_range(-0.005..0.005)).collect();
+            let t = chain.jacobian_with_links_into(&q, &dl, &mut jac, Some(&mut lj));
+            assert!(
+                (t.translation.vector - chain.forward_with_links(&q, &dl).translation.vector)
+                    .norm()
+                    < 1e-14
+            );
+            for k in 0..n {
+                let (mut a, mut b) = (dl.clone(), dl.clone());
+                a[k] += h;
+                b[k] -= h;
+                let (tp, tm) = (
+                    chain.forward_with_links(&q, &a),
+                    chain.forward_with_links(&q, &b),
+                );
+                let dv = (tp.translation.vector - tm.translation.vector) / (2.0 * h);
+                let dw = so3_log(&(tp.rotation * tm.rotation.inverse())) / (2.0 * h);
+                let col = lj.column(k);
+                let e = (Vec3::new(col[0], col[1], col[2]) - dv).norm() + dw.norm();
+                assert!(e < 1e-6 && col[3] == 0.0, "link {k}: error {e:e}");
+                let (mut qp, mut qm) = (q.clone(), q.clone());
+                qp[k] += h;
+                qm[k] -= h;
+                let (tp, tm) = (
+                    chain.forward_with_links(&qp, &dl),
+                    chain.forward_with_links(&qm, &dl),
+                );
+                let dv = (tp.translation.vector - tm.translation.vector) / (2.0 * h);
+                let col = jac.column(k);
+                assert!(
+                    (Vec3::new(col[0], col[1], col[2]) - dv).norm() < 1e-6,
+                    "joint {k}"
+                );
+            }
+        }
+    }
+}
