@@ -1,7 +1,10 @@
 //! `tagan captures import` on a ROS 2 bag written here from a synthetic
 //! session: the imported set calibrates to the same rig as the synthetic
-//! set's own manifest; bad bags are refused with one line naming the topic
-//! or field, and nothing is written.
+//! set's own manifest; a bag of a moving arm (each camera stamping its
+//! images with its own time offset, joint states at their own rate) keeps
+//! each image's stamp and gives the offsets back from the rig solve; bad
+//! bags are refused with one line naming the topic or field, and nothing is
+//! written.
 
 use std::collections::BTreeMap;
 use std::io::BufWriter;
@@ -12,12 +15,13 @@ use std::time::Instant;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use tagan::bundle::Bundle;
+use tagan::bundle::{Bundle, CameraStatus};
 use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
-use tagan::capture::CaptureSet;
+use tagan::capture::trajectory::JointTrajectory;
+use tagan::capture::{CaptureFrame, CaptureSet};
 use tagan::detect::DetectOptions;
 use tagan::geometry::pose_distance;
-use tagan::rig::Rig;
+use tagan::rig::{CameraKind, Rig};
 use tagan::synth::{SynthOptions, synthesize};
 
 fn scratch(name: &str) -> PathBuf {
@@ -72,11 +76,11 @@ impl Cdr {
         self.0.extend(b);
         self
     }
-    /// `std_msgs/Header` with a stamp (0 = unstamped).
+    /// `std_msgs/Header` with a stamp (0 = unstamped), rounded to the ns.
     fn header(&mut self, t: f64) -> &mut Self {
-        let sec = t.floor();
-        self.u32(sec as i32 as u32);
-        self.u32(((t - sec) * 1e9).round() as u32);
+        let ns = (t * 1e9).round() as i64;
+        self.u32(ns.div_euclid(1_000_000_000) as i32 as u32);
+        self.u32(ns.rem_euclid(1_000_000_000) as u32);
         self.string("frame")
     }
 }
@@ -133,9 +137,11 @@ fn joint_msg(t: f64, names: &[String], q: &[f64]) -> Vec<u8> {
     c.0
 }
 
-/// Messages `(log time s, topic, schema, data)` written as an MCAP bag in
-/// log-time order.
-fn write_bag(path: &Path, mut msgs: Vec<(f64, String, &str, Vec<u8>)>) {
+/// A bag message: `(log time s, topic, schema, data)`.
+type Msg = (f64, String, &'static str, Vec<u8>);
+
+/// Messages written as an MCAP bag in log-time order.
+fn write_bag(path: &Path, mut msgs: Vec<Msg>) {
     msgs.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut w = mcap::Writer::new(BufWriter::new(std::fs::File::create(path).unwrap())).unwrap();
     let mut channels: BTreeMap<String, u16> = BTreeMap::new();
@@ -184,24 +190,34 @@ fn arm_at(t: f64, stamps: &[f64], q: &[Vec<f64>]) -> Vec<f64> {
         .collect()
 }
 
-/// Joint states at 100 Hz (+-1 ms jitter) over the session, names shuffled
-/// with a gripper joint the rig lacks.
-fn joint_messages(
-    rig: &Rig,
-    stamps: &[f64],
-    q: &[Vec<f64>],
+/// Sampling instants every `period_s` from `start` on while at most `end`,
+/// each moved by up to `jitter_s` (uniform) and clamped to `[start, end]`.
+fn sample_times(
+    start: f64,
+    end: f64,
+    period_s: f64,
+    jitter_s: f64,
     rng: &mut ChaCha8Rng,
-) -> Vec<(f64, String, &'static str, Vec<u8>)> {
+) -> Vec<f64> {
+    let n = ((end - start) / period_s).floor() as usize + 1;
+    (0..n)
+        .map(|i| {
+            (start + i as f64 * period_s + rng.random_range(-jitter_s..jitter_s)).clamp(start, end)
+        })
+        .collect()
+}
+
+/// Joint states stamped `times`, the rig's arm at `q_at(t)` (rig joint
+/// order), names shuffled with a gripper joint the rig lacks.
+fn joint_messages(rig: &Rig, times: &[f64], q_at: impl Fn(f64) -> Vec<f64>) -> Vec<Msg> {
     let rig_names = rig.arm.joint_names();
     let order = [3usize, 0, 6, 2, 5, 1, 4];
     let mut names: Vec<String> = order.iter().map(|&i| rig_names[i].clone()).collect();
     names.insert(2, "gripper_finger".into());
-    let (start, end) = (stamps[0] - 1.0, stamps[stamps.len() - 1] + 1.0);
-    let n = ((end - start) / 0.01) as usize;
-    (0..n)
-        .map(|i| {
-            let t = start + i as f64 * 0.01 + rng.random_range(-1e-3..1e-3);
-            let qa = arm_at(t, stamps, q);
+    times
+        .iter()
+        .map(|&t| {
+            let qa = q_at(t);
             let mut v: Vec<f64> = order.iter().map(|&j| qa[j]).collect();
             v.insert(2, 0.01);
             (
@@ -214,6 +230,31 @@ fn joint_messages(
         .collect()
 }
 
+/// How each camera's images go on the bag: every encoding the importer
+/// reads is used by some camera.
+fn form_of(cam: &str) -> Form {
+    match cam {
+        "stereo_left" | "stereo_right" => Form::Bayer,
+        "thumb_tip" => Form::Png,
+        "left_tip" => Form::Rgb,
+        "right_tip" => Form::Bgr,
+        _ => Form::Mono,
+    }
+}
+
+/// Camera `cam`'s image file logged at `log_t`, its header stamped
+/// `header_t`.
+fn image_entry(cam: &str, log_t: f64, header_t: f64, file: &Path) -> Msg {
+    let img = image::open(file).unwrap().to_luma8();
+    let form = form_of(cam);
+    (
+        log_t,
+        topic_of(cam),
+        schema(form),
+        image_msg(header_t, &img, form),
+    )
+}
+
 /// The synthetic session as a bag; returns the number of images meant to
 /// be dropped (moving arm, damaged PNG).
 fn session_bag(rig: &Rig, set: &CaptureSet, path: &Path) -> usize {
@@ -224,28 +265,17 @@ fn session_bag(rig: &Rig, set: &CaptureSet, path: &Path) -> usize {
         .iter()
         .map(|f| f.joints.clone().unwrap())
         .collect();
-    let form = |cam: &str| match cam {
-        "stereo_left" | "stereo_right" => Form::Bayer,
-        "thumb_tip" => Form::Png,
-        "left_tip" => Form::Rgb,
-        "right_tip" => Form::Bgr,
-        _ => Form::Mono,
-    };
-    let mut msgs = joint_messages(rig, &stamps, &q, &mut rng);
+    let (start, end) = (stamps[0] - 1.0, stamps[stamps.len() - 1] + 1.0);
+    let times = sample_times(start, end, 0.01, 1e-3, &mut rng);
+    let mut msgs = joint_messages(rig, &times, |t| arm_at(t, &stamps, &q));
     for (k, f) in set.frames.iter().enumerate() {
         for (&c, p) in &f.images {
             let cam = &set.cameras[c].name;
-            let img = image::open(p).unwrap().to_luma8();
             let t = stamps[k] + rng.random_range(-0.2e-3..0.2e-3);
             // The palm cameras' driver leaves the header stamp at zero: the
             // bag's log time stands in.
             let header_t = if cam.starts_with("palm") { 0.0 } else { t };
-            msgs.push((
-                t,
-                topic_of(cam),
-                schema(form(cam)),
-                image_msg(header_t, &img, form(cam)),
-            ));
+            msgs.push(image_entry(cam, t, header_t, p));
         }
     }
     // Two images while the arm moves, one damaged PNG.
@@ -281,10 +311,50 @@ fn schema(form: Form) -> &'static str {
     }
 }
 
-fn calibrate(rig: &Rig, set: &CaptureSet) -> RigCalibration {
+/// `dir/map.yaml`: the joint-state topic and every camera of `set` on its
+/// topic.
+fn write_topic_map(dir: &Path, set: &CaptureSet) -> PathBuf {
+    let map = dir.join("map.yaml");
+    let mut yaml = format!("joints: {JOINTS_TOPIC}\ncameras:\n");
+    for c in &set.cameras {
+        yaml += &format!("  {}: {}\n", topic_of(&c.name), c.name);
+    }
+    std::fs::write(&map, yaml).unwrap();
+    map
+}
+
+/// `tagan captures import BAG --map MAP --rig chiba-mvhand --out OUT
+/// EXTRA..`, its stdout and how long it took (s); fails the test when the
+/// import does.
+fn import_bag(bag: &Path, map: &Path, out: &Path, extra: &[&str]) -> (String, f64) {
+    let mut args = vec![
+        "captures",
+        "import",
+        bag.to_str().unwrap(),
+        "--map",
+        map.to_str().unwrap(),
+        "--rig",
+        "chiba-mvhand",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    let start = Instant::now();
+    let run = tagan(&args);
+    let secs = start.elapsed().as_secs_f64();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    (String::from_utf8_lossy(&run.stdout).into_owned(), secs)
+}
+
+/// The rig calibrated from `set` with its detected corners.
+fn calibrate(rig: &Rig, set: &CaptureSet, opts: &RigOptions) -> RigCalibration {
     let corners = tagan::pipeline::detect_capture_set(set, &DetectOptions::default());
     let data = RigData::from_capture(rig, set, &corners.detections).unwrap();
-    calibrate_rig(rig, &data, &RigOptions::default()).unwrap()
+    calibrate_rig(rig, &data, opts).unwrap()
 }
 
 #[test]
@@ -301,35 +371,12 @@ fn a_bag_of_a_session_calibrates_like_its_manifest() {
     let synth = CaptureSet::load(&s.manifest_path).unwrap();
     let bag = dir.join("session.mcap");
     let to_drop = session_bag(&rig, &synth, &bag);
-    let map = dir.join("map.yaml");
-    let mut yaml = format!("joints: {JOINTS_TOPIC}\ncameras:\n");
-    for c in &synth.cameras {
-        yaml += &format!("  {}: {}\n", topic_of(&c.name), c.name);
-    }
-    std::fs::write(&map, yaml).unwrap();
+    let map = write_topic_map(&dir, &synth);
     let out = dir.join("imported");
-    let start = Instant::now();
-    let run = tagan(&[
-        "captures",
-        "import",
-        bag.to_str().unwrap(),
-        "--map",
-        map.to_str().unwrap(),
-        "--rig",
-        "chiba-mvhand",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    let secs = start.elapsed().as_secs_f64();
-    let stdout = String::from_utf8_lossy(&run.stdout);
+    let (stdout, secs) = import_bag(&bag, &map, &out, &[]);
     println!(
         "import in {secs:.2} s ({} bytes of bag):\n{stdout}",
         std::fs::metadata(&bag).unwrap().len()
-    );
-    assert!(
-        run.status.success(),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
     );
     assert_eq!(stdout.matches("  dropped ").count(), to_drop, "{stdout}");
     assert!(
@@ -359,7 +406,11 @@ fn a_bag_of_a_session_calibrates_like_its_manifest() {
 
     let truth = Bundle::load(&s.truth_path, &rig).unwrap();
     let t0 = Instant::now();
-    let (ci, cs) = (calibrate(&rig, &imported), calibrate(&rig, &synth));
+    let opts = RigOptions::default();
+    let (ci, cs) = (
+        calibrate(&rig, &imported, &opts),
+        calibrate(&rig, &synth, &opts),
+    );
     println!(
         "two calibrations in {:.1} s; rms {:.4} vs {:.4} px",
         t0.elapsed().as_secs_f64(),
@@ -388,6 +439,231 @@ fn a_bag_of_a_session_calibrates_like_its_manifest() {
         assert!(deg < 0.005 && m < 0.05e-3 && dp < 1e-3, "{}", a.name);
         assert!(tdeg < 1.0 && tm < 5e-3, "{} far from the truth", a.name);
     }
+}
+
+/// True camera time offsets of the moving session, ms (5-20 ms on five
+/// cameras, a stereo one among them; the rest 0).
+fn moving_offsets_ms() -> BTreeMap<String, f64> {
+    [
+        ("thumb_tip", 5.0),
+        ("left_tip", 8.0),
+        ("right_tip", 15.0),
+        ("palm_left", 20.0),
+        ("stereo_left", 12.0),
+    ]
+    .into_iter()
+    .map(|(c, ms)| (c.to_string(), ms))
+    .collect()
+}
+
+/// The recording at `t` (inside it) by cubic Hermite interpolation, the
+/// tangents from the neighbouring samples: nearer the smooth motion the
+/// session sampled than the chords between its samples.
+fn smooth_at(traj: &JointTrajectory, t: f64) -> Vec<f64> {
+    let (ts, qs) = (traj.times_s(), traj.positions());
+    let n = ts.len();
+    let i = ts.partition_point(|s| *s <= t).clamp(1, n - 1) - 1;
+    let tangent = |k: usize, j: usize| {
+        let (a, b) = (k.saturating_sub(1), (k + 1).min(n - 1));
+        (qs[b][j] - qs[a][j]) / (ts[b] - ts[a])
+    };
+    let h = ts[i + 1] - ts[i];
+    let s = (t - ts[i]) / h;
+    let (s2, s3) = (s * s, s * s * s);
+    (0..qs[i].len())
+        .map(|j| {
+            (2.0 * s3 - 3.0 * s2 + 1.0) * qs[i][j]
+                + (s3 - 2.0 * s2 + s) * h * tangent(i, j)
+                + (-2.0 * s3 + 3.0 * s2) * qs[i + 1][j]
+                + (s3 - s2) * h * tangent(i + 1, j)
+        })
+        .collect()
+}
+
+/// A moving session as a bag: every image on its camera's topic, its
+/// header stamped with the session's stamp for that camera (logged 2 ms
+/// later); the joint states resampled from the session's recording at
+/// 200 Hz, the sampling instants jittered by +-0.5 ms and each message
+/// stamped with its instant.
+fn moving_bag(rig: &Rig, set: &CaptureSet, path: &Path) {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let traj = set.trajectory.as_ref().expect("a moving session");
+    let (first, last) = traj.span_s();
+    let times = sample_times(first, last, 0.005, 0.5e-3, &mut rng);
+    let mut msgs = joint_messages(rig, &times, |t| smooth_at(traj, t));
+    for f in &set.frames {
+        for (&c, p) in &f.images {
+            let t = f.image_time_s(c).expect("a stamped image");
+            msgs.push(image_entry(&set.cameras[c].name, t + 2e-3, t, p));
+        }
+    }
+    write_bag(path, msgs);
+}
+
+/// Each camera's image stamp per frame, by camera name.
+fn stamps_by_name(set: &CaptureSet, f: &CaptureFrame) -> BTreeMap<String, f64> {
+    f.images
+        .keys()
+        .map(|&c| (set.cameras[c].name.clone(), f.image_time_s(c).unwrap()))
+        .collect()
+}
+
+/// The imported frames are the session's, with the same cameras, each
+/// image keeping its own stamp and the frame stamped with its earliest;
+/// returns how many images carry a stamp of their own.
+fn assert_same_stamps(synth: &CaptureSet, imported: &CaptureSet) -> usize {
+    let mut own_stamps = 0;
+    assert_eq!(imported.frames.len(), synth.frames.len());
+    for (k, (a, b)) in imported.frames.iter().zip(&synth.frames).enumerate() {
+        let (ta, tb) = (stamps_by_name(imported, a), stamps_by_name(synth, b));
+        assert_eq!(
+            ta.keys().collect::<Vec<_>>(),
+            tb.keys().collect::<Vec<_>>(),
+            "frame {k}"
+        );
+        for (cam, t) in &ta {
+            assert!(
+                (t - tb[cam]).abs() < 1e-8,
+                "frame {k} {cam}: {t} s vs {} s",
+                tb[cam]
+            );
+        }
+        let earliest = tb.values().copied().fold(f64::INFINITY, f64::min);
+        let own = tb.values().filter(|t| (*t - earliest).abs() > 1e-6).count();
+        assert!((a.time_s.unwrap() - earliest).abs() < 1e-8, "frame {k}");
+        assert_eq!(
+            a.image_times_s.len(),
+            own,
+            "frame {k}: {:?}",
+            a.image_times_s
+        );
+        own_stamps += own;
+    }
+    own_stamps
+}
+
+/// The imported joint recording is the session's resampled: its stamps
+/// the sampling instants (the bag's 200 Hz, not the session's 250 Hz),
+/// each row the session's recording there, the joints by name in rig order.
+/// Returns the worst difference, rad.
+fn joints_difference(synth: &CaptureSet, imported: &CaptureSet) -> f64 {
+    let (ta, tb) = (
+        imported.trajectory.as_ref().unwrap(),
+        synth.trajectory.as_ref().unwrap(),
+    );
+    assert_eq!(ta.names(), tb.names());
+    let (first, last) = tb.span_s();
+    let rate = (ta.times_s().len() - 1) as f64 / (last - first);
+    assert!((rate - 200.0).abs() < 1.0, "{rate} Hz");
+    let mut worst = 0.0f64;
+    for (t, row) in ta.times_s().iter().zip(ta.positions()) {
+        let q = smooth_at(tb, *t);
+        for (x, y) in row.iter().zip(&q) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    worst
+}
+
+#[test]
+fn a_bag_of_a_moving_arm_gives_back_the_camera_time_offsets() {
+    let t_all = Instant::now();
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("import_moving");
+    let want = moving_offsets_ms();
+    let opts = SynthOptions {
+        seed: 21,
+        frames: 30,
+        supersampling: 1,
+        arm_speed_rad_s: 0.4,
+        time_offsets_s: want.iter().map(|(c, ms)| (c.clone(), ms * 1e-3)).collect(),
+        ..SynthOptions::default()
+    };
+    let s = synthesize(&rig, None, &dir.join("synth"), &opts).unwrap();
+    let synth = CaptureSet::load(&s.manifest_path).unwrap();
+    let bag = dir.join("moving.mcap");
+    moving_bag(&rig, &synth, &bag);
+    let map = write_topic_map(&dir, &synth);
+    let out = dir.join("imported");
+    // One exposure's stamps spread over 20 ms: a 30 ms window groups them.
+    let extra = ["--max-speed", "inf", "--sync-ms", "30"];
+    let (stdout, secs) = import_bag(&bag, &map, &out, &extra);
+    println!("import in {secs:.2} s:\n{stdout}");
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.trim_start().starts_with("0 dropped")),
+        "{stdout}"
+    );
+    let imported = CaptureSet::load(&out.join("captures.yaml")).unwrap();
+    let own = assert_same_stamps(&synth, &imported);
+    let multi = imported
+        .frames
+        .iter()
+        .filter(|f| f.images.len() > 1)
+        .count();
+    println!("{own} images keep a stamp of their own; {multi} frames of several cameras");
+    assert!(
+        own >= multi / 2,
+        "{own} own stamps in {multi} frames of several cameras"
+    );
+    let dq = joints_difference(&synth, &imported);
+    println!("imported joints vs the session's recording: {dq:.2e} rad");
+    // The header stamps are whole ns: 0.5 ns at a few rad/s.
+    assert!(dq < 1e-8, "{dq} rad");
+
+    let t0 = Instant::now();
+    let ropts = RigOptions {
+        time_offsets: true,
+        ..RigOptions::default()
+    };
+    let cal = calibrate(&rig, &imported, &ropts);
+    // The session's own manifest (joints at 250 Hz) for reference: what
+    // the 200 Hz resampling of the joints costs.
+    let cal_m = calibrate(&rig, &synth, &ropts);
+    println!(
+        "two detections + calibrations in {:.1} s, rms {:.4} px (manifest {:.4} px)",
+        t0.elapsed().as_secs_f64(),
+        cal.rms_px,
+        cal_m.rms_px
+    );
+    let truth = Bundle::load(&s.truth_path, &rig).unwrap();
+    println!("camera         true ms  solved ms  std ms  manifest ms  err deg   err mm");
+    for ((r, rc), m) in cal.cameras.iter().zip(&rig.cameras).zip(&cal_m.cameras) {
+        assert_eq!(r.name, rc.name);
+        assert_eq!(r.status, CameraStatus::Ok, "{}: {:?}", r.name, r.notes);
+        let true_ms = want.get(&r.name).copied().unwrap_or(0.0);
+        let got = r.time_offset_s.expect("time offsets were asked for") * 1e3;
+        let sd = r.time_offset_std_s.expect("the arm moves at every view") * 1e3;
+        let t = truth.calibrated_camera(&rig, &r.name).unwrap();
+        let manifest_ms = m.time_offset_s.unwrap() * 1e3;
+        let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
+        println!(
+            "{:<13} {true_ms:>8.3} {got:>10.3} {sd:>7.3} {manifest_ms:>12.3} {deg:>8.4} {:>8.4}",
+            r.name,
+            m * 1e3
+        );
+        assert!(
+            (got - true_ms).abs() < 0.5,
+            "{}: {got} ms vs {true_ms} ms",
+            r.name
+        );
+        if rc.kind == CameraKind::Hand {
+            assert!(
+                deg < 0.5 && m < 1.5e-3,
+                "{}: {deg} deg {} mm",
+                r.name,
+                m * 1e3
+            );
+        }
+    }
+    assert!(
+        cal.rms_px < 0.2 && cal_m.rms_px < 0.2,
+        "rms {} / {}",
+        cal.rms_px,
+        cal_m.rms_px
+    );
+    println!("whole test {:.1} s", t_all.elapsed().as_secs_f64());
 }
 
 /// What is wrong with a small bag.
