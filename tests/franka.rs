@@ -301,3 +301,37 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
         }
     }
 }
+
+/// Named, the rigid model is used, and the camera is warned about with the
+/// figures: its joint-solve residual against its own fit's.
+#[test]
+fn franka_rigid_model_is_warned_about_with_the_figures() {
+    let Some(dir) = data_dir() else {
+        return;
+    };
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("franka-rigid");
+    let all: Vec<usize> = (0..12).collect();
+    let m = write_manifest(&dir, &tmp, "captures.yaml", &all);
+    let v = tagan_json(&[
+        "calibrate",
+        "--captures",
+        m.to_str().unwrap(),
+        "--kinematics",
+        "rigid",
+        "--json",
+    ]);
+    assert_eq!(v["kinematic_model"]["chosen"], "rigid");
+    assert_eq!(v["kinematic_model"]["choice"], "named");
+    let cam = &v["cameras"][0];
+    let (rms, own) = (
+        cam["rms_px"].as_f64().unwrap(),
+        cam["own_fit"]["rms_px"].as_f64().unwrap(),
+    );
+    let notes = cam["notes"].to_string();
+    println!("franka rigid: {rms:.3} px against its own fit's {own:.3} px");
+    assert!(rms > 3.0 * own, "{rms} vs {own}");
+    assert!(
+        notes.contains("kinematic model leaves") && notes.contains(&format!("{rms:.2} px")),
+        "{notes}"
+    );
+}

@@ -172,3 +172,20 @@ fn link_length_columns_match_finite_differences() {
         }
     }
 }
+
+/// A chain with link-length errors built in is the same arm as the
+/// nominal chain evaluated with them.
+#[test]
+fn a_chain_with_link_errors_built_in_matches_forward_with_links() {
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let chain = chiba().chain("base_link", "tool").unwrap();
+    let dl: Vec<f64> = (0..chain.dof()).map(|k| 0.001 * k as f64).collect();
+    let baked = chain.with_link_errors(&dl);
+    for _ in 0..10 {
+        let q = random_q(&chain, &mut rng, 0.0);
+        let (a, b) = (baked.forward(&q), chain.forward_with_links(&q, &dl));
+        assert!((a.translation.vector - b.translation.vector).norm() < 1e-15);
+        let d = chain.forward(&q).translation.vector - a.translation.vector;
+        assert!(d.norm() > 1e-3, "the errors move the tool: {}", d.norm());
+    }
+}
