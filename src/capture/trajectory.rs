@@ -170,7 +170,8 @@ impl JointTrajectory {
         (self.times_s[0], self.times_s[self.times_s.len() - 1])
     }
 
-    /// Linear interpolation at `time_s`, refused outside the recording or
+    /// The trajectory at `time_s` ([`JointTrajectory::interpolate`]),
+    /// refused outside the recording or
     /// inside a gap between samples longer than `max_gap_s`.
     pub fn sample(&self, time_s: f64, max_gap_s: f64) -> Result<JointSample, TrajectoryError> {
         let (first_s, last_s) = self.span_s();
@@ -202,22 +203,73 @@ impl JointTrajectory {
             .min(self.times_s.len() - 2)
     }
 
-    /// Segment `i` interpolated at `time_s`.
+    /// Segment `i` interpolated at `time_s`: a cubic Hermite curve through
+    /// its end samples with the limited three-point tangents of
+    /// [`JointTrajectory::tangent`] (exact for a trajectory quadratic in
+    /// time away from where a joint turns, even at irregular sampling; C1
+    /// across samples, so velocities are continuous; no overshoot, so a
+    /// joint that stops holds still).
     fn interpolate(&self, i: usize, time_s: f64) -> JointSample {
         let (t0, t1) = (self.times_s[i], self.times_s[i + 1]);
-        let a = (time_s - t0) / (t1 - t0);
-        let (q0, q1) = (&self.positions[i], &self.positions[i + 1]);
-        JointSample {
-            q: q0.iter().zip(q1).map(|(x, y)| x + a * (y - x)).collect(),
-            q_dot: q0
-                .iter()
-                .zip(q1)
-                .map(|(x, y)| (y - x) / (t1 - t0))
-                .collect(),
+        let h = t1 - t0;
+        let s = (time_s - t0) / h;
+        let (s2, s3) = (s * s, s * s * s);
+        // Hermite basis and its derivative in s.
+        let b = [
+            2.0 * s3 - 3.0 * s2 + 1.0,
+            s3 - 2.0 * s2 + s,
+            -2.0 * s3 + 3.0 * s2,
+            s3 - s2,
+        ];
+        let d = [
+            6.0 * s2 - 6.0 * s,
+            3.0 * s2 - 4.0 * s + 1.0,
+            -6.0 * s2 + 6.0 * s,
+            3.0 * s2 - 2.0 * s,
+        ];
+        let n = self.names.len();
+        let (mut q, mut q_dot) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for k in 0..n {
+            let (p0, p1) = (self.positions[i][k], self.positions[i + 1][k]);
+            let (m0, m1) = (h * self.tangent(i, k), h * self.tangent(i + 1, k));
+            q.push(b[0] * p0 + b[1] * m0 + b[2] * p1 + b[3] * m1);
+            q_dot.push((d[0] * p0 + d[1] * m0 + d[2] * p1 + d[3] * m1) / h);
         }
+        JointSample { q, q_dot }
     }
 
-    /// Linear interpolation at `time_s` that never fails: a time outside
+    /// Joint `k`'s rate at sample `j`: the three-point derivative over its
+    /// neighbours, weighted by the spacing (exact for a quadratic), limited
+    /// as Fritsch and Carlson do so the curve never overshoots the samples:
+    /// zero where the joint turns or stops (the slopes on either side
+    /// differ in sign or one is zero), at most three times the smaller
+    /// slope. The one-sided slope at the first and last sample.
+    fn tangent(&self, j: usize, k: usize) -> f64 {
+        let slope = |a: usize| {
+            (self.positions[a + 1][k] - self.positions[a][k])
+                / (self.times_s[a + 1] - self.times_s[a])
+        };
+        let last = self.times_s.len() - 1;
+        if j == 0 {
+            return slope(0);
+        }
+        if j == last {
+            return slope(last - 1);
+        }
+        let (before, after) = (slope(j - 1), slope(j));
+        if before * after <= 0.0 {
+            return 0.0;
+        }
+        let (hb, ha) = (
+            self.times_s[j] - self.times_s[j - 1],
+            self.times_s[j + 1] - self.times_s[j],
+        );
+        let m = (ha * before + hb * after) / (ha + hb);
+        let bound = 3.0 * before.abs().min(after.abs());
+        m.clamp(-bound, bound)
+    }
+
+    /// The trajectory at `time_s`, never failing: a time outside
     /// the recording is clamped to its first or last sample (velocity 0
     /// there), a gap is interpolated across. For solvers that move a time
     /// offset and must keep evaluating; check the stamps with
@@ -340,12 +392,57 @@ mod tests {
 
     #[test]
     fn interpolates_positions_and_velocities() {
-        let s = traj().sample(0.015, 0.05).unwrap();
-        assert!((s.q[0] - 0.2).abs() < 1e-12 && (s.q[1] - 0.95).abs() < 1e-12);
-        assert!((s.q_dot[0] - 20.0).abs() < 1e-9 && (s.q_dot[1] + 10.0).abs() < 1e-9);
-        // The end points are inside.
-        assert_eq!(traj().sample(0.0, 0.05).unwrap().q, vec![0.0, 1.0]);
-        assert_eq!(traj().sample(0.02, 0.05).unwrap().q, vec![0.3, 0.9]);
+        // A trajectory quadratic in time, sampled irregularly: positions
+        // and rates are exact between samples (the tangents are exact
+        // there), and the samples themselves are passed through.
+        let f = |t: f64| (0.3 + 2.0 * t - 5.0 * t * t, 2.0 - 10.0 * t);
+        let times = [0.0, 0.004, 0.011, 0.013, 0.02, 0.031, 0.035];
+        let t = JointTrajectory::new(
+            vec!["a".into()],
+            times.to_vec(),
+            times.iter().map(|&x| vec![f(x).0]).collect(),
+        )
+        .unwrap();
+        for x in [0.005, 0.0125, 0.017, 0.03] {
+            let s = t.sample(x, 0.05).unwrap();
+            assert!(
+                (s.q[0] - f(x).0).abs() < 1e-12,
+                "{x}: {} vs {}",
+                s.q[0],
+                f(x).0
+            );
+            assert!(
+                (s.q_dot[0] - f(x).1).abs() < 1e-9,
+                "{x}: rate {}",
+                s.q_dot[0]
+            );
+        }
+        for &x in &times {
+            assert!((t.sample(x, 0.05).unwrap().q[0] - f(x).0).abs() < 1e-15);
+        }
+        // Between equal samples whose neighbours are equal too: still.
+        let s = traj().sample(0.06, 0.1).unwrap();
+        assert!((s.q[0] - 0.3).abs() < 1e-15 && (s.q[1] - 0.9).abs() < 1e-15);
+        assert_eq!(s.q_dot, vec![0.0, 0.0]);
+    }
+
+    /// The rate is the derivative of the position (central differences).
+    #[test]
+    fn rates_are_the_derivative_of_positions() {
+        let t = traj();
+        for x in [0.002, 0.009, 0.013, 0.018, 0.05] {
+            let h = 1e-7;
+            let (a, b) = (t.sample(x + h, 0.1).unwrap(), t.sample(x - h, 0.1).unwrap());
+            let s = t.sample(x, 0.1).unwrap();
+            for k in 0..2 {
+                let fd = (a.q[k] - b.q[k]) / (2.0 * h);
+                assert!(
+                    (fd - s.q_dot[k]).abs() < 1e-5 * fd.abs().max(1.0),
+                    "{x} {k}: {fd} vs {}",
+                    s.q_dot[k]
+                );
+            }
+        }
     }
 
     #[test]
