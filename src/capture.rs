@@ -86,6 +86,20 @@ pub struct NamedBoard {
     pub spec: BoardSpec,
 }
 
+impl NamedBoard {
+    /// The boards of `rig`'s targets, named as the rig names them.
+    pub fn of_rig(rig: &crate::rig::Rig) -> Vec<NamedBoard> {
+        rig.targets
+            .iter()
+            .map(|t| NamedBoard {
+                name: t.name.clone(),
+                mount: t.mount,
+                spec: t.board.clone(),
+            })
+            .collect()
+    }
+}
+
 /// A camera entry: a bare name, or a name with options.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(untagged)]

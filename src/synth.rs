@@ -455,15 +455,7 @@ fn write_manifest(
     joint_trajectory: Option<String>,
     out_dir: &Path,
 ) -> Result<PathBuf, SynthError> {
-    let boards: Vec<NamedBoard> = rig
-        .targets
-        .iter()
-        .map(|t| NamedBoard {
-            name: t.name.clone(),
-            mount: t.mount,
-            spec: t.board.clone(),
-        })
-        .collect();
+    let boards = NamedBoard::of_rig(rig);
     let cameras: Vec<CameraEntry> = rig
         .cameras
         .iter()

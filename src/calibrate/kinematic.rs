@@ -522,6 +522,54 @@ fn offset_sensitivity(
     }
 }
 
+/// Where a corner is for the arm's columns: its camera's kind, its board's
+/// mount, and the point in the camera's parent and the board's mount frame.
+struct ArmPoint<'a> {
+    kind: CameraKind,
+    mount: Mount,
+    p_parent: &'a Point3<f64>,
+    p_mount: &'a Point3<f64>,
+}
+
+impl KinematicProblem {
+    /// The columns of the arm's unknowns (link lengths, joint offsets, the
+    /// camera's time offset) of one corner; `d_parent` is `d uv / d
+    /// p_parent`.
+    fn push_arm_columns<const N: usize>(
+        &self,
+        cols: &mut GlobalColumns<N>,
+        fk: &FrameKin,
+        camera: usize,
+        at: &ArmPoint<'_>,
+        d_parent: &nalgebra::Matrix2x3<f64>,
+    ) {
+        let t = &fk.world_from_tool;
+        let sens = |jac: &Matrix6xX<f64>| {
+            offset_sensitivity(jac, t, at.kind, at.mount, at.p_parent, at.p_mount)
+                .map(|s| d_parent * s)
+        };
+        let dof = self.chain.dof();
+        if let Some(j) = fk.link_jacobian.as_ref().and_then(sens) {
+            for k in 0..dof {
+                if let Some(i) = self.link_param_index(k) {
+                    cols.push(i, j.column(k).into_owned());
+                }
+            }
+        }
+        let Some(j) = fk.jacobian.as_ref().and_then(sens) else {
+            return;
+        };
+        for k in 0..dof {
+            if let Some(i) = self.offset_param_index(k) {
+                cols.push(i, j.column(k).into_owned());
+            }
+        }
+        if let (Some(i), Some(q_dot)) = (self.time_offset_param_index(camera), &fk.q_dot) {
+            cols.push(i, &j * nalgebra::DVector::from_column_slice(q_dot));
+        }
+    }
+}
+
 impl BlockProblem for KinematicProblem {
     type State = KinState;
 
@@ -540,7 +588,6 @@ impl BlockProblem for KinematicProblem {
         sink: &mut dyn FnMut(&Residual<'_>),
     ) -> Result<(), SolverError> {
         let kin = self.frame_kinematics(s, jacobians);
-        let dof = self.chain.dof();
         let mut cols = GlobalColumns::<{ MAX_PARAMS + 13 + 2 * MAX_OFFSET_JOINTS }>::default();
         for (o, _) in self
             .observations
@@ -604,36 +651,13 @@ impl BlockProblem for KinematicProblem {
                     &(d_point * r_c * m * perturbation_jacobian(&p_mount.coords)),
                 );
             }
-            let t = &fk.world_from_tool;
-            if let Some(sens) = fk
-                .link_jacobian
-                .as_ref()
-                .and_then(|l| offset_sensitivity(l, t, kind, *mount, &p_parent, &p_mount))
-            {
-                let j = d_point * r_c * sens;
-                for k in 0..dof {
-                    if let Some(i) = self.link_param_index(k) {
-                        cols.push(i, j.column(k).into_owned());
-                    }
-                }
-            }
-            if let Some(sens) = fk
-                .jacobian
-                .as_ref()
-                .and_then(|jac| offset_sensitivity(jac, t, kind, *mount, &p_parent, &p_mount))
-            {
-                let j = d_point * r_c * sens;
-                for k in 0..dof {
-                    if let Some(i) = self.offset_param_index(k) {
-                        cols.push(i, j.column(k).into_owned());
-                    }
-                }
-                if let (Some(i), Some(q_dot)) = (self.time_offset_param_index(o.camera), &fk.q_dot)
-                {
-                    let rate = nalgebra::DVector::from_column_slice(q_dot);
-                    cols.push(i, &j * rate);
-                }
-            }
+            let arm = ArmPoint {
+                kind,
+                mount: *mount,
+                p_parent: &p_parent,
+                p_mount: &p_mount,
+            };
+            self.push_arm_columns(&mut cols, fk, o.camera, &arm, &(d_point * r_c));
             sink(&Residual {
                 r,
                 weight: o.weight,

@@ -463,15 +463,7 @@ fn manifest(
             bayer: bayer[c].flatten(),
         });
     }
-    let boards = rig
-        .targets
-        .iter()
-        .map(|t| NamedBoard {
-            name: t.name.clone(),
-            mount: t.mount,
-            spec: t.board.clone(),
-        })
-        .collect();
+    let boards = NamedBoard::of_rig(rig);
     let rig_ref = match &rig.origin {
         RigOrigin::Bundled(name) => name.to_string(),
         RigOrigin::Dir(_) => {
