@@ -133,7 +133,13 @@ impl RigData {
     /// The joints of camera `c`'s view in frame `f`: the trajectory at its
     /// image stamp when it has one, else the frame's.
     pub fn view_joints(&self, c: usize, f: usize) -> Option<Vec<f64>> {
-        match self.timing.as_ref().and_then(|t| t.joints_at(c, f, 0.0)) {
+        self.view_joints_offset(c, f, 0.0)
+    }
+
+    /// [`RigData::view_joints`] with camera `c`'s time offset `dt_s` (s,
+    /// [`super::timing`]) applied to a stamped view.
+    pub fn view_joints_offset(&self, c: usize, f: usize, dt_s: f64) -> Option<Vec<f64>> {
+        match self.timing.as_ref().and_then(|t| t.joints_at(c, f, dt_s)) {
             Some(js) => Some(js.q),
             None => self.joints.get(f)?.clone(),
         }

@@ -155,12 +155,13 @@ pub fn compute(
         };
         let mut norms = Vec::new();
         let mut nviews = 0;
+        let dt = bundle
+            .camera(&rc.name)
+            .and_then(|b| b.time_offset_s)
+            .unwrap_or(0.0);
         for v in &views.views {
-            let tool = frame_tool_pose(
-                rig,
-                bundle,
-                data.joints.get(v.frame).and_then(|q| q.as_deref()),
-            );
+            let q = data.view_joints_offset(c, v.frame, dt);
+            let tool = frame_tool_pose(rig, bundle, q.as_deref());
             let cb = cam_from_board(
                 rc.kind,
                 target.mount,
