@@ -498,7 +498,10 @@ fn a_solved_rig_exits_0_unless_above_max_rms() {
     let sel = &v["kinematic_model"];
     assert_eq!(sel["choice"], "by-prediction");
     let scores = sel["scores"].as_array().unwrap();
-    assert_eq!(scores.len(), 2);
+    assert_eq!(
+        scores.len(),
+        tagan::calibrate::model_select::KinematicModel::ALL.len()
+    );
     for sc in scores {
         assert!(sc["held_out_median_px"].as_f64().unwrap() > 0.0, "{sc}");
         assert_eq!(sc["per_camera"].as_array().unwrap().len(), 10);
