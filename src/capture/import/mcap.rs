@@ -3,7 +3,9 @@
 //!
 //! Stamps are the messages' header stamps; a message whose header stamp is
 //! zero gets the bag's log time instead (counted per topic in the notes).
-//! The bag is read into memory whole.
+//! The bag is memory-mapped, not read into memory: the operating system
+//! pages it in as the messages are read, so a bag larger than the memory
+//! imports (images go to the staging folder as they come).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -38,15 +40,13 @@ pub fn import_mcap(
     progress: &mut dyn FnMut(u64, u64),
 ) -> Result<ImportReport, ImportError> {
     let roles = roles(map, rig)?;
-    let bytes = std::fs::read(bag).map_err(|source| ImportError::Io {
-        path: bag.to_path_buf(),
-        source,
-    })?;
+    let bytes = map_bag(bag)?;
+    let bytes: &[u8] = &bytes;
     let bag_err = |e: ::mcap::McapError| ImportError::Bag {
         path: bag.to_path_buf(),
         message: e.to_string(),
     };
-    let summary = ::mcap::Summary::read(&bytes).map_err(bag_err)?;
+    let summary = ::mcap::Summary::read(bytes).map_err(bag_err)?;
     let mut topics: BTreeMap<String, String> = BTreeMap::new();
     if let Some(s) = &summary {
         for c in s.channels.values() {
@@ -60,7 +60,7 @@ pub fn import_mcap(
         .map_or(0, |s| s.message_count);
     let mut reader = Reader::new(rig, Staging::new(out)?);
     let mut done = 0u64;
-    for m in ::mcap::MessageStream::new(&bytes).map_err(bag_err)? {
+    for m in ::mcap::MessageStream::new(bytes).map_err(bag_err)? {
         let m = m.map_err(bag_err)?;
         let topic = &m.channel.topic;
         topics
@@ -79,6 +79,19 @@ pub fn import_mcap(
     check_topics(&roles, &topics, &reader.counts)?;
     let rec = reader.into_recording(map, rig, opts)?;
     super::finish(rig, rec, opts)
+}
+
+/// The bag's bytes, memory-mapped (as the `mcap` crate's own readers do).
+fn map_bag(bag: &Path) -> Result<memmap2::Mmap, ImportError> {
+    let io = |source| ImportError::Io {
+        path: bag.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::open(bag).map_err(io)?;
+    // SAFETY: the map is only read. Another process truncating or writing
+    // the bag while it is imported is undefined behaviour of any mapped
+    // reader; a bag being recorded is not a bag to import.
+    unsafe { memmap2::Mmap::map(&file) }.map_err(io)
 }
 
 /// `sensor_msgs/msg/Image (cdr)`.
