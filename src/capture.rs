@@ -280,6 +280,8 @@ impl CaptureSet {
             })?),
             None => None,
         };
+        let rig = file.rig.as_ref().map(|r| resolve_rig(&base, r));
+        let trajectory = trajectory.map(|t| in_rig_order(t, rig.as_deref()));
         let max_gap_ms = file.joint_max_gap_ms.unwrap_or(DEFAULT_MAX_GAP_MS);
         if !(max_gap_ms.is_finite() && max_gap_ms > 0.0) {
             return Err(invalid(
@@ -294,7 +296,7 @@ impl CaptureSet {
         Ok(CaptureSet {
             path: path.to_path_buf(),
             boards,
-            rig: file.rig.map(|r| resolve_rig(&base, &r)),
+            rig,
             cameras,
             frames,
             trajectory,
@@ -555,6 +557,18 @@ impl ManifestFile {
             source,
         })
     }
+}
+
+/// The trajectory's columns in the arm's joint order of the rig at
+/// `rig`, when it loads and the trajectory names every arm joint (so the
+/// joints interpolated into `joints_measured` are in the order every
+/// solver reads them); else as they are (the rig solve names what is
+/// missing when it matches them by name).
+fn in_rig_order(t: JointTrajectory, rig: Option<&Path>) -> JointTrajectory {
+    let Some(rig) = rig.and_then(|p| crate::rig::Rig::load(p).ok()) else {
+        return t;
+    };
+    t.select(rig.arm.joint_names()).unwrap_or(t)
 }
 
 /// The manifest's `rig:` relative to its folder, or a bundled rig's name.

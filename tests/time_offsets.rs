@@ -196,3 +196,41 @@ fn a_trajectory_without_a_rig_joint_is_refused_naming_it() {
         "{e}"
     );
 }
+
+/// A trajectory whose columns are in another order than the rig's joints
+/// (a JointState dump, say) loads to the same joints: matched by name.
+#[test]
+fn trajectory_columns_are_matched_to_the_rig_by_name() {
+    let rig = rig();
+    let out = scratch("timeoff_order");
+    let opts = SynthOptions {
+        seed: 23,
+        frames: 4,
+        supersampling: 1,
+        stereo_fraction: 0.0,
+        arm_speed_rad_s: 0.3,
+        ..SynthOptions::default()
+    };
+    let s = synthesize(&rig, None, &out, &opts).unwrap();
+    let before = CaptureSet::load(&s.manifest_path).unwrap();
+    let csv = out.join("joints.csv");
+    let traj = tagan::capture::trajectory::JointTrajectory::read(&csv).unwrap();
+    let mut names = traj.names().to_vec();
+    names.reverse();
+    std::fs::write(&csv, traj.select(&names).unwrap().to_csv()).unwrap();
+    let after = CaptureSet::load(&s.manifest_path).unwrap();
+    assert_eq!(
+        after.trajectory.as_ref().unwrap().names(),
+        rig.arm.joint_names()
+    );
+    for (a, b) in before.frames.iter().zip(&after.frames) {
+        let (qa, qb) = (
+            a.joints_measured.as_ref().unwrap(),
+            b.joints_measured.as_ref().unwrap(),
+        );
+        assert!(
+            qa.iter().zip(qb).all(|(x, y)| (x - y).abs() < 1e-12),
+            "{qa:?} vs {qb:?}"
+        );
+    }
+}
