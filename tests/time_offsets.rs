@@ -71,6 +71,21 @@ fn session(rig: &Rig, name: &str, speed: f64) -> (Bundle, CaptureSet, RigData) {
     (truth, set, data)
 }
 
+/// A 4-frame hand-camera session on a moving arm, in `scratch(name)`.
+fn short_moving_session(rig: &Rig, name: &str, seed: u64) -> (PathBuf, tagan::synth::SynthSummary) {
+    let out = scratch(name);
+    let opts = SynthOptions {
+        seed,
+        frames: 4,
+        supersampling: 1,
+        stereo_fraction: 0.0,
+        arm_speed_rad_s: 0.3,
+        ..SynthOptions::default()
+    };
+    let s = synthesize(rig, None, &out, &opts).unwrap();
+    (out, s)
+}
+
 /// Worst hand-camera pose error (deg, mm) against the truth.
 fn hand_errors(rig: &Rig, truth: &Bundle, cal: &RigCalibration) -> (f64, f64) {
     let (mut deg, mut mm) = (0.0f64, 0.0f64);
@@ -168,16 +183,7 @@ fn moving_arm_offsets_are_recovered_and_the_poses_match_the_static_session() {
 #[test]
 fn a_trajectory_without_a_rig_joint_is_refused_naming_it() {
     let rig = rig();
-    let out = scratch("timeoff_names");
-    let opts = SynthOptions {
-        seed: 22,
-        frames: 4,
-        supersampling: 1,
-        stereo_fraction: 0.0,
-        arm_speed_rad_s: 0.3,
-        ..SynthOptions::default()
-    };
-    let s = synthesize(&rig, None, &out, &opts).unwrap();
+    let (out, s) = short_moving_session(&rig, "timeoff_names", 22);
     let truth = Bundle::load(&s.truth_path, &rig).unwrap();
     // Rename the first joint's column.
     let csv = out.join("joints.csv");
@@ -202,16 +208,7 @@ fn a_trajectory_without_a_rig_joint_is_refused_naming_it() {
 #[test]
 fn trajectory_columns_are_matched_to_the_rig_by_name() {
     let rig = rig();
-    let out = scratch("timeoff_order");
-    let opts = SynthOptions {
-        seed: 23,
-        frames: 4,
-        supersampling: 1,
-        stereo_fraction: 0.0,
-        arm_speed_rad_s: 0.3,
-        ..SynthOptions::default()
-    };
-    let s = synthesize(&rig, None, &out, &opts).unwrap();
+    let (out, s) = short_moving_session(&rig, "timeoff_order", 23);
     let before = CaptureSet::load(&s.manifest_path).unwrap();
     let csv = out.join("joints.csv");
     let traj = tagan::capture::trajectory::JointTrajectory::read(&csv).unwrap();
