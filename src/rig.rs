@@ -501,19 +501,24 @@ fn build_arm(spec: &RigFile, robot: &Robot, at: FieldErrors<'_>) -> Result<Chain
     Ok(arm)
 }
 
-/// Every pre-shape joint exists in the URDF and has a finite angle.
+/// Every pre-shape joint exists in the URDF and has a finite angle within
+/// its URDF limits.
 fn check_preshape(spec: &RigFile, robot: &Robot, at: FieldErrors<'_>) -> Result<(), RigError> {
     for (joint, value) in &spec.hand_preshape {
-        if robot.joint(joint).is_none() {
-            return Err(at.invalid(
-                format!("hand_preshape.{joint}"),
-                format!("no joint `{joint}` in the URDF"),
-            ));
-        }
+        let field = format!("hand_preshape.{joint}");
+        let Some(info) = robot.joint(joint) else {
+            return Err(at.invalid(field, format!("no joint `{joint}` in the URDF")));
+        };
         if !value.is_finite() {
+            return Err(at.invalid(field, "not a finite angle".into()));
+        }
+        if *value < info.lower || *value > info.upper {
             return Err(at.invalid(
-                format!("hand_preshape.{joint}"),
-                "not a finite angle".into(),
+                field,
+                format!(
+                    "{value} is outside the URDF's limits [{}, {}] of joint `{joint}`",
+                    info.lower, info.upper
+                ),
             ));
         }
     }

@@ -178,6 +178,21 @@ fn broken_rigs_fail_with_the_culprit_named() {
         "{msg}"
     );
     println!("unknown link: {msg}");
+
+    // A hand preshape outside the URDF's limits (issue 13: 9.3 rad was
+    // accepted against [-0.3, 1.8]).
+    let r3 = dir.join("preshape");
+    copy_rig(&src, &r3);
+    let yaml = std::fs::read_to_string(r3.join("rig.yaml")).unwrap();
+    let bad = yaml.replacen("thumb_prox: 0.30", "thumb_prox: 9.3", 1);
+    assert_ne!(bad, yaml);
+    std::fs::write(r3.join("rig.yaml"), bad).unwrap();
+    let msg = Rig::load(&r3).unwrap_err().to_string();
+    assert!(
+        msg.contains("hand_preshape.thumb_prox") && msg.contains("9.3") && msg.contains("limits"),
+        "{msg}"
+    );
+    println!("preshape out of limits: {msg}");
 }
 
 #[test]
