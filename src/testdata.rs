@@ -149,6 +149,12 @@ pub fn rig_dir(name: &str) -> PathBuf {
     Path::new(PROJECT_DIR).join("rigs").join(name)
 }
 
+/// The bundled rig `rigs/NAME`, loaded (panics in a test if it does not
+/// load: the shipped rigs always do).
+pub fn rig(name: &str) -> crate::rig::Rig {
+    crate::rig::Rig::load(&rig_dir(name)).unwrap_or_else(|e| panic!("bundled rig {name}: {e}"))
+}
+
 /// The shared test throw: a ball from (1.55, 0, 0.75) m through the catch
 /// point (0.47, 0, 0.5) m at t = 0.5 s under gravity alone, seen through a
 /// bundle's cameras with exact projections (the controller's world is the

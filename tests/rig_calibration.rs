@@ -12,11 +12,7 @@ use tagan::rig::Rig;
 use tagan::synth::{SynthOptions, synthesize, true_corners};
 
 fn rig() -> Rig {
-    Rig::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/rigs/chiba-mvhand"
-    )))
-    .unwrap()
+    tagan::testdata::rig("chiba-mvhand")
 }
 
 fn scratch(name: &str) -> PathBuf {
