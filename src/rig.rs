@@ -386,6 +386,48 @@ impl Rig {
         Self::build(spec, robot, file, hash, origin, files)
     }
 
+    /// The rig file this rig was built from, as parsed (what the window's
+    /// Configure tab edits).
+    pub fn spec(&self) -> Result<RigFile, RigError> {
+        serde_saphyr::from_str(&self.files.rig_yaml).map_err(|e| RigError::Parse {
+            path: self.file_path(),
+            message: e.to_string(),
+        })
+    }
+
+    /// The rig an edited `spec` describes, with this rig's URDF and origin:
+    /// every check of [`Rig::load`] runs, so an error names the field.
+    pub fn with_spec(&self, spec: RigFile) -> Result<Rig, RigError> {
+        let file = self.file_path();
+        if spec.urdf != self.files.urdf_file {
+            return Err(RigError::Invalid {
+                path: file,
+                field: "urdf".into(),
+                message: format!(
+                    "an edited rig keeps its URDF `{}` (`{}` given)",
+                    self.files.urdf_file, spec.urdf
+                ),
+            });
+        }
+        let text = serde_saphyr::to_string(&spec).map_err(|e| RigError::Parse {
+            path: file.clone(),
+            message: e.to_string(),
+        })?;
+        let files = RigFiles {
+            rig_yaml: text,
+            ..self.files.clone()
+        };
+        Self::from_files(spec, files, self.origin.clone(), file)
+    }
+
+    /// `rig.yaml`'s path as errors name it.
+    fn file_path(&self) -> PathBuf {
+        match &self.origin {
+            RigOrigin::Dir(d) => d.join("rig.yaml"),
+            RigOrigin::Bundled(n) => PathBuf::from(format!("<bundled {n}>/rig.yaml")),
+        }
+    }
+
     /// Writes the rig's two files, byte for byte, into `dir` (created), so
     /// that a capture set or bundle can carry the rig it was made with.
     pub fn write_to(&self, dir: &Path) -> std::io::Result<()> {

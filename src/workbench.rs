@@ -21,6 +21,7 @@
 
 pub mod captures;
 pub mod catch;
+pub mod configure;
 pub mod export;
 pub mod jobs;
 pub mod residuals;
@@ -79,17 +80,20 @@ pub enum Tab {
     Export,
     /// The simulated catch.
     Catch,
+    /// The rig and the controller settings, edited.
+    Configure,
 }
 
 impl Tab {
     /// All tabs in display order.
-    pub const ALL: [Tab; 6] = [
+    pub const ALL: [Tab; 7] = [
         Tab::Rig,
         Tab::Captures,
         Tab::Residuals,
         Tab::Solve,
         Tab::Export,
         Tab::Catch,
+        Tab::Configure,
     ];
 
     /// The tab's title.
@@ -101,6 +105,7 @@ impl Tab {
             Tab::Solve => "Solve",
             Tab::Export => "Export",
             Tab::Catch => "Catch",
+            Tab::Configure => "Configure",
         }
     }
 }
@@ -152,6 +157,7 @@ pub struct Workbench {
     pub(crate) solve: solve::SolveState,
     pub(crate) export: export::ExportState,
     pub(crate) catch: catch::CatchState,
+    pub(crate) configure: configure::ConfigureState,
     /// Load errors, newest last, shown at the top until dismissed.
     pub(crate) errors: Vec<String>,
     pub(crate) rig_field: String,
@@ -192,6 +198,7 @@ impl Workbench {
             solve: solve::SolveState::default(),
             export: export::ExportState::default(),
             catch: catch::CatchState::default(),
+            configure: configure::ConfigureState::default(),
             errors: Vec::new(),
             rig_field: String::new(),
             captures_field: String::new(),
@@ -237,6 +244,7 @@ impl Workbench {
             .selected_camera
             .filter(|c| *c < rig.cameras.len())
             .or((!rig.cameras.is_empty()).then_some(0));
+        self.configure.reset_rig(&rig);
         self.rig = Some(Arc::new(rig));
         self.refresh_residuals();
         Ok(())
@@ -537,6 +545,7 @@ impl Workbench {
             Tab::Solve => solve::ui(self, ui),
             Tab::Export => export::ui(self, ui),
             Tab::Catch => catch::ui(self, ui),
+            Tab::Configure => configure::ui(self, ui),
         });
     }
 

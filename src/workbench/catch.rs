@@ -130,6 +130,7 @@ fn input(wb: &mut Workbench) -> Option<CatchInput> {
     let options = SimOptions {
         trials: wb.catch.trials.max(1),
         seed: wb.catch.seed,
+        controller: super::configure::effective_controller(wb),
         ..SimOptions::scenario(wb.catch.scenario)
     };
     Some(CatchInput {

@@ -186,9 +186,23 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.label("Load a rig first.");
         return;
     };
-    let bundle = wb.bundle.clone().unwrap_or_else(|| Bundle::nominal(&rig));
     let q = controls(wb, ui, &rig);
-    let sc = scene(&rig, &bundle, &q);
+    draw(wb, ui, &rig, &q);
+}
+
+/// The 3-D view alone at the shown joint angles (the Configure tab's
+/// view of the rig being edited).
+pub fn viewport(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig) {
+    let (q, which) = frame_joints(wb, rig);
+    ui.weak(format!("{which}; drag to orbit, scroll to zoom"));
+    draw(wb, ui, rig, &q);
+}
+
+/// Draws the scene of `rig` and the current bundle at `q` into the rest of
+/// `ui`, with orbit and selection input.
+fn draw(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig, q: &[f64]) {
+    let bundle = wb.bundle.clone().unwrap_or_else(|| Bundle::nominal(rig));
+    let sc = scene(rig, &bundle, q);
     focus_and_notes(wb, ui, &sc);
     let (rect, resp) = ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
     orbit_input(wb, ui, &resp);
@@ -200,8 +214,8 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     view.floor();
     view.axes(&Iso3::identity(), 0.2);
     view.arm_and_boards(&sc);
-    view.stereo_baseline(&rig, &sc);
-    let hits = view.cameras(wb, &rig, &sc);
+    view.stereo_baseline(rig, &sc);
+    let hits = view.cameras(wb, rig, &sc);
     select_clicked(wb, &resp, hits);
     view.selected_label(wb);
 }

@@ -605,3 +605,170 @@ fn rig_scene_puts_cameras_on_their_links() {
     }
     eprintln!("hand camera frusta vs URDF camera links: worst {worst:.2e} m");
 }
+
+/// A copy of the bundled rig in a fresh folder (the Configure tab saves
+/// into it).
+fn rig_copy(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("tagan-configure-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    Rig::load(&rig_dir()).unwrap().write_to(&dir).unwrap();
+    dir
+}
+
+/// Runs the Catch tab's Monte Carlo and returns its median catch error.
+fn catch_median_mm(h: &mut Harness<'_, Workbench>) -> f64 {
+    assert!(
+        h.state_mut().start_catch(None),
+        "{:?}",
+        h.state().catch.error
+    );
+    wait_for_job(h, Duration::from_secs(120));
+    assert!(
+        h.state().catch.error.is_none(),
+        "{:?}",
+        h.state().catch.error
+    );
+    let r = &h.state().catch.result.as_ref().unwrap().report;
+    r.catch_error_mm
+        .median
+        .expect("every throw has a catch error")
+}
+
+#[test]
+fn configure_tab_edits_validates_undoes_and_saves() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let dir = rig_copy("edit");
+    let wb = Workbench::new(
+        Some(dir.clone()),
+        None,
+        Some(root.join("calibrations/chiba-mvhand.yaml")),
+    );
+    let mut h = harness(wb);
+    h.run_steps(2);
+    assert!(h.state().errors.is_empty(), "{:?}", h.state().errors);
+    h.get_by_label("Configure").click();
+    h.run_steps(3);
+    let links_before = scene_links(h.state());
+
+    // The pre-shape slider moves the finger in the rig the window uses.
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "thumb_prox")
+        .set_value_accesskit(1.2);
+    h.run_steps(3);
+    let rig = h.state().rig.clone().unwrap();
+    assert!((rig.hand_preshape["thumb_prox"] - 1.2).abs() < 1e-9);
+    let links_after = scene_links(h.state());
+    let moved = links_before
+        .iter()
+        .zip(&links_after)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(moved > 5e-3, "the drawn hand moved {moved} m");
+    // Undo puts it back.
+    h.get_by_label("Undo").click_accesskit();
+    h.run_steps(3);
+    assert!((h.state().rig.as_ref().unwrap().hand_preshape["thumb_prox"] - 0.30).abs() < 1e-12);
+    assert!(
+        scene_links(h.state()) == links_before,
+        "undo restores the view"
+    );
+
+    // A gain changes the catch.
+    h.state_mut().catch.truth_field = root
+        .join("calibrations/chiba-mvhand.truth.yaml")
+        .display()
+        .to_string();
+    h.state_mut().catch.trials = 3;
+    let before = catch_median_mm(&mut h);
+    h.get_by_label("damping_px_per_rad")
+        .set_text_value_accesskit("2000");
+    h.run_steps(3);
+    assert_eq!(
+        h.state()
+            .configure
+            .draft
+            .controller
+            .as_ref()
+            .unwrap()
+            .damping_px_per_rad,
+        2000.0
+    );
+    let after = catch_median_mm(&mut h);
+    assert!(
+        (after - before).abs() > 1e-6,
+        "catch median {before} mm -> {after} mm"
+    );
+
+    // Invalid values: shown, refused, the previous value kept.
+    h.get_by_label("damping_px_per_rad")
+        .set_text_value_accesskit("-3");
+    h.get_by_label("thumb_tip").click_accesskit();
+    h.run_steps(3);
+    h.get_by_label("thumb_tip rate (Hz)")
+        .set_text_value_accesskit("abc");
+    h.run_steps(3);
+    h.get_by_label_contains("damping_px_per_rad: damping_px_per_rad = -3 is out of range");
+    h.get_by_label_contains("rate_hz: `abc` is not a number");
+    let st = h.state();
+    assert_eq!(
+        st.configure
+            .draft
+            .controller
+            .as_ref()
+            .unwrap()
+            .damping_px_per_rad,
+        2000.0
+    );
+    assert_eq!(
+        st.configure.draft.rig.as_ref().unwrap().cameras[0].rate_hz,
+        rig.cameras[0].rate_hz
+    );
+    let yaml_before = std::fs::read_to_string(dir.join("rig.yaml")).unwrap();
+    h.get_by_label("Save").click_accesskit();
+    h.run_steps(2);
+    assert!(matches!(&h.state().configure.message, Some(Err(m)) if m.starts_with("not saved")));
+    assert_eq!(
+        std::fs::read_to_string(dir.join("rig.yaml")).unwrap(),
+        yaml_before
+    );
+
+    // Fixed, edited, saved, reloaded: equal; the old file kept as .bak.
+    h.get_by_label("damping_px_per_rad")
+        .set_text_value_accesskit("40");
+    h.get_by_label("thumb_tip rate (Hz)")
+        .set_text_value_accesskit("90");
+    h.get_by_role_and_label(egui::accesskit::Role::Slider, "thumb_prox")
+        .set_value_accesskit(0.9);
+    h.run_steps(3);
+    assert!(
+        h.state().configure.invalid.is_empty(),
+        "{:?}",
+        h.state().configure.invalid
+    );
+    h.get_by_label("Save").click_accesskit();
+    h.run_steps(2);
+    assert!(
+        matches!(&h.state().configure.message, Some(Ok(_))),
+        "{:?}",
+        h.state().configure.message
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("rig.yaml.bak")).unwrap(),
+        yaml_before
+    );
+    let back = Rig::load(&dir).unwrap();
+    assert_eq!(back.cameras[0].rate_hz, 90.0);
+    assert!((back.hand_preshape["thumb_prox"] - 0.9).abs() < 1e-12);
+    let draft = h.state().configure.draft.rig.clone().unwrap();
+    assert_eq!(
+        serde_json::to_value(back.spec().unwrap()).unwrap(),
+        serde_json::to_value(draft).unwrap()
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The rig view's segments of the window's rig and bundle at home.
+fn scene_links(wb: &Workbench) -> Vec<crate::geometry::Vec3> {
+    let rig = wb.rig.as_ref().unwrap();
+    let sc = super::rig_view::scene(rig, wb.bundle().unwrap(), &rig.home_joints);
+    sc.links.iter().map(|(_, b)| *b).collect()
+}
