@@ -3,7 +3,634 @@
 schema_version: 1
 rig:
   name: chiba-mvhand
-  hash_sha256: 41bcb58874a3746c39dff54e54ee605b2c1aca0a9c12fe579692c139bf737d46
+  hash_sha256: 73a95c0584b12766fe0f7348ac2b6b923393dd9107eb43cdc08705b1b15889a7
+  fingerprint:
+    base_link: base_link
+    tool_link: tool
+    tool_offset:
+      xyz:
+      - 0.0
+      - 0.0
+      - 0.0
+      rpy:
+      - 0.0
+      - 0.0
+      - 0.0
+    joints:
+    - name: j1
+      type: revolute
+      parent: base_link
+      child: shoulder_link
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.2
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.7071067811865475
+      - 0.0
+      - 0.7071067811865475
+      limits:
+      - -2.967
+      - 2.967
+    - name: j2
+      type: revolute
+      parent: shoulder_link
+      child: shoulder_pitch_link
+      origin:
+        xyz:
+        - 0.176776695297
+        - 0.0
+        - 0.176776695297
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 1.0
+      - 0.0
+      limits:
+      - -2.618
+      - 2.618
+    - name: j3
+      type: revolute
+      parent: shoulder_pitch_link
+      child: upper_arm_link
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.0
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 0.0
+      - 1.0
+      limits:
+      - -2.967
+      - 2.967
+    - name: j4
+      type: revolute
+      parent: upper_arm_link
+      child: elbow_link
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.3
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 1.0
+      - 0.0
+      limits:
+      - -0.175
+      - 2.618
+    - name: j5
+      type: revolute
+      parent: elbow_link
+      child: forearm_link
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.0
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 0.0
+      - 1.0
+      limits:
+      - -2.967
+      - 2.967
+    - name: j6
+      type: revolute
+      parent: forearm_link
+      child: wrist_pitch_link
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.3
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 1.0
+      - 0.0
+      limits:
+      - -2.618
+      - 2.618
+    - name: j7
+      type: revolute
+      parent: wrist_pitch_link
+      child: wrist_yaw_link
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.0
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits:
+      - -2.618
+      - 2.618
+    - name: flange_joint
+      type: fixed
+      parent: wrist_yaw_link
+      child: flange
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.06
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: palm_joint
+      type: fixed
+      parent: flange
+      child: palm
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.0
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: tool_joint
+      type: fixed
+      parent: palm
+      child: tool
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.02
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: thumb_base
+      type: revolute
+      parent: palm
+      child: thumb_knuckle
+      origin:
+        xyz:
+        - 0.03
+        - 0.0
+        - 0.02
+        rpy:
+        - 0.0
+        - 0.0
+        - -3.1415926535895866
+      axis:
+      - 0.0
+      - 0.0
+      - 1.0
+      limits:
+      - -0.5
+      - 0.5
+    - name: thumb_prox
+      type: revolute
+      parent: thumb_knuckle
+      child: thumb_proximal
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.012
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 1.0
+      - 0.0
+      limits:
+      - -0.3
+      - 1.8
+    - name: thumb_dist
+      type: revolute
+      parent: thumb_proximal
+      child: thumb_distal
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.035
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 1.0
+      - 0.0
+      limits:
+      - -0.2
+      - 1.8
+    - name: thumb_tip_cam_joint
+      type: fixed
+      parent: thumb_distal
+      child: thumb_tip_cam
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.03
+        rpy:
+        - 0.0
+        - -0.15
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: left_base
+      type: revolute
+      parent: palm
+      child: left_knuckle
+      origin:
+        xyz:
+        - -0.03
+        - 0.025
+        - 0.02
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 0.0
+      - 1.0
+      limits:
+      - -1.0
+      - 1.0
+    - name: left_prox
+      type: revolute
+      parent: left_knuckle
+      child: left_proximal
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.012
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 1.0
+      - 0.0
+      limits:
+      - -0.3
+      - 1.8
+    - name: left_dist
+      type: revolute
+      parent: left_proximal
+      child: left_distal
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.035
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 1.0
+      - 0.0
+      limits:
+      - -0.2
+      - 1.8
+    - name: left_tip_cam_joint
+      type: fixed
+      parent: left_distal
+      child: left_tip_cam
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.03
+        rpy:
+        - 0.0
+        - -0.15
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: right_base
+      type: revolute
+      parent: palm
+      child: right_knuckle
+      origin:
+        xyz:
+        - -0.03
+        - -0.025
+        - 0.02
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 0.0
+      - 1.0
+      limits:
+      - -1.0
+      - 1.0
+    - name: right_prox
+      type: revolute
+      parent: right_knuckle
+      child: right_proximal
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.012
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 1.0
+      - 0.0
+      limits:
+      - -0.3
+      - 1.8
+    - name: right_dist
+      type: revolute
+      parent: right_proximal
+      child: right_distal
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.035
+        rpy:
+        - 0.0
+        - 0.0
+        - 0.0
+      axis:
+      - 0.0
+      - 1.0
+      - 0.0
+      limits:
+      - -0.2
+      - 1.8
+    - name: right_tip_cam_joint
+      type: fixed
+      parent: right_distal
+      child: right_tip_cam
+      origin:
+        xyz:
+        - 0.0
+        - 0.0
+        - 0.03
+        rpy:
+        - 0.0
+        - -0.15
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: thumb_pad_cam_joint
+      type: fixed
+      parent: thumb_proximal
+      child: thumb_pad_cam
+      origin:
+        xyz:
+        - 0.006
+        - 0.0
+        - 0.02
+        rpy:
+        - 0.0
+        - 0.1
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: left_pad_cam_joint
+      type: fixed
+      parent: left_proximal
+      child: left_pad_cam
+      origin:
+        xyz:
+        - 0.006
+        - 0.0
+        - 0.02
+        rpy:
+        - 0.0
+        - 0.1
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: right_pad_cam_joint
+      type: fixed
+      parent: right_proximal
+      child: right_pad_cam
+      origin:
+        xyz:
+        - 0.006
+        - 0.0
+        - 0.02
+        rpy:
+        - 0.0
+        - 0.1
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: palm_left_cam_joint
+      type: fixed
+      parent: palm
+      child: palm_left_cam
+      origin:
+        xyz:
+        - -0.018
+        - 0.025
+        - 0.023
+        rpy:
+        - 0.0
+        - 0.22
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    - name: palm_right_cam_joint
+      type: fixed
+      parent: palm
+      child: palm_right_cam
+      origin:
+        xyz:
+        - -0.018
+        - -0.025
+        - 0.023
+        rpy:
+        - 0.0
+        - 0.26999999999999996
+        - 0.0
+      axis:
+      - 1.0
+      - 0.0
+      - 0.0
+      limits: null
+    hand_preshape:
+      left_base: 0.1
+      left_dist: 0.3
+      left_prox: 0.22
+      right_base: -0.1
+      right_dist: 0.35
+      right_prox: 0.35
+      thumb_base: 0.0
+      thumb_dist: 0.35
+      thumb_prox: 0.3
+    cameras:
+    - name: thumb_tip
+      kind: hand
+      link: thumb_tip_cam
+      resolution:
+      - 320
+      - 200
+      lens_model: kannala-brandt
+    - name: left_tip
+      kind: hand
+      link: left_tip_cam
+      resolution:
+      - 320
+      - 200
+      lens_model: kannala-brandt
+    - name: right_tip
+      kind: hand
+      link: right_tip_cam
+      resolution:
+      - 320
+      - 200
+      lens_model: kannala-brandt
+    - name: thumb_pad
+      kind: hand
+      link: thumb_pad_cam
+      resolution:
+      - 320
+      - 200
+      lens_model: brown-conrady
+    - name: left_pad
+      kind: hand
+      link: left_pad_cam
+      resolution:
+      - 320
+      - 200
+      lens_model: brown-conrady
+    - name: right_pad
+      kind: hand
+      link: right_pad_cam
+      resolution:
+      - 320
+      - 200
+      lens_model: brown-conrady
+    - name: palm_left
+      kind: hand
+      link: palm_left_cam
+      resolution:
+      - 320
+      - 200
+      lens_model: brown-conrady
+    - name: palm_right
+      kind: hand
+      link: palm_right_cam
+      resolution:
+      - 320
+      - 200
+      lens_model: brown-conrady
+    - name: stereo_left
+      kind: external
+      link: null
+      resolution:
+      - 512
+      - 512
+      lens_model: brown-conrady
+    - name: stereo_right
+      kind: external
+      link: null
+      resolution:
+      - 512
+      - 512
+      lens_model: brown-conrady
+    targets:
+    - name: hand_board
+      mount: world
+      board:
+        type: checkerboard
+        cols: 8
+        rows: 5
+        square_m: 0.02
+    - name: stereo_board
+      mount: tool
+      board:
+        type: checkerboard
+        cols: 9
+        rows: 6
+        square_m: 0.07
 provenance:
   created_utc: "2026-12-15T03:05:39Z"
   tool: tagan 0.1.0

@@ -56,8 +56,12 @@ pub enum BundleError {
 pub struct BundleRig {
     /// Rig name.
     pub name: String,
-    /// SHA-256 over the rig's `rig.yaml` and URDF.
+    /// SHA-256 of the rig's fingerprint ([`crate::rig::RigFingerprint::hash`]).
     pub hash_sha256: String,
+    /// The rig's fingerprint, so that a bundle refused for its rig says what
+    /// changed (absent in bundles written before it was kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fingerprint: Option<crate::rig::RigFingerprint>,
 }
 
 /// When and how the bundle was made.
@@ -441,6 +445,7 @@ impl Bundle {
             rig: BundleRig {
                 name: rig.name.clone(),
                 hash_sha256: rig.hash.clone(),
+                fingerprint: Some(rig.fingerprint.clone()),
             },
             provenance: Provenance {
                 created_utc: crate::fsutil::utc_timestamp(),
@@ -523,16 +528,40 @@ impl Bundle {
             return Err(invalid_field(
                 path,
                 "rig.hash_sha256".into(),
-                format!(
-                    "made for a different version of rig `{}` (hash {}..., the rig files in {} hash to {}...): recalibrate or use the matching rig",
-                    rig.name,
-                    short(&self.rig.hash_sha256),
-                    rig.origin,
-                    short(&rig.hash)
-                ),
+                self.rig_mismatch(rig),
             ));
         }
         Ok(())
+    }
+
+    /// Why the bundle's rig hash is not the rig's: what changed, from the
+    /// bundle's fingerprint; the two hashes when it has none.
+    fn rig_mismatch(&self, rig: &Rig) -> String {
+        let changes = self
+            .rig
+            .fingerprint
+            .as_ref()
+            .map(|old| old.diff(&rig.fingerprint))
+            .unwrap_or_default();
+        if !changes.is_empty() {
+            return format!(
+                "rig `{}` changed since this bundle was made: {}: recalibrate or use the matching rig",
+                rig.name,
+                changes.join("; ")
+            );
+        }
+        let why = if self.rig.fingerprint.is_some() {
+            " (the hash differs though no fingerprinted value does: the bundle was edited)"
+        } else {
+            " (the bundle carries no rig fingerprint: it was written before tagan hashed the rig's content instead of its files' bytes; regenerate it)"
+        };
+        format!(
+            "made for a different version of rig `{}` (hash {}..., the rig in {} hashes to {}...): recalibrate or use the matching rig{why}",
+            rig.name,
+            short(&self.rig.hash_sha256),
+            rig.origin,
+            short(&rig.hash)
+        )
     }
 
     /// Every camera against the rig's, then every rig camera present.

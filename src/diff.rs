@@ -46,6 +46,9 @@ pub struct BundleDiff {
     pub cameras: BTreeMap<String, CameraDiff>,
     /// Cameras only in one of them.
     pub unmatched: Vec<String>,
+    /// What changed in the rig between A and B (one line each, from their
+    /// fingerprints; empty when equal or when either bundle has none).
+    pub rig_changes: Vec<String>,
 }
 
 /// Why two bundles cannot be compared.
@@ -152,9 +155,14 @@ pub fn diff(a: &Bundle, b: &Bundle) -> Result<BundleDiff, DiffError> {
             unmatched.push(cb.name.clone());
         }
     }
+    let rig_changes = match (&a.rig.fingerprint, &b.rig.fingerprint) {
+        (Some(fa), Some(fb)) => fa.diff(fb),
+        _ => Vec::new(),
+    };
     Ok(BundleDiff {
         rig: a.rig.name.clone(),
         cameras,
         unmatched,
+        rig_changes,
     })
 }

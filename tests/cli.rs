@@ -244,8 +244,9 @@ fn catch_study_runs_every_row_with_the_documented_keys() {
 
 #[test]
 fn the_shipped_bundle_loads_and_catches() {
-    // The bundle carries the rig's hash: any change to the rig files must
-    // come with a new calibration.
+    // The bundle carries the rig's fingerprint and its hash: any change to
+    // the rig's kinematics, cameras or targets must come with a new
+    // calibration (comments and layout need none).
     // 200 throws: with the controller's latency compensation the CAD values
     // catch all of 40 (at a median error 8x the calibrated one's).
     let v = json_of(&tagan(&[

@@ -282,6 +282,7 @@ pub fn standalone_bundle(
         rig: BundleRig {
             name: format!("none:{name}"),
             hash_sha256: String::new(),
+            fingerprint: None,
         },
         provenance: Provenance {
             created_utc: crate::fsutil::utc_timestamp(),

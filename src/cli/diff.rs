@@ -33,6 +33,15 @@ pub fn run(args: &DiffArgs) -> Result<()> {
         return Ok(());
     }
     println!("{} -> {} (rig {}):", a.display(), b.display(), d.rig);
+    if ba.rig.hash_sha256 != bb.rig.hash_sha256 {
+        println!("  the rig changed between them:");
+        for line in &d.rig_changes {
+            println!("    {line}");
+        }
+        if d.rig_changes.is_empty() {
+            println!("    (hashes differ; a bundle without a rig fingerprint cannot say what)");
+        }
+    }
     for (name, c) in &d.cameras {
         let sig = |v: Option<f64>| v.map(|s| format!(" (1 sigma {s:.3})")).unwrap_or_default();
         println!(

@@ -130,6 +130,34 @@ impl Robot {
         self.joint_index.get(name).map(|&i| &self.joints[i])
     }
 
+    /// Every joint (fixed ones included) on the way from `ancestor` down to
+    /// `link`, in order: the URDF joints a chain between them is made of.
+    /// `link` must be `ancestor` or one of its descendants.
+    pub fn joint_path(
+        &self,
+        ancestor: &str,
+        link: &str,
+    ) -> Result<Vec<&JointInfo>, KinematicsError> {
+        self.check_link(ancestor, link, ancestor)?;
+        self.check_link(ancestor, link, link)?;
+        let mut path = Vec::new();
+        let mut cur = link;
+        while cur != ancestor {
+            let Some(&ji) = self.parent_joint.get(cur) else {
+                return Err(KinematicsError::NotDescendant {
+                    file: self.source.clone(),
+                    base: ancestor.into(),
+                    tip: link.into(),
+                    root: self.root.clone(),
+                });
+            };
+            path.push(&self.joints[ji]);
+            cur = &self.joints[ji].parent;
+        }
+        path.reverse();
+        Ok(path)
+    }
+
     /// Joint indices from the root down to `link` (root first).
     pub(super) fn path_from_root(&self, link: &str) -> Vec<usize> {
         let mut path = Vec::new();

@@ -9,13 +9,16 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 use crate::board::{BoardSpec, Mount};
 use crate::camera::{CameraModel, LensRecord};
 use crate::capture::bayer::BayerPattern;
 use crate::geometry::{Iso3, PoseRecord};
 use crate::kinematics::{Chain, Robot};
+
+mod fingerprint;
+
+pub use fingerprint::{CameraPrint, JointPrint, PosePrint, RigFingerprint, TargetPrint};
 
 /// Errors loading a rig. Each names the file and the field at fault.
 #[derive(Debug, thiserror::Error)]
@@ -224,7 +227,11 @@ pub struct Rig {
     pub targets: Vec<RigTarget>,
     /// Catch region, if given.
     pub catch_region: Option<CatchRegion>,
-    /// SHA-256 (hex) over `rig.yaml` and the URDF, in that order.
+    /// What a calibration depends on: kinematics, cameras, targets.
+    pub fingerprint: RigFingerprint,
+    /// SHA-256 (hex) of the fingerprint ([`RigFingerprint::hash`]): equal
+    /// for two rigs whose files differ only in comments, layout, key order
+    /// or number spelling.
     pub hash: String,
 }
 
@@ -246,15 +253,15 @@ pub struct BundledRig {
 pub const BUNDLED_RIGS: &[BundledRig] = &[
     BundledRig {
         name: "chiba-mvhand",
-        rig_yaml: include_str!("../rigs/chiba-mvhand/rig.yaml"),
+        rig_yaml: include_str!("../../rigs/chiba-mvhand/rig.yaml"),
         urdf_file: "chiba_mvhand.urdf",
-        urdf: include_str!("../rigs/chiba-mvhand/chiba_mvhand.urdf"),
+        urdf: include_str!("../../rigs/chiba-mvhand/chiba_mvhand.urdf"),
     },
     BundledRig {
         name: "franka-panda",
-        rig_yaml: include_str!("../rigs/franka-panda/rig.yaml"),
+        rig_yaml: include_str!("../../rigs/franka-panda/rig.yaml"),
         urdf_file: "panda.urdf",
-        urdf: include_str!("../rigs/franka-panda/panda.urdf"),
+        urdf: include_str!("../../rigs/franka-panda/panda.urdf"),
     },
 ];
 
@@ -292,7 +299,7 @@ impl std::fmt::Display for RigOrigin {
     }
 }
 
-/// The two files a rig is made of, as read (hashed and copied verbatim).
+/// The two files a rig is made of, as read (copied verbatim).
 #[derive(Debug, Clone)]
 pub struct RigFiles {
     /// `rig.yaml`.
@@ -363,17 +370,13 @@ impl Rig {
         Self::from_files(spec, files, RigOrigin::Bundled(b.name), file)
     }
 
-    /// Hashes the files, parses the URDF and builds the rig.
+    /// Parses the URDF and builds the rig.
     fn from_files(
         spec: RigFile,
         files: RigFiles,
         origin: RigOrigin,
         file: PathBuf,
     ) -> Result<Rig, RigError> {
-        let mut hasher = Sha256::new();
-        hasher.update(files.rig_yaml.as_bytes());
-        hasher.update(&files.urdf);
-        let hash = hex(&hasher.finalize());
         let urdf_name = match &origin {
             RigOrigin::Dir(d) => d.join(&files.urdf_file).display().to_string(),
             RigOrigin::Bundled(n) => format!("<bundled {n}>/{}", files.urdf_file),
@@ -383,7 +386,7 @@ impl Rig {
                 rig: file.clone(),
                 source: Box::new(source),
             })?;
-        Self::build(spec, robot, file, hash, origin, files)
+        Self::build(spec, robot, file, origin, files)
     }
 
     /// Writes the rig's two files, byte for byte, into `dir` (created), so
@@ -400,16 +403,23 @@ impl Rig {
         spec: RigFile,
         robot: Robot,
         file: PathBuf,
-        hash: String,
         origin: RigOrigin,
         files: RigFiles,
     ) -> Result<Rig, RigError> {
         let at = FieldErrors(&file);
-        let arm = build_arm(&spec, &robot, at)?;
+        let tool_offset = match &spec.tool_offset {
+            Some(p) => p
+                .to_iso()
+                .map_err(|e| at.invalid("tool_offset".into(), e.to_string()))?,
+            None => Iso3::identity(),
+        };
+        let arm = build_arm(&spec, &robot, tool_offset, at)?;
         check_preshape(&spec, &robot, at)?;
         let cameras = build_cameras(&spec, &robot, &arm, at)?;
         let targets = build_targets(&spec, &cameras, at)?;
         check_catch_region(&spec, at)?;
+        let fingerprint = RigFingerprint::of(&spec, &robot, &tool_offset).map_err(|e| at.kin(e))?;
+        let hash = fingerprint.hash();
         Ok(Rig {
             name: spec.name,
             origin,
@@ -421,6 +431,7 @@ impl Rig {
             cameras,
             targets,
             catch_region: spec.catch_region,
+            fingerprint,
             hash,
         })
     }
@@ -473,13 +484,12 @@ impl FieldErrors<'_> {
 
 /// The arm: the chain base -> tool (with the tool offset), whose joints
 /// must be the rig's `arm_joints`, and valid home joints.
-fn build_arm(spec: &RigFile, robot: &Robot, at: FieldErrors<'_>) -> Result<Chain, RigError> {
-    let tool_offset = match &spec.tool_offset {
-        Some(p) => p
-            .to_iso()
-            .map_err(|e| at.invalid("tool_offset".into(), e.to_string()))?,
-        None => Iso3::identity(),
-    };
+fn build_arm(
+    spec: &RigFile,
+    robot: &Robot,
+    tool_offset: Iso3,
+    at: FieldErrors<'_>,
+) -> Result<Chain, RigError> {
     let arm = robot
         .chain(&spec.base_link, &spec.tool_link)
         .map_err(|e| at.kin(e))?
@@ -699,8 +709,4 @@ fn chain_values(
             }
         })
         .collect()
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
