@@ -701,7 +701,7 @@ fn configure_tab_edits_validates_undoes_and_saves() {
     // Invalid values: shown, refused, the previous value kept.
     h.get_by_label("damping_px_per_rad")
         .set_text_value_accesskit("-3");
-    h.get_by_label("thumb_tip").click_accesskit();
+    h.get_by_label("camera thumb_tip").click_accesskit();
     h.run_steps(3);
     h.get_by_label("thumb_tip rate (Hz)")
         .set_text_value_accesskit("abc");
@@ -734,8 +734,10 @@ fn configure_tab_edits_validates_undoes_and_saves() {
     // Fixed, edited, saved, reloaded: equal; the old file kept as .bak.
     h.get_by_label("damping_px_per_rad")
         .set_text_value_accesskit("40");
+    h.run_steps(2);
     h.get_by_label("thumb_tip rate (Hz)")
         .set_text_value_accesskit("90");
+    h.run_steps(2);
     h.get_by_role_and_label(egui::accesskit::Role::Slider, "thumb_prox")
         .set_value_accesskit(0.9);
     h.run_steps(3);

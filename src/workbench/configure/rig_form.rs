@@ -25,14 +25,14 @@ pub fn ui(ui: &mut egui::Ui, form: &mut Form<'_>, spec: &RigFile, rig: &Rig) {
         .default_open(true)
         .show(ui, |ui| {
             for (i, c) in spec.cameras.iter().enumerate() {
-                egui::CollapsingHeader::new(&c.name)
+                egui::CollapsingHeader::new(format!("camera {}", c.name))
                     .id_salt(("configure_camera", i))
                     .show(ui, |ui| camera(ui, form, i, c));
             }
         });
     egui::CollapsingHeader::new("Targets").show(ui, |ui| {
         for (i, t) in spec.targets.iter().enumerate() {
-            egui::CollapsingHeader::new(&t.name)
+            egui::CollapsingHeader::new(format!("target {}", t.name))
                 .id_salt(("configure_target", i))
                 .show(ui, |ui| target(ui, form, i, t));
         }
