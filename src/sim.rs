@@ -139,7 +139,7 @@ impl SimOptions {
         SimOptions {
             trials: 200,
             seed: 1,
-            controller: s.controller(&world),
+            controller: s.controller(),
             thrower: s.thrower(),
             world,
             arm: ArmModel::default(),

@@ -8,6 +8,8 @@
 
 use super::kalman::FilterOptions;
 use super::offset::OffsetLimits;
+use super::settings::settings;
+use crate::bundle::{Bundle, CameraStatus};
 use crate::rig::{CameraKind, Rig};
 
 /// Errors building a controller (never raised by the step).
@@ -59,89 +61,104 @@ pub enum ControllerError {
         /// The name given.
         camera: String,
     },
+    /// A selected hand camera the bundle lacks or could not solve.
+    #[error("controller configuration: hand_cameras: `{camera}` {problem} (rig {rig})")]
+    HandCameraNotUsable {
+        /// Rig name.
+        rig: String,
+        /// The name given.
+        camera: String,
+        /// `is not in the bundle` or `is unsolved in the bundle`.
+        problem: &'static str,
+    },
 }
 
-/// Controller settings.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ControllerConfig {
-    /// The ball filter.
-    pub filter: FilterOptions,
-    /// Stop fusing stereo measurements once the filter has converged
-    /// (prediction only), as in the paper's experiment.
-    pub freeze_filter_after_convergence: bool,
-    /// Visual servoing from the hand cameras on or off.
-    pub servo: bool,
-    /// Hand cameras to use by name (`None`: all the bundle has).
-    pub hand_cameras: Option<Vec<String>>,
-    /// Palm normal: 1 faces the incoming ball, 0 points up (see
-    /// [`super::catch_planner::catch_normal`]).
-    pub face_ball: f64,
-    /// Stereo measurements older than this (s) are stale.
-    pub stereo_max_age_s: f64,
-    /// Hand-camera measurements older than this (s) are stale.
-    pub hand_max_age_s: f64,
-    /// Each hand camera's newest frame enters the stacked update while it
-    /// is at most this much older than the newest frame of any camera (s):
-    /// the cameras run on their own clocks, and only frames of several
-    /// cameras together see the ball's depth.
-    pub stack_window_s: f64,
-    /// Largest stereo ray gap accepted (m).
-    pub max_ray_gap_m: f64,
-    /// Standard deviation of a stereo centroid (px, per axis): each
-    /// triangulated position enters the filter with the covariance it
-    /// implies (see [`super::triangulation::Stereo::covariance`]).
-    pub stereo_centroid_std_px: f64,
-    /// Weight of the orientation rows, in pixels per unit of `e` (eq. 14).
-    pub orientation_weight_px: f64,
-    /// Weight of a row holding the plan's turn about the palm normal (px
-    /// per rad; 0 leaves it free as in eq. 11-14).
-    pub yaw_weight_px: f64,
-    /// Damping of eq. (10)/(14) in pixels per radian.
-    pub damping_px_per_rad: f64,
-    /// Largest joint step of one servo update (rad, per joint).
-    pub max_servo_step_rad: f64,
-    /// Pixel residuals larger than this mark a row inconsistent (rejected).
-    pub max_residual_px: f64,
-    /// The latency term `J_b dx` of eq. (10): `dx` is how much more the
-    /// current estimate says the ball moves between the exposure and now
-    /// than the plan's flight does (the growth of the plan's error over the
-    /// latency). Off: `dx = 0`. On by default: in the simulator it lowers
-    /// the median catch error with a live filter (0.71 -> 0.59 mm over 60
-    /// throws; with a frozen filter `dx` is 0).
-    pub latency_dx: bool,
-    /// Limits of the correction offset. By default the offset's trend is
-    /// extrapolated 30 ms past the newest image (about the hand cameras'
-    /// 20 ms latency plus half their 60 Hz frame period): in the simulator
-    /// it lowers the median catch error with a live filter (0.71 -> 0.55
-    /// mm) and a frozen one (0.52 -> 0.48 mm).
-    pub offset: OffsetLimits,
-    /// Replanning period with an unfrozen filter (s).
-    pub replan_period_s: f64,
-    /// No replanning closer than this to the catch (s).
-    pub replan_stop_s: f64,
-    /// No plan with less time than this to the catch (s).
-    pub min_time_to_catch_s: f64,
-    /// IK iterations of the first plan.
-    pub ik_iterations: usize,
-    /// IK iterations of a refresh (warm-started from the last `q_catch`;
-    /// bounds the worst-case step time).
-    pub replan_ik_iterations: usize,
-    /// Accepted IK residual (m; the normal error in rad uses 10x this).
-    pub ik_tolerance_m: f64,
-    /// Prediction horizon for the catch point (s).
-    pub horizon_s: f64,
-    /// Largest joint acceleration a plan may ask for (rad/s^2, every
-    /// joint); the velocity limits are the URDF's.
-    pub max_joint_accel_rad_s2: f64,
-    /// Back to waiting (ready for the next throw) this long after the
-    /// planned catch time (s).
-    pub settle_s: f64,
-    /// While tracking, back to waiting when the stereo frames have
-    /// contradicted the filter this long (s): none accepted since, and
-    /// some rejected as outliers (a glitch that started the filter, or a
-    /// new ball). A ball merely out of view is given up after
-    /// [`super::kalman::MAX_GAP_S`] without a frame.
-    pub ball_lost_s: f64,
+settings! {
+    /// Controller settings.
+    #[derive(Debug, Clone, PartialEq)]
+    pub struct ControllerConfig / ControllerConfigPatch [
+        /// The preset the other fields are laid over (`default` if not given).
+        pub preset: Option<super::file::ControllerPreset>,
+    ] {
+        /// The ball filter.
+        pub filter: FilterOptions,
+        /// Stop fusing stereo measurements once the filter has converged
+        /// (prediction only), as in the paper's experiment.
+        pub freeze_filter_after_convergence: bool,
+        /// Visual servoing from the hand cameras on or off.
+        pub servo: bool,
+        /// Hand cameras to use by name (`None`: all the bundle has).
+        pub hand_cameras: Option<Vec<String>>,
+        /// Palm normal: 1 faces the incoming ball, 0 points up (see
+        /// [`super::catch_planner::catch_normal`]).
+        pub face_ball: f64,
+        /// Stereo measurements older than this (s) are stale.
+        pub stereo_max_age_s: f64,
+        /// Hand-camera measurements older than this (s) are stale.
+        pub hand_max_age_s: f64,
+        /// Each hand camera's newest frame enters the stacked update while it
+        /// is at most this much older than the newest frame of any camera (s):
+        /// the cameras run on their own clocks, and only frames of several
+        /// cameras together see the ball's depth.
+        pub stack_window_s: f64,
+        /// Largest stereo ray gap accepted (m).
+        pub max_ray_gap_m: f64,
+        /// Standard deviation of a stereo centroid (px, per axis): each
+        /// triangulated position enters the filter with the covariance it
+        /// implies (see [`super::triangulation::Stereo::covariance`]).
+        pub stereo_centroid_std_px: f64,
+        /// Weight of the orientation rows, in pixels per unit of `e` (eq. 14).
+        pub orientation_weight_px: f64,
+        /// Weight of a row holding the plan's turn about the palm normal (px
+        /// per rad; 0 leaves it free as in eq. 11-14).
+        pub yaw_weight_px: f64,
+        /// Damping of eq. (10)/(14) in pixels per radian.
+        pub damping_px_per_rad: f64,
+        /// Largest joint step of one servo update (rad, per joint).
+        pub max_servo_step_rad: f64,
+        /// Pixel residuals larger than this mark a row inconsistent (rejected).
+        pub max_residual_px: f64,
+        /// The latency term `J_b dx` of eq. (10): `dx` is how much more the
+        /// current estimate says the ball moves between the exposure and now
+        /// than the plan's flight does (the growth of the plan's error over the
+        /// latency). Off: `dx = 0`. On by default: in the simulator it lowers
+        /// the median catch error with a live filter (0.71 -> 0.59 mm over 60
+        /// throws; with a frozen filter `dx` is 0).
+        pub latency_dx: bool,
+        /// Limits of the correction offset. By default the offset's trend is
+        /// extrapolated 30 ms past the newest image (about the hand cameras'
+        /// 20 ms latency plus half their 60 Hz frame period): in the simulator
+        /// it lowers the median catch error with a live filter (0.71 -> 0.55
+        /// mm) and a frozen one (0.52 -> 0.48 mm).
+        pub offset: OffsetLimits,
+        /// Replanning period with an unfrozen filter (s).
+        pub replan_period_s: f64,
+        /// No replanning closer than this to the catch (s).
+        pub replan_stop_s: f64,
+        /// No plan with less time than this to the catch (s).
+        pub min_time_to_catch_s: f64,
+        /// IK iterations of the first plan.
+        pub ik_iterations: usize,
+        /// IK iterations of a refresh (warm-started from the last `q_catch`;
+        /// bounds the worst-case step time).
+        pub replan_ik_iterations: usize,
+        /// Accepted IK residual (m; the normal error in rad uses 10x this).
+        pub ik_tolerance_m: f64,
+        /// Prediction horizon for the catch point (s).
+        pub horizon_s: f64,
+        /// Largest joint acceleration a plan may ask for (rad/s^2, every
+        /// joint); the velocity limits are the URDF's.
+        pub max_joint_accel_rad_s2: f64,
+        /// Back to waiting (ready for the next throw) this long after the
+        /// planned catch time (s).
+        pub settle_s: f64,
+        /// While tracking, back to waiting when the stereo frames have
+        /// contradicted the filter this long (s): none accepted since, and
+        /// some rejected as outliers (a glitch that started the filter, or a
+        /// new ball). A ball merely out of view is given up after
+        /// [`super::kalman::MAX_GAP_S`] without a frame.
+        pub ball_lost_s: f64,
+    }
 }
 
 impl Default for ControllerConfig {
@@ -355,6 +372,13 @@ pub fn check_config(rig: &Rig, cfg: &ControllerConfig) -> Result<(), ControllerE
             camera: name.clone(),
         });
     }
+    check_values(cfg)
+}
+
+/// Checks every numeric field: finite and in range (the error names the
+/// first field that is not, by its path). Needs no rig: what a settings
+/// file can be checked for on its own.
+pub fn check_values(cfg: &ControllerConfig) -> Result<(), ControllerError> {
     let fields = filter_fields(&cfg.filter)
         .into_iter()
         .chain(offset_fields(&cfg.offset))
@@ -367,6 +391,25 @@ pub fn check_config(rig: &Rig, cfg: &ControllerConfig) -> Result<(), ControllerE
                 rule: rule.text(),
             });
         }
+    }
+    Ok(())
+}
+
+/// Checks the selected hand cameras against a bundle: each must be in it
+/// and solved (a camera `unsolved` there carries only the rig's nominal
+/// values). Without a selection the controller uses what the bundle has.
+pub fn check_against_bundle(bundle: &Bundle, cfg: &ControllerConfig) -> Result<(), ControllerError> {
+    for name in cfg.hand_cameras.iter().flatten() {
+        let problem = match bundle.camera(name) {
+            None => "is not in the bundle",
+            Some(c) if c.status == CameraStatus::Unsolved => "is unsolved in the bundle",
+            Some(_) => continue,
+        };
+        return Err(ControllerError::HandCameraNotUsable {
+            rig: bundle.rig.name.clone(),
+            camera: name.clone(),
+            problem,
+        });
     }
     Ok(())
 }

@@ -4,18 +4,28 @@
 
 use nalgebra::{Matrix3, Matrix3x6, Matrix6, Vector6};
 
+use super::settings::settings;
 use crate::geometry::{Mat3, Vec3};
 
 /// A measurement this long (s) after the filter's state restarts it.
 pub const MAX_GAP_S: f64 = 0.5;
 
-/// The ball's flight model: gravity and quadratic drag.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FlightModel {
-    /// Gravity in the world frame (m/s^2), e.g. `(0, 0, -9.81)`.
-    pub gravity: Vec3,
-    /// Drag coefficient `k` (1/m) in `a = g - k |v| v`; 0 for none.
-    pub drag_per_m: f64,
+/// The drag coefficient `k = rho C_d A / (2 m)` (1/m) of the controller's
+/// nominal ball: a 40 mm foam training ball of 15 g with `C_d = 0.47` in
+/// air of 1.2 kg/m^3 (about 0.0236 / m). The `easy` preset's filter is told
+/// it (the simulated world's nominal ball is the same, checked by a test).
+pub const NOMINAL_BALL_DRAG_PER_M: f64 =
+    0.47 * (1.2 * (std::f64::consts::PI * 0.02 * 0.02) / (2.0 * 0.015));
+
+settings! {
+    /// The ball's flight model: gravity and quadratic drag.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct FlightModel / FlightModelPatch {
+        /// Gravity in the world frame (m/s^2), e.g. `[0, 0, -9.81]`.
+        pub gravity: Vec3,
+        /// Drag coefficient `k` (1/m) in `a = g - k |v| v`; 0 for none.
+        pub drag_per_m: f64,
+    }
 }
 
 impl FlightModel {
@@ -63,28 +73,30 @@ impl FlightModel {
     }
 }
 
-/// Options of the [`BallFilter`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct FilterOptions {
-    /// The flight model the filter assumes.
-    pub model: FlightModel,
-    /// Standard deviation (m, per axis) added to each measurement's own
-    /// covariance: what the centroid noise does not explain (calibration
-    /// error, centroid bias).
-    pub measurement_std_m: f64,
-    /// White acceleration noise spectral density (m^2/s^3): model error.
-    pub accel_noise: f64,
-    /// Initial velocity standard deviation (m/s).
-    pub initial_velocity_std: f64,
-    /// Measurements farther than this Mahalanobis distance squared from the
-    /// prediction are rejected as outliers (3 degrees of freedom).
-    pub gate_chi2: f64,
-    /// Converged once this long (s) after the first measurement ...
-    pub convergence_time_s: f64,
-    /// ... with at least this many measurements ...
-    pub convergence_min_updates: u32,
-    /// ... and a velocity standard deviation (norm over axes) below this.
-    pub convergence_velocity_std: f64,
+settings! {
+    /// Options of the [`BallFilter`].
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct FilterOptions / FilterOptionsPatch {
+        /// The flight model the filter assumes.
+        pub model: FlightModel,
+        /// Standard deviation (m, per axis) added to each measurement's own
+        /// covariance: what the centroid noise does not explain (calibration
+        /// error, centroid bias).
+        pub measurement_std_m: f64,
+        /// White acceleration noise spectral density (m^2/s^3): model error.
+        pub accel_noise: f64,
+        /// Initial velocity standard deviation (m/s).
+        pub initial_velocity_std: f64,
+        /// Measurements farther than this Mahalanobis distance squared from the
+        /// prediction are rejected as outliers (3 degrees of freedom).
+        pub gate_chi2: f64,
+        /// Converged once this long (s) after the first measurement ...
+        pub convergence_time_s: f64,
+        /// ... with at least this many measurements ...
+        pub convergence_min_updates: u32,
+        /// ... and a velocity standard deviation (norm over axes) below this.
+        pub convergence_velocity_std: f64,
+    }
 }
 
 impl Default for FilterOptions {

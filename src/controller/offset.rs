@@ -13,20 +13,23 @@
 //! frozen filter) is extrapolated for at most that long after the newest
 //! image, then held. 0 gives the plain hold of eq. (15)-(16).
 
+use super::settings::settings;
 use super::{JointVec, MAX_DOF};
 
-/// Limits of the offset.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct OffsetLimits {
-    /// Largest change of the measured offset per image (rad, per joint).
-    pub max_step_rad: f64,
-    /// Largest total offset (rad, per joint).
-    pub max_total_rad: f64,
-    /// Largest rate at which the applied offset follows (rad/s per joint).
-    pub max_rate_rad_s: f64,
-    /// Extrapolate the offset's trend for at most this long after the
-    /// newest image (s); 0: hold it (plain eq. 15-16).
-    pub extrapolate_s: f64,
+settings! {
+    /// Limits of the offset.
+    #[derive(Debug, Clone, Copy, PartialEq)]
+    pub struct OffsetLimits / OffsetLimitsPatch {
+        /// Largest change of the measured offset per image (rad, per joint).
+        pub max_step_rad: f64,
+        /// Largest total offset (rad, per joint).
+        pub max_total_rad: f64,
+        /// Largest rate at which the applied offset follows (rad/s per joint).
+        pub max_rate_rad_s: f64,
+        /// Extrapolate the offset's trend for at most this long after the
+        /// newest image (s); 0: hold it (plain eq. 15-16).
+        pub extrapolate_s: f64,
+    }
 }
 
 impl Default for OffsetLimits {

@@ -6,6 +6,7 @@ use super::*;
 use crate::testdata::Throw;
 
 mod config;
+mod file;
 mod hostile;
 mod throws;
 

@@ -9,7 +9,7 @@
 //! waiting palm that faces the ball, with a live filter that models drag.
 
 use crate::controller::catch_planner::{NormalIk, catch_normal};
-use crate::controller::{ControllerConfig, JointVec};
+use crate::controller::{ControllerConfig, ControllerPreset, JointVec};
 use crate::geometry::Vec3;
 use crate::rig::Rig;
 
@@ -81,24 +81,20 @@ impl Scenario {
         }
     }
 
-    /// The controller's settings for the scenario.
-    pub fn controller(self, world: &WorldSpec) -> ControllerConfig {
-        let mut c = ControllerConfig::default();
+    /// The controller's preset of the scenario.
+    pub fn preset(self) -> ControllerPreset {
         match self {
-            Scenario::Paper => {
-                // The paper's filter knows gravity only, and stops taking
-                // measurements once it has converged; the palm faces up.
-                c.filter.model.drag_per_m = 0.0;
-                c.freeze_filter_after_convergence = true;
-                c.face_ball = 0.0;
-            }
-            Scenario::Easy => {
-                // A filter told the ball's nominal drag, running live.
-                c.filter.model.drag_per_m = world.ball.nominal_drag_per_m();
-                c.face_ball = 1.0;
-            }
+            // The paper's filter knows gravity only, and stops taking
+            // measurements once it has converged; the palm faces up.
+            Scenario::Paper => ControllerPreset::Paper,
+            // A filter told the ball's nominal drag, running live.
+            Scenario::Easy => ControllerPreset::Easy,
         }
-        c
+    }
+
+    /// The controller's settings for the scenario (its preset's).
+    pub fn controller(self) -> ControllerConfig {
+        self.preset().config()
     }
 
     /// Where the arm starts.
@@ -168,5 +164,26 @@ pub fn start_joints(
         }
         StartPose::Ready => ready_pose(rig, thrower, world, face_ball),
         StartPose::Joints(q) => from(q),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::kalman::NOMINAL_BALL_DRAG_PER_M;
+
+    #[test]
+    fn the_easy_preset_is_told_the_worlds_nominal_ball() {
+        let k = WorldSpec::default().ball.nominal_drag_per_m();
+        assert!(
+            (k - NOMINAL_BALL_DRAG_PER_M).abs() <= 1e-12 * k,
+            "world {k} vs controller {NOMINAL_BALL_DRAG_PER_M}"
+        );
+        let easy = Scenario::Easy.controller();
+        assert_eq!(easy.filter.model.drag_per_m, NOMINAL_BALL_DRAG_PER_M);
+        assert_eq!(easy.face_ball, 1.0);
+        let paper = Scenario::Paper.controller();
+        assert!(paper.freeze_filter_after_convergence && paper.face_ball == 0.0);
+        assert_eq!(paper.filter.model.drag_per_m, 0.0);
     }
 }
