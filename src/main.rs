@@ -34,6 +34,9 @@ enum Command {
     Diff(cli::diff::DiffArgs),
     /// Simulated throws: the catch controller on a bundle, the world on the truth.
     Catch(cli::catch::CatchArgs),
+    /// The controller's settings file (controller.yaml): example, check,
+    /// show, diff.
+    Config(cli::config::ConfigArgs),
     /// Open the workbench window: the rig in 3-D, captures, residuals,
     /// solve, export and the simulated catch. Load errors show in the window.
     #[cfg(feature = "gui")]
@@ -55,6 +58,7 @@ fn run(command: &Command) -> Result<Verdict> {
         Command::Validate(a) => cli::validate::run(a),
         Command::Diff(a) => usable(cli::diff::run(a)),
         Command::Catch(a) => usable(cli::catch::run(a)),
+        Command::Config(a) => usable(cli::config::run(a)),
         #[cfg(feature = "gui")]
         Command::Gui(a) => usable(cli::gui::run(a)),
         Command::Synth(a) => usable(cli::synth::run(a)),

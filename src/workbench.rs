@@ -38,6 +38,7 @@ use eframe::egui;
 use crate::bundle::{Bundle, BundleError};
 use crate::calibrate::rig_solve::RigCalibration;
 use crate::capture::{CaptureError, CaptureSet};
+use crate::controller::{ControllerFile, ControllerFileError};
 use crate::pipeline::CornerSet;
 use crate::rig::{Rig, RigError};
 
@@ -56,6 +57,9 @@ pub enum WorkbenchError {
     /// The bundle could not be loaded or does not fit the rig.
     #[error("{0}")]
     Bundle(#[from] BundleError),
+    /// The controller's settings file could not be loaded.
+    #[error("{0}")]
+    Controller(#[from] ControllerFileError),
     /// A file needs a rig loaded first.
     #[error("load a rig before {0}")]
     NoRig(String),
@@ -152,6 +156,10 @@ pub struct Workbench {
     pub(crate) solve: solve::SolveState,
     pub(crate) export: export::ExportState,
     pub(crate) catch: catch::CatchState,
+    /// The controller's settings the Catch tab runs with (`None`: the
+    /// tab's scenario preset): loaded from `--controller` or the rig
+    /// folder's `controller.yaml`, or edited.
+    pub(crate) controller: Option<ControllerFile>,
     /// Load errors, newest last, shown at the top until dismissed.
     pub(crate) errors: Vec<String>,
     pub(crate) rig_field: String,
@@ -192,6 +200,7 @@ impl Workbench {
             solve: solve::SolveState::default(),
             export: export::ExportState::default(),
             catch: catch::CatchState::default(),
+            controller: None,
             errors: Vec::new(),
             rig_field: String::new(),
             captures_field: String::new(),
@@ -239,6 +248,17 @@ impl Workbench {
             .or((!rig.cameras.is_empty()).then_some(0));
         self.rig = Some(Arc::new(rig));
         self.refresh_residuals();
+        Ok(())
+    }
+
+    /// Loads the controller's settings file (checked against the rig and
+    /// the bundle when loaded); on failure nothing changes.
+    pub fn load_controller(&mut self, path: &Path) -> Result<(), WorkbenchError> {
+        let file = ControllerFile::load(path)?;
+        if let Some(rig) = &self.rig {
+            file.check(rig, self.bundle.as_ref())?;
+        }
+        self.controller = Some(file);
         Ok(())
     }
 
@@ -708,11 +728,19 @@ pub fn run_workbench(wb: Workbench) -> Result<(), WorkbenchError> {
 }
 
 /// `tagan gui`: opens the workbench window with the given files loaded
-/// (each load error is shown in the window).
+/// (each load error is shown in the window). The controller's settings
+/// are `controller`, else the rig folder's `controller.yaml` if it has one.
 pub fn run_gui(
     rig: Option<PathBuf>,
     captures: Option<PathBuf>,
     bundle: Option<PathBuf>,
+    controller: Option<PathBuf>,
 ) -> Result<(), WorkbenchError> {
-    run_workbench(Workbench::new(rig, captures, bundle))
+    let mut wb = Workbench::new(rig, captures, bundle);
+    let beside = wb.rig.as_deref().and_then(ControllerFile::beside);
+    if let Some(p) = controller.or(beside) {
+        let r = wb_try(wb.load_controller(&p));
+        wb.report(r);
+    }
+    run_workbench(wb)
 }

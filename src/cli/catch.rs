@@ -60,6 +60,12 @@ pub struct CatchArgs {
     /// 1.1 m into a waiting palm, live filter).
     #[arg(long, value_enum, default_value = "paper")]
     pub scenario: Scenario,
+    /// The controller's settings file (controller.yaml): its values replace
+    /// the scenario's controller settings (--no-servo and
+    /// --freeze-kf-after-convergence still apply on top). Default: the rig
+    /// folder's controller.yaml, if it has one.
+    #[arg(long)]
+    pub controller: Option<PathBuf>,
 }
 
 /// The truth a bundle was made from: `truth.yaml` beside its capture set,
@@ -92,7 +98,18 @@ pub fn run(args: &CatchArgs) -> Result<()> {
             "no truth to simulate the world with: give --truth FILE (the synthetic instance, e.g. calibrations/chiba-mvhand.truth.yaml)"
         ),
     };
-    let opts = sim_options(args)?;
+    let mut opts = sim_options(args)?;
+    if let Some((file, note)) =
+        super::config::settings_for(args.controller.as_deref(), &rig, Some(&bundle))?
+    {
+        if args.json {
+            eprintln!("{note}");
+        } else {
+            println!("{note}");
+        }
+        opts.controller = file.config;
+        apply_flags(args, &mut opts);
+    }
     if args.study {
         return study(args, &rig, &truth, &bundle, &opts);
     }
@@ -121,7 +138,11 @@ pub fn run(args: &CatchArgs) -> Result<()> {
     println!(
         "catch: {} throws with {which}{}{}; world = {}",
         report.trials,
-        if args.no_servo { ", no servo" } else { "" },
+        if opts.controller.servo {
+            ""
+        } else {
+            ", no servo"
+        },
         if opts.controller.freeze_filter_after_convergence {
             ", filter frozen after convergence"
         } else {
@@ -208,6 +229,16 @@ fn print_study(report: &StudyReport, args: &CatchArgs) {
     }
 }
 
+/// `--no-servo` and `--freeze-kf-after-convergence` over the settings.
+fn apply_flags(args: &CatchArgs, opts: &mut SimOptions) {
+    if args.no_servo {
+        opts.controller.servo = false;
+    }
+    if args.freeze_kf_after_convergence {
+        opts.controller.freeze_filter_after_convergence = true;
+    }
+}
+
 /// The simulation options the flags ask for.
 fn sim_options(args: &CatchArgs) -> Result<SimOptions> {
     let mut opts = SimOptions {
@@ -215,10 +246,7 @@ fn sim_options(args: &CatchArgs) -> Result<SimOptions> {
         seed: args.seed,
         ..SimOptions::scenario(args.scenario)
     };
-    opts.controller.servo = !args.no_servo;
-    if args.freeze_kf_after_convergence {
-        opts.controller.freeze_filter_after_convergence = true;
-    }
+    apply_flags(args, &mut opts);
     if let Some(loss) = args.hand_frame_loss {
         if !(0.0..=1.0).contains(&loss) {
             bail!("--hand-frame-loss {loss}: a fraction in [0, 1]");

@@ -10,6 +10,7 @@ use tagan::bundle::{Bundle, CameraStatus, PoseStd, Verdict};
 use tagan::calibrate::model_select::{SelectOptions, calibrate_rig_selecting};
 use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions};
 use tagan::capture::CaptureSet;
+use tagan::controller::ControllerFile;
 use tagan::geometry::pose_distance;
 use tagan::rig::Rig;
 use tagan::sim::SimOptions;
@@ -41,6 +42,11 @@ pub struct DemoArgs {
     /// this many pixels; an unsolved camera always does.
     #[arg(long, value_parser = positive_px)]
     pub max_rms: Option<f64>,
+    /// The controller's settings file (controller.yaml) for the catch step
+    /// (default: the rig folder's controller.yaml, if it has one; else the
+    /// paper preset).
+    #[arg(long)]
+    pub controller: Option<PathBuf>,
 }
 
 /// Runs the demo into `--out`; the verdict is the held-out validation's.
@@ -55,6 +61,11 @@ pub fn run(args: &DemoArgs) -> Result<Verdict> {
         rig.arm.dof(),
         out.display()
     );
+    // The controller's settings are checked before the long steps.
+    let settings = super::config::settings_for(args.controller.as_deref(), &rig, None)?;
+    if let Some((_, note)) = &settings {
+        println!("{note}");
+    }
     let s = synth_step(&rig, args)?;
     let truth = Bundle::load(&s.truth_path, &rig)?;
     // 2. Detect.
@@ -71,7 +82,7 @@ pub fn run(args: &DemoArgs) -> Result<Verdict> {
     let cal = calibrate_step(&rig, &set, &found, &truth)?;
     let bundle = export_step(&rig, &cal, &s, out)?;
     let verdict = validate_step(&rig, &truth, &s, &bundle, args)?;
-    catch_step(&rig, &truth, &bundle, args)?;
+    catch_step(&rig, &truth, &bundle, settings.as_ref().map(|s| &s.0), args)?;
     println!("done in {:.1} s", t_all.elapsed().as_secs_f64());
     Ok(verdict)
 }
@@ -246,13 +257,23 @@ fn validate_step(
 /// Step 6: the study's four story rows ([`story_rows`]), the same throws
 /// with everything calibrated, the hand cameras at CAD, no servo, and
 /// everything CAD.
-fn catch_step(rig: &Rig, truth: &Bundle, bundle: &Bundle, args: &DemoArgs) -> Result<()> {
+fn catch_step(
+    rig: &Rig,
+    truth: &Bundle,
+    bundle: &Bundle,
+    settings: Option<&ControllerFile>,
+    args: &DemoArgs,
+) -> Result<()> {
     let (seed, trials) = (args.seed, args.trials);
-    let opts = SimOptions {
+    let mut opts = SimOptions {
         trials,
         seed,
         ..SimOptions::default()
     };
+    if let Some(file) = settings {
+        file.check(rig, Some(bundle))?;
+        opts.controller = file.config.clone();
+    }
     let study = run_rows(rig, truth, bundle, &opts, &story_rows(), &mut |_, _| {})?;
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.1}"));
     println!(

@@ -16,6 +16,10 @@ pub struct GuiArgs {
     /// Calibration bundle to start from (else the rig's nominal values).
     #[arg(long)]
     pub bundle: Option<PathBuf>,
+    /// The controller's settings for the Catch tab (else the rig folder's
+    /// controller.yaml, if it has one; else the tab's scenario preset).
+    #[arg(long)]
+    pub controller: Option<PathBuf>,
 }
 
 /// Opens the window with the given files loaded; their load errors show in
@@ -25,5 +29,6 @@ pub fn run(args: &GuiArgs) -> Result<()> {
         Some(args.rig.clone()),
         args.captures.clone(),
         args.bundle.clone(),
+        args.controller.clone(),
     )?)
 }

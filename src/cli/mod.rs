@@ -5,6 +5,7 @@
 pub mod calibrate;
 pub mod captures;
 pub mod catch;
+pub mod config;
 pub mod corners;
 pub mod demo;
 pub mod detect;

@@ -87,7 +87,8 @@ settings! {
         pub freeze_filter_after_convergence: bool,
         /// Visual servoing from the hand cameras on or off.
         pub servo: bool,
-        /// Hand cameras to use by name (`None`: all the bundle has).
+        /// Hand cameras to use by name (`None`, `null` in a file: every hand
+        /// camera the bundle has).
         pub hand_cameras: Option<Vec<String>>,
         /// Palm normal: 1 faces the incoming ball, 0 points up (see
         /// [`super::catch_planner::catch_normal`]).
@@ -375,6 +376,19 @@ pub fn check_config(rig: &Rig, cfg: &ControllerConfig) -> Result<(), ControllerE
     check_values(cfg)
 }
 
+/// Every numeric field's path and the rule its value must satisfy (e.g.
+/// `offset.max_total_rad`, `finite and > 0`; the components of gravity as
+/// `filter.model.gravity[0]` ...), for documentation and editors.
+pub fn field_rules() -> Vec<(&'static str, &'static str)> {
+    let c = ControllerConfig::default();
+    filter_fields(&c.filter)
+        .into_iter()
+        .chain(offset_fields(&c.offset))
+        .chain(own_fields(&c))
+        .map(|(field, _, rule)| (field, rule.text()))
+        .collect()
+}
+
 /// Checks every numeric field: finite and in range (the error names the
 /// first field that is not, by its path). Needs no rig: what a settings
 /// file can be checked for on its own.
@@ -398,7 +412,10 @@ pub fn check_values(cfg: &ControllerConfig) -> Result<(), ControllerError> {
 /// Checks the selected hand cameras against a bundle: each must be in it
 /// and solved (a camera `unsolved` there carries only the rig's nominal
 /// values). Without a selection the controller uses what the bundle has.
-pub fn check_against_bundle(bundle: &Bundle, cfg: &ControllerConfig) -> Result<(), ControllerError> {
+pub fn check_against_bundle(
+    bundle: &Bundle,
+    cfg: &ControllerConfig,
+) -> Result<(), ControllerError> {
     for name in cfg.hand_cameras.iter().flatten() {
         let problem = match bundle.camera(name) {
             None => "is not in the bundle",

@@ -17,13 +17,16 @@
 use std::path::Path;
 use std::str::FromStr;
 
-use super::config::{ControllerConfig, ControllerConfigPatch, check_against_bundle, check_config, check_values};
-use super::kalman::NOMINAL_BALL_DRAG_PER_M;
-use super::keylines::KeyLines;
-use super::settings::{Entry, Section, Setting, plain_doc};
 use super::ControllerError;
+use super::config::{
+    ControllerConfig, ControllerConfigPatch, check_against_bundle, check_config, check_values,
+    field_rules,
+};
+use super::kalman::NOMINAL_BALL_DRAG_PER_M;
+use super::keylines::{KeyLines, value_on};
+use super::settings::{Entry, Section, Setting, plain_doc};
 use crate::bundle::Bundle;
-use crate::rig::Rig;
+use crate::rig::{Rig, RigOrigin};
 
 /// A named starting point of the settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -58,8 +61,12 @@ impl ControllerPreset {
     pub fn summary(self) -> &'static str {
         match self {
             Self::Default => "live filter without drag, palm facing the ball",
-            Self::Paper => "the paper's experiment: gravity-only filter frozen once converged, palm up",
-            Self::Easy => "short throw: live filter told the nominal ball's drag, palm facing the ball",
+            Self::Paper => {
+                "the paper's experiment: gravity-only filter frozen once converged, palm up"
+            }
+            Self::Easy => {
+                "short throw: live filter told the nominal ball's drag, palm facing the ball"
+            }
         }
     }
 
@@ -170,7 +177,30 @@ pub struct ControllerFile {
     lines: KeyLines,
 }
 
+/// The settings file's name in a rig folder, next to `rig.yaml`.
+pub const CONTROLLER_FILE: &str = "controller.yaml";
+
 impl ControllerFile {
+    /// Settings not read from a file (e.g. edited in the window): `name`
+    /// heads its errors; no field has a line.
+    pub fn new(name: &str, preset: ControllerPreset, config: ControllerConfig) -> ControllerFile {
+        ControllerFile {
+            name: name.to_string(),
+            preset,
+            config,
+            lines: KeyLines::default(),
+        }
+    }
+
+    /// `controller.yaml` in the rig's folder, if there is one (bundled
+    /// rigs have none).
+    pub fn beside(rig: &Rig) -> Option<std::path::PathBuf> {
+        match &rig.origin {
+            RigOrigin::Dir(d) => Some(d.join(CONTROLLER_FILE)).filter(|p| p.is_file()),
+            RigOrigin::Bundled(_) => None,
+        }
+    }
+
     /// Reads and checks a settings file (ranges; the cameras need
     /// [`ControllerFile::check`]).
     pub fn load(path: &Path) -> Result<ControllerFile, ControllerFileError> {
@@ -188,7 +218,7 @@ impl ControllerFile {
         let patch: ControllerConfigPatch = if KeyLines::is_blank(text) {
             ControllerConfigPatch::default()
         } else {
-            serde_saphyr::from_str(text).map_err(|e| parse_error(name, &lines, &e))?
+            serde_saphyr::from_str(text).map_err(|e| parse_error(name, text, &lines, &e))?
         };
         let preset = patch.preset.unwrap_or_default();
         let mut config = preset.config();
@@ -222,7 +252,12 @@ impl ControllerFile {
     fn located(&self, e: ControllerError) -> ControllerFileError {
         let file = self.name.clone();
         let camera_line = |camera: &str| {
-            let i = self.config.hand_cameras.iter().flatten().position(|n| n == camera);
+            let i = self
+                .config
+                .hand_cameras
+                .iter()
+                .flatten()
+                .position(|n| n == camera);
             self.line_of(&format!("hand_cameras[{}]", i.unwrap_or(0)))
         };
         match e {
@@ -239,14 +274,14 @@ impl ControllerFile {
                 camera,
                 problem: format!("is not a hand camera of rig {rig}"),
             },
-            ControllerError::HandCameraNotUsable { camera, problem, .. } => {
-                ControllerFileError::Camera {
-                    line: camera_line(&camera),
-                    file,
-                    camera,
-                    problem: problem.to_string(),
-                }
-            }
+            ControllerError::HandCameraNotUsable {
+                camera, problem, ..
+            } => ControllerFileError::Camera {
+                line: camera_line(&camera),
+                file,
+                camera,
+                problem: problem.to_string(),
+            },
             other => ControllerFileError::Parse {
                 file,
                 line: None,
@@ -257,19 +292,32 @@ impl ControllerFile {
     }
 }
 
-/// The parser's error as one line naming the field written where it points.
-fn parse_error(name: &str, lines: &KeyLines, e: &serde_saphyr::Error) -> ControllerFileError {
+/// The parser's error as one line naming the field written where it
+/// points (and, for a value of the wrong type, the value).
+fn parse_error(
+    name: &str,
+    text: &str,
+    lines: &KeyLines,
+    e: &serde_saphyr::Error,
+) -> ControllerFileError {
     let line = e.location().map(|l| l.line() as usize).filter(|l| *l > 0);
-    let text = e.without_snippet().to_string();
-    let message = match text.rfind(" at line ") {
-        Some(i) => text[..i].to_string(),
-        None => text,
-    };
+    let full = e.without_snippet().to_string();
+    let first = full.lines().next().unwrap_or_default();
+    let mut message = match first.rfind(" at line ") {
+        Some(i) => first[..i].to_string(),
+        None => first.to_string(),
+    }
+    .replace("expected a matrix array", "expected [x, y, z]");
+    if message.starts_with("invalid ")
+        && let Some(v) = line.and_then(|l| value_on(text, l))
+    {
+        message.push_str(&format!(" (written: {v})"));
+    }
     ControllerFileError::Parse {
         file: name.to_string(),
         line,
         field: line.and_then(|l| lines.path_at(l)).map(str::to_string),
-        message: message.lines().next().unwrap_or_default().to_string(),
+        message,
     }
 }
 
@@ -307,14 +355,14 @@ impl ControllerConfig {
     /// loads back equal ([`ControllerFile::from_yaml_str`]).
     pub fn to_documented_yaml(&self, preset: ControllerPreset) -> String {
         let mut out = file_header(preset);
-        write_section(&mut out, self, "", 0, true);
+        write_section(&mut out, self, "", 0, Some(&field_rules()));
         out
     }
 
     /// The same file without comments.
     pub fn to_yaml(&self, preset: ControllerPreset) -> String {
         let mut out = format!("preset: {preset}\n");
-        write_section(&mut out, self, "", 0, false);
+        write_section(&mut out, self, "", 0, None);
         out
     }
 }
@@ -346,19 +394,34 @@ fn file_header(preset: ControllerPreset) -> String {
     out
 }
 
-/// Writes a section: its values first (each after its doc comment), then
-/// its nested sections, each after a header comment.
-fn write_section(out: &mut String, section: &dyn Section, prefix: &str, indent: usize, docs: bool) {
+/// The numeric fields' rules, by path.
+type Rules = [(&'static str, &'static str)];
+
+/// Writes a section: its values first (each after its doc comment and,
+/// for a number, its rule), then its nested sections, each after a header
+/// comment. `docs`: the rules, or `None` for no comments at all.
+fn write_section(
+    out: &mut String,
+    section: &dyn Section,
+    prefix: &str,
+    indent: usize,
+    docs: Option<&Rules>,
+) {
     let pad = " ".repeat(indent);
     let fields = section.fields();
-    if docs && indent == 0 {
+    if docs.is_some() && indent == 0 {
         out.push_str("\n# ==== the controller ====\n");
         comment(out, &pad, section.doc());
     }
     for f in fields.iter() {
         if let Entry::Value(v) = &f.entry {
-            if docs {
+            if let Some(rules) = docs {
                 comment(out, &pad, f.doc);
+                let path = format!("{prefix}{}", f.name);
+                let indexed = format!("{path}[0]");
+                if let Some((_, rule)) = rules.iter().find(|(p, _)| *p == path || *p == indexed) {
+                    out.push_str(&format!("{pad}# (must be {rule})\n"));
+                }
             }
             out.push_str(&format!("{pad}{}: {v}\n", f.name));
         }
@@ -366,7 +429,7 @@ fn write_section(out: &mut String, section: &dyn Section, prefix: &str, indent: 
     for f in fields.iter() {
         if let Entry::Section(s) = &f.entry {
             let path = format!("{prefix}{}", f.name);
-            if docs {
+            if docs.is_some() {
                 out.push_str(&format!("\n{pad}# ==== {path} ====\n"));
                 comment(out, &pad, f.doc);
             }

@@ -9,7 +9,8 @@
 /// The key paths of a YAML text and their lines (1-based).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct KeyLines {
-    entries: Vec<(String, usize)>,
+    /// (path, line, whether its value is written on its line).
+    entries: Vec<(String, usize, bool)>,
 }
 
 impl KeyLines {
@@ -31,7 +32,7 @@ impl KeyLines {
                 stack.retain(|(d, _)| *d <= indent);
                 let parent = stack.last().map(|(_, p)| p.clone()).unwrap_or_default();
                 let n = next_index(&mut items, &parent);
-                entries.push((format!("{parent}[{n}]"), i + 1));
+                entries.push((format!("{parent}[{n}]"), i + 1, true));
                 continue;
             }
             let Some(key) = key_of(body) else {
@@ -42,7 +43,8 @@ impl KeyLines {
                 Some((_, p)) => format!("{p}.{key}"),
                 None => key.to_string(),
             };
-            entries.push((path.clone(), i + 1));
+            let inline = value_on(text, i + 1).is_some();
+            entries.push((path.clone(), i + 1, inline));
             stack.push((indent, path));
         }
         KeyLines { entries }
@@ -53,14 +55,22 @@ impl KeyLines {
         text.lines().all(|l| strip_comment(l).trim().is_empty())
     }
 
-    /// The line of `path`; an indexed path (`gravity[0]`) not written as a
-    /// block item falls back to its key's line. `None`: not in the text.
+    /// The line of `path`; a path inside a flow collection
+    /// (`gravity: [0, 0, -9.81]`, `offset: {max_step_rad: 1}`) is its
+    /// collection's line. `None`: not in the text.
     pub fn line_of(&self, path: &str) -> Option<usize> {
-        let find = |p: &str| self.entries.iter().find(|(k, _)| k == p).map(|e| e.1);
-        find(path).or_else(|| {
-            let base = path.split_once('[')?.0;
-            find(base)
-        })
+        let find = |p: &str| self.entries.iter().find(|e| e.0 == p);
+        if let Some(e) = find(path) {
+            return Some(e.1);
+        }
+        let mut p = path;
+        while let Some(i) = p.rfind(['.', '[']) {
+            p = &p[..i];
+            if let Some(e) = find(p) {
+                return e.2.then_some(e.1);
+            }
+        }
+        None
     }
 
     /// The path of the key (or item) written on `line`, if any.
@@ -68,9 +78,20 @@ impl KeyLines {
         self.entries
             .iter()
             .rev()
-            .find(|(_, l)| *l == line)
-            .map(|(k, _)| k.as_str())
+            .find(|e| e.1 == line)
+            .map(|e| e.0.as_str())
     }
+}
+
+/// The value written on `line` (1-based) after its key or item dash, if
+/// any: what a type error is about.
+pub fn value_on(text: &str, line: usize) -> Option<&str> {
+    let body = strip_comment(text.lines().nth(line.checked_sub(1)?)?).trim();
+    let value = match body.strip_prefix("- ") {
+        Some(item) => item,
+        None => &body[body.find(": ")? + 2..],
+    };
+    Some(value.trim()).filter(|v| !v.is_empty())
 }
 
 /// The next item index of the sequence at `parent`.
@@ -97,7 +118,9 @@ fn key_of(body: &str) -> Option<&str> {
         let end = q.find('\'')?;
         (&q[..end], q[end + 1..].strip_prefix(':')?)
     } else {
-        let end = body.find(": ").or_else(|| body.strip_suffix(':').map(str::len))?;
+        let end = body
+            .find(": ")
+            .or_else(|| body.strip_suffix(':').map(str::len))?;
         (&body[..end], &body[end + 1..])
     };
     let plain = !key.is_empty() && !key.starts_with(['{', '[', '&', '*', '!', '?']);

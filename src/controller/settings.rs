@@ -148,7 +148,8 @@ macro_rules! settings {
 }
 pub(crate) use settings;
 
-/// Rustdoc text as a plain comment: links ``[`a::b::C`]`` become `` `C` ``,
+/// Rustdoc text as a plain comment: links ``[`a::b::C`]`` become `` `C` ``
+/// (``[`a::Stereo::covariance`]``: `` `Stereo::covariance` ``),
 /// lines are trimmed, empty lines dropped.
 pub fn plain_doc(doc: &str) -> Vec<String> {
     doc.lines()
@@ -166,9 +167,15 @@ fn unlink(line: &str) -> String {
         let after = &rest[i + 2..];
         match after.find("`]") {
             Some(j) => {
-                let name = after[..j].rsplit("::").next().unwrap_or_default();
+                // The item's name; a function or method keeps its owner.
+                let parts: Vec<&str> = after[..j].rsplit("::").collect();
+                let name = match parts.as_slice() {
+                    [f, owner, ..] if f.starts_with(char::is_lowercase) => format!("{owner}::{f}"),
+                    [n, ..] => n.to_string(),
+                    [] => String::new(),
+                };
                 out.push('`');
-                out.push_str(name);
+                out.push_str(&name);
                 out.push('`');
                 rest = &after[j + 2..];
             }

@@ -127,11 +127,14 @@ fn input(wb: &mut Workbench) -> Option<CatchInput> {
             return None;
         }
     };
-    let options = SimOptions {
+    let mut options = SimOptions {
         trials: wb.catch.trials.max(1),
         seed: wb.catch.seed,
         ..SimOptions::scenario(wb.catch.scenario)
     };
+    if let Some(settings) = &wb.controller {
+        options.controller = settings.config.clone();
+    }
     Some(CatchInput {
         rig,
         truth,

@@ -66,7 +66,10 @@ fn a_partial_file_is_laid_over_its_preset() {
     assert_eq!(empty.config, ControllerConfig::default());
     let diff = want.diff(&ControllerPreset::Paper.config());
     let paths: Vec<&str> = diff.iter().map(|c| c.path.as_str()).collect();
-    assert_eq!(paths, ["filter.model.gravity", "servo", "offset.max_total_rad"]);
+    assert_eq!(
+        paths,
+        ["filter.model.gravity", "servo", "offset.max_total_rad"]
+    );
     assert_eq!(diff[2].from, "0.5");
     assert_eq!(diff[2].to, "0.7");
 }
@@ -74,26 +77,51 @@ fn a_partial_file_is_laid_over_its_preset() {
 #[test]
 fn bad_values_name_the_field_and_the_line() {
     let nan = error_of("preset: easy\nfilter:\n  accel_noise: .nan\n");
-    assert!(nan.starts_with("controller.yaml:3: filter.accel_noise = NaN"), "{nan}");
-    let neg = error_of("servo: true\n\n# limits\noffset:\n  max_step_rad: 0.1\n  max_total_rad: -0.2\n");
+    assert!(
+        nan.starts_with("controller.yaml:3: filter.accel_noise = NaN"),
+        "{nan}"
+    );
+    let neg =
+        error_of("servo: true\n\n# limits\noffset:\n  max_step_rad: 0.1\n  max_total_rad: -0.2\n");
     assert_eq!(
         neg,
         "controller.yaml:6: offset.max_total_rad = -0.2 is out of range (must be finite and > 0)"
     );
     let grav = error_of("filter:\n  model:\n    gravity: [0, .inf, -9.81]\n");
-    assert!(grav.starts_with("controller.yaml:3: filter.model.gravity[1] = inf"), "{grav}");
+    assert!(
+        grav.starts_with("controller.yaml:3: filter.model.gravity[1] = inf"),
+        "{grav}"
+    );
     let unknown = error_of("servo: true\noffset:\n  max_total: 0.2\n");
-    assert!(unknown.starts_with("controller.yaml:3: offset.max_total: unknown field"), "{unknown}");
+    assert!(
+        unknown.starts_with("controller.yaml:3: offset.max_total: unknown field"),
+        "{unknown}"
+    );
     let top = error_of("sevro: false\n");
-    assert!(top.starts_with("controller.yaml:1: sevro: unknown field"), "{top}");
+    assert!(
+        top.starts_with("controller.yaml:1: sevro: unknown field"),
+        "{top}"
+    );
     let ty = error_of("preset: paper\ndamping_px_per_rad: fast\n");
-    assert!(ty.starts_with("controller.yaml:2: damping_px_per_rad: "), "{ty}");
+    assert!(
+        ty.starts_with("controller.yaml:2: damping_px_per_rad: "),
+        "{ty}"
+    );
     let count = error_of("ik_iterations: -3\n");
-    assert!(count.starts_with("controller.yaml:1: ik_iterations: "), "{count}");
+    assert!(
+        count.starts_with("controller.yaml:1: ik_iterations: "),
+        "{count}"
+    );
     let zero = error_of("ik_iterations: 0\n");
-    assert!(zero.starts_with("controller.yaml:1: ik_iterations = 0"), "{zero}");
+    assert!(
+        zero.starts_with("controller.yaml:1: ik_iterations = 0"),
+        "{zero}"
+    );
     let preset = error_of("preset: hard\n");
-    assert!(preset.starts_with("controller.yaml:1: preset: unknown variant"), "{preset}");
+    assert!(
+        preset.starts_with("controller.yaml:1: preset: unknown variant"),
+        "{preset}"
+    );
     let syntax = error_of("servo: [true\n");
     assert!(syntax.starts_with("controller.yaml:"), "{syntax}");
 }
@@ -105,7 +133,10 @@ fn hand_cameras_must_be_the_rigs_and_solved_in_the_bundle() {
         .cameras_of(CameraKind::Hand)
         .map(|c| c.name.clone())
         .collect();
-    let text = format!("servo: true\nhand_cameras:\n  - {}\n  - palm_middle\n", hand[0]);
+    let text = format!(
+        "servo: true\nhand_cameras:\n  - {}\n  - palm_middle\n",
+        hand[0]
+    );
     let f = load(&text).unwrap();
     let e = f.check(&rig, None).unwrap_err().to_string();
     assert_eq!(
@@ -116,12 +147,19 @@ fn hand_cameras_must_be_the_rigs_and_solved_in_the_bundle() {
     let f = load(&text).unwrap();
     let mut bundle = Bundle::nominal(&rig);
     f.check(&rig, Some(&bundle)).unwrap();
-    let cam = bundle.cameras.iter_mut().find(|c| c.name == hand[1]).unwrap();
+    let cam = bundle
+        .cameras
+        .iter_mut()
+        .find(|c| c.name == hand[1])
+        .unwrap();
     cam.status = CameraStatus::Unsolved;
     let e = f.check(&rig, Some(&bundle)).unwrap_err().to_string();
     assert_eq!(
         e,
-        format!("controller.yaml:1: hand_cameras: `{}` is unsolved in the bundle", hand[1])
+        format!(
+            "controller.yaml:1: hand_cameras: `{}` is unsolved in the bundle",
+            hand[1]
+        )
     );
 }
 
@@ -150,7 +188,46 @@ fn the_field_table_covers_every_serialized_field_with_a_doc() {
     assert!(text.contains("# ==== filter.model ===="));
     assert!(!text.contains("[`"), "rustdoc links are made plain");
     // The full struct reads its own JSON back (the `show --json` form).
-    let back: ControllerConfig =
-        serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
+    let back: ControllerConfig = serde_json::from_str(&serde_json::to_string(&c).unwrap()).unwrap();
     assert_eq!(back, c);
+}
+
+#[test]
+fn key_lines_follow_nesting_comments_quotes_and_items() {
+    use crate::controller::keylines::{KeyLines, value_on};
+    let text = "# head: not a key\npreset: paper # trailing\n\"servo\": false\nfilter:\n  # model: comment\n  model:\n    gravity:\n    - 0\n    - 1 # c\n    drag_per_m: 0.1\n  gate_chi2: 3\noffset: {max_step_rad: 1}\n";
+    let k = KeyLines::of(text);
+    let lines: Vec<Option<usize>> = [
+        "preset",
+        "servo",
+        "filter.model",
+        "filter.model.gravity[1]",
+        "filter.model.drag_per_m",
+        "filter.gate_chi2",
+        "offset.max_step_rad",
+        "head",
+        "filter.accel_noise",
+    ]
+    .iter()
+    .map(|p| k.line_of(p))
+    .collect();
+    assert_eq!(
+        lines,
+        [
+            Some(2),
+            Some(3),
+            Some(6),
+            Some(9),
+            Some(10),
+            Some(11),
+            Some(12),
+            None,
+            None
+        ]
+    );
+    assert_eq!(k.path_at(9), Some("filter.model.gravity[1]"));
+    assert_eq!(k.path_at(5), None);
+    assert_eq!(value_on(text, 9), Some("1"));
+    assert_eq!(value_on(text, 2), Some("paper"));
+    assert!(KeyLines::is_blank("# a\n\n  # b\n") && !KeyLines::is_blank("a: 1\n"));
 }
