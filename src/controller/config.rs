@@ -74,7 +74,8 @@ pub enum ControllerError {
 }
 
 settings! {
-    /// Controller settings.
+    /// The catch controller's settings; the filter's and the correction
+    /// offset's are sections of their own.
     #[derive(Debug, Clone, PartialEq)]
     pub struct ControllerConfig / ControllerConfigPatch [
         /// The preset the other fields are laid over (`default` if not given).

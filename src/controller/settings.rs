@@ -1,5 +1,5 @@
 //! The machinery of the controller's settings structs: each is declared
-//! once with [`settings!`], which writes the struct (serde, unknown fields
+//! once with `settings!`, which writes the struct (serde, unknown fields
 //! refused), its patch (every field optional: a settings file's subset,
 //! laid over a preset), and the field table the documented file is written
 //! from (the fields' own doc comments, so a field's text exists once).
@@ -87,18 +87,19 @@ leaf_setting! {
 /// Declares a settings struct: the struct with its doc comments, serde
 /// (`deny_unknown_fields`), its patch struct (named after the slash; extra
 /// patch-only fields in brackets) and the [`Setting`] and [`Section`]
-/// impls. The struct's doc comment comes first, before its other
-/// attributes; every field needs a doc comment: it is the file's comment.
+/// impls. The struct's doc comment comes first, then one `#[derive(..)]`
+/// (no other attributes); every field needs a doc comment: it is the
+/// file's comment.
 macro_rules! settings {
     (
         $(#[doc = $sdoc:literal])+
-        $(#[$meta:meta])*
+        #[derive($($derive:path),* $(,)?)]
         pub struct $name:ident / $patch:ident $([ $($(#[doc = $xdoc:literal])* pub $xf:ident : $xt:ty),* $(,)? ])? {
             $( $(#[doc = $doc:literal])+ pub $field:ident : $ty:ty, )*
         }
     ) => {
         $(#[doc = $sdoc])+
-        $(#[$meta])*
+        #[derive($($derive),*)]
         #[derive(serde::Serialize, serde::Deserialize)]
         #[serde(deny_unknown_fields)]
         pub struct $name {

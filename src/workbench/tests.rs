@@ -605,3 +605,21 @@ fn rig_scene_puts_cameras_on_their_links() {
     }
     eprintln!("hand camera frusta vs URDF camera links: worst {worst:.2e} m");
 }
+
+#[test]
+fn a_controller_file_is_checked_against_the_rig_when_loaded() {
+    let dir = std::env::temp_dir().join(format!("tagan-wb-controller-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut wb = Workbench::new(Some(rig_dir()), None, None);
+    let bad = dir.join("bad.yaml");
+    std::fs::write(&bad, "hand_cameras: [palm_middle]\n").unwrap();
+    let e = wb.load_controller(&bad).unwrap_err().to_string();
+    assert!(e.contains("bad.yaml:1: hand_cameras: `palm_middle`"), "{e}");
+    assert!(wb.controller.is_none(), "a refused file changes nothing");
+    let good = dir.join("good.yaml");
+    std::fs::write(&good, "preset: easy\nservo: false\n").unwrap();
+    wb.load_controller(&good).unwrap();
+    let c = &wb.controller.as_ref().unwrap().config;
+    assert!(!c.servo && c.filter.model.drag_per_m > 0.0);
+    let _ = std::fs::remove_dir_all(&dir);
+}
