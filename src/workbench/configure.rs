@@ -21,8 +21,9 @@ use eframe::egui;
 
 use super::{BundleOrigin, Workbench};
 use crate::bundle::Bundle;
-use crate::controller::ControllerConfig;
-use crate::controller::config::check_config;
+use crate::controller::ControllerFile;
+use crate::controller::config::{check_against_bundle, check_config};
+use crate::controller::file::CONTROLLER_FILE;
 use crate::rig::{Rig, RigFile, RigOrigin};
 
 /// Red of an invalid field and its message.
@@ -33,16 +34,17 @@ const INVALID: egui::Color32 = egui::Color32::from_rgb(220, 60, 60);
 pub struct Draft {
     /// The rig file as edited (`None` before a rig is loaded).
     pub rig: Option<RigFile>,
-    /// The controller settings as edited (`None`: the Catch tab's
-    /// scenario preset).
-    pub controller: Option<ControllerConfig>,
+    /// The controller settings as edited ([`Workbench::controller`]'s
+    /// value; `None`: the Catch tab's scenario preset).
+    pub controller: Option<ControllerFile>,
 }
 
 /// The Configure tab's state.
 #[derive(Debug, Clone)]
 pub struct ConfigureState {
-    /// The current draft.
-    pub draft: Draft,
+    /// The rig file as edited (the controller settings being edited are
+    /// [`Workbench::controller`]).
+    pub rig: Option<RigFile>,
     /// Earlier drafts, newest last.
     undo: Vec<Draft>,
     /// The field of the newest undo step (edits of one field merge).
@@ -62,10 +64,7 @@ pub struct ConfigureState {
 impl Default for ConfigureState {
     fn default() -> Self {
         Self {
-            draft: Draft {
-                rig: None,
-                controller: None,
-            },
+            rig: None,
             undo: Vec::new(),
             last_field: None,
             invalid: BTreeMap::new(),
@@ -80,7 +79,7 @@ impl Default for ConfigureState {
 impl ConfigureState {
     /// Starts editing a newly loaded rig (the controller draft is kept).
     pub fn reset_rig(&mut self, rig: &Rig) {
-        self.draft.rig = rig.spec().ok();
+        self.rig = rig.spec().ok();
         self.undo.clear();
         self.last_field = None;
         self.invalid.clear();
@@ -88,7 +87,7 @@ impl ConfigureState {
         self.message = None;
         if let RigOrigin::Dir(d) = &rig.origin {
             self.rig_dir_field = d.display().to_string();
-            self.controller_field = d.join("controller.yaml").display().to_string();
+            self.controller_field = d.join(CONTROLLER_FILE).display().to_string();
         }
     }
 
@@ -103,7 +102,7 @@ pub(crate) enum Change {
     /// Edit the rig file.
     Rig(String, Box<dyn FnOnce(&mut RigFile)>),
     /// Edit the controller settings.
-    Controller(String, Box<dyn FnOnce(&mut ControllerConfig)>),
+    Controller(String, Box<dyn FnOnce(&mut ControllerFile)>),
     /// The field's text is not a value at all.
     Unparsable(String, String),
 }
@@ -166,7 +165,7 @@ impl Form<'_> {
     }
 
     /// Asks for a controller edit of `field`.
-    pub fn controller(&mut self, field: String, f: impl FnOnce(&mut ControllerConfig) + 'static) {
+    pub fn controller(&mut self, field: String, f: impl FnOnce(&mut ControllerFile) + 'static) {
         self.changes.push(Change::Controller(field, Box::new(f)));
     }
 
@@ -190,14 +189,14 @@ fn format_number(v: f64) -> String {
     }
 }
 
-/// The controller settings the Catch tab uses: the edited ones, else its
-/// scenario's preset.
-pub fn effective_controller(wb: &Workbench) -> ControllerConfig {
-    wb.configure
-        .draft
-        .controller
-        .clone()
-        .unwrap_or_else(|| crate::sim::SimOptions::scenario(wb.catch.scenario).controller)
+/// The controller settings the Catch tab uses: the loaded or edited ones,
+/// else its scenario's preset.
+pub fn effective_controller(wb: &Workbench) -> ControllerFile {
+    wb.controller.clone().unwrap_or_else(|| {
+        let preset = wb.catch.scenario.preset();
+        let name = wb.configure.controller_field.trim();
+        ControllerFile::new(name, preset, preset.config())
+    })
 }
 
 /// Draws the tab: the toolbar, the rig and controller forms on the left,
@@ -207,7 +206,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.label("Load a rig first.");
         return;
     };
-    if wb.configure.draft.rig.is_none() {
+    if wb.configure.rig.is_none() {
         wb.configure.reset_rig(&rig);
     }
     toolbar(wb, ui);
@@ -225,7 +224,7 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
             egui::ScrollArea::vertical()
                 .id_salt("configure_form")
                 .show(ui, |ui| {
-                    if let Some(spec) = &st.draft.rig {
+                    if let Some(spec) = &st.rig {
                         rig_form::ui(ui, &mut form, spec, &rig);
                     }
                     ui.separator();
@@ -284,10 +283,18 @@ fn toolbar(wb: &mut Workbench, ui: &mut egui::Ui) {
     }
 }
 
+/// The rig file and controller settings as they are now.
+fn snapshot(wb: &Workbench) -> Draft {
+    Draft {
+        rig: wb.configure.rig.clone(),
+        controller: wb.controller.clone(),
+    }
+}
+
 /// Applies one change to a copy of the draft; keeps it if it validates.
 pub(crate) fn apply(wb: &mut Workbench, change: Change) {
     let Some(rig) = wb.rig.clone() else { return };
-    let mut next = wb.configure.draft.clone();
+    let mut next = snapshot(wb);
     let (field, outcome) = match change {
         Change::Unparsable(field, msg) => {
             wb.configure.invalid.insert(field, msg);
@@ -305,12 +312,14 @@ pub(crate) fn apply(wb: &mut Workbench, change: Change) {
             (field, built)
         }
         Change::Controller(field, f) => {
-            let mut c = next
-                .controller
-                .clone()
-                .unwrap_or_else(|| effective_controller(wb));
+            let mut c = effective_controller(wb);
             f(&mut c);
-            let checked = check_config(&rig, &c).map_err(|e| e.to_string());
+            let checked = check_config(&rig, &c.config)
+                .and_then(|()| match &wb.bundle {
+                    Some(b) => check_against_bundle(b, &c.config),
+                    None => Ok(()),
+                })
+                .map_err(|e| e.to_string());
             next.controller = Some(c);
             (field, checked.map(|()| None))
         }
@@ -335,11 +344,15 @@ fn short_message(msg: &str) -> String {
 fn commit(wb: &mut Workbench, field: String, next: Draft, new_rig: Option<Rig>) {
     let st = &mut wb.configure;
     if st.last_field.as_deref() != Some(field.as_str()) {
-        st.undo.push(st.draft.clone());
+        st.undo.push(Draft {
+            rig: st.rig.clone(),
+            controller: wb.controller.clone(),
+        });
         st.last_field = Some(field.clone());
     }
     st.invalid.remove(&field);
-    st.draft = next;
+    st.rig = next.rig;
+    wb.controller = next.controller;
     st.message = None;
     if let Some(r) = new_rig {
         set_live_rig(wb, r);
@@ -359,7 +372,8 @@ pub fn undo(wb: &mut Workbench) {
     {
         set_live_rig(wb, r);
     }
-    wb.configure.draft = prev;
+    wb.configure.rig = prev.rig;
+    wb.controller = prev.controller;
 }
 
 /// The rig the other tabs use: a nominal bundle follows it; a loaded or
@@ -377,23 +391,24 @@ fn set_live_rig(wb: &mut Workbench, rig: Rig) {
 /// version is kept as `.bak`; the files are read back and must load equal.
 fn save(wb: &mut Workbench) -> Result<String, String> {
     if let Some((field, msg)) = wb.configure.invalid.iter().next() {
-        return Err(format!(
-            "not saved: {field}: {msg} (and {} more)",
-            wb.configure.invalid.len() - 1
-        ));
+        let more = wb.configure.invalid.len() - 1;
+        return Err(format!("not saved: {field}: {msg} (and {more} more)"));
     }
     let rig = wb.rig.clone().ok_or("load a rig first")?;
-    let mut done = Vec::new();
     let dir = PathBuf::from(wb.configure.rig_dir_field.trim());
-    if wb.configure.rig_dir_field.trim().is_empty() {
+    if dir.as_os_str().is_empty() {
         return Err(
             "not saved: give the folder to save the rig into (a bundled rig has none)".into(),
         );
     }
-    done.push(save_rig(wb, &rig, &dir)?);
-    if let Some(c) = wb.configure.draft.controller.clone() {
-        let file = PathBuf::from(wb.configure.controller_field.trim());
-        done.push(save_controller(&c, &file)?);
+    let controller = wb.controller.clone();
+    let file = PathBuf::from(wb.configure.controller_field.trim());
+    if controller.is_some() && file.as_os_str().is_empty() {
+        return Err("not saved: give the file to save the controller settings to".into());
+    }
+    let mut done = vec![save_rig(wb, &rig, &dir)?];
+    if let Some(c) = controller {
+        done.push(save_controller(wb, &c, &file)?);
     }
     Ok(format!("saved {}", done.join(", ")))
 }
@@ -407,7 +422,7 @@ fn save_rig(wb: &mut Workbench, rig: &Rig, dir: &Path) -> Result<String, String>
     let back = Rig::load(dir).map_err(|e| format!("saved, but it does not load back: {e}"))?;
     let same =
         |a: &RigFile, b: &RigFile| serde_json::to_value(a).ok() == serde_json::to_value(b).ok();
-    match (back.spec(), &wb.configure.draft.rig) {
+    match (back.spec(), &wb.configure.rig) {
         (Ok(s), Some(d)) if same(&s, d) => {}
         _ => {
             return Err(format!(
@@ -419,6 +434,24 @@ fn save_rig(wb: &mut Workbench, rig: &Rig, dir: &Path) -> Result<String, String>
     wb.rig_path = Some(dir.to_path_buf());
     wb.rig_field = dir.display().to_string();
     set_live_rig(wb, back);
+    Ok(file.display().to_string())
+}
+
+/// Writes the controller settings as a documented file and reloads it.
+fn save_controller(wb: &mut Workbench, c: &ControllerFile, file: &Path) -> Result<String, String> {
+    keep_backup(file)?;
+    let text = c.config.to_documented_yaml(c.preset);
+    crate::fsutil::write_atomic(file, text.as_bytes())
+        .map_err(|e| format!("not saved: writing {}: {e}", file.display()))?;
+    let back =
+        ControllerFile::load(file).map_err(|e| format!("saved, but it does not load back: {e}"))?;
+    if back.config != c.config || back.preset != c.preset {
+        return Err(format!(
+            "saved {}, but it reads back different",
+            file.display()
+        ));
+    }
+    wb.controller = Some(back);
     Ok(file.display().to_string())
 }
 
@@ -435,13 +468,4 @@ fn keep_backup(file: &Path) -> Result<(), String> {
             file.display()
         )
     })
-}
-
-/// Writes the controller settings as a documented file.
-fn save_controller(c: &ControllerConfig, file: &Path) -> Result<String, String> {
-    let _ = c;
-    Err(format!(
-        "not saved: {}: the controller file format is not there yet",
-        file.display()
-    ))
 }

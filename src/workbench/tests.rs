@@ -719,7 +719,7 @@ fn configure_tab_edits_validates_undoes_and_saves() {
         2000.0
     );
     assert_eq!(
-        st.configure.draft.rig.as_ref().unwrap().cameras[0].rate_hz,
+        st.configure.rig.as_ref().unwrap().cameras[0].rate_hz,
         rig.cameras[0].rate_hz
     );
     let yaml_before = std::fs::read_to_string(dir.join("rig.yaml")).unwrap();
@@ -760,7 +760,7 @@ fn configure_tab_edits_validates_undoes_and_saves() {
     let back = Rig::load(&dir).unwrap();
     assert_eq!(back.cameras[0].rate_hz, 90.0);
     assert!((back.hand_preshape["thumb_prox"] - 0.9).abs() < 1e-12);
-    let draft = h.state().configure.draft.rig.clone().unwrap();
+    let draft = h.state().configure.rig.clone().unwrap();
     assert_eq!(
         serde_json::to_value(back.spec().unwrap()).unwrap(),
         serde_json::to_value(draft).unwrap()
@@ -773,4 +773,21 @@ fn scene_links(wb: &Workbench) -> Vec<crate::geometry::Vec3> {
     let rig = wb.rig.as_ref().unwrap();
     let sc = super::rig_view::scene(rig, wb.bundle().unwrap(), &rig.home_joints);
     sc.links.iter().map(|(_, b)| *b).collect()
+}
+#[test]
+fn a_controller_file_is_checked_against_the_rig_when_loaded() {
+    let dir = std::env::temp_dir().join(format!("tagan-wb-controller-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut wb = Workbench::new(Some(rig_dir()), None, None);
+    let bad = dir.join("bad.yaml");
+    std::fs::write(&bad, "hand_cameras: [palm_middle]\n").unwrap();
+    let e = wb.load_controller(&bad).unwrap_err().to_string();
+    assert!(e.contains("bad.yaml:1: hand_cameras: `palm_middle`"), "{e}");
+    assert!(wb.controller.is_none(), "a refused file changes nothing");
+    let good = dir.join("good.yaml");
+    std::fs::write(&good, "preset: easy\nservo: false\n").unwrap();
+    wb.load_controller(&good).unwrap();
+    let c = &wb.controller.as_ref().unwrap().config;
+    assert!(!c.servo && c.filter.model.drag_per_m > 0.0);
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -6,9 +6,8 @@
 use eframe::egui;
 
 use super::Form;
-use crate::controller::ControllerConfig;
+use crate::controller::{ControllerConfig, ControllerFile, ControllerPreset};
 use crate::rig::{CameraKind, Rig};
-use crate::sim::{Scenario, SimOptions};
 
 /// A numeric setting, by reference.
 pub enum Num<'a> {
@@ -153,9 +152,10 @@ fn set_number(c: &mut ControllerConfig, path: &str, v: f64) -> Result<(), String
 }
 
 /// Draws the controller's sections.
-pub fn ui(ui: &mut egui::Ui, form: &mut Form<'_>, c: &ControllerConfig, rig: &Rig) {
+pub fn ui(ui: &mut egui::Ui, form: &mut Form<'_>, file: &ControllerFile, rig: &Rig) {
     ui.heading("Controller");
-    preset(ui, form);
+    preset(ui, form, file.preset);
+    let c = &file.config;
     switches(ui, form, c);
     hand_cameras(ui, form, c, rig);
     let mut shown = c.clone();
@@ -169,29 +169,23 @@ pub fn ui(ui: &mut egui::Ui, form: &mut Form<'_>, c: &ControllerConfig, rig: &Ri
         if let Some(v) = form.number(ui, path, path, n.get()) {
             let mut probe = c.clone();
             match set_number(&mut probe, path, v) {
-                Ok(()) => form.controller(path.to_string(), move |c| *c = probe),
+                Ok(()) => form.controller(path.to_string(), move |f| f.config = probe),
                 Err(m) => form.changes.push(super::Change::Unparsable(path.into(), m)),
             }
         }
     }
 }
 
-/// Replaces every setting by a scenario's preset.
-fn preset(ui: &mut egui::Ui, form: &mut Form<'_>) {
+/// Replaces every setting by a preset's.
+fn preset(ui: &mut egui::Ui, form: &mut Form<'_>, current: ControllerPreset) {
     ui.horizontal(|ui| {
-        ui.label("Preset");
-        for s in [Scenario::Paper, Scenario::Easy] {
-            let name = match s {
-                Scenario::Paper => "paper",
-                Scenario::Easy => "easy",
-            };
-            if ui
-                .button(name)
-                .on_hover_text("every controller setting from this scenario")
-                .clicked()
-            {
-                let preset = SimOptions::scenario(s).controller;
-                form.controller("preset".into(), move |c| *c = preset);
+        ui.label(format!("Preset: {current}; start again from"));
+        for p in ControllerPreset::ALL {
+            if ui.button(p.name()).on_hover_text(p.summary()).clicked() {
+                form.controller("preset".into(), move |f| {
+                    f.preset = p;
+                    f.config = p.config();
+                });
             }
         }
     });
@@ -210,7 +204,7 @@ fn switches(ui: &mut egui::Ui, form: &mut Form<'_>, c: &ControllerConfig) {
     for (name, flag) in flags {
         let mut v = *flag(&mut c.clone());
         if ui.checkbox(&mut v, name).changed() {
-            form.controller(name.into(), move |c| *flag(c) = v);
+            form.controller(name.into(), move |f| *flag(&mut f.config) = v);
         }
     }
 }
@@ -240,8 +234,8 @@ fn hand_cameras(ui: &mut egui::Ui, form: &mut Form<'_>, c: &ControllerConfig, ri
                 if every {
                     sel.clear();
                 }
-                form.controller("hand_cameras".into(), move |c| {
-                    c.hand_cameras = (!every).then_some(sel)
+                form.controller("hand_cameras".into(), move |f| {
+                    f.config.hand_cameras = (!every).then_some(sel)
                 });
             }
         }
