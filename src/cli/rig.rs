@@ -1,5 +1,5 @@
-//! `tagan rig`: a rig described, in text or JSON: robot, cameras, nominal
-//! mountings and targets.
+//! `tagan rig`: a rig described (`show`, the default), scaffolded from a
+//! URDF (`new`) or checked (`check`).
 
 use std::path::PathBuf;
 
@@ -8,9 +8,35 @@ use serde_json::{Value, json};
 
 use tagan::rig::{CameraKind, Rig};
 
-/// Arguments of `tagan rig`.
+mod check;
+mod new;
+
+/// Arguments of `tagan rig`: a subcommand, or the `show` arguments.
 #[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true)]
 pub struct RigArgs {
+    /// What to do (default: show).
+    #[command(subcommand)]
+    pub command: Option<RigCommand>,
+    /// `show`'s arguments, when no subcommand is given.
+    #[command(flatten)]
+    pub show: ShowArgs,
+}
+
+/// `tagan rig` subcommands.
+#[derive(clap::Subcommand)]
+pub enum RigCommand {
+    /// Describe a rig: robot, cameras, nominal mountings and targets (the default).
+    Show(ShowArgs),
+    /// Write a new rig folder (rig.yaml + the URDF) from a URDF, links and cameras.
+    New(new::NewArgs),
+    /// Check a rig: rates, resolutions, limits, targets reachable. Exit 1 on an error.
+    Check(check::CheckArgs),
+}
+
+/// Arguments of `tagan rig show`.
+#[derive(clap::Args)]
+pub struct ShowArgs {
     /// Rig: a folder holding rig.yaml (or the file), or a bundled rig's name (chiba-mvhand, franka-panda).
     #[arg(long, default_value = tagan::rig::DEFAULT_RIG)]
     pub rig: PathBuf,
@@ -19,8 +45,18 @@ pub struct RigArgs {
     pub json: bool,
 }
 
-/// Loads the rig and prints it.
+/// Runs the subcommand (`show` when none).
 pub fn run(args: &RigArgs) -> Result<()> {
+    match &args.command {
+        None => show(&args.show),
+        Some(RigCommand::Show(a)) => show(a),
+        Some(RigCommand::New(a)) => new::run(a),
+        Some(RigCommand::Check(a)) => check::run(a),
+    }
+}
+
+/// Loads the rig and prints it.
+fn show(args: &ShowArgs) -> Result<()> {
     let rig = Rig::load(&args.rig)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rig_json(&rig))?);

@@ -16,9 +16,19 @@ use crate::capture::bayer::BayerPattern;
 use crate::geometry::{Iso3, PoseRecord};
 use crate::kinematics::{Chain, Robot};
 
+mod check;
 mod fingerprint;
+mod scaffold;
+mod write;
+
+pub use check::{
+    CheckLine, MAX_RATE_HZ, MIN_TOOL_HEIGHT_M, SANE_SIDE_PX, Severity, sees_whole_board,
+};
 
 pub use fingerprint::{CameraPrint, JointPrint, PosePrint, RigFingerprint, TargetPrint};
+pub use scaffold::{
+    HandCameraOption, NominalCamera, ScaffoldOptions, StereoCameraOption, scaffold,
+};
 
 /// Errors loading a rig. Each names the file and the field at fault.
 #[derive(Debug, thiserror::Error)]
@@ -48,6 +58,14 @@ pub enum RigError {
         rig: PathBuf,
         /// The cause.
         source: Box<crate::kinematics::KinematicsError>,
+    },
+    /// `tagan rig new` was given an unusable option.
+    #[error("{option}: {message}")]
+    Scaffold {
+        /// The option, e.g. `--camera thumb=thumb_cam`.
+        option: String,
+        /// What is wrong.
+        message: String,
     },
     /// A field holds an unusable value.
     #[error("rig file {path}: {field}: {message}")]
@@ -82,7 +100,7 @@ impl CameraKind {
 }
 
 /// `rig.yaml`, as written.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RigFile {
     /// Rig name.
@@ -117,7 +135,7 @@ pub struct RigFile {
 }
 
 /// One camera in `rig.yaml`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RigCameraFile {
     /// Unique camera name.
@@ -143,7 +161,7 @@ pub struct RigCameraFile {
 }
 
 /// A calibration target in `rig.yaml`.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RigTargetFile {
     /// Unique target name.

@@ -6,9 +6,8 @@ use nalgebra::{Point3, Translation3, UnitQuaternion, Vector2};
 use rand::Rng;
 
 use super::{Instance, SynthError};
-use crate::board::{BoardSpec, Mount};
-use crate::camera::CameraModel;
-use crate::geometry::{Iso3, Vec3};
+use crate::board::Mount;
+use crate::geometry::{Iso3, Vec3, look_rotation};
 use crate::kinematics::IkOptions;
 use crate::rig::{CameraKind, Rig};
 
@@ -20,66 +19,13 @@ pub(super) struct PlannedFrame {
     pub(super) views: Vec<(usize, Iso3)>,
 }
 
-/// Pixels of all inner corners if the whole board is seen from its printed
-/// side with every corner at least `margin` px inside the image.
-pub fn sees_whole_board(
-    model: &CameraModel,
-    cam_from_board: &Iso3,
-    board: &BoardSpec,
-    margin: f64,
-) -> Option<Vec<Vector2<f64>>> {
-    // The printed side faces board -z: the camera centre must lie at z < 0.
-    let cam_in_board = cam_from_board.inverse().translation.vector;
-    if cam_in_board.z >= -1e-3 {
-        return None;
-    }
-    // Check the outer squares' corners too, so the whole pattern is in view.
-    let (cols, rows) = board.inner_corners();
-    let s = board.square_m();
-    let outer = [
-        Vec3::new(-s, -s, 0.0),
-        Vec3::new(cols as f64 * s, -s, 0.0),
-        Vec3::new(-s, rows as f64 * s, 0.0),
-        Vec3::new(cols as f64 * s, rows as f64 * s, 0.0),
-    ];
-    for p in outer {
-        let pc = cam_from_board * Point3::from(p);
-        let uv = model.project(&pc.coords)?;
-        if !model.in_image(&uv, 0.0) {
-            return None;
-        }
-    }
-    board
-        .corners()
-        .iter()
-        .map(|p| {
-            let pc = cam_from_board * Point3::from(*p);
-            let uv = model.project(&pc.coords)?;
-            model.in_image(&uv, margin).then_some(uv)
-        })
-        .collect()
-}
+pub use crate::rig::sees_whole_board;
 
 fn ik_options(rig: &Rig) -> IkOptions {
     IkOptions {
         posture: Some(rig.home_joints.clone()),
         ..IkOptions::default()
     }
-}
-
-/// Rotation whose z axis points along `forward` with a roll about it.
-fn look_rotation(forward: &Vec3, roll: f64) -> UnitQuaternion<f64> {
-    let z = forward.normalize();
-    let hint = if z.x.abs() < 0.9 {
-        Vec3::x()
-    } else {
-        Vec3::y()
-    };
-    let x = hint.cross(&z).normalize();
-    let y = z.cross(&x);
-    let m = nalgebra::Matrix3::from_columns(&[x, y, z]);
-    let r = UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(m));
-    r * UnitQuaternion::from_axis_angle(&Vec3::z_axis(), roll)
 }
 
 /// A unit vector within `max_tilt` of `axis` (area-uniform on the cap).

@@ -1,0 +1,519 @@
+//! `tagan rig new`: a rig file scaffolded from a URDF, the base and tool
+//! links, the hand cameras' links and the external cameras' poses, with
+//! nominal pinhole lenses from an image size and field of view, and
+//! default targets placed where the cameras can see them.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Point3;
+
+use super::{CatchRegion, RigCameraFile, RigError, RigFile, RigTargetFile, chain_values};
+use crate::board::{BoardSpec, Mount};
+use crate::camera::{LensModel, LensRecord};
+use crate::geometry::{Iso3, PoseRecord, Vec3, look_rotation};
+use crate::kinematics::{Chain, Robot};
+
+/// A camera's nominal image size, horizontal field of view and rate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NominalCamera {
+    /// `[width, height]`, px.
+    pub resolution: [u32; 2],
+    /// Horizontal field of view, degrees (pinhole).
+    pub fov_deg: f64,
+    /// Frame rate, Hz.
+    pub rate_hz: f64,
+}
+
+impl Default for NominalCamera {
+    fn default() -> Self {
+        NominalCamera {
+            resolution: [640, 480],
+            fov_deg: 90.0,
+            rate_hz: 60.0,
+        }
+    }
+}
+
+/// A hand camera: `--camera NAME=LINK[:WxH[:FOV[:RATE]]]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HandCameraOption {
+    /// Camera name.
+    pub name: String,
+    /// Its URDF link (optical convention), below the tool link.
+    pub link: String,
+    /// Image size, field of view, rate.
+    pub nominal: NominalCamera,
+}
+
+/// An external camera: `--stereo NAME=x,y,z,qx,qy,qz,qw`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StereoCameraOption {
+    /// Camera name.
+    pub name: String,
+    /// `world_from_cam`.
+    pub world_pose: PoseRecord,
+    /// Image size, field of view, rate.
+    pub nominal: NominalCamera,
+}
+
+/// What `tagan rig new` was asked for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScaffoldOptions {
+    /// Rig name.
+    pub name: String,
+    /// The URDF's file name as `rig.yaml` will name it.
+    pub urdf_file: String,
+    /// World frame link.
+    pub base_link: String,
+    /// Tool link.
+    pub tool_link: String,
+    /// Hand cameras.
+    pub hand: Vec<HandCameraOption>,
+    /// External cameras.
+    pub stereo: Vec<StereoCameraOption>,
+}
+
+fn refuse(option: &str, message: String) -> RigError {
+    RigError::Scaffold {
+        option: option.to_string(),
+        message,
+    }
+}
+
+/// `WxH`.
+fn parse_resolution(s: &str, option: &str) -> Result<[u32; 2], RigError> {
+    let bad = || {
+        refuse(
+            option,
+            format!("`{s}` is not a resolution WxH (e.g. 640x480)"),
+        )
+    };
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let w: u32 = w.trim().parse().map_err(|_| bad())?;
+    let h: u32 = h.trim().parse().map_err(|_| bad())?;
+    if w == 0 || h == 0 {
+        return Err(bad());
+    }
+    Ok([w, h])
+}
+
+fn parse_number(s: &str, what: &str, option: &str) -> Result<f64, RigError> {
+    s.trim()
+        .parse::<f64>()
+        .ok()
+        .filter(|v| v.is_finite())
+        .ok_or_else(|| refuse(option, format!("{what} `{s}` is not a finite number")))
+}
+
+impl NominalCamera {
+    /// Parses `WxH` (`--resolution`).
+    pub fn parse_resolution(s: &str) -> Result<[u32; 2], RigError> {
+        parse_resolution(s, "--resolution")
+    }
+
+    /// The field of view and rate are usable (`option` names the flag).
+    pub fn validate(&self, option: &str) -> Result<(), RigError> {
+        if !(self.fov_deg > 1.0 && self.fov_deg < 170.0) {
+            return Err(refuse(
+                option,
+                format!(
+                    "field of view {} deg: give 1..170 deg (a pinhole lens)",
+                    self.fov_deg
+                ),
+            ));
+        }
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
+            return Err(refuse(
+                option,
+                format!("rate {} Hz must be positive", self.rate_hz),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The nominal pinhole lens: `fx = fy = w / 2 / tan(fov / 2)`, the
+    /// principal point at the image centre, no distortion.
+    pub fn lens(&self) -> LensRecord {
+        let [w, h] = self.resolution.map(f64::from);
+        let f = w / 2.0 / (self.fov_deg.to_radians() / 2.0).tan();
+        LensRecord {
+            model: LensModel::BrownConrady,
+            fx: f,
+            fy: f,
+            cx: (w - 1.0) / 2.0,
+            cy: (h - 1.0) / 2.0,
+            distortion: vec![0.0; 5],
+        }
+    }
+}
+
+impl HandCameraOption {
+    /// Parses `NAME=LINK[:WxH[:FOV[:RATE]]]`; what is not given is `default`.
+    pub fn parse(s: &str, default: NominalCamera) -> Result<Self, RigError> {
+        let option = format!("--camera {s}");
+        let (name, rest) = s
+            .split_once('=')
+            .filter(|(n, l)| !n.trim().is_empty() && !l.trim().is_empty())
+            .ok_or_else(|| refuse(&option, "give NAME=LINK[:WxH[:FOV[:RATE]]]".into()))?;
+        let mut parts = rest.split(':');
+        let link = parts.next().unwrap_or_default().trim().to_string();
+        let mut nominal = default;
+        if let Some(r) = parts.next() {
+            nominal.resolution = parse_resolution(r, &option)?;
+        }
+        if let Some(f) = parts.next() {
+            nominal.fov_deg = parse_number(f, "field of view", &option)?;
+        }
+        if let Some(r) = parts.next() {
+            nominal.rate_hz = parse_number(r, "rate", &option)?;
+        }
+        if parts.next().is_some() {
+            return Err(refuse(
+                &option,
+                "too many `:` fields (NAME=LINK[:WxH[:FOV[:RATE]]])".into(),
+            ));
+        }
+        nominal.validate(&option)?;
+        Ok(HandCameraOption {
+            name: name.trim().to_string(),
+            link,
+            nominal,
+        })
+    }
+}
+
+impl StereoCameraOption {
+    /// Parses `NAME=x,y,z,qx,qy,qz,qw` (`world_from_cam`, metres, unit
+    /// quaternion).
+    pub fn parse(s: &str, nominal: NominalCamera) -> Result<Self, RigError> {
+        let option = format!("--stereo {s}");
+        let (name, pose) = s
+            .split_once('=')
+            .filter(|(n, _)| !n.trim().is_empty())
+            .ok_or_else(|| refuse(&option, "give NAME=x,y,z,qx,qy,qz,qw".into()))?;
+        let v: Vec<f64> = pose
+            .split(',')
+            .map(|x| parse_number(x, "pose value", &option))
+            .collect::<Result<_, _>>()?;
+        let [x, y, z, qx, qy, qz, qw] = v[..] else {
+            return Err(refuse(
+                &option,
+                format!("{} numbers, not the 7 of x,y,z,qx,qy,qz,qw", v.len()),
+            ));
+        };
+        let world_pose = PoseRecord {
+            quaternion_xyzw: [qx, qy, qz, qw],
+            translation_m: [x, y, z],
+        };
+        world_pose
+            .to_iso()
+            .map_err(|e| refuse(&option, e.to_string()))?;
+        nominal.validate(&option)?;
+        Ok(StereoCameraOption {
+            name: name.trim().to_string(),
+            world_pose,
+            nominal,
+        })
+    }
+}
+
+/// How far in front of the hand cameras the world board is put (m), and
+/// the square size in px the cameras see it with from there.
+const HAND_BOARD_DIST_M: f64 = 0.3;
+const HAND_BOARD_SQUARE_PX: f64 = 11.0;
+/// The square size in px the external cameras see the tool board with.
+const STEREO_BOARD_SQUARE_PX: f64 = 18.0;
+/// The tool board's distance in front of the palm (m).
+const TOOL_BOARD_OFFSET_M: f64 = 0.12;
+/// Half the catch region's side (m), around the home tool position.
+const CATCH_HALF_M: f64 = 0.1;
+
+/// Scaffolds a rig file from the URDF's text (see the module doc). Home
+/// joints are the middle of each arm joint's limits (0 for continuous
+/// joints): the farthest from every limit, and off the stretched-out
+/// singularity of arms whose elbow range is one-sided. The hand pre-shape
+/// puts every other joint between the tool and a camera at 0, clamped into
+/// its limits. Errors name the option at fault.
+pub fn scaffold(urdf_text: &str, opts: &ScaffoldOptions) -> Result<RigFile, RigError> {
+    let robot = Robot::from_urdf_str(urdf_text, &opts.urdf_file)
+        .map_err(|e| refuse("--urdf", e.to_string()))?;
+    for (option, link) in [("--base", &opts.base_link), ("--tool", &opts.tool_link)] {
+        if !robot.has_link(link) {
+            return Err(refuse(
+                option,
+                format!("no link `{link}` in {}", opts.urdf_file),
+            ));
+        }
+    }
+    let arm = robot
+        .chain(&opts.base_link, &opts.tool_link)
+        .map_err(|e| refuse("--tool", format!("no chain from the base: {e}")))?;
+    let home_joints = home(&arm);
+    check_names(opts)?;
+    let hand_preshape = preshape(&robot, &arm, opts)?;
+    let mut spec = RigFile {
+        name: opts.name.clone(),
+        urdf: opts.urdf_file.clone(),
+        base_link: opts.base_link.clone(),
+        tool_link: opts.tool_link.clone(),
+        tool_offset: None,
+        arm_joints: arm.joint_names().to_vec(),
+        home_joints,
+        hand_preshape,
+        cameras: cameras(opts),
+        targets: Vec::new(),
+        catch_region: None,
+    };
+    let world_from_tool = arm.forward(&spec.home_joints);
+    if !opts.hand.is_empty() {
+        let views = hand_views(&robot, &spec, opts)?;
+        spec.targets.push(hand_board(&views));
+    }
+    if !opts.stereo.is_empty() {
+        let palm = palm_axis(&world_from_tool, &robot, &spec, opts)?;
+        spec.targets
+            .push(stereo_board(&world_from_tool, &palm, opts));
+        let c = world_from_tool.translation.vector;
+        spec.catch_region = Some(CatchRegion {
+            min_m: [c.x, c.y, c.z].map(|v| v - CATCH_HALF_M),
+            max_m: [c.x, c.y, c.z].map(|v| v + CATCH_HALF_M),
+        });
+    }
+    Ok(spec)
+}
+
+/// The middle of each joint's limits (0 when unlimited).
+fn home(arm: &Chain) -> Vec<f64> {
+    arm.lower_limits()
+        .iter()
+        .zip(arm.upper_limits())
+        .map(|(lo, hi)| {
+            if lo.is_finite() && hi.is_finite() {
+                0.5 * (lo + hi)
+            } else {
+                0.0
+            }
+        })
+        .collect()
+}
+
+/// Camera names are unique and non-empty, and there is at least one.
+fn check_names(opts: &ScaffoldOptions) -> Result<(), RigError> {
+    if opts.hand.is_empty() && opts.stereo.is_empty() {
+        return Err(refuse(
+            "--camera",
+            "give at least one --camera or --stereo".into(),
+        ));
+    }
+    let names = opts
+        .hand
+        .iter()
+        .map(|c| ("--camera", &c.name))
+        .chain(opts.stereo.iter().map(|c| ("--stereo", &c.name)));
+    let mut seen: Vec<&String> = Vec::new();
+    for (option, name) in names {
+        if seen.contains(&name) {
+            return Err(refuse(
+                &format!("{option} {name}"),
+                format!("duplicate camera name `{name}`"),
+            ));
+        }
+        seen.push(name);
+    }
+    Ok(())
+}
+
+/// Every joint between the tool and a hand camera's link (the movable
+/// joints on the way from the base to the link that are not arm joints),
+/// at 0 clamped into its limits. Each link must exist and move with the
+/// whole arm (every arm joint on its way from the base): it may hang off
+/// the tool link or any link after the last arm joint.
+fn preshape(
+    robot: &Robot,
+    arm: &Chain,
+    opts: &ScaffoldOptions,
+) -> Result<BTreeMap<String, f64>, RigError> {
+    let mut out = BTreeMap::new();
+    for c in &opts.hand {
+        let option = format!("--camera {}={}", c.name, c.link);
+        if !robot.has_link(&c.link) {
+            return Err(refuse(
+                &option,
+                format!("no link `{}` in {}", c.link, opts.urdf_file),
+            ));
+        }
+        let not_on_hand = || {
+            refuse(
+                &option,
+                format!(
+                    "link `{}` does not move with the tool `{}` (not every arm joint is on its way from `{}`)",
+                    c.link, opts.tool_link, opts.base_link
+                ),
+            )
+        };
+        let chain = robot
+            .chain(&opts.base_link, &c.link)
+            .map_err(|_| not_on_hand())?;
+        let names = chain.joint_names();
+        if !names.starts_with(arm.joint_names()) {
+            return Err(not_on_hand());
+        }
+        for k in arm.dof()..chain.dof() {
+            let v = 0f64.clamp(chain.lower_limits()[k], chain.upper_limits()[k]);
+            out.insert(names[k].clone(), v);
+        }
+    }
+    Ok(out)
+}
+
+fn cameras(opts: &ScaffoldOptions) -> Vec<RigCameraFile> {
+    let hand = opts.hand.iter().map(|c| RigCameraFile {
+        name: c.name.clone(),
+        link: Some(c.link.clone()),
+        tool_pose: None,
+        world_pose: None,
+        lens: c.nominal.lens(),
+        resolution: c.nominal.resolution,
+        rate_hz: c.nominal.rate_hz,
+        bayer: None,
+    });
+    let stereo = opts.stereo.iter().map(|c| RigCameraFile {
+        name: c.name.clone(),
+        link: None,
+        tool_pose: None,
+        world_pose: Some(c.world_pose),
+        lens: c.nominal.lens(),
+        resolution: c.nominal.resolution,
+        rate_hz: c.nominal.rate_hz,
+        bayer: None,
+    });
+    hand.chain(stereo).collect()
+}
+
+/// Each hand camera at home: `world_from_cam` and its focal length, px.
+fn hand_views(
+    robot: &Robot,
+    spec: &RigFile,
+    opts: &ScaffoldOptions,
+) -> Result<Vec<(Iso3, f64)>, RigError> {
+    opts.hand
+        .iter()
+        .map(|c| {
+            let option = format!("--camera {}={}", c.name, c.link);
+            let chain = robot
+                .chain(&spec.base_link, &c.link)
+                .map_err(|e| refuse(&option, e.to_string()))?;
+            let q = chain_values(
+                &chain,
+                &spec.arm_joints,
+                &spec.home_joints,
+                &spec.hand_preshape,
+            )
+            .map_err(|m| refuse(&option, m))?;
+            Ok((chain.forward(&q), c.nominal.lens().fx))
+        })
+        .collect()
+}
+
+/// A square size (m, to the mm, at least 5 mm) seen as `px` px from `dist`
+/// by focal length `f`.
+fn square_for(f: f64, dist: f64, px: f64) -> f64 {
+    ((dist * px / f) * 1e3).round().max(5.0) / 1e3
+}
+
+/// The world board: 8x5 inner corners (cols + rows odd, so the origin is
+/// unambiguous), facing the hand cameras at home from `HAND_BOARD_DIST_M`
+/// in front of their mean position along their mean optical axis, with
+/// squares they see at ~11 px (the planner's range is 7-16).
+fn hand_board(views: &[(Iso3, f64)]) -> RigTargetFile {
+    let n = views.len() as f64;
+    let at = views
+        .iter()
+        .map(|(p, _)| p.translation.vector)
+        .sum::<Vec3>()
+        / n;
+    let axis = views
+        .iter()
+        .map(|(p, _)| p.rotation * Vec3::z())
+        .sum::<Vec3>();
+    let axis = if axis.norm() > 1e-6 {
+        axis.normalize()
+    } else {
+        Vec3::z()
+    };
+    let mut fs: Vec<f64> = views.iter().map(|(_, f)| *f).collect();
+    fs.sort_by(f64::total_cmp);
+    let board = BoardSpec::Checkerboard {
+        cols: 8,
+        rows: 5,
+        square_m: square_for(fs[fs.len() / 2], HAND_BOARD_DIST_M, HAND_BOARD_SQUARE_PX),
+    };
+    // Board z along the cameras' axis: its printed side (-z) faces them.
+    let rot = look_rotation(&axis, 0.0);
+    let centre = at + axis * HAND_BOARD_DIST_M;
+    let pose = Iso3::from_parts((centre - rot * board.centre()).into(), rot);
+    RigTargetFile {
+        name: "hand_board".into(),
+        board,
+        mount: Mount::World,
+        pose: PoseRecord::from_iso(&pose),
+        cameras: Vec::new(),
+    }
+}
+
+/// The palm's outward axis in the tool frame: the hand cameras' mean
+/// optical axis, or the tool's z axis without hand cameras.
+fn palm_axis(
+    world_from_tool: &Iso3,
+    robot: &Robot,
+    spec: &RigFile,
+    opts: &ScaffoldOptions,
+) -> Result<Vec3, RigError> {
+    if opts.hand.is_empty() {
+        return Ok(Vec3::z());
+    }
+    let views = hand_views(robot, spec, opts)?;
+    let axis: Vec3 = views
+        .iter()
+        .map(|(p, _)| world_from_tool.rotation.inverse() * (p.rotation * Vec3::z()))
+        .sum();
+    Ok(if axis.norm() > 1e-6 {
+        axis.normalize()
+    } else {
+        Vec3::z()
+    })
+}
+
+/// The tool board: 9x6 inner corners, `TOOL_BOARD_OFFSET_M` in front of
+/// the palm and centred on its axis, printed side out, with squares the
+/// external cameras see at ~18 px from their mean distance to the tool at
+/// home.
+fn stereo_board(world_from_tool: &Iso3, palm: &Vec3, opts: &ScaffoldOptions) -> RigTargetFile {
+    let tool_at = Point3::from(world_from_tool.translation.vector);
+    let n = opts.stereo.len() as f64;
+    let (dist, f) = opts.stereo.iter().fold((0.0, 0.0), |(d, f), c| {
+        let t = c.world_pose.translation_m;
+        (
+            d + (Point3::new(t[0], t[1], t[2]) - tool_at).norm() / n,
+            f + c.nominal.lens().fx / n,
+        )
+    });
+    let board = BoardSpec::Checkerboard {
+        cols: 9,
+        rows: 6,
+        square_m: square_for(f, dist, STEREO_BOARD_SQUARE_PX),
+    };
+    // Board z into the palm: the printed side (-z) faces out of it.
+    let rot = look_rotation(&-palm, 0.0);
+    let pose = Iso3::from_parts(
+        (palm * TOOL_BOARD_OFFSET_M - rot * board.centre()).into(),
+        rot,
+    );
+    RigTargetFile {
+        name: "stereo_board".into(),
+        board,
+        mount: Mount::Tool,
+        pose: PoseRecord::from_iso(&pose),
+        cameras: Vec::new(),
+    }
+}

@@ -1,0 +1,352 @@
+//! `tagan rig new` and `tagan rig check` end to end: rigs scaffolded from the
+//! Franka URDF and the bundled hand URDF are accepted by the check and
+//! calibrate from a small synthetic set with every camera solved; bad
+//! input is refused and nothing is written.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use tagan::geometry::{PoseRecord, Vec3, look_rotation};
+use tagan::rig::Rig;
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tagan-rignew-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn tagan(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tagan"))
+        .args(args)
+        .output()
+        .expect("tagan runs")
+}
+
+fn ok(args: &[&str]) -> String {
+    let out = tagan(args);
+    assert!(
+        out.status.success(),
+        "tagan {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// `rig check --json` passes with no error; synth + calibrate solve every
+/// camera; returns each camera's RMS (px).
+fn check_synth_calibrate(rig: &Path, frames: usize) -> Vec<(String, f64)> {
+    let check: serde_json::Value =
+        serde_json::from_str(&ok(&["rig", "check", "--rig", s(rig), "--json"])).unwrap();
+    assert_eq!(check["errors"], 0, "{check:#}");
+    let reach = check["lines"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|l| l["check"] == "reach")
+        .count();
+    assert!(reach > 0, "the targets were checked: {check:#}");
+    let set = rig.with_extension("set");
+    let frames = frames.to_string();
+    ok(&[
+        "synth",
+        "--rig",
+        s(rig),
+        "--out",
+        s(&set),
+        "--frames",
+        &frames,
+        "--seed",
+        "5",
+    ]);
+    let out = tagan(&[
+        "calibrate",
+        "--captures",
+        s(&set.join("captures.yaml")),
+        "--out",
+        s(&set.join("cal.yaml")),
+        "--json",
+        "--kinematics",
+        "rigid",
+    ]);
+    let code = out.status.code();
+    assert!(
+        matches!(code, Some(0 | 3)),
+        "{code:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let loaded = Rig::load(rig).unwrap();
+    let cams = v["cameras"].as_array().unwrap();
+    assert_eq!(cams.len(), loaded.cameras.len(), "{v:#}");
+    cams.iter()
+        .map(|c| {
+            assert_ne!(c["status"], "unsolved", "{c:#}");
+            let rms = c["rms_px"].as_f64().unwrap();
+            assert!(rms < 0.5, "{}: {rms} px", c["name"]);
+            (c["name"].as_str().unwrap().to_string(), rms)
+        })
+        .collect()
+}
+
+#[test]
+fn a_rig_scaffolded_from_the_franka_urdf_checks_and_calibrates() {
+    let dir = scratch("franka");
+    let rig = dir.join("panda");
+    let urdf = root().join("rigs/franka-panda/panda.urdf");
+    ok(&[
+        "rig",
+        "new",
+        "--urdf",
+        s(&urdf),
+        "--base",
+        "panda_link0",
+        "--tool",
+        "panda_hand",
+        "--camera",
+        "wrist=panda_hand:640x480:80:30",
+        "--camera",
+        "finger=panda_leftfinger",
+        "--resolution",
+        "320x240",
+        "--out",
+        s(&rig),
+    ]);
+    let text = std::fs::read_to_string(rig.join("rig.yaml")).unwrap();
+    assert!(
+        text.contains("# Cameras.") && text.contains("panda_finger_joint1: 0.0"),
+        "{text}"
+    );
+    assert!(rig.join("panda.urdf").is_file());
+    let loaded = Rig::load(&rig).unwrap();
+    // Home is the middle of the limits: the elbow (joint 4, [-3.07, -0.07]) bent.
+    assert!(
+        (loaded.home_joints[3] + 1.5708).abs() < 1e-3,
+        "{:?}",
+        loaded.home_joints
+    );
+    assert_eq!(loaded.camera("wrist").unwrap().model.width, 640);
+    assert_eq!(loaded.camera("finger").unwrap().model.width, 320);
+    let rms = check_synth_calibrate(&rig, 12);
+    eprintln!("franka scaffold rms {rms:?}");
+}
+
+/// Two external cameras 1.5 m out along the hand cameras' mean axis at
+/// home, 0.5 m apart, both looking at the tool.
+fn stereo_poses(rig: &Rig) -> Vec<String> {
+    let world_from_tool = rig.arm.forward(&rig.home_joints);
+    let axis: Vec3 = rig
+        .cameras
+        .iter()
+        .map(|c| world_from_tool.rotation * (c.parent_from_cam.rotation * Vec3::z()))
+        .sum::<Vec3>()
+        .normalize();
+    let tool = world_from_tool.translation.vector;
+    let side = axis.cross(&Vec3::z()).normalize();
+    [-0.25, 0.25]
+        .iter()
+        .map(|k| {
+            let eye = tool + axis * 1.5 + side * *k;
+            let pose =
+                tagan::geometry::Iso3::from_parts(eye.into(), look_rotation(&(tool - eye), 0.0));
+            let p = PoseRecord::from_iso(&pose);
+            let [x, y, z] = p.translation_m;
+            let [qx, qy, qz, qw] = p.quaternion_xyzw;
+            format!("{x},{y},{z},{qx},{qy},{qz},{qw}")
+        })
+        .collect()
+}
+
+#[test]
+fn a_rig_scaffolded_from_the_hand_urdf_with_stereo_checks_and_calibrates() {
+    let dir = scratch("hand");
+    let urdf = root().join("rigs/chiba-mvhand/chiba_mvhand.urdf");
+    let hand_args = [
+        "--camera",
+        "thumb_tip=thumb_tip_cam:320x200:100:120",
+        "--camera",
+        "left_tip=left_tip_cam:320x200:100:120",
+        "--camera",
+        "right_pad=right_pad_cam",
+        "--camera",
+        "palm_left=palm_left_cam",
+    ];
+    let mut args = vec![
+        "rig",
+        "new",
+        "--urdf",
+        s(&urdf),
+        "--base",
+        "base_link",
+        "--tool",
+        "tool",
+        "--resolution",
+        "320x240",
+    ];
+    args.extend(hand_args);
+    // First without the external pair, to aim it.
+    let first = dir.join("hand-only");
+    let mut a = args.clone();
+    a.extend(["--out", s(&first)]);
+    ok(&a);
+    let poses = stereo_poses(&Rig::load(&first).unwrap());
+    let (left, right) = (
+        format!("stereo_left={}", poses[0]),
+        format!("stereo_right={}", poses[1]),
+    );
+    let rig = dir.join("hand");
+    args.extend([
+        "--stereo",
+        &left,
+        "--stereo",
+        &right,
+        "--name",
+        "my-hand",
+        "--out",
+        s(&rig),
+    ]);
+    ok(&args);
+    let loaded = Rig::load(&rig).unwrap();
+    assert_eq!(loaded.name, "my-hand");
+    assert_eq!(loaded.targets.len(), 2, "a world board and a tool board");
+    assert!(loaded.catch_region.is_some());
+    for j in [
+        "thumb_base",
+        "thumb_prox",
+        "thumb_dist",
+        "left_dist",
+        "right_prox",
+    ] {
+        assert!(
+            loaded.hand_preshape.contains_key(j),
+            "{j}: {:?}",
+            loaded.hand_preshape
+        );
+    }
+    assert!(
+        !loaded.hand_preshape.contains_key("right_dist"),
+        "the right pad is before its distal joint"
+    );
+    let rms = check_synth_calibrate(&rig, 16);
+    assert_eq!(rms.len(), 6);
+    eprintln!("hand scaffold rms {rms:?}");
+}
+
+#[test]
+fn a_non_empty_out_is_refused_without_force_and_nothing_is_written() {
+    let dir = scratch("force");
+    let out = dir.join("rig");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("keep.txt"), "mine").unwrap();
+    let urdf = root().join("rigs/franka-panda/panda.urdf");
+    let args = [
+        "rig",
+        "new",
+        "--urdf",
+        s(&urdf),
+        "--base",
+        "panda_link0",
+        "--tool",
+        "panda_hand",
+        "--camera",
+        "w=panda_hand",
+        "--out",
+        s(&out),
+    ];
+    let r = tagan(&args);
+    assert_eq!(r.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(err.contains("--out") && err.contains("--force"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(out.join("keep.txt")).unwrap(),
+        "mine"
+    );
+    assert!(!out.join("rig.yaml").exists());
+    // A bad option: refused naming it, nothing written.
+    let bad = dir.join("bad");
+    let r = tagan(&[
+        "rig",
+        "new",
+        "--urdf",
+        s(&urdf),
+        "--base",
+        "panda_link0",
+        "--tool",
+        "panda_hand",
+        "--camera",
+        "w=no_such_link",
+        "--out",
+        s(&bad),
+    ]);
+    assert_eq!(r.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        err.contains("--camera w=no_such_link") && err.contains("no link"),
+        "{err}"
+    );
+    assert!(!bad.exists());
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        leftovers.len(),
+        1,
+        "no temporary folder left: {leftovers:?}"
+    );
+    // With --force the folder is replaced by a rig.
+    let mut forced = args.to_vec();
+    forced.push("--force");
+    ok(&forced);
+    assert!(out.join("rig.yaml").is_file() && !out.join("keep.txt").exists());
+}
+
+#[test]
+fn rig_check_exits_1_naming_an_unreachable_target_and_show_stays_the_default() {
+    let dir = scratch("check");
+    let rig = dir.join("far");
+    let urdf = root().join("rigs/franka-panda/panda.urdf");
+    ok(&[
+        "rig",
+        "new",
+        "--urdf",
+        s(&urdf),
+        "--base",
+        "panda_link0",
+        "--tool",
+        "panda_hand",
+        "--camera",
+        "wrist=panda_hand",
+        "--out",
+        s(&rig),
+    ]);
+    // Move the board 5 m away (through the documented writer): no arm
+    // pose reaches it.
+    let text = std::fs::read_to_string(rig.join("rig.yaml")).unwrap();
+    let mut spec: tagan::rig::RigFile = serde_saphyr::from_str(&text).unwrap();
+    spec.targets[0].pose.translation_m[0] += 5.0;
+    std::fs::write(rig.join("rig.yaml"), spec.to_documented_yaml()).unwrap();
+    let r = tagan(&["rig", "check", "--rig", s(&rig)]);
+    assert_eq!(r.status.code(), Some(1));
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        text.contains("error") && text.contains("hand_board / wrist"),
+        "{text}"
+    );
+    // `tagan rig --rig X` still prints the rig; so does `rig show`.
+    for args in [
+        vec!["rig", "--rig", s(&rig)],
+        vec!["rig", "show", "--rig", s(&rig)],
+    ] {
+        let out = ok(&args);
+        assert!(out.contains("rig far") && out.contains("wrist"), "{out}");
+    }
+}
