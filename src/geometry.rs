@@ -197,6 +197,21 @@ pub fn adjoint(a_from_b: &Iso3) -> nalgebra::Matrix6<f64> {
     ad
 }
 
+/// Rotation whose z axis points along `forward` with a roll about it.
+pub fn look_rotation(forward: &Vec3, roll: f64) -> UnitQuaternion<f64> {
+    let z = forward.normalize();
+    let hint = if z.x.abs() < 0.9 {
+        Vec3::x()
+    } else {
+        Vec3::y()
+    };
+    let x = hint.cross(&z).normalize();
+    let y = z.cross(&x);
+    let m = Mat3::from_columns(&[x, y, z]);
+    let r = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
+    r * UnitQuaternion::from_axis_angle(&Vec3::z_axis(), roll)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -252,19 +267,4 @@ mod tests {
         assert!((fixed.transpose() * fixed - Mat3::identity()).norm() < 1e-12);
         assert!((fixed - r).norm() < 1e-4);
     }
-}
-
-/// Rotation whose z axis points along `forward` with a roll about it.
-pub fn look_rotation(forward: &Vec3, roll: f64) -> UnitQuaternion<f64> {
-    let z = forward.normalize();
-    let hint = if z.x.abs() < 0.9 {
-        Vec3::x()
-    } else {
-        Vec3::y()
-    };
-    let x = hint.cross(&z).normalize();
-    let y = z.cross(&x);
-    let m = Mat3::from_columns(&[x, y, z]);
-    let r = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
-    r * UnitQuaternion::from_axis_angle(&Vec3::z_axis(), roll)
 }

@@ -129,7 +129,11 @@ fn a_rig_scaffolded_from_the_franka_urdf_checks_and_calibrates() {
     let loaded = Rig::load(&rig).unwrap();
     // Home is the middle of the limits: the elbow (joint 4, [-3.07, -0.07]) bent.
     assert!(
-        (loaded.home_joints[3] + 1.5708).abs() < 1e-3,
+        (loaded.home_joints[3]
+            - 0.5 * (loaded.arm.lower_limits()[3] + loaded.arm.upper_limits()[3]))
+            .abs()
+            < 1e-12
+            && loaded.home_joints[3] < -1.0,
         "{:?}",
         loaded.home_joints
     );

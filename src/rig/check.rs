@@ -154,21 +154,23 @@ impl Rig {
             .map(|s| s.q)
     }
 
-    /// Some reachable pose shows world target `t` whole to hand camera `c`
-    /// from 7-15 px squares, the tool above the board's plane.
+    /// Some reachable pose shows world target `t` whole to hand camera `c`,
+    /// the tool above the board's plane, from a distance between the
+    /// closest at which the board fits the image and the one at which its
+    /// squares are 7 px (the synthetic planner's range is 7-16 px).
     fn check_world_target(&self, t: &RigTarget, c: &RigCamera) -> CheckLine {
         let subject = format!("{} / {}", t.name, c.name);
         let board = &t.board;
         let centre = t.parent_from_board * Point3::from(board.centre());
         let viewer = t.parent_from_board.rotation * -Vec3::z();
-        let f = 0.5 * (c.model.fx() + c.model.fy());
-        for square_px in [11.0, 8.0, 14.0, 7.0] {
-            let dist = f * board.square_m() / square_px;
+        let (near, far) = view_distances(c, board);
+        // From the middle of the range outwards.
+        for k in [3, 2, 4, 1, 5, 0, 6] {
+            let dist = near * (far / near).powf(f64::from(k) / 6.0);
             for dir in cap_directions(&viewer) {
                 let eye = centre.coords + dir * dist;
-                for roll in [
-                    0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, -0.5, -1.0, -1.5, -2.0, -2.5,
-                ] {
+                for k in 0..12 {
+                    let roll = f64::from(k) * std::f64::consts::PI / 6.0;
                     let world_from_cam = Iso3::from_parts(
                         Translation3::from(eye),
                         look_rotation(&(centre.coords - eye), roll),
@@ -184,11 +186,12 @@ impl Rig {
                     let cam_from_board =
                         (self.arm.forward(&q) * c.parent_from_cam).inverse() * t.parent_from_board;
                     if sees_whole_board(&c.model, &cam_from_board, board, 3.0).is_some() {
+                        let px = c.model.fx() * board.square_m() / dist;
                         return line(
                             Severity::Ok,
                             "reach",
                             &subject,
-                            format!("seen whole from {:.2} m ({square_px} px squares)", dist),
+                            format!("seen whole from {dist:.2} m ({px:.0} px squares)"),
                         );
                     }
                 }
@@ -199,7 +202,7 @@ impl Rig {
             "reach",
             &subject,
             format!(
-                "no reachable pose shows the whole board `{}` to camera `{}` from 7-14 px squares with the tool {MIN_TOOL_HEIGHT_M} m above it: move the board (targets.pose) or the home joints",
+                "no reachable pose shows the whole board `{}` to camera `{}` from {near:.2}-{far:.2} m with the tool {MIN_TOOL_HEIGHT_M} m above it: move the board (targets.pose) or the home joints",
                 t.name, c.name
             ),
         )
@@ -260,6 +263,18 @@ impl Rig {
     }
 }
 
+/// The closest distance (m) at which `board` fits in `c`'s image whatever
+/// its roll, and the farthest at which its squares are still 7 px.
+fn view_distances(c: &RigCamera, board: &BoardSpec) -> (f64, f64) {
+    let (cols, rows) = board.inner_corners();
+    let f = 0.5 * (c.model.fx() + c.model.fy());
+    let side = f64::from(c.model.width.min(c.model.height));
+    let extent = (cols.max(rows) as f64 + 1.5) * board.square_m();
+    let near = f * extent / (0.9 * side);
+    let far = (f * board.square_m() / 7.0).max(near * 1.01);
+    (near, far)
+}
+
 /// Directions within 40 deg of `axis`: the axis, then rings at 20 and 40 deg.
 fn cap_directions(axis: &Vec3) -> Vec<Vec3> {
     let a = axis.normalize();
@@ -310,5 +325,43 @@ fn check_resolution(c: &RigCamera) -> CheckLine {
                 SANE_SIDE_PX.end()
             ),
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn worst(lines: &[CheckLine], subject: &str) -> Severity {
+        lines
+            .iter()
+            .filter(|l| l.subject == subject)
+            .map(|l| l.severity)
+            .max_by_key(|s| *s as u8)
+            .unwrap_or(Severity::Ok)
+    }
+
+    #[test]
+    fn both_bundled_rigs_pass_and_each_fault_is_named() {
+        for b in super::super::BUNDLED_RIGS {
+            let rig = Rig::bundled(b).unwrap();
+            let lines = rig.check();
+            assert!(
+                lines.iter().all(|l| l.severity == Severity::Ok),
+                "{}: {lines:#?}",
+                b.name
+            );
+            assert!(lines.iter().any(|l| l.check == "reach"), "{}", b.name);
+        }
+        let mut rig = Rig::bundled(&super::super::BUNDLED_RIGS[0]).unwrap();
+        rig.cameras[0].rate_hz = 2e4;
+        rig.cameras[1].model.width = 8;
+        rig.targets[0].parent_from_board.translation.vector.x += 5.0;
+        let lines = rig.check();
+        assert_eq!(worst(&lines, &rig.cameras[0].name), Severity::Warning);
+        assert_eq!(worst(&lines, &rig.cameras[1].name), Severity::Warning);
+        let far = format!("{} / {}", rig.targets[0].name, rig.cameras[2].name);
+        assert_eq!(worst(&lines, &far), Severity::Error, "{lines:#?}");
+        assert_eq!(worst(&lines, &rig.cameras[3].name), Severity::Ok);
     }
 }

@@ -228,7 +228,6 @@ impl RigFingerprint {
             &self.tool_offset,
             &new.tool_offset,
         );
-        drop(field);
         diff_joints(&self.joints, &new.joints, &mut out);
         diff_preshape(&self.hand_preshape, &new.hand_preshape, &mut out);
         diff_cameras(&self.cameras, &new.cameras, &mut out);

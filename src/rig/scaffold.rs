@@ -358,9 +358,9 @@ fn preshape(
         if !names.starts_with(arm.joint_names()) {
             return Err(not_on_hand());
         }
-        for k in arm.dof()..chain.dof() {
-            let v = 0f64.clamp(chain.lower_limits()[k], chain.upper_limits()[k]);
-            out.insert(names[k].clone(), v);
+        let limits = chain.lower_limits().iter().zip(chain.upper_limits());
+        for (name, (lo, hi)) in names.iter().zip(limits).skip(arm.dof()) {
+            out.insert(name.clone(), 0f64.clamp(*lo, *hi));
         }
     }
     Ok(out)
@@ -515,5 +515,125 @@ fn stereo_board(world_from_tool: &Iso3, palm: &Vec3, opts: &ScaffoldOptions) -> 
         mount: Mount::Tool,
         pose: PoseRecord::from_iso(&pose),
         cameras: Vec::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PANDA: &str = include_str!("../../rigs/franka-panda/panda.urdf");
+    const HAND: &str = include_str!("../../rigs/chiba-mvhand/chiba_mvhand.urdf");
+
+    fn opts(cameras: &[&str], stereo: &[&str]) -> Result<ScaffoldOptions, RigError> {
+        let n = NominalCamera::default();
+        Ok(ScaffoldOptions {
+            name: "t".into(),
+            urdf_file: "panda.urdf".into(),
+            base_link: "panda_link0".into(),
+            tool_link: "panda_hand".into(),
+            hand: cameras
+                .iter()
+                .map(|c| HandCameraOption::parse(c, n))
+                .collect::<Result<_, _>>()?,
+            stereo: stereo
+                .iter()
+                .map(|c| StereoCameraOption::parse(c, n))
+                .collect::<Result<_, _>>()?,
+        })
+    }
+
+    fn refused(r: Result<RigFile, RigError>) -> String {
+        r.expect_err("refused").to_string()
+    }
+
+    #[test]
+    fn unknown_links_and_a_missing_chain_are_refused_naming_the_flag() {
+        let mut o = opts(&["w=panda_hand"], &[]).unwrap();
+        o.base_link = "nope".into();
+        let e = refused(scaffold(PANDA, &o));
+        assert!(e.starts_with("--base") && e.contains("nope"), "{e}");
+        let mut o = opts(&["w=panda_hand"], &[]).unwrap();
+        o.tool_link = "panda_link0".into();
+        o.base_link = "panda_hand".into();
+        let e = refused(scaffold(PANDA, &o));
+        assert!(e.starts_with("--tool") && e.contains("no chain"), "{e}");
+        let e = refused(scaffold(PANDA, &opts(&["w=nowhere"], &[]).unwrap()));
+        assert!(
+            e.starts_with("--camera w=nowhere") && e.contains("no link"),
+            "{e}"
+        );
+        // A link that does not move with the tool (on the arm, before it).
+        let e = refused(scaffold(PANDA, &opts(&["w=panda_link3"], &[]).unwrap()));
+        assert!(e.contains("does not move with the tool"), "{e}");
+    }
+
+    #[test]
+    fn duplicate_names_bad_poses_and_bad_lenses_are_refused() {
+        let pose = "0,0,1,0,0,0,1";
+        let o = opts(&["a=panda_hand"], &[&format!("a={pose}")]).unwrap();
+        let e = refused(scaffold(PANDA, &o));
+        assert!(
+            e.starts_with("--stereo a") && e.contains("duplicate"),
+            "{e}"
+        );
+        let e = StereoCameraOption::parse("s=0,0,1,0,0,0.5,1", NominalCamera::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("--stereo s=") && e.contains("unit"), "{e}");
+        let e = StereoCameraOption::parse("s=0,0,1", NominalCamera::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("3 numbers"), "{e}");
+        for bad in [
+            "w=panda_hand:64x",
+            "w=panda_hand:64x48:200",
+            "w=panda_hand:64x48:60:-1",
+            "w=",
+        ] {
+            let e = HandCameraOption::parse(bad, NominalCamera::default())
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with(&format!("--camera {bad}")), "{e}");
+        }
+        let e = refused(scaffold(PANDA, &opts(&[], &[]).unwrap()));
+        assert!(e.contains("at least one"), "{e}");
+    }
+
+    #[test]
+    fn per_camera_overrides_and_the_nominal_lens() {
+        let c =
+            HandCameraOption::parse("t=thumb_tip_cam:320x200:100:120", NominalCamera::default())
+                .unwrap();
+        assert_eq!(c.nominal.resolution, [320, 200]);
+        assert_eq!(c.nominal.rate_hz, 120.0);
+        let l = c.nominal.lens();
+        // Half the width at half the field of view.
+        let half = (l.cx + 0.5) / l.fx;
+        assert!((half.atan().to_degrees() * 2.0 - 100.0).abs() < 1e-9);
+        assert_eq!((l.cx, l.cy), (159.5, 99.5));
+    }
+
+    #[test]
+    fn home_is_mid_limits_and_the_preshape_is_zero_clamped_into_limits() {
+        let mut o = opts(&["tip=thumb_tip_cam", "pad=right_pad_cam"], &[]).unwrap();
+        o.urdf_file = "hand.urdf".into();
+        o.base_link = "base_link".into();
+        o.tool_link = "tool".into();
+        let spec = scaffold(HAND, &o).unwrap();
+        let robot = Robot::from_urdf_str(HAND, "hand").unwrap();
+        for (name, q) in spec.arm_joints.iter().zip(&spec.home_joints) {
+            let j = robot.joint(name).unwrap();
+            assert!((q - 0.5 * (j.lower + j.upper)).abs() < 1e-12, "{name}");
+        }
+        for (name, q) in &spec.hand_preshape {
+            let j = robot.joint(name).unwrap();
+            assert_eq!(*q, 0f64.clamp(j.lower, j.upper), "{name}");
+        }
+        assert!(spec.hand_preshape.contains_key("thumb_dist"));
+        assert!(!spec.hand_preshape.contains_key("left_base"));
+        assert_eq!(spec.targets.len(), 1);
+        assert_eq!(spec.targets[0].mount, Mount::World);
+        assert!(spec.catch_region.is_none());
     }
 }
