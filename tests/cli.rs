@@ -594,11 +594,12 @@ fn validate_refuses_a_bundle_without_a_target_it_needs() {
         bundle.to_str().unwrap(),
     ]);
     assert_eq!(out.status.code(), Some(3), "the other cameras are unsolved");
+    // The rig's fingerprint names both targets; the solved ones are only
+    // the hand board.
     let text = std::fs::read_to_string(&bundle).unwrap();
-    assert!(
-        text.contains("hand_board") && !text.contains("stereo_board"),
-        "{text}"
-    );
+    let solved = tagan::bundle::Bundle::from_yaml(&text, &bundle).unwrap();
+    let names: Vec<&str> = solved.targets.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(names, ["hand_board"], "{text}");
     let out = tagan(&[
         "validate",
         "--bundle",
