@@ -239,76 +239,61 @@ impl Rule {
     }
 }
 
-/// The filter's numeric fields (destructured: a new field does not
-/// compile until it is checked here).
-fn filter_fields(f: &FilterOptions) -> [(&'static str, f64, Rule); 11] {
-    use Rule::*;
-    let FilterOptions {
-        model,
-        measurement_std_m,
-        accel_noise,
-        initial_velocity_std,
-        gate_chi2,
-        convergence_time_s,
-        convergence_min_updates,
-        convergence_velocity_std,
-    } = *f;
-    let g = model.gravity;
-    [
-        ("filter.model.gravity[0]", g.x, Finite),
-        ("filter.model.gravity[1]", g.y, Finite),
-        ("filter.model.gravity[2]", g.z, Finite),
-        ("filter.model.drag_per_m", model.drag_per_m, NonNegative),
-        ("filter.measurement_std_m", measurement_std_m, Positive),
-        ("filter.accel_noise", accel_noise, NonNegative),
-        (
-            "filter.initial_velocity_std",
-            initial_velocity_std,
-            Positive,
-        ),
-        ("filter.gate_chi2", gate_chi2, Positive),
-        ("filter.convergence_time_s", convergence_time_s, NonNegative),
-        (
-            "filter.convergence_min_updates",
-            f64::from(convergence_min_updates),
-            Count,
-        ),
-        (
-            "filter.convergence_velocity_std",
-            convergence_velocity_std,
-            Positive,
-        ),
-    ]
+/// A numeric setting, by reference (what an editor changes).
+pub enum Num<'a> {
+    /// A real number.
+    Real(&'a mut f64),
+    /// A count.
+    Count(&'a mut usize),
+    /// A small count.
+    Count32(&'a mut u32),
 }
 
-/// The offset limits' numeric fields (destructured, as above).
-fn offset_fields(o: &OffsetLimits) -> [(&'static str, f64, Rule); 4] {
-    let OffsetLimits {
-        max_step_rad,
-        max_total_rad,
-        max_rate_rad_s,
-        extrapolate_s,
-    } = *o;
-    [
-        ("offset.max_step_rad", max_step_rad, Rule::Positive),
-        ("offset.max_total_rad", max_total_rad, Rule::Positive),
-        ("offset.max_rate_rad_s", max_rate_rad_s, Rule::Positive),
-        ("offset.extrapolate_s", extrapolate_s, Rule::NonNegative),
-    ]
+impl Num<'_> {
+    /// The value (counts converted).
+    pub fn get(&self) -> f64 {
+        match self {
+            Num::Real(v) => **v,
+            Num::Count(v) => **v as f64,
+            Num::Count32(v) => f64::from(**v),
+        }
+    }
+
+    /// Sets the value; a count must be a whole number >= 0 that fits.
+    pub fn set(self, x: f64) -> Result<(), String> {
+        let whole = x.fract() == 0.0 && x >= 0.0;
+        match self {
+            Num::Real(v) => *v = x,
+            Num::Count(v) if whole && x <= usize::MAX as f64 => *v = x as usize,
+            Num::Count32(v) if whole && x <= f64::from(u32::MAX) => *v = x as u32,
+            _ => return Err(format!("{x} is not a whole number >= 0")),
+        }
+        Ok(())
+    }
 }
 
-/// The remaining numeric fields of the configuration (destructured: a new
-/// field does not compile until it is listed; the filter and offset are
-/// checked by their own functions, the rest are not numbers).
-fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 21] {
-    use Rule::*;
+/// One numeric setting: its path (`offset.max_total_rad`), value and rule.
+pub struct NumberField<'a> {
+    /// The field's path in [`ControllerConfig`].
+    pub path: &'static str,
+    /// Its value.
+    pub value: Num<'a>,
+    rule: Rule,
+}
+
+/// Every numeric setting of the configuration, the filter's and the
+/// offset limits' included (destructured: a new field does not compile
+/// until it is listed here with its rule; the rest are not numbers).
+pub fn numbers_mut(c: &mut ControllerConfig) -> Vec<NumberField<'_>> {
+    use Num::{Count, Count32, Real};
+    use Rule::{Finite, Iterations, NonNegative, Positive, Unit};
     let ControllerConfig {
-        filter: _,
+        filter,
         freeze_filter_after_convergence: _,
         servo: _,
         hand_cameras: _,
         latency_dx: _,
-        offset: _,
+        offset,
         face_ball,
         stereo_max_age_s,
         hand_max_age_s,
@@ -330,33 +315,106 @@ fn own_fields(c: &ControllerConfig) -> [(&'static str, f64, Rule); 21] {
         max_joint_accel_rad_s2,
         settle_s,
         ball_lost_s,
-    } = *c;
-    [
-        ("face_ball", face_ball, Unit),
-        ("stereo_max_age_s", stereo_max_age_s, Positive),
-        ("hand_max_age_s", hand_max_age_s, Positive),
-        ("stack_window_s", stack_window_s, Positive),
-        ("max_ray_gap_m", max_ray_gap_m, Positive),
-        ("stereo_centroid_std_px", stereo_centroid_std_px, Positive),
-        ("orientation_weight_px", orientation_weight_px, NonNegative),
-        ("yaw_weight_px", yaw_weight_px, NonNegative),
-        ("damping_px_per_rad", damping_px_per_rad, Positive),
-        ("max_servo_step_rad", max_servo_step_rad, Positive),
-        ("max_residual_px", max_residual_px, Positive),
-        ("replan_period_s", replan_period_s, Positive),
-        ("replan_stop_s", replan_stop_s, NonNegative),
-        ("min_time_to_catch_s", min_time_to_catch_s, NonNegative),
-        ("ik_iterations", ik_iterations as f64, Iterations),
-        (
+    } = c;
+    let FilterOptions {
+        model,
+        measurement_std_m,
+        accel_noise,
+        initial_velocity_std,
+        gate_chi2,
+        convergence_time_s,
+        convergence_min_updates,
+        convergence_velocity_std,
+    } = filter;
+    let OffsetLimits {
+        max_step_rad,
+        max_total_rad,
+        max_rate_rad_s,
+        extrapolate_s,
+    } = offset;
+    let [gx, gy, gz] = model.gravity.as_mut().each_mut();
+    let f = |path, value, rule| NumberField { path, value, rule };
+    vec![
+        f("filter.model.gravity[0]", Real(gx), Finite),
+        f("filter.model.gravity[1]", Real(gy), Finite),
+        f("filter.model.gravity[2]", Real(gz), Finite),
+        f(
+            "filter.model.drag_per_m",
+            Real(&mut model.drag_per_m),
+            NonNegative,
+        ),
+        f(
+            "filter.measurement_std_m",
+            Real(measurement_std_m),
+            Positive,
+        ),
+        f("filter.accel_noise", Real(accel_noise), NonNegative),
+        f(
+            "filter.initial_velocity_std",
+            Real(initial_velocity_std),
+            Positive,
+        ),
+        f("filter.gate_chi2", Real(gate_chi2), Positive),
+        f(
+            "filter.convergence_time_s",
+            Real(convergence_time_s),
+            NonNegative,
+        ),
+        f(
+            "filter.convergence_min_updates",
+            Count32(convergence_min_updates),
+            Rule::Count,
+        ),
+        f(
+            "filter.convergence_velocity_std",
+            Real(convergence_velocity_std),
+            Positive,
+        ),
+        f("offset.max_step_rad", Real(max_step_rad), Positive),
+        f("offset.max_total_rad", Real(max_total_rad), Positive),
+        f("offset.max_rate_rad_s", Real(max_rate_rad_s), Positive),
+        f("offset.extrapolate_s", Real(extrapolate_s), NonNegative),
+        f("face_ball", Real(face_ball), Unit),
+        f("stereo_max_age_s", Real(stereo_max_age_s), Positive),
+        f("hand_max_age_s", Real(hand_max_age_s), Positive),
+        f("stack_window_s", Real(stack_window_s), Positive),
+        f("max_ray_gap_m", Real(max_ray_gap_m), Positive),
+        f(
+            "stereo_centroid_std_px",
+            Real(stereo_centroid_std_px),
+            Positive,
+        ),
+        f(
+            "orientation_weight_px",
+            Real(orientation_weight_px),
+            NonNegative,
+        ),
+        f("yaw_weight_px", Real(yaw_weight_px), NonNegative),
+        f("damping_px_per_rad", Real(damping_px_per_rad), Positive),
+        f("max_servo_step_rad", Real(max_servo_step_rad), Positive),
+        f("max_residual_px", Real(max_residual_px), Positive),
+        f("replan_period_s", Real(replan_period_s), Positive),
+        f("replan_stop_s", Real(replan_stop_s), NonNegative),
+        f(
+            "min_time_to_catch_s",
+            Real(min_time_to_catch_s),
+            NonNegative,
+        ),
+        f("ik_iterations", Count(ik_iterations), Iterations),
+        f(
             "replan_ik_iterations",
-            replan_ik_iterations as f64,
+            Count(replan_ik_iterations),
             Iterations,
         ),
-        ("ik_tolerance_m", ik_tolerance_m, Positive),
-        ("horizon_s", horizon_s, Positive),
-        ("max_joint_accel_rad_s2", max_joint_accel_rad_s2, Positive),
-        ("settle_s", settle_s, NonNegative),
-        ("ball_lost_s", ball_lost_s, Positive),
+        f("ik_tolerance_m", Real(ik_tolerance_m), Positive),
+        f("horizon_s", Real(horizon_s), Positive),
+        f(
+            "max_joint_accel_rad_s2",
+            Real(max_joint_accel_rad_s2),
+            Positive,
+        ),
+        f("settle_s", Real(settle_s), NonNegative),
+        f("ball_lost_s", Real(ball_lost_s), Positive),
     ]
 }
 
@@ -381,12 +439,10 @@ pub fn check_config(rig: &Rig, cfg: &ControllerConfig) -> Result<(), ControllerE
 /// `offset.max_total_rad`, `finite and > 0`; the components of gravity as
 /// `filter.model.gravity[0]` ...), for documentation and editors.
 pub fn field_rules() -> Vec<(&'static str, &'static str)> {
-    let c = ControllerConfig::default();
-    filter_fields(&c.filter)
+    let mut c = ControllerConfig::default();
+    numbers_mut(&mut c)
         .into_iter()
-        .chain(offset_fields(&c.offset))
-        .chain(own_fields(&c))
-        .map(|(field, _, rule)| (field, rule.text()))
+        .map(|n| (n.path, n.rule.text()))
         .collect()
 }
 
@@ -394,16 +450,14 @@ pub fn field_rules() -> Vec<(&'static str, &'static str)> {
 /// first field that is not, by its path). Needs no rig: what a settings
 /// file can be checked for on its own.
 pub fn check_values(cfg: &ControllerConfig) -> Result<(), ControllerError> {
-    let fields = filter_fields(&cfg.filter)
-        .into_iter()
-        .chain(offset_fields(&cfg.offset))
-        .chain(own_fields(cfg));
-    for (field, value, rule) in fields {
-        if !rule.holds(value) {
+    let mut c = cfg.clone();
+    for n in numbers_mut(&mut c) {
+        let value = n.value.get();
+        if !n.rule.holds(value) {
             return Err(ControllerError::Config {
-                field,
+                field: n.path,
                 value,
-                rule: rule.text(),
+                rule: n.rule.text(),
             });
         }
     }

@@ -340,6 +340,14 @@ impl ControllerConfig {
         out
     }
 
+    /// Every field's path and doc comment (plain text), in declaration
+    /// order: what an editor shows beside a field.
+    pub fn field_docs(&self) -> Vec<(String, String)> {
+        let mut out = Vec::new();
+        flatten_docs(self, "", &mut out);
+        out
+    }
+
     /// The fields whose values differ from `other`'s.
     pub fn diff(&self, other: &ControllerConfig) -> Vec<FieldChange> {
         self.values()
@@ -364,6 +372,17 @@ impl ControllerConfig {
         let mut out = format!("preset: {preset}\n");
         write_section(&mut out, self, "", 0, None);
         out
+    }
+}
+
+/// Every leaf of a section as (path, its doc comment as plain text).
+fn flatten_docs(section: &dyn Section, prefix: &str, out: &mut Vec<(String, String)>) {
+    for f in section.fields() {
+        let path = format!("{prefix}{}", f.name);
+        match f.entry {
+            Entry::Value(_) => out.push((path, plain_doc(f.doc).join(" "))),
+            Entry::Section(s) => flatten_docs(s, &format!("{path}."), out),
+        }
     }
 }
 

@@ -40,7 +40,7 @@ pub struct Draft {
 }
 
 /// The Configure tab's state.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct ConfigureState {
     /// The rig file as edited (the controller settings being edited are
     /// [`Workbench::controller`]).
@@ -59,21 +59,6 @@ pub struct ConfigureState {
     pub controller_field: String,
     /// Outcome of the last save.
     pub message: Option<Result<String, String>>,
-}
-
-impl Default for ConfigureState {
-    fn default() -> Self {
-        Self {
-            rig: None,
-            undo: Vec::new(),
-            last_field: None,
-            invalid: BTreeMap::new(),
-            text: BTreeMap::new(),
-            rig_dir_field: String::new(),
-            controller_field: String::new(),
-            message: None,
-        }
-    }
 }
 
 impl ConfigureState {
@@ -124,6 +109,7 @@ impl Form<'_> {
         ui: &mut egui::Ui,
         field: &str,
         label: &str,
+        doc: &str,
         value: f64,
     ) -> Option<f64> {
         let bad = self.invalid.get(field).cloned();
@@ -134,7 +120,10 @@ impl Form<'_> {
             .unwrap_or_else(|| format_number(value));
         let mut out = None;
         ui.horizontal(|ui| {
-            let l = ui.label(label);
+            let mut l = ui.label(label);
+            if !doc.is_empty() {
+                l = l.on_hover_text(doc);
+            }
             let mut edit = egui::TextEdit::singleline(&mut text).desired_width(90.0);
             if bad.is_some() {
                 edit = edit.text_color(INVALID);

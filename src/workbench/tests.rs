@@ -1,7 +1,7 @@
 //! Headless tests of the real window (egui_kittest: the UI is queried
 //! through its accessibility tree and driven by input events).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -634,110 +634,119 @@ fn catch_median_mm(h: &mut Harness<'_, Workbench>) -> f64 {
         .expect("every throw has a catch error")
 }
 
-#[test]
-fn configure_tab_edits_validates_undoes_and_saves() {
+/// The window on a copy of the bundled rig with the shipped bundle and
+/// truth, the Configure tab open.
+fn configure_harness(dir: &Path) -> Harness<'static, Workbench> {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
-    let dir = rig_copy("edit");
     let wb = Workbench::new(
-        Some(dir.clone()),
+        Some(dir.to_path_buf()),
         None,
         Some(root.join("calibrations/chiba-mvhand.yaml")),
     );
     let mut h = harness(wb);
     h.run_steps(2);
     assert!(h.state().errors.is_empty(), "{:?}", h.state().errors);
+    h.state_mut().catch.truth_field = root
+        .join("calibrations/chiba-mvhand.truth.yaml")
+        .display()
+        .to_string();
+    h.state_mut().catch.trials = 3;
     h.get_by_label("Configure").click();
     h.run_steps(3);
-    let links_before = scene_links(h.state());
+    h
+}
 
+/// The edited damping (px/rad) the Catch tab would use.
+fn damping(h: &Harness<'_, Workbench>) -> Option<f64> {
+    h.state()
+        .controller
+        .as_ref()
+        .map(|c| c.config.damping_px_per_rad)
+}
+
+/// Types `text` into the text field labelled `label` and lets it apply.
+fn type_into(h: &mut Harness<'_, Workbench>, label: &str, text: &str) {
+    h.get_by_label(label).set_text_value_accesskit(text);
+    h.run_steps(2);
+}
+
+#[test]
+fn configure_tab_preshape_moves_the_view_and_a_gain_changes_the_catch() {
+    let dir = rig_copy("live");
+    let mut h = configure_harness(&dir);
+    let links_before = scene_links(h.state());
     // The pre-shape slider moves the finger in the rig the window uses.
     h.get_by_role_and_label(egui::accesskit::Role::Slider, "thumb_prox")
         .set_value_accesskit(1.2);
     h.run_steps(3);
     let rig = h.state().rig.clone().unwrap();
     assert!((rig.hand_preshape["thumb_prox"] - 1.2).abs() < 1e-9);
-    let links_after = scene_links(h.state());
     let moved = links_before
         .iter()
-        .zip(&links_after)
+        .zip(&scene_links(h.state()))
         .map(|(a, b)| (a - b).norm())
         .fold(0.0, f64::max);
     assert!(moved > 5e-3, "the drawn hand moved {moved} m");
-    // Undo puts it back.
+    // Undo puts it back, and the bundle fits the rig again.
     h.get_by_label("Undo").click_accesskit();
     h.run_steps(3);
-    assert!((h.state().rig.as_ref().unwrap().hand_preshape["thumb_prox"] - 0.30).abs() < 1e-12);
+    assert_eq!(
+        h.state().rig.as_ref().unwrap().hand_preshape["thumb_prox"],
+        0.30
+    );
     assert!(
         scene_links(h.state()) == links_before,
         "undo restores the view"
     );
-
-    // A gain changes the catch.
-    h.state_mut().catch.truth_field = root
-        .join("calibrations/chiba-mvhand.truth.yaml")
-        .display()
-        .to_string();
-    h.state_mut().catch.trials = 3;
+    // A gain changes the catch, without saving.
     let before = catch_median_mm(&mut h);
-    h.get_by_label("damping_px_per_rad")
-        .set_text_value_accesskit("2000");
-    h.run_steps(3);
-    assert_eq!(
-        h.state()
-            .configure
-            .draft
-            .controller
-            .as_ref()
-            .unwrap()
-            .damping_px_per_rad,
-        2000.0
-    );
+    type_into(&mut h, "damping_px_per_rad", "2000");
+    assert_eq!(damping(&h), Some(2000.0));
     let after = catch_median_mm(&mut h);
     assert!(
         (after - before).abs() > 1e-6,
         "catch median {before} mm -> {after} mm"
     );
+    eprintln!("catch median with damping 5 -> 2000 px/rad: {before:.2} -> {after:.2} mm");
+    assert!(!dir.join("controller.yaml").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
 
-    // Invalid values: shown, refused, the previous value kept.
-    h.get_by_label("damping_px_per_rad")
-        .set_text_value_accesskit("-3");
+#[test]
+fn configure_tab_refuses_invalid_values_then_saves_and_reloads_equal() {
+    let dir = rig_copy("save");
+    let mut h = configure_harness(&dir);
+    let rate = h.state().rig.as_ref().unwrap().cameras[0].rate_hz;
+    type_into(&mut h, "damping_px_per_rad", "40");
+    // Invalid values: shown in place, the previous value kept.
+    type_into(&mut h, "damping_px_per_rad", "-3");
     h.get_by_label("camera thumb_tip").click_accesskit();
     h.run_steps(3);
-    h.get_by_label("thumb_tip rate (Hz)")
-        .set_text_value_accesskit("abc");
-    h.run_steps(3);
+    type_into(&mut h, "thumb_tip rate (Hz)", "abc");
     h.get_by_label_contains("damping_px_per_rad: damping_px_per_rad = -3 is out of range");
     h.get_by_label_contains("rate_hz: `abc` is not a number");
-    let st = h.state();
+    assert_eq!(damping(&h), Some(40.0));
     assert_eq!(
-        st.configure
-            .draft
-            .controller
-            .as_ref()
-            .unwrap()
-            .damping_px_per_rad,
-        2000.0
+        h.state().configure.rig.as_ref().unwrap().cameras[0].rate_hz,
+        rate
     );
-    assert_eq!(
-        st.configure.rig.as_ref().unwrap().cameras[0].rate_hz,
-        rig.cameras[0].rate_hz
-    );
+    // Save refuses and writes nothing.
     let yaml_before = std::fs::read_to_string(dir.join("rig.yaml")).unwrap();
     h.get_by_label("Save").click_accesskit();
     h.run_steps(2);
-    assert!(matches!(&h.state().configure.message, Some(Err(m)) if m.starts_with("not saved")));
+    let msg = h.state().configure.message.clone();
+    assert!(
+        matches!(&msg, Some(Err(m)) if m.starts_with("not saved")),
+        "{msg:?}"
+    );
     assert_eq!(
         std::fs::read_to_string(dir.join("rig.yaml")).unwrap(),
         yaml_before
     );
-
-    // Fixed, edited, saved, reloaded: equal; the old file kept as .bak.
-    h.get_by_label("damping_px_per_rad")
-        .set_text_value_accesskit("40");
-    h.run_steps(2);
-    h.get_by_label("thumb_tip rate (Hz)")
-        .set_text_value_accesskit("90");
-    h.run_steps(2);
+    assert!(!dir.join("controller.yaml").exists());
+    // Fixed and saved: the old rig.yaml kept as .bak, both files load equal.
+    type_into(&mut h, "damping_px_per_rad", "40");
+    type_into(&mut h, "thumb_tip rate (Hz)", "90");
     h.get_by_role_and_label(egui::accesskit::Role::Slider, "thumb_prox")
         .set_value_accesskit(0.9);
     h.run_steps(3);
@@ -748,23 +757,23 @@ fn configure_tab_edits_validates_undoes_and_saves() {
     );
     h.get_by_label("Save").click_accesskit();
     h.run_steps(2);
-    assert!(
-        matches!(&h.state().configure.message, Some(Ok(_))),
-        "{:?}",
-        h.state().configure.message
-    );
+    let msg = h.state().configure.message.clone();
+    assert!(matches!(&msg, Some(Ok(_))), "{msg:?}");
     assert_eq!(
         std::fs::read_to_string(dir.join("rig.yaml.bak")).unwrap(),
         yaml_before
     );
     let back = Rig::load(&dir).unwrap();
     assert_eq!(back.cameras[0].rate_hz, 90.0);
-    assert!((back.hand_preshape["thumb_prox"] - 0.9).abs() < 1e-12);
+    assert_eq!(back.hand_preshape["thumb_prox"], 0.9);
     let draft = h.state().configure.rig.clone().unwrap();
     assert_eq!(
         serde_json::to_value(back.spec().unwrap()).unwrap(),
         serde_json::to_value(draft).unwrap()
     );
+    let file = crate::controller::ControllerFile::load(&dir.join("controller.yaml")).unwrap();
+    assert_eq!(&file.config, &h.state().controller.as_ref().unwrap().config);
+    assert_eq!(file.config.damping_px_per_rad, 40.0);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

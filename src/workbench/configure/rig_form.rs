@@ -96,20 +96,26 @@ fn slider(ui: &mut egui::Ui, label: &str, v: &mut f64, lo: f64, hi: f64) -> bool
 fn camera(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, c: &RigCameraFile) {
     let at = |f: &str| format!("cameras[{i}] ({}).{f}", c.name);
     let name = c.name.clone();
-    if let Some(v) = form.number(ui, &at("rate_hz"), &format!("{name} rate (Hz)"), c.rate_hz) {
+    if let Some(v) = form.number(
+        ui,
+        &at("rate_hz"),
+        &format!("{name} rate (Hz)"),
+        "",
+        c.rate_hz,
+    ) {
         form.rig(at("rate_hz"), move |s| s.cameras[i].rate_hz = v);
     }
     for (k, axis) in ["width", "height"].into_iter().enumerate() {
         let field = at(&format!("resolution[{k}]"));
         let value = f64::from(c.resolution[k]);
-        if let Some(v) = form.number(ui, &field, &format!("{name} {axis} (px)"), value) {
-            if v.fract() == 0.0 && (1.0..=65535.0).contains(&v) {
-                form.rig(field, move |s| s.cameras[i].resolution[k] = v as u32);
-            } else {
-                form.changes.push(super::Change::Unparsable(
+        let typed = form.number(ui, &field, &format!("{name} {axis} (px)"), "", value);
+        if let Some(n) = typed.and_then(|v| whole(form, &field, v)) {
+            match u32::try_from(n) {
+                Ok(n) => form.rig(field, move |s| s.cameras[i].resolution[k] = n),
+                Err(_) => form.changes.push(super::Change::Unparsable(
                     field,
-                    format!("{v} is not a whole number of pixels"),
-                ));
+                    format!("{n} px is too many"),
+                )),
             }
         }
     }
@@ -129,6 +135,18 @@ fn camera(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, c: &RigCameraFile) {
         }),
         _ => {}
     }
+}
+
+/// `v` as a whole number >= 0, or the field marked invalid.
+fn whole(form: &mut Form<'_>, field: &str, v: f64) -> Option<usize> {
+    if v.fract() == 0.0 && (0.0..=1e9).contains(&v) {
+        return Some(v as usize);
+    }
+    form.changes.push(super::Change::Unparsable(
+        field.to_string(),
+        format!("{v} is not a whole number >= 0"),
+    ));
+    None
 }
 
 /// The lens model (a new model's distortion starts at zero) and its values.
@@ -155,7 +173,7 @@ fn lens(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, c: &RigCameraFile) {
         .chain(c.lens.distortion.iter().copied());
     for (k, (pname, value)) in names.iter().zip(values).enumerate() {
         let f = format!("{field}.{pname}");
-        if let Some(v) = form.number(ui, &f, &format!("{} {pname}", c.name), value) {
+        if let Some(v) = form.number(ui, &f, &format!("{} {pname}", c.name), "", value) {
             form.rig(f, move |s| set_lens_param(&mut s.cameras[i].lens, k, v));
         }
     }
@@ -218,7 +236,7 @@ fn pose(
     ];
     for (k, name) in NAMES.iter().enumerate() {
         let f = format!("{field}[{name}]");
-        if let Some(v) = form.number(ui, &f, &format!("{who} {name}"), values[k]) {
+        if let Some(v) = form.number(ui, &f, &format!("{who} {name}"), "", values[k]) {
             let mut next = values;
             next[k] = v;
             form.rig(f, move |s| set(s, pose_record(&next)));
@@ -262,14 +280,10 @@ fn target(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, t: &RigTargetFile) {
     {
         let dims = [("cols", cols as f64), ("rows", rows as f64)];
         for (k, (what, value)) in dims.into_iter().enumerate() {
-            if let Some(v) = form.number(
-                ui,
-                &at(&format!("board.{what}")),
-                &format!("{name} {what}"),
-                value,
-            ) {
-                let n = v.max(0.0) as usize;
-                form.rig(at(&format!("board.{what}")), move |s| {
+            let field = at(&format!("board.{what}"));
+            let typed = form.number(ui, &field, &format!("{name} {what}"), "", value);
+            if let Some(n) = typed.and_then(|v| whole(form, &field, v)) {
+                form.rig(field, move |s| {
                     if let BoardSpec::Checkerboard { cols, rows, .. } = &mut s.targets[i].board {
                         *[cols, rows][k] = n;
                     }
@@ -277,7 +291,7 @@ fn target(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, t: &RigTargetFile) {
             }
         }
         let f = at("board.square_m");
-        if let Some(v) = form.number(ui, &f, &format!("{name} square (mm)"), square_m * 1e3) {
+        if let Some(v) = form.number(ui, &f, &format!("{name} square (mm)"), "", square_m * 1e3) {
             form.rig(f, move |s| {
                 if let BoardSpec::Checkerboard { square_m, .. } = &mut s.targets[i].board {
                     *square_m = v * 1e-3;
