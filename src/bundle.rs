@@ -534,6 +534,12 @@ impl Bundle {
         Ok(())
     }
 
+    /// `None` when the bundle was made for this version of `rig`, else
+    /// what changed since (the window says so while a rig is edited).
+    pub fn rig_mismatch_with(&self, rig: &Rig) -> Option<String> {
+        (self.rig.hash_sha256 != rig.hash).then(|| self.rig_mismatch(rig))
+    }
+
     /// Why the bundle's rig hash is not the rig's: what changed, from the
     /// bundle's fingerprint; the two hashes when it has none.
     fn rig_mismatch(&self, rig: &Rig) -> String {

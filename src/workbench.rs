@@ -240,9 +240,10 @@ impl Workbench {
         }
     }
 
-    /// Loads a rig (a directory with `rig.yaml`). On success the bundle
-    /// becomes the rig's nominal one and the capture set is dropped if it
-    /// was not made for this rig's cameras; on failure nothing changes.
+    /// Loads a rig (a directory with `rig.yaml`), and the `controller.yaml`
+    /// beside it if there is one. On success the bundle becomes the rig's
+    /// nominal one and the capture set is dropped if it was not made for
+    /// this rig's cameras; on failure nothing changes.
     pub fn load_rig(&mut self, path: &Path) -> Result<(), WorkbenchError> {
         let rig = Rig::load(path)?;
         self.rig_path = Some(path.to_path_buf());
@@ -254,8 +255,14 @@ impl Workbench {
             .filter(|c| *c < rig.cameras.len())
             .or((!rig.cameras.is_empty()).then_some(0));
         self.configure.reset_rig(&rig);
+        let beside = ControllerFile::beside(&rig);
         self.rig = Some(Arc::new(rig));
         self.refresh_residuals();
+        self.controller = None;
+        if let Some(p) = beside {
+            let r = wb_try(self.load_controller(&p));
+            self.report(r);
+        }
         Ok(())
     }
 
@@ -266,6 +273,7 @@ impl Workbench {
         if let Some(rig) = &self.rig {
             file.check(rig, self.bundle.as_ref())?;
         }
+        self.configure.controller_field = path.display().to_string();
         self.controller = Some(file);
         Ok(())
     }
@@ -746,8 +754,7 @@ pub fn run_gui(
     controller: Option<PathBuf>,
 ) -> Result<(), WorkbenchError> {
     let mut wb = Workbench::new(rig, captures, bundle);
-    let beside = wb.rig.as_deref().and_then(ControllerFile::beside);
-    if let Some(p) = controller.or(beside) {
+    if let Some(p) = controller {
         let r = wb_try(wb.load_controller(&p));
         wb.report(r);
     }

@@ -252,6 +252,14 @@ fn toolbar(wb: &mut Workbench, ui: &mut egui::Ui) {
             wb.configure.message = Some(save(wb));
         }
     });
+    if let (Some(b), Some(rig)) = (&wb.bundle, &wb.rig)
+        && let Some(why) = b.rig_mismatch_with(rig)
+    {
+        ui.colored_label(
+            egui::Color32::from_rgb(230, 150, 60),
+            format!("the loaded bundle no longer fits the edited rig: {why}"),
+        );
+    }
     if !wb.configure.invalid.is_empty() {
         ui.colored_label(
             INVALID,

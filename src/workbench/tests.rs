@@ -774,6 +774,17 @@ fn configure_tab_refuses_invalid_values_then_saves_and_reloads_equal() {
     let file = crate::controller::ControllerFile::load(&dir.join("controller.yaml")).unwrap();
     assert_eq!(&file.config, &h.state().controller.as_ref().unwrap().config);
     assert_eq!(file.config.damping_px_per_rad, 40.0);
+    // The window reopened on the folder shows what was saved.
+    let again = Workbench::new(Some(dir.clone()), None, None);
+    assert!(again.errors.is_empty(), "{:?}", again.errors);
+    assert_eq!(
+        again.controller.as_ref().map(|c| &c.config),
+        Some(&file.config)
+    );
+    assert_eq!(
+        serde_json::to_value(again.configure.rig.clone().unwrap()).unwrap(),
+        serde_json::to_value(h.state().configure.rig.clone().unwrap()).unwrap()
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
