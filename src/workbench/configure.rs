@@ -21,10 +21,10 @@ use eframe::egui;
 
 use super::{BundleOrigin, Workbench};
 use crate::bundle::Bundle;
-use crate::controller::ControllerFile;
 use crate::controller::config::{check_against_bundle, check_config};
 use crate::controller::file::CONTROLLER_FILE;
-use crate::rig::{Rig, RigFile, RigOrigin};
+use crate::controller::{ControllerError, ControllerFile};
+use crate::rig::{Rig, RigError, RigFile, RigOrigin};
 
 /// Red of an invalid field and its message.
 const INVALID: egui::Color32 = egui::Color32::from_rgb(220, 60, 60);
@@ -101,9 +101,10 @@ pub(crate) struct Form<'a> {
 }
 
 impl Form<'_> {
-    /// A labelled numeric text field for `field`, showing `value`; returns
-    /// the typed value when the text changed and parses. An invalid field
-    /// is drawn red with its message under it.
+    /// A labelled numeric text field for `field`, showing `value` (a row
+    /// of the section's [`grid`]); returns the typed value when the text
+    /// changed and parses. An invalid field is drawn red with its message
+    /// on the next row.
     pub fn number(
         &mut self,
         ui: &mut egui::Ui,
@@ -119,32 +120,29 @@ impl Form<'_> {
             .cloned()
             .unwrap_or_else(|| format_number(value));
         let mut out = None;
-        ui.horizontal(|ui| {
-            let mut l = ui.label(label);
-            if !doc.is_empty() {
-                l = l.on_hover_text(doc);
-            }
-            let mut edit = egui::TextEdit::singleline(&mut text).desired_width(90.0);
-            if bad.is_some() {
-                edit = edit.text_color(INVALID);
-            }
-            let resp = ui.add(edit).labelled_by(l.id);
-            if resp.changed() {
-                self.text.insert(field.to_string(), text.clone());
-                match text.trim().parse::<f64>() {
-                    Ok(v) => out = Some(v),
-                    Err(_) => self.changes.push(Change::Unparsable(
-                        field.to_string(),
-                        format!("`{}` is not a number", text.trim()),
-                    )),
-                }
-            } else if !resp.has_focus() && bad.is_none() {
-                self.text.remove(field);
-            }
-        });
-        if let Some(msg) = bad {
-            ui.colored_label(INVALID, format!("{field}: {msg}"));
+        let mut l = ui.label(label);
+        if !doc.is_empty() {
+            l = l.on_hover_text(doc);
         }
+        let mut edit = egui::TextEdit::singleline(&mut text).desired_width(110.0);
+        if bad.is_some() {
+            edit = edit.text_color(INVALID);
+        }
+        let resp = ui.add(edit).labelled_by(l.id);
+        ui.end_row();
+        if resp.changed() {
+            self.text.insert(field.to_string(), text.clone());
+            match text.trim().parse::<f64>() {
+                Ok(v) => out = Some(v),
+                Err(_) => self.changes.push(Change::Unparsable(
+                    field.to_string(),
+                    format!("`{}` is not a number", text.trim()),
+                )),
+            }
+        } else if !resp.has_focus() && bad.is_none() {
+            self.text.remove(field);
+        }
+        self.message_of(ui, field);
         out
     }
 
@@ -158,13 +156,28 @@ impl Form<'_> {
         self.changes.push(Change::Controller(field, Box::new(f)));
     }
 
-    /// The message of an invalid field (for widgets other than
-    /// [`Form::number`]).
+    /// The message of an invalid field, as a row of the section's grid
+    /// (for widgets other than [`Form::number`]).
     pub fn message_of(&self, ui: &mut egui::Ui, field: &str) {
         if let Some(msg) = self.invalid.get(field) {
+            ui.label("");
             ui.colored_label(INVALID, format!("{field}: {msg}"));
+            ui.end_row();
         }
     }
+}
+
+/// One section of a form: a grid of rows `label | value` (the form's
+/// widgets each add their row).
+pub(crate) fn grid(
+    ui: &mut egui::Ui,
+    id: impl std::hash::Hash + std::fmt::Debug,
+    body: impl FnOnce(&mut egui::Ui),
+) {
+    egui::Grid::new(id)
+        .num_columns(2)
+        .spacing([14.0, 4.0])
+        .show(ui, body);
 }
 
 /// A number as a field shows it: short, and exact when it is typed back.
@@ -302,10 +315,10 @@ pub(crate) fn apply(wb: &mut Workbench, change: Change) {
                 return;
             };
             f(spec);
-            let built: Result<Option<Rig>, String> = rig
-                .with_spec(spec.clone())
-                .map(Some)
-                .map_err(|e| e.to_string());
+            let built = rig.with_spec(spec.clone()).map(Some).map_err(|e| match e {
+                RigError::Invalid { message, .. } => message,
+                e => e.to_string(),
+            });
             (field, built)
         }
         Change::Controller(field, f) => {
@@ -316,7 +329,12 @@ pub(crate) fn apply(wb: &mut Workbench, change: Change) {
                     Some(b) => check_against_bundle(b, &c.config),
                     None => Ok(()),
                 })
-                .map_err(|e| e.to_string());
+                .map_err(|e| match e {
+                    ControllerError::Config { value, rule, .. } => {
+                        format!("{value} is out of range (must be {rule})")
+                    }
+                    e => e.to_string(),
+                });
             next.controller = Some(c);
             (field, checked.map(|()| None))
         }
@@ -324,17 +342,9 @@ pub(crate) fn apply(wb: &mut Workbench, change: Change) {
     match outcome {
         Ok(new_rig) => commit(wb, field, next, new_rig),
         Err(msg) => {
-            wb.configure.invalid.insert(field, short_message(&msg));
+            wb.configure.invalid.insert(field, msg);
         }
     }
-}
-
-/// The message without the file prefix the field already names.
-fn short_message(msg: &str) -> String {
-    msg.rsplit_once("): ")
-        .or_else(|| msg.split_once(": "))
-        .map_or(msg, |(_, m)| m)
-        .to_string()
 }
 
 /// Makes `next` the draft (and `new_rig` the live rig, if the rig changed).

@@ -194,7 +194,10 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
 /// view of the rig being edited).
 pub fn viewport(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig) {
     let (q, which) = frame_joints(wb, rig);
-    ui.weak(format!("{which}; drag to orbit, scroll to zoom"));
+    ui.horizontal(|ui| {
+        ui.weak(format!("{which}; drag to orbit, scroll to zoom"));
+        view_buttons(wb, ui);
+    });
     draw(wb, ui, rig, &q);
 }
 
@@ -234,14 +237,19 @@ fn controls(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig) -> Vec<f64> {
         ui.label(format!(
             "{which}; drag to orbit, scroll to zoom, click a camera to select it"
         ));
-        if ui.button("Overview").clicked() {
-            wb.orbit = Orbit::default();
-        }
-        if ui.button("Focus on hand").clicked() {
-            wb.focus_hand = true;
-        }
+        view_buttons(wb, ui);
     });
     q
+}
+
+/// "Overview" and "Focus on hand".
+fn view_buttons(wb: &mut Workbench, ui: &mut egui::Ui) {
+    if ui.button("Overview").clicked() {
+        wb.orbit = Orbit::default();
+    }
+    if ui.button("Focus on hand").clicked() {
+        wb.focus_hand = true;
+    }
 }
 
 /// Moves the orbit onto the tool if asked, and lists what could not be drawn.

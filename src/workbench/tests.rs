@@ -723,7 +723,7 @@ fn configure_tab_refuses_invalid_values_then_saves_and_reloads_equal() {
     h.get_by_label("camera thumb_tip").click_accesskit();
     h.run_steps(3);
     type_into(&mut h, "thumb_tip rate (Hz)", "abc");
-    h.get_by_label_contains("damping_px_per_rad: damping_px_per_rad = -3 is out of range");
+    h.get_by_label_contains("damping_px_per_rad: -3 is out of range (must be finite and > 0)");
     h.get_by_label_contains("rate_hz: `abc` is not a number");
     assert_eq!(damping(&h), Some(40.0));
     assert_eq!(

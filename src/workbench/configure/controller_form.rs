@@ -64,24 +64,21 @@ pub fn ui(ui: &mut egui::Ui, form: &mut Form<'_>, file: &ControllerFile, rig: &R
     ] {
         ui.separator();
         ui.strong(sec);
-        for n in fields.iter_mut().filter(|n| section(n.path) == sec) {
-            let Some(v) = form.number(
-                ui,
-                n.path,
-                n.path,
-                &doc_of(n.path).unwrap_or_default(),
-                n.value.get(),
-            ) else {
-                continue;
-            };
-            let mut probe = c.clone();
-            match set_number(&mut probe, n.path, v) {
-                Ok(()) => form.controller(n.path.to_string(), move |f| f.config = probe),
-                Err(m) => form
-                    .changes
-                    .push(super::Change::Unparsable(n.path.into(), m)),
+        super::grid(ui, sec, |ui| {
+            for n in fields.iter_mut().filter(|n| section(n.path) == sec) {
+                let doc = doc_of(n.path).unwrap_or_default();
+                let Some(v) = form.number(ui, n.path, n.path, &doc, n.value.get()) else {
+                    continue;
+                };
+                let mut probe = c.clone();
+                match set_number(&mut probe, n.path, v) {
+                    Ok(()) => form.controller(n.path.to_string(), move |f| f.config = probe),
+                    Err(m) => form
+                        .changes
+                        .push(super::Change::Unparsable(n.path.into(), m)),
+                }
             }
-        }
+        });
     }
 }
 

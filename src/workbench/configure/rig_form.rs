@@ -7,7 +7,7 @@
 use eframe::egui;
 use nalgebra::UnitQuaternion;
 
-use super::Form;
+use super::{Form, grid};
 use crate::board::{BoardSpec, Mount};
 use crate::camera::LensModel;
 use crate::capture::bayer::BayerPattern;
@@ -19,22 +19,29 @@ pub fn ui(ui: &mut egui::Ui, form: &mut Form<'_>, spec: &RigFile, rig: &Rig) {
     ui.heading(format!("Rig {}", spec.name));
     egui::CollapsingHeader::new("Hand pre-shape")
         .default_open(true)
-        .show(ui, |ui| preshape(ui, form, spec, rig));
-    egui::CollapsingHeader::new("Home joints").show(ui, |ui| home(ui, form, spec, rig));
+        .show(ui, |ui| {
+            grid(ui, "preshape", |ui| preshape(ui, form, spec, rig))
+        });
+    egui::CollapsingHeader::new("Home joints")
+        .show(ui, |ui| grid(ui, "home", |ui| home(ui, form, spec, rig)));
     egui::CollapsingHeader::new("Cameras")
         .default_open(true)
         .show(ui, |ui| {
             for (i, c) in spec.cameras.iter().enumerate() {
                 egui::CollapsingHeader::new(format!("camera {}", c.name))
                     .id_salt(("configure_camera", i))
-                    .show(ui, |ui| camera(ui, form, i, c));
+                    .show(ui, |ui| {
+                        grid(ui, ("camera", i), |ui| camera(ui, form, i, c))
+                    });
             }
         });
     egui::CollapsingHeader::new("Targets").show(ui, |ui| {
         for (i, t) in spec.targets.iter().enumerate() {
             egui::CollapsingHeader::new(format!("target {}", t.name))
                 .id_salt(("configure_target", i))
-                .show(ui, |ui| target(ui, form, i, t));
+                .show(ui, |ui| {
+                    grid(ui, ("target", i), |ui| target(ui, form, i, t))
+                });
         }
     });
 }
@@ -79,17 +86,21 @@ fn home(ui: &mut egui::Ui, form: &mut Form<'_>, spec: &RigFile, rig: &Rig) {
     }
 }
 
-/// A labelled slider in rad (degrees shown beside); true if moved.
+/// A labelled slider in rad (degrees shown beside), a grid row; true if
+/// moved.
 fn slider(ui: &mut egui::Ui, label: &str, v: &mut f64, lo: f64, hi: f64) -> bool {
-    ui.horizontal(|ui| {
-        let l = ui.label(label);
-        let r = ui
-            .add(egui::Slider::new(v, lo..=hi).suffix(" rad"))
-            .labelled_by(l.id);
-        ui.weak(format!("{:.1} deg", v.to_degrees()));
-        r.changed()
-    })
-    .inner
+    let l = ui.label(label);
+    let moved = ui
+        .horizontal(|ui| {
+            let r = ui
+                .add(egui::Slider::new(v, lo..=hi).suffix(" rad"))
+                .labelled_by(l.id);
+            ui.weak(format!("{:.1} deg", v.to_degrees()));
+            r.changed()
+        })
+        .inner;
+    ui.end_row();
+    moved
 }
 
 /// A camera's rate, resolution, lens, Bayer pattern and mounting.
@@ -123,9 +134,9 @@ fn camera(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, c: &RigCameraFile) {
     bayer(ui, form, i, c);
     match (&c.link, &c.tool_pose, &c.world_pose) {
         (Some(link), _, _) => {
-            ui.weak(format!(
-                "mounted on URDF link `{link}` (edit the URDF to move it)"
-            ));
+            ui.label(format!("{name} mount"));
+            ui.weak(format!("URDF link `{link}` (edit the URDF to move it)"));
+            ui.end_row();
         }
         (_, Some(p), _) => pose(ui, form, &at("tool_pose"), &name, p, move |s, p| {
             s.cameras[i].tool_pose = Some(p)
@@ -153,13 +164,15 @@ fn whole(form: &mut Form<'_>, field: &str, v: f64) -> Option<usize> {
 fn lens(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, c: &RigCameraFile) {
     let field = format!("cameras[{i}] ({}).lens", c.name);
     let mut model = c.lens.model;
-    egui::ComboBox::from_label(format!("{} lens model", c.name))
+    ui.label(format!("{} lens model", c.name));
+    egui::ComboBox::from_id_salt(("lens model", i))
         .selected_text(model.name())
         .show_ui(ui, |ui| {
             for m in LensModel::ALL {
                 ui.selectable_value(&mut model, *m, m.name());
             }
         });
+    ui.end_row();
     if model != c.lens.model {
         form.rig(field.clone(), move |s| {
             let l = &mut s.cameras[i].lens;
@@ -200,7 +213,8 @@ fn bayer(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, c: &RigCameraFile) {
     let name =
         |b: Option<BayerPattern>| b.map_or("none".to_string(), |p| format!("{p:?}").to_lowercase());
     let mut b = c.bayer;
-    egui::ComboBox::from_label(format!("{} Bayer", c.name))
+    ui.label(format!("{} Bayer", c.name));
+    egui::ComboBox::from_id_salt(("bayer", i))
         .selected_text(name(b))
         .show_ui(ui, |ui| {
             ui.selectable_value(&mut b, None, "none");
@@ -208,6 +222,7 @@ fn bayer(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, c: &RigCameraFile) {
                 ui.selectable_value(&mut b, Some(p), name(Some(p)));
             }
         });
+    ui.end_row();
     if b != c.bayer {
         form.rig(format!("cameras[{i}] ({}).bayer", c.name), move |s| {
             s.cameras[i].bayer = b
@@ -299,15 +314,19 @@ fn target(ui: &mut egui::Ui, form: &mut Form<'_>, i: usize, t: &RigTargetFile) {
             });
         }
     } else {
+        ui.label(format!("{name} board"));
         ui.weak(t.board.describe());
+        ui.end_row();
     }
     let mut mount = t.mount;
-    egui::ComboBox::from_label(format!("{name} mount"))
+    ui.label(format!("{name} mount"));
+    egui::ComboBox::from_id_salt(("mount", i))
         .selected_text(format!("{mount:?}").to_lowercase())
         .show_ui(ui, |ui| {
             ui.selectable_value(&mut mount, Mount::World, "world");
             ui.selectable_value(&mut mount, Mount::Tool, "tool");
         });
+    ui.end_row();
     if mount != t.mount {
         form.rig(at("mount"), move |s| s.targets[i].mount = mount);
     }
