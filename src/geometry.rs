@@ -197,16 +197,24 @@ pub fn adjoint(a_from_b: &Iso3) -> nalgebra::Matrix6<f64> {
     ad
 }
 
-/// Rotation whose z axis points along `forward` with a roll about it.
-pub fn look_rotation(forward: &Vec3, roll: f64) -> UnitQuaternion<f64> {
-    let z = forward.normalize();
+/// Two unit vectors `(x, y)` that make `(x, y, z)` a right-handed
+/// orthonormal basis around the unit vector `z` (`x` is perpendicular to
+/// the world x axis, or to the world y axis when `z` is near the x axis).
+pub fn basis_around(z: &Vec3) -> (Vec3, Vec3) {
     let hint = if z.x.abs() < 0.9 {
         Vec3::x()
     } else {
         Vec3::y()
     };
-    let x = hint.cross(&z).normalize();
+    let x = hint.cross(z).normalize();
     let y = z.cross(&x);
+    (x, y)
+}
+
+/// Rotation whose z axis points along `forward` with a roll about it.
+pub fn look_rotation(forward: &Vec3, roll: f64) -> UnitQuaternion<f64> {
+    let z = forward.normalize();
+    let (x, y) = basis_around(&z);
     let m = Mat3::from_columns(&[x, y, z]);
     let r = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
     r * UnitQuaternion::from_axis_angle(&Vec3::z_axis(), roll)

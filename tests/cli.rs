@@ -1,35 +1,13 @@
 //! The command line as a user runs it: real images, the shipped bundle,
 //! JSON shapes, and bad input that must fail cleanly without writing.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+
+use std::path::Path;
 
 use serde_json::Value;
 
-fn tagan(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tagan"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("tagan runs")
-}
-
-fn json_of(out: &Output) -> Value {
-    assert!(
-        out.status.success(),
-        "tagan failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout)
-        .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{json_of, scratch, tagan, tagan_in};
 
 /// The JPEGs of a real image set whose names start with `prefix`
 /// (vendored sets always exist; see `tagan::testdata`).
@@ -357,15 +335,6 @@ fn synth(out: &Path, frames: usize) {
         "{}",
         String::from_utf8_lossy(&run.stderr)
     );
-}
-
-/// Runs tagan in `dir` (not the project folder).
-fn tagan_in(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tagan"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("tagan runs")
 }
 
 #[test]

@@ -2,34 +2,13 @@
 //! example, check, show and diff round trips, bad settings files refused in
 //! one line naming the field and its line, and settings that change a catch.
 
+mod common;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use tagan::controller::{ControllerConfig, ControllerFile, ControllerPreset};
 
-fn tagan(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tagan"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("tagan runs")
-}
-
-fn stdout_of(out: &Output) -> String {
-    assert!(
-        out.status.success(),
-        "tagan failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout.clone()).unwrap()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{scratch, stdout_of, tagan};
 
 fn write(dir: &Path, name: &str, text: &str) -> String {
     let p = dir.join(name);

@@ -1,7 +1,9 @@
 //! The foundation end to end: rigs, bundles, capture sets, synthetic captures,
 //! and the errors a user gets on bad input.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 
 use tagan::bundle::{Bundle, SCHEMA_VERSION};
 use tagan::capture::CaptureSet;
@@ -9,19 +11,10 @@ use tagan::geometry::pose_distance;
 use tagan::rig::{CameraKind, Rig};
 use tagan::synth::{SynthOptions, synthesize};
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
+use common::{root, scratch};
 
 fn chiba() -> Rig {
     Rig::load(&root().join("rigs/chiba-mvhand")).expect("default rig loads")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tagan-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
 
 /// Copies a rig directory so a test can break it.

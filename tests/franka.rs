@@ -3,6 +3,8 @@
 //! calibrated end to end by tagan (its ChArUco detection, the Panda URDF,
 //! the kinematic bundle adjustment), against OpenCV's `calibrateHandEye`.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector2, Vector3};
@@ -65,16 +67,7 @@ fn write_manifest(dir: &Path, tmp: &Path, name: &str, poses: &[usize]) -> PathBu
 }
 
 fn tagan_json(args: &[&str]) -> Value {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tagan"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "tagan {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    serde_json::from_str(&common::ok(args)).unwrap()
 }
 
 fn median(mut v: Vec<f64>) -> f64 {

@@ -6,10 +6,12 @@
 //! bags are refused with one line naming the topic or field, and nothing is
 //! written.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
@@ -24,19 +26,7 @@ use tagan::geometry::pose_distance;
 use tagan::rig::{CameraKind, Rig};
 use tagan::synth::{SynthOptions, synthesize};
 
-fn scratch(name: &str) -> PathBuf {
-    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn tagan(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tagan"))
-        .args(args)
-        .output()
-        .expect("runs tagan")
-}
+use common::{scratch, tagan};
 
 /// A little-endian CDR encoder (ROS 2's `cdr` message encoding), written
 /// apart from the importer's reader.

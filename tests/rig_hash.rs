@@ -3,21 +3,14 @@
 //! joint origin or camera resolution makes it invalid with a message naming
 //! what changed.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 
 use tagan::bundle::Bundle;
 use tagan::rig::Rig;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tagan-righash-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use common::{root, scratch};
 
 /// A copy of the bundled hand rig in `dir/rig`, the rig's yaml and URDF
 /// edited by `edit_yaml` and `edit_urdf`, and a nominal bundle of the

@@ -3,42 +3,30 @@
 //! calibrate from a small synthetic set with every camera solved; bad
 //! input is refused and nothing is written.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+
+use std::path::Path;
 
 use tagan::geometry::{PoseRecord, Vec3, look_rotation};
 use tagan::rig::Rig;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tagan-rignew-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn tagan(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tagan"))
-        .args(args)
-        .output()
-        .expect("tagan runs")
-}
-
-fn ok(args: &[&str]) -> String {
-    let out = tagan(args);
-    assert!(
-        out.status.success(),
-        "tagan {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
+use common::{ok, root, scratch, tagan};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
+}
+
+/// The arguments of `rig new` from the Franka URDF (base `panda_link0`,
+/// tool `panda_hand`) with `options` (cameras, resolution) into `out`.
+fn panda_new(options: &[&str], out: &Path) -> Vec<String> {
+    let urdf = root().join("rigs/franka-panda/panda.urdf");
+    let head = ["rig", "new", "--urdf", s(&urdf), "--base", "panda_link0"];
+    head.iter()
+        .chain(&["--tool", "panda_hand"])
+        .chain(options)
+        .chain(&["--out", s(out)])
+        .map(|a| a.to_string())
+        .collect()
 }
 
 /// `rig check --json` passes with no error; synth + calibrate solve every
@@ -101,25 +89,17 @@ fn check_synth_calibrate(rig: &Path, frames: usize) -> Vec<(String, f64)> {
 fn a_rig_scaffolded_from_the_franka_urdf_checks_and_calibrates() {
     let dir = scratch("franka");
     let rig = dir.join("panda");
-    let urdf = root().join("rigs/franka-panda/panda.urdf");
-    ok(&[
-        "rig",
-        "new",
-        "--urdf",
-        s(&urdf),
-        "--base",
-        "panda_link0",
-        "--tool",
-        "panda_hand",
-        "--camera",
-        "wrist=panda_hand:640x480:80:30",
-        "--camera",
-        "finger=panda_leftfinger",
-        "--resolution",
-        "320x240",
-        "--out",
-        s(&rig),
-    ]);
+    ok(&panda_new(
+        &[
+            "--camera",
+            "wrist=panda_hand:640x480:80:30",
+            "--camera",
+            "finger=panda_leftfinger",
+            "--resolution",
+            "320x240",
+        ],
+        &rig,
+    ));
     let text = std::fs::read_to_string(rig.join("rig.yaml")).unwrap();
     assert!(
         text.contains("# Cameras.") && text.contains("panda_finger_joint1: 0.0"),
@@ -250,21 +230,7 @@ fn a_non_empty_out_is_refused_without_force_and_nothing_is_written() {
     let out = dir.join("rig");
     std::fs::create_dir_all(&out).unwrap();
     std::fs::write(out.join("keep.txt"), "mine").unwrap();
-    let urdf = root().join("rigs/franka-panda/panda.urdf");
-    let args = [
-        "rig",
-        "new",
-        "--urdf",
-        s(&urdf),
-        "--base",
-        "panda_link0",
-        "--tool",
-        "panda_hand",
-        "--camera",
-        "w=panda_hand",
-        "--out",
-        s(&out),
-    ];
+    let args = panda_new(&["--camera", "w=panda_hand"], &out);
     let r = tagan(&args);
     assert_eq!(r.status.code(), Some(1));
     let err = String::from_utf8_lossy(&r.stderr);
@@ -276,20 +242,7 @@ fn a_non_empty_out_is_refused_without_force_and_nothing_is_written() {
     assert!(!out.join("rig.yaml").exists());
     // A bad option: refused naming it, nothing written.
     let bad = dir.join("bad");
-    let r = tagan(&[
-        "rig",
-        "new",
-        "--urdf",
-        s(&urdf),
-        "--base",
-        "panda_link0",
-        "--tool",
-        "panda_hand",
-        "--camera",
-        "w=no_such_link",
-        "--out",
-        s(&bad),
-    ]);
+    let r = tagan(&panda_new(&["--camera", "w=no_such_link"], &bad));
     assert_eq!(r.status.code(), Some(1));
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(
@@ -307,8 +260,8 @@ fn a_non_empty_out_is_refused_without_force_and_nothing_is_written() {
         "no temporary folder left: {leftovers:?}"
     );
     // With --force the folder is replaced by a rig.
-    let mut forced = args.to_vec();
-    forced.push("--force");
+    let mut forced = args.clone();
+    forced.push("--force".to_string());
     ok(&forced);
     assert!(out.join("rig.yaml").is_file() && !out.join("keep.txt").exists());
 }
@@ -317,21 +270,7 @@ fn a_non_empty_out_is_refused_without_force_and_nothing_is_written() {
 fn rig_check_exits_1_naming_an_unreachable_target_and_show_stays_the_default() {
     let dir = scratch("check");
     let rig = dir.join("far");
-    let urdf = root().join("rigs/franka-panda/panda.urdf");
-    ok(&[
-        "rig",
-        "new",
-        "--urdf",
-        s(&urdf),
-        "--base",
-        "panda_link0",
-        "--tool",
-        "panda_hand",
-        "--camera",
-        "wrist=panda_hand",
-        "--out",
-        s(&rig),
-    ]);
+    ok(&panda_new(&["--camera", "wrist=panda_hand"], &rig));
     // Move the board 5 m away (through the documented writer): no arm
     // pose reaches it.
     let text = std::fs::read_to_string(rig.join("rig.yaml")).unwrap();

@@ -7,7 +7,7 @@ use rand::Rng;
 
 use super::{Instance, SynthError};
 use crate::board::Mount;
-use crate::geometry::{Iso3, Vec3, look_rotation};
+use crate::geometry::{Iso3, Vec3, basis_around, look_rotation};
 use crate::kinematics::IkOptions;
 use crate::rig::{CameraKind, Rig};
 
@@ -35,13 +35,7 @@ fn tilted(axis: &Vec3, max_tilt: f64, rng: &mut impl Rng) -> Vec3 {
     let s = (1.0 - c * c).max(0.0).sqrt();
     let phi = rng.random_range(0.0..std::f64::consts::TAU);
     let a = axis.normalize();
-    let hint = if a.x.abs() < 0.9 {
-        Vec3::x()
-    } else {
-        Vec3::y()
-    };
-    let u = hint.cross(&a).normalize();
-    let v = a.cross(&u);
+    let (u, v) = basis_around(&a);
     a * c + (u * phi.cos() + v * phi.sin()) * s
 }
 
