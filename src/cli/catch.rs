@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use tagan::bundle::Bundle;
 use tagan::rig::Rig;
 use tagan::sim::study::{StudyReport, run_study, write_study_plot};
-use tagan::sim::{Scenario, SimOptions, plot_trial, run_trials};
+use tagan::sim::{CatchReport, Scenario, SimOptions, plot_trial, run_trials};
 
 use super::values::count;
 
@@ -88,28 +88,9 @@ pub fn run(args: &CatchArgs) -> Result<()> {
         (None, true) => Bundle::nominal(&rig),
         _ => bail!("give either --bundle FILE or --nominal"),
     };
-    let truth_path = args
-        .truth
-        .clone()
-        .or_else(|| default_truth(args.bundle.as_deref(), (!args.nominal).then_some(&bundle)));
-    let truth = match &truth_path {
-        Some(p) => Bundle::load(p, &rig)?,
-        None => bail!(
-            "no truth to simulate the world with: give --truth FILE (the synthetic instance, e.g. calibrations/chiba-mvhand.truth.yaml)"
-        ),
-    };
+    let (truth, truth_path) = truth_of(args, &rig, &bundle)?;
     let mut opts = sim_options(args)?;
-    if let Some((file, note)) =
-        super::config::settings_for(args.controller.as_deref(), &rig, Some(&bundle))?
-    {
-        if args.json {
-            eprintln!("{note}");
-        } else {
-            println!("{note}");
-        }
-        opts.controller = file.config;
-        apply_flags(args, &mut opts);
-    }
+    use_settings_file(args, &rig, &bundle, &mut opts)?;
     if args.study {
         return study(args, &rig, &truth, &bundle, &opts);
     }
@@ -127,6 +108,54 @@ pub fn run(args: &CatchArgs) -> Result<()> {
         println!("{}", serde_json::to_string(&report)?);
         return Ok(());
     }
+    print_summary(args, &report, &opts, truth_path.as_deref())
+}
+
+/// The true calibration the world is imaged with (`--truth`, else the
+/// bundle's [`default_truth`]) and where it was read from.
+fn truth_of(args: &CatchArgs, rig: &Rig, bundle: &Bundle) -> Result<(Bundle, Option<PathBuf>)> {
+    let truth_path = args
+        .truth
+        .clone()
+        .or_else(|| default_truth(args.bundle.as_deref(), (!args.nominal).then_some(bundle)));
+    let truth = match &truth_path {
+        Some(p) => Bundle::load(p, rig)?,
+        None => bail!(
+            "no truth to simulate the world with: give --truth FILE (the synthetic instance, e.g. calibrations/chiba-mvhand.truth.yaml)"
+        ),
+    };
+    Ok((truth, truth_path))
+}
+
+/// `--controller FILE` (or the rig folder's controller.yaml): its settings
+/// replace the scenario's, the flags apply on top; says which file it used.
+fn use_settings_file(
+    args: &CatchArgs,
+    rig: &Rig,
+    bundle: &Bundle,
+    opts: &mut SimOptions,
+) -> Result<()> {
+    if let Some((file, note)) =
+        super::config::settings_for(args.controller.as_deref(), rig, Some(bundle))?
+    {
+        if args.json {
+            eprintln!("{note}");
+        } else {
+            println!("{note}");
+        }
+        opts.controller = file.config;
+        apply_flags(args, opts);
+    }
+    Ok(())
+}
+
+/// The human-readable summary of a run of throws.
+fn print_summary(
+    args: &CatchArgs,
+    report: &CatchReport,
+    opts: &SimOptions,
+    truth_path: Option<&Path>,
+) -> Result<()> {
     let which = if args.nominal {
         "nominal (CAD) values".to_string()
     } else {
@@ -153,7 +182,7 @@ pub fn run(args: &CatchArgs) -> Result<()> {
             .unwrap_or_default()
     );
     println!("  success rate {:.1} %", report.success_rate * 100.0);
-    println!("  {}", serde_json::to_string(&report)?);
+    println!("  {}", serde_json::to_string(report)?);
     Ok(())
 }
 

@@ -170,6 +170,8 @@ impl Robot {
         path
     }
 
+    /// `Ok` if the URDF has `link`; else the error naming the link, the
+    /// chain `base -> tip` being built and the URDF file.
     pub(super) fn check_link(
         &self,
         base: &str,

@@ -169,8 +169,8 @@ impl Rig {
             let dist = near * (far / near).powf(f64::from(k) / 6.0);
             for dir in cap_directions(&viewer) {
                 let eye = centre.coords + dir * dist;
-                for k in 0..12 {
-                    let roll = f64::from(k) * std::f64::consts::PI / 6.0;
+                for r in 0..12 {
+                    let roll = f64::from(r) * std::f64::consts::PI / 6.0;
                     let world_from_cam = Iso3::from_parts(
                         Translation3::from(eye),
                         look_rotation(&(centre.coords - eye), roll),
