@@ -424,7 +424,9 @@ fn square_for(f: f64, dist: f64, px: f64) -> f64 {
 /// The world board: 8x5 inner corners (cols + rows odd, so the origin is
 /// unambiguous), facing the hand cameras at home from `HAND_BOARD_DIST_M`
 /// in front of their mean position along their mean optical axis, with
-/// squares they see at ~11 px (the planner's range is 7-16).
+/// squares they see at ~11 px (the planner's range is 7-16). `views` (one
+/// per hand camera: `world_from_cam` at home and its focal length) is not
+/// empty.
 fn hand_board(views: &[(Iso3, f64)]) -> RigTargetFile {
     let n = views.len() as f64;
     let at = views
