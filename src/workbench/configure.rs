@@ -398,8 +398,11 @@ fn set_live_rig(wb: &mut Workbench, rig: Rig) {
 /// version is kept as `.bak`; the files are read back and must load equal.
 fn save(wb: &mut Workbench) -> Result<String, String> {
     if let Some((field, msg)) = wb.configure.invalid.iter().next() {
-        let more = wb.configure.invalid.len() - 1;
-        return Err(format!("not saved: {field}: {msg} (and {more} more)"));
+        let more = match wb.configure.invalid.len() - 1 {
+            0 => String::new(),
+            n => format!(" (and {n} more)"),
+        };
+        return Err(format!("not saved: {field}: {msg}{more}"));
     }
     let rig = wb.rig.clone().ok_or("load a rig first")?;
     let dir = PathBuf::from(wb.configure.rig_dir_field.trim());
@@ -425,7 +428,7 @@ fn save_rig(wb: &mut Workbench, rig: &Rig, dir: &Path) -> Result<String, String>
     let file = dir.join("rig.yaml");
     keep_backup(&file)?;
     rig.write_to(dir)
-        .map_err(|e| format!("not saved: writing {}: {e}", file.display()))?;
+        .map_err(|e| format!("not saved: writing the rig into {}: {e}", dir.display()))?;
     let back = Rig::load(dir).map_err(|e| format!("saved, but it does not load back: {e}"))?;
     let same =
         |a: &RigFile, b: &RigFile| serde_json::to_value(a).ok() == serde_json::to_value(b).ok();
