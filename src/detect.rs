@@ -158,12 +158,11 @@ pub struct Corner {
     pub id: usize,
     /// Pixel position; origin at the centre of the top-left pixel.
     pub px: Vector2<f64>,
-    /// Solver weight: the inverse variance (px^-2) of the position, from the
-    /// saddle fit's least-squares covariance (residual variance of the fit,
-    /// mapped through the inverse Hessian of the quadric). It is relative
-    /// rather than absolute (the fit treats the smoothed pixels as
-    /// independent); an unrefined corner gets `1 / 0.5^2 = 4`.
-    pub quality: f64,
+    /// Standard deviation of the position per image axis, px, predicted
+    /// from the saddle fit (its residual mapped through the curvature; see
+    /// [`corner_sigma`]); an unrefined corner gets
+    /// [`UNREFINED_SIGMA_PX`]. Solvers weigh the corner by `1 / sigma_px^2`.
+    pub sigma_px: f64,
     /// Whether the saddle refinement converged (otherwise `px` is the
     /// candidate's position, good to about half a pixel).
     pub refined: bool,
@@ -273,6 +272,9 @@ pub(crate) struct Prepared {
     /// refinement smooths a patch round each corner instead of the image).
     raw: Option<FImage>,
     smooth_sigma: f64,
+    /// Pixel noise of the full-resolution image, grey levels
+    /// ([`FImage::noise_sd`]).
+    noise_sd: f64,
     pub cands: Vec<Cand>,
     pub index: Index,
 }
@@ -299,6 +301,7 @@ pub(crate) fn prepare(
         });
     }
     let full = FImage::from_gray(gray);
+    let noise_sd = full.noise_sd();
     let (img, scale, raw) = if pyramid {
         (full.half().blurred(opts.smooth_sigma), 2.0, Some(full))
     } else {
@@ -328,6 +331,7 @@ pub(crate) fn prepare(
         scale,
         raw,
         smooth_sigma: opts.smooth_sigma,
+        noise_sd,
         cands,
         index,
     })
@@ -379,6 +383,40 @@ pub(crate) fn best_lattice<T>(
     (None, best)
 }
 
+/// Standard deviation (px) given to a corner whose refinement failed: its
+/// candidate position is good to about half a pixel.
+pub const UNREFINED_SIGMA_PX: f64 = 0.5;
+
+/// Factor from the formal standard error of the saddle fit under white
+/// noise in the smoothed pixels to the actual error (the smoothing
+/// correlates neighbouring pixels, which the fit treats as independent);
+/// measured on synthetic renders with truth (`detect::tests::sigma`).
+const SIGMA_SCALE: f64 = 1.55;
+
+/// Floor of a refined corner's standard deviation, px: the quadric's misfit
+/// of a sharp corner (and the truth of the renders it was measured on).
+const SIGMA_FLOOR_PX: f64 = 0.008;
+
+/// A refined corner's standard deviation per axis (px). The saddle fit's
+/// position error per grey level of noise (`fit.sigma_px /
+/// fit.residual_sd`: the fit's covariance mapped through the inverse
+/// Hessian of the quadric, so sharper and higher-contrast corners get
+/// smaller values) times the noise of the smoothed image (the image's own
+/// pixel noise `noise_sd` reduced by the Gaussian smoothing `smooth_sigma`),
+/// scaled by [`SIGMA_SCALE`] and added in quadrature to [`SIGMA_FLOOR_PX`].
+/// The fit's own residual is not used as the noise: on a sharp corner it
+/// is mostly the quadric's (symmetric, hence harmless) misfit.
+pub(crate) fn corner_sigma(fit: &saddle::Saddle, noise_sd: f64, smooth_sigma: f64) -> f64 {
+    let per_level = fit.sigma_px / fit.residual_sd;
+    let smoothed = noise_sd / (2.0 * std::f64::consts::PI.sqrt() * smooth_sigma.max(0.5));
+    let s = (SIGMA_SCALE * per_level * smoothed).hypot(SIGMA_FLOOR_PX);
+    if s.is_finite() && s > 0.0 {
+        s
+    } else {
+        UNREFINED_SIGMA_PX
+    }
+}
+
 /// Final saddle refinement at full resolution of a corner at detection-level
 /// position `p`, with a window adapted to `spacing` (detection-level distance
 /// to the nearest neighbouring corner); never drops the corner.
@@ -419,13 +457,13 @@ pub(crate) fn refine_corner(
         Some(s) => Corner {
             id,
             px: s.p,
-            quality: 1.0 / (s.sigma_px * s.sigma_px).max(1e-8),
+            sigma_px: corner_sigma(&s, prep.noise_sd, prep.smooth_sigma),
             refined: true,
         },
         None => Corner {
             id,
             px: p,
-            quality: 4.0,
+            sigma_px: UNREFINED_SIGMA_PX,
             refined: false,
         },
     }
@@ -719,8 +757,10 @@ pub fn detect_files(
 }
 
 /// The per-image JSON record of `tagan detect --json`:
-/// `{"image", "found", "corners": [[x, y], ...], "error"}` (plus `"ids"`
-/// for ChArUco boards, whose corners need not all be seen).
+/// `{"image", "found", "corners": [[x, y], ...], "sigma_px": [...],
+/// "refined": [...], "error"}` (plus `"ids"` for ChArUco boards, whose
+/// corners need not all be seen); `sigma_px`, `refined` and `ids` are
+/// parallel to `corners`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DetectionRecord {
     /// The image path as given.
@@ -729,6 +769,12 @@ pub struct DetectionRecord {
     pub found: bool,
     /// Corner pixels, origin at the centre of the top-left pixel, by id.
     pub corners: Vec<[f64; 2]>,
+    /// Each corner's standard deviation per axis, px ([`Corner::sigma_px`]).
+    #[serde(default)]
+    pub sigma_px: Vec<f64>,
+    /// Whether each corner's saddle refinement converged ([`Corner::refined`]).
+    #[serde(default)]
+    pub refined: Vec<bool>,
     /// Why not, if not.
     pub error: Option<String>,
     /// ChArUco corner ids, parallel to `corners`.
@@ -745,6 +791,8 @@ impl DetectionRecord {
                 image,
                 found: true,
                 corners: d.corners.iter().map(|c| [c.px.x, c.px.y]).collect(),
+                sigma_px: d.corners.iter().map(|c| c.sigma_px).collect(),
+                refined: d.corners.iter().map(|c| c.refined).collect(),
                 error: None,
                 ids: (!d.markers.is_empty() || d.corners.len() != d.cols * d.rows)
                     .then(|| d.corners.iter().map(|c| c.id).collect()),
@@ -753,6 +801,8 @@ impl DetectionRecord {
                 image,
                 found: false,
                 corners: Vec::new(),
+                sigma_px: Vec::new(),
+                refined: Vec::new(),
                 error: Some(e.to_string()),
                 ids: None,
             },

@@ -141,6 +141,15 @@ fn bad_input_fails_with_one_clear_line_and_writes_nothing() {
     assert!(v[0]["error"].as_str().unwrap().contains("broken.jpg"));
     assert_eq!(v[1]["found"], true);
     assert_eq!(v[1]["corners"].as_array().unwrap().len(), 54);
+    // Per corner, as the README's "Corner detection" says: sigma_px and refined.
+    let sig = v[1]["sigma_px"].as_array().unwrap();
+    assert_eq!(sig.len(), 54);
+    assert!(
+        sig.iter()
+            .all(|s| s.as_f64().is_some_and(|s| s > 0.0 && s < 1.0)),
+        "{sig:?}"
+    );
+    assert_eq!(v[1]["refined"].as_array().unwrap().len(), 54);
     // A bundle with a NaN.
     let text = std::fs::read_to_string(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("calibrations/chiba-mvhand.yaml"),

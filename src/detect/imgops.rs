@@ -21,6 +21,41 @@ impl FImage {
         }
     }
 
+    /// Standard deviation of the pixel noise (grey levels), robustly: the
+    /// median absolute response to the second-difference mask
+    /// `[1 -2 1; -2 4 -2; 1 -2 1]` (blind to planes and ramps, norm 6),
+    /// which edges and corners, being sparse, do not move (Immerkaer's
+    /// estimator with a median).
+    pub fn noise_sd(&self) -> f64 {
+        let (w, h) = (self.w, self.h);
+        if w < 3 || h < 3 {
+            return 0.0;
+        }
+        let d = &self.data;
+        let mut hist = vec![0u32; 4097];
+        for y in 1..h - 1 {
+            for x in 1..w - 1 {
+                let i = y * w + x;
+                let v = 4.0 * d[i] - 2.0 * (d[i - 1] + d[i + 1] + d[i - w] + d[i + w])
+                    + d[i - w - 1]
+                    + d[i - w + 1]
+                    + d[i + w - 1]
+                    + d[i + w + 1];
+                hist[(v.abs().round() as usize).min(4096)] += 1;
+            }
+        }
+        let half = ((w - 2) * (h - 2)) as u64 / 2;
+        let (mut acc, mut med) = (0u64, 0usize);
+        for (k, &c) in hist.iter().enumerate() {
+            acc += c as u64;
+            if acc > half {
+                med = k;
+                break;
+            }
+        }
+        med as f64 / (0.6745 * 6.0)
+    }
+
     /// Value at an integer pixel, clamped to the image (never panics on an
     /// empty image: 0).
     #[inline]

@@ -161,6 +161,10 @@ pub(crate) struct Saddle {
     /// Standard error of the position from the fit (px): the least-squares
     /// covariance of the gradient terms mapped through the inverse Hessian.
     pub sigma_px: f64,
+    /// Weighted RMS residual of the fit (grey levels): `sigma_px /
+    /// residual_sd` is the position's standard error per grey level of
+    /// noise in the fitted image.
+    pub residual_sd: f64,
 }
 
 /// Saddle-point refinement: a weighted least-squares fit of the quadric
@@ -223,6 +227,7 @@ fn refine_saddle_with(
             return Some(Saddle {
                 p: c,
                 sigma_px: fit.sigma_px,
+                residual_sd: fit.residual_sd,
             });
         }
         if fit.step.norm() < 0.003 {
@@ -230,6 +235,7 @@ fn refine_saddle_with(
             return Some(Saddle {
                 p: c + fit.step,
                 sigma_px: fit.sigma_px,
+                residual_sd: fit.residual_sd,
             });
         }
     }
@@ -239,6 +245,7 @@ fn refine_saddle_with(
 struct QuadricFit {
     step: Vector2<f64>,
     sigma_px: f64,
+    residual_sd: f64,
 }
 
 fn fit_quadric(
@@ -295,7 +302,7 @@ fn fit_quadric(
     let hinv = hess.try_inverse()?;
     let step = -hinv * Vector2::new(q[3], q[4]);
     // The position's standard error, only where it is reported.
-    let sigma_px = if with_sigma {
+    let (sigma_px, residual_sd) = if with_sigma {
         let n = samples.len() as f64;
         let rss: f64 = samples
             .iter()
@@ -305,14 +312,18 @@ fn fit_quadric(
         let cov = chol.inverse() * var;
         let cov_de = Matrix2::new(cov[(3, 3)], cov[(3, 4)], cov[(4, 3)], cov[(4, 4)]);
         let cov_p = hinv * cov_de * hinv.transpose();
-        (0.5 * cov_p.trace()).max(0.0).sqrt()
+        ((0.5 * cov_p.trace()).max(0.0).sqrt(), var.sqrt())
     } else {
-        f64::NAN
+        (f64::NAN, f64::NAN)
     };
     if !(step.x.is_finite() && step.y.is_finite()) {
         return None;
     }
-    Some(QuadricFit { step, sigma_px })
+    Some(QuadricFit {
+        step,
+        sigma_px,
+        residual_sd,
+    })
 }
 
 #[cfg(test)]

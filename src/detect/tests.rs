@@ -163,6 +163,8 @@ use crate::synth::render::{Checkerboard, ImageFormation, RayMap, corner_truth, r
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+mod sigma;
+
 struct View {
     img: GrayImage,
     truth: Vec<Vector2<f64>>,
@@ -261,7 +263,7 @@ fn synth_views(
 }
 
 struct SynthFigures {
-    /// RMS of the corners' own standard errors `1 / sqrt(quality)`.
+    /// RMS of the corners' own standard errors `sigma_px`.
     sigma_rms: f64,
     found: usize,
     views: usize,
@@ -288,7 +290,7 @@ fn score(
         };
         found += 1;
         let (e, rev) = match_orientation(&det, &v.truth);
-        sig2 += det.corners.iter().map(|c| 1.0 / c.quality).sum::<f64>();
+        sig2 += det.corners.iter().map(|c| c.sigma_px * c.sigma_px).sum::<f64>();
         if !reversal_allowed {
             assert!(!rev, "origin chosen wrongly on an odd-parity board");
         }
