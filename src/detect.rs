@@ -168,6 +168,14 @@ pub struct Corner {
     pub refined: bool,
 }
 
+impl Corner {
+    /// The corner as a solver observation `(id, pixel, 1 / sigma_px^2)`
+    /// (what the calibration's `ViewCorners::corners` holds).
+    pub fn observation(&self) -> (usize, Vector2<f64>, f64) {
+        (self.id, self.px, 1.0 / (self.sigma_px * self.sigma_px))
+    }
+}
+
 /// How the board origin was chosen (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use crate::bundle::Bundle;
 use crate::calibrate::{Detections, ViewCorners};
 use crate::capture::CaptureSet;
-use crate::detect::{DetectOptions, detect_files};
+use crate::detect::{Corner, DetectOptions, detect_files};
 use crate::rig::Rig;
 
 /// What the corner search found in a capture set.
@@ -69,7 +69,7 @@ pub fn detect_capture_set_with_progress(
                                 frame: *f,
                                 label: path.display().to_string(),
                                 image_size: (w, h),
-                                corners: det.corners.iter().map(|c| (c.id, c.px, 1.0)).collect(),
+                                corners: det.corners.iter().map(Corner::observation).collect(),
                             },
                         );
                     }

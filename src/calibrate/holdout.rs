@@ -37,6 +37,8 @@ pub fn residuals_with_fixed_model(
         let Some(pose) = init::board_pose(model, &pts, &px) else {
             continue;
         };
+        // The detector's weights, relative within the view.
+        let weigher = super::CornerWeights::FromDetector.weigher([v]);
         let obs = v
             .corners
             .iter()
@@ -45,7 +47,7 @@ pub fn residuals_with_fixed_model(
                 frame: 0,
                 corner: id,
                 pixel,
-                weight,
+                weight: weigher.weight(weight),
             })
             .collect();
         let problem = RigProblem::new(

@@ -293,6 +293,7 @@ fn calibrate_camera_once(
         });
     }
     let mut obs = Vec::new();
+    let weigher = opts.corner_weights.weigher(used.iter().copied());
     for (f, v) in used.iter().enumerate() {
         for &(id, px, w) in &v.corners {
             obs.push(Observation {
@@ -300,7 +301,7 @@ fn calibrate_camera_once(
                 frame: f,
                 corner: id,
                 pixel: px,
-                weight: w,
+                weight: weigher.weight(w),
             });
         }
     }

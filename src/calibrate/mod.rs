@@ -52,7 +52,7 @@ pub use self::holdout::{cross_validate, held_out, residuals_with_fixed_model};
 pub use self::intrinsic::{
     CameraCalibration, CornerResidual, RejectedCorner, ViewResidual, calibrate_camera,
 };
-pub use self::observations::{CameraViews, Detections, ViewCorners};
+pub use self::observations::{CameraViews, CornerWeights, Detections, ViewCorners, Weigher};
 pub use self::stereo::{StereoCalibration, calibrate_stereo, standalone_bundle, stereo_from_mono};
 
 /// What to solve and how.
@@ -85,6 +85,8 @@ pub struct CalibOptions {
     /// [`calibrate_camera`] is a fit whose distortion coefficients carry a
     /// Gaussian prior around these values (sigma [`PRIOR_SIGMA`]).
     pub prior: Option<CameraModel>,
+    /// How corners are weighed (every problem: one camera, a pair, the rig).
+    pub corner_weights: CornerWeights,
 }
 
 /// Standard deviation of the distortion prior (dimensionless
@@ -104,6 +106,7 @@ impl Default for CalibOptions {
             require_monotonic: true,
             initial: None,
             prior: None,
+            corner_weights: CornerWeights::default(),
         }
     }
 }

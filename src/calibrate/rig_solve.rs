@@ -757,7 +757,7 @@ fn build_problem(
     intrinsic: &[Option<CameraCalibration>],
     starts: &Starts,
 ) -> Result<(KinematicProblem, KinState), CalibError> {
-    let obs = joint_observations(rig, data, intrinsic);
+    let obs = joint_observations(rig, data, intrinsic, opts.camera.corner_weights);
     if obs.is_empty() {
         return Err(CalibError::NothingToSolve {
             rig: rig.name.clone(),
@@ -814,17 +814,20 @@ fn build_problem(
     Ok((problem, state))
 }
 
-/// The finite corners of the solved cameras' views that have joint angles.
+/// The finite corners of the solved cameras' views that have joint angles,
+/// weighed per camera by `weights`.
 fn joint_observations(
     rig: &Rig,
     data: &RigData,
     intrinsic: &[Option<CameraCalibration>],
+    weights: crate::calibrate::CornerWeights,
 ) -> Vec<KinObservation> {
     let mut obs = Vec::new();
     for (c, cal) in intrinsic.iter().enumerate() {
         if cal.is_none() {
             continue;
         }
+        let weigher = weights.weigher(&data.views[c].views);
         for v in &data.views[c].views {
             if view_pose(rig, data, c, v.frame).is_none() {
                 continue;
@@ -839,7 +842,7 @@ fn joint_observations(
                     board: data.target_of_camera[c],
                     corner: id,
                     pixel: px,
-                    weight: w,
+                    weight: weigher.weight(w),
                 });
             }
         }

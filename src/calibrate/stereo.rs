@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 use super::intrinsic::{CameraCalibration, calibrate_camera, free_mask, summarise_camera};
 use super::problem::{Observation, RigProblem, RigState};
 use super::robust::{Fit, robust_fit};
-use super::{CalibError, CalibOptions, CameraViews, ViewCorners, mean_pose};
+use super::{CalibError, CalibOptions, CameraViews, ViewCorners, Weigher, mean_pose};
 use crate::board::BoardSpec;
 use crate::bundle::PoseStd;
 use crate::camera::MAX_PARAMS;
@@ -88,7 +88,8 @@ pub fn stereo_from_mono(
         });
     }
     let right_from_left = mean_pose(&rels);
-    let joint = pair_observations(&frames, &right_from_left);
+    let weighers = [left, right].map(|c| opts.corner_weights.weigher(&c.views));
+    let joint = pair_observations(&frames, &right_from_left, &weighers);
     let mask = if hold_intrinsics {
         [false; MAX_PARAMS]
     } else {
@@ -193,11 +194,13 @@ struct PairObservations {
     frame_ids: Vec<usize>,
 }
 
-/// Blocks and observations of the pair's frames; a frame only the right
-/// camera saw starts from its pose through `right_from_left`.
+/// Blocks and observations of the pair's frames (corners weighed by their
+/// camera's weigher); a frame only the right camera saw starts from its
+/// pose through `right_from_left`.
 fn pair_observations(
     frames: &BTreeMap<usize, [SeenBy<'_>; 2]>,
     right_from_left: &Iso3,
+    weighers: &[Weigher; 2],
 ) -> PairObservations {
     let mut obs = Vec::new();
     let mut blocks = Vec::new();
@@ -227,7 +230,7 @@ fn pair_observations(
                         frame: f,
                         corner: id,
                         pixel: px,
-                        weight: w,
+                        weight: weighers[c].weight(w),
                     });
                 }
             }

@@ -47,6 +47,24 @@ pub fn parse_board(s: &str, square: f64) -> Result<BoardSpec> {
     Ok(b)
 }
 
+/// `--corner-weights`: how the solvers weigh corners.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CornerWeightsArg {
+    /// Every corner alike.
+    Equal,
+    /// By the detector's per-corner standard deviation.
+    Detector,
+}
+
+impl From<CornerWeightsArg> for tagan::calibrate::CornerWeights {
+    fn from(a: CornerWeightsArg) -> Self {
+        match a {
+            CornerWeightsArg::Equal => Self::Equal,
+            CornerWeightsArg::Detector => Self::FromDetector,
+        }
+    }
+}
+
 /// Arguments of `tagan calibrate`.
 #[derive(clap::Args)]
 #[command(args_conflicts_with_subcommands = true)]
@@ -66,6 +84,10 @@ pub struct CalibrateArgs {
     /// Lens model: brown5 or kannala-brandt (default: the rig's per camera, else brown5).
     #[arg(long)]
     pub model: Option<LensModel>,
+    /// How corners are weighed: detector (1 / sigma_px^2 from each corner's
+    /// saddle fit) or equal (OpenCV's objective).
+    #[arg(long, value_enum, default_value_t = CornerWeightsArg::Detector)]
+    pub corner_weights: CornerWeightsArg,
     /// Only these cameras (comma separated).
     #[arg(long, value_delimiter = ',')]
     pub cameras: Option<Vec<String>>,
@@ -133,6 +155,10 @@ pub struct CameraArgs {
     /// Lens model: brown5 or kannala-brandt.
     #[arg(long, default_value = "brown5")]
     pub model: LensModel,
+    /// How corners are weighed: detector (1 / sigma_px^2 from each corner's
+    /// saddle fit) or equal (OpenCV's objective).
+    #[arg(long, value_enum, default_value_t = CornerWeightsArg::Detector)]
+    pub corner_weights: CornerWeightsArg,
     /// Print a JSON summary.
     #[arg(long)]
     pub json: bool,

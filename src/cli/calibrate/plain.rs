@@ -30,6 +30,7 @@ pub(super) fn calibrate_plain(
     let lens = args.model.unwrap_or(LensModel::BrownConrady);
     let opts = CalibOptions {
         lens,
+        corner_weights: args.corner_weights.into(),
         ..CalibOptions::default()
     };
     let (cals, checks_of) = calibrate_each(args, set, found, &opts)?;
@@ -195,7 +196,7 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
                     frame: k,
                     label: r.path.display().to_string(),
                     image_size: (w, h),
-                    corners: det.corners.iter().map(|c| (c.id, c.px, 1.0)).collect(),
+                    corners: det.corners.iter().map(tagan::detect::Corner::observation).collect(),
                 });
             }
             Err(e) => failures.push((r.path.clone(), e.to_string())),
@@ -211,6 +212,7 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
     };
     let opts = CalibOptions {
         lens: args.model,
+        corner_weights: args.corner_weights.into(),
         ..CalibOptions::default()
     };
     let cal = calibrate_camera(board, &cam, &opts)?;

@@ -52,6 +52,7 @@ pub(super) fn calibrate_whole_rig(
     if let Some(m) = args.model {
         opts.camera.lens = m;
     }
+    opts.camera.corner_weights = args.corner_weights.into();
     let select = selection_options(args)?;
     let t0 = std::time::Instant::now();
     let (cal, selection) =
