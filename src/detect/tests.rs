@@ -290,7 +290,11 @@ fn score(
         };
         found += 1;
         let (e, rev) = match_orientation(&det, &v.truth);
-        sig2 += det.corners.iter().map(|c| c.sigma_px * c.sigma_px).sum::<f64>();
+        sig2 += det
+            .corners
+            .iter()
+            .map(|c| c.sigma_px * c.sigma_px)
+            .sum::<f64>();
         if !reversal_allowed {
             assert!(!rev, "origin chosen wrongly on an odd-parity board");
         }

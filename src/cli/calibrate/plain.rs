@@ -196,7 +196,11 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
                     frame: k,
                     label: r.path.display().to_string(),
                     image_size: (w, h),
-                    corners: det.corners.iter().map(tagan::detect::Corner::observation).collect(),
+                    corners: det
+                        .corners
+                        .iter()
+                        .map(tagan::detect::Corner::observation)
+                        .collect(),
                 });
             }
             Err(e) => failures.push((r.path.clone(), e.to_string())),
