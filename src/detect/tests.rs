@@ -168,6 +168,124 @@ struct View {
     truth: Vec<Vector2<f64>>,
 }
 
+/// How a synthetic view is lit and recorded: ranges the generator draws
+/// from (seeded), on top of blur 0.5-1.5 px. `None` keeps the default
+/// levels / no JPEG.
+struct Light {
+    /// Condition name in the suite's table.
+    name: &'static str,
+    /// Noise standard deviation, grey levels.
+    noise: (f64, f64),
+    /// [`ImageFormation::illumination_gradient`]: total swing of the
+    /// board's levels along its diagonal (1.5: one corner at 0.25 of the mean
+    /// light, the opposite one at 1.75).
+    gradient: (f64, f64),
+    /// [`ImageFormation::vignetting`] (falloff at the image corner).
+    vignetting: (f64, f64),
+    /// Black level and contrast (white - black), grey levels.
+    levels: Option<((f64, f64), (f64, f64))>,
+    /// JPEG quality range: the image is encoded and decoded in memory.
+    jpeg: Option<(u8, u8)>,
+}
+
+/// The ordinary views: normal contrast, mild gradient and vignetting.
+const NORMAL_LIGHT: Light = Light {
+    name: "normal",
+    noise: (1.0, 3.0),
+    gradient: (0.0, 0.3),
+    vignetting: (0.0, 0.3),
+    levels: None,
+    jpeg: None,
+};
+
+/// Low contrast (40-90 grey levels), strong gradient and vignetting.
+const LOW_CONTRAST_UNEVEN: Light = Light {
+    name: "low contrast + uneven",
+    noise: (1.0, 3.0),
+    gradient: (0.3, 0.6),
+    vignetting: (0.3, 0.5),
+    levels: Some(((70.0, 100.0), (40.0, 90.0))),
+    jpeg: None,
+};
+
+/// One-sided light: a strong gradient (the dim corner of the board at
+/// 0.2-0.4 of the mean light, the bright one clipping), vignetting.
+const ONE_SIDED: Light = Light {
+    name: "one-sided light",
+    noise: (1.0, 3.0),
+    gradient: (1.2, 1.6),
+    vignetting: (0.2, 0.4),
+    levels: Some(((15.0, 30.0), (100.0, 140.0))),
+    jpeg: None,
+};
+
+/// Sensor noise 2-4 grey levels and JPEG artefacts (quality 70-85).
+const NOISY_JPEG: Light = Light {
+    name: "noise 2-4 + JPEG 70-85",
+    noise: (2.0, 4.0),
+    gradient: (0.0, 0.3),
+    vignetting: (0.0, 0.3),
+    levels: None,
+    jpeg: Some((70, 85)),
+};
+
+/// Everything at once: low contrast, one-sided light, vignetting, noise
+/// 2-4 grey levels, JPEG.
+const HARD_LIGHT: Light = Light {
+    name: "all combined",
+    noise: (2.0, 4.0),
+    gradient: (0.9, 1.3),
+    vignetting: (0.3, 0.5),
+    levels: Some(((40.0, 70.0), (50.0, 90.0))),
+    jpeg: Some((70, 85)),
+};
+
+impl Light {
+    /// Renders one view (the draws happen in a fixed order, so a light
+    /// without `jpeg` reproduces the views it gave before JPEG existed).
+    fn render(
+        &self,
+        board: &Checkerboard,
+        pose: &Iso3,
+        rays: &RayMap,
+        rng: &mut ChaCha8Rng,
+    ) -> GrayImage {
+        let draw = |rng: &mut ChaCha8Rng, r: (f64, f64)| {
+            if r.1 > r.0 { rng.random_range(r.0..r.1) } else { r.0 }
+        };
+        let mut formation = ImageFormation {
+            blur_sigma_px: rng.random_range(0.5..1.5),
+            noise_sigma: draw(rng, self.noise),
+            illumination_gradient: draw(rng, self.gradient),
+            vignetting: draw(rng, self.vignetting),
+            ..ImageFormation::default()
+        };
+        if let Some((black, contrast)) = self.levels {
+            formation.black_level = draw(rng, black);
+            formation.white_level = formation.black_level + draw(rng, contrast);
+            // Historical draw order of the hard-light test.
+            formation.illumination_gradient = draw(rng, self.gradient);
+            formation.vignetting = draw(rng, self.vignetting);
+        }
+        let img = render_board(board, pose, rays, &formation, rng);
+        match self.jpeg {
+            Some((lo, hi)) => jpeg_round_trip(&img, rng.random_range(lo..=hi)),
+            None => img,
+        }
+    }
+}
+
+/// Encodes `img` as JPEG at `quality` and decodes it again (in memory).
+fn jpeg_round_trip(img: &GrayImage, quality: u8) -> GrayImage {
+    let mut buf = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, quality)
+        .encode_image(img)
+        .expect("JPEG encoding of a grey image");
+    image::load_from_memory_with_format(&buf, image::ImageFormat::Jpeg)
+        .expect("JPEG decoding of what was just encoded")
+        .to_luma8()
+}
+
 /// Renders `n` fully visible views of a `cols x rows` board through `cam`,
 /// squares `sq_px` px wide near the board centre, anywhere in the image (up
 /// to 0.6 square from the border), any roll, tilt up to ~40 degrees, blur
@@ -179,7 +297,7 @@ fn synth_views(
     sq_px: (f64, f64),
     n: usize,
     seed: u64,
-    hard_light: bool,
+    light: &Light,
 ) -> Vec<View> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let board = Checkerboard {
@@ -239,21 +357,7 @@ fn synth_views(
         }) {
             continue;
         }
-        let mut formation = ImageFormation {
-            blur_sigma_px: rng.random_range(0.5..1.5),
-            noise_sigma: rng.random_range(1.0..3.0),
-            illumination_gradient: rng.random_range(0.0..0.3),
-            vignetting: rng.random_range(0.0..0.3),
-            ..ImageFormation::default()
-        };
-        if hard_light {
-            // Low contrast (40-90 grey levels), strong gradient and vignetting.
-            formation.black_level = rng.random_range(70.0..100.0);
-            formation.white_level = formation.black_level + rng.random_range(40.0..90.0);
-            formation.illumination_gradient = rng.random_range(0.3..0.6);
-            formation.vignetting = rng.random_range(0.3..0.5);
-        }
-        let img = render_board(&board, &pose, &rays, &formation, &mut rng);
+        let img = light.render(&board, &pose, &rays, &mut rng);
         out.push(View { img, truth });
     }
     assert_eq!(out.len(), n, "could not place {n} views");
@@ -328,7 +432,7 @@ fn synthetic_hand_cameras_tiny_squares() {
     for (name, lens_seed) in [("thumb_tip", 11u64), ("thumb_pad", 12)] {
         let cam = hand_camera(name);
         assert_eq!((cam.width, cam.height), (320, 200));
-        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 40, lens_seed, false);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 40, lens_seed, &NORMAL_LIGHT);
         let f = score(&views, 7, 5, true, &opts);
         eprintln!(
             "{name} ({:?}) 7x5, 6-15 px squares: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}, fit sigma RMS {:.4} px",
@@ -357,7 +461,7 @@ fn synthetic_hand_cameras_low_contrast_uneven_light() {
     let opts = DetectOptions::default();
     for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
         let cam = hand_camera(name);
-        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, true);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, &LOW_CONTRAST_UNEVEN);
         let f = score(&views, 7, 5, true, &opts);
         eprintln!(
             "{name} low contrast: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
@@ -383,7 +487,7 @@ fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
     let opts = DetectOptions::default();
     for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
         let cam = hand_camera(name);
-        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, true);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, &LOW_CONTRAST_UNEVEN);
         let f = score(&views, 7, 5, true, &opts);
         eprintln!(
             "{name} low contrast, current level: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
@@ -393,6 +497,52 @@ fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
         assert!(f.rms <= 0.15, "{name}: RMS {}", f.rms);
         assert_eq!(f.gross, 0, "{name}: gross errors");
     }
+}
+
+/// The hard-light suite: per lighting condition, found rate and RMS
+/// against the truth on a 320x200 hand camera (7x5, 6-15 px squares) and a
+/// 640x480 camera (9x6, 15-40 px squares).
+#[test]
+fn synthetic_hard_light_suite() {
+    let opts = DetectOptions::default();
+    let wide = CameraModel::new(
+        LensModel::BrownConrady,
+        640,
+        480,
+        536.0,
+        536.0,
+        342.4,
+        235.5,
+        &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
+    )
+    .expect("camera");
+    let cams = [
+        ("left_tip 7x5", hand_camera("left_tip"), 7, 5, (6.0, 15.0)),
+        ("640x480 9x6", wide, 9, 6, (15.0, 40.0)),
+    ];
+    let lights = [
+        &NORMAL_LIGHT,
+        &LOW_CONTRAST_UNEVEN,
+        &ONE_SIDED,
+        &NOISY_JPEG,
+        &HARD_LIGHT,
+    ];
+    let mut failures = Vec::new();
+    for (k, light) in lights.into_iter().enumerate() {
+        for (j, (cname, cam, cols, rows, sq)) in cams.iter().enumerate() {
+            let seed = 100 + 10 * k as u64 + j as u64;
+            let views = synth_views(cam, *cols, *rows, *sq, 24, seed, light);
+            let f = score(&views, *cols, *rows, cols + rows == 12, &opts);
+            eprintln!(
+                "hard-light suite | {:<24} | {cname:<13} | found {:>2}/{} | RMS {:.4} px | max {:.3} px | gross {}",
+                light.name, f.found, f.views, f.rms, f.max, f.gross
+            );
+            if f.found * 100 < 95 * f.views || f.rms > 0.05 || f.gross > 0 {
+                failures.push(format!("{} / {cname}", light.name));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "below the bar: {failures:?}");
 }
 
 #[test]
@@ -408,7 +558,7 @@ fn synthetic_640x480_odd_parity_origin_by_colour() {
         &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
     )
     .expect("camera");
-    let views = synth_views(&cam, 9, 6, (15.0, 40.0), 20, 21, false);
+    let views = synth_views(&cam, 9, 6, (15.0, 40.0), 20, 21, &NORMAL_LIGHT);
     let f = score(&views, 9, 6, false, &DetectOptions::default());
     eprintln!(
         "640x480 9x6: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
