@@ -379,6 +379,10 @@ pub(crate) fn best_lattice<T>(
     (None, best)
 }
 
+/// Radius of the window that measures the illumination ramp round a
+/// corner, as a fraction of the distance to the nearest neighbour.
+const LIGHT_FRAC: f64 = 0.65;
+
 /// Final saddle refinement at full resolution of a corner at detection-level
 /// position `p`, with a window adapted to `spacing` (detection-level distance
 /// to the nearest neighbouring corner); never drops the corner.
@@ -393,8 +397,11 @@ pub(crate) fn refine_corner(
     let w =
         (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
     let max_move = (0.25 * spacing).max(1.0);
+    // The light is measured over half the square (the outer corners see the
+    // board's margin beyond that).
+    let light_r = LIGHT_FRAC * spacing;
     let refined = match &prep.raw {
-        None => refine_saddle(&prep.img, p, w, max_move),
+        None => refine_saddle(&prep.img, p, w, light_r, max_move),
         Some(raw) => {
             // Smooth only a patch round the corner (the window, the largest
             // move, the interpolation and smoothing footprints); keep the
@@ -404,12 +411,14 @@ pub(crate) fn refine_corner(
                     .min(raw.w as f64 - 1.0 - p.x)
                     .min(raw.h as f64 - 1.0 - p.y);
             let w = w.min(border);
-            let r = (w + max_move).ceil() as isize + 3 + (3.0 * prep.smooth_sigma).ceil() as isize;
+            let r = (w + max_move).max(light_r + 1.0).ceil() as isize
+                + 3
+                + (3.0 * prep.smooth_sigma).ceil() as isize;
             let (x0, y0) = (p.x.floor() as isize - r, p.y.floor() as isize - r);
             let side = (2 * r + 2) as usize;
             let patch = raw.patch(x0, y0, side, side).blurred(prep.smooth_sigma);
             let o = Vector2::new(x0 as f64, y0 as f64);
-            refine_saddle(&patch, p - o, w, max_move).map(|mut s| {
+            refine_saddle(&patch, p - o, w, light_r, max_move).map(|mut s| {
                 s.p += o;
                 s
             })

@@ -179,9 +179,10 @@ pub(crate) fn refine_saddle(
     img: &FImage,
     p0: Vector2<f64>,
     w: f64,
+    light_r: f64,
     max_move: f64,
 ) -> Option<Saddle> {
-    refine_saddle_with(img, p0, w, max_move, 8, true)
+    refine_saddle_with(img, p0, w, light_r, max_move, 8, true)
 }
 
 /// A quick saddle fit for candidates: at most `iters` steps, bilinear
@@ -193,18 +194,23 @@ pub(crate) fn quick_saddle(
     w: f64,
     max_move: f64,
 ) -> Option<Vector2<f64>> {
-    refine_saddle_with(img, p0, w, max_move, 3, false).map(|s| s.p)
+    refine_saddle_with(img, p0, w, 0.0, max_move, 3, false).map(|s| s.p)
 }
 
 fn refine_saddle_with(
     img: &FImage,
     p0: Vector2<f64>,
     w: f64,
+    light_r: f64,
     max_move: f64,
     iters: usize,
     fine: bool,
 ) -> Option<Saddle> {
     let mut c = p0;
+    let light = (light_r > w)
+        .then(|| estimate_light(img, p0, light_r))
+        .flatten()
+        .map(|g| (p0, g));
     for it in 0..iters {
         let border =
             c.x.min(c.y)
@@ -214,7 +220,7 @@ fn refine_saddle_with(
         if !w_eff.is_finite() || w_eff < 1.5 {
             return None;
         }
-        let fit = fit_quadric(img, c, w_eff, fine, false)?;
+        let fit = fit_quadric(img, c, w_eff, fine, false, light)?;
         c += fit.step;
         if (c - p0).norm() > max_move {
             return None;
@@ -226,7 +232,7 @@ fn refine_saddle_with(
             });
         }
         if fit.step.norm() < 0.003 {
-            let fit = fit_quadric(img, c, w_eff, fine, true)?;
+            let fit = fit_quadric(img, c, w_eff, fine, true, light)?;
             return Some(Saddle {
                 p: c + fit.step,
                 sigma_px: fit.sigma_px,
@@ -234,6 +240,24 @@ fn refine_saddle_with(
         }
     }
     None
+}
+
+/// The relative illumination gradient `grad(L) / L` (per px) round `p`,
+/// from a point-symmetric window of radius `light_r` (see
+/// [`Patch::light_ramp`]); `None` near the border or when it is not
+/// measurable.
+fn estimate_light(img: &FImage, p: Vector2<f64>, light_r: f64) -> Option<Vector2<f64>> {
+    let border =
+        p.x.min(p.y)
+            .min(img.w as f64 - 2.0 - p.x)
+            .min(img.h as f64 - 2.0 - p.y);
+    let light_r = light_r.min(border - 1.0);
+    if light_r < 2.0 {
+        return None;
+    }
+    let rim = light_r + 0.5;
+    let r = rim.floor() as isize;
+    Patch::sample(img, p, r + 1, true).light_ramp(r, rim)
 }
 
 struct QuadricFit {
@@ -247,6 +271,7 @@ fn fit_quadric(
     w: f64,
     fine: bool,
     with_sigma: bool,
+    light: Option<(Vector2<f64>, Vector2<f64>)>,
 ) -> Option<QuadricFit> {
     // Samples on a grid centred on the estimate, so the sample set is
     // point-symmetric about it: a fit on the raw pixel grid of an off-centre
@@ -255,6 +280,10 @@ fn fit_quadric(
     // pixel centres).
     let rim = w + 0.5;
     let r = rim.floor() as isize;
+    let mut patch = Patch::sample(img, c, r, fine);
+    if let Some((origin, g)) = light {
+        patch.divide_light(c - origin, g);
+    }
     let mut ata = Matrix6::<f64>::zeros();
     let mut atb = Vector6::<f64>::zeros();
     let mut samples: Vec<(Vector6<f64>, f64, f64)> =
@@ -270,11 +299,7 @@ fn fit_quadric(
             // Weights falling smoothly to zero at the rim.
             let t = 1.0 - d2 / (rim * rim);
             let wt = t * t;
-            let v = if fine {
-                img.bicubic(c.x + dx, c.y + dy)
-            } else {
-                img.bilinear(c.x + dx, c.y + dy)
-            } as f64;
+            let v = patch.at(ix, iy);
             let a = Vector6::new(dx * dx, dx * dy, dy * dy, dx, dy, 1.0);
             ata += a * a.transpose() * wt;
             atb += a * (v * wt);
@@ -315,6 +340,106 @@ fn fit_quadric(
     Some(QuadricFit { step, sigma_px })
 }
 
+/// Intensities resampled on the unit grid `c + (ix, iy)`, `|ix|, |iy| <= r`.
+struct Patch {
+    r: isize,
+    v: Vec<f64>,
+}
+
+impl Patch {
+    fn sample(img: &FImage, c: Vector2<f64>, r: isize, fine: bool) -> Patch {
+        let n = (2 * r + 1) as usize;
+        let mut v = Vec::with_capacity(n * n);
+        for iy in -r..=r {
+            for ix in -r..=r {
+                let (x, y) = (c.x + ix as f64, c.y + iy as f64);
+                v.push(if fine {
+                    img.bicubic(x, y)
+                } else {
+                    img.bilinear(x, y)
+                } as f64);
+            }
+        }
+        Patch { r, v }
+    }
+
+    fn at(&self, ix: isize, iy: isize) -> f64 {
+        let n = 2 * self.r + 1;
+        self.v[((iy + self.r) * n + ix + self.r) as usize]
+    }
+
+    /// Divides out a local illumination ramp `1 + g . x`. Light multiplies
+    /// the board's reflectance, `I(c + x) = L0 (1 + g . x) S(x - delta)`
+    /// with `S` even about the corner; to first order the odd part
+    /// `O(x) = I(c + x) - I(c - x)` is `(g . x) E(x) - delta . grad E(x)` with
+    /// the even part `E(x) = I(c + x) + I(c - x)`. The two are different
+    /// functions (a ramp over the whole window against the edges), so a
+    /// weighted least-squares fit of `O` on both separates the light from
+    /// the displacement, which a quadric's linear terms cannot. `grad E` by
+    /// central differences needs the grid one sample beyond `r`.
+    fn light_ramp(&self, r: isize, rim: f64) -> Option<Vector2<f64>> {
+        debug_assert!(self.r > r);
+        let even = |p: &Patch, ix: isize, iy: isize| p.at(ix, iy) + p.at(-ix, -iy);
+        let mut ata = nalgebra::Matrix4::<f64>::zeros();
+        let mut atb = nalgebra::Vector4::<f64>::zeros();
+        let mut rows = Vec::with_capacity(((r + 1) * (2 * r + 1)) as usize);
+        // Half the point-symmetric window: (ix, iy) with iy > 0, or iy = 0, ix > 0.
+        for iy in 0..=r {
+            for ix in -r..=r {
+                if iy == 0 && ix <= 0 {
+                    continue;
+                }
+                let (dx, dy) = (ix as f64, iy as f64);
+                let d2 = dx * dx + dy * dy;
+                if d2 >= rim * rim {
+                    continue;
+                }
+                let t = 1.0 - d2 / (rim * rim);
+                let wt = t * t;
+                let e = even(self, ix, iy);
+                let gx = 0.5 * (even(self, ix + 1, iy) - even(self, ix - 1, iy));
+                let gy = 0.5 * (even(self, ix, iy + 1) - even(self, ix, iy - 1));
+                let o = self.at(ix, iy) - self.at(-ix, -iy);
+                let a = nalgebra::Vector4::new(dx * e, dy * e, -gx, -gy);
+                ata += a * a.transpose() * wt;
+                atb += a * (o * wt);
+                rows.push((a, o, wt));
+            }
+        }
+        let chol = ata.cholesky()?;
+        let sol = chol.solve(&atb);
+        // Shrink the ramp by its significance (soft threshold at two
+        // standard errors): on evenly lit boards a noisy ramp estimate
+        // would only add noise.
+        let (mut rss, mut sw, mut n) = (0.0, 0.0, 0.0);
+        for (a, o, wt) in &rows {
+            rss += wt * (a.dot(&sol) - o).powi(2);
+            sw += wt;
+            n += 1.0;
+        }
+        let var = rss / sw.max(1e-12) * n / (n - 4.0).max(1.0);
+        let cov = chol.inverse() * var;
+        let var_g = 0.5 * (cov[(0, 0)] + cov[(1, 1)]);
+        let g = Vector2::new(sol[0], sol[1]);
+        let g = g * (1.0 - 4.0 * var_g / g.norm_squared().max(1e-300)).max(0.0);
+        // A ramp that would change the light by more than half across the
+        // window is not light.
+        (g.norm() * rim < 0.5).then_some(g)
+    }
+
+    /// Divides the samples by the light `1 + g . (offset + x)`.
+    fn divide_light(&mut self, offset: Vector2<f64>, g: Vector2<f64>) {
+        let n = 2 * self.r + 1;
+        let base = 1.0 + g.dot(&offset);
+        for iy in -self.r..=self.r {
+            for ix in -self.r..=self.r {
+                let k = ((iy + self.r) * n + ix + self.r) as usize;
+                self.v[k] /= (base + g.x * ix as f64 + g.y * iy as f64).max(0.1);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -347,14 +472,14 @@ mod tests {
             let truth = Vector2::new(15.3 + 0.17 * k as f64, 14.71 - 0.11 * k as f64);
             let img = x_corner(31, 31, truth, shear);
             for w in [2.0, 3.0, 5.0] {
-                let s = refine_saddle(&img, Vector2::new(15.0, 15.0), w, 3.0).unwrap();
+                let s = refine_saddle(&img, Vector2::new(15.0, 15.0), w, 0.0, 3.0).unwrap();
                 let err = (s.p - truth).norm();
                 eprintln!("shear {shear}, window {w}: error {err:.4} px");
                 // Residual bias of the quadric model on a sharp corner
                 // (largest for the smallest window).
                 assert!(err < 0.025, "shear {shear}, window {w}: error {err} px");
             }
-            let s = refine_saddle(&img, Vector2::new(15.0, 15.0), 3.0, 3.0).unwrap();
+            let s = refine_saddle(&img, Vector2::new(15.0, 15.0), 3.0, 0.0, 3.0).unwrap();
             assert!(s.sigma_px.is_finite() && s.sigma_px >= 0.0);
             let ring = ring_test(&img, s.p, 3.0, 10.0).expect("ring test accepts an X-corner");
             let d = (ring.dirs[0] - ring.dirs[1]).abs();
