@@ -518,8 +518,19 @@ impl Field<'_> {
                 let level = self.square_level([o0, o1, n1, n0]);
                 let (i, j) = key(new.min(new - sign), across);
                 let dark = (i + j).rem_euclid(2) == dark_parity;
+                // Against the square it continues (the other colour), so
+                // that light falling off across the board does not turn
+                // every square of a dim (or bright) line to one colour;
+                // the seed's mid level only where there is none.
+                let reference = match (
+                    get(lat, new - 2 * sign, across),
+                    get(lat, new - 2 * sign, across + 1),
+                ) {
+                    (Some(p0), Some(p1)) => self.square_level([p0, p1, o1, o0]),
+                    _ => mid,
+                };
                 total += 1;
-                if (level < mid) != dark {
+                if (level < reference) != dark {
                     bad += 1;
                 }
             }

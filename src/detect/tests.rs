@@ -391,8 +391,12 @@ fn score(
     let (mut found, mut ss, mut n, mut max, mut gross) = (0, 0.0, 0usize, 0.0f64, 0);
     let mut sig2 = 0.0;
     for v in views {
-        let Ok(det) = detect_checkerboard(&v.img, cols, rows, opts) else {
-            continue;
+        let det = match detect_checkerboard(&v.img, cols, rows, opts) {
+            Ok(det) => det,
+            Err(e) => {
+                eprintln!("  not found: {e}");
+                continue;
+            }
         };
         found += 1;
         let (e, rev) = match_orientation(&det, &v.truth);
@@ -500,7 +504,7 @@ fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
             f.found, f.views, f.rms, f.max, f.gross
         );
         assert!(f.found >= 20, "{name}: recall {}/{}", f.found, f.views);
-        assert!(f.rms <= 0.15, "{name}: RMS {}", f.rms);
+        assert!(f.rms <= 0.09, "{name}: RMS {}", f.rms);
         assert_eq!(f.gross, 0, "{name}: gross errors");
     }
 }
