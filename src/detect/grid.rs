@@ -300,7 +300,10 @@ impl Field<'_> {
         // A small ring: the squares may be much narrower than `spacing`
         // across the line (foreshortening, fisheye edge).
         let r = (0.25 * spacing).clamp(1.5, 3.0);
-        ring_test(self.img, s, r, self.rules.min_contrast)?;
+        // Half the candidates' contrast: a probe sits where the lattice
+        // predicts a corner (and the line must still be complete and keep
+        // the colour alternation), so a row in dim light may be weak.
+        ring_test(self.img, s, r, 0.5 * self.rules.min_contrast)?;
         Some(Cell {
             p: s,
             cand: None,
