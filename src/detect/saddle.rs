@@ -340,6 +340,12 @@ fn fit_quadric(
     Some(QuadricFit { step, sigma_px })
 }
 
+/// Ramps changing the light across the light window by less than this times
+/// contrast / mean level are shrunk by it (soft threshold): on evenly lit
+/// boards a small ramp estimate is mostly the pattern's own asymmetry (lens
+/// curvature, small squares), and a ramp's shift scales with mean / contrast.
+const LIGHT_DEADBAND: f64 = 0.05;
+
 /// Intensities resampled on the unit grid `c + (ix, iy)`, `|ix|, |iy| <= r`.
 struct Patch {
     r: isize,
@@ -383,6 +389,7 @@ impl Patch {
         let mut ata = nalgebra::Matrix4::<f64>::zeros();
         let mut atb = nalgebra::Vector4::<f64>::zeros();
         let mut rows = Vec::with_capacity(((r + 1) * (2 * r + 1)) as usize);
+        let (mut se, mut see) = (0.0, 0.0);
         // Half the point-symmetric window: (ix, iy) with iy > 0, or iy = 0, ix > 0.
         for iy in 0..=r {
             for ix in -r..=r {
@@ -404,6 +411,8 @@ impl Patch {
                 ata += a * a.transpose() * wt;
                 atb += a * (o * wt);
                 rows.push((a, o, wt));
+                se += wt * 0.5 * e;
+                see += wt * 0.25 * e * e;
             }
         }
         let chol = ata.cholesky()?;
@@ -411,7 +420,7 @@ impl Patch {
         // Shrink the ramp by its significance (soft threshold at two
         // standard errors): on evenly lit boards a noisy ramp estimate
         // would only add noise.
-        let (mut rss, mut sw, mut n) = (0.0, 0.0, 0.0);
+        let (mut rss, mut sw, mut n) = (0.0, 0.0, 0.0f64);
         for (a, o, wt) in &rows {
             rss += wt * (a.dot(&sol) - o).powi(2);
             sw += wt;
@@ -422,6 +431,13 @@ impl Patch {
         let var_g = 0.5 * (cov[(0, 0)] + cov[(1, 1)]);
         let g = Vector2::new(sol[0], sol[1]);
         let g = g * (1.0 - 4.0 * var_g / g.norm_squared().max(1e-300)).max(0.0);
+        // And by a dead band on the light change across the window, scaled
+        // by contrast / mean level: the shift a ramp causes grows with the
+        // mean level over the contrast.
+        let mean = se / sw.max(1e-12);
+        let contrast = (see / sw.max(1e-12) - mean * mean).max(0.0).sqrt();
+        let band = LIGHT_DEADBAND * contrast / mean.abs().max(1e-12);
+        let g = g * (1.0 - band / (g.norm() * rim).max(1e-300)).max(0.0);
         // A ramp that would change the light by more than half across the
         // window is not light.
         (g.norm() * rim < 0.5).then_some(g)
