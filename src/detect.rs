@@ -44,10 +44,23 @@
 //!    on the synthetic and the real sets). Only a patch round each corner is
 //!    smoothed at full resolution. A corner whose refinement fails is kept
 //!    at its previous position with `refined: false` and a low weight;
-//!    corners are never dropped silently. Known limit: the fit has no model
-//!    of an illumination ramp, which moves the stationary point by about
-//!    `H^-1 grad(L) f`; strong uneven light on a low-contrast board costs
-//!    accuracy (see the ignored test `synthetic_hand_cameras_low_contrast_uneven_light`).
+//!    corners are never dropped silently. Uneven light: light multiplies
+//!    the pattern, `I = L0 (1 + g . x) S(x - delta)`, and a ramp `g` would
+//!    move the quadric's stationary point by about `H^-1 g f`. Before the
+//!    fit the ramp is measured round the corner (a window of 0.65 x the
+//!    neighbour distance) from the pattern's point symmetry: the odd part
+//!    `I(c + x) - I(c - x)` is fitted as `(g . x) E(x) - delta . grad E(x)`
+//!    with the even part `E(x) = I(c + x) + I(c - x)` (a ramp over the whole
+//!    window against the edges: the two separate, where the quadric's own
+//!    linear terms cannot), shrunk by its significance and a dead band, and
+//!    divided out of the samples. Lattice lines are checked square by
+//!    square against the squares they continue, so a dim or bright side
+//!    keeps the colour alternation, and probed corners need half the
+//!    candidates' contrast. Known limit: under low contrast (40-90 grey
+//!    levels) with strong uneven light on 320x200 hand cameras, 24/24 boards
+//!    are found but at 0.065-0.071 px RMS (noise-limited on 6-15 px squares:
+//!    low contrast alone gives about the same), above the 0.05 px bar of the
+//!    ignored test `synthetic_hand_cameras_low_contrast_uneven_light`.
 //!
 //! ChArUco boards ([`detect_charuco`]) use the same lattice with holes
 //! allowed (candidates always at full resolution: at half resolution the
@@ -383,6 +396,10 @@ pub(crate) fn best_lattice<T>(
 /// corner, as a fraction of the distance to the nearest neighbour.
 const LIGHT_FRAC: f64 = 0.65;
 
+/// Upper bound of that radius, px (time: the window is resampled
+/// bicubically for every corner; light changes slowly).
+const LIGHT_MAX_R: f64 = 12.0;
+
 /// Final saddle refinement at full resolution of a corner at detection-level
 /// position `p`, with a window adapted to `spacing` (detection-level distance
 /// to the nearest neighbouring corner); never drops the corner.
@@ -397,9 +414,8 @@ pub(crate) fn refine_corner(
     let w =
         (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
     let max_move = (0.25 * spacing).max(1.0);
-    // The light is measured over half the square (the outer corners see the
-    // board's margin beyond that).
-    let light_r = LIGHT_FRAC * spacing;
+    // The light is measured over most of the square.
+    let light_r = (LIGHT_FRAC * spacing).min(LIGHT_MAX_R);
     let refined = match &prep.raw {
         None => refine_saddle(&prep.img, p, w, light_r, max_move),
         Some(raw) => {

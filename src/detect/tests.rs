@@ -459,14 +459,15 @@ fn synthetic_hand_cameras_tiny_squares() {
 
 /// Beyond the conditions: contrast 40-90 grey levels, lighting
 /// gradient 0.3-0.6 and vignetting 0.3-0.5 together. Known shortfall
-/// (measured with the illumination-ramp correction of the saddle fit:
-/// left_tip 21/24 found, RMS 0.069 px, max 0.25; palm_left 22/24, 0.063 px,
-/// max 0.27; before it 21/24 at 0.112 px and 22/24 at 0.101 px). What is
-/// left: recall (boards refused when a dim row or column fails the
-/// candidate or lattice stage) and the ramp estimate's residual on
-/// 6-8 px squares, where the window that measures the light is small.
+/// (measured with the illumination-ramp correction of the saddle fit and
+/// the local colour check of new lattice lines: left_tip 24/24 found, RMS
+/// 0.071 px, max 0.25; palm_left 24/24, 0.065 px, max 0.26; no gross error;
+/// before them 21/24 at 0.112 px and 22/24 at 0.101 px). Recall reaches the
+/// bar, accuracy does not: what is left is noise on small low-contrast
+/// squares (the same views without the gradient and vignetting give about
+/// the same RMS, without noise 0.02 px), not the light.
 #[test]
-#[ignore = "known shortfall (recall 21-22/24, RMS 0.06-0.07 px) under combined low contrast and strong uneven light; see the doc comment"]
+#[ignore = "known shortfall (24/24 found but RMS 0.065-0.071 px, bar 0.05) under combined low contrast and strong uneven light; see the doc comment"]
 fn synthetic_hand_cameras_low_contrast_uneven_light() {
     let opts = DetectOptions::default();
     for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
@@ -490,7 +491,7 @@ fn synthetic_hand_cameras_low_contrast_uneven_light() {
 
 /// The same hard conditions, held to the level the detector reaches now
 /// (a regression guard; the bar is the ignored test above):
-/// at least 20 of 24 boards per camera, RMS at most 0.09 px, no gross
+/// at least 23 of 24 boards per camera, RMS at most 0.085 px, no gross
 /// error on the boards it does find.
 #[test]
 fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
@@ -503,8 +504,8 @@ fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
             "{name} low contrast, current level: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
             f.found, f.views, f.rms, f.max, f.gross
         );
-        assert!(f.found >= 20, "{name}: recall {}/{}", f.found, f.views);
-        assert!(f.rms <= 0.09, "{name}: RMS {}", f.rms);
+        assert!(f.found >= 23, "{name}: recall {}/{}", f.found, f.views);
+        assert!(f.rms <= 0.085, "{name}: RMS {}", f.rms);
         assert_eq!(f.gross, 0, "{name}: gross errors");
     }
 }
@@ -516,11 +517,12 @@ fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
 /// regression guard: at least `min_found` boards, RMS at most `max_rms`, no
 /// gross error); the bar (95 %, 0.05 px) is printed, not asserted,
 /// because recall under one-sided light and low contrast is still short.
-/// Measured (hand / 640x480), before -> after the ramp correction: normal
-/// 0.024 / 0.020 -> 0.026 / 0.019 px; low contrast + uneven 0.105 / 0.074 ->
-/// 0.062 / 0.062 px (20 and 22 found); one-sided 0.119 / 0.057 -> 0.059 /
-/// 0.034 px (22, 21 found); noise + JPEG 0.031 / 0.029 -> 0.037 / 0.029 px;
-/// all combined 0.157 / 0.104 -> 0.098 / 0.084 px (14, 16 found).
+/// Measured (hand / 640x480), before -> after the ramp correction and the
+/// local colour check of new lattice lines (found of 24, RMS px): normal
+/// 24/24 0.024/0.020 -> 24/24 0.025/0.020; low contrast + uneven 20/22
+/// 0.105/0.074 -> 23/24 0.073/0.063; one-sided 22/21 0.119/0.057 -> 22/24
+/// 0.061/0.039; noise + JPEG 24/24 0.031/0.029 -> 24/24 0.034/0.029; all
+/// combined 14/16 0.157/0.104 -> 19/24 0.106/0.091.
 #[test]
 fn synthetic_hard_light_suite() {
     let opts = DetectOptions::default();
@@ -541,11 +543,11 @@ fn synthetic_hard_light_suite() {
     ];
     // (light, min_found of 24, max_rms px)
     let lights = [
-        (&NORMAL_LIGHT, 24, 0.035),
-        (&LOW_CONTRAST_UNEVEN, 19, 0.08),
-        (&ONE_SIDED, 20, 0.08),
-        (&NOISY_JPEG, 23, 0.05),
-        (&HARD_LIGHT, 13, 0.12),
+        (&NORMAL_LIGHT, 24, 0.03),
+        (&LOW_CONTRAST_UNEVEN, 22, 0.085),
+        (&ONE_SIDED, 21, 0.075),
+        (&NOISY_JPEG, 23, 0.045),
+        (&HARD_LIGHT, 18, 0.125),
     ];
     let mut failures = Vec::new();
     for (k, (light, min_found, max_rms)) in lights.into_iter().enumerate() {
