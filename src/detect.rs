@@ -48,7 +48,7 @@
 //!    the pattern, `I = L0 (1 + g . x) S(x - delta)`, and a ramp `g` would
 //!    move the quadric's stationary point by about `H^-1 g f`. Before the
 //!    fit the ramp is measured round the corner (a window of 0.65 x the
-//!    neighbour distance) from the pattern's point symmetry: the odd part
+//!    neighbour distance, at most 12 px) from the pattern's point symmetry: the odd part
 //!    `I(c + x) - I(c - x)` is fitted as `(g . x) E(x) - delta . grad E(x)`
 //!    with the even part `E(x) = I(c + x) + I(c - x)` (a ramp over the whole
 //!    window against the edges: the two separate, where the quadric's own
@@ -58,7 +58,7 @@
 //!    keeps the colour alternation, and probed corners need half the
 //!    candidates' contrast. Known limit: under low contrast (40-90 grey
 //!    levels) with strong uneven light on 320x200 hand cameras, 24/24 boards
-//!    are found but at 0.065-0.071 px RMS (noise-limited on 6-15 px squares:
+//!    are found but at 0.068-0.073 px RMS (noise-limited on 6-15 px squares:
 //!    low contrast alone gives about the same), above the 0.05 px bar of the
 //!    ignored test `synthetic_hand_cameras_low_contrast_uneven_light`.
 //!

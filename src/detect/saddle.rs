@@ -255,9 +255,15 @@ fn estimate_light(img: &FImage, p: Vector2<f64>, light_r: f64) -> Option<Vector2
     if light_r < 2.0 {
         return None;
     }
+    // Bilinear samples (all share one sub-pixel phase, so the interpolation
+    // kernel is centred on the sample: no first-order shift), every second
+    // pixel in larger windows: the light varies slowly.
     let rim = light_r + 0.5;
-    let r = rim.floor() as isize;
-    Patch::sample(img, p, r + 1, true).light_ramp(r, rim)
+    let step = if light_r > 5.0 { 2.0 } else { 1.0 };
+    let r = (rim / step).floor() as isize;
+    // The gradients at the rim need one sample beyond it.
+    let reach = rim + step * std::f64::consts::SQRT_2;
+    Patch::sample(img, p, r + 1, step, false, reach).light_ramp(r, rim)
 }
 
 struct QuadricFit {
@@ -280,10 +286,11 @@ fn fit_quadric(
     // pixel centres).
     let rim = w + 0.5;
     let r = rim.floor() as isize;
-    let mut patch = Patch::sample(img, c, r, fine);
-    if let Some((origin, g)) = light {
-        patch.divide_light(c - origin, g);
-    }
+    // The light `1 + g . (c - origin + x)` divided out of each sample.
+    let (base, g) = match light {
+        Some((origin, g)) => (1.0 + g.dot(&(c - origin)), g),
+        None => (1.0, Vector2::zeros()),
+    };
     let mut ata = Matrix6::<f64>::zeros();
     let mut atb = Vector6::<f64>::zeros();
     let mut samples: Vec<(Vector6<f64>, f64, f64)> =
@@ -299,7 +306,12 @@ fn fit_quadric(
             // Weights falling smoothly to zero at the rim.
             let t = 1.0 - d2 / (rim * rim);
             let wt = t * t;
-            let v = patch.at(ix, iy);
+            let v = if fine {
+                img.bicubic(c.x + dx, c.y + dy)
+            } else {
+                img.bilinear(c.x + dx, c.y + dy)
+            } as f64
+                / (base + g.x * dx + g.y * dy).max(0.1);
             let a = Vector6::new(dx * dx, dx * dy, dy * dy, dx, dy, 1.0);
             ata += a * a.transpose() * wt;
             atb += a * (v * wt);
@@ -349,16 +361,25 @@ const LIGHT_DEADBAND: f64 = 0.05;
 /// Intensities resampled on the unit grid `c + (ix, iy)`, `|ix|, |iy| <= r`.
 struct Patch {
     r: isize,
+    /// Grid spacing, px.
+    step: f64,
     v: Vec<f64>,
 }
 
 impl Patch {
-    fn sample(img: &FImage, c: Vector2<f64>, r: isize, fine: bool) -> Patch {
+    /// Samples on the grid `c + step (ix, iy)` within `reach` px of `c`
+    /// (0 beyond).
+    fn sample(img: &FImage, c: Vector2<f64>, r: isize, step: f64, fine: bool, reach: f64) -> Patch {
         let n = (2 * r + 1) as usize;
         let mut v = Vec::with_capacity(n * n);
         for iy in -r..=r {
             for ix in -r..=r {
-                let (x, y) = (c.x + ix as f64, c.y + iy as f64);
+                let (dx, dy) = (step * ix as f64, step * iy as f64);
+                if dx * dx + dy * dy > reach * reach {
+                    v.push(0.0);
+                    continue;
+                }
+                let (x, y) = (c.x + dx, c.y + dy);
                 v.push(if fine {
                     img.bicubic(x, y)
                 } else {
@@ -366,7 +387,7 @@ impl Patch {
                 } as f64);
             }
         }
-        Patch { r, v }
+        Patch { r, step, v }
     }
 
     fn at(&self, ix: isize, iy: isize) -> f64 {
@@ -396,7 +417,7 @@ impl Patch {
                 if iy == 0 && ix <= 0 {
                     continue;
                 }
-                let (dx, dy) = (ix as f64, iy as f64);
+                let (dx, dy) = (self.step * ix as f64, self.step * iy as f64);
                 let d2 = dx * dx + dy * dy;
                 if d2 >= rim * rim {
                     continue;
@@ -404,8 +425,9 @@ impl Patch {
                 let t = 1.0 - d2 / (rim * rim);
                 let wt = t * t;
                 let e = even(self, ix, iy);
-                let gx = 0.5 * (even(self, ix + 1, iy) - even(self, ix - 1, iy));
-                let gy = 0.5 * (even(self, ix, iy + 1) - even(self, ix, iy - 1));
+                let h = 0.5 / self.step;
+                let gx = h * (even(self, ix + 1, iy) - even(self, ix - 1, iy));
+                let gy = h * (even(self, ix, iy + 1) - even(self, ix, iy - 1));
                 let o = self.at(ix, iy) - self.at(-ix, -iy);
                 let a = nalgebra::Vector4::new(dx * e, dy * e, -gx, -gy);
                 ata += a * a.transpose() * wt;
@@ -441,18 +463,6 @@ impl Patch {
         // A ramp that would change the light by more than half across the
         // window is not light.
         (g.norm() * rim < 0.5).then_some(g)
-    }
-
-    /// Divides the samples by the light `1 + g . (offset + x)`.
-    fn divide_light(&mut self, offset: Vector2<f64>, g: Vector2<f64>) {
-        let n = 2 * self.r + 1;
-        let base = 1.0 + g.dot(&offset);
-        for iy in -self.r..=self.r {
-            for ix in -self.r..=self.r {
-                let k = ((iy + self.r) * n + ix + self.r) as usize;
-                self.v[k] /= (base + g.x * ix as f64 + g.y * iy as f64).max(0.1);
-            }
-        }
     }
 }
 

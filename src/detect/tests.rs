@@ -461,13 +461,13 @@ fn synthetic_hand_cameras_tiny_squares() {
 /// gradient 0.3-0.6 and vignetting 0.3-0.5 together. Known shortfall
 /// (measured with the illumination-ramp correction of the saddle fit and
 /// the local colour check of new lattice lines: left_tip 24/24 found, RMS
-/// 0.071 px, max 0.25; palm_left 24/24, 0.065 px, max 0.26; no gross error;
+/// 0.073 px, max 0.25; palm_left 24/24, 0.068 px, max 0.24; no gross error;
 /// before them 21/24 at 0.112 px and 22/24 at 0.101 px). Recall reaches the
 /// bar, accuracy does not: what is left is noise on small low-contrast
 /// squares (the same views without the gradient and vignetting give about
 /// the same RMS, without noise 0.02 px), not the light.
 #[test]
-#[ignore = "known shortfall (24/24 found but RMS 0.065-0.071 px, bar 0.05) under combined low contrast and strong uneven light; see the doc comment"]
+#[ignore = "known shortfall (24/24 found but RMS 0.068-0.073 px, bar 0.05) under combined low contrast and strong uneven light; see the doc comment"]
 fn synthetic_hand_cameras_low_contrast_uneven_light() {
     let opts = DetectOptions::default();
     for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
@@ -520,9 +520,9 @@ fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
 /// Measured (hand / 640x480), before -> after the ramp correction and the
 /// local colour check of new lattice lines (found of 24, RMS px): normal
 /// 24/24 0.024/0.020 -> 24/24 0.025/0.020; low contrast + uneven 20/22
-/// 0.105/0.074 -> 23/24 0.073/0.063; one-sided 22/21 0.119/0.057 -> 22/24
-/// 0.061/0.039; noise + JPEG 24/24 0.031/0.029 -> 24/24 0.034/0.029; all
-/// combined 14/16 0.157/0.104 -> 19/24 0.106/0.091.
+/// 0.105/0.074 -> 23/24 0.072/0.064; one-sided 22/21 0.119/0.057 -> 22/24
+/// 0.063/0.040; noise + JPEG 24/24 0.031/0.029 -> 24/24 0.034/0.029; all
+/// combined 14/16 0.157/0.104 -> 19/24 0.109/0.093.
 #[test]
 fn synthetic_hard_light_suite() {
     let opts = DetectOptions::default();
