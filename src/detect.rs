@@ -44,7 +44,8 @@
 //!    on the synthetic and the real sets). Only a patch round each corner is
 //!    smoothed at full resolution. A corner whose refinement fails is kept
 //!    at its previous position with `refined: false` and a low weight;
-//!    corners are never dropped silently. Uneven light: light multiplies
+//!    corners are never dropped silently. Uneven light (opt-in,
+//!    [`DetectOptions::light_ramp`]): light multiplies
 //!    the pattern, `I = L0 (1 + g . x) S(x - delta)`, and a ramp `g` would
 //!    move the quadric's stationary point by about `H^-1 g f`. Before the
 //!    fit the ramp is measured round the corner (a window of 0.65 x the
@@ -53,12 +54,13 @@
 //!    with the even part `E(x) = I(c + x) + I(c - x)` (a ramp over the whole
 //!    window against the edges: the two separate, where the quadric's own
 //!    linear terms cannot), shrunk by its significance and a dead band, and
-//!    divided out of the samples. Lattice lines are checked square by
+//!    divided out of the samples (off by default: on evenly lit hand-camera
+//!    renders it made a rig calibration's hand-eye rotation worse). Lattice lines are checked square by
 //!    square against the squares they continue, so a dim or bright side
 //!    keeps the colour alternation, and probed corners need half the
-//!    candidates' contrast. Known limit: under low contrast (40-90 grey
+//!    candidates' contrast (always on). Known limit: under low contrast (40-90 grey
 //!    levels) with strong uneven light on 320x200 hand cameras, 24/24 boards
-//!    are found but at 0.068-0.073 px RMS (noise-limited on 6-15 px squares:
+//!    are found, at 0.10-0.11 px RMS by default and 0.068-0.073 px with `light_ramp` (noise-limited on 6-15 px squares:
 //!    low contrast alone gives about the same), above the 0.05 px bar of the
 //!    ignored test `synthetic_hand_cameras_low_contrast_uneven_light`.
 //!
@@ -124,6 +126,12 @@ pub struct DetectOptions {
     pub min_window: f64,
     /// Upper bound of the refinement window radius, px.
     pub max_window: f64,
+    /// Measure each corner's illumination ramp and divide it out before the
+    /// saddle fit. Off by default: it halves the error under strong uneven
+    /// light on low-contrast boards, but on evenly lit hand-camera renders
+    /// it doubled the worst hand-eye rotation error of a rig calibration
+    /// (0.026 -> 0.056 deg on one seed).
+    pub light_ramp: bool,
 }
 
 impl Default for DetectOptions {
@@ -138,6 +146,7 @@ impl Default for DetectOptions {
             window_frac: 0.3,
             min_window: 2.0,
             max_window: 3.0,
+            light_ramp: false,
         }
     }
 }
@@ -415,7 +424,11 @@ pub(crate) fn refine_corner(
         (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
     let max_move = (0.25 * spacing).max(1.0);
     // The light is measured over most of the square.
-    let light_r = (LIGHT_FRAC * spacing).min(LIGHT_MAX_R);
+    let light_r = if opts.light_ramp {
+        (LIGHT_FRAC * spacing).min(LIGHT_MAX_R)
+    } else {
+        0.0
+    };
     let refined = match &prep.raw {
         None => refine_saddle(&prep.img, p, w, light_r, max_move),
         Some(raw) => {

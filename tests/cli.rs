@@ -532,14 +532,9 @@ fn a_wandering_hand_eye_start_falls_back_to_the_nominal_mounting() {
         .find(|c| c["name"] == "palm_left")
         .unwrap();
     assert!(palm["rms_px"].as_f64().unwrap() < 0.1, "{palm}");
-    // Since the detector corrects uneven light (more corners, slightly
-    // different positions on these renders) the same views take the other
-    // fallback, a restart from the nominal lens; either way the solve must
-    // say it left the closed-form start.
     let notes = palm["notes"].to_string();
     assert!(
-        notes.contains("starting from the nominal mounting")
-            || notes.contains("started again from the nominal lens"),
+        notes.contains("starting from the nominal mounting"),
         "{notes}"
     );
     let rig = tagan::rig::Rig::load(&set.join("rig")).unwrap();
