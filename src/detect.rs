@@ -44,10 +44,25 @@
 //!    on the synthetic and the real sets). Only a patch round each corner is
 //!    smoothed at full resolution. A corner whose refinement fails is kept
 //!    at its previous position with `refined: false` and a low weight;
-//!    corners are never dropped silently. Known limit: the fit has no model
-//!    of an illumination ramp, which moves the stationary point by about
-//!    `H^-1 grad(L) f`; strong uneven light on a low-contrast board costs
-//!    accuracy (see the ignored test `synthetic_hand_cameras_low_contrast_uneven_light`).
+//!    corners are never dropped silently. Uneven light (opt-in,
+//!    [`DetectOptions::light_ramp`]): light multiplies
+//!    the pattern, `I = L0 (1 + g . x) S(x - delta)`, and a ramp `g` would
+//!    move the quadric's stationary point by about `H^-1 g f`. Before the
+//!    fit the ramp is measured round the corner (a window of 0.65 x the
+//!    neighbour distance, at most 12 px) from the pattern's point symmetry: the odd part
+//!    `I(c + x) - I(c - x)` is fitted as `(g . x) E(x) - delta . grad E(x)`
+//!    with the even part `E(x) = I(c + x) + I(c - x)` (a ramp over the whole
+//!    window against the edges: the two separate, where the quadric's own
+//!    linear terms cannot), shrunk by its significance and a dead band, and
+//!    divided out of the samples (off by default: on evenly lit hand-camera
+//!    renders it made a rig calibration's hand-eye rotation worse). Lattice lines are checked square by
+//!    square against the squares they continue, so a dim or bright side
+//!    keeps the colour alternation, and probed corners need half the
+//!    candidates' contrast (always on). Known limit: under low contrast (40-90 grey
+//!    levels) with strong uneven light on 320x200 hand cameras, 24/24 boards
+//!    are found, at 0.10-0.11 px RMS by default and 0.068-0.073 px with `light_ramp` (noise-limited on 6-15 px squares:
+//!    low contrast alone gives about the same), above the 0.05 px bar of the
+//!    ignored test `synthetic_hand_cameras_low_contrast_uneven_light`.
 //!
 //! ChArUco boards ([`detect_charuco`]) use the same lattice with holes
 //! allowed (candidates always at full resolution: at half resolution the
@@ -111,6 +126,12 @@ pub struct DetectOptions {
     pub min_window: f64,
     /// Upper bound of the refinement window radius, px.
     pub max_window: f64,
+    /// Measure each corner's illumination ramp and divide it out before the
+    /// saddle fit. Off by default: it halves the error under strong uneven
+    /// light on low-contrast boards, but on evenly lit hand-camera renders
+    /// it doubled the worst hand-eye rotation error of a rig calibration
+    /// (0.026 -> 0.056 deg on one seed).
+    pub light_ramp: bool,
 }
 
 impl Default for DetectOptions {
@@ -125,6 +146,7 @@ impl Default for DetectOptions {
             window_frac: 0.3,
             min_window: 2.0,
             max_window: 3.0,
+            light_ramp: false,
         }
     }
 }
@@ -425,6 +447,14 @@ pub(crate) fn corner_sigma(fit: &saddle::Saddle, noise_sd: f64, smooth_sigma: f6
     }
 }
 
+/// Radius of the window that measures the illumination ramp round a
+/// corner, as a fraction of the distance to the nearest neighbour.
+const LIGHT_FRAC: f64 = 0.65;
+
+/// Upper bound of that radius, px (time: the window is resampled
+/// bicubically for every corner; light changes slowly).
+const LIGHT_MAX_R: f64 = 12.0;
+
 /// Final saddle refinement at full resolution of a corner at detection-level
 /// position `p`, with a window adapted to `spacing` (detection-level distance
 /// to the nearest neighbouring corner); never drops the corner.
@@ -439,8 +469,14 @@ pub(crate) fn refine_corner(
     let w =
         (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
     let max_move = (0.25 * spacing).max(1.0);
+    // The light is measured over most of the square.
+    let light_r = if opts.light_ramp {
+        (LIGHT_FRAC * spacing).min(LIGHT_MAX_R)
+    } else {
+        0.0
+    };
     let refined = match &prep.raw {
-        None => refine_saddle(&prep.img, p, w, max_move),
+        None => refine_saddle(&prep.img, p, w, light_r, max_move),
         Some(raw) => {
             // Smooth only a patch round the corner (the window, the largest
             // move, the interpolation and smoothing footprints); keep the
@@ -450,12 +486,14 @@ pub(crate) fn refine_corner(
                     .min(raw.w as f64 - 1.0 - p.x)
                     .min(raw.h as f64 - 1.0 - p.y);
             let w = w.min(border);
-            let r = (w + max_move).ceil() as isize + 3 + (3.0 * prep.smooth_sigma).ceil() as isize;
+            let r = (w + max_move).max(light_r + 1.0).ceil() as isize
+                + 3
+                + (3.0 * prep.smooth_sigma).ceil() as isize;
             let (x0, y0) = (p.x.floor() as isize - r, p.y.floor() as isize - r);
             let side = (2 * r + 2) as usize;
             let patch = raw.patch(x0, y0, side, side).blurred(prep.smooth_sigma);
             let o = Vector2::new(x0 as f64, y0 as f64);
-            refine_saddle(&patch, p - o, w, max_move).map(|mut s| {
+            refine_saddle(&patch, p - o, w, light_r, max_move).map(|mut s| {
                 s.p += o;
                 s
             })

@@ -300,7 +300,10 @@ impl Field<'_> {
         // A small ring: the squares may be much narrower than `spacing`
         // across the line (foreshortening, fisheye edge).
         let r = (0.25 * spacing).clamp(1.5, 3.0);
-        ring_test(self.img, s, r, self.rules.min_contrast)?;
+        // Half the candidates' contrast: a probe sits where the lattice
+        // predicts a corner (and the line must still be complete and keep
+        // the colour alternation), so a row in dim light may be weak.
+        ring_test(self.img, s, r, 0.5 * self.rules.min_contrast)?;
         Some(Cell {
             p: s,
             cand: None,
@@ -518,8 +521,19 @@ impl Field<'_> {
                 let level = self.square_level([o0, o1, n1, n0]);
                 let (i, j) = key(new.min(new - sign), across);
                 let dark = (i + j).rem_euclid(2) == dark_parity;
+                // Against the square it continues (the other colour), so
+                // that light falling off across the board does not turn
+                // every square of a dim (or bright) line to one colour;
+                // the seed's mid level only where there is none.
+                let reference = match (
+                    get(lat, new - 2 * sign, across),
+                    get(lat, new - 2 * sign, across + 1),
+                ) {
+                    (Some(p0), Some(p1)) => self.square_level([p0, p1, o1, o0]),
+                    _ => mid,
+                };
                 total += 1;
-                if (level < mid) != dark {
+                if (level < reference) != dark {
                     bad += 1;
                 }
             }

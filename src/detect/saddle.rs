@@ -183,9 +183,10 @@ pub(crate) fn refine_saddle(
     img: &FImage,
     p0: Vector2<f64>,
     w: f64,
+    light_r: f64,
     max_move: f64,
 ) -> Option<Saddle> {
-    refine_saddle_with(img, p0, w, max_move, 8, true)
+    refine_saddle_with(img, p0, w, light_r, max_move, 8, true)
 }
 
 /// A quick saddle fit for candidates: at most `iters` steps, bilinear
@@ -197,18 +198,23 @@ pub(crate) fn quick_saddle(
     w: f64,
     max_move: f64,
 ) -> Option<Vector2<f64>> {
-    refine_saddle_with(img, p0, w, max_move, 3, false).map(|s| s.p)
+    refine_saddle_with(img, p0, w, 0.0, max_move, 3, false).map(|s| s.p)
 }
 
 fn refine_saddle_with(
     img: &FImage,
     p0: Vector2<f64>,
     w: f64,
+    light_r: f64,
     max_move: f64,
     iters: usize,
     fine: bool,
 ) -> Option<Saddle> {
     let mut c = p0;
+    let light = (light_r > w)
+        .then(|| estimate_light(img, p0, light_r))
+        .flatten()
+        .map(|g| (p0, g));
     for it in 0..iters {
         let border =
             c.x.min(c.y)
@@ -218,7 +224,7 @@ fn refine_saddle_with(
         if !w_eff.is_finite() || w_eff < 1.5 {
             return None;
         }
-        let fit = fit_quadric(img, c, w_eff, fine, false)?;
+        let fit = fit_quadric(img, c, w_eff, fine, false, light)?;
         c += fit.step;
         if (c - p0).norm() > max_move {
             return None;
@@ -231,7 +237,7 @@ fn refine_saddle_with(
             });
         }
         if fit.step.norm() < 0.003 {
-            let fit = fit_quadric(img, c, w_eff, fine, true)?;
+            let fit = fit_quadric(img, c, w_eff, fine, true, light)?;
             return Some(Saddle {
                 p: c + fit.step,
                 sigma_px: fit.sigma_px,
@@ -240,6 +246,30 @@ fn refine_saddle_with(
         }
     }
     None
+}
+
+/// The relative illumination gradient `grad(L) / L` (per px) round `p`,
+/// from a point-symmetric window of radius `light_r` (see
+/// [`Patch::light_ramp`]); `None` near the border or when it is not
+/// measurable.
+fn estimate_light(img: &FImage, p: Vector2<f64>, light_r: f64) -> Option<Vector2<f64>> {
+    let border =
+        p.x.min(p.y)
+            .min(img.w as f64 - 2.0 - p.x)
+            .min(img.h as f64 - 2.0 - p.y);
+    let light_r = light_r.min(border - 1.0);
+    if light_r < 2.0 {
+        return None;
+    }
+    // Bilinear samples (all share one sub-pixel phase, so the interpolation
+    // kernel is centred on the sample: no first-order shift), every second
+    // pixel in larger windows: the light varies slowly.
+    let rim = light_r + 0.5;
+    let step = if light_r > 5.0 { 2.0 } else { 1.0 };
+    let r = (rim / step).floor() as isize;
+    // The gradients at the rim need one sample beyond it.
+    let reach = rim + step * std::f64::consts::SQRT_2;
+    Patch::sample(img, p, r + 1, step, false, reach).light_ramp(r, rim)
 }
 
 struct QuadricFit {
@@ -254,6 +284,7 @@ fn fit_quadric(
     w: f64,
     fine: bool,
     with_sigma: bool,
+    light: Option<(Vector2<f64>, Vector2<f64>)>,
 ) -> Option<QuadricFit> {
     // Samples on a grid centred on the estimate, so the sample set is
     // point-symmetric about it: a fit on the raw pixel grid of an off-centre
@@ -262,6 +293,11 @@ fn fit_quadric(
     // pixel centres).
     let rim = w + 0.5;
     let r = rim.floor() as isize;
+    // The light `1 + g . (c - origin + x)` divided out of each sample.
+    let (base, g) = match light {
+        Some((origin, g)) => (1.0 + g.dot(&(c - origin)), g),
+        None => (1.0, Vector2::zeros()),
+    };
     let mut ata = Matrix6::<f64>::zeros();
     let mut atb = Vector6::<f64>::zeros();
     let mut samples: Vec<(Vector6<f64>, f64, f64)> =
@@ -281,7 +317,8 @@ fn fit_quadric(
                 img.bicubic(c.x + dx, c.y + dy)
             } else {
                 img.bilinear(c.x + dx, c.y + dy)
-            } as f64;
+            } as f64
+                / (base + g.x * dx + g.y * dy).max(0.1);
             let a = Vector6::new(dx * dx, dx * dy, dy * dy, dx, dy, 1.0);
             ata += a * a.transpose() * wt;
             atb += a * (v * wt);
@@ -326,6 +363,120 @@ fn fit_quadric(
     })
 }
 
+/// Ramps changing the light across the light window by less than this times
+/// contrast / mean level are shrunk by it (soft threshold): on evenly lit
+/// boards a small ramp estimate is mostly the pattern's own asymmetry (lens
+/// curvature, small squares), and a ramp's shift scales with mean / contrast.
+const LIGHT_DEADBAND: f64 = 0.05;
+
+/// Intensities resampled on the unit grid `c + (ix, iy)`, `|ix|, |iy| <= r`.
+struct Patch {
+    r: isize,
+    /// Grid spacing, px.
+    step: f64,
+    v: Vec<f64>,
+}
+
+impl Patch {
+    /// Samples on the grid `c + step (ix, iy)` within `reach` px of `c`
+    /// (0 beyond).
+    fn sample(img: &FImage, c: Vector2<f64>, r: isize, step: f64, fine: bool, reach: f64) -> Patch {
+        let n = (2 * r + 1) as usize;
+        let mut v = Vec::with_capacity(n * n);
+        for iy in -r..=r {
+            for ix in -r..=r {
+                let (dx, dy) = (step * ix as f64, step * iy as f64);
+                if dx * dx + dy * dy > reach * reach {
+                    v.push(0.0);
+                    continue;
+                }
+                let (x, y) = (c.x + dx, c.y + dy);
+                v.push(if fine {
+                    img.bicubic(x, y)
+                } else {
+                    img.bilinear(x, y)
+                } as f64);
+            }
+        }
+        Patch { r, step, v }
+    }
+
+    fn at(&self, ix: isize, iy: isize) -> f64 {
+        let n = 2 * self.r + 1;
+        self.v[((iy + self.r) * n + ix + self.r) as usize]
+    }
+
+    /// Divides out a local illumination ramp `1 + g . x`. Light multiplies
+    /// the board's reflectance, `I(c + x) = L0 (1 + g . x) S(x - delta)`
+    /// with `S` even about the corner; to first order the odd part
+    /// `O(x) = I(c + x) - I(c - x)` is `(g . x) E(x) - delta . grad E(x)` with
+    /// the even part `E(x) = I(c + x) + I(c - x)`. The two are different
+    /// functions (a ramp over the whole window against the edges), so a
+    /// weighted least-squares fit of `O` on both separates the light from
+    /// the displacement, which a quadric's linear terms cannot. `grad E` by
+    /// central differences needs the grid one sample beyond `r`.
+    fn light_ramp(&self, r: isize, rim: f64) -> Option<Vector2<f64>> {
+        debug_assert!(self.r > r);
+        let even = |p: &Patch, ix: isize, iy: isize| p.at(ix, iy) + p.at(-ix, -iy);
+        let mut ata = nalgebra::Matrix4::<f64>::zeros();
+        let mut atb = nalgebra::Vector4::<f64>::zeros();
+        let mut rows = Vec::with_capacity(((r + 1) * (2 * r + 1)) as usize);
+        let (mut se, mut see) = (0.0, 0.0);
+        // Half the point-symmetric window: (ix, iy) with iy > 0, or iy = 0, ix > 0.
+        for iy in 0..=r {
+            for ix in -r..=r {
+                if iy == 0 && ix <= 0 {
+                    continue;
+                }
+                let (dx, dy) = (self.step * ix as f64, self.step * iy as f64);
+                let d2 = dx * dx + dy * dy;
+                if d2 >= rim * rim {
+                    continue;
+                }
+                let t = 1.0 - d2 / (rim * rim);
+                let wt = t * t;
+                let e = even(self, ix, iy);
+                let h = 0.5 / self.step;
+                let gx = h * (even(self, ix + 1, iy) - even(self, ix - 1, iy));
+                let gy = h * (even(self, ix, iy + 1) - even(self, ix, iy - 1));
+                let o = self.at(ix, iy) - self.at(-ix, -iy);
+                let a = nalgebra::Vector4::new(dx * e, dy * e, -gx, -gy);
+                ata += a * a.transpose() * wt;
+                atb += a * (o * wt);
+                rows.push((a, o, wt));
+                se += wt * 0.5 * e;
+                see += wt * 0.25 * e * e;
+            }
+        }
+        let chol = ata.cholesky()?;
+        let sol = chol.solve(&atb);
+        // Shrink the ramp by its significance (soft threshold at two
+        // standard errors): on evenly lit boards a noisy ramp estimate
+        // would only add noise.
+        let (mut rss, mut sw, mut n) = (0.0, 0.0, 0.0f64);
+        for (a, o, wt) in &rows {
+            rss += wt * (a.dot(&sol) - o).powi(2);
+            sw += wt;
+            n += 1.0;
+        }
+        let var = rss / sw.max(1e-12) * n / (n - 4.0).max(1.0);
+        let cov = chol.inverse() * var;
+        let var_g = 0.5 * (cov[(0, 0)] + cov[(1, 1)]);
+        let g = Vector2::new(sol[0], sol[1]);
+        let g = g * (1.0 - 4.0 * var_g / g.norm_squared().max(1e-300)).max(0.0);
+        // And by a dead band on the light change across the window, scaled
+        // by contrast / mean level: the shift a ramp causes grows with the
+        // mean level over the contrast.
+        let mean = se / sw.max(1e-12);
+        let contrast = (see / sw.max(1e-12) - mean * mean).max(0.0).sqrt();
+        let band = LIGHT_DEADBAND * contrast / mean.abs().max(1e-12);
+        let g = g * (1.0 - band / (g.norm() * rim).max(1e-300)).max(0.0);
+        // A ramp that would change the light by more than half across the
+        // window is not light.
+        (g.norm() * rim < 0.5).then_some(g)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -358,14 +509,14 @@ mod tests {
             let truth = Vector2::new(15.3 + 0.17 * k as f64, 14.71 - 0.11 * k as f64);
             let img = x_corner(31, 31, truth, shear);
             for w in [2.0, 3.0, 5.0] {
-                let s = refine_saddle(&img, Vector2::new(15.0, 15.0), w, 3.0).unwrap();
+                let s = refine_saddle(&img, Vector2::new(15.0, 15.0), w, 0.0, 3.0).unwrap();
                 let err = (s.p - truth).norm();
                 eprintln!("shear {shear}, window {w}: error {err:.4} px");
                 // Residual bias of the quadric model on a sharp corner
                 // (largest for the smallest window).
                 assert!(err < 0.025, "shear {shear}, window {w}: error {err} px");
             }
-            let s = refine_saddle(&img, Vector2::new(15.0, 15.0), 3.0, 3.0).unwrap();
+            let s = refine_saddle(&img, Vector2::new(15.0, 15.0), 3.0, 0.0, 3.0).unwrap();
             assert!(s.sigma_px.is_finite() && s.sigma_px >= 0.0);
             let ring = ring_test(&img, s.p, 3.0, 10.0).expect("ring test accepts an X-corner");
             let d = (ring.dirs[0] - ring.dirs[1]).abs();

@@ -170,6 +170,128 @@ struct View {
     truth: Vec<Vector2<f64>>,
 }
 
+/// How a synthetic view is lit and recorded: ranges the generator draws
+/// from (seeded), on top of blur 0.5-1.5 px. `None` keeps the default
+/// levels / no JPEG.
+struct Light {
+    /// Condition name in the suite's table.
+    name: &'static str,
+    /// Noise standard deviation, grey levels.
+    noise: (f64, f64),
+    /// [`ImageFormation::illumination_gradient`]: total swing of the
+    /// board's levels along its diagonal (1.5: one corner at 0.25 of the mean
+    /// light, the opposite one at 1.75).
+    gradient: (f64, f64),
+    /// [`ImageFormation::vignetting`] (falloff at the image corner).
+    vignetting: (f64, f64),
+    /// Black level and contrast (white - black), grey levels.
+    levels: Option<((f64, f64), (f64, f64))>,
+    /// JPEG quality range: the image is encoded and decoded in memory.
+    jpeg: Option<(u8, u8)>,
+}
+
+/// The ordinary views: normal contrast, mild gradient and vignetting.
+const NORMAL_LIGHT: Light = Light {
+    name: "normal",
+    noise: (1.0, 3.0),
+    gradient: (0.0, 0.3),
+    vignetting: (0.0, 0.3),
+    levels: None,
+    jpeg: None,
+};
+
+/// Low contrast (40-90 grey levels), strong gradient and vignetting.
+const LOW_CONTRAST_UNEVEN: Light = Light {
+    name: "low contrast + uneven",
+    noise: (1.0, 3.0),
+    gradient: (0.3, 0.6),
+    vignetting: (0.3, 0.5),
+    levels: Some(((70.0, 100.0), (40.0, 90.0))),
+    jpeg: None,
+};
+
+/// One-sided light: a strong gradient (the dim corner of the board at
+/// 0.2-0.4 of the mean light, the bright one clipping), vignetting.
+const ONE_SIDED: Light = Light {
+    name: "one-sided light",
+    noise: (1.0, 3.0),
+    gradient: (1.2, 1.6),
+    vignetting: (0.2, 0.4),
+    levels: Some(((15.0, 30.0), (100.0, 140.0))),
+    jpeg: None,
+};
+
+/// Sensor noise 2-4 grey levels and JPEG artefacts (quality 70-85).
+const NOISY_JPEG: Light = Light {
+    name: "noise 2-4 + JPEG 70-85",
+    noise: (2.0, 4.0),
+    gradient: (0.0, 0.3),
+    vignetting: (0.0, 0.3),
+    levels: None,
+    jpeg: Some((70, 85)),
+};
+
+/// Everything at once: low contrast, one-sided light, vignetting, noise
+/// 2-4 grey levels, JPEG.
+const HARD_LIGHT: Light = Light {
+    name: "all combined",
+    noise: (2.0, 4.0),
+    gradient: (0.9, 1.3),
+    vignetting: (0.3, 0.5),
+    levels: Some(((40.0, 70.0), (50.0, 90.0))),
+    jpeg: Some((70, 85)),
+};
+
+impl Light {
+    /// Renders one view (the draws happen in a fixed order, so a light
+    /// without `jpeg` reproduces the views it gave before JPEG existed).
+    fn render(
+        &self,
+        board: &Checkerboard,
+        pose: &Iso3,
+        rays: &RayMap,
+        rng: &mut ChaCha8Rng,
+    ) -> GrayImage {
+        let draw = |rng: &mut ChaCha8Rng, r: (f64, f64)| {
+            if r.1 > r.0 {
+                rng.random_range(r.0..r.1)
+            } else {
+                r.0
+            }
+        };
+        let mut formation = ImageFormation {
+            blur_sigma_px: rng.random_range(0.5..1.5),
+            noise_sigma: draw(rng, self.noise),
+            illumination_gradient: draw(rng, self.gradient),
+            vignetting: draw(rng, self.vignetting),
+            ..ImageFormation::default()
+        };
+        if let Some((black, contrast)) = self.levels {
+            formation.black_level = draw(rng, black);
+            formation.white_level = formation.black_level + draw(rng, contrast);
+            // Historical draw order of the hard-light test.
+            formation.illumination_gradient = draw(rng, self.gradient);
+            formation.vignetting = draw(rng, self.vignetting);
+        }
+        let img = render_board(board, pose, rays, &formation, rng);
+        match self.jpeg {
+            Some((lo, hi)) => jpeg_round_trip(&img, rng.random_range(lo..=hi)),
+            None => img,
+        }
+    }
+}
+
+/// Encodes `img` as JPEG at `quality` and decodes it again (in memory).
+fn jpeg_round_trip(img: &GrayImage, quality: u8) -> GrayImage {
+    let mut buf = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut buf, quality)
+        .encode_image(img)
+        .expect("JPEG encoding of a grey image");
+    image::load_from_memory_with_format(&buf, image::ImageFormat::Jpeg)
+        .expect("JPEG decoding of what was just encoded")
+        .to_luma8()
+}
+
 /// Renders `n` fully visible views of a `cols x rows` board through `cam`,
 /// squares `sq_px` px wide near the board centre, anywhere in the image (up
 /// to 0.6 square from the border), any roll, tilt up to ~40 degrees, blur
@@ -181,7 +303,7 @@ fn synth_views(
     sq_px: (f64, f64),
     n: usize,
     seed: u64,
-    hard_light: bool,
+    light: &Light,
 ) -> Vec<View> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let board = Checkerboard {
@@ -241,21 +363,7 @@ fn synth_views(
         }) {
             continue;
         }
-        let mut formation = ImageFormation {
-            blur_sigma_px: rng.random_range(0.5..1.5),
-            noise_sigma: rng.random_range(1.0..3.0),
-            illumination_gradient: rng.random_range(0.0..0.3),
-            vignetting: rng.random_range(0.0..0.3),
-            ..ImageFormation::default()
-        };
-        if hard_light {
-            // Low contrast (40-90 grey levels), strong gradient and vignetting.
-            formation.black_level = rng.random_range(70.0..100.0);
-            formation.white_level = formation.black_level + rng.random_range(40.0..90.0);
-            formation.illumination_gradient = rng.random_range(0.3..0.6);
-            formation.vignetting = rng.random_range(0.3..0.5);
-        }
-        let img = render_board(&board, &pose, &rays, &formation, &mut rng);
+        let img = light.render(&board, &pose, &rays, &mut rng);
         out.push(View { img, truth });
     }
     assert_eq!(out.len(), n, "could not place {n} views");
@@ -285,8 +393,12 @@ fn score(
     let (mut found, mut ss, mut n, mut max, mut gross) = (0, 0.0, 0usize, 0.0f64, 0);
     let mut sig2 = 0.0;
     for v in views {
-        let Ok(det) = detect_checkerboard(&v.img, cols, rows, opts) else {
-            continue;
+        let det = match detect_checkerboard(&v.img, cols, rows, opts) {
+            Ok(det) => det,
+            Err(e) => {
+                eprintln!("  not found: {e}");
+                continue;
+            }
         };
         found += 1;
         let (e, rev) = match_orientation(&det, &v.truth);
@@ -334,7 +446,7 @@ fn synthetic_hand_cameras_tiny_squares() {
     for (name, lens_seed) in [("thumb_tip", 11u64), ("thumb_pad", 12)] {
         let cam = hand_camera(name);
         assert_eq!((cam.width, cam.height), (320, 200));
-        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 40, lens_seed, false);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 40, lens_seed, &NORMAL_LIGHT);
         let f = score(&views, 7, 5, true, &opts);
         eprintln!(
             "{name} ({:?}) 7x5, 6-15 px squares: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}, fit sigma RMS {:.4} px",
@@ -353,17 +465,24 @@ fn synthetic_hand_cameras_tiny_squares() {
 
 /// Beyond the issue's conditions: contrast 40-90 grey levels, lighting
 /// gradient 0.3-0.6 and vignetting 0.3-0.5 together. Known shortfall
-/// (measured: left_tip 21/24 found, RMS 0.11 px; palm_left 22/24, 0.10 px;
-/// low contrast alone 24/24,
-/// 0.053 px; the lighting alone 24/24, 0.041 px): the saddle fit has no
-/// model of an illumination ramp, which moves its stationary point.
+/// (measured with the illumination-ramp correction of the saddle fit,
+/// [`DetectOptions::light_ramp`], and
+/// the local colour check of new lattice lines: left_tip 24/24 found, RMS
+/// 0.073 px, max 0.25; palm_left 24/24, 0.068 px, max 0.24; no gross error;
+/// before them 21/24 at 0.112 px and 22/24 at 0.101 px). Recall reaches the
+/// bar, accuracy does not: what is left is noise on small low-contrast
+/// squares (the same views without the gradient and vignetting give about
+/// the same RMS, without noise 0.02 px), not the light.
 #[test]
-#[ignore = "known shortfall under combined low contrast and strong uneven light; see the doc comment"]
+#[ignore = "known shortfall (24/24 found but RMS 0.068-0.073 px, bar 0.05) under combined low contrast and strong uneven light; see the doc comment"]
 fn synthetic_hand_cameras_low_contrast_uneven_light() {
-    let opts = DetectOptions::default();
+    let opts = DetectOptions {
+        light_ramp: true,
+        ..DetectOptions::default()
+    };
     for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
         let cam = hand_camera(name);
-        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, true);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, &LOW_CONTRAST_UNEVEN);
         let f = score(&views, 7, 5, true, &opts);
         eprintln!(
             "{name} low contrast: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
@@ -381,24 +500,111 @@ fn synthetic_hand_cameras_low_contrast_uneven_light() {
 }
 
 /// The same hard conditions, held to the level the detector reaches now
+/// with [`DetectOptions::light_ramp`]
 /// (a regression guard; the issue's bar is the ignored test above):
-/// at least 20 of 24 boards per camera, RMS at most 0.15 px, no gross
+/// at least 23 of 24 boards per camera, RMS at most 0.085 px, no gross
 /// error on the boards it does find.
 #[test]
 fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
-    let opts = DetectOptions::default();
+    let opts = DetectOptions {
+        light_ramp: true,
+        ..DetectOptions::default()
+    };
     for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
         let cam = hand_camera(name);
-        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, true);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 24, seed, &LOW_CONTRAST_UNEVEN);
         let f = score(&views, 7, 5, true, &opts);
         eprintln!(
             "{name} low contrast, current level: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",
             f.found, f.views, f.rms, f.max, f.gross
         );
-        assert!(f.found >= 20, "{name}: recall {}/{}", f.found, f.views);
-        assert!(f.rms <= 0.15, "{name}: RMS {}", f.rms);
+        assert!(f.found >= 23, "{name}: recall {}/{}", f.found, f.views);
+        assert!(f.rms <= 0.085, "{name}: RMS {}", f.rms);
         assert_eq!(f.gross, 0, "{name}: gross errors");
     }
+}
+
+/// The hard-light suite: per lighting condition, found rate and RMS
+/// against the truth on a 320x200 hand camera (7x5, 6-15 px squares) and a
+/// 640x480 camera (9x6, 15-40 px squares), 24 views each. Held to the level
+/// reached with the illumination-ramp correction of the saddle fit (a
+/// regression guard: at least `min_found` boards, RMS at most `max_rms`, no
+/// gross error); the issue's bar (95 %, 0.05 px) is printed, not asserted,
+/// because recall under one-sided light and low contrast is still short.
+/// The default detector (no ramp correction) is checked for recall; the
+/// RMS bars apply with [`DetectOptions::light_ramp`].
+/// Measured (hand / 640x480), before -> after the ramp correction and the
+/// local colour check of new lattice lines (found of 24, RMS px): normal
+/// 24/24 0.024/0.020 -> 24/24 0.025/0.020; low contrast + uneven 20/22
+/// 0.105/0.074 -> 23/24 0.072/0.064; one-sided 22/21 0.119/0.057 -> 22/24
+/// 0.063/0.040; noise + JPEG 24/24 0.031/0.029 -> 24/24 0.034/0.029; all
+/// combined 14/16 0.157/0.104 -> 19/24 0.109/0.093.
+#[test]
+fn synthetic_hard_light_suite() {
+    let ramp = DetectOptions {
+        light_ramp: true,
+        ..DetectOptions::default()
+    };
+    let plain = DetectOptions::default();
+    let wide = CameraModel::new(
+        LensModel::BrownConrady,
+        640,
+        480,
+        536.0,
+        536.0,
+        342.4,
+        235.5,
+        &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
+    )
+    .expect("camera");
+    let cams = [
+        ("left_tip 7x5", hand_camera("left_tip"), 7, 5, (6.0, 15.0)),
+        ("640x480 9x6", wide, 9, 6, (15.0, 40.0)),
+    ];
+    // (light, min_found of 24, max_rms px)
+    let lights = [
+        (&NORMAL_LIGHT, 24, 0.03),
+        (&LOW_CONTRAST_UNEVEN, 22, 0.085),
+        (&ONE_SIDED, 21, 0.075),
+        (&NOISY_JPEG, 23, 0.045),
+        (&HARD_LIGHT, 18, 0.125),
+    ];
+    let mut failures = Vec::new();
+    for (k, (light, min_found, max_rms)) in lights.into_iter().enumerate() {
+        for (j, (cname, cam, cols, rows, sq)) in cams.iter().enumerate() {
+            let seed = 100 + 10 * k as u64 + j as u64;
+            let views = synth_views(cam, *cols, *rows, *sq, 24, seed, light);
+            // The default detector (light_ramp off): recall, and at most one
+            // gross error (measured: one, in "all combined" at 640x480).
+            let d = score(&views, *cols, *rows, cols + rows == 12, &plain);
+            eprintln!(
+                "hard-light suite | {:<24} | {cname:<13} | default: found {:>2}/{} | RMS {:.4} px | gross {}",
+                light.name, d.found, d.views, d.rms, d.gross
+            );
+            if d.found < min_found || d.gross > 1 {
+                failures.push(format!("default, {} / {cname}", light.name));
+            }
+            let f = score(&views, *cols, *rows, cols + rows == 12, &ramp);
+            let bar = f.found * 100 >= 95 * f.views && f.rms <= 0.05 && f.gross == 0;
+            eprintln!(
+                "hard-light suite | {:<24} | {cname:<13} | light_ramp: found {:>2}/{} | RMS {:.4} px | max {:.3} px | gross {} | issue bar {}",
+                light.name,
+                f.found,
+                f.views,
+                f.rms,
+                f.max,
+                f.gross,
+                if bar { "met" } else { "not met" }
+            );
+            if f.found < min_found || f.rms > max_rms || f.gross > 0 {
+                failures.push(format!(
+                    "{} / {cname}: {}/{} at {:.4} px, {} gross",
+                    light.name, f.found, f.views, f.rms, f.gross
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "below the current level: {failures:?}");
 }
 
 #[test]
@@ -414,7 +620,7 @@ fn synthetic_640x480_odd_parity_origin_by_colour() {
         &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
     )
     .expect("camera");
-    let views = synth_views(&cam, 9, 6, (15.0, 40.0), 20, 21, false);
+    let views = synth_views(&cam, 9, 6, (15.0, 40.0), 20, 21, &NORMAL_LIGHT);
     let f = score(&views, 9, 6, false, &DetectOptions::default());
     eprintln!(
         "640x480 9x6: found {}/{}, RMS {:.4} px, max {:.3} px, gross {}",

@@ -60,8 +60,11 @@ fn calibration_table(mut e: Vec<(f64, Vector2<f64>)>, bins: usize) -> Vec<(f64, 
 fn corner_sigma_predicts_the_actual_error() {
     let mut all = Vec::new();
     let cam = hand_camera("thumb_tip");
-    for (k, hard) in [false, true].into_iter().enumerate() {
-        let views = synth_views(&cam, 7, 5, (7.0, 15.0), 16, 70 + k as u64, hard);
+    for (k, light) in [&NORMAL_LIGHT, &LOW_CONTRAST_UNEVEN]
+        .into_iter()
+        .enumerate()
+    {
+        let views = synth_views(&cam, 7, 5, (7.0, 15.0), 16, 70 + k as u64, light);
         all.extend(corner_errors(&views, 7, 5, (0.0, 8.0), 80 + k as u64));
     }
     let big = CameraModel::new(
@@ -75,8 +78,11 @@ fn corner_sigma_predicts_the_actual_error() {
         &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
     )
     .expect("camera");
-    for (k, hard) in [false, true].into_iter().enumerate() {
-        let views = synth_views(&big, 9, 6, (15.0, 40.0), 10, 90 + k as u64, hard);
+    for (k, light) in [&NORMAL_LIGHT, &LOW_CONTRAST_UNEVEN]
+        .into_iter()
+        .enumerate()
+    {
+        let views = synth_views(&big, 9, 6, (15.0, 40.0), 10, 90 + k as u64, light);
         all.extend(corner_errors(&views, 9, 6, (0.0, 10.0), 100 + k as u64));
     }
     let table = calibration_table(all, 8);
