@@ -546,17 +546,7 @@ fn synthetic_hard_light_suite() {
         ..DetectOptions::default()
     };
     let plain = DetectOptions::default();
-    let wide = CameraModel::new(
-        LensModel::BrownConrady,
-        640,
-        480,
-        536.0,
-        536.0,
-        342.4,
-        235.5,
-        &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
-    )
-    .expect("camera");
+    let wide = camera_640x480();
     let cams = [
         ("left_tip 7x5", hand_camera("left_tip"), 7, 5, (6.0, 15.0)),
         ("640x480 9x6", wide, 9, 6, (15.0, 40.0)),
@@ -607,9 +597,9 @@ fn synthetic_hard_light_suite() {
     assert!(failures.is_empty(), "below the current level: {failures:?}");
 }
 
-#[test]
-fn synthetic_640x480_odd_parity_origin_by_colour() {
-    let cam = CameraModel::new(
+/// A 640x480 camera with the OpenCV samples' lens (left camera).
+fn camera_640x480() -> CameraModel {
+    CameraModel::new(
         LensModel::BrownConrady,
         640,
         480,
@@ -619,7 +609,12 @@ fn synthetic_640x480_odd_parity_origin_by_colour() {
         235.5,
         &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
     )
-    .expect("camera");
+    .expect("camera")
+}
+
+#[test]
+fn synthetic_640x480_odd_parity_origin_by_colour() {
+    let cam = camera_640x480();
     let views = synth_views(&cam, 9, 6, (15.0, 40.0), 20, 21, &NORMAL_LIGHT);
     let f = score(&views, 9, 6, false, &DetectOptions::default());
     eprintln!(

@@ -67,17 +67,7 @@ fn corner_sigma_predicts_the_actual_error() {
         let views = synth_views(&cam, 7, 5, (7.0, 15.0), 16, 70 + k as u64, light);
         all.extend(corner_errors(&views, 7, 5, (0.0, 8.0), 80 + k as u64));
     }
-    let big = CameraModel::new(
-        LensModel::BrownConrady,
-        640,
-        480,
-        536.0,
-        536.0,
-        342.4,
-        235.5,
-        &[-0.265, -0.047, 0.0018, -0.0003, 0.252],
-    )
-    .expect("camera");
+    let big = camera_640x480();
     for (k, light) in [&NORMAL_LIGHT, &LOW_CONTRAST_UNEVEN]
         .into_iter()
         .enumerate()
