@@ -472,7 +472,12 @@ fn synthetic_hand_cameras_tiny_squares() {
 /// before them 21/24 at 0.112 px and 22/24 at 0.101 px). Recall reaches the
 /// bar, accuracy does not: what is left is noise on small low-contrast
 /// squares (the same views without the gradient and vignetting give about
-/// the same RMS, without noise 0.02 px), not the light.
+/// the same RMS, without noise 0.02 px), not the light. The Cramer-Rao
+/// bound of the position from these renders (noise-free gradients over a
+/// disc round the true corner, optimistic) is 0.083 / 0.073 px for the
+/// saddle fit's 2-3 px window, which it attains, and 0.048 / 0.044 px at
+/// half the corner spacing: the bar needs an efficient estimator over the
+/// edges out to half the spacing (README, "Detection").
 #[test]
 #[ignore = "known shortfall (24/24 found but RMS 0.068-0.073 px, bar 0.05) under combined low contrast and strong uneven light; see the doc comment"]
 fn synthetic_hand_cameras_low_contrast_uneven_light() {
