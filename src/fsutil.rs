@@ -29,6 +29,74 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     result
 }
 
+/// Writes a whole folder atomically: `fill` writes the files into a fresh
+/// temporary folder beside `out` (`.NAME.tmp-PID` in `out`'s parent), which
+/// is then renamed to `out` (missing parent folders are created first).
+/// `out` must not exist or be an empty folder;
+/// with `replace`, an existing `out` is moved aside first and removed only
+/// once the new folder is in place (restored if the rename fails). On any
+/// error the temporary folder is removed and `out` is as it was.
+pub fn write_dir_atomic(
+    out: &Path,
+    replace: bool,
+    fill: impl FnOnce(&Path) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    use std::io::{Error, ErrorKind};
+    let parent = match out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .ok_or_else(|| Error::new(ErrorKind::InvalidInput, "the folder has no name"))?;
+    let existing = out.symlink_metadata().ok();
+    if let Some(m) = &existing {
+        if !m.is_dir() {
+            return Err(Error::new(
+                ErrorKind::AlreadyExists,
+                "exists and is not a folder",
+            ));
+        }
+        let empty = std::fs::read_dir(out)?.next().is_none();
+        if !empty && !replace {
+            return Err(Error::new(
+                ErrorKind::AlreadyExists,
+                "exists and is not empty (replace it with --force)",
+            ));
+        }
+    }
+    std::fs::create_dir_all(&parent)?;
+    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let staged = std::fs::create_dir(&tmp).and_then(|()| fill(&tmp));
+    if let Err(e) = staged {
+        let _ = std::fs::remove_dir_all(&tmp);
+        return Err(e);
+    }
+    let result = swap_in(&tmp, out, &parent, &name, existing.is_some());
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    result
+}
+
+/// Renames the staged folder `tmp` to `out`, moving an existing `out`
+/// aside first (and back if the rename fails).
+fn swap_in(tmp: &Path, out: &Path, parent: &Path, name: &str, exists: bool) -> std::io::Result<()> {
+    if !exists {
+        return std::fs::rename(tmp, out);
+    }
+    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    std::fs::rename(out, &old)?;
+    if let Err(e) = std::fs::rename(tmp, out) {
+        let _ = std::fs::rename(&old, out);
+        return Err(e);
+    }
+    let _ = std::fs::remove_dir_all(&old);
+    Ok(())
+}
+
 /// The current time as an ISO-8601 UTC timestamp (`2026-12-13T08:33:14Z`),
 /// without a date-time dependency.
 pub fn utc_timestamp() -> String {
@@ -88,6 +156,34 @@ mod tests {
         assert!(leftovers.is_empty());
         // A write into a missing directory fails and leaves nothing behind.
         assert!(write_atomic(&dir.join("missing/b.yaml"), b"x").is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn atomic_folder_is_whole_or_absent() {
+        let dir = std::env::temp_dir().join(format!("tagan-fsutil-dir-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let out = dir.join("out");
+        write_dir_atomic(&out, false, |d| std::fs::write(d.join("a"), b"1")).unwrap();
+        assert_eq!(std::fs::read(out.join("a")).unwrap(), b"1");
+        // Not empty: refused without replace, nothing changed.
+        assert!(write_dir_atomic(&out, false, |d| std::fs::write(d.join("b"), b"2")).is_err());
+        assert!(!out.join("b").exists());
+        // A failing fill leaves the old folder and no temporary one.
+        let fail = write_dir_atomic(&out, true, |d| {
+            std::fs::write(d.join("b"), b"2")?;
+            Err(std::io::Error::other("boom"))
+        });
+        assert!(fail.is_err());
+        assert!(out.join("a").exists() && !out.join("b").exists());
+        write_dir_atomic(&out, true, |d| std::fs::write(d.join("b"), b"2")).unwrap();
+        assert!(!out.join("a").exists() && out.join("b").exists());
+        let names: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        assert_eq!(names, vec!["out".to_string()]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -22,6 +22,8 @@
 //!   closed-form and refined board and hand-eye poses ([`calibrate::pnp`],
 //!   [`calibrate::handeye`]);
 //! * [`validation`], [`diff`], [`report`], [`plot`]: what a bundle is worth;
+//! * [`export`]: results out (OpenCV, ROS `camera_info`, Kalibr, URDF,
+//!   JSON) and lenses in (OpenCV, ROS);
 //! * [`controller`]: the 1 kHz catch controller (bundle, rig, camera and
 //!   kinematics only);
 //! * [`sim`]: simulated throws against the true calibration;
@@ -37,6 +39,7 @@ pub mod capture;
 pub mod controller;
 pub mod detect;
 pub mod diff;
+pub mod export;
 pub mod fsutil;
 pub mod geometry;
 pub mod kinematics;

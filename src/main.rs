@@ -32,6 +32,10 @@ enum Command {
     Validate(cli::validate::ValidateArgs),
     /// How far two bundles of one rig differ, per camera.
     Diff(cli::diff::DiffArgs),
+    /// Write a bundle as OpenCV, ROS camera_info, Kalibr, URDF or JSON files.
+    Export(cli::export::ExportArgs),
+    /// Read a lens from an OpenCV or ROS camera_info file (optionally into a rig).
+    ImportLens(cli::import_lens::ImportLensArgs),
     /// Simulated throws: the catch controller on a bundle, the world on the truth.
     Catch(cli::catch::CatchArgs),
     /// The controller's settings file (controller.yaml): example, check,
@@ -57,6 +61,8 @@ fn run(command: &Command) -> Result<Verdict> {
         Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Validate(a) => cli::validate::run(a),
         Command::Diff(a) => usable(cli::diff::run(a)),
+        Command::Export(a) => usable(cli::export::run(a)),
+        Command::ImportLens(a) => usable(cli::import_lens::run(a)),
         Command::Catch(a) => usable(cli::catch::run(a)),
         Command::Config(a) => usable(cli::config::run(a)),
         #[cfg(feature = "gui")]

@@ -10,8 +10,10 @@ pub mod corners;
 pub mod demo;
 pub mod detect;
 pub mod diff;
+pub mod export;
 #[cfg(feature = "gui")]
 pub mod gui;
+pub mod import_lens;
 pub mod rig;
 pub mod synth;
 #[cfg(test)]

@@ -1,0 +1,69 @@
+//! `tagan export`: a bundle in the formats labs use (OpenCV, ROS
+//! `camera_info`, Kalibr, URDF, JSON), written into a folder atomically.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use tagan::bundle::Bundle;
+use tagan::export::{ExportOptions, Format, export, write_export};
+use tagan::rig::Rig;
+
+/// Arguments of `tagan export`.
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    /// The bundle.
+    #[arg(long)]
+    pub bundle: PathBuf,
+    /// The format.
+    #[arg(long, value_enum)]
+    pub format: Format,
+    /// The output folder (must not exist or be empty, unless --force).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The rig (folder or bundled name); default: the bundle's rig, bundled.
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
+    /// Only these cameras (repeat; default: all).
+    #[arg(long = "camera")]
+    pub cameras: Vec<String>,
+    /// Export unsolved cameras too, marked UNSOLVED (refused otherwise).
+    #[arg(long)]
+    pub include_unsolved: bool,
+    /// Replace a non-empty output folder.
+    #[arg(long)]
+    pub force: bool,
+}
+
+/// `tagan export --bundle B --format F --out DIR`.
+pub fn run(args: &ExportArgs) -> Result<()> {
+    let text = std::fs::read_to_string(&args.bundle)
+        .with_context(|| format!("reading bundle {}", args.bundle.display()))?;
+    let unchecked = Bundle::from_yaml(&text, &args.bundle)?;
+    let rig_path = args
+        .rig
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(&unchecked.rig.name));
+    let rig = Rig::load(&rig_path)?;
+    let bundle = Bundle::load(&args.bundle, &rig)?;
+    let opts = ExportOptions {
+        include_unsolved: args.include_unsolved,
+        cameras: args.cameras.clone(),
+    };
+    let files = export(&bundle, &rig, args.format, &opts)?;
+    write_export(&files, &args.out, args.force)?;
+    print_summary(&args.out, args.format, &files);
+    Ok(())
+}
+
+fn print_summary(out: &Path, format: Format, files: &[tagan::export::ExportFile]) {
+    println!("{format} export in {}:", out.display());
+    for f in files {
+        let unsolved = if f.text.contains(tagan::export::UNSOLVED_MARK) {
+            "  (holds an UNSOLVED camera)"
+        } else {
+            ""
+        };
+        println!("  {}{unsolved}", f.name);
+    }
+}

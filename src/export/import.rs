@@ -1,0 +1,292 @@
+//! Lenses in: an OpenCV FileStorage YAML or a ROS `camera_info` YAML read
+//! into tagan's lens ([`import_lens`]), and a rig with that lens as a
+//! camera's nominal one ([`rig_with_lens`]).
+//!
+//! Both are read with a YAML parser (serde-saphyr). A ROS file is plain
+//! YAML. An OpenCV file is YAML but for two things, pre-processed away
+//! ([`opencv_to_yaml`]): the header `%YAML:1.0` (OpenCV's spelling of a
+//! YAML 1.0 directive, which YAML 1.2 parsers refuse; every `%YAML` line
+//! is dropped) and the tag `!!opencv-matrix` on each matrix (removed: the
+//! node is then a plain mapping `rows, cols, dt, data`).
+//!
+//! Keys read (others are ignored): OpenCV `camera_matrix` (also `K`,
+//! `cameraMatrix`), `distortion_coefficients` (also `D`, `distCoeffs`,
+//! `dist_coeffs`), `image_width`, `image_height`, `camera_name`,
+//! `distortion_model`; ROS `camera_matrix`, `distortion_model`,
+//! `distortion_coefficients`, `image_width`, `image_height`,
+//! `camera_name` (R and P describe rectification, not the lens).
+//!
+//! The lens model: `plumb_bob` (`radtan`) is Brown-Conrady `k1 k2 p1 p2
+//! k3`; `equidistant` (`fisheye`) is Kannala-Brandt `k1..k4`;
+//! `rational_polynomial` (8) and OpenCV's 8, 12 and 14 coefficients are
+//! Brown-Conrady only when every coefficient past `k3` is 0 (refused
+//! otherwise). An OpenCV file without `distortion_model` follows OpenCV:
+//! 4 coefficients are `k1 k2 p1 p2` (`k3 = 0`), 5 are `k1 k2 p1 p2 k3`.
+//! A camera matrix with skew is refused (tagan's models have none).
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::ExportError;
+use crate::camera::{CameraModel, LensModel, LensRecord};
+use crate::rig::{Rig, RigOrigin};
+
+/// The file formats a lens is read from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum LensFormat {
+    /// OpenCV FileStorage YAML.
+    Opencv,
+    /// ROS `camera_info` YAML.
+    Ros,
+}
+
+/// A lens read from a file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ImportedLens {
+    /// `camera_name`, if the file has one.
+    pub camera_name: Option<String>,
+    /// `[width, height]`, if the file has both.
+    pub resolution: Option<[u32; 2]>,
+    /// The lens.
+    pub lens: LensRecord,
+}
+
+/// A matrix node: `rows`, `cols`, `data` (row-major); OpenCV's `dt` ignored.
+#[derive(Debug, Deserialize)]
+struct MatrixNode {
+    rows: usize,
+    cols: usize,
+    data: Vec<f64>,
+}
+
+/// The keys read from either file.
+#[derive(Debug, Deserialize)]
+struct LensFile {
+    #[serde(default)]
+    camera_name: Option<String>,
+    #[serde(default)]
+    image_width: Option<u32>,
+    #[serde(default)]
+    image_height: Option<u32>,
+    #[serde(default, alias = "K", alias = "cameraMatrix")]
+    camera_matrix: Option<MatrixNode>,
+    #[serde(default, alias = "D", alias = "distCoeffs", alias = "dist_coeffs")]
+    distortion_coefficients: Option<MatrixNode>,
+    #[serde(default)]
+    distortion_model: Option<String>,
+}
+
+/// An OpenCV FileStorage text as plain YAML: every `%YAML` directive line
+/// dropped, every `!!opencv-matrix` tag removed.
+pub fn opencv_to_yaml(text: &str) -> String {
+    text.lines()
+        .filter(|l| !l.trim_start().starts_with("%YAML"))
+        .map(|l| l.replace("!!opencv-matrix", ""))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// Reads the lens file at `path` (see [`import_lens`]).
+pub fn read_lens_file(path: &Path, format: LensFormat) -> Result<ImportedLens, ExportError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ExportError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    import_lens(&text, format, path)
+}
+
+/// The lens of an OpenCV or ROS file's text (`path` names it in errors).
+pub fn import_lens(
+    text: &str,
+    format: LensFormat,
+    path: &Path,
+) -> Result<ImportedLens, ExportError> {
+    let err = |field: &str, message: String| ExportError::Import {
+        path: path.to_path_buf(),
+        field: field.to_string(),
+        message,
+    };
+    let yaml = match format {
+        LensFormat::Opencv => opencv_to_yaml(text),
+        LensFormat::Ros => text.to_string(),
+    };
+    let file: LensFile =
+        serde_saphyr::from_str(&yaml).map_err(|e| err("(file)", format!("not readable: {e}")))?;
+    let k = file
+        .camera_matrix
+        .as_ref()
+        .ok_or_else(|| err("camera_matrix", "missing".into()))?;
+    let [fx, fy, cx, cy] = intrinsics(k).map_err(|m| err("camera_matrix", m))?;
+    let d = match &file.distortion_coefficients {
+        Some(m) => coefficients(m).map_err(|m| err("distortion_coefficients", m))?,
+        None => return Err(err("distortion_coefficients", "missing".into())),
+    };
+    let (model, distortion) = lens_model(file.distortion_model.as_deref(), &d, format)
+        .map_err(|m| err("distortion_model", m))?;
+    let resolution = match (file.image_width, file.image_height) {
+        (Some(w), Some(h)) => Some([w, h]),
+        _ => None,
+    };
+    let lens = LensRecord {
+        model,
+        fx,
+        fy,
+        cx,
+        cy,
+        distortion,
+    };
+    if let Some([w, h]) = resolution {
+        CameraModel::from_record(&lens, w, h).map_err(|e| err("camera_matrix", e.to_string()))?;
+    }
+    Ok(ImportedLens {
+        camera_name: file.camera_name,
+        resolution,
+        lens,
+    })
+}
+
+/// `fx, fy, cx, cy` of a 3x3 camera matrix without skew.
+fn intrinsics(k: &MatrixNode) -> Result<[f64; 4], String> {
+    if k.rows != 3 || k.cols != 3 || k.data.len() != 9 {
+        return Err(format!(
+            "must be 3x3 with 9 values (got {}x{} with {})",
+            k.rows,
+            k.cols,
+            k.data.len()
+        ));
+    }
+    let m = &k.data;
+    if m[1] != 0.0 {
+        return Err(format!(
+            "skew K[0][1] = {} is not 0: tagan's lens models have no skew",
+            m[1]
+        ));
+    }
+    if m[3] != 0.0 || m[6] != 0.0 || m[7] != 0.0 || m[8] != 1.0 {
+        return Err(format!(
+            "not a camera matrix [fx 0 cx; 0 fy cy; 0 0 1] (got {m:?})"
+        ));
+    }
+    Ok([m[0], m[4], m[2], m[5]])
+}
+
+/// The coefficients of a 1 x N or N x 1 matrix.
+fn coefficients(d: &MatrixNode) -> Result<Vec<f64>, String> {
+    if d.rows.min(d.cols) > 1 || d.rows * d.cols != d.data.len() {
+        return Err(format!(
+            "must be 1 x N or N x 1 with N values (got {}x{} with {})",
+            d.rows,
+            d.cols,
+            d.data.len()
+        ));
+    }
+    Ok(d.data.clone())
+}
+
+/// The tagan lens model and distortion of a file's model name and
+/// coefficients (see the module docs).
+fn lens_model(
+    name: Option<&str>,
+    d: &[f64],
+    format: LensFormat,
+) -> Result<(LensModel, Vec<f64>), String> {
+    let brown = |d: &[f64], what: &str| -> Result<(LensModel, Vec<f64>), String> {
+        let mut v = d.to_vec();
+        if v.len() < 5 {
+            v.resize(5, 0.0);
+        }
+        if v[5..].iter().any(|x| *x != 0.0) {
+            return Err(format!(
+                "{what} with non-zero coefficients past k3 ({:?}): tagan's brown-conrady has k1 k2 p1 p2 k3 only",
+                &v[5..]
+            ));
+        }
+        v.truncate(5);
+        Ok((LensModel::BrownConrady, v))
+    };
+    match name {
+        Some("plumb_bob" | "radtan" | "brown-conrady") if d.len() == 5 || d.len() == 4 => {
+            brown(d, "plumb_bob")
+        }
+        Some("rational_polynomial") if d.len() == 8 => brown(d, "rational_polynomial"),
+        Some("equidistant" | "fisheye" | "kannala-brandt") if d.len() == 4 => {
+            Ok((LensModel::KannalaBrandt, d.to_vec()))
+        }
+        Some(
+            other @ ("plumb_bob"
+            | "radtan"
+            | "brown-conrady"
+            | "rational_polynomial"
+            | "equidistant"
+            | "fisheye"
+            | "kannala-brandt"),
+        ) => Err(format!(
+            "`{other}` with {} coefficients (plumb_bob takes 5, rational_polynomial 8, equidistant 4)",
+            d.len()
+        )),
+        Some(other) => Err(format!(
+            "`{other}` has no tagan equivalent (tagan reads plumb_bob, rational_polynomial with k4..k6 = 0, equidistant)"
+        )),
+        None if format == LensFormat::Ros => Err("missing".into()),
+        None => match d.len() {
+            0 | 4 | 5 | 8 | 12 | 14 => brown(d, &format!("{} OpenCV coefficients", d.len())),
+            n => Err(format!(
+                "missing, and {n} coefficients is no OpenCV model (4, 5, 8, 12 or 14)"
+            )),
+        },
+    }
+}
+
+/// `rig` with `lens` as the nominal lens of its camera `camera` (every rig
+/// check run again). The rig must have been loaded from a folder; the
+/// image size must match the file's, if it has one. Write the result with
+/// [`write_rig`].
+pub fn rig_with_lens(rig: &Rig, camera: &str, imported: &ImportedLens) -> Result<Rig, ExportError> {
+    let path = rig_file(rig)?;
+    let err = |message: String| ExportError::Rig {
+        path: path.clone(),
+        message,
+    };
+    let mut spec = rig.spec().map_err(|e| err(e.to_string()))?;
+    let known: Vec<String> = spec.cameras.iter().map(|c| c.name.clone()).collect();
+    let Some(c) = spec.cameras.iter_mut().find(|c| c.name == camera) else {
+        return Err(err(format!(
+            "no camera `{camera}` (it has: {})",
+            known.join(", ")
+        )));
+    };
+    if let Some(res) = imported.resolution
+        && res != c.resolution
+    {
+        return Err(err(format!(
+            "camera `{camera}` is {}x{} but the lens file is for {}x{} images",
+            c.resolution[0], c.resolution[1], res[0], res[1]
+        )));
+    }
+    c.lens = imported.lens.clone();
+    rig.with_spec(spec).map_err(|e| err(e.to_string()))
+}
+
+/// The `rig.yaml` of a rig loaded from a folder (a bundled rig is refused).
+fn rig_file(rig: &Rig) -> Result<PathBuf, ExportError> {
+    match &rig.origin {
+        RigOrigin::Dir(d) => Ok(d.join("rig.yaml")),
+        RigOrigin::Bundled(n) => Err(ExportError::Rig {
+            path: PathBuf::from(format!("<bundled {n}>")),
+            message: "a bundled rig cannot be written: give a rig folder".into(),
+        }),
+    }
+}
+
+/// Writes the rig's `rig.yaml` atomically (temporary file, then rename).
+pub fn write_rig(rig: &Rig) -> Result<PathBuf, ExportError> {
+    let path = rig_file(rig)?;
+    crate::fsutil::write_atomic(&path, rig.files.rig_yaml.as_bytes()).map_err(|e| {
+        ExportError::Rig {
+            path: path.clone(),
+            message: format!("cannot write: {e}"),
+        }
+    })?;
+    Ok(path)
+}

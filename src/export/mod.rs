@@ -1,0 +1,461 @@
+//! Results out in the formats labs use, and lenses in from them.
+//!
+//! [`export`] turns a calibration bundle into the files of one [`Format`]:
+//! OpenCV FileStorage YAML ([`opencv`]), ROS `camera_info` YAML with the
+//! stereo rectification ([`ros`], [`rectify`]), a Kalibr `camchain`
+//! ([`kalibr`]), a URDF snippet with a ROS 2 static-transform launch list
+//! ([`urdf`]) and JSON ([`json`]); [`write_export`] writes them into a
+//! folder atomically. [`import`] reads a lens back from an OpenCV or ROS
+//! file.
+//!
+//! # Lens model mapping
+//!
+//! | tagan | OpenCV | ROS `distortion_model` | Kalibr |
+//! |---|---|---|---|
+//! | `brown-conrady` (`k1 k2 p1 p2 k3`) | `cv::projectPoints`, 5 coefficients | `plumb_bob` | `radtan` (`k1 k2 p1 p2`: only when `k3 = 0`) |
+//! | `kannala-brandt` (`k1 k2 k3 k4`) | `cv::fisheye` | `equidistant` | `equidistant` |
+//!
+//! tagan stores both exactly as OpenCV defines them (see [`crate::camera`]),
+//! so every number is copied, never converted. A camera whose model has no
+//! equivalent in a format is refused with [`ExportError::NoEquivalent`].
+//!
+//! # Conventions written
+//!
+//! OpenCV's stereo `R, T` map left-camera to right-camera coordinates:
+//! `x_right = R x_left + T` (`right_from_left`, the inverse of the bundle's
+//! `left_from_right`). Kalibr's `T_cn_cnm1` is `camN_from_cam(N-1)`. URDF
+//! origins are `parent_from_child` with fixed-axis `rpy`
+//! (`R = Rz(yaw) Ry(pitch) Rx(roll)`).
+
+use std::path::{Path, PathBuf};
+
+use crate::bundle::{Bundle, CameraStatus};
+use crate::camera::{CameraModel, LensModel};
+use crate::geometry::Iso3;
+use crate::rig::Rig;
+
+pub mod import;
+pub mod json;
+pub mod kalibr;
+pub mod opencv;
+pub mod rectify;
+pub mod ros;
+pub mod urdf;
+
+pub use import::{ImportedLens, LensFormat, import_lens, read_lens_file, rig_with_lens, write_rig};
+
+/// Errors of an export or a lens import; each names the camera, file or
+/// field at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    /// The format name is none of [`Format::ALL`].
+    #[error("unknown export format `{given}` (use one of: {valid})")]
+    UnknownFormat {
+        /// What was given.
+        given: String,
+        /// The valid names, comma separated.
+        valid: String,
+    },
+    /// A camera is unsolved and `--include-unsolved` was not given.
+    #[error(
+        "camera `{camera}` is unsolved (the bundle holds its nominal values): refusing to export it; pass --include-unsolved to export it marked UNSOLVED, or --camera to choose the others"
+    )]
+    Unsolved {
+        /// The camera.
+        camera: String,
+    },
+    /// A camera's lens model has no equivalent in the format.
+    #[error("camera `{camera}`: {format} has no equivalent of its lens: {why}")]
+    NoEquivalent {
+        /// The camera.
+        camera: String,
+        /// The format.
+        format: Format,
+        /// Which model, and what the format offers.
+        why: String,
+    },
+    /// `--camera` names a camera the bundle does not have.
+    #[error("the bundle has no camera `{camera}` (it has: {known})")]
+    UnknownCamera {
+        /// The name given.
+        camera: String,
+        /// The bundle's cameras.
+        known: String,
+    },
+    /// A bundle value cannot be used (bad lens, pose, stereo pair).
+    #[error("bundle: {field}: {message}")]
+    Bundle {
+        /// The field, e.g. `cameras (thumb_tip).lens`.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The stereo rectification cannot be computed.
+    #[error("stereo pair {left}/{right}: {message}")]
+    Rectify {
+        /// Left camera.
+        left: String,
+        /// Right camera.
+        right: String,
+        /// Why.
+        message: String,
+    },
+    /// The output folder could not be written (nothing was).
+    #[error("cannot write the export into {path}: {source} (nothing was written)")]
+    Write {
+        /// The output folder.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A lens file could not be read.
+    #[error("{path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A lens file is malformed or holds a lens tagan cannot take.
+    #[error("{path}: {field}: {message}")]
+    Import {
+        /// The file.
+        path: PathBuf,
+        /// The key at fault (`camera_matrix`, `distortion_coefficients`, ...).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The rig refused the imported lens (or cannot be written).
+    #[error("rig {path}: {message}")]
+    Rig {
+        /// The rig file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+macro_rules! formats {
+    ($($variant:ident => $name:literal: $doc:literal,)+) => {
+        /// An export format.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+        pub enum Format {
+            $(#[doc = $doc] $variant,)+
+        }
+
+        impl Format {
+            /// Every format, in the order the help lists them.
+            pub const ALL: &'static [Format] = &[$(Format::$variant),+];
+
+            /// The name users type (`--format NAME`).
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Format::$variant => $name,)+
+                }
+            }
+        }
+    };
+}
+
+formats! {
+    Opencv => "opencv": "OpenCV FileStorage YAML (`%YAML:1.0`, `!!opencv-matrix`).",
+    Ros => "ros": "ROS `camera_info` YAML per camera (camera_calibration_parsers).",
+    Kalibr => "kalibr": "Kalibr `camchain` YAML, one per rigid camera group.",
+    Urdf => "urdf": "URDF snippet of the calibrated camera frames, and a ROS 2 launch list.",
+    Json => "json": "The bundle as JSON.",
+}
+
+impl std::fmt::Display for Format {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Format {
+    type Err = ExportError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Format::ALL
+            .iter()
+            .copied()
+            .find(|f| f.name() == s)
+            .ok_or_else(|| ExportError::UnknownFormat {
+                given: s.to_string(),
+                valid: Format::ALL
+                    .iter()
+                    .map(|f| f.name())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
+}
+
+impl clap::ValueEnum for Format {
+    fn value_variants<'a>() -> &'a [Self] {
+        Format::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<clap::builder::PossibleValue> {
+        Some(clap::builder::PossibleValue::new(self.name()))
+    }
+}
+
+/// What to export.
+#[derive(Debug, Clone, Default)]
+pub struct ExportOptions {
+    /// Export unsolved cameras too, marked `UNSOLVED` (refused otherwise).
+    pub include_unsolved: bool,
+    /// Only these cameras (all when empty).
+    pub cameras: Vec<String>,
+}
+
+/// One file of an export: its name in the output folder and its text.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExportFile {
+    /// File name (no folders).
+    pub name: String,
+    /// Contents.
+    pub text: String,
+}
+
+/// A bundle camera ready to export: its lens as a model and its pose.
+#[derive(Debug, Clone)]
+pub struct ExportCamera {
+    /// Name.
+    pub name: String,
+    /// `tool` or `world`.
+    pub parent: String,
+    /// Lens and image size.
+    pub model: CameraModel,
+    /// `tool_from_cam` or `world_from_cam`.
+    pub parent_from_cam: Iso3,
+    /// Unsolved (exported only with [`ExportOptions::include_unsolved`]).
+    pub unsolved: bool,
+}
+
+/// A stereo pair of exported cameras.
+#[derive(Debug, Clone)]
+pub struct ExportPair {
+    /// Index of the left camera in the exported list.
+    pub left: usize,
+    /// Index of the right camera.
+    pub right: usize,
+    /// `right_from_left`: `x_right = R x_left + T` (OpenCV's `R, T`).
+    pub right_from_left: Iso3,
+}
+
+/// What an export is made of: the chosen cameras, the stereo pairs among
+/// them, the bundle and its rig.
+pub struct ExportInput<'a> {
+    /// The bundle.
+    pub bundle: &'a Bundle,
+    /// Its rig.
+    pub rig: &'a Rig,
+    /// The cameras, in bundle order.
+    pub cameras: Vec<ExportCamera>,
+    /// Stereo pairs whose two cameras are both exported.
+    pub pairs: Vec<ExportPair>,
+}
+
+impl<'a> ExportInput<'a> {
+    /// Chooses the cameras (every one, or `opts.cameras`), refusing an
+    /// unsolved one unless `opts.include_unsolved`.
+    pub fn new(
+        bundle: &'a Bundle,
+        rig: &'a Rig,
+        opts: &ExportOptions,
+    ) -> Result<Self, ExportError> {
+        for name in &opts.cameras {
+            if bundle.camera(name).is_none() {
+                return Err(ExportError::UnknownCamera {
+                    camera: name.clone(),
+                    known: names_of(bundle),
+                });
+            }
+        }
+        let mut cameras = Vec::new();
+        for c in &bundle.cameras {
+            if !opts.cameras.is_empty() && !opts.cameras.contains(&c.name) {
+                continue;
+            }
+            let unsolved = c.status == CameraStatus::Unsolved;
+            if unsolved && !opts.include_unsolved {
+                return Err(ExportError::Unsolved {
+                    camera: c.name.clone(),
+                });
+            }
+            let field = |f: &str| format!("cameras ({}).{f}", c.name);
+            let model = CameraModel::from_record(&c.lens, c.resolution[0], c.resolution[1])
+                .map_err(|e| bundle_err(field("lens"), e.to_string()))?;
+            let parent_from_cam = c
+                .parent_from_cam
+                .to_iso()
+                .map_err(|e| bundle_err(field("parent_from_cam"), e.to_string()))?;
+            cameras.push(ExportCamera {
+                name: c.name.clone(),
+                parent: c.parent.clone(),
+                model,
+                parent_from_cam,
+                unsolved,
+            });
+        }
+        let pairs = pairs_of(bundle, &cameras)?;
+        Ok(Self {
+            bundle,
+            rig,
+            cameras,
+            pairs,
+        })
+    }
+
+    /// The pair camera `i` belongs to (the first), and whether it is the left.
+    pub fn pair_of(&self, i: usize) -> Option<(&ExportPair, bool)> {
+        self.pairs
+            .iter()
+            .find(|p| p.left == i || p.right == i)
+            .map(|p| (p, p.left == i))
+    }
+}
+
+/// The bundle's cameras, comma separated.
+fn names_of(bundle: &Bundle) -> String {
+    bundle
+        .cameras
+        .iter()
+        .map(|c| c.name.as_str())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn bundle_err(field: String, message: String) -> ExportError {
+    ExportError::Bundle { field, message }
+}
+
+/// The bundle's stereo pairs whose cameras are both exported.
+fn pairs_of(bundle: &Bundle, cameras: &[ExportCamera]) -> Result<Vec<ExportPair>, ExportError> {
+    let mut pairs = Vec::new();
+    for (k, s) in bundle.stereo.iter().enumerate() {
+        let idx = |n: &str| cameras.iter().position(|c| c.name == n);
+        let (Some(left), Some(right)) = (idx(&s.left), idx(&s.right)) else {
+            continue;
+        };
+        let left_from_right = s
+            .left_from_right
+            .to_iso()
+            .map_err(|e| bundle_err(format!("stereo[{k}].left_from_right"), e.to_string()))?;
+        pairs.push(ExportPair {
+            left,
+            right,
+            right_from_left: left_from_right.inverse(),
+        });
+    }
+    Ok(pairs)
+}
+
+/// The file comment line marking an unsolved camera.
+pub const UNSOLVED_MARK: &str =
+    "UNSOLVED: this camera could not be calibrated; these are the rig's nominal values";
+
+/// The files of `format` for `bundle` (made for `rig`).
+pub fn export(
+    bundle: &Bundle,
+    rig: &Rig,
+    format: Format,
+    opts: &ExportOptions,
+) -> Result<Vec<ExportFile>, ExportError> {
+    let input = ExportInput::new(bundle, rig, opts)?;
+    match format {
+        Format::Opencv => opencv::files(&input),
+        Format::Ros => ros::files(&input),
+        Format::Kalibr => kalibr::files(&input),
+        Format::Urdf => urdf::files(&input),
+        Format::Json => json::files(&input),
+    }
+}
+
+/// Writes the files into the folder `out` atomically (a temporary folder
+/// beside it, then a rename; see [`crate::fsutil::write_dir_atomic`]):
+/// either every file is there or `out` is as it was. `out` must not exist
+/// or be empty, unless `replace`.
+pub fn write_export(files: &[ExportFile], out: &Path, replace: bool) -> Result<(), ExportError> {
+    crate::fsutil::write_dir_atomic(out, replace, |dir| {
+        for f in files {
+            std::fs::write(dir.join(&f.name), f.text.as_bytes())?;
+        }
+        Ok(())
+    })
+    .map_err(|source| ExportError::Write {
+        path: out.to_path_buf(),
+        source,
+    })
+}
+
+/// The names of the lens model in the OpenCV/ROS world: `(opencv, ros)`.
+pub fn model_names(lens: LensModel) -> (&'static str, &'static str) {
+    match lens {
+        LensModel::BrownConrady => ("plumb_bob", "plumb_bob"),
+        LensModel::KannalaBrandt => ("fisheye", "equidistant"),
+    }
+}
+
+/// A number in its shortest round-trip form, spelt so that YAML 1.1
+/// readers (PyYAML, OpenCV) take it as a float too: always a decimal
+/// point, and a signed exponent (`1.0e-5`, `1.5e+21`).
+pub(crate) fn num(v: f64) -> String {
+    let s = format!("{v:?}");
+    let Some(k) = s.find('e') else {
+        return s;
+    };
+    let (mantissa, exp) = (&s[..k], &s[k + 1..]);
+    let dot = if mantissa.contains('.') { "" } else { ".0" };
+    let sign = if exp.starts_with('-') { "" } else { "+" };
+    format!("{mantissa}{dot}e{sign}{exp}")
+}
+
+/// Numbers joined by `", "`.
+pub(crate) fn nums(v: &[f64]) -> String {
+    v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", ")
+}
+
+/// A 3x3 (or 3x4) matrix row-major.
+pub(crate) fn row_major<const C: usize>(m: &nalgebra::SMatrix<f64, 3, C>) -> Vec<f64> {
+    (0..3)
+        .flat_map(|r| (0..C).map(move |c| m[(r, c)]))
+        .collect()
+}
+
+/// `K` of a camera.
+pub(crate) fn k_matrix(m: &CameraModel) -> nalgebra::Matrix3<f64> {
+    nalgebra::Matrix3::new(m.fx(), 0.0, m.cx(), 0.0, m.fy(), m.cy(), 0.0, 0.0, 1.0)
+}
+
+/// A header comment naming the bundle a file comes from.
+pub(crate) fn provenance_comment(bundle: &Bundle) -> String {
+    format!(
+        "# Exported by tagan {} from a calibration of rig {} ({}, {}).",
+        env!("CARGO_PKG_VERSION"),
+        bundle.rig.name,
+        bundle.provenance.method,
+        bundle.provenance.created_utc
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::num;
+
+    #[test]
+    fn numbers_are_yaml_floats_that_round_trip() {
+        for (v, text) in [
+            (0.0, "0.0"),
+            (1.0e-5, "1.0e-5"),
+            (1.5e21, "1.5e+21"),
+            (-2.5e-7, "-2.5e-7"),
+            (164.7798667454341, "164.7798667454341"),
+        ] {
+            assert_eq!(num(v), text);
+            assert_eq!(num(v).parse::<f64>().unwrap(), v);
+        }
+    }
+}
