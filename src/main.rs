@@ -61,7 +61,7 @@ fn run(command: &Command) -> Result<Verdict> {
         Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Validate(a) => cli::validate::run(a),
         Command::Diff(a) => usable(cli::diff::run(a)),
-        Command::Export(a) => usable(cli::export::run(a)),
+        Command::Export(a) => cli::export::run(a),
         Command::ImportLens(a) => usable(cli::import_lens::run(a)),
         Command::Catch(a) => usable(cli::catch::run(a)),
         Command::Config(a) => usable(cli::config::run(a)),

@@ -131,6 +131,21 @@ fn estimation_and_models_know_no_synthetic_world_judgement_or_front_end() {
 }
 
 #[test]
+fn export_reads_only_the_bundle_rig_lens_and_kinematics() {
+    assert_only(
+        "export",
+        &[
+            "bundle",
+            "rig",
+            "camera",
+            "kinematics",
+            "geometry",
+            "fsutil",
+        ],
+    );
+}
+
+#[test]
 fn only_the_window_uses_egui() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     for f in sources(&src) {

@@ -775,8 +775,14 @@ fn cli_refuses_an_unsolved_camera_unless_asked_and_then_marks_it() {
     );
     assert!(!out_dir.exists());
     no_leftovers(&d);
+    // Written, but not usable: exit 3, naming the camera.
     let out = tagan(&args(&["--include-unsolved"]));
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(out.status.code(), Some(3), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("left_pad: unsolved"),
+        "{}",
+        stderr(&out)
+    );
     let text = std::fs::read_to_string(out_dir.join("left_pad.yaml")).unwrap();
     assert!(text.contains(UNSOLVED_MARK));
     assert!(
@@ -850,20 +856,26 @@ fn cli_import_lens_writes_the_rigs_nominal_lens_atomically() {
     let d = scratch("import-lens");
     let rig_dir = d.join("rig");
     rig().write_to(&rig_dir).unwrap();
+    for format in ["ros", "opencv"] {
+        let out = tagan(&[
+            "export",
+            "--bundle",
+            BUNDLE,
+            "--format",
+            format,
+            "--out",
+            &d.join(format).display().to_string(),
+        ]);
+        assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    }
     let exported = d.join("ros");
-    let out = tagan(&[
-        "export",
-        "--bundle",
-        BUNDLE,
-        "--format",
-        "ros",
-        "--out",
-        &exported.display().to_string(),
-    ]);
-    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let b = bundle(&rig());
-    for (name, format) in [("thumb_tip", "ros"), ("palm_left", "ros")] {
-        let f = exported.join(format!("{name}.yaml"));
+    for (name, format) in [
+        ("thumb_tip", "ros"),
+        ("palm_left", "opencv"),
+        ("right_tip", "opencv"),
+    ] {
+        let f = d.join(format).join(format!("{name}.yaml"));
         let out = tagan(&[
             "import-lens",
             "--format",

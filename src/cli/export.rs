@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use tagan::bundle::Bundle;
+use tagan::bundle::{Bundle, Verdict};
 use tagan::export::{ExportOptions, Format, export, write_export};
 use tagan::rig::Rig;
 
@@ -35,8 +35,9 @@ pub struct ExportArgs {
     pub force: bool,
 }
 
-/// `tagan export --bundle B --format F --out DIR`.
-pub fn run(args: &ExportArgs) -> Result<()> {
+/// `tagan export --bundle B --format F --out DIR`; the verdict is not
+/// usable when an unsolved camera was exported (`--include-unsolved`).
+pub fn run(args: &ExportArgs) -> Result<Verdict> {
     let text = std::fs::read_to_string(&args.bundle)
         .with_context(|| format!("reading bundle {}", args.bundle.display()))?;
     let unchecked = Bundle::from_yaml(&text, &args.bundle)?;
@@ -53,7 +54,15 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     let files = export(&bundle, &rig, args.format, &opts)?;
     write_export(&files, &args.out, args.force)?;
     print_summary(&args.out, args.format, &files);
-    Ok(())
+    let exported = |n: &str| args.cameras.is_empty() || args.cameras.iter().any(|c| c == n);
+    Ok(Verdict::judge(
+        bundle
+            .cameras
+            .iter()
+            .filter(|c| exported(&c.name))
+            .map(|c| (c.name.as_str(), &c.status, c.notes.as_slice(), None)),
+        None,
+    ))
 }
 
 fn print_summary(out: &Path, format: Format, files: &[tagan::export::ExportFile]) {

@@ -55,7 +55,7 @@ pub fn stereo_rectify(
     right_from_left: &Iso3,
 ) -> Result<Rectification, String> {
     let t_lr = right_from_left.translation.vector;
-    if !(t_lr.norm() > 1e-9) {
+    if t_lr.norm().is_nan() || t_lr.norm() <= 1e-9 {
         return Err(format!(
             "the optical centres coincide (|T| = {:e} m): no rectification",
             t_lr.norm()
