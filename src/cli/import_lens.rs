@@ -43,7 +43,17 @@ pub fn run(args: &ImportLensArgs) -> Result<()> {
         size,
         imported.camera_name.as_deref().unwrap_or("(unnamed)")
     );
-    println!("lens: {}", serde_json::to_string(l)?);
+    // As a camera's line in rig.yaml.
+    let d: Vec<String> = l.distortion.iter().map(|v| format!("{v:?}")).collect();
+    println!(
+        "lens: {{model: {}, fx: {:?}, fy: {:?}, cx: {:?}, cy: {:?}, distortion: [{}]}}",
+        l.model,
+        l.fx,
+        l.fy,
+        l.cx,
+        l.cy,
+        d.join(", ")
+    );
     let Some(rig_path) = &args.rig else {
         return Ok(());
     };
