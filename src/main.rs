@@ -43,6 +43,8 @@ enum Command {
     Gui(cli::gui::GuiArgs),
     /// Render a synthetic capture set with known truth.
     Synth(cli::synth::SynthArgs),
+    /// Plan a hand session's arm poses for coverage; predict every hand camera's sigma.
+    Plan(cli::plan::PlanArgs),
 }
 
 /// Runs the command; the verdict says whether what it made is usable
@@ -62,6 +64,7 @@ fn run(command: &Command) -> Result<Verdict> {
         #[cfg(feature = "gui")]
         Command::Gui(a) => usable(cli::gui::run(a)),
         Command::Synth(a) => usable(cli::synth::run(a)),
+        Command::Plan(a) => usable(cli::plan::run(a)),
     }
 }
 

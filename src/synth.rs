@@ -21,6 +21,9 @@
 //! joint states in `joints.csv` on their own clock. Occlusion of a board by the arm or the fingers
 //! is not modelled.
 
+pub mod capture_plan;
+pub mod pose_file;
+pub mod predict;
 pub mod render;
 
 mod motion;

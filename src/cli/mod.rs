@@ -12,6 +12,7 @@ pub mod detect;
 pub mod diff;
 #[cfg(feature = "gui")]
 pub mod gui;
+pub mod plan;
 pub mod rig;
 pub mod synth;
 #[cfg(test)]

@@ -220,6 +220,21 @@ impl Chain {
         self.forward_with_links(q, &[])
     }
 
+    /// The origin of every joint frame (after its motion), in the base
+    /// frame, base first to tip last, then the tip: where the links are at
+    /// `q` (`q` as in [`Chain::forward`]).
+    pub fn joint_origins(&self, q: &[f64]) -> Vec<Vec3> {
+        let mut t = Iso3::identity();
+        let mut out = Vec::with_capacity(self.joints.len() + 1);
+        for (i, j) in self.joints.iter().enumerate() {
+            t *= j.pre;
+            t *= j.motion(q.get(i).copied().unwrap_or(0.0));
+            out.push(t.translation.vector);
+        }
+        out.push((t * self.tip_offset).translation.vector);
+        out
+    }
+
     /// [`Chain::forward`] with link-length errors: joint `k`'s constant
     /// transform from the previous joint is lengthened by `dl[k]` metres
     /// along its own translation (missing values 0; a joint whose

@@ -45,7 +45,7 @@ fn tilted(axis: &Vec3, max_tilt: f64, rng: &mut impl Rng) -> Vec3 {
 /// careful operator covers the whole image over a session (the distortion
 /// is only known where corners were seen). Regions near the border that
 /// cannot hold the whole board drift towards the centre.
-fn plan_hand_frame(
+pub(super) fn plan_hand_frame(
     rig: &Rig,
     inst: &Instance,
     target: usize,
@@ -176,7 +176,7 @@ fn plan_stereo_frame(
 }
 
 /// Cameras of the target's group that see the whole board at joints `q`.
-fn visible_views(
+pub(super) fn visible_views(
     rig: &Rig,
     inst: &Instance,
     target: usize,

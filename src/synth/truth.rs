@@ -164,19 +164,13 @@ pub fn true_corners(
                 CameraKind::External => parent_from_cam,
             };
             let cam_from_board = world_from_cam.inverse() * world_from_board;
-            let corners = board
-                .spec
-                .corners()
-                .iter()
-                .enumerate()
-                .filter_map(|(id, p)| {
-                    let uv = model.project(&(cam_from_board * Point3::from(*p)).coords)?;
-                    model.in_image(&uv, 0.0).then(|| {
-                        let n = Vector2::new(gauss(&mut rng), gauss(&mut rng)) * noise_px;
-                        (id, uv + n, 1.0)
-                    })
-                })
-                .collect();
+            let corners = projected_corners(
+                &model,
+                &cam_from_board,
+                &board.spec,
+                noise_px,
+                &mut rng,
+            );
             out.insert(
                 (f, k),
                 crate::calibrate::ViewCorners {
@@ -189,4 +183,28 @@ pub fn true_corners(
         }
     }
     Ok(out)
+}
+
+/// The corners of `board` a perfect detector finds in camera `model` at
+/// `cam_from_board`: every corner projected inside the image, with
+/// Gaussian noise of `noise_px` per axis, weight 1.
+pub(super) fn projected_corners(
+    model: &CameraModel,
+    cam_from_board: &Iso3,
+    board: &crate::board::BoardSpec,
+    noise_px: f64,
+    rng: &mut impl Rng,
+) -> Vec<(usize, Vector2<f64>, f64)> {
+    board
+        .corners()
+        .iter()
+        .enumerate()
+        .filter_map(|(id, p)| {
+            let uv = model.project(&(cam_from_board * Point3::from(*p)).coords)?;
+            model.in_image(&uv, 0.0).then(|| {
+                let n = Vector2::new(gauss(rng), gauss(rng)) * noise_px;
+                (id, uv + n, 1.0)
+            })
+        })
+        .collect()
 }
