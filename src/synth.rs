@@ -111,6 +111,10 @@ pub struct SynthOptions {
     /// True time offsets, s, by camera name, `all` for every camera not
     /// named (moving sessions only; see [`motion`]).
     pub time_offsets_s: BTreeMap<String, f64>,
+    /// Exactly these arm poses (joint vectors, arm order) of a hand session
+    /// on the world target, e.g. from `tagan plan`'s poses file, instead of
+    /// `frames` generated ones (no stereo session).
+    pub poses: Option<Vec<Vec<f64>>>,
 }
 
 impl Default for SynthOptions {
@@ -123,6 +127,7 @@ impl Default for SynthOptions {
             supersampling: 4,
             arm_speed_rad_s: 0.0,
             time_offsets_s: BTreeMap::new(),
+            poses: None,
         }
     }
 }
@@ -189,15 +194,18 @@ pub fn synthesize(
     let inst = Instance::from_bundle(rig, &truth_bundle)?;
 
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5eed);
-    let planned = plan_frames(
-        rig,
-        &inst,
-        world_t,
-        tool_t,
-        opts.frames,
-        opts.stereo_fraction,
-        &mut rng,
-    )?;
+    let planned = match &opts.poses {
+        Some(poses) => given_frames(rig, &inst, world_t, poses)?,
+        None => plan_frames(
+            rig,
+            &inst,
+            world_t,
+            tool_t,
+            opts.frames,
+            opts.stereo_fraction,
+            &mut rng,
+        )?,
+    };
     // Every (frame, camera, cam_from_board) image, rendered in parallel.
     let jobs: Vec<(usize, usize, Iso3)> = planned
         .iter()
@@ -246,6 +254,40 @@ pub fn synthesize(
         images_per_camera,
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// Hand-session frames at the given joint vectors: each within the joint
+/// limits, on the world target, imaged by every camera that sees the whole
+/// board.
+fn given_frames(
+    rig: &Rig,
+    inst: &Instance,
+    world_t: Option<usize>,
+    poses: &[Vec<f64>],
+) -> Result<Vec<PlannedFrame>, SynthError> {
+    let Some(t) = world_t else {
+        return Err(SynthError::Rig {
+            rig: rig.name.clone(),
+            message: "given poses need a world-mounted target".into(),
+        });
+    };
+    if poses.is_empty() {
+        return Err(SynthError::Options("no poses given".into()));
+    }
+    poses
+        .iter()
+        .enumerate()
+        .map(|(k, q)| {
+            rig.arm
+                .check_joints(q)
+                .map_err(|e| SynthError::Options(format!("pose {k}: {e}")))?;
+            Ok(PlannedFrame {
+                q: q.clone(),
+                target: t,
+                views: self::plan::visible_views(rig, inst, t, q, Mount::World),
+            })
+        })
+        .collect()
 }
 
 fn write_err(path: &Path, e: &dyn std::fmt::Display) -> SynthError {

@@ -55,12 +55,12 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         frames: args.frames,
         seed: args.seed,
         clearance_m: args.clearance,
+        corner_noise_px: args.corner_noise,
         ..PlanOptions::default()
     };
     let ctx = || format!("planning {} poses on rig `{}`", args.frames, rig.name);
-    let planned = plan_poses(&rig, &opts).with_context(ctx)?;
-    let q: Vec<Vec<f64>> = planned.iter().map(|p| p.q.clone()).collect();
-    let pred = predict(&rig, &q, args.corner_noise, args.seed).with_context(ctx)?;
+    let plan = plan_poses(&rig, &opts).with_context(ctx)?;
+    let (planned, pred) = (&plan.poses, &plan.prediction);
     let random = if args.compare_random {
         let r = random_poses(&rig, &opts).with_context(ctx)?;
         let rq: Vec<Vec<f64>> = r.iter().map(|p| p.q.clone()).collect();
@@ -68,7 +68,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     } else {
         None
     };
-    let file = PoseFile::new(&rig, "planned", args.seed, args.clearance, &planned, Some(&pred))?;
+    let file = PoseFile::new(&rig, "planned", args.seed, args.clearance, planned, Some(pred))?;
     file.write(&args.out)?;
     if args.json {
         let side = |p: &Prediction| -> Vec<SigmaEntry> { p.cameras.iter().map(SigmaEntry::of).collect() };
@@ -77,12 +77,12 @@ pub fn run(args: &PlanArgs) -> Result<()> {
             "frames": args.frames,
             "out": args.out,
             "corner_noise_px": args.corner_noise,
-            "planned": {"worst": worst(&pred), "cameras": side(&pred)},
+            "planned": {"worst": worst(pred), "cameras": side(pred)},
             "random": random.as_ref().map(|r| serde_json::json!({"worst": worst(r), "cameras": side(r)})),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print_table(&rig.name, args, &pred, random.as_ref());
+        print_table(&rig.name, args, pred, random.as_ref());
     }
     Ok(())
 }

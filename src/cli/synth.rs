@@ -6,6 +6,7 @@ use anyhow::{Context, Result};
 
 use tagan::bundle::Bundle;
 use tagan::rig::Rig;
+use tagan::synth::pose_file::PoseFile;
 use tagan::synth::{SynthOptions, synthesize};
 
 use super::values::count;
@@ -23,8 +24,12 @@ pub struct SynthArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Frames (arm poses).
-    #[arg(long, default_value_t = 40, value_parser = count)]
+    #[arg(long, default_value_t = 40, value_parser = count, conflicts_with = "poses")]
     pub frames: usize,
+    /// Render exactly the arm poses of this file (`tagan plan --out`): a
+    /// hand session on the world board.
+    #[arg(long)]
+    pub poses: Option<PathBuf>,
     /// Reuse this truth bundle (same instance, new arm poses).
     #[arg(long)]
     pub truth: Option<PathBuf>,
@@ -59,7 +64,12 @@ fn camera_offset(s: &str) -> Result<(String, f64), String> {
 /// Renders the set into `--out` and prints what it wrote.
 pub fn run(args: &SynthArgs) -> Result<()> {
     let rig = Rig::load(&args.rig)?;
+    let poses = match &args.poses {
+        Some(p) => Some(PoseFile::load(p)?.joint_vectors(&rig, p)?),
+        None => None,
+    };
     let opts = SynthOptions {
+        poses,
         seed: args.seed,
         frames: args.frames,
         encoder_noise_rad: args.encoder_noise,

@@ -9,7 +9,7 @@
 //! corner, the board's tilt bin (frontal, or tilted 12-30 deg or more
 //! than 30 deg towards one of four image quadrants: 9 bins) and its roll
 //! bin (the board's x axis in one of four image quadrants). A pose's gain
-//! sums, over the cameras that see the whole board, `W_VIEW / (1 + n_c)`
+//! sums, over the cameras that see the whole board, `w_view / (1 + n_c)`
 //! (`n_c` views of the camera so far: the worst-served camera first) and
 //! `w / (1 + n_f)` per feature (`n_f` times it was covered so far). The
 //! predicted uncertainty of the result is then checked by the rig solver
@@ -32,13 +32,6 @@ pub const GRID_COLS: usize = 4;
 pub const GRID_ROWS: usize = 3;
 const TILT_BINS: usize = 9;
 const ROLL_BINS: usize = 4;
-/// Weight of a view of a camera with no views yet.
-const W_VIEW: f64 = 4.0;
-/// Weight of an image cell never covered (per cell, over the grid).
-const W_CELLS: f64 = 3.0;
-/// Weight of a tilt bin, a roll bin, never covered.
-const W_TILT: f64 = 2.0;
-const W_ROLL: f64 = 1.0;
 
 /// Errors of planning.
 #[derive(Debug, thiserror::Error)]
@@ -83,6 +76,8 @@ pub struct PlanOptions {
     pub clearance_m: f64,
     /// Candidate poses drawn per pose wanted.
     pub candidates_per_frame: usize,
+    /// Corner noise of the predicted session, px.
+    pub corner_noise_px: f64,
 }
 
 impl Default for PlanOptions {
@@ -92,6 +87,7 @@ impl Default for PlanOptions {
             seed: 1,
             clearance_m: 0.05,
             candidates_per_frame: 8,
+            corner_noise_px: super::predict::NOMINAL_CORNER_NOISE_PX,
         }
     }
 }
@@ -252,17 +248,6 @@ fn view_features(inst: &Instance, rig: &Rig, cam: usize, cam_from_board: &Iso3) 
     f
 }
 
-fn feature_weight(id: usize) -> f64 {
-    let g = GRID_COLS * GRID_ROWS;
-    if id < g {
-        W_CELLS / g as f64
-    } else if id < g + TILT_BINS {
-        W_TILT
-    } else {
-        W_ROLL
-    }
-}
-
 /// The candidate pool: aimed frames (camera after camera, region after
 /// region) that pass the clearance check.
 fn candidates(
@@ -306,14 +291,97 @@ fn candidates(
     Ok(out)
 }
 
+/// Weights of the coverage gain (module doc).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoverageWeights {
+    /// A view of a camera with no views yet.
+    pub view: f64,
+    /// Every image cell never covered, over the grid.
+    pub cells: f64,
+    /// A tilt bin never covered.
+    pub tilt: f64,
+    /// A roll bin never covered.
+    pub roll: f64,
+}
+
+/// The weightings [`plan_poses`] tries: more views per camera, more of
+/// the image, more viewing angles.
+pub const WEIGHTINGS: [CoverageWeights; 4] = [
+    CoverageWeights { view: 4.0, cells: 3.0, tilt: 2.0, roll: 1.0 },
+    CoverageWeights { view: 1.0, cells: 6.0, tilt: 2.0, roll: 1.0 },
+    CoverageWeights { view: 1.0, cells: 3.0, tilt: 4.0, roll: 2.0 },
+    CoverageWeights { view: 2.0, cells: 6.0, tilt: 4.0, roll: 2.0 },
+];
+
+impl CoverageWeights {
+    fn feature(&self, id: usize) -> f64 {
+        let g = GRID_COLS * GRID_ROWS;
+        if id < g {
+            self.cells / g as f64
+        } else if id < g + TILT_BINS {
+            self.tilt
+        } else {
+            self.roll
+        }
+    }
+}
+
+/// A plan: the poses, the weighting that chose them, their prediction.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// The poses.
+    pub poses: Vec<PlannedPose>,
+    /// The coverage weighting that chose them.
+    pub weights: CoverageWeights,
+    /// Their predicted sigmas ([`super::predict::predict`], `opts.seed`).
+    pub prediction: super::predict::Prediction,
+}
+
+/// `frames` candidates taken greedily (in order of gain) from `pool`.
+fn greedy(pool: &[Candidate], ncam: usize, w: &CoverageWeights, frames: usize) -> Vec<PlannedPose> {
+    let nfeat = GRID_COLS * GRID_ROWS + TILT_BINS + ROLL_BINS;
+    let mut covered = vec![vec![0usize; nfeat]; ncam];
+    let mut views = vec![0usize; ncam];
+    let mut left: Vec<usize> = (0..pool.len()).collect();
+    let mut chosen = Vec::with_capacity(frames);
+    for _ in 0..frames.min(pool.len()) {
+        let gain = |c: &Candidate| -> f64 {
+            c.views
+                .iter()
+                .map(|(cam, fs)| {
+                    w.view / (1.0 + views[*cam] as f64)
+                        + fs.iter()
+                            .map(|id| w.feature(*id) / (1.0 + covered[*cam][*id] as f64))
+                            .sum::<f64>()
+                })
+                .sum()
+        };
+        let Some(best) = (0..left.len()).max_by(|a, b| gain(&pool[left[*a]]).total_cmp(&gain(&pool[left[*b]])))
+        else {
+            break;
+        };
+        let c = &pool[left.swap_remove(best)];
+        for (cam, fs) in &c.views {
+            views[*cam] += 1;
+            for id in fs {
+                covered[*cam][*id] += 1;
+            }
+        }
+        chosen.push(c.pose.clone());
+    }
+    chosen
+}
+
 /// Plans `opts.frames` poses of the hand session of `rig`: a pool of
 /// reachable, clear candidates, taken greedily by coverage gain (module
-/// doc). Errors when the pool holds fewer poses than wanted.
-pub fn plan_poses(rig: &Rig, opts: &PlanOptions) -> Result<Vec<PlannedPose>, PlanError> {
+/// doc) under each of [`WEIGHTINGS`]; the set whose predicted worst-camera
+/// `tool_from_cam` translation sigma is smallest wins. Errors when the
+/// pool holds fewer poses than wanted.
+pub fn plan_poses(rig: &Rig, opts: &PlanOptions) -> Result<Plan, PlanError> {
     let hand = hand_session_rig(rig)?;
     check_frames(opts)?;
     let inst = Instance::from_bundle(&hand, &Bundle::nominal(&hand))?;
-    let mut pool = candidates(&hand, &inst, opts)?;
+    let pool = candidates(&hand, &inst, opts)?;
     if pool.len() < opts.frames {
         return Err(PlanError::Options(format!(
             "only {} reachable poses clear of the board by {} m were found for {} wanted",
@@ -322,33 +390,16 @@ pub fn plan_poses(rig: &Rig, opts: &PlanOptions) -> Result<Vec<PlannedPose>, Pla
             opts.frames
         )));
     }
-    let nfeat = GRID_COLS * GRID_ROWS + TILT_BINS + ROLL_BINS;
-    let mut covered = vec![vec![0usize; nfeat]; hand.cameras.len()];
-    let mut views = vec![0usize; hand.cameras.len()];
-    let mut chosen = Vec::with_capacity(opts.frames);
-    for _ in 0..opts.frames {
-        let gain = |c: &Candidate| -> f64 {
-            c.views
-                .iter()
-                .map(|(cam, fs)| {
-                    W_VIEW / (1.0 + views[*cam] as f64)
-                        + fs.iter()
-                            .map(|id| feature_weight(*id) / (1.0 + covered[*cam][*id] as f64))
-                            .sum::<f64>()
-                })
-                .sum()
-        };
-        let best = (0..pool.len())
-            .max_by(|a, b| gain(&pool[*a]).total_cmp(&gain(&pool[*b])))
-            .expect("the pool holds at least one candidate per pose wanted");
-        let c = pool.swap_remove(best);
-        for (cam, fs) in &c.views {
-            views[*cam] += 1;
-            for id in fs {
-                covered[*cam][*id] += 1;
-            }
+    let mut best: Option<Plan> = None;
+    for w in WEIGHTINGS {
+        let poses = greedy(&pool, hand.cameras.len(), &w, opts.frames);
+        let q: Vec<Vec<f64>> = poses.iter().map(|p| p.q.clone()).collect();
+        let prediction = super::predict::predict(rig, &q, opts.corner_noise_px, opts.seed)?;
+        let score = |p: &Plan| p.prediction.worst().map_or(f64::INFINITY, |c| c.translation_mm());
+        let plan = Plan { poses, weights: w, prediction };
+        if best.as_ref().is_none_or(|b| score(&plan) < score(b)) {
+            best = Some(plan);
         }
-        chosen.push(c.pose);
     }
-    Ok(chosen)
+    Ok(best.expect("WEIGHTINGS is not empty"))
 }

@@ -136,6 +136,12 @@ impl PoseFile {
     /// The joint vectors in `rig`'s arm order, each within the joint
     /// limits; errors name the pose and the joint.
     pub fn joint_vectors(&self, rig: &Rig, path: &Path) -> Result<Vec<Vec<f64>>, PlanError> {
+        if self.rig != rig.name {
+            return Err(file_err(
+                path,
+                format!("planned for rig `{}`, not `{}`", self.rig, rig.name),
+            ));
+        }
         if self.poses.is_empty() {
             return Err(file_err(path, "`poses` is empty"));
         }
