@@ -49,7 +49,11 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         _ => PathBuf::from("."),
     };
     if !dir.is_dir() {
-        bail!("--out {}: folder {} does not exist", args.out.display(), dir.display());
+        bail!(
+            "--out {}: folder {} does not exist",
+            args.out.display(),
+            dir.display()
+        );
     }
     let opts = PlanOptions {
         frames: args.frames,
@@ -68,10 +72,18 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     } else {
         None
     };
-    let file = PoseFile::new(&rig, "planned", args.seed, args.clearance, planned, Some(pred))?;
+    let file = PoseFile::new(
+        &rig,
+        "planned",
+        args.seed,
+        args.clearance,
+        planned,
+        Some(pred),
+    )?;
     file.write(&args.out)?;
     if args.json {
-        let side = |p: &Prediction| -> Vec<SigmaEntry> { p.cameras.iter().map(SigmaEntry::of).collect() };
+        let side =
+            |p: &Prediction| -> Vec<SigmaEntry> { p.cameras.iter().map(SigmaEntry::of).collect() };
         let v = serde_json::json!({
             "rig": rig.name,
             "frames": args.frames,
@@ -117,17 +129,25 @@ fn print_table(rig: &str, args: &PlanArgs, p: &Prediction, r: Option<&Prediction
         args.out.display()
     );
     println!("predicted 1-sigma (tool_from_cam translation mm, rotation deg; lens fx, cx px)");
-    let head = format!("{:>4} {:>8} {:>8} {:>7} {:>7}", "view", "t mm", "r deg", "fx", "cx");
+    let head = format!(
+        "{:>4} {:>8} {:>8} {:>7} {:>7}",
+        "view", "t mm", "r deg", "fx", "cx"
+    );
     match r {
         Some(_) => println!("{:<14} planned: {head}   random: {head}", "camera"),
         None => println!("{:<14} planned: {head}", "camera"),
     }
     for (k, c) in p.cameras.iter().enumerate() {
         let rc = r.and_then(|r| r.cameras.get(k));
-        let right = rc.map(|_| format!("   random: {}", cells(rc))).unwrap_or_default();
+        let right = rc
+            .map(|_| format!("   random: {}", cells(rc)))
+            .unwrap_or_default();
         println!("{:<14} planned: {}{right}", c.name, cells(Some(c)));
     }
-    let w = |p: &Prediction| p.worst().map(|c| format!("{:.3} mm ({})", c.translation_mm(), c.name));
+    let w = |p: &Prediction| {
+        p.worst()
+            .map(|c| format!("{:.3} mm ({})", c.translation_mm(), c.name))
+    };
     println!("worst camera: planned {}", w(p).unwrap_or_default());
     if let Some(r) = r {
         println!("worst camera: random  {}", w(r).unwrap_or_default());

@@ -126,7 +126,8 @@ pub fn hand_session_rig(rig: &Rig) -> Result<Rig, PlanError> {
             message: format!("target `{}` lists no hand cameras", t.name),
         });
     }
-    out.cameras.retain(|c| out.targets[0].cameras.contains(&c.name));
+    out.cameras
+        .retain(|c| out.targets[0].cameras.contains(&c.name));
     Ok(out)
 }
 
@@ -149,11 +150,19 @@ pub fn clearance_violation(
         .arm
         .joint_origins(q)
         .into_iter()
-        .zip(rig.arm.joint_names().iter().chain(std::iter::once(&"tool".to_string())))
+        .zip(
+            rig.arm
+                .joint_names()
+                .iter()
+                .chain(std::iter::once(&"tool".to_string())),
+        )
         .map(|(p, n)| (n.clone(), p))
         .collect();
     for (c, (_, tool_from_cam)) in rig.cameras.iter().zip(&inst.cameras) {
-        points.push((c.name.clone(), (world_from_tool * tool_from_cam).translation.vector));
+        points.push((
+            c.name.clone(),
+            (world_from_tool * tool_from_cam).translation.vector,
+        ));
     }
     let (cols, rows) = board.inner_corners();
     let s = board.square_m();
@@ -250,11 +259,7 @@ fn view_features(inst: &Instance, rig: &Rig, cam: usize, cam_from_board: &Iso3) 
 
 /// The candidate pool: aimed frames (camera after camera, region after
 /// region) that pass the clearance check.
-fn candidates(
-    rig: &Rig,
-    inst: &Instance,
-    opts: &PlanOptions,
-) -> Result<Vec<Candidate>, PlanError> {
+fn candidates(rig: &Rig, inst: &Instance, opts: &PlanOptions) -> Result<Vec<Candidate>, PlanError> {
     let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0x706c_616e);
     let n = opts.frames * opts.candidates_per_frame.max(1);
     let ncam = rig.cameras.len();
@@ -307,10 +312,30 @@ pub struct CoverageWeights {
 /// The weightings [`plan_poses`] tries: more views per camera, more of
 /// the image, more viewing angles.
 pub const WEIGHTINGS: [CoverageWeights; 4] = [
-    CoverageWeights { view: 4.0, cells: 3.0, tilt: 2.0, roll: 1.0 },
-    CoverageWeights { view: 1.0, cells: 6.0, tilt: 2.0, roll: 1.0 },
-    CoverageWeights { view: 1.0, cells: 3.0, tilt: 4.0, roll: 2.0 },
-    CoverageWeights { view: 2.0, cells: 6.0, tilt: 4.0, roll: 2.0 },
+    CoverageWeights {
+        view: 4.0,
+        cells: 3.0,
+        tilt: 2.0,
+        roll: 1.0,
+    },
+    CoverageWeights {
+        view: 1.0,
+        cells: 6.0,
+        tilt: 2.0,
+        roll: 1.0,
+    },
+    CoverageWeights {
+        view: 1.0,
+        cells: 3.0,
+        tilt: 4.0,
+        roll: 2.0,
+    },
+    CoverageWeights {
+        view: 2.0,
+        cells: 6.0,
+        tilt: 4.0,
+        roll: 2.0,
+    },
 ];
 
 impl CoverageWeights {
@@ -356,7 +381,8 @@ fn greedy(pool: &[Candidate], ncam: usize, w: &CoverageWeights, frames: usize) -
                 })
                 .sum()
         };
-        let Some(best) = (0..left.len()).max_by(|a, b| gain(&pool[left[*a]]).total_cmp(&gain(&pool[left[*b]])))
+        let Some(best) =
+            (0..left.len()).max_by(|a, b| gain(&pool[left[*a]]).total_cmp(&gain(&pool[left[*b]])))
         else {
             break;
         };
@@ -395,8 +421,16 @@ pub fn plan_poses(rig: &Rig, opts: &PlanOptions) -> Result<Plan, PlanError> {
         let poses = greedy(&pool, hand.cameras.len(), &w, opts.frames);
         let q: Vec<Vec<f64>> = poses.iter().map(|p| p.q.clone()).collect();
         let prediction = super::predict::predict(rig, &q, opts.corner_noise_px, opts.seed)?;
-        let score = |p: &Plan| p.prediction.worst().map_or(f64::INFINITY, |c| c.translation_mm());
-        let plan = Plan { poses, weights: w, prediction };
+        let score = |p: &Plan| {
+            p.prediction
+                .worst()
+                .map_or(f64::INFINITY, |c| c.translation_mm())
+        };
+        let plan = Plan {
+            poses,
+            weights: w,
+            prediction,
+        };
         if best.as_ref().is_none_or(|b| score(&plan) < score(b)) {
             best = Some(plan);
         }

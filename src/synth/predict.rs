@@ -44,12 +44,16 @@ impl CameraSigma {
     /// the covariance's trace (frame-independent: the RMS length of the
     /// translation error); infinite when unsolved.
     pub fn translation_mm(&self) -> f64 {
-        self.pose.as_ref().map_or(f64::INFINITY, |p| norm(&p.translation_mm))
+        self.pose
+            .as_ref()
+            .map_or(f64::INFINITY, |p| norm(&p.translation_mm))
     }
 
     /// The 3-D 1-sigma of its rotation, deg (as [`Self::translation_mm`]).
     pub fn rotation_deg(&self) -> f64 {
-        self.pose.as_ref().map_or(f64::INFINITY, |p| norm(&p.rotation_deg))
+        self.pose
+            .as_ref()
+            .map_or(f64::INFINITY, |p| norm(&p.rotation_deg))
     }
 }
 
@@ -93,7 +97,13 @@ pub struct SessionSolve {
 /// The solver's input for a session of `poses` (joint vectors) of the
 /// hand-session rig `hand`, seen through instance `inst`, with corner
 /// noise `noise_px` drawn from `seed`.
-fn session_data(hand: &Rig, inst: &Instance, poses: &[Vec<f64>], noise_px: f64, seed: u64) -> RigData {
+fn session_data(
+    hand: &Rig,
+    inst: &Instance,
+    poses: &[Vec<f64>],
+    noise_px: f64,
+    seed: u64,
+) -> RigData {
     let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65);
     let mut views: Vec<CameraViews> = hand
         .cameras
@@ -141,7 +151,9 @@ pub fn solve_session(
     }
     let hand = hand_session_rig(rig)?;
     for (k, q) in poses.iter().enumerate() {
-        hand.arm.check_joints(q).map_err(|e| PlanError::Options(format!("pose {k}: {e}")))?;
+        hand.arm
+            .check_joints(q)
+            .map_err(|e| PlanError::Options(format!("pose {k}: {e}")))?;
     }
     let truth = perturbed_truth(&hand, truth_seed);
     let inst = Instance::from_bundle(&hand, &truth)?;

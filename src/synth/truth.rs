@@ -164,13 +164,8 @@ pub fn true_corners(
                 CameraKind::External => parent_from_cam,
             };
             let cam_from_board = world_from_cam.inverse() * world_from_board;
-            let corners = projected_corners(
-                &model,
-                &cam_from_board,
-                &board.spec,
-                noise_px,
-                &mut rng,
-            );
+            let corners =
+                projected_corners(&model, &cam_from_board, &board.spec, noise_px, &mut rng);
             out.insert(
                 (f, k),
                 crate::calibrate::ViewCorners {
