@@ -104,7 +104,7 @@ fn session_data(
     noise_px: f64,
     seed: u64,
 ) -> RigData {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x6e6f_6973_65);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x006e_6f69_7365);
     let mut views: Vec<CameraViews> = hand
         .cameras
         .iter()
