@@ -14,6 +14,7 @@ pub mod export;
 #[cfg(feature = "gui")]
 pub mod gui;
 pub mod import_lens;
+pub mod plan;
 pub mod rig;
 pub mod synth;
 #[cfg(test)]
