@@ -81,8 +81,10 @@
 
 mod charuco;
 mod dict6x6;
+mod edge_model;
 mod grid;
 mod imgops;
+mod light_field;
 mod saddle;
 
 use std::path::{Path, PathBuf};
@@ -95,6 +97,7 @@ use serde::{Deserialize, Serialize};
 use crate::board::BoardSpec;
 use crate::capture::bayer::BayerPattern;
 
+use edge_model::refine_edge_model;
 use grid::{Cand, Field, GrowRules, Index, Lattice};
 use imgops::FImage;
 use saddle::{quick_saddle, refine_saddle, ring_test, saddle_peaks};
@@ -132,6 +135,20 @@ pub struct DetectOptions {
     /// it doubled the worst hand-eye rotation error of a rig calibration
     /// (0.026 -> 0.056 deg on one seed).
     pub light_ramp: bool,
+    /// Refine chessboard corners further by a model of their two edges over
+    /// most of the square, under the board's light field (not ChArUco: its
+    /// markers sit inside that window). Off by default: on the low-contrast,
+    /// unevenly lit hand-camera renders it brings the RMS from 0.11 / 0.10 px
+    /// (0.073 / 0.068 with `light_ramp`) to 0.045 / 0.042 px and under normal
+    /// light from 0.025 / 0.027 to 0.018 / 0.017 px, but costs a 7-parameter
+    /// fit per corner (+90 % on the 640x480 benchmark with every corner;
+    /// the whole suite has not been run with it on).
+    pub edge_model: bool,
+    /// The edge model refines the corners whose saddle-fit sigma is at
+    /// least this, px (0: every corner): where the saddle fit is
+    /// noise-limited (small, low-contrast squares), not where it is
+    /// already at its floor.
+    pub edge_min_sigma_px: f64,
 }
 
 impl Default for DetectOptions {
@@ -147,6 +164,8 @@ impl Default for DetectOptions {
             min_window: 2.0,
             max_window: 3.0,
             light_ramp: false,
+            edge_model: false,
+            edge_min_sigma_px: 0.0,
         }
     }
 }
@@ -162,6 +181,7 @@ impl DetectOptions {
             ("window_frac", self.window_frac, 0.01, 2.0),
             ("min_window", self.min_window, 1.5, 100.0),
             ("max_window", self.max_window, self.min_window, 100.0),
+            ("edge_min_sigma_px", self.edge_min_sigma_px, 0.0, 100.0),
         ];
         for (field, v, lo, hi) in checks {
             if !(v.is_finite() && v >= lo && v <= hi) {
@@ -298,9 +318,10 @@ pub(crate) struct Prepared {
     pub img: FImage,
     /// Full-resolution pixels per detection-level pixel (1 or 2).
     pub scale: f64,
-    /// The full-resolution image, unsmoothed (only kept when `scale != 1`:
-    /// refinement smooths a patch round each corner instead of the image).
-    raw: Option<FImage>,
+    /// The full-resolution image, unsmoothed: the edge-model refinement
+    /// fits it, and at `scale != 1` the saddle refinement smooths a patch of
+    /// it round each corner.
+    full: FImage,
     smooth_sigma: f64,
     /// Pixel noise of the full-resolution image, grey levels
     /// ([`FImage::noise_sd`]).
@@ -332,10 +353,10 @@ pub(crate) fn prepare(
     }
     let full = FImage::from_gray(gray);
     let noise_sd = full.noise_sd();
-    let (img, scale, raw) = if pyramid {
-        (full.half().blurred(opts.smooth_sigma), 2.0, Some(full))
+    let (img, scale) = if pyramid {
+        (full.half().blurred(opts.smooth_sigma), 2.0)
     } else {
-        (full.blurred(opts.smooth_sigma), 1.0, None)
+        (full.blurred(opts.smooth_sigma), 1.0)
     };
     let mut peaks = saddle_peaks(&img, opts.min_response, 2);
     peaks.sort_by(|a, b| b.response.total_cmp(&a.response));
@@ -359,7 +380,7 @@ pub(crate) fn prepare(
     Ok(Prepared {
         img,
         scale,
-        raw,
+        full,
         smooth_sigma: opts.smooth_sigma,
         noise_sd,
         cands,
@@ -455,6 +476,13 @@ const LIGHT_FRAC: f64 = 0.65;
 /// bicubically for every corner; light changes slowly).
 const LIGHT_MAX_R: f64 = 12.0;
 
+/// Radius of the edge-model window as a fraction of the distance to the
+/// nearest neighbouring corner (its edges are the only ones inside).
+const EDGE_FRAC: f64 = 0.6;
+
+/// Upper bound of that radius, px (time: the fit costs per pixel).
+const EDGE_MAX_R: f64 = 7.0;
+
 /// Final saddle refinement at full resolution of a corner at detection-level
 /// position `p`, with a window adapted to `spacing` (detection-level distance
 /// to the nearest neighbouring corner); never drops the corner.
@@ -465,6 +493,102 @@ pub(crate) fn refine_corner(
     spacing: f64,
     opts: &DetectOptions,
 ) -> Corner {
+    refine_corner_saddle(prep, id, p, spacing, opts).0
+}
+
+/// Final refinement of a chessboard's corners: the saddle fit of each
+/// ([`refine_corner`]), then, with [`DetectOptions::edge_model`], the edge
+/// model ([`edge_model`]) of every corner whose saddle sigma is at least
+/// [`DetectOptions::edge_min_sigma_px`], under the board's light field
+/// ([`light_field`]). A corner the edge model refuses keeps its saddle fit.
+pub(crate) fn refine_board(
+    prep: &Prepared,
+    pos: &[Vector2<f64>],
+    spacings: &[f64],
+    opts: &DetectOptions,
+) -> Vec<Corner> {
+    let fits: Vec<(Corner, Option<saddle::Saddle>)> = pos
+        .iter()
+        .zip(spacings)
+        .enumerate()
+        .map(|(id, (p, sp))| refine_corner_saddle(prep, id, *p, *sp, opts))
+        .collect();
+    let wanted = |c: &Corner| opts.edge_model && c.refined && c.sigma_px >= opts.edge_min_sigma_px;
+    if !fits.iter().any(|(c, _)| wanted(c)) {
+        return fits.into_iter().map(|f| f.0).collect();
+    }
+    let levels: Vec<_> = fits
+        .iter()
+        .filter(|(c, _)| c.refined)
+        .map(|(c, _)| (c.px, mean_level(prep, c.px)))
+        .collect();
+    let field = light_field::LightField::fit(&levels, prep.full.w, prep.full.h);
+    fits.into_iter()
+        .zip(spacings)
+        .map(|((corner, saddle), spacing)| match saddle {
+            Some(s) if wanted(&corner) => {
+                let light = field.as_ref().map(|f| f.relative_gradient(&s.p));
+                edge_corner(prep, corner, &s, spacing * prep.scale, light, opts)
+            }
+            _ => corner,
+        })
+        .collect()
+}
+
+/// The smoothed image at full-resolution pixel `p`: an X-corner's mean level.
+fn mean_level(prep: &Prepared, p: Vector2<f64>) -> f64 {
+    let q = (p - Vector2::repeat(0.5 * (prep.scale - 1.0))) / prep.scale;
+    prep.img.bicubic(q.x, q.y) as f64
+}
+
+/// Factor from the edge model's formal standard error (white pixel noise of
+/// the measured level) to the actual error, for what the fixed light field
+/// and the profile's misfit add. A compromise between two measurements
+/// (`detect::tests`): on the low-contrast, unevenly lit hand-camera renders
+/// the actual error is 1.45x the formal one (the quadratic light field
+/// misses some of the light there), with extra noise of 0-10 grey levels
+/// (`detect::tests::sigma`) 0.67-0.77x of 1.45x, i.e. about the formal one.
+const EDGE_SIGMA_SCALE: f64 = 1.2;
+
+/// The edge-model refinement of one corner; `corner` if it is refused.
+fn edge_corner(
+    prep: &Prepared,
+    corner: Corner,
+    saddle: &saddle::Saddle,
+    spacing: f64,
+    light: Option<Vector2<f64>>,
+    opts: &DetectOptions,
+) -> Corner {
+    let w =
+        (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
+    let radius = (EDGE_FRAC * spacing).clamp(w, EDGE_MAX_R.max(w));
+    let light = light.or(saddle.light).unwrap_or_else(Vector2::zeros);
+    match refine_edge_model(
+        &prep.full,
+        saddle.p,
+        &saddle.hess,
+        radius,
+        prep.noise_sd,
+        0.5,
+        light,
+    ) {
+        Some(e) => Corner {
+            px: e.p,
+            sigma_px: (EDGE_SIGMA_SCALE * (0.5 * e.cov.trace()).max(0.0).sqrt())
+                .hypot(SIGMA_FLOOR_PX),
+            ..corner
+        },
+        None => corner,
+    }
+}
+
+fn refine_corner_saddle(
+    prep: &Prepared,
+    id: usize,
+    p: Vector2<f64>,
+    spacing: f64,
+    opts: &DetectOptions,
+) -> (Corner, Option<saddle::Saddle>) {
     let (p, spacing) = (prep.to_full(p), spacing * prep.scale);
     let w =
         (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
@@ -475,9 +599,10 @@ pub(crate) fn refine_corner(
     } else {
         0.0
     };
-    let refined = match &prep.raw {
-        None => refine_saddle(&prep.img, p, w, light_r, max_move),
-        Some(raw) => {
+    let refined = match prep.scale == 1.0 {
+        true => refine_saddle(&prep.img, p, w, light_r, max_move),
+        false => {
+            let raw = &prep.full;
             // Smooth only a patch round the corner (the window, the largest
             // move, the interpolation and smoothing footprints); keep the
             // window inside the real image as the whole-image fit would.
@@ -499,7 +624,7 @@ pub(crate) fn refine_corner(
             })
         }
     };
-    match refined {
+    let corner = match refined {
         Some(s) => Corner {
             id,
             px: s.p,
@@ -512,7 +637,8 @@ pub(crate) fn refine_corner(
             sigma_px: UNREFINED_SIGMA_PX,
             refined: false,
         },
-    }
+    };
+    (corner, refined)
 }
 
 /// Distance from lattice cell `(i, j)` to its nearest 4-neighbour.
@@ -639,7 +765,7 @@ fn order_chessboard(
     } else {
         (by_direction(&all)?, OriginRule::ImageDirection)
     };
-    let corners = (0..rows * cols)
+    let spacings: Vec<f64> = (0..rows * cols)
         .map(|id| {
             let (r, c) = ((id / cols) as i32, (id % cols) as i32);
             let p = pos[id];
@@ -650,9 +776,10 @@ fn order_chessboard(
                     spacing = spacing.min((pos[rr as usize * cols + cc as usize] - p).norm());
                 }
             }
-            refine_corner(prep, id, p, spacing, opts)
+            spacing
         })
         .collect();
+    let corners = refine_board(prep, &pos, &spacings, opts);
     Some(Detection {
         cols,
         rows,

@@ -165,6 +165,10 @@ pub(crate) struct Saddle {
     /// residual_sd` is the position's standard error per grey level of
     /// noise in the fitted image.
     pub residual_sd: f64,
+    /// Hessian of the fitted quadric: its zero lines run along the edges.
+    pub hess: Matrix2<f64>,
+    /// The relative illumination gradient divided out (per px), if any.
+    pub light: Option<Vector2<f64>>,
 }
 
 /// Saddle-point refinement: a weighted least-squares fit of the quadric
@@ -234,6 +238,8 @@ fn refine_saddle_with(
                 p: c,
                 sigma_px: fit.sigma_px,
                 residual_sd: fit.residual_sd,
+                hess: fit.hess,
+                light: light.map(|l| l.1),
             });
         }
         if fit.step.norm() < 0.003 {
@@ -242,6 +248,8 @@ fn refine_saddle_with(
                 p: c + fit.step,
                 sigma_px: fit.sigma_px,
                 residual_sd: fit.residual_sd,
+                hess: fit.hess,
+                light: light.map(|l| l.1),
             });
         }
     }
@@ -276,6 +284,7 @@ struct QuadricFit {
     step: Vector2<f64>,
     sigma_px: f64,
     residual_sd: f64,
+    hess: Matrix2<f64>,
 }
 
 fn fit_quadric(
@@ -360,6 +369,7 @@ fn fit_quadric(
         step,
         sigma_px,
         residual_sd,
+        hess,
     })
 }
 

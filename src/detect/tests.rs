@@ -464,25 +464,19 @@ fn synthetic_hand_cameras_tiny_squares() {
 }
 
 /// Beyond the conditions: contrast 40-90 grey levels, lighting
-/// gradient 0.3-0.6 and vignetting 0.3-0.5 together. Known shortfall
-/// (measured with the illumination-ramp correction of the saddle fit,
-/// [`DetectOptions::light_ramp`], and
-/// the local colour check of new lattice lines: left_tip 24/24 found, RMS
-/// 0.073 px, max 0.25; palm_left 24/24, 0.068 px, max 0.24; no gross error;
-/// before them 21/24 at 0.112 px and 22/24 at 0.101 px). Recall reaches the
-/// bar, accuracy does not: what is left is noise on small low-contrast
-/// squares (the same views without the gradient and vignetting give about
-/// the same RMS, without noise 0.02 px), not the light. The Cramer-Rao
-/// bound of the position from these renders (noise-free gradients over a
-/// disc round the true corner, optimistic) is 0.083 / 0.073 px for the
-/// saddle fit's 2-3 px window, which it attains, and 0.048 / 0.044 px at
-/// half the corner spacing: the bar needs an efficient estimator over the
-/// edges out to half the spacing (README, "Detection").
+/// gradient 0.3-0.6 and vignetting 0.3-0.5 together, held to the issue's
+/// bar (95 % found, 0.05 px RMS, no gross error) with the edge-model
+/// refinement ([`DetectOptions::edge_model`]). Measured: left_tip 24/24 at
+/// 0.045 px (max 0.16), palm_left 24/24 at 0.042 px (max 0.155); the saddle
+/// fit alone gives 0.111 / 0.100 px, with `light_ramp` 0.073 / 0.068 px,
+/// at the Cramer-Rao bound of its 2-3 px window (0.083 / 0.073 px from the
+/// noise-free renders); the bound at half the corner spacing, which the
+/// edge model's window reaches, is 0.048 / 0.044 px (optimistic: every
+/// other parameter known).
 #[test]
-#[ignore = "known shortfall (24/24 found but RMS 0.068-0.073 px, bar 0.05) under combined low contrast and strong uneven light; see the doc comment"]
 fn synthetic_hand_cameras_low_contrast_uneven_light() {
     let opts = DetectOptions {
-        light_ramp: true,
+        edge_model: true,
         ..DetectOptions::default()
     };
     for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
@@ -506,7 +500,8 @@ fn synthetic_hand_cameras_low_contrast_uneven_light() {
 
 /// The same hard conditions, held to the level the detector reaches now
 /// with [`DetectOptions::light_ramp`]
-/// (a regression guard; the bar is the ignored test above):
+/// (a regression guard of the saddle fit; the bar is met with the
+/// edge model, the test above):
 /// at least 23 of 24 boards per camera, RMS at most 0.085 px, no gross
 /// error on the boards it does find.
 #[test]
@@ -551,6 +546,10 @@ fn synthetic_hard_light_suite() {
         ..DetectOptions::default()
     };
     let plain = DetectOptions::default();
+    let edge = DetectOptions {
+        edge_model: true,
+        ..DetectOptions::default()
+    };
     let wide = camera_640x480();
     let cams = [
         ("left_tip 7x5", hand_camera("left_tip"), 7, 5, (6.0, 15.0)),
@@ -595,6 +594,19 @@ fn synthetic_hard_light_suite() {
                 failures.push(format!(
                     "{} / {cname}: {}/{} at {:.4} px, {} gross",
                     light.name, f.found, f.views, f.rms, f.gross
+                ));
+            }
+            // The edge model on the same boards: never worse than the
+            // ramp-corrected saddle fit by more than 5 % RMS, no gross error.
+            let e = score(&views, *cols, *rows, cols + rows == 12, &edge);
+            eprintln!(
+                "hard-light suite | {:<24} | {cname:<13} | edge_model: found {:>2}/{} | RMS {:.4} px | max {:.3} px | gross {}",
+                light.name, e.found, e.views, e.rms, e.max, e.gross
+            );
+            if e.rms > 1.05 * f.rms || e.gross > 0 {
+                failures.push(format!(
+                    "edge model, {} / {cname}: {:.4} px (saddle {:.4}), {} gross",
+                    light.name, e.rms, f.rms, e.gross
                 ));
             }
         }

@@ -12,9 +12,9 @@ fn corner_errors(
     rows: usize,
     extra_noise: (f64, f64),
     seed: u64,
+    opts: &DetectOptions,
 ) -> Vec<(f64, Vector2<f64>)> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let opts = DetectOptions::default();
     let mut out = Vec::new();
     for v in views {
         let s: f64 = rng.random_range(extra_noise.0..extra_noise.1);
@@ -23,7 +23,7 @@ fn corner_errors(
             let n: f64 = rand_distr::Distribution::sample(&rand_distr::StandardNormal, &mut rng);
             p.0[0] = (p.0[0] as f64 + s * n).round().clamp(0.0, 255.0) as u8;
         }
-        let Ok(det) = detect_checkerboard(&img, cols, rows, &opts) else {
+        let Ok(det) = detect_checkerboard(&img, cols, rows, opts) else {
             continue;
         };
         let (_, rev) = match_orientation(&det, &v.truth);
@@ -58,6 +58,19 @@ fn calibration_table(mut e: Vec<(f64, Vector2<f64>)>, bins: usize) -> Vec<(f64, 
 /// 0-10 grey levels of extra noise), and the bins spread more than 3x.
 #[test]
 fn corner_sigma_predicts_the_actual_error() {
+    sigma_is_honest(&DetectOptions::default());
+}
+
+/// The same for corners refined by the edge model.
+#[test]
+fn edge_model_sigma_predicts_the_actual_error() {
+    sigma_is_honest(&DetectOptions {
+        edge_model: true,
+        ..DetectOptions::default()
+    });
+}
+
+fn sigma_is_honest(opts: &DetectOptions) {
     let mut all = Vec::new();
     let cam = hand_camera("thumb_tip");
     for (k, light) in [&NORMAL_LIGHT, &LOW_CONTRAST_UNEVEN]
@@ -65,7 +78,7 @@ fn corner_sigma_predicts_the_actual_error() {
         .enumerate()
     {
         let views = synth_views(&cam, 7, 5, (7.0, 15.0), 16, 70 + k as u64, light);
-        all.extend(corner_errors(&views, 7, 5, (0.0, 8.0), 80 + k as u64));
+        all.extend(corner_errors(&views, 7, 5, (0.0, 8.0), 80 + k as u64, opts));
     }
     let big = camera_640x480();
     for (k, light) in [&NORMAL_LIGHT, &LOW_CONTRAST_UNEVEN]
@@ -73,7 +86,14 @@ fn corner_sigma_predicts_the_actual_error() {
         .enumerate()
     {
         let views = synth_views(&big, 9, 6, (15.0, 40.0), 10, 90 + k as u64, light);
-        all.extend(corner_errors(&views, 9, 6, (0.0, 10.0), 100 + k as u64));
+        all.extend(corner_errors(
+            &views,
+            9,
+            6,
+            (0.0, 10.0),
+            100 + k as u64,
+            opts,
+        ));
     }
     let table = calibration_table(all, 8);
     eprintln!("predicted sigma | actual RMS (per axis) | ratio | corners");
