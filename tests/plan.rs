@@ -5,12 +5,12 @@
 //! errors of solves of the planned session with fresh corner noise, and
 //! bad input at the command line.
 
+mod common;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
 
 use tagan::bundle::{Bundle, PoseStd};
-use tagan::geometry::{Iso3, so3_log};
 use tagan::rig::Rig;
 use tagan::synth::Instance;
 use tagan::synth::capture_plan::{
@@ -97,22 +97,6 @@ fn planned_poses_beat_random_ones_and_are_clear_of_the_board() {
     );
 }
 
-/// `delta = (rho mm, phi deg)` with `estimate = Exp(delta) truth` (the
-/// solver's left perturbation, as its sigmas are reported).
-fn left_delta(truth: &Iso3, estimate: &Iso3) -> [f64; 6] {
-    let dq = estimate.rotation * truth.rotation.inverse();
-    let phi = so3_log(&dq);
-    let rho = estimate.translation.vector - dq * truth.translation.vector;
-    [
-        rho.x * 1e3,
-        rho.y * 1e3,
-        rho.z * 1e3,
-        phi.x.to_degrees(),
-        phi.y.to_degrees(),
-        phi.z.to_degrees(),
-    ]
-}
-
 #[test]
 fn measured_errors_of_the_planned_session_agree_with_the_predicted_sigma() {
     let start = Instant::now();
@@ -126,7 +110,10 @@ fn measured_errors_of_the_planned_session_agree_with_the_predicted_sigma() {
         for (r, pred) in s.calibration.cameras.iter().zip(&plan.prediction.cameras) {
             assert_eq!(r.name, pred.name);
             let t = s.truth.calibrated_camera(&s.rig, &r.name).unwrap();
-            let d = left_delta(&t.parent_from_cam.inverse(), &r.parent_from_cam.inverse());
+            let d = common::left_delta_mm_deg(
+                &t.parent_from_cam.inverse(),
+                &r.parent_from_cam.inverse(),
+            );
             let sd: &PoseStd = pred.pose.as_ref().expect("solved");
             let sig = [sd.translation_mm, sd.rotation_deg].concat();
             z_pose.extend((0..6).map(|k| d[k] / sig[k]));

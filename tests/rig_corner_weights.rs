@@ -7,6 +7,7 @@
 //! must be closer to the truth (hand cameras' `tool_from_cam`, fx) and its
 //! reported standard deviations honest.
 
+mod common;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -19,7 +20,6 @@ use tagan::bundle::{Bundle, CameraStatus, PoseStd};
 use tagan::calibrate::rig_solve::{RigData, RigOptions, calibrate_rig};
 use tagan::calibrate::{CalibOptions, CornerWeights, Detections};
 use tagan::capture::CaptureSet;
-use tagan::geometry::{Iso3, so3_log};
 use tagan::rig::Rig;
 use tagan::synth::{SynthOptions, synthesize, true_corners};
 
@@ -101,22 +101,6 @@ struct CamError {
     points: usize,
 }
 
-/// `delta = (rho, phi)` with `estimate = perturb_left(truth, delta)`
-/// (`R_e = Exp(phi) R_t`, `t_e = Exp(phi) t_t + rho`), mm and deg.
-fn left_delta(truth: &Iso3, estimate: &Iso3) -> [f64; 6] {
-    let dq = estimate.rotation * truth.rotation.inverse();
-    let phi = so3_log(&dq);
-    let rho = estimate.translation.vector - dq * truth.translation.vector;
-    [
-        rho.x * 1e3,
-        rho.y * 1e3,
-        rho.z * 1e3,
-        phi.x.to_degrees(),
-        phi.y.to_degrees(),
-        phi.z.to_degrees(),
-    ]
-}
-
 fn solve(rig: &Rig, truth: &Bundle, data: &RigData, w: CornerWeights) -> Vec<CamError> {
     let opts = RigOptions {
         camera: CalibOptions {
@@ -131,7 +115,10 @@ fn solve(rig: &Rig, truth: &Bundle, data: &RigData, w: CornerWeights) -> Vec<Cam
         .map(|r| {
             assert_eq!(r.status, CameraStatus::Ok, "{}: {:?}", r.name, r.notes);
             let t = truth.calibrated_camera(rig, &r.name).unwrap();
-            let d = left_delta(&t.parent_from_cam.inverse(), &r.parent_from_cam.inverse());
+            let d = common::left_delta_mm_deg(
+                &t.parent_from_cam.inverse(),
+                &r.parent_from_cam.inverse(),
+            );
             let sd = PoseStd::from_map(&r.std).expect("a solved camera has a pose sigma");
             let s = [sd.translation_mm, sd.rotation_deg].concat();
             let fx = r.model.fx() - t.model.fx();
