@@ -36,6 +36,10 @@ pub struct DetectArgs {
     /// Print one JSON array.
     #[arg(long)]
     pub json: bool,
+    /// Refine chessboard corners by the edge model under the board's light
+    /// field (slower; for small, low-contrast or unevenly lit boards).
+    #[arg(long)]
+    pub edge_model: bool,
     /// Write overlay PNGs (corners and ordering) here.
     #[arg(long)]
     pub overlay: Option<PathBuf>,
@@ -53,12 +57,17 @@ pub fn run(args: &DetectArgs) -> Result<()> {
         return print_true_corners(c, t);
     }
     let spec = board_spec(args)?;
+    let opts = DetectOptions {
+        edge_model: args.edge_model,
+        ..DetectOptions::default()
+    };
     let all_read = detect_and_print(
         spec.as_ref(),
         args.captures.as_deref(),
         &args.images,
         args.json,
         args.overlay.as_deref(),
+        &opts,
     )?;
     anyhow::ensure!(
         all_read,
@@ -100,12 +109,12 @@ fn detect_and_print(
     images: &[PathBuf],
     json: bool,
     overlay: Option<&Path>,
+    opts: &DetectOptions,
 ) -> Result<bool> {
-    let opts = DetectOptions::default();
     let jobs = jobs_of(board, captures, images)?;
     let mut results: Vec<ImageResult> = Vec::new();
     for (b, bayer, paths) in &jobs {
-        results.extend(detect_files(paths, b, *bayer, &opts));
+        results.extend(detect_files(paths, b, *bayer, opts));
     }
     if let Some(dir) = overlay {
         write_overlays(dir, &results, &jobs)?;
