@@ -58,11 +58,14 @@
 //!    renders it made a rig calibration's hand-eye rotation worse). Lattice lines are checked square by
 //!    square against the squares they continue, so a dim or bright side
 //!    keeps the colour alternation, and probed corners need half the
-//!    candidates' contrast (always on). Known limit: under low contrast (40-90 grey
+//!    candidates' contrast (always on). Under low contrast (40-90 grey
 //!    levels) with strong uneven light on 320x200 hand cameras, 24/24 boards
-//!    are found, at 0.10-0.11 px RMS by default and 0.068-0.073 px with `light_ramp` (noise-limited on 6-15 px squares:
-//!    low contrast alone gives about the same), above the 0.05 px bar of the
-//!    ignored test `synthetic_hand_cameras_low_contrast_uneven_light`.
+//!    are found, at 0.10-0.11 px RMS by default and 0.068-0.073 px with
+//!    `light_ramp`: the saddle fit's small window is at its Cramer-Rao bound.
+//! 5. **Edge model** (opt-in, [`DetectOptions::edge_model`], chessboards only):
+//!    each corner refit by two erf edges over 0.6 x the spacing under the
+//!    board's light field (`edge_model`, `light_field`); 0.045 / 0.042 px
+//!    on those views (`synthetic_hand_cameras_low_contrast_uneven_light`).
 //!
 //! ChArUco boards ([`detect_charuco`]) use the same lattice with holes
 //! allowed (candidates always at full resolution: at half resolution the
