@@ -1,6 +1,6 @@
-# tagan calibration bundle (schema 1). Poses: parent_from_cam maps camera
+# tagan calibration bundle (schema 2). Poses: parent_from_cam maps camera
 # coordinates to the parent frame (tool or world); quaternions are [x, y, z, w].
-schema_version: 1
+schema_version: 2
 rig:
   name: chiba-mvhand
   hash_sha256: 73a95c0584b12766fe0f7348ac2b6b923393dd9107eb43cdc08705b1b15889a7
@@ -671,7 +671,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 - name: left_tip
   parent: tool
   resolution:
@@ -702,7 +701,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 - name: right_tip
   parent: tool
   resolution:
@@ -733,7 +731,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 - name: thumb_pad
   parent: tool
   resolution:
@@ -765,7 +762,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 - name: left_pad
   parent: tool
   resolution:
@@ -797,7 +793,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 - name: right_pad
   parent: tool
   resolution:
@@ -829,7 +824,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 - name: palm_left
   parent: tool
   resolution:
@@ -861,7 +855,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 - name: palm_right
   parent: tool
   resolution:
@@ -893,7 +886,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 - name: stereo_left
   parent: world
   resolution:
@@ -925,7 +917,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 - name: stereo_right
   parent: world
   resolution:
@@ -957,7 +948,6 @@ cameras:
   notes:
   - synthetic ground truth
   residuals: null
-  std: {}
 stereo:
 - left: stereo_left
   right: stereo_right

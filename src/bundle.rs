@@ -15,8 +15,13 @@ use crate::camera::{CameraModel, LensRecord};
 use crate::geometry::{Iso3, PoseRecord};
 use crate::rig::{CameraKind, Rig};
 
-/// The schema version this build reads and writes.
-pub const SCHEMA_VERSION: u32 = 1;
+pub mod uncertainty;
+
+pub use uncertainty::{Covariance, POSE_PARAMS, PoseStd, Uncertainty, UncertaintyFrame};
+
+/// The schema version this build writes. Version 1 (pose sigmas in the
+/// solver's frame under `std`) still loads: see [`Bundle::from_yaml`].
+pub const SCHEMA_VERSION: u32 = 2;
 
 /// Errors loading, validating or writing a bundle; each names the file and
 /// the field at fault.
@@ -213,83 +218,6 @@ impl Verdict {
     }
 }
 
-/// 1-sigma of a pose: translation (mm) and rotation (deg) per axis of the
-/// solver's left perturbation (`geometry::perturb_left`: `(rho, phi)`).
-///
-/// Schema 1 stores it flat in a camera's `std` map under the keys
-/// [`PoseStd::TRANSLATION_KEYS`] and [`PoseStd::ROTATION_KEYS`]; those
-/// names are written here only, so no caller can mistype one.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PoseStd {
-    /// Translation, mm, per axis.
-    pub translation_mm: [f64; 3],
-    /// Rotation, deg, per axis.
-    pub rotation_deg: [f64; 3],
-}
-
-impl PoseStd {
-    /// The `std` keys of the translation sigmas.
-    pub const TRANSLATION_KEYS: [&'static str; 3] = ["trans_x_mm", "trans_y_mm", "trans_z_mm"];
-    /// The `std` keys of the rotation sigmas.
-    pub const ROTATION_KEYS: [&'static str; 3] = ["rot_x_deg", "rot_y_deg", "rot_z_deg"];
-
-    /// From the diagonal of a pose block `(rho [m], phi [rad])` starting at
-    /// row `i0` of a covariance.
-    pub fn from_covariance(cov: &nalgebra::DMatrix<f64>, i0: usize) -> PoseStd {
-        let sd = |k: usize| cov[(i0 + k, i0 + k)].max(0.0).sqrt();
-        PoseStd {
-            translation_mm: [0, 1, 2].map(|k| sd(k) * 1e3),
-            rotation_deg: [3, 4, 5].map(|k| sd(k).to_degrees()),
-        }
-    }
-
-    /// Reads it from a `std` map; `None` unless all six keys are there.
-    pub fn from_map(map: &BTreeMap<String, f64>) -> Option<PoseStd> {
-        let get = |keys: [&str; 3]| -> Option<[f64; 3]> {
-            Some([*map.get(keys[0])?, *map.get(keys[1])?, *map.get(keys[2])?])
-        };
-        Some(PoseStd {
-            translation_mm: get(Self::TRANSLATION_KEYS)?,
-            rotation_deg: get(Self::ROTATION_KEYS)?,
-        })
-    }
-
-    /// Writes it into a `std` map.
-    pub fn insert_into(&self, map: &mut BTreeMap<String, f64>) {
-        let pairs = Self::TRANSLATION_KEYS
-            .iter()
-            .zip(self.translation_mm)
-            .chain(Self::ROTATION_KEYS.iter().zip(self.rotation_deg));
-        for (k, v) in pairs {
-            map.insert((*k).to_string(), v);
-        }
-    }
-
-    /// Root sum of squares of the translation sigmas, mm.
-    pub fn translation_norm_mm(&self) -> f64 {
-        self.translation_mm
-            .iter()
-            .map(|v| v * v)
-            .sum::<f64>()
-            .sqrt()
-    }
-
-    /// Root sum of squares of the rotation sigmas, deg.
-    pub fn rotation_norm_deg(&self) -> f64 {
-        self.rotation_deg.iter().map(|v| v * v).sum::<f64>().sqrt()
-    }
-
-    /// The largest translation sigma, mm.
-    pub fn max_translation_mm(&self) -> f64 {
-        self.translation_mm.iter().copied().fold(0.0, f64::max)
-    }
-
-    /// The largest rotation sigma, deg.
-    pub fn max_rotation_deg(&self) -> f64 {
-        self.rotation_deg.iter().copied().fold(0.0, f64::max)
-    }
-}
-
 /// One camera's calibration.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -313,26 +241,57 @@ pub struct BundleCamera {
     /// Residual statistics on the data it was solved from.
     #[serde(default)]
     pub residuals: Option<ResidualStats>,
-    /// Standard deviations of parameters, by name: the lens parameters
-    /// (`fx`, `k1`, ...) and the pose ([`PoseStd`], read it with
-    /// [`BundleCamera::pose_std`]).
-    #[serde(default)]
-    pub std: BTreeMap<String, f64>,
+    /// The uncertainty of `parent_from_cam` (in the parent frame) and of
+    /// the lens, with their covariance ([`uncertainty`]), when solved.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<Uncertainty>,
+    /// Schema 1's flat sigmas (pose in the solver's camera frame), read
+    /// only: [`Bundle::from_yaml`] turns them into `uncertainty`.
+    #[serde(default, rename = "std", skip_serializing)]
+    pub legacy_std: BTreeMap<String, f64>,
     /// Its time offset, s: the camera's exposure happened at joint-clock
     /// time `image stamp + time_offset_s` (solved from a moving-arm
-    /// capture; its 1-sigma under [`TIME_OFFSET_STD_KEY`] in `std`).
+    /// capture; its 1-sigma in `uncertainty`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_offset_s: Option<f64>,
 }
 
-/// The key of a camera's time-offset standard deviation (s) in
-/// [`BundleCamera::std`].
-pub const TIME_OFFSET_STD_KEY: &str = "time_offset_s";
-
 impl BundleCamera {
-    /// The 1-sigma of `parent_from_cam`, if the bundle has it.
+    /// The 1-sigma of `parent_from_cam` in the parent frame, if the bundle
+    /// has it.
     pub fn pose_std(&self) -> Option<PoseStd> {
-        PoseStd::from_map(&self.std)
+        self.uncertainty.as_ref()?.pose_std()
+    }
+
+    /// The 1-sigma of lens parameter `name`, if the bundle has it.
+    pub fn lens_std(&self, name: &str) -> Option<f64> {
+        self.uncertainty.as_ref()?.lens_std(name)
+    }
+
+    /// Schema 1 to 2: the lens sigmas become a diagonal covariance; the
+    /// pose sigmas, written in the solver's camera frame without their
+    /// correlations, cannot be mapped into the parent frame and are
+    /// dropped. Returns whether pose sigmas were dropped.
+    fn upgrade_v1(&mut self) -> bool {
+        let std = std::mem::take(&mut self.legacy_std);
+        let had_pose = std
+            .keys()
+            .any(|k| k.starts_with("trans_") || k.starts_with("rot_"));
+        let lens_names = self.lens.model.param_names();
+        let (names, sds): (Vec<String>, Vec<f64>) = lens_names
+            .iter()
+            .filter_map(|n| std.get(*n).map(|s| (n.to_string(), *s)))
+            .unzip();
+        if !names.is_empty() || std.contains_key("time_offset_s") {
+            let m = nalgebra::DMatrix::from_diagonal(&nalgebra::DVector::from_iterator(
+                sds.len(),
+                sds.iter().map(|s| s * s),
+            ));
+            let mut u = Uncertainty::from_covariance(Covariance::from_matrix(names, &m));
+            u.time_offset_s = std.get("time_offset_s").copied();
+            self.uncertainty = Some(u);
+        }
+        had_pose
     }
 }
 
@@ -436,7 +395,8 @@ impl Bundle {
                 status: CameraStatus::Ok,
                 notes: vec!["nominal (CAD) values".into()],
                 residuals: None,
-                std: BTreeMap::new(),
+                uncertainty: None,
+                legacy_std: BTreeMap::new(),
                 time_offset_s: None,
             })
             .collect::<Vec<_>>();
@@ -476,11 +436,41 @@ impl Bundle {
     }
 
     /// Parses a bundle from YAML text (no rig check; see [`Bundle::validate`]).
+    ///
+    /// A schema 1 bundle is upgraded in memory: its lens sigmas are kept,
+    /// its pose sigmas (in the solver's frame, without correlations) are
+    /// dropped and a provenance note says so; `tagan calibrate` writes them
+    /// anew.
     pub fn from_yaml(text: &str, path: &Path) -> Result<Bundle, BundleError> {
-        serde_saphyr::from_str(text).map_err(|e| BundleError::Parse {
+        let mut b: Bundle = serde_saphyr::from_str(text).map_err(|e| BundleError::Parse {
             path: path.to_path_buf(),
             message: e.to_string(),
-        })
+        })?;
+        if b.schema_version == 1 {
+            b.upgrade_v1();
+        }
+        Ok(b)
+    }
+
+    /// Schema 1 to [`SCHEMA_VERSION`] ([`Bundle::from_yaml`]).
+    fn upgrade_v1(&mut self) {
+        let dropped: Vec<String> = self
+            .cameras
+            .iter_mut()
+            .filter_map(|c| c.upgrade_v1().then(|| c.name.clone()))
+            .collect();
+        if !dropped.is_empty() {
+            let note = format!(
+                "read from schema 1: the pose sigmas of {} were in the solver's camera frame and were dropped; re-run `tagan calibrate` for pose uncertainties in the parent frame",
+                dropped.join(", ")
+            );
+            let notes = self.provenance.notes.take();
+            self.provenance.notes = Some(match notes {
+                Some(n) => format!("{n}; {note}"),
+                None => note,
+            });
+        }
+        self.schema_version = SCHEMA_VERSION;
     }
 
     /// Reads and validates a bundle against its rig.
@@ -901,14 +891,38 @@ fn check_camera_numbers(
             format!("{v} is not a finite time offset"),
         ));
     }
-    for (k, v) in &c.std {
-        if !(v.is_finite() && *v >= 0.0) {
-            return Err(invalid_field(
-                path,
-                field(&format!("std.{k}")),
-                format!("{v} is not a finite, non-negative standard deviation"),
-            ));
-        }
+    if !c.legacy_std.is_empty() {
+        return Err(invalid_field(
+            path,
+            field("std"),
+            format!(
+                "schema {SCHEMA_VERSION} writes sigmas under `uncertainty` (a schema 1 bundle says `schema_version: 1`)"
+            ),
+        ));
+    }
+    check_uncertainty(c, path, field)
+}
+
+/// A camera's uncertainty: see [`Uncertainty::check`]; the time offset's
+/// sigma finite and non-negative.
+fn check_uncertainty(
+    c: &BundleCamera,
+    path: &Path,
+    field: &dyn Fn(&str) -> String,
+) -> Result<(), BundleError> {
+    let Some(u) = &c.uncertainty else {
+        return Ok(());
+    };
+    u.check(c.lens.model.param_names())
+        .map_err(|(f, m)| invalid_field(path, field(&format!("uncertainty.{f}")), m))?;
+    if let Some(s) = u.time_offset_s
+        && !(s.is_finite() && s >= 0.0)
+    {
+        return Err(invalid_field(
+            path,
+            field("uncertainty.time_offset_s"),
+            format!("{s} is not a finite, non-negative standard deviation"),
+        ));
     }
     Ok(())
 }

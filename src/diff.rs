@@ -3,10 +3,11 @@
 
 use std::collections::BTreeMap;
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector, Vector3};
 use serde::Serialize;
 
-use crate::bundle::{Bundle, BundleCamera, PoseStd};
+use crate::bundle::uncertainty::{mahalanobis_squared, pose_change};
+use crate::bundle::{Bundle, BundleCamera, POSE_PARAMS};
 use crate::calibrate::diagnostics::projection_difference;
 use crate::camera::CameraModel;
 use crate::geometry::pose_distance;
@@ -18,11 +19,22 @@ pub struct CameraDiff {
     pub rotation_deg: f64,
     /// Distance between the two camera centres, mm.
     pub translation_mm: f64,
-    /// Combined 1-sigma of the rotation (root sum of squares of both
-    /// bundles' per-axis std), deg; `null` without std.
+    /// Combined 1-sigma (both bundles' covariances added) of the rotation
+    /// along the axis it turned about, deg; `null` without pose
+    /// uncertainties.
     pub rotation_sigma_deg: Option<f64>,
-    /// Combined 1-sigma of the translation, mm.
+    /// Combined 1-sigma of the translation along the direction it moved, mm.
     pub translation_sigma_mm: Option<f64>,
+    /// Mahalanobis distance of the whole change (pose in the parent frame
+    /// and the lens parameters both bundles have) under the sum of both
+    /// bundles' covariances; `null` when either has no uncertainty.
+    pub mahalanobis: Option<f64>,
+    /// Its degrees of freedom (the rank of the combined covariance).
+    pub mahalanobis_dof: usize,
+    /// The distance beyond which the change is significant: the 99.73 %
+    /// quantile of chi with `mahalanobis_dof` degrees of freedom (3 sigma
+    /// in one dimension).
+    pub mahalanobis_limit: Option<f64>,
     /// `fx`, `fy`, `cx`, `cy` of B minus A, px.
     pub intrinsics_px: BTreeMap<String, f64>,
     /// Projection difference over the image (the same ray through both
@@ -30,10 +42,11 @@ pub struct CameraDiff {
     pub projection_diff_px_p95: f64,
     /// Its maximum, px.
     pub projection_diff_px_max: f64,
-    /// The projection difference the two bundles' intrinsics std predict
-    /// (diagonal covariance), 95th percentile, px.
+    /// The projection difference the two bundles' lens covariances
+    /// predict, 95th percentile, px.
     pub projection_sigma_px_p95: Option<f64>,
-    /// Moved more than 3 sigma (pose or projection).
+    /// Significant: Mahalanobis distance beyond its limit, or projection
+    /// difference beyond 3x its prediction.
     pub significant: bool,
 }
 
@@ -67,21 +80,82 @@ pub enum DiffError {
     },
 }
 
-/// Root sum of squares of both bundles' sigmas of one pose part
-/// (`part` picks translation or rotation), `None` unless both have them.
-fn combined(a: &BundleCamera, b: &BundleCamera, part: fn(&PoseStd) -> [f64; 3]) -> Option<f64> {
-    let (x, y) = (part(&a.pose_std()?), part(&b.pose_std()?));
-    Some(x.iter().chain(&y).map(|v| v * v).sum::<f64>().sqrt())
+/// The 99.73 % quantile of chi-square with `k` degrees of freedom, by
+/// Wilson and Hilferty's cube-root approximation (within 1 % of the exact
+/// value for k >= 1: 8.92 against 9.00 at k = 1, 18.2 against 18.2 at 6).
+fn chi2_quantile_3sigma(k: usize) -> f64 {
+    let k = k as f64;
+    let z = 2.7822; // one-sided normal quantile at 0.9973
+    let a = 2.0 / (9.0 * k);
+    k * (1.0 - a + z * a.sqrt()).powi(3)
 }
 
-fn diag_cov(model: &CameraModel, c: &BundleCamera) -> Option<DMatrix<f64>> {
-    let names = model.lens.param_names();
-    let mut m = DMatrix::zeros(names.len(), names.len());
-    for (k, n) in names.iter().enumerate() {
-        let s = c.std.get(*n)?;
-        m[(k, k)] = s * s;
-    }
-    Some(m)
+/// The lens covariance of `c` in `model`'s parameter order (zero rows for
+/// parameters without an uncertainty), `None` without any.
+fn lens_cov(model: &CameraModel, c: &BundleCamera) -> Option<DMatrix<f64>> {
+    let cov = &c.uncertainty.as_ref()?.covariance;
+    let m = cov.to_matrix();
+    let idx: Vec<Option<usize>> = model
+        .lens
+        .param_names()
+        .iter()
+        .map(|n| cov.index(n))
+        .collect();
+    idx.iter().any(Option::is_some).then(|| {
+        DMatrix::from_fn(idx.len(), idx.len(), |i, j| match (idx[i], idx[j]) {
+            (Some(a), Some(b)) => m[(a, b)],
+            _ => 0.0,
+        })
+    })
+}
+
+/// The change from `a` to `b` judged against their summed covariances:
+/// `(mahalanobis, dof, translation sigma along the move, rotation sigma
+/// about the turn)`, over the parameters both uncertainties have.
+fn judge_change(
+    a: &BundleCamera,
+    b: &BundleCamera,
+    pose_change: &[f64; 6],
+) -> Option<(f64, usize, Option<f64>, Option<f64>)> {
+    let (ua, ub) = (a.uncertainty.as_ref()?, b.uncertainty.as_ref()?);
+    let common: Vec<&str> = ua
+        .covariance
+        .params
+        .iter()
+        .map(String::as_str)
+        .filter(|p| ub.covariance.index(p).is_some())
+        .collect();
+    let s = ua.covariance.sub(&common)? + ub.covariance.sub(&common)?;
+    let lens_a = a.lens.values();
+    let lens_b = b.lens.values();
+    let d = DVector::from_iterator(
+        common.len(),
+        common
+            .iter()
+            .map(|p| match POSE_PARAMS.iter().position(|q| q == p) {
+                Some(k) => pose_change[k],
+                None => {
+                    lens_b.get(*p).copied().unwrap_or(0.0) - lens_a.get(*p).copied().unwrap_or(0.0)
+                }
+            }),
+    );
+    let (d2, dof) = mahalanobis_squared(&d, &s);
+    let along = |k0: usize| -> Option<f64> {
+        common
+            .first()
+            .is_some_and(|p| *p == POSE_PARAMS[0])
+            .then(|| {
+                let v = Vector3::new(pose_change[k0], pose_change[k0 + 1], pose_change[k0 + 2]);
+                let u = if v.norm() > 0.0 {
+                    v.normalize()
+                } else {
+                    Vector3::x()
+                };
+                let block = s.fixed_view::<3, 3>(k0, k0).into_owned();
+                (u.transpose() * block * u)[(0, 0)].max(0.0).sqrt()
+            })
+    };
+    Some((d2.sqrt(), dof, along(0), along(3)))
 }
 
 /// Compares bundle `b` with bundle `a` (same rig).
@@ -117,7 +191,8 @@ pub fn diff(a: &Bundle, b: &Bundle) -> Result<BundleDiff, DiffError> {
             .map_err(|e| err(e.to_string()))?;
         let (rotation_deg, _) = pose_distance(&pa, &pb);
         let translation_mm = (pa.translation.vector - pb.translation.vector).norm() * 1e3;
-        let covs = diag_cov(&ma, ca).zip(diag_cov(&mb, cb));
+        let judged = judge_change(ca, cb, &pose_change(&pa, &pb));
+        let covs = lens_cov(&ma, ca).zip(lens_cov(&mb, cb));
         let margin = 0.03 * f64::from(ma.width.min(ma.height));
         let proj = projection_difference(&ma, &mb, covs.as_ref().map(|(x, y)| (x, y)), 15, margin);
         let mut intrinsics_px = BTreeMap::new();
@@ -129,11 +204,17 @@ pub fn diff(a: &Bundle, b: &Bundle) -> Result<BundleDiff, DiffError> {
         ] {
             intrinsics_px.insert(n.to_string(), y - x);
         }
-        let rotation_sigma_deg = combined(ca, cb, |p| p.rotation_deg);
-        let translation_sigma_mm = combined(ca, cb, |p| p.translation_mm);
         let projection_sigma_px_p95 = covs.is_some().then_some(proj.predicted_p95_px);
-        let significant = rotation_sigma_deg.is_some_and(|s| rotation_deg > 3.0 * s)
-            || translation_sigma_mm.is_some_and(|s| translation_mm > 3.0 * s)
+        let (mahalanobis, mahalanobis_dof, translation_sigma_mm, rotation_sigma_deg) = match judged
+        {
+            Some((d, dof, t, r)) => (Some(d), dof, t, r),
+            None => (None, 0, None, None),
+        };
+        let mahalanobis_limit =
+            (mahalanobis_dof > 0).then(|| chi2_quantile_3sigma(mahalanobis_dof).sqrt());
+        let significant = mahalanobis
+            .zip(mahalanobis_limit)
+            .is_some_and(|(d, l)| d > l)
             || projection_sigma_px_p95.is_some_and(|s| proj.p95_px > 3.0 * s);
         cameras.insert(
             ca.name.clone(),
@@ -142,6 +223,9 @@ pub fn diff(a: &Bundle, b: &Bundle) -> Result<BundleDiff, DiffError> {
                 translation_mm,
                 rotation_sigma_deg,
                 translation_sigma_mm,
+                mahalanobis,
+                mahalanobis_dof,
+                mahalanobis_limit,
                 intrinsics_px,
                 projection_diff_px_p95: proj.p95_px,
                 projection_diff_px_max: proj.max_px,

@@ -194,7 +194,7 @@ fn stereo_baseline_matches_opencv() {
         held.baseline_m() * 1e3,
         cv_baseline * 1e3,
         (t * 1e3).as_slice(),
-        held.pose_std
+        held.right_uncertainty.pose_std()
     );
     assert!((held.baseline_m() - cv_baseline).abs() < 0.3e-3);
     assert!(held.rms_px <= cv["rms"].as_f64().unwrap() + 1e-4);

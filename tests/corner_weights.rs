@@ -152,7 +152,7 @@ fn solve(p: &Pair, board: &BoardSpec, w: CornerWeights) -> [(f64, f64); 4] {
         ),
         (
             1e3 * (s.left_from_right.translation.vector.x - lfr_truth.translation.vector.x),
-            s.pose_std["trans_x_mm"],
+            s.right_uncertainty.translation_mm.expect("a solved pose")[0],
         ),
     ]
 }

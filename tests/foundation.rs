@@ -366,29 +366,3 @@ fn a_moved_capture_set_still_finds_its_rig() {
     // The truth bundle validates against the carried rig.
     Bundle::load(&moved.join("truth.yaml"), &copy).unwrap();
 }
-
-#[test]
-fn pose_sigmas_are_typed_and_round_trip_through_the_std_map() {
-    use tagan::bundle::PoseStd;
-    let mut cov = nalgebra::DMatrix::<f64>::zeros(8, 8);
-    // A pose block at row 2: (rho [m], phi [rad]) variances.
-    for (k, sd) in [1e-3, 2e-3, 3e-3, 0.01, 0.02, 0.03].iter().enumerate() {
-        cov[(2 + k, 2 + k)] = sd * sd;
-    }
-    let p = PoseStd::from_covariance(&cov, 2);
-    assert!((p.translation_mm[2] - 3.0).abs() < 1e-12);
-    assert!((p.rotation_deg[0] - 0.01f64.to_degrees()).abs() < 1e-12);
-    let mut map = std::collections::BTreeMap::new();
-    map.insert("fx".to_string(), 0.5);
-    p.insert_into(&mut map);
-    assert_eq!(PoseStd::from_map(&map), Some(p));
-    assert!((p.translation_norm_mm() - 14f64.sqrt()).abs() < 1e-12);
-    assert!((p.max_rotation_deg() - 0.03f64.to_degrees()).abs() < 1e-12);
-    // One key missing: no pose sigma at all, never a partial one.
-    map.remove(PoseStd::ROTATION_KEYS[1]);
-    assert_eq!(PoseStd::from_map(&map), None);
-    // The shipped bundle's cameras all carry one.
-    let rig = chiba();
-    let b = Bundle::load(&root().join("calibrations/chiba-mvhand.yaml"), &rig).unwrap();
-    assert!(b.cameras.iter().all(|c| c.pose_std().is_some()));
-}

@@ -110,10 +110,7 @@ fn measured_errors_of_the_planned_session_agree_with_the_predicted_sigma() {
         for (r, pred) in s.calibration.cameras.iter().zip(&plan.prediction.cameras) {
             assert_eq!(r.name, pred.name);
             let t = s.truth.calibrated_camera(&s.rig, &r.name).unwrap();
-            let d = common::left_delta_mm_deg(
-                &t.parent_from_cam.inverse(),
-                &r.parent_from_cam.inverse(),
-            );
+            let d = tagan::bundle::uncertainty::pose_change(&t.parent_from_cam, &r.parent_from_cam);
             let sd: &PoseStd = pred.pose.as_ref().expect("solved");
             let sig = [sd.translation_mm, sd.rotation_deg].concat();
             z_pose.extend((0..6).map(|k| d[k] / sig[k]));

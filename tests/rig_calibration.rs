@@ -65,8 +65,7 @@ fn whole_rig_recovers_the_truth_from_true_corners() {
             rc.name,
             r.notes
         );
-        let sd =
-            tagan::bundle::PoseStd::from_map(&r.std).expect("a solved camera has a pose sigma");
+        let sd = r.pose_std().expect("a solved camera has a pose sigma");
         let s = sd.max_translation_mm();
         println!(
             "  {:<13} {:?} rms {:.3} px over {} views; pose error {:.4} deg {:.3} mm (std up to {:.3} mm; nominal was {:.2} deg {:.2} mm); fx err {:+.3} px",
@@ -192,7 +191,8 @@ fn closed_form_hand_eye_start_survives_a_wrong_cad_model() {
     for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
         let t = truth.calibrated_camera(&rig, &rc.name).unwrap();
         let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
-        let strans = tagan::bundle::PoseStd::from_map(&r.std)
+        let strans = r
+            .pose_std()
             .expect("a solved camera has a pose sigma")
             .translation_norm_mm();
         println!(

@@ -16,7 +16,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use tagan::bundle::{Bundle, CameraStatus, PoseStd};
+use tagan::bundle::uncertainty::pose_change;
+use tagan::bundle::{Bundle, CameraStatus};
 use tagan::calibrate::rig_solve::{RigData, RigOptions, calibrate_rig};
 use tagan::calibrate::{CalibOptions, CornerWeights, Detections};
 use tagan::capture::CaptureSet;
@@ -91,9 +92,9 @@ struct CamError {
     rot_deg: f64,
     /// fx error, px.
     fx: f64,
-    /// `cam_from_tool`'s error as the solver's left perturbation
-    /// (`rho` mm, `phi` deg) over its reported sigma, per component, and
-    /// fx's error over its sigma.
+    /// `tool_from_cam`'s error in the tool frame (translation mm, rotation
+    /// deg, as the bundle writes them) over its reported sigma, per
+    /// component, and fx's error over its sigma.
     z: [f64; 7],
     /// Corners the robust pass rejected.
     rejected: usize,
@@ -115,11 +116,8 @@ fn solve(rig: &Rig, truth: &Bundle, data: &RigData, w: CornerWeights) -> Vec<Cam
         .map(|r| {
             assert_eq!(r.status, CameraStatus::Ok, "{}: {:?}", r.name, r.notes);
             let t = truth.calibrated_camera(rig, &r.name).unwrap();
-            let d = common::left_delta_mm_deg(
-                &t.parent_from_cam.inverse(),
-                &r.parent_from_cam.inverse(),
-            );
-            let sd = PoseStd::from_map(&r.std).expect("a solved camera has a pose sigma");
+            let d = pose_change(&t.parent_from_cam, &r.parent_from_cam);
+            let sd = r.pose_std().expect("a solved camera has a pose sigma");
             let s = [sd.translation_mm, sd.rotation_deg].concat();
             let fx = r.model.fx() - t.model.fx();
             let dr = t.parent_from_cam.rotation.inverse() * r.parent_from_cam.rotation;
@@ -127,7 +125,7 @@ fn solve(rig: &Rig, truth: &Bundle, data: &RigData, w: CornerWeights) -> Vec<Cam
             for k in 0..6 {
                 z[k] = d[k] / s[k];
             }
-            z[6] = fx / r.std["fx"];
+            z[6] = fx / r.lens_std("fx").expect("a solved lens has a sigma");
             CamError {
                 trans_mm: (r.parent_from_cam.translation.vector
                     - t.parent_from_cam.translation.vector)

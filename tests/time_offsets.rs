@@ -173,7 +173,11 @@ fn moving_arm_offsets_are_recovered_and_the_poses_match_the_static_session() {
     let back = Bundle::load(&path, &rig).unwrap();
     let c = back.cameras.iter().find(|c| c.name == "palm_left").unwrap();
     assert!((c.time_offset_s.unwrap() - 0.020).abs() < 5e-4);
-    assert!(c.std.contains_key(tagan::bundle::TIME_OFFSET_STD_KEY));
+    assert!(
+        c.uncertainty
+            .as_ref()
+            .is_some_and(|u| u.time_offset_s.is_some())
+    );
 }
 
 #[test]

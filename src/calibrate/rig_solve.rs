@@ -27,7 +27,8 @@ use super::{
     calibrate_camera, mean_pose,
 };
 use crate::board::Mount;
-use crate::bundle::{Bundle, CameraStatus, PoseStd, ResidualStats};
+use crate::bundle::uncertainty::SolverIndices;
+use crate::bundle::{Bundle, CameraStatus, ResidualStats, Uncertainty};
 use crate::calibrate::solver::IterationObserver;
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, PoseRecord};
@@ -198,10 +199,9 @@ pub struct RigCameraResult {
     pub per_view: Vec<ViewResidual>,
     /// This camera's corners rejected as outliers in the joint problem.
     pub rejected: usize,
-    /// Standard deviations: lens parameters, and the pose as
-    /// `rot_{x,y,z}_deg`, `trans_{x,y,z}_mm` (left perturbation of
-    /// `cam_from_parent`).
-    pub std: BTreeMap<String, f64>,
+    /// The uncertainty of `parent_from_cam` (parent frame) and the lens,
+    /// with their covariance, when solved.
+    pub uncertainty: Option<Uncertainty>,
     /// Why unsolved, and warnings.
     pub notes: Vec<String>,
     /// The camera's own calibration (intrinsics stage), if it ran.
@@ -213,6 +213,18 @@ pub struct RigCameraResult {
     pub time_offset_std_s: Option<f64>,
 }
 
+impl RigCameraResult {
+    /// The 1-sigma of `parent_from_cam` in the parent frame, when solved.
+    pub fn pose_std(&self) -> Option<crate::bundle::PoseStd> {
+        self.uncertainty.as_ref()?.pose_std()
+    }
+
+    /// The 1-sigma of lens parameter `name`, when solved.
+    pub fn lens_std(&self, name: &str) -> Option<f64> {
+        self.uncertainty.as_ref()?.lens_std(name)
+    }
+}
+
 /// The whole rig's outcome.
 #[derive(Debug, Clone)]
 pub struct RigCalibration {
@@ -220,8 +232,6 @@ pub struct RigCalibration {
     pub cameras: Vec<RigCameraResult>,
     /// Per rig target: `parent_from_board`, if solved.
     pub targets: Vec<Option<Iso3>>,
-    /// Standard deviations of the target poses (as for cameras).
-    pub target_std: Vec<BTreeMap<String, f64>>,
     /// Joint offsets, if solved.
     pub joint_offsets: Option<Vec<f64>>,
     /// Link-length errors per joint (m), if solved.
@@ -238,10 +248,6 @@ pub struct RigCalibration {
     pub cost_history: Vec<f64>,
     /// RMS over every camera, px.
     pub rms_px: f64,
-}
-
-fn pose_std(cov: &nalgebra::DMatrix<f64>, i0: usize, out: &mut BTreeMap<String, f64>) {
-    PoseStd::from_covariance(cov, i0).insert_into(out);
 }
 
 /// Spread of the tool's rotation axes between a camera's views: the
@@ -965,22 +971,16 @@ fn summarise(
         }
         cameras.push(r);
     }
-    let mut target_std = Vec::new();
     let targets = (0..rig.targets.len())
         .map(|b| {
-            let mut s = BTreeMap::new();
-            let out = problem.board_param_index(b).map(|i0| {
-                pose_std(&fit.covariance, i0, &mut s);
-                fit.state.mount_from_board[b]
-            });
-            target_std.push(s);
-            out
+            problem
+                .board_param_index(b)
+                .map(|_| fit.state.mount_from_board[b])
         })
         .collect();
     RigCalibration {
         cameras,
         targets,
-        target_std,
         joint_offsets: opts
             .kinematics
             .solves_joint_offsets()
@@ -1074,17 +1074,6 @@ fn camera_result(
 ) -> RigCameraResult {
     let rc = &rig.cameras[c];
     let stats = ResidualStats::from_norms(seen.norms, seen.views.len());
-    let mut std = BTreeMap::new();
-    for (k, pname) in rc.model.lens.param_names().iter().enumerate() {
-        if let Some(i) = fit.problem.lens_param_index(c, k) {
-            std.insert(pname.to_string(), fit.covariance[(i, i)].max(0.0).sqrt());
-        } else if let Some(s) = cal.and_then(|cal| cal.std.get(*pname)) {
-            std.insert(pname.to_string(), *s);
-        }
-    }
-    if let Some(i0) = fit.problem.pose_param_index(c) {
-        pose_std(&fit.covariance, i0, &mut std);
-    }
     // A joint solve that drives a lens out of its valid range (seen: fx < 0
     // for palm_left on a 30-frame session) leaves the camera unsolved with
     // its nominal values: an invalid lens is never exported.
@@ -1097,8 +1086,16 @@ fn camera_result(
             format!("not solved: the joint solve left an invalid lens ({e}); nominal values kept"),
         );
     }
+    let uncertainty = solved.then(|| camera_uncertainty(fit, c, &rc.model, cal));
     if solved {
-        notes.extend(joint_solve_warnings(rig, data, c, fit, seen.views, &std));
+        notes.extend(joint_solve_warnings(
+            rig,
+            data,
+            c,
+            fit,
+            seen.views,
+            uncertainty.as_ref(),
+        ));
     }
     RigCameraResult {
         name: rc.name.clone(),
@@ -1120,12 +1117,58 @@ fn camera_result(
         stats,
         per_view: Vec::new(),
         rejected: 0,
-        std,
+        uncertainty,
         notes,
         intrinsic: cal.cloned(),
         time_offset_s: None,
         time_offset_std_s: None,
     }
+}
+
+/// Camera `c`'s uncertainty from the joint solve, in the parent frame
+/// ([`Uncertainty::from_solver`]). Lens parameters the joint solve held
+/// keep the covariance of the camera's own calibration (`cal`), taken as
+/// uncorrelated with the joint solve's parameters.
+fn camera_uncertainty(
+    fit: &Fit<KinematicProblem>,
+    c: usize,
+    model: &CameraModel,
+    cal: Option<&CameraCalibration>,
+) -> Uncertainty {
+    // Source of each row: the joint covariance's index, or the own
+    // calibration's parameter index.
+    enum Row {
+        Joint(usize),
+        Own(usize),
+    }
+    let mut rows: Vec<Row> = Vec::new();
+    let pose = fit.problem.pose_param_index(c);
+    if let Some(i0) = pose {
+        rows.extend((i0..i0 + 6).map(Row::Joint));
+    }
+    let mut lens = Vec::new();
+    for (k, pname) in model.lens.param_names().iter().enumerate() {
+        let row = match (fit.problem.lens_param_index(c, k), cal) {
+            (Some(i), _) => Row::Joint(i),
+            (None, Some(cal)) if cal.covariance.get((k, k)).is_some_and(|v| *v > 0.0) => {
+                Row::Own(k)
+            }
+            _ => continue,
+        };
+        lens.push((*pname, rows.len()));
+        rows.push(row);
+    }
+    let own = cal.map(|cal| &cal.covariance);
+    let m = nalgebra::DMatrix::from_fn(rows.len(), rows.len(), |i, j| match (&rows[i], &rows[j]) {
+        (Row::Joint(a), Row::Joint(b)) => fit.covariance[(*a, *b)],
+        (Row::Own(a), Row::Own(b)) => own.map_or(0.0, |m| m[(*a, *b)]),
+        _ => 0.0,
+    });
+    let at = SolverIndices {
+        pose: pose.map(|_| 0),
+        lens,
+    };
+    Uncertainty::from_solver(&m, &at, &fit.state.cam_from_parent[c])
 }
 
 /// Warnings about a solved camera after the joint solve: a folding
@@ -1136,7 +1179,7 @@ fn joint_solve_warnings(
     c: usize,
     fit: &Fit<KinematicProblem>,
     views: &BTreeSet<usize>,
-    std: &BTreeMap<String, f64>,
+    uncertainty: Option<&Uncertainty>,
 ) -> Vec<String> {
     let rc = &rig.cameras[c];
     let mut out = Vec::new();
@@ -1161,7 +1204,9 @@ fn joint_solve_warnings(
             rc.name, axis.x, axis.y, axis.z
         ));
     }
-    let worst_t = PoseStd::from_map(std).map_or(0.0, |p| p.max_translation_mm());
+    let worst_t = uncertainty
+        .and_then(Uncertainty::pose_std)
+        .map_or(0.0, |p| p.max_translation_mm());
     if worst_t > 2.0 {
         out.push(format!(
             "{}: its position is uncertain to {worst_t:.1} mm (1 sigma): add views from more arm poses",
@@ -1182,11 +1227,11 @@ impl RigCalibration {
             bc.status = r.status.clone();
             bc.notes = r.notes.clone();
             bc.residuals = (r.stats.points > 0).then_some(r.stats);
-            bc.std = r.std.clone();
+            bc.uncertainty = r.uncertainty.clone().map(|mut u| {
+                u.time_offset_s = r.time_offset_std_s;
+                u
+            });
             bc.time_offset_s = r.time_offset_s;
-            if let Some(sd) = r.time_offset_std_s {
-                bc.std.insert(crate::bundle::TIME_OFFSET_STD_KEY.into(), sd);
-            }
         }
         // Only the targets this calibration solved: a nominal pose in the
         // bundle would read as a calibrated one.

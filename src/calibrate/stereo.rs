@@ -10,7 +10,8 @@ use super::problem::{Observation, RigProblem, RigState};
 use super::robust::{Fit, robust_fit};
 use super::{CalibError, CalibOptions, CameraViews, ViewCorners, Weigher, mean_pose};
 use crate::board::BoardSpec;
-use crate::bundle::PoseStd;
+use crate::bundle::Uncertainty;
+use crate::bundle::uncertainty::SolverIndices;
 use crate::camera::MAX_PARAMS;
 use crate::geometry::Iso3;
 
@@ -23,9 +24,10 @@ pub struct StereoCalibration {
     pub right: CameraCalibration,
     /// `T_left_right`.
     pub left_from_right: Iso3,
-    /// Standard deviations of the relative pose: rotation (deg) and
-    /// translation (mm) per axis, in the right camera's perturbation.
-    pub pose_std: BTreeMap<String, f64>,
+    /// The right camera's uncertainty in the left camera's frame: of
+    /// `left_from_right` (mm, deg, about the left camera's axes) and of its
+    /// lens, with their correlations.
+    pub right_uncertainty: Uncertainty,
     /// RMS over both cameras, px.
     pub rms_px: f64,
     /// Frames seen by both.
@@ -131,6 +133,7 @@ pub fn stereo_from_mono(
         };
     let lout = per_cam(0, &left.name, lcal)?;
     let rout = per_cam(1, &right.name, rcal)?;
+    let right_uncertainty = right_uncertainty(&fit, &rout);
     let all: Vec<f64> = lout
         .corners
         .iter()
@@ -143,7 +146,7 @@ pub fn stereo_from_mono(
         left: lout,
         right: rout,
         left_from_right: fit.state.cam_from_ref[1].inverse(),
-        pose_std: relative_pose_std(&fit),
+        right_uncertainty,
         rms_px: rms,
         common_frames: rels.len(),
         iterations: fit.iterations,
@@ -244,14 +247,56 @@ fn pair_observations(
     }
 }
 
-/// Standard deviations of the right camera's pose: translation (mm) and
-/// rotation (deg) per axis.
-fn relative_pose_std(fit: &Fit<RigProblem>) -> BTreeMap<String, f64> {
-    let mut pose_std = BTreeMap::new();
-    if let Some(i0) = fit.problem.pose_param_index(1) {
-        PoseStd::from_covariance(&fit.covariance, i0).insert_into(&mut pose_std);
+/// The right camera's uncertainty in the left camera's frame
+/// ([`Uncertainty::from_solver`]), from the joint fit; with intrinsics
+/// held, its lens covariance is that of its own calibration (`right`),
+/// uncorrelated with the pose.
+fn right_uncertainty(fit: &Fit<RigProblem>, right: &CameraCalibration) -> Uncertainty {
+    let names = right.model.lens.param_names();
+    let pose = fit.problem.pose_param_index(1);
+    let joint: Vec<(&str, usize)> = names
+        .iter()
+        .enumerate()
+        .filter_map(|(k, n)| fit.problem.lens_param_index(1, k).map(|i| (*n, i)))
+        .collect();
+    let cam_from_left = &fit.state.cam_from_ref[1];
+    if !joint.is_empty() || pose.is_none() {
+        let at = SolverIndices { pose, lens: joint };
+        return Uncertainty::from_solver(&fit.covariance, &at, cam_from_left);
     }
-    pose_std
+    // Held intrinsics: pose block from the fit, lens block from `right`.
+    let own: Vec<usize> = (0..names.len())
+        .filter(|&k| right.covariance.get((k, k)).is_some_and(|v| *v > 0.0))
+        .collect();
+    let n = 6 + own.len();
+    let i0 = pose.unwrap_or(0);
+    let m = nalgebra::DMatrix::from_fn(n, n, |i, j| match (i < 6, j < 6) {
+        (true, true) => fit.covariance[(i0 + i, i0 + j)],
+        (false, false) => right.covariance[(own[i - 6], own[j - 6])],
+        _ => 0.0,
+    });
+    let at = SolverIndices {
+        pose: Some(0),
+        lens: own
+            .iter()
+            .enumerate()
+            .map(|(r, &k)| (names[k], 6 + r))
+            .collect(),
+    };
+    Uncertainty::from_solver(&m, &at, cam_from_left)
+}
+
+/// A camera's uncertainty of its own calibration: its lens only.
+pub fn lens_uncertainty(c: &CameraCalibration) -> Option<Uncertainty> {
+    let names = c.model.lens.param_names();
+    let lens: Vec<(&str, usize)> = (0..names.len())
+        .filter(|&k| c.covariance.get((k, k)).is_some_and(|v| *v > 0.0))
+        .map(|k| (names[k], k))
+        .collect();
+    (!lens.is_empty()).then(|| {
+        let at = SolverIndices { pose: None, lens };
+        Uncertainty::from_solver(&c.covariance, &at, &Iso3::identity())
+    })
 }
 
 /// A view of a frame by one camera of a pair, with its mono board pose.
@@ -313,7 +358,12 @@ pub fn standalone_bundle(
                 status: CameraStatus::Ok,
                 notes: c.warnings.clone(),
                 residuals: Some(c.stats),
-                std: c.std.clone(),
+                uncertainty: stereo
+                    .iter()
+                    .find(|s| s.right.name == c.name)
+                    .map(|s| s.right_uncertainty.clone())
+                    .or_else(|| lens_uncertainty(c)),
+                legacy_std: BTreeMap::new(),
                 time_offset_s: None,
             })
             .collect(),

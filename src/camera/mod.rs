@@ -199,6 +199,20 @@ pub struct LensRecord {
     pub distortion: Vec<f64>,
 }
 
+impl LensRecord {
+    /// Every parameter by the model's name for it (`fx`, `fy`, `cx`, `cy`,
+    /// then the distortion names), in the model's order.
+    pub fn values(&self) -> std::collections::BTreeMap<&'static str, f64> {
+        let head = [self.fx, self.fy, self.cx, self.cy];
+        self.model
+            .param_names()
+            .iter()
+            .copied()
+            .zip(head.iter().chain(&self.distortion).copied())
+            .collect()
+    }
+}
+
 impl CameraModel {
     /// Builds a camera, checking that every number is finite, `fx, fy > 0`,
     /// the image is non-empty and `distortion.len() == lens.num_distortion()`.

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use tagan::bundle::{Bundle, CameraStatus, PoseStd, Verdict};
+use tagan::bundle::{Bundle, CameraStatus, Uncertainty, Verdict};
 use tagan::calibrate::model_select::{SelectOptions, calibrate_rig_selecting};
 use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions};
 use tagan::capture::CaptureSet;
@@ -156,7 +156,11 @@ fn calibrate_step(
         let t = truth.calibrated_camera(rig, &rc.name)?;
         let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
         let (cad_deg, cad_m) = pose_distance(&t.parent_from_cam, &rc.parent_from_cam);
-        let sd = PoseStd::from_map(&r.std).unwrap_or_default();
+        let sd = r
+            .uncertainty
+            .as_ref()
+            .and_then(Uncertainty::pose_std)
+            .unwrap_or_default();
         println!(
             "  {:<13} {:<8} {:>5}  {:>6.3}   {:>6.3} deg {:>6.3} mm   ({:.3} deg {:.3} mm)   {:>+6.2} px    ({:.2} deg {:.2} mm)",
             rc.name,

@@ -44,8 +44,15 @@ pub fn run(args: &DiffArgs) -> Result<()> {
     }
     for (name, c) in &d.cameras {
         let sig = |v: Option<f64>| v.map(|s| format!(" (1 sigma {s:.3})")).unwrap_or_default();
+        let judged = match (c.mahalanobis, c.mahalanobis_limit) {
+            (Some(d), Some(l)) => format!(
+                ", Mahalanobis {d:.2} over {} parameters (significant beyond {l:.2})",
+                c.mahalanobis_dof
+            ),
+            _ => ", no uncertainty in one of the bundles".into(),
+        };
         println!(
-            "  {name:<13} {}rotation {:.3} deg{}, translation {:.3} mm{}, projection p95 {:.3} px, max {:.3} px{}",
+            "  {name:<13} {}rotation {:.3} deg{}, translation {:.3} mm{}, projection p95 {:.3} px, max {:.3} px{}{judged}",
             if c.significant { "MOVED " } else { "" },
             c.rotation_deg,
             sig(c.rotation_sigma_deg),

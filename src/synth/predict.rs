@@ -16,7 +16,7 @@ use super::plan::visible_views;
 use super::truth::projected_corners;
 use super::{Instance, perturbed_truth};
 use crate::board::Mount;
-use crate::bundle::{Bundle, CameraStatus, PoseStd};
+use crate::bundle::{Bundle, PoseStd};
 use crate::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
 use crate::calibrate::{CameraViews, ViewCorners};
 use crate::rig::Rig;
@@ -164,16 +164,9 @@ pub fn solve_session(
         .iter()
         .zip(&data.views)
         .map(|(r, v)| {
-            let pose = (r.status == CameraStatus::Ok)
-                .then(|| PoseStd::from_map(&r.std))
-                .flatten();
-            let lens = r
-                .model
-                .lens
-                .param_names()
-                .iter()
-                .filter_map(|n| r.std.get(*n).map(|s| (n.to_string(), *s)))
-                .collect();
+            let u = r.uncertainty.as_ref();
+            let pose = u.and_then(|u| u.pose_std());
+            let lens = u.map(|u| u.lens.clone()).unwrap_or_default();
             CameraSigma {
                 name: r.name.clone(),
                 views: v.views.len(),

@@ -130,6 +130,7 @@ fn diff_table(ui: &mut egui::Ui, id: &str, d: &Result<BundleDiff, String>) {
             "turned deg",
             "1 sigma deg",
             "projection p95 px",
+            "Mahalanobis",
             "verdict",
         ] {
             ui.strong(h);
@@ -150,13 +151,18 @@ fn diff_table(ui: &mut egui::Ui, id: &str, d: &Result<BundleDiff, String>) {
                     .unwrap_or_else(|| "-".into()),
             );
             ui.label(format!("{:.2}", c.projection_diff_px_p95));
-            let has_sigma = c.translation_sigma_mm.is_some()
-                || c.rotation_sigma_deg.is_some()
-                || c.projection_sigma_px_p95.is_some();
+            ui.label(match (c.mahalanobis, c.mahalanobis_limit) {
+                (Some(d), Some(l)) => format!("{d:.2} (limit {l:.2}, {} dof)", c.mahalanobis_dof),
+                _ => "-".into(),
+            });
+            let has_sigma = c.mahalanobis.is_some() || c.projection_sigma_px_p95.is_some();
             if c.significant {
-                ui.colored_label(egui::Color32::from_rgb(240, 150, 60), "moved (> 3 sigma)");
+                ui.colored_label(
+                    egui::Color32::from_rgb(240, 150, 60),
+                    "moved (beyond 3 sigma, combined covariance)",
+                );
             } else if has_sigma {
-                ui.label("within 3 sigma");
+                ui.label("within 3 sigma (combined covariance)");
             } else {
                 // diff() needs the std of both bundles to combine them.
                 ui.weak("no uncertainty in one of the bundles");

@@ -495,9 +495,8 @@ fn summary_table(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig, res: &Residua
                     ui.label("-");
                     ui.label("-");
                 }
-                let std = bc.map(|b| b.std.clone()).unwrap_or_default();
                 ui.label(
-                    std.get("fx")
+                    bc.and_then(|b| b.lens_std("fx"))
                         .map(|v| format!("{v:.3}"))
                         .unwrap_or_else(|| "-".into()),
                 );

@@ -70,20 +70,3 @@ pub fn ok<S: AsRef<OsStr> + Debug>(args: &[S]) -> String {
     );
     String::from_utf8(out.stdout).unwrap()
 }
-
-/// [`tagan::geometry::left_delta`] in the units the solvers report their
-/// pose sigmas in: `(rho mm, phi deg)`.
-pub fn left_delta_mm_deg(
-    truth: &tagan::geometry::Iso3,
-    estimate: &tagan::geometry::Iso3,
-) -> [f64; 6] {
-    let d = tagan::geometry::left_delta(truth, estimate);
-    [
-        d[0] * 1e3,
-        d[1] * 1e3,
-        d[2] * 1e3,
-        d[3].to_degrees(),
-        d[4].to_degrees(),
-        d[5].to_degrees(),
-    ]
-}

@@ -37,7 +37,7 @@ pub(super) fn pair_json(s: &StereoCalibration) -> Value {
         "rms_px": s.rms_px,
         "T_left_right": pose_json(&s.left_from_right),
         "baseline_m": s.baseline_m(),
-        "pose_std": s.pose_std,
+        "right_uncertainty": s.right_uncertainty,
         "common_frames": s.common_frames,
     })
 }

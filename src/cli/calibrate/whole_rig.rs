@@ -7,7 +7,7 @@ use std::path::Path;
 use anyhow::{Result, bail};
 use serde_json::{Value, json};
 
-use tagan::bundle::{Bundle, PoseStd, Verdict};
+use tagan::bundle::{Bundle, Uncertainty, Verdict};
 use tagan::calibrate::model_select::{ModelSelection, SelectOptions, calibrate_rig_selecting};
 use tagan::calibrate::rig_solve::{LensHold, RigCalibration, RigCameraResult, RigData, RigOptions};
 use tagan::capture::CaptureSet;
@@ -124,7 +124,7 @@ fn rig_camera_json(c: &RigCameraResult) -> Value {
         "views_used": c.stats.views,
         "per_view_rms_px": c.per_view.iter().map(|v| json!({"view": v.view, "rms_px": v.rms_px, "max_px": v.max_px, "corners": v.points})).collect::<Vec<_>>(),
         "rejected_corners": c.rejected,
-        "std": c.std,
+        "uncertainty": c.uncertainty,
         "T_parent_cam": pose_json(&c.parent_from_cam),
         "notes": c.notes,
         "own_fit": c.intrinsic.as_ref().map(camera_json),
@@ -227,7 +227,11 @@ fn print_whole_rig(rig: &Rig, cal: &RigCalibration, bundle: &Bundle, secs: f64) 
     }
     for c in &cal.cameras {
         let t = c.parent_from_cam.translation.vector * 1e3;
-        let sd = PoseStd::from_map(&c.std).unwrap_or_default();
+        let sd = c
+            .uncertainty
+            .as_ref()
+            .and_then(Uncertainty::pose_std)
+            .unwrap_or_default();
         println!(
             "  {:<13} {:<8} RMS {:.3} px ({} views)  f {:.1} c ({:.1}, {:.1})  T_parent_cam t ({:.1}, {:.1}, {:.1}) mm  std t {:.2} mm r {:.3} deg",
             c.name,
