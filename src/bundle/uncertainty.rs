@@ -44,10 +44,35 @@ pub enum UncertaintyFrame {
 pub struct Covariance {
     /// The parameter of each row and column: [`POSE_PARAMS`] (when the pose
     /// has an uncertainty), then lens parameter names.
+    #[serde(serialize_with = "flow")]
     pub params: Vec<String>,
     /// Row-major, symmetric positive semi-definite, in the units of the
     /// parameters (mm, deg, px, unitless).
+    #[serde(serialize_with = "flow_rows")]
     pub matrix: Vec<Vec<f64>>,
+}
+
+/// A sequence written on one line in YAML (`[a, b, c]`; plain in JSON).
+fn flow<S: serde::Serializer, T: Serialize>(v: &T, s: S) -> Result<S::Ok, S::Error> {
+    serde_saphyr::FlowSeq(v).serialize(s)
+}
+
+/// A matrix written one row per line in YAML.
+fn flow_rows<S: serde::Serializer>(m: &[Vec<f64>], s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::SerializeSeq;
+    let mut seq = s.serialize_seq(Some(m.len()))?;
+    for row in m {
+        seq.serialize_element(&serde_saphyr::FlowSeq(row))?;
+    }
+    seq.end()
+}
+
+/// An optional triple written on one line in YAML.
+fn flow_opt<S: serde::Serializer>(v: &Option<[f64; 3]>, s: S) -> Result<S::Ok, S::Error> {
+    match v {
+        Some(v) => s.serialize_some(&serde_saphyr::FlowSeq(v)),
+        None => s.serialize_none(),
+    }
 }
 
 impl Covariance {
@@ -96,10 +121,18 @@ pub struct Uncertainty {
     /// 1-sigma of `parent_from_cam.translation_m` per parent axis, mm
     /// (absent when the pose is exact by definition, e.g. the camera that
     /// defines the frame).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "flow_opt"
+    )]
     pub translation_mm: Option<[f64; 3]>,
     /// 1-sigma of the rotation about each parent axis, deg.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "flow_opt"
+    )]
     pub rotation_deg: Option<[f64; 3]>,
     /// 1-sigma of each lens parameter with an uncertainty, by the lens
     /// model's parameter names (`fx`, `k1`, ...).

@@ -1,0 +1,153 @@
+//! Are the bundle's error bars honest? Over fresh synthetic instances of
+//! the bundled rig (each seed draws its own true lenses, camera mounts,
+//! boards and arm poses), rendered, detected and calibrated as
+//! `tagan synth` + `tagan calibrate` would, the error of every camera's
+//! pose (in the parent frame, as the bundle writes it) and lens against the
+//! truth, divided by the bundle's 1-sigma, must have an RMS near 1.
+//!
+//! Why pooled bands: the RMS of n standard normal z has a standard
+//! deviation of about 1 / sqrt(2 n). Per camera and parameter (n = 20
+//! seeds) that is 0.16, too wide for the 0.8-1.25 band to mean anything,
+//! so the band is asserted on pools: per camera over the three axes of a
+//! pose part (n = 60, sd 0.09) and per parameter kind over every camera;
+//! the full per-camera table is printed.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use tagan::bundle::uncertainty::pose_change;
+use tagan::bundle::{Bundle, CameraStatus};
+use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
+use tagan::capture::CaptureSet;
+use tagan::detect::DetectOptions;
+use tagan::rig::Rig;
+use tagan::synth::{SynthOptions, synthesize};
+
+/// Fresh instances.
+const SEEDS: std::ops::Range<u64> = 101..121;
+/// Frames per instance (as in the issue's measurement).
+const FRAMES: usize = 30;
+/// The band every pooled RMS of z must fall in.
+const BAND: std::ops::Range<f64> = 0.8..1.25;
+
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+/// One instance: rendered, detected, calibrated; its truth.
+fn instance(rig: &Rig, seed: u64) -> (Bundle, RigCalibration) {
+    let out = scratch(&format!("honesty_{seed}"));
+    let opts = SynthOptions {
+        seed,
+        frames: FRAMES,
+        ..SynthOptions::default()
+    };
+    let s = synthesize(rig, None, &out, &opts).unwrap();
+    let truth = Bundle::load(&s.truth_path, rig).unwrap();
+    let set = CaptureSet::load(&s.manifest_path).unwrap();
+    let corners = tagan::pipeline::detect_capture_set(&set, &DetectOptions::default());
+    let data = RigData::from_capture(rig, &set, &corners.detections).unwrap();
+    let cal = calibrate_rig(rig, &data, &RigOptions::default()).unwrap();
+    let _ = std::fs::remove_dir_all(&out);
+    (truth, cal)
+}
+
+/// z = error / sigma per camera, by part: `t` (3 axes), `r` (3 axes),
+/// `fx`, `cx`.
+type Zs = BTreeMap<String, BTreeMap<&'static str, Vec<f64>>>;
+
+fn collect(rig: &Rig, truth: &Bundle, cal: &RigCalibration, zs: &mut Zs) {
+    for r in &cal.cameras {
+        if r.status != CameraStatus::Ok {
+            continue;
+        }
+        let t = truth.calibrated_camera(rig, &r.name).unwrap();
+        let d = pose_change(&t.parent_from_cam, &r.parent_from_cam);
+        let u = r.uncertainty.as_ref().expect("a solved camera has one");
+        let sd = u.pose_std().expect("and a pose sigma");
+        let z = zs.entry(r.name.clone()).or_default();
+        for k in 0..3 {
+            z.entry("t").or_default().push(d[k] / sd.translation_mm[k]);
+            z.entry("r")
+                .or_default()
+                .push(d[k + 3] / sd.rotation_deg[k]);
+        }
+        let fx = (r.model.fx() - t.model.fx()) / u.lens_std("fx").unwrap();
+        let cx = (r.model.cx() - t.model.cx()) / u.lens_std("cx").unwrap();
+        z.entry("fx").or_default().push(fx);
+        z.entry("cx").or_default().push(cx);
+    }
+}
+
+fn rms(z: &[f64]) -> f64 {
+    (z.iter().map(|v| v * v).sum::<f64>() / z.len().max(1) as f64).sqrt()
+}
+
+#[test]
+fn error_over_sigma_has_unit_rms_over_fresh_seeds() {
+    let start = Instant::now();
+    let rig = tagan::testdata::rig("chiba-mvhand");
+    let mut zs = Zs::new();
+    let mut unsolved = 0;
+    for seed in SEEDS {
+        let (truth, cal) = instance(&rig, seed);
+        unsolved += cal
+            .cameras
+            .iter()
+            .filter(|c| c.status != CameraStatus::Ok)
+            .count();
+        collect(&rig, &truth, &cal, &mut zs);
+    }
+    println!(
+        "RMS of error / sigma over {} seeds, {FRAMES} frames ({unsolved} camera-solves unsolved, left out); {:.0} s",
+        SEEDS.end - SEEDS.start,
+        start.elapsed().as_secs_f64()
+    );
+    println!(
+        "{:<13} {:>4} {:>12} {:>12} {:>6} {:>6}",
+        "camera", "n", "translation", "rotation", "fx", "cx"
+    );
+    let mut by_part: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    let mut failures = Vec::new();
+    for (name, z) in &zs {
+        println!(
+            "{name:<13} {:>4} {:>12.2} {:>12.2} {:>6.2} {:>6.2}",
+            z["fx"].len(),
+            rms(&z["t"]),
+            rms(&z["r"]),
+            rms(&z["fx"]),
+            rms(&z["cx"])
+        );
+        for part in ["t", "r"] {
+            if !BAND.contains(&rms(&z[part])) {
+                failures.push(format!("{name} {part}: {:.2}", rms(&z[part])));
+            }
+        }
+        for (part, v) in z {
+            by_part.entry(part).or_default().extend(v);
+        }
+    }
+    for (part, v) in &by_part {
+        println!("all cameras {part}: RMS z {:.2} over {}", rms(v), v.len());
+        if !BAND.contains(&rms(v)) {
+            failures.push(format!("all cameras {part}: {:.2}", rms(v)));
+        }
+    }
+    let stereo: Vec<f64> = ["stereo_left", "stereo_right"]
+        .iter()
+        .flat_map(|n| zs[*n]["t"].clone())
+        .collect();
+    println!(
+        "stereo pair translation: RMS z {:.2} over {}",
+        rms(&stereo),
+        stereo.len()
+    );
+    if !BAND.contains(&rms(&stereo)) {
+        failures.push(format!("stereo translation: {:.2}", rms(&stereo)));
+    }
+    assert!(unsolved <= 2, "{unsolved} camera-solves unsolved");
+    assert!(failures.is_empty(), "outside {BAND:?}: {failures:?}");
+}
