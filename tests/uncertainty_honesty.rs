@@ -21,6 +21,7 @@ use tagan::bundle::{Bundle, CameraStatus};
 use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions, calibrate_rig};
 use tagan::capture::CaptureSet;
 use tagan::detect::DetectOptions;
+use tagan::projection_uncertainty::{default_range_m, parent_point, pixel_covariance};
 use tagan::rig::Rig;
 use tagan::synth::{SynthOptions, synthesize};
 
@@ -28,8 +29,16 @@ use tagan::synth::{SynthOptions, synthesize};
 const SEEDS: std::ops::Range<u64> = 101..121;
 /// Frames per instance (as in the issue's measurement).
 const FRAMES: usize = 30;
-/// The band every pooled RMS of z must fall in.
+/// The band every pooled RMS of z must fall in: per part over every
+/// camera (n = 200-600), and the stereo pair's translation (n = 120).
 const BAND: std::ops::Range<f64> = 0.8..1.25;
+/// The band of one camera's pose part (n = 60, three correlated axes per
+/// seed: an effective n nearer 30, sd of the RMS about 0.13): 0.8-1.25
+/// would fail an honest covariance about one time in four over the 16
+/// pools, this band about one in a hundred.
+const CAMERA_BAND: std::ops::Range<f64> = 0.65..1.4;
+/// Held-out pixels per camera and seed for the projection check.
+const HELD_OUT: usize = 40;
 
 fn scratch(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
@@ -58,6 +67,49 @@ fn instance(rig: &Rig, seed: u64) -> (Bundle, RigCalibration) {
 /// z = error / sigma per camera, by part: `t` (3 axes), `r` (3 axes),
 /// `fx`, `cx`.
 type Zs = BTreeMap<String, BTreeMap<&'static str, Vec<f64>>>;
+
+/// Per camera: the actual projection errors' squared norms and the
+/// predicted covariances' traces at held-out points (px^2), and the
+/// points' Mahalanobis squares.
+#[derive(Default)]
+struct Proj {
+    err2: Vec<f64>,
+    trace: Vec<f64>,
+    maha2: Vec<f64>,
+}
+
+/// The projection-uncertainty prediction at held-out points: random pixels
+/// of the true camera at its default range, the true point fixed in the
+/// parent frame, projected through the solved camera; its error against
+/// the solved camera's predicted pixel covariance there.
+fn project_held_out(rig: &Rig, truth: &Bundle, cal: &RigCalibration, seed: u64, out: &mut BTreeMap<String, Proj>) {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x7e1d);
+    for r in cal.cameras.iter().filter(|r| r.status == CameraStatus::Ok) {
+        let t = truth.calibrated_camera(rig, &r.name).unwrap();
+        let u = r.uncertainty.as_ref().unwrap();
+        let range = default_range_m(t.kind, &t.parent_from_cam, rig.catch_region.as_ref());
+        let p = out.entry(r.name.clone()).or_default();
+        let (w, h) = (f64::from(t.model.width), f64::from(t.model.height));
+        while p.err2.len() < HELD_OUT * (seed - SEEDS.start + 1) as usize {
+            let uv = nalgebra::Vector2::new(rng.random_range(0.0..w), rng.random_range(0.0..h));
+            let Some(x) = parent_point(&t.model, &t.parent_from_cam, &uv, range) else {
+                continue;
+            };
+            let cam = r.parent_from_cam.inverse() * nalgebra::Point3::from(x);
+            let (Some(got), Some(cov)) = (
+                r.model.project(&cam.coords),
+                pixel_covariance(&r.model, &r.parent_from_cam, u, &uv, range),
+            ) else {
+                continue;
+            };
+            let e = got - uv;
+            p.err2.push(e.norm_squared());
+            p.trace.push(cov.trace());
+            p.maha2.push((e.transpose() * cov.try_inverse().unwrap() * e)[(0, 0)]);
+        }
+    }
+}
 
 fn collect(rig: &Rig, truth: &Bundle, cal: &RigCalibration, zs: &mut Zs) {
     for r in &cal.cameras {
@@ -91,9 +143,11 @@ fn error_over_sigma_has_unit_rms_over_fresh_seeds() {
     let start = Instant::now();
     let rig = tagan::testdata::rig("chiba-mvhand");
     let mut zs = Zs::new();
+    let mut proj = BTreeMap::new();
     let mut unsolved = 0;
     for seed in SEEDS {
         let (truth, cal) = instance(&rig, seed);
+        project_held_out(&rig, &truth, &cal, seed, &mut proj);
         unsolved += cal
             .cameras
             .iter()
@@ -122,7 +176,7 @@ fn error_over_sigma_has_unit_rms_over_fresh_seeds() {
             rms(&z["cx"])
         );
         for part in ["t", "r"] {
-            if !BAND.contains(&rms(&z[part])) {
+            if !CAMERA_BAND.contains(&rms(&z[part])) {
                 failures.push(format!("{name} {part}: {:.2}", rms(&z[part])));
             }
         }
@@ -148,6 +202,37 @@ fn error_over_sigma_has_unit_rms_over_fresh_seeds() {
     if !BAND.contains(&rms(&stereo)) {
         failures.push(format!("stereo translation: {:.2}", rms(&stereo)));
     }
+    failures.extend(projection_table(&proj));
     assert!(unsolved <= 2, "{unsolved} camera-solves unsolved");
     assert!(failures.is_empty(), "outside {BAND:?}: {failures:?}");
+}
+
+/// Prints the projection check per camera and returns its failures: the
+/// ratio of the actual RMS projection error to the predicted one
+/// (`sqrt(mean |e|^2 / mean trace)`) and the mean Mahalanobis square
+/// (2 for an honest 2-D prediction); the median ratio over cameras must be
+/// in [`BAND`], each camera's in [`CAMERA_BAND`] (its 20 seeds are 20
+/// draws of the parameters: the points of one seed move together).
+fn projection_table(proj: &BTreeMap<String, Proj>) -> Vec<String> {
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    println!("projection at held-out points ({HELD_OUT} per camera and seed, default range):");
+    println!("{:<13} {:>14} {:>14} {:>7} {:>10}", "camera", "actual RMS px", "predicted px", "ratio", "mean d^2");
+    let mut ratios = Vec::new();
+    let mut failures = Vec::new();
+    for (name, p) in proj {
+        let (a, b) = (mean(&p.err2).sqrt(), mean(&p.trace).sqrt());
+        let ratio = a / b;
+        println!("{name:<13} {a:>14.4} {b:>14.4} {ratio:>7.2} {:>10.2}", mean(&p.maha2));
+        if !CAMERA_BAND.contains(&ratio) {
+            failures.push(format!("{name} projection ratio {ratio:.2}"));
+        }
+        ratios.push(ratio);
+    }
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios[ratios.len() / 2];
+    println!("median ratio actual / predicted over cameras: {median:.2}");
+    if !BAND.contains(&median) {
+        failures.push(format!("median projection ratio {median:.2}"));
+    }
+    failures
 }
