@@ -44,6 +44,7 @@ pub mod fsutil;
 pub mod geometry;
 pub mod kinematics;
 pub mod pipeline;
+pub mod projection_uncertainty;
 pub mod plot;
 pub mod report;
 pub mod rig;

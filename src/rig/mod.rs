@@ -27,7 +27,8 @@ pub use check::{
 
 pub use fingerprint::{CameraPrint, JointPrint, PosePrint, RigFingerprint, TargetPrint};
 pub use scaffold::{
-    HandCameraOption, NominalCamera, ScaffoldOptions, StereoCameraOption, scaffold,
+    HAND_BOARD_DIST_M, HandCameraOption, NominalCamera, ScaffoldOptions, StereoCameraOption,
+    scaffold,
 };
 
 /// Errors loading a rig. Each names the file and the field at fault.

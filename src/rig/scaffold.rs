@@ -219,7 +219,7 @@ impl StereoCameraOption {
 
 /// How far in front of the hand cameras the world board is put (m), and
 /// the square size in px the cameras see it with from there.
-const HAND_BOARD_DIST_M: f64 = 0.3;
+pub const HAND_BOARD_DIST_M: f64 = 0.3;
 const HAND_BOARD_SQUARE_PX: f64 = 11.0;
 /// The square size in px the external cameras see the tool board with.
 const STEREO_BOARD_SQUARE_PX: f64 = 18.0;
