@@ -32,6 +32,9 @@ enum Command {
     Validate(cli::validate::ValidateArgs),
     /// How far two bundles of one rig differ, per camera.
     Diff(cli::diff::DiffArgs),
+    /// Projection uncertainty per camera: how far a fixed point moves in the
+    /// image under the bundle's covariance (px, worst direction).
+    Uncertainty(cli::uncertainty::UncertaintyArgs),
     /// Write a bundle as OpenCV, ROS camera_info, Kalibr, URDF or JSON files.
     Export(cli::export::ExportArgs),
     /// Read a lens from an OpenCV or ROS camera_info file (optionally into a rig).
@@ -63,6 +66,7 @@ fn run(command: &Command) -> Result<Verdict> {
         Command::Calibrate(a) => cli::calibrate::run(a),
         Command::Validate(a) => cli::validate::run(a),
         Command::Diff(a) => usable(cli::diff::run(a)),
+        Command::Uncertainty(a) => cli::uncertainty::run(a),
         Command::Export(a) => cli::export::run(a),
         Command::ImportLens(a) => usable(cli::import_lens::run(a)),
         Command::Catch(a) => usable(cli::catch::run(a)),

@@ -512,3 +512,146 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+/// A colour for `t` in `[0, 1]` on a viridis-like ramp (dark blue, teal,
+/// green, yellow).
+fn ramp(t: f64) -> RGBColor {
+    const STOPS: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let x = t.clamp(0.0, 1.0) * (STOPS.len() - 1) as f64;
+    let k = (x.floor() as usize).min(STOPS.len() - 2);
+    let f = x - k as f64;
+    let (a, b) = (STOPS[k], STOPS[k + 1]);
+    let mix = |p: f64, q: f64| (p + (q - p) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// A projection uncertainty map as an image-shaped heat map (worst-direction
+/// sigma per grid cell), with the image border, a colour bar labelled
+/// "projection sigma (px)", the range in the title, and, when
+/// `corner_noise_px` is given, the cells on the edge of the region above it
+/// marked in red (a contour) and the level marked on the colour bar.
+pub fn uncertainty_map(
+    path: &Path,
+    title: &str,
+    map: &crate::projection_uncertainty::UncertaintyMap,
+    corner_noise_px: Option<f64>,
+) -> Result<(), PlotError> {
+    let (w, h) = (f64::from(map.resolution[0]), f64::from(map.resolution[1]));
+    let scale = (900.0 / w).min(600.0 / h).max(0.2);
+    let (iw, ch) = ((w * scale) as u32 + 80, (h * scale) as u32 + 110);
+    let bar_w = 130;
+    let vmax = map.worst_px.max(corner_noise_px.unwrap_or(0.0)).max(1e-9);
+    let title = format!("{title} (range {:.2} m)", map.range_m);
+    render_png(path, iw + bar_w, ch, |root| {
+        let (left, right) = root.split_horizontally(iw);
+        let mut chart = ChartBuilder::on(&left)
+            .caption(&title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(40)
+            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("u (px)")
+            .y_desc("v (px)")
+            .draw()
+            .map_err(e2s)?;
+        let over = |c: usize, r: usize| {
+            corner_noise_px.is_some_and(|n| map.sigma_px[r * map.cols + c] > n)
+        };
+        let (du, dv) = (
+            0.5 * (w - 1.0) / (map.cols.max(2) - 1) as f64,
+            0.5 * (h - 1.0) / (map.rows.max(2) - 1) as f64,
+        );
+        let cell = |c: usize, r: usize| {
+            let [u, v] = map.pixel(c, r);
+            [
+                ((u - du).max(-0.5), (v - dv).max(-0.5)),
+                ((u + du).min(w - 0.5), (v + dv).min(h - 0.5)),
+            ]
+        };
+        let cells = (0..map.rows).flat_map(|r| (0..map.cols).map(move |c| (c, r)));
+        chart
+            .draw_series(cells.clone().map(|(c, r)| {
+                let s = map.sigma_px[r * map.cols + c];
+                let colour = if s.is_finite() {
+                    ramp(s / vmax)
+                } else {
+                    RGBColor(210, 210, 210)
+                };
+                Rectangle::new(cell(c, r), colour.filled())
+            }))
+            .map_err(e2s)?;
+        // The contour: cells above the noise with a neighbour that is not.
+        let edge = |c: usize, r: usize| {
+            over(c, r)
+                && [(0i64, 1i64), (0, -1), (1, 0), (-1, 0)]
+                    .iter()
+                    .any(|(dc, dr)| {
+                        let (cc, rr) = (c as i64 + dc, r as i64 + dr);
+                        cc >= 0
+                            && rr >= 0
+                            && (cc as usize) < map.cols
+                            && (rr as usize) < map.rows
+                            && !over(cc as usize, rr as usize)
+                    })
+        };
+        chart
+            .draw_series(
+                cells
+                    .filter(|&(c, r)| edge(c, r))
+                    .map(|(c, r)| Rectangle::new(cell(c, r), RED.filled())),
+            )
+            .map_err(e2s)?;
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(-0.5, -0.5), (w - 0.5, h - 0.5)],
+                BLACK.stroke_width(2),
+            )))
+            .map_err(e2s)?;
+        colour_bar(&right, vmax, corner_noise_px)
+    })
+}
+
+/// The colour bar of [`uncertainty_map`]: `0..vmax` px, the noise level in red.
+fn colour_bar(
+    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    vmax: f64,
+    noise: Option<f64>,
+) -> Result<(), String> {
+    let mut bar = ChartBuilder::on(area)
+        .margin_top(38)
+        .margin_bottom(40)
+        .margin_right(10)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..1.0, 0.0..vmax)
+        .map_err(e2s)?;
+    bar.configure_mesh()
+        .disable_mesh()
+        .disable_x_axis()
+        .y_desc("projection sigma (px)")
+        .draw()
+        .map_err(e2s)?;
+    let n = 100;
+    bar.draw_series((0..n).map(|k| {
+        let (a, b) = (vmax * k as f64 / n as f64, vmax * (k + 1) as f64 / n as f64);
+        Rectangle::new([(0.0, a), (1.0, b)], ramp((a + b) / (2.0 * vmax)).filled())
+    }))
+    .map_err(e2s)?;
+    if let Some(n) = noise.filter(|n| *n <= vmax) {
+        bar.draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, n), (1.0, n)],
+            RED.stroke_width(3),
+        )))
+        .map_err(e2s)?;
+    }
+    Ok(())
+}

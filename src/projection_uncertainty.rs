@@ -39,16 +39,28 @@
 use nalgebra::{DMatrix, Matrix2, Matrix2x3, Matrix3, Vector2};
 
 use crate::bundle::uncertainty::{POSE_PARAMS, Uncertainty};
+use crate::bundle::{Bundle, CameraStatus};
 use crate::camera::CameraModel;
 use crate::geometry::{Iso3, Vec3, skew};
-use crate::rig::{CameraKind, CatchRegion, HAND_BOARD_DIST_M};
+use crate::rig::{CameraKind, CatchRegion, HAND_BOARD_DIST_M, Rig};
 
 /// The range of an external camera when the rig has no catch region, m.
 pub const EXTERNAL_RANGE_M: f64 = 1.5;
 
+/// The grid step of the maps the CLI and the report draw, px.
+pub const DEFAULT_STEP_PX: f64 = 10.0;
+
 /// Why a projection uncertainty could not be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ProjUncError {
+    /// The camera is not in the bundle or the rig, or its values are invalid.
+    #[error("camera {camera}: {message}")]
+    Camera {
+        /// Camera.
+        camera: String,
+        /// What is wrong.
+        message: String,
+    },
     /// The range is not a finite positive number.
     #[error("camera {camera}: range must be a finite number > 0 m (got {range_m})")]
     BadRange {
@@ -381,6 +393,90 @@ fn summarise(camera: &str, mut map: UncertaintyMap) -> Result<UncertaintyMap, Pr
     map.worst_px = worst;
     map.worst_at = map.pixel(k % map.cols, k / map.cols);
     Ok(map)
+}
+
+/// A bundle camera's map and the figure it is judged against.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraUncertainty {
+    /// Camera.
+    pub camera: String,
+    /// The map at the camera's range.
+    pub map: UncertaintyMap,
+    /// The corner noise: the bundle's residual RMS of the camera, px.
+    pub corner_noise_px: Option<f64>,
+}
+
+impl CameraUncertainty {
+    /// The fraction of the image whose sigma exceeds the corner noise.
+    pub fn fraction_over_noise(&self) -> Option<f64> {
+        self.corner_noise_px.map(|n| self.map.fraction_over(n))
+    }
+}
+
+/// What a bundle says about one camera's projection uncertainty.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CameraMap {
+    /// The map.
+    Map(Box<CameraUncertainty>),
+    /// The camera is unsolved (nominal values): no map.
+    Unsolved,
+    /// The bundle has no uncertainty for the camera.
+    NoUncertainty,
+}
+
+/// The map of bundle camera `name` at `range_m` (default:
+/// [`default_range_m`]), on a [`DEFAULT_STEP_PX`] grid. Call after
+/// [`Bundle::load`] / [`Bundle::validate`] against `rig`.
+pub fn camera_map(
+    bundle: &Bundle,
+    rig: &Rig,
+    name: &str,
+    range_m: Option<f64>,
+) -> Result<CameraMap, ProjUncError> {
+    let bc = bundle.camera(name).ok_or_else(|| ProjUncError::Camera {
+        camera: name.to_string(),
+        message: "not in the bundle".into(),
+    })?;
+    if bc.status == CameraStatus::Unsolved {
+        return Ok(CameraMap::Unsolved);
+    }
+    let Some(unc) = &bc.uncertainty else {
+        return Ok(CameraMap::NoUncertainty);
+    };
+    let cam = bundle
+        .calibrated_camera(rig, name)
+        .map_err(|e| ProjUncError::Camera {
+            camera: name.to_string(),
+            message: e.to_string(),
+        })?;
+    let range = range_m.unwrap_or_else(|| {
+        default_range_m(cam.kind, &cam.parent_from_cam, rig.catch_region.as_ref())
+    });
+    let map = projection_uncertainty(
+        name,
+        &cam.model,
+        &cam.parent_from_cam,
+        unc,
+        range,
+        DEFAULT_STEP_PX,
+    )?;
+    Ok(CameraMap::Map(Box::new(CameraUncertainty {
+        camera: name.to_string(),
+        map,
+        corner_noise_px: bc.residuals.as_ref().map(|r| r.rms_px),
+    })))
+}
+
+/// The maps of every solved bundle camera with an uncertainty, in bundle
+/// order, at each camera's default range.
+pub fn bundle_maps(bundle: &Bundle, rig: &Rig) -> Result<Vec<CameraUncertainty>, ProjUncError> {
+    let mut out = Vec::new();
+    for c in &bundle.cameras {
+        if let CameraMap::Map(m) = camera_map(bundle, rig, &c.name, None)? {
+            out.push(*m);
+        }
+    }
+    Ok(out)
 }
 
 #[cfg(test)]

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 
 use crate::bundle::CameraStatus;
 use crate::fsutil::write_atomic;
-use crate::plot::{PlotError, residual_field, view_bars};
+use crate::plot::{PlotError, residual_field, uncertainty_map, view_bars};
+use crate::projection_uncertainty::CameraUncertainty;
 use crate::validation::{CameraValidation, ValidationReport};
 
 /// Why a report could not be written.
@@ -53,11 +54,47 @@ fn verdict_line(c: &CameraValidation) -> String {
     }
 }
 
-/// Writes `dir/index.html` and the pictures for `report`; returns the page.
+/// A camera's projection uncertainty section: the map, its figures and a
+/// warning where it exceeds the corner noise; empty without a map.
+fn uncertainty_section(
+    dir: &Path,
+    name: &str,
+    maps: &[CameraUncertainty],
+) -> Result<String, ReportError> {
+    let Some(u) = maps.iter().find(|m| m.camera == name) else {
+        return Ok(String::new());
+    };
+    let file = format!("{name}_uncertainty.png");
+    uncertainty_map(
+        &dir.join(&file),
+        &format!("{name}: projection uncertainty"),
+        &u.map,
+        u.corner_noise_px,
+    )?;
+    let m = &u.map;
+    let warning = match (u.corner_noise_px, u.fraction_over_noise()) {
+        (Some(n), Some(f)) if f > 0.0 => format!(
+            "<p style=\"color:#c00\">warning: above the corner noise ({n:.3} px, the residual RMS) over {:.1} % of the image (red contour).</p>",
+            100.0 * f
+        ),
+        _ => String::new(),
+    };
+    Ok(format!(
+        "<h3>Projection uncertainty</h3><p>A point held fixed in the parent frame at {:.2} m: \
+         worst-direction 1-sigma median {:.3} px, worst {:.3} px at ({:.0}, {:.0}).</p>{warning}\
+         <img src=\"{file}\" alt=\"projection uncertainty\">",
+        m.range_m, m.median_px, m.worst_px, m.worst_at[0], m.worst_at[1]
+    ))
+}
+
+/// Writes `dir/index.html` and the pictures for `report`, with the
+/// projection uncertainty map of each camera that has one in `maps`;
+/// returns the page.
 pub fn write_report(
     dir: &Path,
     title: &str,
     report: &ValidationReport,
+    maps: &[CameraUncertainty],
 ) -> Result<PathBuf, ReportError> {
     std::fs::create_dir_all(dir).map_err(|e| ReportError::Write {
         path: dir.to_path_buf(),
@@ -149,6 +186,7 @@ pub fn write_report(
             c.stats.views,
             n = esc(&c.name)
         );
+        let unc = uncertainty_section(dir, &c.name, maps)?;
         for w in &c.worst {
             let _ = write!(
                 html,
@@ -158,7 +196,9 @@ pub fn write_report(
                 w.residual_px
             );
         }
-        html.push_str("</table></div>");
+        html.push_str("</table>");
+        html.push_str(&unc);
+        html.push_str("</div>");
     }
     html.push_str("</body></html>\n");
     let page = dir.join("index.html");

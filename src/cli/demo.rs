@@ -228,6 +228,7 @@ fn validate_step(
         &args.out.join("report"),
         "tagan demo: held-out validation",
         &rep,
+        &tagan::projection_uncertainty::bundle_maps(bundle, rig)?,
     )?;
     println!(
         "5 validate:  held-out set of {} frames; report {}",

@@ -19,6 +19,7 @@ pub mod rig;
 pub mod synth;
 #[cfg(test)]
 mod tests;
+pub mod uncertainty;
 pub mod validate;
 pub mod values;
 

@@ -64,6 +64,7 @@ pub fn run(args: &ValidateArgs) -> Result<Verdict> {
             dir,
             &format!("{} on {}", bundle.display(), captures.display()),
             &rep,
+            &tagan::projection_uncertainty::bundle_maps(&b, &rig)?,
         )?;
         if !json {
             println!("report: {}", page.display());

@@ -54,6 +54,15 @@ pub fn positive_px(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A positive, finite number of metres (`--range-m`).
+pub fn positive_m(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        Ok(_) => Err("must be a positive number of metres".into()),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

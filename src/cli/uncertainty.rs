@@ -1,0 +1,140 @@
+//! `tagan uncertainty`: per camera, how far (px, worst direction, 1-sigma)
+//! a point held fixed in the parent frame at a range moves in the image
+//! under the bundle's covariance (mrcal's projection uncertainty).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result, bail};
+use serde_json::json;
+
+use tagan::bundle::{Bundle, Verdict};
+use tagan::projection_uncertainty::{CameraMap, CameraUncertainty, camera_map};
+use tagan::rig::Rig;
+
+/// Arguments of `tagan uncertainty`.
+#[derive(clap::Args)]
+pub struct UncertaintyArgs {
+    /// The bundle.
+    #[arg(long)]
+    pub bundle: PathBuf,
+    /// The rig (folder or bundled name); default: the bundle's rig, bundled.
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
+    /// Only these cameras (repeat; default: all).
+    #[arg(long = "camera")]
+    pub cameras: Vec<String>,
+    /// The range of the points, m (default per camera: hand 0.3 m, external
+    /// the distance to the catch region's centre, else 1.5 m).
+    #[arg(long, value_parser = super::values::positive_m)]
+    pub range_m: Option<f64>,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write `<camera>_uncertainty.png` per camera into this folder.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `tagan uncertainty --bundle B`; not usable when a selected camera is unsolved.
+pub fn run(args: &UncertaintyArgs) -> Result<Verdict> {
+    let text = std::fs::read_to_string(&args.bundle)
+        .with_context(|| format!("reading bundle {}", args.bundle.display()))?;
+    let unchecked = Bundle::from_yaml(&text, &args.bundle)?;
+    let rig_path = args
+        .rig
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(&unchecked.rig.name));
+    let rig = Rig::load(&rig_path)?;
+    let bundle = Bundle::load(&args.bundle, &rig)?;
+    for n in &args.cameras {
+        if bundle.camera(n).is_none() {
+            let known: Vec<&str> = bundle.cameras.iter().map(|c| c.name.as_str()).collect();
+            bail!(
+                "no camera `{n}` in bundle {} (it has: {})",
+                args.bundle.display(),
+                known.join(", ")
+            );
+        }
+    }
+    let selected: Vec<&str> = bundle
+        .cameras
+        .iter()
+        .map(|c| c.name.as_str())
+        .filter(|n| args.cameras.is_empty() || args.cameras.iter().any(|c| c == n))
+        .collect();
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let mut rows = Vec::new();
+    for name in &selected {
+        let m = camera_map(&bundle, &rig, name, args.range_m)?;
+        if let (Some(dir), CameraMap::Map(u)) = (&args.out, &m) {
+            tagan::plot::uncertainty_map(
+                &dir.join(format!("{name}_uncertainty.png")),
+                &format!("{name}: projection uncertainty"),
+                &u.map,
+                u.corner_noise_px,
+            )?;
+        }
+        rows.push((name.to_string(), m));
+    }
+    if args.json {
+        let doc: Vec<_> = rows.iter().map(|(n, m)| json_row(n, m)).collect();
+        println!("{}", serde_json::to_string_pretty(&doc)?);
+    } else {
+        print_rows(&rows);
+    }
+    Ok(Verdict::judge(
+        bundle
+            .cameras
+            .iter()
+            .filter(|c| selected.contains(&c.name.as_str()))
+            .map(|c| (c.name.as_str(), &c.status, c.notes.as_slice(), None)),
+        None,
+    ))
+}
+
+fn json_row(name: &str, m: &CameraMap) -> serde_json::Value {
+    match m {
+        CameraMap::Map(u) => json!({
+            "camera": name,
+            "range_m": u.map.range_m,
+            "median_px": u.map.median_px,
+            "worst_px": u.map.worst_px,
+            "worst_at_px": u.map.worst_at,
+            "corner_noise_px": u.corner_noise_px,
+            "fraction_over_noise": u.fraction_over_noise(),
+        }),
+        CameraMap::Unsolved => json!({"camera": name, "status": "unsolved"}),
+        CameraMap::NoUncertainty => json!({"camera": name, "status": "no uncertainty"}),
+    }
+}
+
+fn print_rows(rows: &[(String, CameraMap)]) {
+    println!("projection uncertainty (worst-direction 1-sigma, point fixed in the parent frame):");
+    for (name, m) in rows {
+        match m {
+            CameraMap::Map(u) => print_map(name, u),
+            CameraMap::Unsolved => {
+                println!("  {name:<13} unsolved: the bundle holds nominal values, no uncertainty")
+            }
+            CameraMap::NoUncertainty => println!("  {name:<13} no uncertainty in the bundle"),
+        }
+    }
+}
+
+fn print_map(name: &str, u: &CameraUncertainty) {
+    let m = &u.map;
+    println!(
+        "  {name:<13} range {:.2} m: median {:.3} px, worst {:.3} px at ({:.0}, {:.0})",
+        m.range_m, m.median_px, m.worst_px, m.worst_at[0], m.worst_at[1]
+    );
+    if let (Some(noise), Some(f)) = (u.corner_noise_px, u.fraction_over_noise())
+        && f > 0.0
+    {
+        println!(
+            "  warning: {name}: projection sigma above the corner noise ({noise:.3} px, the residual RMS) over {:.1} % of the image",
+            100.0 * f
+        );
+    }
+}
