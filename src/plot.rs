@@ -638,6 +638,8 @@ fn colour_bar(
         .disable_mesh()
         .disable_x_axis()
         .y_desc("projection sigma (px)")
+        .label_style(("sans-serif", 12))
+        .axis_desc_style(("sans-serif", 14))
         .draw()
         .map_err(e2s)?;
     let n = 100;
