@@ -458,61 +458,6 @@ pub fn lines(
     })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn pictures_are_written_and_are_not_blank() {
-        let dir = std::env::temp_dir().join(format!("tagan-plot-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let field = dir.join("field.png");
-        let vectors: Vec<_> = (0..50)
-            .map(|k| {
-                (
-                    [k as f64 * 6.0, 20.0 + k as f64 * 3.0],
-                    [0.1 * (k as f64).sin(), 0.05],
-                )
-            })
-            .collect();
-        residual_field(&field, "thumb_tip residuals", [320, 200], &vectors, 50.0).unwrap();
-        let bars = dir.join("bars.png");
-        let labels: Vec<String> = (0..12).map(|k| format!("f{k:03}_cam.png")).collect();
-        let values: Vec<f64> = (0..12).map(|k| 0.1 + 0.02 * k as f64).collect();
-        view_bars(&bars, "per view", &labels, &values, Some(0.3)).unwrap();
-        let line = dir.join("lines.png");
-        let pts: Vec<(f64, f64)> = (0..100)
-            .map(|k| (k as f64 * 0.01, (k as f64 * 0.1).sin()))
-            .collect();
-        lines(
-            &line,
-            "t",
-            "s",
-            "m",
-            &[Series {
-                label: "a",
-                points: &pts,
-                colour: RED,
-                dashed: false,
-            }],
-        )
-        .unwrap();
-        for p in [field, bars, line] {
-            let img = image::open(&p).unwrap().to_rgb8();
-            // Not blank: a good share of the pixels is drawn on, including
-            // dark text pixels.
-            let drawn = img.pixels().filter(|px| px.0 != [255, 255, 255]).count();
-            let dark = img
-                .pixels()
-                .filter(|px| px.0.iter().all(|c| *c < 80))
-                .count();
-            assert!(drawn > 2000, "{}: {drawn} drawn pixels", p.display());
-            assert!(dark > 200, "{}: {dark} dark pixels (no text?)", p.display());
-        }
-        let _ = std::fs::remove_dir_all(&dir);
-    }
-}
-
 /// A colour for `t` in `[0, 1]` on a viridis-like ramp (dark blue, teal,
 /// green, yellow).
 fn ramp(t: f64) -> RGBColor {
@@ -656,4 +601,59 @@ fn colour_bar(
         .map_err(e2s)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pictures_are_written_and_are_not_blank() {
+        let dir = std::env::temp_dir().join(format!("tagan-plot-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let field = dir.join("field.png");
+        let vectors: Vec<_> = (0..50)
+            .map(|k| {
+                (
+                    [k as f64 * 6.0, 20.0 + k as f64 * 3.0],
+                    [0.1 * (k as f64).sin(), 0.05],
+                )
+            })
+            .collect();
+        residual_field(&field, "thumb_tip residuals", [320, 200], &vectors, 50.0).unwrap();
+        let bars = dir.join("bars.png");
+        let labels: Vec<String> = (0..12).map(|k| format!("f{k:03}_cam.png")).collect();
+        let values: Vec<f64> = (0..12).map(|k| 0.1 + 0.02 * k as f64).collect();
+        view_bars(&bars, "per view", &labels, &values, Some(0.3)).unwrap();
+        let line = dir.join("lines.png");
+        let pts: Vec<(f64, f64)> = (0..100)
+            .map(|k| (k as f64 * 0.01, (k as f64 * 0.1).sin()))
+            .collect();
+        lines(
+            &line,
+            "t",
+            "s",
+            "m",
+            &[Series {
+                label: "a",
+                points: &pts,
+                colour: RED,
+                dashed: false,
+            }],
+        )
+        .unwrap();
+        for p in [field, bars, line] {
+            let img = image::open(&p).unwrap().to_rgb8();
+            // Not blank: a good share of the pixels is drawn on, including
+            // dark text pixels.
+            let drawn = img.pixels().filter(|px| px.0 != [255, 255, 255]).count();
+            let dark = img
+                .pixels()
+                .filter(|px| px.0.iter().all(|c| *c < 80))
+                .count();
+            assert!(drawn > 2000, "{}: {drawn} drawn pixels", p.display());
+            assert!(dark > 200, "{}: {dark} dark pixels (no text?)", p.display());
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

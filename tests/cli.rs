@@ -331,7 +331,12 @@ fn validate_writes_a_report_a_person_can_open() {
         let png = report.join(format!("{name}_residuals.png"));
         let img = image::open(&png).unwrap();
         assert!(img.width() > 300);
+        // The shipped bundle has an uncertainty for every camera: its map.
+        assert!(html.contains(&format!("{name}_uncertainty.png")), "{name}");
+        let png = report.join(format!("{name}_uncertainty.png"));
+        assert!(image::open(&png).unwrap().width() > 200, "{name}");
     }
+    assert!(html.contains("Projection uncertainty"));
 }
 
 /// Renders a synthetic capture set of the default rig (seed 1) into `out`.

@@ -226,12 +226,17 @@ fn without_a_pose_block_the_range_does_not_matter_and_with_one_it_does() {
         (near - far).norm() < 1e-9 * near.norm(),
         "{near:?} vs {far:?}"
     );
+    // The pose alone: the translation's effect shrinks as 1/r, the
+    // rotation's does not (here ~0.8 px vs ~0.3 px at 0.2 m).
     let full = uncertainty(&model, true, 6);
-    let near = pixel_covariance(&model, &pose(), &full, &uv, 0.2).unwrap();
-    let far = pixel_covariance(&model, &pose(), &full, &uv, 5.0).unwrap();
-    // Different (not necessarily larger: correlations may cancel).
+    let pose_only = Uncertainty::from_covariance(Covariance::from_matrix(
+        POSE_PARAMS.iter().map(|s| s.to_string()).collect(),
+        &full.covariance.sub(&POSE_PARAMS).unwrap(),
+    ));
+    let near = pixel_covariance(&model, &pose(), &pose_only, &uv, 0.2).unwrap();
+    let far = pixel_covariance(&model, &pose(), &pose_only, &uv, 5.0).unwrap();
     let (n, f) = (worst_sigma(&near), worst_sigma(&far));
-    assert!((n - f).abs() > 0.05 * f, "near {n} vs far {f}");
+    assert!(n > 1.5 * f, "near {n} vs far {f}");
 }
 
 #[test]
