@@ -45,6 +45,7 @@ pub mod geometry;
 pub mod kinematics;
 pub mod pipeline;
 pub mod plot;
+pub mod projection_uncertainty;
 pub mod report;
 pub mod rig;
 pub mod sim;
