@@ -29,6 +29,7 @@ pub mod rig_view;
 pub mod solve;
 #[cfg(test)]
 mod tests;
+pub mod uncertainty;
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -176,6 +177,8 @@ pub struct Workbench {
     pub(crate) bars: Option<residuals::BarLayout>,
     /// The rig view's cameras as last drawn: `(rig camera, screen point)`.
     pub(crate) rig_hits: Vec<(usize, egui::Pos2)>,
+    /// The selected camera's projection-uncertainty map, as last computed.
+    pub(crate) uncertainty_map: uncertainty::MapCache,
 }
 
 impl Workbench {
@@ -215,6 +218,7 @@ impl Workbench {
             textures: HashMap::new(),
             bars: None,
             rig_hits: Vec::new(),
+            uncertainty_map: None,
         };
         if let Some(p) = rig {
             wb.rig_field = p.display().to_string();

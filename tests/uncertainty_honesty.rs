@@ -82,7 +82,13 @@ struct Proj {
 /// of the true camera at its default range, the true point fixed in the
 /// parent frame, projected through the solved camera; its error against
 /// the solved camera's predicted pixel covariance there.
-fn project_held_out(rig: &Rig, truth: &Bundle, cal: &RigCalibration, seed: u64, out: &mut BTreeMap<String, Proj>) {
+fn project_held_out(
+    rig: &Rig,
+    truth: &Bundle,
+    cal: &RigCalibration,
+    seed: u64,
+    out: &mut BTreeMap<String, Proj>,
+) {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x7e1d);
     for r in cal.cameras.iter().filter(|r| r.status == CameraStatus::Ok) {
@@ -106,7 +112,8 @@ fn project_held_out(rig: &Rig, truth: &Bundle, cal: &RigCalibration, seed: u64, 
             let e = got - uv;
             p.err2.push(e.norm_squared());
             p.trace.push(cov.trace());
-            p.maha2.push((e.transpose() * cov.try_inverse().unwrap() * e)[(0, 0)]);
+            p.maha2
+                .push((e.transpose() * cov.try_inverse().unwrap() * e)[(0, 0)]);
         }
     }
 }
@@ -207,30 +214,48 @@ fn error_over_sigma_has_unit_rms_over_fresh_seeds() {
     assert!(failures.is_empty(), "outside {BAND:?}: {failures:?}");
 }
 
-/// Prints the projection check per camera and returns its failures: the
-/// ratio of the actual RMS projection error to the predicted one
-/// (`sqrt(mean |e|^2 / mean trace)`) and the mean Mahalanobis square
-/// (2 for an honest 2-D prediction); the median ratio over cameras must be
-/// in [`BAND`], each camera's in [`CAMERA_BAND`] (its 20 seeds are 20
-/// draws of the parameters: the points of one seed move together).
+/// The median of the Mahalanobis distance `d = sqrt(e^T S^-1 e)` of an
+/// honest 2-D Gaussian prediction: `sqrt` of chi-square(2)'s median
+/// `2 ln 2`.
+const HONEST_MEDIAN_D: f64 = 1.177_410_022_515_474_8;
+
+/// Prints the projection check per camera and returns its failures. Per
+/// point the actual error `e` is judged against the predicted pixel
+/// covariance `S` by `d = sqrt(e^T S^-1 e)`; the "ratio" is median(d)
+/// over its honest value [`HONEST_MEDIAN_D`] (1 when the prediction is
+/// right in size and shape). The median ratio over cameras must be in
+/// [`BAND`], each camera's in [`CAMERA_BAND`] (its 20 seeds are 20 draws
+/// of the parameters: the points of one seed move together). RMS figures
+/// and the share of points beyond chi-square(2)'s 99 % (9.21, 1 % when
+/// honest) are printed for the tails.
 fn projection_table(proj: &BTreeMap<String, Proj>) -> Vec<String> {
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     println!("projection at held-out points ({HELD_OUT} per camera and seed, default range):");
-    println!("{:<13} {:>14} {:>14} {:>7} {:>10}", "camera", "actual RMS px", "predicted px", "ratio", "mean d^2");
+    println!(
+        "{:<13} {:>14} {:>14} {:>13} {:>10}",
+        "camera", "actual RMS px", "predicted px", "median ratio", "d^2 > 9.21"
+    );
     let mut ratios = Vec::new();
     let mut failures = Vec::new();
     for (name, p) in proj {
-        let (a, b) = (mean(&p.err2).sqrt(), mean(&p.trace).sqrt());
-        let ratio = a / b;
-        println!("{name:<13} {a:>14.4} {b:>14.4} {ratio:>7.2} {:>10.2}", mean(&p.maha2));
+        let mut d: Vec<f64> = p.maha2.iter().map(|v| v.sqrt()).collect();
+        d.sort_by(f64::total_cmp);
+        let ratio = d[d.len() / 2] / HONEST_MEDIAN_D;
+        let tail = p.maha2.iter().filter(|v| **v > 9.21).count() as f64 / p.maha2.len() as f64;
+        println!(
+            "{name:<13} {:>14.4} {:>14.4} {ratio:>13.2} {:>9.1} %",
+            mean(&p.err2).sqrt(),
+            mean(&p.trace).sqrt(),
+            100.0 * tail
+        );
         if !CAMERA_BAND.contains(&ratio) {
-            failures.push(format!("{name} projection ratio {ratio:.2}"));
+            failures.push(format!("{name} projection median ratio {ratio:.2}"));
         }
         ratios.push(ratio);
     }
     ratios.sort_by(f64::total_cmp);
     let median = ratios[ratios.len() / 2];
-    println!("median ratio actual / predicted over cameras: {median:.2}");
+    println!("median over cameras of the median ratio: {median:.2}");
     if !BAND.contains(&median) {
         failures.push(format!("median projection ratio {median:.2}"));
     }

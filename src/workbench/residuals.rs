@@ -269,15 +269,17 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.label("Load a rig first.");
         return;
     };
-    let Some(res) = wb.residuals.clone() else {
-        ui.label("No residuals yet: load a capture set and run a solve (Solve tab), or load a bundle after detection.");
-        return;
-    };
     let c = wb
         .selected_camera
         .unwrap_or(0)
         .min(rig.cameras.len().saturating_sub(1));
     let Some(rc) = rig.cameras.get(c) else { return };
+    let Some(res) = wb.residuals.clone() else {
+        ui.label("No residuals yet: load a capture set and run a solve (Solve tab), or load a bundle after detection.");
+        ui.separator();
+        super::uncertainty::panel(wb, ui, &rig, &rc.name);
+        return;
+    };
     egui::ScrollArea::vertical().show(ui, |ui| {
         ui.heading(format!("Residuals of {} (per view RMS, px)", rc.name));
         let views: Vec<&ViewFit> = res.of_camera(c).collect();
@@ -295,6 +297,8 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         ui.separator();
         ui.heading(format!("{}: residual heat map and coverage", rc.name));
         heat_and_coverage(ui, rc.model.width, rc.model.height, &views);
+        ui.separator();
+        super::uncertainty::panel(wb, ui, &rig, &rc.name);
     });
 }
 

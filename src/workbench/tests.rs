@@ -811,3 +811,31 @@ fn a_controller_file_is_checked_against_the_rig_when_loaded() {
     assert!(!c.servo && c.filter.model.drag_per_m > 0.0);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The shipped bundle's projection uncertainty in the Residuals tab with
+/// no capture set: the figures of the selected camera, its warning, and
+/// `unsolved` for a camera the bundle left unsolved.
+#[test]
+fn residuals_tab_shows_the_selected_cameras_projection_uncertainty() {
+    let bundle = Path::new(env!("CARGO_MANIFEST_DIR")).join("calibrations/chiba-mvhand.yaml");
+    let wb = Workbench::new(Some(rig_dir()), None, Some(bundle));
+    let mut h = harness(wb);
+    h.state_mut().tab = Tab::Residuals;
+    h.state_mut().selected_camera = Some(8);
+    h.run_steps(2);
+    h.get_by_label_contains("stereo_left: projection uncertainty");
+    h.get_by_label_contains("fixed in the parent frame at 1.66 m");
+    h.get_by_label_contains("warning: above the corner noise");
+    let Some((_, Ok(crate::projection_uncertainty::CameraMap::Map(m)))) =
+        h.state().uncertainty_map.clone()
+    else {
+        panic!("a map for stereo_left");
+    };
+    assert!(m.map.median_px > 0.0 && m.map.worst_px > m.map.median_px);
+    // An unsolved camera has no map.
+    if let Some(b) = h.state_mut().bundle.as_mut() {
+        b.cameras[8].status = crate::bundle::CameraStatus::Unsolved;
+    }
+    h.run_steps(2);
+    h.get_by_label_contains("unsolved: the bundle keeps nominal values");
+}
