@@ -9,6 +9,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Once;
 
 use plotters::prelude::*;
+use plotters::style::FontTransform;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use crate::fsutil::write_atomic;
 
@@ -476,11 +478,82 @@ fn ramp(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
+/// A drawing area in pixel coordinates.
+type Area<'a> = DrawingArea<BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// The logarithmic colour scale of [`uncertainty_map`]:
+/// `t = (log10 s - log10 lo) / (log10 hi - log10 lo)`, clamped to `[0, 1]`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct LogScale {
+    lo: f64,
+    hi: f64,
+}
+
+impl LogScale {
+    /// `hi` = the worst finite sigma (or the noise, if larger); `lo` = the
+    /// larger of the 1st percentile of the finite sigmas and `worst / 1000`,
+    /// lowered to show the noise level and to span at least one decade.
+    fn of(sigma_px: &[f64], noise_px: Option<f64>) -> LogScale {
+        let mut s: Vec<f64> = sigma_px
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .collect();
+        s.sort_by(f64::total_cmp);
+        let worst = s.last().copied().unwrap_or(1e-9);
+        let p1 = s[((s.len().max(1) - 1) as f64 * 0.01).round() as usize..]
+            .first()
+            .copied()
+            .unwrap_or(worst);
+        let noise = noise_px.filter(|n| n.is_finite() && *n > 0.0);
+        let hi = worst.max(noise.unwrap_or(0.0)).max(1e-9);
+        let mut lo = p1.max(worst / 1000.0);
+        if let Some(n) = noise {
+            lo = lo.min(n / 1.25);
+        }
+        LogScale {
+            lo: lo.min(hi / 10.0),
+            hi,
+        }
+    }
+
+    /// Where `s` falls on the scale, `0..=1`.
+    fn t(&self, s: f64) -> f64 {
+        ((s.log10() - self.lo.log10()) / (self.hi.log10() - self.lo.log10())).clamp(0.0, 1.0)
+    }
+
+    /// The 1-2-5 decade ticks within `lo..=hi`.
+    fn ticks(&self) -> Vec<f64> {
+        let (a, b) = (
+            self.lo.log10().floor() as i32,
+            self.hi.log10().ceil() as i32,
+        );
+        (a..=b)
+            .flat_map(|d| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(d)))
+            .filter(|v| *v >= self.lo * (1.0 - 1e-9) && *v <= self.hi * (1.0 + 1e-9))
+            .collect()
+    }
+}
+
+/// A tick value with just the decimals it needs (`0.05`, `0.2`, `5`, `20`).
+fn tick_label(v: f64) -> String {
+    let decimals = (-v.log10() - 1e-9).ceil().max(0.0) as usize;
+    format!("{v:.decimals$}")
+}
+
+/// `v` to two significant digits (`0.029`, `0.26`, `12`).
+fn two_digits(v: f64) -> String {
+    let decimals = (1.0 - v.abs().max(1e-12).log10().floor()).max(0.0) as usize;
+    format!("{v:.decimals$}")
+}
+
 /// A projection uncertainty map as an image-shaped heat map (worst-direction
-/// sigma per grid cell), with the image border, a colour bar labelled
-/// "projection sigma (px)", the range in the title, and, when
-/// `corner_noise_px` is given, the cells on the edge of the region above it
-/// marked in red (a contour) and the level marked on the colour bar.
+/// sigma per grid cell) on a logarithmic colour scale, with the image
+/// border, a colour bar labelled "projection sigma (px, log scale)" with
+/// 1-2-5 ticks, the range in the title, and, when `corner_noise_px` is
+/// given, the level drawn as a red contour line (cell edges between cells
+/// above and at-or-below it), marked on the colour bar and explained in a
+/// legend line under the plot.
 pub fn uncertainty_map(
     path: &Path,
     title: &str,
@@ -489,117 +562,205 @@ pub fn uncertainty_map(
 ) -> Result<(), PlotError> {
     let (w, h) = (f64::from(map.resolution[0]), f64::from(map.resolution[1]));
     let scale = (900.0 / w).min(600.0 / h).max(0.2);
-    let (iw, ch) = ((w * scale) as u32 + 80, (h * scale) as u32 + 110);
-    let bar_w = 130;
-    let vmax = map.worst_px.max(corner_noise_px.unwrap_or(0.0)).max(1e-9);
+    let (iw, ch) = ((w * scale) as u32 + 95, (h * scale) as u32 + 110);
+    let (bar_w, legend_h) = (170, if corner_noise_px.is_some() { 28 } else { 0 });
+    let colours = LogScale::of(&map.sigma_px, corner_noise_px);
     let title = format!("{title} (range {:.2} m)", map.range_m);
-    render_png(path, iw + bar_w, ch, |root| {
-        let (left, right) = root.split_horizontally(iw);
-        let mut chart = ChartBuilder::on(&left)
-            .caption(&title, ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(40)
-            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
-            .map_err(e2s)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("u (px)")
-            .y_desc("v (px)")
-            .draw()
-            .map_err(e2s)?;
-        let over = |c: usize, r: usize| {
-            corner_noise_px.is_some_and(|n| map.sigma_px[r * map.cols + c] > n)
-        };
-        let (du, dv) = (
-            0.5 * (w - 1.0) / (map.cols.max(2) - 1) as f64,
-            0.5 * (h - 1.0) / (map.rows.max(2) - 1) as f64,
-        );
-        let cell = |c: usize, r: usize| {
-            let [u, v] = map.pixel(c, r);
-            [
-                ((u - du).max(-0.5), (v - dv).max(-0.5)),
-                ((u + du).min(w - 0.5), (v + dv).min(h - 0.5)),
-            ]
-        };
-        let cells = (0..map.rows).flat_map(|r| (0..map.cols).map(move |c| (c, r)));
-        chart
-            .draw_series(cells.clone().map(|(c, r)| {
-                let s = map.sigma_px[r * map.cols + c];
-                let colour = if s.is_finite() {
-                    ramp(s / vmax)
-                } else {
-                    RGBColor(210, 210, 210)
-                };
-                Rectangle::new(cell(c, r), colour.filled())
-            }))
-            .map_err(e2s)?;
-        // The contour: cells above the noise with a neighbour that is not.
-        let edge = |c: usize, r: usize| {
-            over(c, r)
-                && [(0i64, 1i64), (0, -1), (1, 0), (-1, 0)]
-                    .iter()
-                    .any(|(dc, dr)| {
-                        let (cc, rr) = (c as i64 + dc, r as i64 + dr);
-                        cc >= 0
-                            && rr >= 0
-                            && (cc as usize) < map.cols
-                            && (rr as usize) < map.rows
-                            && !over(cc as usize, rr as usize)
-                    })
-        };
-        chart
-            .draw_series(
-                cells
-                    .filter(|&(c, r)| edge(c, r))
-                    .map(|(c, r)| Rectangle::new(cell(c, r), RED.filled())),
-            )
-            .map_err(e2s)?;
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [(-0.5, -0.5), (w - 0.5, h - 0.5)],
-                BLACK.stroke_width(2),
-            )))
-            .map_err(e2s)?;
-        colour_bar(&right, vmax, corner_noise_px)
+    render_png(path, iw + bar_w, ch + legend_h, |root| {
+        let (top, bottom) = root.split_vertically(ch);
+        let (left, right) = top.split_horizontally(iw);
+        heat_map(&left, &title, map, colours, corner_noise_px)?;
+        colour_bar(&right, colours, corner_noise_px)?;
+        match corner_noise_px {
+            Some(n) => noise_legend(&bottom, n, iw + bar_w),
+            None => Ok(()),
+        }
     })
 }
 
-/// The colour bar of [`uncertainty_map`]: `0..vmax` px, the noise level in red.
-fn colour_bar(
-    area: &DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
-    vmax: f64,
-    noise: Option<f64>,
+/// The heat map of [`uncertainty_map`] with the noise contour and border.
+fn heat_map(
+    area: &Area<'_>,
+    title: &str,
+    map: &crate::projection_uncertainty::UncertaintyMap,
+    colours: LogScale,
+    noise_px: Option<f64>,
 ) -> Result<(), String> {
-    let mut bar = ChartBuilder::on(area)
-        .margin_top(38)
-        .margin_bottom(40)
-        .margin_right(10)
-        .y_label_area_size(70)
-        .build_cartesian_2d(0.0..1.0, 0.0..vmax)
+    let (w, h) = (f64::from(map.resolution[0]), f64::from(map.resolution[1]));
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, ("sans-serif", 18))
+        .margin(10)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
         .map_err(e2s)?;
-    bar.configure_mesh()
+    chart
+        .configure_mesh()
         .disable_mesh()
-        .disable_x_axis()
-        .y_desc("projection sigma (px)")
-        .label_style(("sans-serif", 12))
+        .x_desc("u (px)")
+        .y_desc("v (px)")
+        .label_style(("sans-serif", 13))
         .axis_desc_style(("sans-serif", 14))
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v:.0}"))
         .draw()
         .map_err(e2s)?;
-    let n = 100;
-    bar.draw_series((0..n).map(|k| {
-        let (a, b) = (vmax * k as f64 / n as f64, vmax * (k + 1) as f64 / n as f64);
-        Rectangle::new([(0.0, a), (1.0, b)], ramp((a + b) / (2.0 * vmax)).filled())
-    }))
-    .map_err(e2s)?;
-    if let Some(n) = noise.filter(|n| *n <= vmax) {
-        bar.draw_series(std::iter::once(PathElement::new(
-            vec![(0.0, n), (1.0, n)],
-            RED.stroke_width(3),
+    let cells = (0..map.rows).flat_map(|r| (0..map.cols).map(move |c| (c, r)));
+    chart
+        .draw_series(cells.map(|(c, r)| {
+            let s = map.sigma_px[r * map.cols + c];
+            let colour = if s.is_finite() {
+                ramp(colours.t(s))
+            } else {
+                RGBColor(210, 210, 210)
+            };
+            Rectangle::new(cell_rect(map, c, r), colour.filled())
+        }))
+        .map_err(e2s)?;
+    if let Some(n) = noise_px {
+        let segments = noise_contour(map, n);
+        // A white halo under the red line keeps it visible on every colour.
+        for (colour, width) in [(WHITE, 4), (RED, 2)] {
+            chart
+                .draw_series(
+                    segments
+                        .iter()
+                        .map(|s| PathElement::new(s.to_vec(), colour.stroke_width(width))),
+                )
+                .map_err(e2s)?;
+        }
+    }
+    chart
+        .draw_series(std::iter::once(Rectangle::new(
+            [(-0.5, -0.5), (w - 0.5, h - 0.5)],
+            BLACK.stroke_width(2),
         )))
         .map_err(e2s)?;
+    Ok(())
+}
+
+/// The pixel rectangle of grid cell `(col, row)`: half a grid step either
+/// side of its pixel, clipped to the image.
+fn cell_rect(
+    map: &crate::projection_uncertainty::UncertaintyMap,
+    col: usize,
+    row: usize,
+) -> [(f64, f64); 2] {
+    let (w, h) = (f64::from(map.resolution[0]), f64::from(map.resolution[1]));
+    let (du, dv) = (
+        0.5 * (w - 1.0) / (map.cols.max(2) - 1) as f64,
+        0.5 * (h - 1.0) / (map.rows.max(2) - 1) as f64,
+    );
+    let [u, v] = map.pixel(col, row);
+    [
+        ((u - du).max(-0.5), (v - dv).max(-0.5)),
+        ((u + du).min(w - 0.5), (v + dv).min(h - 0.5)),
+    ]
+}
+
+/// The contour of the noise level: the cell edges (pixel segments) between
+/// two finite neighbours of which exactly one has sigma above `noise_px`.
+fn noise_contour(
+    map: &crate::projection_uncertainty::UncertaintyMap,
+    noise_px: f64,
+) -> Vec<[(f64, f64); 2]> {
+    let over = |c: usize, r: usize| {
+        let s = map.sigma_px[r * map.cols + c];
+        s.is_finite().then_some(s > noise_px)
+    };
+    let crosses = |a: Option<bool>, b: Option<bool>| matches!((a, b), (Some(x), Some(y)) if x != y);
+    let mut segments = Vec::new();
+    for r in 0..map.rows {
+        for c in 0..map.cols {
+            let [(x0, y0), (x1, y1)] = cell_rect(map, c, r);
+            if c + 1 < map.cols && crosses(over(c, r), over(c + 1, r)) {
+                segments.push([(x1, y0), (x1, y1)]);
+            }
+            if r + 1 < map.rows && crosses(over(c, r), over(c, r + 1)) {
+                segments.push([(x0, y1), (x1, y1)]);
+            }
+        }
     }
+    segments
+}
+
+/// The colour bar of [`uncertainty_map`] in pixel coordinates: the log
+/// ramp, 1-2-5 ticks in px, the noise level as a red line.
+fn colour_bar(area: &Area<'_>, colours: LogScale, noise_px: Option<f64>) -> Result<(), String> {
+    let (_, ah) = area.dim_in_pixel();
+    let (x0, x1, top, bottom) = (34, 58, 48, ah as i32 - 50);
+    if bottom - top < 20 {
+        return Ok(());
+    }
+    let y_of = |t: f64| bottom - (t * f64::from(bottom - top)).round() as i32;
+    for y in top..bottom {
+        let t = f64::from(bottom - y) / f64::from(bottom - top);
+        area.draw(&Rectangle::new([(x0, y), (x1, y + 1)], ramp(t).filled()))
+            .map_err(e2s)?;
+    }
+    area.draw(&Rectangle::new(
+        [(x0, top), (x1, bottom)],
+        BLACK.stroke_width(1),
+    ))
+    .map_err(e2s)?;
+    let label = ("sans-serif", 14)
+        .into_font()
+        .transform(FontTransform::Rotate270)
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    area.draw(&Text::new(
+        "projection sigma (px, log scale)",
+        (14, (top + bottom) / 2),
+        label,
+    ))
+    .map_err(e2s)?;
+    let noise_y = noise_px.map(|n| y_of(colours.t(n)));
+    let left = |size: u32, colour: RGBColor| {
+        ("sans-serif", size)
+            .into_font()
+            .color(&colour)
+            .pos(Pos::new(HPos::Left, VPos::Center))
+    };
+    for v in colours.ticks() {
+        let y = y_of(colours.t(v));
+        area.draw(&PathElement::new(vec![(x1, y), (x1 + 5, y)], BLACK))
+            .map_err(e2s)?;
+        if noise_y.is_none_or(|ny| (ny - y).abs() > 13) {
+            area.draw(&Text::new(tick_label(v), (x1 + 8, y), left(13, BLACK)))
+                .map_err(e2s)?;
+        }
+    }
+    if let (Some(n), Some(y)) = (noise_px, noise_y) {
+        area.draw(&PathElement::new(
+            vec![(x0 - 4, y), (x1 + 5, y)],
+            RED.stroke_width(3),
+        ))
+        .map_err(e2s)?;
+        let text = format!("noise {}", two_digits(n));
+        area.draw(&Text::new(text, (x1 + 8, y), left(12, RED)))
+            .map_err(e2s)?;
+    }
+    Ok(())
+}
+
+/// The legend line under [`uncertainty_map`], font shrunk to fit `width`.
+fn noise_legend(area: &Area<'_>, noise_px: f64, width: u32) -> Result<(), String> {
+    let text = format!(
+        "red line: sigma = corner noise {} px; outside it sigma exceeds the noise",
+        two_digits(noise_px)
+    );
+    // DejaVu Sans Mono advances 0.6 em per character.
+    let size = (f64::from(width.saturating_sub(50)) / (0.61 * text.len() as f64)).clamp(7.0, 14.0);
+    area.draw(&PathElement::new(
+        vec![(10, 12), (34, 12)],
+        RED.stroke_width(2),
+    ))
+    .map_err(e2s)?;
+    let style = ("sans-serif", size)
+        .into_font()
+        .color(&BLACK)
+        .pos(Pos::new(HPos::Left, VPos::Center));
+    area.draw(&Text::new(text, (42, 12), style)).map_err(e2s)?;
     Ok(())
 }
 

@@ -82,7 +82,13 @@ struct Proj {
 /// of the true camera at its default range, the true point fixed in the
 /// parent frame, projected through the solved camera; its error against
 /// the solved camera's predicted pixel covariance there.
-fn project_held_out(rig: &Rig, truth: &Bundle, cal: &RigCalibration, seed: u64, out: &mut BTreeMap<String, Proj>) {
+fn project_held_out(
+    rig: &Rig,
+    truth: &Bundle,
+    cal: &RigCalibration,
+    seed: u64,
+    out: &mut BTreeMap<String, Proj>,
+) {
     use rand::{Rng, SeedableRng};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed ^ 0x7e1d);
     for r in cal.cameras.iter().filter(|r| r.status == CameraStatus::Ok) {
@@ -106,7 +112,8 @@ fn project_held_out(rig: &Rig, truth: &Bundle, cal: &RigCalibration, seed: u64, 
             let e = got - uv;
             p.err2.push(e.norm_squared());
             p.trace.push(cov.trace());
-            p.maha2.push((e.transpose() * cov.try_inverse().unwrap() * e)[(0, 0)]);
+            p.maha2
+                .push((e.transpose() * cov.try_inverse().unwrap() * e)[(0, 0)]);
         }
     }
 }
@@ -216,13 +223,19 @@ fn error_over_sigma_has_unit_rms_over_fresh_seeds() {
 fn projection_table(proj: &BTreeMap<String, Proj>) -> Vec<String> {
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
     println!("projection at held-out points ({HELD_OUT} per camera and seed, default range):");
-    println!("{:<13} {:>14} {:>14} {:>7} {:>10}", "camera", "actual RMS px", "predicted px", "ratio", "mean d^2");
+    println!(
+        "{:<13} {:>14} {:>14} {:>7} {:>10}",
+        "camera", "actual RMS px", "predicted px", "ratio", "mean d^2"
+    );
     let mut ratios = Vec::new();
     let mut failures = Vec::new();
     for (name, p) in proj {
         let (a, b) = (mean(&p.err2).sqrt(), mean(&p.trace).sqrt());
         let ratio = a / b;
-        println!("{name:<13} {a:>14.4} {b:>14.4} {ratio:>7.2} {:>10.2}", mean(&p.maha2));
+        println!(
+            "{name:<13} {a:>14.4} {b:>14.4} {ratio:>7.2} {:>10.2}",
+            mean(&p.maha2)
+        );
         if !CAMERA_BAND.contains(&ratio) {
             failures.push(format!("{name} projection ratio {ratio:.2}"));
         }
