@@ -817,4 +817,42 @@ mod tests {
         }
         let _ = std::fs::remove_dir_all(&dir);
     }
+
+    #[test]
+    fn log_scale_ticks_and_noise_contour() {
+        // sigma = 0.01 px at the centre column rising to 1 px at the edges.
+        let (cols, rows) = (11usize, 5usize);
+        let sigma: Vec<f64> = (0..rows * cols)
+            .map(|k| 10f64.powf(-2.0 + 2.0 * ((k % cols) as f64 - 5.0).abs() / 5.0))
+            .collect();
+        let s = LogScale::of(&sigma, Some(0.1));
+        assert!(
+            (s.hi - 1.0).abs() < 1e-12 && (s.lo - 0.01).abs() < 1e-12,
+            "{s:?}"
+        );
+        assert!((s.t(0.1) - 0.5).abs() < 1e-12);
+        let ticks: Vec<String> = s.ticks().into_iter().map(tick_label).collect();
+        assert_eq!(ticks, ["0.01", "0.02", "0.05", "0.1", "0.2", "0.5", "1"]);
+        let map = crate::projection_uncertainty::UncertaintyMap {
+            range_m: 0.3,
+            step_px: 10.0,
+            cols,
+            rows,
+            resolution: [101, 41],
+            covariance: vec![None; sigma.len()],
+            sigma_px: sigma,
+            median_px: 0.1,
+            worst_px: 1.0,
+            worst_at: [0.0, 0.0],
+        };
+        // Above 0.1 px: columns 0..=2 and 8..=10 (|c - 5| > 2.5); one
+        // vertical edge per row on each side, nothing horizontal.
+        let segs = noise_contour(&map, 0.1);
+        assert_eq!(segs.len(), 2 * rows, "{segs:?}");
+        for [(xa, ya), (xb, yb)] in &segs {
+            assert_eq!(xa, xb);
+            assert!((xa - 25.0).abs() < 1e-9 || (xa - 75.0).abs() < 1e-9, "{xa}");
+            assert!((yb - ya - 10.0).abs() < 1e-9 || ya.min(*yb) < 0.0 || yb.max(*ya) > 40.0);
+        }
+    }
 }
