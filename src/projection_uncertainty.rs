@@ -133,14 +133,18 @@ impl UncertaintyMap {
         ]
     }
 
-    /// The fraction of the finite grid points whose sigma exceeds `px`.
-    pub fn fraction_over(&self, px: f64) -> f64 {
-        let finite: Vec<f64> = self
-            .sigma_px
+    /// The finite sigmas, px.
+    pub fn finite_sigmas(&self) -> Vec<f64> {
+        self.sigma_px
             .iter()
             .copied()
             .filter(|s| s.is_finite())
-            .collect();
+            .collect()
+    }
+
+    /// The fraction of the finite grid points whose sigma exceeds `px`.
+    pub fn fraction_over(&self, px: f64) -> f64 {
+        let finite = self.finite_sigmas();
         if finite.is_empty() {
             return 0.0;
         }
@@ -364,12 +368,7 @@ pub fn projection_uncertainty(
 
 /// Fills the median, the worst and where it is.
 fn summarise(camera: &str, mut map: UncertaintyMap) -> Result<UncertaintyMap, ProjUncError> {
-    let mut finite: Vec<f64> = map
-        .sigma_px
-        .iter()
-        .copied()
-        .filter(|s| s.is_finite())
-        .collect();
+    let mut finite = map.finite_sigmas();
     if finite.is_empty() {
         return Err(ProjUncError::NoValidPixel {
             camera: camera.to_string(),

@@ -3,11 +3,10 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 
-use tagan::bundle::{Bundle, Verdict};
+use tagan::bundle::Verdict;
 use tagan::export::{ExportOptions, Format, export, write_export};
-use tagan::rig::Rig;
 
 /// Arguments of `tagan export`.
 #[derive(clap::Args)]
@@ -38,15 +37,7 @@ pub struct ExportArgs {
 /// `tagan export --bundle B --format F --out DIR`; the verdict is not
 /// usable when an unsolved camera was exported (`--include-unsolved`).
 pub fn run(args: &ExportArgs) -> Result<Verdict> {
-    let text = std::fs::read_to_string(&args.bundle)
-        .with_context(|| format!("reading bundle {}", args.bundle.display()))?;
-    let unchecked = Bundle::from_yaml(&text, &args.bundle)?;
-    let rig_path = args
-        .rig
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(&unchecked.rig.name));
-    let rig = Rig::load(&rig_path)?;
-    let bundle = Bundle::load(&args.bundle, &rig)?;
+    let (bundle, rig) = super::load_bundle_with_rig(&args.bundle, args.rig.as_deref())?;
     let opts = ExportOptions {
         include_unsolved: args.include_unsolved,
         cameras: args.cameras.clone(),

@@ -7,9 +7,8 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use serde_json::json;
 
-use tagan::bundle::{Bundle, Verdict};
+use tagan::bundle::Verdict;
 use tagan::projection_uncertainty::{CameraMap, CameraUncertainty, camera_map};
-use tagan::rig::Rig;
 
 /// Arguments of `tagan uncertainty`.
 #[derive(clap::Args)]
@@ -37,15 +36,7 @@ pub struct UncertaintyArgs {
 
 /// `tagan uncertainty --bundle B`; not usable when a selected camera is unsolved.
 pub fn run(args: &UncertaintyArgs) -> Result<Verdict> {
-    let text = std::fs::read_to_string(&args.bundle)
-        .with_context(|| format!("reading bundle {}", args.bundle.display()))?;
-    let unchecked = Bundle::from_yaml(&text, &args.bundle)?;
-    let rig_path = args
-        .rig
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(&unchecked.rig.name));
-    let rig = Rig::load(&rig_path)?;
-    let bundle = Bundle::load(&args.bundle, &rig)?;
+    let (bundle, rig) = super::load_bundle_with_rig(&args.bundle, args.rig.as_deref())?;
     for n in &args.cameras {
         if bundle.camera(n).is_none() {
             let known: Vec<&str> = bundle.cameras.iter().map(|c| c.name.as_str()).collect();
