@@ -80,16 +80,6 @@ pub fn perturb_left(pose: &Iso3, delta: &Vector6<f64>) -> Iso3 {
     Iso3::from_parts(Translation3::from(translation), rotation)
 }
 
-/// The left perturbation that takes `from` to `to`, the inverse of
-/// [`perturb_left`]: `perturb_left(from, &left_delta(from, to)) == to`
-/// (`phi = Log(R_to R_from^T)`, `rho = t_to - Exp(phi) t_from`; m, rad).
-pub fn left_delta(from: &Iso3, to: &Iso3) -> Vector6<f64> {
-    let dq = to.rotation * from.rotation.inverse();
-    let phi = so3_log(&dq);
-    let rho = to.translation.vector - dq * from.translation.vector;
-    Vector6::new(rho.x, rho.y, rho.z, phi.x, phi.y, phi.z)
-}
-
 /// `d(a_from_b * x_b) / d delta` at `delta = 0` for [`perturb_left`]:
 /// `[ I | -[p]x ]` with `p = a_from_b * x_b`.
 pub fn perturbation_jacobian(p: &Vec3) -> nalgebra::Matrix3x6<f64> {
@@ -233,16 +223,6 @@ pub fn look_rotation(forward: &Vec3, roll: f64) -> UnitQuaternion<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn left_delta_inverts_perturb_left() {
-        let from = iso_from_rotvec(&Vec3::new(0.3, -1.2, 2.0), &Vec3::new(0.1, -0.2, 0.3));
-        let delta = Vector6::new(0.01, -0.02, 0.005, 0.2, -0.1, 0.3);
-        let to = perturb_left(&from, &delta);
-        assert!((left_delta(&from, &to) - delta).norm() < 1e-12);
-        let (deg, m) = pose_distance(&perturb_left(&from, &left_delta(&from, &to)), &to);
-        assert!(deg < 1e-9 && m < 1e-12);
-    }
 
     #[test]
     fn pose_record_round_trip() {

@@ -287,7 +287,7 @@ fn right_uncertainty(fit: &Fit<RigProblem>, right: &CameraCalibration) -> Uncert
 }
 
 /// A camera's uncertainty of its own calibration: its lens only.
-pub fn lens_uncertainty(c: &CameraCalibration) -> Option<Uncertainty> {
+fn lens_uncertainty(c: &CameraCalibration) -> Option<Uncertainty> {
     let names = c.model.lens.param_names();
     let lens: Vec<(&str, usize)> = (0..names.len())
         .filter(|&k| c.covariance.get((k, k)).is_some_and(|v| *v > 0.0))
