@@ -22,6 +22,9 @@
 //!   closed-form and refined board and hand-eye poses ([`calibrate::pnp`],
 //!   [`calibrate::handeye`]);
 //! * [`validation`], [`diff`], [`report`], [`plot`]: what a bundle is worth;
+//! * [`rig_scene`]: the rig in 3-D at given joint angles (links, camera
+//!   frusta, boards) and the perspective view the window and reports draw
+//!   it through;
 //! * [`export`]: results out (OpenCV, ROS `camera_info`, Kalibr, URDF,
 //!   JSON) and lenses in (OpenCV, ROS);
 //! * [`controller`]: the 1 kHz catch controller (bundle, rig, camera and
@@ -48,6 +51,7 @@ pub mod plot;
 pub mod projection_uncertainty;
 pub mod report;
 pub mod rig;
+pub mod rig_scene;
 pub mod sim;
 pub mod synth;
 pub mod testdata;

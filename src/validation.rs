@@ -63,6 +63,19 @@ pub struct WorstCorner {
     pub residual_px: f64,
 }
 
+/// One corner's residual.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CornerVector {
+    /// Frame index of its view.
+    pub frame: usize,
+    /// Where it was seen, px.
+    pub pixel: [f64; 2],
+    /// Predicted minus seen, px (the image diagonal when not projected).
+    pub residual: [f64; 2],
+    /// Whether the bundle could project it at all.
+    pub projected: bool,
+}
+
 /// Residuals of one view.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct ViewValidation {
@@ -124,9 +137,9 @@ pub struct CameraValidation {
     pub status: CameraStatus,
     /// The bundle's notes on the camera (why unsolved, warnings).
     pub notes: Vec<String>,
-    /// `(observed pixel, residual)` of every corner, for pictures.
+    /// Every corner's residual, for pictures.
     #[serde(skip)]
-    pub vectors: Vec<([f64; 2], [f64; 2])>,
+    pub vectors: Vec<CornerVector>,
     /// Image size.
     #[serde(skip)]
     pub resolution: [u32; 2],
@@ -398,8 +411,8 @@ fn camera_validation(
 struct CameraResiduals {
     /// Residual norms, px, in observation order.
     norms: Vec<f64>,
-    /// `(observed pixel, residual)` of every corner.
-    vectors: Vec<([f64; 2], [f64; 2])>,
+    /// Every corner's residual.
+    vectors: Vec<CornerVector>,
     /// Per frame: sum of squared norms, largest norm, corners.
     per_view: BTreeMap<usize, (f64, f64, usize)>,
     /// Every corner (unsorted).
@@ -424,13 +437,18 @@ fn camera_residuals(
     for o in problem.observations.iter().filter(|o| o.camera == c) {
         // A corner the bundle cannot project at all counts as lost, at
         // the size of the image diagonal.
-        let r = problem
-            .predict(state, o)
+        let predicted = problem.predict(state, o);
+        let r = predicted
             .map(|p| p - o.pixel)
             .unwrap_or_else(|| Vector2::new(f64::from(rc.model.width), f64::from(rc.model.height)));
         let n = r.norm();
         res.norms.push(n);
-        res.vectors.push(([o.pixel.x, o.pixel.y], [r.x, r.y]));
+        res.vectors.push(CornerVector {
+            frame: o.frame,
+            pixel: [o.pixel.x, o.pixel.y],
+            residual: [r.x, r.y],
+            projected: predicted.is_some(),
+        });
         let e = res.per_view.entry(o.frame).or_insert((0.0, 0.0, 0));
         e.0 += n * n;
         e.1 = e.1.max(n);

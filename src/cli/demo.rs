@@ -224,11 +224,16 @@ fn validate_step(
         &test_set,
         &test_found.detections,
     )?;
+    let maps = tagan::projection_uncertainty::bundle_maps(bundle, rig)?;
     let page = tagan::report::write_report(
         &args.out.join("report"),
-        "tagan demo: held-out validation",
-        &rep,
-        &tagan::projection_uncertainty::bundle_maps(bundle, rig)?,
+        &tagan::report::ReportInput {
+            title: "tagan demo: held-out validation",
+            rig,
+            bundle,
+            validation: &rep,
+            maps: &maps,
+        },
     )?;
     println!(
         "5 validate:  held-out set of {} frames; report {}",

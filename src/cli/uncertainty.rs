@@ -60,12 +60,13 @@ pub fn run(args: &UncertaintyArgs) -> Result<Verdict> {
     for name in &selected {
         let m = camera_map(&bundle, &rig, name, args.range_m)?;
         if let (Some(dir), CameraMap::Map(u)) = (&args.out, &m) {
-            tagan::plot::uncertainty_map(
-                &dir.join(format!("{name}_uncertainty.png")),
-                &format!("{name}: projection uncertainty"),
-                &u.map,
-                u.corner_noise_px,
-            )?;
+            let title = format!("{name}: projection uncertainty");
+            let fig = tagan::plot::UncertaintyMapFigure {
+                title: &title,
+                map: &u.map,
+                corner_noise_px: u.corner_noise_px,
+            };
+            tagan::plot::write_figure(&dir.join(format!("{name}_uncertainty.png")), &fig)?;
         }
         rows.push((name.to_string(), m));
     }

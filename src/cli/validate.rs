@@ -60,11 +60,17 @@ pub fn run(args: &ValidateArgs) -> Result<Verdict> {
     let rep = validate(&rig, &b, &set, &found.detections)?;
     let verdict = rep.verdict(&b, args.max_rms);
     if let Some(dir) = &args.report {
+        let maps = tagan::projection_uncertainty::bundle_maps(&b, &rig)?;
+        let title = format!("{} on {}", bundle.display(), captures.display());
         let page = tagan::report::write_report(
             dir,
-            &format!("{} on {}", bundle.display(), captures.display()),
-            &rep,
-            &tagan::projection_uncertainty::bundle_maps(&b, &rig)?,
+            &tagan::report::ReportInput {
+                title: &title,
+                rig: &rig,
+                bundle: &b,
+                validation: &rep,
+                maps: &maps,
+            },
         )?;
         if !json {
             println!("report: {}", page.display());

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use plotters::style::RGBColor;
 
 use super::{SimError, TraceSample};
-use crate::plot::{Series, lines};
+use crate::plot::{Lines, Series, write_figure};
 
 const BLACK: RGBColor = RGBColor(0, 0, 0);
 const RED: RGBColor = RGBColor(210, 30, 30);
@@ -55,15 +55,17 @@ pub fn write_plots(
     let mut out = Vec::new();
 
     let path = dir.join("fig7_ball_xz.png");
-    lines(
+    write_figure(
         &path,
-        "Ball: true vs estimate (side view)",
-        "x (m)",
-        "z (m)",
-        &[
-            series("true", &ball, BLACK, false),
-            series("estimate", &est, RED, true),
-        ],
+        &Lines {
+            title: "Ball: true vs estimate (side view)",
+            x_label: "x (m)",
+            y_label: "z (m)",
+            series: &[
+                series("true", &ball, BLACK, false),
+                series("estimate", &est, RED, true),
+            ],
+        },
     )
     .map_err(plot_err)?;
     out.push(path);
@@ -76,16 +78,18 @@ pub fn write_plots(
     };
     let (ex, ey, ez) = (err(|v| v.x), err(|v| v.y), err(|v| v.z));
     let path = dir.join("fig7_estimate_error.png");
-    lines(
+    write_figure(
         &path,
-        "Estimate - true ball position",
-        "t (s)",
-        "mm",
-        &[
-            series("x", &ex, RED, false),
-            series("y", &ey, GREEN, false),
-            series("z", &ez, BLUE, false),
-        ],
+        &Lines {
+            title: "Estimate - true ball position",
+            x_label: "t (s)",
+            y_label: "mm",
+            series: &[
+                series("x", &ex, RED, false),
+                series("y", &ey, GREEN, false),
+                series("z", &ez, BLUE, false),
+            ],
+        },
     )
     .map_err(plot_err)?;
     out.push(path);
@@ -97,16 +101,18 @@ pub fn write_plots(
         .map(|t| (t.ball.x, t.ball.z))
         .collect();
     let path = dir.join("fig8_hand_xz.png");
-    lines(
+    write_figure(
         &path,
-        "Palm centre with and without correction",
-        "x (m)",
-        "z (m)",
-        &[
-            series("without servo", &hand_off, GREY, false),
-            series("with servo", &hand_on, BLUE, false),
-            series("ball (last 0.15 s)", &ball_near, BLACK, true),
-        ],
+        &Lines {
+            title: "Palm centre with and without correction",
+            x_label: "x (m)",
+            y_label: "z (m)",
+            series: &[
+                series("without servo", &hand_off, GREY, false),
+                series("with servo", &hand_on, BLUE, false),
+                series("ball (last 0.15 s)", &ball_near, BLACK, true),
+            ],
+        },
     )
     .map_err(plot_err)?;
     out.push(path);
@@ -119,16 +125,18 @@ pub fn write_plots(
     };
     let (cx, cy, cz) = (cor(|v| v.x), cor(|v| v.y), cor(|v| v.z));
     let path = dir.join("fig8_correction.png");
-    lines(
+    write_figure(
         &path,
-        "Hand minus uncorrected plan (with servo)",
-        "t (s)",
-        "mm",
-        &[
-            series("x", &cx, RED, false),
-            series("y", &cy, GREEN, false),
-            series("z", &cz, BLUE, false),
-        ],
+        &Lines {
+            title: "Hand minus uncorrected plan (with servo)",
+            x_label: "t (s)",
+            y_label: "mm",
+            series: &[
+                series("x", &cx, RED, false),
+                series("y", &cy, GREEN, false),
+                series("z", &cz, BLUE, false),
+            ],
+        },
     )
     .map_err(plot_err)?;
     out.push(path);

@@ -362,26 +362,28 @@ pub fn write_study_plot(report: &StudyReport, path: &Path) -> Result<PathBuf, Si
         "What each calibration buys ({} throws per row, seed {}; S = stereo pair, H = hand cameras)",
         report.trials, report.seed
     );
-    crate::plot::hbar_panels(
-        path,
-        &title,
-        &labels,
-        &[
-            crate::plot::HBarPanel {
-                title: "success rate",
-                unit: "%",
-                values: &success,
-                max: Some(100.0),
-            },
-            crate::plot::HBarPanel {
-                title: "catch error median",
-                unit: "mm",
-                values: &error,
-                max: None,
-            },
-        ],
-    )
-    .map_err(|e| SimError::Plot(e.to_string()))?;
+    let panels = [
+        crate::plot::HBarPanel {
+            title: "success rate",
+            unit: "%",
+            values: &success,
+            max: Some(100.0),
+            threshold: None,
+        },
+        crate::plot::HBarPanel {
+            title: "catch error median",
+            unit: "mm",
+            values: &error,
+            max: None,
+            threshold: None,
+        },
+    ];
+    let bars = crate::plot::HBars {
+        title: &title,
+        labels: &labels,
+        panels: &panels,
+    };
+    crate::plot::write_figure(path, &bars).map_err(|e| SimError::Plot(e.to_string()))?;
     Ok(path.to_path_buf())
 }
 

@@ -23,7 +23,9 @@ use crate::calibrate::rig_solve::RigData;
 use crate::camera::CameraModel;
 use crate::capture::CaptureSet;
 use crate::geometry::Iso3;
+use crate::plot::CoverageGrid;
 use crate::rig::{CameraKind, Rig};
+use crate::rig_scene::tool_pose;
 
 /// One corner: where it was found and where the bundle puts it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -104,18 +106,6 @@ pub fn cam_from_board(
     Some(parent_from_cam.inverse() * parent_from_mount * mount_from_board)
 }
 
-/// The arm's tool pose at frame `f`'s joints plus the bundle's offsets.
-pub fn frame_tool_pose(rig: &Rig, bundle: &Bundle, joints: Option<&[f64]>) -> Option<Iso3> {
-    let q = joints?;
-    let offsets = bundle.joint_offsets.clone().unwrap_or_default();
-    let qq: Vec<f64> = q
-        .iter()
-        .enumerate()
-        .map(|(k, v)| v + offsets.get(k).copied().unwrap_or(0.0))
-        .collect();
-    bundle.arm(rig).forward_checked(&qq).ok()
-}
-
 /// Residuals of `bundle` on `detections` of `set`.
 pub fn compute(
     rig: &Rig,
@@ -161,7 +151,7 @@ pub fn compute(
             .unwrap_or(0.0);
         for v in &views.views {
             let q = data.view_joints_offset(c, v.frame, dt);
-            let tool = frame_tool_pose(rig, bundle, q.as_deref());
+            let tool = tool_pose(rig, bundle, q.as_deref());
             let cb = cam_from_board(
                 rc.kind,
                 target.mount,
@@ -535,42 +525,27 @@ pub fn ramp(t: f32) -> egui::Color32 {
     egui::Color32::from_rgb(r, g, b)
 }
 
-const GX: usize = 16;
-const GY: usize = 10;
-
+/// The mean |residual| and the views with corners per cell of the
+/// report's coverage grid ([`CoverageGrid`]: one grid for both).
 fn heat_and_coverage(ui: &mut egui::Ui, w: u32, h: u32, views: &[&ViewFit]) {
-    let mut sum = [[0.0f64; GX]; GY];
-    let mut count = [[0usize; GX]; GY];
-    let mut seen = [[0usize; GX]; GY];
-    for v in views {
-        let mut this = [[false; GX]; GY];
-        for c in &v.corners {
-            let gx = ((c.observed[0] + 0.5) / w.max(1) as f64 * GX as f64).floor();
-            let gy = ((c.observed[1] + 0.5) / h.max(1) as f64 * GY as f64).floor();
-            if !(0.0..GX as f64).contains(&gx) || !(0.0..GY as f64).contains(&gy) {
-                continue;
-            }
-            let (gx, gy) = (gx as usize, gy as usize);
-            this[gy][gx] = true;
-            if let Some(p) = c.predicted {
-                sum[gy][gx] +=
-                    ((p[0] - c.observed[0]).powi(2) + (p[1] - c.observed[1]).powi(2)).sqrt();
-                count[gy][gx] += 1;
-            }
-        }
-        for (row, trow) in seen.iter_mut().zip(&this) {
-            for (s, t) in row.iter_mut().zip(trow) {
-                *s += usize::from(*t);
-            }
+    let observed: Vec<Vec<[f64; 2]>> = views
+        .iter()
+        .map(|v| v.corners.iter().map(|c| c.observed).collect())
+        .collect();
+    let grid = CoverageGrid::of([w, h], observed.iter().map(Vec::as_slice));
+    let (gx, gy) = (grid.cols, grid.rows);
+    let mut sum = vec![0.0f64; gx * gy];
+    let mut count = vec![0usize; gx * gy];
+    for c in views.iter().flat_map(|v| &v.corners) {
+        if let (Some(k), Some(p)) = (grid.cell_of(c.observed), c.predicted) {
+            sum[k] += ((p[0] - c.observed[0]).powi(2) + (p[1] - c.observed[1]).powi(2)).sqrt();
+            count[k] += 1;
         }
     }
-    let mean_max = (0..GY)
-        .flat_map(|y| (0..GX).map(move |x| (x, y)))
-        .filter(|&(x, y)| count[y][x] > 0)
-        .map(|(x, y)| sum[y][x] / count[y][x] as f64)
-        .fold(0.0_f64, f64::max);
-    let seen_max = seen.iter().flatten().copied().max().unwrap_or(0);
-    let covered = seen.iter().flatten().filter(|s| **s > 0).count();
+    let mean = |k: usize| (count[k] > 0).then(|| sum[k] / count[k] as f64);
+    let mean_max = (0..gx * gy).filter_map(mean).fold(0.0_f64, f64::max);
+    let seen_max = grid.views.iter().copied().max().unwrap_or(0);
+    let covered = grid.views.iter().filter(|s| **s > 0).count();
     ui.horizontal(|ui| {
         let size = egui::vec2(360.0, 360.0 * h as f32 / w.max(1) as f32);
         for (title, is_heat) in [
@@ -583,27 +558,26 @@ fn heat_and_coverage(ui: &mut egui::Ui, w: u32, h: u32, views: &[&ViewFit]) {
                 } else {
                     format!(
                         "coverage: {title} ({covered}/{} cells seen, yellow = {seen_max})",
-                        GX * GY
+                        gx * gy
                     )
                 });
                 let (rect, _) = ui.allocate_exact_size(size, egui::Sense::hover());
                 let p = ui.painter_at(rect);
                 p.rect_filled(rect, 0.0, egui::Color32::from_gray(20));
-                let cw = rect.width() / GX as f32;
-                let ch = rect.height() / GY as f32;
-                for y in 0..GY {
-                    for x in 0..GX {
+                let cw = rect.width() / gx as f32;
+                let ch = rect.height() / gy as f32;
+                for y in 0..gy {
+                    for x in 0..gx {
+                        let k = y * gx + x;
                         let cell = egui::Rect::from_min_size(
                             rect.min + egui::vec2(x as f32 * cw, y as f32 * ch),
                             egui::vec2(cw - 1.0, ch - 1.0),
                         );
                         let colour = if is_heat {
-                            (count[y][x] > 0).then(|| {
-                                ramp((sum[y][x] / count[y][x] as f64 / mean_max.max(1e-9)) as f32)
-                            })
+                            mean(k).map(|m| ramp((m / mean_max.max(1e-9)) as f32))
                         } else {
-                            (seen[y][x] > 0)
-                                .then(|| ramp(seen[y][x] as f32 / seen_max.max(1) as f32))
+                            (grid.views[k] > 0)
+                                .then(|| ramp(grid.views[k] as f32 / seen_max.max(1) as f32))
                         };
                         if let Some(col) = colour {
                             p.rect_filled(cell, 0.0, col);

@@ -4,19 +4,19 @@
 //! the current bundle, the boards, and the stereo pair's baseline. Drag to
 //! orbit, scroll to zoom, click a camera to select it.
 
-use nalgebra::{Point3, Vector2};
+use nalgebra::Point3;
 
 use eframe::egui;
 
 use super::Workbench;
-use super::residuals::frame_tool_pose;
-use crate::board::Mount;
 use crate::bundle::Bundle;
 use crate::geometry::{Iso3, Vec3};
 use crate::rig::{CameraKind, Rig};
+use crate::rig_scene::{Scene, View, scene};
 
-/// The orbit camera: looks at `target` from `dist` metres away at `yaw`
-/// (about world z) and `pitch` (above the x-y plane).
+/// The window's orbit camera ([`View`] in `f32`, as egui keeps it): looks
+/// at `target` from `dist` metres away at `yaw` (about world z) and `pitch`
+/// (above the x-y plane).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Orbit {
     /// Rad.
@@ -31,141 +31,37 @@ pub struct Orbit {
 
 impl Default for Orbit {
     fn default() -> Self {
+        let v = View::default();
         Self {
-            yaw: -1.6,
-            pitch: 0.55,
-            dist: 2.6,
-            target: [0.1, -0.55, 0.65],
+            yaw: v.yaw as f32,
+            pitch: v.pitch as f32,
+            dist: v.dist as f32,
+            target: [v.target.x as f32, v.target.y as f32, v.target.z as f32],
         }
     }
 }
 
 impl Orbit {
+    /// The library's view with this orbit's angles, distance and target.
+    pub fn view(&self) -> View {
+        View {
+            yaw: self.yaw as f64,
+            pitch: self.pitch as f64,
+            dist: self.dist as f64,
+            target: Vec3::new(
+                self.target[0] as f64,
+                self.target[1] as f64,
+                self.target[2] as f64,
+            ),
+        }
+    }
+
     /// Screen position of world point `p` in `rect` (`None` behind the eye).
     pub fn project(&self, rect: egui::Rect, p: &Vec3) -> Option<egui::Pos2> {
-        let (cy, sy) = (self.yaw.cos() as f64, self.yaw.sin() as f64);
-        let (cp, sp) = (self.pitch.cos() as f64, self.pitch.sin() as f64);
-        let t = Vec3::new(
-            self.target[0] as f64,
-            self.target[1] as f64,
-            self.target[2] as f64,
-        );
-        let back = Vec3::new(cp * cy, cp * sy, sp);
-        let eye = t + back * self.dist as f64;
-        let fwd = -back;
-        let right = fwd.cross(&Vec3::z()).normalize();
-        let up = right.cross(&fwd);
-        let d = p - eye;
-        let z = d.dot(&fwd);
-        if z < 0.05 {
-            return None;
-        }
-        let f = rect.height().min(rect.width()) as f64 * 1.1;
-        Some(egui::pos2(
-            rect.center().x + (f * d.dot(&right) / z) as f32,
-            rect.center().y - (f * d.dot(&up) / z) as f32,
-        ))
-    }
-}
-
-/// The world poses of everything drawn at one frame.
-pub struct Scene {
-    /// URDF segments (parent link origin, child link origin).
-    pub links: Vec<(Vec3, Vec3)>,
-    /// Tool pose.
-    pub tool: Option<Iso3>,
-    /// Per rig camera: `world_from_cam` and the frustum's far corners.
-    pub cameras: Vec<Option<(Iso3, [Vec3; 4])>>,
-    /// Per target: the outline of its corner grid (world).
-    pub boards: Vec<Option<[Vec3; 4]>>,
-    /// Why something could not be drawn.
-    pub notes: Vec<String>,
-}
-
-/// Computes the scene of `rig` with `bundle` at joint angles `q`.
-pub fn scene(rig: &Rig, bundle: &Bundle, q: &[f64]) -> Scene {
-    let mut notes = Vec::new();
-    let mut values: Vec<(&str, f64)> = rig
-        .arm
-        .joint_names()
-        .iter()
-        .map(String::as_str)
-        .zip(q.iter().copied())
-        .collect();
-    values.extend(rig.hand_preshape.iter().map(|(k, v)| (k.as_str(), *v)));
-    let base = rig.arm.base_link();
-    let mut links = Vec::new();
-    for j in rig.robot.joints() {
-        let a = rig.robot.relative_pose(base, &j.parent, &values);
-        let b = rig.robot.relative_pose(base, &j.child, &values);
-        match (a, b) {
-            (Ok(a), Ok(b)) => links.push((a.translation.vector, b.translation.vector)),
-            (Err(e), _) | (_, Err(e)) => {
-                if notes.len() < 3 {
-                    notes.push(format!("joint {}: {e}", j.name));
-                }
-            }
-        }
-    }
-    let tool = frame_tool_pose(rig, bundle, Some(q));
-    if tool.is_none() {
-        notes.push("the frame's joint angles are outside the arm's limits".into());
-    }
-    let mut cameras = Vec::new();
-    for rc in &rig.cameras {
-        let Ok(cc) = bundle.calibrated_camera(rig, &rc.name) else {
-            cameras.push(None);
-            continue;
-        };
-        let world_from_cam = match rc.kind {
-            CameraKind::Hand => tool.map(|t| t * cc.parent_from_cam),
-            CameraKind::External => Some(cc.parent_from_cam),
-        };
-        let depth = if rc.kind == CameraKind::Hand {
-            0.06
-        } else {
-            0.35
-        };
-        let (w, h) = (cc.model.width as f64 - 1.0, cc.model.height as f64 - 1.0);
-        let corners = [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)].map(|(u, v)| {
-            let ray = cc
-                .model
-                .unproject(&Vector2::new(u, v))
-                .unwrap_or_else(|_| Vec3::z());
-            // Scale to the depth plane z = depth (a ray past 90 deg: unit length).
-            if ray.z > 0.1 {
-                ray * (depth / ray.z)
-            } else {
-                ray * depth
-            }
-        });
-        cameras.push(world_from_cam.map(|wc| (wc, corners.map(|c| (wc * Point3::from(c)).coords))));
-    }
-    let targets = bundle.target_poses(rig);
-    let boards = rig
-        .targets
-        .iter()
-        .zip(&targets)
-        .map(|(t, pose)| {
-            let world_from_board = match t.mount {
-                Mount::World => Some(*pose),
-                Mount::Tool => tool.map(|tl| tl * pose),
-            }?;
-            let (c, r) = t.board.inner_corners();
-            let s = t.board.square_m();
-            let (x1, y1) = ((c.max(1) - 1) as f64 * s, (r.max(1) - 1) as f64 * s);
-            Some(
-                [(0.0, 0.0), (x1, 0.0), (x1, y1), (0.0, y1)]
-                    .map(|(x, y)| (world_from_board * Point3::new(x, y, 0.0)).coords),
-            )
-        })
-        .collect();
-    Scene {
-        links,
-        tool,
-        cameras,
-        boards,
-        notes,
+        let [x, y] = self
+            .view()
+            .project(p, rect.width() as f64, rect.height() as f64)?;
+        Some(rect.min + egui::vec2(x as f32, y as f32))
     }
 }
 
@@ -209,7 +105,7 @@ fn draw(wb: &mut Workbench, ui: &mut egui::Ui, rig: &Rig, q: &[f64]) {
     focus_and_notes(wb, ui, &sc);
     let (rect, resp) = ui.allocate_exact_size(ui.available_size(), egui::Sense::click_and_drag());
     orbit_input(wb, ui, &resp);
-    let view = View {
+    let view = Canvas {
         orbit: wb.orbit,
         rect,
         p: ui.painter_at(rect),
@@ -297,13 +193,13 @@ fn select_clicked(wb: &mut Workbench, resp: &egui::Response, hits: Vec<(usize, e
 }
 
 /// The 3-D canvas: a painter, its rect and the orbit camera projecting into it.
-struct View {
+struct Canvas {
     orbit: Orbit,
     rect: egui::Rect,
     p: egui::Painter,
 }
 
-impl View {
+impl Canvas {
     /// Screen position of a world point.
     fn pr(&self, v: &Vec3) -> Option<egui::Pos2> {
         self.orbit.project(self.rect, v)

@@ -559,7 +559,7 @@ fn rig_scene_puts_cameras_on_their_links() {
         .enumerate()
         .map(|(k, v)| v + 0.1 * k as f64)
         .collect();
-    let sc = super::rig_view::scene(&rig, &b, &q);
+    let sc = crate::rig_scene::scene(&rig, &b, &q);
     assert!(sc.notes.is_empty(), "{:?}", sc.notes);
     let tool = rig.arm.forward(&q);
     assert!((sc.tool.unwrap().translation.vector - tool.translation.vector).norm() < 1e-12);
@@ -791,7 +791,7 @@ fn configure_tab_refuses_invalid_values_then_saves_and_reloads_equal() {
 /// The rig view's segments of the window's rig and bundle at home.
 fn scene_links(wb: &Workbench) -> Vec<crate::geometry::Vec3> {
     let rig = wb.rig.as_ref().unwrap();
-    let sc = super::rig_view::scene(rig, wb.bundle().unwrap(), &rig.home_joints);
+    let sc = crate::rig_scene::scene(rig, wb.bundle().unwrap(), &rig.home_joints);
     sc.links.iter().map(|(_, b)| *b).collect()
 }
 #[test]

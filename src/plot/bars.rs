@@ -1,0 +1,192 @@
+//! Horizontal bars, one row per label (written whole on the left, the
+//! first row at the top), in panels side by side that share the rows:
+//! per-view RMS of a camera, and the catch study's table.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+use super::legend::title_line;
+use super::style::{self, LABEL, TICK, text_width};
+use super::{Figure, e2s};
+
+/// One panel of [`HBars`]: a value per row.
+pub struct HBarPanel<'a> {
+    /// Panel title.
+    pub title: &'a str,
+    /// Unit of the values (axis and value text).
+    pub unit: &'a str,
+    /// One value per row; `None` draws no bar and writes `-`.
+    pub values: &'a [Option<f64>],
+    /// Axis maximum (e.g. 100 for percentages); `None`: from the data.
+    pub max: Option<f64>,
+    /// A dashed line at this value; bars beyond it are drawn in red.
+    pub threshold: Option<(f64, &'a str)>,
+}
+
+/// Bars in panels sharing their rows.
+pub struct HBars<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// Row labels.
+    pub labels: &'a [String],
+    /// The panels.
+    pub panels: &'a [HBarPanel<'a>],
+}
+
+const PANEL_W: u32 = 440;
+const ROW_H: u32 = 26;
+const TITLE_H: u32 = 40;
+const COLOURS: [RGBColor; 3] = [style::BLUE, style::ORANGE, style::GREEN];
+
+impl HBars<'_> {
+    fn label_w(&self) -> u32 {
+        let chars = self
+            .labels
+            .iter()
+            .map(|l| l.chars().count())
+            .max()
+            .unwrap_or(4);
+        24 + text_width(chars, TICK)
+    }
+
+    fn key_h(&self) -> u32 {
+        if self.panels.iter().any(|p| p.threshold.is_some()) {
+            30
+        } else {
+            0
+        }
+    }
+}
+
+impl Figure for HBars<'_> {
+    fn size(&self) -> (u32, u32) {
+        let n = self.labels.len().max(1) as u32;
+        (
+            self.label_w() + PANEL_W * self.panels.len().max(1) as u32 + 10,
+            TITLE_H + 40 + 56 + ROW_H * n + self.key_h(),
+        )
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let (w, h) = self.size();
+        title_line(root, self.title, (10, (TITLE_H / 2) as i32), w - 20)?;
+        let (_, rest) = root.split_vertically(TITLE_H);
+        let (rest, key) = rest.split_vertically(h - TITLE_H - self.key_h());
+        let label_w = self.label_w();
+        let breaks: Vec<u32> = (1..self.panels.len() as u32)
+            .map(|k| label_w + PANEL_W * k)
+            .collect();
+        let areas = rest.split_by_breakpoints(&breaks, &[] as &[u32]);
+        let n = self.labels.len().max(1);
+        for (k, (panel, area)) in self.panels.iter().zip(&areas).enumerate() {
+            let names = if k == 0 { self.labels } else { &[] };
+            let y_area = if k == 0 { label_w } else { 10 };
+            draw_panel(area, names, n, panel, COLOURS[k % COLOURS.len()], y_area)?;
+        }
+        if let Some(text) = self.panels.iter().find_map(|p| p.threshold.map(|(_, t)| t)) {
+            super::legend::legend_row(
+                &key,
+                &[(super::legend::Marker::Dashed(BLACK), text.to_string())],
+                (label_w as i32, 12),
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// One panel of [`HBars`].
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    labels: &[String],
+    n: usize,
+    panel: &HBarPanel<'_>,
+    colour: RGBColor,
+    label_w: u32,
+) -> Result<(), String> {
+    let data_max = panel
+        .values
+        .iter()
+        .flatten()
+        .copied()
+        .fold(0.0_f64, f64::max);
+    let thr = panel.threshold.map_or(0.0, |t| t.0);
+    let top = panel.max.unwrap_or(data_max.max(thr) * 1.15).max(1e-6);
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            format!("{} ({})", panel.title, panel.unit),
+            ("sans-serif", LABEL),
+        )
+        .margin(8)
+        .x_label_area_size(48)
+        .y_label_area_size(label_w)
+        .build_cartesian_2d(0.0..top, (0..n - 1).into_segmented())
+        .map_err(e2s)?;
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(n)
+        .label_style(("sans-serif", TICK))
+        .axis_desc_style(("sans-serif", LABEL))
+        .y_label_formatter(&|v| match v {
+            SegmentValue::CenterOf(j) if *j < n => {
+                labels.get(n - 1 - j).cloned().unwrap_or_default()
+            }
+            _ => String::new(),
+        })
+        .x_labels(6)
+        .x_desc(panel.unit)
+        .light_line_style(RGBColor(245, 245, 245))
+        .bold_line_style(style::GRID)
+        .draw()
+        .map_err(e2s)?;
+    let row = |k: usize| n - 1 - k;
+    chart
+        .draw_series(panel.values.iter().enumerate().filter_map(|(k, v)| {
+            let v = (*v)?.clamp(0.0, top);
+            let c = if panel.threshold.is_some_and(|t| v > t.0) {
+                style::WARN
+            } else {
+                colour
+            };
+            let mut r = Rectangle::new(
+                [
+                    (0.0, SegmentValue::Exact(row(k))),
+                    (v, SegmentValue::Exact(row(k) + 1)),
+                ],
+                c.filled(),
+            );
+            r.set_margin(3, 3, 0, 0);
+            Some(r)
+        }))
+        .map_err(e2s)?;
+    chart
+        .draw_series(panel.values.iter().enumerate().map(|(k, v)| {
+            let text = v.map_or("-".to_string(), |x| style::two_digits(x));
+            let x = v.unwrap_or(0.0).clamp(0.0, top);
+            // Inside the bar's end when the bar is long, after it otherwise.
+            let inside = x > 0.75 * top;
+            let (dx, hpos, c) = if inside {
+                (-4, HPos::Right, WHITE)
+            } else {
+                (4, HPos::Left, BLACK)
+            };
+            let style = ("sans-serif", TICK)
+                .into_font()
+                .color(&c)
+                .pos(Pos::new(hpos, VPos::Center));
+            EmptyElement::at((x, SegmentValue::CenterOf(row(k)))) + Text::new(text, (dx, 0), style)
+        }))
+        .map_err(e2s)?;
+    if let Some((t, _)) = panel.threshold.filter(|t| t.0 <= top) {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(t, SegmentValue::Exact(0)), (t, SegmentValue::Exact(n))],
+                6,
+                4,
+                BLACK.stroke_width(1),
+            ))
+            .map_err(e2s)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,188 @@
+//! Where in the image a camera saw corners: a grid over the image
+//! counting the views with at least one corner in each cell (the lens is
+//! only known where corners were seen; the distortion is extrapolated
+//! elsewhere), and its picture.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::legend::{COLOUR_BAR_W, ColourBar, Marker, legend_row, title_line};
+use super::style::{self, LABEL, TICK, nice_ceil, ramp};
+use super::{Figure, e2s};
+
+/// Views with corners per image cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoverageGrid {
+    /// Image size.
+    pub resolution: [u32; 2],
+    /// Cells across.
+    pub cols: usize,
+    /// Cells down.
+    pub rows: usize,
+    /// Per cell (row-major): views with a corner in it.
+    pub views: Vec<usize>,
+}
+
+/// Cells across the image; the rows follow its aspect.
+pub const COVERAGE_COLS: usize = 16;
+
+impl CoverageGrid {
+    /// The grid of `views` (each the corner pixels of one view) over an
+    /// image of `resolution`; corners outside the image are not counted.
+    pub fn of<'a>(resolution: [u32; 2], views: impl IntoIterator<Item = &'a [[f64; 2]]>) -> Self {
+        let (w, h) = (
+            f64::from(resolution[0].max(1)),
+            f64::from(resolution[1].max(1)),
+        );
+        let cols = COVERAGE_COLS;
+        let rows = ((cols as f64 * h / w).round() as usize).clamp(4, 2 * COVERAGE_COLS);
+        let mut grid = CoverageGrid {
+            resolution,
+            cols,
+            rows,
+            views: vec![0; cols * rows],
+        };
+        for view in views {
+            let mut seen = vec![false; cols * rows];
+            for k in view.iter().filter_map(|p| grid.cell_of(*p)) {
+                seen[k] = true;
+            }
+            for (g, s) in grid.views.iter_mut().zip(seen) {
+                *g += usize::from(s);
+            }
+        }
+        grid
+    }
+
+    /// The row-major cell holding pixel `p` (`None`: outside the image).
+    pub fn cell_of(&self, p: [f64; 2]) -> Option<usize> {
+        let (w, h) = (
+            f64::from(self.resolution[0].max(1)),
+            f64::from(self.resolution[1].max(1)),
+        );
+        let (gx, gy) = (
+            (p[0] + 0.5) / w * self.cols as f64,
+            (p[1] + 0.5) / h * self.rows as f64,
+        );
+        ((0.0..self.cols as f64).contains(&gx) && (0.0..self.rows as f64).contains(&gy))
+            .then(|| gy as usize * self.cols + gx as usize)
+    }
+
+    /// The share of cells with a corner in at least one view.
+    pub fn covered_fraction(&self) -> f64 {
+        self.views.iter().filter(|v| **v > 0).count() as f64 / self.views.len().max(1) as f64
+    }
+
+    /// The share of cells in the outer ring (where distortion is largest)
+    /// with a corner.
+    pub fn border_fraction(&self) -> f64 {
+        let ring: Vec<usize> = (0..self.rows)
+            .flat_map(|r| (0..self.cols).map(move |c| (c, r)))
+            .filter(|&(c, r)| c == 0 || r == 0 || c + 1 == self.cols || r + 1 == self.rows)
+            .map(|(c, r)| self.views[r * self.cols + c])
+            .collect();
+        ring.iter().filter(|v| **v > 0).count() as f64 / ring.len().max(1) as f64
+    }
+}
+
+/// The picture of a [`CoverageGrid`].
+pub struct CoverageMap<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// The grid.
+    pub grid: &'a CoverageGrid,
+}
+
+const TITLE_H: u32 = 40;
+const KEY_H: u32 = 40;
+
+impl CoverageMap<'_> {
+    fn plot_size(&self) -> (u32, u32) {
+        let (w, h) = (
+            f64::from(self.grid.resolution[0].max(1)),
+            f64::from(self.grid.resolution[1].max(1)),
+        );
+        let s = (560.0 / w).min(380.0 / h);
+        ((w * s).round() as u32, (h * s).round() as u32)
+    }
+}
+
+impl Figure for CoverageMap<'_> {
+    fn size(&self) -> (u32, u32) {
+        let (pw, ph) = self.plot_size();
+        (pw + 64 + 24 + COLOUR_BAR_W, TITLE_H + ph + 46 + 24 + KEY_H)
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        let (cw, ch) = self.size();
+        let (_, ph) = self.plot_size();
+        title_line(root, self.title, (10, (TITLE_H / 2) as i32), cw - 20)?;
+        let (_, rest) = root.split_vertically(TITLE_H);
+        let (upper, key) = rest.split_vertically(ch - TITLE_H - KEY_H);
+        let (plot, bar) = upper.split_horizontally(cw - COLOUR_BAR_W);
+        let g = self.grid;
+        let top = g.views.iter().copied().max().unwrap_or(0).max(1) as f64;
+        let (w, h) = (f64::from(g.resolution[0]), f64::from(g.resolution[1]));
+        let mut chart = ChartBuilder::on(&plot)
+            .margin(12)
+            .x_label_area_size(46)
+            .y_label_area_size(64)
+            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
+            .map_err(e2s)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("u (px)")
+            .y_desc("v (px)")
+            .label_style(("sans-serif", TICK))
+            .axis_desc_style(("sans-serif", LABEL))
+            .x_labels(6)
+            .y_labels(5)
+            .x_label_formatter(&|v| format!("{v:.0}"))
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .draw()
+            .map_err(e2s)?;
+        let (du, dv) = (w / g.cols as f64, h / g.rows as f64);
+        let cells = (0..g.rows).flat_map(|r| (0..g.cols).map(move |c| (c, r)));
+        chart
+            .draw_series(cells.map(|(c, r)| {
+                let n = g.views[r * g.cols + c];
+                let colour = if n == 0 {
+                    style::MISSING
+                } else {
+                    ramp(n as f64 / top)
+                };
+                let (x0, y0) = (c as f64 * du - 0.5, r as f64 * dv - 0.5);
+                Rectangle::new([(x0, y0), (x0 + du, y0 + dv)], colour.filled())
+            }))
+            .map_err(e2s)?;
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(-0.5, -0.5), (w - 0.5, h - 0.5)],
+                BLACK.stroke_width(2),
+            )))
+            .map_err(e2s)?;
+        let step = nice_ceil(top / 5.0).max(1.0);
+        let ticks = (0..)
+            .map(|k| f64::from(k) * step)
+            .take_while(|v| *v <= top)
+            .map(|v| (v / top, format!("{v:.0}")))
+            .collect();
+        let colour_bar = ColourBar {
+            title: "views with corners".into(),
+            ticks,
+            mark: None,
+        };
+        colour_bar.draw(&bar, 12, 12 + ph as i32)?;
+        let items = [(
+            Marker::Swatch(style::MISSING),
+            format!(
+                "no corner: {:.0} % of cells, {:.0} % of the border ring",
+                100.0 * (1.0 - g.covered_fraction()),
+                100.0 * (1.0 - g.border_fraction())
+            ),
+        )];
+        legend_row(&key, &items, (70, 18))?;
+        Ok(())
+    }
+}

@@ -1,0 +1,282 @@
+//! The validation report (issue 17): every picture stays on its canvas,
+//! every file the page names exists, an unsolved camera and a camera
+//! without views say so, and a folder that cannot be written leaves
+//! nothing behind. The validation is made up here (seeded residuals on
+//! the shipped bundle) so the figures meet huge and tiny residuals alike;
+//! `tests/cli.rs` runs the whole `tagan validate --report` path.
+
+use std::path::{Path, PathBuf};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use tagan::bundle::{Bundle, CameraStatus, ResidualStats};
+use tagan::plot::{CornerMark, FieldCorner, ResidualField, ResidualHistogram, extents};
+use tagan::report::{ReportError, ReportInput, write_report};
+use tagan::rig::Rig;
+use tagan::validation::{CameraValidation, CornerVector, ValidationReport, ViewValidation};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tagan_report_{name}_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn shipped() -> (Rig, Bundle) {
+    let rig = tagan::testdata::rig("chiba-mvhand");
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("calibrations/chiba-mvhand.yaml");
+    let bundle = Bundle::load(&path, &rig).unwrap();
+    (rig, bundle)
+}
+
+/// A camera's validation: `views` views of a 9 x 6 grid with residuals of
+/// about `sigma_px` per axis, one corner per view `outlier` times larger.
+fn made_up(
+    name: &str,
+    resolution: [u32; 2],
+    views: usize,
+    sigma_px: f64,
+    outlier: f64,
+    seed: u64,
+) -> CameraValidation {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (w, h) = (f64::from(resolution[0]), f64::from(resolution[1]));
+    let mut vectors = Vec::new();
+    let mut per_view = Vec::new();
+    let mut norms = Vec::new();
+    for f in 0..views {
+        let (x0, y0) = (
+            rng.random_range(0.0..0.4) * w,
+            rng.random_range(0.0..0.4) * h,
+        );
+        let mut view_norms = Vec::new();
+        for k in 0..54 {
+            let pixel = [
+                x0 + (k % 9) as f64 * 0.06 * w,
+                y0 + (k / 9) as f64 * 0.09 * h,
+            ];
+            let s = if k == 0 { outlier * sigma_px } else { sigma_px };
+            let residual = [
+                s * rng.random_range(-1.7..1.7),
+                s * rng.random_range(-1.7..1.7),
+            ];
+            view_norms.push(residual[0].hypot(residual[1]));
+            vectors.push(CornerVector {
+                frame: f,
+                pixel,
+                residual,
+                projected: true,
+            });
+        }
+        let rms = (view_norms.iter().map(|n| n * n).sum::<f64>() / 54.0).sqrt();
+        per_view.push(ViewValidation {
+            view: format!("captures/f{f:03}/{name}.png"),
+            frame: f,
+            rms_px: rms,
+            max_px: view_norms.iter().copied().fold(0.0, f64::max),
+            points: 54,
+        });
+        norms.extend(view_norms);
+    }
+    CameraValidation {
+        name: name.to_string(),
+        stats: ResidualStats::from_norms(&norms, views),
+        per_view,
+        worst: Vec::new(),
+        closed_loop: None,
+        status: CameraStatus::Ok,
+        notes: Vec::new(),
+        vectors,
+        resolution,
+    }
+}
+
+/// Every camera of the rig but the last, with residuals of 0.05 px except
+/// the first camera's 40 px (a calibration gone wrong).
+fn report_of(rig: &Rig) -> ValidationReport {
+    let n = rig.cameras.len();
+    let cameras = rig.cameras[..n - 1]
+        .iter()
+        .enumerate()
+        .map(|(k, rc)| {
+            let sigma = if k == 0 { 40.0 } else { 0.05 };
+            let res = [rc.model.width, rc.model.height];
+            made_up(&rc.name, res, 8, sigma, 12.0, k as u64)
+        })
+        .collect();
+    ValidationReport {
+        cameras,
+        stereo_closed_loop: Default::default(),
+    }
+}
+
+/// The `src` and `href` values of a page.
+fn links(html: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for key in ["src=\"", "href=\""] {
+        for part in html.split(key).skip(1) {
+            if let Some(end) = part.find('"').filter(|_| !part.starts_with('#')) {
+                out.push(part[..end].to_string());
+            }
+        }
+    }
+    out
+}
+
+/// The camera section `name` of a page (to the next section).
+fn section<'a>(html: &'a str, name: &str) -> &'a str {
+    let start = html
+        .find(&format!("<div class=\"cam\" id=\"{name}\">"))
+        .unwrap_or_else(|| panic!("no section for {name}"));
+    let rest = &html[start + 1..];
+    &html[start..start + 1 + rest.find("<div class=\"cam\"").unwrap_or(rest.len())]
+}
+
+#[test]
+fn every_file_the_page_names_exists_and_every_camera_has_its_verdict() {
+    let (rig, mut bundle) = shipped();
+    let unsolved = rig.cameras[1].name.clone();
+    let cam = bundle
+        .cameras
+        .iter_mut()
+        .find(|c| c.name == unsolved)
+        .unwrap();
+    cam.status = CameraStatus::Unsolved;
+    cam.notes.push("too few views".into());
+    let validation = report_of(&rig);
+    let dir = scratch("links").join("report");
+    let input = ReportInput {
+        title: "made-up validation",
+        rig: &rig,
+        bundle: &bundle,
+        validation: &validation,
+        maps: &[],
+    };
+    let index = write_report(&dir, &input).unwrap();
+    let html = std::fs::read_to_string(&index).unwrap();
+    let named = links(&html);
+    assert!(named.len() > 4 * rig.cameras.len(), "{named:?}");
+    for l in &named {
+        assert!(
+            dir.join(l).is_file(),
+            "the page names {l}, which is not there"
+        );
+    }
+    for ext in ["png", "svg"] {
+        assert!(
+            named.iter().any(|l| *l == format!("rig.{ext}")),
+            "no rig picture .{ext}"
+        );
+    }
+    // Every PNG has its SVG beside it.
+    for l in named.iter().filter(|l| l.ends_with(".png")) {
+        assert!(
+            named.contains(&l.replace(".png", ".svg")),
+            "{l} without SVG"
+        );
+    }
+    let s = section(&html, &unsolved);
+    assert!(s.contains("unsolved") && s.contains("too few views"), "{s}");
+    let last = &rig.cameras.last().unwrap().name;
+    let s = section(&html, last);
+    assert!(s.contains("no views"), "{s}");
+    assert!(
+        !s.contains(".png"),
+        "a camera without views has no pictures: {s}"
+    );
+    let bad = section(&html, &rig.cameras[0].name);
+    assert!(bad.contains("warning"), "40 px is not ok: {bad}");
+    // The first screen: one table row per camera, with its status.
+    for rc in &rig.cameras {
+        assert!(
+            html.contains(&format!("<a href=\"#{}\">", rc.name)),
+            "{}",
+            rc.name
+        );
+    }
+}
+
+#[test]
+fn a_report_replaces_a_report_but_not_another_folder() {
+    let (rig, bundle) = shipped();
+    let validation = report_of(&rig);
+    let input = ReportInput {
+        title: "t",
+        rig: &rig,
+        bundle: &bundle,
+        validation: &validation,
+        maps: &[],
+    };
+    let root = scratch("replace");
+    let dir = root.join("report");
+    write_report(&dir, &input).unwrap();
+    std::fs::write(dir.join("stale.png"), b"x").unwrap();
+    write_report(&dir, &input).unwrap();
+    assert!(
+        !dir.join("stale.png").exists(),
+        "the old report is replaced whole"
+    );
+    // A folder of someone's files is refused, untouched.
+    let theirs = root.join("photos");
+    std::fs::create_dir_all(&theirs).unwrap();
+    std::fs::write(theirs.join("holiday.jpg"), b"x").unwrap();
+    let err = write_report(&theirs, &input).unwrap_err();
+    assert!(matches!(err, ReportError::NotAReport(_)), "{err}");
+    assert!(err.to_string().contains("photos"), "{err}");
+    assert_eq!(std::fs::read_dir(&theirs).unwrap().count(), 1);
+    // Below a file: cannot be written; the error names the folder and
+    // nothing is left beside it.
+    let file = root.join("plain_file");
+    std::fs::write(&file, b"x").unwrap();
+    let err = write_report(&file.join("report"), &input).unwrap_err();
+    assert!(err.to_string().contains("plain_file"), "{err}");
+    let left: Vec<_> = std::fs::read_dir(&root)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(left.iter().all(|n| !n.contains("tmp")), "{left:?}");
+}
+
+#[test]
+fn residual_pictures_stay_on_the_canvas_at_any_size() {
+    for (sigma, magnify, long) in [(0.02, 500.0, false), (80.0, 20.0, true), (1e-9, 1e6, true)] {
+        let v = made_up("thumb_tip", [320, 200], 12, sigma, 30.0, 3);
+        let corners: Vec<FieldCorner> = v
+            .vectors
+            .iter()
+            .enumerate()
+            .map(|(k, c)| FieldCorner {
+                pixel: c.pixel,
+                residual: c.residual,
+                mark: [CornerMark::Inlier, CornerMark::Outlier, CornerMark::Lost][k % 3],
+            })
+            .collect();
+        let title = if long {
+            "a camera with a very long name indeed, far too long to fit the canvas".repeat(3)
+        } else {
+            "thumb_tip".into()
+        };
+        let field = ResidualField {
+            title: &title,
+            resolution: v.resolution,
+            corners: &corners,
+            magnify,
+            colour_max_px: sigma * 4.0,
+            outlier_px: Some(sigma * 3.0),
+        };
+        let out = extents::outside(&field).unwrap();
+        assert!(out.is_empty(), "sigma {sigma}: {out:?}");
+        let norms: Vec<f64> = v
+            .vectors
+            .iter()
+            .map(|c| c.residual[0].hypot(c.residual[1]))
+            .collect();
+        let hist = ResidualHistogram {
+            title: &title,
+            norms_px: &norms,
+            noise_sigma_px: Some(sigma),
+        };
+        let out = extents::outside(&hist).unwrap();
+        assert!(out.is_empty(), "sigma {sigma}: {out:?}");
+    }
+}
