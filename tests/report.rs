@@ -280,3 +280,92 @@ fn residual_pictures_stay_on_the_canvas_at_any_size() {
         assert!(out.is_empty(), "sigma {sigma}: {out:?}");
     }
 }
+
+#[test]
+fn every_other_figure_stays_on_the_canvas_with_long_names_and_wide_ranges() {
+    use tagan::plot::style::{BLUE, ORANGE};
+    use tagan::plot::{
+        CoverageGrid, CoverageMap, HBarPanel, HBars, Lines, Series, UncertaintyMapFigure,
+    };
+    let long = "camera_with_a_name_long_enough_to_run_off_any_reasonable_canvas ".repeat(3);
+    for scale in [1e-6, 1.0, 1e7] {
+        let pts: Vec<(f64, f64)> = (0..200)
+            .map(|k| (k as f64 * scale, (k as f64 * 0.1).sin() * scale))
+            .collect();
+        let series = [
+            Series {
+                label: &long,
+                points: &pts,
+                colour: BLUE,
+                dashed: false,
+            },
+            Series {
+                label: "the model",
+                points: &pts[..50],
+                colour: ORANGE,
+                dashed: true,
+            },
+        ];
+        let fig = Lines {
+            title: &long,
+            x_label: &long,
+            y_label: "y (m)",
+            series: &series,
+        };
+        let out = extents::outside(&fig).unwrap();
+        assert!(out.is_empty(), "lines at {scale}: {out:?}");
+        let labels: Vec<String> = (0..40)
+            .map(|k| format!("captures/session_{k:03}/{long}"))
+            .collect();
+        let values: Vec<Option<f64>> = (0..40)
+            .map(|k| (k % 7 != 3).then_some(k as f64 * scale))
+            .collect();
+        let panels = [HBarPanel {
+            title: "RMS",
+            unit: "px",
+            values: &values,
+            max: None,
+            threshold: Some((10.0 * scale, &long)),
+        }];
+        let fig = HBars {
+            title: &long,
+            labels: &labels,
+            panels: &panels,
+        };
+        let out = extents::outside(&fig).unwrap();
+        assert!(out.is_empty(), "bars at {scale}: {out:?}");
+    }
+    for resolution in [[320, 200], [512, 512], [4000, 100]] {
+        let view: Vec<[f64; 2]> = (0..50).map(|k| [k as f64 * 7.0, k as f64 * 3.0]).collect();
+        let grid = CoverageGrid::of(resolution, [view.as_slice()]);
+        let fig = CoverageMap {
+            title: &long,
+            grid: &grid,
+        };
+        let out = extents::outside(&fig).unwrap();
+        assert!(out.is_empty(), "coverage {resolution:?}: {out:?}");
+    }
+    let (cols, rows) = (33usize, 21usize);
+    let sigma: Vec<f64> = (0..cols * rows)
+        .map(|k| 1e-4 * 10f64.powf((k % cols) as f64 / 4.0))
+        .collect();
+    let map = tagan::projection_uncertainty::UncertaintyMap {
+        range_m: 0.3,
+        step_px: 10.0,
+        cols,
+        rows,
+        resolution: [320, 200],
+        covariance: vec![None; sigma.len()],
+        sigma_px: sigma,
+        median_px: 0.1,
+        worst_px: 1.0,
+        worst_at: [0.0, 0.0],
+    };
+    let fig = UncertaintyMapFigure {
+        title: &long,
+        map: &map,
+        corner_noise_px: Some(0.05),
+    };
+    let out = extents::outside(&fig).unwrap();
+    assert!(out.is_empty(), "uncertainty: {out:?}");
+}

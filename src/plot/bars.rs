@@ -135,6 +135,7 @@ fn draw_panel<DB: DrawingBackend>(
             _ => String::new(),
         })
         .x_labels(6)
+        .x_label_formatter(&|v| style::axis_label(*v))
         .x_desc(panel.unit)
         .light_line_style(RGBColor(245, 245, 245))
         .bold_line_style(style::GRID)

@@ -125,6 +125,7 @@ impl Figure for CoverageMap<'_> {
         let (w, h) = (f64::from(g.resolution[0]), f64::from(g.resolution[1]));
         let mut chart = ChartBuilder::on(&plot)
             .margin(12)
+            .margin_right(40)
             .x_label_area_size(46)
             .y_label_area_size(64)
             .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)

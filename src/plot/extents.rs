@@ -13,7 +13,7 @@ use plotters_backend::{
     text_anchor::{HPos, VPos},
 };
 
-use super::{Figure, draw_on, register_font};
+use super::{Figure, register_font};
 
 /// What an element is.
 #[derive(Debug, Clone, PartialEq)]
@@ -205,7 +205,9 @@ pub fn extents(fig: &impl Figure) -> std::result::Result<Vec<Drawn>, String> {
         drawn: Rc::clone(&drawn),
     }
     .into_drawing_area();
-    draw_on(&root, fig)?;
+    // Not `draw_on`: its white background is the canvas, not an element
+    // (plotters fills it to one past the last pixel).
+    fig.draw(&root)?;
     drop(root);
     Ok(drawn.take())
 }

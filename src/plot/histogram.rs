@@ -95,6 +95,7 @@ impl Figure for ResidualHistogram<'_> {
             * 1.1;
         let mut chart = ChartBuilder::on(&plot)
             .margin(12)
+            .margin_right(40)
             .x_label_area_size(46)
             .y_label_area_size(64)
             .build_cartesian_2d(0.0..x_max, 0.0..top)
@@ -109,6 +110,7 @@ impl Figure for ResidualHistogram<'_> {
             .x_labels(8)
             .y_labels(5)
             .y_label_formatter(&|v| format!("{v:.0}"))
+            .x_label_formatter(&|v| style::axis_label(*v))
             .light_line_style(style::GRID)
             .bold_line_style(style::GRID)
             .draw()

@@ -53,26 +53,28 @@ impl ColourBar {
             .transform(FontTransform::Rotate270)
             .color(&BLACK)
             .pos(Pos::new(HPos::Center, VPos::Center));
-        area.draw(&Text::new(
-            self.title.clone(),
-            (12, (top + bottom) / 2),
-            upwards,
-        ))
-        .map_err(e2s)?;
+        let title = fit_text(&self.title, (bottom - top).max(0) as u32, LABEL);
+        area.draw(&Text::new(title, (12, (top + bottom) / 2), upwards))
+            .map_err(e2s)?;
         let left = |colour: RGBColor| {
             ("sans-serif", TICK)
                 .into_font()
                 .color(&colour)
                 .pos(Pos::new(HPos::Left, VPos::Center))
         };
+        let room = area.dim_in_pixel().0.saturating_sub(x1 as u32 + 10);
         let mark_y = self.mark.as_ref().map(|(t, _)| y_of(*t));
         for (t, label) in &self.ticks {
             let y = y_of(*t);
             area.draw(&PathElement::new(vec![(x1, y), (x1 + 5, y)], BLACK))
                 .map_err(e2s)?;
             if mark_y.is_none_or(|m| (m - y).abs() > 14) {
-                area.draw(&Text::new(label.clone(), (x1 + 8, y), left(BLACK)))
-                    .map_err(e2s)?;
+                area.draw(&Text::new(
+                    fit_text(label, room, TICK),
+                    (x1 + 8, y),
+                    left(BLACK),
+                ))
+                .map_err(e2s)?;
             }
         }
         if let (Some((_, label)), Some(y)) = (&self.mark, mark_y) {
@@ -81,8 +83,12 @@ impl ColourBar {
                 RED.stroke_width(3),
             ))
             .map_err(e2s)?;
-            area.draw(&Text::new(label.clone(), (x1 + 8, y), left(RED)))
-                .map_err(e2s)?;
+            area.draw(&Text::new(
+                fit_text(label, room, TICK),
+                (x1 + 8, y),
+                left(RED),
+            ))
+            .map_err(e2s)?;
         }
         Ok(())
     }
@@ -151,8 +157,9 @@ pub fn draw_marker<DB: DrawingBackend>(
     .map_err(e2s)
 }
 
-/// One row of legend items from `x` at height `y`; returns the x after
-/// the last item.
+/// One row of legend items from `x` at height `y`, each text cut to the
+/// area's width (an item with no room left is not drawn); returns the x
+/// after the last item.
 pub fn legend_row<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     items: &[(Marker, String)],
@@ -162,12 +169,19 @@ pub fn legend_row<DB: DrawingBackend>(
         .into_font()
         .color(&BLACK)
         .pos(Pos::new(HPos::Left, VPos::Center));
+    let width = area.dim_in_pixel().0 as i32;
     let mut x = x;
     for (marker, text) in items {
+        let room = width - 4 - (x + 22);
+        if room < super::style::text_width(4, TICK) as i32 {
+            break;
+        }
+        let text = fit_text(text, room as u32, TICK);
         draw_marker(area, *marker, (x + 8, y))?;
-        area.draw(&Text::new(text.clone(), (x + 22, y), style.clone()))
+        let advance = 22 + super::style::text_width(text.chars().count(), TICK) as i32 + 18;
+        area.draw(&Text::new(text, (x + 22, y), style.clone()))
             .map_err(e2s)?;
-        x += 22 + super::style::text_width(text.chars().count(), TICK) as i32 + 18;
+        x += advance;
     }
     Ok(x)
 }
@@ -198,6 +212,23 @@ pub fn fit_size(chars: usize, width: u32, size: u32, min: u32) -> u32 {
     s
 }
 
+/// `text` cut with `...` to at most `width` px at `size` px (whole when
+/// it fits).
+pub fn fit_text(text: &str, width: u32, size: u32) -> String {
+    let chars = text.chars().count();
+    if super::style::text_width(chars, size) <= width {
+        return text.to_string();
+    }
+    let fits = (0..chars)
+        .rev()
+        .find(|n| super::style::text_width(*n, size) <= width)
+        .unwrap_or(0);
+    text.chars()
+        .take(fits.saturating_sub(3))
+        .collect::<String>()
+        + "..."
+}
+
 /// A figure's title at `(x, y)` within `width` px: at [`super::style::TITLE`]
 /// px, smaller down to [`super::style::LABEL`], then cut with `...` so it
 /// never leaves the canvas.
@@ -207,19 +238,11 @@ pub fn title_line<DB: DrawingBackend>(
     (x, y): (i32, i32),
     width: u32,
 ) -> Result<(), String> {
-    let chars = text.chars().count();
-    let size = fit_size(chars, width, super::style::TITLE, super::style::LABEL);
-    let fits = (1..=chars)
-        .rev()
-        .find(|n| super::style::text_width(*n, size) <= width)
-        .unwrap_or(0);
-    let shown = if fits >= chars {
-        text.to_string()
-    } else {
-        text.chars()
-            .take(fits.saturating_sub(3))
-            .collect::<String>()
-            + "..."
-    };
-    text_line(area, &shown, (x, y), size, BLACK)
+    let size = fit_size(
+        text.chars().count(),
+        width,
+        super::style::TITLE,
+        super::style::LABEL,
+    );
+    text_line(area, &fit_text(text, width, size), (x, y), size, BLACK)
 }

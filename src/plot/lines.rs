@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::legend::{Marker, legend_row, title_line};
+use super::legend::{Marker, fit_text, legend_row, title_line};
 use super::style::{self, LABEL, TICK};
 use super::{Figure, e2s};
 
@@ -72,14 +72,17 @@ impl Figure for Lines<'_> {
         let ((x0, x1), (y0, y1)) = self.ranges();
         let mut chart = ChartBuilder::on(&plot)
             .margin(12)
+            .margin_right(40)
             .x_label_area_size(46)
             .y_label_area_size(76)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(e2s)?;
         chart
             .configure_mesh()
-            .x_desc(self.x_label)
-            .y_desc(self.y_label)
+            .x_desc(fit_text(self.x_label, W - 160, LABEL))
+            .y_desc(fit_text(self.y_label, H - TITLE_H - KEY_H - 80, LABEL))
+            .x_label_formatter(&|v| style::axis_label(*v))
+            .y_label_formatter(&|v| style::axis_label(*v))
             .label_style(("sans-serif", TICK))
             .axis_desc_style(("sans-serif", LABEL))
             .x_labels(8)

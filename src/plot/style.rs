@@ -79,9 +79,26 @@ pub fn nice_floor(x: f64) -> f64 {
 }
 
 /// A 1-2-5 value with just the decimals it needs (`0.05`, `0.2`, `5`, `20`).
+/// Beyond 1e-3 .. 1e5 in magnitude: `2e-9`, `5e6`.
 pub fn tick_label(v: f64) -> String {
+    if v != 0.0 && !(1e-3..1e5).contains(&v.abs()) {
+        return format!("{v:e}");
+    }
     let decimals = (-v.log10() - 1e-9).ceil().max(0.0) as usize;
     format!("{v:.decimals$}")
+}
+
+/// An axis tick value in at most about 8 characters: `0`, `0.125`, `1250`,
+/// `1.5e-6`, `2.0e7`.
+pub fn axis_label(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return "0".into();
+    }
+    if !(1e-3..1e5).contains(&v.abs()) {
+        return format!("{v:.1e}");
+    }
+    let s = format!("{v:.3}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
 }
 
 /// `v` to two significant digits (`0.029`, `0.26`, `12`).
@@ -104,6 +121,11 @@ mod tests {
         assert_eq!(nice_floor(9.9), 5.0);
         assert_eq!(tick_label(0.05), "0.05");
         assert_eq!(tick_label(20.0), "20");
+        assert_eq!(tick_label(2e-9), "2e-9");
+        assert_eq!(axis_label(0.125), "0.125");
+        assert_eq!(axis_label(1250.0), "1250");
+        assert_eq!(axis_label(-1.5e-6), "-1.5e-6");
+        assert_eq!(tick_label(5e6), "5e6");
         assert_eq!(two_digits(0.0291), "0.029");
         assert_eq!(two_digits(12.3), "12");
     }

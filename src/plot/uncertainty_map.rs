@@ -7,8 +7,8 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::legend::{COLOUR_BAR_W, ColourBar};
-use super::style::{LABEL, TICK, TITLE, ramp, tick_label, two_digits};
+use super::legend::{COLOUR_BAR_W, ColourBar, title_line};
+use super::style::{LABEL, TICK, ramp, tick_label, two_digits};
 use super::{Figure, e2s};
 use crate::projection_uncertainty::UncertaintyMap;
 
@@ -143,9 +143,16 @@ fn heat_map<DB: DrawingBackend>(
     noise_px: Option<f64>,
 ) -> Result<(), String> {
     let (w, h) = (f64::from(map.resolution[0]), f64::from(map.resolution[1]));
+    title_line(
+        area,
+        title,
+        (10, 16),
+        area.dim_in_pixel().0.saturating_sub(20),
+    )?;
     let mut chart = ChartBuilder::on(area)
-        .caption(title, ("sans-serif", TITLE - 2))
         .margin(10)
+        .margin_top(34)
+        .margin_right(24)
         .x_label_area_size(40)
         .y_label_area_size(60)
         .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)

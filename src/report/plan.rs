@@ -52,20 +52,16 @@ pub fn plan<'a>(input: &ReportInput<'a>) -> Vec<Section<'a>> {
                 .map(|r| r / std::f64::consts::SQRT_2);
             let uncertainty = input.maps.iter().find(|m| m.camera == name);
             let coverage = validation.map(coverage_of);
-            let verdict = match (validation, &coverage) {
-                (Some(v), Some(cov)) => judge(&Evidence {
+            let verdict = match (unsolved(bundle, validation), validation, &coverage) {
+                (Some(why), _, _) => CameraVerdict::Unsolved(why),
+                (None, Some(v), Some(cov)) => judge(&Evidence {
                     validation: v,
                     calibration_rms_px,
                     noise_sigma_px,
                     coverage: cov,
                     uncertainty,
                 }),
-                _ => match bundle.map(|b| &b.status) {
-                    Some(crate::bundle::CameraStatus::Unsolved) => CameraVerdict::Unsolved(
-                        bundle.map(|b| b.notes.join("; ")).unwrap_or_default(),
-                    ),
-                    _ => CameraVerdict::NoViews,
-                },
+                _ => CameraVerdict::NoViews,
             };
             Section {
                 name,
@@ -78,6 +74,26 @@ pub fn plan<'a>(input: &ReportInput<'a>) -> Vec<Section<'a>> {
             }
         })
         .collect()
+}
+
+/// Why a camera is unsolved, by its bundle entry (the validation's status
+/// is a copy of it, read only without an entry); `None`: solved.
+fn unsolved(
+    bundle: Option<&BundleCamera>,
+    validation: Option<&CameraValidation>,
+) -> Option<String> {
+    let (status, notes) = match (bundle, validation) {
+        (Some(b), _) => (&b.status, &b.notes),
+        (None, Some(v)) => (&v.status, &v.notes),
+        (None, None) => return None,
+    };
+    (*status == crate::bundle::CameraStatus::Unsolved).then(|| {
+        if notes.is_empty() {
+            "no reason recorded".to_string()
+        } else {
+            notes.join("; ")
+        }
+    })
 }
 
 /// The coverage grid of a camera's corners, view by view.

@@ -66,17 +66,9 @@ pub struct Evidence<'a> {
     pub uncertainty: Option<&'a CameraUncertainty>,
 }
 
-/// Judges one camera seen in the set.
+/// Judges one solved camera seen in the set.
 pub fn judge(e: &Evidence<'_>) -> CameraVerdict {
     let v = e.validation;
-    if v.status == crate::bundle::CameraStatus::Unsolved {
-        let why = if v.notes.is_empty() {
-            "no reason recorded".to_string()
-        } else {
-            v.notes.join("; ")
-        };
-        return CameraVerdict::Unsolved(why);
-    }
     let mut reasons = Vec::new();
     let rms = v.stats.rms_px;
     if let Some(cal) = e.calibration_rms_px.filter(|c| *c > 0.0)
