@@ -40,10 +40,15 @@ const KEY_W: u32 = 250;
 const TOP: u32 = 44;
 const BOTTOM: u32 = 40;
 const ROW: u32 = 20;
-const LINK: RGBColor = RGBColor(120, 120, 120);
+const LINK: RGBColor = RGBColor(40, 40, 40);
 const BOARD: RGBColor = RGBColor(90, 110, 160);
 /// Close-up: links with both ends this near the tool are drawn (m).
-const HAND_RADIUS: f64 = 0.3;
+const HAND_RADIUS: f64 = 0.16;
+/// Close-up: frusta drawn at this share of their workspace length, so the
+/// fingers they sit on stay visible.
+const CLOSE_UP_FRUSTUM: f64 = 0.1;
+/// Panel margin around the fitted drawing (px): room for the numbers.
+const MARGIN: f64 = 24.0;
 
 impl Figure for RigPicture<'_> {
     fn size(&self) -> (u32, u32) {
@@ -66,11 +71,15 @@ impl Figure for RigPicture<'_> {
 }
 
 impl RigPicture<'_> {
-    /// The close-up's points: the hand cameras' and the links near the tool.
+    /// The close-up's points: the hand cameras' (frusta shortened as
+    /// drawn there) and the links near the tool.
     fn hand_points(&self) -> Vec<Vec3> {
         let mut pts: Vec<Vec3> = self
             .hand_cameras()
-            .flat_map(|(_, (pose, far))| std::iter::once(pose.translation.vector).chain(far))
+            .flat_map(|(_, (pose, far))| {
+                let o = pose.translation.vector;
+                std::iter::once(o).chain(far.map(|f| o + (f - o) * CLOSE_UP_FRUSTUM))
+            })
             .collect();
         if let Some(t) = self.scene.tool {
             pts.push(t.translation.vector);
@@ -115,13 +124,9 @@ impl RigPicture<'_> {
         if fit.is_empty() {
             return text_line(area, "nothing placed", (8, 40), TICK, BLACK);
         }
-        // The view is fitted inside a margin so labels stay on the panel.
-        let (iw, ih) = (f64::from(w) - 40.0, f64::from(h) - 60.0);
-        let view = View::fit(fit);
-        let at = |p: &Vec3| {
-            view.project(p, iw, ih)
-                .map(|[x, y]| (x as i32 + 20, y as i32 + 40))
-        };
+        let canvas = Canvas::fit(fit, f64::from(w), f64::from(h));
+        let at = |p: &Vec3| canvas.at(p);
+        let frustum = if hand_only { CLOSE_UP_FRUSTUM } else { 1.0 };
         let segment = |a: &Vec3, b: &Vec3, style: ShapeStyle| -> Result<(), String> {
             match (at(a), at(b)) {
                 (Some(a), Some(b)) => area.draw(&PathElement::new(vec![a, b], style)).map_err(e2s),
@@ -152,16 +157,27 @@ impl RigPicture<'_> {
                 continue;
             }
             let o = pose.translation.vector;
+            let far = far.map(|f| o + (f - o) * frustum);
             let style = label.colour.stroke_width(2);
             for c in 0..4 {
                 segment(&o, &far[c], style)?;
                 segment(&far[c], &far[(c + 1) % 4], style)?;
             }
-            if let Some((x, y)) = at(&o) {
+            // The number just beyond the frustum's far face, along its axis,
+            // where neighbouring cameras' numbers part.
+            let centre = far.iter().sum::<Vec3>() / 4.0;
+            if let (Some(a), Some(b)) = (at(&o), at(&centre)) {
+                let (dx, dy) = (f64::from(b.0 - a.0), f64::from(b.1 - a.1));
+                let n = dx.hypot(dy).max(1.0);
+                let (x, y) = (
+                    b.0 + (14.0 * dx / n) as i32,
+                    b.1 + (14.0 * dy / n) as i32 + 5,
+                );
                 let text = (k + 1).to_string();
-                let tx = (x + 4).clamp(2, w as i32 - 2 - text_width(text.len(), TICK) as i32);
-                let ty = (y - 8).clamp(10, h as i32 - 10);
-                text_line(area, &text, (tx, ty), TICK, label.colour)?;
+                let tw = text_width(text.len(), LABEL) as i32;
+                let tx = (x - tw / 2).clamp(2, w as i32 - 2 - tw);
+                let ty = y.clamp(24, h as i32 - 10);
+                text_line(area, &text, (tx, ty), LABEL, label.colour)?;
             }
         }
         Ok(())
@@ -196,6 +212,60 @@ impl RigPicture<'_> {
             )?;
         }
         Ok(())
+    }
+}
+
+/// The fitted view's projection stretched so that the drawing's bounding
+/// box fills the panel inside [`MARGIN`] (the view's own fit is a bounding
+/// sphere, which leaves most of a flat rig's panel empty).
+struct Canvas {
+    view: View,
+    scale: f64,
+    offset: [f64; 2],
+}
+
+impl Canvas {
+    fn fit(points: &[Vec3], w: f64, h: f64) -> Canvas {
+        let view = View::fit(points);
+        let top = 40.0; // below the panel's name
+        let projected: Vec<[f64; 2]> = points
+            .iter()
+            .filter_map(|p| view.project(p, 1.0, 1.0))
+            .collect();
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for p in &projected {
+            for i in 0..2 {
+                lo[i] = lo[i].min(p[i]);
+                hi[i] = hi[i].max(p[i]);
+            }
+        }
+        let (iw, ih) = (w - 2.0 * MARGIN, h - top - MARGIN);
+        let span = [(hi[0] - lo[0]).max(1e-9), (hi[1] - lo[1]).max(1e-9)];
+        let scale = if projected.is_empty() {
+            1.0
+        } else {
+            (iw / span[0]).min(ih / span[1])
+        };
+        // Centre the box in the room left for it.
+        let offset = [
+            MARGIN + 0.5 * (iw - scale * span[0]) - scale * lo[0],
+            top + 0.5 * (ih - scale * span[1]) - scale * lo[1],
+        ];
+        Canvas {
+            view,
+            scale: if scale.is_finite() { scale } else { 1.0 },
+            offset: if scale.is_finite() { offset } else { [0.0; 2] },
+        }
+    }
+
+    fn at(&self, p: &Vec3) -> Option<(i32, i32)> {
+        // The view projects onto a unit canvas; only ratios matter here.
+        let [x, y] = self.view.project(p, 1.0, 1.0)?;
+        let (x, y) = (
+            self.offset[0] + self.scale * x,
+            self.offset[1] + self.scale * y,
+        );
+        (x.is_finite() && y.is_finite()).then_some((x as i32, y as i32))
     }
 }
 

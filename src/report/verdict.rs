@@ -20,8 +20,8 @@ pub const OUTLIER_SHARE: f64 = 0.01;
 pub const OUTLIER_SIGMAS: f64 = 3.717;
 /// Fewer views than this are a warning.
 pub const MIN_VIEWS: usize = 5;
-/// Corners on less than this share of the image's border ring are a
-/// warning: the distortion there is extrapolated.
+/// The set's corners on less than this share of the image's border ring
+/// are a warning: the model is not checked where distortion is largest.
 pub const MIN_BORDER_COVERAGE: f64 = 0.5;
 /// Projection uncertainty above the corner noise over more than this
 /// share of the image is a warning.
@@ -117,14 +117,14 @@ pub fn judge(e: &Evidence<'_>) -> CameraVerdict {
     }
     if v.stats.views < MIN_VIEWS {
         reasons.push(format!(
-            "only {} views (at least {MIN_VIEWS})",
+            "only {} views in this set (at least {MIN_VIEWS} to judge the camera)",
             v.stats.views
         ));
     }
     let ring = e.coverage.border_fraction();
     if ring < MIN_BORDER_COVERAGE {
         reasons.push(format!(
-            "corners on {:.0} % of the image's border cells (at least {:.0} %): the distortion there is extrapolated",
+            "this set's corners reach {:.0} % of the image's border cells (at least {:.0} %): the model is not checked near the border, where distortion is largest",
             100.0 * ring,
             100.0 * MIN_BORDER_COVERAGE
         ));
