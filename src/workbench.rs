@@ -23,6 +23,7 @@ pub mod captures;
 pub mod catch;
 pub mod configure;
 pub mod export;
+pub mod figures;
 pub mod jobs;
 pub mod residuals;
 pub mod rig_view;
@@ -179,6 +180,10 @@ pub struct Workbench {
     pub(crate) rig_hits: Vec<(usize, egui::Pos2)>,
     /// The selected camera's projection-uncertainty map, as last computed.
     pub(crate) uncertainty_map: uncertainty::MapCache,
+    /// Where the Residuals tab saves the selected camera's figures.
+    pub(crate) figures_field: String,
+    /// The outcome of the last "Save figures".
+    pub(crate) figures_message: Option<Result<String, String>>,
 }
 
 impl Workbench {
@@ -219,6 +224,8 @@ impl Workbench {
             bars: None,
             rig_hits: Vec::new(),
             uncertainty_map: None,
+            figures_field: "tagan-figures".into(),
+            figures_message: None,
         };
         if let Some(p) = rig {
             wb.rig_field = p.display().to_string();

@@ -163,7 +163,7 @@ fn draw_panel<DB: DrawingBackend>(
         .map_err(e2s)?;
     chart
         .draw_series(panel.values.iter().enumerate().map(|(k, v)| {
-            let text = v.map_or("-".to_string(), |x| style::two_digits(x));
+            let text = v.map_or("-".to_string(), style::two_digits);
             let x = v.unwrap_or(0.0).clamp(0.0, top);
             // Inside the bar's end when the bar is long, after it otherwise.
             let inside = x > 0.75 * top;

@@ -289,7 +289,51 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
         heat_and_coverage(ui, rc.model.width, rc.model.height, &views);
         ui.separator();
         super::uncertainty::panel(wb, ui, &rig, &rc.name);
+        ui.separator();
+        save_figures_row(wb, ui, &rc.name, [rc.model.width, rc.model.height], &views);
     });
+}
+
+/// The folder field and "Save figures" button: the camera's pictures as
+/// the report draws them ([`super::figures::save`]).
+fn save_figures_row(
+    wb: &mut Workbench,
+    ui: &mut egui::Ui,
+    name: &str,
+    resolution: [u32; 2],
+    views: &[&ViewFit],
+) {
+    ui.horizontal(|ui| {
+        let l = ui.label("Figures folder");
+        ui.add(egui::TextEdit::singleline(&mut wb.figures_field).desired_width(320.0))
+            .labelled_by(l.id);
+        let can = !views.is_empty() && !wb.figures_field.trim().is_empty();
+        if ui
+            .add_enabled(can, egui::Button::new("Save figures (PNG + SVG)"))
+            .clicked()
+        {
+            let f = super::figures::CameraFigures {
+                name,
+                resolution,
+                views,
+                map: &wb.uncertainty_map,
+            };
+            let dir = std::path::PathBuf::from(wb.figures_field.trim());
+            wb.figures_message = Some(
+                super::figures::save(&f, &dir)
+                    .map(|files| format!("wrote {} files into {}", files.len(), dir.display())),
+            );
+        }
+    });
+    match &wb.figures_message {
+        Some(Ok(m)) => {
+            ui.label(m);
+        }
+        Some(Err(e)) => {
+            ui.colored_label(egui::Color32::RED, e);
+        }
+        None => {}
+    }
 }
 
 /// Camera `c`'s exclusion threshold field, the exclusion count and the

@@ -839,3 +839,93 @@ fn residuals_tab_shows_the_selected_cameras_projection_uncertainty() {
     h.run_steps(2);
     h.get_by_label_contains("unsolved: the bundle keeps nominal values");
 }
+
+/// Camera 8's views with seeded residuals of about 0.1 px, one corner the
+/// bundle could not project.
+fn stereo_left_residuals() -> super::residuals::ResidualSet {
+    use super::residuals::{CameraFit, CornerFit, ResidualSet, ViewFit};
+    let mut s = 11u64;
+    let mut next = move || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let views: Vec<ViewFit> = (0..4)
+        .map(|f| {
+            let corners: Vec<CornerFit> = (0..30)
+                .map(|k| {
+                    let o = [
+                        60.0 + 12.0 * k as f64 + 20.0 * f as f64,
+                        100.0 + 70.0 * f as f64,
+                    ];
+                    let lost = f == 3 && k == 0;
+                    CornerFit {
+                        id: k,
+                        observed: o,
+                        predicted: (!lost).then(|| [o[0] + 0.2 * next(), o[1] + 0.2 * next()]),
+                    }
+                })
+                .collect();
+            ViewFit {
+                key: (f, 8),
+                camera: 8,
+                corners,
+                rms_px: 0.05 + 0.01 * f as f64,
+                max_px: 0.14,
+            }
+        })
+        .collect();
+    let mut cameras = vec![CameraFit::default(); 10];
+    cameras[8].views = views.len();
+    ResidualSet { views, cameras }
+}
+
+#[test]
+fn residuals_tab_saves_the_cameras_figures_as_the_report_draws_them() {
+    let bundle = Path::new(env!("CARGO_MANIFEST_DIR")).join("calibrations/chiba-mvhand.yaml");
+    let wb = Workbench::new(Some(rig_dir()), None, Some(bundle));
+    // Tall enough that the button at the tab's foot is on screen.
+    let mut h = Harness::builder()
+        .with_size(egui::vec2(1500.0, 3000.0))
+        .build_ui_state(|ui, wb: &mut Workbench| wb.ui(ui), wb);
+    let dir = std::env::temp_dir().join(format!("tagan-figures-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    h.state_mut().tab = Tab::Residuals;
+    h.state_mut().selected_camera = Some(8);
+    h.state_mut().residuals = Some(stereo_left_residuals());
+    h.state_mut().figures_field = dir.join("out").display().to_string();
+    h.run_steps(2);
+    h.get_by_label("Save figures (PNG + SVG)").click();
+    h.run_steps(2);
+    let msg = h.state().figures_message.clone();
+    assert!(
+        matches!(&msg, Some(Ok(m)) if m.starts_with("wrote 8 files")),
+        "{msg:?}"
+    );
+    for stem in ["residuals", "views", "coverage", "uncertainty"] {
+        for ext in ["png", "svg"] {
+            let p = dir.join("out").join(format!("stereo_left_{stem}.{ext}"));
+            let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 1000, "{} missing or empty", p.display());
+        }
+    }
+    let svg = std::fs::read_to_string(dir.join("out/stereo_left_residuals.svg")).unwrap();
+    assert!(
+        svg.contains("stereo_left: residuals, arrows x"),
+        "title in the SVG"
+    );
+    // A folder under a file: the error names it, the window keeps going.
+    std::fs::write(dir.join("a_file"), "x").unwrap();
+    h.state_mut().figures_field = dir.join("a_file/out").display().to_string();
+    h.run_steps(2);
+    h.get_by_label("Save figures (PNG + SVG)").click();
+    h.run_steps(2);
+    let msg = h.state().figures_message.clone();
+    assert!(
+        matches!(&msg, Some(Err(e)) if e.contains("a_file")),
+        "{msg:?}"
+    );
+    h.get_by_label_contains("a_file");
+    let _ = std::fs::remove_dir_all(&dir);
+}
