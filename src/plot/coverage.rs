@@ -6,8 +6,9 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::image_axes::{ImageMargins, image_border, image_chart};
 use super::legend::{COLOUR_BAR_W, ColourBar, Marker, legend_row, title_line};
-use super::style::{self, LABEL, TICK, nice_ceil, ramp};
+use super::style::{self, nice_ceil, ramp};
 use super::{Figure, e2s};
 
 /// Views with corners per image cell.
@@ -123,26 +124,14 @@ impl Figure for CoverageMap<'_> {
         let g = self.grid;
         let top = g.views.iter().copied().max().unwrap_or(0).max(1) as f64;
         let (w, h) = (f64::from(g.resolution[0]), f64::from(g.resolution[1]));
-        let mut chart = ChartBuilder::on(&plot)
-            .margin(12)
-            .margin_right(40)
-            .x_label_area_size(46)
-            .y_label_area_size(64)
-            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
-            .map_err(e2s)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("u (px)")
-            .y_desc("v (px)")
-            .label_style(("sans-serif", TICK))
-            .axis_desc_style(("sans-serif", LABEL))
-            .x_labels(6)
-            .y_labels(5)
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(e2s)?;
+        let margins = ImageMargins {
+            all: 12,
+            top: 12,
+            right: 40,
+            x_labels: 46,
+            y_labels: 64,
+        };
+        let mut chart = image_chart(&plot, g.resolution, margins, false)?;
         let (du, dv) = (w / g.cols as f64, h / g.rows as f64);
         let cells = (0..g.rows).flat_map(|r| (0..g.cols).map(move |c| (c, r)));
         chart
@@ -157,12 +146,7 @@ impl Figure for CoverageMap<'_> {
                 Rectangle::new([(x0, y0), (x0 + du, y0 + dv)], colour.filled())
             }))
             .map_err(e2s)?;
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [(-0.5, -0.5), (w - 0.5, h - 0.5)],
-                BLACK.stroke_width(2),
-            )))
-            .map_err(e2s)?;
+        image_border(&mut chart, g.resolution)?;
         let step = nice_ceil(top / 5.0).max(1.0);
         let ticks = (0..)
             .map(|k| f64::from(k) * step)

@@ -22,6 +22,7 @@ mod bars;
 mod coverage;
 pub mod extents;
 mod histogram;
+mod image_axes;
 pub mod legend;
 mod lines;
 mod residual_field;

@@ -8,8 +8,9 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
+use super::image_axes::{ImageMargins, image_border, image_chart};
 use super::legend::{COLOUR_BAR_W, ColourBar, Marker, legend_row, text_line, title_line};
-use super::style::{self, LABEL, TICK, WARN, nice_ceil, nice_floor, ramp, tick_label};
+use super::style::{self, LABEL, WARN, nice_ceil, nice_floor, ramp, tick_label};
 use super::{Figure, e2s};
 
 /// How a corner is drawn.
@@ -154,27 +155,18 @@ impl ResidualField<'_> {
         &self,
         area: &DrawingArea<DB, Shift>,
     ) -> Result<usize, String> {
-        let (w, h) = (f64::from(self.resolution[0]), f64::from(self.resolution[1]));
-        let mut chart = ChartBuilder::on(area)
-            .margin(MARGIN)
-            .x_label_area_size(X_LABELS)
-            .y_label_area_size(Y_LABELS)
-            .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
-            .map_err(e2s)?;
-        chart
-            .configure_mesh()
-            .x_desc("u (px)")
-            .y_desc("v (px)")
-            .label_style(("sans-serif", TICK))
-            .axis_desc_style(("sans-serif", LABEL))
-            .x_labels(6)
-            .y_labels(5)
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .y_label_formatter(&|v| format!("{v:.0}"))
-            .light_line_style(style::GRID)
-            .bold_line_style(style::GRID)
-            .draw()
-            .map_err(e2s)?;
+        let mut chart = image_chart(
+            area,
+            self.resolution,
+            ImageMargins {
+                all: MARGIN,
+                top: MARGIN,
+                right: MARGIN,
+                x_labels: X_LABELS,
+                y_labels: Y_LABELS,
+            },
+            true,
+        )?;
         let mut cut = 0;
         for c in self.corners {
             let n = c.residual[0].hypot(c.residual[1]);
@@ -216,12 +208,7 @@ impl ResidualField<'_> {
                 }
             }
         }
-        chart
-            .draw_series(std::iter::once(Rectangle::new(
-                [(-0.5, -0.5), (w - 0.5, h - 0.5)],
-                BLACK.stroke_width(2),
-            )))
-            .map_err(e2s)?;
+        image_border(&mut chart, self.resolution)?;
         Ok(cut)
     }
 

@@ -7,6 +7,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
+use super::image_axes::{ImageMargins, image_border, image_chart};
 use super::legend::{COLOUR_BAR_W, ColourBar, title_line};
 use super::style::{LABEL, TICK, ramp, tick_label, two_digits};
 use super::{Figure, e2s};
@@ -142,32 +143,20 @@ fn heat_map<DB: DrawingBackend>(
     colours: LogScale,
     noise_px: Option<f64>,
 ) -> Result<(), String> {
-    let (w, h) = (f64::from(map.resolution[0]), f64::from(map.resolution[1]));
     title_line(
         area,
         title,
         (10, 16),
         area.dim_in_pixel().0.saturating_sub(20),
     )?;
-    let mut chart = ChartBuilder::on(area)
-        .margin(10)
-        .margin_top(34)
-        .margin_right(24)
-        .x_label_area_size(40)
-        .y_label_area_size(60)
-        .build_cartesian_2d(-0.5..w - 0.5, h - 0.5..-0.5)
-        .map_err(e2s)?;
-    chart
-        .configure_mesh()
-        .disable_mesh()
-        .x_desc("u (px)")
-        .y_desc("v (px)")
-        .label_style(("sans-serif", TICK))
-        .axis_desc_style(("sans-serif", LABEL))
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| format!("{v:.0}"))
-        .draw()
-        .map_err(e2s)?;
+    let margins = ImageMargins {
+        all: 10,
+        top: 34,
+        right: 24,
+        x_labels: 40,
+        y_labels: 60,
+    };
+    let mut chart = image_chart(area, map.resolution, margins, false)?;
     let cells = (0..map.rows).flat_map(|r| (0..map.cols).map(move |c| (c, r)));
     chart
         .draw_series(cells.map(|(c, r)| {
@@ -193,13 +182,7 @@ fn heat_map<DB: DrawingBackend>(
                 .map_err(e2s)?;
         }
     }
-    chart
-        .draw_series(std::iter::once(Rectangle::new(
-            [(-0.5, -0.5), (w - 0.5, h - 0.5)],
-            BLACK.stroke_width(2),
-        )))
-        .map_err(e2s)?;
-    Ok(())
+    image_border(&mut chart, map.resolution)
 }
 
 /// The pixel rectangle of grid cell `(col, row)`: half a grid step either
