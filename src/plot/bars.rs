@@ -6,7 +6,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-use super::legend::title_line;
+use super::legend::{TITLE_H, title_plot_key};
 use super::style::{self, LABEL, TICK, text_width};
 use super::{Figure, e2s};
 
@@ -36,7 +36,6 @@ pub struct HBars<'a> {
 
 const PANEL_W: u32 = 440;
 const ROW_H: u32 = 26;
-const TITLE_H: u32 = 40;
 const COLOURS: [RGBColor; 3] = [style::BLUE, style::ORANGE, style::GREEN];
 
 impl HBars<'_> {
@@ -69,10 +68,7 @@ impl Figure for HBars<'_> {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let (w, h) = self.size();
-        title_line(root, self.title, (10, (TITLE_H / 2) as i32), w - 20)?;
-        let (_, rest) = root.split_vertically(TITLE_H);
-        let (rest, key) = rest.split_vertically(h - TITLE_H - self.key_h());
+        let (rest, key) = title_plot_key(root, self.title, self.key_h())?;
         let label_w = self.label_w();
         let breaks: Vec<u32> = (1..self.panels.len() as u32)
             .map(|k| label_w + PANEL_W * k)

@@ -7,7 +7,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::image_axes::{ImageMargins, image_border, image_chart};
-use super::legend::{COLOUR_BAR_W, ColourBar, Marker, legend_row, title_line};
+use super::legend::{COLOUR_BAR_W, ColourBar, Marker, TITLE_H, legend_row, title_plot_key};
 use super::style::{self, nice_ceil, ramp};
 use super::{Figure, e2s};
 
@@ -94,7 +94,6 @@ pub struct CoverageMap<'a> {
     pub grid: &'a CoverageGrid,
 }
 
-const TITLE_H: u32 = 40;
 const KEY_H: u32 = 40;
 
 impl CoverageMap<'_> {
@@ -115,11 +114,9 @@ impl Figure for CoverageMap<'_> {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        let (cw, ch) = self.size();
+        let (cw, _) = self.size();
         let (_, ph) = self.plot_size();
-        title_line(root, self.title, (10, (TITLE_H / 2) as i32), cw - 20)?;
-        let (_, rest) = root.split_vertically(TITLE_H);
-        let (upper, key) = rest.split_vertically(ch - TITLE_H - KEY_H);
+        let (upper, key) = title_plot_key(root, self.title, KEY_H)?;
         let (plot, bar) = upper.split_horizontally(cw - COLOUR_BAR_W);
         let g = self.grid;
         let top = g.views.iter().copied().max().unwrap_or(0).max(1) as f64;

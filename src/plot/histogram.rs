@@ -8,7 +8,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::legend::{Marker, legend_row, title_line};
+use super::legend::{Marker, legend_row, title_plot_key};
 use super::style::{self, LABEL, TICK, nice_ceil, two_digits};
 use super::{Figure, e2s};
 
@@ -25,7 +25,6 @@ pub struct ResidualHistogram<'a> {
 const BINS: usize = 30;
 const W: u32 = 860;
 const H: u32 = 400;
-const TITLE_H: u32 = 40;
 const KEY_H: u32 = 56;
 
 impl ResidualHistogram<'_> {
@@ -78,9 +77,7 @@ impl Figure for ResidualHistogram<'_> {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        title_line(root, self.title, (10, (TITLE_H / 2) as i32), W - 20)?;
-        let (_, rest) = root.split_vertically(TITLE_H);
-        let (plot, key) = rest.split_vertically(H - TITLE_H - KEY_H);
+        let (plot, key) = title_plot_key(root, self.title, KEY_H)?;
         let x_max = self.x_max();
         let (counts, over) = self.counts(x_max);
         let expected = self

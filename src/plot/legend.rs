@@ -229,6 +229,28 @@ pub fn fit_text(text: &str, width: u32, size: u32) -> String {
         + "..."
 }
 
+/// Height of the band a figure's title is drawn in, px.
+pub const TITLE_H: u32 = 40;
+
+/// Draws `title` in the band at the top of `root`; returns the rest split
+/// into the plot and, below it, the key (`key_h` px).
+#[allow(clippy::type_complexity)]
+pub fn title_plot_key<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    title: &str,
+    key_h: u32,
+) -> Result<(DrawingArea<DB, Shift>, DrawingArea<DB, Shift>), String> {
+    let (w, h) = root.dim_in_pixel();
+    title_line(
+        root,
+        title,
+        (10, (TITLE_H / 2) as i32),
+        w.saturating_sub(20),
+    )?;
+    let (_, rest) = root.split_vertically(TITLE_H);
+    Ok(rest.split_vertically(h.saturating_sub(TITLE_H + key_h)))
+}
+
 /// A figure's title at `(x, y)` within `width` px: at [`super::style::TITLE`]
 /// px, smaller down to [`super::style::LABEL`], then cut with `...` so it
 /// never leaves the canvas.

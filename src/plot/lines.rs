@@ -4,7 +4,7 @@
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::legend::{Marker, fit_text, legend_row, title_line};
+use super::legend::{Marker, TITLE_H, fit_text, legend_row, title_plot_key};
 use super::style::{self, LABEL, TICK};
 use super::{Figure, e2s};
 
@@ -34,7 +34,6 @@ pub struct Lines<'a> {
 
 const W: u32 = 860;
 const H: u32 = 500;
-const TITLE_H: u32 = 40;
 const KEY_H: u32 = 40;
 
 impl Lines<'_> {
@@ -66,9 +65,7 @@ impl Figure for Lines<'_> {
     }
 
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-        title_line(root, self.title, (10, (TITLE_H / 2) as i32), W - 20)?;
-        let (_, rest) = root.split_vertically(TITLE_H);
-        let (plot, key) = rest.split_vertically(H - TITLE_H - KEY_H);
+        let (plot, key) = title_plot_key(root, self.title, KEY_H)?;
         let ((x0, x1), (y0, y1)) = self.ranges();
         let mut chart = ChartBuilder::on(&plot)
             .margin(12)

@@ -9,7 +9,9 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::image_axes::{ImageMargins, image_border, image_chart};
-use super::legend::{COLOUR_BAR_W, ColourBar, Marker, legend_row, text_line, title_line};
+use super::legend::{
+    COLOUR_BAR_W, ColourBar, Marker, TITLE_H, legend_row, text_line, title_plot_key,
+};
 use super::style::{self, LABEL, WARN, nice_ceil, nice_floor, ramp, tick_label};
 use super::{Figure, e2s};
 
@@ -56,7 +58,6 @@ pub struct ResidualField<'a> {
 const PLOT_MAX: (f64, f64) = (760.0, 500.0);
 const Y_LABELS: u32 = 64;
 const X_LABELS: u32 = 46;
-const TITLE_H: u32 = 40;
 const KEY_H: u32 = 64;
 const MARGIN: u32 = 12;
 
@@ -121,10 +122,7 @@ impl Figure for ResidualField<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let (cw, _) = self.size();
         let (_, ph) = self.plot_size();
-        title_line(root, self.title, (10, (TITLE_H / 2) as i32), cw - 20)?;
-        let (_, rest) = root.split_vertically(TITLE_H);
-        let chart_h = ph + X_LABELS + 2 * MARGIN;
-        let (upper, key) = rest.split_vertically(chart_h);
+        let (upper, key) = title_plot_key(root, self.title, KEY_H)?;
         let (plot, bar) = upper.split_horizontally(cw - COLOUR_BAR_W);
         let cut = self.draw_plot(&plot)?;
         let colour_bar = ColourBar {
