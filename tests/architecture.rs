@@ -131,6 +131,25 @@ fn estimation_and_models_know_no_synthetic_world_judgement_or_front_end() {
 }
 
 #[test]
+fn judgement_knows_no_synthetic_world_pipeline_or_front_end() {
+    // The simulator draws its figures through `plot`, so judgement sits
+    // below the synthetic world and must never reach up into it.
+    for m in [
+        "validation",
+        "diff",
+        "projection_uncertainty",
+        "rig_scene",
+        "plot",
+        "report",
+    ] {
+        assert_never(
+            m,
+            &["synth", "sim", "pipeline", "workbench", "cli", "controller"],
+        );
+    }
+}
+
+#[test]
 fn export_reads_only_the_bundle_rig_lens_and_kinematics() {
     assert_only(
         "export",

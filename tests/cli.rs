@@ -336,7 +336,20 @@ fn validate_writes_a_report_a_person_can_open() {
         let png = report.join(format!("{name}_uncertainty.png"));
         assert!(image::open(&png).unwrap().width() > 200, "{name}");
     }
-    assert!(html.contains("Projection uncertainty"));
+    assert!(html.contains("projection uncertainty map"));
+    // Every picture the page names is there, as PNG and as SVG.
+    let named: Vec<&str> = html
+        .split(['"'])
+        .filter(|s| s.ends_with(".png") || s.ends_with(".svg"))
+        .collect();
+    assert!(
+        named.len() >= 4 * cams.len(),
+        "{} pictures named",
+        named.len()
+    );
+    for f in &named {
+        assert!(report.join(f).is_file(), "the page names {f}, not written");
+    }
 }
 
 /// Renders a synthetic capture set of the default rig (seed 1) into `out`.
