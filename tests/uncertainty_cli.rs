@@ -1,5 +1,6 @@
 //! `tagan uncertainty` on the shipped bundle: finite positive figures per
-//! camera, one picture per camera, an unknown camera refused by name.
+//! camera, one picture per camera, an unknown camera refused by name, one
+//! camera failing reported while the others are done.
 
 use std::path::Path;
 use std::process::Command;
@@ -133,4 +134,47 @@ fn an_unsolved_camera_is_said_and_exits_3() {
     let out = String::from_utf8_lossy(&o.stdout);
     assert!(out.contains("unsolved"), "{out}");
     assert!(out.contains("median"), "{out}");
+}
+
+#[test]
+fn one_camera_failing_does_not_stop_the_others() {
+    // right_pad's picture cannot be written (a folder holds its name).
+    let dir = scratch("one-fails");
+    std::fs::create_dir_all(dir.join("right_pad_uncertainty.png")).unwrap();
+    let o = tagan(&[
+        "uncertainty",
+        "--bundle",
+        BUNDLE,
+        "--rig",
+        RIG,
+        "--json",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("1 of 10 cameras failed"), "{err}");
+    assert!(err.contains("right_pad"), "{err}");
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let rows = doc.as_array().unwrap();
+    assert_eq!(rows.len(), 10, "{doc}");
+    for r in rows {
+        let name = r["camera"].as_str().unwrap();
+        if name == "right_pad" {
+            assert!(
+                r["error"].as_str().is_some_and(|e| e.contains("right_pad")),
+                "{r}"
+            );
+        } else {
+            assert!(r["median_px"].as_f64().is_some(), "{r}");
+            assert!(
+                dir.join(format!("{name}_uncertainty.png")).is_file(),
+                "{name}"
+            );
+            assert!(
+                dir.join(format!("{name}_uncertainty.svg")).is_file(),
+                "{name}"
+            );
+        }
+    }
 }

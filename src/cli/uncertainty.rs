@@ -56,25 +56,28 @@ pub fn run(args: &UncertaintyArgs) -> Result<Verdict> {
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let mut rows = Vec::new();
-    for name in &selected {
-        let m = camera_map(&bundle, &rig, name, args.range_m)?;
-        if let (Some(dir), CameraMap::Map(u)) = (&args.out, &m) {
-            let title = format!("{name}: projection uncertainty");
-            let fig = tagan::plot::UncertaintyMapFigure {
-                title: &title,
-                map: &u.map,
-                corner_noise_px: u.corner_noise_px,
-            };
-            tagan::plot::write_figure(&dir.join(format!("{name}_uncertainty.png")), &fig)?;
-        }
-        rows.push((name.to_string(), m));
-    }
+    // One camera's failure does not stop the others: each is reported.
+    let rows: Vec<(String, Result<CameraMap, String>)> = selected
+        .iter()
+        .map(|name| (name.to_string(), one_camera(&bundle, &rig, name, args)))
+        .collect();
     if args.json {
         let doc: Vec<_> = rows.iter().map(|(n, m)| json_row(n, m)).collect();
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
         print_rows(&rows);
+    }
+    let failed: Vec<String> = rows
+        .iter()
+        .filter_map(|(_, m)| m.as_ref().err().cloned())
+        .collect();
+    if !failed.is_empty() {
+        bail!(
+            "{} of {} cameras failed:\n  {}",
+            failed.len(),
+            rows.len(),
+            failed.join("\n  ")
+        );
     }
     Ok(Verdict::judge(
         bundle
@@ -86,7 +89,33 @@ pub fn run(args: &UncertaintyArgs) -> Result<Verdict> {
     ))
 }
 
-fn json_row(name: &str, m: &CameraMap) -> serde_json::Value {
+/// Camera `name`'s map, and its picture in `--out` (an error names the
+/// camera or the file).
+fn one_camera(
+    bundle: &tagan::bundle::Bundle,
+    rig: &tagan::rig::Rig,
+    name: &str,
+    args: &UncertaintyArgs,
+) -> Result<CameraMap, String> {
+    let m = camera_map(bundle, rig, name, args.range_m).map_err(|e| e.to_string())?;
+    if let (Some(dir), CameraMap::Map(u)) = (&args.out, &m) {
+        let title = format!("{name}: projection uncertainty");
+        let fig = tagan::plot::UncertaintyMapFigure {
+            title: &title,
+            map: &u.map,
+            corner_noise_px: u.corner_noise_px,
+        };
+        let path = dir.join(format!("{name}_uncertainty.png"));
+        tagan::plot::write_figure(&path, &fig).map_err(|e| format!("camera {name}: {e}"))?;
+    }
+    Ok(m)
+}
+
+fn json_row(name: &str, m: &Result<CameraMap, String>) -> serde_json::Value {
+    let m = match m {
+        Ok(m) => m,
+        Err(e) => return json!({"camera": name, "error": e}),
+    };
     match m {
         CameraMap::Map(u) => json!({
             "camera": name,
@@ -102,15 +131,16 @@ fn json_row(name: &str, m: &CameraMap) -> serde_json::Value {
     }
 }
 
-fn print_rows(rows: &[(String, CameraMap)]) {
+fn print_rows(rows: &[(String, Result<CameraMap, String>)]) {
     println!("projection uncertainty (worst-direction 1-sigma, point fixed in the parent frame):");
     for (name, m) in rows {
         match m {
-            CameraMap::Map(u) => print_map(name, u),
-            CameraMap::Unsolved => {
+            Ok(CameraMap::Map(u)) => print_map(name, u),
+            Ok(CameraMap::Unsolved) => {
                 println!("  {name:<13} unsolved: the bundle holds nominal values, no uncertainty")
             }
-            CameraMap::NoUncertainty => println!("  {name:<13} no uncertainty in the bundle"),
+            Ok(CameraMap::NoUncertainty) => println!("  {name:<13} no uncertainty in the bundle"),
+            Err(e) => println!("  {name:<13} failed: {e}"),
         }
     }
 }
