@@ -186,6 +186,20 @@ fn broken_rigs_fail_with_the_culprit_named() {
         "{msg}"
     );
     println!("preshape out of limits: {msg}");
+
+    // A camera name that would leave its folder as a file name.
+    let r4 = dir.join("camera-name");
+    copy_rig(&src, &r4);
+    let yaml = std::fs::read_to_string(r4.join("rig.yaml")).unwrap();
+    let bad = yaml.replacen("name: thumb_tip", "name: ../thumb_tip", 1);
+    assert_ne!(bad, yaml);
+    std::fs::write(r4.join("rig.yaml"), bad).unwrap();
+    let msg = Rig::load(&r4).unwrap_err().to_string();
+    assert!(
+        msg.contains("../thumb_tip") && msg.contains(".name") && msg.contains("rig.yaml"),
+        "{msg}"
+    );
+    println!("bad camera name: {msg}");
 }
 
 #[test]

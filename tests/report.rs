@@ -11,7 +11,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tagan::bundle::{Bundle, CameraStatus, ResidualStats};
 use tagan::plot::{CornerMark, FieldCorner, ResidualField, ResidualHistogram, extents};
-use tagan::report::{ReportError, ReportInput, write_report};
+use tagan::report::{ReportError, ReportInput, ReportScale, write_report};
 use tagan::rig::Rig;
 use tagan::validation::{CameraValidation, CornerVector, ValidationReport, ViewValidation};
 
@@ -185,7 +185,10 @@ fn every_file_the_page_names_exists_and_every_camera_has_its_verdict() {
         "a camera without views has no pictures: {s}"
     );
     let bad = section(&html, &rig.cameras[0].name);
-    assert!(bad.contains("warning"), "40 px is not ok: {bad}");
+    assert!(
+        bad.contains("warning") && bad.contains("x the calibration's"),
+        "40 px is not ok: {bad}"
+    );
     // The first screen: one table row per camera, with its status.
     for rc in &rig.cameras {
         assert!(
@@ -239,9 +242,9 @@ fn a_report_replaces_a_report_but_not_another_folder() {
 
 #[test]
 fn residual_pictures_stay_on_the_canvas_at_any_size() {
-    for (sigma, magnify, long) in [(0.02, 500.0, false), (80.0, 20.0, true), (1e-9, 1e6, true)] {
+    for (sigma, long) in [(0.02, false), (80.0, true), (1e-9, true), (1e7, false)] {
         let v = made_up("thumb_tip", [320, 200], 12, sigma, 30.0, 3);
-        let corners: Vec<FieldCorner> = v
+        let mut corners: Vec<FieldCorner> = v
             .vectors
             .iter()
             .enumerate()
@@ -251,6 +254,16 @@ fn residual_pictures_stay_on_the_canvas_at_any_size() {
                 mark: [CornerMark::Inlier, CornerMark::Outlier, CornerMark::Lost][k % 3],
             })
             .collect();
+        // A residual that is not finite is drawn as not projected.
+        corners[3].residual = [f64::NAN, 1.0];
+        // The report's own scale, clamped for these extremes.
+        let scale = ReportScale::of_norms(
+            v.vectors
+                .iter()
+                .map(|c| c.residual[0].hypot(c.residual[1]))
+                .collect(),
+        );
+        let magnify = scale.magnify;
         let title = if long {
             "a camera with a very long name indeed, far too long to fit the canvas".repeat(3)
         } else {
@@ -261,7 +274,7 @@ fn residual_pictures_stay_on_the_canvas_at_any_size() {
             resolution: v.resolution,
             corners: &corners,
             magnify,
-            colour_max_px: sigma * 4.0,
+            colour_max_px: scale.colour_max_px,
             outlier_px: Some(sigma * 3.0),
         };
         let out = extents::outside(&field).unwrap();

@@ -85,6 +85,16 @@ impl ResidualField<'_> {
         nice_floor(160.0 / self.magnify.max(1e-9))
     }
 
+    /// A corner's mark as drawn: a residual that is not finite is drawn as
+    /// not projected (no arrow to draw).
+    fn mark_of(c: &FieldCorner) -> CornerMark {
+        if c.residual.iter().all(|r| r.is_finite()) {
+            c.mark
+        } else {
+            CornerMark::Lost
+        }
+    }
+
     /// The arrow's tip in image px, cut at the image border; whether it
     /// was cut.
     fn tip(&self, c: &FieldCorner) -> ([f64; 2], bool) {
@@ -166,11 +176,16 @@ impl ResidualField<'_> {
             true,
         )?;
         let mut cut = 0;
-        for c in self.corners {
+        // A corner whose pixel is not finite has nowhere to be drawn.
+        let placed = self
+            .corners
+            .iter()
+            .filter(|c| c.pixel.iter().all(|p| p.is_finite()));
+        for c in placed.clone() {
             let n = c.residual[0].hypot(c.residual[1]);
             let colour = ramp(n / self.colour_max_px.max(1e-9));
             let p = (c.pixel[0], c.pixel[1]);
-            if c.mark == CornerMark::Lost {
+            if Self::mark_of(c) == CornerMark::Lost {
                 continue;
             }
             let (q, was_cut) = self.tip(c);
@@ -186,9 +201,9 @@ impl ResidualField<'_> {
                 .map_err(e2s)?;
         }
         // Marks above every arrow.
-        for c in self.corners {
+        for c in placed {
             let p = (c.pixel[0], c.pixel[1]);
-            match c.mark {
+            match Self::mark_of(c) {
                 CornerMark::Inlier => {}
                 CornerMark::Outlier => {
                     chart
@@ -243,7 +258,12 @@ impl ResidualField<'_> {
             LABEL,
             BLACK,
         )?;
-        let n = |m: CornerMark| self.corners.iter().filter(|c| c.mark == m).count();
+        let n = |m: CornerMark| {
+            self.corners
+                .iter()
+                .filter(|c| Self::mark_of(c) == m)
+                .count()
+        };
         let mut items = vec![(
             Marker::Dot(ramp(0.5)),
             format!("{} corners", self.corners.len()),

@@ -79,7 +79,8 @@ pub struct UncertaintyMapFigure<'a> {
     pub title: &'a str,
     /// The map.
     pub map: &'a UncertaintyMap,
-    /// The corner noise, px (the contour level), if known.
+    /// The contour level, px: the calibration's residual RMS (what the
+    /// bundle states as its corner noise), if known.
     pub corner_noise_px: Option<f64>,
 }
 
@@ -125,7 +126,7 @@ impl Figure for UncertaintyMapFigure<'_> {
                 .collect(),
             mark: self
                 .corner_noise_px
-                .map(|n| (colours.t(n), format!("noise {}", two_digits(n)))),
+                .map(|n| (colours.t(n), format!("RMS {}", two_digits(n)))),
         };
         bar.draw(&right, 52, ch as i32 - 56)?;
         match self.corner_noise_px {
@@ -230,7 +231,7 @@ fn noise_legend<DB: DrawingBackend>(
     width: u32,
 ) -> Result<(), String> {
     let text = format!(
-        "red line: sigma = corner noise {} px; outside it sigma exceeds the noise",
+        "red line: sigma = residual RMS {} px; outside it sigma is larger",
         two_digits(noise_px)
     );
     // DejaVu Sans Mono advances 0.6 em per character.

@@ -255,6 +255,9 @@ fn view_bars(dir: &Path, s: &Section<'_>, v: &CameraValidation) -> Result<Pictur
 /// what tells them apart stays (`f003/left_pad.png`, `f004/left_pad.png` ->
 /// `f003/left_pad`, `f004/left_pad`: the file names alone would be equal).
 pub fn readable_labels(labels: &[String]) -> Vec<String> {
+    if labels.is_empty() {
+        return Vec::new();
+    }
     let parts: Vec<Vec<&str>> = labels.iter().map(|l| l.split('/').collect()).collect();
     let common = (0..)
         .take_while(|&k| {

@@ -66,81 +66,111 @@ pub struct Evidence<'a> {
     pub uncertainty: Option<&'a CameraUncertainty>,
 }
 
-/// Judges one solved camera seen in the set.
+/// Judges one solved camera seen in the set: every check that trips gives
+/// its reason.
 pub fn judge(e: &Evidence<'_>) -> CameraVerdict {
-    let v = e.validation;
-    let mut reasons = Vec::new();
-    let rms = v.stats.rms_px;
-    if let Some(cal) = e.calibration_rms_px.filter(|c| *c > 0.0)
-        && rms > HELD_OUT_RATIO * cal
-    {
-        reasons.push(format!(
-            "RMS {rms:.3} px on this set is {:.1}x the calibration's {cal:.3} px (limit {HELD_OUT_RATIO}x)",
-            rms / cal
-        ));
-    }
-    if let Some(w) = v
-        .per_view
-        .iter()
-        .max_by(|a, b| a.rms_px.total_cmp(&b.rms_px))
-        && rms > 0.0
-        && w.rms_px > WORST_VIEW_RATIO * rms
-    {
-        reasons.push(format!(
-            "view {} at {:.3} px is {:.1}x the camera's RMS (limit {WORST_VIEW_RATIO}x)",
-            w.view,
-            w.rms_px,
-            w.rms_px / rms
-        ));
-    }
-    if let Some(s) = e.noise_sigma_px {
-        let limit = OUTLIER_SIGMAS * s;
-        let n = v
-            .vectors
-            .iter()
-            .filter(|c| c.residual[0].hypot(c.residual[1]) > limit)
-            .count();
-        let share = n as f64 / v.vectors.len().max(1) as f64;
-        if share > OUTLIER_SHARE {
-            reasons.push(format!(
-                "{n} corners ({:.1} %) beyond {limit:.3} px, 3.7 sigma of the corner noise (limit {:.0} %)",
-                100.0 * share,
-                100.0 * OUTLIER_SHARE
-            ));
-        }
-    }
-    let lost = v.vectors.iter().filter(|c| !c.projected).count();
-    if lost > 0 {
-        reasons.push(format!(
-            "{lost} corners could not be projected by the bundle"
-        ));
-    }
-    if v.stats.views < MIN_VIEWS {
-        reasons.push(format!(
-            "only {} views in this set (at least {MIN_VIEWS} to judge the camera)",
-            v.stats.views
-        ));
-    }
-    let ring = e.coverage.border_fraction();
-    if ring < MIN_BORDER_COVERAGE {
-        reasons.push(format!(
-            "this set's corners reach {:.0} % of the image's border cells (at least {:.0} %): the model is not checked near the border, where distortion is largest",
-            100.0 * ring,
-            100.0 * MIN_BORDER_COVERAGE
-        ));
-    }
-    if let Some(f) = e.uncertainty.and_then(|u| u.fraction_over_noise())
-        && f > MAX_UNCERTAIN_SHARE
-    {
-        reasons.push(format!(
-            "projection uncertainty above the corner noise over {:.0} % of the image (limit {:.0} %)",
-            100.0 * f,
-            100.0 * MAX_UNCERTAIN_SHARE
-        ));
-    }
+    let checks: [fn(&Evidence<'_>) -> Option<String>; 7] = [
+        held_out_ratio,
+        worst_view,
+        outliers,
+        unprojected,
+        few_views,
+        border_coverage,
+        uncertain_share,
+    ];
+    let reasons: Vec<String> = checks.iter().filter_map(|check| check(e)).collect();
     if reasons.is_empty() {
         CameraVerdict::Ok
     } else {
         CameraVerdict::Warning(reasons)
     }
+}
+
+/// The held-out RMS against the calibration's own.
+fn held_out_ratio(e: &Evidence<'_>) -> Option<String> {
+    let rms = e.validation.stats.rms_px;
+    let cal = e.calibration_rms_px.filter(|c| *c > 0.0)?;
+    (rms > HELD_OUT_RATIO * cal).then(|| {
+        format!(
+            "RMS {rms:.3} px on this set is {:.1}x the calibration's {cal:.3} px (limit {HELD_OUT_RATIO}x)",
+            rms / cal
+        )
+    })
+}
+
+/// The worst view against the camera's RMS (the per-view bars).
+fn worst_view(e: &Evidence<'_>) -> Option<String> {
+    let v = e.validation;
+    let rms = v.stats.rms_px;
+    let w = v
+        .per_view
+        .iter()
+        .max_by(|a, b| a.rms_px.total_cmp(&b.rms_px))?;
+    (rms > 0.0 && w.rms_px > WORST_VIEW_RATIO * rms).then(|| {
+        format!(
+            "view {} at {:.3} px is {:.1}x the camera's RMS (limit {WORST_VIEW_RATIO}x; per-view bars)",
+            w.view,
+            w.rms_px,
+            w.rms_px / rms
+        )
+    })
+}
+
+/// Projected corners beyond [`OUTLIER_SIGMAS`] of the corner noise (the
+/// residual field's crosses); unprojected ones are counted apart.
+fn outliers(e: &Evidence<'_>) -> Option<String> {
+    let limit = OUTLIER_SIGMAS * e.noise_sigma_px?;
+    let projected = e.validation.vectors.iter().filter(|c| c.projected);
+    let (n, all) = projected.fold((0, 0), |(n, all), c| {
+        let out = c.residual[0].hypot(c.residual[1]) > limit;
+        (n + usize::from(out), all + 1)
+    });
+    let share = n as f64 / all.max(1) as f64;
+    (share > OUTLIER_SHARE).then(|| {
+        format!(
+            "{n} corners ({:.1} %) beyond {limit:.3} px, 3.7 sigma of the corner noise (limit {:.0} %; crosses in the residual field)",
+            100.0 * share,
+            100.0 * OUTLIER_SHARE
+        )
+    })
+}
+
+/// Corners the bundle cannot project (any is a warning).
+fn unprojected(e: &Evidence<'_>) -> Option<String> {
+    let lost = e.validation.vectors.iter().filter(|c| !c.projected).count();
+    (lost > 0).then(|| {
+        format!("{lost} corners could not be projected by the bundle (limit 0; triangles in the residual field)")
+    })
+}
+
+/// Too few views to judge.
+fn few_views(e: &Evidence<'_>) -> Option<String> {
+    let views = e.validation.stats.views;
+    (views < MIN_VIEWS).then(|| {
+        format!("only {views} views in this set (at least {MIN_VIEWS} to judge the camera)")
+    })
+}
+
+/// The set's corners on the image's border ring (the coverage map).
+fn border_coverage(e: &Evidence<'_>) -> Option<String> {
+    let ring = e.coverage.border_fraction();
+    (ring < MIN_BORDER_COVERAGE).then(|| {
+        format!(
+            "this set's corners reach {:.0} % of the image's border cells (at least {:.0} %; coverage map): the model is not checked near the border, where distortion is largest",
+            100.0 * ring,
+            100.0 * MIN_BORDER_COVERAGE
+        )
+    })
+}
+
+/// Projection uncertainty above the calibration's residual RMS (the map).
+fn uncertain_share(e: &Evidence<'_>) -> Option<String> {
+    let f = e.uncertainty?.fraction_over_noise()?;
+    (f > MAX_UNCERTAIN_SHARE).then(|| {
+        format!(
+            "projection uncertainty above the calibration's residual RMS over {:.0} % of the image (limit {:.0} %; uncertainty map)",
+            100.0 * f,
+            100.0 * MAX_UNCERTAIN_SHARE
+        )
+    })
 }

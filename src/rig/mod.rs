@@ -592,6 +592,18 @@ fn check_preshape(spec: &RigFile, robot: &Robot, at: FieldErrors<'_>) -> Result<
     Ok(())
 }
 
+/// A camera name names files, HTML anchors, topics and URDF links: letters,
+/// digits, `_`, `-` and `.`, not starting with `.`.
+fn check_camera_name(name: &str) -> Result<(), String> {
+    let ok = |c: char| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.');
+    if name.is_empty() || name.starts_with('.') || !name.chars().all(ok) {
+        return Err(format!(
+            "`{name}` is not a camera name: use letters, digits, `_`, `-` and `.` (not first)"
+        ));
+    }
+    Ok(())
+}
+
 /// The cameras, in file order: unique names, valid lenses and rates, and
 /// exactly one mounting each.
 fn build_cameras(
@@ -607,6 +619,7 @@ fn build_cameras(
         if cameras.iter().any(|k: &RigCamera| k.name == c.name) {
             return Err(at.invalid(field("name"), "duplicate camera name".into()));
         }
+        check_camera_name(&c.name).map_err(|m| at.invalid(field("name"), m))?;
         let [w, h] = c.resolution;
         let model = CameraModel::from_record(&c.lens, w, h)
             .map_err(|e| at.invalid(field("lens"), e.to_string()))?;

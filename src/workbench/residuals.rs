@@ -312,10 +312,18 @@ fn save_figures_row(
             .add_enabled(can, egui::Button::new("Save figures (PNG + SVG)"))
             .clicked()
         {
+            let noise_sigma_px = wb
+                .bundle
+                .as_ref()
+                .and_then(|b| b.camera(name))
+                .filter(|c| c.status == crate::bundle::CameraStatus::Ok)
+                .and_then(|c| c.residuals.as_ref())
+                .map(|r| r.rms_px / std::f64::consts::SQRT_2);
             let f = super::figures::CameraFigures {
                 name,
                 resolution,
                 views,
+                noise_sigma_px,
                 map: &wb.uncertainty_map,
             };
             let dir = std::path::PathBuf::from(wb.figures_field.trim());

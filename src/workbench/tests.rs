@@ -900,10 +900,10 @@ fn residuals_tab_saves_the_cameras_figures_as_the_report_draws_them() {
     h.run_steps(2);
     let msg = h.state().figures_message.clone();
     assert!(
-        matches!(&msg, Some(Ok(m)) if m.starts_with("wrote 8 files")),
+        matches!(&msg, Some(Ok(m)) if m.starts_with("wrote 10 files")),
         "{msg:?}"
     );
-    for stem in ["residuals", "views", "coverage", "uncertainty"] {
+    for stem in ["residuals", "histogram", "views", "coverage", "uncertainty"] {
         for ext in ["png", "svg"] {
             let p = dir.join("out").join(format!("stereo_left_{stem}.{ext}"));
             let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
@@ -914,6 +914,33 @@ fn residuals_tab_saves_the_cameras_figures_as_the_report_draws_them() {
     assert!(
         svg.contains("stereo_left: residuals, arrows x"),
         "title in the SVG"
+    );
+    // The report's marks and limits: outliers beyond 3.717 sigma of the
+    // bundle's corner noise, the lost corner, the 3x per-view line.
+    let noise = h
+        .state()
+        .bundle
+        .as_ref()
+        .unwrap()
+        .camera("stereo_left")
+        .unwrap()
+        .residuals
+        .as_ref()
+        .unwrap()
+        .rms_px
+        / std::f64::consts::SQRT_2;
+    let key = format!(
+        "beyond {} px",
+        crate::plot::style::two_digits(3.717 * noise)
+    );
+    assert!(svg.contains(&key), "outlier key {key}");
+    assert!(svg.contains("1 not projected"), "lost corner in the key");
+    let bars = std::fs::read_to_string(dir.join("out/stereo_left_views.svg")).unwrap();
+    assert!(bars.contains("3 x the camera"), "the per-view limit");
+    let hist = std::fs::read_to_string(dir.join("out/stereo_left_histogram.svg")).unwrap();
+    assert!(
+        hist.contains("expected from corner noise"),
+        "the expected law"
     );
     // A folder under a file: the error names it, the window keeps going.
     std::fs::write(dir.join("a_file"), "x").unwrap();
