@@ -307,6 +307,22 @@ mod tests {
         let out = super::super::extents::outside(&fig).unwrap();
         assert!(out.is_empty(), "{out:?}");
         let drawn = super::super::extents::extents(&fig).unwrap();
+        // Plotters clips each panel's drawing to the panel: a line that
+        // reaches a panel's edge was cut there. Every link, board and
+        // frustum line lies strictly inside its panel.
+        let (_, h) = fig.size();
+        let panels = [(0, PANEL_W), (PANEL_W, 2 * PANEL_W)];
+        let (top, bottom) = (TOP as i32, (h - BOTTOM) as i32);
+        let lines = drawn.iter().filter(|d| {
+            d.element == super::super::extents::Element::Line && d.min.1 >= top && d.max.1 <= bottom
+        });
+        for d in lines {
+            let inside = |&(a, b): &(u32, u32)| d.min.0 > a as i32 + 2 && d.max.0 < b as i32 - 2;
+            assert!(
+                panels.iter().any(inside) && d.min.1 > top + 2 && d.max.1 < bottom - 2,
+                "a line cut at a panel edge: {d:?}"
+            );
+        }
         // Every camera's number is drawn twice (hand cameras) or once.
         for (k, c) in rig.cameras.iter().enumerate() {
             let n = drawn
