@@ -3,6 +3,8 @@
 //! per-view RMS of a camera, and the catch study's table.
 
 use plotters::coord::Shift;
+use plotters::coord::ranged1d::SegmentedCoord;
+use plotters::coord::types::{RangedCoordf64, RangedCoordusize};
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -92,6 +94,10 @@ impl Figure for HBars<'_> {
 }
 
 /// One panel of [`HBars`].
+/// A bar chart: value right, one row per label, top row first.
+type BarChart<'a, DB> =
+    ChartContext<'a, DB, Cartesian2d<RangedCoordf64, SegmentedCoord<RangedCoordusize>>>;
+
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     labels: &[String],
@@ -108,6 +114,30 @@ fn draw_panel<DB: DrawingBackend>(
         .fold(0.0_f64, f64::max);
     let thr = panel.threshold.map_or(0.0, |t| t.0);
     let top = panel.max.unwrap_or(data_max.max(thr) * 1.15).max(1e-6);
+    let mut chart = bar_axes(area, labels, n, panel, label_w, top)?;
+    draw_bars(&mut chart, n, panel, colour, top)?;
+    if let Some((t, _)) = panel.threshold.filter(|t| t.0 <= top) {
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(t, SegmentValue::Exact(0)), (t, SegmentValue::Exact(n))],
+                6,
+                4,
+                BLACK.stroke_width(1),
+            ))
+            .map_err(e2s)?;
+    }
+    Ok(())
+}
+
+/// The panel's caption, value axis up to `top` and row labels.
+fn bar_axes<'a, DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    labels: &[String],
+    n: usize,
+    panel: &HBarPanel<'_>,
+    label_w: u32,
+    top: f64,
+) -> Result<BarChart<'a, DB>, String> {
     let mut chart = ChartBuilder::on(area)
         .caption(
             format!("{} ({})", panel.title, panel.unit),
@@ -137,6 +167,17 @@ fn draw_panel<DB: DrawingBackend>(
         .bold_line_style(style::GRID)
         .draw()
         .map_err(e2s)?;
+    Ok(chart)
+}
+
+/// The bars (above the threshold in the warning colour) and their values.
+fn draw_bars<DB: DrawingBackend>(
+    chart: &mut BarChart<'_, DB>,
+    n: usize,
+    panel: &HBarPanel<'_>,
+    colour: RGBColor,
+    top: f64,
+) -> Result<(), String> {
     let row = |k: usize| n - 1 - k;
     chart
         .draw_series(panel.values.iter().enumerate().filter_map(|(k, v)| {
@@ -175,15 +216,5 @@ fn draw_panel<DB: DrawingBackend>(
             EmptyElement::at((x, SegmentValue::CenterOf(row(k)))) + Text::new(text, (dx, 0), style)
         }))
         .map_err(e2s)?;
-    if let Some((t, _)) = panel.threshold.filter(|t| t.0 <= top) {
-        chart
-            .draw_series(DashedLineSeries::new(
-                vec![(t, SegmentValue::Exact(0)), (t, SegmentValue::Exact(n))],
-                6,
-                4,
-                BLACK.stroke_width(1),
-            ))
-            .map_err(e2s)?;
-    }
     Ok(())
 }

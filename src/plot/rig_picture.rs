@@ -124,14 +124,9 @@ impl RigPicture<'_> {
         if fit.is_empty() {
             return text_line(area, "nothing placed", (8, 40), TICK, BLACK);
         }
-        let canvas = Canvas::fit(fit, f64::from(w), f64::from(h));
-        let at = |p: &Vec3| canvas.at(p);
-        let frustum = if hand_only { CLOSE_UP_FRUSTUM } else { 1.0 };
-        let segment = |a: &Vec3, b: &Vec3, style: ShapeStyle| -> Result<(), String> {
-            match (at(a), at(b)) {
-                (Some(a), Some(b)) => area.draw(&PathElement::new(vec![a, b], style)).map_err(e2s),
-                _ => Ok(()),
-            }
+        let pen = Pen {
+            area,
+            canvas: Canvas::fit(fit, f64::from(w), f64::from(h)),
         };
         let links: Vec<(Vec3, Vec3)> = if hand_only {
             self.near_links().collect()
@@ -139,45 +134,23 @@ impl RigPicture<'_> {
             self.scene.links.clone()
         };
         for (a, b) in &links {
-            segment(a, b, LINK.stroke_width(2))?;
+            pen.segment(a, b, LINK.stroke_width(2))?;
         }
         if !hand_only {
             for b in self.scene.boards.iter().flatten() {
                 for k in 0..4 {
-                    segment(&b[k], &b[(k + 1) % 4], BOARD.stroke_width(2))?;
+                    pen.segment(&b[k], &b[(k + 1) % 4], BOARD.stroke_width(2))?;
                 }
             }
         }
+        let frustum = if hand_only { CLOSE_UP_FRUSTUM } else { 1.0 };
         for (k, cam) in self.scene.cameras.iter().enumerate() {
-            let Some((pose, far)) = cam else { continue };
-            let Some(label) = self.cameras.get(k) else {
-                continue;
-            };
-            if hand_only && !label.hand {
-                continue;
-            }
-            let o = pose.translation.vector;
-            let far = far.map(|f| o + (f - o) * frustum);
-            let style = label.colour.stroke_width(2);
-            for c in 0..4 {
-                segment(&o, &far[c], style)?;
-                segment(&far[c], &far[(c + 1) % 4], style)?;
-            }
-            // The number just beyond the frustum's far face, along its axis,
-            // where neighbouring cameras' numbers part.
-            let centre = far.iter().sum::<Vec3>() / 4.0;
-            if let (Some(a), Some(b)) = (at(&o), at(&centre)) {
-                let (dx, dy) = (f64::from(b.0 - a.0), f64::from(b.1 - a.1));
-                let n = dx.hypot(dy).max(1.0);
-                let (x, y) = (
-                    b.0 + (14.0 * dx / n) as i32,
-                    b.1 + (14.0 * dy / n) as i32 + 5,
-                );
-                let text = (k + 1).to_string();
-                let tw = text_width(text.len(), LABEL) as i32;
-                let tx = (x - tw / 2).clamp(2, w as i32 - 2 - tw);
-                let ty = y.clamp(24, h as i32 - 10);
-                text_line(area, &text, (tx, ty), LABEL, label.colour)?;
+            if let (Some((pose, far)), Some(label)) = (cam, self.cameras.get(k))
+                && (label.hand || !hand_only)
+            {
+                let o = pose.translation.vector;
+                let far = far.map(|f| o + (f - o) * frustum);
+                pen.camera(&o, &far, &(k + 1).to_string(), label.colour)?;
             }
         }
         Ok(())
@@ -212,6 +185,56 @@ impl RigPicture<'_> {
             )?;
         }
         Ok(())
+    }
+}
+
+/// Draws world geometry on one panel through its fitted [`Canvas`].
+struct Pen<'a, DB: DrawingBackend> {
+    area: &'a DrawingArea<DB, Shift>,
+    canvas: Canvas,
+}
+
+impl<DB: DrawingBackend> Pen<'_, DB> {
+    /// The segment `a`-`b` (nothing if either end is behind the eye).
+    fn segment(&self, a: &Vec3, b: &Vec3, style: ShapeStyle) -> Result<(), String> {
+        match (self.canvas.at(a), self.canvas.at(b)) {
+            (Some(a), Some(b)) => self
+                .area
+                .draw(&PathElement::new(vec![a, b], style))
+                .map_err(e2s),
+            _ => Ok(()),
+        }
+    }
+
+    /// A frustum from `o` to its far corners, numbered `text` just beyond
+    /// the far face along its axis, where neighbouring cameras' numbers part.
+    fn camera(
+        &self,
+        o: &Vec3,
+        far: &[Vec3; 4],
+        text: &str,
+        colour: RGBColor,
+    ) -> Result<(), String> {
+        let style = colour.stroke_width(2);
+        for c in 0..4 {
+            self.segment(o, &far[c], style)?;
+            self.segment(&far[c], &far[(c + 1) % 4], style)?;
+        }
+        let centre = far.iter().sum::<Vec3>() / 4.0;
+        let (Some(a), Some(b)) = (self.canvas.at(o), self.canvas.at(&centre)) else {
+            return Ok(());
+        };
+        let (dx, dy) = (f64::from(b.0 - a.0), f64::from(b.1 - a.1));
+        let n = dx.hypot(dy).max(1.0);
+        let (x, y) = (
+            b.0 + (14.0 * dx / n) as i32,
+            b.1 + (14.0 * dy / n) as i32 + 5,
+        );
+        let (w, h) = self.area.dim_in_pixel();
+        let tw = text_width(text.len(), LABEL) as i32;
+        let tx = (x - tw / 2).clamp(2, w as i32 - 2 - tw);
+        let ty = y.clamp(24, h as i32 - 10);
+        text_line(self.area, text, (tx, ty), LABEL, colour)
     }
 }
 
