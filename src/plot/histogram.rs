@@ -130,6 +130,18 @@ impl Figure for ResidualHistogram<'_> {
                 .draw_series(LineSeries::new(pts, style::ORANGE.stroke_width(3)))
                 .map_err(e2s)?;
         }
+        self.key(&key, over, x_max)
+    }
+}
+
+impl ResidualHistogram<'_> {
+    /// The legend: corners, the expected law, the corners past the axis.
+    fn key<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        over: usize,
+        x_max: f64,
+    ) -> Result<(), String> {
         let n = self.norms_px.len();
         let mut items = vec![(Marker::Swatch(style::BLUE), format!("{n} corners"))];
         if let Some(s) = self.noise_sigma_px {
@@ -144,7 +156,6 @@ impl Figure for ResidualHistogram<'_> {
                 format!("{over} beyond {} px", two_digits(x_max)),
             ));
         }
-        legend_row(&key, &items, (70, 24))?;
-        Ok(())
+        legend_row(area, &items, (70, 24)).map(|_| ())
     }
 }
