@@ -382,3 +382,38 @@ fn every_other_figure_stays_on_the_canvas_with_long_names_and_wide_ranges() {
     let out = extents::outside(&fig).unwrap();
     assert!(out.is_empty(), "uncertainty: {out:?}");
 }
+
+#[test]
+fn a_figure_is_written_as_a_pair_or_not_at_all() {
+    use tagan::plot::{HBarPanel, HBars, write_figure};
+    let dir = scratch("pair");
+    std::fs::create_dir_all(&dir).unwrap();
+    let labels = vec!["a".to_string()];
+    let values = [Some(1.0)];
+    let panels = [HBarPanel {
+        title: "RMS",
+        unit: "px",
+        values: &values,
+        max: None,
+        threshold: None,
+    }];
+    let fig = HBars {
+        title: "pair",
+        labels: &labels,
+        panels: &panels,
+    };
+    let files = write_figure(&dir.join("ok.png"), &fig).unwrap();
+    assert!(files.png.is_file() && files.svg.is_file());
+    // The SVG's name is taken by a folder: the error names it and the PNG
+    // written just before is removed again.
+    std::fs::create_dir_all(dir.join("bad.svg")).unwrap();
+    let err = write_figure(&dir.join("bad.png"), &fig).unwrap_err();
+    assert!(err.to_string().contains("bad.svg"), "{err}");
+    assert!(!dir.join("bad.png").exists(), "a PNG without its SVG");
+    let mut left: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    left.sort();
+    assert_eq!(left, ["bad.svg", "ok.png", "ok.svg"], "no temporary files");
+}

@@ -87,17 +87,27 @@ pub struct FigureFiles {
     pub svg: PathBuf,
 }
 
-/// Writes `fig` to `png` and, beside it, to the same stem with `.svg`.
+/// Writes `fig` to `png` and, beside it, to the same stem with `.svg`:
+/// both drawn before either is written, each written atomically, and the
+/// PNG removed again if the SVG cannot be written (never one without the
+/// other, unless an earlier pair was there).
 pub fn write_figure(png: &Path, fig: &impl Figure) -> Result<FigureFiles, PlotError> {
     let svg = png.with_extension("svg");
-    write_atomic(png, &png_bytes(png, fig)?).map_err(|e| PlotError::Write {
+    let (png_data, svg_data) = (png_bytes(png, fig)?, svg_text(&svg, fig)?);
+    let had_png = png.exists();
+    write_atomic(png, &png_data).map_err(|e| PlotError::Write {
         path: png.to_path_buf(),
         message: e.to_string(),
     })?;
-    write_atomic(&svg, svg_text(&svg, fig)?.as_bytes()).map_err(|e| PlotError::Write {
-        path: svg.clone(),
-        message: e.to_string(),
-    })?;
+    if let Err(e) = write_atomic(&svg, svg_data.as_bytes()) {
+        if !had_png {
+            let _ = std::fs::remove_file(png);
+        }
+        return Err(PlotError::Write {
+            path: svg,
+            message: e.to_string(),
+        });
+    }
     Ok(FigureFiles {
         png: png.to_path_buf(),
         svg,
