@@ -36,6 +36,51 @@ pub struct HBars<'a> {
     pub panels: &'a [HBarPanel<'a>],
 }
 
+/// A camera's RMS per view, with the worst-view limit (`ratio` times the
+/// camera's RMS) as the dashed line: the report's and the window's.
+pub struct ViewRmsBars<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// One label per view.
+    pub labels: &'a [String],
+    /// Each view's RMS, px.
+    pub rms_px: &'a [Option<f64>],
+    /// The camera's RMS over all its views, px.
+    pub camera_rms_px: f64,
+    /// The limit's factor.
+    pub ratio: f64,
+}
+
+impl ViewRmsBars<'_> {
+    /// The bars as [`HBars`], handed to `f`.
+    fn with<R>(&self, f: impl FnOnce(&HBars<'_>) -> R) -> R {
+        let limit = self.ratio * self.camera_rms_px;
+        let key = format!("{} x the camera's RMS ({limit:.3} px)", self.ratio);
+        let panels = [HBarPanel {
+            title: "RMS",
+            unit: "px",
+            values: self.rms_px,
+            max: None,
+            threshold: (limit > 0.0 && limit.is_finite()).then_some((limit, key.as_str())),
+        }];
+        f(&HBars {
+            title: self.title,
+            labels: self.labels,
+            panels: &panels,
+        })
+    }
+}
+
+impl Figure for ViewRmsBars<'_> {
+    fn size(&self) -> (u32, u32) {
+        self.with(|b| b.size())
+    }
+
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+        self.with(|b| b.draw(root))
+    }
+}
+
 const PANEL_W: u32 = 440;
 const ROW_H: u32 = 26;
 const COLOURS: [RGBColor; 3] = [style::BLUE, style::ORANGE, style::GREEN];

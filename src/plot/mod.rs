@@ -30,7 +30,7 @@ mod rig_picture;
 pub mod style;
 mod uncertainty_map;
 
-pub use bars::{HBarPanel, HBars};
+pub use bars::{HBarPanel, HBars, ViewRmsBars};
 pub use coverage::{CoverageGrid, CoverageMap};
 pub use histogram::ResidualHistogram;
 pub use lines::{Lines, Series};

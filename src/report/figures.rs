@@ -7,8 +7,8 @@ use std::path::Path;
 use plotters::style::RGBColor;
 
 use crate::plot::{
-    CornerMark, CoverageMap, FieldCorner, HBarPanel, HBars, ResidualField, ResidualHistogram,
-    RigCamera, RigPicture, UncertaintyMapFigure,
+    CornerMark, CoverageMap, FieldCorner, ResidualField, ResidualHistogram, RigCamera, RigPicture,
+    UncertaintyMapFigure, ViewRmsBars,
     legend::Marker,
     style,
     style::{nice_ceil, nice_floor},
@@ -233,20 +233,13 @@ fn view_bars(dir: &Path, s: &Section<'_>, v: &CameraValidation) -> Result<Pictur
             .collect::<Vec<_>>(),
     );
     let values: Vec<Option<f64>> = v.per_view.iter().map(|p| Some(p.rms_px)).collect();
-    let limit = WORST_VIEW_RATIO * v.stats.rms_px;
-    let key = format!("{WORST_VIEW_RATIO} x the camera's RMS ({limit:.3} px)");
-    let panels = [HBarPanel {
-        title: "RMS",
-        unit: "px",
-        values: &values,
-        max: None,
-        threshold: Some((limit, &key)),
-    }];
     let title = format!("{}: RMS per view", s.name);
-    let fig = HBars {
+    let fig = ViewRmsBars {
         title: &title,
         labels: &labels,
-        panels: &panels,
+        rms_px: &values,
+        camera_rms_px: v.stats.rms_px,
+        ratio: WORST_VIEW_RATIO,
     };
     picture(dir, &format!("{}_views", s.name), "per-view RMS", &fig)
 }

@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use super::residuals::ViewFit;
 use super::uncertainty::MapCache;
 use crate::plot::{
-    CornerMark, CoverageGrid, CoverageMap, FieldCorner, Figure, HBarPanel, HBars, ResidualField,
-    ResidualHistogram, UncertaintyMapFigure, write_figure,
+    CornerMark, CoverageGrid, CoverageMap, FieldCorner, Figure, ResidualField, ResidualHistogram,
+    UncertaintyMapFigure, ViewRmsBars, write_figure,
 };
 use crate::projection_uncertainty::CameraMap;
 use crate::report::ReportScale;
@@ -152,20 +152,13 @@ fn view_bars(f: &CameraFigures<'_>, path: &Path) -> Result<[PathBuf; 2], String>
         .collect();
     let all = norms(&field_corners(f));
     let rms = (all.iter().map(|n| n * n).sum::<f64>() / all.len().max(1) as f64).sqrt();
-    let limit = WORST_VIEW_RATIO * rms;
-    let key = format!("{WORST_VIEW_RATIO} x the camera's RMS ({limit:.3} px)");
-    let panels = [HBarPanel {
-        title: "RMS",
-        unit: "px",
-        values: &values,
-        max: None,
-        threshold: (rms > 0.0).then_some((limit, key.as_str())),
-    }];
     let title = format!("{}: RMS per view", f.name);
-    let fig = HBars {
+    let fig = ViewRmsBars {
         title: &title,
         labels: &labels,
-        panels: &panels,
+        rms_px: &values,
+        camera_rms_px: rms,
+        ratio: WORST_VIEW_RATIO,
     };
     write(path, &fig)
 }
