@@ -23,10 +23,9 @@ fn scratch(name: &str) -> std::path::PathBuf {
 const BUNDLE: &str = "calibrations/chiba-mvhand.yaml";
 const RIG: &str = "rigs/chiba-mvhand";
 
-#[test]
-fn json_figures_are_finite_and_positive_and_pictures_are_written() {
-    let dir = scratch("maps");
-    let o = tagan(&[
+/// Every camera's map of the shipped bundle, as JSON, pictures into `dir`.
+fn maps_into(dir: &Path) -> std::process::Output {
+    tagan(&[
         "uncertainty",
         "--bundle",
         BUNDLE,
@@ -35,7 +34,13 @@ fn json_figures_are_finite_and_positive_and_pictures_are_written() {
         "--json",
         "--out",
         dir.to_str().unwrap(),
-    ]);
+    ])
+}
+
+#[test]
+fn json_figures_are_finite_and_positive_and_pictures_are_written() {
+    let dir = scratch("maps");
+    let o = maps_into(&dir);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let rows = doc.as_array().unwrap();
@@ -141,16 +146,7 @@ fn one_camera_failing_does_not_stop_the_others() {
     // right_pad's picture cannot be written (a folder holds its name).
     let dir = scratch("one-fails");
     std::fs::create_dir_all(dir.join("right_pad_uncertainty.png")).unwrap();
-    let o = tagan(&[
-        "uncertainty",
-        "--bundle",
-        BUNDLE,
-        "--rig",
-        RIG,
-        "--json",
-        "--out",
-        dir.to_str().unwrap(),
-    ]);
+    let o = maps_into(&dir);
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("1 of 10 cameras failed"), "{err}");
