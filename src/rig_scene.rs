@@ -101,14 +101,7 @@ pub fn scene(rig: &Rig, bundle: &Bundle, q: &[f64]) -> Scene {
 /// The URDF segments at `q` and the finger pre-shape (the first three
 /// failures noted).
 fn links(rig: &Rig, q: &[f64], notes: &mut Vec<String>) -> Vec<(Vec3, Vec3)> {
-    let mut values: Vec<(&str, f64)> = rig
-        .arm
-        .joint_names()
-        .iter()
-        .map(String::as_str)
-        .zip(q.iter().copied())
-        .collect();
-    values.extend(rig.hand_preshape.iter().map(|(k, v)| (k.as_str(), *v)));
+    let values = rig.joint_values(q);
     let base = rig.arm.base_link();
     let mut links = Vec::new();
     for j in rig.robot.joints() {

@@ -330,6 +330,20 @@ pub struct RigFiles {
 }
 
 impl Rig {
+    /// Every URDF joint value at arm angles `q`: the arm's joints by name,
+    /// then the fingers' pre-shape (what forward kinematics over the whole
+    /// robot, hand included, is evaluated at).
+    pub fn joint_values<'a>(&'a self, q: &[f64]) -> Vec<(&'a str, f64)> {
+        let arm = self
+            .arm
+            .joint_names()
+            .iter()
+            .map(String::as_str)
+            .zip(q.iter().copied());
+        let hand = self.hand_preshape.iter().map(|(k, v)| (k.as_str(), *v));
+        arm.chain(hand).collect()
+    }
+
     /// Loads a rig: `DIR/rig.yaml` (or a path to the yaml file itself) and
     /// its URDF; when no such path exists and `path` is the bare name of a
     /// bundled rig (`chiba-mvhand`), that rig.

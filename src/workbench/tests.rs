@@ -564,14 +564,7 @@ fn rig_scene_puts_cameras_on_their_links() {
     let tool = rig.arm.forward(&q);
     assert!((sc.tool.unwrap().translation.vector - tool.translation.vector).norm() < 1e-12);
     let tool_link = rig.arm.tip_link();
-    let mut values: Vec<(&str, f64)> = rig
-        .arm
-        .joint_names()
-        .iter()
-        .map(String::as_str)
-        .zip(q.iter().copied())
-        .collect();
-    values.extend(rig.hand_preshape.iter().map(|(k, v)| (k.as_str(), *v)));
+    let values = rig.joint_values(&q);
     let tl = rig
         .robot
         .relative_pose(rig.arm.base_link(), tool_link, &values)
