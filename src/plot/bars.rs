@@ -138,11 +138,11 @@ impl Figure for HBars<'_> {
     }
 }
 
-/// One panel of [`HBars`].
 /// A bar chart: value right, one row per label, top row first.
 type BarChart<'a, DB> =
     ChartContext<'a, DB, Cartesian2d<RangedCoordf64, SegmentedCoord<RangedCoordusize>>>;
 
+/// One panel of [`HBars`].
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     labels: &[String],
