@@ -1,19 +1,18 @@
-//! PNG plots of one simulated throw, like the paper's Fig. 7 (estimated vs
+//! Plots of one simulated throw, like the paper's Fig. 7 (estimated vs
 //! true ball trajectory) and Fig. 8 (hand trajectory with and without the
-//! correction), drawn with [`crate::plot`].
+//! correction), drawn with [`crate::plot`] (PNG, and SVG beside it).
 
 use std::path::{Path, PathBuf};
 
+use nalgebra::Vector3;
 use plotters::style::RGBColor;
 
 use super::{SimError, TraceSample};
+use crate::plot::style::{BLUE, GREEN, WARN as RED};
 use crate::plot::{Lines, Series, write_figure};
 
 const BLACK: RGBColor = RGBColor(0, 0, 0);
-const RED: RGBColor = RGBColor(210, 30, 30);
-const BLUE: RGBColor = RGBColor(30, 70, 220);
 const GREY: RGBColor = RGBColor(140, 140, 140);
-const GREEN: RGBColor = RGBColor(20, 150, 60);
 
 fn series<'a>(
     label: &'a str,
@@ -29,8 +28,42 @@ fn series<'a>(
     }
 }
 
-/// Writes the four figures into `dir` and returns their paths, from the
-/// same throw simulated with and without servoing:
+/// `(t, mm)` per axis of `v(sample)` (m), over the samples where it exists.
+fn per_axis(
+    samples: &[TraceSample],
+    v: impl Fn(&TraceSample) -> Option<Vector3<f64>>,
+) -> [Vec<(f64, f64)>; 3] {
+    [0, 1, 2].map(|k| {
+        samples
+            .iter()
+            .filter_map(|s| v(s).map(|d| (s.t, d[k] * 1e3)))
+            .collect()
+    })
+}
+
+/// `(x, z)` of `p(sample)`, the side view.
+fn side<'a>(
+    samples: impl IntoIterator<Item = &'a TraceSample>,
+    p: impl Fn(&TraceSample) -> Option<Vector3<f64>>,
+) -> Vec<(f64, f64)> {
+    samples
+        .into_iter()
+        .filter_map(|s| p(s).map(|v| (v.x, v.z)))
+        .collect()
+}
+
+/// A time series in mm per axis: x, y, z.
+fn xyz_series(axes: &[Vec<(f64, f64)>; 3]) -> [Series<'_>; 3] {
+    [
+        series("x", &axes[0], RED, false),
+        series("y", &axes[1], GREEN, false),
+        series("z", &axes[2], BLUE, false),
+    ]
+}
+
+/// Writes the four figures into `dir` and returns their PNG paths (each
+/// with its SVG beside it), from the same throw simulated with and without
+/// servoing:
 /// * `fig7_ball_xz.png`: the true ball path and the controller's estimate
 ///   (side view, x-z);
 /// * `fig7_estimate_error.png`: estimate minus truth (mm) over time;
@@ -44,19 +77,17 @@ pub fn write_plots(
     without_servo: &[TraceSample],
 ) -> Result<Vec<PathBuf>, SimError> {
     std::fs::create_dir_all(dir).map_err(|e| SimError::Plot(format!("{}: {e}", dir.display())))?;
-    let plot_err = |e: crate::plot::PlotError| SimError::Plot(e.to_string());
-    let xz = |s: &[TraceSample], f: fn(&TraceSample) -> Option<(f64, f64)>| -> Vec<(f64, f64)> {
-        s.iter().filter_map(f).collect()
-    };
-    let ball = xz(with_servo, |t| Some((t.ball.x, t.ball.z)));
-    let est = xz(with_servo, |t| t.estimate.map(|e| (e.x, e.z)));
-    let hand_on = xz(with_servo, |t| Some((t.hand.x, t.hand.z)));
-    let hand_off = xz(without_servo, |t| Some((t.hand.x, t.hand.z)));
     let mut out = Vec::new();
-
-    let path = dir.join("fig7_ball_xz.png");
-    write_figure(
-        &path,
+    let mut put = |name: &str, fig: &Lines<'_>| -> Result<(), SimError> {
+        let files =
+            write_figure(&dir.join(name), fig).map_err(|e| SimError::Plot(e.to_string()))?;
+        out.push(files.png);
+        Ok(())
+    };
+    let ball = side(with_servo, |t| Some(t.ball));
+    let est = side(with_servo, |t| t.estimate);
+    put(
+        "fig7_ball_xz.png",
         &Lines {
             title: "Ball: true vs estimate (side view)",
             x_label: "x (m)",
@@ -66,43 +97,24 @@ pub fn write_plots(
                 series("estimate", &est, RED, true),
             ],
         },
-    )
-    .map_err(plot_err)?;
-    out.push(path);
-
-    let err = |f: fn(&nalgebra::Vector3<f64>) -> f64| -> Vec<(f64, f64)> {
-        with_servo
-            .iter()
-            .filter_map(|t| t.estimate.map(|e| (t.t, f(&(e - t.ball)) * 1e3)))
-            .collect()
-    };
-    let (ex, ey, ez) = (err(|v| v.x), err(|v| v.y), err(|v| v.z));
-    let path = dir.join("fig7_estimate_error.png");
-    write_figure(
-        &path,
+    )?;
+    let error = per_axis(with_servo, |t| t.estimate.map(|e| e - t.ball));
+    put(
+        "fig7_estimate_error.png",
         &Lines {
             title: "Estimate - true ball position",
             x_label: "t (s)",
             y_label: "mm",
-            series: &[
-                series("x", &ex, RED, false),
-                series("y", &ey, GREEN, false),
-                series("z", &ez, BLUE, false),
-            ],
+            series: &xyz_series(&error),
         },
-    )
-    .map_err(plot_err)?;
-    out.push(path);
-
-    let last_t = with_servo.last().map(|s| s.t).unwrap_or(f64::INFINITY);
-    let ball_near: Vec<(f64, f64)> = with_servo
-        .iter()
-        .filter(|t| t.t > last_t - 0.15)
-        .map(|t| (t.ball.x, t.ball.z))
-        .collect();
-    let path = dir.join("fig8_hand_xz.png");
-    write_figure(
-        &path,
+    )?;
+    let last_t = with_servo.last().map_or(f64::INFINITY, |s| s.t);
+    let recent = with_servo.iter().filter(|t| t.t > last_t - 0.15);
+    let ball_near = side(recent, |t| Some(t.ball));
+    let hand_on = side(with_servo, |t| Some(t.hand));
+    let hand_off = side(without_servo, |t| Some(t.hand));
+    put(
+        "fig8_hand_xz.png",
         &Lines {
             title: "Palm centre with and without correction",
             x_label: "x (m)",
@@ -113,32 +125,16 @@ pub fn write_plots(
                 series("ball (last 0.15 s)", &ball_near, BLACK, true),
             ],
         },
-    )
-    .map_err(plot_err)?;
-    out.push(path);
-
-    let cor = |f: fn(&nalgebra::Vector3<f64>) -> f64| -> Vec<(f64, f64)> {
-        with_servo
-            .iter()
-            .map(|t| (t.t, f(&(t.hand - t.hand_plan)) * 1e3))
-            .collect()
-    };
-    let (cx, cy, cz) = (cor(|v| v.x), cor(|v| v.y), cor(|v| v.z));
-    let path = dir.join("fig8_correction.png");
-    write_figure(
-        &path,
+    )?;
+    let correction = per_axis(with_servo, |t| Some(t.hand - t.hand_plan));
+    put(
+        "fig8_correction.png",
         &Lines {
             title: "Hand minus uncorrected plan (with servo)",
             x_label: "t (s)",
             y_label: "mm",
-            series: &[
-                series("x", &cx, RED, false),
-                series("y", &cy, GREEN, false),
-                series("z", &cz, BLUE, false),
-            ],
+            series: &xyz_series(&correction),
         },
-    )
-    .map_err(plot_err)?;
-    out.push(path);
+    )?;
     Ok(out)
 }
