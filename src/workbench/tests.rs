@@ -874,6 +874,19 @@ fn stereo_left_residuals() -> super::residuals::ResidualSet {
     ResidualSet { views, cameras }
 }
 
+/// Types `folder` into the Residuals tab, clicks "Save figures" and
+/// returns what the window says.
+fn save_figures_into(
+    h: &mut Harness<'_, Workbench>,
+    folder: &Path,
+) -> Option<Result<String, String>> {
+    h.state_mut().figures_field = folder.display().to_string();
+    h.run_steps(2);
+    h.get_by_label("Save figures (PNG + SVG)").click();
+    h.run_steps(2);
+    h.state().figures_message.clone()
+}
+
 #[test]
 fn residuals_tab_saves_the_cameras_figures_as_the_report_draws_them() {
     let bundle = Path::new(env!("CARGO_MANIFEST_DIR")).join("calibrations/chiba-mvhand.yaml");
@@ -887,11 +900,7 @@ fn residuals_tab_saves_the_cameras_figures_as_the_report_draws_them() {
     h.state_mut().tab = Tab::Residuals;
     h.state_mut().selected_camera = Some(8);
     h.state_mut().residuals = Some(stereo_left_residuals());
-    h.state_mut().figures_field = dir.join("out").display().to_string();
-    h.run_steps(2);
-    h.get_by_label("Save figures (PNG + SVG)").click();
-    h.run_steps(2);
-    let msg = h.state().figures_message.clone();
+    let msg = save_figures_into(&mut h, &dir.join("out"));
     assert!(
         matches!(&msg, Some(Ok(m)) if m.starts_with("wrote 10 files")),
         "{msg:?}"
@@ -937,11 +946,7 @@ fn residuals_tab_saves_the_cameras_figures_as_the_report_draws_them() {
     );
     // A folder under a file: the error names it, the window keeps going.
     std::fs::write(dir.join("a_file"), "x").unwrap();
-    h.state_mut().figures_field = dir.join("a_file/out").display().to_string();
-    h.run_steps(2);
-    h.get_by_label("Save figures (PNG + SVG)").click();
-    h.run_steps(2);
-    let msg = h.state().figures_message.clone();
+    let msg = save_figures_into(&mut h, &dir.join("a_file/out"));
     assert!(
         matches!(&msg, Some(Err(e)) if e.contains("a_file")),
         "{msg:?}"
