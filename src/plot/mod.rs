@@ -35,7 +35,7 @@ pub use coverage::{CoverageGrid, CoverageMap};
 pub use histogram::ResidualHistogram;
 pub use lines::{Lines, Series};
 pub use residual_field::{CornerMark, FieldCorner, ResidualField};
-pub use rig_picture::{RigCamera, RigPicture, swatch};
+pub use rig_picture::{BOARD, RigCamera, RigPicture, swatch};
 pub use uncertainty_map::UncertaintyMapFigure;
 
 /// Why a picture could not be made.

@@ -41,7 +41,8 @@ const TOP: u32 = 44;
 const BOTTOM: u32 = 40;
 const ROW: u32 = 20;
 const LINK: RGBColor = RGBColor(40, 40, 40);
-const BOARD: RGBColor = RGBColor(90, 110, 160);
+/// The boards' outline colour.
+pub const BOARD: RGBColor = RGBColor(90, 110, 160);
 /// Close-up: links with both ends this near the tool are drawn (m).
 const HAND_RADIUS: f64 = 0.16;
 /// Close-up: frusta drawn at this share of their workspace length, so the

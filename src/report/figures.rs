@@ -315,7 +315,7 @@ pub fn rig_picture(
     ]
     .iter()
     .map(|v| (swatch(verdict_colour(v)), v.word().to_string()))
-    .chain([(Marker::Line(RGBColor(90, 110, 160), 2), "board".to_string())])
+    .chain([(Marker::Line(crate::plot::BOARD, 2), "board".to_string())])
     .collect();
     let title = format!(
         "{}: the rig at its home pose, cameras where the bundle puts them",
@@ -343,6 +343,7 @@ mod tests {
         );
         assert_eq!(readable_labels(&l(&["a.png", "b.png"])), ["a", "b"]);
         assert_eq!(readable_labels(&l(&["", "x"])), ["(unnamed)", "x"]);
+        assert!(readable_labels(&[]).is_empty());
     }
 
     #[test]
