@@ -401,14 +401,15 @@ pub struct CameraUncertainty {
     pub camera: String,
     /// The map at the camera's range.
     pub map: UncertaintyMap,
-    /// The corner noise: the bundle's residual RMS of the camera, px.
-    pub corner_noise_px: Option<f64>,
+    /// The bundle's residual RMS of the camera (2-D, px): what the map is
+    /// judged against (the report's "corner noise" is this / sqrt 2 per axis).
+    pub residual_rms_px: Option<f64>,
 }
 
 impl CameraUncertainty {
-    /// The fraction of the image whose sigma exceeds the corner noise.
-    pub fn fraction_over_noise(&self) -> Option<f64> {
-        self.corner_noise_px.map(|n| self.map.fraction_over(n))
+    /// The fraction of the image whose sigma exceeds the residual RMS.
+    pub fn fraction_over_rms(&self) -> Option<f64> {
+        self.residual_rms_px.map(|n| self.map.fraction_over(n))
     }
 }
 
@@ -462,7 +463,7 @@ pub fn camera_map(
     Ok(CameraMap::Map(Box::new(CameraUncertainty {
         camera: name.to_string(),
         map,
-        corner_noise_px: bc.residuals.as_ref().map(|r| r.rms_px),
+        residual_rms_px: bc.residuals.as_ref().map(|r| r.rms_px),
     })))
 }
 

@@ -377,7 +377,7 @@ fn every_other_figure_stays_on_the_canvas_with_long_names_and_wide_ranges() {
     let fig = UncertaintyMapFigure {
         title: &long,
         map: &map,
-        corner_noise_px: Some(0.05),
+        residual_rms_px: Some(0.05),
     };
     let out = extents::outside(&fig).unwrap();
     assert!(out.is_empty(), "uncertainty: {out:?}");

@@ -47,12 +47,12 @@ fn json_figures_are_finite_and_positive_and_pictures_are_written() {
     assert_eq!(rows.len(), 10, "{doc}");
     for r in rows {
         let name = r["camera"].as_str().unwrap();
-        for key in ["range_m", "median_px", "worst_px", "corner_noise_px"] {
+        for key in ["range_m", "median_px", "worst_px", "residual_rms_px"] {
             let v = r[key].as_f64().unwrap_or(f64::NAN);
             assert!(v.is_finite() && v > 0.0, "{name}.{key} = {v}");
         }
         assert!(r["worst_px"].as_f64() >= r["median_px"].as_f64(), "{r}");
-        let f = r["fraction_over_noise"].as_f64().unwrap();
+        let f = r["fraction_over_rms"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&f), "{name}: {f}");
         let png = dir.join(format!("{name}_uncertainty.png"));
         let img = image::open(&png).unwrap_or_else(|e| panic!("{}: {e}", png.display()));

@@ -273,6 +273,20 @@ fn rotation_axis_spread(
     ((small / big).sqrt(), dominant)
 }
 
+/// The note for a hand camera whose views rotate the tool about one axis
+/// only (`world_from_tool` rotations `rots`): the axis is that of the
+/// relative rotations `tool_i_from_tool_j`, so it is written in the tool
+/// frame (in the world it turns with the tool).
+fn single_axis_note(camera: &str, rots: &[nalgebra::UnitQuaternion<f64>]) -> Option<String> {
+    let (spread, axis) = rotation_axis_spread(rots);
+    (rots.len() >= 2 && spread < 0.1).then(|| {
+        format!(
+            "{camera}: the tool rotates about one axis only between its views (about ({:.2}, {:.2}, {:.2}) in the tool frame): its pose along that axis is poorly constrained; add views rotated about another axis",
+            axis.x, axis.y, axis.z
+        )
+    })
+}
+
 /// How far recorded joint angles may lie outside the URDF's limits (rad):
 /// the encoders' zero offsets, which this calibration can solve, are of
 /// this order.
@@ -1197,13 +1211,7 @@ fn joint_solve_warnings(
         .iter()
         .filter_map(|&f| view_pose(rig, data, c, f).map(|t| t.rotation))
         .collect();
-    let (spread, axis) = rotation_axis_spread(&rots);
-    if rots.len() >= 2 && spread < 0.1 {
-        out.push(format!(
-            "{}: the tool rotates about one axis only between its views (about ({:.2}, {:.2}, {:.2}) in the world): its pose along that axis is poorly constrained; add views rotated about another axis",
-            rc.name, axis.x, axis.y, axis.z
-        ));
-    }
+    out.extend(single_axis_note(&rc.name, &rots));
     let worst_t = uncertainty
         .and_then(Uncertainty::pose_std)
         .map_or(0.0, |p| p.max_translation_mm());
@@ -1256,5 +1264,37 @@ impl RigCalibration {
         b.provenance.iterations = Some(u32::try_from(self.iterations).unwrap_or(u32::MAX));
         b.provenance.final_cost = Some(self.final_cost);
         b
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::single_axis_note;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    /// Views that turn the tool about its own z only, with the tool tilted
+    /// in the world: the note names the axis in the tool frame, (0, 0, 1),
+    /// not the world's (where the axis is the tilted one).
+    #[test]
+    fn the_single_axis_note_names_the_axis_in_the_tool_frame() {
+        let world_from_tilt = UnitQuaternion::from_euler_angles(0.9, -0.4, 0.3);
+        let rots: Vec<_> = [0.0, 0.3, 0.7, 1.1]
+            .iter()
+            .map(|&a| world_from_tilt * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), a))
+            .collect();
+        let note = single_axis_note("left_tip", &rots).expect("one axis: a note");
+        assert!(note.contains("in the tool frame"), "{note}");
+        let tool_z = [
+            "(0.00, 0.00, 1.00)",
+            "(-0.00, -0.00, -1.00)",
+            "(0.00, 0.00, -1.00)",
+        ];
+        assert!(tool_z.iter().any(|z| note.contains(z)), "{note}");
+        let spread: Vec<_> = rots
+            .iter()
+            .zip([0.0, 0.6, -0.5, 0.9])
+            .map(|(r, b)| *r * UnitQuaternion::from_axis_angle(&Vector3::x_axis(), b))
+            .collect();
+        assert_eq!(single_axis_note("left_tip", &spread), None);
     }
 }

@@ -103,7 +103,7 @@ fn one_camera(
         let fig = tagan::plot::UncertaintyMapFigure {
             title: &title,
             map: &u.map,
-            corner_noise_px: u.corner_noise_px,
+            residual_rms_px: u.residual_rms_px,
         };
         let path = dir.join(format!("{name}_uncertainty.png"));
         tagan::plot::write_figure(&path, &fig).map_err(|e| format!("camera {name}: {e}"))?;
@@ -123,8 +123,8 @@ fn json_row(name: &str, m: &Result<CameraMap, String>) -> serde_json::Value {
             "median_px": u.map.median_px,
             "worst_px": u.map.worst_px,
             "worst_at_px": u.map.worst_at,
-            "corner_noise_px": u.corner_noise_px,
-            "fraction_over_noise": u.fraction_over_noise(),
+            "residual_rms_px": u.residual_rms_px,
+            "fraction_over_rms": u.fraction_over_rms(),
         }),
         CameraMap::Unsolved => json!({"camera": name, "status": "unsolved"}),
         CameraMap::NoUncertainty => json!({"camera": name, "status": "no uncertainty"}),
@@ -151,11 +151,11 @@ fn print_map(name: &str, u: &CameraUncertainty) {
         "  {name:<13} range {:.2} m: median {:.3} px, worst {:.3} px at ({:.0}, {:.0})",
         m.range_m, m.median_px, m.worst_px, m.worst_at[0], m.worst_at[1]
     );
-    if let (Some(noise), Some(f)) = (u.corner_noise_px, u.fraction_over_noise())
+    if let (Some(noise), Some(f)) = (u.residual_rms_px, u.fraction_over_rms())
         && f > 0.0
     {
         println!(
-            "  warning: {name}: projection sigma above the corner noise ({noise:.3} px, the residual RMS) over {:.1} % of the image",
+            "  warning: {name}: projection sigma above the residual RMS ({noise:.3} px) over {:.1} % of the image",
             100.0 * f
         );
     }

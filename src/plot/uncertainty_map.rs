@@ -70,7 +70,7 @@ impl LogScale {
 /// A projection uncertainty map as an image-shaped heat map (worst-direction
 /// sigma per grid cell) on a logarithmic colour scale, with the image
 /// border, a colour bar labelled "projection sigma (px, log scale)" with
-/// 1-2-5 ticks, the range in the title, and, when `corner_noise_px` is
+/// 1-2-5 ticks, the range in the title, and, when `residual_rms_px` is
 /// given, the level drawn as a red contour line (cell edges between cells
 /// above and at-or-below it), marked on the colour bar and explained in a
 /// legend line under the plot.
@@ -79,9 +79,9 @@ pub struct UncertaintyMapFigure<'a> {
     pub title: &'a str,
     /// The map.
     pub map: &'a UncertaintyMap,
-    /// The contour level, px: the calibration's residual RMS (what the
-    /// bundle states as its corner noise), if known.
-    pub corner_noise_px: Option<f64>,
+    /// The contour level, px: the calibration's residual RMS (2-D), if
+    /// known.
+    pub residual_rms_px: Option<f64>,
 }
 
 impl UncertaintyMapFigure<'_> {
@@ -95,7 +95,7 @@ impl UncertaintyMapFigure<'_> {
     }
 
     fn legend_h(&self) -> u32 {
-        if self.corner_noise_px.is_some() {
+        if self.residual_rms_px.is_some() {
             32
         } else {
             0
@@ -112,11 +112,11 @@ impl Figure for UncertaintyMapFigure<'_> {
     fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
         let (iw, ch) = self.image_area();
         let (w, _) = self.size();
-        let colours = LogScale::of(&self.map.sigma_px, self.corner_noise_px);
+        let colours = LogScale::of(&self.map.sigma_px, self.residual_rms_px);
         let title = format!("{} (range {:.2} m)", self.title, self.map.range_m);
         let (top, bottom) = root.split_vertically(ch);
         let (left, right) = top.split_horizontally(iw);
-        heat_map(&left, &title, self.map, colours, self.corner_noise_px)?;
+        heat_map(&left, &title, self.map, colours, self.residual_rms_px)?;
         let bar = ColourBar {
             title: "projection sigma (px, log)".into(),
             ticks: colours
@@ -125,11 +125,11 @@ impl Figure for UncertaintyMapFigure<'_> {
                 .map(|v| (colours.t(v), tick_label(v)))
                 .collect(),
             mark: self
-                .corner_noise_px
+                .residual_rms_px
                 .map(|n| (colours.t(n), format!("RMS {}", two_digits(n)))),
         };
         bar.draw(&right, 52, ch as i32 - 56)?;
-        match self.corner_noise_px {
+        match self.residual_rms_px {
             Some(n) => noise_legend(&bottom, n, w),
             None => Ok(()),
         }

@@ -148,7 +148,7 @@ pub fn camera_figures(
         let fig = UncertaintyMapFigure {
             title: &title,
             map: &u.map,
-            corner_noise_px: u.corner_noise_px,
+            residual_rms_px: u.residual_rms_px,
         };
         out.push(picture(
             dir,

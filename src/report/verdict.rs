@@ -23,7 +23,7 @@ pub const MIN_VIEWS: usize = 5;
 /// The set's corners on less than this share of the image's border ring
 /// are a warning: the model is not checked where distortion is largest.
 pub const MIN_BORDER_COVERAGE: f64 = 0.5;
-/// Projection uncertainty above the corner noise over more than this
+/// Projection uncertainty above the residual RMS over more than this
 /// share of the image is a warning.
 pub const MAX_UNCERTAIN_SHARE: f64 = 0.25;
 
@@ -165,7 +165,7 @@ fn border_coverage(e: &Evidence<'_>) -> Option<String> {
 
 /// Projection uncertainty above the calibration's residual RMS (the map).
 fn uncertain_share(e: &Evidence<'_>) -> Option<String> {
-    let f = e.uncertainty?.fraction_over_noise()?;
+    let f = e.uncertainty?.fraction_over_rms()?;
     (f > MAX_UNCERTAIN_SHARE).then(|| {
         format!(
             "projection uncertainty above the calibration's residual RMS over {:.0} % of the image (limit {:.0} %; uncertainty map)",
@@ -173,4 +173,229 @@ fn uncertain_share(e: &Evidence<'_>) -> Option<String> {
             100.0 * MAX_UNCERTAIN_SHARE
         )
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bundle::{CameraStatus, ResidualStats};
+    use crate::projection_uncertainty::UncertaintyMap;
+    use crate::validation::{CornerVector, ViewValidation};
+
+    const RMS: f64 = 0.1;
+
+    /// A camera that passes every check: 8 views of 100 corners at
+    /// `RMS`, held out as well as fitted, the whole image covered, a
+    /// projection sigma a tenth of the residual RMS.
+    struct Case {
+        validation: CameraValidation,
+        calibration_rms_px: Option<f64>,
+        coverage: CoverageGrid,
+        uncertainty: CameraUncertainty,
+    }
+
+    impl Case {
+        fn good() -> Self {
+            let per_view = (0..8)
+                .map(|f| ViewValidation {
+                    view: format!("v{f}.png"),
+                    frame: f,
+                    rms_px: RMS,
+                    max_px: 2.0 * RMS,
+                    points: 100,
+                })
+                .collect();
+            let vectors = (0..800)
+                .map(|k| CornerVector {
+                    frame: k / 100,
+                    pixel: [(k % 100) as f64, 10.0],
+                    residual: [RMS, 0.0],
+                    projected: true,
+                })
+                .collect();
+            let validation = CameraValidation {
+                name: "left_tip".into(),
+                stats: ResidualStats {
+                    rms_px: RMS,
+                    p95_px: RMS,
+                    max_px: 2.0 * RMS,
+                    points: 800,
+                    views: 8,
+                },
+                per_view,
+                worst: Vec::new(),
+                closed_loop: None,
+                status: CameraStatus::Ok,
+                notes: Vec::new(),
+                vectors,
+                resolution: [320, 200],
+            };
+            let coverage = CoverageGrid {
+                resolution: [320, 200],
+                cols: 16,
+                rows: 10,
+                views: vec![1; 160],
+            };
+            let map = UncertaintyMap {
+                range_m: 0.3,
+                step_px: 10.0,
+                cols: 10,
+                rows: 10,
+                resolution: [320, 200],
+                sigma_px: vec![0.1 * RMS; 100],
+                covariance: vec![None; 100],
+                median_px: 0.1 * RMS,
+                worst_px: 0.1 * RMS,
+                worst_at: [0.0, 0.0],
+            };
+            let uncertainty = CameraUncertainty {
+                camera: "left_tip".into(),
+                map,
+                residual_rms_px: Some(RMS),
+            };
+            Case {
+                validation,
+                calibration_rms_px: Some(RMS),
+                coverage,
+                uncertainty,
+            }
+        }
+
+        fn verdict(&self) -> CameraVerdict {
+            judge(&Evidence {
+                validation: &self.validation,
+                calibration_rms_px: self.calibration_rms_px,
+                noise_sigma_px: self.calibration_rms_px.map(|r| r / 2f64.sqrt()),
+                coverage: &self.coverage,
+                uncertainty: Some(&self.uncertainty),
+            })
+        }
+
+        /// The one reason of a warning verdict.
+        fn only_reason(&self) -> String {
+            match self.verdict() {
+                CameraVerdict::Warning(r) if r.len() == 1 => r[0].clone(),
+                v => panic!("expected one reason, got {v:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_camera_within_every_limit_is_ok() {
+        assert_eq!(Case::good().verdict(), CameraVerdict::Ok);
+        assert_eq!(Case::good().verdict().word(), "ok");
+    }
+
+    #[test]
+    fn a_held_out_rms_beyond_twice_the_calibrations_is_a_warning() {
+        let mut c = Case::good();
+        c.calibration_rms_px = Some(RMS / (HELD_OUT_RATIO * 0.99));
+        assert_eq!(c.verdict(), CameraVerdict::Ok, "just inside the limit");
+        c.calibration_rms_px = Some(RMS / (HELD_OUT_RATIO * 1.01));
+        let r = c.only_reason();
+        assert!(
+            r.contains("on this set is 2.0x") && r.contains("limit 2x"),
+            "{r}"
+        );
+    }
+
+    #[test]
+    fn a_view_beyond_three_times_the_cameras_rms_is_a_warning() {
+        let mut c = Case::good();
+        c.validation.per_view[5].rms_px = 2.9 * RMS;
+        assert_eq!(c.verdict(), CameraVerdict::Ok);
+        c.validation.per_view[5].rms_px = 3.2 * RMS;
+        let r = c.only_reason();
+        assert!(
+            r.contains("view v5.png") && r.contains("per-view bars"),
+            "{r}"
+        );
+    }
+
+    #[test]
+    fn more_than_one_percent_outliers_is_a_warning() {
+        let mut c = Case::good();
+        let limit = OUTLIER_SIGMAS * RMS / 2f64.sqrt();
+        for v in &mut c.validation.vectors[..8] {
+            v.residual = [1.01 * limit, 0.0];
+        }
+        assert_eq!(
+            c.verdict(),
+            CameraVerdict::Ok,
+            "8 of 800 is 1 %: not beyond"
+        );
+        c.validation.vectors[8].residual = [0.0, 1.01 * limit];
+        let r = c.only_reason();
+        assert!(
+            r.contains("9 corners (1.1 %)") && r.contains("residual field"),
+            "{r}"
+        );
+    }
+
+    #[test]
+    fn an_unprojected_corner_is_a_warning_and_no_outlier() {
+        let mut c = Case::good();
+        for v in &mut c.validation.vectors[..20] {
+            v.projected = false;
+            v.residual = [377.0, 0.0];
+        }
+        let r = c.only_reason();
+        assert!(r.starts_with("20 corners could not be projected"), "{r}");
+    }
+
+    #[test]
+    fn fewer_than_five_views_is_a_warning() {
+        let mut c = Case::good();
+        c.validation.stats.views = MIN_VIEWS;
+        assert_eq!(c.verdict(), CameraVerdict::Ok);
+        c.validation.stats.views = MIN_VIEWS - 1;
+        assert_eq!(
+            c.only_reason(),
+            "only 4 views in this set (at least 5 to judge the camera)"
+        );
+    }
+
+    #[test]
+    fn a_border_ring_under_half_covered_is_a_warning() {
+        let mut c = Case::good();
+        let ring: Vec<usize> = (0..160)
+            .filter(|k| k % 16 == 0 || k / 16 == 0 || k % 16 == 15 || k / 16 == 9)
+            .collect();
+        for &k in &ring[..ring.len() / 2] {
+            c.coverage.views[k] = 0;
+        }
+        assert_eq!(c.verdict(), CameraVerdict::Ok, "half the ring is enough");
+        c.coverage.views[ring[ring.len() / 2]] = 0;
+        let r = c.only_reason();
+        assert!(
+            r.contains("border cells") && r.contains("coverage map"),
+            "{r}"
+        );
+    }
+
+    #[test]
+    fn uncertainty_above_the_residual_rms_over_a_quarter_is_a_warning() {
+        let mut c = Case::good();
+        for s in &mut c.uncertainty.map.sigma_px[..25] {
+            *s = 1.5 * RMS;
+        }
+        assert_eq!(c.verdict(), CameraVerdict::Ok, "25 % is not beyond");
+        c.uncertainty.map.sigma_px[25] = 1.5 * RMS;
+        let r = c.only_reason();
+        assert!(
+            r.contains("over 26 %") && r.contains("uncertainty map"),
+            "{r}"
+        );
+    }
+
+    #[test]
+    fn every_tripped_check_gives_its_reason() {
+        let mut c = Case::good();
+        c.validation.stats.views = 2;
+        c.validation.vectors[0].projected = false;
+        match c.verdict() {
+            CameraVerdict::Warning(r) => assert_eq!(r.len(), 2, "{r:?}"),
+            v => panic!("{v:?}"),
+        }
+    }
 }

@@ -53,7 +53,7 @@ pub fn save(f: &CameraFigures<'_>, dir: &Path) -> Result<Vec<PathBuf>, String> {
         let fig = UncertaintyMapFigure {
             title: &title,
             map: &m.map,
-            corner_noise_px: m.corner_noise_px,
+            residual_rms_px: m.residual_rms_px,
         };
         out.extend(write(&path("uncertainty"), &fig)?);
     }

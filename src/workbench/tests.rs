@@ -818,7 +818,7 @@ fn residuals_tab_shows_the_selected_cameras_projection_uncertainty() {
     h.run_steps(2);
     h.get_by_label_contains("stereo_left: projection uncertainty");
     h.get_by_label_contains("fixed in the parent frame at 1.66 m");
-    h.get_by_label_contains("warning: above the corner noise");
+    h.get_by_label_contains("warning: above the residual RMS");
     let Some((_, Ok(crate::projection_uncertainty::CameraMap::Map(m)))) =
         h.state().uncertainty_map.clone()
     else {

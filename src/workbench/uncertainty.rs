@@ -57,13 +57,13 @@ fn figures_and_map(ui: &mut egui::Ui, m: &CameraUncertainty) {
         "1-sigma of the pixel of a point fixed in the parent frame at {:.2} m, worst direction: median {:.3} px, worst {:.3} px at ({:.0}, {:.0})",
         map.range_m, map.median_px, map.worst_px, map.worst_at[0], map.worst_at[1]
     ));
-    if let (Some(noise), Some(frac)) = (m.corner_noise_px, m.fraction_over_noise())
+    if let (Some(noise), Some(frac)) = (m.residual_rms_px, m.fraction_over_rms())
         && frac > 0.0
     {
         ui.colored_label(
             egui::Color32::from_rgb(240, 150, 60),
             format!(
-                "warning: above the corner noise ({noise:.3} px) over {:.1} % of the image (outside the red line): add views with the board there",
+                "warning: above the residual RMS ({noise:.3} px) over {:.1} % of the image (outside the red line): add views with the board there",
                 100.0 * frac
             ),
         );
@@ -113,7 +113,7 @@ fn heat_map(ui: &mut egui::Ui, m: &CameraUncertainty, lo: f64, hi: f64) {
             }
         }
     }
-    if let Some(noise) = m.corner_noise_px {
+    if let Some(noise) = m.residual_rms_px {
         let over = |c: usize, r: usize| map.sigma_px[r * map.cols + c] > noise;
         let stroke = egui::Stroke::new(2.0, egui::Color32::from_rgb(255, 60, 60));
         for r in 0..map.rows {
