@@ -213,12 +213,35 @@ fn a_report_replaces_a_report_but_not_another_folder() {
     let root = scratch("replace");
     let dir = root.join("report");
     write_report(&dir, &input).unwrap();
-    std::fs::write(dir.join("stale.png"), b"x").unwrap();
+    // A file of the earlier report that the new one does not write (a
+    // camera gone from the bundle) goes with the old report.
+    let marker = std::fs::read_to_string(dir.join(tagan::report::MARKER)).unwrap();
+    std::fs::write(dir.join("gone_camera.png"), b"x").unwrap();
+    std::fs::write(
+        dir.join(tagan::report::MARKER),
+        format!("{marker}gone_camera.png\n"),
+    )
+    .unwrap();
     write_report(&dir, &input).unwrap();
     assert!(
-        !dir.join("stale.png").exists(),
+        !dir.join("gone_camera.png").exists(),
         "the old report is replaced whole"
     );
+    // A file a user put into the report (notes, in a folder of their own
+    // too) is not deleted: the report is refused naming them, untouched.
+    std::fs::write(dir.join("notes.txt"), b"mine").unwrap();
+    std::fs::create_dir_all(dir.join("mine")).unwrap();
+    std::fs::write(dir.join("mine/photo.jpg"), b"mine").unwrap();
+    let before = std::fs::read_dir(&dir).unwrap().count();
+    let err = write_report(&dir, &input).unwrap_err();
+    assert!(matches!(err, ReportError::ForeignFiles { .. }), "{err}");
+    let msg = err.to_string();
+    assert!(msg.contains("mine/photo.jpg, notes.txt"), "{msg}");
+    assert_eq!(std::fs::read(dir.join("notes.txt")).unwrap(), b"mine");
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), before);
+    std::fs::remove_file(dir.join("notes.txt")).unwrap();
+    std::fs::remove_dir_all(dir.join("mine")).unwrap();
+    write_report(&dir, &input).unwrap();
     // A folder of someone's files is refused, untouched.
     let theirs = root.join("photos");
     std::fs::create_dir_all(&theirs).unwrap();

@@ -51,7 +51,23 @@ pub enum ReportError {
         "report folder {0} exists, is not empty and is not a tagan report (no {MARKER}): choose a new or empty folder"
     )]
     NotAReport(PathBuf),
+    /// The earlier report holds files it did not write (a user's notes),
+    /// which replacing it would delete.
+    #[error(
+        "report folder {dir} holds files the earlier report did not write ({}): move them out or choose another folder",
+        files.join(", ")
+    )]
+    ForeignFiles {
+        /// The report folder.
+        dir: PathBuf,
+        /// Its files that no report wrote, relative to it.
+        files: Vec<String>,
+    },
 }
+
+/// The marker's first line; the files the report wrote follow, one per
+/// line, so that a later report replaces exactly those.
+const MARKER_HEAD: &str = "written by tagan validate --report; its files:";
 
 /// What a report is made from.
 pub struct ReportInput<'a> {
@@ -70,16 +86,7 @@ pub struct ReportInput<'a> {
 /// Writes the report of `input` into the folder `dir` (replacing an
 /// earlier report there); returns its `index.html`.
 pub fn write_report(dir: &Path, input: &ReportInput<'_>) -> Result<PathBuf, ReportError> {
-    let replace = match std::fs::read_dir(dir) {
-        Ok(mut entries) => {
-            let empty = entries.next().is_none();
-            if !empty && !dir.join(MARKER).exists() {
-                return Err(ReportError::NotAReport(dir.to_path_buf()));
-            }
-            !empty
-        }
-        Err(_) => false,
-    };
+    let replace = replaceable(dir)?;
     let sections = plan(input);
     let mut failure = None;
     let written = write_dir_atomic(dir, replace, |tmp| {
@@ -116,5 +123,71 @@ fn fill(tmp: &Path, input: &ReportInput<'_>, sections: &[Section<'_>]) -> Result
         })
     };
     write("index.html", html.as_bytes())?;
-    write(MARKER, b"written by tagan validate --report\n")
+    let mut marker = format!("{MARKER_HEAD}\n");
+    for f in files_below(tmp).map_err(|e| ReportError::Write {
+        path: tmp.to_path_buf(),
+        message: e.to_string(),
+    })? {
+        marker.push_str(&f);
+        marker.push('\n');
+    }
+    write(MARKER, marker.as_bytes())
+}
+
+/// Whether `dir` holds an earlier report to replace (`false`: it is
+/// missing or empty). A folder without the marker is refused, and so is a
+/// report holding files its marker does not list (an older tagan's marker
+/// lists none: then every file but the marker counts as foreign).
+fn replaceable(dir: &Path) -> Result<bool, ReportError> {
+    let Ok(mut entries) = std::fs::read_dir(dir) else {
+        return Ok(false);
+    };
+    if entries.next().is_none() {
+        return Ok(false);
+    }
+    let Ok(marker) = std::fs::read_to_string(dir.join(MARKER)) else {
+        return Err(ReportError::NotAReport(dir.to_path_buf()));
+    };
+    let written: std::collections::BTreeSet<&str> = marker
+        .lines()
+        .skip_while(|l| *l != MARKER_HEAD)
+        .skip(1)
+        .collect();
+    let unreadable = |e: std::io::Error| ReportError::Write {
+        path: dir.to_path_buf(),
+        message: e.to_string(),
+    };
+    let foreign: Vec<String> = files_below(dir)
+        .map_err(unreadable)?
+        .into_iter()
+        .filter(|f| f != MARKER && !written.contains(f.as_str()))
+        .collect();
+    if foreign.is_empty() {
+        Ok(true)
+    } else {
+        Err(ReportError::ForeignFiles {
+            dir: dir.to_path_buf(),
+            files: foreign,
+        })
+    }
+}
+
+/// Every file (and symbolic link) below `dir`, relative to it with `/`
+/// separators, sorted; symbolic links are not followed.
+fn files_below(dir: &Path) -> std::io::Result<Vec<String>> {
+    let mut out = Vec::new();
+    let mut stack = vec![PathBuf::new()];
+    while let Some(rel) = stack.pop() {
+        for e in std::fs::read_dir(dir.join(&rel))? {
+            let e = e?;
+            let path = rel.join(e.file_name());
+            if e.file_type()?.is_dir() {
+                stack.push(path);
+            } else {
+                out.push(path.to_string_lossy().replace('\\', "/"));
+            }
+        }
+    }
+    out.sort();
+    Ok(out)
 }
