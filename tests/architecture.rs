@@ -54,23 +54,101 @@ fn code(path: &Path) -> String {
         .join("\n")
 }
 
-/// The top-level modules a module names as `crate::X` (other than itself).
+/// The top-level modules a module names (other than itself): `crate::X`,
+/// `crate::{X, Y::z}` groups, and `super::` chains that climb to the crate
+/// root (`super::super::X` from `src/a/b.rs`).
 fn uses(module: &str) -> BTreeSet<String> {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut out = BTreeSet::new();
     for f in module_files(module) {
-        let text = code(&f);
-        for (k, _) in text.match_indices("crate::") {
-            let rest = &text[k + "crate::".len()..];
-            let name: String = rest
-                .chars()
-                .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
-                .collect();
-            if !name.is_empty() && name != module {
-                out.insert(name);
-            }
+        let path = module_path(f.strip_prefix(&src).unwrap());
+        out.extend(names_used(&code(&f), &path));
+    }
+    out.remove(module);
+    out
+}
+
+/// The module path of a file below `src/`: `a/b.rs` and `a/b/mod.rs` are
+/// `[a, b]`.
+fn module_path(rel: &Path) -> Vec<String> {
+    let mut parts: Vec<String> = rel
+        .with_extension("")
+        .iter()
+        .map(|p| p.to_string_lossy().into_owned())
+        .collect();
+    if parts.last().is_some_and(|p| p == "mod") {
+        parts.pop();
+    }
+    parts
+}
+
+/// The top-level modules that the code `text` of the module at `path`
+/// names through `crate::` or `super::`.
+fn names_used(text: &str, path: &[String]) -> BTreeSet<String> {
+    let mut out = BTreeSet::new();
+    let is_ident = |c: char| c.is_ascii_alphanumeric() || c == '_';
+    for (k, _) in text.match_indices("crate::") {
+        if text[..k].chars().next_back().is_some_and(is_ident) {
+            continue;
+        }
+        out.extend(heads(&text[k + "crate::".len()..]));
+    }
+    for (k, _) in text.match_indices("super::") {
+        // A chain is read from its first `super::`.
+        let before = &text[..k];
+        if before.ends_with("super::") || before.chars().next_back().is_some_and(is_ident) {
+            continue;
+        }
+        let mut rest = &text[k..];
+        let mut up = 0;
+        while let Some(r) = rest.strip_prefix("super::") {
+            rest = r;
+            up += 1;
+        }
+        if up >= path.len() {
+            out.extend(heads(rest)); // at the crate root
+        } else {
+            out.insert(path[0].clone()); // still inside its own top module
         }
     }
     out
+}
+
+/// The first names of a path tail: `x::y` gives `x`, `{x, y::z, w}` gives
+/// `x`, `y` and `w` (nested groups are inside those names).
+fn heads(rest: &str) -> Vec<String> {
+    let ident = |s: &str| -> String {
+        s.trim_start()
+            .chars()
+            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+            .collect()
+    };
+    let Some(group) = rest.trim_start().strip_prefix('{') else {
+        return vec![ident(rest)]
+            .into_iter()
+            .filter(|n| !n.is_empty())
+            .collect();
+    };
+    let (mut depth, mut items, mut item) = (0usize, Vec::new(), String::new());
+    for c in group.chars() {
+        match c {
+            '{' => depth += 1,
+            '}' if depth == 0 => break,
+            '}' => depth -= 1,
+            ',' if depth == 0 => {
+                items.push(std::mem::take(&mut item));
+                continue;
+            }
+            _ => {}
+        }
+        item.push(c);
+    }
+    items.push(item);
+    items
+        .iter()
+        .map(|i| ident(i))
+        .filter(|n| !n.is_empty() && n != "self")
+        .collect()
 }
 
 fn assert_only(module: &str, allowed: &[&str]) {
@@ -178,4 +256,46 @@ fn only_the_window_uses_egui() {
             "{rel} uses the window toolkit"
         );
     }
+}
+
+#[test]
+fn the_scan_sees_grouped_and_relative_imports() {
+    let at = |p: &str| module_path(Path::new(p));
+    let names =
+        |text: &str, p: &str| -> Vec<String> { names_used(text, &at(p)).into_iter().collect() };
+    assert_eq!(at("controller/servo.rs"), ["controller", "servo"]);
+    assert_eq!(at("controller/mod.rs"), ["controller"]);
+    assert_eq!(
+        names(
+            "use crate::{sim, geometry::{Iso3, Vec3}, self};",
+            "controller.rs"
+        ),
+        ["geometry", "sim"]
+    );
+    assert_eq!(names("use crate::sim::throw;", "controller.rs"), ["sim"]);
+    // From src/controller/servo.rs, `super::` is the controller itself and
+    // `super::super::` the crate root.
+    assert_eq!(
+        names("use super::kalman::Kalman;", "controller/servo.rs"),
+        ["controller"]
+    );
+    assert_eq!(
+        names("use super::super::sim::World;", "controller/servo.rs"),
+        ["sim"]
+    );
+    assert_eq!(
+        names(
+            "use super::super::{synth, detect::x};",
+            "controller/servo.rs"
+        ),
+        ["detect", "synth"]
+    );
+    assert_eq!(
+        names("use super::calibrate::x;", "controller.rs"),
+        ["calibrate"]
+    );
+    assert_eq!(
+        names("let a = foo_crate::x; // not ours", "controller.rs"),
+        Vec::<String>::new()
+    );
 }
