@@ -380,3 +380,20 @@ fn a_moved_capture_set_still_finds_its_rig() {
     // The truth bundle validates against the carried rig.
     Bundle::load(&moved.join("truth.yaml"), &copy).unwrap();
 }
+
+/// `.ci/run` builds with overflow checks (`TAGAN_REQUIRE_OVERFLOW_CHECKS=1`
+/// beside `CARGO_PROFILE_RELEASE_OVERFLOW_CHECKS=true`): an integer that
+/// wraps there panics instead of going on with a wrong number.
+#[test]
+fn overflow_checks_are_on_where_required() {
+    if std::env::var("TAGAN_REQUIRE_OVERFLOW_CHECKS").as_deref() != Ok("1") {
+        eprintln!("skipped: TAGAN_REQUIRE_OVERFLOW_CHECKS is not 1 (only .ci/run requires them)");
+        return;
+    }
+    let wrapped =
+        std::panic::catch_unwind(|| std::hint::black_box(u8::MAX) + std::hint::black_box(1u8));
+    assert!(
+        wrapped.is_err(),
+        "255u8 + 1 did not panic: overflow checks are off"
+    );
+}
