@@ -22,6 +22,7 @@
 //! are relative to the manifest.
 
 pub mod bayer;
+pub mod decode;
 pub mod import;
 pub mod trajectory;
 
@@ -252,7 +253,7 @@ impl CaptureSet {
         let file: ManifestFile =
             serde_saphyr::from_str(&text).map_err(|e| CaptureError::Parse {
                 path: path.to_path_buf(),
-                message: e.to_string(),
+                message: yaml_error_line(&e),
             })?;
         Self::from_manifest(file, path)
     }
@@ -507,26 +508,19 @@ impl CaptureSet {
     }
 }
 
-/// Loads an image file as 8-bit grey; raw Bayer mosaics are demosaiced.
+/// Loads an image file as 8-bit grey, decoded strictly
+/// ([`decode::decode_strict`]: a truncated or damaged file is refused,
+/// naming it); raw Bayer mosaics are demosaiced.
 pub fn load_gray(
     path: &Path,
     bayer: Option<BayerPattern>,
 ) -> Result<image::GrayImage, CaptureError> {
-    let img = image::ImageReader::open(path)
-        .map_err(|e| CaptureError::Image {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?
-        .with_guessed_format()
-        .map_err(|e| CaptureError::Image {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?
-        .decode()
-        .map_err(|e| CaptureError::Image {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+    let image_err = |message: String| CaptureError::Image {
+        path: path.to_path_buf(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|e| image_err(e.to_string()))?;
+    let img = decode::decode_strict(&bytes).map_err(image_err)?;
     match bayer {
         Some(pattern) => {
             if img.color().has_color() {
@@ -569,6 +563,21 @@ fn in_rig_order(t: JointTrajectory, rig: Option<&Path>) -> JointTrajectory {
         return t;
     };
     t.select(rig.arm.joint_names()).unwrap_or(t)
+}
+
+/// The YAML parser's error as one line (`line 4 column 3: duplicate
+/// mapping key: /a`): no source snippet, no hint at parser options.
+pub(crate) fn yaml_error_line(e: &serde_saphyr::Error) -> String {
+    let full = e.without_snippet().to_string();
+    let mut first = full.lines().next().unwrap_or_default();
+    first = first.strip_prefix("error: ").unwrap_or(first);
+    for tail in [", set DuplicateKeyPolicy", " at line "] {
+        first = first.find(tail).map_or(first, |i| &first[..i]);
+    }
+    match e.location().filter(|l| l.line() > 0) {
+        Some(l) => format!("line {} column {}: {first}", l.line(), l.column()),
+        None => first.to_string(),
+    }
 }
 
 /// The manifest's `rig:` relative to its folder, or a bundled rig's name.

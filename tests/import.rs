@@ -69,8 +69,14 @@ impl Cdr {
     /// `std_msgs/Header` with a stamp (0 = unstamped), rounded to the ns.
     fn header(&mut self, t: f64) -> &mut Self {
         let ns = (t * 1e9).round() as i64;
-        self.u32(ns.div_euclid(1_000_000_000) as i32 as u32);
-        self.u32(ns.rem_euclid(1_000_000_000) as u32);
+        self.stamp(
+            ns.div_euclid(1_000_000_000) as i32 as u32,
+            ns.rem_euclid(1_000_000_000) as u32,
+        )
+    }
+    /// `std_msgs/Header` with `sec` and `nanosec` as they go on the wire.
+    fn stamp(&mut self, sec: u32, nanosec: u32) -> &mut Self {
+        self.u32(sec).u32(nanosec);
         self.string("frame")
     }
 }
@@ -115,6 +121,18 @@ fn image_msg(t: f64, img: &image::GrayImage, form: Form) -> Vec<u8> {
 fn joint_msg(t: f64, names: &[String], q: &[f64]) -> Vec<u8> {
     let mut c = Cdr::new();
     c.header(t);
+    joint_body(c, names, q)
+}
+
+/// A joint state whose header stamp is `sec`, `nanosec` as on the wire.
+fn joint_msg_stamped(sec: u32, nanosec: u32, names: &[String], q: &[f64]) -> Vec<u8> {
+    let mut c = Cdr::new();
+    c.stamp(sec, nanosec);
+    joint_body(c, names, q)
+}
+
+/// A joint state's fields after its header.
+fn joint_body(mut c: Cdr, names: &[String], q: &[f64]) -> Vec<u8> {
     c.u32(names.len() as u32);
     for n in names {
         c.string(n);
@@ -663,6 +681,27 @@ enum Fault {
     MissingJoint,
     Backwards,
     Float,
+    /// Joint state 3 has a position more than names.
+    ExtraPosition,
+    /// Joint state 0 stamped `sec = u32::MAX` (-1 s as the int32 it is).
+    NegativeSec,
+    /// Joint state 2 stamped 8 s + 1.02e9 ns (its true time, not a valid
+    /// `Time`).
+    BigNanosec,
+    /// Joint states 7 and 100 and image 1 with a zero header stamp, the
+    /// rest stamped.
+    MixedStamps,
+}
+
+/// Joint state `i` of a small bag at `t`, with the fault's quirk.
+fn small_joint_msg(fault: Fault, i: usize, t: f64, names: &[String], q: &[f64]) -> Vec<u8> {
+    match (fault, i) {
+        (Fault::ExtraPosition, 3) => joint_msg(t, names, &[q, &[0.5]].concat()),
+        (Fault::NegativeSec, 0) => joint_msg_stamped(u32::MAX, 0, names, q),
+        (Fault::BigNanosec, 2) => joint_msg_stamped(8, 1_020_000_000, names, q),
+        (Fault::MixedStamps, 7 | 100) => joint_msg_stamped(0, 0, names, q),
+        _ => joint_msg(t, names, q),
+    }
 }
 
 /// Three still frames of `thumb_tip` (blank images) and joint states.
@@ -682,7 +721,7 @@ fn small_bag(rig: &Rig, path: &Path, fault: Fault) {
                 t,
                 JOINTS_TOPIC.into(),
                 "sensor_msgs/msg/JointState",
-                joint_msg(t, &names, &q),
+                small_joint_msg(fault, i, t, &names, &q),
             )
         })
         .collect();
@@ -694,11 +733,16 @@ fn small_bag(rig: &Rig, path: &Path, fault: Fault) {
     let blank = image::GrayImage::new(320, 200);
     for k in 0..3 {
         let t = 10.0 + k as f64;
+        let header_t = if fault == Fault::MixedStamps && k == 1 {
+            0.0
+        } else {
+            t
+        };
         msgs.push((
             t,
             topic_of("thumb_tip"),
             "sensor_msgs/msg/Image",
-            image_msg(t, &blank, form),
+            image_msg(header_t, &blank, form),
         ));
     }
     // Written in message order (the backwards stamp stays at index 5).
@@ -878,4 +922,502 @@ fn a_folder_of_stamped_images_imports_with_json_joint_states() {
         imported.cameras[c].bayer,
         rig.camera("stereo_right").unwrap().bayer
     );
+}
+
+/// A 320x200 JPEG (thumb_tip's size) of a textured image: entropy-coded
+/// data all the way down, so a cut-off half misses real content.
+fn textured_jpeg() -> Vec<u8> {
+    let img = image::GrayImage::from_fn(320, 200, |x, y| {
+        image::Luma([(((x / 8 + y / 8) % 2) * 160 + (x + 2 * y) % 90) as u8])
+    });
+    let mut out = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 90)
+        .encode_image(&img)
+        .unwrap();
+    out
+}
+
+/// A still arm's joint states from 9 s to 13 s and `thumb_tip` images as
+/// `CompressedImage` JPEG files at 10, 11, 12 s.
+fn jpeg_bag(rig: &Rig, path: &Path, files: &[Vec<u8>]) {
+    let names = rig.arm.joint_names().to_vec();
+    let q = vec![0.1; names.len()];
+    let times: Vec<f64> = (0..400).map(|i| 9.0 + i as f64 * 0.01).collect();
+    let mut msgs = joint_messages_named(&times, &names, &q);
+    for (k, file) in files.iter().enumerate() {
+        let t = 10.0 + k as f64;
+        let mut c = Cdr::new();
+        c.header(t).string("jpeg").bytes(file);
+        msgs.push((t, topic_of("thumb_tip"), schema(Form::Png), c.0));
+    }
+    write_bag(path, msgs);
+}
+
+/// Joint states of a still arm at `q`, stamped `times`.
+fn joint_messages_named(times: &[f64], names: &[String], q: &[f64]) -> Vec<Msg> {
+    times
+        .iter()
+        .map(|&t| {
+            let data = joint_msg(t, names, q);
+            (t, JOINTS_TOPIC.into(), "sensor_msgs/msg/JointState", data)
+        })
+        .collect()
+}
+
+#[test]
+fn a_truncated_jpeg_is_dropped_and_named_not_padded_with_grey() {
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("import_truncated_jpeg");
+    let jpg = textured_jpeg();
+    let half = jpg[..jpg.len() / 2].to_vec();
+    // The lenient decoder takes the half file as a whole picture.
+    assert!(image::load_from_memory(&half).is_ok());
+    let bag = dir.join("jpeg.mcap");
+    jpeg_bag(&rig, &bag, &[jpg.clone(), half.clone(), jpg.clone()]);
+    let out = dir.join("set");
+    let run = import_small(&bag, &out, &topic_of("thumb_tip"), &[]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    println!("{stdout}");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(stdout.contains("imported 2 frames"), "{stdout}");
+    assert!(stdout.contains(" 1 dropped"), "{stdout}");
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("dropped 11.0000 s"))
+        .unwrap_or("");
+    for w in [
+        "/thumb_tip/image",
+        "message 1",
+        "jpg does not decode",
+        "truncated",
+    ] {
+        assert!(line.contains(w), "`{w}` not in `{line}`");
+    }
+
+    // A folder import drops the same file, naming it.
+    let images = dir.join("images");
+    std::fs::create_dir_all(&images).unwrap();
+    std::fs::write(images.join("thumb_tip_10.000.jpg"), &jpg).unwrap();
+    std::fs::write(images.join("thumb_tip_11.000.jpg"), &half).unwrap();
+    let names = rig.arm.joint_names();
+    let mut csv = format!("time_s,{}\n", names.join(","));
+    for i in 0..400 {
+        csv += &format!(
+            "{},{}\n",
+            9.0 + i as f64 * 0.01,
+            vec!["0.1"; names.len()].join(",")
+        );
+    }
+    std::fs::write(dir.join("joints.csv"), csv).unwrap();
+    let run = tagan(&[
+        "captures",
+        "import",
+        "--images",
+        images.to_str().unwrap(),
+        "--joints",
+        dir.join("joints.csv").to_str().unwrap(),
+        "--out",
+        dir.join("folder_set").to_str().unwrap(),
+    ]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    println!("{stdout}");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        stdout.contains("imported 1 frames") && stdout.contains(" 1 dropped"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("thumb_tip_11.000.jpg: jpg does not decode: truncated"),
+        "{stdout}"
+    );
+}
+
+#[test]
+fn loading_refuses_truncated_images_naming_them_and_reads_whole_ones() {
+    let dir = scratch("load_truncated");
+    let jpg = textured_jpeg();
+    let cut = dir.join("cut.jpg");
+    std::fs::write(&cut, &jpg[..jpg.len() / 2]).unwrap();
+    let e = tagan::capture::load_gray(&cut, None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cut.jpg") && e.contains("truncated"), "{e}");
+    // Cut inside the headers, or with its end marker missing only.
+    for (name, bytes) in [
+        ("head.jpg", &jpg[..300]),
+        ("noend.jpg", &jpg[..jpg.len() - 2]),
+    ] {
+        std::fs::write(dir.join(name), bytes).unwrap();
+        let e = tagan::capture::load_gray(&dir.join(name), None)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(name) && e.contains("truncated"), "{e}");
+    }
+    // PNG: the decoder itself refuses a file cut short.
+    let img = image::GrayImage::from_fn(64, 48, |x, y| image::Luma([(x * 3 + y * 5) as u8]));
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png).unwrap();
+    let png = png.into_inner();
+    std::fs::write(dir.join("cut.png"), &png[..png.len() * 2 / 3]).unwrap();
+    let e = tagan::capture::load_gray(&dir.join("cut.png"), None)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("cut.png"), "{e}");
+    // Whole files load: the encoder's, and every real JPEG of the tests.
+    std::fs::write(dir.join("whole.jpg"), &jpg).unwrap();
+    assert_eq!(
+        tagan::capture::load_gray(&dir.join("whole.jpg"), None)
+            .unwrap()
+            .dimensions(),
+        (320, 200)
+    );
+    let real = common::root().join("tests/data/opencv_samples_stereo");
+    for e in std::fs::read_dir(real).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "jpg") {
+            tagan::capture::load_gray(&p, None).unwrap();
+        }
+    }
+    // `tagan captures --decode` names the cut image and fails.
+    let yaml = "board: {type: checkerboard, cols: 8, rows: 5, square_m: 0.02}\n\
+                cameras: [c]\nframes:\n  - images: {c: whole.jpg}\n  - images: {c: cut.jpg}\n";
+    std::fs::write(dir.join("captures.yaml"), yaml).unwrap();
+    let run = tagan(&[
+        "captures",
+        dir.join("captures.yaml").to_str().unwrap(),
+        "--decode",
+    ]);
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("cut.jpg") && stderr.contains("truncated"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("whole.jpg"), "{stderr}");
+}
+
+#[test]
+fn topic_maps_that_contradict_themselves_are_refused() {
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("import_contradicting_maps");
+    let bag = dir.join("two_topics.mcap");
+    let names = rig.arm.joint_names().to_vec();
+    let times: Vec<f64> = (0..500).map(|i| 9.0 + i as f64 * 0.01).collect();
+    let mut msgs = joint_messages_named(&times, &names, &vec![0.1; names.len()]);
+    // The same bag with a second image topic, both topics in it.
+    for k in 0..2 {
+        let t = 10.5 + k as f64;
+        let mut c = Cdr::new();
+        c.header(t).string("jpeg").bytes(&textured_jpeg());
+        msgs.push((t, "/other/image".to_string(), schema(Form::Png), c.0));
+    }
+    let jpg = textured_jpeg();
+    for k in 0..2 {
+        let t = 10.0 + k as f64;
+        let mut c = Cdr::new();
+        c.header(t).string("jpeg").bytes(&jpg);
+        msgs.push((t, topic_of("thumb_tip"), schema(Form::Png), c.0));
+    }
+    write_bag(&bag, msgs);
+    let map = dir.join("map.yaml");
+    std::fs::write(
+        &map,
+        format!("joints: {JOINTS_TOPIC}\ncameras:\n  /thumb_tip/image: thumb_tip\n"),
+    )
+    .unwrap();
+    let dup = dir.join("dup.yaml");
+    std::fs::write(
+        &dup,
+        format!("joints: {JOINTS_TOPIC}\ncameras:\n  /thumb_tip/image: thumb_tip\n  /thumb_tip/image: left_tip\n"),
+    )
+    .unwrap();
+    let (b, m, d) = (
+        bag.to_str().unwrap(),
+        map.to_str().unwrap(),
+        dup.to_str().unwrap(),
+    );
+    let cases: [(Vec<&str>, Vec<&str>); 4] = [
+        // Two topics on one camera.
+        (
+            vec![
+                "--topic",
+                "/thumb_tip/image=thumb_tip",
+                "--topic",
+                "/other/image=thumb_tip",
+                "--joints-topic",
+                JOINTS_TOPIC,
+            ],
+            vec![
+                "/thumb_tip/image",
+                "/other/image",
+                "both mapped to camera `thumb_tip`",
+            ],
+        ),
+        // One topic mapped twice on the command line.
+        (
+            vec![
+                "--topic",
+                "/thumb_tip/image=thumb_tip",
+                "--topic",
+                "/thumb_tip/image=left_tip",
+                "--joints-topic",
+                JOINTS_TOPIC,
+            ],
+            vec![
+                "--topic /thumb_tip/image=left_tip",
+                "`thumb_tip`",
+                "by --topic /thumb_tip/image=thumb_tip",
+            ],
+        ),
+        // A --topic against the --map.
+        (
+            vec!["--map", m, "--topic", "/thumb_tip/image=left_tip"],
+            vec!["--topic /thumb_tip/image=left_tip", "--map", "map.yaml"],
+        ),
+        // A map file naming a topic twice.
+        (
+            vec!["--map", d],
+            vec![
+                "dup.yaml",
+                "line 4",
+                "duplicate mapping key: /thumb_tip/image",
+            ],
+        ),
+    ];
+    for (k, (flags, words)) in cases.into_iter().enumerate() {
+        let out = dir.join(format!("out{k}"));
+        let mut args = vec!["captures", "import", b, "--out", out.to_str().unwrap()];
+        args.extend(flags);
+        let run = tagan(&args);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        println!("{stderr}");
+        assert_eq!(run.status.code(), Some(1), "{args:?}: {stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        for w in words {
+            assert!(stderr.contains(w), "`{w}` not in {stderr}");
+        }
+        assert!(!out.exists());
+    }
+}
+
+#[test]
+fn joint_state_quirks_are_refused_or_named() {
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("import_joint_quirks");
+    let refused = [
+        (
+            Fault::ExtraPosition,
+            vec!["`/joint_states` message 3", "8 positions for 7 names"],
+        ),
+        (
+            Fault::NegativeSec,
+            vec![
+                "/joint_states message 0",
+                "header.stamp.sec",
+                "-1 s",
+                "0xffffffff",
+            ],
+        ),
+        (
+            Fault::BigNanosec,
+            vec![
+                "/joint_states message 2",
+                "header.stamp.nanosec",
+                "1020000000",
+            ],
+        ),
+    ];
+    for (k, (fault, words)) in refused.into_iter().enumerate() {
+        let bag = dir.join(format!("quirk{k}.mcap"));
+        small_bag(&rig, &bag, fault);
+        let out = dir.join(format!("out{k}"));
+        let run = import_small(&bag, &out, &topic_of("thumb_tip"), &[]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        println!("{stderr}");
+        assert_eq!(run.status.code(), Some(1), "{stderr}");
+        assert_eq!(stderr.lines().count(), 1, "{stderr}");
+        for w in words {
+            assert!(stderr.contains(w), "`{w}` not in {stderr}");
+        }
+        assert!(!out.exists());
+    }
+    // Zero stamps among stamped ones: left out, not put on the log time.
+    let bag = dir.join("mixed.mcap");
+    small_bag(&rig, &bag, Fault::MixedStamps);
+    let out = dir.join("mixed");
+    let run = import_small(&bag, &out, &topic_of("thumb_tip"), &[]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    println!("{stdout}");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        stdout.contains("topic `/joint_states`: 2 of 400 messages have a zero header stamp among stamped ones (message 7, 100): left out"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("topic `/thumb_tip/image` message 1: a zero header stamp"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("imported 2 frames") && stdout.contains(" 1 dropped"),
+        "{stdout}"
+    );
+    let set = CaptureSet::load(&out.join("captures.yaml")).unwrap();
+    assert_eq!(set.trajectory.unwrap().times_s().len(), 398);
+}
+
+/// `n` JPEG images of `thumb_tip` 10 ms apart and the joint states: an
+/// import of some seconds.
+fn big_bag(rig: &Rig, path: &Path, n: usize) {
+    let names = rig.arm.joint_names().to_vec();
+    let q = vec![0.1; names.len()];
+    let times: Vec<f64> = (0..n + 200).map(|i| 9.0 + i as f64 * 0.01).collect();
+    let mut msgs = joint_messages_named(&times, &names, &q);
+    let jpg = textured_jpeg();
+    for k in 0..n {
+        let t = 10.0 + k as f64 * 0.01;
+        let mut c = Cdr::new();
+        c.header(t).string("jpeg").bytes(&jpg);
+        msgs.push((t, topic_of("thumb_tip"), schema(Form::Png), c.0));
+    }
+    write_bag(path, msgs);
+}
+
+/// Files in `dir` (0 if it is not there).
+fn files_in(dir: &Path) -> usize {
+    std::fs::read_dir(dir).map_or(0, |d| d.count())
+}
+
+/// The `.import-` folders in `dir`.
+fn staging_folders(dir: &Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".import-"))
+        .collect()
+}
+
+/// A pid no process has (a child that ran and was reaped).
+#[cfg(unix)]
+fn dead_pid() -> u32 {
+    let mut child = std::process::Command::new("true").spawn().unwrap();
+    let pid = child.id();
+    child.wait().unwrap();
+    pid
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_import_removes_its_staging_folder_and_a_killed_ones_goes_next_run() {
+    use std::process::{Command, Stdio};
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("import_interrupted");
+    let bag = dir.join("big.mcap");
+    big_bag(&rig, &bag, 4000);
+    let out = dir.join("set");
+    let map = format!("{}=thumb_tip", topic_of("thumb_tip"));
+    for (signal, code) in [
+        (libc::SIGTERM, Some(143)),
+        (libc::SIGINT, Some(130)),
+        (libc::SIGKILL, None),
+    ] {
+        let child = Command::new(env!("CARGO_BIN_EXE_tagan"))
+            .args(["captures", "import", bag.to_str().unwrap(), "--topic", &map])
+            .args([
+                "--joints-topic",
+                JOINTS_TOPIC,
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let staging = dir.join(format!(".set.import-{}", child.id()));
+        let start = Instant::now();
+        while files_in(&staging.join("images/thumb_tip")) < 20 {
+            assert!(start.elapsed().as_secs() < 60, "the import wrote no images");
+            std::thread::sleep(std::time::Duration::from_millis(2));
+        }
+        let written = files_in(&staging.join("images/thumb_tip"));
+        // SAFETY: a signal to our own child process.
+        assert_eq!(unsafe { libc::kill(child.id() as i32, signal) }, 0);
+        let run = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        println!(
+            "signal {signal} after {written} images: {:?} {stderr}",
+            run.status
+        );
+        assert!(!run.status.success());
+        assert!(!out.exists(), "a set was written");
+        match code {
+            Some(code) => {
+                assert_eq!(run.status.code(), Some(code), "{stderr}");
+                assert!(!staging.exists(), "{} left", staging.display());
+                assert!(
+                    stderr.contains("interrupted") && stderr.contains(".set.import-"),
+                    "{stderr}"
+                );
+            }
+            // Nothing cleans up after SIGKILL: the next run must.
+            None => assert!(staging.exists()),
+        }
+    }
+    assert_eq!(staging_folders(&dir).len(), 1);
+    // A killed run's folder is removed and named by the next import of the
+    // same name; another live process's is left alone.
+    let live = dir.join(format!(
+        ".set.import-{}",
+        std::os::unix::process::parent_id()
+    ));
+    std::fs::create_dir_all(&live).unwrap();
+    let good = dir.join("good.mcap");
+    small_bag(&rig, &good, Fault::None);
+    let run = import_small(&good, &out, &topic_of("thumb_tip"), &[]);
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    println!("{stdout}");
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(
+        stdout.contains("note: removed") && stdout.contains("an import that was killed"),
+        "{stdout}"
+    );
+    assert_eq!(
+        staging_folders(&dir),
+        vec![live.file_name().unwrap().to_string_lossy().into_owned()]
+    );
+    std::fs::remove_dir(&live).unwrap();
+}
+
+#[cfg(unix)]
+#[test]
+fn a_folder_write_removes_the_temporary_folder_a_killed_process_left() {
+    let dir = scratch("stale_tmp");
+    let out = dir.join("report");
+    let stale = dir.join(format!(".report.tmp-{}", dead_pid()));
+    std::fs::create_dir_all(stale.join("figures")).unwrap();
+    std::fs::write(stale.join("figures/a.png"), b"half").unwrap();
+    let live = dir.join(format!(
+        ".report.tmp-{}",
+        std::os::unix::process::parent_id()
+    ));
+    std::fs::create_dir_all(&live).unwrap();
+    tagan::fsutil::write_dir_atomic(&out, false, |d| std::fs::write(d.join("index.html"), b"ok"))
+        .unwrap();
+    assert!(!stale.exists(), "{} left", stale.display());
+    assert!(live.exists() && out.join("index.html").exists());
 }

@@ -1,20 +1,26 @@
-//! The output folder of an import, built as a hidden sibling and renamed
-//! into place at the end: nothing half-written is ever at `--out`.
+//! The output folder of an import, built as a hidden sibling
+//! (`.NAME.import-PID`) and renamed into place at the end: nothing
+//! half-written is ever at `--out`. The sibling is removed on an error, on
+//! SIGINT / SIGTERM ([`crate::fsutil::Unfinished`]), and by the next import
+//! of the same name when a killed run left it.
 
 use std::path::{Path, PathBuf};
 
 use super::ImportError;
 use super::ros_msgs::Pixels;
 use crate::capture::bayer::BayerPattern;
+use crate::fsutil::Unfinished;
 use crate::rig::RigCamera;
 
 /// The folder being built; removed again unless [`Staging::commit`]ed.
 pub struct Staging {
     /// The temporary folder.
     pub dir: PathBuf,
+    /// Staging folders of killed imports of the same name, removed.
+    pub stale: Vec<PathBuf>,
+    tmp: Unfinished,
     out: PathBuf,
     written: usize,
-    committed: bool,
 }
 
 fn io_err(path: &Path, source: std::io::Error) -> ImportError {
@@ -48,19 +54,25 @@ impl Staging {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "import".into());
+        let stale = crate::fsutil::remove_stale(&parent, &name, "import");
         let dir = parent.join(format!(".{name}.import-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(dir.join("images")).map_err(|e| io_err(&dir, e))?;
+        let tmp = Unfinished::create_dir(dir.clone()).map_err(|e| io_err(&dir, e))?;
+        // Not `create_dir_all` here or below: once an interrupt removed the
+        // folder, a write must fail rather than make it again.
+        std::fs::create_dir(dir.join("images")).map_err(|e| io_err(&dir, e))?;
         Ok(Self {
             dir,
+            stale,
+            tmp,
             out: out.to_path_buf(),
             written: 0,
-            committed: false,
         })
     }
 
     /// Writes one image of `camera` as `images/<camera>/<n>.<ext>`, after
-    /// checking that it decodes at the camera's resolution; returns its
+    /// checking that it decodes, strictly and whole
+    /// ([`crate::capture::decode::decode_strict`]), at the camera's
+    /// resolution; returns its
     /// path relative to the output folder and its Bayer pattern. `Err(Ok)`
     /// is a damaged image (dropped), `Err(Err)` a fatal error.
     pub fn put(
@@ -73,7 +85,7 @@ impl Staging {
             Pixels::Gray(img) => (self.png(&img)?, "png", None, img.dimensions()),
             Pixels::Bayer(img, p) => (self.png(&img)?, "png", Some(p), img.dimensions()),
             Pixels::Encoded { bytes, ext, bayer } => {
-                let size = image::load_from_memory(&bytes)
+                let size = crate::capture::decode::decode_strict(&bytes)
                     .map_err(|e| Ok(format!("{ext} does not decode: {e}")))
                     .map(|i| (i.width(), i.height()))?;
                 (bytes, ext, bayer, size)
@@ -88,8 +100,10 @@ impl Staging {
         }
         let rel = format!("images/{}/{:06}.{ext}", camera.name, self.written);
         let path = self.dir.join(&rel);
-        if let Some(d) = path.parent() {
-            std::fs::create_dir_all(d).map_err(|e| Err(io_err(d, e)))?;
+        if let Some(d) = path.parent()
+            && !d.is_dir()
+        {
+            std::fs::create_dir(d).map_err(|e| Err(io_err(d, e)))?;
         }
         std::fs::write(&path, bytes).map_err(|e| Err(io_err(&path, e)))?;
         self.written += 1;
@@ -111,20 +125,16 @@ impl Staging {
     }
 
     /// Moves the finished folder to `out`.
-    pub fn commit(mut self) -> Result<PathBuf, ImportError> {
-        if self.out.exists() {
-            std::fs::remove_dir(&self.out).map_err(|e| io_err(&self.out, e))?;
-        }
-        std::fs::rename(&self.dir, &self.out).map_err(|e| io_err(&self.out, e))?;
-        self.committed = true;
-        Ok(self.out.clone())
-    }
-}
-
-impl Drop for Staging {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = std::fs::remove_dir_all(&self.dir);
-        }
+    pub fn commit(self) -> Result<PathBuf, ImportError> {
+        let out = self.out;
+        self.tmp
+            .commit(|dir| {
+                if out.exists() {
+                    std::fs::remove_dir(&out)?;
+                }
+                std::fs::rename(dir, &out)
+            })
+            .map_err(|e| io_err(&out, e))?;
+        Ok(out)
     }
 }
