@@ -91,6 +91,11 @@ fn main() -> std::process::ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    // SIGINT / SIGTERM remove the unfinished folders of atomic writes.
+    #[cfg(unix)]
+    if let Err(e) = tagan::fsutil::remove_unfinished_on_signal() {
+        eprintln!("warning: an interrupt will not clean up: {e}");
+    }
     let cli = Cli::parse();
     match run(&cli.command) {
         Ok(v) if v.is_usable() => std::process::ExitCode::SUCCESS,

@@ -8,8 +8,10 @@
 //! form one frame ([`frames`]); an image is dropped (one line of the report
 //! each, with its reason) when its stamp is outside the joint recording, in
 //! a gap of it, or while the arm moves faster than `max_speed_rad_s`, or
-//! when it does not decode. The folder is built as a hidden sibling and
-//! renamed into place at the end, so an error leaves nothing at `out`.
+//! when it does not decode, strictly and whole ([`crate::capture::decode`]:
+//! a truncated JPEG is not padded into a picture). The folder is built as a
+//! hidden sibling and renamed into place at the end, so an error (or an
+//! interrupt) leaves nothing at `out`.
 
 pub mod cdr;
 pub mod folder;
@@ -242,7 +244,7 @@ impl TopicMap {
         })?;
         serde_saphyr::from_str(&text).map_err(|e| ImportError::Invalid {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            message: crate::capture::yaml_error_line(&e),
         })
     }
 }
@@ -399,6 +401,12 @@ pub(crate) fn finish(
     let path = staging.dir.join("captures.yaml");
     manifest.write(&path)?;
     CaptureSet::load(&path)?;
+    for p in &staging.stale {
+        notes.push(format!(
+            "removed {}: the staging folder of an import that was killed (its process is gone)",
+            p.display()
+        ));
+    }
     let out = staging.commit()?;
     if rig_copy(rig) {
         notes.push("the rig is copied into the set's `rig/` folder".into());

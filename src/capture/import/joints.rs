@@ -7,7 +7,8 @@
 //! comes with the same stamps the trajectory is those samples; otherwise it
 //! is sampled at the union of the stamps, each joint interpolated in its own
 //! series, and a stamp where some joint has no samples within the gap
-//! limit on both sides is left out (counted in the notes).
+//! limit on both sides is left out (counted in the notes). A message
+//! whose positions do not match its names one to one is refused.
 
 use std::collections::BTreeSet;
 
@@ -46,6 +47,20 @@ pub fn merge(
     if messages.is_empty() {
         return Err(ImportError::NoJointStates {
             origin: "the recording".into(),
+        });
+    }
+    // More (or fewer) positions than names: which value is which joint's
+    // is not known, and a guess would feed wrong angles to a calibration.
+    if let Some(m) = messages.iter().find(|m| m.positions.len() != m.names.len()) {
+        return Err(ImportError::Message {
+            origin: m.source.clone(),
+            index: m.index,
+            field: "position".into(),
+            message: format!(
+                "{} positions for {} names (one position per name)",
+                m.positions.len(),
+                m.names.len()
+            ),
         });
     }
     let series: Vec<Series> = wanted

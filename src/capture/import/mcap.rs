@@ -1,8 +1,11 @@
 //! A ROS 2 bag in MCAP form: image topics (`sensor_msgs/msg/Image`,
 //! `CompressedImage`) mapped to rig cameras, and `JointState` topics.
 //!
-//! Stamps are the messages' header stamps; a message whose header stamp is
-//! zero gets the bag's log time instead (counted per topic in the notes).
+//! Stamps are the messages' header stamps; a topic whose header stamps are
+//! all zero gets the bag's log time instead (counted in the notes). A topic
+//! with some zero stamps among real ones does not mix the two clocks: its
+//! unstamped messages are left out (images dropped, joint states named in a
+//! note).
 //! The bag is memory-mapped, not read into memory: the operating system
 //! pages it in as the messages are read, so a bag larger than the memory
 //! imports (images go to the staging folder as they come).
@@ -109,11 +112,19 @@ fn roles(map: &TopicMap, rig: &Rig) -> Result<BTreeMap<String, Role>, ImportErro
             message: "give at least one image topic and one joint-state topic".into(),
         });
     }
+    let mut topic_of: BTreeMap<usize, &str> = BTreeMap::new();
     for (topic, cam) in &map.cameras {
-        roles.insert(
-            topic.clone(),
-            Role::Camera(super::rig_camera(rig, topic, cam)?),
-        );
+        let c = super::rig_camera(rig, topic, cam)?;
+        // Two topics on one camera would interleave as one camera's images.
+        if let Some(other) = topic_of.insert(c, topic) {
+            return Err(ImportError::Invalid {
+                path: "topic map".into(),
+                message: format!(
+                    "topics `{other}` and `{topic}` are both mapped to camera `{cam}`: map each camera from one topic"
+                ),
+            });
+        }
+        roles.insert(topic.clone(), Role::Camera(c));
     }
     for t in &map.joints {
         if roles.insert(t.clone(), Role::Joints).is_some() {
@@ -185,8 +196,12 @@ struct Reader<'r> {
     dropped: Vec<Dropped>,
     /// Messages read per mapped topic.
     counts: BTreeMap<String, usize>,
-    /// Messages per topic stamped with the log time.
-    log_stamped: BTreeMap<String, usize>,
+    /// Per topic, the indices of the messages with a zero header stamp.
+    log_stamped: BTreeMap<String, Vec<usize>>,
+    /// Messages per topic with a header stamp.
+    header_stamped: BTreeMap<String, usize>,
+    /// Topic and message index of each of `images`.
+    image_origin: Vec<(String, usize)>,
 }
 
 impl<'r> Reader<'r> {
@@ -200,15 +215,26 @@ impl<'r> Reader<'r> {
             dropped: Vec::new(),
             counts: BTreeMap::new(),
             log_stamped: BTreeMap::new(),
+            header_stamped: BTreeMap::new(),
+            image_origin: Vec::new(),
         }
     }
 
-    /// The header stamp, else the log time (counted).
-    fn stamp(&mut self, topic: &str, header: Option<f64>, log_s: f64) -> f64 {
-        header.unwrap_or_else(|| {
-            *self.log_stamped.entry(topic.into()).or_default() += 1;
-            log_s
-        })
+    /// The header stamp, else the log time (each counted).
+    fn stamp(&mut self, topic: &str, index: usize, header: Option<f64>, log_s: f64) -> f64 {
+        match header {
+            Some(t) => {
+                *self.header_stamped.entry(topic.into()).or_default() += 1;
+                t
+            }
+            None => {
+                self.log_stamped
+                    .entry(topic.into())
+                    .or_default()
+                    .push(index);
+                log_s
+            }
+        }
     }
 
     fn message(
@@ -230,7 +256,7 @@ impl<'r> Reader<'r> {
                     field: e.field.clone(),
                     message: e.message.clone(),
                 })?;
-                let time_s = self.stamp(topic, m.stamp_s, log_s);
+                let time_s = self.stamp(topic, index, m.stamp_s, log_s);
                 self.joints.push(JointMessage {
                     source: format!("topic `{topic}`"),
                     index,
@@ -274,7 +300,7 @@ impl<'r> Reader<'r> {
                 return Ok(());
             }
         };
-        let time_s = self.stamp(topic, stamp, log_s);
+        let time_s = self.stamp(topic, index, stamp, log_s);
         let pixels = match pixels {
             Ok(p) => p,
             Err(PixelError::Unsupported(message)) => {
@@ -297,6 +323,7 @@ impl<'r> Reader<'r> {
                     time_s,
                     file,
                 });
+                self.image_origin.push((topic.into(), index));
             }
             Err(Ok(why)) => drop(self, time_s, why),
             Err(Err(e)) => return Err(e),
@@ -305,7 +332,7 @@ impl<'r> Reader<'r> {
     }
 
     fn into_recording(
-        self,
+        mut self,
         map: &TopicMap,
         rig: &Rig,
         opts: &ImportOptions,
@@ -316,14 +343,10 @@ impl<'r> Reader<'r> {
             .filter(|(t, _)| map.cameras.contains_key(*t))
             .map(|(_, n)| n)
             .sum();
+        let clock_notes = self.one_clock_per_topic()?;
         let (trajectory, mut notes) =
             joints::merge(&self.joints, rig.arm.joint_names(), opts.max_gap_ms * 1e-3)?;
-        for (topic, n) in &self.log_stamped {
-            notes.insert(0, format!(
-                "topic `{topic}`: {n} of {} messages have a zero header stamp: stamped with the bag's log time",
-                self.counts.get(topic).copied().unwrap_or(0)
-            ));
-        }
+        notes.splice(0..0, clock_notes);
         Ok(Recording {
             staging: self.staging,
             images: self.images,
@@ -333,5 +356,65 @@ impl<'r> Reader<'r> {
             notes,
             trajectory,
         })
+    }
+
+    /// A topic all unstamped is on the bag's log time (a note says so); on
+    /// a topic with header stamps, its unstamped messages are left out
+    /// rather than put on a second clock: images dropped (one entry each),
+    /// joint states named in a note.
+    fn one_clock_per_topic(&mut self) -> Result<Vec<String>, ImportError> {
+        let mut notes = Vec::new();
+        for (topic, unstamped) in std::mem::take(&mut self.log_stamped) {
+            let n = self.counts.get(&topic).copied().unwrap_or(0);
+            if !self.header_stamped.contains_key(&topic) {
+                notes.push(format!(
+                    "topic `{topic}`: {} of {n} messages have a zero header stamp: stamped with the bag's log time",
+                    unstamped.len()
+                ));
+                continue;
+            }
+            let source = format!("topic `{topic}`");
+            self.joints
+                .retain(|m| m.source != source || unstamped.binary_search(&m.index).is_err());
+            self.drop_unstamped_images(&topic, &unstamped)?;
+            notes.push(format!(
+                "topic `{topic}`: {} of {n} messages have a zero header stamp among stamped ones (message {}): left out, not put on the bag's log time (another clock)",
+                unstamped.len(),
+                first_few(&unstamped)
+            ));
+        }
+        Ok(notes)
+    }
+
+    /// Drops the staged images of `topic` at the message indices `which`.
+    fn drop_unstamped_images(&mut self, topic: &str, which: &[usize]) -> Result<(), ImportError> {
+        let mut k = 0;
+        while k < self.images.len() {
+            let (t, index) = &self.image_origin[k];
+            if t != topic || which.binary_search(index).is_err() {
+                k += 1;
+                continue;
+            }
+            let img = self.images.remove(k);
+            let (_, index) = self.image_origin.remove(k);
+            self.staging.remove(&img.file)?;
+            self.dropped.push(Dropped {
+                time_s: img.time_s,
+                cameras: vec![self.rig.cameras[img.camera].name.clone()],
+                reason: format!(
+                    "topic `{topic}` message {index}: a zero header stamp among stamped messages (the bag's log time is another clock)"
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Up to three indices and how many more: `0, 4, 9 and 2 more`.
+fn first_few(indices: &[usize]) -> String {
+    let shown: Vec<String> = indices.iter().take(3).map(usize::to_string).collect();
+    match indices.len().saturating_sub(3) {
+        0 => shown.join(", "),
+        more => format!("{} and {more} more", shown.join(", ")),
     }
 }

@@ -16,11 +16,32 @@ pub const COMPRESSED_IMAGE: &str = "sensor_msgs/msg/CompressedImage";
 pub const JOINT_STATE: &str = "sensor_msgs/msg/JointState";
 
 /// `builtin_interfaces/Time` of a `std_msgs/Header`, s; `None` when zero
-/// (not stamped).
+/// (not stamped). A stamp no ROS 2 clock gives is refused, naming the
+/// field: a negative `sec` (it is an `int32`: `u32::MAX` on the wire reads
+/// as -1 s, a sentinel or unset value, and `rclcpp::Time` refuses negative
+/// times), or `nanosec` of a second or more (not a valid `Time`: reading
+/// it as seconds would guess what the writer meant).
 fn header(r: &mut CdrReader) -> Result<Option<f64>, CdrError> {
     let sec = r.i32("header.stamp.sec")?;
     let nanosec = r.u32("header.stamp.nanosec")?;
     r.string("header.frame_id")?;
+    if sec < 0 {
+        return Err(CdrError {
+            field: "header.stamp.sec".into(),
+            message: format!(
+                "{sec} s (bytes {:#010x}) is before 1970: no ROS 2 clock stamps that (an unset stamp?)",
+                sec as u32
+            ),
+        });
+    }
+    if nanosec >= 1_000_000_000 {
+        return Err(CdrError {
+            field: "header.stamp.nanosec".into(),
+            message: format!(
+                "{nanosec} ns is not below one second (not a valid builtin_interfaces/Time)"
+            ),
+        });
+    }
     Ok((sec != 0 || nanosec != 0).then(|| f64::from(sec) + f64::from(nanosec) * 1e-9))
 }
 

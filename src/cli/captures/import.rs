@@ -122,17 +122,32 @@ fn options(args: &ImportArgs) -> Result<ImportOptions> {
     })
 }
 
-/// The map from --map, with --topic / --joints-topic added.
+/// The map from --map, with --topic / --joints-topic added; a topic given
+/// two different cameras is refused naming both (no last one wins).
 fn topic_map(args: &ImportArgs) -> Result<TopicMap> {
     let mut map = match &args.map {
         Some(p) => TopicMap::read(p)?,
         None => TopicMap::default(),
     };
+    // The --topic that mapped each topic so far (the others are --map's).
+    let mut by: std::collections::BTreeMap<&str, &str> = std::collections::BTreeMap::new();
     for t in &args.topics {
         let (topic, camera) = t
             .rsplit_once('=')
             .with_context(|| format!("--topic {t}: give TOPIC=CAMERA"))?;
-        map.cameras.insert(topic.into(), camera.into());
+        if let Some(before) = map.cameras.insert(topic.into(), camera.into())
+            && before != camera
+        {
+            let source = match (by.get(topic), &args.map) {
+                (Some(flag), _) => format!("--topic {flag}"),
+                (None, Some(p)) => format!("--map {}", p.display()),
+                (None, None) => "--map".into(),
+            };
+            bail!(
+                "--topic {t}: topic `{topic}` is already mapped to camera `{before}` (by {source}): give each topic one camera"
+            );
+        }
+        by.insert(topic, t);
     }
     map.joints.extend(args.joints_topics.iter().cloned());
     if map.cameras.is_empty() || map.joints.is_empty() {
