@@ -442,9 +442,9 @@ impl Bundle {
     /// dropped and a provenance note says so; `tagan calibrate` writes them
     /// anew.
     pub fn from_yaml(text: &str, path: &Path) -> Result<Bundle, BundleError> {
-        let mut b: Bundle = serde_saphyr::from_str(text).map_err(|e| BundleError::Parse {
+        let mut b: Bundle = crate::yaml::from_str(text).map_err(|message| BundleError::Parse {
             path: path.to_path_buf(),
-            message: e.to_string(),
+            message,
         })?;
         if b.schema_version == 1 {
             b.upgrade_v1();

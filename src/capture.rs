@@ -251,9 +251,9 @@ impl CaptureSet {
             source,
         })?;
         let file: ManifestFile =
-            serde_saphyr::from_str(&text).map_err(|e| CaptureError::Parse {
+            crate::yaml::from_str(&text).map_err(|message| CaptureError::Parse {
                 path: path.to_path_buf(),
-                message: yaml_error_line(&e),
+                message,
             })?;
         Self::from_manifest(file, path)
     }
@@ -563,21 +563,6 @@ fn in_rig_order(t: JointTrajectory, rig: Option<&Path>) -> JointTrajectory {
         return t;
     };
     t.select(rig.arm.joint_names()).unwrap_or(t)
-}
-
-/// The YAML parser's error as one line (`line 4 column 3: duplicate
-/// mapping key: /a`): no source snippet, no hint at parser options.
-pub(crate) fn yaml_error_line(e: &serde_saphyr::Error) -> String {
-    let full = e.without_snippet().to_string();
-    let mut first = full.lines().next().unwrap_or_default();
-    first = first.strip_prefix("error: ").unwrap_or(first);
-    for tail in [", set DuplicateKeyPolicy", " at line "] {
-        first = first.find(tail).map_or(first, |i| &first[..i]);
-    }
-    match e.location().filter(|l| l.line() > 0) {
-        Some(l) => format!("line {} column {}: {first}", l.line(), l.column()),
-        None => first.to_string(),
-    }
 }
 
 /// The manifest's `rig:` relative to its folder, or a bundled rig's name.

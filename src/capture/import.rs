@@ -242,9 +242,9 @@ impl TopicMap {
             path: path.to_path_buf(),
             source,
         })?;
-        serde_saphyr::from_str(&text).map_err(|e| ImportError::Invalid {
+        crate::yaml::from_str(&text).map_err(|message| ImportError::Invalid {
             path: path.to_path_buf(),
-            message: crate::capture::yaml_error_line(&e),
+            message,
         })
     }
 }

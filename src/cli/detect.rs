@@ -167,8 +167,12 @@ fn jobs_of(
     Ok(jobs)
 }
 
-/// Writes `DIR/STEM_overlay.png` for every image with a board.
+/// Writes `DIR/STEM_overlay.png` for every image with a board (`DIR` is
+/// not created when no image has one: nothing is left behind).
 fn write_overlays(dir: &Path, results: &[ImageResult], jobs: &[Job]) -> Result<()> {
+    if !results.iter().any(|r| r.result.is_ok()) {
+        return Ok(());
+    }
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for (r, bayer) in results.iter().zip(
         jobs.iter()

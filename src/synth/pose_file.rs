@@ -130,7 +130,7 @@ impl PoseFile {
     /// Reads a file.
     pub fn load(path: &Path) -> Result<PoseFile, PlanError> {
         let text = std::fs::read_to_string(path).map_err(|e| file_err(path, e))?;
-        serde_saphyr::from_str(&text).map_err(|e| file_err(path, e))
+        crate::yaml::from_str(&text).map_err(|e| file_err(path, e))
     }
 
     /// The joint vectors in `rig`'s arm order, each within the joint
