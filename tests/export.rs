@@ -121,7 +121,7 @@ fn opencv_files_read_back_field_by_field_and_round_trip() {
             matrix(&v["distortion_coefficients"]),
             (d.len() as u64, 1, d)
         );
-        let back = import_lens(text, LensFormat::Opencv, Path::new("x.yaml")).unwrap();
+        let back = import_lens(text, LensFormat::Opencv, None, Path::new("x.yaml")).unwrap();
         assert_eq!(back.lens, c.lens, "{}", c.name);
         assert_eq!(back.resolution, Some(c.resolution));
         assert_eq!(back.camera_name.as_deref(), Some(c.name.as_str()));
@@ -198,7 +198,7 @@ fn ros_camera_info_reads_back_field_by_field_and_round_trips() {
             assert!((r.determinant() - 1.0).abs() < 1e-12);
             assert_eq!((p[1], p[4], p[8], p[9], p[10]), (0.0, 0.0, 0.0, 0.0, 1.0));
         }
-        let back = import_lens(text, LensFormat::Ros, Path::new("x.yaml")).unwrap();
+        let back = import_lens(text, LensFormat::Ros, None, Path::new("x.yaml")).unwrap();
         assert_eq!(back.lens, c.lens, "{}", c.name);
         assert_eq!(back.resolution, Some(c.resolution));
     }
@@ -931,6 +931,7 @@ fn import_refuses_lenses_without_a_tagan_equivalent() {
             k,
         ),
         LensFormat::Ros,
+        None,
         p,
     )
     .unwrap();
@@ -956,7 +957,7 @@ fn import_refuses_lenses_without_a_tagan_equivalent() {
             "skew",
         ),
     ] {
-        let e = import_lens(&ros(model, d, k), LensFormat::Ros, p)
+        let e = import_lens(&ros(model, d, k), LensFormat::Ros, None, p)
             .unwrap_err()
             .to_string();
         assert!(e.contains("cam.yaml") && e.contains(needle), "{e}");
@@ -964,12 +965,379 @@ fn import_refuses_lenses_without_a_tagan_equivalent() {
     // An OpenCV file as OpenCV itself writes it (`%YAML:1.0`, ints in
     // the matrix) without a distortion_model: 5 coefficients.
     let cv = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 5.3607e+02, 0, 3.4237e+02, 0, 536.02, 235.54, 0, 0, 1 ]\ndistortion_coefficients: !!opencv-matrix\n   rows: 5\n   cols: 1\n   dt: d\n   data: [ -0.2651, -0.0467, 0.0018, -0.0003, 0.2523 ]\n";
-    let l = import_lens(cv, LensFormat::Opencv, p).unwrap();
+    let l = import_lens(cv, LensFormat::Opencv, None, p).unwrap();
     assert_eq!(l.lens.model, LensModel::BrownConrady);
     assert_eq!((l.lens.fx, l.lens.cx), (536.07, 342.37));
     assert_eq!(l.camera_name, None);
-    let e = import_lens("camera_name: x\n", LensFormat::Ros, p)
+    let e = import_lens("camera_name: x\n", LensFormat::Ros, None, p)
         .unwrap_err()
         .to_string();
     assert!(e.contains("camera_matrix") && e.contains("missing"), "{e}");
+}
+
+/// What `cv2.fisheye.calibrate`'s `K, D` look like written with
+/// `cv::FileStorage`: `K` 3x3, `D` 4x1 and no model key.
+const CV_FISHEYE: &str = "%YAML:1.0\n---\nK: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 1.7213e+02, 0., 1.6012e+02, 0., 1.7198e+02, 9.987e+01, 0., 0., 1. ]\nD: !!opencv-matrix\n   rows: 4\n   cols: 1\n   dt: d\n   data: [ 2.1e-02, -6.3e-03, 1.1e-03, -2.1e-04 ]\n";
+
+/// A ROS camera_info text of a lens (no image size).
+fn ros_lens(model: &str, k: &str, d: &str) -> String {
+    let n = d.split(',').count();
+    format!(
+        "camera_name: thumb_tip\ncamera_matrix:\n  rows: 3\n  cols: 3\n  data: [{k}]\ndistortion_model: {model}\ndistortion_coefficients:\n  rows: 1\n  cols: {n}\n  data: [{d}]\n"
+    )
+}
+
+#[test]
+fn import_takes_the_model_from_the_file_and_asks_when_it_cannot_say() {
+    let p = Path::new("fisheye.yaml");
+    let d = vec![2.1e-02, -6.3e-03, 1.1e-03, -2.1e-04];
+    // 4 coefficients, no model key: k1 k2 p1 p2 or cv::fisheye's k1..k4.
+    let e = import_lens(CV_FISHEYE, LensFormat::Opencv, None, p)
+        .unwrap_err()
+        .to_string();
+    for needle in [
+        "fisheye.yaml",
+        "distortion_model",
+        "--model",
+        "kannala-brandt",
+    ] {
+        assert!(e.contains(needle), "{needle}: {e}");
+    }
+    let kb = import_lens(
+        CV_FISHEYE,
+        LensFormat::Opencv,
+        Some(LensModel::KannalaBrandt),
+        p,
+    )
+    .unwrap();
+    assert_eq!(kb.lens.model, LensModel::KannalaBrandt);
+    assert_eq!(
+        (kb.lens.fx, kb.lens.distortion.clone()),
+        (172.13, d.clone())
+    );
+    let brown = import_lens(
+        CV_FISHEYE,
+        LensFormat::Opencv,
+        Some(LensModel::BrownConrady),
+        p,
+    )
+    .unwrap();
+    assert_eq!(brown.lens.model, LensModel::BrownConrady);
+    assert_eq!(brown.lens.distortion, [&d[..], &[0.0]].concat());
+    // A model the file names wins over nothing, and contradicting it is refused.
+    let k = "170.0, 0.0, 159.5, 0.0, 170.0, 99.5, 0.0, 0.0, 1.0";
+    let eq = ros_lens("equidistant", k, "0.02, -0.006, 0.001, -0.0002");
+    let l = import_lens(&eq, LensFormat::Ros, None, p).unwrap();
+    assert_eq!(l.lens.model, LensModel::KannalaBrandt);
+    let e = import_lens(&eq, LensFormat::Ros, Some(LensModel::BrownConrady), p)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("equidistant") && e.contains("--model brown5"),
+        "{e}"
+    );
+    // tagan's own OpenCV files name the model: a fisheye camera reads back
+    // as one, without --model.
+    let rig = rig();
+    let files = files_of(&bundle(&rig), &rig, Format::Opencv);
+    let text = file(&files, "thumb_tip.yaml");
+    let back = import_lens(text, LensFormat::Opencv, None, p).unwrap();
+    assert_eq!(back.lens.model, LensModel::KannalaBrandt);
+    let e = import_lens(text, LensFormat::Opencv, Some(LensModel::BrownConrady), p)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`fisheye`"), "{e}");
+}
+
+#[test]
+fn cli_import_lens_never_changes_a_rig_cameras_model_unasked() {
+    let d = scratch("import-lens-model");
+    let rig_dir = d.join("rig");
+    rig().write_to(&rig_dir).unwrap();
+    let fisheye = d.join("fisheye.yaml");
+    std::fs::write(&fisheye, CV_FISHEYE).unwrap();
+    let brown = d.join("brown.yaml");
+    let k = "210.0, 0.0, 159.5, 0.0, 210.0, 99.5, 0.0, 0.0, 1.0";
+    std::fs::write(
+        &brown,
+        ros_lens("plumb_bob", k, "-0.28, 0.09, 0.0, 0.0, -0.012"),
+    )
+    .unwrap();
+    let run = |format: &str, f: &Path, extra: &[&str]| {
+        let f = f.display().to_string();
+        let r = rig_dir.display().to_string();
+        let mut a = vec![
+            "import-lens",
+            "--format",
+            format,
+            &f,
+            "--camera",
+            "thumb_tip",
+        ];
+        a.extend(["--rig", &r]);
+        a.extend(extra);
+        tagan(&a)
+    };
+    let before = std::fs::read(rig_dir.join("rig.yaml")).unwrap();
+    // The cv::fisheye file: the model is asked for, nothing is written.
+    for extra in [&[][..], &["--write"]] {
+        let out = run("opencv", &fisheye, extra);
+        assert_eq!(out.status.code(), Some(1), "{}", stderr(&out));
+        assert!(stderr(&out).contains("--model"), "{}", stderr(&out));
+        assert_eq!(std::fs::read(rig_dir.join("rig.yaml")).unwrap(), before);
+    }
+    // A brown-conrady lens into the kannala-brandt camera: refused unless
+    // --model names the new model.
+    let out = run("ros", &brown, &["--write"]);
+    assert_eq!(out.status.code(), Some(1));
+    let e = stderr(&out);
+    assert!(
+        e.contains("thumb_tip") && e.contains("kannala-brandt") && e.contains("--model brown5"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(rig_dir.join("rig.yaml")).unwrap(), before);
+    let out = run("ros", &brown, &["--write", "--model", "brown5"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let said = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        said.contains("from kannala-brandt to brown-conrady"),
+        "{said}"
+    );
+    let cam = Rig::load(&rig_dir)
+        .unwrap()
+        .camera("thumb_tip")
+        .unwrap()
+        .model;
+    assert_eq!(cam.lens, LensModel::BrownConrady);
+    // And back, the fisheye file read as what --model says.
+    let out = run(
+        "opencv",
+        &fisheye,
+        &["--write", "--model", "kannala-brandt"],
+    );
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let cam = Rig::load(&rig_dir)
+        .unwrap()
+        .camera("thumb_tip")
+        .unwrap()
+        .model;
+    assert_eq!(cam.lens, LensModel::KannalaBrandt);
+    assert_eq!(cam.distortion(), [2.1e-02, -6.3e-03, 1.1e-03, -2.1e-04]);
+    no_leftovers(&rig_dir);
+}
+
+#[test]
+fn import_refuses_a_non_finite_zero_or_negative_lens_without_an_image_size() {
+    let d4 = "0.02, -0.006, 0.001, -0.0002";
+    let k = |fx: &str, cx: &str| format!("{fx}, 0.0, {cx}, 0.0, 170.0, 99.5, 0.0, 0.0, 1.0");
+    let dir = scratch("import-lens-bad");
+    for (name, text, field, needle) in [
+        (
+            "nan",
+            ros_lens("equidistant", &k(".nan", "159.5"), d4),
+            "camera_matrix",
+            "fx",
+        ),
+        (
+            "inf",
+            ros_lens("equidistant", &k(".inf", "159.5"), d4),
+            "camera_matrix",
+            "fx",
+        ),
+        (
+            "neg",
+            ros_lens("equidistant", &k("-170.0", "159.5"), d4),
+            "camera_matrix",
+            "fx",
+        ),
+        (
+            "zero",
+            ros_lens("equidistant", &k("0.0", "159.5"), d4),
+            "camera_matrix",
+            "fx",
+        ),
+        (
+            "cx",
+            ros_lens("equidistant", &k("170.0", "-.inf"), d4),
+            "camera_matrix",
+            "cx",
+        ),
+        (
+            "dist",
+            ros_lens(
+                "equidistant",
+                &k("170.0", "159.5"),
+                "0.02, .nan, 0.001, -0.0002",
+            ),
+            "distortion_coefficients",
+            "k2",
+        ),
+    ] {
+        let p = dir.join(format!("{name}.yaml"));
+        let e = import_lens(&text, LensFormat::Ros, None, &p)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains(&p.display().to_string()) && e.contains(field) && e.contains(needle),
+            "{name}: {e}"
+        );
+        std::fs::write(&p, &text).unwrap();
+        let out = tagan(&["import-lens", "--format", "ros", &p.display().to_string()]);
+        assert_eq!(out.status.code(), Some(1), "{name}");
+        let e = stderr(&out);
+        assert!(
+            e.contains(field) && e.trim().lines().count() == 1,
+            "{name}: {e}"
+        );
+        assert!(out.stdout.is_empty(), "{name}");
+    }
+    // OpenCV spells them `.Nan`, `.Inf`: read as such, then refused.
+    let kb = Some(LensModel::KannalaBrandt);
+    for bad in [".Nan", ".Inf", "-.Inf"] {
+        let text = CV_FISHEYE.replace("1.7213e+02", bad);
+        let e = import_lens(&text, LensFormat::Opencv, kb, Path::new("cv.yaml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("camera_matrix: camera parameter fx is not finite"),
+            "{bad}: {e}"
+        );
+    }
+    // A file the parser refuses: still one line.
+    let text = CV_FISHEYE.replace("1.7213e+02", "oops");
+    let e = import_lens(&text, LensFormat::Opencv, kb, Path::new("cv.yaml"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("cv.yaml: (file): not readable") && e.lines().count() == 1,
+        "{e}"
+    );
+}
+
+/// The shipped bundle with its stereo pair's left and right swapped (the
+/// pose inverted to match): the "right" camera then sits on the left.
+fn swapped_stereo(b: &Bundle) -> Bundle {
+    let mut b = b.clone();
+    let s = &mut b.stereo[0];
+    std::mem::swap(&mut s.left, &mut s.right);
+    let right_from_left = s.left_from_right.to_iso().unwrap().inverse();
+    s.left_from_right = tagan::geometry::PoseRecord::from_iso(&right_from_left);
+    b
+}
+
+#[test]
+fn a_stereo_pair_whose_right_camera_is_on_the_left_is_refused_in_every_format_writing_it() {
+    let rig = rig();
+    // Without k3, so that Kalibr takes every camera.
+    let b = swapped_stereo(&bundle_without_k3(&rig));
+    let opts = ExportOptions::default();
+    for format in [Format::Ros, Format::Opencv] {
+        let e = export(&b, &rig, format, &opts).unwrap_err().to_string();
+        for needle in [
+            "stereo pair stereo_right/stereo_left",
+            "`stereo_left` lies",
+            "to the left of `stereo_right`",
+            "Tx",
+            "list `stereo_left` before `stereo_right`",
+        ] {
+            assert!(e.contains(needle), "{format}: {needle}: {e}");
+        }
+    }
+    // Formats without a left and a right still export the pair.
+    for format in [Format::Kalibr, Format::Urdf, Format::Json] {
+        export(&b, &rig, format, &opts).unwrap();
+    }
+    // The command: exit 1, one line naming both, nothing written.
+    let d = scratch("export-stereo-order");
+    let p = d.join("swapped.yaml");
+    b.write(&p).unwrap();
+    let out_dir = d.join("ros");
+    let out = tagan(&[
+        "export",
+        "--bundle",
+        &p.display().to_string(),
+        "--format",
+        "ros",
+        "--out",
+        &out_dir.display().to_string(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let e = stderr(&out);
+    assert!(
+        e.contains("stereo_left") && e.contains("stereo_right") && e.trim().lines().count() == 1,
+        "{e}"
+    );
+    assert!(!out_dir.exists());
+    no_leftovers(&d);
+}
+
+/// The hand cameras on finger links in the rig's URDF, and their link.
+const FINGER_CAMERAS: [(&str, &str); 6] = [
+    ("thumb_tip", "thumb_distal"),
+    ("left_tip", "left_distal"),
+    ("right_tip", "right_distal"),
+    ("thumb_pad", "thumb_proximal"),
+    ("left_pad", "left_proximal"),
+    ("right_pad", "right_proximal"),
+];
+
+#[test]
+fn cameras_on_finger_links_are_noted_as_rigid_at_the_preshape_only() {
+    let rig = rig();
+    let b = bundle_without_k3(&rig);
+    let opts = ExportOptions::default();
+    let note = |camera: &str, link: &str| {
+        format!("camera `{camera}` is on finger link `{link}` but exported rigid on `tool`")
+    };
+    for (format, file_name) in [
+        (Format::Urdf, "cameras.urdf"),
+        (Format::Urdf, "static_transforms.launch.py"),
+        (Format::Kalibr, "camchain-tool.yaml"),
+    ] {
+        let done = tagan::export::export_with_notes(&b, &rig, format, &opts).unwrap();
+        let text = file(&done.files, file_name);
+        assert_eq!(done.notes.len(), FINGER_CAMERAS.len(), "{:?}", done.notes);
+        for (camera, link) in FINGER_CAMERAS {
+            let n = note(camera, link);
+            assert!(
+                text.contains(&format!("NOTE: {n}")),
+                "{file_name}: {n}\n{text}"
+            );
+            assert!(
+                done.notes.iter().any(|x| x.starts_with(&n)),
+                "{:?}",
+                done.notes
+            );
+        }
+        assert!(!text.contains("`palm_left` is on finger"), "{text}");
+    }
+    // The pre-shape it holds at, from the rig.
+    let done = tagan::export::export_with_notes(&b, &rig, Format::Urdf, &opts).unwrap();
+    let thumb = done
+        .notes
+        .iter()
+        .find(|n| n.contains("`thumb_tip`"))
+        .unwrap();
+    assert!(
+        thumb.contains("thumb_base = 0, thumb_prox = 0.3, thumb_dist = 0.35 rad"),
+        "{thumb}"
+    );
+    let ros = tagan::export::export_with_notes(&b, &rig, Format::Ros, &opts).unwrap();
+    assert!(ros.notes.is_empty());
+    // The command says it on stderr, one line per camera.
+    let d = scratch("export-fingers");
+    let out = tagan(&[
+        "export",
+        "--bundle",
+        BUNDLE,
+        "--format",
+        "urdf",
+        "--out",
+        &d.join("urdf").display().to_string(),
+    ]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let e = stderr(&out);
+    for (camera, link) in FINGER_CAMERAS {
+        assert!(e.contains(&format!("note: {}", note(camera, link))), "{e}");
+    }
 }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Result;
 
 use tagan::bundle::Verdict;
-use tagan::export::{ExportOptions, Format, export, write_export};
+use tagan::export::{ExportOptions, Format, export_with_notes, write_export};
 
 /// Arguments of `tagan export`.
 #[derive(clap::Args)]
@@ -36,15 +36,20 @@ pub struct ExportArgs {
 
 /// `tagan export --bundle B --format F --out DIR`; the verdict is not
 /// usable when an unsolved camera was exported (`--include-unsolved`).
+/// The export's notes (a finger camera exported rigid on the tool) go to
+/// stderr, one line each.
 pub fn run(args: &ExportArgs) -> Result<Verdict> {
     let (bundle, rig) = super::load_bundle_with_rig(&args.bundle, args.rig.as_deref())?;
     let opts = ExportOptions {
         include_unsolved: args.include_unsolved,
         cameras: args.cameras.clone(),
     };
-    let files = export(&bundle, &rig, args.format, &opts)?;
-    write_export(&files, &args.out, args.force)?;
-    print_summary(&args.out, args.format, &files);
+    let done = export_with_notes(&bundle, &rig, args.format, &opts)?;
+    write_export(&done.files, &args.out, args.force)?;
+    print_summary(&args.out, args.format, &done.files);
+    for note in &done.notes {
+        eprintln!("note: {note}");
+    }
     let exported = |n: &str| args.cameras.is_empty() || args.cameras.iter().any(|c| c == n);
     Ok(Verdict::judge(
         bundle

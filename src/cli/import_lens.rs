@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Result, bail};
 
+use tagan::camera::LensModel;
 use tagan::export::{LensFormat, read_lens_file, rig_with_lens, write_rig};
 use tagan::rig::Rig;
 
@@ -16,6 +17,11 @@ pub struct ImportLensArgs {
     pub format: LensFormat,
     /// The OpenCV FileStorage YAML or ROS camera_info YAML.
     pub file: PathBuf,
+    /// The lens model, when the file cannot say (an OpenCV file with 4
+    /// coefficients and no distortion_model), or to change a rig camera's
+    /// model (refused otherwise); must agree with the file's model.
+    #[arg(long, value_enum)]
+    pub model: Option<LensModel>,
     /// The rig camera it is for (default: the file's camera_name).
     #[arg(long)]
     pub camera: Option<String>,
@@ -28,9 +34,10 @@ pub struct ImportLensArgs {
     pub write: bool,
 }
 
-/// `tagan import-lens --format F FILE [--camera C] [--rig DIR --write]`.
+/// `tagan import-lens --format F FILE [--model M] [--camera C] [--rig DIR
+/// --write]`.
 pub fn run(args: &ImportLensArgs) -> Result<()> {
-    let imported = read_lens_file(&args.file, args.format)?;
+    let imported = read_lens_file(&args.file, args.format, args.model)?;
     let l = &imported.lens;
     let size = imported
         .resolution
@@ -65,7 +72,15 @@ pub fn run(args: &ImportLensArgs) -> Result<()> {
         ),
     };
     let rig = Rig::load(rig_path)?;
-    let new = rig_with_lens(&rig, &camera, &imported)?;
+    let new = rig_with_lens(&rig, &camera, &imported, args.model)?;
+    if let (Some(was), Some(now)) = (rig.camera(&camera), new.camera(&camera))
+        && was.model.lens != now.model.lens
+    {
+        println!(
+            "changes the lens model of `{camera}` from {} to {} (--model)",
+            was.model.lens, now.model.lens
+        );
+    }
     if args.write {
         let path = write_rig(&new)?;
         println!(

@@ -7,7 +7,9 @@
 //! ([`opencv_to_yaml`]): the header `%YAML:1.0` (OpenCV's spelling of a
 //! YAML 1.0 directive, which YAML 1.2 parsers refuse; every `%YAML` line
 //! is dropped) and the tag `!!opencv-matrix` on each matrix (removed: the
-//! node is then a plain mapping `rows, cols, dt, data`).
+//! node is then a plain mapping `rows, cols, dt, data`). OpenCV's `.Nan`
+//! and `.Inf` are read as YAML's `.nan`, `.inf` (and then refused as the
+//! non-finite numbers they are).
 //!
 //! Keys read (others are ignored): OpenCV `camera_matrix` (also `K`,
 //! `cameraMatrix`), `distortion_coefficients` (also `D`, `distCoeffs`,
@@ -16,12 +18,21 @@
 //! `distortion_coefficients`, `image_width`, `image_height`,
 //! `camera_name` (R and P describe rectification, not the lens).
 //!
-//! The lens model: `plumb_bob` (`radtan`) is Brown-Conrady `k1 k2 p1 p2
-//! k3`; `equidistant` (`fisheye`) is Kannala-Brandt `k1..k4`;
+//! The lens model is what the file says: `plumb_bob` (`radtan`) is
+//! Brown-Conrady `k1 k2 p1 p2 k3` (4 coefficients: `k3 = 0`);
+//! `equidistant` (`fisheye`) is Kannala-Brandt `k1..k4`;
 //! `rational_polynomial` (8) and OpenCV's 8, 12 and 14 coefficients are
 //! Brown-Conrady only when every coefficient past `k3` is 0 (refused
-//! otherwise). An OpenCV file without `distortion_model` follows OpenCV:
-//! 4 coefficients are `k1 k2 p1 p2` (`k3 = 0`), 5 are `k1 k2 p1 p2 k3`.
+//! otherwise). tagan's own OpenCV and ROS exports always name the model.
+//! An OpenCV file without `distortion_model` (as `cv::FileStorage` writes
+//! a calibration) says it only by its count: 0, 5, 8, 12 or 14
+//! coefficients are `cv::projectPoints`' model, but 4 are either its
+//! `k1 k2 p1 p2` or `cv::fisheye`'s `k1..k4`, so they are refused unless
+//! the caller names the model (`--model`). A model named by the caller
+//! that contradicts the file is refused too.
+//!
+//! Every imported lens is validated whatever else is known (finite
+//! numbers, `fx, fy > 0`), by [`CameraModel`]'s own check.
 //! A camera matrix with skew is refused (tagan's models have none).
 
 use std::path::{Path, PathBuf};
@@ -29,7 +40,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::ExportError;
-use crate::camera::{CameraModel, LensModel, LensRecord};
+use crate::camera::{CameraError, CameraModel, LensModel, LensRecord};
 use crate::rig::{Rig, RigOrigin};
 
 /// The file formats a lens is read from.
@@ -78,28 +89,44 @@ struct LensFile {
 }
 
 /// An OpenCV FileStorage text as plain YAML: every `%YAML` directive line
-/// dropped, every `!!opencv-matrix` tag removed.
+/// dropped, every `!!opencv-matrix` tag removed, OpenCV's `.Nan` and
+/// `.Inf` spelt as YAML's (outside quoted strings).
 pub fn opencv_to_yaml(text: &str) -> String {
     text.lines()
         .filter(|l| !l.trim_start().starts_with("%YAML"))
-        .map(|l| l.replace("!!opencv-matrix", ""))
+        .map(|l| {
+            let l = l.replace("!!opencv-matrix", "");
+            if l.contains('"') {
+                l
+            } else {
+                l.replace(".Nan", ".nan").replace(".Inf", ".inf")
+            }
+        })
         .collect::<Vec<_>>()
         .join("\n")
 }
 
 /// Reads the lens file at `path` (see [`import_lens`]).
-pub fn read_lens_file(path: &Path, format: LensFormat) -> Result<ImportedLens, ExportError> {
+pub fn read_lens_file(
+    path: &Path,
+    format: LensFormat,
+    model: Option<LensModel>,
+) -> Result<ImportedLens, ExportError> {
     let text = std::fs::read_to_string(path).map_err(|source| ExportError::Read {
         path: path.to_path_buf(),
         source,
     })?;
-    import_lens(&text, format, path)
+    import_lens(&text, format, model, path)
 }
 
 /// The lens of an OpenCV or ROS file's text (`path` names it in errors).
+/// `model` is the lens model the caller names (`--model`): needed when the
+/// file cannot say (an OpenCV file with 4 coefficients and no
+/// `distortion_model`), refused when the file says otherwise.
 pub fn import_lens(
     text: &str,
     format: LensFormat,
+    model: Option<LensModel>,
     path: &Path,
 ) -> Result<ImportedLens, ExportError> {
     let err = |field: &str, message: String| ExportError::Import {
@@ -111,8 +138,12 @@ pub fn import_lens(
         LensFormat::Opencv => opencv_to_yaml(text),
         LensFormat::Ros => text.to_string(),
     };
-    let file: LensFile =
-        serde_saphyr::from_str(&yaml).map_err(|e| err("(file)", format!("not readable: {e}")))?;
+    let file: LensFile = serde_saphyr::from_str(&yaml).map_err(|e| {
+        // One line: the parser's message without its source snippet.
+        let full = e.without_snippet().to_string();
+        let first = full.lines().next().unwrap_or_default().to_string();
+        err("(file)", format!("not readable: {first}"))
+    })?;
     let k = file
         .camera_matrix
         .as_ref()
@@ -122,7 +153,7 @@ pub fn import_lens(
         Some(m) => coefficients(m).map_err(|m| err("distortion_coefficients", m))?,
         None => return Err(err("distortion_coefficients", "missing".into())),
     };
-    let (model, distortion) = lens_model(file.distortion_model.as_deref(), &d, format)
+    let (model, distortion) = lens_model(file.distortion_model.as_deref(), model, &d, format)
         .map_err(|m| err("distortion_model", m))?;
     let resolution = match (file.image_width, file.image_height) {
         (Some(w), Some(h)) => Some([w, h]),
@@ -136,13 +167,32 @@ pub fn import_lens(
         cy,
         distortion,
     };
-    if let Some([w, h]) = resolution {
-        CameraModel::from_record(&lens, w, h).map_err(|e| err("camera_matrix", e.to_string()))?;
-    }
+    check_lens(&lens, resolution).map_err(|(field, m)| err(field, m))?;
     Ok(ImportedLens {
         camera_name: file.camera_name,
         resolution,
         lens,
+    })
+}
+
+/// The lens through [`CameraModel`]'s validation (finite, `fx, fy > 0`:
+/// one implementation of each check), with the key at fault. Without an
+/// image size a 1x1 stand-in is checked: no lens check depends on the size,
+/// and a lens is refused whether or not the file gives one.
+fn check_lens(
+    lens: &LensRecord,
+    resolution: Option<[u32; 2]>,
+) -> Result<(), (&'static str, String)> {
+    let [w, h] = resolution.unwrap_or([1, 1]);
+    CameraModel::from_record(lens, w, h).map(drop).map_err(|e| {
+        let field = match &e {
+            CameraError::NonFinite { name, .. } if !["fx", "fy", "cx", "cy"].contains(name) => {
+                "distortion_coefficients"
+            }
+            CameraError::EmptyImage { .. } => "image_width/image_height",
+            _ => "camera_matrix",
+        };
+        (field, e.to_string())
     })
 }
 
@@ -184,65 +234,117 @@ fn coefficients(d: &MatrixNode) -> Result<Vec<f64>, String> {
     Ok(d.data.clone())
 }
 
-/// The tagan lens model and distortion of a file's model name and
-/// coefficients (see the module docs).
+/// The tagan lens model and distortion of a file's model name, the
+/// caller's model and the coefficients (see the module docs).
 fn lens_model(
     name: Option<&str>,
+    given: Option<LensModel>,
     d: &[f64],
     format: LensFormat,
 ) -> Result<(LensModel, Vec<f64>), String> {
-    let brown = |d: &[f64], what: &str| -> Result<(LensModel, Vec<f64>), String> {
-        let mut v = d.to_vec();
-        if v.len() < 5 {
-            v.resize(5, 0.0);
+    let (model, counts, what) = match (name, given) {
+        (Some(name), given) => {
+            let (model, counts) = named_model(name)?;
+            if let Some(g) = given
+                && g != model
+            {
+                return Err(format!(
+                    "the file says `{name}` ({model}) but --model {} was given",
+                    g.cli_name()
+                ));
+            }
+            (model, counts, format!("`{name}`"))
         }
-        if v[5..].iter().any(|x| *x != 0.0) {
-            return Err(format!(
-                "{what} with non-zero coefficients past k3 ({:?}): tagan's brown-conrady has k1 k2 p1 p2 k3 only",
-                &v[5..]
-            ));
-        }
-        v.truncate(5);
-        Ok((LensModel::BrownConrady, v))
+        (None, _) if format == LensFormat::Ros => return Err("missing".into()),
+        (None, Some(g)) => (g, opencv_counts(g), format!("--model {}", g.cli_name())),
+        (None, None) => (unnamed_model(d.len())?, OPENCV_BROWN, "no model key".into()),
     };
-    match name {
-        Some("plumb_bob" | "radtan" | "brown-conrady") if d.len() == 5 || d.len() == 4 => {
-            brown(d, "plumb_bob")
-        }
-        Some("rational_polynomial") if d.len() == 8 => brown(d, "rational_polynomial"),
-        Some("equidistant" | "fisheye" | "kannala-brandt") if d.len() == 4 => {
-            Ok((LensModel::KannalaBrandt, d.to_vec()))
-        }
-        Some(
-            other @ ("plumb_bob"
-            | "radtan"
-            | "brown-conrady"
-            | "rational_polynomial"
-            | "equidistant"
-            | "fisheye"
-            | "kannala-brandt"),
-        ) => Err(format!(
-            "`{other}` with {} coefficients (plumb_bob takes 5, rational_polynomial 8, equidistant 4)",
+    if !counts.contains(&d.len()) {
+        return Err(format!(
+            "{what} with {} coefficients (it takes {counts:?})",
             d.len()
-        )),
-        Some(other) => Err(format!(
+        ));
+    }
+    match model {
+        LensModel::BrownConrady => brown(d, &what).map(|v| (model, v)),
+        LensModel::KannalaBrandt => Ok((model, d.to_vec())),
+    }
+}
+
+/// The coefficient counts of OpenCV's `cv::projectPoints` model.
+const OPENCV_BROWN: &[usize] = &[0, 4, 5, 8, 12, 14];
+
+/// The tagan model of a file's `distortion_model`, and the coefficient
+/// counts it takes.
+fn named_model(name: &str) -> Result<(LensModel, &'static [usize]), String> {
+    match name {
+        "plumb_bob" | "radtan" | "brown-conrady" => Ok((LensModel::BrownConrady, &[4, 5])),
+        "rational_polynomial" => Ok((LensModel::BrownConrady, &[8])),
+        "equidistant" | "fisheye" | "kannala-brandt" => Ok((LensModel::KannalaBrandt, &[4])),
+        other => Err(format!(
             "`{other}` has no tagan equivalent (tagan reads plumb_bob, rational_polynomial with k4..k6 = 0, equidistant)"
         )),
-        None if format == LensFormat::Ros => Err("missing".into()),
-        None => match d.len() {
-            0 | 4 | 5 | 8 | 12 | 14 => brown(d, &format!("{} OpenCV coefficients", d.len())),
-            n => Err(format!(
-                "missing, and {n} coefficients is no OpenCV model (4, 5, 8, 12 or 14)"
-            )),
-        },
     }
+}
+
+/// The coefficient counts OpenCV writes for a model named by the caller.
+fn opencv_counts(model: LensModel) -> &'static [usize] {
+    match model {
+        LensModel::BrownConrady => OPENCV_BROWN,
+        LensModel::KannalaBrandt => &[4],
+    }
+}
+
+/// The model of an OpenCV file without `distortion_model`, by its count:
+/// 4 coefficients are `cv::projectPoints`' `k1 k2 p1 p2` or `cv::fisheye`'s
+/// `k1..k4`, and the file cannot say which.
+fn unnamed_model(n: usize) -> Result<LensModel, String> {
+    match n {
+        4 => Err(format!(
+            "missing, and 4 coefficients are either OpenCV's k1 k2 p1 p2 (cv::projectPoints) or cv::fisheye's k1 k2 k3 k4: give the model with --model ({})",
+            model_names()
+        )),
+        n if OPENCV_BROWN.contains(&n) => Ok(LensModel::BrownConrady),
+        n => Err(format!(
+            "missing, and {n} coefficients is no OpenCV model (4, 5, 8, 12 or 14)"
+        )),
+    }
+}
+
+/// The `--model` values, comma separated.
+fn model_names() -> String {
+    let names: Vec<&str> = LensModel::ALL.iter().map(|m| m.cli_name()).collect();
+    names.join(", ")
+}
+
+/// Brown-Conrady `k1 k2 p1 p2 k3` of OpenCV's coefficients (`k3 = 0` when
+/// 4 are given), refusing any non-zero coefficient past `k3`.
+fn brown(d: &[f64], what: &str) -> Result<Vec<f64>, String> {
+    let mut v = d.to_vec();
+    if v.len() < 5 {
+        v.resize(5, 0.0);
+    }
+    if v[5..].iter().any(|x| *x != 0.0) {
+        return Err(format!(
+            "{what} with non-zero coefficients past k3 ({:?}): tagan's brown-conrady has k1 k2 p1 p2 k3 only",
+            &v[5..]
+        ));
+    }
+    v.truncate(5);
+    Ok(v)
 }
 
 /// `rig` with `lens` as the nominal lens of its camera `camera` (every rig
 /// check run again). The rig must have been loaded from a folder; the
-/// image size must match the file's, if it has one. Write the result with
-/// [`write_rig`].
-pub fn rig_with_lens(rig: &Rig, camera: &str, imported: &ImportedLens) -> Result<Rig, ExportError> {
+/// image size must match the file's, if it has one. A lens of another
+/// model than the camera's is refused unless `model` (the caller's
+/// `--model`) names it. Write the result with [`write_rig`].
+pub fn rig_with_lens(
+    rig: &Rig,
+    camera: &str,
+    imported: &ImportedLens,
+    model: Option<LensModel>,
+) -> Result<Rig, ExportError> {
     let path = rig_file(rig)?;
     let err = |message: String| ExportError::Rig {
         path: path.clone(),
@@ -262,6 +364,16 @@ pub fn rig_with_lens(rig: &Rig, camera: &str, imported: &ImportedLens) -> Result
         return Err(err(format!(
             "camera `{camera}` is {}x{} but the lens file is for {}x{} images",
             c.resolution[0], c.resolution[1], res[0], res[1]
+        )));
+    }
+    // A model change is refused unless asked for by name: a file's model
+    // can be guessed wrong (or a file for another camera given), and the
+    // rig's model decides how every later calibration fits this lens.
+    let (was, now) = (c.lens.model, imported.lens.model);
+    if was != now && model != Some(now) {
+        return Err(err(format!(
+            "camera `{camera}` is {was} but the lens file holds a {now} lens: refusing to change the camera's model unless asked (pass --model {} to change it)",
+            now.cli_name()
         )));
     }
     c.lens = imported.lens.clone();

@@ -7,13 +7,15 @@
 //! `resolution: [w, h]`, `rostopic: /<camera>/image_raw`, `cam_overlaps`
 //! (the other camera of its stereo pair), and for `N >= 1` `T_cn_cnm1`
 //! (4x4, `camN_from_cam(N-1)`): the bundle's stereo pose where the two
-//! form a stereo pair, else from their `parent_from_cam`.
+//! form a stereo pair, else from their `parent_from_cam`. A camera on a
+//! finger link gets a `NOTE` comment: its chain holds at the rig's hand
+//! pre-shape only.
 //!
 //! Kalibr's `radtan` is `k1 k2 p1 p2` (no `k3`): a Brown-Conrady camera
 //! with `k3 != 0` has no equivalent and is refused, naming it.
 
 use super::{
-    ExportCamera, ExportError, ExportFile, ExportInput, Format, UNSOLVED_MARK, nums,
+    ExportCamera, ExportError, ExportFile, ExportInput, FingerCamera, Format, UNSOLVED_MARK, nums,
     provenance_comment,
 };
 use crate::camera::LensModel;
@@ -24,6 +26,7 @@ pub fn files(input: &ExportInput) -> Result<Vec<ExportFile>, ExportError> {
     for c in &input.cameras {
         distortion_of(c)?;
     }
+    let fingers = input.finger_cameras()?;
     let mut parents: Vec<&str> = Vec::new();
     for c in &input.cameras {
         if !parents.contains(&c.parent.as_str()) {
@@ -38,7 +41,7 @@ pub fn files(input: &ExportInput) -> Result<Vec<ExportFile>, ExportError> {
                 .collect();
             Ok(ExportFile {
                 name: format!("camchain-{parent}.yaml"),
-                text: chain_text(input, parent, &group),
+                text: chain_text(input, parent, &group, &fingers),
             })
         })
         .collect()
@@ -75,7 +78,12 @@ fn relative(input: &ExportInput, a: usize, b: usize) -> Iso3 {
 }
 
 /// One group's camchain.
-fn chain_text(input: &ExportInput, parent: &str, group: &[usize]) -> String {
+fn chain_text(
+    input: &ExportInput,
+    parent: &str,
+    group: &[usize],
+    fingers: &[FingerCamera],
+) -> String {
     let mut s = format!(
         "{}\n# Cameras fixed in `{parent}`; T_cn_cnm1 = camN_from_cam(N-1) (metres).\n",
         provenance_comment(input.bundle)
@@ -86,6 +94,9 @@ fn chain_text(input: &ExportInput, parent: &str, group: &[usize]) -> String {
         let (model, d) = distortion_of(c).unwrap_or(("radtan", Vec::new()));
         if c.unsolved {
             s.push_str(&format!("# {}: {UNSOLVED_MARK}\n", c.name));
+        }
+        if let Some(f) = fingers.iter().find(|f| f.camera == c.name) {
+            s.push_str(&format!("# NOTE: {}\n", f.note()));
         }
         s.push_str(&format!(
             "cam{n}:\n  camera_model: pinhole\n  intrinsics: [{}]\n  distortion_model: {model}\n  distortion_coeffs: [{}]\n  resolution: [{}, {}]\n  rostopic: /{}/image_raw\n",

@@ -26,6 +26,13 @@
 //! `left_from_right`). Kalibr's `T_cn_cnm1` is `camN_from_cam(N-1)`. URDF
 //! origins are `parent_from_child` with fixed-axis `rpy`
 //! (`R = Rz(yaw) Ry(pitch) Rx(roll)`).
+//!
+//! A stereo pair is written left then right as the bundle names them, and
+//! refused where the right camera does not lie along `+x` of the left
+//! ([`rectify::rectify_pairs`], one check for OpenCV and ROS); never
+//! swapped. A hand camera on a finger link is written rigid on the tool
+//! (URDF, Kalibr), right only at the rig's hand pre-shape: each such
+//! camera gets a `NOTE` comment and a line in [`Exported::notes`].
 
 use std::path::{Path, PathBuf};
 
@@ -89,6 +96,27 @@ pub enum ExportError {
         field: String,
         /// What is wrong.
         message: String,
+    },
+    /// A stereo pair's "right" camera does not lie to the right of its
+    /// "left" one (below it, for a vertical pair): its files would give
+    /// negative disparities. Never swapped silently, as the camera names in
+    /// the files would then lie.
+    #[error(
+        "stereo pair {left}/{right}: the right camera `{right}` lies {distance_m:.3} m {side} `{left}` (ROS P2 {p2_name} = {p2_value:.3} > 0, negative disparities); not swapped, as the names in the files would lie: list `{right}` before `{left}` in the rig's cameras (two consecutive external cameras are a pair, the first the left one) and calibrate again"
+    )]
+    StereoOrder {
+        /// The pair's left camera.
+        left: String,
+        /// The pair's right camera.
+        right: String,
+        /// `to the left of` or `above`.
+        side: &'static str,
+        /// The right camera's distance from the left along the baseline (m).
+        distance_m: f64,
+        /// `Tx` (horizontal pair) or `Ty` (vertical).
+        p2_name: &'static str,
+        /// Its value: `f' t'`, which must be negative.
+        p2_value: f64,
     },
     /// The stereo rectification cannot be computed.
     #[error("stereo pair {left}/{right}: {message}")]
@@ -311,10 +339,91 @@ impl<'a> ExportInput<'a> {
 
     /// The pair camera `i` belongs to (the first), and whether it is the left.
     pub fn pair_of(&self, i: usize) -> Option<(&ExportPair, bool)> {
+        self.pair_index_of(i)
+            .map(|(k, left)| (&self.pairs[k], left))
+    }
+
+    /// The index in [`ExportInput::pairs`] of the pair camera `i` belongs
+    /// to (the first), and whether it is the left.
+    pub fn pair_index_of(&self, i: usize) -> Option<(usize, bool)> {
         self.pairs
             .iter()
-            .find(|p| p.left == i || p.right == i)
-            .map(|p| (p, p.left == i))
+            .position(|p| p.left == i || p.right == i)
+            .map(|k| (k, self.pairs[k].left == i))
+    }
+
+    /// The exported hand cameras fixed to a finger link (behind a finger
+    /// joint), in export order.
+    pub fn finger_cameras(&self) -> Result<Vec<FingerCamera>, ExportError> {
+        let rig = self.rig;
+        let mut out = Vec::new();
+        for c in self.cameras.iter().filter(|c| c.parent == "tool") {
+            let Some(link) = rig.camera(&c.name).and_then(|k| k.link.as_deref()) else {
+                continue;
+            };
+            let path = rig
+                .robot
+                .joint_path(rig.arm.base_link(), link)
+                .map_err(|e| ExportError::Rig {
+                    path: rig.origin.to_string().into(),
+                    message: format!("camera `{}`: {e}", c.name),
+                })?;
+            // The movable joints past the arm's are the finger's.
+            let arm = rig.arm.joint_names();
+            let fingers: Vec<_> = path
+                .iter()
+                .filter(|j| j.kind.is_movable() && !arm.contains(&j.name))
+                .collect();
+            let Some(last) = fingers.last() else {
+                continue;
+            };
+            out.push(FingerCamera {
+                camera: c.name.clone(),
+                finger_link: last.child.clone(),
+                tool_link: rig.arm.tip_link().to_string(),
+                preshape: fingers
+                    .iter()
+                    .map(|j| (j.name.clone(), rig.hand_preshape.get(&j.name).copied()))
+                    .collect(),
+            });
+        }
+        Ok(out)
+    }
+}
+
+/// A hand camera on a finger link: the formats that fix it to the tool
+/// (URDF, Kalibr) are right only at the hand pre-shape it was calibrated at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FingerCamera {
+    /// The camera.
+    pub camera: String,
+    /// The finger link it is fixed to (the child of the last finger joint).
+    pub finger_link: String,
+    /// The tool link it is exported rigid on.
+    pub tool_link: String,
+    /// The finger joints from the tool to it and their pre-shape (rad).
+    pub preshape: Vec<(String, Option<f64>)>,
+}
+
+impl FingerCamera {
+    /// The one-line note naming the camera, its finger link and the
+    /// pre-shape the export holds at.
+    pub fn note(&self) -> String {
+        let joints: Vec<String> = self
+            .preshape
+            .iter()
+            .map(|(j, v)| match v {
+                Some(v) => format!("{j} = {v}"),
+                None => format!("{j} = ?"),
+            })
+            .collect();
+        format!(
+            "camera `{}` is on finger link `{}` but exported rigid on `{}`: right only at the calibrated hand pre-shape ({} rad); it moves when the finger does",
+            self.camera,
+            self.finger_link,
+            self.tool_link,
+            joints.join(", ")
+        )
     }
 }
 
@@ -364,14 +473,43 @@ pub fn export(
     format: Format,
     opts: &ExportOptions,
 ) -> Result<Vec<ExportFile>, ExportError> {
+    Ok(export_with_notes(bundle, rig, format, opts)?.files)
+}
+
+/// An export's files, and the notes its user must read (one line each;
+/// each is also a comment in the files it concerns).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Exported {
+    /// The files.
+    pub files: Vec<ExportFile>,
+    /// The notes: a finger camera exported rigid on the tool (URDF, Kalibr).
+    pub notes: Vec<String>,
+}
+
+/// [`export`], with its notes.
+pub fn export_with_notes(
+    bundle: &Bundle,
+    rig: &Rig,
+    format: Format,
+    opts: &ExportOptions,
+) -> Result<Exported, ExportError> {
     let input = ExportInput::new(bundle, rig, opts)?;
-    match format {
+    let files = match format {
         Format::Opencv => opencv::files(&input),
         Format::Ros => ros::files(&input),
         Format::Kalibr => kalibr::files(&input),
         Format::Urdf => urdf::files(&input),
         Format::Json => json::files(&input),
-    }
+    }?;
+    let notes = match format {
+        Format::Kalibr | Format::Urdf => input
+            .finger_cameras()?
+            .iter()
+            .map(FingerCamera::note)
+            .collect(),
+        Format::Opencv | Format::Ros | Format::Json => Vec::new(),
+    };
+    Ok(Exported { files, notes })
 }
 
 /// Writes the files into the folder `out` atomically (a temporary folder

@@ -11,11 +11,12 @@
 //! `stereo_<left>_<right>.yaml`: `R`, `T` (`x_right = R x_left + T`),
 //! `E = [T]x R`, `F = K_right^-T E K_left^-1` (pinhole pixels: for
 //! undistorted points), and Bouguet's rectification `R1, R2, P1, P2, Q`
-//! ([`super::rectify`]).
+//! ([`super::rectify`]; a pair whose right camera lies to the left is
+//! refused).
 
 use nalgebra::{DMatrix, Matrix3, Matrix3x1};
 
-use super::rectify::stereo_rectify;
+use super::rectify::{Rectification, rectify_pairs};
 use super::{
     ExportCamera, ExportError, ExportFile, ExportInput, ExportPair, UNSOLVED_MARK, k_matrix,
     model_names, nums, provenance_comment,
@@ -32,11 +33,11 @@ pub fn files(input: &ExportInput) -> Result<Vec<ExportFile>, ExportError> {
             text: camera_text(input, c),
         })
         .collect();
-    for p in &input.pairs {
+    for (p, rect) in input.pairs.iter().zip(rectify_pairs(input)?) {
         let (l, r) = (&input.cameras[p.left], &input.cameras[p.right]);
         out.push(ExportFile {
             name: format!("stereo_{}_{}.yaml", l.name, r.name),
-            text: stereo_text(input, p)?,
+            text: stereo_text(input, p, &rect),
         });
     }
     Ok(out)
@@ -95,16 +96,9 @@ fn camera_text(input: &ExportInput, c: &ExportCamera) -> String {
 }
 
 /// A stereo pair's file.
-fn stereo_text(input: &ExportInput, p: &ExportPair) -> Result<String, ExportError> {
+fn stereo_text(input: &ExportInput, p: &ExportPair, rect: &Rectification) -> String {
     let (l, r) = (&input.cameras[p.left], &input.cameras[p.right]);
     let unsolved: Vec<&ExportCamera> = [l, r].into_iter().filter(|c| c.unsolved).collect();
-    let rect = stereo_rectify(&l.model, &r.model, &p.right_from_left).map_err(|message| {
-        ExportError::Rectify {
-            left: l.name.clone(),
-            right: r.name.clone(),
-            message,
-        }
-    })?;
     let rot: Matrix3<f64> = p.right_from_left.rotation.to_rotation_matrix().into_inner();
     let t: Matrix3x1<f64> = p.right_from_left.translation.vector;
     let e = skew(&t) * rot;
@@ -136,5 +130,5 @@ fn stereo_text(input: &ExportInput, p: &ExportPair) -> Result<String, ExportErro
     ] {
         s.push_str(&dmatrix_node(key, &m));
     }
-    Ok(s)
+    s
 }

@@ -23,9 +23,16 @@
 //! `P2[0][3] = f' t'_x = -f' baseline` for a right camera to the right (the
 //! ROS `Tx` convention), and
 //! `Q = [1 0 0 -c'_x; 0 1 0 -c'_y; 0 0 0 f'; 0 0 -1/t'_i 0]`.
+//!
+//! [`rectify_pairs`] rectifies every exported pair once for the formats
+//! that write them (OpenCV, ROS), refusing a pair whose right camera does
+//! not lie along `+x` of the left (`+y`, below, for a vertical pair): its
+//! `Tx = f' t'_x` would be positive and `stereo_image_proc`'s disparities
+//! negative ([`ExportError::StereoOrder`]).
 
 use nalgebra::{Matrix3, Matrix3x4, Matrix4, Vector3};
 
+use super::{ExportError, ExportInput, ExportPair};
 use crate::camera::CameraModel;
 use crate::geometry::{Iso3, so3_exp, so3_log};
 
@@ -106,6 +113,43 @@ pub fn stereo_rectify(
         q,
         horizontal,
     })
+}
+
+/// The rectification of every pair of `input`, in [`ExportInput::pairs`]
+/// order, each checked to be in left-to-right order (see the module docs).
+pub fn rectify_pairs(input: &ExportInput) -> Result<Vec<Rectification>, ExportError> {
+    input.pairs.iter().map(|p| rectify_pair(input, p)).collect()
+}
+
+/// One pair's rectification, its order checked.
+fn rectify_pair(input: &ExportInput, p: &ExportPair) -> Result<Rectification, ExportError> {
+    let (l, r) = (&input.cameras[p.left], &input.cameras[p.right]);
+    let rect = stereo_rectify(&l.model, &r.model, &p.right_from_left).map_err(|message| {
+        ExportError::Rectify {
+            left: l.name.clone(),
+            right: r.name.clone(),
+            message,
+        }
+    })?;
+    let (axis, p2_name, side) = if rect.horizontal {
+        (0, "Tx", "to the left of")
+    } else {
+        (1, "Ty", "above")
+    };
+    // P2[i][3] = f' t'_i with t' the left camera's centre in the right
+    // rectified frame: negative when the right camera lies along +axis.
+    let p2_value = rect.p_right[(axis, 3)];
+    if p2_value >= 0.0 {
+        return Err(ExportError::StereoOrder {
+            left: l.name.clone(),
+            right: r.name.clone(),
+            side,
+            distance_m: p2_value / rect.p_right[(axis, axis)],
+            p2_name,
+            p2_value,
+        });
+    }
+    Ok(rect)
 }
 
 /// The principal point shared by both rectified images: the average image

@@ -9,11 +9,12 @@
 //! cameras of a stereo pair get Bouguet's rectification
 //! ([`super::rectify`]): `R = R1` or `R2`, `P = P1` or `P2`, so that
 //! `image_proc` / `stereo_image_proc` rectify them onto shared rows; the
-//! right camera's `P[0][3] = Tx = -f' baseline` (ROS `CameraInfo`).
+//! right camera's `P[0][3] = Tx = -f' baseline` (ROS `CameraInfo`); a
+//! pair whose right camera lies to the left is refused.
 
 use nalgebra::{Matrix3, Matrix3x4};
 
-use super::rectify::stereo_rectify;
+use super::rectify::{Rectification, rectify_pairs};
 use super::{
     ExportCamera, ExportError, ExportFile, ExportInput, UNSOLVED_MARK, k_matrix, model_names, nums,
     provenance_comment, row_major,
@@ -21,9 +22,10 @@ use super::{
 
 /// The files of a ROS export.
 pub fn files(input: &ExportInput) -> Result<Vec<ExportFile>, ExportError> {
+    let rects = rectify_pairs(input)?;
     let mut out = Vec::new();
     for (i, c) in input.cameras.iter().enumerate() {
-        let (r, p) = rectification_of(input, i)?;
+        let (r, p) = rectification_of(input, &rects, i);
         out.push(ExportFile {
             name: format!("{}.yaml", c.name),
             text: camera_info_text(input, c, &r, &p),
@@ -32,31 +34,25 @@ pub fn files(input: &ExportInput) -> Result<Vec<ExportFile>, ExportError> {
     Ok(out)
 }
 
-/// Camera `i`'s `R` and `P`: its pair's rectification, or `I`, `[K | 0]`.
+/// Camera `i`'s `R` and `P`: its pair's rectification (of `rects`, one per
+/// pair), or `I`, `[K | 0]`.
 fn rectification_of(
     input: &ExportInput,
+    rects: &[Rectification],
     i: usize,
-) -> Result<(Matrix3<f64>, Matrix3x4<f64>), ExportError> {
-    let c = &input.cameras[i];
-    let Some((pair, is_left)) = input.pair_of(i) else {
+) -> (Matrix3<f64>, Matrix3x4<f64>) {
+    let Some((k, is_left)) = input.pair_index_of(i) else {
         let mut p = Matrix3x4::zeros();
         p.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&k_matrix(&c.model));
-        return Ok((Matrix3::identity(), p));
+            .copy_from(&k_matrix(&input.cameras[i].model));
+        return (Matrix3::identity(), p);
     };
-    let (l, r) = (&input.cameras[pair.left], &input.cameras[pair.right]);
-    let rect = stereo_rectify(&l.model, &r.model, &pair.right_from_left).map_err(|message| {
-        ExportError::Rectify {
-            left: l.name.clone(),
-            right: r.name.clone(),
-            message,
-        }
-    })?;
-    Ok(if is_left {
+    let rect = &rects[k];
+    if is_left {
         (rect.r_left, rect.p_left)
     } else {
         (rect.r_right, rect.p_right)
-    })
+    }
 }
 
 /// A `rows/cols/data` block as camera_calibration_parsers writes it.

@@ -9,7 +9,8 @@
 //! * the rig's tool link (hand cameras), origin `tool_link_from_tool *
 //!   tool_from_cam` (the rig's `tool_offset` then the bundle's
 //!   `tool_from_cam`; the fingers at the rig's `hand_preshape`, as
-//!   calibrated), or
+//!   calibrated: a camera on a finger link gets a `NOTE` comment naming
+//!   the link and the pre-shape it holds at), or
 //! * the rig's base link (external cameras: tagan's world frame), origin
 //!   `world_from_cam`.
 //!
@@ -19,7 +20,7 @@
 //! node per camera with the same parent, child and transform (translation
 //! and quaternion, the ROS 2 Humble+ named arguments).
 
-use super::{ExportCamera, ExportError, ExportFile, ExportInput, UNSOLVED_MARK, num};
+use super::{ExportCamera, ExportError, ExportFile, ExportInput, FingerCamera, UNSOLVED_MARK, num};
 use crate::geometry::Iso3;
 use crate::rig::PosePrint;
 
@@ -31,16 +32,25 @@ pub fn optical_frame(camera: &str) -> String {
 /// The files of a URDF export.
 pub fn files(input: &ExportInput) -> Result<Vec<ExportFile>, ExportError> {
     let frames = frames_of(input)?;
+    let fingers = input.finger_cameras()?;
     Ok(vec![
         ExportFile {
             name: "cameras.urdf".into(),
-            text: urdf_text(input, &frames),
+            text: urdf_text(input, &frames, &fingers),
         },
         ExportFile {
             name: "static_transforms.launch.py".into(),
-            text: launch_text(input, &frames),
+            text: launch_text(input, &frames, &fingers),
         },
     ])
+}
+
+/// The note of camera `c` if it is on a finger link.
+fn finger_note(fingers: &[FingerCamera], c: &ExportCamera) -> Option<String> {
+    fingers
+        .iter()
+        .find(|f| f.camera == c.name)
+        .map(|f| f.note())
 }
 
 /// Per camera: its parent URDF link and `parent_link_from_cam`.
@@ -81,7 +91,11 @@ fn frames_of<'a>(
     Ok(out)
 }
 
-fn urdf_text(input: &ExportInput, frames: &[(&ExportCamera, String, Iso3)]) -> String {
+fn urdf_text(
+    input: &ExportInput,
+    frames: &[(&ExportCamera, String, Iso3)],
+    fingers: &[FingerCamera],
+) -> String {
     let b = input.bundle;
     let mut s = format!(
         "<?xml version=\"1.0\"?>\n<!-- Exported by tagan {} from a calibration of rig {} ({}, {}).\n     Paste the links and joints below into the rig's URDF, before </robot>.\n     Optical frames: z forward, x right, y down. -->\n<robot name=\"{}_calibrated_cameras\">\n",
@@ -96,6 +110,10 @@ fn urdf_text(input: &ExportInput, frames: &[(&ExportCamera, String, Iso3)]) -> S
         let link = optical_frame(&c.name);
         if c.unsolved {
             s.push_str(&format!("  <!-- {}: {UNSOLVED_MARK} -->\n", c.name));
+        }
+        if let Some(note) = finger_note(fingers, c) {
+            // `--` may not appear inside an XML comment.
+            s.push_str(&format!("  <!-- NOTE: {} -->\n", note.replace("--", "- -")));
         }
         s.push_str(&format!(
             "  <link name=\"{link}\"/>\n  <joint name=\"{}_optical_joint\" type=\"fixed\">\n    <parent link=\"{parent}\"/>\n    <child link=\"{link}\"/>\n    <origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/>\n  </joint>\n",
@@ -112,7 +130,11 @@ fn urdf_text(input: &ExportInput, frames: &[(&ExportCamera, String, Iso3)]) -> S
     s
 }
 
-fn launch_text(input: &ExportInput, frames: &[(&ExportCamera, String, Iso3)]) -> String {
+fn launch_text(
+    input: &ExportInput,
+    frames: &[(&ExportCamera, String, Iso3)],
+    fingers: &[FingerCamera],
+) -> String {
     let mut s = format!(
         "#{}\n# The calibrated camera frames as static transforms (ROS 2).\nfrom launch import LaunchDescription\nfrom launch_ros.actions import Node\n\n\ndef generate_launch_description():\n    return LaunchDescription([\n",
         super::provenance_comment(input.bundle).trim_start_matches('#')
@@ -122,6 +144,9 @@ fn launch_text(input: &ExportInput, frames: &[(&ExportCamera, String, Iso3)]) ->
         let q = pose.rotation.coords; // x, y, z, w
         if c.unsolved {
             s.push_str(&format!("        # {}: {UNSOLVED_MARK}\n", c.name));
+        }
+        if let Some(note) = finger_note(fingers, c) {
+            s.push_str(&format!("        # NOTE: {note}\n"));
         }
         let args = [
             ("--x", num(t.x)),
