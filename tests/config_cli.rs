@@ -88,6 +88,26 @@ fn bad_settings_files_fail_with_one_line_naming_field_and_line() {
             ":3: hand_cameras: `palm_middle` is not a hand camera of rig chiba-mvhand",
         ),
         (
+            "twice.yaml",
+            "hand_cameras: [thumb_tip, thumb_tip]\n",
+            ":1: hand_cameras: `thumb_tip` is listed twice",
+        ),
+        (
+            "empty_list.yaml",
+            "servo: true\nhand_cameras: []\n",
+            ":2: hand_cameras: is empty",
+        ),
+        (
+            "null.yaml",
+            "preset: paper\nservo: null\n",
+            ":2: servo: invalid boolean (written: null)",
+        ),
+        (
+            "empty_section.yaml",
+            "offset:\nservo: true\n",
+            ":1: offset: expected a section (its fields indented below it)",
+        ),
+        (
             "unknown.yaml",
             "preset: paper\nsevro: false\n",
             ":2: sevro: unknown field `sevro`",

@@ -19,8 +19,8 @@ use std::str::FromStr;
 
 use super::ControllerError;
 use super::config::{
-    ControllerConfig, ControllerConfigPatch, check_against_bundle, check_config, check_values,
-    field_rules,
+    ControllerConfig, ControllerConfigPatch, NO_HAND_CAMERAS, check_against_bundle, check_config,
+    check_values, field_rules,
 };
 use super::kalman::NOMINAL_BALL_DRAG_PER_M;
 use super::keylines::{KeyLines, value_on};
@@ -143,7 +143,21 @@ pub enum ControllerFileError {
         /// The rule it breaks.
         rule: &'static str,
     },
-    /// A hand camera the rig or the bundle cannot serve.
+    /// A field's value that is not usable as a whole (an empty hand camera
+    /// list).
+    #[error("{}: {field}: {message}", at(.file, *.line))]
+    Invalid {
+        /// The file.
+        file: String,
+        /// The line of the field, if the file writes it.
+        line: Option<usize>,
+        /// The field's path.
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A hand camera the rig or the bundle cannot serve, or one listed
+    /// twice.
     #[error("{}: hand_cameras: `{camera}` {problem}", at(.file, *.line))]
     Camera {
         /// The file.
@@ -274,6 +288,18 @@ impl ControllerFile {
                 camera,
                 problem: format!("is not a hand camera of rig {rig}"),
             },
+            ControllerError::RepeatedHandCamera { camera, index } => ControllerFileError::Camera {
+                line: self.line_of(&format!("hand_cameras[{index}]")),
+                file,
+                camera,
+                problem: "is listed twice".into(),
+            },
+            ControllerError::NoHandCameras => ControllerFileError::Invalid {
+                line: self.line_of("hand_cameras"),
+                file,
+                field: "hand_cameras".into(),
+                message: NO_HAND_CAMERAS.into(),
+            },
             ControllerError::HandCameraNotUsable {
                 camera, problem, ..
             } => ControllerFileError::Camera {
@@ -307,7 +333,11 @@ fn parse_error(
         Some(i) => first[..i].to_string(),
         None => first.to_string(),
     }
-    .replace("expected a matrix array", "expected [x, y, z]");
+    .replace("expected a matrix array", "expected [x, y, z]")
+    .replace(
+        "expected mapping start",
+        "expected a section (its fields indented below it)",
+    );
     if message.starts_with("invalid ")
         && let Some(v) = line.and_then(|l| value_on(text, l))
     {

@@ -22,8 +22,10 @@ settings! {
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct FlightModel / FlightModelPatch {
         /// Gravity in the world frame (m/s^2), e.g. `[0, 0, -9.81]`.
+        #[range(Finite)]
         pub gravity: Vec3,
         /// Drag coefficient `k` (1/m) in `a = g - k |v| v`; 0 for none.
+        #[range(NonNegative)]
         pub drag_per_m: f64,
     }
 }
@@ -82,19 +84,26 @@ settings! {
         /// Standard deviation (m, per axis) added to each measurement's own
         /// covariance: what the centroid noise does not explain (calibration
         /// error, centroid bias).
+        #[range(Positive)]
         pub measurement_std_m: f64,
         /// White acceleration noise spectral density (m^2/s^3): model error.
+        #[range(NonNegative)]
         pub accel_noise: f64,
         /// Initial velocity standard deviation (m/s).
+        #[range(Positive)]
         pub initial_velocity_std: f64,
         /// Measurements farther than this Mahalanobis distance squared from the
         /// prediction are rejected as outliers (3 degrees of freedom).
+        #[range(Positive)]
         pub gate_chi2: f64,
         /// Converged once this long (s) after the first measurement ...
+        #[range(NonNegative)]
         pub convergence_time_s: f64,
         /// ... with at least this many measurements ...
+        #[range(Count)]
         pub convergence_min_updates: u32,
         /// ... and a velocity standard deviation (norm over axes) below this.
+        #[range(Positive)]
         pub convergence_velocity_std: f64,
     }
 }

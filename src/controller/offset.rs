@@ -21,13 +21,17 @@ settings! {
     #[derive(Debug, Clone, Copy, PartialEq)]
     pub struct OffsetLimits / OffsetLimitsPatch {
         /// Largest change of the measured offset per image (rad, per joint).
+        #[range(Positive)]
         pub max_step_rad: f64,
         /// Largest total offset (rad, per joint).
+        #[range(Positive)]
         pub max_total_rad: f64,
         /// Largest rate at which the applied offset follows (rad/s per joint).
+        #[range(Positive)]
         pub max_rate_rad_s: f64,
         /// Extrapolate the offset's trend for at most this long after the
         /// newest image (s); 0: hold it (plain eq. 15-16).
+        #[range(NonNegative)]
         pub extrapolate_s: f64,
     }
 }

@@ -3,7 +3,9 @@
 
 use super::*;
 use crate::bundle::CameraStatus;
+use crate::controller::config::{MAX_IK_ITERATIONS, Num, field_rules, numbers_mut};
 use crate::controller::file::ControllerFileError;
+use crate::controller::settings::{Rule, yaml_f64};
 
 fn load(text: &str) -> Result<ControllerFile, ControllerFileError> {
     ControllerFile::from_yaml_str(text, "controller.yaml")
@@ -161,6 +163,212 @@ fn hand_cameras_must_be_the_rigs_and_solved_in_the_bundle() {
             hand[1]
         )
     );
+}
+
+#[test]
+fn hand_cameras_listed_twice_or_empty_are_refused_naming_the_field() {
+    let twice = error_of("hand_cameras: [thumb_tip, thumb_tip]\n");
+    assert_eq!(
+        twice,
+        "controller.yaml:1: hand_cameras: `thumb_tip` is listed twice"
+    );
+    // A block list names the line of the repeat.
+    let block =
+        error_of("servo: true\nhand_cameras:\n  - palm_left\n  - thumb_tip\n  - palm_left\n");
+    assert_eq!(
+        block,
+        "controller.yaml:5: hand_cameras: `palm_left` is listed twice"
+    );
+    let empty = error_of("preset: paper\nhand_cameras: []\n");
+    assert!(
+        empty.starts_with("controller.yaml:2: hand_cameras: is empty"),
+        "{empty}"
+    );
+    assert!(
+        empty.contains("servo: false") && empty.contains("null"),
+        "{empty}"
+    );
+    // The controller refuses them the same way, without a file.
+    let rig = crate::testdata::rig("chiba-mvhand");
+    let bundle = Bundle::nominal(&rig);
+    for (list, want) in [
+        (
+            vec!["thumb_tip", "thumb_tip"],
+            "`thumb_tip` is listed twice",
+        ),
+        (vec![], "hand_cameras: is empty"),
+    ] {
+        let cfg = ControllerConfig {
+            hand_cameras: Some(list.into_iter().map(String::from).collect()),
+            ..ControllerConfig::default()
+        };
+        let Err(e) = CatchController::new(&rig, &bundle, cfg) else {
+            panic!("accepted: {want}");
+        };
+        assert!(e.to_string().contains(want), "{e}");
+    }
+}
+
+#[test]
+fn hand_cameras_null_lays_every_camera_over_a_list() {
+    use crate::controller::config::ControllerConfigPatch;
+    use crate::controller::settings::Setting;
+    let patch = |text: &str| -> ControllerConfigPatch { serde_saphyr::from_str(text).unwrap() };
+    let listed = || ControllerConfig {
+        hand_cameras: Some(vec!["palm_left".into()]),
+        ..ControllerConfig::default()
+    };
+    // `null` is a value: every hand camera of the bundle.
+    let mut c = listed();
+    c.apply(patch("hand_cameras: null\n"));
+    assert_eq!(c.hand_cameras, None);
+    let mut c = listed();
+    c.apply(patch("hand_cameras:\n"));
+    assert_eq!(c.hand_cameras, None, "an empty value is null too");
+    // Not written: the base's list stays.
+    let mut c = listed();
+    c.apply(patch("servo: false\n"));
+    assert_eq!(c.hand_cameras, listed().hand_cameras);
+    let mut c = listed();
+    c.apply(patch("hand_cameras: [thumb_tip]\n"));
+    assert_eq!(c.hand_cameras, Some(vec!["thumb_tip".into()]));
+    // The documented file says so beside the field.
+    let text = ControllerConfig::default().to_documented_yaml(ControllerPreset::Default);
+    let at = text.find("hand_cameras: null").unwrap();
+    let comment = &text[..at];
+    let comment = &comment[comment.rfind("\n# Hand cameras").unwrap()..];
+    assert!(comment.contains("also over a preset's list"), "{comment}");
+    // A field that cannot be null is refused, not read as "not given".
+    let servo = error_of("preset: paper\nservo: null\n");
+    assert!(servo.starts_with("controller.yaml:2: servo: "), "{servo}");
+    let damping = error_of("damping_px_per_rad:\n");
+    assert!(
+        damping.starts_with("controller.yaml:1: damping_px_per_rad: "),
+        "{damping}"
+    );
+}
+
+/// Values that break `rule` besides NaN and the infinities.
+fn out_of_range(rule: Rule) -> Vec<f64> {
+    match rule {
+        Rule::Finite => vec![],
+        Rule::Positive => vec![0.0, -0.5],
+        Rule::NonNegative => vec![-0.5],
+        Rule::Unit => vec![-0.1, 1.5],
+        Rule::Iterations => vec![0.0, (MAX_IK_ITERATIONS + 1) as f64],
+        Rule::Count => vec![0.0],
+    }
+}
+
+/// A file giving only the number at `path` (a vector's other components
+/// their default), written `value`: the text and the line of the value.
+fn file_giving(path: &str, value: &str) -> (String, usize) {
+    let (keys, index) = match path.split_once('[') {
+        Some((k, i)) => (k, i.trim_end_matches(']').parse::<usize>().ok()),
+        None => (path, None),
+    };
+    let keys: Vec<&str> = keys.split('.').collect();
+    let mut text = String::new();
+    for (depth, key) in keys.iter().enumerate() {
+        text.push_str(&format!("{:w$}{key}:", "", w = 2 * depth));
+        text.push_str(if depth + 1 < keys.len() || index.is_some() {
+            "\n"
+        } else {
+            " "
+        });
+    }
+    let Some(i) = index else {
+        text.push_str(&format!("{value}\n"));
+        return (text, keys.len());
+    };
+    let mut c = ControllerConfig::default();
+    let numbers = numbers_mut(&mut c);
+    for j in 0..3 {
+        let sibling = format!("{}[{j}]", path.split('[').next().unwrap());
+        let v = match numbers.iter().find(|n| n.path == sibling) {
+            Some(_) if j == i => value.to_string(),
+            Some(n) => yaml_f64(n.value.get()),
+            None => panic!("{sibling} is not a number"),
+        };
+        text.push_str(&format!("{:w$}- {v}\n", "", w = 2 * keys.len()));
+    }
+    (text, keys.len() + 1 + i)
+}
+
+#[test]
+fn every_numeric_field_out_of_range_in_a_file_is_refused_by_its_key_path() {
+    let mut c = ControllerConfig::default();
+    let numbers: Vec<(&str, Rule, bool)> = numbers_mut(&mut c)
+        .iter()
+        .map(|n| (n.path, n.rule, matches!(n.value, Num::Real(_))))
+        .collect();
+    for (path, rule, real) in numbers {
+        let mut bad: Vec<String> = out_of_range(rule)
+            .into_iter()
+            .map(|v| if real { yaml_f64(v) } else { format!("{v}") })
+            .collect();
+        bad.extend([".nan", ".inf", "-.inf"].map(String::from));
+        for value in bad {
+            let (text, line) = file_giving(path, &value);
+            let e = load(&text).expect_err(&text);
+            let msg = e.to_string();
+            assert_eq!(msg.lines().count(), 1, "{msg}");
+            let (field, at) = match &e {
+                ControllerFileError::Range { field, line, .. } => (Some(field.as_str()), *line),
+                // A count written `.nan` is not an integer: the parser
+                // refuses it, naming the field.
+                ControllerFileError::Parse { field, line, .. } if !real => {
+                    (field.as_deref(), *line)
+                }
+                _ => panic!("{path} = {value}: wrong error: {msg}\n{text}"),
+            };
+            assert_eq!(field, Some(path), "{msg}\n{text}");
+            assert_eq!(at, Some(line), "{msg}\n{text}");
+            assert!(
+                msg.starts_with(&format!("controller.yaml:{line}: {path}")),
+                "{msg}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_range_table_lists_every_number_of_the_structs() {
+    // The numbers serde writes (arrays by component), found independently
+    // of the `settings!` declarations.
+    fn numbers(v: &serde_json::Value, path: &str, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::Number(_) => out.push(path.to_string()),
+            serde_json::Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    numbers(x, &format!("{path}[{i}]"), out);
+                }
+            }
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    numbers(x, &crate::controller::settings::key_path(path, k), out);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut c = ControllerConfig::default();
+    let mut serialized = Vec::new();
+    numbers(&serde_json::to_value(&c).unwrap(), "", &mut serialized);
+    let mut table: Vec<String> = numbers_mut(&mut c)
+        .iter()
+        .map(|n| n.path.to_string())
+        .collect();
+    assert_eq!(table.len(), serialized.len());
+    serialized.sort();
+    table.sort();
+    assert_eq!(table, serialized);
+    for p in ["stack_window_s", "stereo_centroid_std_px", "yaw_weight_px"] {
+        assert!(table.iter().any(|t| t == p), "{p}");
+    }
+    // The documented file gives each its rule.
+    let rules = field_rules();
+    assert_eq!(rules.len(), table.len());
 }
 
 /// The leaves of a JSON value by dotted path.
