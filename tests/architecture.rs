@@ -238,6 +238,7 @@ fn export_reads_only_the_bundle_rig_lens_and_kinematics() {
             "kinematics",
             "geometry",
             "fsutil",
+            "yaml",
         ],
     );
 }

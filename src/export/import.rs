@@ -138,12 +138,8 @@ pub fn import_lens(
         LensFormat::Opencv => opencv_to_yaml(text),
         LensFormat::Ros => text.to_string(),
     };
-    let file: LensFile = serde_saphyr::from_str(&yaml).map_err(|e| {
-        // One line: the parser's message without its source snippet.
-        let full = e.without_snippet().to_string();
-        let first = full.lines().next().unwrap_or_default().to_string();
-        err("(file)", format!("not readable: {first}"))
-    })?;
+    let file: LensFile = crate::yaml::from_str(&yaml)
+        .map_err(|message| err("(file)", format!("not readable: {message}")))?;
     let k = file
         .camera_matrix
         .as_ref()
