@@ -241,6 +241,11 @@ fn hand_cameras_null_lays_every_camera_over_a_list() {
     // A field that cannot be null is refused, not read as "not given".
     let servo = error_of("preset: paper\nservo: null\n");
     assert!(servo.starts_with("controller.yaml:2: servo: "), "{servo}");
+    let preset = error_of("preset:\n");
+    assert!(
+        preset.starts_with("controller.yaml:1: preset: "),
+        "{preset}"
+    );
     let damping = error_of("damping_px_per_rad:\n");
     assert!(
         damping.starts_with("controller.yaml:1: damping_px_per_rad: "),
