@@ -17,6 +17,8 @@
 //!
 //! One file per concept: [`joint`] (joint types and parsed joints),
 //! [`urdf`] (the [`Robot`] tree loaded with urdf-rs, relative poses),
+//! [`xml_depth`] (the bound on a URDF's nesting, checked before urdf-rs
+//! parses it),
 //! [`chain`] (serial chains: FK, geometric Jacobian, joint checks and
 //! limits), [`ik`] (damped-least-squares inverse kinematics).
 
@@ -25,13 +27,15 @@ pub mod ik;
 pub mod joint;
 mod restart_rng;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 pub mod urdf;
+pub mod xml_depth;
 
 pub use chain::Chain;
 pub use ik::{IkOptions, IkSolution};
 pub use joint::{JointInfo, JointKind};
-pub use urdf::Robot;
+pub use urdf::{Robot, read_urdf};
+pub use xml_depth::MAX_URDF_DEPTH;
 
 /// Everything that can go wrong loading a robot or using its kinematics.
 /// Messages name the file, link and joint at fault.
@@ -52,6 +56,20 @@ pub enum KinematicsError {
         file: String,
         /// The parser's message.
         message: String,
+    },
+    /// The XML nests elements deeper than urdf-rs can parse without
+    /// overflowing its stack.
+    #[error(
+        "cannot parse URDF {file}: elements nested more than {limit} deep (line {line}); \
+         a URDF nests a few levels"
+    )]
+    TooDeep {
+        /// The file.
+        file: String,
+        /// The line of the first element past the limit.
+        line: usize,
+        /// The deepest nesting allowed ([`MAX_URDF_DEPTH`]).
+        limit: usize,
     },
     /// A joint names a parent or child link that the file does not define.
     #[error("joint `{joint}` has {role} link `{link}` that does not exist in {file}")]

@@ -69,6 +69,35 @@ fn random_q(chain: &Chain, rng: &mut ChaCha8Rng, margin: f64) -> Vec<f64> {
         .collect()
 }
 
+/// A serial chain of `n` revolute joints `j0..` over links `l0..=l{n}`,
+/// built in code: a long arm without timing urdf-rs's XML parser.
+pub(crate) fn long_chain(n: usize) -> urdf_rs::Robot {
+    let one = urdf_rs::read_from_string(
+        r#"<robot name="long"><link name="l0"/><link name="l1"/>
+        <joint name="j0" type="revolute"><parent link="l0"/><child link="l1"/>
+          <origin xyz="0 0 0.01"/><axis xyz="0 0 1"/>
+          <limit lower="-1" upper="1" effort="1" velocity="1"/></joint></robot>"#,
+    )
+    .expect("the one-joint template parses");
+    let mut robot = one.clone();
+    robot.links = (0..=n)
+        .map(|i| urdf_rs::Link {
+            name: format!("l{i}"),
+            ..one.links[0].clone()
+        })
+        .collect();
+    robot.joints = (0..n)
+        .map(|i| {
+            let mut j = one.joints[0].clone();
+            j.name = format!("j{i}");
+            j.parent.link = format!("l{i}");
+            j.child.link = format!("l{}", i + 1);
+            j
+        })
+        .collect();
+    robot
+}
+
 const TEST_URDF: &str = r#"<robot name="toy">
         <link name="a"/><link name="b"/><link name="c"/><link name="d"/><link name="e"/>
         <joint name="ja" type="continuous">

@@ -8,6 +8,7 @@ use nalgebra::{Translation3, Unit, UnitQuaternion};
 
 use super::KinematicsError;
 use super::joint::{JointInfo, JointKind, joint_motion};
+use super::xml_depth::{MAX_URDF_DEPTH, too_deep};
 use crate::geometry::{Iso3, Vec3};
 
 /// A robot: the parsed and validated URDF link/joint tree.
@@ -36,6 +37,24 @@ pub(crate) fn pose_from_xyz_rpy(xyz: &[f64; 3], rpy: &[f64; 3]) -> Iso3 {
     Iso3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), rz * ry * rx)
 }
 
+/// URDF text parsed by urdf-rs, after [`xml_depth`](super::xml_depth)'s
+/// bound on its nesting (a deeper file would overflow urdf-rs's stack):
+/// every reader of a URDF goes through here. `source` names the file in
+/// errors.
+pub fn read_urdf(text: &str, source: &str) -> Result<urdf_rs::Robot, KinematicsError> {
+    if let Some(line) = too_deep(text, MAX_URDF_DEPTH) {
+        return Err(KinematicsError::TooDeep {
+            file: source.to_string(),
+            line,
+            limit: MAX_URDF_DEPTH,
+        });
+    }
+    urdf_rs::read_from_string(text).map_err(|e| KinematicsError::Parse {
+        file: source.to_string(),
+        message: e.to_string(),
+    })
+}
+
 impl Robot {
     /// Loads and validates a URDF file. Errors name `path`.
     pub fn from_urdf_file(path: &Path) -> Result<Robot, KinematicsError> {
@@ -46,14 +65,16 @@ impl Robot {
         Robot::from_urdf_str(&text, &path.display().to_string())
     }
 
-    /// Parses and validates URDF text; `source` (e.g. the file name) is used
-    /// in error messages.
+    /// Parses (through [`read_urdf`]) and validates URDF text; `source`
+    /// (e.g. the file name) is used in error messages.
     pub fn from_urdf_str(text: &str, source: &str) -> Result<Robot, KinematicsError> {
+        Robot::from_parsed(read_urdf(text, source)?, source)
+    }
+
+    /// Validates a URDF already parsed (or built in code); `source` names
+    /// it in errors. Linear in the number of links and joints.
+    pub fn from_parsed(urdf: urdf_rs::Robot, source: &str) -> Result<Robot, KinematicsError> {
         let file = source.to_string();
-        let urdf = urdf_rs::read_from_string(text).map_err(|e| KinematicsError::Parse {
-            file: file.clone(),
-            message: e.to_string(),
-        })?;
         let invalid = |message: String| KinematicsError::Invalid {
             file: file.clone(),
             message,
@@ -351,7 +372,7 @@ fn joint_info(
 }
 
 /// The one root link of the tree; errors if the links do not form one tree
-/// or the joints form a cycle.
+/// or the joints form a cycle. Linear in the number of links.
 fn tree_root(
     links: &[String],
     joints: &[JointInfo],
@@ -378,22 +399,55 @@ fn tree_root(
             )));
         }
     };
-    // With exactly one root and at most one parent per link, a link that
-    // cannot reach the root within |links| steps sits on a cycle.
-    for l in links {
-        let mut cur = l;
-        let mut steps = 0;
-        while let Some(&ji) = parent_joint.get(cur) {
-            cur = &joints[ji].parent;
-            steps += 1;
-            if steps > links.len() {
-                return Err(invalid(format!(
-                    "link `{l}` is on a cycle of joints (it never reaches the root `{root}`)"
-                )));
-            }
-        }
+    // With exactly one root and at most one parent per link, a link the
+    // walk down from the root does not reach hangs off a cycle.
+    let reached = reached_from(&root, links, joints);
+    if let Some(lost) = links.iter().find(|l| !reached.contains(l.as_str())) {
+        let on_cycle = cycle_member(lost, joints, parent_joint);
+        return Err(invalid(format!(
+            "link `{on_cycle}` is on a cycle of joints (it never reaches the root `{root}`)"
+        )));
     }
     Ok(root)
+}
+
+/// Every link below `root` (itself included), walked down once with an
+/// explicit stack (a long chain must not recurse).
+fn reached_from<'a>(
+    root: &'a str,
+    links: &'a [String],
+    joints: &'a [JointInfo],
+) -> HashSet<&'a str> {
+    let mut children: HashMap<&str, Vec<&str>> = HashMap::with_capacity(links.len());
+    for j in joints {
+        children.entry(&j.parent).or_default().push(&j.child);
+    }
+    let mut reached = HashSet::with_capacity(links.len());
+    let mut stack = vec![root];
+    while let Some(l) = stack.pop() {
+        if reached.insert(l) {
+            stack.extend(children.get(l).into_iter().flatten());
+        }
+    }
+    reached
+}
+
+/// A link on the cycle that `start` hangs off: the first one met twice
+/// walking up its parents (each link has at most one).
+fn cycle_member<'a>(
+    start: &'a str,
+    joints: &'a [JointInfo],
+    parent_joint: &HashMap<String, usize>,
+) -> &'a str {
+    let mut seen = HashSet::new();
+    let mut cur = start;
+    while seen.insert(cur) {
+        match parent_joint.get(cur) {
+            Some(&ji) => cur = &joints[ji].parent,
+            None => break,
+        }
+    }
+    cur
 }
 
 /// `parent_from_child` of one joint at the value in `values`.

@@ -169,3 +169,66 @@ fn chiba_preshape_points_every_camera_out_of_the_palm() {
         .unwrap();
     assert!((a.translation.vector - b.translation.vector).norm() < 1e-15);
 }
+
+#[test]
+fn a_urdf_nested_too_deep_is_refused_naming_the_file_and_the_limit() {
+    // `depth` levels, `<robot>` the first.
+    let nested = |depth: usize| {
+        let (open, close) = ("<x>".repeat(depth - 1), "</x>".repeat(depth - 1));
+        format!("<robot name=\"deep\">\n<link name=\"a\"/>{open}{close}</robot>")
+    };
+    // 30,000 deep overflowed urdf-rs's stack: the process aborted.
+    for depth in [30_000, MAX_URDF_DEPTH + 1] {
+        let e = Robot::from_urdf_str(&nested(depth), "deep.urdf").unwrap_err();
+        assert_eq!(
+            e,
+            KinematicsError::TooDeep {
+                file: "deep.urdf".into(),
+                line: 2,
+                limit: MAX_URDF_DEPTH
+            }
+        );
+        let m = e.to_string();
+        assert!(m.contains("deep.urdf") && m.contains("256 deep"), "{m}");
+    }
+    // At the limit it parses, in a test thread's small stack too.
+    let r = Robot::from_urdf_str(&nested(MAX_URDF_DEPTH), "deep.urdf").unwrap();
+    assert_eq!(r.link_names(), ["a"]);
+}
+
+#[test]
+fn a_cycle_of_joints_is_refused_naming_a_link_on_it() {
+    // `a` is the one root; `c` and `d` are each other's parent; `e`, listed
+    // first, hangs below the cycle without being on it.
+    let text = r#"<robot name="loop">
+        <link name="e"/><link name="a"/><link name="b"/><link name="c"/><link name="d"/>
+        <joint name="ab" type="fixed"><parent link="a"/><child link="b"/></joint>
+        <joint name="cd" type="fixed"><parent link="c"/><child link="d"/></joint>
+        <joint name="dc" type="fixed"><parent link="d"/><child link="c"/></joint>
+        <joint name="de" type="fixed"><parent link="d"/><child link="e"/></joint>
+      </robot>"#;
+    let e = Robot::from_urdf_str(text, "loop.urdf")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("loop.urdf") && e.contains("link `d` is on a cycle") && e.contains("root `a`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_long_chain_loads_and_builds_in_linear_time() {
+    // The cycle check walked every link up to the root: 50k links took a
+    // minute. Linear, it is milliseconds; the bound is generous.
+    let n = 50_000;
+    let urdf = long_chain(n);
+    let start = Instant::now();
+    let r = Robot::from_parsed(urdf, "long.urdf").unwrap();
+    let tip = format!("l{n}");
+    let chain = r.chain("l0", &tip).unwrap();
+    let path = r.joint_path("l0", &tip).unwrap();
+    let took = start.elapsed();
+    assert_eq!((chain.dof(), path.len()), (n, n));
+    assert_eq!(r.root_link(), "l0");
+    assert!(took.as_secs_f64() < 2.0, "{n} links took {took:?}");
+}

@@ -23,7 +23,8 @@ pub const DEFAULT_FINGER_RADIUS_M: f64 = 0.008;
 /// joint's origin. Links moved by no pre-shape joint (the palm) are not
 /// included: the hand cameras look away from the palm.
 pub fn finger_capsules(rig: &Rig) -> Result<Vec<Capsule>, ImagingError> {
-    let urdf = urdf_rs::read_from_string(&String::from_utf8_lossy(&rig.files.urdf))
+    let text = String::from_utf8_lossy(&rig.files.urdf);
+    let urdf = crate::kinematics::read_urdf(&text, &rig.files.urdf_file)
         .map_err(|e| ImagingError::Urdf(e.to_string()))?;
     let tool_from_tool_link = tool_from_tool_link(rig)?;
     let values: Vec<(&str, f64)> = rig
