@@ -293,3 +293,141 @@ fn rig_check_exits_1_naming_an_unreachable_target_and_show_stays_the_default() {
         assert!(out.contains("rig far") && out.contains("wrist"), "{out}");
     }
 }
+
+/// What a run that must fail with exit 1 printed on stderr.
+fn refused<S: AsRef<std::ffi::OsStr>>(args: &[S]) -> String {
+    let r = tagan(args);
+    let err = String::from_utf8_lossy(&r.stderr).to_string();
+    assert_eq!(r.status.code(), Some(1), "{err}");
+    err
+}
+
+/// Every entry below `dir` (hidden ones too), relative to it, sorted.
+fn tree(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut todo = vec![dir.to_path_buf()];
+    while let Some(d) = todo.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            out.push(p.strip_prefix(dir).unwrap().display().to_string());
+            if p.is_dir() {
+                todo.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// A URDF nested `depth` elements deep (`<robot>` the first).
+fn nested_urdf(depth: usize) -> String {
+    let (open, close) = ("<x>".repeat(depth - 1), "</x>".repeat(depth - 1));
+    format!("<robot name=\"deep\"><link name=\"a\"/>{open}{close}</robot>")
+}
+
+/// Rewrites `rig`'s rig.yaml through the documented writer after `edit`.
+fn edit_rig(rig: &Path, edit: impl FnOnce(&mut tagan::rig::RigFile)) {
+    let text = std::fs::read_to_string(rig.join("rig.yaml")).unwrap();
+    let mut spec: tagan::rig::RigFile = serde_saphyr::from_str(&text).unwrap();
+    edit(&mut spec);
+    std::fs::write(rig.join("rig.yaml"), spec.to_documented_yaml()).unwrap();
+}
+
+#[test]
+fn a_urdf_nested_too_deep_is_refused_naming_the_file_not_a_stack_overflow() {
+    // 30,000 deep overflowed urdf-rs's stack: exit 134, an abort.
+    let dir = scratch("deep");
+    let urdf = dir.join("deep.urdf");
+    std::fs::write(&urdf, nested_urdf(30_000)).unwrap();
+    let out = dir.join("rig");
+    let args = [
+        "rig",
+        "new",
+        "--urdf",
+        s(&urdf),
+        "--base",
+        "a",
+        "--tool",
+        "a",
+    ];
+    let err = refused(&[&args[..], &["--camera", "w=a", "--out", s(&out)]].concat());
+    assert!(
+        err.contains("--urdf") && err.contains("deep.urdf") && err.contains("256 deep"),
+        "{err}"
+    );
+    assert_eq!(err.lines().count(), 1, "{err}");
+    assert_eq!(tree(&dir), ["deep.urdf"], "nothing written");
+    // A rig folder whose URDF is that deep: loading it says the same.
+    ok(&panda_new(&["--camera", "w=panda_hand"], &out));
+    std::fs::write(out.join("panda.urdf"), nested_urdf(30_000)).unwrap();
+    for cmd in ["check", "show"] {
+        let err = refused(&["rig", cmd, "--rig", s(&out)]);
+        assert!(
+            err.contains("panda.urdf") && err.contains("256 deep"),
+            "{cmd}: {err}"
+        );
+    }
+}
+
+#[test]
+fn a_rig_name_that_is_not_one_file_name_is_refused_and_nothing_is_left_behind() {
+    let dir = scratch("names");
+    // Deep enough that `../../..` from the rig's parent stays inside `dir`.
+    let out = dir.join("a/b/rig");
+    std::fs::create_dir_all(out.parent().unwrap()).unwrap();
+    for name in ["../../../q/y", "a/b", "..", ".", "", "x\ny"] {
+        let err = refused(&panda_new(
+            &["--camera", "w=panda_hand", "--name", name],
+            &out,
+        ));
+        assert!(
+            err.starts_with("error: --name") && err.contains("one plain file name"),
+            "{name:?}: {err}"
+        );
+        assert_eq!(tree(&dir), ["a", "a/b"], "{name:?}: nothing left behind");
+    }
+    // The name read back from rig.yaml follows the same rule.
+    ok(&panda_new(&["--camera", "w=panda_hand"], &out));
+    edit_rig(&out, |spec| spec.name = "../../x".into());
+    let err = refused(&["rig", "check", "--rig", s(&out)]);
+    assert!(
+        err.contains("rig.yaml: name:") && err.contains("one plain file name"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_rig_with_no_arm_joint_is_refused_by_rig_new_and_rig_check() {
+    let dir = scratch("no-arm");
+    let out = dir.join("rig");
+    let urdf = root().join("rigs/franka-panda/panda.urdf");
+    let head = ["rig", "new", "--urdf", s(&urdf), "--base", "panda_hand"];
+    let tail = [
+        "--tool",
+        "panda_hand",
+        "--camera",
+        "w=panda_hand",
+        "--out",
+        s(&out),
+    ];
+    let err = refused(&[&head[..], &tail[..]].concat());
+    assert!(
+        err.contains("--base panda_hand / --tool panda_hand") && err.contains("same link"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // A rig.yaml edited to base = tool (0 arm joints): not usable.
+    ok(&panda_new(&["--camera", "w=panda_hand"], &out));
+    edit_rig(&out, |spec| {
+        spec.base_link = "panda_hand".into();
+        spec.arm_joints.clear();
+        spec.home_joints.clear();
+    });
+    for cmd in ["check", "show"] {
+        let err = refused(&["rig", cmd, "--rig", s(&out)]);
+        assert!(
+            err.contains("tool_link") && err.contains("no arm joint is not usable"),
+            "{cmd}: {err}"
+        );
+    }
+}

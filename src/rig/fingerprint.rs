@@ -140,11 +140,13 @@ impl RigFingerprint {
         tool_offset: &Iso3,
     ) -> Result<RigFingerprint, KinematicsError> {
         let mut joints: Vec<JointPrint> = Vec::new();
+        // The names met so far, so that a long arm stays linear.
+        let mut met = std::collections::HashSet::new();
         let ends = std::iter::once(&spec.tool_link)
             .chain(spec.cameras.iter().filter_map(|c| c.link.as_ref()));
         for end in ends {
             for j in robot.joint_path(&spec.base_link, end)? {
-                if !joints.iter().any(|k| k.name == j.name) {
+                if met.insert(j.name.as_str()) {
                     joints.push(joint_print(j));
                 }
             }

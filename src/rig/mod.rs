@@ -5,7 +5,7 @@
 //! cameras are URDF links (optical convention) below the tool; external
 //! cameras are given by their pose in the world in `rig.yaml`.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
@@ -478,6 +478,7 @@ impl Rig {
         files: RigFiles,
     ) -> Result<Rig, RigError> {
         let at = FieldErrors(&file);
+        check_rig_name(&spec.name).map_err(|m| at.invalid("name".into(), m))?;
         let tool_offset = match &spec.tool_offset {
             Some(p) => p
                 .to_iso()
@@ -565,6 +566,15 @@ fn build_arm(
         .chain(&spec.base_link, &spec.tool_link)
         .map_err(|e| at.kin(e))?
         .with_tip_offset(tool_offset);
+    if arm.dof() == 0 {
+        return Err(at.invalid(
+            "tool_link".into(),
+            format!(
+                "the chain {} -> {} has no movable joint: a rig with no arm joint is not usable",
+                spec.base_link, spec.tool_link
+            ),
+        ));
+    }
     if arm.joint_names() != spec.arm_joints.as_slice() {
         return Err(at.invalid(
             "arm_joints".into(),
@@ -604,6 +614,32 @@ fn check_preshape(spec: &RigFile, robot: &Robot, at: FieldErrors<'_>) -> Result<
         }
     }
     Ok(())
+}
+
+/// The longest rig name, in bytes (it names a folder: file systems allow
+/// 255 bytes, less the temporary folder's prefix and suffix).
+pub const MAX_RIG_NAME_BYTES: usize = 128;
+
+/// A rig name is one plain file-name component: `tagan rig new` names a
+/// folder after it and bundles carry it. Not empty, not `.` or `..`, no
+/// path separator, no control character, at most [`MAX_RIG_NAME_BYTES`].
+pub fn check_rig_name(name: &str) -> Result<(), String> {
+    let why = if name.is_empty() {
+        "is empty"
+    } else if name == "." || name == ".." {
+        "is a folder reference, not a name"
+    } else if name.contains(['/', '\\']) {
+        "holds a path separator (`/` or `\\`)"
+    } else if name.chars().any(char::is_control) {
+        "holds a control character"
+    } else if name.len() > MAX_RIG_NAME_BYTES {
+        "is too long"
+    } else {
+        return Ok(());
+    };
+    Err(format!(
+        "{name:?} {why}: a rig name is one plain file name of at most {MAX_RIG_NAME_BYTES} bytes"
+    ))
 }
 
 /// A camera name names files, HTML anchors, topics and URDF links: letters,
@@ -771,20 +807,24 @@ fn check_catch_region(spec: &RigFile, at: FieldErrors<'_>) -> Result<(), RigErro
     Ok(())
 }
 
-/// Joint values for a chain from the arm configuration and the pre-shape.
+/// Joint values for a chain from the arm configuration and the pre-shape
+/// (the arm's joints indexed by name once: a long arm stays linear).
 fn chain_values(
     chain: &Chain,
     arm_joints: &[String],
     arm_q: &[f64],
     preshape: &BTreeMap<String, f64>,
 ) -> Result<Vec<f64>, String> {
+    let arm: HashMap<&str, f64> = arm_joints
+        .iter()
+        .map(String::as_str)
+        .zip(arm_q.iter().copied())
+        .collect();
     chain
         .joint_names()
         .iter()
         .map(|j| {
-            if let Some(k) = arm_joints.iter().position(|a| a == j) {
-                Ok(arm_q[k])
-            } else if let Some(v) = preshape.get(j) {
+            if let Some(v) = arm.get(j.as_str()).or_else(|| preshape.get(j)) {
                 Ok(*v)
             } else {
                 Err(format!(

@@ -7,7 +7,9 @@ use std::collections::BTreeMap;
 
 use nalgebra::Point3;
 
-use super::{CatchRegion, RigCameraFile, RigError, RigFile, RigTargetFile, chain_values};
+use super::{
+    CatchRegion, RigCameraFile, RigError, RigFile, RigTargetFile, chain_values, check_rig_name,
+};
 use crate::board::{BoardSpec, Mount};
 use crate::camera::{LensModel, LensRecord};
 use crate::geometry::{Iso3, PoseRecord, Vec3, look_rotation};
@@ -233,10 +235,18 @@ const CATCH_HALF_M: f64 = 0.1;
 /// joints): the farthest from every limit, and off the stretched-out
 /// singularity of arms whose elbow range is one-sided. The hand pre-shape
 /// puts every other joint between the tool and a camera at 0, clamped into
-/// its limits. Errors name the option at fault.
+/// its limits. The name must be one plain file name and the arm must have
+/// a movable joint. Errors name the option at fault.
 pub fn scaffold(urdf_text: &str, opts: &ScaffoldOptions) -> Result<RigFile, RigError> {
+    check_rig_name(&opts.name).map_err(|m| refuse("--name", m))?;
     let robot = Robot::from_urdf_str(urdf_text, &opts.urdf_file)
         .map_err(|e| refuse("--urdf", e.to_string()))?;
+    from_robot(&robot, opts)
+}
+
+/// [`scaffold`] from the parsed URDF: the links, the arm, the cameras and
+/// the targets.
+fn from_robot(robot: &Robot, opts: &ScaffoldOptions) -> Result<RigFile, RigError> {
     for (option, link) in [("--base", &opts.base_link), ("--tool", &opts.tool_link)] {
         if !robot.has_link(link) {
             return Err(refuse(
@@ -248,9 +258,12 @@ pub fn scaffold(urdf_text: &str, opts: &ScaffoldOptions) -> Result<RigFile, RigE
     let arm = robot
         .chain(&opts.base_link, &opts.tool_link)
         .map_err(|e| refuse("--tool", format!("no chain from the base: {e}")))?;
+    if arm.dof() == 0 {
+        return Err(no_arm_joint(opts));
+    }
     let home_joints = home(&arm);
     check_names(opts)?;
-    let hand_preshape = preshape(&robot, &arm, opts)?;
+    let hand_preshape = preshape(robot, &arm, opts)?;
     let mut spec = RigFile {
         name: opts.name.clone(),
         urdf: opts.urdf_file.clone(),
@@ -266,11 +279,11 @@ pub fn scaffold(urdf_text: &str, opts: &ScaffoldOptions) -> Result<RigFile, RigE
     };
     let world_from_tool = arm.forward(&spec.home_joints);
     if !opts.hand.is_empty() {
-        let views = hand_views(&robot, &spec, opts)?;
+        let views = hand_views(robot, &spec, opts)?;
         spec.targets.push(hand_board(&views));
     }
     if !opts.stereo.is_empty() {
-        let palm = palm_axis(&world_from_tool, &robot, &spec, opts)?;
+        let palm = palm_axis(&world_from_tool, robot, &spec, opts)?;
         spec.targets
             .push(stereo_board(&world_from_tool, &palm, opts));
         let c = world_from_tool.translation.vector;
@@ -280,6 +293,21 @@ pub fn scaffold(urdf_text: &str, opts: &ScaffoldOptions) -> Result<RigFile, RigE
         });
     }
     Ok(spec)
+}
+
+/// The refusal of a base and tool with no movable joint between them (a
+/// rig that could not move its hand).
+fn no_arm_joint(opts: &ScaffoldOptions) -> RigError {
+    let (base, tool) = (&opts.base_link, &opts.tool_link);
+    let why = if base == tool {
+        "the base and the tool are the same link".to_string()
+    } else {
+        format!("only fixed joints lie between `{base}` and `{tool}`")
+    };
+    refuse(
+        &format!("--base {base} / --tool {tool}"),
+        format!("{why}: a rig needs at least one arm joint between them"),
+    )
 }
 
 /// The middle of each joint's limits (0 when unlimited).
@@ -600,6 +628,89 @@ mod tests {
         }
         let e = refused(scaffold(PANDA, &opts(&[], &[]).unwrap()));
         assert!(e.contains("at least one"), "{e}");
+    }
+
+    #[test]
+    fn a_name_that_is_not_one_plain_file_name_is_refused_naming_the_flag() {
+        let long = "x".repeat(super::super::MAX_RIG_NAME_BYTES + 1);
+        for bad in ["", ".", "..", "../../../q/y", "a/b", "a\\b", "a\nb", &long] {
+            let mut o = opts(&["w=panda_hand"], &[]).unwrap();
+            o.name = bad.into();
+            let e = refused(scaffold(PANDA, &o));
+            assert!(
+                e.starts_with("--name")
+                    && e.contains("one plain file name")
+                    && e.lines().count() == 1,
+                "{bad:?}: {e}"
+            );
+        }
+        let most = "y".repeat(super::super::MAX_RIG_NAME_BYTES);
+        for good in ["my-hand", "chiba mvhand", "v1.2", &most] {
+            let mut o = opts(&["w=panda_hand"], &[]).unwrap();
+            o.name = good.into();
+            assert_eq!(scaffold(PANDA, &o).unwrap().name, good);
+        }
+    }
+
+    #[test]
+    fn an_arm_with_no_movable_joint_is_refused_naming_both_flags() {
+        let mut o = opts(&["w=panda_hand"], &[]).unwrap();
+        o.base_link = "panda_hand".into();
+        let e = refused(scaffold(PANDA, &o));
+        assert!(
+            e.starts_with("--base panda_hand / --tool panda_hand") && e.contains("same link"),
+            "{e}"
+        );
+        // Only fixed joints (flange -> hand) between them.
+        o.base_link = "panda_link8".into();
+        let e = refused(scaffold(PANDA, &o));
+        assert!(
+            e.starts_with("--base panda_link8 / --tool panda_hand") && e.contains("only fixed"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_long_arm_scaffolds_and_loads_in_linear_time() {
+        // 50k arm joints with a camera at the tip: the camera's joint values
+        // looked each joint up in the arm's list and the fingerprint in the
+        // joints so far (quadratic). Linear, this is well under a second;
+        // the bound is generous.
+        let n = 50_000;
+        let robot =
+            Robot::from_parsed(crate::kinematics::tests::long_chain(n), "long.urdf").unwrap();
+        let tip = format!("l{n}");
+        let o = ScaffoldOptions {
+            name: "long".into(),
+            urdf_file: "long.urdf".into(),
+            base_link: "l0".into(),
+            tool_link: tip.clone(),
+            hand: vec![
+                HandCameraOption::parse(&format!("w={tip}"), NominalCamera::default()).unwrap(),
+            ],
+            stereo: Vec::new(),
+        };
+        let start = std::time::Instant::now();
+        let spec = from_robot(&robot, &o).unwrap();
+        let text = spec.to_documented_yaml();
+        let back: RigFile = serde_saphyr::from_str(&text).unwrap();
+        let files = super::super::RigFiles {
+            rig_yaml: text,
+            urdf_file: o.urdf_file.clone(),
+            urdf: Vec::new(),
+        };
+        let dir = std::path::PathBuf::from("long");
+        let rig = super::super::Rig::build(
+            back,
+            robot,
+            dir.join("rig.yaml"),
+            super::super::RigOrigin::Dir(dir),
+            files,
+        )
+        .unwrap();
+        let took = start.elapsed();
+        assert_eq!((rig.arm.dof(), rig.fingerprint.joints.len()), (n, n));
+        assert!(took.as_secs_f64() < 2.0, "{n} joints took {took:?}");
     }
 
     #[test]

@@ -3,9 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result, anyhow, bail};
 
-use tagan::rig::{HandCameraOption, NominalCamera, Rig, ScaffoldOptions, StereoCameraOption};
+use tagan::rig::{
+    HandCameraOption, NominalCamera, Rig, ScaffoldOptions, StereoCameraOption, check_rig_name,
+};
 
 /// Arguments of `tagan rig new`.
 #[derive(clap::Args)]
@@ -53,13 +55,20 @@ fn options(args: &NewArgs) -> Result<ScaffoldOptions> {
     };
     nominal.validate("--fov-deg / --rate-hz")?;
     let name = match &args.name {
-        Some(n) => n.clone(),
-        None => args
-            .out
-            .file_name()
-            .and_then(|n| n.to_str())
-            .map(str::to_string)
-            .context("--out has no folder name: give --name")?,
+        Some(n) => {
+            check_rig_name(n).map_err(|m| anyhow!("--name: {m}"))?;
+            n.clone()
+        }
+        None => {
+            let n = args
+                .out
+                .file_name()
+                .and_then(|n| n.to_str())
+                .context("--out has no folder name: give --name")?;
+            check_rig_name(n)
+                .map_err(|m| anyhow!("--out {}: {m} (give --name)", args.out.display()))?;
+            n.to_string()
+        }
     };
     let urdf_file = args
         .urdf
