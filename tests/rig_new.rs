@@ -386,6 +386,14 @@ fn a_rig_name_that_is_not_one_file_name_is_refused_and_nothing_is_left_behind() 
         );
         assert_eq!(tree(&dir), ["a", "a/b"], "{name:?}: nothing left behind");
     }
+    // Without --name the --out folder's name is the rig's: the same rule.
+    let tab = dir.join("a/b/x\ty");
+    let err = refused(&panda_new(&["--camera", "w=panda_hand"], &tab));
+    assert!(
+        err.starts_with("error: --out") && err.contains("give --name"),
+        "{err}"
+    );
+    assert_eq!(tree(&dir), ["a", "a/b"], "nothing left behind");
     // The name read back from rig.yaml follows the same rule.
     ok(&panda_new(&["--camera", "w=panda_hand"], &out));
     edit_rig(&out, |spec| spec.name = "../../x".into());
