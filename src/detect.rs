@@ -43,7 +43,7 @@
 //!    [`DetectOptions::max_window`]; small windows were the most accurate
 //!    on the synthetic and the real sets). Only a patch round each corner is
 //!    smoothed at full resolution. A corner whose refinement fails is kept
-//!    at its previous position with `refined: false` and a low weight;
+//!    at its previous position with `refined: unrefined` and a low weight;
 //!    corners are never dropped silently. Uneven light (opt-in,
 //!    [`DetectOptions::light_ramp`]): light multiplies
 //!    the pattern, `I = L0 (1 + g . x) S(x - delta)`, and a ramp `g` would
@@ -62,10 +62,14 @@
 //!    levels) with strong uneven light on 320x200 hand cameras, 24/24 boards
 //!    are found, at 0.10-0.11 px RMS by default and 0.068-0.073 px with
 //!    `light_ramp`: the saddle fit's small window is at its Cramer-Rao bound.
-//! 5. **Edge model** (opt-in, [`DetectOptions::edge_model`], chessboards only):
-//!    each corner refit by two erf edges over 0.6 x the spacing under the
-//!    board's light field (`edge_model`, `light_field`); 0.045 / 0.042 px
-//!    on those views (`synthetic_hand_cameras_low_contrast_uneven_light`).
+//! 5. **Edge model** (on by default, [`DetectOptions::edge_model`],
+//!    chessboards only): each corner refit by two erf edges over 0.6 x the
+//!    spacing under the board's light field (`edge_model`, `light_field`);
+//!    0.045 / 0.042 px on those views
+//!    (`synthetic_hand_cameras_low_contrast_uneven_light`). A fit that stops
+//!    on its iteration or damping limit, or that the model refuses, leaves
+//!    the corner at its saddle fit with the saddle's sigma, and
+//!    [`Corner::refined`] says so ([`Refinement`]).
 //!
 //! ChArUco boards ([`detect_charuco`]) use the same lattice with holes
 //! allowed (candidates always at full resolution: at half resolution the
@@ -100,7 +104,7 @@ use serde::{Deserialize, Serialize};
 use crate::board::BoardSpec;
 use crate::capture::bayer::BayerPattern;
 
-use edge_model::refine_edge_model;
+use edge_model::{EdgeFail, refine_edge_model};
 use grid::{Cand, Field, GrowRules, Index, Lattice};
 use imgops::FImage;
 use saddle::{quick_saddle, refine_saddle, ring_test, saddle_peaks};
@@ -140,12 +144,17 @@ pub struct DetectOptions {
     pub light_ramp: bool,
     /// Refine chessboard corners further by a model of their two edges over
     /// most of the square, under the board's light field (not ChArUco: its
-    /// markers sit inside that window). Off by default: on the low-contrast,
+    /// markers sit inside that window). On by default: on the low-contrast,
     /// unevenly lit hand-camera renders it brings the RMS from 0.11 / 0.10 px
     /// (0.073 / 0.068 with `light_ramp`) to 0.045 / 0.042 px and under normal
-    /// light from 0.025 / 0.027 to 0.018 / 0.017 px, but costs a 7-parameter
-    /// fit per corner (+90 % on the 640x480 benchmark with every corner;
-    /// the whole suite has not been run with it on).
+    /// light from 0.025 / 0.027 to 0.018 / 0.017 px. Cost, as callgrind
+    /// instructions of the whole detection (one core, decoding subtracted)
+    /// against the saddle-only default before it (whose noise estimate was
+    /// also made cheaper since): 0.97x on the 26 OpenCV samples, 0.81x on
+    /// the 20 fisheye views, 1.17-1.24x on six sets of 24 320x200 renders
+    /// (normal, one-sided, low-contrast light; two hand cameras); against
+    /// today's saddle-only detection (`edge_model: false`) it is 1.35x,
+    /// 1.19x and 1.59x (normal-light renders).
     pub edge_model: bool,
     /// The edge model refines the corners whose saddle-fit sigma is at
     /// least this, px (0: every corner): where the saddle fit is
@@ -167,7 +176,7 @@ impl Default for DetectOptions {
             min_window: 2.0,
             max_window: 3.0,
             light_ramp: false,
-            edge_model: false,
+            edge_model: true,
             edge_min_sigma_px: 0.0,
         }
     }
@@ -208,9 +217,36 @@ pub struct Corner {
     /// [`corner_sigma`]); an unrefined corner gets
     /// [`UNREFINED_SIGMA_PX`]. Solvers weigh the corner by `1 / sigma_px^2`.
     pub sigma_px: f64,
-    /// Whether the saddle refinement converged (otherwise `px` is the
-    /// candidate's position, good to about half a pixel).
-    pub refined: bool,
+    /// Which refinement `px` and `sigma_px` come from (serialised as
+    /// `"saddle"`, `"edge_model"`, ...).
+    pub refined: Refinement,
+}
+
+/// Which refinement a corner carries ([`Corner::refined`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Refinement {
+    /// None: the saddle fit failed and `px` is the candidate's position,
+    /// good to about half a pixel ([`UNREFINED_SIGMA_PX`]).
+    Unrefined,
+    /// The saddle-point fit (the edge model was not asked for: off,
+    /// ChArUco, or the saddle sigma under [`DetectOptions::edge_min_sigma_px`]).
+    Saddle,
+    /// The edge model ([`DetectOptions::edge_model`]).
+    EdgeModel,
+    /// The saddle-point fit, because the edge model did not converge (it
+    /// stopped at its iteration or damping limit).
+    SaddleEdgeModelNotConverged,
+    /// The saddle-point fit, because the edge model refused the corner
+    /// (window off the image, no X-corner at the end, moved too far).
+    SaddleEdgeModelRefused,
+}
+
+impl Refinement {
+    /// Whether the corner was refined at all (its `sigma_px` is the fit's).
+    pub fn is_refined(self) -> bool {
+        self != Refinement::Unrefined
+    }
 }
 
 impl Corner {
@@ -516,13 +552,15 @@ pub(crate) fn refine_board(
         .enumerate()
         .map(|(id, (p, sp))| refine_corner_saddle(prep, id, *p, *sp, opts))
         .collect();
-    let wanted = |c: &Corner| opts.edge_model && c.refined && c.sigma_px >= opts.edge_min_sigma_px;
+    let wanted = |c: &Corner| {
+        opts.edge_model && c.refined.is_refined() && c.sigma_px >= opts.edge_min_sigma_px
+    };
     if !fits.iter().any(|(c, _)| wanted(c)) {
         return fits.into_iter().map(|f| f.0).collect();
     }
     let levels: Vec<_> = fits
         .iter()
-        .filter(|(c, _)| c.refined)
+        .filter(|(c, _)| c.refined.is_refined())
         .map(|(c, _)| (c.px, mean_level(prep, c.px)))
         .collect();
     let field = light_field::LightField::fit(&levels, prep.full.w, prep.full.h);
@@ -566,7 +604,7 @@ fn edge_corner(
         (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
     let radius = (EDGE_FRAC * spacing).clamp(w, EDGE_MAX_R.max(w));
     let light = light.or(saddle.light).unwrap_or_else(Vector2::zeros);
-    match refine_edge_model(
+    let fit = refine_edge_model(
         &prep.full,
         saddle.p,
         &saddle.hess,
@@ -574,14 +612,29 @@ fn edge_corner(
         prep.noise_sd,
         0.5,
         light,
-    ) {
-        Some(e) => Corner {
+    );
+    edge_outcome(corner, fit)
+}
+
+/// The corner an edge-model fit gives: its own position and sigma if it
+/// converged, else the saddle corner `corner`, saying why.
+fn edge_outcome(corner: Corner, fit: Result<edge_model::EdgeFit, EdgeFail>) -> Corner {
+    match fit {
+        Ok(e) => Corner {
             px: e.p,
             sigma_px: (EDGE_SIGMA_SCALE * (0.5 * e.cov.trace()).max(0.0).sqrt())
                 .hypot(SIGMA_FLOOR_PX),
+            refined: Refinement::EdgeModel,
             ..corner
         },
-        None => corner,
+        Err(EdgeFail::NotConverged) => Corner {
+            refined: Refinement::SaddleEdgeModelNotConverged,
+            ..corner
+        },
+        Err(EdgeFail::Refused) => Corner {
+            refined: Refinement::SaddleEdgeModelRefused,
+            ..corner
+        },
     }
 }
 
@@ -632,13 +685,13 @@ fn refine_corner_saddle(
             id,
             px: s.p,
             sigma_px: corner_sigma(&s, prep.noise_sd, prep.smooth_sigma),
-            refined: true,
+            refined: Refinement::Saddle,
         },
         None => Corner {
             id,
             px: p,
             sigma_px: UNREFINED_SIGMA_PX,
-            refined: false,
+            refined: Refinement::Unrefined,
         },
     };
     (corner, refined)
@@ -948,9 +1001,10 @@ pub struct DetectionRecord {
     /// Each corner's standard deviation per axis, px ([`Corner::sigma_px`]).
     #[serde(default)]
     pub sigma_px: Vec<f64>,
-    /// Whether each corner's saddle refinement converged ([`Corner::refined`]).
+    /// Which refinement each corner carries ([`Corner::refined`]:
+    /// `"saddle"`, `"edge_model"`, `"saddle_edge_model_not_converged"`, ...).
     #[serde(default)]
-    pub refined: Vec<bool>,
+    pub refined: Vec<Refinement>,
     /// Why not, if not.
     pub error: Option<String>,
     /// ChArUco corner ids, parallel to `corners`.
@@ -1039,7 +1093,7 @@ pub fn draw_overlay(img: &GrayImage, det: &Detection) -> RgbImage {
         }
     }
     for c in &det.corners {
-        let col = if c.refined {
+        let col = if c.refined.is_refined() {
             row_colour(c.id / cols)
         } else {
             Rgb([255, 255, 0])

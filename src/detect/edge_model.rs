@@ -41,11 +41,20 @@ const NP: usize = 7;
 type Params = SVector<f64, NP>;
 type Normal = SMatrix<f64, NP, NP>;
 
-/// Largest number of damped Gauss-Newton steps.
-const MAX_ITERS: usize = 12;
+/// Entries of the upper triangle of a `NP x NP` matrix.
+const NT: usize = NP * (NP + 1) / 2;
 
-/// Converged when the corner moves less than this, px.
+/// Largest number of damped Gauss-Newton steps.
+pub(crate) const MAX_ITERS: usize = 12;
+
+/// Converged when the corner moves less than this, px (0.01 px saved 25 %
+/// of the edge model's instructions on the 320x200 renders but moved their
+/// RMS from 0.0183 to 0.0185 px: kept).
 const TOL_PX: f64 = 1e-3;
+
+/// The damping at which the fit gives up (the step has shrunk to nothing
+/// without lowering the cost).
+const MAX_LAMBDA: f64 = 1e4;
 
 /// Edge widths outside this range (px) are not an edge: the fit failed.
 const WIDTH_RANGE: (f64, f64) = (0.15, 6.0);
@@ -60,12 +69,30 @@ pub(crate) struct EdgeFit {
     pub cov: Matrix2<f64>,
 }
 
+/// Why the edge model gave no corner.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum EdgeFail {
+    /// Not an X-corner, or out of reach: the window leaves the image, the
+    /// quadric is no saddle, the normal equations are singular, or the fit
+    /// ended far from the start, with no edge width or no contrast.
+    Refused,
+    /// The fit stopped at the iteration limit ([`MAX_ITERS`]) or on the
+    /// damping limit before the corner stopped moving.
+    NotConverged,
+}
+
+/// Cost (callgrind, one core, instructions of the edge model on top of the
+/// saddle fit): 363 -> 162 M on 24 normal-light 320x200 renders (840
+/// corners, 4.1 passes over the window per corner), 1091 -> 461 M on the 26
+/// OpenCV samples, 1966 -> 770 M on the 20 fisheye views.
+///
 /// Refines the corner at `p0` (from the saddle fit, whose quadric `hess`
 /// gives the edge directions: they are its zero lines) on the unsmoothed
 /// image `img`, with a window of radius `radius` px. `noise_sd` is the
-/// pixel noise (grey levels) the covariance is scaled by. `None` if the
-/// window leaves the image, the fit does not converge, moves more than
-/// `max_move` from `p0`, or ends in something that is not an X-corner.
+/// pixel noise (grey levels) the covariance is scaled by. Refused if the
+/// window leaves the image, the fit moves more than `max_move` from `p0`,
+/// or ends in something that is not an X-corner; not converged if it
+/// stops on a limit.
 pub(crate) fn refine_edge_model(
     img: &FImage,
     p0: Vector2<f64>,
@@ -74,71 +101,104 @@ pub(crate) fn refine_edge_model(
     noise_sd: f64,
     max_move: f64,
     light: Vector2<f64>,
-) -> Option<EdgeFit> {
-    let window = Window::new(img, p0, radius + max_move, light)?;
-    let (theta1, theta2) = edge_normals(hess)?;
-    let mut x = Params::zeros();
-    x[0] = p0.x;
-    x[1] = p0.y;
-    x[2] = theta1;
-    x[3] = theta2;
-    x[4] = 1.0;
-    linear_start(&window, &mut x, radius)?;
-    let mut lambda = 1e-3;
-    for _ in 0..MAX_ITERS {
-        // The weights stay centred on the current corner within a step
-        // (re-centred after it, as the saddle fit's window is): the fixed
-        // point is where the centred window's gradient vanishes.
-        let centre = Vector2::new(x[0], x[1]);
-        let n = window.normal(&x, centre, radius);
-        let mut a = n.a;
-        for k in 0..NP {
-            a[(k, k)] *= 1.0 + lambda;
-        }
-
-        let step = a.cholesky()?.solve(&n.b);
-        let trial = x + step;
-        let trial_cost = window.cost(&trial, centre, radius);
-        if trial_cost.is_finite() && trial_cost <= n.cost {
-            x = trial;
-            lambda = (lambda * 0.3).max(1e-7);
-            if step.fixed_rows::<2>(0).norm() < TOL_PX {
-                return finish(&window, &x, p0, radius, noise_sd, max_move);
-            }
-        } else {
-            lambda *= 10.0;
-            if lambda > 1e4 {
-                break;
-            }
-        }
-    }
-    finish(&window, &x, p0, radius, noise_sd, max_move)
+) -> Result<EdgeFit, EdgeFail> {
+    let fit = EdgeProblem {
+        p0,
+        radius,
+        noise_sd,
+        max_move,
+    };
+    fit.run(img, hess, light, MAX_ITERS)
 }
 
-/// Checks the fitted parameters and computes the corner's covariance.
-fn finish(
-    window: &Window,
-    x: &Params,
+/// One corner's fit: its start, window radius, pixel noise and largest move.
+struct EdgeProblem {
     p0: Vector2<f64>,
     radius: f64,
     noise_sd: f64,
     max_move: f64,
-) -> Option<EdgeFit> {
-    let p = Vector2::new(x[0], x[1]);
-    let crossing = (x[2] - x[3]).sin().abs();
-    let width_ok = x[4].abs() > WIDTH_RANGE.0 && x[4].abs() < WIDTH_RANGE.1;
-    // Half the contrast against the noise: an edge pattern fitted to noise.
-    let contrast_ok = x[6].abs() > 3.0 * noise_sd.max(0.5);
-    if (p - p0).norm() > max_move || crossing < 0.2 || !width_ok || !contrast_ok {
-        return None;
+}
+
+impl EdgeProblem {
+    /// The fit with at most `max_iters` steps.
+    fn run(
+        &self,
+        img: &FImage,
+        hess: &Matrix2<f64>,
+        light: Vector2<f64>,
+        max_iters: usize,
+    ) -> Result<EdgeFit, EdgeFail> {
+        let window = Window::new(img, self.p0, self.radius + self.max_move, light)
+            .ok_or(EdgeFail::Refused)?;
+        let (theta1, theta2) = edge_normals(hess).ok_or(EdgeFail::Refused)?;
+        let mut x = Params::from([self.p0.x, self.p0.y, theta1, theta2, 1.0, 0.0, 0.0]);
+        linear_start(&window, &mut x, self.radius).ok_or(EdgeFail::Refused)?;
+        let (x, n) = damped_gauss_newton(&window, x, self.radius, max_iters)?;
+        self.finish(&x, &n)
     }
-    let (a, b2) = window.information(x, p, radius);
-    let ainv = a.try_inverse()?;
-    let cov = ainv * b2 * ainv * (noise_sd * noise_sd);
-    let cov = cov.fixed_view::<2, 2>(0, 0).into_owned();
-    cov.iter()
-        .all(|v| v.is_finite())
-        .then_some(EdgeFit { p, cov })
+
+    /// Checks the fitted parameters and computes the corner's covariance
+    /// from the normal equations at the solution.
+    fn finish(&self, x: &Params, n: &NormalEquations) -> Result<EdgeFit, EdgeFail> {
+        let p = Vector2::new(x[0], x[1]);
+        let crossing = (x[2] - x[3]).sin().abs();
+        let width_ok = x[4].abs() > WIDTH_RANGE.0 && x[4].abs() < WIDTH_RANGE.1;
+        // Half the contrast against the noise: an edge pattern fitted to noise.
+        let contrast_ok = x[6].abs() > 3.0 * self.noise_sd.max(0.5);
+        if (p - self.p0).norm() > self.max_move || crossing < 0.2 || !width_ok || !contrast_ok {
+            return Err(EdgeFail::Refused);
+        }
+        let ainv = n.a.try_inverse().ok_or(EdgeFail::Refused)?;
+        let cov = ainv * n.b2 * ainv * (self.noise_sd * self.noise_sd);
+        let cov = cov.fixed_view::<2, 2>(0, 0).into_owned();
+        match cov.iter().all(|v| v.is_finite()) {
+            true => Ok(EdgeFit { p, cov }),
+            false => Err(EdgeFail::Refused),
+        }
+    }
+}
+
+/// Levenberg-Marquardt from `x`: the solution and its normal equations
+/// (with `J^T W^2 J`), or why not. One pass over the window per step: the
+/// trial's normal equations (weights re-centred on the trial corner, as
+/// the saddle fit's window is: the fixed point is where the centred
+/// window's gradient vanishes) carry its cost under the weights of the
+/// step's start, which decides whether the step is taken.
+fn damped_gauss_newton(
+    window: &Window,
+    mut x: Params,
+    radius: f64,
+    max_iters: usize,
+) -> Result<(Params, NormalEquations), EdgeFail> {
+    let mut n = window.normal(&x, centre_of(&x), centre_of(&x), radius, false);
+    let mut lambda = 1e-3;
+    for _ in 0..max_iters {
+        let mut a = n.a;
+        for k in 0..NP {
+            a[(k, k)] *= 1.0 + lambda;
+        }
+        let step = a.cholesky().ok_or(EdgeFail::Refused)?.solve(&n.b);
+        let trial = x + step;
+        let last = step.fixed_rows::<2>(0).norm() < TOL_PX;
+        let t = window.normal(&trial, centre_of(&trial), centre_of(&x), radius, last);
+        if t.cost_prev.is_finite() && t.cost_prev <= n.cost {
+            (x, n) = (trial, t);
+            lambda = (lambda * 0.3).max(1e-7);
+            if last {
+                return Ok((x, n));
+            }
+        } else {
+            lambda *= 10.0;
+            if lambda > MAX_LAMBDA {
+                break;
+            }
+        }
+    }
+    Err(EdgeFail::NotConverged)
+}
+
+fn centre_of(x: &Params) -> Vector2<f64> {
+    Vector2::new(x[0], x[1])
 }
 
 /// The normals' angles of the two zero lines of the quadric form `hess`
@@ -170,18 +230,18 @@ fn edge_normals(hess: &Matrix2<f64>) -> Option<(f64, f64)> {
 fn linear_start(window: &Window, x: &mut Params, radius: f64) -> Option<()> {
     let mut ata = Matrix2::<f64>::zeros();
     let mut atb = Vector2::<f64>::zeros();
-    let c = Vector2::new(x[0], x[1]);
-    let (n1, n2) = (unit(x[2]), unit(x[3]));
-    for px in &window.pixels {
-        let d = px.0 - c;
-        let wt = weight(&d, radius);
+    let model = Model::new(x, window.origin);
+    let inv_r2 = 1.0 / (radius * radius);
+    for k in 0..window.v.len() {
+        let d = Vector2::new(window.dx[k] - model.c[0], window.dy[k] - model.c[1]);
+        let wt = weight(d.norm_squared() * inv_r2);
         if wt <= 0.0 {
             continue;
         }
-        let e = profile(n1.dot(&d) / x[4]).0 * profile(n2.dot(&d) / x[4]).0;
-        let row = Vector2::new(px.2, px.2 * e);
+        let e = model.edges(d.x, d.y).e;
+        let row = Vector2::new(window.light[k], window.light[k] * e);
         ata += row * row.transpose() * wt;
-        atb += row * (px.1 * wt);
+        atb += row * (window.v[k] * wt);
     }
     let sol = ata.cholesky()?.solve(&atb);
     x[5] = sol[0];
@@ -189,36 +249,76 @@ fn linear_start(window: &Window, x: &mut Params, radius: f64) -> Option<()> {
     Some(())
 }
 
-/// The edge profile `erf(u)` and its derivative: a Gaussian-blurred step
-/// (the pixel's area adds about 1/12 px^2 to the blur variance).
+/// The edge profile `erf(u)` and its derivative `2 / sqrt(pi) exp(-u^2)`:
+/// a Gaussian-blurred step (the pixel's area adds about 1/12 px^2 to the
+/// blur variance). erf by Abramowitz and Stegun 7.1.26 from the same
+/// exponential (absolute error under 1.5e-7, i.e. 1.5e-5 grey levels at a
+/// contrast of 200; odd in `u`, so the model stays point-symmetric):
+/// libm's erf was 161 M of the edge model's 363 M instructions over 24
+/// normal-light 320x200 renders (callgrind); with this, one pass over the
+/// window per step and the structure-of-arrays window, 189 M.
+#[inline(always)]
 fn profile(u: f64) -> (f64, f64) {
-    // Beyond 4 the profile is +-1 to 2e-8 (most of the window: skip erf).
-    if u.abs() > 4.0 {
+    const P: f64 = 0.327_591_1;
+    const A: [f64; 5] = [
+        0.254_829_592,
+        -0.284_496_736,
+        1.421_413_741,
+        -1.453_152_027,
+        1.061_405_429,
+    ];
+    let au = u.abs();
+    // Beyond 4 the profile is +-1 to 2e-8 (most of the window: skip exp).
+    if au > 4.0 {
         return (u.signum(), 0.0);
     }
+    let g = exp_neg(-u * u);
+    let t = 1.0 / (1.0 + P * au);
+    let poly = t * (A[0] + t * (A[1] + t * (A[2] + t * (A[3] + t * A[4]))));
     (
-        libm::erf(u),
-        std::f64::consts::FRAC_2_SQRT_PI * (-u * u).exp(),
+        (1.0 - poly * g).copysign(u),
+        std::f64::consts::FRAC_2_SQRT_PI * g,
     )
+}
+
+/// `exp(x)` for `-16 <= x <= 0`, inlined: `2^k exp(r)` with `|r| <= ln 2 / 2`
+/// and `exp(r)` by its Taylor series to `r^8` (relative error under 3e-10).
+/// Inlined instead of std's `exp` (a libm call): 189 -> 162 M instructions
+/// for the edge model on those renders.
+#[inline(always)]
+fn exp_neg(x: f64) -> f64 {
+    // k = round(x / ln 2) without `round` (a libm call on x86-64): x <= 0.
+    let k = (x * std::f64::consts::LOG2_E - 0.5) as i64;
+    let r = x - k as f64 * std::f64::consts::LN_2;
+    let mut p = 1.0 / 40320.0;
+    for c in [5040.0, 720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
+        p = p * r + 1.0 / c;
+    }
+    p * f64::from_bits(((k + 1023) as u64) << 52)
 }
 
 fn unit(theta: f64) -> Vector2<f64> {
     Vector2::new(theta.cos(), theta.sin())
 }
 
-/// `1 - |d|^4 / R^4` inside the disc of radius `R`, 0 outside: flat over
-/// most of the window (the edges far out carry as much as those near the
-/// corner), smooth enough at the rim that the fit does not jump as pixels
-/// enter and leave it.
-fn weight(d: &Vector2<f64>, radius: f64) -> f64 {
-    let q = d.norm_squared() / (radius * radius);
+/// `1 - q^2` for `q = |d|^2 / R^2` inside the disc of radius `R`, 0
+/// outside: flat over most of the window (the edges far out carry as much
+/// as those near the corner), smooth enough at the rim that the fit does
+/// not jump as pixels enter and leave it.
+#[inline(always)]
+fn weight(q: f64) -> f64 {
     (1.0 - q * q).max(0.0)
 }
 
-/// The pixels the fit may use (a disc round the start), each with its
-/// centre, value and the fixed light factor `1 + l . (x - x0)`.
+/// The pixels the fit may use (a disc round the start), structure of
+/// arrays: offsets from `origin`, value, and the fixed light factor
+/// `1 + l . (x - x0)`.
 struct Window {
-    pixels: Vec<(Vector2<f64>, f64, f64)>,
+    origin: Vector2<f64>,
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+    v: Vec<f64>,
+    light: Vec<f64>,
 }
 
 /// Normal equations of the weighted fit at one parameter vector.
@@ -227,60 +327,115 @@ struct NormalEquations {
     a: Normal,
     /// `J^T W r`, the Gauss-Newton right-hand side.
     b: Params,
+    /// `J^T W^2 J` (zero unless asked for): the covariance of the fit under
+    /// white pixel noise of unit variance is `A^-1 B A^-1`.
+    b2: Normal,
     /// `sum w r^2`.
     cost: f64,
+    /// `sum w' r^2` with the weights `w'` centred on the previous corner.
+    cost_prev: f64,
 }
 
-/// The model at one parameter vector, ready to evaluate pixel by pixel.
+/// The model at one parameter vector, ready to evaluate pixel by pixel;
+/// `c` is the corner relative to the window's origin.
 struct Model {
-    c: Vector2<f64>,
-    n: [Vector2<f64>; 2],
-    along: [Vector2<f64>; 2],
-    s: f64,
+    c: [f64; 2],
+    n: [[f64; 2]; 2],
+    inv_s: f64,
     m: f64,
     a: f64,
 }
 
+/// The two edge profiles at one pixel.
+struct Edges {
+    u: [f64; 2],
+    t: [f64; 2],
+    dt: [f64; 2],
+    e: f64,
+}
+
 impl Model {
-    fn new(x: &Params) -> Model {
-        let n = [unit(x[2]), unit(x[3])];
+    fn new(x: &Params, origin: Vector2<f64>) -> Model {
+        let (n1, n2) = (unit(x[2]), unit(x[3]));
         Model {
-            c: Vector2::new(x[0], x[1]),
-            along: [Vector2::new(-n[0].y, n[0].x), Vector2::new(-n[1].y, n[1].x)],
-            n,
-            s: x[4],
+            c: [x[0] - origin.x, x[1] - origin.y],
+            n: [[n1.x, n1.y], [n2.x, n2.y]],
+            inv_s: 1.0 / x[4],
             m: x[5],
             a: x[6],
         }
     }
 
-    /// The model's value at pixel `q` under light factor `light`.
-    fn value(&self, q: &Vector2<f64>, light: f64) -> f64 {
-        let d = q - self.c;
-        let e = profile(self.n[0].dot(&d) / self.s).0 * profile(self.n[1].dot(&d) / self.s).0;
-        light * (self.m + self.a * e)
+    /// The profiles at offset `(dx, dy)` from the corner.
+    #[inline(always)]
+    fn edges(&self, dx: f64, dy: f64) -> Edges {
+        let u1 = (self.n[0][0] * dx + self.n[0][1] * dy) * self.inv_s;
+        let u2 = (self.n[1][0] * dx + self.n[1][1] * dy) * self.inv_s;
+        let ((t1, dt1), (t2, dt2)) = (profile(u1), profile(u2));
+        Edges {
+            u: [u1, u2],
+            t: [t1, t2],
+            dt: [dt1, dt2],
+            e: t1 * t2,
+        }
     }
 
-    /// The value and its derivatives in the parameters.
-    fn jacobian(&self, q: &Vector2<f64>, light: f64) -> (f64, Params) {
-        let (d, s) = (q - self.c, self.s);
-        let (u1, u2) = (self.n[0].dot(&d) / s, self.n[1].dot(&d) / s);
-        let ((t1, dt1), (t2, dt2)) = (profile(u1), profile(u2));
-        let e = t1 * t2;
-        let la = light * self.a / s;
-        // d e / d c = -(dt1 t2 n1 + t1 dt2 n2) / s.
-        let dc = -(self.n[0] * (dt1 * t2) + self.n[1] * (t1 * dt2)) * la;
-        let jac = Params::from([
-            dc.x,
-            dc.y,
-            la * dt1 * t2 * self.along[0].dot(&d),
-            la * t1 * dt2 * self.along[1].dot(&d),
-            -la * (dt1 * t2 * u1 + t1 * dt2 * u2),
+    /// The model's derivatives in the parameters at offset `(dx, dy)` from
+    /// the corner, with its profiles `ed` there, under light factor `light`.
+    #[inline(always)]
+    fn jacobian(&self, ed: &Edges, dx: f64, dy: f64, light: f64) -> [f64; NP] {
+        let la = light * self.a * self.inv_s;
+        let (g1, g2) = (ed.dt[0] * ed.t[1] * la, ed.t[0] * ed.dt[1] * la);
+        let n = &self.n;
+        // Along the edges: (-n.y, n.x) . d.
+        let along1 = n[0][0] * dy - n[0][1] * dx;
+        let along2 = n[1][0] * dy - n[1][1] * dx;
+        [
+            -(n[0][0] * g1 + n[1][0] * g2),
+            -(n[0][1] * g1 + n[1][1] * g2),
+            g1 * along1,
+            g2 * along2,
+            -(g1 * ed.u[0] + g2 * ed.u[1]),
             light,
-            light * e,
-        ]);
-        (light * (self.m + self.a * e), jac)
+            light * ed.e,
+        ]
     }
+}
+
+/// `acc += w j j^T`, upper triangle row by row.
+#[inline(always)]
+fn add_outer(acc: &mut [f64; NT], j: &[f64; NP], w: f64) {
+    let mut k = 0;
+    for r in 0..NP {
+        let wr = w * j[r];
+        for jc in &j[r..] {
+            acc[k] += wr * jc;
+            k += 1;
+        }
+    }
+}
+
+/// `acc += w j j^T` for a pixel beyond both edges' profiles, where only
+/// the levels `m, a` (the last two parameters) have a derivative.
+#[inline(always)]
+fn add_outer_levels(acc: &mut [f64; NT], j5: f64, j6: f64, w: f64) {
+    acc[NT - 3] += w * j5 * j5;
+    acc[NT - 2] += w * j5 * j6;
+    acc[NT - 1] += w * j6 * j6;
+}
+
+/// The symmetric matrix of an upper triangle stored row by row.
+fn symmetric(t: &[f64; NT]) -> Normal {
+    let mut m = Normal::zeros();
+    let mut k = 0;
+    for r in 0..NP {
+        for c in r..NP {
+            m[(r, c)] = t[k];
+            m[(c, r)] = t[k];
+            k += 1;
+        }
+    }
+    m
 }
 
 impl Window {
@@ -290,68 +445,93 @@ impl Window {
         if cx - r < 0 || cy - r < 0 || cx + r >= img.w as isize || cy + r >= img.h as isize {
             return None;
         }
-        let mut pixels = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
+        let cap = ((2 * r + 1) * (2 * r + 1)) as usize;
+        let mut w = Window {
+            origin: c,
+            dx: Vec::with_capacity(cap),
+            dy: Vec::with_capacity(cap),
+            v: Vec::with_capacity(cap),
+            light: Vec::with_capacity(cap),
+        };
         for y in cy - r..=cy + r {
             for x in cx - r..=cx + r {
-                let q = Vector2::new(x as f64, y as f64);
-                if (q - c).norm() <= reach {
-                    pixels.push((q, img.at(x, y) as f64, 1.0 + light.dot(&(q - c))));
+                let d = Vector2::new(x as f64, y as f64) - c;
+                if d.norm_squared() <= reach * reach {
+                    w.dx.push(d.x);
+                    w.dy.push(d.y);
+                    w.v.push(img.at(x, y) as f64);
+                    w.light.push(1.0 + light.dot(&d));
                 }
             }
         }
-        Some(Window { pixels })
+        Some(w)
     }
 
-    /// The pixels with a positive weight in the window centred on `centre`.
-    fn weighted(
+    /// The Gauss-Newton normal equations at `x` with the weights centred
+    /// on `centre` (and `J^T W^2 J` if `with_b2`), and the cost under the
+    /// weights centred on `prev` too.
+    #[inline(never)]
+    fn normal(
         &self,
+        x: &Params,
         centre: Vector2<f64>,
+        prev: Vector2<f64>,
         radius: f64,
-    ) -> impl Iterator<Item = (&Vector2<f64>, f64, f64, f64)> {
-        self.pixels.iter().filter_map(move |(q, v, light)| {
-            let wt = weight(&(q - centre), radius);
-            (wt > 0.0).then_some((q, *v, *light, wt))
-        })
-    }
-
-    /// `sum w r^2` with `r = I - model`.
-    fn cost(&self, x: &Params, centre: Vector2<f64>, radius: f64) -> f64 {
-        let model = Model::new(x);
-        self.weighted(centre, radius)
-            .map(|(q, v, light, wt)| wt * (v - model.value(q, light)).powi(2))
-            .sum()
-    }
-
-    /// The Gauss-Newton normal equations with the weights centred on
-    /// `centre`.
-    fn normal(&self, x: &Params, centre: Vector2<f64>, radius: f64) -> NormalEquations {
-        let model = Model::new(x);
-        let mut out = NormalEquations {
-            a: Normal::zeros(),
-            b: Params::zeros(),
-            cost: 0.0,
-        };
-        for (q, v, light, wt) in self.weighted(centre, radius) {
-            let (value, jac) = model.jacobian(q, light);
-            let r = v - value;
-            out.a.ger(wt, &jac, &jac, 1.0);
-            out.b += jac * (r * wt);
-            out.cost += wt * r * r;
+        with_b2: bool,
+    ) -> NormalEquations {
+        let model = Model::new(x, self.origin);
+        let inv_r2 = 1.0 / (radius * radius);
+        let (oc, op) = (centre - self.origin, prev - self.origin);
+        let (mut a, mut b2) = ([0.0; NT], [0.0; NT]);
+        let (mut b, mut cost, mut cost_prev) = ([0.0; NP], 0.0, 0.0);
+        let pixels = self
+            .dx
+            .iter()
+            .zip(&self.dy)
+            .zip(self.v.iter().zip(&self.light));
+        for ((&px, &py), (&v, &light)) in pixels {
+            let wt = weight(((px - oc.x).powi(2) + (py - oc.y).powi(2)) * inv_r2);
+            let wp = weight(((px - op.x).powi(2) + (py - op.y).powi(2)) * inv_r2);
+            if wt <= 0.0 && wp <= 0.0 {
+                continue;
+            }
+            let (dx, dy) = (px - model.c[0], py - model.c[1]);
+            let ed = model.edges(dx, dy);
+            let r = v - light * (model.m + model.a * ed.e);
+            cost += wt * r * r;
+            cost_prev += wp * r * r;
+            if wt <= 0.0 {
+                continue;
+            }
+            if ed.dt[0] == 0.0 && ed.dt[1] == 0.0 {
+                // Flat: the same sums as the full outer product, whose
+                // other entries are zero (0.7 % of the whole detection on
+                // the low-contrast renders).
+                let (j5, j6) = (light, light * ed.e);
+                add_outer_levels(&mut a, j5, j6, wt);
+                b[5] += j5 * (r * wt);
+                b[6] += j6 * (r * wt);
+                if with_b2 {
+                    add_outer_levels(&mut b2, j5, j6, wt * wt);
+                }
+                continue;
+            }
+            let jac = model.jacobian(&ed, dx, dy, light);
+            add_outer(&mut a, &jac, wt);
+            for (bk, jk) in b.iter_mut().zip(&jac) {
+                *bk += jk * (r * wt);
+            }
+            if with_b2 {
+                add_outer(&mut b2, &jac, wt * wt);
+            }
         }
-        out
-    }
-
-    /// `J^T W J` and `J^T W^2 J`: the covariance of the fit under white
-    /// pixel noise of unit variance is `A^-1 B A^-1`.
-    fn information(&self, x: &Params, centre: Vector2<f64>, radius: f64) -> (Normal, Normal) {
-        let model = Model::new(x);
-        let (mut a, mut b2) = (Normal::zeros(), Normal::zeros());
-        for (q, _, light, wt) in self.weighted(centre, radius) {
-            let jac = model.jacobian(q, light).1;
-            a.ger(wt, &jac, &jac, 1.0);
-            b2.ger(wt * wt, &jac, &jac, 1.0);
+        NormalEquations {
+            a: symmetric(&a),
+            b: Params::from(b),
+            b2: symmetric(&b2),
+            cost,
+            cost_prev,
         }
-        (a, b2)
     }
 }
 
@@ -431,11 +611,15 @@ mod tests {
         };
         let hess = start_hessian(0.0, 1.57);
         let p0 = Vector2::new(20.0, 20.0);
-        assert!(refine_edge_model(&flat, p0, &hess, 6.0, 2.0, 1.0, Vector2::zeros()).is_none());
+        assert_eq!(
+            refine_edge_model(&flat, p0, &hess, 6.0, 2.0, 1.0, Vector2::zeros()).unwrap_err(),
+            EdgeFail::Refused
+        );
         let not_saddle = Matrix2::new(1.0, 0.0, 0.0, 1.0);
         let img = corner(p0, 0.3, 1.0, Vector2::zeros());
-        assert!(
-            refine_edge_model(&img, p0, &not_saddle, 6.0, 2.0, 1.0, Vector2::zeros()).is_none()
+        assert_eq!(
+            refine_edge_model(&img, p0, &not_saddle, 6.0, 2.0, 1.0, Vector2::zeros()).unwrap_err(),
+            EdgeFail::Refused
         );
     }
 
@@ -472,19 +656,69 @@ mod tests {
         .unwrap();
         let x = Params::from([15.1, 14.8, 0.3, 1.95, 1.1, 99.0, 38.0]);
         let centre = Vector2::new(15.0, 15.0);
-        let n = window.normal(&x, centre, 7.0);
-        assert!((n.cost - window.cost(&x, centre, 7.0)).abs() < 1e-9 * n.cost);
+        let cost = |x: &Params| window.normal(x, centre, centre, 7.0, false).cost;
+        let n = window.normal(&x, centre, centre, 7.0, true);
+        assert!((n.cost - n.cost_prev).abs() < 1e-12 * n.cost);
         for k in 0..NP {
             let h = 1e-6;
             let (mut xp, mut xm) = (x, x);
             xp[k] += h;
             xm[k] -= h;
-            let fd = (window.cost(&xp, centre, 7.0) - window.cost(&xm, centre, 7.0)) / (2.0 * h);
+            let fd = (cost(&xp) - cost(&xm)) / (2.0 * h);
             let an = -2.0 * n.b[k];
             assert!(
                 (fd - an).abs() <= 1e-5 * an.abs().max(1.0),
                 "param {k}: {an} vs {fd}"
             );
         }
+    }
+
+    #[test]
+    fn exp_neg_is_exp() {
+        for k in 0..=16000 {
+            let x = -(k as f64) / 1000.0;
+            let rel = (exp_neg(x) - x.exp()).abs() / x.exp();
+            assert!(rel < 3e-10, "exp({x}): {rel}");
+        }
+    }
+
+    /// The fitted profile is erf to 1.5e-7 and odd, and its derivative is
+    /// erf's (central differences of libm's erf) up to 4, zero beyond.
+    #[test]
+    fn profile_is_erf() {
+        for k in -600..=600 {
+            let u = k as f64 / 100.0 + 0.003;
+            let (t, dt) = profile(u);
+            assert!((t - libm::erf(u)).abs() < 1.5e-7, "erf({u}): {t}");
+            assert_eq!(profile(-u).0, -t);
+            let h = 1e-5;
+            let fd = (libm::erf(u + h) - libm::erf(u - h)) / (2.0 * h);
+            // Beyond 4 the derivative is dropped (under 1.3e-7 there).
+            let tol = if u.abs() > 4.0 { 1.3e-7 } else { 1e-8 };
+            assert!((dt - fd).abs() < tol, "erf'({u}): {dt} vs {fd}");
+        }
+    }
+
+    /// A fit that runs out of steps is reported as not converged, not
+    /// returned as a corner (before, the last iterate was taken); with the
+    /// usual limit the same start converges.
+    #[test]
+    fn a_fit_that_does_not_converge_says_so() {
+        let truth = Vector2::new(20.2, 19.7);
+        let img = corner(truth, 0.3, 1.0, Vector2::zeros());
+        let hess = start_hessian(0.35, 1.8);
+        let fit = EdgeProblem {
+            p0: truth + Vector2::new(0.3, -0.25),
+            radius: 6.0,
+            noise_sd: 2.0,
+            max_move: 1.0,
+        };
+        let z = Vector2::zeros();
+        assert_eq!(
+            fit.run(&img, &hess, z, 1).unwrap_err(),
+            EdgeFail::NotConverged
+        );
+        let done = fit.run(&img, &hess, z, MAX_ITERS).expect("converges");
+        assert!((done.p - truth).norm() < 0.005);
     }
 }

@@ -31,17 +31,21 @@ impl FImage {
         if w < 3 || h < 3 {
             return 0.0;
         }
-        let d = &self.data;
         let mut hist = vec![0u32; 4097];
-        for y in 1..h - 1 {
-            for x in 1..w - 1 {
-                let i = y * w + x;
-                let v = 4.0 * d[i] - 2.0 * (d[i - 1] + d[i + 1] + d[i - w] + d[i + w])
-                    + d[i - w - 1]
-                    + d[i - w + 1]
-                    + d[i + w - 1]
-                    + d[i + w + 1];
-                hist[(v.abs().round() as usize).min(4096)] += 1;
+        // Three rows at a time, no index arithmetic (bounds checks) in the
+        // inner loop, and the rounding as `floor(|v| + 0.5)` in f64 (exact,
+        // the same bins as `f32::round`, which is a libm call on x86-64):
+        // 115 -> 34 M instructions over 24 320x200 images (callgrind).
+        let rows = self.data.chunks_exact(w).collect::<Vec<_>>();
+        for r in rows.windows(3) {
+            let cols = r[0].windows(3).zip(r[1].windows(3)).zip(r[2].windows(3));
+            for ((up, mid), dn) in cols {
+                let v = 4.0 * mid[1] - 2.0 * (mid[0] + mid[2] + up[1] + dn[1])
+                    + up[0]
+                    + up[2]
+                    + dn[0]
+                    + dn[2];
+                hist[((v.abs() as f64 + 0.5) as usize).min(4096)] += 1;
             }
         }
         let half = ((w - 2) * (h - 2)) as u64 / 2;

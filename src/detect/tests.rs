@@ -508,6 +508,7 @@ fn synthetic_hand_cameras_low_contrast_uneven_light() {
 fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
     let opts = DetectOptions {
         light_ramp: true,
+        edge_model: false,
         ..DetectOptions::default()
     };
     for (name, seed) in [("left_tip", 31u64), ("palm_left", 32)] {
@@ -543,13 +544,14 @@ fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
 fn synthetic_hard_light_suite() {
     let ramp = DetectOptions {
         light_ramp: true,
+        edge_model: false,
         ..DetectOptions::default()
     };
-    let plain = DetectOptions::default();
-    let edge = DetectOptions {
-        edge_model: true,
+    let plain = DetectOptions {
+        edge_model: false,
         ..DetectOptions::default()
     };
+    let edge = DetectOptions::default();
     let wide = camera_640x480();
     let cams = [
         ("left_tip 7x5", hand_camera("left_tip"), 7, 5, (6.0, 15.0)),
@@ -1098,4 +1100,48 @@ fn raw_bayer_images_are_demosaiced_in_the_batch() {
         quantile(&mut e, 1.0)
     );
     assert!(rms < 0.05, "RMS {rms}");
+}
+
+/// Writes 320x200 hand-camera renders (7x5 board, 6-15 px squares; 24
+/// views per lighting condition and camera) with their true corners to
+/// `$TAGAN_RENDER_OUT/<light>_<camera>/` (`NN.png`, `truth.json`), for
+/// `examples/detect_folder.rs` to count detection's CPU over:
+/// `TAGAN_RENDER_OUT=DIR cargo test --release --lib write_renders -- --ignored`.
+#[test]
+#[ignore = "writes files; run by hand"]
+fn write_renders() {
+    let out = PathBuf::from(std::env::var("TAGAN_RENDER_OUT").expect("TAGAN_RENDER_OUT"));
+    let lights = [
+        ("normal", &NORMAL_LIGHT),
+        ("one_sided", &ONE_SIDED),
+        ("low_contrast", &LOW_CONTRAST_UNEVEN),
+    ];
+    for (k, (lname, light)) in lights.into_iter().enumerate() {
+        for (j, cname) in ["left_tip", "thumb_pad"].into_iter().enumerate() {
+            let cam = hand_camera(cname);
+            let views = synth_views(
+                &cam,
+                7,
+                5,
+                (6.0, 15.0),
+                24,
+                500 + 10 * k as u64 + j as u64,
+                light,
+            );
+            let dir = out.join(format!("{lname}_{cname}"));
+            std::fs::create_dir_all(&dir).expect("render folder");
+            let mut truth = serde_json::Map::new();
+            for (n, v) in views.iter().enumerate() {
+                let name = format!("{n:02}.png");
+                v.img.save(dir.join(&name)).expect("render PNG");
+                let t: Vec<[f64; 2]> = v.truth.iter().map(|p| [p.x, p.y]).collect();
+                truth.insert(name, serde_json::json!(t));
+            }
+            std::fs::write(
+                dir.join("truth.json"),
+                serde_json::Value::Object(truth).to_string(),
+            )
+            .expect("truth.json");
+        }
+    }
 }

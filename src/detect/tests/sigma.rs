@@ -29,7 +29,7 @@ fn corner_errors(
         let (_, rev) = match_orientation(&det, &v.truth);
         let n = v.truth.len();
         for (k, c) in det.corners.iter().enumerate() {
-            if c.refined {
+            if c.refined.is_refined() {
                 let t = v.truth[if rev { n - 1 - k } else { k }];
                 out.push((c.sigma_px, c.px - t));
             }
@@ -55,17 +55,19 @@ fn calibration_table(mut e: Vec<(f64, Vector2<f64>)>, bins: usize) -> Vec<(f64, 
 
 /// Predicted and actual errors agree per bin (ratio 0.75-1.33) over a
 /// range of conditions (hand camera and 640x480, plain and hard light,
-/// 0-10 grey levels of extra noise), and the bins spread more than 3x.
+/// 0-10 grey levels of extra noise), and the bins spread more than 3x:
+/// with the default (the edge model, and the saddle fit's sigma on the
+/// corners it falls back on).
 #[test]
 fn corner_sigma_predicts_the_actual_error() {
     sigma_is_honest(&DetectOptions::default());
 }
 
-/// The same for corners refined by the edge model.
+/// The same for the saddle fit alone (`edge_model: false`).
 #[test]
-fn edge_model_sigma_predicts_the_actual_error() {
+fn saddle_sigma_predicts_the_actual_error() {
     sigma_is_honest(&DetectOptions {
-        edge_model: true,
+        edge_model: false,
         ..DetectOptions::default()
     });
 }
