@@ -370,9 +370,9 @@ impl Rig {
             ),
             source,
         })?;
-        let spec: RigFile = serde_saphyr::from_str(&text).map_err(|e| RigError::Parse {
+        let spec: RigFile = crate::yaml::from_str(&text).map_err(|message| RigError::Parse {
             path: file.clone(),
-            message: e.to_string(),
+            message,
         })?;
         let urdf_path = dir.join(&spec.urdf);
         let urdf_bytes = std::fs::read(&urdf_path).map_err(|source| RigError::Read {
@@ -391,10 +391,11 @@ impl Rig {
     /// A rig built into the binary.
     pub fn bundled(b: &'static BundledRig) -> Result<Rig, RigError> {
         let file = PathBuf::from(format!("<bundled {}>/rig.yaml", b.name));
-        let spec: RigFile = serde_saphyr::from_str(b.rig_yaml).map_err(|e| RigError::Parse {
-            path: file.clone(),
-            message: e.to_string(),
-        })?;
+        let spec: RigFile =
+            crate::yaml::from_str(b.rig_yaml).map_err(|message| RigError::Parse {
+                path: file.clone(),
+                message,
+            })?;
         let files = RigFiles {
             rig_yaml: b.rig_yaml.to_string(),
             urdf_file: b.urdf_file.to_string(),
@@ -425,9 +426,9 @@ impl Rig {
     /// The rig file this rig was built from, as parsed (what the window's
     /// Configure tab edits).
     pub fn spec(&self) -> Result<RigFile, RigError> {
-        serde_saphyr::from_str(&self.files.rig_yaml).map_err(|e| RigError::Parse {
+        crate::yaml::from_str(&self.files.rig_yaml).map_err(|message| RigError::Parse {
             path: self.file_path(),
-            message: e.to_string(),
+            message,
         })
     }
 
