@@ -62,7 +62,7 @@
 //!    levels) with strong uneven light on 320x200 hand cameras, 24/24 boards
 //!    are found, at 0.10-0.11 px RMS by default and 0.068-0.073 px with
 //!    `light_ramp`: the saddle fit's small window is at its Cramer-Rao bound.
-//! 5. **Edge model** (on by default, [`DetectOptions::edge_model`],
+//! 5. **Edge model** (opt-in, [`DetectOptions::edge_model`],
 //!    chessboards only): each corner refit by two erf edges over 0.6 x the
 //!    spacing under the board's light field (`edge_model`, `light_field`);
 //!    0.045 / 0.042 px on those views
@@ -144,7 +144,12 @@ pub struct DetectOptions {
     pub light_ramp: bool,
     /// Refine chessboard corners further by a model of their two edges over
     /// most of the square, under the board's light field (not ChArUco: its
-    /// markers sit inside that window). On by default: on the low-contrast,
+    /// markers sit inside that window). Off by default: with it on, the
+    /// rig sessions' hand-camera translation error / sigma over 20 fresh
+    /// seeds (`tests/uncertainty_honesty.rs`) rose from within 0.8-1.25 to
+    /// 1.36-2.80 (all cameras 1.78; projection median ratio 1.49): a bias
+    /// on tagan's own renders that the corner sigma does not carry, not yet
+    /// explained. On the low-contrast,
     /// unevenly lit hand-camera renders it brings the RMS from 0.11 / 0.10 px
     /// (0.073 / 0.068 with `light_ramp`) to 0.045 / 0.042 px and under normal
     /// light from 0.025 / 0.027 to 0.018 / 0.017 px. Cost, as callgrind
@@ -176,7 +181,7 @@ impl Default for DetectOptions {
             min_window: 2.0,
             max_window: 3.0,
             light_ramp: false,
-            edge_model: true,
+            edge_model: false,
             edge_min_sigma_px: 0.0,
         }
     }

@@ -551,7 +551,10 @@ fn synthetic_hard_light_suite() {
         edge_model: false,
         ..DetectOptions::default()
     };
-    let edge = DetectOptions::default();
+    let edge = DetectOptions {
+        edge_model: true,
+        ..DetectOptions::default()
+    };
     let wide = camera_640x480();
     let cams = [
         ("left_tip 7x5", hand_camera("left_tip"), 7, 5, (6.0, 15.0)),

@@ -56,14 +56,17 @@ fn calibration_table(mut e: Vec<(f64, Vector2<f64>)>, bins: usize) -> Vec<(f64, 
 /// Predicted and actual errors agree per bin (ratio 0.75-1.33) over a
 /// range of conditions (hand camera and 640x480, plain and hard light,
 /// 0-10 grey levels of extra noise), and the bins spread more than 3x:
-/// with the default (the edge model, and the saddle fit's sigma on the
-/// corners it falls back on).
+/// with the edge model (and the saddle fit's sigma on the corners it
+/// falls back on).
 #[test]
 fn corner_sigma_predicts_the_actual_error() {
-    sigma_is_honest(&DetectOptions::default());
+    sigma_is_honest(&DetectOptions {
+        edge_model: true,
+        ..DetectOptions::default()
+    });
 }
 
-/// The same for the saddle fit alone (`edge_model: false`).
+/// The same for the saddle fit alone (`edge_model: false`, the default).
 #[test]
 fn saddle_sigma_predicts_the_actual_error() {
     sigma_is_honest(&DetectOptions {
