@@ -56,6 +56,6 @@ pub mod sim;
 pub mod synth;
 pub mod testdata;
 pub mod validation;
-pub mod yaml;
 #[cfg(feature = "gui")]
 pub mod workbench;
+pub mod yaml;
