@@ -11,6 +11,8 @@
 //! `.NAME.tmp-PID` / `.NAME.import-PID` staging folders). One loop runs the
 //! whole table and reports every failing case at once.
 
+mod common;
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::hash::{DefaultHasher, Hash, Hasher};
 use std::io::BufWriter;
@@ -20,6 +22,8 @@ use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+
+use common::cdr::Cdr;
 
 /// A case's input maker: writes its files into the case folder and returns
 /// the command line (without the binary).
@@ -77,51 +81,6 @@ fn root() -> PathBuf {
 
 const JOINTS_TOPIC: &str = "/joint_states";
 const IMAGE_TOPIC: &str = "/thumb_tip/image";
-
-/// A little-endian CDR encoder (ROS 2's message encoding).
-struct Cdr(Vec<u8>);
-
-impl Cdr {
-    fn new() -> Self {
-        Cdr(vec![0, 1, 0, 0])
-    }
-    fn align(&mut self, n: usize) {
-        while !(self.0.len() - 4).is_multiple_of(n) {
-            self.0.push(0);
-        }
-    }
-    fn u8(&mut self, v: u8) -> &mut Self {
-        self.0.push(v);
-        self
-    }
-    fn u32(&mut self, v: u32) -> &mut Self {
-        self.align(4);
-        self.0.extend(v.to_le_bytes());
-        self
-    }
-    fn f64(&mut self, v: f64) -> &mut Self {
-        self.align(8);
-        self.0.extend(v.to_le_bytes());
-        self
-    }
-    fn string(&mut self, s: &str) -> &mut Self {
-        self.u32(s.len() as u32 + 1);
-        self.0.extend(s.as_bytes());
-        self.0.push(0);
-        self
-    }
-    fn bytes(&mut self, b: &[u8]) -> &mut Self {
-        self.u32(b.len() as u32);
-        self.0.extend(b);
-        self
-    }
-    fn header(&mut self, t: f64) -> &mut Self {
-        let ns = (t * 1e9).round() as i64;
-        self.u32(ns.div_euclid(1_000_000_000) as u32);
-        self.u32(ns.rem_euclid(1_000_000_000) as u32);
-        self.string("frame")
-    }
-}
 
 fn joint_msg(t: f64, q: &[f64]) -> Vec<u8> {
     let mut c = Cdr::new();
