@@ -373,6 +373,9 @@ pub(crate) struct SolvedRig {
     pub kinematics_notes: Vec<String>,
     /// The joint problem's fit.
     pub fit: Fit<KinematicProblem>,
+    /// Where that fit started (closed-form hand-eye or nominal mountings,
+    /// the cameras' own lenses): cross-validation's folds start here too.
+    pub start: KinState,
 }
 
 /// Runs stages 1-4.
@@ -398,12 +401,14 @@ pub(crate) fn solve_rig(
     }
     let mut kinematics_notes = Vec::new();
     let problem = hold_inseparable_links(rig, problem, &state, &mut kinematics_notes);
+    let start = state.clone();
     let fit = solve_jointly(rig, opts, problem, state, progress)?;
     Ok(SolvedRig {
         intrinsic,
         notes,
         kinematics_notes,
         fit,
+        start,
     })
 }
 

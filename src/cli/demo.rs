@@ -140,7 +140,13 @@ fn calibrate_step(
             let m = s
                 .held_out_median_px
                 .map_or("-".into(), |x| format!("{x:.3}"));
-            format!("{} {m} px", s.model)
+            format!(
+                "{} {m} px ({} failed folds, {}/{} camera/target skips)",
+                s.model,
+                s.failed_folds.len(),
+                s.skipped_cameras,
+                s.skipped_targets
+            )
         })
         .collect();
     println!(

@@ -207,7 +207,15 @@ fn model_table(ui: &mut egui::Ui, sel: &ModelSelection) {
     ));
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
     egui::Grid::new("model_table").striped(true).show(ui, |ui| {
-        for h in ["model", "train", "held-out median", "max", ""] {
+        for h in [
+            "model",
+            "train",
+            "held-out median",
+            "max",
+            "failed folds",
+            "skipped cam/target",
+            "",
+        ] {
             ui.strong(h);
         }
         ui.end_row();
@@ -216,6 +224,8 @@ fn model_table(ui: &mut egui::Ui, sel: &ModelSelection) {
             ui.label(f(m.train_rms_px));
             ui.label(f(m.held_out_median_px));
             ui.label(f(m.held_out_max_px));
+            ui.label(m.failed_folds.len().to_string());
+            ui.label(format!("{}/{}", m.skipped_cameras, m.skipped_targets));
             ui.label(if m.model == sel.chosen { "used" } else { "" });
             ui.end_row();
         }

@@ -167,8 +167,8 @@ fn print_selection(s: &ModelSelection) {
         s.folds
     );
     println!(
-        "  {:<14} {:>8} {:>15} {:>9}   per camera (held-out median)",
-        "model", "train", "held-out median", "max"
+        "  {:<14} {:>8} {:>15} {:>9} {:>12} {:>19}   per camera (held-out median)",
+        "model", "train", "held-out median", "max", "failed folds", "skipped cam/target"
     );
     let f = |v: Option<f64>| v.map_or("-".to_string(), |x| format!("{x:.3}"));
     for m in &s.scores {
@@ -179,11 +179,13 @@ fn print_selection(s: &ModelSelection) {
             .collect();
         let mark = if m.model == s.chosen { "<- used" } else { "" };
         println!(
-            "  {:<14} {:>8} {:>15} {:>9}   {} {mark}",
+            "  {:<14} {:>8} {:>15} {:>9} {:>12} {:>19}   {} {mark}",
             m.model.name(),
             f(m.train_rms_px),
             f(m.held_out_median_px),
             f(m.held_out_max_px),
+            m.failed_folds.len(),
+            format!("{}/{}", m.skipped_cameras, m.skipped_targets),
             per.join(", ")
         );
         if let Some(e) = &m.error {
