@@ -62,14 +62,15 @@
 //!    levels) with strong uneven light on 320x200 hand cameras, 24/24 boards
 //!    are found, at 0.10-0.11 px RMS by default and 0.068-0.073 px with
 //!    `light_ramp`: the saddle fit's small window is at its Cramer-Rao bound.
-//! 5. **Edge model** (opt-in, [`DetectOptions::edge_model`],
+//! 5. **Edge model** (on by default, [`DetectOptions::edge_model`],
 //!    chessboards only): each corner refit by two erf edges over 0.6 x the
-//!    spacing under the board's light field (`edge_model`, `light_field`);
-//!    0.045 / 0.042 px on those views
-//!    (`synthetic_hand_cameras_low_contrast_uneven_light`). A fit that stops
-//!    on its iteration or damping limit, or that the model refuses, leaves
-//!    the corner at its saddle fit with the saddle's sigma, and
-//!    [`Corner::refined`] says so ([`Refinement`]).
+//!    spacing under the board's light field (`edge_model`, `light_field`),
+//!    the edges bent by the curvature of the board's lines through the
+//!    neighbouring saddle corners (`board_lines`); 0.044 / 0.041 px on
+//!    those views (`synthetic_hand_cameras_low_contrast_uneven_light`). A
+//!    fit that stops on its iteration or damping limit, or that the model
+//!    refuses, leaves the corner at its saddle fit with the saddle's
+//!    sigma, and [`Corner::refined`] says so ([`Refinement`]).
 //!
 //! ChArUco boards ([`detect_charuco`]) use the same lattice with holes
 //! allowed (candidates always at full resolution: at half resolution the
@@ -86,6 +87,7 @@
 //! codecs: a cold release build of tagan's dependencies went from 83 s to
 //! 348 s on this machine.
 
+mod board_lines;
 mod charuco;
 mod dict6x6;
 mod edge_model;
@@ -104,7 +106,7 @@ use serde::{Deserialize, Serialize};
 use crate::board::BoardSpec;
 use crate::capture::bayer::BayerPattern;
 
-use edge_model::{EdgeFail, refine_edge_model};
+use edge_model::{EdgeFail, Surround, refine_edge_model};
 use grid::{Cand, Field, GrowRules, Index, Lattice};
 use imgops::FImage;
 use saddle::{quick_saddle, refine_saddle, ring_test, saddle_peaks};
@@ -143,23 +145,18 @@ pub struct DetectOptions {
     /// (0.026 -> 0.056 deg on one seed).
     pub light_ramp: bool,
     /// Refine chessboard corners further by a model of their two edges over
-    /// most of the square, under the board's light field (not ChArUco: its
-    /// markers sit inside that window). Off by default: with it on, the
-    /// rig sessions' hand-camera translation error / sigma over 20 fresh
-    /// seeds (`tests/uncertainty_honesty.rs`) rose from within 0.8-1.25 to
-    /// 1.36-2.80 (all cameras 1.78; projection median ratio 1.49): a bias
-    /// on tagan's own renders that the corner sigma does not carry, not yet
-    /// explained. On the low-contrast,
-    /// unevenly lit hand-camera renders it brings the RMS from 0.11 / 0.10 px
-    /// (0.073 / 0.068 with `light_ramp`) to 0.045 / 0.042 px and under normal
-    /// light from 0.025 / 0.027 to 0.018 / 0.017 px. Cost, as callgrind
-    /// instructions of the whole detection (one core, decoding subtracted)
-    /// against the saddle-only default before it (whose noise estimate was
-    /// also made cheaper since): 0.97x on the 26 OpenCV samples, 0.81x on
-    /// the 20 fisheye views, 1.17-1.24x on six sets of 24 320x200 renders
-    /// (normal, one-sided, low-contrast light; two hand cameras); against
-    /// today's saddle-only detection (`edge_model: false`) it is 1.35x,
-    /// 1.19x and 1.59x (normal-light renders).
+    /// most of the square, under the board's light field and with the
+    /// curvature of its lines (not ChArUco: its markers sit inside that
+    /// window). On by default. RMS against the truth on the hard-light
+    /// suite's renders (hand camera / 640x480), saddle fit alone -> edge
+    /// model: normal light 0.025 / 0.020 -> 0.014 / 0.011 px, low contrast
+    /// and uneven light 0.111 / 0.074 -> 0.043 / 0.038 px. With straight
+    /// edges (before the lines' curvature) it was opt-in: lens-bent lines
+    /// pulled its corners inwards (up to 0.022 px in the outer quarter of a
+    /// hand camera's image), and the rig sessions' hand-camera translation
+    /// error / sigma over 20 seeds (`tests/uncertainty_honesty.rs`) rose to
+    /// 1.78 (all cameras); with the curvature it is 1.03 (saddle fit alone
+    /// 1.09). Cost: see the README's detection section.
     pub edge_model: bool,
     /// The edge model refines the corners whose saddle-fit sigma is at
     /// least this, px (0: every corner): where the saddle fit is
@@ -181,7 +178,7 @@ impl Default for DetectOptions {
             min_window: 2.0,
             max_window: 3.0,
             light_ramp: false,
-            edge_model: false,
+            edge_model: true,
             edge_min_sigma_px: 0.0,
         }
     }
@@ -544,10 +541,13 @@ pub(crate) fn refine_corner(
 /// ([`refine_corner`]), then, with [`DetectOptions::edge_model`], the edge
 /// model ([`edge_model`]) of every corner whose saddle sigma is at least
 /// [`DetectOptions::edge_min_sigma_px`], under the board's light field
-/// ([`light_field`]). A corner the edge model refuses keeps its saddle fit.
+/// ([`light_field`]) and with the curvature of its lines through the saddle
+/// corners ([`board_lines`]), `pos` being a full board of `cols` columns.
+/// A corner the edge model refuses keeps its saddle fit.
 pub(crate) fn refine_board(
     prep: &Prepared,
     pos: &[Vector2<f64>],
+    cols: usize,
     spacings: &[f64],
     opts: &DetectOptions,
 ) -> Vec<Corner> {
@@ -569,12 +569,16 @@ pub(crate) fn refine_board(
         .map(|(c, _)| (c.px, mean_level(prep, c.px)))
         .collect();
     let field = light_field::LightField::fit(&levels, prep.full.w, prep.full.h);
+    let saddles: Vec<_> = fits.iter().map(|(c, _)| c.px).collect();
+    let lines = board_lines::board_lines(&saddles, cols);
     fits.into_iter()
-        .zip(spacings)
-        .map(|((corner, saddle), spacing)| match saddle {
+        .zip(spacings.iter().zip(lines))
+        .map(|((corner, saddle), (spacing, lines))| match saddle {
             Some(s) if wanted(&corner) => {
                 let light = field.as_ref().map(|f| f.relative_gradient(&s.p));
-                edge_corner(prep, corner, &s, spacing * prep.scale, light, opts)
+                let light = light.or(s.light).unwrap_or_else(Vector2::zeros);
+                let surround = Surround { light, lines };
+                edge_corner(prep, corner, &s, spacing * prep.scale, &surround, opts)
             }
             _ => corner,
         })
@@ -602,13 +606,12 @@ fn edge_corner(
     corner: Corner,
     saddle: &saddle::Saddle,
     spacing: f64,
-    light: Option<Vector2<f64>>,
+    surround: &Surround,
     opts: &DetectOptions,
 ) -> Corner {
     let w =
         (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
     let radius = (EDGE_FRAC * spacing).clamp(w, EDGE_MAX_R.max(w));
-    let light = light.or(saddle.light).unwrap_or_else(Vector2::zeros);
     let fit = refine_edge_model(
         &prep.full,
         saddle.p,
@@ -616,7 +619,7 @@ fn edge_corner(
         radius,
         prep.noise_sd,
         0.5,
-        light,
+        surround,
     );
     edge_outcome(corner, fit)
 }
@@ -840,7 +843,7 @@ fn order_chessboard(
             spacing
         })
         .collect();
-    let corners = refine_board(prep, &pos, &spacings, opts);
+    let corners = refine_board(prep, &pos, cols, &spacings, opts);
     Some(Detection {
         cols,
         rows,

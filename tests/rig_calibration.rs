@@ -478,11 +478,15 @@ fn accuracy_against_frames_and_encoder_noise() {
     );
 }
 
-/// The whole pipeline on rendered images (tagan's own corners), three
-/// seeds of 30 frames: every camera solved, hand cameras within the
-/// issue's bar (0.05 deg, 0.3 mm). Seed 21 once left palm_left unsolved
-/// (a folding fit from the closed-form start; now restarted from the CAD
-/// lens).
+/// The whole pipeline on rendered images (tagan's own corners, the
+/// default detector: the edge model), three seeds of 30 frames: every
+/// camera solved, hand cameras within the bar (0.05 deg, 0.3 mm)
+/// and within 3 sigma. Seed 21 once left palm_left unsolved (a folding fit
+/// from the closed-form start; now restarted from the CAD lens). Measured
+/// (worst hand camera, deg / mm): saddle fit alone 0.0178 / 0.204, 0.0204 /
+/// 0.130, 0.0253 / 0.081; with `light_ramp` 0.0342 / 0.185, 0.0278 /
+/// 0.099, 0.0308 / 0.085; edge model 0.0166 / 0.085, 0.0151 / 0.102,
+/// 0.0179 / 0.051.
 #[test]
 fn rendered_sessions_calibrate_every_camera() {
     let rig = rig();
@@ -504,7 +508,7 @@ fn rendered_sessions_calibrate_every_camera() {
         let found = tagan::pipeline::detect_capture_set(&set, &Default::default());
         let data = RigData::from_capture(&rig, &set, &found.detections).unwrap();
         let cal = calibrate_rig(&rig, &data, &RigOptions::default()).unwrap();
-        let (mut worst_deg, mut worst_mm) = (0.0f64, 0.0f64);
+        let (mut worst_deg, mut worst_mm, mut worst_z) = (0.0f64, 0.0f64, 0.0f64);
         for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
             assert_eq!(
                 r.status,
@@ -518,10 +522,14 @@ fn rendered_sessions_calibrate_every_camera() {
                 let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
                 worst_deg = worst_deg.max(deg);
                 worst_mm = worst_mm.max(m * 1e3);
+                let sd = r.pose_std().expect("a solved camera has a pose sigma");
+                worst_z = worst_z
+                    .max(deg / sd.rotation_norm_deg())
+                    .max(m * 1e3 / sd.translation_norm_mm());
             }
         }
         println!(
-            "  seed {seed}: {} images, RMS {:.3} px, worst hand camera {worst_deg:.4} deg {worst_mm:.3} mm",
+            "  seed {seed}: {} images, RMS {:.3} px, worst hand camera {worst_deg:.4} deg {worst_mm:.3} mm, worst error / sigma {worst_z:.2}",
             found.detections.len(),
             cal.rms_px
         );
@@ -529,6 +537,11 @@ fn rendered_sessions_calibrate_every_camera() {
             worst_deg < 0.05 && worst_mm < 0.3,
             "seed {seed}: {worst_deg} deg {worst_mm} mm"
         );
+        // The error norm over sigma norm of 3 axes, worst of 16: beyond 3
+        // is a bias the corner sigma does not carry (the edge model with
+        // straight edges: 3.28 on seed 21; the saddle fit alone 2.5 at most,
+        // the edge model 2.3).
+        assert!(worst_z < 3.0, "seed {seed}: error / sigma {worst_z}");
     }
 }
 

@@ -36,11 +36,11 @@ pub struct DetectArgs {
     /// Print one JSON array.
     #[arg(long)]
     pub json: bool,
-    /// Refine chessboard corners by the edge model under the board's light
-    /// field (for small, low-contrast or unevenly lit boards; `refined` in
-    /// `--json` says which refinement each corner has).
+    /// Stop chessboard corners at the saddle fit: no edge-model refinement
+    /// (on by default; `refined` in `--json` says which refinement each
+    /// corner has).
     #[arg(long)]
-    pub edge_model: bool,
+    pub saddle_only: bool,
     /// Write overlay PNGs (corners and ordering) here.
     #[arg(long)]
     pub overlay: Option<PathBuf>,
@@ -59,7 +59,7 @@ pub fn run(args: &DetectArgs) -> Result<()> {
     }
     let spec = board_spec(args)?;
     let opts = DetectOptions {
-        edge_model: args.edge_model,
+        edge_model: !args.saddle_only,
         ..DetectOptions::default()
     };
     let all_read = detect_and_print(

@@ -10,9 +10,13 @@
 //!
 //! The model, in `d = x - c` round the corner `c`:
 //!
-//! `I(c + d) = (1 + l . (x - x0)) (m + a E(n1 . d / s) E(n2 . d / s))`
+//! `I(c + d) = (1 + l . (x - x0)) (m + a E(u1) E(u2))`,
+//! `u_k = (n_k . d + kappa_k / 2 (t_k . d)^2) / s`
 //!
 //! with `n_k = (cos theta_k, sin theta_k)` the normals of the two edges,
+//! `t_k = (-sin theta_k, cos theta_k)` their directions, `kappa_k` their
+//! curvatures in the image, held fixed at the board's lines through the
+//! neighbouring corners ([`super::board_lines`]),
 //! `E = erf` the profile of a Gaussian-blurred step of width `s` (blur and
 //! pixel area), `m` the mean level, `a` half the contrast, and `l` the
 //! relative light gradient (light multiplies reflectance), held fixed at
@@ -31,9 +35,22 @@
 //! renders, as the saddle fit). The product of two edge profiles is exact
 //! for perpendicular edges and close for the sheared corners of tilted
 //! boards.
+//!
+//! Lens distortion bends the board's lines, and a straight-edge model of
+//! a curved edge is not point-symmetric: its error `a E'(u1) du1 E(u2)`,
+//! `du1 ~ (t1 . d)^2`, is odd, correlates with the derivative in `c` and
+//! pulls the corner towards the centre of curvature (measured on the
+//! lens-distorted hand-camera renders: inwards, growing with the image
+//! radius to 0.022 px in the outer quarter against the saddle fit's 0.009
+//! px, a bias the corner sigma does not carry, which made the rig
+//! sessions' errors 1.8x their sigmas). The curvature term takes that odd
+//! part up. Fitted per corner, the curvatures take information from the
+//! position (their derivative is odd too: RMS 0.018 -> 0.026 px on the
+//! normal-light renders); from the board's lines they cost nothing.
 
 use nalgebra::{Matrix2, SMatrix, SVector, Vector2};
 
+use super::board_lines::BoardLine;
 use super::imgops::FImage;
 
 /// Parameters: `cx, cy, theta1, theta2, s, m, a`.
@@ -69,6 +86,42 @@ pub(crate) struct EdgeFit {
     pub cov: Matrix2<f64>,
 }
 
+/// What the board round a corner says, held fixed in the corner's fit.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Surround {
+    /// Relative light gradient `grad L / L` at the corner, 1/px
+    /// ([`super::light_field`]).
+    pub light: Vector2<f64>,
+    /// The board's row and column lines through the corner, if known
+    /// (their curvatures bend the model's edges); straight edges if not.
+    pub lines: Option<[BoardLine; 2]>,
+}
+
+impl Surround {
+    /// Straight edges under the light gradient `light`.
+    #[cfg(test)]
+    fn straight(light: Vector2<f64>) -> Self {
+        Surround { light, lines: None }
+    }
+
+    /// The curvatures of the edges with normal angles `theta1, theta2`
+    /// (signed for each edge's own direction `t_k`): each edge takes the
+    /// board line it runs along.
+    fn curvatures(&self, theta1: f64, theta2: f64) -> [f64; 2] {
+        let Some([l0, l1]) = self.lines else {
+            return [0.0; 2];
+        };
+        let (t1, t2) = (along(theta1), along(theta2));
+        let signed = |t: Vector2<f64>, l: &BoardLine| t.dot(&l.tangent).signum() * l.curvature;
+        let straight = t1.dot(&l0.tangent).abs() + t2.dot(&l1.tangent).abs();
+        let crossed = t1.dot(&l1.tangent).abs() + t2.dot(&l0.tangent).abs();
+        match straight >= crossed {
+            true => [signed(t1, &l0), signed(t2, &l1)],
+            false => [signed(t1, &l1), signed(t2, &l0)],
+        }
+    }
+}
+
 /// Why the edge model gave no corner.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum EdgeFail {
@@ -88,7 +141,8 @@ pub(crate) enum EdgeFail {
 ///
 /// Refines the corner at `p0` (from the saddle fit, whose quadric `hess`
 /// gives the edge directions: they are its zero lines) on the unsmoothed
-/// image `img`, with a window of radius `radius` px. `noise_sd` is the
+/// image `img`, with a window of radius `radius` px, under the light and
+/// the edge curvatures of `surround`. `noise_sd` is the
 /// pixel noise (grey levels) the covariance is scaled by. Refused if the
 /// window leaves the image, the fit moves more than `max_move` from `p0`,
 /// or ends in something that is not an X-corner; not converged if it
@@ -100,7 +154,7 @@ pub(crate) fn refine_edge_model(
     radius: f64,
     noise_sd: f64,
     max_move: f64,
-    light: Vector2<f64>,
+    surround: &Surround,
 ) -> Result<EdgeFit, EdgeFail> {
     let fit = EdgeProblem {
         p0,
@@ -108,7 +162,7 @@ pub(crate) fn refine_edge_model(
         noise_sd,
         max_move,
     };
-    fit.run(img, hess, light, MAX_ITERS)
+    fit.run(img, hess, surround, MAX_ITERS)
 }
 
 /// One corner's fit: its start, window radius, pixel noise and largest move.
@@ -125,12 +179,14 @@ impl EdgeProblem {
         &self,
         img: &FImage,
         hess: &Matrix2<f64>,
-        light: Vector2<f64>,
+        surround: &Surround,
         max_iters: usize,
     ) -> Result<EdgeFit, EdgeFail> {
-        let window = Window::new(img, self.p0, self.radius + self.max_move, light)
-            .ok_or(EdgeFail::Refused)?;
         let (theta1, theta2) = edge_normals(hess).ok_or(EdgeFail::Refused)?;
+        let reach = self.radius + self.max_move;
+        let kappa = surround.curvatures(theta1, theta2);
+        let window =
+            Window::new(img, self.p0, reach, surround.light, kappa).ok_or(EdgeFail::Refused)?;
         let mut x = Params::from([self.p0.x, self.p0.y, theta1, theta2, 1.0, 0.0, 0.0]);
         linear_start(&window, &mut x, self.radius).ok_or(EdgeFail::Refused)?;
         let (x, n) = damped_gauss_newton(&window, x, self.radius, max_iters)?;
@@ -230,7 +286,7 @@ fn edge_normals(hess: &Matrix2<f64>) -> Option<(f64, f64)> {
 fn linear_start(window: &Window, x: &mut Params, radius: f64) -> Option<()> {
     let mut ata = Matrix2::<f64>::zeros();
     let mut atb = Vector2::<f64>::zeros();
-    let model = Model::new(x, window.origin);
+    let model = Model::new(x, window);
     let inv_r2 = 1.0 / (radius * radius);
     for k in 0..window.v.len() {
         let d = Vector2::new(window.dx[k] - model.c[0], window.dy[k] - model.c[1]);
@@ -301,6 +357,12 @@ fn unit(theta: f64) -> Vector2<f64> {
     Vector2::new(theta.cos(), theta.sin())
 }
 
+/// The direction `t = (-sin theta, cos theta)` of the edge whose normal
+/// angle is `theta`.
+fn along(theta: f64) -> Vector2<f64> {
+    Vector2::new(-theta.sin(), theta.cos())
+}
+
 /// `1 - q^2` for `q = |d|^2 / R^2` inside the disc of radius `R`, 0
 /// outside: flat over most of the window (the edges far out carry as much
 /// as those near the corner), smooth enough at the rim that the fit does
@@ -312,9 +374,11 @@ fn weight(q: f64) -> f64 {
 
 /// The pixels the fit may use (a disc round the start), structure of
 /// arrays: offsets from `origin`, value, and the fixed light factor
-/// `1 + l . (x - x0)`.
+/// `1 + l . (x - x0)`; with the edges' fixed curvatures.
 struct Window {
     origin: Vector2<f64>,
+    /// Half the edges' curvatures, `kappa_k / 2`, 1/px.
+    half_kappa: [f64; 2],
     dx: Vec<f64>,
     dy: Vec<f64>,
     v: Vec<f64>,
@@ -341,6 +405,8 @@ struct NormalEquations {
 struct Model {
     c: [f64; 2],
     n: [[f64; 2]; 2],
+    /// Half the curvatures, `kappa_k / 2`.
+    half_kappa: [f64; 2],
     inv_s: f64,
     m: f64,
     a: f64,
@@ -348,6 +414,8 @@ struct Model {
 
 /// The two edge profiles at one pixel.
 struct Edges {
+    /// Along the edges, `t_k . d`.
+    along: [f64; 2],
     u: [f64; 2],
     t: [f64; 2],
     dt: [f64; 2],
@@ -355,11 +423,13 @@ struct Edges {
 }
 
 impl Model {
-    fn new(x: &Params, origin: Vector2<f64>) -> Model {
+    fn new(x: &Params, window: &Window) -> Model {
         let (n1, n2) = (unit(x[2]), unit(x[3]));
+        let origin = window.origin;
         Model {
             c: [x[0] - origin.x, x[1] - origin.y],
             n: [[n1.x, n1.y], [n2.x, n2.y]],
+            half_kappa: window.half_kappa,
             inv_s: 1.0 / x[4],
             m: x[5],
             a: x[6],
@@ -369,10 +439,15 @@ impl Model {
     /// The profiles at offset `(dx, dy)` from the corner.
     #[inline(always)]
     fn edges(&self, dx: f64, dy: f64) -> Edges {
-        let u1 = (self.n[0][0] * dx + self.n[0][1] * dy) * self.inv_s;
-        let u2 = (self.n[1][0] * dx + self.n[1][1] * dy) * self.inv_s;
+        let (n, hk) = (&self.n, &self.half_kappa);
+        // Along the edges: t_k . d with t_k = (-n.y, n.x).
+        let along1 = n[0][0] * dy - n[0][1] * dx;
+        let along2 = n[1][0] * dy - n[1][1] * dx;
+        let u1 = (n[0][0] * dx + n[0][1] * dy + hk[0] * along1 * along1) * self.inv_s;
+        let u2 = (n[1][0] * dx + n[1][1] * dy + hk[1] * along2 * along2) * self.inv_s;
         let ((t1, dt1), (t2, dt2)) = (profile(u1), profile(u2));
         Edges {
+            along: [along1, along2],
             u: [u1, u2],
             t: [t1, t2],
             dt: [dt1, dt2],
@@ -382,19 +457,28 @@ impl Model {
 
     /// The model's derivatives in the parameters at offset `(dx, dy)` from
     /// the corner, with its profiles `ed` there, under light factor `light`.
+    /// With `s u_k = n_k . d + kappa_k / 2 (t_k . d)^2` and `d = x - c`:
+    /// `d(s u_k)/dc = -(n_k + kappa_k (t_k . d) t_k)` and `d(s u_k)/dtheta_k
+    /// = (t_k . d) (1 - kappa_k (n_k . d))` (`dn/dtheta = t`, `dt/dtheta =
+    /// -n`), `du_k/ds = -u_k / s`.
     #[inline(always)]
     fn jacobian(&self, ed: &Edges, dx: f64, dy: f64, light: f64) -> [f64; NP] {
         let la = light * self.a * self.inv_s;
         let (g1, g2) = (ed.dt[0] * ed.t[1] * la, ed.t[0] * ed.dt[1] * la);
-        let n = &self.n;
-        // Along the edges: (-n.y, n.x) . d.
-        let along1 = n[0][0] * dy - n[0][1] * dx;
-        let along2 = n[1][0] * dy - n[1][1] * dx;
+        let (n, hk) = (&self.n, &self.half_kappa);
+        let [along1, along2] = ed.along;
+        // kappa_k (t_k . d), and the normal offsets n_k . d.
+        let (b1, b2) = (2.0 * hk[0] * along1, 2.0 * hk[1] * along2);
+        let across1 = n[0][0] * dx + n[0][1] * dy;
+        let across2 = n[1][0] * dx + n[1][1] * dy;
+        // n_k + kappa_k (t_k . d) t_k with t_k = (-n.y, n.x).
+        let (c1x, c1y) = (n[0][0] - b1 * n[0][1], n[0][1] + b1 * n[0][0]);
+        let (c2x, c2y) = (n[1][0] - b2 * n[1][1], n[1][1] + b2 * n[1][0]);
         [
-            -(n[0][0] * g1 + n[1][0] * g2),
-            -(n[0][1] * g1 + n[1][1] * g2),
-            g1 * along1,
-            g2 * along2,
+            -(c1x * g1 + c2x * g2),
+            -(c1y * g1 + c2y * g2),
+            g1 * (along1 - b1 * across1),
+            g2 * (along2 - b2 * across2),
             -(g1 * ed.u[0] + g2 * ed.u[1]),
             light,
             light * ed.e,
@@ -439,7 +523,13 @@ fn symmetric(t: &[f64; NT]) -> Normal {
 }
 
 impl Window {
-    fn new(img: &FImage, c: Vector2<f64>, reach: f64, light: Vector2<f64>) -> Option<Window> {
+    fn new(
+        img: &FImage,
+        c: Vector2<f64>,
+        reach: f64,
+        light: Vector2<f64>,
+        kappa: [f64; 2],
+    ) -> Option<Window> {
         let r = reach.ceil() as isize;
         let (cx, cy) = (c.x.round() as isize, c.y.round() as isize);
         if cx - r < 0 || cy - r < 0 || cx + r >= img.w as isize || cy + r >= img.h as isize {
@@ -448,6 +538,7 @@ impl Window {
         let cap = ((2 * r + 1) * (2 * r + 1)) as usize;
         let mut w = Window {
             origin: c,
+            half_kappa: [0.5 * kappa[0], 0.5 * kappa[1]],
             dx: Vec::with_capacity(cap),
             dy: Vec::with_capacity(cap),
             v: Vec::with_capacity(cap),
@@ -479,7 +570,7 @@ impl Window {
         radius: f64,
         with_b2: bool,
     ) -> NormalEquations {
-        let model = Model::new(x, self.origin);
+        let model = Model::new(x, self);
         let inv_r2 = 1.0 / (radius * radius);
         let (oc, op) = (centre - self.origin, prev - self.origin);
         let (mut a, mut b2) = ([0.0; NT], [0.0; NT]);
@@ -545,22 +636,28 @@ mod tests {
     /// 40` under the light `1 + l . (x - c)`, each pixel the mean of 4x4
     /// samples over its area.
     fn corner(c: Vector2<f64>, theta: f64, blur: f64, l: Vector2<f64>) -> FImage {
-        let (w, h) = (41, 41);
         let (n1, n2) = (unit(theta), unit(theta + std::f64::consts::FRAC_PI_2));
         let k = 1.0 / (std::f64::consts::SQRT_2 * blur);
+        render(41, 41, |q| {
+            let d = q - c;
+            let e = libm::erf(k * n1.dot(&d)) * libm::erf(k * n2.dot(&d));
+            (1.0 + l.dot(&d)) * (100.0 + 40.0 * e)
+        })
+    }
+
+    /// A `w x h` image of `f`, each pixel the mean of 4x4 samples over its
+    /// area.
+    fn render(w: usize, h: usize, f: impl Fn(Vector2<f64>) -> f64) -> FImage {
         let mut data = vec![0.0f32; w * h];
         for y in 0..h {
             for x in 0..w {
                 let mut acc = 0.0;
                 for sy in 0..4 {
                     for sx in 0..4 {
-                        let q = Vector2::new(
+                        acc += f(Vector2::new(
                             x as f64 + (sx as f64 - 1.5) / 4.0,
                             y as f64 + (sy as f64 - 1.5) / 4.0,
-                        );
-                        let d = q - c;
-                        let e = libm::erf(k * n1.dot(&d)) * libm::erf(k * n2.dot(&d));
-                        acc += (1.0 + l.dot(&d)) * (100.0 + 40.0 * e);
+                        ));
                     }
                 }
                 data[y * w + x] = (acc / 16.0) as f32;
@@ -589,7 +686,9 @@ mod tests {
             let hess = start_hessian(theta + 0.05, theta + 1.5);
             let p0 = truth + Vector2::new(0.3, -0.25);
             for radius in [3.0, 6.0] {
-                let fit = refine_edge_model(&img, p0, &hess, radius, 2.0, 1.0, l).expect("fit");
+                let fit =
+                    refine_edge_model(&img, p0, &hess, radius, 2.0, 1.0, &Surround::straight(l))
+                        .expect("fit");
                 let err = (fit.p - truth).norm();
                 assert!(
                     err < 0.005,
@@ -599,6 +698,60 @@ mod tests {
                 assert!(sd > 0.0 && sd < 0.1, "sigma {sd}");
             }
         }
+    }
+
+    /// A corner whose two edges are circular arcs (radius 60 and 90 px,
+    /// bending opposite ways, as a distorted board's lines do), rendered
+    /// by the distance to the circles, not by the model's parabolas: the
+    /// straight-edge model is pulled towards the centres of curvature; with
+    /// the board lines' curvatures (signed by each line's own direction,
+    /// given either way round) the corner is unbiased again.
+    #[test]
+    fn curved_edges_bias_a_straight_model_and_their_curvature_removes_it() {
+        let truth = Vector2::new(20.3, 19.6);
+        let (theta, blur) = (0.4, 0.9);
+        let (n1, n2) = (unit(theta), unit(theta + std::f64::consts::FRAC_PI_2));
+        // Circles tangent to the edges at the corner, centres on the normals.
+        let (r1, r2) = (60.0, 90.0);
+        let (o1, o2) = (truth - n1 * r1, truth + n2 * r2);
+        let k = 1.0 / (std::f64::consts::SQRT_2 * blur);
+        let img = render(41, 41, |q| {
+            // Signed distances, positive on the side the normals point to.
+            let e1 = (q - o1).norm() - r1;
+            let e2 = r2 - (q - o2).norm();
+            100.0 + 40.0 * libm::erf(k * e1) * libm::erf(k * e2)
+        });
+        let hess = start_hessian(theta + 0.04, theta + 1.52);
+        let p0 = truth + Vector2::new(0.2, -0.15);
+        let straight = Surround::straight(Vector2::zeros());
+        let fit = |s: &Surround| refine_edge_model(&img, p0, &hess, 9.0, 2.0, 1.0, s).unwrap();
+        let bias = (fit(&straight).p - truth).norm();
+        assert!(bias > 0.01, "the straight model's bias {bias} px");
+        // A line turns towards its centre of curvature: left of its tangent
+        // is a positive curvature. The row is given against edge 2's own
+        // direction and first, so both the sign and the pairing are tested.
+        let (t1, t2) = (along(theta), along(theta + std::f64::consts::FRAC_PI_2));
+        let turn_left =
+            |t: Vector2<f64>, o: Vector2<f64>| (o - truth).dot(&Vector2::new(-t.y, t.x)).signum();
+        let lines = [
+            BoardLine {
+                tangent: -t2,
+                curvature: turn_left(-t2, o2) / r2,
+            },
+            BoardLine {
+                tangent: t1,
+                curvature: turn_left(t1, o1) / r1,
+            },
+        ];
+        let curved = Surround {
+            light: Vector2::zeros(),
+            lines: Some(lines),
+        };
+        let err = (fit(&curved).p - truth).norm();
+        assert!(
+            err < 0.2 * bias && err < 0.004,
+            "straight {bias} px, curved {err} px"
+        );
     }
 
     /// A flat patch and an edge are not X-corners: refused.
@@ -611,14 +764,15 @@ mod tests {
         };
         let hess = start_hessian(0.0, 1.57);
         let p0 = Vector2::new(20.0, 20.0);
+        let plain = Surround::straight(Vector2::zeros());
         assert_eq!(
-            refine_edge_model(&flat, p0, &hess, 6.0, 2.0, 1.0, Vector2::zeros()).unwrap_err(),
+            refine_edge_model(&flat, p0, &hess, 6.0, 2.0, 1.0, &plain).unwrap_err(),
             EdgeFail::Refused
         );
         let not_saddle = Matrix2::new(1.0, 0.0, 0.0, 1.0);
         let img = corner(p0, 0.3, 1.0, Vector2::zeros());
         assert_eq!(
-            refine_edge_model(&img, p0, &not_saddle, 6.0, 2.0, 1.0, Vector2::zeros()).unwrap_err(),
+            refine_edge_model(&img, p0, &not_saddle, 6.0, 2.0, 1.0, &plain).unwrap_err(),
             EdgeFail::Refused
         );
     }
@@ -652,6 +806,8 @@ mod tests {
             Vector2::new(15.0, 15.0),
             8.0,
             Vector2::new(0.004, -0.002),
+            // Curved edges, so the curvature's cross terms in c and theta count.
+            [0.03, -0.05],
         )
         .unwrap();
         let x = Params::from([15.1, 14.8, 0.3, 1.95, 1.1, 99.0, 38.0]);
@@ -713,12 +869,12 @@ mod tests {
             noise_sd: 2.0,
             max_move: 1.0,
         };
-        let z = Vector2::zeros();
+        let z = Surround::straight(Vector2::zeros());
         assert_eq!(
-            fit.run(&img, &hess, z, 1).unwrap_err(),
+            fit.run(&img, &hess, &z, 1).unwrap_err(),
             EdgeFail::NotConverged
         );
-        let done = fit.run(&img, &hess, z, MAX_ITERS).expect("converges");
+        let done = fit.run(&img, &hess, &z, MAX_ITERS).expect("converges");
         assert!((done.p - truth).norm() < 0.005);
     }
 }

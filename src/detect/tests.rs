@@ -466,8 +466,9 @@ fn synthetic_hand_cameras_tiny_squares() {
 /// Beyond the conditions: contrast 40-90 grey levels, lighting
 /// gradient 0.3-0.6 and vignetting 0.3-0.5 together, held to the issue's
 /// bar (95 % found, 0.05 px RMS, no gross error) with the edge-model
-/// refinement ([`DetectOptions::edge_model`]). Measured: left_tip 24/24 at
-/// 0.045 px (max 0.16), palm_left 24/24 at 0.042 px (max 0.155); the saddle
+/// refinement ([`DetectOptions::edge_model`], the default). Measured:
+/// left_tip 24/24 at 0.044 px (max 0.157), palm_left 24/24 at 0.041 px (max
+/// 0.151; straight edges: 0.045 / 0.042 px); the saddle
 /// fit alone gives 0.111 / 0.100 px, with `light_ramp` 0.073 / 0.068 px,
 /// at the Cramer-Rao bound of its 2-3 px window (0.083 / 0.073 px from the
 /// noise-free renders); the bound at half the corner spacing, which the
@@ -532,8 +533,9 @@ fn synthetic_hand_cameras_low_contrast_uneven_light_current_level() {
 /// regression guard: at least `min_found` boards, RMS at most `max_rms`, no
 /// gross error); the bar (95 %, 0.05 px) is printed, not asserted,
 /// because recall under one-sided light and low contrast is still short.
-/// The default detector (no ramp correction) is checked for recall; the
-/// RMS bars apply with [`DetectOptions::light_ramp`].
+/// The saddle fit alone (no ramp correction) is checked for recall; the
+/// RMS bars apply with [`DetectOptions::light_ramp`]; the default detector
+/// (the edge model) is held to the ramp-corrected saddle fit's RMS.
 /// Measured (hand / 640x480), before -> after the ramp correction and the
 /// local colour check of new lattice lines (found of 24, RMS px): normal
 /// 24/24 0.024/0.020 -> 24/24 0.025/0.020; low contrast + uneven 20/22
@@ -573,15 +575,15 @@ fn synthetic_hard_light_suite() {
         for (j, (cname, cam, cols, rows, sq)) in cams.iter().enumerate() {
             let seed = 100 + 10 * k as u64 + j as u64;
             let views = synth_views(cam, *cols, *rows, *sq, 24, seed, light);
-            // The default detector (light_ramp off): recall, and at most one
+            // The saddle fit alone (light_ramp off): recall, and at most one
             // gross error (measured: one, in "all combined" at 640x480).
             let d = score(&views, *cols, *rows, cols + rows == 12, &plain);
             eprintln!(
-                "hard-light suite | {:<24} | {cname:<13} | default: found {:>2}/{} | RMS {:.4} px | gross {}",
+                "hard-light suite | {:<24} | {cname:<13} | saddle: found {:>2}/{} | RMS {:.4} px | gross {}",
                 light.name, d.found, d.views, d.rms, d.gross
             );
             if d.found < min_found || d.gross > 1 {
-                failures.push(format!("default, {} / {cname}", light.name));
+                failures.push(format!("saddle, {} / {cname}", light.name));
             }
             let f = score(&views, *cols, *rows, cols + rows == 12, &ramp);
             let bar = f.found * 100 >= 95 * f.views && f.rms <= 0.05 && f.gross == 0;
@@ -601,11 +603,11 @@ fn synthetic_hard_light_suite() {
                     light.name, f.found, f.views, f.rms, f.gross
                 ));
             }
-            // The edge model on the same boards: never worse than the
+            // The edge model (the default) on the same boards: never worse than the
             // ramp-corrected saddle fit by more than 5 % RMS, no gross error.
             let e = score(&views, *cols, *rows, cols + rows == 12, &edge);
             eprintln!(
-                "hard-light suite | {:<24} | {cname:<13} | edge_model: found {:>2}/{} | RMS {:.4} px | max {:.3} px | gross {}",
+                "hard-light suite | {:<24} | {cname:<13} | edge model (default): found {:>2}/{} | RMS {:.4} px | max {:.3} px | gross {}",
                 light.name, e.found, e.views, e.rms, e.max, e.gross
             );
             if e.rms > 1.05 * f.rms || e.gross > 0 {
@@ -1147,4 +1149,67 @@ fn write_renders() {
             .expect("truth.json");
         }
     }
+}
+
+/// Lens distortion bends the board's lines; an edge model with straight
+/// edges read the bend as a shift towards the centre of curvature (mean
+/// radial error by quarter of the image radius on left_tip, 40 normal-light
+/// views: -0.004 / -0.009 / -0.014 / -0.022 px, where the saddle fit has
+/// -0.002 / -0.003 / -0.006 / -0.009 px), a bias the corner sigma does not
+/// carry. With the lines' curvature from the neighbouring corners
+/// ([`super::board_lines`]) it has less bias than the saddle fit in every
+/// quarter of both cameras' images (measured: left_tip -0.0004 / -0.0006 /
+/// -0.0023 / -0.0045, thumb_pad -0.0002 / +0.0001 / -0.0015 / -0.0038 px;
+/// RMS 0.0142 px against the saddle's 0.0231 / 0.0225).
+#[test]
+fn edge_model_is_not_pulled_by_lens_curved_lines() {
+    for name in ["left_tip", "thumb_pad"] {
+        let cam = hand_camera(name);
+        let views = synth_views(&cam, 7, 5, (6.0, 15.0), 40, 77, &NORMAL_LIGHT);
+        let saddle = radial_error(&cam, &views, false);
+        let edge = radial_error(&cam, &views, true);
+        eprintln!("radial bias {name}: saddle {saddle:?}, edge model {edge:?}");
+        assert!(
+            edge.0 < 0.8 * saddle.0,
+            "{name}: RMS {edge:?} vs {saddle:?}"
+        );
+        // The outer quarter holds few corners (24): its mean is noisier.
+        for q in 0..3 {
+            assert!(
+                edge.1[q].abs() < saddle.1[q].abs().max(0.001) && edge.1[q].abs() < 0.003,
+                "{name}, quarter {q}: {edge:?} vs {saddle:?}"
+            );
+        }
+        assert!(edge.1[3].abs() < 0.006, "{name}: {edge:?}");
+    }
+}
+
+/// RMS error against the truth, and the mean radial error (outwards
+/// positive) by quarter of the distance from the image centre to its
+/// corner, px.
+fn radial_error(cam: &CameraModel, views: &[View], edge_model: bool) -> (f64, [f64; 4]) {
+    let opts = DetectOptions {
+        edge_model,
+        ..DetectOptions::default()
+    };
+    let ctr = Vector2::new(cam.width as f64 - 1.0, cam.height as f64 - 1.0) / 2.0;
+    let (mut ss, mut n) = (0.0, 0usize);
+    let mut bins = [(0.0f64, 0usize); 4];
+    for v in views {
+        let det = detect_checkerboard(&v.img, 7, 5, &opts).expect("found");
+        let (_, rev) = match_orientation(&det, &v.truth);
+        let k = v.truth.len();
+        for (i, c) in det.corners.iter().enumerate() {
+            let t = v.truth[if rev { k - 1 - i } else { i }];
+            let e = c.px - t;
+            ss += e.norm_squared();
+            n += 1;
+            let rv = t - ctr;
+            let q = ((rv.norm() / ctr.norm() * 4.0) as usize).min(3);
+            bins[q].0 += e.dot(&rv) / rv.norm().max(1e-9);
+            bins[q].1 += 1;
+        }
+    }
+    let mean = bins.map(|(s, c)| s / c.max(1) as f64);
+    ((ss / n.max(1) as f64).sqrt(), mean)
 }

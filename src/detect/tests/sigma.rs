@@ -56,8 +56,8 @@ fn calibration_table(mut e: Vec<(f64, Vector2<f64>)>, bins: usize) -> Vec<(f64, 
 /// Predicted and actual errors agree per bin (ratio 0.75-1.33) over a
 /// range of conditions (hand camera and 640x480, plain and hard light,
 /// 0-10 grey levels of extra noise), and the bins spread more than 3x:
-/// with the edge model (and the saddle fit's sigma on the corners it
-/// falls back on).
+/// with the edge model, the default (and the saddle fit's sigma on the
+/// corners it falls back on).
 #[test]
 fn corner_sigma_predicts_the_actual_error() {
     sigma_is_honest(&DetectOptions {
@@ -66,7 +66,7 @@ fn corner_sigma_predicts_the_actual_error() {
     });
 }
 
-/// The same for the saddle fit alone (`edge_model: false`, the default).
+/// The same for the saddle fit alone (`edge_model: false`).
 #[test]
 fn saddle_sigma_predicts_the_actual_error() {
     sigma_is_honest(&DetectOptions {
