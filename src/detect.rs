@@ -66,7 +66,7 @@
 //!    chessboards only): each corner refit by two erf edges over 0.6 x the
 //!    spacing under the board's light field (`edge_model`, `light_field`),
 //!    the edges bent by the curvature of the board's lines through the
-//!    neighbouring saddle corners (`board_lines`); 0.044 / 0.041 px on
+//!    neighbouring saddle corners (`board_lines`); 0.044 / 0.042 px on
 //!    those views (`synthetic_hand_cameras_low_contrast_uneven_light`). A
 //!    fit that stops on its iteration or damping limit, or that the model
 //!    refuses, leaves the corner at its saddle fit with the saddle's
@@ -149,8 +149,8 @@ pub struct DetectOptions {
     /// curvature of its lines (not ChArUco: its markers sit inside that
     /// window). On by default. RMS against the truth on the hard-light
     /// suite's renders (hand camera / 640x480), saddle fit alone -> edge
-    /// model: normal light 0.025 / 0.020 -> 0.014 / 0.011 px, low contrast
-    /// and uneven light 0.111 / 0.074 -> 0.043 / 0.038 px. With straight
+    /// model: normal light 0.025 / 0.020 -> 0.015 / 0.011 px, low contrast
+    /// and uneven light 0.111 / 0.074 -> 0.044 / 0.038 px. With straight
     /// edges (before the lines' curvature) it was opt-in: lens-bent lines
     /// pulled its corners inwards (up to 0.022 px in the outer quarter of a
     /// hand camera's image), and the rig sessions' hand-camera translation
@@ -571,14 +571,22 @@ pub(crate) fn refine_board(
     let field = light_field::LightField::fit(&levels, prep.full.w, prep.full.h);
     let saddles: Vec<_> = fits.iter().map(|(c, _)| c.px).collect();
     let lines = board_lines::board_lines(&saddles, cols);
+    // Each fit starts from the edge width its predecessor ended at.
+    let mut width = None;
     fits.into_iter()
         .zip(spacings.iter().zip(lines))
         .map(|((corner, saddle), (spacing, lines))| match saddle {
             Some(s) if wanted(&corner) => {
                 let light = field.as_ref().map(|f| f.relative_gradient(&s.p));
                 let light = light.or(s.light).unwrap_or_else(Vector2::zeros);
-                let surround = Surround { light, lines };
-                edge_corner(prep, corner, &s, spacing * prep.scale, &surround, opts)
+                let surround = Surround {
+                    light,
+                    lines,
+                    width,
+                };
+                let fit = edge_fit(prep, &s, spacing * prep.scale, &surround, opts);
+                width = fit.as_ref().ok().map(|f| f.width).or(width);
+                edge_outcome(corner, fit)
             }
             _ => corner,
         })
@@ -600,19 +608,18 @@ fn mean_level(prep: &Prepared, p: Vector2<f64>) -> f64 {
 /// (`detect::tests::sigma`) 0.67-0.77x of 1.45x, i.e. about the formal one.
 const EDGE_SIGMA_SCALE: f64 = 1.2;
 
-/// The edge-model refinement of one corner; `corner` if it is refused.
-fn edge_corner(
+/// The edge-model fit of one corner from its saddle fit.
+fn edge_fit(
     prep: &Prepared,
-    corner: Corner,
     saddle: &saddle::Saddle,
     spacing: f64,
     surround: &Surround,
     opts: &DetectOptions,
-) -> Corner {
+) -> Result<edge_model::EdgeFit, EdgeFail> {
     let w =
         (opts.window_frac * spacing).clamp(opts.min_window, opts.max_window.max(opts.min_window));
     let radius = (EDGE_FRAC * spacing).clamp(w, EDGE_MAX_R.max(w));
-    let fit = refine_edge_model(
+    refine_edge_model(
         &prep.full,
         saddle.p,
         &saddle.hess,
@@ -620,8 +627,7 @@ fn edge_corner(
         prep.noise_sd,
         0.5,
         surround,
-    );
-    edge_outcome(corner, fit)
+    )
 }
 
 /// The corner an edge-model fit gives: its own position and sigma if it

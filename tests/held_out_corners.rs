@@ -79,7 +79,11 @@ fn compare(set: &str, dir: &Path, names: &[String], board: &BoardSpec, lens: Len
         ..DetectOptions::default()
     };
     let a = leave_one_out(board, &views(dir, names, board, &saddle), lens);
-    let b = leave_one_out(board, &views(dir, names, board, &DetectOptions::default()), lens);
+    let b = leave_one_out(
+        board,
+        &views(dir, names, board, &DetectOptions::default()),
+        lens,
+    );
     println!(
         "{set}: held-out (leave one view out, {} / {} views) median {:.4} / RMS {:.4} px with the saddle fit alone, median {:.4} / RMS {:.4} px with the default (edge model)",
         a.views, b.views, a.median_px, a.rms_px, b.median_px, b.rms_px

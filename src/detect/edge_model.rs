@@ -11,14 +11,14 @@
 //! The model, in `d = x - c` round the corner `c`:
 //!
 //! `I(c + d) = (1 + l . (x - x0)) (m + a E(u1) E(u2))`,
-//! `u_k = (n_k . d + kappa_k / 2 (t_k . d)^2) / s`
+//! `u_k = (n_k . d + kappa_k / 2 (t_k . d)^2 + kappa_k s^2 / 4) / s`
 //!
 //! with `n_k = (cos theta_k, sin theta_k)` the normals of the two edges,
 //! `t_k = (-sin theta_k, cos theta_k)` their directions, `kappa_k` their
 //! curvatures in the image, held fixed at the board's lines through the
 //! neighbouring corners ([`super::board_lines`]),
-//! `E = erf` the profile of a Gaussian-blurred step of width `s` (blur and
-//! pixel area), `m` the mean level, `a` half the contrast, and `l` the
+//! `E` the profile of a Gaussian-blurred step of width `s` (blur and
+//! pixel area: erf, as a polynomial, [`profile`]), `m` the mean level, `a` half the contrast, and `l` the
 //! relative light gradient (light multiplies reflectance), held fixed at
 //! the board's light field ([`super::light_field`]): fitted per corner it
 //! takes information from the position (measured on the low-contrast
@@ -28,8 +28,8 @@
 //!
 //! Unbiased by symmetry: a blurred X-corner is even under point reflection
 //! about `c`, and so is the edge term of the model; whatever profile error
-//! is left (tanh for the true blur, the product form for non-orthogonal
-//! edges) is even too, and its correlation with the odd derivative of the
+//! is left (the profile against the true blur, the product form for
+//! non-orthogonal edges) is even too, and its correlation with the odd derivative of the
 //! model in `c` vanishes over the point-symmetric window (up to the
 //! sampling of the window on the pixel grid: 0.02 px RMS on noise-free
 //! renders, as the saddle fit). The product of two edge profiles is exact
@@ -44,7 +44,10 @@
 //! radius to 0.022 px in the outer quarter against the saddle fit's 0.009
 //! px, a bias the corner sigma does not carry, which made the rig
 //! sessions' errors 1.8x their sigmas). The curvature term takes that odd
-//! part up. Fitted per corner, the curvatures take information from the
+//! part up, with the blur's own shift of a curved edge towards its centre
+//! of curvature (`kappa sigma^2 / 2` for a Gaussian of `sigma`, i.e.
+//! `kappa s^2 / 4` in `u_k`'s numerator; measured on those renders, the
+//! outer quarter's inward error without it -0.0044 px, with it -0.0030). Fitted per corner, the curvatures take information from the
 //! position (their derivative is odd too: RMS 0.018 -> 0.026 px on the
 //! normal-light renders); from the board's lines they cost nothing.
 
@@ -58,9 +61,6 @@ const NP: usize = 7;
 type Params = SVector<f64, NP>;
 type Normal = SMatrix<f64, NP, NP>;
 
-/// Entries of the upper triangle of a `NP x NP` matrix.
-const NT: usize = NP * (NP + 1) / 2;
-
 /// Largest number of damped Gauss-Newton steps.
 pub(crate) const MAX_ITERS: usize = 12;
 
@@ -68,6 +68,9 @@ pub(crate) const MAX_ITERS: usize = 12;
 /// of the edge model's instructions on the 320x200 renders but moved their
 /// RMS from 0.0183 to 0.0185 px: kept).
 const TOL_PX: f64 = 1e-3;
+
+/// A step under this (px) is expected to be followed by a converging one.
+const NEAR_PX: f64 = 1e-2;
 
 /// The damping at which the fit gives up (the step has shrunk to nothing
 /// without lowering the cost).
@@ -84,6 +87,8 @@ pub(crate) struct EdgeFit {
     /// Covariance of `p` under white pixel noise of the given level, px^2
     /// (the sandwich `A^-1 B A^-1` of the weighted fit).
     pub cov: Matrix2<f64>,
+    /// The fitted edge width `s`, px.
+    pub width: f64,
 }
 
 /// What the board round a corner says, held fixed in the corner's fit.
@@ -93,32 +98,54 @@ pub(crate) struct Surround {
     /// ([`super::light_field`]).
     pub light: Vector2<f64>,
     /// The board's row and column lines through the corner, if known
-    /// (their curvatures bend the model's edges); straight edges if not.
+    /// (their curvatures bend the model's edges, their directions start
+    /// the edges' angles); straight edges from the saddle's quadric if not.
     pub lines: Option<[BoardLine; 2]>,
+    /// The edge width a neighbouring corner's fit ended at, px: this fit's
+    /// start (1 px if not known).
+    pub width: Option<f64>,
 }
 
 impl Surround {
     /// Straight edges under the light gradient `light`.
     #[cfg(test)]
     fn straight(light: Vector2<f64>) -> Self {
-        Surround { light, lines: None }
+        Surround {
+            light,
+            lines: None,
+            width: None,
+        }
     }
 
-    /// The curvatures of the edges with normal angles `theta1, theta2`
-    /// (signed for each edge's own direction `t_k`): each edge takes the
-    /// board line it runs along.
-    fn curvatures(&self, theta1: f64, theta2: f64) -> [f64; 2] {
+    /// The edges near the normal angles `theta` (the saddle quadric's):
+    /// each takes the board line it runs along, its direction (the normal
+    /// angle turned to within 90 degrees of the quadric's, so the edge
+    /// keeps its side) and its curvature (signed for the edge's own
+    /// direction `t_k`). The quadric's angles and straight edges without
+    /// lines. The lines' directions come from the corners four squares
+    /// apart and are the better start: 3.2 -> 2.6 passes per corner on the
+    /// normal-light renders, 3.9 -> 3.1 on the low-contrast ones.
+    fn edges(&self, theta: [f64; 2]) -> ([f64; 2], [f64; 2]) {
         let Some([l0, l1]) = self.lines else {
-            return [0.0; 2];
+            return (theta, [0.0; 2]);
         };
-        let (t1, t2) = (along(theta1), along(theta2));
-        let signed = |t: Vector2<f64>, l: &BoardLine| t.dot(&l.tangent).signum() * l.curvature;
-        let straight = t1.dot(&l0.tangent).abs() + t2.dot(&l1.tangent).abs();
-        let crossed = t1.dot(&l1.tangent).abs() + t2.dot(&l0.tangent).abs();
-        match straight >= crossed {
-            true => [signed(t1, &l0), signed(t2, &l1)],
-            false => [signed(t1, &l1), signed(t2, &l0)],
-        }
+        let t = theta.map(along);
+        let straight = t[0].dot(&l0.tangent).abs() + t[1].dot(&l1.tangent).abs();
+        let crossed = t[0].dot(&l1.tangent).abs() + t[1].dot(&l0.tangent).abs();
+        let lines = if straight >= crossed {
+            [l0, l1]
+        } else {
+            [l1, l0]
+        };
+        let edge = |k: usize| {
+            let l: &BoardLine = &lines[k];
+            let sign = t[k].dot(&l.tangent).signum();
+            let tangent = l.tangent * sign;
+            // t = (-sin theta, cos theta).
+            ((-tangent.x).atan2(tangent.y), sign * l.curvature)
+        };
+        let (e0, e1) = (edge(0), edge(1));
+        ([e0.0, e1.0], [e0.1, e1.1])
     }
 }
 
@@ -184,12 +211,13 @@ impl EdgeProblem {
     ) -> Result<EdgeFit, EdgeFail> {
         let (theta1, theta2) = edge_normals(hess).ok_or(EdgeFail::Refused)?;
         let reach = self.radius + self.max_move;
-        let kappa = surround.curvatures(theta1, theta2);
-        let window =
+        let ([theta1, theta2], kappa) = surround.edges([theta1, theta2]);
+        let mut window =
             Window::new(img, self.p0, reach, surround.light, kappa).ok_or(EdgeFail::Refused)?;
-        let mut x = Params::from([self.p0.x, self.p0.y, theta1, theta2, 1.0, 0.0, 0.0]);
-        linear_start(&window, &mut x, self.radius).ok_or(EdgeFail::Refused)?;
-        let (x, n) = damped_gauss_newton(&window, x, self.radius, max_iters)?;
+        let s = surround.width.unwrap_or(1.0);
+        let x = Params::from([self.p0.x, self.p0.y, theta1, theta2, s, 0.0, 1.0]);
+        let (x, n) = window.start(x, self.radius).ok_or(EdgeFail::Refused)?;
+        let (x, n) = damped_gauss_newton(&mut window, x, n, self.radius, max_iters)?;
         self.finish(&x, &n)
     }
 
@@ -208,25 +236,34 @@ impl EdgeProblem {
         let cov = ainv * n.b2 * ainv * (self.noise_sd * self.noise_sd);
         let cov = cov.fixed_view::<2, 2>(0, 0).into_owned();
         match cov.iter().all(|v| v.is_finite()) {
-            true => Ok(EdgeFit { p, cov }),
+            true => Ok(EdgeFit {
+                p,
+                cov,
+                width: x[4].abs(),
+            }),
             false => Err(EdgeFail::Refused),
         }
     }
 }
 
-/// Levenberg-Marquardt from `x`: the solution and its normal equations
-/// (with `J^T W^2 J`), or why not. One pass over the window per step: the
-/// trial's normal equations (weights re-centred on the trial corner, as
-/// the saddle fit's window is: the fixed point is where the centred
-/// window's gradient vanishes) carry its cost under the weights of the
-/// step's start, which decides whether the step is taken.
+/// Levenberg-Marquardt from `x` (with its normal equations `n`): the solution and normal equations with
+/// `J^T W^2 J` at it or within [`TOL_PX`] of it, or why not. One pass over
+/// the window per step: the trial's normal equations (weights re-centred
+/// on the trial corner, as the saddle fit's window is: the fixed point is
+/// where the centred window's gradient vanishes) carry its cost under the
+/// weights of the step's start, which decides whether the step is taken.
+/// A pass whose step was already under [`NEAR_PX`] adds `J^T W^2 J`, so
+/// that a converging step (under [`TOL_PX`]) after it is taken without a
+/// pass of its own (one pass of the 4-5 per corner: 13 % of the edge
+/// model's instructions on the low-contrast renders); the covariance is
+/// then that of a point 1e-3 px from the solution.
 fn damped_gauss_newton(
-    window: &Window,
+    window: &mut Window,
     mut x: Params,
+    mut n: NormalEquations,
     radius: f64,
     max_iters: usize,
 ) -> Result<(Params, NormalEquations), EdgeFail> {
-    let mut n = window.normal(&x, centre_of(&x), centre_of(&x), radius, false);
     let mut lambda = 1e-3;
     for _ in 0..max_iters {
         let mut a = n.a;
@@ -235,8 +272,13 @@ fn damped_gauss_newton(
         }
         let step = a.cholesky().ok_or(EdgeFail::Refused)?.solve(&n.b);
         let trial = x + step;
-        let last = step.fixed_rows::<2>(0).norm() < TOL_PX;
-        let t = window.normal(&trial, centre_of(&trial), centre_of(&x), radius, last);
+        let moved = step.fixed_rows::<2>(0).norm();
+        let last = moved < TOL_PX;
+        if last && n.with_b2 {
+            return Ok((trial, n));
+        }
+        let with_b2 = moved < NEAR_PX;
+        let t = window.normal(&trial, centre_of(&trial), centre_of(&x), radius, with_b2);
         if t.cost_prev.is_finite() && t.cost_prev <= n.cost {
             (x, n) = (trial, t);
             lambda = (lambda * 0.3).max(1e-7);
@@ -280,77 +322,49 @@ fn edge_normals(hess: &Matrix2<f64>) -> Option<(f64, f64)> {
     Some((normal(t1), normal(t2)))
 }
 
-/// The levels `m, a` for the current corner, edges and width, without a
-/// light ramp, by weighted linear least squares (the model is linear in
-/// them).
-fn linear_start(window: &Window, x: &mut Params, radius: f64) -> Option<()> {
-    let mut ata = Matrix2::<f64>::zeros();
-    let mut atb = Vector2::<f64>::zeros();
-    let model = Model::new(x, window);
-    let inv_r2 = 1.0 / (radius * radius);
-    for k in 0..window.v.len() {
-        let d = Vector2::new(window.dx[k] - model.c[0], window.dy[k] - model.c[1]);
-        let wt = weight(d.norm_squared() * inv_r2);
-        if wt <= 0.0 {
-            continue;
-        }
-        let e = model.edges(d.x, d.y).e;
-        let row = Vector2::new(window.light[k], window.light[k] * e);
-        ata += row * row.transpose() * wt;
-        atb += row * (window.v[k] * wt);
-    }
-    let sol = ata.cholesky()?.solve(&atb);
-    x[5] = sol[0];
-    x[6] = sol[1];
-    Some(())
-}
+/// The profile's support: `|u| < ERF_REACH` (erf(2.4) = 1 - 6.9e-4).
+const ERF_REACH: f64 = 2.4;
 
-/// The edge profile `erf(u)` and its derivative `2 / sqrt(pi) exp(-u^2)`:
-/// a Gaussian-blurred step (the pixel's area adds about 1/12 px^2 to the
-/// blur variance). erf by Abramowitz and Stegun 7.1.26 from the same
-/// exponential (absolute error under 1.5e-7, i.e. 1.5e-5 grey levels at a
-/// contrast of 200; odd in `u`, so the model stays point-symmetric):
-/// libm's erf was 161 M of the edge model's 363 M instructions over 24
-/// normal-light 320x200 renders (callgrind); with this, one pass over the
-/// window per step and the structure-of-arrays window, 189 M.
+/// Odd coefficients `a_k` of the profile `t (a_0 + a_1 t^2 + ... a_5
+/// t^10)`, `t = u / ERF_REACH`: the least-squares fit to erf on the support
+/// with the value 1 and the slope 0 at its end (computed once by a
+/// constrained least-squares fit; within 7.2e-4 of erf everywhere).
+const ERF_POLY: [f64; 6] = [
+    2.704_629_930_659_655_7,
+    -5.091_279_559_752_721,
+    8.000_212_139_331_456,
+    -8.293_785_520_819_785,
+    4.928_903_209_357_791,
+    -1.248_680_198_776_401_4,
+];
+
+/// The edge profile `E(u)`, erf to 7.2e-4 (0.03 grey levels at a contrast
+/// of 80), and its derivative: a Gaussian-blurred step (the pixel's area
+/// adds about 1/12 px^2 to the blur variance), as an odd polynomial of
+/// degree 11 on `|u| < 2.4`, +-1 beyond (so the model stays
+/// point-symmetric, and the pixels beyond both edges concern the levels
+/// alone); the derivative is the polynomial's own, so the Jacobian stays
+/// that of the cost. It replaced erf from its exponential (Abramowitz and
+/// Stegun 7.1.26: nine dependent multiply-adds and a division a profile),
+/// under which the edge model was a third slower on the 320x200 renders
+/// (and a cubic Hermite table of erf was slower still). A cheaper
+/// profile, the integral of the biweight kernel (within 0.043 of erf), was
+/// faster again, but its misfit to the renders' Gaussian blur is an error
+/// the corner sigma does not carry: the rig sessions' left_tip translation
+/// error / sigma rose from 1.38 to 1.43 (`tests/uncertainty_honesty.rs`).
 #[inline(always)]
 fn profile(u: f64) -> (f64, f64) {
-    const P: f64 = 0.327_591_1;
-    const A: [f64; 5] = [
-        0.254_829_592,
-        -0.284_496_736,
-        1.421_413_741,
-        -1.453_152_027,
-        1.061_405_429,
-    ];
-    let au = u.abs();
-    // Beyond 4 the profile is +-1 to 2e-8 (most of the window: skip exp).
-    if au > 4.0 {
-        return (u.signum(), 0.0);
+    let t = u * (1.0 / ERF_REACH);
+    if t.abs() >= 1.0 {
+        return (t.signum(), 0.0);
     }
-    let g = exp_neg(-u * u);
-    let t = 1.0 / (1.0 + P * au);
-    let poly = t * (A[0] + t * (A[1] + t * (A[2] + t * (A[3] + t * A[4]))));
-    (
-        (1.0 - poly * g).copysign(u),
-        std::f64::consts::FRAC_2_SQRT_PI * g,
-    )
-}
-
-/// `exp(x)` for `-16 <= x <= 0`, inlined: `2^k exp(r)` with `|r| <= ln 2 / 2`
-/// and `exp(r)` by its Taylor series to `r^8` (relative error under 3e-10).
-/// Inlined instead of std's `exp` (a libm call): 189 -> 162 M instructions
-/// for the edge model on those renders.
-#[inline(always)]
-fn exp_neg(x: f64) -> f64 {
-    // k = round(x / ln 2) without `round` (a libm call on x86-64): x <= 0.
-    let k = (x * std::f64::consts::LOG2_E - 0.5) as i64;
-    let r = x - k as f64 * std::f64::consts::LN_2;
-    let mut p = 1.0 / 40320.0;
-    for c in [5040.0, 720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0] {
-        p = p * r + 1.0 / c;
-    }
-    p * f64::from_bits(((k + 1023) as u64) << 52)
+    let t2 = t * t;
+    let a = &ERF_POLY;
+    let p = a[0] + t2 * (a[1] + t2 * (a[2] + t2 * (a[3] + t2 * (a[4] + t2 * a[5]))));
+    let dp = a[0]
+        + t2 * (3.0 * a[1]
+            + t2 * (5.0 * a[2] + t2 * (7.0 * a[3] + t2 * (9.0 * a[4] + t2 * 11.0 * a[5]))));
+    (t * p, dp * (1.0 / ERF_REACH))
 }
 
 fn unit(theta: f64) -> Vector2<f64> {
@@ -383,6 +397,11 @@ struct Window {
     dy: Vec<f64>,
     v: Vec<f64>,
     light: Vec<f64>,
+    /// Scratch of one pass, column-major `NP x len`: the Jacobian `J` and
+    /// `W J`, and the residuals.
+    jac: Vec<f64>,
+    wjac: Vec<f64>,
+    res: Vec<f64>,
 }
 
 /// Normal equations of the weighted fit at one parameter vector.
@@ -394,6 +413,8 @@ struct NormalEquations {
     /// `J^T W^2 J` (zero unless asked for): the covariance of the fit under
     /// white pixel noise of unit variance is `A^-1 B A^-1`.
     b2: Normal,
+    /// Whether `b2` was computed.
+    with_b2: bool,
     /// `sum w r^2`.
     cost: f64,
     /// `sum w' r^2` with the weights `w'` centred on the previous corner.
@@ -407,6 +428,9 @@ struct Model {
     n: [[f64; 2]; 2],
     /// Half the curvatures, `kappa_k / 2`.
     half_kappa: [f64; 2],
+    /// The blur's shift of each curved edge, `kappa_k s^2 / 4`.
+    shift: [f64; 2],
+    s: f64,
     inv_s: f64,
     m: f64,
     a: f64,
@@ -430,6 +454,8 @@ impl Model {
             c: [x[0] - origin.x, x[1] - origin.y],
             n: [[n1.x, n1.y], [n2.x, n2.y]],
             half_kappa: window.half_kappa,
+            shift: window.half_kappa.map(|h| 0.5 * h * x[4] * x[4]),
+            s: x[4],
             inv_s: 1.0 / x[4],
             m: x[5],
             a: x[6],
@@ -443,8 +469,9 @@ impl Model {
         // Along the edges: t_k . d with t_k = (-n.y, n.x).
         let along1 = n[0][0] * dy - n[0][1] * dx;
         let along2 = n[1][0] * dy - n[1][1] * dx;
-        let u1 = (n[0][0] * dx + n[0][1] * dy + hk[0] * along1 * along1) * self.inv_s;
-        let u2 = (n[1][0] * dx + n[1][1] * dy + hk[1] * along2 * along2) * self.inv_s;
+        let sh = &self.shift;
+        let u1 = (n[0][0] * dx + n[0][1] * dy + hk[0] * along1 * along1 + sh[0]) * self.inv_s;
+        let u2 = (n[1][0] * dx + n[1][1] * dy + hk[1] * along2 * along2 + sh[1]) * self.inv_s;
         let ((t1, dt1), (t2, dt2)) = (profile(u1), profile(u2));
         Edges {
             along: [along1, along2],
@@ -479,47 +506,32 @@ impl Model {
             -(c1y * g1 + c2y * g2),
             g1 * (along1 - b1 * across1),
             g2 * (along2 - b2 * across2),
-            -(g1 * ed.u[0] + g2 * ed.u[1]),
+            -(g1 * (ed.u[0] - hk[0] * self.s) + g2 * (ed.u[1] - hk[1] * self.s)),
             light,
             light * ed.e,
         ]
     }
 }
 
-/// `acc += w j j^T`, upper triangle row by row.
+/// `a . b`, with eight partial sums so that the loop vectorises (the
+/// normal equations as 28 column dot products instead of a 28-entry
+/// outer product accumulated pixel by pixel in memory).
 #[inline(always)]
-fn add_outer(acc: &mut [f64; NT], j: &[f64; NP], w: f64) {
-    let mut k = 0;
-    for r in 0..NP {
-        let wr = w * j[r];
-        for jc in &j[r..] {
-            acc[k] += wr * jc;
-            k += 1;
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let mut acc = [0.0; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let tail: f64 = ca
+        .remainder()
+        .iter()
+        .zip(cb.remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    for (x, y) in ca.zip(cb) {
+        for i in 0..8 {
+            acc[i] += x[i] * y[i];
         }
     }
-}
-
-/// `acc += w j j^T` for a pixel beyond both edges' profiles, where only
-/// the levels `m, a` (the last two parameters) have a derivative.
-#[inline(always)]
-fn add_outer_levels(acc: &mut [f64; NT], j5: f64, j6: f64, w: f64) {
-    acc[NT - 3] += w * j5 * j5;
-    acc[NT - 2] += w * j5 * j6;
-    acc[NT - 1] += w * j6 * j6;
-}
-
-/// The symmetric matrix of an upper triangle stored row by row.
-fn symmetric(t: &[f64; NT]) -> Normal {
-    let mut m = Normal::zeros();
-    let mut k = 0;
-    for r in 0..NP {
-        for c in r..NP {
-            m[(r, c)] = t[k];
-            m[(c, r)] = t[k];
-            k += 1;
-        }
-    }
-    m
+    acc.iter().sum::<f64>() + tail
 }
 
 impl Window {
@@ -543,6 +555,9 @@ impl Window {
             dy: Vec::with_capacity(cap),
             v: Vec::with_capacity(cap),
             light: Vec::with_capacity(cap),
+            jac: Vec::new(),
+            wjac: Vec::new(),
+            res: Vec::new(),
         };
         for y in cy - r..=cy + r {
             for x in cx - r..=cx + r {
@@ -555,75 +570,148 @@ impl Window {
                 }
             }
         }
+        let n = w.v.len();
+        w.jac = vec![0.0; NP * n];
+        w.wjac = vec![0.0; NP * n];
+        w.res = vec![0.0; n];
         Some(w)
     }
 
     /// The Gauss-Newton normal equations at `x` with the weights centred
     /// on `centre` (and `J^T W^2 J` if `with_b2`), and the cost under the
     /// weights centred on `prev` too.
-    #[inline(never)]
     fn normal(
-        &self,
+        &mut self,
         x: &Params,
         centre: Vector2<f64>,
         prev: Vector2<f64>,
         radius: f64,
         with_b2: bool,
     ) -> NormalEquations {
-        let model = Model::new(x, self);
-        let inv_r2 = 1.0 / (radius * radius);
-        let (oc, op) = (centre - self.origin, prev - self.origin);
-        let (mut a, mut b2) = ([0.0; NT], [0.0; NT]);
-        let (mut b, mut cost, mut cost_prev) = ([0.0; NP], 0.0, 0.0);
-        let pixels = self
-            .dx
-            .iter()
-            .zip(&self.dy)
-            .zip(self.v.iter().zip(&self.light));
-        for ((&px, &py), (&v, &light)) in pixels {
-            let wt = weight(((px - oc.x).powi(2) + (py - oc.y).powi(2)) * inv_r2);
-            let wp = weight(((px - op.x).powi(2) + (py - op.y).powi(2)) * inv_r2);
-            if wt <= 0.0 && wp <= 0.0 {
-                continue;
-            }
-            let (dx, dy) = (px - model.c[0], py - model.c[1]);
-            let ed = model.edges(dx, dy);
-            let r = v - light * (model.m + model.a * ed.e);
-            cost += wt * r * r;
-            cost_prev += wp * r * r;
-            if wt <= 0.0 {
-                continue;
-            }
-            if ed.dt[0] == 0.0 && ed.dt[1] == 0.0 {
-                // Flat: the same sums as the full outer product, whose
-                // other entries are zero (0.7 % of the whole detection on
-                // the low-contrast renders).
-                let (j5, j6) = (light, light * ed.e);
-                add_outer_levels(&mut a, j5, j6, wt);
-                b[5] += j5 * (r * wt);
-                b[6] += j6 * (r * wt);
-                if with_b2 {
-                    add_outer_levels(&mut b2, j5, j6, wt * wt);
-                }
-                continue;
-            }
-            let jac = model.jacobian(&ed, dx, dy, light);
-            add_outer(&mut a, &jac, wt);
-            for (bk, jk) in b.iter_mut().zip(&jac) {
-                *bk += jk * (r * wt);
-            }
-            if with_b2 {
-                add_outer(&mut b2, &jac, wt * wt);
-            }
-        }
+        let (cost, cost_prev) = self.pass(x, centre, prev, radius);
+        let d = self.dots(with_b2);
         NormalEquations {
-            a: symmetric(&a),
-            b: Params::from(b),
-            b2: symmetric(&b2),
+            a: d.a,
+            b: d.b,
+            b2: d.b2,
+            with_b2,
             cost,
             cost_prev,
         }
     }
+
+    /// The start: `x` with the levels `m, a` (its last two entries) solved
+    /// by weighted linear least squares for its edges and width, and the
+    /// normal equations there, from one pass over the window. The model is
+    /// linear in the levels and its other derivatives are `a` times those
+    /// at `a = 1`: the pass is made at `m = 0, a = 1` and scaled (this saves
+    /// the pass a separate linear start would take, a fifth of the edge
+    /// model's pixel evaluations). `None` if the levels are not determined.
+    fn start(&mut self, mut x: Params, radius: f64) -> Option<(Params, NormalEquations)> {
+        const M: usize = NP - 2;
+        const A: usize = NP - 1;
+        (x[M], x[A]) = (0.0, 1.0);
+        let c = centre_of(&x);
+        let (cost1, _) = self.pass(&x, c, c, radius);
+        let d = self.dots(false);
+        // r = r1 - m l - a1 (l e), with r1 the residual at (0, 1), a = 1 + a1.
+        let levels = Matrix2::new(d.a[(M, M)], d.a[(M, A)], d.a[(M, A)], d.a[(A, A)]);
+        let sol = levels.cholesky()?.solve(&Vector2::new(d.b[M], d.b[A]));
+        let (m, a1) = (sol[0], sol[1]);
+        let a = 1.0 + a1;
+        let scale = Params::from([a, a, a, a, a, 1.0, 1.0]);
+        let b = Params::from_fn(|k, _| scale[k] * (d.b[k] - m * d.a[(k, M)] - a1 * d.a[(k, A)]));
+        let cost = cost1 - 2.0 * (m * d.b[M] + a1 * d.b[A])
+            + m * m * d.a[(M, M)]
+            + 2.0 * m * a1 * d.a[(M, A)]
+            + a1 * a1 * d.a[(A, A)];
+        (x[M], x[A]) = (m, a);
+        let n = NormalEquations {
+            a: Normal::from_fn(|r, c| scale[r] * d.a[(r, c)] * scale[c]),
+            b,
+            b2: Normal::zeros(),
+            with_b2: false,
+            cost,
+            cost_prev: cost,
+        };
+        Some((x, n))
+    }
+
+    /// One pass over the window at `x`: the columns of `J`, `W J` and the
+    /// residuals into the scratch (weights centred on `centre`), and the
+    /// costs under the weights centred on `centre` and on `prev`.
+    #[inline(never)]
+    fn pass(
+        &mut self,
+        x: &Params,
+        centre: Vector2<f64>,
+        prev: Vector2<f64>,
+        radius: f64,
+    ) -> (f64, f64) {
+        let model = Model::new(x, self);
+        let inv_r2 = 1.0 / (radius * radius);
+        let (oc, op) = (centre - self.origin, prev - self.origin);
+        let (mut cost, mut cost_prev) = (0.0, 0.0);
+        let n = self.v.len();
+        for k in 0..n {
+            let (px, py, light) = (self.dx[k], self.dy[k], self.light[k]);
+            let wt = weight(((px - oc.x).powi(2) + (py - oc.y).powi(2)) * inv_r2);
+            let wp = weight(((px - op.x).powi(2) + (py - op.y).powi(2)) * inv_r2);
+            let mut jac = [0.0; NP];
+            let mut r = 0.0;
+            if wt > 0.0 || wp > 0.0 {
+                let (dx, dy) = (px - model.c[0], py - model.c[1]);
+                let ed = model.edges(dx, dy);
+                r = self.v[k] - light * (model.m + model.a * ed.e);
+                cost += wt * r * r;
+                cost_prev += wp * r * r;
+                if wt > 0.0 && (ed.dt[0] != 0.0 || ed.dt[1] != 0.0) {
+                    jac = model.jacobian(&ed, dx, dy, light);
+                } else if wt > 0.0 {
+                    // Beyond both edges' profiles only the levels move it.
+                    (jac[NP - 2], jac[NP - 1]) = (light, light * ed.e);
+                }
+            }
+            for (c, j) in jac.iter().enumerate() {
+                self.jac[c * n + k] = *j;
+                self.wjac[c * n + k] = j * wt;
+            }
+            self.res[k] = r;
+        }
+        (cost, cost_prev)
+    }
+
+    /// `J^T W J`, `J^T W r` and (if `with_b2`) `J^T W^2 J` from the last
+    /// pass's columns.
+    fn dots(&self, with_b2: bool) -> Dots {
+        let n = self.v.len();
+        let col = |c: usize| c * n..(c + 1) * n;
+        let mut d = Dots {
+            a: Normal::zeros(),
+            b: Params::zeros(),
+            b2: Normal::zeros(),
+        };
+        for i in 0..NP {
+            let wi = &self.wjac[col(i)];
+            d.b[i] = dot(wi, &self.res);
+            for j in i..NP {
+                d.a[(i, j)] = dot(wi, &self.jac[col(j)]);
+                d.a[(j, i)] = d.a[(i, j)];
+                if with_b2 {
+                    d.b2[(i, j)] = dot(wi, &self.wjac[col(j)]);
+                    d.b2[(j, i)] = d.b2[(i, j)];
+                }
+            }
+        }
+        d
+    }
+}
+
+/// The sums of one pass: `J^T W J`, `J^T W r`, `J^T W^2 J`.
+struct Dots {
+    a: Normal,
+    b: Params,
+    b2: Normal,
 }
 
 #[cfg(test)]
@@ -648,22 +736,56 @@ mod tests {
     /// A `w x h` image of `f`, each pixel the mean of 4x4 samples over its
     /// area.
     fn render(w: usize, h: usize, f: impl Fn(Vector2<f64>) -> f64) -> FImage {
+        render_samples(w, h, 4, f)
+    }
+
+    /// A `w x h` image of `f`, each pixel the mean of `n x n` samples over
+    /// its area.
+    fn render_samples(w: usize, h: usize, n: usize, f: impl Fn(Vector2<f64>) -> f64) -> FImage {
         let mut data = vec![0.0f32; w * h];
+        let off = (n as f64 - 1.0) / 2.0;
         for y in 0..h {
             for x in 0..w {
                 let mut acc = 0.0;
-                for sy in 0..4 {
-                    for sx in 0..4 {
+                for sy in 0..n {
+                    for sx in 0..n {
                         acc += f(Vector2::new(
-                            x as f64 + (sx as f64 - 1.5) / 4.0,
-                            y as f64 + (sy as f64 - 1.5) / 4.0,
+                            x as f64 + (sx as f64 - off) / n as f64,
+                            y as f64 + (sy as f64 - off) / n as f64,
                         ));
                     }
                 }
-                data[y * w + x] = (acc / 16.0) as f32;
+                data[y * w + x] = (acc / (n * n) as f64) as f32;
             }
         }
         FImage { w, h, data }
+    }
+
+    /// `img` blurred by a Gaussian of `sigma` px (separable, clamped at
+    /// the border).
+    fn gaussian_blur(img: &FImage, sigma: f64) -> FImage {
+        let r = (4.0 * sigma).ceil() as isize;
+        let k: Vec<f64> = (-r..=r)
+            .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
+            .collect();
+        let norm: f64 = k.iter().sum();
+        let pass = |src: &FImage, dx: isize, dy: isize| {
+            let mut data = vec![0.0f32; src.w * src.h];
+            for y in 0..src.h as isize {
+                for x in 0..src.w as isize {
+                    let acc: f64 = (-r..=r)
+                        .map(|i| k[(i + r) as usize] * src.at(x + i * dx, y + i * dy) as f64)
+                        .sum();
+                    data[y as usize * src.w + x as usize] = (acc / norm) as f32;
+                }
+            }
+            FImage {
+                w: src.w,
+                h: src.h,
+                data,
+            }
+        };
+        pass(&pass(img, 1, 0), 0, 1)
     }
 
     /// The quadric start of an X-corner with these edge normals.
@@ -700,27 +822,29 @@ mod tests {
         }
     }
 
-    /// A corner whose two edges are circular arcs (radius 60 and 90 px,
+    /// A corner whose two edges are circular arcs (radius 150 and 250 px,
     /// bending opposite ways, as a distorted board's lines do), rendered
-    /// by the distance to the circles, not by the model's parabolas: the
-    /// straight-edge model is pulled towards the centres of curvature; with
-    /// the board lines' curvatures (signed by each line's own direction,
-    /// given either way round) the corner is unbiased again.
+    /// sharp (8x8 samples a pixel) and blurred (Gaussian, sigma 0.9 px), not
+    /// by the model: the straight-edge model is pulled towards the centres
+    /// of curvature; with the board lines' curvatures (signed by each
+    /// line's own direction, given either way round) the corner is
+    /// unbiased again (measured: 0.0889 -> 0.0035 px; without the blur's
+    /// shift of a curved edge towards its centre, 0.0041 px).
     #[test]
     fn curved_edges_bias_a_straight_model_and_their_curvature_removes_it() {
         let truth = Vector2::new(20.3, 19.6);
-        let (theta, blur) = (0.4, 0.9);
+        let theta = 0.4;
         let (n1, n2) = (unit(theta), unit(theta + std::f64::consts::FRAC_PI_2));
         // Circles tangent to the edges at the corner, centres on the normals.
-        let (r1, r2) = (60.0, 90.0);
+        let (r1, r2) = (150.0, 250.0);
         let (o1, o2) = (truth - n1 * r1, truth + n2 * r2);
-        let k = 1.0 / (std::f64::consts::SQRT_2 * blur);
-        let img = render(41, 41, |q| {
+        let sharp = render_samples(41, 41, 8, |q| {
             // Signed distances, positive on the side the normals point to.
             let e1 = (q - o1).norm() - r1;
             let e2 = r2 - (q - o2).norm();
-            100.0 + 40.0 * libm::erf(k * e1) * libm::erf(k * e2)
+            100.0 + 40.0 * e1.signum() * e2.signum()
         });
+        let img = gaussian_blur(&sharp, 0.9);
         let hess = start_hessian(theta + 0.04, theta + 1.52);
         let p0 = truth + Vector2::new(0.2, -0.15);
         let straight = Surround::straight(Vector2::zeros());
@@ -746,10 +870,12 @@ mod tests {
         let curved = Surround {
             light: Vector2::zeros(),
             lines: Some(lines),
+            width: None,
         };
         let err = (fit(&curved).p - truth).norm();
+        eprintln!("curved edges: straight model {bias:.4} px, curved {err:.4} px");
         assert!(
-            err < 0.2 * bias && err < 0.004,
+            err < 0.05 * bias && err < 0.004,
             "straight {bias} px, curved {err} px"
         );
     }
@@ -801,7 +927,7 @@ mod tests {
             0.9,
             Vector2::new(0.004, -0.002),
         );
-        let window = Window::new(
+        let mut window = Window::new(
             &img,
             Vector2::new(15.0, 15.0),
             8.0,
@@ -812,8 +938,8 @@ mod tests {
         .unwrap();
         let x = Params::from([15.1, 14.8, 0.3, 1.95, 1.1, 99.0, 38.0]);
         let centre = Vector2::new(15.0, 15.0);
-        let cost = |x: &Params| window.normal(x, centre, centre, 7.0, false).cost;
         let n = window.normal(&x, centre, centre, 7.0, true);
+        let mut cost = |x: &Params| window.normal(x, centre, centre, 7.0, false).cost;
         assert!((n.cost - n.cost_prev).abs() < 1e-12 * n.cost);
         for k in 0..NP {
             let h = 1e-6;
@@ -829,30 +955,28 @@ mod tests {
         }
     }
 
-    #[test]
-    fn exp_neg_is_exp() {
-        for k in 0..=16000 {
-            let x = -(k as f64) / 1000.0;
-            let rel = (exp_neg(x) - x.exp()).abs() / x.exp();
-            assert!(rel < 3e-10, "exp({x}): {rel}");
-        }
-    }
-
-    /// The fitted profile is erf to 1.5e-7 and odd, and its derivative is
-    /// erf's (central differences of libm's erf) up to 4, zero beyond.
+    /// The profile is odd, erf to 7.2e-4, +-1 from 2.4 on with its value
+    /// and slope continuous there, and its derivative is its own central
+    /// difference (the Jacobian is the cost's) and erf's to 6.2e-3 (near the
+    /// end, where it falls to 0 at 2.4 against erf's 3.5e-3).
     #[test]
     fn profile_is_erf() {
-        for k in -600..=600 {
-            let u = k as f64 / 100.0 + 0.003;
+        for k in -6000..=6000 {
+            let u = k as f64 / 1000.0 + 3e-4;
             let (t, dt) = profile(u);
-            assert!((t - libm::erf(u)).abs() < 1.5e-7, "erf({u}): {t}");
             assert_eq!(profile(-u).0, -t);
-            let h = 1e-5;
-            let fd = (libm::erf(u + h) - libm::erf(u - h)) / (2.0 * h);
-            // Beyond 4 the derivative is dropped (under 1.3e-7 there).
-            let tol = if u.abs() > 4.0 { 1.3e-7 } else { 1e-8 };
-            assert!((dt - fd).abs() < tol, "erf'({u}): {dt} vs {fd}");
+            assert!((t - libm::erf(u)).abs() < 7.3e-4, "erf({u}): {t}");
+            let exact = std::f64::consts::FRAC_2_SQRT_PI * (-u * u).exp();
+            assert!((dt - exact).abs() < 6.2e-3, "erf'({u}): {dt} vs {exact}");
+            let h = 1e-6;
+            let fd = (profile(u + h).0 - profile(u - h).0) / (2.0 * h);
+            assert!((dt - fd).abs() < 1e-6, "E'({u}): {dt} vs {fd}");
         }
+        let (end, slope) = profile(ERF_REACH - 1e-12);
+        assert!(
+            (end - 1.0).abs() < 1e-9 && slope.abs() < 1e-9,
+            "{end} {slope}"
+        );
     }
 
     /// A fit that runs out of steps is reported as not converged, not

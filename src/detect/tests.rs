@@ -467,7 +467,7 @@ fn synthetic_hand_cameras_tiny_squares() {
 /// gradient 0.3-0.6 and vignetting 0.3-0.5 together, held to the issue's
 /// bar (95 % found, 0.05 px RMS, no gross error) with the edge-model
 /// refinement ([`DetectOptions::edge_model`], the default). Measured:
-/// left_tip 24/24 at 0.044 px (max 0.157), palm_left 24/24 at 0.041 px (max
+/// left_tip 24/24 at 0.044 px (max 0.164), palm_left 24/24 at 0.042 px (max
 /// 0.151; straight edges: 0.045 / 0.042 px); the saddle
 /// fit alone gives 0.111 / 0.100 px, with `light_ramp` 0.073 / 0.068 px,
 /// at the Cramer-Rao bound of its 2-3 px window (0.083 / 0.073 px from the
@@ -1158,9 +1158,12 @@ fn write_renders() {
 /// -0.002 / -0.003 / -0.006 / -0.009 px), a bias the corner sigma does not
 /// carry. With the lines' curvature from the neighbouring corners
 /// ([`super::board_lines`]) it has less bias than the saddle fit in every
-/// quarter of both cameras' images (measured: left_tip -0.0004 / -0.0006 /
-/// -0.0023 / -0.0045, thumb_pad -0.0002 / +0.0001 / -0.0015 / -0.0038 px;
-/// RMS 0.0142 px against the saddle's 0.0231 / 0.0225).
+/// quarter of both cameras' images but thumb_pad's outer one (measured:
+/// left_tip -0.0001 / +0.0002 / -0.0011 / -0.0030, thumb_pad +0.0000 /
+/// +0.0006 / -0.0007 / -0.0028 px, whose saddle fit has -0.0014 there;
+/// RMS 0.0142 px against the saddle's 0.0231 / 0.0225). Without the
+/// blur's shift of a curved edge (`kappa s^2 / 4`) the outer quarters
+/// were -0.0027 / -0.0044 px on left_tip.
 #[test]
 fn edge_model_is_not_pulled_by_lens_curved_lines() {
     for name in ["left_tip", "thumb_pad"] {
