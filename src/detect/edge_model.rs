@@ -123,8 +123,9 @@ impl Surround {
     /// keeps its side) and its curvature (signed for the edge's own
     /// direction `t_k`). The quadric's angles and straight edges without
     /// lines. The lines' directions come from the corners four squares
-    /// apart and are the better start: 3.2 -> 2.6 passes per corner on the
-    /// normal-light renders, 3.9 -> 3.1 on the low-contrast ones.
+    /// apart and are the better start (with the neighbour's edge width):
+    /// 3.2 -> 2.8 passes over the window per corner on the normal-light
+    /// renders, 3.9 -> 3.2 on the low-contrast ones.
     fn edges(&self, theta: [f64; 2]) -> ([f64; 2], [f64; 2]) {
         let Some([l0, l1]) = self.lines else {
             return (theta, [0.0; 2]);
