@@ -34,28 +34,22 @@
 //! * [`testdata`]: where tests and benches find real data, and their shared
 //!   fixtures (not used by the rest of the library).
 
-pub mod board;
-pub mod bundle;
+// The runtime half, under the same paths as before the split.
+pub use tagan_runtime::{
+    board, bundle, camera, controller, fsutil, geometry, kinematics, rig, testdata, yaml,
+};
 pub mod calibrate;
-pub mod camera;
 pub mod capture;
-pub mod controller;
 pub mod detect;
 pub mod diff;
 pub mod export;
-pub mod fsutil;
-pub mod geometry;
-pub mod kinematics;
 pub mod pipeline;
 pub mod plot;
 pub mod projection_uncertainty;
 pub mod report;
-pub mod rig;
 pub mod rig_scene;
 pub mod sim;
 pub mod synth;
-pub mod testdata;
 pub mod validation;
 #[cfg(feature = "gui")]
 pub mod workbench;
-pub mod yaml;

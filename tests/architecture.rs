@@ -29,16 +29,85 @@ fn sources(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// A module's files: `src/NAME.rs` and everything under `src/NAME/`.
+/// The two crates' source folders: the workbench's `src/` and the
+/// runtime's `runtime/src/` (whose modules the workbench re-exports under
+/// the same names).
+fn source_roots() -> [PathBuf; 2] {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    [root.join("src"), root.join("runtime").join("src")]
+}
+
+/// A module's files: `NAME.rs` and everything under `NAME/`, in whichever
+/// crate holds it.
 fn module_files(name: &str) -> Vec<PathBuf> {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    let mut files = sources(&src.join(name));
-    let single = src.join(format!("{name}.rs"));
-    if single.exists() {
-        files.push(single);
+    let mut files = Vec::new();
+    for src in source_roots() {
+        files.extend(sources(&src.join(name)));
+        let single = src.join(format!("{name}.rs"));
+        if single.exists() {
+            files.push(single);
+        }
     }
     assert!(!files.is_empty(), "no module {name}");
     files
+}
+
+/// The packages `package` depends on, directly or not, by `Cargo.lock`
+/// (the build's own record: a dependency added anywhere shows here).
+fn locked_dependencies(package: &str) -> BTreeSet<String> {
+    let lock = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("Cargo.lock"))
+        .expect("Cargo.lock is committed");
+    let mut deps: std::collections::BTreeMap<String, Vec<String>> = Default::default();
+    for block in lock.split("[[package]]").skip(1) {
+        let field = |key: &str| {
+            block
+                .lines()
+                .find_map(|l| l.strip_prefix(&format!("{key} = \"")))
+                .map(|v| v.trim_end_matches('"').to_string())
+        };
+        let Some(name) = field("name") else { continue };
+        let list: Vec<String> = block
+            .split("dependencies = [")
+            .nth(1)
+            .map(|rest| rest.split(']').next().unwrap_or(""))
+            .unwrap_or("")
+            .split(',')
+            .map(|d| d.trim().trim_matches('"'))
+            .filter(|d| !d.is_empty())
+            // "name version" when two versions are locked.
+            .map(|d| d.split(' ').next().unwrap_or(d).to_string())
+            .collect();
+        deps.entry(name).or_default().extend(list);
+    }
+    let mut seen = BTreeSet::new();
+    let mut todo = vec![package.to_string()];
+    while let Some(p) = todo.pop() {
+        for d in deps.get(&p).into_iter().flatten() {
+            if seen.insert(d.clone()) {
+                todo.push(d.clone());
+            }
+        }
+    }
+    seen
+}
+
+/// The runtime crate links none of the workbench's heavy or non-real-time
+/// dependencies, by the lock file (so also through any dependency of a
+/// dependency); its tests' dependencies (`rand`) are not in the lock's
+/// graph of the library.
+#[test]
+fn the_runtime_crate_depends_on_no_image_plot_solver_thread_pool_or_window() {
+    let deps = locked_dependencies("tagan-runtime");
+    assert!(deps.contains("nalgebra") && deps.contains("urdf-rs"), "{deps:?}");
+    for forbidden in [
+        "image", "plotters", "rayon", "eframe", "egui", "mcap", "argmin", "indicatif", "memmap2",
+        "csv", "zstd", "tagan",
+    ] {
+        assert!(
+            !deps.contains(forbidden),
+            "tagan-runtime depends on {forbidden} (through Cargo.lock)"
+        );
+    }
 }
 
 /// The code of a file without its `#[cfg(test)]` tail and `//` comments.
@@ -58,10 +127,13 @@ fn code(path: &Path) -> String {
 /// `crate::{X, Y::z}` groups, and `super::` chains that climb to the crate
 /// root (`super::super::X` from `src/a/b.rs`).
 fn uses(module: &str) -> BTreeSet<String> {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
     let mut out = BTreeSet::new();
     for f in module_files(module) {
-        let path = module_path(f.strip_prefix(&src).unwrap());
+        let rel = source_roots()
+            .into_iter()
+            .find_map(|src| f.strip_prefix(&src).ok().map(Path::to_path_buf))
+            .expect("a file of one of the two crates");
+        let path = module_path(&rel);
         out.extend(names_used(&code(&f), &path));
     }
     out.remove(module);
@@ -245,9 +317,14 @@ fn export_reads_only_the_bundle_rig_lens_and_kinematics() {
 
 #[test]
 fn only_the_window_uses_egui() {
-    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    for f in sources(&src) {
-        let rel = f.strip_prefix(&src).unwrap().to_string_lossy().to_string();
+    for src in source_roots() {
+        only_the_window_uses_egui_in(&src);
+    }
+}
+
+fn only_the_window_uses_egui_in(src: &Path) {
+    for f in sources(src) {
+        let rel = f.strip_prefix(src).unwrap().to_string_lossy().to_string();
         if rel.starts_with("workbench") {
             continue;
         }

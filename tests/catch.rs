@@ -104,3 +104,48 @@ fn lost_frames_or_fingertip_cameras_only_still_catch() {
     let median = |r: &tagan::sim::study::StudyResult| r.catch_error_mm.median.unwrap();
     assert!(median(tips) > median(all), "{tips:?}");
 }
+
+/// Catch-error medians (mm) over 60 throws of the simulator (seed 7), the
+/// world imaged with the controller's own bundle, servo on and off.
+fn sim_medians(freeze: bool, tweak: impl Fn(&mut tagan::controller::ControllerConfig)) -> (f64, f64) {
+    let rig = tagan::testdata::rig("chiba-mvhand");
+    let truth = tagan::synth::perturbed_truth(&rig, 1);
+    let mut o = tagan::sim::SimOptions {
+        trials: 60,
+        seed: 7,
+        ..tagan::sim::SimOptions::scenario(tagan::sim::Scenario::Easy)
+    };
+    o.controller.freeze_filter_after_convergence = freeze;
+    tweak(&mut o.controller);
+    let mut med = [0.0; 2];
+    for (slot, servo) in med.iter_mut().zip([true, false]) {
+        o.controller.servo = servo;
+        let r = tagan::sim::run_trials(&rig, &truth, &truth, &o).unwrap();
+        *slot = r.catch_error_mm.median.unwrap();
+    }
+    (med[0], med[1])
+}
+
+/// Eq. (10) with `m_d` from the running plan's flight: with a live,
+/// replanning filter the servo now corrects (projecting the current
+/// estimate, it did not: 1.45 mm with, 1.44 mm without). The latency
+/// compensation (on by default) helps with both filters.
+#[test]
+fn servo_corrects_a_live_estimate_and_latency_compensation_helps() {
+    let plain = |c: &mut tagan::controller::ControllerConfig| {
+        c.latency_dx = false;
+        c.offset.extrapolate_s = 0.0;
+    };
+    for freeze in [false, true] {
+        let (on_plain, off) = sim_medians(freeze, plain);
+        let (on_dx, _) = sim_medians(freeze, |c| c.offset.extrapolate_s = 0.0);
+        let (on_ex, _) = sim_medians(freeze, |c| c.latency_dx = false);
+        let (on, _) = sim_medians(freeze, |_| {});
+        println!(
+            "freeze {freeze}: catch error median without servo {off:.2} mm; with servo {on_plain:.2} mm plain, \
+             {on_dx:.2} mm with J_b dx, {on_ex:.2} mm with the offset extrapolated, {on:.2} mm with both (default)"
+        );
+        assert!(on_plain < 0.6 * off, "{on_plain} vs {off}");
+        assert!(on < 0.95 * on_plain, "{on} vs {on_plain}");
+    }
+}

@@ -13,32 +13,7 @@ use crate::bundle::ResidualStats;
 use crate::camera::CameraModel;
 use crate::geometry::Iso3;
 
-/// Percentile `q` (0..1) of a sorted slice (nearest rank).
-pub fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return 0.0;
-    }
-    let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
-    sorted[k - 1]
-}
-
-impl ResidualStats {
-    /// The statistics of residual norms (px, any order) seen in `views`
-    /// views: RMS, 95th [`percentile`] and maximum; all 0 without norms.
-    /// (Defined here, next to the percentile, so that the bundle format does
-    /// not depend on the calibration code.)
-    pub fn from_norms(norms: &[f64], views: usize) -> ResidualStats {
-        let mut sorted = norms.to_vec();
-        sorted.sort_by(f64::total_cmp);
-        ResidualStats {
-            rms_px: (sorted.iter().map(|n| n * n).sum::<f64>() / sorted.len().max(1) as f64).sqrt(),
-            p95_px: percentile(&sorted, 0.95),
-            max_px: sorted.last().copied().unwrap_or(0.0),
-            points: sorted.len(),
-            views,
-        }
-    }
-}
+pub use crate::bundle::percentile;
 
 /// Residual statistics over the inliers, and per view.
 pub fn residual_stats(

@@ -8,44 +8,8 @@
 
 use image::GrayImage;
 use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
 
-/// A colour-filter-array layout, named by the top-left 2x2 block read row by
-/// row (`Rggb` means `R G` on row 0 and `G B` on row 1).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum BayerPattern {
-    /// `R G / G B`.
-    Rggb,
-    /// `B G / G R`.
-    Bggr,
-    /// `G R / B G`.
-    Grbg,
-    /// `G B / R G`.
-    Gbrg,
-}
-
-impl BayerPattern {
-    /// All four layouts.
-    pub const ALL: [BayerPattern; 4] = [
-        BayerPattern::Rggb,
-        BayerPattern::Bggr,
-        BayerPattern::Grbg,
-        BayerPattern::Gbrg,
-    ];
-
-    /// The channel of pixel `(x, y)`: 0 red, 1 green, 2 blue (an index into
-    /// [`crate::synth::render::ImageFormation::channel_gains`]).
-    pub fn channel_at(self, x: u32, y: u32) -> usize {
-        let block = match self {
-            BayerPattern::Rggb => [[0, 1], [1, 2]],
-            BayerPattern::Bggr => [[2, 1], [1, 0]],
-            BayerPattern::Grbg => [[1, 0], [2, 1]],
-            BayerPattern::Gbrg => [[1, 2], [0, 1]],
-        };
-        block[(y & 1) as usize][(x & 1) as usize]
-    }
-}
+pub use tagan_runtime::camera::bayer::BayerPattern;
 
 /// Rounds (half away from zero) and clamps a grey level to 8 bits, NaN to
 /// 0 (shared with the renderers). Exactly `v.round().clamp(0.0, 255.0) as

@@ -474,7 +474,7 @@ fn manifest(
     let boards = NamedBoard::of_rig(rig);
     let rig_ref = match &rig.origin {
         RigOrigin::Bundled(name) => name.to_string(),
-        RigOrigin::Dir(_) => {
+        RigOrigin::Dir(_) | RigOrigin::Memory(_) => {
             let dir = staging.dir.join("rig");
             rig.write_to(&dir)
                 .map_err(|source| ImportError::Io { path: dir, source })?;

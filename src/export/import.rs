@@ -384,6 +384,10 @@ fn rig_file(rig: &Rig) -> Result<PathBuf, ExportError> {
             path: PathBuf::from(format!("<bundled {n}>")),
             message: "a bundled rig cannot be written: give a rig folder".into(),
         }),
+        RigOrigin::Memory(label) => Err(ExportError::Rig {
+            path: PathBuf::from(format!("<{label}>")),
+            message: "a rig given as text cannot be written: give a rig folder".into(),
+        }),
     }
 }
 

@@ -753,7 +753,7 @@ pub fn world_from_tool(arm: &Chain, q: &JointVec) -> Iso3 {
 /// The default rig for tests.
 #[cfg(test)]
 pub(crate) fn test_rig() -> Rig {
-    let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/rigs/chiba-mvhand"));
+    let path = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../rigs/chiba-mvhand"));
     match Rig::load(path) {
         Ok(r) => r,
         Err(e) => panic!("the default rig is missing or broken: {e}"),

@@ -30,7 +30,7 @@ fn finite3(v: &[f64; 3]) -> bool {
 }
 
 /// `R = Rz(yaw) Ry(pitch) Rx(roll)` (URDF fixed-axis rpy) with translation.
-pub(crate) fn pose_from_xyz_rpy(xyz: &[f64; 3], rpy: &[f64; 3]) -> Iso3 {
+pub fn pose_from_xyz_rpy(xyz: &[f64; 3], rpy: &[f64; 3]) -> Iso3 {
     let rx = UnitQuaternion::from_axis_angle(&Vec3::x_axis(), rpy[0]);
     let ry = UnitQuaternion::from_axis_angle(&Vec3::y_axis(), rpy[1]);
     let rz = UnitQuaternion::from_axis_angle(&Vec3::z_axis(), rpy[2]);

@@ -51,7 +51,7 @@ fn panda() -> Robot {
 fn chiba() -> Robot {
     let path = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/rigs/chiba-mvhand/chiba_mvhand.urdf"
+        "/../rigs/chiba-mvhand/chiba_mvhand.urdf"
     ));
     match Robot::from_urdf_file(&path) {
         Ok(r) => r,

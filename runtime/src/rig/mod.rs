@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::board::{BoardSpec, Mount};
 use crate::camera::{CameraModel, LensRecord};
-use crate::capture::bayer::BayerPattern;
+use crate::camera::bayer::BayerPattern;
 use crate::geometry::{Iso3, PoseRecord};
 use crate::kinematics::{Chain, Robot};
 
@@ -272,15 +272,15 @@ pub struct BundledRig {
 pub const BUNDLED_RIGS: &[BundledRig] = &[
     BundledRig {
         name: "chiba-mvhand",
-        rig_yaml: include_str!("../../rigs/chiba-mvhand/rig.yaml"),
+        rig_yaml: include_str!("../../../rigs/chiba-mvhand/rig.yaml"),
         urdf_file: "chiba_mvhand.urdf",
-        urdf: include_str!("../../rigs/chiba-mvhand/chiba_mvhand.urdf"),
+        urdf: include_str!("../../../rigs/chiba-mvhand/chiba_mvhand.urdf"),
     },
     BundledRig {
         name: "franka-panda",
-        rig_yaml: include_str!("../../rigs/franka-panda/rig.yaml"),
+        rig_yaml: include_str!("../../../rigs/franka-panda/rig.yaml"),
         urdf_file: "panda.urdf",
-        urdf: include_str!("../../rigs/franka-panda/panda.urdf"),
+        urdf: include_str!("../../../rigs/franka-panda/panda.urdf"),
     },
 ];
 
@@ -307,6 +307,9 @@ pub enum RigOrigin {
     Dir(PathBuf),
     /// Built into the binary.
     Bundled(&'static str),
+    /// Given as text by a host program (the C ABI's in-memory create), with
+    /// the label it gave.
+    Memory(String),
 }
 
 impl std::fmt::Display for RigOrigin {
@@ -314,6 +317,7 @@ impl std::fmt::Display for RigOrigin {
         match self {
             RigOrigin::Dir(d) => write!(f, "{}", d.display()),
             RigOrigin::Bundled(name) => write!(f, "bundled rig {name}"),
+            RigOrigin::Memory(label) => write!(f, "rig given as text ({label})"),
         }
     }
 }
@@ -404,6 +408,24 @@ impl Rig {
         Self::from_files(spec, files, RigOrigin::Bundled(b.name), file)
     }
 
+    /// A rig from the text of its `rig.yaml` and of the URDF it names (a
+    /// host that ships its files inside its own package); `label` names it
+    /// in errors (`<label>/rig.yaml`). The same texts make the same rig as
+    /// the folder would (its hash, so a bundle of it, matches).
+    pub fn from_strs(rig_yaml: &str, urdf: &str, label: &str) -> Result<Rig, RigError> {
+        let file = PathBuf::from(format!("<{label}>/rig.yaml"));
+        let spec: RigFile = crate::yaml::from_str(rig_yaml).map_err(|message| RigError::Parse {
+            path: file.clone(),
+            message,
+        })?;
+        let files = RigFiles {
+            rig_yaml: rig_yaml.to_string(),
+            urdf_file: spec.urdf.clone(),
+            urdf: urdf.as_bytes().to_vec(),
+        };
+        Self::from_files(spec, files, RigOrigin::Memory(label.to_string()), file)
+    }
+
     /// Parses the URDF and builds the rig.
     fn from_files(
         spec: RigFile,
@@ -414,6 +436,7 @@ impl Rig {
         let urdf_name = match &origin {
             RigOrigin::Dir(d) => d.join(&files.urdf_file).display().to_string(),
             RigOrigin::Bundled(n) => format!("<bundled {n}>/{}", files.urdf_file),
+            RigOrigin::Memory(n) => format!("<{n}>/{}", files.urdf_file),
         };
         let robot = Robot::from_urdf_str(&String::from_utf8_lossy(&files.urdf), &urdf_name)
             .map_err(|source| RigError::Kinematics {
@@ -458,6 +481,7 @@ impl Rig {
         match &self.origin {
             RigOrigin::Dir(d) => d.join("rig.yaml"),
             RigOrigin::Bundled(n) => PathBuf::from(format!("<bundled {n}>/rig.yaml")),
+            RigOrigin::Memory(n) => PathBuf::from(format!("<{n}>/rig.yaml")),
         }
     }
 

@@ -73,9 +73,10 @@ pub struct Centroid {
 }
 
 /// Why no centroid was measured.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
 pub enum CentroidError {
     /// The buffer is shorter than `width * height`.
+    #[error("the image buffer has {len} bytes, width x height needs {needed}")]
     BufferTooSmall {
         /// Bytes given.
         len: usize,
@@ -83,8 +84,10 @@ pub enum CentroidError {
         needed: usize,
     },
     /// The ROI is empty after clipping to the image.
+    #[error("the region of interest is empty inside the image")]
     EmptyRoi,
     /// Fewer than `min_count` pixels above the threshold.
+    #[error("no ball: {count} pixels above the threshold, fewer than asked for")]
     NotFound {
         /// Pixels (or cells) found.
         count: u32,

@@ -28,8 +28,9 @@ use crate::controller::{HandMeasurement, JointVec, StereoMeasurement};
 use crate::geometry::{Iso3, Vec3};
 use crate::rig::{CameraKind, Rig};
 
-/// The project root at build time (tests and benches run from it).
-const PROJECT_DIR: &str = env!("CARGO_MANIFEST_DIR");
+/// The project root at build time (the workspace root: this crate sits in
+/// its `runtime/` folder; tests and benches run from it).
+const PROJECT_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/..");
 
 /// The vendored data sets: `tests/data/`.
 pub fn vendored_dir() -> PathBuf {

@@ -114,6 +114,32 @@ pub struct ResidualStats {
     pub views: usize,
 }
 
+/// Percentile `q` (0..1) of a sorted slice (nearest rank).
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    let k = ((q * sorted.len() as f64).ceil() as usize).clamp(1, sorted.len());
+    sorted[k - 1]
+}
+
+impl ResidualStats {
+    /// The statistics of residual norms (px, any order) seen in `views`
+    /// views: RMS, 95th [`percentile`] and maximum; all 0 without norms.
+    pub fn from_norms(norms: &[f64], views: usize) -> ResidualStats {
+        let mut sorted = norms.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        ResidualStats {
+            rms_px: (sorted.iter().map(|n| n * n).sum::<f64>() / sorted.len().max(1) as f64).sqrt(),
+            p95_px: percentile(&sorted, 0.95),
+            max_px: sorted.last().copied().unwrap_or(0.0),
+            points: sorted.len(),
+            views,
+        }
+    }
+}
+
+
 /// Whether a camera's parameters were solved.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
 #[serde(rename_all = "lowercase")]

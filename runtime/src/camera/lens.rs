@@ -244,6 +244,7 @@ impl FromStr for LensModel {
     }
 }
 
+#[cfg(feature = "clap")]
 impl clap::ValueEnum for LensModel {
     fn value_variants<'a>() -> &'a [Self] {
         Self::ALL

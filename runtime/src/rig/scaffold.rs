@@ -552,8 +552,8 @@ fn stereo_board(world_from_tool: &Iso3, palm: &Vec3, opts: &ScaffoldOptions) -> 
 mod tests {
     use super::*;
 
-    const PANDA: &str = include_str!("../../rigs/franka-panda/panda.urdf");
-    const HAND: &str = include_str!("../../rigs/chiba-mvhand/chiba_mvhand.urdf");
+    const PANDA: &str = include_str!("../../../rigs/franka-panda/panda.urdf");
+    const HAND: &str = include_str!("../../../rigs/chiba-mvhand/chiba_mvhand.urdf");
 
     fn opts(cameras: &[&str], stereo: &[&str]) -> Result<ScaffoldOptions, RigError> {
         let n = NominalCamera::default();

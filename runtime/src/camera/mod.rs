@@ -36,6 +36,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::geometry::Vec3;
 
+pub mod bayer;
 pub mod brown_conrady;
 mod coverage;
 pub mod kannala_brandt;

@@ -211,7 +211,7 @@ impl ControllerFile {
     pub fn beside(rig: &Rig) -> Option<std::path::PathBuf> {
         match &rig.origin {
             RigOrigin::Dir(d) => Some(d.join(CONTROLLER_FILE)).filter(|p| p.is_file()),
-            RigOrigin::Bundled(_) => None,
+            RigOrigin::Bundled(_) | RigOrigin::Memory(_) => None,
         }
     }
 

@@ -1,0 +1,30 @@
+//! The runtime half of tagan (多眼): what a robot process links to run the
+//! catch controller on a calibration, and nothing else. No image decoding,
+//! plotting, detection, solvers, threads pools or window: the compiler, not
+//! a text scan, keeps them out (this crate does not depend on them). The
+//! workbench crate (`tagan`) builds on it and re-exports every module under
+//! the same path (`tagan::geometry` is `tagan_runtime::geometry`).
+//!
+//! * [`geometry`]: frame conventions (read first) and rigid-body helpers;
+//! * [`camera`]: lens models (Brown-Conrady, Kannala-Brandt), Bayer layouts;
+//! * [`kinematics`]: URDF forward kinematics, Jacobians, inverse kinematics;
+//! * [`board`]: calibration targets;
+//! * [`rig`]: a robot with its cameras and targets (`rigs/*/rig.yaml`, also
+//!   built in);
+//! * [`bundle`]: the calibration bundle the controller consumes, and its
+//!   verdict;
+//! * [`controller`]: the 1 kHz catch controller and its settings file;
+//! * [`fsutil`], [`yaml`]: atomic writes, the one YAML reader;
+//! * [`testdata`]: where tests and benches find real data, and their shared
+//!   fixtures.
+
+pub mod board;
+pub mod bundle;
+pub mod camera;
+pub mod controller;
+pub mod fsutil;
+pub mod geometry;
+pub mod kinematics;
+pub mod rig;
+pub mod testdata;
+pub mod yaml;
