@@ -98,10 +98,23 @@ fn locked_dependencies(package: &str) -> BTreeSet<String> {
 #[test]
 fn the_runtime_crate_depends_on_no_image_plot_solver_thread_pool_or_window() {
     let deps = locked_dependencies("tagan-runtime");
-    assert!(deps.contains("nalgebra") && deps.contains("urdf-rs"), "{deps:?}");
+    assert!(
+        deps.contains("nalgebra") && deps.contains("urdf-rs"),
+        "{deps:?}"
+    );
     for forbidden in [
-        "image", "plotters", "rayon", "eframe", "egui", "mcap", "argmin", "indicatif", "memmap2",
-        "csv", "zstd", "tagan",
+        "image",
+        "plotters",
+        "rayon",
+        "eframe",
+        "egui",
+        "mcap",
+        "argmin",
+        "indicatif",
+        "memmap2",
+        "csv",
+        "zstd",
+        "tagan",
     ] {
         assert!(
             !deps.contains(forbidden),

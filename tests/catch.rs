@@ -107,7 +107,10 @@ fn lost_frames_or_fingertip_cameras_only_still_catch() {
 
 /// Catch-error medians (mm) over 60 throws of the simulator (seed 7), the
 /// world imaged with the controller's own bundle, servo on and off.
-fn sim_medians(freeze: bool, tweak: impl Fn(&mut tagan::controller::ControllerConfig)) -> (f64, f64) {
+fn sim_medians(
+    freeze: bool,
+    tweak: impl Fn(&mut tagan::controller::ControllerConfig),
+) -> (f64, f64) {
     let rig = tagan::testdata::rig("chiba-mvhand");
     let truth = tagan::synth::perturbed_truth(&rig, 1);
     let mut o = tagan::sim::SimOptions {

@@ -139,7 +139,6 @@ impl ResidualStats {
     }
 }
 
-
 /// Whether a camera's parameters were solved.
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
 #[serde(rename_all = "lowercase")]

@@ -283,8 +283,15 @@ pub struct CatchController {
     t_converged: Option<f64>,
 }
 
+/// `v` padded with `fill` to [`MAX_DOF`]. (Matches, not `Option`
+/// combinators, here and in [`joint_limits`]: optimised, those test a
+/// None's uninitialised payload, which valgrind's memcheck reports from
+/// the C ABI's create.)
 fn joint_vec(v: &[f64], fill: f64) -> JointVec {
-    JointVec::from_fn(|i, _| v.get(i).copied().unwrap_or(fill))
+    JointVec::from_fn(|i, _| match v.get(i) {
+        Some(x) => *x,
+        None => fill,
+    })
 }
 
 /// A rig that lacks what the controller needs.
@@ -403,12 +410,10 @@ fn joint_limits(rig: &Rig, dof: usize) -> Result<(JointVec, JointVec, JointVec),
             ),
         ));
     }
-    let vmax = JointVec::from_fn(|i, _| {
-        arm.velocity_limits()
-            .get(i)
-            .copied()
-            .filter(|v| v.is_finite() && *v > 0.0)
-            .unwrap_or(if i < dof { 1.0 } else { 0.0 })
+    let vmax = JointVec::from_fn(|i, _| match arm.velocity_limits().get(i) {
+        Some(v) if v.is_finite() && *v > 0.0 => *v,
+        _ if i < dof => 1.0,
+        _ => 0.0,
     });
     Ok((lower, upper, vmax))
 }
@@ -452,8 +457,11 @@ impl CatchController {
         let (hand_names, hand) = hand_cameras(rig, bundle, &cfg);
         let latest = vec![None; hand.len()];
         let home = JointVec::from_fn(|i, _| {
-            let h = rig.home_joints.get(i).copied().filter(|v| v.is_finite());
-            h.unwrap_or(0.0).clamp(lower[i], upper[i])
+            let h = match rig.home_joints.get(i) {
+                Some(v) if v.is_finite() => *v,
+                _ => 0.0,
+            };
+            h.clamp(lower[i], upper[i])
         });
         let entry = HistoryEntry {
             t: f64::NEG_INFINITY,

@@ -26,8 +26,8 @@ use std::path::Path;
 use tagan_runtime::bundle::Bundle;
 use tagan_runtime::controller::centroid::{self, Roi};
 use tagan_runtime::controller::{
-    CatchController, ControllerConfig, ControllerFile, HandMeasurement, MAX_DOF, Phase,
-    StepInput, StereoMeasurement,
+    CatchController, ControllerConfig, ControllerFile, HandMeasurement, MAX_DOF, Phase, StepInput,
+    StereoMeasurement,
 };
 use tagan_runtime::rig::Rig;
 
@@ -37,7 +37,10 @@ pub const TAGAN_ABI_VERSION: u32 = 1;
 
 /// Largest number of arm joints (the size of the command arrays).
 pub const TAGAN_MAX_DOF: usize = 8;
-const _: () = assert!(TAGAN_MAX_DOF == MAX_DOF, "the header's array size is the controller's");
+const _: () = assert!(
+    TAGAN_MAX_DOF == MAX_DOF,
+    "the header's array size is the controller's"
+);
 
 /// Largest number of hand-camera rows one step takes.
 pub const TAGAN_MAX_HAND_ROWS: usize = 64;
@@ -253,7 +256,11 @@ fn build(
     };
     let ctl = match CatchController::new(&rig, &bundle, cfg.clone()) {
         Ok(c) => c,
-        Err(e) => return load_failed(format!("the controller cannot run on this rig and bundle: {e}")),
+        Err(e) => {
+            return load_failed(format!(
+                "the controller cannot run on this rig and bundle: {e}"
+            ));
+        }
     };
     let names = ctl
         .hand_camera_names()
@@ -428,12 +435,17 @@ pub unsafe extern "C" fn tagan_hand_camera_count(h: *const TaganController) -> u
 /// # Safety
 /// `h` is NULL or a live handle.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn tagan_hand_camera_name(h: *const TaganController, i: u32) -> *const c_char {
+pub unsafe extern "C" fn tagan_hand_camera_name(
+    h: *const TaganController,
+    i: u32,
+) -> *const c_char {
     // SAFETY: the caller's contract.
     let Some(h) = (unsafe { h.as_ref() }) else {
         return std::ptr::null();
     };
-    h.names.get(i as usize).map_or(std::ptr::null(), |n| n.as_ptr())
+    h.names
+        .get(i as usize)
+        .map_or(std::ptr::null(), |n| n.as_ptr())
 }
 
 /// Whether hand camera `i` is in the bundle and selected (false for NULL
@@ -559,7 +571,9 @@ pub unsafe extern "C" fn tagan_step(
     }
     if input.n_hand > TAGAN_MAX_HAND_ROWS {
         let n = input.n_hand;
-        h.say(format_args!("n_hand is {n}, at most {TAGAN_MAX_HAND_ROWS} rows a step"));
+        h.say(format_args!(
+            "n_hand is {n}, at most {TAGAN_MAX_HAND_ROWS} rows a step"
+        ));
         return TaganStatus::InvalidArgument;
     }
     if input.n_hand > 0 && input.hand.is_null() {
@@ -743,7 +757,16 @@ pub unsafe extern "C" fn tagan_centroid_gray(
 ) -> TaganStatus {
     // SAFETY: the caller's contract, passed on.
     unsafe {
-        centroid_of(img, len, width, height, roi, Mosaic::Grey(threshold), min_count, out)
+        centroid_of(
+            img,
+            len,
+            width,
+            height,
+            roi,
+            Mosaic::Grey(threshold),
+            min_count,
+            out,
+        )
     }
 }
 
@@ -766,6 +789,15 @@ pub unsafe extern "C" fn tagan_centroid_bayer(
 ) -> TaganStatus {
     // SAFETY: the caller's contract, passed on.
     unsafe {
-        centroid_of(raw, len, width, height, roi, Mosaic::Bayer(threshold), min_count, out)
+        centroid_of(
+            raw,
+            len,
+            width,
+            height,
+            roi,
+            Mosaic::Bayer(threshold),
+            min_count,
+            out,
+        )
     }
 }

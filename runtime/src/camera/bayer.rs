@@ -40,4 +40,3 @@ impl BayerPattern {
         block[(y & 1) as usize][(x & 1) as usize]
     }
 }
-

@@ -369,4 +369,3 @@ fn dropout_offsets(
     }
     samples
 }
-

@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::board::{BoardSpec, Mount};
-use crate::camera::{CameraModel, LensRecord};
 use crate::camera::bayer::BayerPattern;
+use crate::camera::{CameraModel, LensRecord};
 use crate::geometry::{Iso3, PoseRecord};
 use crate::kinematics::{Chain, Robot};
 
