@@ -698,3 +698,26 @@ fn time_offsets_from_a_moving_arm_set() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("moving arm"));
     assert!(!x.exists(), "a refused synth writes nothing");
 }
+
+/// Every name of a lens model is a command-line value (clap's `ValueEnum`,
+/// which the runtime crate implements behind its `clap` feature).
+#[test]
+fn lens_models_parse_as_command_line_values() {
+    use clap::{Parser, ValueEnum};
+    use tagan::camera::LensModel;
+    for &m in LensModel::ALL {
+        for name in [m.name(), m.cli_name()].iter().chain(m.cli_aliases()) {
+            assert_eq!(<LensModel as ValueEnum>::from_str(name, false).unwrap(), m);
+        }
+    }
+    #[derive(Parser)]
+    struct Cli {
+        #[arg(long, value_enum)]
+        model: LensModel,
+    }
+    let cli = Cli::try_parse_from(["t", "--model", "fisheye"]).unwrap();
+    assert_eq!(cli.model, LensModel::KannalaBrandt);
+    let cli = Cli::try_parse_from(["t", "--model", "brown5"]).unwrap();
+    assert_eq!(cli.model, LensModel::BrownConrady);
+    assert!(Cli::try_parse_from(["t", "--model", "pinhole"]).is_err());
+}

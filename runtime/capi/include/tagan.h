@@ -126,6 +126,19 @@ typedef struct TaganStepOutput {
   struct TaganRejections rejected;
 } TaganStepOutput;
 
+// An 8-bit image: `width x height` bytes, row-major, `len` of them at
+// `data` (grey, or a raw Bayer mosaic).
+typedef struct TaganImage {
+  // The pixels.
+  const uint8_t *data;
+  // Bytes at `data` (at least `width * height`).
+  size_t len;
+  // Columns.
+  uint32_t width;
+  // Rows.
+  uint32_t height;
+} TaganImage;
+
 // A region of interest of an image (clipped to the image).
 typedef struct TaganRoi {
   // Left column.
@@ -250,34 +263,28 @@ enum TaganStatus tagan_step(struct TaganController *h,
 // `h` is NULL or a live handle.
 enum TaganStatus tagan_reset(struct TaganController *h);
 
-// The ball's centroid in a grey image (`width x height` bytes, row-major,
-// `len` bytes given): the weighted mean of the pixels above `threshold`
-// inside `roi`, if at least `min_count` are. A buffer too short, an empty
-// ROI or too few pixels give [`TaganStatus::InvalidArgument`] and
-// [`tagan_last_error`] says which. Thread-safe; no allocation.
+// The ball's centroid in a grey image: the weighted mean of the pixels
+// above `threshold` inside `roi`, if at least `min_count` are. A buffer
+// too short, an empty ROI or too few pixels give
+// [`TaganStatus::InvalidArgument`] and [`tagan_last_error`] says which.
+// Thread-safe; no allocation on success.
 //
 // # Safety
-// `img` holds `len` bytes; `roi` and `out` point to one struct each (NULL
-// is refused).
-enum TaganStatus tagan_centroid_gray(const uint8_t *img,
-                                     size_t len,
-                                     uint32_t width,
-                                     uint32_t height,
+// `img`, `roi` and `out` point to one struct each (NULL is refused), and
+// `img.data` holds `img.len` bytes.
+enum TaganStatus tagan_centroid_gray(const struct TaganImage *img,
                                      const struct TaganRoi *roi,
                                      uint8_t threshold,
                                      uint32_t min_count,
                                      struct TaganCentroid *out);
 
 // As [`tagan_centroid_gray`] on a raw Bayer mosaic (any 2x2 layout: each
-// 2x2 cell's sum against `threshold`, so the colour pattern does not
-// bias the centroid).
+// 2x2 cell's sum, 0..=1020, against `threshold`, so the colour pattern
+// does not bias the centroid).
 //
 // # Safety
 // As [`tagan_centroid_gray`].
-enum TaganStatus tagan_centroid_bayer(const uint8_t *raw,
-                                      size_t len,
-                                      uint32_t width,
-                                      uint32_t height,
+enum TaganStatus tagan_centroid_bayer(const struct TaganImage *raw,
                                       const struct TaganRoi *roi,
                                       uint16_t threshold,
                                       uint32_t min_count,

@@ -673,6 +673,21 @@ pub struct TaganCentroid {
     pub mass: f64,
 }
 
+/// An 8-bit image: `width x height` bytes, row-major, `len` of them at
+/// `data` (grey, or a raw Bayer mosaic).
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct TaganImage {
+    /// The pixels.
+    pub data: *const u8,
+    /// Bytes at `data` (at least `width * height`).
+    pub len: usize,
+    /// Columns.
+    pub width: u32,
+    /// Rows.
+    pub height: u32,
+}
+
 /// Which image a centroid is measured in.
 enum Mosaic {
     Grey(u8),
@@ -684,10 +699,7 @@ enum Mosaic {
 /// # Safety
 /// As theirs.
 unsafe fn centroid_of(
-    img: *const u8,
-    len: usize,
-    width: u32,
-    height: u32,
+    img: *const TaganImage,
     roi: *const TaganRoi,
     mosaic: Mosaic,
     min_count: u32,
@@ -695,25 +707,26 @@ unsafe fn centroid_of(
 ) -> TaganStatus {
     guarded(|| {
         // SAFETY: the caller's contract.
-        let Some(roi) = (unsafe { roi.as_ref() }) else {
-            set_last_error("roi is NULL");
+        let (Some(img), Some(roi)) = (unsafe { img.as_ref() }, unsafe { roi.as_ref() }) else {
+            set_last_error("image or roi is NULL");
             return TaganStatus::NullPointer;
         };
-        if img.is_null() || out.is_null() {
-            set_last_error("image or out is NULL");
+        if img.data.is_null() || out.is_null() {
+            set_last_error("image data or out is NULL");
             return TaganStatus::NullPointer;
         }
         // SAFETY: non-NULL, `len` bytes by the caller's contract.
-        let bytes = unsafe { std::slice::from_raw_parts(img, len) };
+        let bytes = unsafe { std::slice::from_raw_parts(img.data, img.len) };
         let roi = Roi {
             x0: roi.x0,
             y0: roi.y0,
             w: roi.w,
             h: roi.h,
         };
+        let (w, h) = (img.width, img.height);
         let found = match mosaic {
-            Mosaic::Grey(t) => centroid::centroid_gray(bytes, width, height, &roi, t, min_count),
-            Mosaic::Bayer(t) => centroid::centroid_bayer(bytes, width, height, &roi, t, min_count),
+            Mosaic::Grey(t) => centroid::centroid_gray(bytes, w, h, &roi, t, min_count),
+            Mosaic::Bayer(t) => centroid::centroid_bayer(bytes, w, h, &roi, t, min_count),
         };
         match found {
             Ok(c) => {
@@ -735,69 +748,41 @@ unsafe fn centroid_of(
     })
 }
 
-/// The ball's centroid in a grey image (`width x height` bytes, row-major,
-/// `len` bytes given): the weighted mean of the pixels above `threshold`
-/// inside `roi`, if at least `min_count` are. A buffer too short, an empty
-/// ROI or too few pixels give [`TaganStatus::InvalidArgument`] and
-/// [`tagan_last_error`] says which. Thread-safe; no allocation.
+/// The ball's centroid in a grey image: the weighted mean of the pixels
+/// above `threshold` inside `roi`, if at least `min_count` are. A buffer
+/// too short, an empty ROI or too few pixels give
+/// [`TaganStatus::InvalidArgument`] and [`tagan_last_error`] says which.
+/// Thread-safe; no allocation on success.
 ///
 /// # Safety
-/// `img` holds `len` bytes; `roi` and `out` point to one struct each (NULL
-/// is refused).
+/// `img`, `roi` and `out` point to one struct each (NULL is refused), and
+/// `img.data` holds `img.len` bytes.
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn tagan_centroid_gray(
-    img: *const u8,
-    len: usize,
-    width: u32,
-    height: u32,
+    img: *const TaganImage,
     roi: *const TaganRoi,
     threshold: u8,
     min_count: u32,
     out: *mut TaganCentroid,
 ) -> TaganStatus {
     // SAFETY: the caller's contract, passed on.
-    unsafe {
-        centroid_of(
-            img,
-            len,
-            width,
-            height,
-            roi,
-            Mosaic::Grey(threshold),
-            min_count,
-            out,
-        )
-    }
+    unsafe { centroid_of(img, roi, Mosaic::Grey(threshold), min_count, out) }
 }
 
 /// As [`tagan_centroid_gray`] on a raw Bayer mosaic (any 2x2 layout: each
-/// 2x2 cell's sum against `threshold`, so the colour pattern does not
-/// bias the centroid).
+/// 2x2 cell's sum, 0..=1020, against `threshold`, so the colour pattern
+/// does not bias the centroid).
 ///
 /// # Safety
 /// As [`tagan_centroid_gray`].
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn tagan_centroid_bayer(
-    raw: *const u8,
-    len: usize,
-    width: u32,
-    height: u32,
+    raw: *const TaganImage,
     roi: *const TaganRoi,
     threshold: u16,
     min_count: u32,
     out: *mut TaganCentroid,
 ) -> TaganStatus {
     // SAFETY: the caller's contract, passed on.
-    unsafe {
-        centroid_of(
-            raw,
-            len,
-            width,
-            height,
-            roi,
-            Mosaic::Bayer(threshold),
-            min_count,
-            out,
-        )
-    }
+    unsafe { centroid_of(raw, roi, Mosaic::Bayer(threshold), min_count, out) }
 }

@@ -29,7 +29,7 @@ fn build_replay(dir: &std::path::Path) -> std::path::PathBuf {
         .arg("-o")
         .arg(&exe)
         .arg(lib_dir().join("libtagan_capi.a"))
-        .args(["-lpthread", "-ldl", "-lm"]));
+        .args(["-lpthread", "-ldl", "-lm", "-Wl,--gc-sections"]));
     exe
 }
 

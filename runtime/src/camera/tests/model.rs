@@ -200,8 +200,7 @@ fn records_and_params() {
 }
 
 #[test]
-fn names_parsing_and_cli_values() {
-    use clap::{Parser, ValueEnum};
+fn names_parsing() {
     assert_eq!(MAX_PARAMS, 9);
     for &m in LensModel::ALL {
         // The serde name is the file name; the parameter table starts with
@@ -219,7 +218,6 @@ fn names_parsing_and_cli_values() {
         let names = [m.name(), m.cli_name()];
         for name in names.iter().chain(m.cli_aliases()) {
             assert_eq!(name.parse::<LensModel>().unwrap(), m);
-            assert_eq!(<LensModel as ValueEnum>::from_str(name, false).unwrap(), m);
         }
     }
     let (bc, kb) = (LensModel::BrownConrady, LensModel::KannalaBrandt);
@@ -242,14 +240,4 @@ fn names_parsing_and_cli_values() {
         e.to_string(),
         "unknown lens model `pinhole` (use brown5 or kannala-brandt)"
     );
-    #[derive(Parser)]
-    struct Cli {
-        #[arg(long, value_enum)]
-        model: LensModel,
-    }
-    let cli = Cli::try_parse_from(["t", "--model", "fisheye"]).unwrap();
-    assert_eq!(cli.model, kb);
-    let cli = Cli::try_parse_from(["t", "--model", "brown5"]).unwrap();
-    assert_eq!(cli.model, bc);
-    assert!(Cli::try_parse_from(["t", "--model", "pinhole"]).is_err());
 }
