@@ -487,6 +487,10 @@ impl TaganController {
 
     /// The step behind [`tagan_step`], inputs checked.
     fn step(&mut self, input: &TaganStepInput, q: &[f64], hand: &[TaganHand]) -> TaganStepOutput {
+        #[cfg(test)]
+        if tests::PANIC_IN_STEP.with(std::cell::Cell::get) {
+            panic!("a panic inside the step (the test's)");
+        }
         self.hand.clear();
         self.hand.extend(hand.iter().map(|r| HandMeasurement {
             camera: r.camera as usize,
@@ -785,4 +789,78 @@ pub unsafe extern "C" fn tagan_centroid_bayer(
 ) -> TaganStatus {
     // SAFETY: the caller's contract, passed on.
     unsafe { centroid_of(raw, roi, Mosaic::Bayer(threshold), min_count, out) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    thread_local! {
+        /// Makes the next steps on this thread panic inside the library.
+        pub(super) static PANIC_IN_STEP: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    }
+
+    /// A panic inside the step does not cross the boundary: the step
+    /// returns `Poisoned` with a message, the output is untouched, and the
+    /// handle refuses every later step (and reset) even once the cause is
+    /// gone; another handle is unaffected.
+    #[test]
+    fn a_panic_in_the_step_poisons_the_handle_and_never_crosses() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let rig = CString::new(root.join("rigs/chiba-mvhand").to_str().unwrap()).unwrap();
+        let bundle = CString::new(
+            root.join("calibrations/chiba-mvhand.yaml")
+                .to_str()
+                .unwrap(),
+        )
+        .unwrap();
+        let (mut h, mut other) = (std::ptr::null_mut(), std::ptr::null_mut());
+        // SAFETY: valid strings and out pointers.
+        unsafe {
+            assert_eq!(
+                tagan_create(rig.as_ptr(), bundle.as_ptr(), std::ptr::null(), &mut h),
+                TaganStatus::Ok
+            );
+            assert_eq!(
+                tagan_create(rig.as_ptr(), bundle.as_ptr(), std::ptr::null(), &mut other),
+                TaganStatus::Ok
+            );
+        }
+        let q = [0.0; 7];
+        let input = TaganStepInput {
+            t: 0.0,
+            q: q.as_ptr(),
+            n_q: 7,
+            stereo: std::ptr::null(),
+            hand: std::ptr::null(),
+            n_hand: 0,
+        };
+        let mut out = std::mem::MaybeUninit::<TaganStepOutput>::zeroed();
+        let message = |h| {
+            unsafe { CStr::from_ptr(tagan_message(h)) }
+                .to_string_lossy()
+                .into_owned()
+        };
+        PANIC_IN_STEP.with(|p| p.set(true));
+        let hook = std::panic::take_hook();
+        std::panic::set_hook(Box::new(|_| {}));
+        // SAFETY: valid pointers.
+        let s = unsafe { tagan_step(h, &input, out.as_mut_ptr()) };
+        std::panic::set_hook(hook);
+        PANIC_IN_STEP.with(|p| p.set(false));
+        assert_eq!(s, TaganStatus::Poisoned);
+        assert!(message(h).contains("panic was caught"), "{}", message(h));
+        // SAFETY: valid pointers.
+        unsafe {
+            assert_eq!(
+                tagan_step(h, &input, out.as_mut_ptr()),
+                TaganStatus::Poisoned
+            );
+            assert!(message(h).contains("refuses to step"), "{}", message(h));
+            assert_eq!(tagan_reset(h), TaganStatus::Poisoned);
+            assert_eq!(tagan_step(other, &input, out.as_mut_ptr()), TaganStatus::Ok);
+            tagan_free(h);
+            tagan_free(other);
+        }
+    }
 }
