@@ -78,6 +78,7 @@ pub mod settings;
 pub mod trajectory;
 pub mod triangulation;
 mod vision;
+pub mod wire;
 
 use nalgebra::{Matrix6xX, SVector};
 
