@@ -35,6 +35,8 @@
 //!   fixtures (not used by the rest of the library).
 
 // The runtime half, under the same paths as before the split.
+#[cfg(unix)]
+pub use tagan_runtime::realtime;
 pub use tagan_runtime::{
     board, bundle, camera, controller, fsutil, geometry, kinematics, rig, testdata, yaml,
 };

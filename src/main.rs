@@ -52,6 +52,10 @@ enum Command {
     Synth(cli::synth::SynthArgs),
     /// Plan a hand session's arm poses for coverage; predict every hand camera's sigma.
     Plan(cli::plan::PlanArgs),
+    /// The catch controller on the real clock: vision and robot datagrams
+    /// in (UDP, docs/wire.md), one step and one command out per tick.
+    #[cfg(unix)]
+    Run(cli::run::RunArgs),
 }
 
 /// Runs the command; the verdict says whether what it made is usable
@@ -75,6 +79,8 @@ fn run(command: &Command) -> Result<Verdict> {
         Command::Gui(a) => usable(cli::gui::run(a)),
         Command::Synth(a) => usable(cli::synth::run(a)),
         Command::Plan(a) => usable(cli::plan::run(a)),
+        #[cfg(unix)]
+        Command::Run(a) => usable(cli::run::run(a)),
     }
 }
 
@@ -91,12 +97,16 @@ fn main() -> std::process::ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
-    // SIGINT / SIGTERM remove the unfinished folders of atomic writes.
+    let cli = Cli::parse();
+    // SIGINT / SIGTERM remove the unfinished folders of atomic writes and
+    // end the process; `tagan run` instead stops its loop on them (the
+    // last command holds the arm) and writes its statistics.
     #[cfg(unix)]
-    if let Err(e) = tagan::fsutil::remove_unfinished_on_signal() {
+    if !matches!(cli.command, Command::Run(_))
+        && let Err(e) = tagan::fsutil::remove_unfinished_on_signal()
+    {
         eprintln!("warning: an interrupt will not clean up: {e}");
     }
-    let cli = Cli::parse();
     match run(&cli.command) {
         Ok(v) if v.is_usable() => std::process::ExitCode::SUCCESS,
         Ok(v) => {

@@ -15,6 +15,8 @@
 //!   verdict;
 //! * [`controller`]: the 1 kHz catch controller and its settings file;
 //! * [`fsutil`], [`yaml`]: atomic writes, the one YAML reader;
+//! * [`realtime`]: the monotonic clock, absolute-deadline sleeping,
+//!   real-time scheduling, a loop's statistics;
 //! * [`testdata`]: where tests and benches find real data, and their shared
 //!   fixtures.
 
@@ -25,6 +27,8 @@ pub mod controller;
 pub mod fsutil;
 pub mod geometry;
 pub mod kinematics;
+#[cfg(unix)]
+pub mod realtime;
 pub mod rig;
 pub mod testdata;
 pub mod yaml;

@@ -16,6 +16,8 @@ pub mod gui;
 pub mod import_lens;
 pub mod plan;
 pub mod rig;
+#[cfg(unix)]
+pub mod run;
 pub mod synth;
 #[cfg(test)]
 mod tests;

@@ -1,0 +1,694 @@
+//! The catch controller on the real clock: datagrams in ([`wire`]:
+//! centroids from the vision senders, joint states from the robot),
+//! one [`CatchController::step`] per tick at an absolute deadline, one
+//! command out. What `tagan run` runs.
+//!
+//! Each tick: sleep to the deadline ([`clock::sleep_until`]), drain every
+//! waiting datagram (each checked: a bad one is dropped and counted by
+//! reason), pair the stereo pair's left and right centroids by exposure
+//! time, step the controller with the newest joint state, send the
+//! command. Robot state older than [`ServeOptions::robot_timeout_s`] (or
+//! none yet): the controller is not stepped and the last command is sent
+//! again with phase Waiting (the arm holds), said once. No allocation in
+//! the loop after [`Server::new`].
+
+use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::controller::wire::{self, CameraId, Command, Joints, Message, WireError};
+use crate::controller::{
+    CatchController, HandMeasurement, MAX_DOF, Phase, StepInput, StereoMeasurement,
+};
+
+use zerocopy::little_endian::{F64, U32};
+
+use super::clock;
+use super::stats::{Histogram, Summary};
+
+/// Most hand-camera rows one tick passes to the controller.
+const MAX_HAND_ROWS: usize = 64;
+/// Largest datagram read (every kind is smaller).
+const DATAGRAM_BYTES: usize = 2048;
+/// Most distinct senders tracked for sequence numbers.
+const MAX_SENDERS: usize = 32;
+/// Left and right centroids pair when their exposure times agree to this (s).
+const PAIR_TOLERANCE_S: f64 = 1e-6;
+
+/// The loop's settings.
+#[derive(Debug, Clone)]
+pub struct ServeOptions {
+    /// Where the vision and robot datagrams arrive.
+    pub listen: SocketAddr,
+    /// Where the commands go (none: computed and counted, not sent).
+    pub robot: Option<SocketAddr>,
+    /// Ticks per second.
+    pub rate_hz: f64,
+    /// Stop after this long (s); none: until `stop`.
+    pub duration_s: Option<f64>,
+    /// Robot state older than this holds the arm (s; libfranka stops after
+    /// 20 missed 1 kHz packets).
+    pub robot_timeout_s: f64,
+    /// A datagram stamped this far ahead of the loop's clock is refused
+    /// (s).
+    pub future_tolerance_s: f64,
+    /// The sender id of the commands.
+    pub sender: u32,
+}
+
+impl ServeOptions {
+    /// 1 kHz, a 20 ms robot timeout, 5 ms of future tolerance.
+    pub fn new(listen: SocketAddr) -> ServeOptions {
+        ServeOptions {
+            listen,
+            robot: None,
+            rate_hz: 1000.0,
+            duration_s: None,
+            robot_timeout_s: 0.02,
+            future_tolerance_s: 0.005,
+            sender: 1,
+        }
+    }
+}
+
+/// Datagrams dropped, by reason.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Dropped {
+    /// Not a datagram of this wire format (too short, bad magic, unknown
+    /// kind, wrong size).
+    pub malformed: u64,
+    /// Another version of the wire format.
+    pub bad_version: u64,
+    /// A sequence number not above the sender's last.
+    pub repeated: u64,
+    /// Stamped ahead of the loop's clock.
+    pub future: u64,
+    /// A camera the controller does not know, or a joint count that is not
+    /// the arm's.
+    pub unknown: u64,
+    /// Non-finite numbers.
+    pub non_finite: u64,
+    /// A kind the loop does not take (commands, status), or no ball found.
+    pub ignored: u64,
+    /// More rows in one tick than the loop takes, or more senders.
+    pub overflow: u64,
+}
+
+/// What the loop measured of itself.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct LoopReport {
+    /// Ticks run.
+    pub ticks: u64,
+    /// Ticks that started later than one period after their deadline.
+    pub deadline_misses: u64,
+    /// Time between tick starts (s).
+    pub period: Summary,
+    /// Tick start after its deadline (s).
+    pub lateness: Summary,
+    /// The controller's step (s).
+    pub step: Summary,
+    /// Datagrams read.
+    pub received: u64,
+    /// Datagrams used.
+    pub accepted: u64,
+    /// Dropped, by reason.
+    pub dropped: Dropped,
+    /// Ticks held for want of fresh robot state.
+    pub held_ticks: u64,
+    /// Age of the joint state when used (s).
+    pub robot_age: Summary,
+    /// Age of a centroid (exposure to the tick that used it, s).
+    pub vision_age: Summary,
+    /// Commands sent.
+    pub commands_sent: u64,
+    /// Ticks in each phase: waiting, tracking, catching.
+    pub phase_ticks: [u64; 3],
+}
+
+/// Why the loop could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// The listening socket.
+    #[error("cannot listen on {addr}: {source}")]
+    Listen {
+        /// The address.
+        addr: SocketAddr,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// A setting out of range.
+    #[error("{0}")]
+    Options(String),
+}
+
+/// The loop's state, allocated once.
+pub struct Server {
+    ctl: CatchController,
+    opts: ServeOptions,
+    sock: UdpSocket,
+    buf: Box<[u8; DATAGRAM_BYTES]>,
+    dof: usize,
+    q: [f64; MAX_DOF],
+    robot_t: f64,
+    pending: [Option<(f64, [f64; 2])>; 2],
+    stereo: Option<StereoMeasurement>,
+    hand: Vec<HandMeasurement>,
+    senders: Vec<(u32, u64)>,
+    last: Command,
+    seq: u64,
+    said_hold: bool,
+    report: LoopReport,
+    hist: Hists,
+}
+
+struct Hists {
+    period: Histogram,
+    lateness: Histogram,
+    step: Histogram,
+    robot_age: Histogram,
+    vision_age: Histogram,
+}
+
+impl Server {
+    /// Binds the listening socket (non-blocking) and allocates every buffer.
+    pub fn new(ctl: CatchController, dof: usize, opts: ServeOptions) -> Result<Server, ServeError> {
+        if !(opts.rate_hz.is_finite() && opts.rate_hz > 0.0 && opts.rate_hz <= 20_000.0) {
+            return Err(ServeError::Options(format!(
+                "rate_hz = {} (must be in (0, 20000])",
+                opts.rate_hz
+            )));
+        }
+        let listen = |source| ServeError::Listen {
+            addr: opts.listen,
+            source,
+        };
+        let sock = UdpSocket::bind(opts.listen).map_err(listen)?;
+        sock.set_nonblocking(true).map_err(listen)?;
+        let hold = Joints::from_slices(
+            &ctl.last_command().as_slice()[..dof],
+            &[0.0; MAX_DOF][..dof],
+        )
+        .unwrap_or_default();
+        let last = Command::new(opts.sender, 0, 0.0, &hold, Phase::Waiting, 0, 0);
+        Ok(Server {
+            ctl,
+            sock,
+            buf: Box::new([0; DATAGRAM_BYTES]),
+            dof,
+            q: [0.0; MAX_DOF],
+            robot_t: f64::NEG_INFINITY,
+            pending: [None, None],
+            stereo: None,
+            hand: Vec::with_capacity(MAX_HAND_ROWS),
+            senders: Vec::with_capacity(MAX_SENDERS),
+            last,
+            seq: 0,
+            said_hold: false,
+            report: LoopReport::default(),
+            hist: Hists {
+                period: Histogram::new(0.1),
+                lateness: Histogram::new(0.1),
+                step: Histogram::new(0.01),
+                robot_age: Histogram::new(0.1),
+                vision_age: Histogram::new(0.2),
+            },
+            opts,
+        })
+    }
+
+    /// The address the loop listens on (the port, when it was 0).
+    pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
+        self.sock.local_addr()
+    }
+
+    /// Runs until `stop` is set or the duration is over; what it measured.
+    pub fn run(mut self, stop: &AtomicBool) -> LoopReport {
+        let period = 1.0 / self.opts.rate_hz;
+        let start = clock::now_s();
+        let end = self.opts.duration_s.map_or(f64::INFINITY, |d| start + d);
+        let (mut deadline, mut last_start) = (start, f64::NAN);
+        while !stop.load(Ordering::Relaxed) && deadline < end {
+            clock::sleep_until(deadline);
+            let now = clock::now_s();
+            self.hist.lateness.add(now - deadline);
+            if now - deadline > period {
+                self.report.deadline_misses += 1;
+            }
+            if last_start.is_finite() {
+                self.hist.period.add(now - last_start);
+            }
+            last_start = now;
+            self.tick(now);
+            deadline += period;
+            // After a long stall, skip the missed ticks instead of bursting.
+            if deadline < now - period {
+                deadline = now + period;
+            }
+        }
+        self.finish()
+    }
+
+    fn finish(mut self) -> LoopReport {
+        let h = &self.hist;
+        self.report.period = h.period.summary();
+        self.report.lateness = h.lateness.summary();
+        self.report.step = h.step.summary();
+        self.report.robot_age = h.robot_age.summary();
+        self.report.vision_age = h.vision_age.summary();
+        self.report
+    }
+
+    /// One tick at `now`.
+    fn tick(&mut self, now: f64) {
+        self.report.ticks += 1;
+        self.hand.clear();
+        self.stereo = None;
+        self.drain(now);
+        let age = now - self.robot_t;
+        // NaN (no state yet: -inf) holds too.
+        if age.is_nan() || age > self.opts.robot_timeout_s {
+            self.hold(now);
+            return;
+        }
+        self.said_hold = false;
+        self.hist.robot_age.add(age);
+        let t0 = clock::now_s();
+        let out = self.ctl.step(&StepInput {
+            t: now,
+            q: &self.q[..self.dof],
+            stereo: self.stereo,
+            hand: &self.hand,
+        });
+        self.hist.step.add(clock::now_s() - t0);
+        self.report.phase_ticks[Command::phase_code(out.phase) as usize] += 1;
+        let joints = Joints {
+            dof: self.dof as u32,
+            q: out.q_cmd.into(),
+            qd: out.qd_cmd.into(),
+        };
+        let mut flags = 0;
+        if out.corrected {
+            flags |= Command::CORRECTED;
+        }
+        let r = out.rejected;
+        if r.non_finite + r.stale + r.unknown_camera + r.geometry + r.inconsistent > 0 {
+            flags |= Command::REJECTED;
+        }
+        let plan = self.ctl.plan_basis().map_or(0, |b| b.plan);
+        self.seq += 1;
+        self.last = Command::new(
+            self.opts.sender,
+            self.seq,
+            now,
+            &joints,
+            out.phase,
+            plan,
+            flags,
+        );
+        self.send();
+    }
+
+    /// No fresh robot state: the last command again, phase Waiting.
+    fn hold(&mut self, now: f64) {
+        self.report.held_ticks += 1;
+        self.report.phase_ticks[0] += 1;
+        if !self.said_hold && self.robot_t.is_finite() {
+            // Once per outage (stderr: the loop's only print).
+            eprintln!(
+                "tagan run: robot state {:.1} ms old (limit {:.1} ms): holding the last command",
+                (now - self.robot_t) * 1e3,
+                self.opts.robot_timeout_s * 1e3
+            );
+            self.said_hold = true;
+        }
+        self.seq += 1;
+        self.last.header = wire::Header::new(wire::Kind::Command, self.opts.sender, self.seq);
+        self.last.t = F64::new(now);
+        self.last.phase = U32::new(Command::WAITING);
+        self.send();
+    }
+
+    fn send(&mut self) {
+        if let Some(robot) = self.opts.robot
+            && self.sock.send_to(self.last.as_bytes(), robot).is_ok()
+        {
+            self.report.commands_sent += 1;
+        }
+    }
+
+    /// Reads every waiting datagram.
+    fn drain(&mut self, now: f64) {
+        loop {
+            let n = match self.sock.recv_from(&mut self.buf[..]) {
+                Ok((n, _)) => n,
+                Err(_) => return,
+            };
+            self.report.received += 1;
+            let msg = wire::parse(&self.buf[..n]);
+            match msg {
+                Ok(m) => self.take(m, now),
+                Err(WireError::BadVersion { .. }) => self.report.dropped.bad_version += 1,
+                Err(_) => self.report.dropped.malformed += 1,
+            }
+        }
+    }
+
+    /// Whether `(sender, seq)` is new (above the sender's last), recording it.
+    fn fresh(&mut self, sender: u32, seq: u64) -> bool {
+        let known = self.senders.iter().position(|(s, _)| *s == sender);
+        match known {
+            Some(k) if seq <= self.senders[k].1 => {
+                self.report.dropped.repeated += 1;
+                false
+            }
+            Some(k) => {
+                self.senders[k].1 = seq;
+                true
+            }
+            None if self.senders.len() < MAX_SENDERS => {
+                self.senders.push((sender, seq));
+                true
+            }
+            None => {
+                self.report.dropped.overflow += 1;
+                false
+            }
+        }
+    }
+
+    fn take(&mut self, msg: Message, now: f64) {
+        let header = match &msg {
+            Message::Centroid(c) => c.header,
+            Message::JointState(j) => j.header,
+            Message::Command(c) => c.header,
+            Message::Status(s) => s.header,
+        };
+        match msg {
+            Message::Centroid(c) => {
+                let (t, uv) = (c.t_img(), c.uv());
+                if !c.found() {
+                    self.report.dropped.ignored += 1;
+                } else if !(t.is_finite() && uv.iter().all(|v| v.is_finite())) {
+                    self.report.dropped.non_finite += 1;
+                } else if t > now + self.opts.future_tolerance_s {
+                    self.report.dropped.future += 1;
+                } else if self.fresh(header.sender(), header.seq()) {
+                    self.centroid(c.camera(), t, uv, now);
+                }
+            }
+            Message::JointState(j) => self.joint_state(header, j.t(), j.joints(), now),
+            Message::Command(_) | Message::Status(_) => self.report.dropped.ignored += 1,
+        }
+    }
+
+    /// A joint state: the arm's, finite, not from the future, newer than
+    /// the last.
+    fn joint_state(&mut self, header: wire::Header, t: f64, joints: Joints, now: f64) {
+        let q = &joints.q[..(joints.dof as usize).min(MAX_DOF)];
+        if joints.dof as usize != self.dof {
+            self.report.dropped.unknown += 1;
+        } else if !(t.is_finite() && q.iter().all(|v| v.is_finite())) {
+            self.report.dropped.non_finite += 1;
+        } else if t > now + self.opts.future_tolerance_s {
+            self.report.dropped.future += 1;
+        } else if t <= self.robot_t {
+            self.report.dropped.repeated += 1;
+        } else if self.fresh(header.sender(), header.seq()) {
+            self.q[..self.dof].copy_from_slice(q);
+            self.robot_t = t;
+            self.report.accepted += 1;
+        }
+    }
+
+    /// A fresh centroid: a hand row, or one side of a stereo pair.
+    fn centroid(&mut self, camera: Option<CameraId>, t: f64, uv: [f64; 2], now: f64) {
+        let side = match camera {
+            Some(CameraId::Hand(i)) if (i as usize) < self.ctl.hand_camera_names().len() => {
+                if self.hand.len() < MAX_HAND_ROWS {
+                    self.hand.push(HandMeasurement {
+                        camera: i as usize,
+                        t_img: t,
+                        uv,
+                    });
+                    self.report.accepted += 1;
+                    self.hist.vision_age.add(now - t);
+                } else {
+                    self.report.dropped.overflow += 1;
+                }
+                return;
+            }
+            Some(CameraId::StereoLeft) => 0,
+            Some(CameraId::StereoRight) => 1,
+            _ => {
+                self.report.dropped.unknown += 1;
+                return;
+            }
+        };
+        self.pending[side] = Some((t, uv));
+        self.report.accepted += 1;
+        if let (Some((tl, l)), Some((tr, r))) = (self.pending[0], self.pending[1])
+            && (tl - tr).abs() <= PAIR_TOLERANCE_S
+        {
+            self.stereo = Some(StereoMeasurement {
+                t_img: tl,
+                uv_left: l,
+                uv_right: r,
+            });
+            self.hist.vision_age.add(now - tl);
+            self.pending = [None, None];
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::{Arc, Mutex};
+
+    use super::*;
+    use crate::bundle::Bundle;
+    use crate::controller::ControllerConfig;
+    use crate::controller::wire::JointState;
+    use crate::rig::Rig;
+    use crate::testdata::{Throw, rig_dir};
+
+    const LOOPBACK: &str = "127.0.0.1:0";
+
+    /// What the fake robot saw: the commands, in order.
+    struct RobotLog {
+        commands: Vec<(f64, [f64; MAX_DOF], u32)>,
+    }
+
+    /// A loop over loopback for `seconds`: the server at 1 kHz, a robot
+    /// that follows the commands and sends its joint state at 1 kHz (until
+    /// `robot_stops_at`, s after the start), a stereo sender at 500 Hz and
+    /// the hand cameras at 60 Hz seeing a throw through the bundle's
+    /// cameras, and `garbage` random datagrams a tick on the server's port.
+    fn run_loop(seconds: f64, robot_stops_at: f64, garbage: usize) -> (LoopReport, RobotLog, Rig) {
+        let rig = Rig::load(&rig_dir("chiba-mvhand")).unwrap();
+        let bundle = Bundle::nominal(&rig);
+        let dof = rig.arm.dof();
+        let ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
+        let robot = UdpSocket::bind(LOOPBACK).unwrap();
+        robot.set_nonblocking(true).unwrap();
+        let mut opts = ServeOptions::new(LOOPBACK.parse().unwrap());
+        opts.robot = Some(robot.local_addr().unwrap());
+        opts.duration_s = Some(seconds);
+        let server = Server::new(ctl, dof, opts).unwrap();
+        let addr = server.local_addr().unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let t0 = clock::now_s();
+        let q0 = Throw::ready(&rig);
+        let arm = Arc::new(Mutex::new(q0));
+        let done = Arc::new(AtomicBool::new(false));
+        let robot_thread = {
+            let (arm, done, rig_arm) = (arm.clone(), done.clone(), rig.arm.clone());
+            std::thread::spawn(move || {
+                let mut log = RobotLog {
+                    commands: Vec::new(),
+                };
+                let (mut buf, mut seq) = ([0u8; 512], 0u64);
+                let mut next = clock::now_s();
+                while !done.load(Ordering::Relaxed) {
+                    while let Ok(n) = robot.recv(&mut buf) {
+                        if let Ok(Message::Command(c)) = wire::parse(&buf[..n]) {
+                            let q: [f64; MAX_DOF] = std::array::from_fn(|i| c.q_cmd[i].get());
+                            log.commands.push((c.t(), q, c.phase.get()));
+                            let mut a = arm.lock().unwrap();
+                            a.as_mut_slice()[..rig_arm.dof()].copy_from_slice(&q[..rig_arm.dof()]);
+                        }
+                    }
+                    clock::sleep_until(next);
+                    let now = clock::now_s();
+                    if now - t0 < robot_stops_at {
+                        let q = *arm.lock().unwrap();
+                        let joints = Joints::from_slices(&q.as_slice()[..dof], &[0.0; 7]).unwrap();
+                        seq += 1;
+                        let js = JointState::new(7, seq, now, &joints);
+                        let _ = robot.send_to(js.as_bytes(), addr);
+                        next += 1e-3;
+                    }
+                }
+                log
+            })
+        };
+        let vision_thread = {
+            let (arm, done, rig) = (arm.clone(), done.clone(), rig.clone());
+            let throw = Throw::new(&rig, &bundle);
+            std::thread::spawn(move || {
+                let sock = UdpSocket::bind(LOOPBACK).unwrap();
+                let (mut seq, mut k) = (0u64, 0u64);
+                let mut rng = 12345u64;
+                let start = t0 + 0.05;
+                let mut hand = Vec::new();
+                while !done.load(Ordering::Relaxed) {
+                    let now = clock::now_s();
+                    let tau = now - start;
+                    k += 1;
+                    if (0.0..0.6).contains(&tau) && k.is_multiple_of(2) {
+                        if let Some(s) = throw.stereo(tau) {
+                            for (side, uv) in [
+                                (CameraId::StereoLeft, s.uv_left),
+                                (CameraId::StereoRight, s.uv_right),
+                            ] {
+                                seq += 1;
+                                let c = wire::Centroid::new(
+                                    3,
+                                    seq,
+                                    side,
+                                    now,
+                                    uv,
+                                    20.0,
+                                    wire::Centroid::FOUND,
+                                );
+                                let _ = sock.send_to(c.as_bytes(), addr);
+                            }
+                        }
+                        if k.is_multiple_of(17) {
+                            let q = *arm.lock().unwrap();
+                            let wt = rig.arm.forward(&q.as_slice()[..rig.arm.dof()]);
+                            hand.clear();
+                            throw.hand(tau, &wt, &mut hand);
+                            for h in &hand {
+                                seq += 1;
+                                let c = wire::Centroid::new(
+                                    3,
+                                    seq,
+                                    CameraId::Hand(h.camera as u32),
+                                    now,
+                                    h.uv,
+                                    9.0,
+                                    wire::Centroid::FOUND,
+                                );
+                                let _ = sock.send_to(c.as_bytes(), addr);
+                            }
+                        }
+                    }
+                    for _ in 0..garbage {
+                        // xorshift: random lengths and bytes, some with the magic.
+                        rng ^= rng << 13;
+                        rng ^= rng >> 7;
+                        rng ^= rng << 17;
+                        let len = (rng % 200) as usize;
+                        let mut bytes: Vec<u8> =
+                            (0..len).map(|i| (rng >> (i % 56)) as u8).collect();
+                        if len >= 4 && rng.is_multiple_of(3) {
+                            bytes[..4].copy_from_slice(b"TGWR");
+                        }
+                        let _ = sock.send_to(&bytes, addr);
+                    }
+                    clock::sleep_until(now + 1e-3);
+                }
+            })
+        };
+        let report = server.run(&stop);
+        done.store(true, Ordering::Relaxed);
+        vision_thread.join().unwrap();
+        let log = robot_thread.join().unwrap();
+        (report, log, rig)
+    }
+
+    fn check_commands(log: &RobotLog, rig: &Rig) {
+        let (lo, hi) = (rig.arm.lower_limits(), rig.arm.upper_limits());
+        for (t, q, _) in &log.commands {
+            for i in 0..rig.arm.dof() {
+                assert!(
+                    q[i].is_finite() && q[i] >= lo[i] - 1e-9 && q[i] <= hi[i] + 1e-9,
+                    "t {t}: joint {i} = {}",
+                    q[i]
+                );
+            }
+        }
+    }
+
+    /// A throw over loopback at 1 kHz on the real clock: the loop ticks on
+    /// time (on a loaded 2-core test machine: few misses), takes the
+    /// datagrams, tracks and catches, and every command the robot gets is
+    /// finite and within the joint limits.
+    #[test]
+    fn a_throw_over_loopback_on_the_real_clock() {
+        let (r, log, rig) = run_loop(1.0, f64::INFINITY, 0);
+        println!(
+            "loopback: {} ticks, {} misses, period p50 {:.1} p99 {:.1} max {:.1} us, step p50 {:.1} p99 {:.1} us, received {}, accepted {}, dropped {:?}, held {}, phases {:?}, vision age p50 {:.2} ms",
+            r.ticks,
+            r.deadline_misses,
+            r.period.p50_s * 1e6,
+            r.period.p99_s * 1e6,
+            r.period.max_s * 1e6,
+            r.step.p50_s * 1e6,
+            r.step.p99_s * 1e6,
+            r.received,
+            r.accepted,
+            r.dropped,
+            r.held_ticks,
+            r.phase_ticks,
+            r.vision_age.p50_s * 1e3
+        );
+        assert!((900..=1010).contains(&r.ticks), "{} ticks", r.ticks);
+        assert!(r.deadline_misses < 100, "{} misses", r.deadline_misses);
+        assert!(
+            r.phase_ticks[1] + r.phase_ticks[2] > 100,
+            "{:?}",
+            r.phase_ticks
+        );
+        assert!(
+            r.accepted > 1000 && r.dropped == Dropped::default(),
+            "{} {:?}",
+            r.accepted,
+            r.dropped
+        );
+        assert!(
+            log.commands.len() as u64 >= r.commands_sent * 9 / 10,
+            "{} of {}",
+            log.commands.len(),
+            r.commands_sent
+        );
+        check_commands(&log, &rig);
+    }
+
+    /// Faults on the wire: garbage datagrams every tick are dropped and
+    /// counted; the robot falling silent holds the arm (the last command
+    /// again, phase Waiting) and is said; no command is non-finite or out
+    /// of limits.
+    #[test]
+    fn garbage_and_a_silent_robot_are_survived() {
+        let (r, log, rig) = run_loop(0.8, 0.4, 10);
+        println!(
+            "faults: dropped {:?}, held {} ticks, received {}",
+            r.dropped, r.held_ticks, r.received
+        );
+        assert!(
+            r.dropped.malformed + r.dropped.bad_version > 1000,
+            "{:?}",
+            r.dropped
+        );
+        assert!(r.held_ticks > 200, "{} held ticks", r.held_ticks);
+        let after: Vec<_> = log
+            .commands
+            .iter()
+            .filter(|(t, _, _)| *t > log.commands[0].0 + 0.5)
+            .collect();
+        assert!(!after.is_empty() && after.iter().all(|(_, _, phase)| *phase == Command::WAITING));
+        // Held: the same position every time.
+        assert!(after.windows(2).all(|w| w[0].1 == w[1].1));
+        check_commands(&log, &rig);
+    }
+}
