@@ -483,6 +483,61 @@ mod tests {
     /// the hand cameras at 60 Hz seeing a throw through the bundle's
     /// cameras, and `garbage` random datagrams a tick on the server's port.
     fn run_loop(seconds: f64, robot_stops_at: f64, garbage: usize) -> (LoopReport, RobotLog, Rig) {
+        run_lossy(seconds, robot_stops_at, garbage, Faults::default())
+    }
+
+    /// Faults on the vision senders' datagrams: each dropped, sent twice,
+    /// or held back and sent after the next one, with these probabilities.
+    #[derive(Debug, Clone, Copy, Default)]
+    struct Faults {
+        drop: f64,
+        duplicate: f64,
+        reorder: f64,
+    }
+
+    /// A vision sender's socket with [`Faults`] (xorshift, seeded).
+    struct Lossy {
+        sock: UdpSocket,
+        to: SocketAddr,
+        faults: Faults,
+        rng: u64,
+        held: Option<Vec<u8>>,
+    }
+
+    impl Lossy {
+        fn uniform(&mut self) -> f64 {
+            self.rng ^= self.rng << 13;
+            self.rng ^= self.rng >> 7;
+            self.rng ^= self.rng << 17;
+            (self.rng >> 11) as f64 / (1u64 << 53) as f64
+        }
+
+        fn send(&mut self, bytes: &[u8]) {
+            let (p_drop, p_dup, p_reorder) =
+                (self.faults.drop, self.faults.duplicate, self.faults.reorder);
+            if self.uniform() < p_drop {
+                return;
+            }
+            if self.held.is_none() && self.uniform() < p_reorder {
+                self.held = Some(bytes.to_vec());
+                return;
+            }
+            let _ = self.sock.send_to(bytes, self.to);
+            if self.uniform() < p_dup {
+                let _ = self.sock.send_to(bytes, self.to);
+            }
+            if let Some(h) = self.held.take() {
+                let _ = self.sock.send_to(&h, self.to);
+            }
+        }
+    }
+
+    fn run_lossy(
+        seconds: f64,
+        robot_stops_at: f64,
+        garbage: usize,
+        faults: Faults,
+    ) -> (LoopReport, RobotLog, Rig) {
         let rig = Rig::load(&rig_dir("chiba-mvhand")).unwrap();
         let bundle = Bundle::nominal(&rig);
         let dof = rig.arm.dof();
@@ -535,6 +590,13 @@ mod tests {
             let throw = Throw::new(&rig, &bundle);
             std::thread::spawn(move || {
                 let sock = UdpSocket::bind(LOOPBACK).unwrap();
+                let mut lossy = Lossy {
+                    sock: sock.try_clone().unwrap(),
+                    to: addr,
+                    faults,
+                    rng: 0x9e37_79b9_7f4a_7c15,
+                    held: None,
+                };
                 let (mut seq, mut k) = (0u64, 0u64);
                 let mut rng = 12345u64;
                 let start = t0 + 0.05;
@@ -559,7 +621,7 @@ mod tests {
                                     20.0,
                                     wire::Centroid::FOUND,
                                 );
-                                let _ = sock.send_to(c.as_bytes(), addr);
+                                lossy.send(c.as_bytes());
                             }
                         }
                         if k.is_multiple_of(17) {
@@ -578,7 +640,7 @@ mod tests {
                                     9.0,
                                     wire::Centroid::FOUND,
                                 );
-                                let _ = sock.send_to(c.as_bytes(), addr);
+                                lossy.send(c.as_bytes());
                             }
                         }
                     }
@@ -621,8 +683,10 @@ mod tests {
 
     /// A throw over loopback at 1 kHz on the real clock: the loop ticks on
     /// time (on a loaded 2-core test machine: few misses), takes the
-    /// datagrams, tracks and catches, and every command the robot gets is
-    /// finite and within the joint limits.
+    /// datagrams and tracks the throw (alone it catches: 656 ticks of 1000
+    /// catching; beside the other loopback tests it may not reach the
+    /// catch, so only tracking is asserted), and every command the robot
+    /// gets is finite and within the joint limits.
     #[test]
     fn a_throw_over_loopback_on_the_real_clock() {
         let (r, log, rig) = run_loop(1.0, f64::INFINITY, 0);
@@ -689,6 +753,45 @@ mod tests {
         assert!(!after.is_empty() && after.iter().all(|(_, _, phase)| *phase == Command::WAITING));
         // Held: the same position every time.
         assert!(after.windows(2).all(|w| w[0].1 == w[1].1));
+        check_commands(&log, &rig);
+    }
+
+    /// 30 % of the vision datagrams lost, then 5 % duplicated and 5 %
+    /// reordered: the duplicates and the late ones are dropped as repeated
+    /// (sequence numbers only rise), the throw is still tracked (measured
+    /// alone: 141 ticks tracking and 652-654 catching, as clean; with the
+    /// other loopback tests running beside it on 2 cores a run may track
+    /// without reaching the catch, so that is not asserted), and every
+    /// command is finite and within the limits.
+    #[test]
+    fn lost_duplicated_and_reordered_vision_datagrams_are_survived() {
+        let lossy = Faults {
+            drop: 0.3,
+            ..Faults::default()
+        };
+        let (r, log, rig) = run_lossy(1.0, f64::INFINITY, 0, lossy);
+        println!(
+            "30 % lost: accepted {}, dropped {:?}, phases {:?}",
+            r.accepted, r.dropped, r.phase_ticks
+        );
+        assert!(r.phase_ticks[2] > 100, "{:?}", r.phase_ticks);
+        check_commands(&log, &rig);
+        let shuffled = Faults {
+            drop: 0.0,
+            duplicate: 0.05,
+            reorder: 0.05,
+        };
+        let (r, log, rig) = run_lossy(1.0, f64::INFINITY, 0, shuffled);
+        println!(
+            "5 % duplicated, 5 % reordered: accepted {}, dropped {:?}, phases {:?}",
+            r.accepted, r.dropped, r.phase_ticks
+        );
+        assert!(r.dropped.repeated > 5, "{:?}", r.dropped);
+        assert!(
+            r.phase_ticks[1] + r.phase_ticks[2] > 100,
+            "{:?}",
+            r.phase_ticks
+        );
         check_commands(&log, &rig);
     }
 }
