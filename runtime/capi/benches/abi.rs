@@ -48,32 +48,8 @@ fn main() {
             let t0 = Instant::now();
             let o = std::hint::black_box(ctl.step(std::hint::black_box(&input)));
             let dt_rust = t0.elapsed().as_secs_f64();
-            let stereo = tick.stereo.map(|s| TaganStereo {
-                t_img: s.t_img,
-                uv_left: s.uv_left,
-                uv_right: s.uv_right,
-            });
-            let hand: Vec<TaganHand> = tick
-                .hand
-                .iter()
-                .map(|m| TaganHand {
-                    camera: m.camera as u32,
-                    t_img: m.t_img,
-                    uv: m.uv,
-                })
-                .collect();
-            let c_in = TaganStepInput {
-                t: tick.t,
-                q: tick.q.as_ptr(),
-                n_q: tick.q.len(),
-                stereo: stereo.as_ref().map_or(null(), |s| s as *const TaganStereo),
-                hand: if hand.is_empty() {
-                    null()
-                } else {
-                    hand.as_ptr()
-                },
-                n_hand: hand.len(),
-            };
+            let c = common::CInputs::of(tick);
+            let c_in = c.input(tick.t, &tick.q);
             let t1 = Instant::now();
             // SAFETY: valid pointers with these counts.
             let s = unsafe { tagan_step(std::hint::black_box(h), &c_in, out.as_mut_ptr()) };

@@ -41,26 +41,7 @@ fn the_step_through_the_abi_never_allocates() {
     let (rig_dir, bundle_path, rig, bundle, truth) = common::rig_and_bundles();
     let ticks = common::record(&rig, &bundle, &truth);
     // The C host's own input structs, built before the loop.
-    let inputs: Vec<(Option<TaganStereo>, Vec<TaganHand>)> = ticks
-        .iter()
-        .map(|t| {
-            let s = t.stereo.map(|s| TaganStereo {
-                t_img: s.t_img,
-                uv_left: s.uv_left,
-                uv_right: s.uv_right,
-            });
-            let h = t
-                .hand
-                .iter()
-                .map(|m| TaganHand {
-                    camera: m.camera as u32,
-                    t_img: m.t_img,
-                    uv: m.uv,
-                })
-                .collect();
-            (s, h)
-        })
-        .collect();
+    let inputs: Vec<common::CInputs> = ticks.iter().map(common::CInputs::of).collect();
     let (r, b) = (
         CString::new(rig_dir.to_str().unwrap()).unwrap(),
         CString::new(bundle_path.to_str().unwrap()).unwrap(),
@@ -73,19 +54,8 @@ fn the_step_through_the_abi_never_allocates() {
     );
     let mut out = std::mem::MaybeUninit::<TaganStepOutput>::zeroed();
     let (mut allocs, mut used, mut refused) = (0, 0, 0);
-    for (tick, (stereo, hand)) in ticks.iter().zip(&inputs) {
-        let input = TaganStepInput {
-            t: tick.t,
-            q: tick.q.as_ptr(),
-            n_q: tick.q.len(),
-            stereo: stereo.as_ref().map_or(null(), |s| s as *const TaganStereo),
-            hand: if hand.is_empty() {
-                null()
-            } else {
-                hand.as_ptr()
-            },
-            n_hand: hand.len(),
-        };
+    for (tick, c) in ticks.iter().zip(&inputs) {
+        let input = c.input(tick.t, &tick.q);
         let before = ALLOCS.load(Ordering::Relaxed);
         // SAFETY: valid pointers with these counts.
         let s = unsafe { tagan_step(h, &input, out.as_mut_ptr()) };

@@ -347,20 +347,10 @@ fn a_fuzz_of_random_inputs_keeps_the_command_finite_and_in_limits() {
         let corrupt = rng.random_bool(0.3);
         let mut t = tick.t;
         let mut q_in = q.clone();
-        let mut stereo = tick.stereo.map(|s| TaganStereo {
-            t_img: s.t_img,
-            uv_left: s.uv_left,
-            uv_right: s.uv_right,
-        });
-        let mut hand: Vec<TaganHand> = tick
-            .hand
-            .iter()
-            .map(|m| TaganHand {
-                camera: m.camera as u32,
-                t_img: m.t_img,
-                uv: m.uv,
-            })
-            .collect();
+        let common::CInputs {
+            mut stereo,
+            mut hand,
+        } = common::CInputs::of(tick);
         if corrupt {
             match rng.random_range(0..5) {
                 0 => t = wild(&mut rng, t - 0.01..t + 0.01),
@@ -391,18 +381,8 @@ fn a_fuzz_of_random_inputs_keeps_the_command_finite_and_in_limits() {
                 }
             }
         }
-        let input = TaganStepInput {
-            t,
-            q: q_in.as_ptr(),
-            n_q: 7,
-            stereo: stereo.as_ref().map_or(null(), |s| s as *const TaganStereo),
-            hand: if hand.is_empty() {
-                null()
-            } else {
-                hand.as_ptr()
-            },
-            n_hand: hand.len(),
-        };
+        let c = common::CInputs { stereo, hand };
+        let input = c.input(t, &q_in);
         // SAFETY: valid pointers with these counts.
         let s = unsafe { tagan_step(h, &input, out.as_mut_ptr()) };
         assert!(

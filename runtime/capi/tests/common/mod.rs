@@ -86,6 +86,53 @@ pub fn record(rig: &Rig, bundle: &Bundle, truth: &Bundle) -> Vec<Tick> {
     ticks
 }
 
+/// A tick's measurements as the C ABI's structs (what a C host builds),
+/// and the step input pointing at them.
+pub struct CInputs {
+    pub stereo: Option<tagan_capi::TaganStereo>,
+    pub hand: Vec<tagan_capi::TaganHand>,
+}
+
+impl CInputs {
+    pub fn of(tick: &Tick) -> CInputs {
+        CInputs {
+            stereo: tick.stereo.map(|s| tagan_capi::TaganStereo {
+                t_img: s.t_img,
+                uv_left: s.uv_left,
+                uv_right: s.uv_right,
+            }),
+            hand: tick
+                .hand
+                .iter()
+                .map(|m| tagan_capi::TaganHand {
+                    camera: m.camera as u32,
+                    t_img: m.t_img,
+                    uv: m.uv,
+                })
+                .collect(),
+        }
+    }
+
+    /// The input at time `t` with joints `q` (pointers into `self` and `q`).
+    pub fn input(&self, t: f64, q: &[f64]) -> tagan_capi::TaganStepInput {
+        tagan_capi::TaganStepInput {
+            t,
+            q: q.as_ptr(),
+            n_q: q.len(),
+            stereo: self
+                .stereo
+                .as_ref()
+                .map_or(std::ptr::null(), |s| s as *const tagan_capi::TaganStereo),
+            hand: if self.hand.is_empty() {
+                std::ptr::null()
+            } else {
+                self.hand.as_ptr()
+            },
+            n_hand: self.hand.len(),
+        }
+    }
+}
+
 /// The recording's bytes (the format `examples/replay.c` documents).
 pub fn encode(ticks: &[Tick], dof: usize) -> Vec<u8> {
     let mut b = Vec::new();
