@@ -774,7 +774,11 @@ mod tests {
             "30 % lost: accepted {}, dropped {:?}, phases {:?}",
             r.accepted, r.dropped, r.phase_ticks
         );
-        assert!(r.phase_ticks[2] > 100, "{:?}", r.phase_ticks);
+        assert!(
+            r.phase_ticks[1] + r.phase_ticks[2] > 100,
+            "{:?}",
+            r.phase_ticks
+        );
         check_commands(&log, &rig);
         let shuffled = Faults {
             drop: 0.0,
