@@ -56,6 +56,10 @@ enum Command {
     /// in (UDP, docs/wire.md), one step and one command out per tick.
     #[cfg(unix)]
     Run(cli::run::RunArgs),
+    /// The simulated world's processes on the real clock (robot, stereo
+    /// and hand vision senders) for a `tagan run` over UDP.
+    #[cfg(unix)]
+    Sim(cli::sim::SimArgs),
 }
 
 /// Runs the command; the verdict says whether what it made is usable
@@ -81,6 +85,8 @@ fn run(command: &Command) -> Result<Verdict> {
         Command::Plan(a) => usable(cli::plan::run(a)),
         #[cfg(unix)]
         Command::Run(a) => usable(cli::run::run(a)),
+        #[cfg(unix)]
+        Command::Sim(a) => usable(cli::sim::run(a)),
     }
 }
 

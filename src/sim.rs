@@ -28,6 +28,8 @@ pub mod plot;
 pub mod scenario;
 pub mod sensors;
 pub mod study;
+#[cfg(unix)]
+pub mod remote;
 mod throw;
 pub mod world;
 
@@ -234,7 +236,7 @@ pub struct TrialResult {
 
 impl TrialResult {
     /// A throw not judged yet: no catch, infinitely far.
-    fn unjudged() -> TrialResult {
+    pub(crate) fn unjudged() -> TrialResult {
         TrialResult {
             success: false,
             catch_error_m: f64::INFINITY,

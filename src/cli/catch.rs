@@ -11,6 +11,9 @@ use tagan::sim::{CatchReport, Scenario, SimOptions, plot_trial, run_trials};
 
 use super::values::count;
 
+#[cfg(unix)]
+mod remote;
+
 /// Arguments of `tagan catch`.
 #[derive(clap::Args)]
 pub struct CatchArgs {
@@ -66,6 +69,9 @@ pub struct CatchArgs {
     /// folder's controller.yaml, if it has one.
     #[arg(long)]
     pub controller: Option<PathBuf>,
+    #[cfg(unix)]
+    #[command(flatten)]
+    pub remote_args: remote::RemoteArgs,
 }
 
 /// The truth a bundle was made from: `truth.yaml` beside its capture set,
@@ -94,6 +100,10 @@ pub fn run(args: &CatchArgs) -> Result<()> {
     if args.study {
         return study(args, &rig, &truth, &bundle, &opts);
     }
+    #[cfg(unix)]
+    if args.remote_args.spawn || args.remote_args.remote.is_some() {
+        return remote_throws(args, &opts, truth_path.as_deref());
+    }
     let report = run_trials(&rig, &truth, &bundle, &opts)?;
     if let Some(dir) = &args.plot {
         std::fs::create_dir_all(dir)?;
@@ -109,6 +119,44 @@ pub fn run(args: &CatchArgs) -> Result<()> {
         return Ok(());
     }
     print_summary(args, &report, &opts, truth_path.as_deref())
+}
+
+/// `--spawn` / `--remote`: the throws on the real clock, the same table,
+/// then what the world checked of the commands and the loop's figures.
+#[cfg(unix)]
+fn remote_throws(args: &CatchArgs, opts: &SimOptions, truth: Option<&Path>) -> Result<()> {
+    let r = &args.remote_args;
+    let run = if let Some(addr) = r.remote {
+        remote::through(addr, opts)?
+    } else {
+        let (Some(bundle), Some(truth)) = (&args.bundle, truth) else {
+            bail!("--spawn needs --bundle FILE (and its truth)");
+        };
+        remote::spawned(args, bundle, truth, opts)?
+    };
+    let sum = |f: fn(&tagan::sim::remote::ThrowOutcome) -> u64| run.outcomes.iter().map(f).sum::<u64>();
+    let checked = serde_json::json!({
+        "commands": sum(|o| o.commands),
+        "non_finite_commands": sum(|o| o.non_finite_commands),
+        "out_of_limit_commands": sum(|o| o.out_of_limit_commands),
+        "stale_command_ticks": sum(|o| o.stale_command_ticks),
+    });
+    if args.json {
+        let mut v = serde_json::to_value(&run.report)?;
+        v["commands_checked"] = checked.clone();
+        v["loop"] = run.loop_stats.clone().unwrap_or(serde_json::Value::Null);
+        println!("{}", serde_json::to_string(&v)?);
+    } else {
+        print_summary(args, &run.report, opts, truth)?;
+        println!("  commands seen by the robot during the flights: {checked}");
+        for l in &run.loop_output {
+            println!("  {l}");
+        }
+    }
+    if checked["non_finite_commands"] != 0 || checked["out_of_limit_commands"] != 0 {
+        bail!("the controller sent non-finite or out-of-limit commands: {checked}");
+    }
+    Ok(())
 }
 
 /// The true calibration the world is imaged with (`--truth`, else the

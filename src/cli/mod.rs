@@ -18,6 +18,8 @@ pub mod plan;
 pub mod rig;
 #[cfg(unix)]
 pub mod run;
+#[cfg(unix)]
+pub mod sim;
 pub mod synth;
 #[cfg(test)]
 mod tests;

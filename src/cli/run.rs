@@ -123,12 +123,27 @@ fn print_report(r: &LoopReport) {
         "datagrams: {} received, {} accepted, dropped {:?}; {} ticks held (no fresh robot state); {} commands sent",
         r.received, r.accepted, r.dropped, r.held_ticks, r.commands_sent
     );
+    let ms = |s: &tagan::realtime::stats::Summary| format!("p50 {:.2} p99 {:.2}", s.p50_s * 1e3, s.p99_s * 1e3);
     println!(
-        "data age when used: robot p50 {:.2} p99 {:.2} ms, vision p50 {:.2} p99 {:.2} ms; phases waiting/tracking/catching {:?}",
-        r.robot_age.p50_s * 1e3,
-        r.robot_age.p99_s * 1e3,
-        r.vision_age.p50_s * 1e3,
-        r.vision_age.p99_s * 1e3,
-        r.phase_ticks
+        "data age when used (ms): robot {}, stereo {}, hand {}; exposure to command (ms): stereo {}, hand {}",
+        ms(&r.robot_age),
+        ms(&r.stereo_age),
+        ms(&r.hand_age),
+        ms(&r.stereo_latency),
+        ms(&r.hand_latency)
+    );
+    for s in &r.senders {
+        println!(
+            "  sender {}: {} accepted, {} repeated, {} restarts, age {} ms",
+            s.sender,
+            s.accepted,
+            s.repeated,
+            s.restarts,
+            ms(&s.age)
+        );
+    }
+    println!(
+        "phases waiting/tracking/catching {:?}; {} ticks following a homing arm; the controller refused {:?}",
+        r.phase_ticks, r.homing_ticks, r.rejected
     );
 }

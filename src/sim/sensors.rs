@@ -60,16 +60,37 @@ impl TrueCamera {
         jitter_px: f64,
         rng: &mut ChaCha8Rng,
     ) -> Option<[f64; 2]> {
+        self.measure_blob(imager, look, (p0, p1), occluders, jitter_px, rng)
+            .map(|(uv, _)| uv)
+    }
+
+    /// [`TrueCamera::measure`] with the blob's area (pixels above the
+    /// tracker's threshold; 2x2 cells on a mosaic count 4).
+    pub fn measure_blob(
+        &self,
+        imager: &mut BallImager,
+        look: &BallAppearance,
+        (p0, p1): (&Vec3, &Vec3),
+        occluders: &[Capsule],
+        jitter_px: f64,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<([f64; 2], f64)> {
         let m = imager.measure(&self.camera, look, p0, p1, occluders, rng)?;
         // The camera's tracker drops a blob cut by the image border or
         // partly hidden by a finger (its centroid is pulled by pixels).
         if m.touches_border || m.occluded {
             return None;
         }
-        Some([
+        let area = if self.camera.bayer.is_some() {
+            4.0 * m.count as f64
+        } else {
+            m.count as f64
+        };
+        let uv = [
             m.uv[0] + jitter_px * gauss(rng),
             m.uv[1] + jitter_px * gauss(rng),
-        ])
+        ];
+        Some((uv, area))
     }
 }
 

@@ -110,7 +110,11 @@ pub(super) fn simulate(
 /// The thrower's throw and the world it flies in: launch point, aim point,
 /// flight time (drawn in that order), then the world's draw; the launch
 /// point and velocity.
-fn throw(world: &World, opts: &SimOptions, rng: &mut ChaCha8Rng) -> (Vec3, Vec3, WorldDraw) {
+pub(super) fn throw(
+    world: &World,
+    opts: &SimOptions,
+    rng: &mut ChaCha8Rng,
+) -> (Vec3, Vec3, WorldDraw) {
     let th = &opts.thrower;
     let jitter = |m: &Vec3, s: &Vec3, rng: &mut ChaCha8Rng| {
         Vec3::new(
@@ -145,8 +149,18 @@ pub(super) struct ArmServo {
 }
 
 impl ArmServo {
+    /// The joints (encoder space) and their velocities.
+    pub(super) fn state(&self) -> (&JointVec, &JointVec) {
+        (&self.q, &self.qd)
+    }
+
+    /// The true joint offsets (true = encoder + offset).
+    pub(super) fn offsets(&self) -> &JointVec {
+        &self.offsets
+    }
+
     /// At rest in the start joints.
-    fn new(rig: &Rig, opts: &SimOptions, draw: &WorldDraw) -> ArmServo {
+    pub(super) fn new(rig: &Rig, opts: &SimOptions, draw: &WorldDraw) -> ArmServo {
         let arm = &rig.arm;
         let n = arm.dof().min(MAX_DOF);
         let face = opts.controller.face_ball;
@@ -175,13 +189,18 @@ impl ArmServo {
 
     /// The true tool pose `ahead` seconds from now (joints extrapolated
     /// with their velocity).
-    fn world_from_tool(&self, arm: &Chain, ahead: f64) -> Iso3 {
+    pub(super) fn world_from_tool(&self, arm: &Chain, ahead: f64) -> Iso3 {
         let q = self.q + self.qd * ahead + self.offsets;
         arm.forward(q.as_slice().get(..self.n).unwrap_or(&[]))
     }
 
     /// The encoder readings with their noise.
-    fn read_encoders(&self, truth: &super::world::ArmTruth, rng: &mut ChaCha8Rng, out: &mut [f64]) {
+    pub(super) fn read_encoders(
+        &self,
+        truth: &super::world::ArmTruth,
+        rng: &mut ChaCha8Rng,
+        out: &mut [f64],
+    ) {
         for (i, v) in out.iter_mut().enumerate() {
             *v = self.q[i] + truth.encoder_noise_rad * gauss(rng);
         }
@@ -189,9 +208,21 @@ impl ArmServo {
 
     /// One step `dt` towards the controller's command.
     fn track(&mut self, out: &StepOutput, model: &super::ArmModel, dt: f64) {
+        self.track_command(&out.q_cmd, &out.qd_cmd, model, dt);
+    }
+
+    /// One step `dt` towards a position command and velocity feed-forward
+    /// (encoder space).
+    pub(super) fn track_command(
+        &mut self,
+        q_cmd: &JointVec,
+        qd_cmd: &JointVec,
+        model: &super::ArmModel,
+        dt: f64,
+    ) {
         let (q, qd) = (&mut self.q, &mut self.qd);
         for i in 0..self.n {
-            let a = (model.kp * (out.q_cmd[i] - q[i]) + model.kd * (out.qd_cmd[i] - qd[i]))
+            let a = (model.kp * (q_cmd[i] - q[i]) + model.kd * (qd_cmd[i] - qd[i]))
                 .clamp(-model.accel_limit, model.accel_limit);
             qd[i] = (qd[i] + a * dt).clamp(-self.vmax[i], self.vmax[i]);
             q[i] += qd[i] * dt;
@@ -228,12 +259,12 @@ struct Cameras<'a> {
 
 /// The true exposure of a frame stamped `stamp`: its start (with jitter)
 /// and its length.
-fn exposure(link: &CameraLink, stamp: f64, rng: &mut ChaCha8Rng) -> (f64, f64) {
+pub(super) fn exposure(link: &CameraLink, stamp: f64, rng: &mut ChaCha8Rng) -> (f64, f64) {
     (stamp + link.exposure_jitter_s * gauss(rng), link.exposure_s)
 }
 
 /// When a frame stamped `stamp` reaches the controller.
-fn arrival(link: &CameraLink, stamp: f64, rng: &mut ChaCha8Rng) -> f64 {
+pub(super) fn arrival(link: &CameraLink, stamp: f64, rng: &mut ChaCha8Rng) -> f64 {
     stamp + (link.latency_s + link.latency_jitter_s * gauss(rng)).max(2e-4)
 }
 
@@ -408,7 +439,7 @@ fn trace_sample(
 /// Whether the ball (tool frame, the step before and now) crossed the
 /// palm plane `z = 0` near the palm: the fraction of the step at which it
 /// did, and its distance from the palm centre there.
-fn palm_crossing(prev_local: Option<Vec3>, local: &Vec3) -> Option<(f64, f64)> {
+pub(super) fn palm_crossing(prev_local: Option<Vec3>, local: &Vec3) -> Option<(f64, f64)> {
     let prev = prev_local?;
     if !(prev.z > 0.0 && local.z <= 0.0) {
         return None;
@@ -420,13 +451,37 @@ fn palm_crossing(prev_local: Option<Vec3>, local: &Vec3) -> Option<(f64, f64)> {
 }
 
 /// The moment the ball crosses the palm plane near the palm.
-struct Crossing<'a> {
-    t: f64,
+pub(super) struct Crossing<'a> {
+    pub(super) t: f64,
     /// Ball centre to palm centre in the palm plane (m).
-    lateral: f64,
-    world_from_tool: &'a Iso3,
-    ball: &'a Vec3,
-    ball_v: &'a Vec3,
+    pub(super) lateral: f64,
+    pub(super) world_from_tool: &'a Iso3,
+    pub(super) ball: &'a Vec3,
+    pub(super) ball_v: &'a Vec3,
+}
+
+/// What the world sees of the catch at `at` (the controller's planned
+/// catch time `planned_t`): position, arrival time and palm normal errors,
+/// and success.
+pub(super) fn judge_arrival(
+    at: &Crossing<'_>,
+    planned_t: Option<f64>,
+    opts: &SimOptions,
+    result: &mut TrialResult,
+) {
+    let c = &opts.criteria;
+    let z_tool = at.world_from_tool.rotation * Vec3::z();
+    let want = catch_normal(at.ball_v, opts.controller.face_ball);
+    let angle = z_tool.dot(&want).clamp(-1.0, 1.0).acos().to_degrees();
+    result.reached_palm = true;
+    result.catch_error_m = at.lateral;
+    result.normal_error_deg = angle;
+    result.t_catch = Some(at.t);
+    result.arrival_error_s = planned_t.map(|t| at.t - t);
+    let on_time = result
+        .arrival_error_s
+        .is_some_and(|e| e.abs() <= c.closing_window_s);
+    result.success = at.lateral <= c.tolerance_m && angle <= c.tolerance_deg && on_time;
 }
 
 /// Judges the catch at `at` into `result`: position, arrival time and
@@ -440,19 +495,7 @@ fn judge_catch(
     opts: &SimOptions,
     result: &mut TrialResult,
 ) {
-    let c = &opts.criteria;
-    let z_tool = at.world_from_tool.rotation * Vec3::z();
-    let want = catch_normal(at.ball_v, opts.controller.face_ball);
-    let angle = z_tool.dot(&want).clamp(-1.0, 1.0).acos().to_degrees();
-    result.reached_palm = true;
-    result.catch_error_m = at.lateral;
-    result.normal_error_deg = angle;
-    result.t_catch = Some(at.t);
-    result.arrival_error_s = ctl.catch_point().map(|cp| at.t - cp.t);
-    let on_time = result
-        .arrival_error_s
-        .is_some_and(|e| e.abs() <= c.closing_window_s);
-    result.success = at.lateral <= c.tolerance_m && angle <= c.tolerance_deg && on_time;
+    judge_arrival(at, ctl.catch_point().map(|cp| cp.t), opts, result);
     if ctl.filter().is_initialised() {
         result.estimate_error_at_catch = Some(ctl.filter().predict_at(at.t).0 - at.ball);
     }

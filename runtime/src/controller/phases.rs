@@ -82,6 +82,17 @@ impl CatchController {
         self.latest.iter_mut().for_each(|m| *m = None);
     }
 
+    /// Starts again as if new (another program moved the arm, e.g. homing
+    /// between throws): back to waiting, and the next step starts from
+    /// the measured joints, as the first one did. Allocates nothing.
+    pub fn restart(&mut self) {
+        self.reset(self.t_last);
+        self.started = false;
+        self.first_correction_t = None;
+        self.t_converged = None;
+        self.last_failure = None;
+    }
+
     /// Advances the running plan's flight to `t` (one flight-model step at
     /// 1 kHz), so each history entry holds `x_plan` at its own time.
     pub(super) fn advance_basis(&mut self, t: f64) {

@@ -1,4 +1,4 @@
-//! The controller's UDP wire format (version 1): fixed-size little-endian
+//! The controller's UDP wire format (version 2): fixed-size little-endian
 //! datagrams, one message each. The contract, with every field's byte
 //! offset, the time base and what a receiver drops, is `docs/wire.md`; a
 //! test here reads that document's tables and compares every row with the
@@ -13,7 +13,7 @@
 //! |---|---|---|---|
 //! | 1 | [`Centroid`] | 72 | a vision PC, the controller |
 //! | 2 | [`JointState`] | 168 | the arm, the controller |
-//! | 3 | [`Command`] | 176 | the controller, the arm |
+//! | 3 | [`Command`] | 184 | the controller, the arm |
 //! | 4 | [`Status`] | 144 | the controller, a monitor |
 //!
 //! [`parse`] checks a received datagram (length, magic, version, kind, exact
@@ -37,7 +37,7 @@ use super::{MAX_DOF, Phase};
 /// The first four bytes of every datagram.
 pub const MAGIC: [u8; 4] = *b"TGWR";
 /// The wire version this module reads and writes.
-pub const VERSION: u16 = 1;
+pub const VERSION: u16 = 2;
 /// Size of [`Header`] (bytes).
 pub const HEADER_SIZE: usize = 24;
 /// Number of [`Status::counters`].
@@ -327,8 +327,8 @@ pub struct JointState {
     pub t: F64,
     /// Joints used.
     pub dof: U32,
-    /// 0.
-    pub reserved: U32,
+    /// [`JointState::HOMING`].
+    pub flags: U32,
     /// Positions (rad or m; entries from `dof` on are 0).
     pub q: [F64; MAX_DOF],
     /// Velocities (rad/s or m/s; entries from `dof` on are 0).
@@ -336,17 +336,33 @@ pub struct JointState {
 }
 
 impl JointState {
-    /// A joint-state datagram.
+    /// Flag bit 0: another program moves the arm (homing, a teach
+    /// pendant): the controller holds nothing and starts again from where
+    /// the arm is once the flag clears.
+    pub const HOMING: u32 = 1 << 0;
+
+    /// A joint-state datagram (no flags).
     pub fn new(sender: u32, seq: u64, t: f64, joints: &Joints) -> JointState {
         let (q, qd) = joints.wire();
         JointState {
             header: Header::new(Kind::JointState, sender, seq),
             t: F64::new(t),
             dof: U32::new(joints.dof),
-            reserved: U32::ZERO,
+            flags: U32::ZERO,
             q,
             qd,
         }
+    }
+
+    /// With these flags.
+    pub fn with_flags(mut self, flags: u32) -> JointState {
+        self.flags = U32::new(flags);
+        self
+    }
+
+    /// Whether [`JointState::HOMING`] is set.
+    pub fn homing(&self) -> bool {
+        self.flags.get() & JointState::HOMING != 0
     }
 
     /// Time (s).
@@ -369,7 +385,7 @@ impl JointState {
     }
 }
 
-/// Kind 3, 176 bytes: the controller's output of one step (encoder
+/// Kind 3, 184 bytes: the controller's output of one step (encoder
 /// space).
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, FromBytes, IntoBytes, KnownLayout, Immutable, Unaligned,
@@ -393,6 +409,9 @@ pub struct Command {
     /// [`Command::CORRECTED`], [`Command::REJECTED`],
     /// [`Command::PLAN_REFUSED`].
     pub flags: U32,
+    /// The planned catch time while catching (s, the shared clock: when
+    /// the fingers close), else 0.
+    pub t_catch: F64,
 }
 
 impl Command {
@@ -430,7 +449,20 @@ impl Command {
             qd_cmd,
             plan_id: U32::new(plan_id),
             flags: U32::new(flags),
+            t_catch: F64::ZERO,
         }
+    }
+
+    /// With the planned catch time (s).
+    pub fn with_catch_time(mut self, t_catch: f64) -> Command {
+        self.t_catch = F64::new(t_catch);
+        self
+    }
+
+    /// The planned catch time, `None` outside the catching phase.
+    pub fn catch_time(&self) -> Option<f64> {
+        let t = self.t_catch.get();
+        (self.phase() == Some(Phase::Catching) && t.is_finite() && t != 0.0).then_some(t)
     }
 
     /// The wire code of a phase.
@@ -587,7 +619,7 @@ const _: () = {
     assert!(size_of::<Header>() == HEADER_SIZE);
     assert!(size_of::<Centroid>() == 72);
     assert!(size_of::<JointState>() == 168);
-    assert!(size_of::<Command>() == 176);
+    assert!(size_of::<Command>() == 184);
     assert!(size_of::<Status>() == 144);
 };
 

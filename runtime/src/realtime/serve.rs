@@ -29,8 +29,12 @@ use super::stats::{Histogram, Summary};
 const MAX_HAND_ROWS: usize = 64;
 /// Largest datagram read (every kind is smaller).
 const DATAGRAM_BYTES: usize = 2048;
-/// Most distinct senders tracked for sequence numbers.
-const MAX_SENDERS: usize = 32;
+/// Most distinct senders tracked for sequence numbers (and for the age
+/// of their data).
+const MAX_SENDERS: usize = 16;
+/// A sender silent this long is forgotten (its next datagram starts it
+/// again, as `docs/wire.md` says; s).
+const FORGET_S: f64 = 1.0;
 /// Left and right centroids pair when their exposure times agree to this (s).
 const PAIR_TOLERANCE_S: f64 = 1e-6;
 
@@ -116,12 +120,69 @@ pub struct LoopReport {
     pub held_ticks: u64,
     /// Age of the joint state when used (s).
     pub robot_age: Summary,
-    /// Age of a centroid (exposure to the tick that used it, s).
-    pub vision_age: Summary,
+    /// Age of a stereo pair's centroids (exposure to the tick that used
+    /// them, s).
+    pub stereo_age: Summary,
+    /// Age of a hand camera's centroid (s).
+    pub hand_age: Summary,
+    /// Exposure of a stereo frame to the sending of the first command
+    /// computed with it (s).
+    pub stereo_latency: Summary,
+    /// Exposure of a hand frame to the first command computed with it (s).
+    pub hand_latency: Summary,
+    /// Every sender heard from: its datagrams and the age of its data when
+    /// used.
+    pub senders: Vec<SenderReport>,
+    /// Measurements the controller refused, by reason (its counts summed
+    /// over the steps).
+    pub rejected: RejectedReport,
+    /// Ticks the arm was moved by another program (`JointState::HOMING`).
+    pub homing_ticks: u64,
     /// Commands sent.
     pub commands_sent: u64,
     /// Ticks in each phase: waiting, tracking, catching.
     pub phase_ticks: [u64; 3],
+}
+
+/// One sender's datagrams and the age of its data.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct SenderReport {
+    /// Its id (`Header::sender`).
+    pub sender: u32,
+    /// Datagrams accepted from it.
+    pub accepted: u64,
+    /// Dropped as repeated (duplicate or reordered sequence number).
+    pub repeated: u64,
+    /// Times it started again (sequence number 0, or back after a second
+    /// of silence).
+    pub restarts: u64,
+    /// Age of its data when used (s): a joint state at each tick it was
+    /// the newest, a centroid at the tick that took it.
+    pub age: Summary,
+}
+
+/// The controller's refusals ([`crate::controller::Rejections`]) summed.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RejectedReport {
+    /// Non-finite numbers.
+    pub non_finite: u64,
+    /// Too old, from the future, already used.
+    pub stale: u64,
+    /// A camera the controller does not know.
+    pub unknown_camera: u64,
+    /// No triangulation, behind the camera, a filter outlier.
+    pub geometry: u64,
+    /// A residual beyond the limit.
+    pub inconsistent: u64,
+}
+
+/// A sender's sequence state and its histogram.
+struct Sender {
+    id: u32,
+    seq: u64,
+    heard: f64,
+    age: Histogram,
+    report: SenderReport,
 }
 
 /// Why the loop could not start.
@@ -148,11 +209,17 @@ pub struct Server {
     buf: Box<[u8; DATAGRAM_BYTES]>,
     dof: usize,
     q: [f64; MAX_DOF],
+    qd: [f64; MAX_DOF],
     robot_t: f64,
+    /// The sender (index in `senders`) of the joint state in use.
+    robot_sender: usize,
+    /// The joint state in use says another program moves the arm.
+    homing: bool,
     pending: [Option<(f64, [f64; 2])>; 2],
     stereo: Option<StereoMeasurement>,
     hand: Vec<HandMeasurement>,
-    senders: Vec<(u32, u64)>,
+    senders: Vec<Sender>,
+    n_senders: usize,
     last: Command,
     seq: u64,
     said_hold: bool,
@@ -165,7 +232,10 @@ struct Hists {
     lateness: Histogram,
     step: Histogram,
     robot_age: Histogram,
-    vision_age: Histogram,
+    stereo_age: Histogram,
+    hand_age: Histogram,
+    stereo_latency: Histogram,
+    hand_latency: Histogram,
 }
 
 impl Server {
@@ -195,11 +265,23 @@ impl Server {
             buf: Box::new([0; DATAGRAM_BYTES]),
             dof,
             q: [0.0; MAX_DOF],
+            qd: [0.0; MAX_DOF],
             robot_t: f64::NEG_INFINITY,
+            robot_sender: 0,
+            homing: false,
             pending: [None, None],
             stereo: None,
             hand: Vec::with_capacity(MAX_HAND_ROWS),
-            senders: Vec::with_capacity(MAX_SENDERS),
+            senders: (0..MAX_SENDERS)
+                .map(|_| Sender {
+                    id: 0,
+                    seq: 0,
+                    heard: f64::NEG_INFINITY,
+                    age: Histogram::new(0.05),
+                    report: SenderReport::default(),
+                })
+                .collect(),
+            n_senders: 0,
             last,
             seq: 0,
             said_hold: false,
@@ -209,7 +291,10 @@ impl Server {
                 lateness: Histogram::new(0.1),
                 step: Histogram::new(0.01),
                 robot_age: Histogram::new(0.1),
-                vision_age: Histogram::new(0.2),
+                stereo_age: Histogram::new(0.2),
+                hand_age: Histogram::new(0.2),
+                stereo_latency: Histogram::new(0.2),
+                hand_latency: Histogram::new(0.2),
             },
             opts,
         })
@@ -253,7 +338,18 @@ impl Server {
         self.report.lateness = h.lateness.summary();
         self.report.step = h.step.summary();
         self.report.robot_age = h.robot_age.summary();
-        self.report.vision_age = h.vision_age.summary();
+        self.report.stereo_age = h.stereo_age.summary();
+        self.report.hand_age = h.hand_age.summary();
+        self.report.stereo_latency = h.stereo_latency.summary();
+        self.report.hand_latency = h.hand_latency.summary();
+        self.report.senders = self.senders[..self.n_senders]
+            .iter()
+            .map(|s| SenderReport {
+                sender: s.id,
+                age: s.age.summary(),
+                ..s.report.clone()
+            })
+            .collect();
         self.report
     }
 
@@ -271,6 +367,11 @@ impl Server {
         }
         self.said_hold = false;
         self.hist.robot_age.add(age);
+        self.senders[self.robot_sender].age.add(age);
+        if self.homing {
+            self.follow(now);
+            return;
+        }
         let t0 = clock::now_s();
         let out = self.ctl.step(&StepInput {
             t: now,
@@ -289,11 +390,14 @@ impl Server {
         if out.corrected {
             flags |= Command::CORRECTED;
         }
-        let r = out.rejected;
-        if r.non_finite + r.stale + r.unknown_camera + r.geometry + r.inconsistent > 0 {
+        if self.count_rejections(&out.rejected) {
             flags |= Command::REJECTED;
         }
         let plan = self.ctl.plan_basis().map_or(0, |b| b.plan);
+        let t_catch = match (out.phase, self.ctl.catch_point()) {
+            (Phase::Catching, Some(cp)) => cp.t,
+            _ => 0.0,
+        };
         self.seq += 1;
         self.last = Command::new(
             self.opts.sender,
@@ -303,6 +407,57 @@ impl Server {
             out.phase,
             plan,
             flags,
+        )
+        .with_catch_time(t_catch);
+        self.send();
+        self.latencies();
+    }
+
+    /// Sums the step's refusals; whether there was any.
+    fn count_rejections(&mut self, r: &crate::controller::Rejections) -> bool {
+        let c = &mut self.report.rejected;
+        c.non_finite += r.non_finite as u64;
+        c.stale += r.stale as u64;
+        c.unknown_camera += r.unknown_camera as u64;
+        c.geometry += r.geometry as u64;
+        c.inconsistent += r.inconsistent as u64;
+        r.non_finite + r.stale + r.unknown_camera + r.geometry + r.inconsistent > 0
+    }
+
+    /// Exposure to the command just sent, for every frame this tick's
+    /// step used (each frame is passed to one step only: this command is
+    /// the first computed with it).
+    fn latencies(&mut self) {
+        let sent = clock::now_s();
+        if let Some(s) = self.stereo {
+            self.hist.stereo_latency.add(sent - s.t_img);
+        }
+        for h in &self.hand {
+            self.hist.hand_latency.add(sent - h.t_img);
+        }
+    }
+
+    /// Another program moves the arm: the measured joints echoed as the
+    /// command (phase Waiting), the controller made to start again from
+    /// where the arm is when the homing ends.
+    fn follow(&mut self, now: f64) {
+        self.report.homing_ticks += 1;
+        self.report.phase_ticks[0] += 1;
+        self.ctl.restart();
+        let joints = Joints {
+            dof: self.dof as u32,
+            q: self.q,
+            qd: self.qd,
+        };
+        self.seq += 1;
+        self.last = Command::new(
+            self.opts.sender,
+            self.seq,
+            now,
+            &joints,
+            Phase::Waiting,
+            0,
+            0,
         );
         self.send();
     }
@@ -324,6 +479,7 @@ impl Server {
         self.last.header = wire::Header::new(wire::Kind::Command, self.opts.sender, self.seq);
         self.last.t = F64::new(now);
         self.last.phase = U32::new(Command::WAITING);
+        self.last.t_catch = F64::new(0.0);
         self.send();
     }
 
@@ -352,36 +508,40 @@ impl Server {
         }
     }
 
-    /// Whether `(sender, seq)` is new (above the sender's last), recording it.
-    fn fresh(&mut self, sender: u32, seq: u64) -> bool {
-        let known = self.senders.iter().position(|(s, _)| *s == sender);
-        match known {
-            Some(k) if seq <= self.senders[k].1 => {
-                self.report.dropped.repeated += 1;
-                false
-            }
-            Some(k) => {
-                self.senders[k].1 = seq;
-                true
-            }
-            None if self.senders.len() < MAX_SENDERS => {
-                self.senders.push((sender, seq));
-                true
+    /// The index of `sender` if `seq` is new from it (above its last; 0 or
+    /// after a second of silence: the sender started again), recording it.
+    fn fresh(&mut self, sender: u32, seq: u64, now: f64) -> Option<usize> {
+        let known = self.senders[..self.n_senders]
+            .iter()
+            .position(|s| s.id == sender);
+        let k = match known {
+            Some(k) => k,
+            None if self.n_senders < MAX_SENDERS => {
+                let k = self.n_senders;
+                self.n_senders += 1;
+                let s = &mut self.senders[k];
+                (s.id, s.report.sender, s.heard) = (sender, sender, f64::NEG_INFINITY);
+                k
             }
             None => {
                 self.report.dropped.overflow += 1;
-                false
+                return None;
             }
+        };
+        let s = &mut self.senders[k];
+        let restart = s.heard.is_finite() && (seq == 0 || now - s.heard > FORGET_S);
+        if s.heard.is_finite() && seq <= s.seq && !restart {
+            s.report.repeated += 1;
+            self.report.dropped.repeated += 1;
+            return None;
         }
+        s.report.restarts += restart as u64;
+        s.report.accepted += 1;
+        (s.seq, s.heard) = (seq, now);
+        Some(k)
     }
 
     fn take(&mut self, msg: Message, now: f64) {
-        let header = match &msg {
-            Message::Centroid(c) => c.header,
-            Message::JointState(j) => j.header,
-            Message::Command(c) => c.header,
-            Message::Status(s) => s.header,
-        };
         match msg {
             Message::Centroid(c) => {
                 let (t, uv) = (c.t_img(), c.uv());
@@ -391,18 +551,19 @@ impl Server {
                     self.report.dropped.non_finite += 1;
                 } else if t > now + self.opts.future_tolerance_s {
                     self.report.dropped.future += 1;
-                } else if self.fresh(header.sender(), header.seq()) {
-                    self.centroid(c.camera(), t, uv, now);
+                } else if let Some(k) = self.fresh(c.header.sender(), c.header.seq(), now) {
+                    self.centroid(c.camera(), t, uv, now, k);
                 }
             }
-            Message::JointState(j) => self.joint_state(header, j.t(), j.joints(), now),
+            Message::JointState(j) => self.joint_state(&j, now),
             Message::Command(_) | Message::Status(_) => self.report.dropped.ignored += 1,
         }
     }
 
     /// A joint state: the arm's, finite, not from the future, newer than
     /// the last.
-    fn joint_state(&mut self, header: wire::Header, t: f64, joints: Joints, now: f64) {
+    fn joint_state(&mut self, j: &wire::JointState, now: f64) {
+        let (t, joints) = (j.t(), j.joints());
         let q = &joints.q[..(joints.dof as usize).min(MAX_DOF)];
         if joints.dof as usize != self.dof {
             self.report.dropped.unknown += 1;
@@ -412,15 +573,19 @@ impl Server {
             self.report.dropped.future += 1;
         } else if t <= self.robot_t {
             self.report.dropped.repeated += 1;
-        } else if self.fresh(header.sender(), header.seq()) {
+        } else if let Some(k) = self.fresh(j.header.sender(), j.header.seq(), now) {
             self.q[..self.dof].copy_from_slice(q);
+            self.qd = joints.qd.map(|v| if v.is_finite() { v } else { 0.0 });
             self.robot_t = t;
+            self.robot_sender = k;
+            self.homing = j.homing();
             self.report.accepted += 1;
         }
     }
 
     /// A fresh centroid: a hand row, or one side of a stereo pair.
-    fn centroid(&mut self, camera: Option<CameraId>, t: f64, uv: [f64; 2], now: f64) {
+    fn centroid(&mut self, camera: Option<CameraId>, t: f64, uv: [f64; 2], now: f64, k: usize) {
+        self.senders[k].age.add(now - t);
         let side = match camera {
             Some(CameraId::Hand(i)) if (i as usize) < self.ctl.hand_camera_names().len() => {
                 if self.hand.len() < MAX_HAND_ROWS {
@@ -430,7 +595,7 @@ impl Server {
                         uv,
                     });
                     self.report.accepted += 1;
-                    self.hist.vision_age.add(now - t);
+                    self.hist.hand_age.add(now - t);
                 } else {
                     self.report.dropped.overflow += 1;
                 }
@@ -453,7 +618,7 @@ impl Server {
                 uv_left: l,
                 uv_right: r,
             });
-            self.hist.vision_age.add(now - tl);
+            self.hist.stereo_age.add(now - tl);
             self.pending = [None, None];
         }
     }
@@ -691,7 +856,7 @@ mod tests {
     fn a_throw_over_loopback_on_the_real_clock() {
         let (r, log, rig) = run_loop(1.0, f64::INFINITY, 0);
         println!(
-            "loopback: {} ticks, {} misses, period p50 {:.1} p99 {:.1} max {:.1} us, step p50 {:.1} p99 {:.1} us, received {}, accepted {}, dropped {:?}, held {}, phases {:?}, vision age p50 {:.2} ms",
+            "loopback: {} ticks, {} misses, period p50 {:.1} p99 {:.1} max {:.1} us, step p50 {:.1} p99 {:.1} us, received {}, accepted {}, dropped {:?}, held {}, phases {:?}, stereo age p50 {:.2} ms, exposure to command p50 {:.2} ms",
             r.ticks,
             r.deadline_misses,
             r.period.p50_s * 1e6,
@@ -704,9 +869,18 @@ mod tests {
             r.dropped,
             r.held_ticks,
             r.phase_ticks,
-            r.vision_age.p50_s * 1e3
+            r.stereo_age.p50_s * 1e3,
+            r.stereo_latency.p50_s * 1e3
         );
         assert!((900..=1010).contains(&r.ticks), "{} ticks", r.ticks);
+        // A frame's command leaves after the tick that took it started.
+        assert!(r.stereo_latency.count > 100, "{:?}", r.stereo_latency);
+        assert!(r.stereo_latency.p50_s >= r.stereo_age.p50_s);
+        assert!(r.stereo_latency.p50_s < 0.01, "{:?}", r.stereo_latency);
+        // Each sender is reported with the age of its data.
+        let robot = r.senders.iter().find(|s| s.sender == 7).expect("robot");
+        assert!(robot.accepted > 800 && robot.age.count > 800, "{robot:?}");
+        assert!(robot.age.p50_s < 0.002, "{robot:?}");
         assert!(r.deadline_misses < 100, "{} misses", r.deadline_misses);
         assert!(
             r.phase_ticks[1] + r.phase_ticks[2] > 100,

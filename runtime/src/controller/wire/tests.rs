@@ -50,6 +50,9 @@ fn samples() -> Vec<Message> {
             u32::MAX,
         )),
         Message::JointState(JointState::new(10, 1 << 40, 1_715_000_000.001, &j)),
+        Message::JointState(
+            JointState::new(10, 2, 1_715_000_000.002, &j).with_flags(JointState::HOMING),
+        ),
         Message::JointState(JointState::new(10, 0, -1.0, &Joints::default())),
         Message::JointState(JointState::new(
             10,
@@ -65,7 +68,8 @@ fn samples() -> Vec<Message> {
             Phase::Catching,
             17,
             Command::CORRECTED | Command::PLAN_REFUSED,
-        )),
+        )
+        .with_catch_time(1_715_000_000.35)),
         Message::Command(Command::new(100, 0, 0.5, &j, Phase::Waiting, 0, 0)),
         Message::Command(Command::new(100, 1, 0.5, &j, Phase::Tracking, u32::MAX, 2)),
         Message::Status(Status::new(
@@ -115,7 +119,7 @@ fn every_kind_round_trips_and_has_its_documented_size() {
     assert_eq!(size_of::<Header>(), 24);
     assert_eq!(Kind::Centroid.size(), 72);
     assert_eq!(Kind::JointState.size(), 168);
-    assert_eq!(Kind::Command.size(), 176);
+    assert_eq!(Kind::Command.size(), 184);
     assert_eq!(Kind::Status.size(), 144);
     // Alignment 1: a datagram can be read in place from any buffer offset.
     assert_eq!(align_of::<Centroid>(), 1);
@@ -173,6 +177,7 @@ fn the_accessors_give_back_what_was_encoded() {
     assert_eq!((s.t(), s.joints()), (1.5, j));
     assert_eq!(s.joints().q[7], 0.0);
     assert_eq!(s.joints().qd[7], 0.0);
+    assert!(!s.homing() && s.with_flags(JointState::HOMING).homing());
 
     for phase in [Phase::Waiting, Phase::Tracking, Phase::Catching] {
         let c = Command::new(100, 1, 2.5, &j, phase, 3, Command::REJECTED);
@@ -181,6 +186,11 @@ fn the_accessors_give_back_what_was_encoded() {
         assert_eq!(c.flags.get(), Command::REJECTED);
     }
     let mut c = Command::new(100, 1, 2.5, &j, Phase::Waiting, 0, 0);
+    // The catch time is read only while catching.
+    assert_eq!(c.with_catch_time(3.0).catch_time(), None);
+    let catching = Command::new(100, 1, 2.5, &j, Phase::Catching, 3, 0);
+    assert_eq!(catching.catch_time(), None);
+    assert_eq!(catching.with_catch_time(3.0).catch_time(), Some(3.0));
     c.phase = U32::new(3);
     assert_eq!(c.phase(), None);
 
@@ -237,7 +247,7 @@ fn reference(b: &[u8]) -> Result<u16, WireError> {
     let (kind, want) = match code {
         1 => (Kind::Centroid, 72),
         2 => (Kind::JointState, 168),
-        3 => (Kind::Command, 176),
+        3 => (Kind::Command, 184),
         4 => (Kind::Status, 144),
         _ => return Err(WireError::UnknownKind { got: code }),
     };
@@ -301,8 +311,8 @@ fn wrong_magic_version_kind_or_size_gives_its_error() {
                 assert_eq!(parse(&b), Err(WireError::BadMagic { got }));
             }
         }
-        // 0x0100 is version 1 written big-endian.
-        for v in [0u16, 2, 0x0100, 0xffff] {
+        // 0x0200 is version 2 written big-endian; 1 the old version.
+        for v in [0u16, 1, 3, 0x0200, 0xffff] {
             let mut b = good.clone();
             b[4..6].copy_from_slice(&v.to_le_bytes());
             assert_eq!(parse(&b), Err(WireError::BadVersion { got: v }));
@@ -358,11 +368,11 @@ fn wrong_magic_version_kind_or_size_gives_its_error() {
     let e = WireError::WrongSize {
         kind: Kind::Command,
         got: 175,
-        want: 176,
+        want: 184,
     };
     assert_eq!(
         e.to_string(),
-        "a Command datagram of 175 bytes (a Command is 176 bytes)"
+        "a Command datagram of 175 bytes (a Command is 184 bytes)"
     );
     assert_eq!(
         WireError::TooShort { got: 3 }.to_string(),
@@ -370,7 +380,7 @@ fn wrong_magic_version_kind_or_size_gives_its_error() {
     );
     assert_eq!(
         WireError::BadVersion { got: 256 }.to_string(),
-        "wire version 256 (this receiver reads version 1)"
+        "wire version 256 (this receiver reads version 2)"
     );
 }
 
@@ -653,7 +663,7 @@ fn the_document_gives_every_field_at_its_real_offset_and_size() {
                 header,
                 t,
                 dof,
-                reserved,
+                flags,
                 q,
                 qd
             }),
@@ -670,7 +680,8 @@ fn the_document_gives_every_field_at_its_real_offset_and_size() {
                 q_cmd,
                 qd_cmd,
                 plan_id,
-                flags
+                flags,
+                t_catch
             }),
         ),
         (
@@ -725,7 +736,7 @@ fn the_document_gives_every_field_at_its_real_offset_and_size() {
     }
     // The sizes the introduction lists.
     assert!(DOC.contains(
-        "header 24 bytes; `Centroid` 72, `JointState` 168, `Command` 176,\n  `Status` 144"
+        "header 24 bytes; `Centroid` 72, `JointState` 168, `Command` 184,\n  `Status` 144"
     ));
 }
 
@@ -751,6 +762,10 @@ fn the_documents_codes_flags_and_counters_are_the_constants() {
                 ("AT_BORDER", Centroid::AT_BORDER),
                 ("MULTIPLE", Centroid::MULTIPLE),
             ]),
+        ),
+        (
+            "JointState flags",
+            bits(&[("HOMING", JointState::HOMING)]),
         ),
         (
             "Command phase",
@@ -818,10 +833,10 @@ out = sys.argv[1]
 HEADER = '<4sHHIIQ'
 CENTROID = '<4sHHIIQIIddddII'
 JOINT_STATE = '<4sHHIIQdII8d8d'
-COMMAND = '<4sHHIIQdII8d8dII'
+COMMAND = '<4sHHIIQdII8d8dIId'
 STATUS = '<4sHHIIQdII10I64s'
 for fmt, size in ((HEADER, 24), (CENTROID, 72), (JOINT_STATE, 168),
-                  (COMMAND, 176), (STATUS, 144)):
+                  (COMMAND, 184), (STATUS, 144)):
     assert struct.calcsize(fmt) == size, (fmt, struct.calcsize(fmt), size)
 
 
@@ -832,7 +847,7 @@ def write(name, data):
 
 # magic, version, kind, sender, reserved, seq
 def header(kind, sender, seq):
-    return (b'TGWR', 1, kind, sender, 0, seq)
+    return (b'TGWR', 2, kind, sender, 0, seq)
 
 
 # Hand camera 3 (source 1), found and at the border (bits 0 and 1).
@@ -846,12 +861,12 @@ write('centroid_right.bin', struct.pack(
 q = [0.1 * (i + 1) for i in range(7)] + [0.0]
 qd = [0.25 * i - 1.0 for i in range(7)] + [0.0]
 write('joint_state.bin', struct.pack(
-    JOINT_STATE, *header(2, 10, 2**40 + 5), 1715000000.001, 7, 0, *q, *qd))
+    JOINT_STATE, *header(2, 10, 2**40 + 5), 1715000000.001, 7, 1, *q, *qd))
 
 # Phase 2 (catching), plan 17, flags CORRECTED | PLAN_REFUSED.
 write('command.bin', struct.pack(
     COMMAND, *header(3, 100, 123456789), 1715000000.002, 7, 2,
-    *q, *qd, 17, 1 | 4))
+    *q, *qd, 17, 1 | 4, 1715000000.35))
 
 counters = [1000, 3, 2, 5, 0, 11, 1, 4, 0, 9]
 text = 'degraded: no joint state for 12 ms (\u00e9)'.encode('utf-8')
@@ -945,8 +960,11 @@ fn datagrams_written_by_python_struct_parse() {
     assert_eq!((s.t(), s.joints()), (1_715_000_000.001, j));
     assert_eq!(s.joints().q[6], 0.1 * 7.0);
     assert_eq!(s.joints().qd[0], -1.0);
+    assert!(s.homing());
     assert_eq!(
-        JointState::new(10, (1 << 40) + 5, 1_715_000_000.001, &j).as_bytes(),
+        JointState::new(10, (1 << 40) + 5, 1_715_000_000.001, &j)
+            .with_flags(JointState::HOMING)
+            .as_bytes(),
         &bytes[..]
     );
 
@@ -959,6 +977,7 @@ fn datagrams_written_by_python_struct_parse() {
     assert_eq!(c.phase(), Some(Phase::Catching));
     assert_eq!(c.plan_id.get(), 17);
     assert_eq!(c.flags.get(), Command::CORRECTED | Command::PLAN_REFUSED);
+    assert_eq!(c.catch_time(), Some(1_715_000_000.35));
     assert_eq!(
         Command::new(
             100,
@@ -969,6 +988,7 @@ fn datagrams_written_by_python_struct_parse() {
             17,
             Command::CORRECTED | Command::PLAN_REFUSED
         )
+        .with_catch_time(1_715_000_000.35)
         .as_bytes(),
         &bytes[..]
     );
