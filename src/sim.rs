@@ -25,11 +25,11 @@
 
 pub mod imaging;
 pub mod plot;
+#[cfg(unix)]
+pub mod remote;
 pub mod scenario;
 pub mod sensors;
 pub mod study;
-#[cfg(unix)]
-pub mod remote;
 mod throw;
 pub mod world;
 

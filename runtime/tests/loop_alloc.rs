@@ -3,7 +3,7 @@
 //! `Server::run` over loopback (a robot sending its state at 1 kHz and
 //! following the commands, the stereo pair's centroids every 2 ms, the hand
 //! cameras' every 17 ms: tracking, planning and the servo all run), and
-//! the same with garbage datagrams and the robot falling silent.
+//! the same with garbage datagrams and the arm homed by another program.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -88,9 +88,16 @@ fn the_loop_never_allocates_once_started() {
                 let q = *arm.lock().unwrap();
                 seq += 1;
                 let j = Joints::from_slices(&q.as_slice()[..dof], &[0.0; MAX_DOF][..dof]).unwrap();
-                let _ = robot.send_to(JointState::new(7, seq, now, &j).as_bytes(), addr);
-                k += 1;
                 let tau = now - t0 - 0.05;
+                // After the throw, the arm homed by "another program".
+                let flags = if (0.75..0.85).contains(&tau) {
+                    JointState::HOMING
+                } else {
+                    0
+                };
+                let js = JointState::new(7, seq, now, &j).with_flags(flags);
+                let _ = robot.send_to(js.as_bytes(), addr);
+                k += 1;
                 if (0.0..0.6).contains(&tau) && k.is_multiple_of(2) {
                     if let Some(s) = throw.stereo(tau) {
                         for (side, uv) in [
@@ -156,5 +163,7 @@ fn the_loop_never_allocates_once_started() {
         report.phase_ticks[1] + report.phase_ticks[2] > 100 && report.dropped.malformed > 500,
         "{report:?}"
     );
+    // The homing path (the controller restarted every homing tick) ran too.
+    assert!(report.homing_ticks > 50, "{report:?}");
     assert_eq!(allocs, 0);
 }

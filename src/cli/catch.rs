@@ -134,7 +134,8 @@ fn remote_throws(args: &CatchArgs, opts: &SimOptions, truth: Option<&Path>) -> R
         };
         remote::spawned(args, bundle, truth, opts)?
     };
-    let sum = |f: fn(&tagan::sim::remote::ThrowOutcome) -> u64| run.outcomes.iter().map(f).sum::<u64>();
+    let sum =
+        |f: fn(&tagan::sim::remote::ThrowOutcome) -> u64| run.outcomes.iter().map(f).sum::<u64>();
     let checked = serde_json::json!({
         "commands": sum(|o| o.commands),
         "non_finite_commands": sum(|o| o.non_finite_commands),
@@ -146,6 +147,9 @@ fn remote_throws(args: &CatchArgs, opts: &SimOptions, truth: Option<&Path>) -> R
         v["commands_checked"] = checked.clone();
         v["loop"] = run.loop_stats.clone().unwrap_or(serde_json::Value::Null);
         println!("{}", serde_json::to_string(&v)?);
+        for l in &run.loop_output {
+            eprintln!("{l}");
+        }
     } else {
         print_summary(args, &run.report, opts, truth)?;
         println!("  commands seen by the robot during the flights: {checked}");

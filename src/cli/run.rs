@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 
 use tagan::bundle::Bundle;
 use tagan::controller::{CatchController, ControllerConfig, ControllerFile};
-use tagan::realtime::clock::go_realtime;
+use tagan::realtime::clock::{TimeBase, go_realtime, use_time_base};
 use tagan::realtime::serve::{LoopReport, ServeOptions, Server};
 use tagan::rig::Rig;
 
@@ -50,10 +50,16 @@ pub struct RunArgs {
     /// system refuses is said, and the loop runs without it.
     #[arg(long)]
     pub realtime: bool,
+    /// The shared clock of every time on the wire: `monotonic` (every
+    /// process on this host) or `realtime` (several hosts, PTP / chrony;
+    /// docs/wire.md).
+    #[arg(long, value_enum, default_value = "monotonic")]
+    pub clock: TimeBase,
 }
 
 /// Loads, runs until stopped, prints the statistics.
 pub fn run(args: &RunArgs) -> Result<()> {
+    use_time_base(args.clock);
     let rig = Rig::load(&args.rig)?;
     let bundle = Bundle::load(&args.bundle, &rig)?;
     let cfg = match args
@@ -123,7 +129,9 @@ fn print_report(r: &LoopReport) {
         "datagrams: {} received, {} accepted, dropped {:?}; {} ticks held (no fresh robot state); {} commands sent",
         r.received, r.accepted, r.dropped, r.held_ticks, r.commands_sent
     );
-    let ms = |s: &tagan::realtime::stats::Summary| format!("p50 {:.2} p99 {:.2}", s.p50_s * 1e3, s.p99_s * 1e3);
+    let ms = |s: &tagan::realtime::stats::Summary| {
+        format!("p50 {:.2} p99 {:.2}", s.p50_s * 1e3, s.p99_s * 1e3)
+    };
     println!(
         "data age when used (ms): robot {}, stereo {}, hand {}; exposure to command (ms): stereo {}, hand {}",
         ms(&r.robot_age),

@@ -11,6 +11,7 @@ use std::sync::atomic::AtomicBool;
 use anyhow::{Context, Result, bail};
 
 use tagan::bundle::Bundle;
+use tagan::realtime::clock::{TimeBase, use_time_base};
 use tagan::realtime::faults::Faults;
 use tagan::rig::Rig;
 use tagan::sim::remote::robot::{RobotOptions, bind_robot, run_robot};
@@ -61,6 +62,9 @@ pub struct WorldArgs {
     /// Fraction of hand-camera frames lost (default 0.05).
     #[arg(long)]
     pub hand_frame_loss: Option<f64>,
+    /// The shared clock (as `tagan run --clock`).
+    #[arg(long, value_enum, default_value = "monotonic")]
+    pub clock: TimeBase,
 }
 
 /// Arguments of `tagan sim robot`.
@@ -115,6 +119,7 @@ pub struct VisionArgs {
 
 /// The world of these arguments: the rig, the true cameras, the options.
 pub fn world_of(w: &WorldArgs) -> Result<(Rig, World, SimOptions)> {
+    use_time_base(w.clock);
     let rig = Rig::load(&w.rig)?;
     let truth = Bundle::load(&w.truth, &rig)?;
     let mut opts = SimOptions {

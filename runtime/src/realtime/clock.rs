@@ -5,20 +5,62 @@
 //! the loop's own work, as a relative sleep would. (libc rather than `nix`:
 //! it is already a dependency, and these are five calls.)
 
-/// Seconds on `CLOCK_MONOTONIC` (the loop's time base on one host).
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// The shared clock of a process's times (`docs/wire.md`, time base).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
+pub enum TimeBase {
+    /// `CLOCK_MONOTONIC`, seconds since boot: every process on one host.
+    #[default]
+    Monotonic,
+    /// `CLOCK_REALTIME`, seconds since 1970 UTC: processes on several
+    /// hosts whose clocks PTP or chrony keep together.
+    Realtime,
+}
+
+static REALTIME: AtomicBool = AtomicBool::new(false);
+
+/// Sets the process's clock for [`now_s`] and [`sleep_until`] (once, at
+/// start-up, before any time is read).
+pub fn use_time_base(base: TimeBase) {
+    REALTIME.store(base == TimeBase::Realtime, Ordering::Relaxed);
+}
+
+/// The process's clock ([`use_time_base`]).
+pub fn time_base() -> TimeBase {
+    if REALTIME.load(Ordering::Relaxed) {
+        TimeBase::Realtime
+    } else {
+        TimeBase::Monotonic
+    }
+}
+
+#[cfg(unix)]
+fn clock_id() -> libc::clockid_t {
+    match time_base() {
+        TimeBase::Monotonic => libc::CLOCK_MONOTONIC,
+        TimeBase::Realtime => libc::CLOCK_REALTIME,
+    }
+}
+
+/// Seconds on the process's clock: `CLOCK_MONOTONIC` (one host) unless
+/// [`use_time_base`] chose `CLOCK_REALTIME` (several hosts).
 #[cfg(unix)]
 pub fn now_s() -> f64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
-    // SAFETY: a valid out pointer; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    // SAFETY: a valid out pointer; both clocks always exist on Linux.
+    unsafe { libc::clock_gettime(clock_id(), &mut ts) };
     ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
 }
 
-/// Sleeps until `deadline_s` on `CLOCK_MONOTONIC` (returns at once if it
-/// has passed), resuming after signals.
+/// Sleeps until `deadline_s` on the process's clock (returns at once if
+/// it has passed), resuming after signals. (On `CLOCK_REALTIME` a step of
+/// the clock moves the wake-up with it: the clock daemons are set to slew,
+/// `docs/wire.md`.)
 #[cfg(unix)]
 pub fn sleep_until(deadline_s: f64) {
     if !deadline_s.is_finite() || deadline_s <= 0.0 {
@@ -33,12 +75,7 @@ pub fn sleep_until(deadline_s: f64) {
         // SAFETY: a valid timespec; no remaining-time out pointer with
         // TIMER_ABSTIME.
         let r = unsafe {
-            libc::clock_nanosleep(
-                libc::CLOCK_MONOTONIC,
-                libc::TIMER_ABSTIME,
-                &ts,
-                std::ptr::null_mut(),
-            )
+            libc::clock_nanosleep(clock_id(), libc::TIMER_ABSTIME, &ts, std::ptr::null_mut())
         };
         if r != libc::EINTR {
             return;

@@ -217,13 +217,10 @@ mod tests {
         }
         assert_eq!(again.counts(), c);
         assert!(
-            Faults {
-                drop: 1.5,
-                ..f
-            }
-            .check()
-            .unwrap_err()
-            .contains("drop")
+            Faults { drop: 1.5, ..f }
+                .check()
+                .unwrap_err()
+                .contains("drop")
         );
     }
 }

@@ -120,8 +120,8 @@ pub struct LoopReport {
     pub held_ticks: u64,
     /// Age of the joint state when used (s).
     pub robot_age: Summary,
-    /// Age of a stereo pair's centroids (exposure to the tick that used
-    /// them, s).
+    /// Age of the stereo pair the step used (exposure to the tick's
+    /// start, s; a pair overtaken in the same tick is not used).
     pub stereo_age: Summary,
     /// Age of a hand camera's centroid (s).
     pub hand_age: Summary,
@@ -285,7 +285,10 @@ impl Server {
             last,
             seq: 0,
             said_hold: false,
-            report: LoopReport::default(),
+            report: LoopReport {
+                senders: Vec::with_capacity(MAX_SENDERS),
+                ..LoopReport::default()
+            },
             hist: Hists {
                 period: Histogram::new(0.1),
                 lateness: Histogram::new(0.1),
@@ -342,14 +345,15 @@ impl Server {
         self.report.hand_age = h.hand_age.summary();
         self.report.stereo_latency = h.stereo_latency.summary();
         self.report.hand_latency = h.hand_latency.summary();
-        self.report.senders = self.senders[..self.n_senders]
-            .iter()
-            .map(|s| SenderReport {
+        // Into the capacity reserved in `new`: no allocation here either.
+        self.report.senders.clear();
+        for s in &self.senders[..self.n_senders] {
+            self.report.senders.push(SenderReport {
                 sender: s.id,
                 age: s.age.summary(),
                 ..s.report.clone()
-            })
-            .collect();
+            });
+        }
         self.report
     }
 
@@ -380,6 +384,9 @@ impl Server {
             hand: &self.hand,
         });
         self.hist.step.add(clock::now_s() - t0);
+        if let Some(s) = self.stereo {
+            self.hist.stereo_age.add(now - s.t_img);
+        }
         self.report.phase_ticks[Command::phase_code(out.phase) as usize] += 1;
         let joints = Joints {
             dof: self.dof as u32,
@@ -618,7 +625,6 @@ impl Server {
                 uv_left: l,
                 uv_right: r,
             });
-            self.hist.stereo_age.add(now - tl);
             self.pending = [None, None];
         }
     }
@@ -971,5 +977,76 @@ mod tests {
             r.phase_ticks
         );
         check_commands(&log, &rig);
+    }
+
+    /// `JointState::HOMING`: while flagged, nothing is stepped and the
+    /// command echoes the measured joints (phase Waiting); once it clears
+    /// the controller starts from where the arm is (without the flag it
+    /// would hold its old command and pull the arm back). A sender whose
+    /// sequence number goes back to 0 is taken as restarted; a datagram
+    /// repeating its time is dropped.
+    #[test]
+    fn a_homing_arm_is_followed_and_a_restarted_sender_is_heard() {
+        let rig = Rig::load(&rig_dir("chiba-mvhand")).unwrap();
+        let bundle = Bundle::nominal(&rig);
+        let dof = rig.arm.dof();
+        let ctl = CatchController::new(&rig, &bundle, ControllerConfig::default()).unwrap();
+        let robot = UdpSocket::bind(LOOPBACK).unwrap();
+        robot
+            .set_read_timeout(Some(std::time::Duration::from_millis(500)))
+            .unwrap();
+        let mut opts = ServeOptions::new(LOOPBACK.parse().unwrap());
+        opts.robot = Some(robot.local_addr().unwrap());
+        let mut server = Server::new(ctl, dof, opts).unwrap();
+        let to = server.local_addr().unwrap();
+        let pose = |d: f64| -> Vec<f64> {
+            (0..dof)
+                .map(|i| {
+                    rig.home_joints.get(i).copied().unwrap_or(0.0) + if i < 3 { d } else { 0.0 }
+                })
+                .collect()
+        };
+        let (q_a, q_b) = (pose(0.1), pose(-0.15));
+        let zeros = vec![0.0; dof];
+        // Sends a joint state, ticks once, returns the command sent.
+        let mut step = |seq: u64, q: &[f64], flags: u32| -> Command {
+            let j = Joints::from_slices(q, &zeros).unwrap();
+            let js = JointState::new(10, seq, clock::now_s(), &j).with_flags(flags);
+            robot.send_to(js.as_bytes(), to).unwrap();
+            std::thread::sleep(std::time::Duration::from_millis(2));
+            server.tick(clock::now_s());
+            let mut buf = [0u8; 256];
+            let n = robot.recv(&mut buf).expect("a command each tick");
+            match wire::parse(&buf[..n]) {
+                Ok(Message::Command(c)) => c,
+                other => panic!("{other:?}"),
+            }
+        };
+        let near = |c: &Command, q: &[f64]| {
+            let got = c.joints();
+            (0..dof).all(|i| (got.q[i] - q[i]).abs() < 1e-9)
+        };
+        let c = step(0, &q_a, 0);
+        assert!(near(&c, &q_a), "the first step starts where the arm is");
+        for k in 1..4 {
+            let c = step(k, &q_b, JointState::HOMING);
+            assert!(near(&c, &q_b), "homing: the command follows the arm");
+            assert_eq!(c.phase(), Some(Phase::Waiting));
+        }
+        let c = step(4, &q_b, 0);
+        assert!(
+            near(&c, &q_b),
+            "after homing: starts from the new pose, {:?}",
+            c.joints().q
+        );
+        let c = step(5, &q_b, 0);
+        assert!(near(&c, &q_b), "and holds it");
+        // The robot restarts: sequence 0 again.
+        step(0, &q_b, 0);
+        let r = server.finish();
+        assert_eq!(r.homing_ticks, 3);
+        let s = r.senders.iter().find(|s| s.sender == 10).unwrap();
+        assert_eq!((s.accepted, s.restarts, s.repeated), (7, 1, 0), "{s:?}");
+        assert_eq!(r.dropped.repeated, 0);
     }
 }

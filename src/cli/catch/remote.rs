@@ -65,6 +65,9 @@ pub struct RemoteArgs {
     /// --stats-json`) here.
     #[arg(long, requires = "spawn")]
     pub loop_stats: Option<PathBuf>,
+    /// With --spawn: the processes' shared clock (`tagan run --clock`).
+    #[arg(long, value_enum, default_value = "monotonic")]
+    pub clock: tagan::realtime::clock::TimeBase,
 }
 
 /// Homing and arming before a launch (the robot's defaults; s).
@@ -130,17 +133,22 @@ fn collect(r: impl Read + Send + 'static, name: &'static str, lines: Arc<Mutex<V
 /// Starts `cmd` and reads the address after `listening on ` from its
 /// stdout (or stderr); the rest of its output is collected.
 fn start(name: &'static str, mut cmd: Command, addr_on_stderr: bool) -> Result<(Proc, SocketAddr)> {
-    cmd.stdin(Stdio::null()).stdout(Stdio::piped()).stderr(Stdio::piped());
+    cmd.stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
     let mut child = cmd.spawn().with_context(|| format!("starting {name}"))?;
     let out: ChildStdout = child.stdout.take().context("stdout")?;
     let err: ChildStderr = child.stderr.take().context("stderr")?;
     let lines = Arc::new(Mutex::new(Vec::new()));
-    let (first, rest_out, rest_err): (Box<dyn Read + Send>, Option<ChildStdout>, Option<ChildStderr>) =
-        if addr_on_stderr {
-            (Box::new(err), Some(out), None)
-        } else {
-            (Box::new(out), None, Some(err))
-        };
+    let (first, rest_out, rest_err): (
+        Box<dyn Read + Send>,
+        Option<ChildStdout>,
+        Option<ChildStderr>,
+    ) = if addr_on_stderr {
+        (Box::new(err), Some(out), None)
+    } else {
+        (Box::new(out), None, Some(err))
+    };
     if let Some(o) = rest_out {
         collect(o, name, lines.clone());
     }
@@ -172,7 +180,15 @@ fn start(name: &'static str, mut cmd: Command, addr_on_stderr: bool) -> Result<(
 
 /// The world's arguments every process of it gets.
 fn world_args(args: &CatchArgs, truth: &Path, opts: &SimOptions) -> Vec<String> {
+    let clock = args
+        .remote_args
+        .clock
+        .to_possible_value()
+        .map(|p| p.get_name().to_string())
+        .unwrap_or_default();
     let mut v = vec![
+        "--clock".into(),
+        clock,
         "--rig".into(),
         args.rig.display().to_string(),
         "--truth".into(),
@@ -237,7 +253,10 @@ pub fn spawned(
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     let settings = dir.join("controller.yaml");
     std::fs::write(&settings, opts.controller.to_yaml(args.scenario.preset()))?;
-    let stats = r.loop_stats.clone().unwrap_or_else(|| dir.join("stats.json"));
+    let stats = r
+        .loop_stats
+        .clone()
+        .unwrap_or_else(|| dir.join("stats.json"));
     let world = world_args(args, truth, opts);
 
     let mut ra = world.clone();
@@ -248,6 +267,8 @@ pub fn spawned(
     let (robot, robot_addr) = start("robot", tagan(&["sim", "robot"], &ra)?, false)?;
 
     let mut ca: Vec<String> = vec![
+        "--clock".into(),
+        world[1].clone(),
         "--rig".into(),
         args.rig.display().to_string(),
         "--bundle".into(),
@@ -271,22 +292,28 @@ pub fn spawned(
     std::thread::sleep(Duration::from_millis(500));
 
     let stop = Arc::new(AtomicBool::new(false));
-    let garbage = (r.garbage_per_s > 0.0).then(|| spawn_garbage(ctrl_addr, r.garbage_per_s, stop.clone()));
+    let garbage =
+        (r.garbage_per_s > 0.0).then(|| spawn_garbage(ctrl_addr, r.garbage_per_s, stop.clone()));
     let mut restarted_in: Option<usize> = None;
     let mut restart_error: Option<anyhow::Error> = None;
-    let result = run_throws(robot_addr, 0..opts.trials, per_throw(opts), |trial, elapsed| {
-        let Some(after) = r.restart_stereo_after else {
-            return;
-        };
-        if restarted_in != Some(trial) && elapsed.as_secs_f64() >= BEFORE_LAUNCH_S + after {
-            restarted_in = Some(trial);
-            stereo = None; // killed (Drop)
-            match vision("stereo", &world, robot_addr, ctrl_addr, r) {
-                Ok(p) => stereo = Some(p),
-                Err(e) => restart_error = Some(e),
+    let result = run_throws(
+        robot_addr,
+        0..opts.trials,
+        per_throw(opts),
+        |trial, elapsed| {
+            let Some(after) = r.restart_stereo_after else {
+                return;
+            };
+            if restarted_in != Some(trial) && elapsed.as_secs_f64() >= BEFORE_LAUNCH_S + after {
+                restarted_in = Some(trial);
+                stereo = None; // killed (Drop)
+                match vision("stereo", &world, robot_addr, ctrl_addr, r) {
+                    Ok(p) => stereo = Some(p),
+                    Err(e) => restart_error = Some(e),
+                }
             }
-        }
-    });
+        },
+    );
     stop.store(true, Ordering::Relaxed);
     if let Some(g) = garbage {
         let _ = g.join();
@@ -331,7 +358,11 @@ fn stop_controller(mut p: Proc) -> Result<Vec<String>> {
 
 /// Sends garbage datagrams to `to` at `per_s` until `stop`: random bytes
 /// of random length, truncated centroids, centroids of another version.
-fn spawn_garbage(to: SocketAddr, per_s: f64, stop: Arc<AtomicBool>) -> std::thread::JoinHandle<u64> {
+fn spawn_garbage(
+    to: SocketAddr,
+    per_s: f64,
+    stop: Arc<AtomicBool>,
+) -> std::thread::JoinHandle<u64> {
     std::thread::spawn(move || {
         let Ok(sock) = UdpSocket::bind("127.0.0.1:0") else {
             return 0;

@@ -154,11 +154,16 @@ pub fn run_robot(
         if !r.drain(now) {
             break;
         }
+        let before = r.t_arm;
         while r.t_arm + DT <= now {
             r.t_arm += DT;
             judged += r.step() as usize;
         }
-        r.publish();
+        // One joint state per new arm state (a tick that woke early has
+        // none: the same reading twice would be dropped as repeated).
+        if r.t_arm > before {
+            r.publish();
+        }
         deadline += DT;
         if deadline < now - DT {
             deadline = now + DT;
@@ -206,7 +211,10 @@ impl Robot<'_> {
     /// catch time are recorded.
     fn command(&mut self, c: &Command, from: SocketAddr, now: f64) {
         self.controller.get_or_insert(from);
-        if self.cmd.is_some_and(|l| c.header.seq() <= l.seq && c.header.seq() != 0) {
+        if self
+            .cmd
+            .is_some_and(|l| c.header.seq() <= l.seq && c.header.seq() != 0)
+        {
             return;
         }
         let j = c.joints();
@@ -248,7 +256,11 @@ impl Robot<'_> {
         let off = self.servo.offsets();
         (0..self.servo.n).all(|i| {
             let m = q[i] + off[i];
-            let v = arm.velocity_limits().get(i).copied().unwrap_or(f64::INFINITY);
+            let v = arm
+                .velocity_limits()
+                .get(i)
+                .copied()
+                .unwrap_or(f64::INFINITY);
             m >= arm.lower_limits()[i] - OFFSET_TOLERANCE_RAD
                 && m <= arm.upper_limits()[i] + OFFSET_TOLERANCE_RAD
                 && qd[i].abs() <= v + 1e-9

@@ -13,16 +13,16 @@ use nalgebra::Point3;
 use rand::Rng;
 use tagan_runtime::controller::wire::{CameraId, Centroid};
 use tagan_runtime::realtime::clock;
-use tagan_runtime::realtime::faults::{FaultCounts, FaultySender, Faults};
+use tagan_runtime::realtime::faults::{FaultCounts, Faults, FaultySender};
 
 use crate::controller::JointVec;
 use crate::rig::Rig;
 
+use super::super::SimOptions;
 use super::super::imaging::BallImager;
 use super::super::sensors::World;
 use super::super::throw::{arrival, exposure};
 use super::super::world::CameraLink;
-use super::super::SimOptions;
 use super::{RemoteError, SimMessage, ThrowSetup, WorldState, parse, sender};
 
 /// Which cameras a sender runs.
@@ -78,6 +78,10 @@ pub struct VisionReport {
     /// The network's faults.
     pub faults: FaultCounts,
 }
+
+/// A camera's measurement of a frame: the centroid and the blob's area,
+/// or nothing found.
+type Blob = Option<([f64; 2], f64)>;
 
 /// One camera's next frame.
 struct Next {
@@ -306,7 +310,7 @@ impl Sender<'_> {
             VisionRole::Stereo => None,
         };
         let rng = &mut im.setup.noise;
-        let seen: Vec<(CameraId, Option<([f64; 2], f64)>)> = match self.vo.role {
+        let seen: Vec<(CameraId, Blob)> = match self.vo.role {
             VisionRole::Stereo => {
                 let [l, r] = &self.world.stereo;
                 let a = l.measure_blob(&mut self.imager, look, (&p0, &p1), &[], jitter, rng);
@@ -314,7 +318,8 @@ impl Sender<'_> {
                 vec![(CameraId::StereoLeft, a), (CameraId::StereoRight, b)]
             }
             VisionRole::Hand => {
-                let tool_from_world = tool_from_world.unwrap_or_else(crate::geometry::Iso3::identity);
+                let tool_from_world =
+                    tool_from_world.unwrap_or_else(crate::geometry::Iso3::identity);
                 let p0 = (tool_from_world * Point3::from(p0)).coords;
                 let p1 = (tool_from_world * Point3::from(p1)).coords;
                 let fingers = &self.world.fingers;
@@ -397,4 +402,3 @@ impl Sender<'_> {
         t.max(now)
     }
 }
-

@@ -60,16 +60,18 @@ fn samples() -> Vec<Message> {
             2.0,
             &Joints::from_slices(&[1.0; MAX_DOF], &[-1.0; MAX_DOF]).unwrap(),
         )),
-        Message::Command(Command::new(
-            100,
-            123_456_789,
-            1_715_000_000.002,
-            &j,
-            Phase::Catching,
-            17,
-            Command::CORRECTED | Command::PLAN_REFUSED,
-        )
-        .with_catch_time(1_715_000_000.35)),
+        Message::Command(
+            Command::new(
+                100,
+                123_456_789,
+                1_715_000_000.002,
+                &j,
+                Phase::Catching,
+                17,
+                Command::CORRECTED | Command::PLAN_REFUSED,
+            )
+            .with_catch_time(1_715_000_000.35),
+        ),
         Message::Command(Command::new(100, 0, 0.5, &j, Phase::Waiting, 0, 0)),
         Message::Command(Command::new(100, 1, 0.5, &j, Phase::Tracking, u32::MAX, 2)),
         Message::Status(Status::new(
@@ -240,7 +242,7 @@ fn reference(b: &[u8]) -> Result<u16, WireError> {
         return Err(WireError::BadMagic { got: magic });
     }
     let version = u16::from_le_bytes([b[4], b[5]]);
-    if version != 1 {
+    if version != 2 {
         return Err(WireError::BadVersion { got: version });
     }
     let code = u16::from_le_bytes([b[6], b[7]]);
@@ -763,10 +765,7 @@ fn the_documents_codes_flags_and_counters_are_the_constants() {
                 ("MULTIPLE", Centroid::MULTIPLE),
             ]),
         ),
-        (
-            "JointState flags",
-            bits(&[("HOMING", JointState::HOMING)]),
-        ),
+        ("JointState flags", bits(&[("HOMING", JointState::HOMING)])),
         (
             "Command phase",
             values(&[
