@@ -91,6 +91,17 @@ pub fn run(args: &RunArgs) -> Result<()> {
         for r in &g.refused {
             eprintln!("tagan run: real-time refused: {r}; running without it");
         }
+        let granted: Vec<&str> = [
+            (g.fifo, "SCHED_FIFO 80"),
+            (g.locked, "memory locked"),
+            (g.pinned, "pinned to core 1"),
+        ]
+        .iter()
+        .filter_map(|(ok, what)| ok.then_some(*what))
+        .collect();
+        if !granted.is_empty() {
+            eprintln!("tagan run: real-time granted: {}", granted.join(", "));
+        }
     }
     eprintln!(
         "tagan run: listening on {}, {} Hz{}",

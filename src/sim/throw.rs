@@ -76,16 +76,9 @@ pub(super) fn simulate(
                 &world_from_tool,
             ));
         }
-        let local = (world_from_tool.inverse() * Point3::from(ball)).coords;
+        let (local, crossing) = palm_check(prev_local, t, &world_from_tool, &ball, &ball_v);
         closest = closest.min(local.norm());
-        if let Some((f, lateral)) = palm_crossing(prev_local, &local) {
-            let at = Crossing {
-                t: t - DT + f * DT,
-                lateral,
-                world_from_tool: &world_from_tool,
-                ball: &ball,
-                ball_v: &ball_v,
-            };
+        if let Some(at) = crossing {
             judge_catch(&ctl, arm, &draw, n, &at, opts, &mut result);
             break;
         }
@@ -439,7 +432,7 @@ fn trace_sample(
 /// Whether the ball (tool frame, the step before and now) crossed the
 /// palm plane `z = 0` near the palm: the fraction of the step at which it
 /// did, and its distance from the palm centre there.
-pub(super) fn palm_crossing(prev_local: Option<Vec3>, local: &Vec3) -> Option<(f64, f64)> {
+fn palm_crossing(prev_local: Option<Vec3>, local: &Vec3) -> Option<(f64, f64)> {
     let prev = prev_local?;
     if !(prev.z > 0.0 && local.z <= 0.0) {
         return None;
@@ -448,6 +441,26 @@ pub(super) fn palm_crossing(prev_local: Option<Vec3>, local: &Vec3) -> Option<(f
     let at = prev + (local - prev) * f;
     let lateral = (at.x * at.x + at.y * at.y).sqrt();
     (lateral < 0.3).then_some((f, lateral))
+}
+
+/// The ball in the tool frame at step `t`, and the crossing if it reached
+/// the palm since the step before (`prev_local`).
+pub(super) fn palm_check<'a>(
+    prev_local: Option<Vec3>,
+    t: f64,
+    world_from_tool: &'a Iso3,
+    ball: &'a Vec3,
+    ball_v: &'a Vec3,
+) -> (Vec3, Option<Crossing<'a>>) {
+    let local = (world_from_tool.inverse() * Point3::from(*ball)).coords;
+    let crossing = palm_crossing(prev_local, &local).map(|(f, lateral)| Crossing {
+        t: t - DT + f * DT,
+        lateral,
+        world_from_tool,
+        ball,
+        ball_v,
+    });
+    (local, crossing)
 }
 
 /// The moment the ball crosses the palm plane near the palm.

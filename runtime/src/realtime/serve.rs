@@ -638,6 +638,7 @@ mod tests {
     use crate::bundle::Bundle;
     use crate::controller::ControllerConfig;
     use crate::controller::wire::JointState;
+    use crate::realtime::faults::{Faults, FaultySender};
     use crate::rig::Rig;
     use crate::testdata::{Throw, rig_dir};
 
@@ -655,52 +656,6 @@ mod tests {
     /// cameras, and `garbage` random datagrams a tick on the server's port.
     fn run_loop(seconds: f64, robot_stops_at: f64, garbage: usize) -> (LoopReport, RobotLog, Rig) {
         run_lossy(seconds, robot_stops_at, garbage, Faults::default())
-    }
-
-    /// Faults on the vision senders' datagrams: each dropped, sent twice,
-    /// or held back and sent after the next one, with these probabilities.
-    #[derive(Debug, Clone, Copy, Default)]
-    struct Faults {
-        drop: f64,
-        duplicate: f64,
-        reorder: f64,
-    }
-
-    /// A vision sender's socket with [`Faults`] (xorshift, seeded).
-    struct Lossy {
-        sock: UdpSocket,
-        to: SocketAddr,
-        faults: Faults,
-        rng: u64,
-        held: Option<Vec<u8>>,
-    }
-
-    impl Lossy {
-        fn uniform(&mut self) -> f64 {
-            self.rng ^= self.rng << 13;
-            self.rng ^= self.rng >> 7;
-            self.rng ^= self.rng << 17;
-            (self.rng >> 11) as f64 / (1u64 << 53) as f64
-        }
-
-        fn send(&mut self, bytes: &[u8]) {
-            let (p_drop, p_dup, p_reorder) =
-                (self.faults.drop, self.faults.duplicate, self.faults.reorder);
-            if self.uniform() < p_drop {
-                return;
-            }
-            if self.held.is_none() && self.uniform() < p_reorder {
-                self.held = Some(bytes.to_vec());
-                return;
-            }
-            let _ = self.sock.send_to(bytes, self.to);
-            if self.uniform() < p_dup {
-                let _ = self.sock.send_to(bytes, self.to);
-            }
-            if let Some(h) = self.held.take() {
-                let _ = self.sock.send_to(&h, self.to);
-            }
-        }
     }
 
     fn run_lossy(
@@ -761,13 +716,7 @@ mod tests {
             let throw = Throw::new(&rig, &bundle);
             std::thread::spawn(move || {
                 let sock = UdpSocket::bind(LOOPBACK).unwrap();
-                let mut lossy = Lossy {
-                    sock: sock.try_clone().unwrap(),
-                    to: addr,
-                    faults,
-                    rng: 0x9e37_79b9_7f4a_7c15,
-                    held: None,
-                };
+                let mut lossy = FaultySender::new(faults, 0x9e37_79b9_7f4a_7c15);
                 let (mut seq, mut k) = (0u64, 0u64);
                 let mut rng = 12345u64;
                 let start = t0 + 0.05;
@@ -792,7 +741,7 @@ mod tests {
                                     20.0,
                                     wire::Centroid::FOUND,
                                 );
-                                lossy.send(c.as_bytes());
+                                lossy.send(&sock, addr, c.as_bytes(), now);
                             }
                         }
                         if k.is_multiple_of(17) {
@@ -811,7 +760,7 @@ mod tests {
                                     9.0,
                                     wire::Centroid::FOUND,
                                 );
-                                lossy.send(c.as_bytes());
+                                lossy.send(&sock, addr, c.as_bytes(), now);
                             }
                         }
                     }
@@ -828,6 +777,7 @@ mod tests {
                         }
                         let _ = sock.send_to(&bytes, addr);
                     }
+                    lossy.flush(&sock, now);
                     clock::sleep_until(now + 1e-3);
                 }
             })
@@ -964,6 +914,7 @@ mod tests {
             drop: 0.0,
             duplicate: 0.05,
             reorder: 0.05,
+            delay_max_s: 0.005,
         };
         let (r, log, rig) = run_lossy(1.0, f64::INFINITY, 0, shuffled);
         println!(

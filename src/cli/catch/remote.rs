@@ -119,12 +119,21 @@ impl Drop for Proc {
     }
 }
 
+/// A child's line, named once.
+fn prefixed(name: &str, line: &str) -> String {
+    if line.starts_with(name) {
+        line.to_string()
+    } else {
+        format!("{name}: {line}")
+    }
+}
+
 /// Reads lines into `lines` until the pipe closes (a thread).
 fn collect(r: impl Read + Send + 'static, name: &'static str, lines: Arc<Mutex<Vec<String>>>) {
     std::thread::spawn(move || {
         for l in BufReader::new(r).lines().map_while(Result::ok) {
             if let Ok(mut v) = lines.lock() {
-                v.push(format!("{name}: {l}"));
+                v.push(prefixed(name, &l));
             }
         }
     });
@@ -171,7 +180,7 @@ fn start(name: &'static str, mut cmd: Command, addr_on_stderr: bool) -> Result<(
                 .with_context(|| format!("{name} said {line:?}"))?;
         }
         if let Ok(mut v) = lines.lock() {
-            v.push(format!("{name}: {}", line.trim_end()));
+            v.push(prefixed(name, line.trim_end()));
         }
     };
     collect(reader.into_inner(), name, lines.clone());

@@ -6,7 +6,6 @@
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use nalgebra::Point3;
 use tagan_runtime::controller::wire::{self, Command, JointState, Joints, Message};
 use tagan_runtime::realtime::clock;
 
@@ -15,7 +14,7 @@ use crate::geometry::Vec3;
 use crate::rig::Rig;
 
 use super::super::sensors::World;
-use super::super::throw::{ArmServo, Crossing, DT, judge_arrival, palm_crossing};
+use super::super::throw::{ArmServo, DT, judge_arrival, palm_check};
 use super::super::{SimOptions, TrialResult};
 use super::{RemoteError, SimMessage, ThrowOutcome, ThrowSetup, WorldState, bind, parse, sender};
 
@@ -356,16 +355,9 @@ impl Robot<'_> {
         };
         let tau = t - run.t_launch;
         let (ball, ball_v) = run.setup.ball_at(tau);
-        let local = (world_from_tool.inverse() * Point3::from(ball)).coords;
+        let (local, crossing) = palm_check(run.prev_local, tau, &world_from_tool, &ball, &ball_v);
         run.closest = run.closest.min(local.norm());
-        if let Some((f, lateral)) = palm_crossing(run.prev_local, &local) {
-            let at = Crossing {
-                t: tau - DT + f * DT,
-                lateral,
-                world_from_tool: &world_from_tool,
-                ball: &ball,
-                ball_v: &ball_v,
-            };
+        if let Some(at) = crossing {
             judge_arrival(&at, run.planned_catch, self.opts, &mut run.result);
             return true;
         }
