@@ -45,6 +45,7 @@ pub mod capture;
 pub mod detect;
 pub mod diff;
 pub mod export;
+pub mod live;
 pub mod pipeline;
 pub mod plot;
 pub mod projection_uncertainty;

@@ -60,6 +60,14 @@ enum Command {
     /// and hand vision senders) for a `tagan run` over UDP.
     #[cfg(unix)]
     Sim(cli::sim::SimArgs),
+    /// Calibration views from live camera streams (GStreamer), kept when
+    /// the board is still and adds coverage (feature `live`).
+    #[cfg(feature = "live")]
+    Capture(cli::capture::CaptureArgs),
+    /// The ball's centroid in a camera's live frames, sent to the
+    /// controller (feature `live`).
+    #[cfg(feature = "live")]
+    Vision(cli::capture::VisionArgs),
 }
 
 /// Runs the command; the verdict says whether what it made is usable
@@ -87,6 +95,21 @@ fn run(command: &Command) -> Result<Verdict> {
         Command::Run(a) => usable(cli::run::run(a)),
         #[cfg(unix)]
         Command::Sim(a) => usable(cli::sim::run(a)),
+        #[cfg(feature = "live")]
+        Command::Capture(a) => usable(cli::capture::run(a)),
+        #[cfg(feature = "live")]
+        Command::Vision(a) => usable(cli::capture::run_vision(a)),
+    }
+}
+
+/// Whether the command handles SIGINT / SIGTERM itself.
+#[cfg(unix)]
+fn stops_itself(c: &Command) -> bool {
+    match c {
+        Command::Run(_) => true,
+        #[cfg(feature = "live")]
+        Command::Capture(_) | Command::Vision(_) => true,
+        _ => false,
     }
 }
 
@@ -106,9 +129,10 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     // SIGINT / SIGTERM remove the unfinished folders of atomic writes and
     // end the process; `tagan run` instead stops its loop on them (the
-    // last command holds the arm) and writes its statistics.
+    // last command holds the arm) and writes its statistics, and `tagan
+    // capture` / `tagan vision` stop their streams (what is written stays).
     #[cfg(unix)]
-    if !matches!(cli.command, Command::Run(_))
+    if !stops_itself(&cli.command)
         && let Err(e) = tagan::fsutil::remove_unfinished_on_signal()
     {
         eprintln!("warning: an interrupt will not clean up: {e}");

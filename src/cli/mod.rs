@@ -3,6 +3,8 @@
 //! the work is the library's.
 
 pub mod calibrate;
+#[cfg(feature = "live")]
+pub mod capture;
 pub mod captures;
 pub mod catch;
 pub mod config;
