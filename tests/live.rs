@@ -143,12 +143,34 @@ fn a_rendered_stream_keeps_still_views_that_import_and_calibrate() {
         "multifilesrc location={}/f_%05d.png index=0 caps=image/png,framerate=120/1 ! pngdec",
         frames.display()
     );
+    // The robot's joint states arrive as datagrams (docs/wire.md) at 100 Hz
+    // on the process clock, recorded beside the images.
+    let joints_addr = {
+        let probe = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        probe.local_addr().unwrap()
+    };
     let opts = CaptureOptions {
         keep: KeepOptions::default(),
         detect: Default::default(),
         duration_s: Some(30.0),
         max_views: None,
-        joints_listen: None,
+        joints_listen: Some(joints_addr),
+    };
+    let sending = std::sync::Arc::new(AtomicBool::new(true));
+    let robot = {
+        let (sending, home) = (sending.clone(), rig.home_joints.clone());
+        std::thread::spawn(move || {
+            use tagan::controller::wire::{JointState, Joints};
+            let sock = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+            let j = Joints::from_slices(&home, &vec![0.0; home.len()]).unwrap();
+            let mut seq = 0;
+            while sending.load(std::sync::atomic::Ordering::Relaxed) {
+                let t = tagan::realtime::clock::now_s();
+                let _ = sock.send_to(JointState::new(10, seq, t, &j).as_bytes(), joints_addr);
+                seq += 1;
+                std::thread::sleep(std::time::Duration::from_millis(10));
+            }
+        })
     };
     let start = std::time::Instant::now();
     let st = run_capture(
@@ -160,6 +182,8 @@ fn a_rendered_stream_keeps_still_views_that_import_and_calibrate() {
         |_| {},
     )
     .unwrap();
+    sending.store(false, std::sync::atomic::Ordering::Relaxed);
+    robot.join().unwrap();
     let s = &st[0];
     println!(
         "{} frames in {:.2} s ({:.1} fps), {} with the board, {} kept, coverage {:?}, delay {:.1} ms, error {:?}",
@@ -197,27 +221,17 @@ fn a_rendered_stream_keeps_still_views_that_import_and_calibrate() {
         used[best] = true;
     }
     assert!(s.coverage.windows(2).all(|w| w[1] >= w[0]) && s.coverage.last() > s.coverage.first());
-    // The folder imports as it is (joints: the robot logger's CSV, the
-    // arm at home), and calibrates the lens.
-    let joints = dir.join("joints.csv");
-    let names = rig.arm.joint_names().join(",");
-    let home: Vec<String> = rig.home_joints.iter().map(|v| v.to_string()).collect();
-    // A logger's 100 Hz rows over the session, the arm still.
-    let stamp = |p: &std::path::PathBuf| -> f64 {
-        let n = p.file_stem().unwrap().to_str().unwrap();
-        n.rsplit('_').next().unwrap().parse().unwrap()
-    };
-    let (t0, t1) = (
-        stamp(&s.files[0]) - 1.0,
-        stamp(s.files.last().unwrap()) + 1.0,
+    // The folder imports as it is, with the joint states recorded beside
+    // the images, and calibrates the lens.
+    let joints = out.join("joints.csv");
+    let text = std::fs::read_to_string(&joints).unwrap();
+    let header = format!("time_s,{}", rig.arm.joint_names().join(","));
+    assert!(text.starts_with(&header), "{}", &text[..80.min(text.len())]);
+    assert!(
+        text.lines().count() > 300,
+        "{} joint rows",
+        text.lines().count()
     );
-    let mut csv = format!("time_s,{names}\n");
-    let mut t = t0;
-    while t < t1 {
-        csv.push_str(&format!("{t:.3},{}\n", home.join(",")));
-        t += 0.01;
-    }
-    std::fs::write(&joints, csv).unwrap();
     let set = dir.join("set");
     let imp = tagan(&[
         "captures",
@@ -270,9 +284,35 @@ fn find_number(v: &serde_json::Value, key: &str) -> Option<f64> {
 }
 
 /// Sources that cannot work say which camera and which element: an
-/// unknown element, a file that is not there, frames of the wrong size.
+/// unknown element, a file that is not there, frames of the wrong size;
+/// an output folder that cannot be made is refused before any frame,
+/// naming it.
 #[test]
 fn failing_sources_name_the_camera_and_the_element() {
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("live_fail");
+    let file = dir.join("a_file");
+    std::fs::write(&file, b"x").unwrap();
+    let opts = CaptureOptions {
+        keep: KeepOptions::default(),
+        detect: Default::default(),
+        duration_s: Some(1.0),
+        max_views: None,
+        joints_listen: None,
+    };
+    let bad_out = file.join("views");
+    let src = spec("videotestsrc num-buffers=5".into(), false);
+    let e = run_capture(
+        &rig,
+        &[src],
+        &bad_out,
+        &opts,
+        &AtomicBool::new(false),
+        |_| {},
+    )
+    .err()
+    .unwrap();
+    assert!(e.to_string().contains("a_file/views"), "{e}");
     let e = LiveSource::open(&spec("nosuchelement_xyz".into(), false))
         .err()
         .unwrap();
