@@ -155,6 +155,11 @@ fn a_rendered_stream_keeps_still_views_that_import_and_calibrate() {
         duration_s: Some(30.0),
         max_views: None,
         joints_listen: Some(joints_addr),
+        nominal: rig
+            .cameras
+            .iter()
+            .map(|c| (c.name.clone(), c.model))
+            .collect(),
     };
     let sending = std::sync::Arc::new(AtomicBool::new(true));
     let robot = {
@@ -221,6 +226,19 @@ fn a_rendered_stream_keeps_still_views_that_import_and_calibrate() {
         used[best] = true;
     }
     assert!(s.coverage.windows(2).all(|w| w[1] >= w[0]) && s.coverage.last() > s.coverage.first());
+    // The lens from the kept views, live: fx's 1-sigma.
+    let fx_sigma = s
+        .lens_sigma
+        .get("fx")
+        .copied()
+        .expect("the lens from the kept views");
+    println!(
+        "live lens: fx sigma {fx_sigma:.3} px, RMS {:?} px",
+        s.lens_rms_px
+    );
+    assert!(fx_sigma > 0.0 && fx_sigma < 2.0, "{fx_sigma}");
+    let preview = s.preview.as_ref().expect("the newest frame");
+    assert_eq!(preview.image.dimensions(), (320, 200));
     // The folder imports as it is, with the joint states recorded beside
     // the images, and calibrates the lens.
     let joints = out.join("joints.csv");
@@ -299,6 +317,7 @@ fn failing_sources_name_the_camera_and_the_element() {
         duration_s: Some(1.0),
         max_views: None,
         joints_listen: None,
+        nominal: Default::default(),
     };
     let bad_out = file.join("views");
     let src = spec("videotestsrc num-buffers=5".into(), false);

@@ -99,6 +99,11 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         duration_s: args.duration,
         max_views: args.max_views,
         joints_listen: args.joints_listen,
+        nominal: rig
+            .cameras
+            .iter()
+            .map(|c| (c.name.clone(), c.model))
+            .collect(),
     };
     let stop = Arc::new(AtomicBool::new(false));
     for s in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
@@ -119,7 +124,7 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         }
         for (b, s) in lines.iter().zip(st) {
             b.set_message(format!(
-                "{:<14} {:>3} views  X {:>3.0}% Y {:>3.0}% size {:>3.0}% skew {:>3.0}%  cells {:>3.0}%  {:>5.1} fps  {}{}",
+                "{:<14} {:>3} views  X {:>3.0}% Y {:>3.0}% size {:>3.0}% skew {:>3.0}%  cells {:>3.0}%  {:>5.1} fps{}  {}{}",
                 s.camera,
                 s.kept,
                 s.bars[0] * 100.0,
@@ -128,6 +133,9 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
                 s.bars[3] * 100.0,
                 s.cells * 100.0,
                 s.fps,
+                s.lens_sigma
+                    .get("fx")
+                    .map_or(String::new(), |v| format!("  fx +-{v:.2} px")),
                 s.advice,
                 s.error.as_ref().map_or(String::new(), |e| format!("  FAILED: {e}"))
             ));

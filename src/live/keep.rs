@@ -248,6 +248,15 @@ impl Keeper {
         }
     }
 
+    /// The coverage grid: (columns, rows) and each cell's state, row by
+    /// row.
+    pub fn grid(&self) -> ((usize, usize), &[bool]) {
+        (
+            (self.opts.grid.0.max(1), self.opts.grid.1.max(1)),
+            &self.cells,
+        )
+    }
+
     /// Views kept.
     pub fn kept(&self) -> &[ViewParams] {
         &self.kept

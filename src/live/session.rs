@@ -8,6 +8,7 @@
 //! view). A camera whose stream ends or fails stops alone, saying why;
 //! what it wrote stays.
 
+use std::collections::BTreeMap;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -39,6 +40,9 @@ pub struct CaptureOptions {
     pub max_views: Option<usize>,
     /// Record the robot's joint states arriving here.
     pub joints_listen: Option<SocketAddr>,
+    /// Each camera's nominal lens (the rig's): the start of the lens
+    /// calibrated from the kept views; a camera not here gets none.
+    pub nominal: BTreeMap<String, crate::camera::CameraModel>,
 }
 
 /// One camera's state, for a status line or the window.
@@ -74,6 +78,25 @@ pub struct CameraStatus {
     pub corners: Vec<Vec<[f64; 2]>>,
     /// The grid's coverage after each kept view.
     pub coverage: Vec<f64>,
+    /// The coverage grid (columns, rows) and its reached cells.
+    pub grid: ((usize, usize), Vec<bool>),
+    /// The lens calibrated from the views kept so far (from 3 views): its
+    /// parameters' 1-sigma by name, and the reprojection RMS (px).
+    pub lens_sigma: BTreeMap<String, f64>,
+    /// The RMS of that calibration (px).
+    pub lens_rms_px: Option<f64>,
+    /// The newest frame and its corners, for a window.
+    #[serde(skip)]
+    pub preview: Option<Arc<Preview>>,
+}
+
+/// A camera's newest frame for display.
+#[derive(Debug, Clone)]
+pub struct Preview {
+    /// The grey image (demosaiced for a Bayer camera).
+    pub image: GrayImage,
+    /// The full board's corners, if found.
+    pub corners: Option<Vec<[f64; 2]>>,
 }
 
 /// Why a session could not start.
@@ -210,6 +233,7 @@ fn camera_loop(
 ) -> Result<(), String> {
     let mut src = LiveSource::open(spec).map_err(|e| e.to_string())?;
     let (cols, rows) = board.inner_corners();
+    let lens = lens_calibration(spec, board, opts);
     let mut keeper = Keeper::new(opts.keep, cols, rows, spec.width, spec.height);
     let (mut first_t, mut frames) = (f64::NAN, 0u64);
     while !done.load(Ordering::Relaxed) {
@@ -266,15 +290,91 @@ fn camera_loop(
         s.last = format!("{verdict:?}");
         if let Some(p) = written {
             s.files.push(p);
-            s.corners.push(corners.unwrap_or_default());
+            s.corners.push(corners.clone().unwrap_or_default());
             s.coverage.push(keeper.cell_coverage());
+            let kept = s.corners.clone();
+            drop(s);
+            let fit = lens.as_ref().and_then(|l| l.solve(&kept));
+            let Ok(mut again) = status.lock() else {
+                return Ok(());
+            };
+            s = again;
+            if let Some((sigma, rms)) = fit {
+                s.lens_sigma = sigma;
+                s.lens_rms_px = Some(rms);
+            }
         }
+        let (dims, cells) = keeper.grid();
+        s.grid = (dims, cells.to_vec());
+        s.preview = Some(Arc::new(Preview {
+            image: gray,
+            corners,
+        }));
         s.kept = keeper.kept().len();
         s.bars = keeper.bars();
         s.cells = keeper.cell_coverage();
         s.advice = keeper.advice();
     }
     Ok(())
+}
+
+/// The lens of a camera calibrated from its kept views.
+struct LensFit {
+    board: BoardSpec,
+    opts: crate::calibrate::CalibOptions,
+    size: (u32, u32),
+    camera: String,
+}
+
+/// How the session calibrates the camera's lens (the rig's model as the
+/// start); `None` when the camera is not in the rig.
+fn lens_calibration(
+    spec: &SourceSpec,
+    board: &BoardSpec,
+    opts: &CaptureOptions,
+) -> Option<LensFit> {
+    let nominal = opts.nominal.get(&spec.camera).copied()?;
+    Some(LensFit {
+        board: board.clone(),
+        opts: crate::calibrate::CalibOptions {
+            lens: nominal.lens,
+            initial: Some(nominal),
+            prior: Some(nominal),
+            ..Default::default()
+        },
+        size: (spec.width, spec.height),
+        camera: spec.camera.clone(),
+    })
+}
+
+impl LensFit {
+    /// The lens from these views (from 3): sigmas by name and the RMS.
+    fn solve(&self, kept: &[Vec<[f64; 2]>]) -> Option<(BTreeMap<String, f64>, f64)> {
+        if kept.len() < 3 {
+            return None;
+        }
+        let views = kept
+            .iter()
+            .enumerate()
+            .map(|(k, c)| crate::calibrate::ViewCorners {
+                frame: k,
+                label: format!("{} view {k}", self.camera),
+                image_size: self.size,
+                corners: c
+                    .iter()
+                    .enumerate()
+                    .map(|(id, p)| (id, nalgebra::Vector2::new(p[0], p[1]), 1.0))
+                    .collect(),
+            })
+            .collect();
+        let cam = crate::calibrate::CameraViews {
+            name: self.camera.clone(),
+            views,
+        };
+        let cal =
+            crate::calibrate::intrinsic::calibrate_camera(&self.board, &cam, &self.opts).ok()?;
+        Some((cal.std, cal.stats.rms_px))
+    }
 }
 
 /// A PNG, written atomically.
