@@ -19,6 +19,7 @@
 //! [`Workbench`] is an [`eframe::App`] and also builds without a window
 //! ([`Workbench::new`] + [`Workbench::ui`]), which the headless tests use.
 
+pub mod capture;
 pub mod captures;
 pub mod catch;
 pub mod configure;
@@ -88,12 +89,15 @@ pub enum Tab {
     Catch,
     /// The rig and the controller settings, edited.
     Configure,
+    /// Calibration views from live cameras.
+    Capture,
 }
 
 impl Tab {
     /// All tabs in display order.
-    pub const ALL: [Tab; 7] = [
+    pub const ALL: [Tab; 8] = [
         Tab::Rig,
+        Tab::Capture,
         Tab::Captures,
         Tab::Residuals,
         Tab::Solve,
@@ -112,6 +116,7 @@ impl Tab {
             Tab::Export => "Export",
             Tab::Catch => "Catch",
             Tab::Configure => "Configure",
+            Tab::Capture => "Capture",
         }
     }
 }
@@ -164,6 +169,7 @@ pub struct Workbench {
     pub(crate) export: export::ExportState,
     pub(crate) catch: catch::CatchState,
     pub(crate) configure: configure::ConfigureState,
+    pub(crate) capture: capture::CaptureState,
     /// The controller's settings the Catch tab runs with (`None`: the
     /// tab's scenario preset): loaded from `--controller` or the rig
     /// folder's `controller.yaml`, or edited.
@@ -213,6 +219,7 @@ impl Workbench {
             job: None,
             solve: solve::SolveState::default(),
             export: export::ExportState::default(),
+            capture: capture::CaptureState::default(),
             catch: catch::CatchState::default(),
             configure: configure::ConfigureState::default(),
             controller: None,
@@ -585,6 +592,7 @@ impl Workbench {
             Tab::Export => export::ui(self, ui),
             Tab::Catch => catch::ui(self, ui),
             Tab::Configure => configure::ui(self, ui),
+            Tab::Capture => capture::ui(self, ui),
         });
     }
 
@@ -770,4 +778,40 @@ pub fn run_gui(
         wb.report(r);
     }
     run_workbench(wb)
+}
+
+/// [`run_gui`] opened on the Capture tab capturing from `sources`
+/// (`(camera, GStreamer fragment)`) into `out` (feature `live`).
+#[cfg(feature = "live")]
+pub fn run_gui_capturing(
+    rig: Option<PathBuf>,
+    sources: Vec<(String, String)>,
+    out: PathBuf,
+) -> Result<(), WorkbenchError> {
+    let mut wb = Workbench::new(rig, None, None);
+    wb.start_capture(sources, out);
+    run_workbench(wb)
+}
+
+#[cfg(feature = "live")]
+impl Workbench {
+    /// Opens the Capture tab and starts capturing from `sources` into
+    /// `out` (what the tab's Start button does).
+    pub fn start_capture(&mut self, sources: Vec<(String, String)>, out: PathBuf) {
+        self.tab = Tab::Capture;
+        self.capture.sources = sources;
+        self.capture.out_field = out.display().to_string();
+        if let Some(rig) = self.rig.clone() {
+            self.capture.start(&rig);
+        }
+    }
+
+    /// The Capture tab's cameras now (empty before a start).
+    pub fn capture_status(&self) -> Vec<crate::live::session::CameraStatus> {
+        self.capture
+            .run
+            .as_ref()
+            .map(|r| r.status())
+            .unwrap_or_default()
+    }
 }

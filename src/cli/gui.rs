@@ -20,11 +20,37 @@ pub struct GuiArgs {
     /// controller.yaml, if it has one; else the tab's scenario preset).
     #[arg(long)]
     pub controller: Option<PathBuf>,
+    /// Open the Capture tab capturing from this camera's GStreamer source
+    /// (`NAME=SOURCE`, repeatable; feature `live`).
+    #[cfg(feature = "live")]
+    #[arg(long = "camera", value_name = "NAME=SOURCE")]
+    pub cameras: Vec<String>,
+    /// With --camera: where the kept views go.
+    #[cfg(feature = "live")]
+    #[arg(long, default_value = "views")]
+    pub capture_out: PathBuf,
 }
 
 /// Opens the window with the given files loaded; their load errors show in
 /// the window, only a window that cannot open is an error here.
 pub fn run(args: &GuiArgs) -> Result<()> {
+    #[cfg(feature = "live")]
+    if !args.cameras.is_empty() {
+        let sources = args
+            .cameras
+            .iter()
+            .map(|c| {
+                c.split_once('=')
+                    .map(|(n, f)| (n.to_string(), f.to_string()))
+                    .ok_or_else(|| anyhow::anyhow!("--camera {c:?}: give NAME=SOURCE"))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        return Ok(tagan::workbench::run_gui_capturing(
+            Some(args.rig.clone()),
+            sources,
+            args.capture_out.clone(),
+        )?);
+    }
     Ok(tagan::workbench::run_gui(
         Some(args.rig.clone()),
         args.captures.clone(),

@@ -295,7 +295,7 @@ fn camera_loop(
             let kept = s.corners.clone();
             drop(s);
             let fit = lens.as_ref().and_then(|l| l.solve(&kept));
-            let Ok(mut again) = status.lock() else {
+            let Ok(again) = status.lock() else {
                 return Ok(());
             };
             s = again;

@@ -954,3 +954,94 @@ fn residuals_tab_saves_the_cameras_figures_as_the_report_draws_them() {
     h.get_by_label_contains("a_file");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The Capture tab on live streams (feature `live`): a rendered board held
+/// still before the thumb pad through `multifilesrc`, and a source that
+/// cannot open for the left pad. The thumb pad's row shows its kept view,
+/// its bars, grid and next step; the left pad's turns red and names the
+/// failing element; Stop is not needed (the stream ends) and the tab
+/// returns to Start.
+#[cfg(feature = "live")]
+#[test]
+fn capture_tab_shows_live_cameras_and_a_failing_one() {
+    use rand::SeedableRng;
+
+    use crate::geometry::{Iso3, Vec3};
+    use crate::synth::render::{Checkerboard, ImageFormation, RayMap, render_board};
+    let rig = Rig::load(&rig_dir()).unwrap();
+    let cam = rig
+        .cameras
+        .iter()
+        .find(|c| c.name == "thumb_pad")
+        .unwrap()
+        .model;
+    let dir = std::env::temp_dir().join(format!("tagan-workbench-capture-{}", std::process::id()));
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    let board = Checkerboard {
+        cols: 8,
+        rows: 5,
+        square_m: 0.02,
+        margin_squares: 0.5,
+    };
+    let rays = RayMap::new(cam.width, cam.height, 2, |u, v| {
+        cam.unproject(&nalgebra::Vector2::new(u, v))
+            .ok()
+            .map(|d| [d.x, d.y, d.z])
+    });
+    let pose = Iso3::from_parts(
+        nalgebra::Translation3::from(Vec3::new(-0.07, -0.04, 0.17)),
+        nalgebra::UnitQuaternion::from_euler_angles(0.2, -0.1, 0.05),
+    );
+    let formation = ImageFormation {
+        blur_sigma_px: 0.7,
+        noise_sigma: 1.5,
+        ..ImageFormation::default()
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    for k in 0..72 {
+        render_board(&board, &pose, &rays, &formation, &mut rng)
+            .save(frames.join(format!("f_{k:05}.png")))
+            .unwrap();
+    }
+    let mut wb = Workbench::new(Some(rig_dir()), None, None);
+    wb.start_capture(
+        vec![
+            (
+                "thumb_pad".into(),
+                format!(
+                    "multifilesrc location={}/f_%05d.png index=0 caps=image/png,framerate=120/1 ! pngdec",
+                    frames.display()
+                ),
+            ),
+            ("left_pad".into(), "filesrc location=/nonexistent/x.png ! pngdec".into()),
+        ],
+        dir.join("views"),
+    );
+    let mut h = harness(wb);
+    let t0 = Instant::now();
+    loop {
+        h.step();
+        let st = h.state().capture_status();
+        let done = st.len() == 2 && st.iter().all(|s| s.ended || s.error.is_some());
+        if done {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30), "{st:?}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    for _ in 0..4 {
+        h.step();
+    }
+    h.get_by_label_contains("thumb_pad: 1 views kept");
+    // The failed camera's line says so and names the element.
+    h.get_by_label_contains(
+        "left_pad: 0 views kept, 0 fps - failed: camera `left_pad`: element `filesrc",
+    );
+    // Bars and the next step on both rows; the thumb pad's next step is
+    // a real one (a single view kept: tilt the board).
+    assert_eq!(h.query_all_by_label_contains("Skew ").count(), 2);
+    h.get_by_label_contains("next: tilt the board");
+    h.get_by_label("Start capture");
+    let _ = std::fs::remove_dir_all(&dir);
+}
