@@ -160,6 +160,7 @@ fn a_rendered_stream_keeps_still_views_that_import_and_calibrate() {
             .iter()
             .map(|c| (c.name.clone(), c.model))
             .collect(),
+        keep_now: Default::default(),
     };
     let sending = std::sync::Arc::new(AtomicBool::new(true));
     let robot = {
@@ -318,6 +319,7 @@ fn failing_sources_name_the_camera_and_the_element() {
         max_views: None,
         joints_listen: None,
         nominal: Default::default(),
+        keep_now: Default::default(),
     };
     let bad_out = file.join("views");
     let src = spec("videotestsrc num-buffers=5".into(), false);
@@ -535,4 +537,52 @@ fn ball_frames_through_a_source_give_the_simulators_centroids() {
     );
     assert!(worst < 1e-9, "{worst}");
     assert!(dt.iter().all(|d| (d - 1.0 / RATE).abs() < 1e-4), "{dt:?}");
+}
+
+/// Manual capture: with a keep rule that never fires (a 1000 s still
+/// time), one request keeps exactly one view (the next with the whole
+/// board), written like any other.
+#[test]
+fn a_manual_request_keeps_one_view() {
+    let rig = Rig::load(Path::new("chiba-mvhand")).unwrap();
+    let dir = scratch("live_manual");
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
+    render_stream(&rig, &frames, 5);
+    let keep_now = std::sync::Arc::new(std::sync::atomic::AtomicU64::new(0));
+    let opts = CaptureOptions {
+        keep: KeepOptions {
+            still_s: 1000.0,
+            ..KeepOptions::default()
+        },
+        detect: Default::default(),
+        duration_s: Some(30.0),
+        max_views: None,
+        joints_listen: None,
+        nominal: Default::default(),
+        keep_now: keep_now.clone(),
+    };
+    let source = format!(
+        "multifilesrc location={}/f_%05d.png index=0 caps=image/png,framerate=120/1 ! pngdec",
+        frames.display()
+    );
+    let asker = {
+        let k = keep_now.clone();
+        std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_millis(1500));
+            k.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        })
+    };
+    let st = run_capture(
+        &rig,
+        &[spec(source, true)],
+        &dir.join("views"),
+        &opts,
+        &AtomicBool::new(false),
+        |_| {},
+    )
+    .unwrap();
+    asker.join().unwrap();
+    assert_eq!(st[0].kept, 1, "{:?}", st[0].last);
+    assert!(st[0].files[0].exists());
 }

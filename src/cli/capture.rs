@@ -89,6 +89,18 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         .iter()
         .map(|a| source_spec(&rig, a, args.pace))
         .collect::<Result<Vec<_>>>()?;
+    // Manual capture: Enter keeps every camera's next view with the board.
+    let keep_now = Arc::new(std::sync::atomic::AtomicU64::new(0));
+    {
+        let k = keep_now.clone();
+        std::thread::spawn(move || {
+            let mut line = String::new();
+            while std::io::stdin().read_line(&mut line).is_ok_and(|n| n > 0) {
+                k.fetch_add(1, Ordering::Relaxed);
+                line.clear();
+            }
+        });
+    }
     let opts = CaptureOptions {
         keep: KeepOptions {
             still_s: args.still_ms * 1e-3,
@@ -99,6 +111,7 @@ pub fn run(args: &CaptureArgs) -> Result<()> {
         duration_s: args.duration,
         max_views: args.max_views,
         joints_listen: args.joints_listen,
+        keep_now: keep_now.clone(),
         nominal: rig
             .cameras
             .iter()

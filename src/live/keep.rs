@@ -213,6 +213,26 @@ impl Keeper {
         }
     }
 
+    /// Keeps this frame's board on request (manual capture), whatever
+    /// its stillness or coverage; `None` without a full board.
+    pub fn keep_now(&mut self, corners: Option<&[[f64; 2]]>) -> Option<Verdict> {
+        let c = corners?;
+        let params = ViewParams::of(c, self.cols, self.rows, self.width, self.height)?;
+        let new_cells = self.new_cells(c);
+        let distance = self
+            .kept
+            .iter()
+            .map(|k| k.distance(&params))
+            .fold(f64::INFINITY, f64::min);
+        self.mark_cells(c);
+        self.kept.push(params);
+        self.kept_this_spell = true;
+        Some(Verdict::Keep {
+            new_cells,
+            distance,
+        })
+    }
+
     fn cell(&self, p: &[f64; 2]) -> Option<usize> {
         let (gx, gy) = (self.opts.grid.0.max(1), self.opts.grid.1.max(1));
         let (w, h) = (self.width as f64, self.height as f64);
@@ -414,6 +434,13 @@ mod tests {
         assert!(k.bars()[0] > 0.5 && k.cell_coverage() > 0.1);
         // No board: the still spell ends.
         assert_eq!(k.offer(t, None), Verdict::NoBoard);
+        // Manual: kept at once (moving, nothing new), not without a board.
+        assert!(matches!(
+            k.keep_now(Some(&board(30.0, 20.0, 15.0, 0.0))),
+            Some(Verdict::Keep { new_cells: 0, .. })
+        ));
+        assert_eq!(k.keep_now(None), None);
+        assert_eq!(k.kept().len(), 3);
     }
 
     /// The parameters: a centred square board has X = Y = 0.5 and no skew;

@@ -11,7 +11,7 @@
 use std::collections::BTreeMap;
 use std::net::{SocketAddr, UdpSocket};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -43,6 +43,10 @@ pub struct CaptureOptions {
     /// Each camera's nominal lens (the rig's): the start of the lens
     /// calibrated from the kept views; a camera not here gets none.
     pub nominal: BTreeMap<String, crate::camera::CameraModel>,
+    /// Manual capture: requests counted; each camera keeps its next frame
+    /// with the full board after every new request, whatever the keep
+    /// rule.
+    pub keep_now: Arc<AtomicU64>,
 }
 
 /// One camera's state, for a status line or the window.
@@ -236,6 +240,8 @@ fn camera_loop(
     let lens = lens_calibration(spec, board, opts);
     let mut keeper = Keeper::new(opts.keep, cols, rows, spec.width, spec.height);
     let (mut first_t, mut frames) = (f64::NAN, 0u64);
+    // Manual requests served (the count at the start: none pending).
+    let mut served = opts.keep_now.load(Ordering::Relaxed);
     while !done.load(Ordering::Relaxed) {
         let Some(frame) = src.next_frame(0.1).map_err(|e| e.to_string())? else {
             if src.ended() {
@@ -262,10 +268,17 @@ fn camera_loop(
             .filter(|d| d.corners.len() == cols * rows)
             .map(|d| d.corners.iter().map(|c| [c.px.x, c.px.y]).collect());
         let full = opts.max_views.is_some_and(|m| keeper.kept().len() >= m);
-        let verdict = if full {
-            Verdict::Redundant
-        } else {
-            keeper.offer(frame.t_s, corners.as_deref())
+        let asked = opts.keep_now.load(Ordering::Relaxed);
+        let manual = (asked > served)
+            .then(|| keeper.keep_now(corners.as_deref()))
+            .flatten();
+        if manual.is_some() {
+            served = asked;
+        }
+        let verdict = match manual {
+            Some(v) => v,
+            None if full => Verdict::Redundant,
+            None => keeper.offer(frame.t_s, corners.as_deref()),
         };
         let mut written = None;
         if let Verdict::Keep { .. } = verdict {

@@ -22,6 +22,8 @@ pub struct CaptureState {
     pub run: Option<live::Run>,
     /// Why the last start failed.
     pub error: Option<String>,
+    /// Manual capture requests ("Keep next view").
+    pub keep_now: std::sync::Arc<std::sync::atomic::AtomicU64>,
 }
 
 /// Draws the tab.
@@ -127,6 +129,7 @@ pub mod live {
                 duration_s: None,
                 max_views: None,
                 joints_listen: None,
+                keep_now: self.keep_now.clone(),
                 nominal: rig
                     .cameras
                     .iter()
@@ -227,6 +230,13 @@ pub mod live {
                     && let Some(r) = &mut cap.run
                 {
                     r.stop();
+                }
+                if ui
+                    .button("Keep next view")
+                    .on_hover_text("every camera keeps its next view of the whole board")
+                    .clicked()
+                {
+                    cap.keep_now.fetch_add(1, Ordering::Relaxed);
                 }
             } else if ui.button("Start capture").clicked() {
                 cap.start(rig);
