@@ -15,7 +15,7 @@ use tagan::controller::centroid::{Roi, centroid_bayer, centroid_gray};
 use tagan::controller::wire::{CameraId, Centroid};
 use tagan::live::keep::KeepOptions;
 use tagan::live::session::{CaptureOptions, run_capture};
-use tagan::live::source::{LiveSource, PixelLayout, SourceSpec};
+use tagan::live::source::{LiveSource, SourceSpec};
 use tagan::rig::{CameraKind, Rig};
 
 /// Arguments of `tagan capture`.
@@ -67,18 +67,7 @@ pub fn source_spec(rig: &Rig, arg: &str, pace: bool) -> Result<SourceSpec> {
         .iter()
         .find(|c| c.name == name)
         .with_context(|| format!("--camera {name}: not a camera of rig {}", rig.name))?;
-    Ok(SourceSpec {
-        camera: name.to_string(),
-        fragment: fragment.to_string(),
-        layout: if cam.bayer.is_some() {
-            PixelLayout::Bayer8
-        } else {
-            PixelLayout::Gray8
-        },
-        width: cam.model.width,
-        height: cam.model.height,
-        pace,
-    })
+    Ok(SourceSpec::for_camera(cam, fragment, pace))
 }
 
 /// Runs the session with a status line per camera.

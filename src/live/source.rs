@@ -111,6 +111,25 @@ pub struct LiveSource {
 
 const SINK: &str = "tagan_sink";
 
+impl SourceSpec {
+    /// The source of rig camera `cam` from a fragment: its size, and raw
+    /// Bayer if the rig gives it a mosaic.
+    pub fn for_camera(cam: &crate::rig::RigCamera, fragment: &str, pace: bool) -> SourceSpec {
+        SourceSpec {
+            camera: cam.name.clone(),
+            fragment: fragment.trim().to_string(),
+            layout: if cam.bayer.is_some() {
+                PixelLayout::Bayer8
+            } else {
+                PixelLayout::Gray8
+            },
+            width: cam.model.width,
+            height: cam.model.height,
+            pace,
+        }
+    }
+}
+
 impl LiveSource {
     /// Parses the fragment with tagan's tail, starts it playing; the first
     /// error an element posts is returned naming it.
@@ -166,17 +185,22 @@ impl LiveSource {
             gst::ClockTime::from_mseconds(500),
             &[gst::MessageType::Error],
         )?;
-        if let gst::MessageView::Error(e) = msg.view() {
-            return Some(SourceError::Element {
-                camera: self.spec.camera.clone(),
-                element: msg
-                    .src()
-                    .map(|s| s.name().to_string())
-                    .unwrap_or_else(|| "?".into()),
-                message: e.error().to_string(),
-            });
-        }
-        None
+        self.element_error(&msg)
+    }
+
+    /// An error message as the error naming its element.
+    fn element_error(&self, msg: &gst::Message) -> Option<SourceError> {
+        let gst::MessageView::Error(e) = msg.view() else {
+            return None;
+        };
+        Some(SourceError::Element {
+            camera: self.spec.camera.clone(),
+            element: msg
+                .src()
+                .map(|s| s.name().to_string())
+                .unwrap_or_else(|| "?".into()),
+            message: e.error().to_string(),
+        })
     }
 
     /// Errors and end of stream posted so far (not blocking).
@@ -185,19 +209,11 @@ impl LiveSource {
             return Ok(());
         };
         while let Some(msg) = bus.pop() {
-            match msg.view() {
-                gst::MessageView::Error(e) => {
-                    return Err(SourceError::Element {
-                        camera: self.spec.camera.clone(),
-                        element: msg
-                            .src()
-                            .map(|s| s.name().to_string())
-                            .unwrap_or_else(|| "?".into()),
-                        message: e.error().to_string(),
-                    });
-                }
-                gst::MessageView::Eos(_) => self.ended = true,
-                _ => {}
+            if let Some(e) = self.element_error(&msg) {
+                return Err(e);
+            }
+            if let gst::MessageView::Eos(_) = msg.view() {
+                self.ended = true;
             }
         }
         Ok(())

@@ -53,7 +53,7 @@ pub mod live {
     use super::{CaptureState, Workbench};
     use crate::live::keep::KeepOptions;
     use crate::live::session::{CameraStatus, CaptureOptions, run_capture};
-    use crate::live::source::{PixelLayout, SourceSpec};
+    use crate::live::source::SourceSpec;
     use crate::rig::Rig;
 
     /// A session in its thread.
@@ -104,18 +104,8 @@ pub mod live {
                 .filter(|(_, f)| !f.trim().is_empty())
                 .filter_map(|(name, f)| {
                     let c = rig.cameras.iter().find(|c| &c.name == name)?;
-                    Some(SourceSpec {
-                        camera: name.clone(),
-                        fragment: f.trim().to_string(),
-                        layout: if c.bayer.is_some() {
-                            PixelLayout::Bayer8
-                        } else {
-                            PixelLayout::Gray8
-                        },
-                        width: c.model.width,
-                        height: c.model.height,
-                        pace: f.contains("multifilesrc"),
-                    })
+                    // File sources are paced at their frame rate.
+                    Some(SourceSpec::for_camera(c, f, f.contains("multifilesrc")))
                 })
                 .collect();
             if specs.is_empty() {
