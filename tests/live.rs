@@ -384,11 +384,26 @@ fn a_fake_gige_vision_camera_streams_over_loopback() {
         // The camera by its address: discovery would also answer on other
         // interfaces, and the stream must stay on loopback.
         fragment: "aravissrc camera-name=127.0.0.1".into(),
-        layout: PixelLayout::Bayer8,
+        // Its caps say bggr; the rig would have to say the same.
+        layout: PixelLayout::Bayer(tagan::capture::bayer::BayerPattern::Bggr),
         width: 512,
         height: 512,
         pace: false,
     };
+    // A camera the rig says is RGGB is refused, naming both layouts.
+    let mut rggb = LiveSource::open(&SourceSpec {
+        layout: PixelLayout::Bayer(tagan::capture::bayer::BayerPattern::Rggb),
+        ..spec.clone()
+    })
+    .unwrap();
+    let e = (0..20)
+        .find_map(|_| rggb.next_frame(1.0).err())
+        .expect("refused");
+    assert!(
+        e.to_string().contains("bggr") && e.to_string().contains("rggb"),
+        "{e}"
+    );
+    drop(rggb);
     for run in 0..2 {
         let mut s = LiveSource::open(&spec).unwrap_or_else(|e| panic!("run {run}: {e}"));
         let mut stamps = Vec::new();

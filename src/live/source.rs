@@ -19,8 +19,9 @@ use tagan_runtime::realtime::clock;
 pub enum PixelLayout {
     /// 8-bit grey (any colour source is converted).
     Gray8,
-    /// An 8-bit raw Bayer mosaic (`video/x-bayer`), kept raw.
-    Bayer8,
+    /// An 8-bit raw Bayer mosaic (`video/x-bayer`) of this layout, kept
+    /// raw; a source of another layout is refused.
+    Bayer(crate::capture::bayer::BayerPattern),
 }
 
 /// A camera's source: the fragment and what its frames must be.
@@ -111,6 +112,18 @@ pub struct LiveSource {
 
 const SINK: &str = "tagan_sink";
 
+/// A layout as GStreamer names it (`GRAY8`, or the Bayer caps' format).
+fn layout_name(l: PixelLayout) -> &'static str {
+    use crate::capture::bayer::BayerPattern;
+    match l {
+        PixelLayout::Gray8 => "GRAY8",
+        PixelLayout::Bayer(BayerPattern::Rggb) => "rggb",
+        PixelLayout::Bayer(BayerPattern::Bggr) => "bggr",
+        PixelLayout::Bayer(BayerPattern::Grbg) => "grbg",
+        PixelLayout::Bayer(BayerPattern::Gbrg) => "gbrg",
+    }
+}
+
 impl SourceSpec {
     /// The source of rig camera `cam` from a fragment: its size, and raw
     /// Bayer if the rig gives it a mosaic.
@@ -118,11 +131,7 @@ impl SourceSpec {
         SourceSpec {
             camera: cam.name.clone(),
             fragment: fragment.trim().to_string(),
-            layout: if cam.bayer.is_some() {
-                PixelLayout::Bayer8
-            } else {
-                PixelLayout::Gray8
-            },
+            layout: cam.bayer.map_or(PixelLayout::Gray8, PixelLayout::Bayer),
             width: cam.model.width,
             height: cam.model.height,
             pace,
@@ -141,7 +150,7 @@ impl LiveSource {
         })?;
         let tail = match spec.layout {
             PixelLayout::Gray8 => "videoconvert ! video/x-raw,format=GRAY8",
-            PixelLayout::Bayer8 => "video/x-bayer",
+            PixelLayout::Bayer(_) => "video/x-bayer",
         };
         let desc = format!(
             "{} ! {tail} ! appsink name={SINK} max-buffers=1 drop=true sync={}",
@@ -247,7 +256,11 @@ impl LiveSource {
             .map_readable()
             .map_err(|_| self.format_error("an unreadable buffer".into()))?;
         let want = (self.spec.width, self.spec.height);
-        if (width, height) != want || map.len() < (width * height) as usize {
+        let right_layout = match self.spec.layout {
+            PixelLayout::Gray8 => true,
+            PixelLayout::Bayer(_) => format == layout_name(self.spec.layout),
+        };
+        if (width, height) != want || !right_layout || map.len() < (width * height) as usize {
             return Err(
                 self.format_error(format!("{width}x{height} {format} ({} bytes)", map.len()))
             );
@@ -298,10 +311,7 @@ impl LiveSource {
                 "{}x{} {}",
                 self.spec.width,
                 self.spec.height,
-                match self.spec.layout {
-                    PixelLayout::Gray8 => "GRAY8",
-                    PixelLayout::Bayer8 => "Bayer",
-                }
+                layout_name(self.spec.layout)
             ),
         }
     }
