@@ -33,6 +33,7 @@ pub mod init;
 pub mod intrinsic;
 pub mod kinematic;
 pub mod lens_hold;
+pub mod lens_select;
 pub mod model_select;
 pub mod observations;
 pub mod pnp;

@@ -152,9 +152,15 @@ pub struct CameraArgs {
     /// Square side, metres.
     #[arg(long)]
     pub square: f64,
-    /// Lens model: brown5 or kannala-brandt.
-    #[arg(long, default_value = "brown5")]
-    pub model: LensModel,
+    /// Lens model: `auto` (each candidate fitted on --folds contiguous
+    /// folds of the views, the smallest median held-out RMS wins, a model
+    /// with fewer parameters within 3 % of it winning), brown5 or
+    /// kannala-brandt.
+    #[arg(long, default_value = "auto", value_parser = lens_arg)]
+    pub model: LensArg,
+    /// Folds of the views for `--model auto`.
+    #[arg(long, default_value_t = tagan::calibrate::lens_select::DEFAULT_FOLDS)]
+    pub folds: usize,
     /// How corners are weighed: detector (1 / sigma_px^2 from each corner's
     /// saddle fit) or equal (OpenCV's objective).
     #[arg(long, value_enum, default_value_t = CornerWeightsArg::Detector)]
@@ -177,6 +183,24 @@ pub struct CameraArgs {
     pub cross_validate: bool,
     /// Images.
     pub images: Vec<PathBuf>,
+}
+
+/// `--model` of `calibrate camera`: chosen by prediction, or named.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LensArg {
+    /// Chosen by k-fold held-out prediction.
+    Auto,
+    /// This model.
+    Named(LensModel),
+}
+
+fn lens_arg(s: &str) -> Result<LensArg, String> {
+    if s == "auto" {
+        return Ok(LensArg::Auto);
+    }
+    s.parse::<LensModel>()
+        .map(LensArg::Named)
+        .map_err(|e| format!("{e} (or auto)"))
 }
 
 impl CalibrateArgs {

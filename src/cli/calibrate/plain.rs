@@ -6,6 +6,7 @@ use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
 use tagan::bundle::Verdict;
+use tagan::calibrate::lens_select::{LensChoice, choose_lens};
 use tagan::calibrate::{
     CalibOptions, CameraCalibration, CameraViews, StereoCalibration, ViewCorners, calibrate_camera,
     standalone_bundle, stereo_from_mono,
@@ -20,6 +21,30 @@ use crate::cli::verdict_json;
 
 /// A camera calibrated alone: its index in the set, its views, its fit.
 type Solo = (usize, CameraViews, CameraCalibration);
+
+/// The lens choice's table: each model's median and overall held-out RMS.
+fn print_choice(c: &LensChoice) {
+    println!(
+        "lens model by held-out prediction ({} contiguous folds):",
+        c.folds
+    );
+    println!(
+        "  {:<16} {:>6} {:>14} {:>14}",
+        "model", "params", "median px", "all held px"
+    );
+    for m in &c.candidates {
+        let mark = if m.model == c.chosen_name {
+            "  <- used"
+        } else {
+            ""
+        };
+        println!(
+            "  {:<16} {:>6} {:>14.4} {:>14.4}{mark}",
+            m.model, m.params, m.kfold.median_rms_px, m.kfold.rms_px
+        );
+    }
+    println!("  {}", c.why);
+}
 
 /// Calibrates each chosen camera alone, then every pair that shares views.
 pub(super) fn calibrate_plain(
@@ -214,10 +239,26 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
         name: "camera".into(),
         views,
     };
-    let opts = CalibOptions {
-        lens: args.model,
+    let mut opts = CalibOptions {
         corner_weights: args.corner_weights.into(),
         ..CalibOptions::default()
+    };
+    let choice = match args.model {
+        super::LensArg::Named(m) => {
+            opts.lens = m;
+            None
+        }
+        super::LensArg::Auto => {
+            let c = choose_lens(
+                board,
+                &cam,
+                &opts,
+                &[LensModel::BrownConrady, LensModel::KannalaBrandt],
+                args.folds,
+            )?;
+            opts.lens = c.chosen;
+            Some(c)
+        }
     };
     let cal = calibrate_camera(board, &cam, &opts)?;
     let checks = run_checks(board, &cam, &opts, &args.checks())?;
@@ -234,6 +275,9 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
     if args.json {
         let mut c = camera_json(&cal);
         c["checks"] = checks;
+        if let Some(ch) = &choice {
+            c["lens_choice"] = serde_json::to_value(ch)?;
+        }
         let doc = json!({
             "verdict": verdict_json(&verdict),
             "cameras": [c],
@@ -242,6 +286,9 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
+        if let Some(ch) = &choice {
+            print_choice(ch);
+        }
         print_camera(&cal);
         print_checks(&checks);
     }
