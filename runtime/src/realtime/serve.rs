@@ -35,6 +35,10 @@ const MAX_SENDERS: usize = 16;
 /// A sender silent this long is forgotten (its next datagram starts it
 /// again, as `docs/wire.md` says; s).
 const FORGET_S: f64 = 1.0;
+/// A sequence number this far below the sender's last is a restart whose
+/// first datagrams were lost (a reordered or duplicated datagram is never
+/// this late: 0.5 s at 2 kHz).
+const RESTART_GAP: u64 = 1000;
 /// Left and right centroids pair when their exposure times agree to this (s).
 const PAIR_TOLERANCE_S: f64 = 1e-6;
 
@@ -536,7 +540,8 @@ impl Server {
             }
         };
         let s = &mut self.senders[k];
-        let restart = s.heard.is_finite() && (seq == 0 || now - s.heard > FORGET_S);
+        let restart = s.heard.is_finite()
+            && (seq == 0 || seq.saturating_add(RESTART_GAP) < s.seq || now - s.heard > FORGET_S);
         if s.heard.is_finite() && seq <= s.seq && !restart {
             s.report.repeated += 1;
             self.report.dropped.repeated += 1;
@@ -994,10 +999,14 @@ mod tests {
         assert!(near(&c, &q_b), "and holds it");
         // The robot restarts: sequence 0 again.
         step(0, &q_b, 0);
+        // Far ahead, then restarted with its first datagrams lost: more
+        // than RESTART_GAP below its last.
+        step(5000, &q_b, 0);
+        step(3, &q_b, 0);
         let r = server.finish();
         assert_eq!(r.homing_ticks, 3);
         let s = r.senders.iter().find(|s| s.sender == 10).unwrap();
-        assert_eq!((s.accepted, s.restarts, s.repeated), (7, 1, 0), "{s:?}");
+        assert_eq!((s.accepted, s.restarts, s.repeated), (9, 2, 0), "{s:?}");
         assert_eq!(r.dropped.repeated, 0);
     }
 }
