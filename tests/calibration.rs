@@ -13,7 +13,7 @@ use tagan::calibrate::diagnostics::projection_sigma;
 use tagan::calibrate::solver::Loss;
 use tagan::calibrate::{
     CalibError, CalibOptions, CameraViews, ViewCorners, calibrate_camera, calibrate_stereo,
-    cross_validate, held_out, stereo_from_mono,
+    cross_validate, stereo_from_mono,
 };
 use tagan::camera::{CameraModel, LensModel};
 use tagan::geometry::{Iso3, Vec3, iso_from_rotvec};
@@ -491,19 +491,20 @@ fn synthetic_distortion_is_recovered_to_a_tenth_of_a_pixel() {
 fn held_out_and_cross_validation_agree_with_the_noise() {
     let s = synthetic(7, LensModel::BrownConrady, 24, 0.2);
     let opts = CalibOptions::default();
-    let h = held_out(&s.board, &s.views, &opts, 4).unwrap();
+    let h = tagan::calibrate::lens_select::kfold_held_out(&s.board, &s.views, &opts, 4);
     println!(
-        "held out: train {} views {:.3} px, test {} views {:.3} px",
-        h.train_views, h.train_rms_px, h.test_views, h.test_rms_px
+        "held out, 4 contiguous folds: median {:.3} px, all {:.3} px",
+        h.median_rms_px, h.rms_px
     );
-    assert_eq!(h.test_views, 6);
+    assert_eq!(h.folds.len(), 4);
+    assert!(
+        h.folds
+            .iter()
+            .all(|f| f.views.len() == 6 && f.rms_px.is_some())
+    );
     // Residual of a correct model on new views: about the noise (0.2 px per
     // axis, so ~0.28 px RMS norm), slightly above the training RMS.
-    assert!(
-        h.test_rms_px > 0.2 && h.test_rms_px < 0.36,
-        "{}",
-        h.test_rms_px
-    );
+    assert!(h.rms_px > 0.2 && h.rms_px < 0.36, "{}", h.rms_px);
     let cv = cross_validate(&s.board, &s.views, &opts).unwrap();
     println!("cross-validation: {:?}", cv);
     assert!(cv.difference.points > 100);

@@ -206,22 +206,6 @@ pub fn projection_difference(
     }
 }
 
-/// Residuals of a calibration on views it was not solved from.
-#[derive(Debug, Clone, Serialize, PartialEq)]
-pub struct HeldOut {
-    /// Views calibrated on.
-    pub train_views: usize,
-    /// RMS on the training views, px.
-    pub train_rms_px: f64,
-    /// Views held out.
-    pub test_views: usize,
-    /// RMS on the held-out views (each view's board pose fitted with the
-    /// intrinsics held), px.
-    pub test_rms_px: f64,
-    /// Per held-out view.
-    pub per_view: Vec<ViewResidual>,
-}
-
 /// Cross-validation: two halves calibrated apart.
 #[derive(Debug, Clone, Serialize, PartialEq)]
 pub struct CrossValidation {

@@ -1,6 +1,7 @@
 //! How well a calibration predicts views it was not fitted to: residuals
-//! with the model held, held-out views, and two halves of the views
-//! calibrated apart.
+//! with the model held (the k-fold held-out views of
+//! [`super::lens_select::kfold_held_out`] use them), and two halves of the
+//! views calibrated apart.
 
 use nalgebra::Vector2;
 
@@ -86,40 +87,6 @@ pub fn residuals_with_fixed_model(
         });
     }
     out
-}
-
-/// Calibrates on all views but every `every`-th and reports the residuals
-/// on those held out.
-pub fn held_out(
-    board: &BoardSpec,
-    cam: &CameraViews,
-    opts: &CalibOptions,
-    every: usize,
-) -> Result<diagnostics::HeldOut, CalibError> {
-    let every = every.max(2);
-    let (test, train): (Vec<_>, Vec<_>) = cam
-        .views
-        .iter()
-        .cloned()
-        .enumerate()
-        .partition(|(i, _)| i % every == every - 1);
-    let train = CameraViews {
-        name: cam.name.clone(),
-        views: train.into_iter().map(|(_, v)| v).collect(),
-    };
-    let test: Vec<ViewCorners> = test.into_iter().map(|(_, v)| v).collect();
-    let cal = calibrate_camera(board, &train, opts)?;
-    let per_view = residuals_with_fixed_model(board, &cal.model, &test);
-    let (sq, n) = per_view.iter().fold((0.0, 0usize), |(s, n), v| {
-        (s + v.rms_px.powi(2) * v.points as f64, n + v.points)
-    });
-    Ok(diagnostics::HeldOut {
-        train_views: cal.stats.views,
-        train_rms_px: cal.stats.rms_px,
-        test_views: per_view.len(),
-        test_rms_px: (sq / n.max(1) as f64).sqrt(),
-        per_view,
-    })
 }
 
 /// Calibrates the even and the odd views apart and compares the two models

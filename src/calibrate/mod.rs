@@ -49,7 +49,7 @@ use crate::camera::{CameraModel, LensModel};
 use crate::geometry::{Iso3, so3_log};
 
 pub use self::error::CalibError;
-pub use self::holdout::{cross_validate, held_out, residuals_with_fixed_model};
+pub use self::holdout::{cross_validate, residuals_with_fixed_model};
 pub use self::intrinsic::{
     CameraCalibration, CornerResidual, RejectedCorner, ViewResidual, calibrate_camera,
 };

@@ -128,7 +128,8 @@ pub struct CalibrateArgs {
     /// Noise added to --true-corners, px.
     #[arg(long, default_value_t = 0.1)]
     pub corner_noise: f64,
-    /// Also calibrate without every K-th view and report the residuals on those (plain sets).
+    /// Also K-fold held-out prediction: K contiguous folds of the views,
+    /// each fitted on the others (plain sets).
     #[arg(long, default_value_t = 0)]
     pub holdout: usize,
     /// Also calibrate two halves apart and compare their projections (plain sets).
@@ -175,7 +176,8 @@ pub struct CameraArgs {
     /// RMS is above this many pixels; an unsolved camera always does.
     #[arg(long, value_parser = positive_px)]
     pub max_rms: Option<f64>,
-    /// Also calibrate without every K-th view and report the residuals on those.
+    /// Also K-fold held-out prediction: K contiguous folds of the views,
+    /// each fitted on the others.
     #[arg(long, default_value_t = 0)]
     pub holdout: usize,
     /// Also calibrate two halves apart and compare their projections.

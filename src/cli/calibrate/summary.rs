@@ -89,8 +89,7 @@ pub(super) fn run_checks(
 ) -> Result<Value> {
     let mut out = json!({});
     if check.holdout > 0 {
-        let h = tagan::calibrate::held_out(board, cam, opts, check.holdout)
-            .with_context(|| format!("held-out check of {}", cam.name))?;
+        let h = tagan::calibrate::lens_select::kfold_held_out(board, cam, opts, check.holdout);
         out["held_out"] = serde_json::to_value(&h)?;
     }
     if check.cross_validate {
@@ -104,12 +103,19 @@ pub(super) fn run_checks(
 pub(super) fn print_checks(v: &Value) {
     let f = |x: &Value| x.as_f64().unwrap_or(f64::NAN);
     if let Some(h) = v.get("held_out") {
+        let folds = h["folds"].as_array().map_or(0, Vec::len);
+        let failed = h["folds"]
+            .as_array()
+            .map_or(0, |f| f.iter().filter(|x| !x["error"].is_null()).count());
         println!(
-            "  held out: trained on {} views ({:.4} px); {} views held out: {:.4} px",
-            h["train_views"],
-            f(&h["train_rms_px"]),
-            h["test_views"],
-            f(&h["test_rms_px"])
+            "  held out ({folds} contiguous folds, each fitted on the others, the held-out views' poses solved with the lens held): median {:.4} px, all held-out corners {:.4} px{}",
+            f(&h["median_rms_px"]),
+            f(&h["rms_px"]),
+            if failed > 0 {
+                format!("; {failed} folds did not fit")
+            } else {
+                String::new()
+            }
         );
     }
     if let Some(c) = v.get("cross_validation") {
