@@ -219,11 +219,7 @@ pub fn run_vision(args: &VisionArgs) -> Result<()> {
     for s in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
         signal_hook::flag::register(s, stop.clone()).context("installing the stop signals")?;
     }
-    let sock = UdpSocket::bind(if args.to.is_ipv6() {
-        "[::]:0"
-    } else {
-        "0.0.0.0:0"
-    })?;
+    let sock = UdpSocket::bind(tagan::realtime::local_for(args.to))?;
     let mut src = LiveSource::open(&spec)?;
     let (mut seq, mut found) = (0u64, 0u64);
     while !stop.load(Ordering::Relaxed) && args.frames.is_none_or(|n| seq < n) {

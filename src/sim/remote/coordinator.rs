@@ -16,13 +16,7 @@ pub fn run_throws(
     per_throw: Duration,
     mut during: impl FnMut(usize, Duration),
 ) -> Result<Vec<ThrowOutcome>, RemoteError> {
-    let local: SocketAddr = if robot.is_ipv6() {
-        "[::1]:0".parse().expect("literal")
-    } else if robot.ip().is_loopback() {
-        "127.0.0.1:0".parse().expect("literal")
-    } else {
-        "0.0.0.0:0".parse().expect("literal")
-    };
+    let local = tagan_runtime::realtime::local_for(robot);
     let sock = UdpSocket::bind(local).map_err(|source| RemoteError::Socket {
         what: format!("binding {local}"),
         source,
@@ -69,11 +63,7 @@ fn one_throw(
 
 /// Asks the robot to stop (it tells its vision senders).
 pub fn quit(robot: SocketAddr) {
-    if let Ok(s) = UdpSocket::bind(if robot.is_ipv6() {
-        "[::1]:0"
-    } else {
-        "127.0.0.1:0"
-    }) {
+    if let Ok(s) = UdpSocket::bind(tagan_runtime::realtime::local_for(robot)) {
         super::send(&s, robot, &SimMessage::Quit);
     }
 }
