@@ -20,6 +20,18 @@ use tagan::rig::Rig;
 
 const CANDIDATES: [LensModel; 2] = [LensModel::BrownConrady, LensModel::KannalaBrandt];
 
+/// The choice among the two models over the default folds.
+fn choose(board: &BoardSpec, cam: &CameraViews) -> tagan::calibrate::lens_select::LensChoice {
+    choose_lens(
+        board,
+        cam,
+        &CalibOptions::default(),
+        &CANDIDATES,
+        DEFAULT_FOLDS,
+    )
+    .unwrap()
+}
+
 /// `n` views of a 8x5 board (20 mm) through `truth`, every corner inside
 /// the image, with Gaussian corner noise `noise_px`.
 fn synthetic_views(
@@ -115,14 +127,7 @@ fn the_choice_picks_the_true_family_on_synthetic_corners() {
         };
         for seed in 0..4 {
             let (board, cam) = synthetic_views(&truth, 15, 0.05, seed);
-            let c = choose_lens(
-                &board,
-                &cam,
-                &CalibOptions::default(),
-                &CANDIDATES,
-                DEFAULT_FOLDS,
-            )
-            .unwrap();
+            let c = choose(&board, &cam);
             let fig: Vec<String> = c
                 .candidates
                 .iter()
@@ -143,14 +148,7 @@ fn the_choice_picks_the_true_family_on_synthetic_corners() {
         .unwrap()
         .model;
     let (board, cam) = synthetic_views(&pad, 15, 0.05, 0);
-    let c = choose_lens(
-        &board,
-        &cam,
-        &CalibOptions::default(),
-        &CANDIDATES,
-        DEFAULT_FOLDS,
-    )
-    .unwrap();
+    let c = choose(&board, &cam);
     let m: Vec<f64> = c.candidates.iter().map(|m| m.kfold.median_rms_px).collect();
     println!(
         "thumb_pad radial only: {m:?} -> {} ({})",
@@ -225,14 +223,7 @@ fn real_sets_choose_the_model_that_predicts_them() {
             square_m: sq,
         };
         let cam = real_views(&dir, ext, prefix, &board);
-        let c = choose_lens(
-            &board,
-            &cam,
-            &CalibOptions::default(),
-            &CANDIDATES,
-            DEFAULT_FOLDS,
-        )
-        .unwrap();
+        let c = choose(&board, &cam);
         for m in &c.candidates {
             println!(
                 "{set} ({} views): {} median {:.4} px, all held-out {:.4} px",
