@@ -223,8 +223,11 @@ fn fisheye_set_fits_both_models() {
     let board = board_of(set);
     let views = opencv_views(set, "fisheye");
     // OpenCV's own 5-coefficient fit of this lens folds before the image
-    // corners: by default tagan holds k3 and says why...
-    let held = calibrate_camera(
+    // corners, but beyond every corner the views saw: tagan keeps k3 free
+    // (holding it at 0 costs held-out accuracy: tests/lens_choice.rs) and
+    // says where it folds (issue 29's k3 guard, judged over the field the
+    // corners cover)...
+    let free = calibrate_camera(
         &board,
         &views,
         &CalibOptions {
@@ -235,12 +238,24 @@ fn fisheye_set_fits_both_models() {
     .map_err(|e| e.to_string())
     .unwrap();
     println!(
-        "fisheye brown5 (default): rms {:.4} px, warnings {:?}",
-        held.stats.rms_px, held.warnings
+        "fisheye brown5 (default): rms {:.4} px, k3 {:.4}, warnings {:?}",
+        free.stats.rms_px,
+        free.model.distortion()[4],
+        free.warnings
     );
-    assert!(held.warnings.iter().any(|w| w.contains("held k3 at 0")));
-    assert!(held.model.distortion()[4] == 0.0);
-    held.model.radial_distortion_is_monotonic().unwrap();
+    assert!(free.model.distortion()[4] != 0.0);
+    assert!(
+        free.warnings
+            .iter()
+            .any(|w| w.contains("beyond them it folds"))
+    );
+    let seen: Vec<Vector2<f64>> = free
+        .corners
+        .iter()
+        .map(|c| Vector2::new(c.observed[0], c.observed[1]))
+        .collect();
+    free.model.one_to_one_over(&seen).unwrap();
+    assert!(free.model.radial_distortion_is_monotonic().is_err());
     // ...and fits it when asked, to compare with OpenCV.
     let brown = calibrate_camera(
         &board,
@@ -296,6 +311,7 @@ fn synthetic(seed: u64, lens: LensModel, n_views: usize, noise_px: f64) -> Synth
             101.0,
             &[0.02, -0.006, 0.001, -0.0002],
         ),
+        other => panic!("no synthetic truth for {other} here (tests/lens_choice.rs has them)"),
     }
     .unwrap();
     let board = BoardSpec::Checkerboard {

@@ -112,6 +112,7 @@ fn opencv_files_read_back_field_by_field_and_round_trip() {
         let model = match m.lens {
             LensModel::BrownConrady => "plumb_bob",
             LensModel::KannalaBrandt => "fisheye",
+            other => panic!("the bundled rig has no {other} camera"),
         };
         assert_eq!(v["distortion_model"], model);
         assert_eq!(v["camera_matrix"]["dt"], "d");
@@ -175,6 +176,7 @@ fn ros_camera_info_reads_back_field_by_field_and_round_trips() {
         let model = match m.lens {
             LensModel::BrownConrady => "plumb_bob",
             LensModel::KannalaBrandt => "equidistant",
+            other => panic!("the bundled rig has no {other} camera"),
         };
         assert_eq!(v["distortion_model"], model);
         assert_eq!(matrix(&v["camera_matrix"]), (3, 3, k_of(&m)));
@@ -545,6 +547,7 @@ fn kalibr_camchains_read_back_and_refuse_k3() {
             let (model, d) = match m.lens {
                 LensModel::BrownConrady => ("radtan", m.distortion()[..4].to_vec()),
                 LensModel::KannalaBrandt => ("equidistant", m.distortion().to_vec()),
+                other => panic!("the bundled rig has no {other} camera"),
             };
             assert_eq!(cam["distortion_model"], model);
             assert_eq!(floats(&cam["distortion_coeffs"]), d);
@@ -937,13 +940,37 @@ fn import_refuses_lenses_without_a_tagan_equivalent() {
     .unwrap();
     assert_eq!(ok.lens.model, LensModel::BrownConrady);
     assert_eq!(ok.lens.distortion, vec![-0.1, 0.01, 0.0, 0.0, 0.001]);
-    for (model, d, k, needle) in [
-        (
+    // With k4..k6 it is OpenCV's rational model.
+    let rational = import_lens(
+        &ros(
             "rational_polynomial",
             "-0.1, 0.01, 0.0, 0.0, 0.001, 0.2, 0.0, 0.0",
             k,
-            "past k3",
         ),
+        LensFormat::Ros,
+        None,
+        p,
+    )
+    .unwrap();
+    assert_eq!(rational.lens.model, LensModel::OpencvRational);
+    assert_eq!(
+        rational.lens.distortion,
+        vec![-0.1, 0.01, 0.0, 0.0, 0.001, 0.2, 0.0, 0.0]
+    );
+    let e = import_lens(
+        &ros(
+            "rational_polynomial",
+            "-0.1, 0.01, 0.0, 0.0, 0.001, 0.2, 0.0, 0.0",
+            k,
+        ),
+        LensFormat::Ros,
+        Some(LensModel::BrownConrady),
+        p,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("past k3") && e.contains("opencv8"), "{e}");
+    for (model, d, k, needle) in [
         (
             "double_sphere",
             "0.1, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0",
@@ -1339,5 +1366,77 @@ fn cameras_on_finger_links_are_noted_as_rigid_at_the_preshape_only() {
     let e = stderr(&out);
     for (camera, link) in FINGER_CAMERAS {
         assert!(e.contains(&format!("note: {}", note(camera, link))), "{e}");
+    }
+}
+
+/// The bundle with three hand cameras given the models labs expect
+/// beside the rig's: OpenCV's rational model, the double sphere, EUCM.
+fn bundle_with_new_models(rig: &Rig) -> (Bundle, [String; 3]) {
+    let mut b = bundle(rig);
+    let lenses = [
+        (
+            LensModel::OpencvRational,
+            vec![-0.25, 0.08, 0.001, -0.0005, -0.01, 0.05, 0.01, 0.002],
+        ),
+        (LensModel::DoubleSphere, vec![-0.2, 0.59]),
+        (LensModel::Eucm, vec![0.6, 1.1]),
+    ];
+    let mut names: [String; 3] = Default::default();
+    for (k, (model, d)) in lenses.into_iter().enumerate() {
+        let c = &mut b.cameras[k];
+        c.lens.model = model;
+        c.lens.distortion = d;
+        names[k] = c.name.clone();
+    }
+    (b, names)
+}
+
+fn only(b: &Bundle, rig: &Rig, format: Format, camera: &str) -> Result<Vec<ExportFile>, String> {
+    let opts = ExportOptions {
+        cameras: vec![camera.to_string()],
+        ..ExportOptions::default()
+    };
+    export(b, rig, format, &opts).map_err(|e| e.to_string())
+}
+
+/// OpenCV's rational model reads back from OpenCV and ROS files exactly
+/// (ROS `rational_polynomial`); the double sphere and EUCM are Kalibr's
+/// `ds` and `eucm`; what a format cannot express is refused naming the
+/// camera.
+#[test]
+fn new_models_map_to_the_formats_that_have_them() {
+    let rig = rig();
+    let (b, [rational, ds, eucm]) = bundle_with_new_models(&rig);
+    for (format, lf, model) in [
+        (Format::Opencv, LensFormat::Opencv, "rational_polynomial"),
+        (Format::Ros, LensFormat::Ros, "rational_polynomial"),
+    ] {
+        let files = only(&b, &rig, format, &rational).unwrap();
+        let text = file(&files, &format!("{rational}.yaml"));
+        assert!(text.contains(model), "{text}");
+        let back = import_lens(text, lf, None, Path::new("x.yaml")).unwrap();
+        assert_eq!(&back.lens, &b.camera(&rational).unwrap().lens);
+        for other in [&ds, &eucm] {
+            let e = only(&b, &rig, format, other).unwrap_err();
+            assert!(e.contains(other.as_str()) && e.contains("kalibr"), "{e}");
+        }
+    }
+    let e = only(&b, &rig, Format::Kalibr, &rational).unwrap_err();
+    assert!(
+        e.contains(rational.as_str()) && e.contains("rational"),
+        "{e}"
+    );
+    for (name, kalibr, head) in [(&ds, "ds", [-0.2, 0.59]), (&eucm, "eucm", [0.6, 1.1])] {
+        let files = only(&b, &rig, Format::Kalibr, name).unwrap();
+        assert_eq!(files.len(), 1);
+        let v = yaml(&files[0].text);
+        let cam = &v["cam0"];
+        assert_eq!(cam["camera_model"], kalibr);
+        assert_eq!(cam["distortion_model"], "none");
+        let m = model_of(&b, name);
+        assert_eq!(
+            floats(&cam["intrinsics"]),
+            vec![head[0], head[1], m.fx(), m.fy(), m.cx(), m.cy()]
+        );
     }
 }

@@ -123,21 +123,21 @@ pub fn rms_with_homography_poses(camera: &CameraModel, views: &[ViewPoints<'_>])
 }
 
 /// A starting camera for `lens`: Zhang's closed form on pixel homographies
-/// (Brown-Conrady), and a sweep of focal lengths with the principal point
-/// at the image centre and zero distortion (both lenses); the candidate
-/// with the lowest reprojection error (poses from homographies) wins.
-/// Returns the camera and its RMS.
+/// (models whose first start is the pinhole), and a sweep of focal lengths
+/// with the principal point at the image centre from each of the model's
+/// distortion starts ([`LensModel::starts`]); the candidate with the lowest
+/// reprojection error (poses from homographies) wins. Returns the camera
+/// and its RMS.
 pub fn initial_camera(
     lens: LensModel,
     width: u32,
     height: u32,
     views: &[ViewPoints<'_>],
 ) -> Option<(CameraModel, f64)> {
-    let zero = vec![0.0; lens.num_distortion()];
     let cx = (width as f64 - 1.0) / 2.0;
     let cy = (height as f64 - 1.0) / 2.0;
     let mut candidates: Vec<CameraModel> = Vec::new();
-    if lens == LensModel::BrownConrady {
+    if lens.pinhole_start() {
         let hs: Vec<Matrix3<f64>> = views
             .iter()
             .filter_map(|v| {
@@ -148,16 +148,18 @@ pub fn initial_camera(
             .collect();
         if hs.len() >= 3
             && let Some([fx, fy, u0, v0]) = zhang_intrinsics(&hs)
-            && let Ok(c) = CameraModel::new(lens, width, height, fx, fy, u0, v0, &zero)
+            && let Ok(c) = CameraModel::new(lens, width, height, fx, fy, u0, v0, lens.starts()[0])
         {
             candidates.push(c);
         }
     }
     let diag = (width as f64).hypot(height as f64);
-    for k in 0..32 {
-        let f = diag * 0.1 * (40.0_f64).powf(k as f64 / 31.0);
-        if let Ok(c) = CameraModel::new(lens, width, height, f, f, cx, cy, &zero) {
-            candidates.push(c);
+    for start in lens.starts() {
+        for k in 0..32 {
+            let f = diag * 0.1 * (40.0_f64).powf(k as f64 / 31.0);
+            if let Ok(c) = CameraModel::new(lens, width, height, f, f, cx, cy, start) {
+                candidates.push(c);
+            }
         }
     }
     // Rank the candidates on a few views spread over the set: the start

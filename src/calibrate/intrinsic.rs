@@ -208,10 +208,7 @@ pub fn calibrate_camera(
         ));
         return Ok(cal);
     }
-    let order: &[&str] = match opts.lens {
-        LensModel::BrownConrady => &["k3", "k2"],
-        LensModel::KannalaBrandt => &["k4", "k3"],
-    };
+    let order = opts.lens.hold_order();
     let mut reduced = plain.clone();
     for name in order {
         if reduced.fixed.iter().any(|f| f == name) {
@@ -414,6 +411,38 @@ fn corner_residuals(
     (corners, rejected)
 }
 
+/// The fold check of a fitted lens (issue 29's k3 guard): a lens that folds
+/// inside the field its corners cover maps two of the rays it was fitted
+/// on to one pixel, a fault (an error when `require_monotonic`); one that
+/// folds only beyond them, out at the image corners no view reached, is a
+/// warning: it predicts the views as they are, and the held-out table
+/// judges whether the freedom that folds it pays.
+fn fold_check(
+    name: &str,
+    model: &CameraModel,
+    corners: &[CornerResidual],
+    opts: &CalibOptions,
+) -> Result<Option<String>, CalibError> {
+    let seen: Vec<Vector2<f64>> = corners
+        .iter()
+        .map(|c| Vector2::new(c.observed[0], c.observed[1]))
+        .collect();
+    if let Err(source) = model.one_to_one_over(&seen) {
+        if opts.require_monotonic {
+            return Err(CalibError::NonMonotonic {
+                camera: name.to_string(),
+                source,
+            });
+        }
+        return Ok(Some(format!("{name}: {source}")));
+    }
+    Ok(model.radial_distortion_is_monotonic().err().map(|e| {
+        format!(
+            "{name}: one to one over the field its corners cover, but beyond them it folds ({e}): pixels out there unproject to no ray"
+        )
+    }))
+}
+
 /// Residuals, standard deviations and warnings of camera `c` of a fit.
 pub(super) fn summarise_camera(
     name: &str,
@@ -425,18 +454,9 @@ pub(super) fn summarise_camera(
     opts: &CalibOptions,
 ) -> Result<CameraCalibration, CalibError> {
     let model = fit.state.cameras[c];
-    let mut extra_warning = None;
-    if let Err(source) = model.radial_distortion_is_monotonic() {
-        if opts.require_monotonic {
-            return Err(CalibError::NonMonotonic {
-                camera: name.to_string(),
-                source,
-            });
-        }
-        extra_warning = Some(format!("{name}: {source}"));
-    }
-    let (std, cov) = lens_std(fit, c, &model);
     let (corners, rejected) = corner_residuals(fit, c, labels);
+    let extra_warning = fold_check(name, &model, &corners, opts)?;
+    let (std, cov) = lens_std(fit, c, &model);
     let (stats, per_view) = diagnostics::residual_stats(&corners, labels, frames);
     // Board poses of the blocks this camera saw.
     let mut seen = vec![false; labels.len()];

@@ -13,7 +13,7 @@ use crate::camera::LensModel;
 
 /// A simpler model wins when its median held-out RMS is within this
 /// fraction of the best one's.
-pub const SIMPLER_WITHIN: f64 = 0.03;
+pub const SIMPLER_WITHIN: f64 = 0.01;
 
 /// Default number of folds.
 pub const DEFAULT_FOLDS: usize = 5;

@@ -107,7 +107,7 @@ impl RigProblem {
             observations,
             active,
             free,
-            priors: Vec::new(),
+            priors: cameras.iter().map(regularisation).collect(),
             lens_index,
             pose_index,
             num_global: n,
@@ -226,6 +226,21 @@ impl BlockProblem for RigProblem {
     }
 }
 
+/// The weak prior around 0 of a lens model that has one
+/// ([`crate::camera::LensModel::regularisation`]).
+fn regularisation(cam: &CameraModel) -> Option<(CameraModel, [f64; MAX_PARAMS])> {
+    let sigma = cam.lens.regularisation();
+    if sigma <= 0.0 {
+        return None;
+    }
+    let mut mean = *cam;
+    let mut sig = [0.0; MAX_PARAMS];
+    let n = cam.lens.num_params();
+    mean.params[4..n].fill(0.0);
+    sig[4..n].fill(sigma);
+    Some((mean, sig))
+}
+
 impl RigProblem {
     /// Prior pseudo-residuals `((p - p0) / sigma, 0)` of the free lens
     /// parameters that have one.
@@ -316,10 +331,15 @@ mod tests {
     /// steps are what is checked).
     #[test]
     fn jacobians_match_finite_differences() {
-        for lens in [LensModel::BrownConrady, LensModel::KannalaBrandt] {
+        for &lens in LensModel::ALL {
             let dist: Vec<f64> = match lens {
                 LensModel::BrownConrady => vec![-0.2, 0.05, 0.001, -0.002, 0.01],
                 LensModel::KannalaBrandt => vec![0.02, -0.006, 0.001, -0.0002],
+                LensModel::OpencvRational => {
+                    vec![-0.2, 0.05, 0.001, -0.002, 0.01, 0.03, -0.01, 0.002]
+                }
+                LensModel::DoubleSphere => vec![-0.1, 0.55],
+                LensModel::Eucm => vec![0.55, 1.05],
             };
             let cam = CameraModel::new(lens, 640, 480, 500.0, 505.0, 320.0, 240.0, &dist).unwrap();
             let cam2 = cam.with_params(&[480.0, 482.0, 300.0, 250.0]);
@@ -404,7 +424,14 @@ mod tests {
             );
             // And the normal equations are built from the same pieces.
             let ne = normal_equations(&prob, &state, Loss::Squared).unwrap();
-            assert_eq!(ne.residuals, 48);
+            // 48 corners, and a rational model's weak prior on each of the
+            // two cameras' coefficients.
+            let priors = if lens.regularisation() > 0.0 {
+                2 * lens.num_distortion()
+            } else {
+                0
+            };
+            assert_eq!(ne.residuals, 48 + priors);
         }
     }
 }

@@ -519,12 +519,23 @@ impl NormalEquations {
             });
         }
         let sigma2 = self.weighted_sq / (m - n) as f64;
-        let inv = s
-            .clone()
-            .cholesky()
-            .ok_or(SolverError::SingularGlobals)?
-            .inverse();
-        Ok(inv * sigma2)
+        // Jacobi-scaled (`D S D`, `D = diag(S)^-1/2`) before Cholesky: the
+        // same inverse, but focal lengths (px) beside high-order distortion
+        // terms no longer sink the factorisation in round-off.
+        let d: Vec<f64> = (0..s.nrows())
+            .map(|i| {
+                let v = s[(i, i)];
+                if v > 0.0 { 1.0 / v.sqrt() } else { 1.0 }
+            })
+            .collect();
+        let scaled = DMatrix::from_fn(s.nrows(), s.ncols(), |i, j| s[(i, j)] * d[i] * d[j]);
+        let inv = match scaled.clone().cholesky() {
+            Some(c) => c.inverse(),
+            None => return Err(SolverError::SingularGlobals),
+        };
+        Ok(DMatrix::from_fn(inv.nrows(), inv.ncols(), |i, j| {
+            inv[(i, j)] * d[i] * d[j] * sigma2
+        }))
     }
 }
 

@@ -22,8 +22,10 @@
 //! Brown-Conrady `k1 k2 p1 p2 k3` (4 coefficients: `k3 = 0`);
 //! `equidistant` (`fisheye`) is Kannala-Brandt `k1..k4`;
 //! `rational_polynomial` (8) and OpenCV's 8, 12 and 14 coefficients are
-//! Brown-Conrady only when every coefficient past `k3` is 0 (refused
-//! otherwise). tagan's own OpenCV and ROS exports always name the model.
+//! Brown-Conrady when every coefficient past `k3` is 0, else OpenCV's
+//! rational model `k1 k2 p1 p2 k3 k4 k5 k6` (coefficients past `k6`, thin
+//! prism and tilt, are refused); the double sphere and EUCM models are in
+//! no OpenCV or ROS file. tagan's own OpenCV and ROS exports always name the model.
 //! An OpenCV file without `distortion_model` (as `cv::FileStorage` writes
 //! a calibration) says it only by its count: 0, 5, 8, 12 or 14
 //! coefficients are `cv::projectPoints`' model, but 4 are either its
@@ -243,6 +245,7 @@ fn lens_model(
             let (model, counts) = named_model(name)?;
             if let Some(g) = given
                 && g != model
+                && !(opencv_family(g) && opencv_family(model))
             {
                 return Err(format!(
                     "the file says `{name}` ({model}) but --model {} was given",
@@ -253,7 +256,11 @@ fn lens_model(
         }
         (None, _) if format == LensFormat::Ros => return Err("missing".into()),
         (None, Some(g)) => (g, opencv_counts(g), format!("--model {}", g.cli_name())),
-        (None, None) => (unnamed_model(d.len())?, OPENCV_BROWN, "no model key".into()),
+        (None, None) => (
+            unnamed_model(d.len())?,
+            OPENCV_COUNTS,
+            "no model key".into(),
+        ),
     };
     if !counts.contains(&d.len()) {
         return Err(format!(
@@ -262,23 +269,31 @@ fn lens_model(
         ));
     }
     match model {
-        LensModel::BrownConrady => brown(d, &what).map(|v| (model, v)),
+        LensModel::BrownConrady | LensModel::OpencvRational => opencv_coefficients(d, &what, given),
         LensModel::KannalaBrandt => Ok((model, d.to_vec())),
+        LensModel::DoubleSphere | LensModel::Eucm => Err(format!(
+            "{what}: OpenCV and ROS files hold no {model} lens (Kalibr's camchain does)"
+        )),
     }
 }
 
+/// Whether `m` is one of `cv::projectPoints`' models (5 or 8 coefficients).
+fn opencv_family(m: LensModel) -> bool {
+    matches!(m, LensModel::BrownConrady | LensModel::OpencvRational)
+}
+
 /// The coefficient counts of OpenCV's `cv::projectPoints` model.
-const OPENCV_BROWN: &[usize] = &[0, 4, 5, 8, 12, 14];
+const OPENCV_COUNTS: &[usize] = &[0, 4, 5, 8, 12, 14];
 
 /// The tagan model of a file's `distortion_model`, and the coefficient
 /// counts it takes.
 fn named_model(name: &str) -> Result<(LensModel, &'static [usize]), String> {
     match name {
         "plumb_bob" | "radtan" | "brown-conrady" => Ok((LensModel::BrownConrady, &[4, 5])),
-        "rational_polynomial" => Ok((LensModel::BrownConrady, &[8])),
+        "rational_polynomial" => Ok((LensModel::OpencvRational, &[8])),
         "equidistant" | "fisheye" | "kannala-brandt" => Ok((LensModel::KannalaBrandt, &[4])),
         other => Err(format!(
-            "`{other}` has no tagan equivalent (tagan reads plumb_bob, rational_polynomial with k4..k6 = 0, equidistant)"
+            "`{other}` has no tagan equivalent (tagan reads plumb_bob, rational_polynomial, equidistant)"
         )),
     }
 }
@@ -286,8 +301,9 @@ fn named_model(name: &str) -> Result<(LensModel, &'static [usize]), String> {
 /// The coefficient counts OpenCV writes for a model named by the caller.
 fn opencv_counts(model: LensModel) -> &'static [usize] {
     match model {
-        LensModel::BrownConrady => OPENCV_BROWN,
+        LensModel::BrownConrady | LensModel::OpencvRational => OPENCV_COUNTS,
         LensModel::KannalaBrandt => &[4],
+        LensModel::DoubleSphere | LensModel::Eucm => &[],
     }
 }
 
@@ -300,7 +316,7 @@ fn unnamed_model(n: usize) -> Result<LensModel, String> {
             "missing, and 4 coefficients are either OpenCV's k1 k2 p1 p2 (cv::projectPoints) or cv::fisheye's k1 k2 k3 k4: give the model with --model ({})",
             model_names()
         )),
-        n if OPENCV_BROWN.contains(&n) => Ok(LensModel::BrownConrady),
+        n if OPENCV_COUNTS.contains(&n) => Ok(LensModel::OpencvRational),
         n => Err(format!(
             "missing, and {n} coefficients is no OpenCV model (4, 5, 8, 12 or 14)"
         )),
@@ -313,21 +329,41 @@ fn model_names() -> String {
     names.join(", ")
 }
 
-/// Brown-Conrady `k1 k2 p1 p2 k3` of OpenCV's coefficients (`k3 = 0` when
-/// 4 are given), refusing any non-zero coefficient past `k3`.
-fn brown(d: &[f64], what: &str) -> Result<Vec<f64>, String> {
+/// OpenCV's coefficients `k1 k2 p1 p2 [k3 [k4 k5 k6 [s1..s4 [tx ty]]]]` as
+/// the simplest tagan model that holds them: Brown-Conrady `k1 k2 p1 p2
+/// k3` when `k4..k6` are 0 (or the caller named it), else the rational
+/// model (or the caller named that); any non-zero coefficient past `k6`
+/// (thin prism, tilt) is refused, as is a non-zero `k4..k6` for a caller's
+/// `brown5`.
+fn opencv_coefficients(
+    d: &[f64],
+    what: &str,
+    given: Option<LensModel>,
+) -> Result<(LensModel, Vec<f64>), String> {
     let mut v = d.to_vec();
-    if v.len() < 5 {
-        v.resize(5, 0.0);
+    if v.len() < 8 {
+        v.resize(8, 0.0);
     }
-    if v[5..].iter().any(|x| *x != 0.0) {
+    if v[8..].iter().any(|x| *x != 0.0) {
         return Err(format!(
-            "{what} with non-zero coefficients past k3 ({:?}): tagan's brown-conrady has k1 k2 p1 p2 k3 only",
-            &v[5..]
+            "{what} with non-zero coefficients past k6 ({:?}): tagan's OpenCV models have k1 k2 p1 p2 k3 k4 k5 k6 only (no thin prism or tilt)",
+            &v[8..]
         ));
     }
-    v.truncate(5);
-    Ok(v)
+    v.truncate(8);
+    let rational = v[5..].iter().any(|x| *x != 0.0);
+    match given {
+        Some(LensModel::BrownConrady) if rational => Err(format!(
+            "{what} with non-zero coefficients past k3 ({:?}): tagan's brown-conrady has k1 k2 p1 p2 k3 only (use --model opencv8)",
+            &v[5..]
+        )),
+        Some(LensModel::OpencvRational) => Ok((LensModel::OpencvRational, v)),
+        _ if rational => Ok((LensModel::OpencvRational, v)),
+        _ => {
+            v.truncate(5);
+            Ok((LensModel::BrownConrady, v))
+        }
+    }
 }
 
 /// `rig` with `lens` as the nominal lens of its camera `camera` (every rig

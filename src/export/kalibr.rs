@@ -12,7 +12,10 @@
 //! pre-shape only.
 //!
 //! Kalibr's `radtan` is `k1 k2 p1 p2` (no `k3`): a Brown-Conrady camera
-//! with `k3 != 0` has no equivalent and is refused, naming it.
+//! with `k3 != 0` has no equivalent and is refused, naming it, as is
+//! OpenCV's rational model. The double sphere and EUCM models are Kalibr's
+//! own `camera_model: ds` (`intrinsics: [xi, alpha, fu, fv, pu, pv]`) and
+//! `eucm` (`[alpha, beta, fu, fv, pu, pv]`), `distortion_model: none`.
 
 use super::{
     ExportCamera, ExportError, ExportFile, ExportInput, FingerCamera, Format, UNSOLVED_MARK, nums,
@@ -52,6 +55,12 @@ fn distortion_of(c: &ExportCamera) -> Result<(&'static str, Vec<f64>), ExportErr
     let d = c.model.distortion();
     match c.model.lens {
         LensModel::KannalaBrandt => Ok(("equidistant", d.to_vec())),
+        LensModel::DoubleSphere | LensModel::Eucm => Ok(("none", Vec::new())),
+        LensModel::OpencvRational => Err(ExportError::NoEquivalent {
+            camera: c.name.clone(),
+            format: Format::Kalibr,
+            why: "opencv-rational (k1..k6, p1, p2), but Kalibr has no rational distortion (export to opencv or ros: rational_polynomial)".into(),
+        }),
         LensModel::BrownConrady if d[4] == 0.0 => Ok(("radtan", d[..4].to_vec())),
         LensModel::BrownConrady => Err(ExportError::NoEquivalent {
             camera: c.name.clone(),
@@ -61,6 +70,18 @@ fn distortion_of(c: &ExportCamera) -> Result<(&'static str, Vec<f64>), ExportErr
                 d[4]
             ),
         }),
+    }
+}
+
+/// Kalibr's `camera_model` and `intrinsics` of a lens: `pinhole [fu, fv,
+/// pu, pv]`, `ds [xi, alpha, fu, fv, pu, pv]` or `eucm [alpha, beta, fu,
+/// fv, pu, pv]`.
+fn camera_model_of(m: &crate::camera::CameraModel) -> (&'static str, Vec<f64>) {
+    let k = [m.fx(), m.fy(), m.cx(), m.cy()];
+    match m.lens {
+        LensModel::DoubleSphere => ("ds", m.distortion().iter().chain(&k).copied().collect()),
+        LensModel::Eucm => ("eucm", m.distortion().iter().chain(&k).copied().collect()),
+        _ => ("pinhole", k.to_vec()),
     }
 }
 
@@ -92,6 +113,7 @@ fn chain_text(
         let c = &input.cameras[i];
         let m = &c.model;
         let (model, d) = distortion_of(c).unwrap_or(("radtan", Vec::new()));
+        let (camera_model, intrinsics) = camera_model_of(m);
         if c.unsolved {
             s.push_str(&format!("# {}: {UNSOLVED_MARK}\n", c.name));
         }
@@ -99,8 +121,8 @@ fn chain_text(
             s.push_str(&format!("# NOTE: {}\n", f.note()));
         }
         s.push_str(&format!(
-            "cam{n}:\n  camera_model: pinhole\n  intrinsics: [{}]\n  distortion_model: {model}\n  distortion_coeffs: [{}]\n  resolution: [{}, {}]\n  rostopic: /{}/image_raw\n",
-            nums(&[m.fx(), m.fy(), m.cx(), m.cy()]),
+            "cam{n}:\n  camera_model: {camera_model}\n  intrinsics: [{}]\n  distortion_model: {model}\n  distortion_coeffs: [{}]\n  resolution: [{}, {}]\n  rostopic: /{}/image_raw\n",
+            nums(&intrinsics),
             nums(&d),
             m.width,
             m.height,

@@ -529,12 +529,32 @@ pub fn write_export(files: &[ExportFile], out: &Path, replace: bool) -> Result<(
     })
 }
 
-/// The names of the lens model in the OpenCV/ROS world: `(opencv, ros)`.
-pub fn model_names(lens: LensModel) -> (&'static str, &'static str) {
+/// The names of the lens model in the OpenCV/ROS world: `(opencv, ros)`;
+/// `None` for the models neither has (double sphere, EUCM).
+pub fn model_names(lens: LensModel) -> Option<(&'static str, &'static str)> {
     match lens {
-        LensModel::BrownConrady => ("plumb_bob", "plumb_bob"),
-        LensModel::KannalaBrandt => ("fisheye", "equidistant"),
+        LensModel::BrownConrady => Some(("plumb_bob", "plumb_bob")),
+        LensModel::OpencvRational => Some(("rational_polynomial", "rational_polynomial")),
+        LensModel::KannalaBrandt => Some(("fisheye", "equidistant")),
+        LensModel::DoubleSphere | LensModel::Eucm => None,
     }
+}
+
+/// Refuses, naming the camera, a lens `format` (OpenCV or ROS) cannot
+/// express.
+pub(crate) fn require_opencv_model(
+    c: &ExportCamera,
+    format: Format,
+) -> Result<(&'static str, &'static str), ExportError> {
+    model_names(c.model.lens).ok_or_else(|| ExportError::NoEquivalent {
+        camera: c.name.clone(),
+        format,
+        why: format!(
+            "{} has no OpenCV or ROS camera_info equivalent (export to kalibr, whose `{}` is this model, or json)",
+            c.model.lens,
+            if c.model.lens == LensModel::DoubleSphere { "ds" } else { "eucm" }
+        ),
+    })
 }
 
 /// A number in its shortest round-trip form, spelt so that YAML 1.1

@@ -18,13 +18,16 @@ use nalgebra::{DMatrix, Matrix3, Matrix3x1};
 
 use super::rectify::{Rectification, rectify_pairs};
 use super::{
-    ExportCamera, ExportError, ExportFile, ExportInput, ExportPair, UNSOLVED_MARK, k_matrix,
-    model_names, nums, provenance_comment,
+    ExportCamera, ExportError, ExportFile, ExportInput, ExportPair, Format, UNSOLVED_MARK,
+    k_matrix, model_names, nums, provenance_comment, require_opencv_model,
 };
 use crate::geometry::skew;
 
 /// The files of an OpenCV export.
 pub fn files(input: &ExportInput) -> Result<Vec<ExportFile>, ExportError> {
+    for c in &input.cameras {
+        require_opencv_model(c, Format::Opencv)?;
+    }
     let mut out: Vec<ExportFile> = input
         .cameras
         .iter()
@@ -83,7 +86,7 @@ fn camera_text(input: &ExportInput, c: &ExportCamera) -> String {
         status(c),
         m.width,
         m.height,
-        model_names(m.lens).0
+        model_names(m.lens).map_or("", |n| n.0)
     ));
     s.push_str(&matrix_node(
         "camera_matrix",

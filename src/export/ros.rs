@@ -16,12 +16,15 @@ use nalgebra::{Matrix3, Matrix3x4};
 
 use super::rectify::{Rectification, rectify_pairs};
 use super::{
-    ExportCamera, ExportError, ExportFile, ExportInput, UNSOLVED_MARK, k_matrix, model_names, nums,
-    provenance_comment, row_major,
+    ExportCamera, ExportError, ExportFile, ExportInput, Format, UNSOLVED_MARK, k_matrix,
+    model_names, nums, provenance_comment, require_opencv_model, row_major,
 };
 
 /// The files of a ROS export.
 pub fn files(input: &ExportInput) -> Result<Vec<ExportFile>, ExportError> {
+    for c in &input.cameras {
+        require_opencv_model(c, Format::Ros)?;
+    }
     let rects = rectify_pairs(input)?;
     let mut out = Vec::new();
     for (i, c) in input.cameras.iter().enumerate() {
@@ -80,7 +83,10 @@ fn camera_info_text(
         m.width, m.height, c.name
     ));
     s.push_str(&block("camera_matrix", 3, 3, &row_major(&k_matrix(m))));
-    s.push_str(&format!("distortion_model: {}\n", model_names(m.lens).1));
+    s.push_str(&format!(
+        "distortion_model: {}\n",
+        model_names(m.lens).map_or("", |n| n.1)
+    ));
     let d = m.distortion();
     s.push_str(&block("distortion_coefficients", 1, d.len(), d));
     s.push_str(&block("rectification_matrix", 3, 3, &row_major(r)));

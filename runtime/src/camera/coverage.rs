@@ -1,11 +1,10 @@
 //! Which part of the image a lens images one to one: the check that the
-//! radial mapping is increasing out to the farthest image corner, and the
-//! field of view. Generic over the lens models (radial coefficients, cap and
-//! fold angle come from each model).
+//! radial mapping is increasing out to the farthest image corner (or the
+//! farthest observed pixel), and the field of view. Generic over the lens
+//! models (each says how far it is one to one, and its widest angle).
 
 use nalgebra::Vector2;
 
-use super::radial::{RadialWalk, radial_eval, radial_fold, radial_increasing_up_to, radial_walk};
 use super::{CameraError, CameraModel};
 
 impl CameraModel {
@@ -22,48 +21,30 @@ impl CameraModel {
         best
     }
 
-    /// Checks that the radial mapping (Brown-Conrady: `r -> r_d = r (1 + k1
-    /// r^2 + k2 r^4 + k3 r^6)` on the normalised plane; Kannala-Brandt:
-    /// `theta -> theta_d`) is strictly increasing from 0 out to the
-    /// undistorted radius whose distorted radius is that of the farthest
-    /// image corner, i.e. every pixel of the image is the image of exactly
-    /// one ray near the axis. The error names the radius where it folds
-    /// (tangential terms are not part of this check).
+    /// Checks that the lens images one to one over the whole image: along
+    /// every radial line the mapping from rays to distorted radius
+    /// (Brown-Conrady and OpenCV's rational model: `r -> r_d` on the
+    /// normalised plane; Kannala-Brandt: `theta -> theta_d`; double sphere
+    /// and EUCM: inside their valid projection region) is strictly
+    /// increasing from 0 out to the radius of the farthest image corner, so
+    /// every pixel is the image of exactly one ray near the axis. The error
+    /// names where it folds (tangential terms are not part of this check).
     pub fn radial_distortion_is_monotonic(&self) -> Result<(), CameraError> {
         self.validate()?;
-        let needed = self.farthest_corner_radius();
-        let (c, n) = self.radial_coeffs();
-        let c = &c[..n];
-        let variable = self.lens.spec().radial_variable;
-        let folds = |fold: f64, max_distorted: f64| CameraError::DistortionFolds {
-            lens: self.lens,
-            variable,
-            fold,
-            max_distorted,
-            needed,
-            coefficients: c.to_vec(),
-        };
-        match radial_walk(c, needed, self.radial_cap()) {
-            RadialWalk::Reached(t) => {
-                if radial_increasing_up_to(c, t) {
-                    Ok(())
-                } else {
-                    Err(folds(t, radial_eval(c, t).0))
-                }
-            }
-            RadialWalk::Folds {
-                fold,
-                max_distorted,
-            } => Err(folds(fold, max_distorted)),
-            RadialWalk::Capped => {
-                let cap = if self.radial_cap().is_finite() {
-                    self.radial_cap()
-                } else {
-                    64.0 * needed
-                };
-                Err(folds(cap, radial_eval(c, cap).0))
-            }
-        }
+        self.lens.one_to_one_to(self, self.farthest_corner_radius())
+    }
+
+    /// As [`CameraModel::radial_distortion_is_monotonic`], out to the
+    /// farthest of `pixels` from the principal point instead of the farthest
+    /// image corner: whether the lens is one to one over the field a set of
+    /// views covers.
+    pub fn one_to_one_over(&self, pixels: &[Vector2<f64>]) -> Result<(), CameraError> {
+        self.validate()?;
+        let needed = pixels
+            .iter()
+            .map(|p| ((p.x - self.cx()) / self.fx()).hypot((p.y - self.cy()) / self.fy()))
+            .fold(0.0, f64::max);
+        self.lens.one_to_one_to(self, needed)
     }
 
     /// Horizontal and vertical full field of view (degrees) through the
@@ -78,11 +59,7 @@ impl CameraModel {
         let half = |u: f64, v: f64| -> f64 {
             match self.unproject(&Vector2::new(u, v)) {
                 Ok(b) => b.z.clamp(-1.0, 1.0).acos(),
-                Err(_) => {
-                    let (c, n) = self.radial_coeffs();
-                    let fold = radial_fold(&c[..n], self.radial_cap());
-                    self.lens.fold_angle(fold)
-                }
+                Err(_) => self.lens.max_angle(self),
             }
         };
         let hfov = half(-0.5, cy) + half(w, cy);

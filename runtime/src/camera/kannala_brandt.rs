@@ -22,8 +22,8 @@
 use nalgebra::{Matrix2x3, SMatrix, Vector2};
 
 use super::lens::{Lens, LensSpec, Projection};
-use super::radial::{RadialWalk, radial_eval, radial_increasing_up_to, radial_walk};
-use super::{CameraModel, MAX_PARAMS};
+use super::radial::{Radial, RadialWalk};
+use super::{CameraError, CameraModel, MAX_PARAMS};
 use crate::geometry::Vec3;
 
 /// Largest angle from the optical axis (rad) that a Kannala-Brandt model
@@ -40,23 +40,17 @@ impl Lens for KannalaBrandt {
         cli_aliases: &["kb", "fisheye"],
         param_names: &["fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"],
         hold_order: &["k4", "k3"],
-        radial_variable: "theta",
-        radial_cap: KB_MAX_THETA,
+        starts: &[&[0.0; 4]],
+        pinhole_start: false,
+        regularisation: 0.0,
     };
-
-    /// `[k1, k2, k3, k4]`.
-    fn radial_coeffs(cam: &CameraModel) -> ([f64; 4], usize) {
-        let p = &cam.params;
-        ([p[4], p[5], p[6], p[7]], 4)
-    }
 
     /// `theta = atan(r)`, `(x_d, y_d) = theta_d / r * (x, y)` (identity at
     /// `r = 0`).
     fn normalized_to_distorted(cam: &CameraModel, xn: &Vector2<f64>) -> Vector2<f64> {
         let r = xn.norm();
         let theta = r.atan();
-        let (c, n) = Self::radial_coeffs(cam);
-        let (td, _) = radial_eval(&c[..n], theta);
+        let (td, _) = radial(cam).eval(theta);
         let scale = if r > 1e-12 { td / r } else { 1.0 };
         xn * scale
     }
@@ -75,8 +69,7 @@ impl Lens for KannalaBrandt {
         if !theta_valid(cam, theta) {
             return None;
         }
-        let (c, n) = Self::radial_coeffs(cam);
-        let (td, dtd) = radial_eval(&c[..n], theta);
+        let (td, dtd) = radial(cam).eval(theta);
         let big_r = big_r2.sqrt();
         let near_axis = rho <= 1e-12 * big_r;
         // a = theta / rho, psi = theta_d / rho (limits 1/z on the axis).
@@ -117,14 +110,13 @@ impl Lens for KannalaBrandt {
     }
 
     fn unproject(cam: &CameraModel, target: &Vector2<f64>, tol: f64) -> Option<Vec3> {
-        let (c, n) = Self::radial_coeffs(cam);
-        let c = &c[..n];
+        let c = radial(cam);
         let td = target.norm();
         if td == 0.0 {
             return Some(Vec3::new(0.0, 0.0, 1.0));
         }
-        let theta = solve_theta(cam, c, td)?;
-        let (f, _) = radial_eval(c, theta);
+        let theta = solve_theta(cam, &c, td)?;
+        let (f, _) = c.eval(theta);
         if (f - td).abs() > tol || !theta_valid(cam, theta) {
             return None;
         }
@@ -133,26 +125,35 @@ impl Lens for KannalaBrandt {
         Some(Vec3::new(s * dir.x, s * dir.y, co))
     }
 
-    /// `theta` at the fold, `KB_MAX_THETA` if it does not fold.
-    fn fold_angle(fold: Option<f64>) -> f64 {
-        fold.unwrap_or(KB_MAX_THETA)
+    /// `theta -> theta_d` increasing out to `needed` (below `KB_MAX_THETA`).
+    fn one_to_one_to(cam: &CameraModel, needed: f64) -> Result<(), CameraError> {
+        radial(cam).one_to_one_to(cam, needed, "theta", KB_MAX_THETA)
     }
+
+    /// `theta` at the fold, `KB_MAX_THETA` if it does not fold.
+    fn max_angle(cam: &CameraModel) -> f64 {
+        radial(cam).fold(KB_MAX_THETA).unwrap_or(KB_MAX_THETA)
+    }
+}
+
+/// `theta -> theta_d = theta (1 + k1 theta^2 + ... + k4 theta^8)`.
+fn radial(cam: &CameraModel) -> Radial {
+    Radial::polynomial(&cam.params[4..8])
 }
 
 /// Whether a Kannala-Brandt ray at angle `theta` is valid: `theta <
 /// KB_MAX_THETA` and `theta -> theta_d` strictly increasing on `[0, theta]`.
 fn theta_valid(cam: &CameraModel, theta: f64) -> bool {
-    let (c, n) = KannalaBrandt::radial_coeffs(cam);
-    theta < KB_MAX_THETA && radial_increasing_up_to(&c[..n], theta)
+    theta < KB_MAX_THETA && radial(cam).increasing_up_to(theta)
 }
 
 /// Solves `theta_d(theta) = td` in the increasing region: Newton from
 /// `theta = td`, then a bracketed walk if that fails.
-fn solve_theta(cam: &CameraModel, c: &[f64], td: f64) -> Option<f64> {
+fn solve_theta(cam: &CameraModel, c: &Radial, td: f64) -> Option<f64> {
     let mut theta = td.min(KB_MAX_THETA);
     let mut ok = false;
     for _ in 0..40 {
-        let (f, g) = radial_eval(c, theta);
+        let (f, g) = c.eval(theta);
         if !(g > 0.0 && f.is_finite()) {
             break;
         }
@@ -168,7 +169,7 @@ fn solve_theta(cam: &CameraModel, c: &[f64], td: f64) -> Option<f64> {
         }
         if step.abs() <= 1e-13 * theta {
             // One more step for full precision, then accept.
-            let (f, g) = radial_eval(c, theta);
+            let (f, g) = c.eval(theta);
             theta -= (f - td) / g;
             ok = true;
             break;
@@ -177,7 +178,7 @@ fn solve_theta(cam: &CameraModel, c: &[f64], td: f64) -> Option<f64> {
     if ok && theta > 0.0 && theta_valid(cam, theta) {
         return Some(theta);
     }
-    match radial_walk(c, td, KB_MAX_THETA) {
+    match c.walk(td, KB_MAX_THETA) {
         RadialWalk::Reached(t) => Some(t),
         _ => None,
     }
@@ -191,11 +192,10 @@ mod tests {
     #[test]
     fn round_trip_kannala_brandt() {
         let cam = kb_cam();
-        let (c, n) = cam.radial_coeffs();
         let RadialWalk::Folds {
             fold,
             max_distorted,
-        } = radial_walk(&c[..n], 10.0, KB_MAX_THETA)
+        } = radial(&cam).walk(10.0, KB_MAX_THETA)
         else {
             panic!("this lens folds")
         };

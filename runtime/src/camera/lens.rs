@@ -13,7 +13,7 @@ use std::str::FromStr;
 
 use nalgebra::{Matrix2x3, SMatrix, Vector2};
 
-use super::{CameraModel, LensModel, MAX_PARAMS};
+use super::{CameraError, CameraModel, LensModel, MAX_PARAMS};
 use crate::geometry::Vec3;
 
 /// A projected pixel with its Jacobians: `(pixel, d pixel / d p_cam,
@@ -35,11 +35,19 @@ pub(super) struct LensSpec {
     /// Distortion coefficients to hold at 0, in this order, when a fit with
     /// all of them free folds inside the image (highest order first).
     pub hold_order: &'static [&'static str],
-    /// The radial variable named in fold errors (`"r"` or `"theta"`).
-    pub radial_variable: &'static str,
-    /// Largest value of the radial variable the model accepts (infinite if
-    /// unbounded).
-    pub radial_cap: f64,
+    /// Distortion coefficients a fit may start from (each tried with a
+    /// sweep of focal lengths); the first is the identity where the model
+    /// has one.
+    pub starts: &'static [&'static [f64]],
+    /// Whether the first start is the pinhole (so Zhang's closed form on
+    /// homographies gives a start too).
+    pub pinhole_start: bool,
+    /// Standard deviation of a weak Gaussian prior around 0 on every
+    /// distortion coefficient, for models whose coefficients trade off
+    /// against each other (0: none). OpenCV's rational model has one: its
+    /// numerator and denominator nearly cancel, leaving directions no
+    /// corner set pins (mrcal regularises its distortions alike).
+    pub regularisation: f64,
 }
 
 /// One lens model's maths. Implemented by a unit struct per model file; the
@@ -47,10 +55,6 @@ pub(super) struct LensSpec {
 pub(super) trait Lens {
     /// The model's names and constants.
     const SPEC: LensSpec;
-
-    /// The radial coefficients in ascending order, fixed-size, and how many
-    /// of them the model has (the rest are 0).
-    fn radial_coeffs(cam: &CameraModel) -> ([f64; 4], usize);
 
     /// The distortion on the normalised plane: `(x/z, y/z) -> (x_d, y_d)`.
     fn normalized_to_distorted(cam: &CameraModel, xn: &Vector2<f64>) -> Vector2<f64>;
@@ -64,9 +68,14 @@ pub(super) trait Lens {
     /// and in the invertible region; `None` otherwise.
     fn unproject(cam: &CameraModel, target: &Vector2<f64>, tol: f64) -> Option<Vec3>;
 
-    /// The angle from the optical axis (rad) of the ray at the fold of the
-    /// radial mapping (`None`: it does not fold), for the field of view.
-    fn fold_angle(fold: Option<f64>) -> f64;
+    /// Checks that the model images one to one (each distorted radius the
+    /// image of exactly one ray, along every radial line) out to the
+    /// distorted normalised radius `needed`; the error names where it folds.
+    fn one_to_one_to(cam: &CameraModel, needed: f64) -> Result<(), CameraError>;
+
+    /// The largest angle from the optical axis (rad) the model images (at
+    /// its fold or its cap), for the field of view.
+    fn max_angle(cam: &CameraModel) -> f64;
 }
 
 /// Declares [`LensModel`] from the list of models (`Variant => Type`, each
@@ -91,12 +100,6 @@ macro_rules! lens_models {
             const fn spec(self) -> &'static lens::LensSpec {
                 match self {
                     $(LensModel::$variant => &<$lens as lens::Lens>::SPEC,)+
-                }
-            }
-
-            fn radial_coeffs(self, cam: &CameraModel) -> ([f64; 4], usize) {
-                match self {
-                    $(LensModel::$variant => <$lens as lens::Lens>::radial_coeffs(cam),)+
                 }
             }
 
@@ -135,9 +138,15 @@ macro_rules! lens_models {
                 }
             }
 
-            fn fold_angle(self, fold: Option<f64>) -> f64 {
+            fn one_to_one_to(self, cam: &CameraModel, needed: f64) -> Result<(), CameraError> {
                 match self {
-                    $(LensModel::$variant => <$lens as lens::Lens>::fold_angle(fold),)+
+                    $(LensModel::$variant => <$lens as lens::Lens>::one_to_one_to(cam, needed),)+
+                }
+            }
+
+            fn max_angle(self, cam: &CameraModel) -> f64 {
+                match self {
+                    $(LensModel::$variant => <$lens as lens::Lens>::max_angle(cam),)+
                 }
             }
         }
@@ -204,6 +213,22 @@ impl LensModel {
         self.spec().hold_order
     }
 
+    /// Distortion coefficients a fit may start from (see [`LensSpec`]).
+    pub fn starts(self) -> &'static [&'static [f64]] {
+        self.spec().starts
+    }
+
+    /// The sigma of the weak prior around 0 on the distortion coefficients
+    /// (see [`LensSpec`]; 0: none).
+    pub fn regularisation(self) -> f64 {
+        self.spec().regularisation
+    }
+
+    /// Whether [`LensModel::starts`]`[0]` is the pinhole.
+    pub fn pinhole_start(self) -> bool {
+        self.spec().pinhole_start
+    }
+
     /// The model called `s`: its file name, CLI name or an alias (exact).
     pub fn from_name(s: &str) -> Option<Self> {
         Self::ALL.iter().copied().find(|m| {
@@ -227,10 +252,13 @@ pub struct UnknownLensModel {
     pub given: String,
 }
 
-/// The CLI names of every model, `"a or b"`.
+/// The CLI names of every model, `"a, b or c"`.
 fn cli_names() -> String {
     let names: Vec<&str> = LensModel::ALL.iter().map(|m| m.cli_name()).collect();
-    names.join(" or ")
+    match names.split_last() {
+        Some((last, rest)) if !rest.is_empty() => format!("{} or {last}", rest.join(", ")),
+        _ => names.join(""),
+    }
 }
 
 impl FromStr for LensModel {

@@ -1,7 +1,10 @@
-//! Camera (lens) models: pinhole + Brown-Conrady distortion
-//! ([`brown_conrady`]) and the Kannala-Brandt / equidistant fisheye model
-//! ([`kannala_brandt`]), both exactly as OpenCV defines them; one file per
-//! model, each implementing the lens trait in `lens.rs`.
+//! Camera (lens) models, one file per model, each implementing the lens
+//! trait in `lens.rs`: pinhole + Brown-Conrady distortion
+//! ([`brown_conrady`]), OpenCV's rational 8-coefficient model
+//! ([`rational`]; both share `opencv_plane.rs`), the Kannala-Brandt /
+//! equidistant fisheye model ([`kannala_brandt`]), each exactly as OpenCV
+//! defines it, and the double sphere ([`double_sphere`]) and enhanced
+//! unified ([`eucm`]) models as Kalibr and Basalt define them.
 //!
 //! # Conventions
 //!
@@ -11,18 +14,21 @@
 //!   v down (OpenCV). The image covers `[-0.5, width - 0.5] x [-0.5, height - 0.5]`.
 //! * Parameters are stored as `[fx, fy, cx, cy, distortion...]`, the
 //!   distortion in OpenCV order: Brown-Conrady `k1, k2, p1, p2, k3`,
-//!   Kannala-Brandt `k1, k2, k3, k4`. There is no skew.
+//!   rational `k1, k2, p1, p2, k3, k4, k5, k6`, Kannala-Brandt `k1, k2, k3,
+//!   k4`; double sphere `xi, alpha`; EUCM `alpha, beta`. There is no skew.
 //!
 //! The projection equations of each model are in its file.
 //!
 //! # Inversion
 //!
 //! [`CameraModel::unproject`] inverts the distortion by Newton's method with
-//! the analytic Jacobian (2-D for Brown-Conrady, 1-D in `theta` for
-//! Kannala-Brandt), with a bracketed fallback, and accepts the answer only if
-//! it re-projects to within [`UNPROJECT_TOL_PX`] and lies in the region where
-//! the radial mapping is still increasing (and, for Brown-Conrady, the
-//! distortion Jacobian has a positive determinant). Anything else is
+//! the analytic Jacobian (2-D for the OpenCV models, 1-D in `theta` for
+//! Kannala-Brandt), with a bracketed fallback, or in closed form (double
+//! sphere, EUCM), and accepts the answer only if it re-projects to within
+//! [`UNPROJECT_TOL_PX`] and lies in the region where the model is one to one
+//! (the radial mapping still increasing and, for the OpenCV models, the
+//! distortion Jacobian with a positive determinant; the valid projection
+//! region of the closed-form ones). Anything else is
 //! [`CameraError::UnprojectDidNotConverge`], never a wrong ray.
 //!
 //! # Adding a lens model
@@ -39,15 +45,22 @@ use crate::geometry::Vec3;
 pub mod bayer;
 pub mod brown_conrady;
 mod coverage;
+pub mod double_sphere;
+pub mod eucm;
 pub mod kannala_brandt;
 mod lens;
+mod opencv_plane;
 mod radial;
+pub mod rational;
 #[cfg(test)]
 mod tests;
 
 use brown_conrady::BrownConrady;
+use double_sphere::DoubleSphere;
+use eucm::Eucm;
 use kannala_brandt::KannalaBrandt;
 use lens::lens_models;
+use rational::OpencvRational;
 
 pub use brown_conrady::BROWN_MIN_Z;
 pub use kannala_brandt::KB_MAX_THETA;
@@ -66,10 +79,21 @@ lens_models! {
         /// OpenCV's `cv::fisheye` equidistant model `k1..k4`
         /// (serialised `"kannala-brandt"`).
         KannalaBrandt => KannalaBrandt,
+        /// OpenCV's rational model `k1, k2, p1, p2, k3, k4, k5, k6` (ROS
+        /// `rational_polynomial`, mrcal `OPENCV8`; serialised
+        /// `"opencv-rational"`).
+        #[serde(rename = "opencv-rational")]
+        OpencvRational => OpencvRational,
+        /// The double sphere model `xi, alpha` (Usenko et al. 2018; Kalibr
+        /// `ds`; serialised `"double-sphere"`).
+        DoubleSphere => DoubleSphere,
+        /// The enhanced unified model `alpha, beta` (Khomutenko et al. 2016;
+        /// Kalibr `eucm`; serialised `"eucm"`).
+        Eucm => Eucm,
     }
 }
 
-/// Largest number of parameters of any lens model (`fx, fy, cx, cy` + 5).
+/// Largest number of parameters of any lens model (`fx, fy, cx, cy` + 8).
 pub const MAX_PARAMS: usize = lens::max_num_params(LensModel::ALL);
 
 /// Re-projection tolerance (px) an unprojection must meet to be accepted
@@ -351,18 +375,6 @@ impl CameraModel {
             }
         }
         out
-    }
-
-    /// The radial coefficients (ascending, fixed-size) and how many the
-    /// model has: Brown `[k1, k2, k3]`, KB `[k1, k2, k3, k4]`.
-    fn radial_coeffs(&self) -> ([f64; 4], usize) {
-        self.lens.radial_coeffs(self)
-    }
-
-    /// Largest radius the radial walk may reach (pi for KB, unbounded for
-    /// Brown).
-    fn radial_cap(&self) -> f64 {
-        self.lens.spec().radial_cap
     }
 
     /// The distortion on the normalised plane: `(x/z, y/z) -> (x_d, y_d)`

@@ -59,6 +59,64 @@ pub(super) fn kb_wide() -> CameraModel {
     .unwrap()
 }
 
+/// OpenCV's rational model, all eight coefficients non-zero.
+pub(super) fn rational_cam() -> CameraModel {
+    CameraModel::new(
+        LensModel::OpencvRational,
+        640,
+        480,
+        530.0,
+        531.0,
+        321.0,
+        241.0,
+        &[-0.25, 0.08, 0.001, -0.0005, -0.01, 0.05, 0.01, 0.002],
+    )
+    .unwrap()
+}
+
+/// A double sphere fisheye (values of the kind Basalt finds on a T265).
+pub(super) fn ds_cam() -> CameraModel {
+    CameraModel::new(
+        LensModel::DoubleSphere,
+        1280,
+        1024,
+        400.0,
+        400.5,
+        639.5,
+        511.5,
+        &[-0.2, 0.59],
+    )
+    .unwrap()
+}
+
+/// An EUCM fisheye.
+pub(super) fn eucm_cam() -> CameraModel {
+    CameraModel::new(
+        LensModel::Eucm,
+        1280,
+        1024,
+        400.0,
+        400.5,
+        639.5,
+        511.5,
+        &[0.6, 1.1],
+    )
+    .unwrap()
+}
+
+/// Every model's fixtures.
+pub(super) fn every_lens() -> [CameraModel; 7] {
+    [
+        left_cam(),
+        hand_cam(),
+        kb_cam(),
+        kb_wide(),
+        rational_cam(),
+        ds_cam(),
+        eucm_cam(),
+    ]
+}
+
 /// Unprojects a dense grid and re-projects. Returns (max px error, number
 /// of pixels that unprojected, number that errored).
 pub(super) fn grid_round_trip(cam: &CameraModel, step: f64) -> (f64, usize, usize) {

@@ -249,13 +249,7 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
             None
         }
         super::LensArg::Auto => {
-            let c = choose_lens(
-                board,
-                &cam,
-                &opts,
-                &[LensModel::BrownConrady, LensModel::KannalaBrandt],
-                args.folds,
-            )?;
+            let c = choose_lens(board, &cam, &opts, LensModel::ALL, args.folds)?;
             opts.lens = c.chosen;
             Some(c)
         }

@@ -195,13 +195,30 @@ fn records_and_params() {
     assert_eq!(kbc.param_slice().len(), 8);
     let p2 = kbc.with_params(&[1.0; 9]);
     assert_eq!(p2.params[8], 0.0);
+    // Out of range for the closed-form models: no projection, no ray.
+    for (lens, d) in [
+        (LensModel::DoubleSphere, [0.0, 1.2]),
+        (LensModel::DoubleSphere, [-1.5, 0.5]),
+        (LensModel::Eucm, [0.5, -0.1]),
+        (LensModel::Eucm, [-0.1, 1.0]),
+    ] {
+        let c = CameraModel::new(lens, 640, 480, 300.0, 300.0, 319.5, 239.5, &d).unwrap();
+        assert!(
+            c.project(&Vec3::new(0.1, 0.0, 1.0)).is_none(),
+            "{lens} {d:?}"
+        );
+        assert!(
+            c.unproject(&Vector2::new(330.0, 240.0)).is_err(),
+            "{lens} {d:?}"
+        );
+    }
     assert_eq!(p2.distortion(), &[1.0; 4]);
     assert_eq!(cam.distortion()[4], 0.2523);
 }
 
 #[test]
 fn names_parsing() {
-    assert_eq!(MAX_PARAMS, 9);
+    assert_eq!(MAX_PARAMS, 12);
     for &m in LensModel::ALL {
         // The serde name is the file name; the parameter table starts with
         // the pinhole and ends with the distortion.
@@ -238,6 +255,6 @@ fn names_parsing() {
     let e = "pinhole".parse::<LensModel>().unwrap_err();
     assert_eq!(
         e.to_string(),
-        "unknown lens model `pinhole` (use brown5 or kannala-brandt)"
+        "unknown lens model `pinhole` (use brown5, kannala-brandt, opencv8, double-sphere or eucm)"
     );
 }

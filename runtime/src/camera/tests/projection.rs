@@ -2,12 +2,12 @@
 //! Jacobians against finite differences.
 
 use super::*;
-use crate::camera::radial::radial_increasing_up_to;
+use crate::camera::opencv_plane::Plane;
 
 #[test]
 fn point_pixel_ray_agreement() {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    for cam in [left_cam(), hand_cam(), kb_cam(), kb_wide()] {
+    for cam in every_lens() {
         let mut max_ang: f64 = 0.0;
         let mut n = 0;
         while n < 3000 {
@@ -22,13 +22,25 @@ fn point_pixel_ray_agreement() {
             if (uv - Vector2::new(cam.cx(), cam.cy())).norm() > 10.0 * cam.width as f64 {
                 continue;
             }
-            // Brown-Conrady projects points beyond its fold too (as
-            // OpenCV does); those are not images the inverse can return.
-            let (c, k) = cam.radial_coeffs();
-            if cam.lens == LensModel::BrownConrady
-                && !radial_increasing_up_to(&c[..k], (p.x / p.z).hypot(p.y / p.z))
-            {
-                continue;
+            // The OpenCV models project points beyond their fold too (as
+            // OpenCV does), where two rays share a pixel; those are not
+            // images the inverse can return. One to one: the radial mapping
+            // increasing and the distortion Jacobian's determinant positive
+            // all along the ray's radial line from the axis.
+            let rational = cam.lens == LensModel::OpencvRational;
+            if matches!(
+                cam.lens,
+                LensModel::BrownConrady | LensModel::OpencvRational
+            ) {
+                let plane = Plane::of(&cam, rational);
+                let xn = Vector2::new(p.x / p.z, p.y / p.z);
+                let folded = (1..=200).any(|i| {
+                    let x = xn * (i as f64 / 200.0);
+                    plane.distort(x.x, x.y).1.determinant() <= 0.0
+                });
+                if folded || !plane.radial().increasing_up_to(xn.norm()) {
+                    continue;
+                }
             }
             let b = cam
                 .unproject(&uv)
@@ -48,7 +60,7 @@ fn jacobians_match_finite_differences() {
     let mut worst_p: f64 = 0.0;
     let mut worst_k: f64 = 0.0;
     let mut worst_k_at = String::new();
-    for cam in [left_cam(), hand_cam(), kb_cam(), kb_wide()] {
+    for cam in every_lens() {
         let np = cam.lens.num_params();
         let mut points: Vec<Vec3> = (0..400)
             .map(|i| random_valid_point(&cam, &mut rng, i % 2 == 0))
@@ -120,7 +132,14 @@ fn jacobians_match_finite_differences() {
 
 #[test]
 fn behind_and_degenerate_points() {
-    for cam in [left_cam(), kb_cam(), kb_wide()] {
+    for cam in [
+        left_cam(),
+        kb_cam(),
+        kb_wide(),
+        rational_cam(),
+        ds_cam(),
+        eucm_cam(),
+    ] {
         assert!(cam.project(&Vec3::new(0.0, 0.0, -1.0)).is_none());
         assert!(cam.project(&Vec3::new(0.0, 0.0, 0.0)).is_none());
         assert!(cam.project(&Vec3::new(f64::NAN, 0.0, 1.0)).is_none());
@@ -157,7 +176,14 @@ fn behind_and_degenerate_points() {
 #[test]
 fn undistort_and_normalized_agree_with_project() {
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    for cam in [left_cam(), hand_cam(), kb_cam()] {
+    for cam in [
+        left_cam(),
+        hand_cam(),
+        kb_cam(),
+        rational_cam(),
+        ds_cam(),
+        eucm_cam(),
+    ] {
         for _ in 0..500 {
             let p = random_valid_point(&cam, &mut rng, false);
             if p.z <= 0.05 * p.norm() {
