@@ -14,11 +14,13 @@ use crate::calibrate::solver::{LmOptions, solve};
 use crate::camera::{CameraModel, MAX_PARAMS};
 use crate::geometry::{Iso3, Vec3};
 
-/// Fits only the board pose of each view with `model` held; the residuals
-/// of every view (views without a pose are left out).
+/// Fits only the board pose of each view with `model` and the board's bow
+/// `warp` (as fitted, `[0, 0]` for a flat board) held; the residuals of
+/// every view (views without a pose are left out).
 pub fn residuals_with_fixed_model(
     board: &BoardSpec,
     model: &CameraModel,
+    warp: &[f64; 2],
     views: &[ViewCorners],
 ) -> Vec<ViewResidual> {
     let mut out = Vec::new();
@@ -63,6 +65,7 @@ pub fn residuals_with_fixed_model(
             cameras: vec![*model],
             cam_from_ref: vec![Iso3::identity()],
             ref_from_board: vec![pose],
+            board_warp: *warp,
         };
         let Ok((fit, problem)) = solve(problem, state, &LmOptions::default()) else {
             continue;

@@ -95,6 +95,18 @@ pub struct CameraCalibration {
     pub final_cost: f64,
     /// Cost per accepted step of the final pass.
     pub cost_history: Vec<f64>,
+    /// The board's bow, when it was solved.
+    pub board_warp: Option<BoardWarp>,
+}
+
+/// A board's fitted bow (mrcal's two-parameter warp, see
+/// [`super::problem`]).
+#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
+pub struct BoardWarp {
+    /// Sag at the middle of each row and of each column, `[w_x, w_y]` (m).
+    pub sag_m: [f64; 2],
+    /// Their standard deviations (m).
+    pub std_m: [f64; 2],
 }
 
 /// Which lens parameters are solved: all of `lens` but those in `fixed`.
@@ -304,6 +316,9 @@ fn calibrate_camera_once(
     }
     let free = vec![free_mask(opts.lens, &opts.fixed)];
     let mut problem = RigProblem::new(board.corners(), obs, &[camera0], free, used.len(), false);
+    if opts.board_warp {
+        problem.solve_board_warp();
+    }
     if let Some(nominal) = opts.prior {
         let mut sig = [0.0; MAX_PARAMS];
         for v in sig.iter_mut().skip(4).take(opts.lens.num_distortion()) {
@@ -315,6 +330,7 @@ fn calibrate_camera_once(
         cameras: vec![camera0],
         cam_from_ref: vec![Iso3::identity()],
         ref_from_board: poses,
+        board_warp: [0.0; 2],
     };
     let labels: Vec<String> = used.iter().map(|v| v.label.clone()).collect();
     let frames: Vec<usize> = used.iter().map(|v| v.frame).collect();
@@ -350,6 +366,16 @@ fn starting_camera(
                 why: "no homography-based start fits the corners (degenerate views?)".into(),
             }),
     }
+}
+
+/// The fitted bow and its standard deviations, if the fit solved it.
+fn board_warp_of(fit: &Fit<RigProblem>) -> Option<BoardWarp> {
+    let i0 = fit.problem.warp_param_index()?;
+    let sd = |k: usize| fit.covariance[(i0 + k, i0 + k)].max(0.0).sqrt();
+    Some(BoardWarp {
+        sag_m: fit.state.board_warp,
+        std_m: [sd(0), sd(1)],
+    })
 }
 
 /// Standard deviations (by name) and covariance of camera `c`'s lens
@@ -495,5 +521,6 @@ pub(super) fn summarise_camera(
         iterations: fit.iterations,
         final_cost: fit.final_cost,
         cost_history: fit.cost_history.clone(),
+        board_warp: board_warp_of(fit),
     })
 }

@@ -3,7 +3,9 @@
 //! on k contiguous folds of the views ([`kfold_held_out`]: each held-out
 //! view's board pose solved with the lens held), and the smallest median
 //! held-out RMS over the folds wins, a model with fewer parameters winning
-//! when it is within [`SIMPLER_WITHIN`] of it.
+//! when it is within [`SIMPLER_WITHIN`] of it. The board's bow is judged
+//! the same way ([`choose_board_warp`]): solved only where it predicts the
+//! held-out views better.
 
 use super::holdout::residuals_with_fixed_model;
 use super::intrinsic::calibrate_camera;
@@ -68,7 +70,8 @@ pub fn kfold_held_out(
         let test: Vec<_> = held.iter().map(|&i| cam.views[i].clone()).collect();
         match calibrate_camera(board, &train, opts) {
             Ok(cal) => {
-                let per_view = residuals_with_fixed_model(board, &cal.model, &test);
+                let warp = cal.board_warp.map_or([0.0; 2], |w| w.sag_m);
+                let per_view = residuals_with_fixed_model(board, &cal.model, &warp, &test);
                 let (s, p) = per_view.iter().fold((0.0, 0usize), |(s, p), v| {
                     (s + v.rms_px.powi(2) * v.points as f64, p + v.points)
                 });
@@ -224,4 +227,54 @@ pub fn choose_lens(
         chosen_name: chosen.0.name(),
         why,
     })
+}
+
+/// Whether to solve the board's bow, judged as the lens is: the k-fold
+/// held-out figures with the board flat and with its bow solved.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct WarpChoice {
+    /// The board held flat.
+    pub flat: KFold,
+    /// The bow solved with the lens and poses (held at the training fit's
+    /// value for each held-out view).
+    pub warped: KFold,
+    /// Whether the bow is solved.
+    pub chosen: bool,
+    /// Why, in words.
+    pub why: String,
+}
+
+/// Solves the bow when it lowers the median held-out RMS by more than
+/// [`SIMPLER_WITHIN`] (two more parameters must pay for themselves).
+pub fn choose_board_warp(
+    board: &BoardSpec,
+    cam: &CameraViews,
+    opts: &CalibOptions,
+    k: usize,
+) -> WarpChoice {
+    let with = |board_warp| CalibOptions {
+        board_warp,
+        ..opts.clone()
+    };
+    let flat = kfold_held_out(board, cam, &with(false), k);
+    let warped = kfold_held_out(board, cam, &with(true), k);
+    let (f, w) = (flat.median_rms_px, warped.median_rms_px);
+    let chosen = w.is_finite() && w < f * (1.0 - SIMPLER_WITHIN);
+    let why = if chosen {
+        format!(
+            "board bow solved: median held-out {w:.4} px against {f:.4} px flat ({:.1} % lower)",
+            100.0 * (1.0 - w / f)
+        )
+    } else {
+        format!(
+            "board held flat: with its bow solved the median held-out RMS is {w:.4} px against {f:.4} px (not {:.0} % lower)",
+            100.0 * SIMPLER_WITHIN
+        )
+    };
+    WarpChoice {
+        flat,
+        warped,
+        chosen,
+        why,
+    }
 }

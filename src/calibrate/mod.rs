@@ -88,6 +88,10 @@ pub struct CalibOptions {
     pub prior: Option<CameraModel>,
     /// How corners are weighed (every problem: one camera, a pair, the rig).
     pub corner_weights: CornerWeights,
+    /// Solve the board's bow with the lens and poses (mrcal's two-parameter
+    /// warp, see [`problem`]); `--board-warp auto` decides it by held-out
+    /// prediction ([`lens_select::choose_board_warp`]).
+    pub board_warp: bool,
 }
 
 /// Standard deviation of the distortion prior (dimensionless
@@ -108,6 +112,7 @@ impl Default for CalibOptions {
             initial: None,
             prior: None,
             corner_weights: CornerWeights::default(),
+            board_warp: false,
         }
     }
 }

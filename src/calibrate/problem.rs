@@ -10,8 +10,19 @@
 //!
 //! with `c_from_ref = identity` for the reference camera (camera 0). The
 //! globals are, per camera, its free lens parameters and (for `c > 0`) the
-//! 6-DOF left perturbation of `c_from_ref`; each frame's
-//! `ref_from_board_f` is a block.
+//! 6-DOF left perturbation of `c_from_ref`, and (when solved) the board's
+//! warp; each frame's `ref_from_board_f` is a block.
+//!
+//! The board warp is mrcal's two-parameter bow: a corner at `(x, y)` on a
+//! board spanning `[x0, x1] x [y0, y1]` lies at
+//!
+//! ```text
+//! z = w_x 4 s (1 - s) + w_y 4 t (1 - t),   s = (x - x0) / (x1 - x0),   t = (y - y0) / (y1 - y0)
+//! ```
+//!
+//! along the board's normal: a sag of `w_x` (m) at the middle of each row,
+//! `w_y` at the middle of each column, 0 at the edges (printed paper on a
+//! panel, a board that bends).
 
 use nalgebra::{DVector, Matrix2x6, Point3, Vector2, Vector6};
 
@@ -44,6 +55,8 @@ pub struct RigState {
     pub cam_from_ref: Vec<Iso3>,
     /// `ref_from_board` per frame.
     pub ref_from_board: Vec<Iso3>,
+    /// The board's bow `[w_x, w_y]` (m; see the module docs).
+    pub board_warp: [f64; 2],
 }
 
 /// The problem: observations, the board, and which parameters are free.
@@ -64,6 +77,10 @@ pub struct RigProblem {
     lens_index: Vec<[Option<usize>; MAX_PARAMS]>,
     /// Per camera `c > 0`: the first of its 6 pose indices.
     pose_index: Vec<Option<usize>>,
+    /// Per corner: the bow's shape `[4 s (1 - s), 4 t (1 - t)]`.
+    warp_shape: Vec<[f64; 2]>,
+    /// The first of the board warp's 2 indices, if solved.
+    warp_index: Option<usize>,
     num_global: usize,
     frames: usize,
 }
@@ -102,7 +119,10 @@ impl RigProblem {
             }
         }
         let active = vec![true; observations.len()];
+        let warp_shape = warp_shape(&board);
         Self {
+            warp_shape,
+            warp_index: None,
             board,
             observations,
             active,
@@ -122,6 +142,25 @@ impl RigProblem {
             .and_then(|i| i.get(k).copied().flatten())
     }
 
+    /// Solves the board's warp too (2 more globals, at the end).
+    pub fn solve_board_warp(&mut self) {
+        if self.warp_index.is_none() {
+            self.warp_index = Some(self.num_global);
+            self.num_global += 2;
+        }
+    }
+
+    /// First global index of the board warp, if solved.
+    pub fn warp_param_index(&self) -> Option<usize> {
+        self.warp_index
+    }
+
+    /// Corner `id` on the board bowed by `warp` (`None`: no such corner).
+    pub fn board_point(&self, id: usize, warp: &[f64; 2]) -> Option<Vec3> {
+        let (p, s) = (self.board.get(id)?, self.warp_shape.get(id)?);
+        Some(p + Vec3::z() * (warp[0] * s[0] + warp[1] * s[1]))
+    }
+
     /// First global index of camera `c`'s relative pose, if solved.
     pub fn pose_param_index(&self, c: usize) -> Option<usize> {
         self.pose_index.get(c).copied().flatten()
@@ -130,11 +169,11 @@ impl RigProblem {
     /// Predicted pixel of observation `o` at `state` (`None` if it cannot
     /// be projected).
     pub fn predict(&self, state: &RigState, o: &Observation) -> Option<Vector2<f64>> {
-        let p = self.board.get(o.corner)?;
+        let p = self.board_point(o.corner, &state.board_warp)?;
         let b = state.ref_from_board.get(o.frame)?;
         let a = state.cam_from_ref.get(o.camera)?;
         let cam = state.cameras.get(o.camera)?;
-        cam.project(&(a * b * Point3::from(*p)).coords)
+        cam.project(&(a * b * Point3::from(p)).coords)
     }
 }
 
@@ -155,7 +194,7 @@ impl BlockProblem for RigProblem {
         jacobians: bool,
         sink: &mut dyn FnMut(&Residual<'_>),
     ) -> Result<(), SolverError> {
-        let mut cols = GlobalColumns::<{ MAX_PARAMS + 6 }>::default();
+        let mut cols = GlobalColumns::<{ MAX_PARAMS + 8 }>::default();
         for (o, _) in self
             .observations
             .iter()
@@ -163,7 +202,7 @@ impl BlockProblem for RigProblem {
             .filter(|(_, a)| **a)
         {
             let (Some(p), Some(b), Some(a), Some(cam)) = (
-                self.board.get(o.corner),
+                self.board_point(o.corner, &s.board_warp),
                 s.ref_from_board.get(o.frame),
                 s.cam_from_ref.get(o.camera),
                 s.cameras.get(o.camera),
@@ -175,7 +214,7 @@ impl BlockProblem for RigProblem {
                     camera: o.camera,
                 });
             };
-            let p_ref = b * Point3::from(*p);
+            let p_ref = b * Point3::from(p);
             let p_cam = a * p_ref;
             let Some((uv, d_point, d_params)) = cam.project_with_jacobians(&p_cam.coords) else {
                 return Err(SolverError::NotProjectable {
@@ -205,6 +244,14 @@ impl BlockProblem for RigProblem {
             if let Some(i0) = self.pose_param_index(o.camera) {
                 cols.push_pose(i0, &(d_point * perturbation_jacobian(&p_cam.coords)));
             }
+            if let Some(i0) = self.warp_index {
+                // d p_cam / d w_k = R_a R_b e_z shape_k.
+                let normal = a.rotation * b.rotation * Vec3::z();
+                let shape = self.warp_shape[o.corner];
+                for (k, sk) in shape.iter().enumerate() {
+                    cols.push(i0 + k, d_point * normal * *sk);
+                }
+            }
             // d p_cam / d (left perturbation of ref_from_board) = R_a [I | -[p_ref]x].
             let jb: Matrix2x6<f64> = d_point
                 * a.rotation.to_rotation_matrix().matrix()
@@ -224,6 +271,24 @@ impl BlockProblem for RigProblem {
     fn retract(&self, s: &RigState, g: &DVector<f64>, blocks: &[Vector6<f64>]) -> RigState {
         self.retract_state(s, g, blocks)
     }
+}
+
+/// Per corner of `board`: the bow's shape `[4 s (1 - s), 4 t (1 - t)]` over
+/// the board's extent (see the module docs).
+fn warp_shape(board: &[Vec3]) -> Vec<[f64; 2]> {
+    let span = |f: fn(&Vec3) -> f64| {
+        let lo = board.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = board.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        (lo, (hi - lo).max(f64::MIN_POSITIVE))
+    };
+    let ((x0, wx), (y0, wy)) = (span(|p| p.x), span(|p| p.y));
+    board
+        .iter()
+        .map(|p| {
+            let (s, t) = ((p.x - x0) / wx, (p.y - y0) / wy);
+            [4.0 * s * (1.0 - s), 4.0 * t * (1.0 - t)]
+        })
+        .collect()
 }
 
 /// The weak prior around 0 of a lens model that has one
@@ -282,6 +347,10 @@ impl RigProblem {
         }
         for (pose, d) in out.ref_from_board.iter_mut().zip(blocks) {
             *pose = perturb_left(pose, d);
+        }
+        if let Some(i0) = self.warp_index {
+            out.board_warp[0] += g[i0];
+            out.board_warp[1] += g[i0 + 1];
         }
         out
     }
@@ -361,7 +430,10 @@ mod tests {
                 }
             }
             let free = vec![[true; MAX_PARAMS]; 2];
-            let prob = RigProblem::new(board, obs, &[cam, cam2], free, 2, true);
+            // The board's bow solved too (its two globals are checked
+            // with the rest).
+            let mut prob = RigProblem::new(board, obs, &[cam, cam2], free, 2, true);
+            prob.solve_board_warp();
             let state = RigState {
                 cameras: vec![cam, cam2],
                 cam_from_ref: vec![
@@ -372,6 +444,7 @@ mod tests {
                     iso_from_rotvec(&Vec3::new(0.2, -0.3, 0.1), &Vec3::new(-0.05, -0.03, 0.4)),
                     iso_from_rotvec(&Vec3::new(-0.3, 0.2, 0.05), &Vec3::new(-0.02, -0.04, 0.5)),
                 ],
+                board_warp: [0.002, -0.0015],
             };
             // Dense J from the sink.
             let ng = prob.num_global();

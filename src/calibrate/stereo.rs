@@ -98,7 +98,7 @@ pub fn stereo_from_mono(
         free_mask(opts.lens, &opts.fixed)
     };
     let cams = [lcal.model, rcal.model];
-    let problem = RigProblem::new(
+    let mut problem = RigProblem::new(
         board.corners(),
         joint.observations,
         &cams,
@@ -110,7 +110,11 @@ pub fn stereo_from_mono(
         cameras: cams.to_vec(),
         cam_from_ref: vec![Iso3::identity(), right_from_left],
         ref_from_board: joint.blocks,
+        board_warp: lcal.board_warp.map_or([0.0; 2], |w| w.sag_m),
     };
+    if opts.board_warp {
+        problem.solve_board_warp();
+    }
     let fit = robust_fit(problem, state, opts, &pair, None)?;
     // Per-camera summaries over the joint fit: views are the frames that
     // camera saw.

@@ -155,13 +155,18 @@ pub struct CameraArgs {
     pub square: f64,
     /// Lens model: `auto` (each candidate fitted on --folds contiguous
     /// folds of the views, the smallest median held-out RMS wins, a model
-    /// with fewer parameters within 3 % of it winning), brown5 or
-    /// kannala-brandt.
+    /// with fewer parameters within 1 % of it winning), or one of brown5,
+    /// kannala-brandt, opencv8, double-sphere, eucm.
     #[arg(long, default_value = "auto", value_parser = lens_arg)]
     pub model: LensArg,
-    /// Folds of the views for `--model auto`.
+    /// Folds of the views for `--model auto` and `--board-warp auto`.
     #[arg(long, default_value_t = tagan::calibrate::lens_select::DEFAULT_FOLDS)]
     pub folds: usize,
+    /// The board's bow (mrcal's two-parameter warp: a sag along each board
+    /// axis, solved with the lens): `auto` solves it where the held-out
+    /// views say it helps (more than 1 % lower median RMS), `on`, `off`.
+    #[arg(long, value_enum, default_value_t = BoardWarpArg::Auto)]
+    pub board_warp: BoardWarpArg,
     /// How corners are weighed: detector (1 / sigma_px^2 from each corner's
     /// saddle fit) or equal (OpenCV's objective).
     #[arg(long, value_enum, default_value_t = CornerWeightsArg::Detector)]
@@ -185,6 +190,17 @@ pub struct CameraArgs {
     pub cross_validate: bool,
     /// Images.
     pub images: Vec<PathBuf>,
+}
+
+/// `--board-warp` of `calibrate camera`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BoardWarpArg {
+    /// Solved where held-out prediction says it helps.
+    Auto,
+    /// Always solved.
+    On,
+    /// The board is flat.
+    Off,
 }
 
 /// `--model` of `calibrate camera`: chosen by prediction, or named.

@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
 use tagan::bundle::Verdict;
-use tagan::calibrate::lens_select::{LensChoice, choose_lens};
+use tagan::calibrate::lens_select::{choose_board_warp, LensChoice, choose_lens};
 use tagan::calibrate::{
     CalibOptions, CameraCalibration, CameraViews, StereoCalibration, ViewCorners, calibrate_camera,
     standalone_bundle, stereo_from_mono,
@@ -254,6 +254,17 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
             Some(c)
         }
     };
+    let warp_choice = match args.board_warp {
+        super::BoardWarpArg::Auto => {
+            let w = choose_board_warp(board, &cam, &opts, args.folds);
+            opts.board_warp = w.chosen;
+            Some(w)
+        }
+        arg => {
+            opts.board_warp = arg == super::BoardWarpArg::On;
+            None
+        }
+    };
     let cal = calibrate_camera(board, &cam, &opts)?;
     let checks = run_checks(board, &cam, &opts, &args.checks())?;
     let bundle = standalone_bundle(
@@ -272,6 +283,10 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
         if let Some(ch) = &choice {
             c["lens_choice"] = serde_json::to_value(ch)?;
         }
+        if let Some(w) = &warp_choice {
+            c["board_warp_choice"] = serde_json::to_value(w)?;
+        }
+        c["board_warp"] = serde_json::to_value(cal.board_warp)?;
         let doc = json!({
             "verdict": verdict_json(&verdict),
             "cameras": [c],
@@ -283,7 +298,26 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
         if let Some(ch) = &choice {
             print_choice(ch);
         }
+        if let Some(w) = &warp_choice {
+            println!(
+                "board bow by held-out prediction: flat median {:.4} px (all {:.4}), bow solved {:.4} px (all {:.4})\n  {}",
+                w.flat.median_rms_px,
+                w.flat.rms_px,
+                w.warped.median_rms_px,
+                w.warped.rms_px,
+                w.why
+            );
+        }
         print_camera(&cal);
+        if let Some(w) = &cal.board_warp {
+            println!(
+                "  board bow: sag {:.4} +- {:.4} mm along x, {:.4} +- {:.4} mm along y",
+                w.sag_m[0] * 1e3,
+                w.std_m[0] * 1e3,
+                w.sag_m[1] * 1e3,
+                w.std_m[1] * 1e3
+            );
+        }
         print_checks(&checks);
     }
     Ok(verdict)
