@@ -59,12 +59,8 @@ fn leave_one_out(board: &BoardSpec, cam: &CameraViews, lens: LensModel) -> HeldO
         let mut train = cam.clone();
         let test = train.views.remove(k);
         let cal = calibrate_camera(board, &train, &opts).expect("a fold calibrates");
-        let r = residuals_with_fixed_model(
-            board,
-            &cal.model,
-            &[0.0; 2],
-            std::slice::from_ref(&test),
-        );
+        let r =
+            residuals_with_fixed_model(board, &cal.model, &[0.0; 2], std::slice::from_ref(&test));
         let r = r.first().expect("the held-out view's pose solves");
         rms.push(r.rms_px);
         sq += r.rms_px.powi(2) * r.points as f64;

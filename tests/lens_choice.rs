@@ -11,7 +11,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use tagan::board::BoardSpec;
-use tagan::calibrate::lens_select::{DEFAULT_FOLDS, SIMPLER_WITHIN, choose_lens};
+use tagan::calibrate::lens_select::{
+    DEFAULT_FOLDS, SIMPLER_WITHIN, choose_board_warp, choose_lens,
+};
 use tagan::calibrate::{CalibOptions, CameraViews, ViewCorners, calibrate_camera};
 use tagan::camera::{CameraModel, LensModel};
 use tagan::detect::{Corner, DetectOptions, detect_files};
@@ -50,6 +52,19 @@ fn synthetic_views(
     noise_px: f64,
     seed: u64,
 ) -> (BoardSpec, CameraViews) {
+    bowed_views(truth, n, noise_px, seed, [0.0; 2])
+}
+
+/// As [`synthetic_views`], the board bowed by `warp` (m, mrcal's sag at
+/// the middle of each row and column; drawn here, not by the solver's
+/// code).
+fn bowed_views(
+    truth: &CameraModel,
+    n: usize,
+    noise_px: f64,
+    seed: u64,
+    warp: [f64; 2],
+) -> (BoardSpec, CameraViews) {
     let board = BoardSpec::Checkerboard {
         cols: 8,
         rows: 5,
@@ -74,7 +89,9 @@ fn synthetic_views(
         let pose = Iso3::from_parts(Translation3::from(t), q);
         let mut corners = Vec::new();
         for id in 0..40 {
-            let p = pose * nalgebra::Point3::from(board.corner(id));
+            let (s, t) = ((id % 8) as f64 / 7.0, (id / 8) as f64 / 4.0);
+            let bow = warp[0] * 4.0 * s * (1.0 - s) + warp[1] * 4.0 * t * (1.0 - t);
+            let p = pose * nalgebra::Point3::from(board.corner(id) + Vector3::z() * bow);
             let Some(px) = truth.project(&p.coords) else {
                 break;
             };
@@ -329,5 +346,83 @@ fn each_new_model_is_recovered_from_its_own_truth() {
             truth.lens
         );
         assert!(inside >= 17, "{}: {inside}/20", truth.lens);
+    }
+}
+
+/// A board bowed by (0.3, -0.5) mm (a 14 x 8 cm board), 15 views with 0.1
+/// px noise through OpenCV's left lens, 20 seeds: the bow solved with the
+/// lens is within 2 sigma of the truth in at least 17 seeds per axis, and
+/// the held-out choice solves it; on the same board flat it does not.
+#[test]
+fn a_bowed_board_is_recovered_and_chosen_by_held_out_prediction() {
+    let truth = tagan::testdata::opencv_left_camera();
+    let warp = [0.3e-3, -0.5e-3];
+    let mut inside = [0, 0];
+    let mut worst: f64 = 0.0;
+    for seed in 0..20 {
+        let (board, cam) = bowed_views(&truth, 15, 0.1, 200 + seed, warp);
+        let opts = CalibOptions {
+            board_warp: true,
+            ..CalibOptions::default()
+        };
+        let cal = calibrate_camera(&board, &cam, &opts).unwrap();
+        let w = cal.board_warp.expect("the bow was solved");
+        for k in 0..2 {
+            let z = (w.sag_m[k] - warp[k]) / w.std_m[k];
+            worst = worst.max(z.abs());
+            if z.abs() <= 2.0 {
+                inside[k] += 1;
+            }
+        }
+    }
+    println!("bow within 2 sigma: {inside:?} of 20 seeds (worst {worst:.2} sigma)");
+    assert!(inside.iter().all(|&n| n >= 17), "{inside:?}");
+    for (bow, want) in [(warp, true), ([0.0; 2], false)] {
+        for seed in 0..3 {
+            let (board, cam) = bowed_views(&truth, 15, 0.1, 300 + seed, bow);
+            let c = choose_board_warp(&board, &cam, &CalibOptions::default(), DEFAULT_FOLDS);
+            println!("bow {bow:?} seed {seed}: {}", c.why);
+            assert_eq!(c.chosen, want, "bow {bow:?} seed {seed}: {}", c.why);
+        }
+    }
+}
+
+/// On the real sets the bow is solved by default, and tagan's default
+/// (model and bow by held-out prediction) predicts the held-out views at
+/// or below mrcal 2.2 OPENCV8 with its board warp on the same corners and
+/// folds (`tools/heldout/heldout.py`: 0.1502 px median on OpenCV's left
+/// samples, 0.0474 px on the fisheye set; OpenCV's best, 0.1633 and 0.0491).
+#[test]
+fn real_sets_solve_the_bow_and_meet_mrcal() {
+    let sets = [
+        ("opencv_samples_stereo", "left", (9, 6, 0.025), 0.1502),
+        ("fisheye_11x8_1280x960", "", (11, 8, 1.0), 0.0474),
+    ];
+    for (set, prefix, (cols, rows, sq), mrcal) in sets {
+        let Some(dir) = tagan::testdata::image_set(set) else {
+            continue;
+        };
+        let board = BoardSpec::Checkerboard {
+            cols,
+            rows,
+            square_m: sq,
+        };
+        let cam = real_views(&dir, "jpg", prefix, &board);
+        let lens = choose(&board, &cam);
+        let opts = CalibOptions {
+            lens: lens.chosen,
+            ..CalibOptions::default()
+        };
+        let c = choose_board_warp(&board, &cam, &opts, DEFAULT_FOLDS);
+        println!(
+            "{set}: {} + bow: median {:.4} px, all {:.4} px (flat {:.4} / {:.4}; mrcal OPENCV8 + warp {mrcal})",
+            lens.chosen_name,
+            c.warped.median_rms_px,
+            c.warped.rms_px,
+            c.flat.median_rms_px,
+            c.flat.rms_px
+        );
+        assert!(c.chosen, "{set}: {}", c.why);
+        assert!(c.warped.median_rms_px <= mrcal + 5e-5, "{set}");
     }
 }

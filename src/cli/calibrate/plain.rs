@@ -6,7 +6,7 @@ use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
 use tagan::bundle::Verdict;
-use tagan::calibrate::lens_select::{choose_board_warp, LensChoice, choose_lens};
+use tagan::calibrate::lens_select::{LensChoice, choose_board_warp, choose_lens};
 use tagan::calibrate::{
     CalibOptions, CameraCalibration, CameraViews, StereoCalibration, ViewCorners, calibrate_camera,
     standalone_bundle, stereo_from_mono,
@@ -301,11 +301,7 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
         if let Some(w) = &warp_choice {
             println!(
                 "board bow by held-out prediction: flat median {:.4} px (all {:.4}), bow solved {:.4} px (all {:.4})\n  {}",
-                w.flat.median_rms_px,
-                w.flat.rms_px,
-                w.warped.median_rms_px,
-                w.warped.rms_px,
-                w.why
+                w.flat.median_rms_px, w.flat.rms_px, w.warped.median_rms_px, w.warped.rms_px, w.why
             );
         }
         print_camera(&cal);
