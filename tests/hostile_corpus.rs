@@ -921,6 +921,14 @@ fn bundle_k1_nan(dir: &Path) -> Vec<String> {
 fn bundle_sigma_negative(dir: &Path) -> Vec<String> {
     edited_bundle(dir, "fx: 0.025504397296361586", "fx: -0.025504397296361586")
 }
+/// A camera's board bow with a NaN sag.
+fn bundle_warp_nan(dir: &Path) -> Vec<String> {
+    edited_bundle(
+        dir,
+        "  status: ok\n",
+        "  status: ok\n  board_warp:\n    sag_m: [.nan, 0.0]\n    std_m: [0.0, 0.0]\n",
+    )
+}
 /// The first covariance row of `thumb_tip` one value short.
 fn bundle_covariance_ragged(dir: &Path) -> Vec<String> {
     edited_bundle(
@@ -1157,6 +1165,11 @@ fn cases() -> Vec<Case> {
             "bundle_sigma_negative",
             bundle_sigma_negative,
             &["bundle.yaml", "thumb_tip"],
+        ),
+        case(
+            "bundle_board_warp_nan",
+            bundle_warp_nan,
+            &["bundle.yaml", "board_warp"],
         ),
         case(
             "bundle_covariance_ragged",

@@ -376,6 +376,19 @@ fn a_bowed_board_is_recovered_and_chosen_by_held_out_prediction() {
         }
     }
     println!("bow within 2 sigma: {inside:?} of 20 seeds (worst {worst:.2} sigma)");
+    // The bow and its sigma travel in the bundle.
+    let (board, cam) = bowed_views(&truth, 15, 0.1, 200, warp);
+    let opts = CalibOptions {
+        board_warp: true,
+        ..CalibOptions::default()
+    };
+    let cal = calibrate_camera(&board, &cam, &opts).unwrap();
+    let bundle =
+        tagan::calibrate::standalone_bundle("bowed", std::slice::from_ref(&cal), &[], "synthetic");
+    let text = bundle.to_yaml().unwrap();
+    let back = tagan::bundle::Bundle::from_yaml(&text, Path::new("bowed.yaml")).unwrap();
+    assert_eq!(back.cameras[0].board_warp, cal.board_warp);
+    assert!(text.contains("board_warp"));
     assert!(inside.iter().all(|&n| n >= 17), "{inside:?}");
     for (bow, want) in [(warp, true), ([0.0; 2], false)] {
         for seed in 0..3 {

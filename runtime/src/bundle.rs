@@ -279,6 +279,22 @@ pub struct BundleCamera {
     /// capture; its 1-sigma in `uncertainty`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub time_offset_s: Option<f64>,
+    /// The bow of the board its lens was fitted with, when solved.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub board_warp: Option<BoardWarp>,
+}
+
+/// A board's bow as fitted with a lens: mrcal's two-parameter warp, the
+/// sag at the middle of each row (`w_x`) and of each column (`w_y`) along
+/// the board's normal, 0 at its edges, in the board's units (m), with its
+/// 1-sigma.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BoardWarp {
+    /// `[w_x, w_y]`.
+    pub sag_m: [f64; 2],
+    /// Their standard deviations.
+    pub std_m: [f64; 2],
 }
 
 impl BundleCamera {
@@ -423,6 +439,7 @@ impl Bundle {
                 uncertainty: None,
                 legacy_std: BTreeMap::new(),
                 time_offset_s: None,
+                board_warp: None,
             })
             .collect::<Vec<_>>();
         let mut bundle = Bundle {
@@ -893,6 +910,24 @@ fn check_camera_numbers(
     }
     CameraModel::from_record(lens, c.resolution[0], c.resolution[1])
         .map_err(|e| invalid_field(path, field("lens"), e.to_string()))?;
+    if let Some(w) = &c.board_warp
+        && let Some(v) = w.sag_m.iter().chain(&w.std_m).find(|v| !v.is_finite())
+    {
+        return Err(invalid_field(
+            path,
+            field("board_warp"),
+            format!("{v} is not finite"),
+        ));
+    }
+    if let Some(w) = &c.board_warp
+        && let Some(v) = w.std_m.iter().find(|v| **v < 0.0)
+    {
+        return Err(invalid_field(
+            path,
+            field("board_warp.std_m"),
+            format!("{v} is negative"),
+        ));
+    }
     c.parent_from_cam
         .to_iso()
         .map_err(|e| invalid_field(path, field("parent_from_cam"), e.to_string()))?;

@@ -99,15 +99,7 @@ pub struct CameraCalibration {
     pub board_warp: Option<BoardWarp>,
 }
 
-/// A board's fitted bow (mrcal's two-parameter warp, see
-/// [`super::problem`]).
-#[derive(Debug, Clone, Copy, Serialize, PartialEq)]
-pub struct BoardWarp {
-    /// Sag at the middle of each row and of each column, `[w_x, w_y]` (m).
-    pub sag_m: [f64; 2],
-    /// Their standard deviations (m).
-    pub std_m: [f64; 2],
-}
+pub use crate::bundle::BoardWarp;
 
 /// Which lens parameters are solved: all of `lens` but those in `fixed`.
 pub(super) fn free_mask(lens: LensModel, fixed: &[String]) -> [bool; MAX_PARAMS] {

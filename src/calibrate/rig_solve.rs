@@ -167,6 +167,22 @@ pub struct RigOptions {
     /// joint trajectory (needs [`RigData::timing`]; see
     /// [`super::timing`]).
     pub time_offsets: bool,
+    /// Each camera's lens model.
+    pub lens: RigLens,
+}
+
+/// Which lens model each camera of a rig solve fits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RigLens {
+    /// The rig's model of each camera.
+    #[default]
+    Rig,
+    /// This model for every camera (a camera with held parameters keeps
+    /// the rig's).
+    Named(crate::camera::LensModel),
+    /// Chosen per camera by k-fold held-out prediction on its own views,
+    /// with this many folds ([`super::lens_select::choose_lens`]).
+    Chosen(usize),
 }
 
 impl Default for RigOptions {
@@ -178,6 +194,7 @@ impl Default for RigOptions {
             hand_eye: Some(HandEyeMethod::ParkMartin),
             kinematics: KinematicModel::Rigid,
             time_offsets: false,
+            lens: RigLens::Rig,
         }
     }
 }
@@ -505,14 +522,21 @@ fn solve_cameras_alone(
             count: nc,
         });
         let target = &rig.targets[data.target_of_camera[c]];
+        let held = opts.hold.held_params(rc);
+        let lens = match opts.lens {
+            RigLens::Chosen(k) if held.is_empty() => {
+                chosen_lens(rc, &target.board, &data.views[c], opts, k, &mut notes[c])
+            }
+            RigLens::Named(m) if held.is_empty() => m,
+            _ => rc.model.lens,
+        };
         let mut cam_opts = CalibOptions {
-            lens: rc.model.lens,
+            lens,
             ..opts.camera.clone()
         };
         // The CAD lens is the last resort when the data cannot keep the
         // distortion monotonic (see calibrate_camera).
-        cam_opts.prior = Some(rc.model);
-        let held = opts.hold.held_params(rc);
+        cam_opts.prior = (lens == rc.model.lens).then_some(rc.model);
         if !held.is_empty() {
             // Held parameters keep the rig's values: start from its lens.
             cam_opts.initial = Some(rc.model);
@@ -530,6 +554,52 @@ fn solve_cameras_alone(
         }
     }
     (intrinsic, notes)
+}
+
+/// Camera `rc`'s lens model by k-fold held-out prediction on its own views
+/// (the rig's model when no fold fits); the table goes to its notes.
+fn chosen_lens(
+    rc: &crate::rig::RigCamera,
+    board: &crate::board::BoardSpec,
+    views: &super::CameraViews,
+    opts: &RigOptions,
+    folds: usize,
+    notes: &mut Vec<String>,
+) -> crate::camera::LensModel {
+    let cam_opts = CalibOptions {
+        prior: Some(rc.model),
+        ..opts.camera.clone()
+    };
+    match super::lens_select::choose_lens(
+        board,
+        views,
+        &cam_opts,
+        crate::camera::LensModel::ALL,
+        folds,
+    ) {
+        Ok(choice) => {
+            let table: Vec<String> = choice
+                .candidates
+                .iter()
+                .map(|m| format!("{} {:.4}", m.model, m.kfold.median_rms_px))
+                .collect();
+            notes.push(format!(
+                "{}: lens model by held-out prediction (median px over {} folds: {}): {}",
+                rc.name,
+                choice.folds,
+                table.join(", "),
+                choice.why
+            ));
+            choice.chosen
+        }
+        Err(e) => {
+            notes.push(format!(
+                "{}: no lens model could be chosen ({e}): the rig's {} kept",
+                rc.name, rc.model.lens
+            ));
+            rc.model.lens
+        }
+    }
 }
 
 /// `world_from_tool` at camera `c`'s view in frame `f`, if it has valid
@@ -887,19 +957,14 @@ fn lens_unknowns(
     rig.cameras
         .iter()
         .zip(intrinsic)
-        .map(|(rc, cal)| match cal {
+        .map(|(_, cal)| match cal {
             Some(cal) if opts.refine_intrinsics => {
+                let lens = cal.model.lens;
                 let mut fixed = cal.fixed.clone();
                 if cal.used_prior {
-                    fixed.extend(
-                        rc.model
-                            .lens
-                            .distortion_names()
-                            .iter()
-                            .map(|n| n.to_string()),
-                    );
+                    fixed.extend(lens.distortion_names().iter().map(|n| n.to_string()));
                 }
-                free_mask(rc.model.lens, &fixed)
+                free_mask(lens, &fixed)
             }
             _ => [false; MAX_PARAMS],
         })
@@ -1105,7 +1170,7 @@ fn camera_result(
             format!("not solved: the joint solve left an invalid lens ({e}); nominal values kept"),
         );
     }
-    let uncertainty = solved.then(|| camera_uncertainty(fit, c, &rc.model, cal));
+    let uncertainty = solved.then(|| camera_uncertainty(fit, c, &fit.state.cameras[c], cal));
     if solved {
         notes.extend(joint_solve_warnings(
             rig,

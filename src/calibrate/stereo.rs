@@ -92,17 +92,21 @@ pub fn stereo_from_mono(
     let right_from_left = mean_pose(&rels);
     let weighers = [left, right].map(|c| opts.corner_weights.weigher(&c.views));
     let joint = pair_observations(&frames, &right_from_left, &weighers);
-    let mask = if hold_intrinsics {
-        [false; MAX_PARAMS]
-    } else {
-        free_mask(opts.lens, &opts.fixed)
-    };
+    // Each camera frees what its own fit freed (its own lens model; terms
+    // held there to keep it one to one stay held).
+    let masks = [lcal, rcal].map(|c| {
+        if hold_intrinsics {
+            [false; MAX_PARAMS]
+        } else {
+            free_mask(c.model.lens, &c.fixed)
+        }
+    });
     let cams = [lcal.model, rcal.model];
     let mut problem = RigProblem::new(
         board.corners(),
         joint.observations,
         &cams,
-        vec![mask; 2],
+        masks.to_vec(),
         joint.blocks.len(),
         true,
     );
@@ -369,6 +373,7 @@ pub fn standalone_bundle(
                     .or_else(|| lens_uncertainty(c)),
                 legacy_std: BTreeMap::new(),
                 time_offset_s: None,
+                board_warp: c.board_warp,
             })
             .collect(),
         stereo: stereo

@@ -81,9 +81,17 @@ pub struct CalibrateArgs {
     /// RMS is above this many pixels; an unsolved camera always does.
     #[arg(long, value_parser = positive_px)]
     pub max_rms: Option<f64>,
-    /// Lens model: brown5 or kannala-brandt (default: the rig's per camera, else brown5).
-    #[arg(long)]
-    pub model: Option<LensModel>,
+    /// Lens model: `auto` (each camera's chosen by k-fold held-out
+    /// prediction on its own views: the default for a plain set; a rig set
+    /// keeps the rig's models unless given `auto`), or one of brown5,
+    /// kannala-brandt, opencv8, double-sphere, eucm.
+    #[arg(long, value_parser = lens_arg)]
+    pub model: Option<LensArg>,
+    /// The board's bow in a plain set (mrcal's two-parameter warp, solved
+    /// with each camera's lens): auto (where held-out prediction says it
+    /// helps), on, off.
+    #[arg(long, value_enum, default_value_t = BoardWarpArg::Auto)]
+    pub board_warp: BoardWarpArg,
     /// How corners are weighed: detector (1 / sigma_px^2 from each corner's
     /// saddle fit) or equal (OpenCV's objective).
     #[arg(long, value_enum, default_value_t = CornerWeightsArg::Detector)]

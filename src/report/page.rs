@@ -4,6 +4,7 @@
 
 use std::fmt::Write as _;
 
+use crate::bundle::BundleCamera;
 use crate::validation::CameraValidation;
 
 use super::ReportInput;
@@ -217,6 +218,34 @@ fn verdict_line(s: &Section<'_>) -> String {
 }
 
 /// One camera's section.
+/// The bundle's lens of a camera (model, intrinsics, distortion) and the
+/// bow of the board it was fitted with, with its 1-sigma.
+fn lens_line(b: &BundleCamera) -> String {
+    let l = &b.lens;
+    let d: Vec<String> = l.distortion.iter().map(|v| format!("{v:.5}")).collect();
+    let mut h = format!(
+        "<p>Lens {}: fx {:.2}, fy {:.2}, cx {:.2}, cy {:.2} px; distortion [{}].",
+        esc(l.model.name()),
+        l.fx,
+        l.fy,
+        l.cx,
+        l.cy,
+        d.join(", ")
+    );
+    if let Some(w) = &b.board_warp {
+        let _ = write!(
+            h,
+            " Board bow (fitted with it): {:.3} &plusmn; {:.3} mm along the rows, {:.3} &plusmn; {:.3} mm along the columns.",
+            w.sag_m[0] * 1e3,
+            w.std_m[0] * 1e3,
+            w.sag_m[1] * 1e3,
+            w.std_m[1] * 1e3
+        );
+    }
+    h.push_str("</p>");
+    h
+}
+
 pub fn camera_section(s: &Section<'_>, pictures: &[Picture]) -> String {
     let n = esc(s.name);
     let mut h = format!(
@@ -232,6 +261,9 @@ pub fn camera_section(s: &Section<'_>, pictures: &[Picture]) -> String {
             "<p>RMS {:.3} px, p95 {:.3} px, max {:.3} px over {} corners in {} views.{noise}</p>",
             v.stats.rms_px, v.stats.p95_px, v.stats.max_px, v.stats.points, v.stats.views
         );
+    }
+    if let Some(b) = s.bundle {
+        h.push_str(&lens_line(b));
     }
     for p in pictures {
         h.push_str(&img(p));

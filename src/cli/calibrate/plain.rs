@@ -5,8 +5,11 @@
 use anyhow::{Context, Result, bail};
 use serde_json::{Value, json};
 
+use tagan::board::BoardSpec;
 use tagan::bundle::Verdict;
-use tagan::calibrate::lens_select::{LensChoice, choose_board_warp, choose_lens};
+use tagan::calibrate::lens_select::{
+    DEFAULT_FOLDS, LensChoice, WarpChoice, choose_board_warp, choose_lens,
+};
 use tagan::calibrate::{
     CalibOptions, CameraCalibration, CameraViews, StereoCalibration, ViewCorners, calibrate_camera,
     standalone_bundle, stereo_from_mono,
@@ -15,7 +18,7 @@ use tagan::camera::LensModel;
 use tagan::capture::CaptureSet;
 
 use super::summary::{camera_json, pair_json, print_camera, print_checks, run_checks};
-use super::{CalibrateArgs, CameraArgs, parse_board};
+use super::{BoardWarpArg, CalibrateArgs, CameraArgs, LensArg, parse_board};
 use crate::cli::corners::{Found, report_failures};
 use crate::cli::verdict_json;
 
@@ -46,19 +49,81 @@ fn print_choice(c: &LensChoice) {
     println!("  {}", c.why);
 }
 
+/// What `--model auto` and `--board-warp auto` chose for one camera, with
+/// their tables.
+#[derive(Debug, Default)]
+struct Choices {
+    lens: Option<LensChoice>,
+    warp: Option<WarpChoice>,
+}
+
+impl Choices {
+    fn print(&self) {
+        if let Some(c) = &self.lens {
+            print_choice(c);
+        }
+        if let Some(w) = &self.warp {
+            println!(
+                "board bow by held-out prediction: flat median {:.4} px (all {:.4}), bow solved {:.4} px (all {:.4})\n  {}",
+                w.flat.median_rms_px, w.flat.rms_px, w.warped.median_rms_px, w.warped.rms_px, w.why
+            );
+        }
+    }
+
+    fn add_json(&self, v: &mut Value) -> Result<()> {
+        if let Some(c) = &self.lens {
+            v["lens_choice"] = serde_json::to_value(c)?;
+        }
+        if let Some(w) = &self.warp {
+            v["board_warp_choice"] = serde_json::to_value(w)?;
+        }
+        Ok(())
+    }
+}
+
+/// The options one camera is fitted with: its lens model (`model`) and
+/// whether the board's bow is solved (`warp`), each chosen by k-fold
+/// held-out prediction where `auto`.
+fn choose_for(
+    board: &BoardSpec,
+    cam: &CameraViews,
+    base: &CalibOptions,
+    model: LensArg,
+    warp: BoardWarpArg,
+    folds: usize,
+) -> Result<(CalibOptions, Choices)> {
+    let mut opts = base.clone();
+    let mut choices = Choices::default();
+    match model {
+        LensArg::Named(m) => opts.lens = m,
+        LensArg::Auto => {
+            let c = choose_lens(board, cam, &opts, LensModel::ALL, folds)?;
+            opts.lens = c.chosen;
+            choices.lens = Some(c);
+        }
+    }
+    match warp {
+        BoardWarpArg::Auto => {
+            let w = choose_board_warp(board, cam, &opts, folds);
+            opts.board_warp = w.chosen;
+            choices.warp = Some(w);
+        }
+        arg => opts.board_warp = arg == BoardWarpArg::On,
+    }
+    Ok((opts, choices))
+}
+
 /// Calibrates each chosen camera alone, then every pair that shares views.
 pub(super) fn calibrate_plain(
     args: &CalibrateArgs,
     set: &CaptureSet,
     found: &Found,
 ) -> Result<Verdict> {
-    let lens = args.model.unwrap_or(LensModel::BrownConrady);
     let opts = CalibOptions {
-        lens,
         corner_weights: args.corner_weights.into(),
         ..CalibOptions::default()
     };
-    let (cals, checks_of) = calibrate_each(args, set, found, &opts)?;
+    let (cals, checks_of, choices) = calibrate_each(args, set, found, &opts)?;
     let pairs = stereo_pairs(set, &cals, &opts)?;
     let cams: Vec<CameraCalibration> = cals.iter().map(|(_, _, c)| c.clone()).collect();
     let name = set
@@ -74,18 +139,20 @@ pub(super) fn calibrate_plain(
     if args.json {
         let doc = json!({
             "verdict": verdict_json(&verdict),
-            "cameras": cams.iter().zip(&checks_of).map(|(c, k)| {
+            "cameras": cams.iter().zip(&checks_of).zip(&choices).map(|((c, k), ch)| {
                 let mut v = camera_json(c);
                 v["checks"] = k.clone();
-                v
-            }).collect::<Vec<_>>(),
+                ch.add_json(&mut v)?;
+                Ok(v)
+            }).collect::<Result<Vec<_>>>()?,
             "pairs": pairs.iter().map(pair_json).collect::<Vec<_>>(),
             "images_without_board": found.failures.len(),
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
         return Ok(verdict);
     }
-    for (c, k) in cams.iter().zip(&checks_of) {
+    for ((c, k), ch) in cams.iter().zip(&checks_of).zip(&choices) {
+        ch.print();
         print_camera(c);
         print_checks(k);
     }
@@ -101,8 +168,8 @@ fn calibrate_each(
     args: &CalibrateArgs,
     set: &CaptureSet,
     found: &Found,
-    opts: &CalibOptions,
-) -> Result<(Vec<Solo>, Vec<Value>)> {
+    base: &CalibOptions,
+) -> Result<(Vec<Solo>, Vec<Value>, Vec<Choices>)> {
     let chosen: Vec<usize> = (0..set.cameras.len())
         .filter(|k| {
             args.cameras
@@ -118,8 +185,14 @@ fn calibrate_each(
     }
     let mut cals = Vec::new();
     let mut checks_of: Vec<Value> = Vec::new();
+    let mut choices = Vec::new();
+    let model = args.model.unwrap_or(LensArg::Auto);
     for &k in &chosen {
         let views = views_of(set, found, k);
+        let board = &set.board_of(k).spec;
+        let (opts, choice) = choose_for(board, &views, base, model, args.board_warp, DEFAULT_FOLDS)
+            .with_context(|| format!("choosing the lens model of camera {}", views.name))?;
+        let opts = &opts;
         let cal = calibrate_camera(&set.board_of(k).spec, &views, opts).with_context(|| {
             format!(
                 "calibrating camera {} of {}",
@@ -134,8 +207,9 @@ fn calibrate_each(
             &args.checks(),
         )?);
         cals.push((k, views, cal));
+        choices.push(choice);
     }
-    Ok((cals, checks_of))
+    Ok((cals, checks_of, choices))
 }
 
 /// Stereo pairs: cameras that see the same board in the same frames.
@@ -159,7 +233,13 @@ fn stereo_pairs(
             if !shared {
                 continue;
             }
-            let s = stereo_from_mono(&set.board_of(*ki).spec, vi, vj, ci, cj, opts, false)
+            // The one board both saw: its bow solved when both cameras'
+            // own fits chose to.
+            let opts = CalibOptions {
+                board_warp: ci.board_warp.is_some() && cj.board_warp.is_some(),
+                ..opts.clone()
+            };
+            let s = stereo_from_mono(&set.board_of(*ki).spec, vi, vj, ci, cj, &opts, false)
                 .with_context(|| format!("stereo calibration of {} and {}", vi.name, vj.name))?;
             pairs.push(s);
         }
@@ -239,32 +319,11 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
         name: "camera".into(),
         views,
     };
-    let mut opts = CalibOptions {
+    let base = CalibOptions {
         corner_weights: args.corner_weights.into(),
         ..CalibOptions::default()
     };
-    let choice = match args.model {
-        super::LensArg::Named(m) => {
-            opts.lens = m;
-            None
-        }
-        super::LensArg::Auto => {
-            let c = choose_lens(board, &cam, &opts, LensModel::ALL, args.folds)?;
-            opts.lens = c.chosen;
-            Some(c)
-        }
-    };
-    let warp_choice = match args.board_warp {
-        super::BoardWarpArg::Auto => {
-            let w = choose_board_warp(board, &cam, &opts, args.folds);
-            opts.board_warp = w.chosen;
-            Some(w)
-        }
-        arg => {
-            opts.board_warp = arg == super::BoardWarpArg::On;
-            None
-        }
-    };
+    let (opts, choices) = choose_for(board, &cam, &base, args.model, args.board_warp, args.folds)?;
     let cal = calibrate_camera(board, &cam, &opts)?;
     let checks = run_checks(board, &cam, &opts, &args.checks())?;
     let bundle = standalone_bundle(
@@ -280,13 +339,7 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
     if args.json {
         let mut c = camera_json(&cal);
         c["checks"] = checks;
-        if let Some(ch) = &choice {
-            c["lens_choice"] = serde_json::to_value(ch)?;
-        }
-        if let Some(w) = &warp_choice {
-            c["board_warp_choice"] = serde_json::to_value(w)?;
-        }
-        c["board_warp"] = serde_json::to_value(cal.board_warp)?;
+        choices.add_json(&mut c)?;
         let doc = json!({
             "verdict": verdict_json(&verdict),
             "cameras": [c],
@@ -295,25 +348,8 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
         });
         println!("{}", serde_json::to_string_pretty(&doc)?);
     } else {
-        if let Some(ch) = &choice {
-            print_choice(ch);
-        }
-        if let Some(w) = &warp_choice {
-            println!(
-                "board bow by held-out prediction: flat median {:.4} px (all {:.4}), bow solved {:.4} px (all {:.4})\n  {}",
-                w.flat.median_rms_px, w.flat.rms_px, w.warped.median_rms_px, w.warped.rms_px, w.why
-            );
-        }
+        choices.print();
         print_camera(&cal);
-        if let Some(w) = &cal.board_warp {
-            println!(
-                "  board bow: sag {:.4} +- {:.4} mm along x, {:.4} +- {:.4} mm along y",
-                w.sag_m[0] * 1e3,
-                w.std_m[0] * 1e3,
-                w.sag_m[1] * 1e3,
-                w.std_m[1] * 1e3
-            );
-        }
         print_checks(&checks);
     }
     Ok(verdict)

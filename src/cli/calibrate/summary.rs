@@ -28,6 +28,7 @@ pub(super) fn camera_json(c: &CameraCalibration) -> Value {
         "rejected": c.rejected,
         "skipped_views": c.skipped,
         "warnings": c.warnings,
+        "board_warp": c.board_warp,
     })
 }
 
@@ -64,6 +65,15 @@ pub(super) fn print_camera(c: &CameraCalibration) {
         s("cy")
     );
     println!("  distortion {:?}", c.model.distortion());
+    if let Some(w) = &c.board_warp {
+        println!(
+            "  board bow: sag {:.4} +- {:.4} mm along x, {:.4} +- {:.4} mm along y (board units x 1e3)",
+            w.sag_m[0] * 1e3,
+            w.std_m[0] * 1e3,
+            w.sag_m[1] * 1e3,
+            w.std_m[1] * 1e3
+        );
+    }
     for w in &c.warnings {
         println!("  warning: {w}");
     }

@@ -9,7 +9,9 @@ use serde_json::{Value, json};
 
 use tagan::bundle::{Bundle, Uncertainty, Verdict};
 use tagan::calibrate::model_select::{ModelSelection, SelectOptions, calibrate_rig_selecting};
-use tagan::calibrate::rig_solve::{LensHold, RigCalibration, RigCameraResult, RigData, RigOptions};
+use tagan::calibrate::rig_solve::{
+    LensHold, RigCalibration, RigCameraResult, RigData, RigLens, RigOptions,
+};
 use tagan::capture::CaptureSet;
 use tagan::rig::Rig;
 
@@ -49,9 +51,11 @@ pub(super) fn calibrate_whole_rig(
             .fix_params(&args.fix),
         ..RigOptions::default()
     };
-    if let Some(m) = args.model {
-        opts.camera.lens = m;
-    }
+    opts.lens = match args.model {
+        Some(super::LensArg::Named(m)) => RigLens::Named(m),
+        Some(super::LensArg::Auto) => RigLens::Chosen(tagan::calibrate::lens_select::DEFAULT_FOLDS),
+        None => RigLens::Rig,
+    };
     opts.camera.corner_weights = args.corner_weights.into();
     let select = selection_options(args)?;
     let t0 = std::time::Instant::now();
