@@ -605,3 +605,67 @@ fn the_kinematic_model_is_chosen_by_held_out_prediction() {
         }
     }
 }
+
+/// `--model auto` in the rig solve: each camera's lens model chosen by
+/// k-fold held-out prediction on its own views. The fingertips' truth is
+/// Kannala-Brandt and every pinhole model predicts them worse, so they
+/// choose a fisheye model; every camera still solves, the hand cameras to
+/// the accuracy of the rig's own models, and the bundle (with the chosen
+/// models) validates against the rig.
+#[test]
+fn the_rig_solve_chooses_each_cameras_lens_by_prediction() {
+    use tagan::calibrate::rig_solve::RigLens;
+    use tagan::camera::LensModel;
+    let rig = rig();
+    let (truth, set) = capture(&rig, "rig_lens_choice", 11, 40);
+    let det = true_corners(&rig, &truth, &set, 0.1, 1).unwrap();
+    let data = RigData::from_capture(&rig, &set, &det).unwrap();
+    let opts = RigOptions {
+        lens: RigLens::Chosen(tagan::calibrate::lens_select::DEFAULT_FOLDS),
+        ..RigOptions::default()
+    };
+    let cal = calibrate_rig(&rig, &data, &opts).unwrap();
+    for (r, rc) in cal.cameras.iter().zip(&rig.cameras) {
+        let t = truth.calibrated_camera(&rig, &rc.name).unwrap();
+        let (deg, m) = pose_distance(&t.parent_from_cam, &r.parent_from_cam);
+        println!(
+            "  {:<13} truth {} -> {}: pose error {deg:.4} deg {:.3} mm, rms {:.3} px",
+            rc.name,
+            t.model.lens,
+            r.model.lens,
+            m * 1e3,
+            r.stats.rms_px
+        );
+        assert_eq!(r.status, tagan::bundle::CameraStatus::Ok, "{}", rc.name);
+        assert!(
+            r.notes
+                .iter()
+                .any(|n| n.contains("lens model by held-out prediction")),
+            "{}: the table is in its notes",
+            rc.name
+        );
+        if rc.name.ends_with("_tip") {
+            assert!(
+                matches!(
+                    r.model.lens,
+                    LensModel::KannalaBrandt | LensModel::DoubleSphere | LensModel::Eucm
+                ),
+                "{}: {}",
+                rc.name,
+                r.model.lens
+            );
+        }
+        if rc.kind == tagan::rig::CameraKind::Hand {
+            assert!(
+                deg < 0.5 && m < 1.5e-3,
+                "{}: {deg} deg {} mm",
+                rc.name,
+                m * 1e3
+            );
+        }
+    }
+    let bundle = cal.to_bundle(&rig, "synthetic", "kinematic bundle adjustment");
+    let path = scratch("rig_lens_choice_bundle").with_extension("yaml");
+    bundle.write(&path).unwrap();
+    Bundle::load(&path, &rig).unwrap();
+}

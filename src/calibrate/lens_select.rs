@@ -176,8 +176,13 @@ pub fn choose_lens(
         .min_by(|a, b| a.1.median_rms_px.total_cmp(&b.1.median_rms_px))
         .filter(|r| r.1.median_rms_px.is_finite())
     else {
-        // No fold fitted: the first candidate on all views, or its error.
-        let first = *candidates.first().unwrap_or(&opts.lens);
+        // No fold fitted: the caller's model (else the first candidate) on
+        // all views, or its error.
+        let first = if candidates.contains(&opts.lens) {
+            opts.lens
+        } else {
+            *candidates.first().unwrap_or(&opts.lens)
+        };
         calibrate_camera(
             board,
             cam,
@@ -192,7 +197,7 @@ pub fn choose_lens(
             chosen: first,
             chosen_name: first.name(),
             why: format!(
-                "no fold fitted any model ({} views): {} as given first",
+                "no fold fitted any model ({} views): {} as given",
                 cam.views.len(),
                 first.name()
             ),

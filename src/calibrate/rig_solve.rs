@@ -567,6 +567,7 @@ fn chosen_lens(
     notes: &mut Vec<String>,
 ) -> crate::camera::LensModel {
     let cam_opts = CalibOptions {
+        lens: rc.model.lens,
         prior: Some(rc.model),
         ..opts.camera.clone()
     };
@@ -578,6 +579,34 @@ fn chosen_lens(
         folds,
     ) {
         Ok(choice) => {
+            // The rig's model is the lab's stated lens: another model must
+            // predict better by more than the margin to replace it (the
+            // table's simpler-model rule alone traded fingertip-class
+            // accuracy of the pose for fewer parameters on mild lenses).
+            let best = choice
+                .candidates
+                .iter()
+                .map(|m| m.kfold.median_rms_px)
+                .fold(f64::INFINITY, f64::min);
+            let rig_row = choice
+                .candidates
+                .iter()
+                .find(|m| m.model == rc.model.lens.name());
+            let keep_rig = rig_row.is_some_and(|r| {
+                r.kfold.median_rms_px <= best * (1.0 + super::lens_select::SIMPLER_WITHIN)
+            });
+            let (chosen, why) = if keep_rig {
+                (
+                    rc.model.lens,
+                    format!(
+                        "the rig's {} kept: within {:.0} % of the best",
+                        rc.model.lens,
+                        100.0 * super::lens_select::SIMPLER_WITHIN
+                    ),
+                )
+            } else {
+                (choice.chosen, choice.why.clone())
+            };
             let table: Vec<String> = choice
                 .candidates
                 .iter()
@@ -588,9 +617,9 @@ fn chosen_lens(
                 rc.name,
                 choice.folds,
                 table.join(", "),
-                choice.why
+                why
             ));
-            choice.chosen
+            chosen
         }
         Err(e) => {
             notes.push(format!(
