@@ -439,3 +439,162 @@ fn real_sets_solve_the_bow_and_meet_mrcal() {
         assert!(c.warped.median_rms_px <= mrcal + 5e-5, "{set}");
     }
 }
+
+/// Board poses whose 8x5 corners (20 mm) all land inside `truth`'s image
+/// with a margin (the poses [`bowed_views`] draws).
+fn poses_in_view(truth: &CameraModel, n: usize, seed: u64, margin: f64) -> Vec<Iso3> {
+    let board = BoardSpec::Checkerboard {
+        cols: 8,
+        rows: 5,
+        square_m: 0.02,
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (w, h) = (truth.width as f64, truth.height as f64);
+    let mut out = Vec::new();
+    for _ in 0..100_000 {
+        if out.len() == n {
+            break;
+        }
+        let q = UnitQuaternion::from_euler_angles(
+            rng.random_range(-0.6..0.6),
+            rng.random_range(-0.6..0.6),
+            rng.random_range(-0.5..0.5),
+        );
+        let t = Vector3::new(
+            rng.random_range(-0.12..0.0),
+            rng.random_range(-0.08..0.0),
+            rng.random_range(0.12..0.3),
+        );
+        let pose = Iso3::from_parts(Translation3::from(t), q);
+        let inside = (0..40).all(|id| {
+            truth
+                .project(&(pose * nalgebra::Point3::from(board.corner(id))).coords)
+                .is_some_and(|px| {
+                    px.x > margin && px.y > margin && px.x < w - margin && px.y < h - margin
+                })
+        });
+        if inside {
+            out.push(pose);
+        }
+    }
+    out
+}
+
+/// Rendered images (not projected corners): each new model's truth imaged
+/// by the renderer through its own unprojection (blur 0.7 px, noise 1.5
+/// grey levels), the corners found by tagan's detector, then fitted: fx
+/// within 2 sigma of the truth, and the choice among all five models picks
+/// the truth's family.
+#[test]
+fn each_new_model_is_recovered_from_renders_of_its_own_truth() {
+    use tagan::synth::render::{Checkerboard, ImageFormation, RayMap, render_board};
+    let truths = [
+        CameraModel::new(
+            LensModel::OpencvRational,
+            640,
+            480,
+            530.0,
+            531.0,
+            321.0,
+            241.0,
+            &[-0.25, 0.08, 0.001, -0.0005, -0.01, 0.05, 0.01, 0.002],
+        )
+        .unwrap(),
+        CameraModel::new(
+            LensModel::DoubleSphere,
+            640,
+            512,
+            200.0,
+            200.3,
+            319.5,
+            255.5,
+            &[-0.2, 0.59],
+        )
+        .unwrap(),
+        CameraModel::new(
+            LensModel::Eucm,
+            640,
+            512,
+            200.0,
+            200.3,
+            319.5,
+            255.5,
+            &[0.6, 1.1],
+        )
+        .unwrap(),
+    ];
+    let render_board_spec = Checkerboard {
+        cols: 8,
+        rows: 5,
+        square_m: 0.02,
+        margin_squares: 0.5,
+    };
+    let board = BoardSpec::Checkerboard {
+        cols: 8,
+        rows: 5,
+        square_m: 0.02,
+    };
+    let formation = ImageFormation {
+        blur_sigma_px: 0.7,
+        noise_sigma: 1.5,
+        ..ImageFormation::default()
+    };
+    for truth in truths {
+        let rays = RayMap::new(truth.width, truth.height, 4, |u, v| {
+            truth
+                .unproject(&Vector2::new(u, v))
+                .ok()
+                .map(|d| [d.x, d.y, d.z])
+        });
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let views: Vec<ViewCorners> = poses_in_view(&truth, 15, 21, 12.0)
+            .iter()
+            .enumerate()
+            .filter_map(|(k, pose)| {
+                let img = render_board(&render_board_spec, pose, &rays, &formation, &mut rng);
+                let det = tagan::detect::detect_checkerboard(&img, 8, 5, &DetectOptions::default())
+                    .ok()?;
+                Some(ViewCorners {
+                    frame: k,
+                    label: format!("render {k}"),
+                    image_size: (truth.width, truth.height),
+                    corners: det.corners.iter().map(Corner::observation).collect(),
+                })
+            })
+            .collect();
+        assert!(
+            views.len() >= 12,
+            "{}: {} views detected",
+            truth.lens,
+            views.len()
+        );
+        let cam = CameraViews {
+            name: "camera".into(),
+            views,
+        };
+        let opts = CalibOptions {
+            lens: truth.lens,
+            ..CalibOptions::default()
+        };
+        let cal = calibrate_camera(&board, &cam, &opts).unwrap();
+        let z = (cal.model.fx() - truth.fx()) / cal.std["fx"];
+        let c = choose(&board, &cam);
+        println!(
+            "{} renders ({} views): RMS {:.4} px, fx {:.3} (truth {:.3}, {z:+.2} sigma); choice {}",
+            truth.lens,
+            cam.views.len(),
+            cal.stats.rms_px,
+            cal.model.fx(),
+            truth.fx(),
+            c.why
+        );
+        assert!(z.abs() <= 2.0, "{}: fx {z:.2} sigma off", truth.lens);
+        assert_eq!(
+            fisheye(c.chosen),
+            fisheye(truth.lens),
+            "{}: {}",
+            truth.lens,
+            c.why
+        );
+    }
+}
