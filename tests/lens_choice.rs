@@ -598,3 +598,92 @@ fn each_new_model_is_recovered_from_renders_of_its_own_truth() {
         );
     }
 }
+
+/// Rendered images of a bowed board (the renderer intersects each ray with
+/// the bowed surface, `RenderOptions::board_bow_m`; corners by tagan's
+/// detector) through OpenCV's left lens, 15 views per seed: the bow solved
+/// with the lens lies within 2 sigma of the truth on each axis in at least
+/// 5 of 6 seeds, and the held-out choice solves it every time.
+#[test]
+fn a_bowed_board_is_recovered_from_renders() {
+    use tagan::synth::render::{
+        Checkerboard, ImageFormation, RayMap, RenderOptions, render_board_with,
+    };
+    let truth = tagan::testdata::opencv_left_camera();
+    let bow = [0.3e-3, -0.5e-3];
+    let spec = Checkerboard {
+        cols: 8,
+        rows: 5,
+        square_m: 0.02,
+        margin_squares: 0.5,
+    };
+    let board = BoardSpec::Checkerboard {
+        cols: 8,
+        rows: 5,
+        square_m: 0.02,
+    };
+    let formation = ImageFormation {
+        blur_sigma_px: 0.7,
+        noise_sigma: 1.5,
+        ..ImageFormation::default()
+    };
+    let options = RenderOptions {
+        board_bow_m: bow,
+        ..RenderOptions::default()
+    };
+    let rays = RayMap::new(truth.width, truth.height, 4, |u, v| {
+        truth
+            .unproject(&Vector2::new(u, v))
+            .ok()
+            .map(|d| [d.x, d.y, d.z])
+    });
+    let mut inside = [0, 0];
+    for seed in 0..6 {
+        let mut rng = ChaCha8Rng::seed_from_u64(40 + seed);
+        let views: Vec<ViewCorners> = poses_in_view(&truth, 15, 60 + seed, 12.0)
+            .iter()
+            .enumerate()
+            .filter_map(|(k, pose)| {
+                let img = render_board_with(&spec, pose, &rays, &formation, &options, &mut rng);
+                let det = tagan::detect::detect_checkerboard(&img, 8, 5, &DetectOptions::default())
+                    .ok()?;
+                Some(ViewCorners {
+                    frame: k,
+                    label: format!("render {k}"),
+                    image_size: (truth.width, truth.height),
+                    corners: det.corners.iter().map(Corner::observation).collect(),
+                })
+            })
+            .collect();
+        let cam = CameraViews {
+            name: "camera".into(),
+            views,
+        };
+        let opts = CalibOptions {
+            board_warp: true,
+            ..CalibOptions::default()
+        };
+        let cal = calibrate_camera(&board, &cam, &opts).unwrap();
+        let w = cal.board_warp.unwrap();
+        let z = [0, 1].map(|k| (w.sag_m[k] - bow[k]) / w.std_m[k]);
+        for k in 0..2 {
+            if z[k].abs() <= 2.0 {
+                inside[k] += 1;
+            }
+        }
+        let c = choose_board_warp(&board, &cam, &CalibOptions::default(), DEFAULT_FOLDS);
+        println!(
+            "seed {seed} ({} views): bow ({:.4}, {:.4}) mm +- ({:.4}, {:.4}), z ({:+.2}, {:+.2}); {}",
+            cam.views.len(),
+            w.sag_m[0] * 1e3,
+            w.sag_m[1] * 1e3,
+            w.std_m[0] * 1e3,
+            w.std_m[1] * 1e3,
+            z[0],
+            z[1],
+            c.why
+        );
+        assert!(c.chosen, "seed {seed}: {}", c.why);
+    }
+    assert!(inside.iter().all(|&n| n >= 5), "{inside:?}");
+}

@@ -124,18 +124,25 @@ impl Default for ImageFormation {
 }
 
 /// Rendering choices that are not part of the camera model.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RenderOptions {
     /// Integrate each sample's footprint analytically against the board's
     /// edges (exact area coverage for straight edges; default). `false`
     /// colours each sample by its ray's hit point only.
     pub analytic_coverage: bool,
+    /// The board's bow `[w_x, w_y]` (m): the printed surface at `z = w_x 4
+    /// s (1 - s) + w_y 4 t (1 - t)` in the board frame, `s`, `t` running 0
+    /// to 1 over the inner corners (mrcal's two-parameter warp; the
+    /// solver's own model in `calibrate::problem`, drawn here apart). Each
+    /// ray is intersected with that surface. `[0, 0]`: flat (default).
+    pub board_bow_m: [f64; 2],
 }
 
 impl Default for RenderOptions {
     fn default() -> Self {
         Self {
             analytic_coverage: true,
+            board_bow_m: [0.0; 2],
         }
     }
 }

@@ -152,10 +152,19 @@ struct Scene {
     white: f64,
     background: f64,
     gradient: f64,
+    /// The bow `[w_x, w_y]` (m) and the inner corners' extent `[x1, y1]`
+    /// (the first corner is at the origin).
+    bow: [f64; 2],
+    extent: [f64; 2],
 }
 
 impl Scene {
-    fn new(board: &Checkerboard, cam_from_board: &Iso3, f: &ImageFormation) -> Scene {
+    fn new(
+        board: &Checkerboard,
+        cam_from_board: &Iso3,
+        f: &ImageFormation,
+        bow: [f64; 2],
+    ) -> Scene {
         let board_from_cam = cam_from_board.inverse();
         let m = board_from_cam.rotation.to_rotation_matrix().into_inner();
         let o = board_from_cam.translation.vector;
@@ -176,7 +185,38 @@ impl Scene {
             white: or_zero(f.white_level),
             background: or_zero(f.background_level),
             gradient: or_zero(f.illumination_gradient),
+            bow: bow.map(or_zero),
+            extent: [
+                (board.cols.max(2) - 1) as f64 * board.square_m,
+                (board.rows.max(2) - 1) as f64 * board.square_m,
+            ],
         }
+    }
+
+    /// The bowed surface's height at board point `(x, y)`.
+    fn bow_at(&self, x: f64, y: f64) -> f64 {
+        let (s, t) = (x / self.extent[0], y / self.extent[1]);
+        self.bow[0] * 4.0 * s * (1.0 - s) + self.bow[1] * 4.0 * t * (1.0 - t)
+    }
+
+    /// [`Scene::hit_or_nan`] on the bowed surface: the plane's hit, then
+    /// the ray's point at the surface's height there, repeated (the bow is
+    /// sub-millimetre: each step shrinks the error by its slope).
+    fn hit_bowed(&self, d: &[f32; 3]) -> [f64; 2] {
+        let mut p = self.hit_or_nan(d);
+        if self.bow == [0.0; 2] || p[0].is_nan() {
+            return p;
+        }
+        let (dx, dy, dz) = (d[0] as f64, d[1] as f64, d[2] as f64);
+        let r = &self.rot;
+        let bz = r[2][0] * dx + r[2][1] * dy + r[2][2] * dz;
+        let bx = r[0][0] * dx + r[0][1] * dy + r[0][2] * dz;
+        let by = r[1][0] * dx + r[1][1] * dy + r[1][2] * dz;
+        for _ in 0..8 {
+            let t = (self.bow_at(p[0], p[1]) - self.origin[2]) / bz;
+            p = [self.origin[0] + t * bx, self.origin[1] + t * by];
+        }
+        p
     }
 
     /// The board-plane point `(x, y)` a camera-frame ray hits from the front,
@@ -319,7 +359,7 @@ pub(super) fn render_coverage(
 ) -> LinearImage {
     let (w, h) = (rays.width as usize, rays.height as usize);
     let n = rays.samples_per_axis as usize;
-    let scene = Scene::new(board, cam_from_board, formation);
+    let scene = Scene::new(board, cam_from_board, formation, options.board_bow_m);
     let mut data = vec![scene.background as f32; w * h];
     if !scene.front || w == 0 || h == 0 || rays.rays.len() != w * h * n * n {
         return LinearImage {
@@ -343,7 +383,7 @@ pub(super) fn render_coverage(
             pts.extend(
                 rays.rays[s0 * wn..s1 * wn]
                     .iter()
-                    .map(|d| scene.hit_or_nan(d)),
+                    .map(|d| scene.hit_bowed(d)),
             );
             let samples = SampleRows {
                 pts: &pts[..],

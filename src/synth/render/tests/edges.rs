@@ -260,6 +260,7 @@ fn point_sampling_has_the_staircase_bias_that_analytic_coverage_removes() {
         &f,
         &RenderOptions {
             analytic_coverage: false,
+            ..RenderOptions::default()
         },
     );
     let stats = measure_edges(

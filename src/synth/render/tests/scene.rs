@@ -83,6 +83,7 @@ fn area_coverage_is_exact() {
         &f,
         &RenderOptions {
             analytic_coverage: false,
+            ..RenderOptions::default()
         },
     );
     let got = point.get(100, 100).expect("pixel") as f64;
