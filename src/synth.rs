@@ -41,7 +41,7 @@ use rayon::prelude::*;
 
 pub use self::plan::sees_whole_board;
 use self::plan::{PlannedFrame, plan_frames};
-use self::render::{Checkerboard, ImageFormation, RayMap, render_board};
+use self::render::{Checkerboard, ImageFormation, RayMap, RenderOptions, render_board_with};
 use self::truth::gauss;
 pub use self::truth::{Instance, perturbed_truth, true_corners};
 use crate::board::{BoardSpec, Mount};
@@ -115,6 +115,10 @@ pub struct SynthOptions {
     /// on the world target, e.g. from `tagan plan`'s poses file, instead of
     /// `frames` generated ones (no stereo session).
     pub poses: Option<Vec<Vec<f64>>>,
+    /// The targets' true bow `[w_x, w_y]` (m, mrcal's two-parameter warp;
+    /// written into the truth bundle, drawn by the renderer and the true
+    /// corners). `[0, 0]`: flat boards.
+    pub board_bow_m: [f64; 2],
 }
 
 impl Default for SynthOptions {
@@ -128,6 +132,7 @@ impl Default for SynthOptions {
             arm_speed_rad_s: 0.0,
             time_offsets_s: BTreeMap::new(),
             poses: None,
+            board_bow_m: [0.0; 2],
         }
     }
 }
@@ -181,6 +186,14 @@ pub fn synthesize(
         Some((b, p)) => (b.clone(), p.to_path_buf()),
         None => {
             let mut b = perturbed_truth(rig, opts.seed);
+            if opts.board_bow_m != [0.0; 2] {
+                for t in &mut b.targets {
+                    t.board_warp = Some(crate::bundle::BoardWarp {
+                        sag_m: opts.board_bow_m,
+                        std_m: [0.0; 2],
+                    });
+                }
+            }
             if opts.arm_speed_rad_s > 0.0 {
                 for (bc, dt) in b.cameras.iter_mut().zip(&offsets) {
                     bc.time_offset_s = Some(*dt);
@@ -213,7 +226,7 @@ pub fn synthesize(
         .flat_map(|(k, f)| f.views.iter().map(move |(c, pose)| (k, *c, *pose)))
         .collect();
     let ray_maps = ray_maps(rig, &inst, &planned, opts.supersampling);
-    let image_names = render_images(rig, &planned, &jobs, &ray_maps, out_dir, opts.seed)?;
+    let image_names = render_images(rig, &inst, &planned, &jobs, &ray_maps, out_dir, opts.seed)?;
     let mut frames = manifest_frames(
         rig,
         &planned,
@@ -328,6 +341,7 @@ fn ray_maps(
 /// returns the image names (relative to `out_dir`) in job order.
 fn render_images(
     rig: &Rig,
+    inst: &Instance,
     planned: &[PlannedFrame],
     jobs: &[(usize, usize, Iso3)],
     ray_maps: &[Option<RayMap>],
@@ -351,7 +365,18 @@ fn render_images(
                     &"internal: no ray map for an imaged camera",
                 ));
             };
-            let img = render_board(&board, cam_from_board, rays, &formation, &mut img_rng);
+            let options = RenderOptions {
+                board_bow_m: inst.bows[planned[*k].target],
+                ..RenderOptions::default()
+            };
+            let img = render_board_with(
+                &board,
+                cam_from_board,
+                rays,
+                &formation,
+                &options,
+                &mut img_rng,
+            );
             let mut bytes = Vec::new();
             img.write_to(
                 &mut std::io::Cursor::new(&mut bytes),

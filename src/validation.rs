@@ -204,6 +204,8 @@ struct Setup<'a> {
     /// The targets' `parent_from_board` (the bundle's for every target the
     /// set's cameras see).
     targets: Vec<Iso3>,
+    /// Per rig target: the bundle's bow (flat where it has none).
+    warps: Vec<[f64; 2]>,
     offsets: Vec<f64>,
     /// Per camera: the bundle's time offset (s; 0 where it has none).
     time_offsets: Vec<f64>,
@@ -251,6 +253,18 @@ impl<'a> Setup<'a> {
             parent_from_cam.push(cc.parent_from_cam);
         }
         let targets = needed_targets(rig, bundle, &data)?;
+        let warps = rig
+            .targets
+            .iter()
+            .map(|t| {
+                bundle
+                    .targets
+                    .iter()
+                    .find(|b| b.name == t.name)
+                    .and_then(|b| b.board_warp)
+                    .map_or([0.0; 2], |w| w.sag_m)
+            })
+            .collect();
         let offsets = bundle
             .joint_offsets
             .clone()
@@ -273,6 +287,7 @@ impl<'a> Setup<'a> {
             models,
             parent_from_cam,
             targets,
+            warps,
             offsets,
             time_offsets,
             arm: bundle.arm(rig),
@@ -356,6 +371,7 @@ impl<'a> Setup<'a> {
             joint_offsets: self.offsets.clone(),
             time_offsets: self.time_offsets.clone(),
             link_errors: Vec::new(),
+            board_warps: self.warps.clone(),
         }
     }
 }

@@ -669,3 +669,90 @@ fn the_rig_solve_chooses_each_cameras_lens_by_prediction() {
     bundle.write(&path).unwrap();
     Bundle::load(&path, &rig).unwrap();
 }
+
+/// Both targets bowed in the world (`SynthOptions::board_bow_m`: 0.4 mm
+/// along the rows, -0.6 mm along the columns, drawn into the true corners
+/// by the synthetic world's own surface): with the bow solved (in each
+/// camera's fit, then jointly per target) every target's bow lands within
+/// 3 sigma of the truth, and the hand cameras' poses are at least as good
+/// as with the targets taken flat.
+#[test]
+fn the_rig_solve_recovers_bowed_targets() {
+    use tagan::calibrate::rig_solve::RigBow;
+    let rig = rig();
+    let out = scratch("rig_bowed");
+    let bow = [0.4e-3, -0.6e-3];
+    let s = synthesize(
+        &rig,
+        None,
+        &out,
+        &SynthOptions {
+            seed: 11,
+            frames: 40,
+            supersampling: 1,
+            board_bow_m: bow,
+            ..SynthOptions::default()
+        },
+    )
+    .unwrap();
+    let truth = Bundle::load(&s.truth_path, &rig).unwrap();
+    let set = CaptureSet::load(&s.manifest_path).unwrap();
+    let det = true_corners(&rig, &truth, &set, 0.1, 1).unwrap();
+    let data = RigData::from_capture(&rig, &set, &det).unwrap();
+    let flat = calibrate_rig(&rig, &data, &RigOptions::default()).unwrap();
+    let bowed = calibrate_rig(
+        &rig,
+        &data,
+        &RigOptions {
+            bow: RigBow::Solved,
+            ..RigOptions::default()
+        },
+    )
+    .unwrap();
+    for (t, w) in rig.targets.iter().zip(&bowed.board_warps) {
+        let w = w.expect("every target's bow solved");
+        let z = [0, 1].map(|k| (w.sag_m[k] - bow[k]) / w.std_m[k]);
+        println!(
+            "{}: bow ({:.4}, {:.4}) mm +- ({:.4}, {:.4}), truth (0.4, -0.6): z ({:+.2}, {:+.2})",
+            t.name,
+            w.sag_m[0] * 1e3,
+            w.sag_m[1] * 1e3,
+            w.std_m[0] * 1e3,
+            w.std_m[1] * 1e3,
+            z[0],
+            z[1]
+        );
+        assert!(z.iter().all(|z| z.abs() < 3.0), "{}: {z:?}", t.name);
+    }
+    let (mut sum_flat, mut sum_bowed) = (0.0, 0.0);
+    for ((f, b), rc) in flat.cameras.iter().zip(&bowed.cameras).zip(&rig.cameras) {
+        let t = truth.calibrated_camera(&rig, &rc.name).unwrap();
+        let (_, mf) = pose_distance(&t.parent_from_cam, &f.parent_from_cam);
+        let (_, mb) = pose_distance(&t.parent_from_cam, &b.parent_from_cam);
+        println!(
+            "  {:<13} position error flat {:.3} mm, bow solved {:.3} mm; rms {:.3} / {:.3} px",
+            rc.name,
+            mf * 1e3,
+            mb * 1e3,
+            f.stats.rms_px,
+            b.stats.rms_px
+        );
+        if rc.kind == tagan::rig::CameraKind::Hand {
+            sum_flat += mf;
+            sum_bowed += mb;
+        }
+    }
+    println!(
+        "hand cameras' mean position error: flat {:.3} mm, bow solved {:.3} mm",
+        sum_flat / 8.0 * 1e3,
+        sum_bowed / 8.0 * 1e3
+    );
+    assert!(sum_bowed <= sum_flat, "{sum_bowed} vs {sum_flat}");
+    // The bow travels in the bundle's targets.
+    let b = bowed.to_bundle(&rig, "synthetic", "kinematic bundle adjustment");
+    assert!(b.targets.iter().all(|t| t.board_warp.is_some()));
+    let path = scratch("rig_bowed_bundle").with_extension("yaml");
+    b.write(&path).unwrap();
+    let back = Bundle::load(&path, &rig).unwrap();
+    assert_eq!(back.targets, b.targets);
+}

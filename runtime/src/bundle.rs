@@ -360,6 +360,9 @@ pub struct BundleTarget {
     pub mount: Mount,
     /// `world_from_board` or `tool_from_board`.
     pub parent_from_board: PoseRecord,
+    /// Its bow, when the rig solve solved it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub board_warp: Option<BoardWarp>,
 }
 
 /// A calibration bundle.
@@ -468,6 +471,7 @@ impl Bundle {
                     name: t.name.clone(),
                     mount: t.mount,
                     parent_from_board: PoseRecord::from_iso(&t.parent_from_board),
+                    board_warp: None,
                 })
                 .collect(),
             joint_offsets: None,

@@ -18,6 +18,11 @@
 //! optionally the joint offsets. All are global parameters: the problem
 //! has no per-view blocks, since the kinematics fixes every view.
 //!
+//! A board may bow ([`KinematicProblem::with_board_warps`]): its corner `P`
+//! then lies at `P + e_z (w_x 4 s (1 - s) + w_y 4 t (1 - t))`, mrcal's
+//! two-parameter warp as in [`super::problem`], `[w_x, w_y]` solved per
+//! board.
+//!
 //! A moving arm ([`KinematicProblem::with_timing`]): the joints of camera
 //! `c`'s view in frame `f` are the recorded trajectory at its image stamp,
 //! `q = traj(t_stamp + dt_c) + dq`, with `dt_c` the camera's time offset
@@ -29,6 +34,7 @@ use nalgebra::{DVector, Matrix3, Matrix6xX, Point3, Vector2, Vector6};
 
 use std::collections::BTreeMap;
 
+use super::problem::warp_shape;
 use super::robust::RobustProblem;
 use super::timing::ViewTiming;
 use crate::board::Mount;
@@ -102,6 +108,8 @@ pub struct KinState {
     /// Per joint: its link-length error (m, see
     /// [`Chain::forward_with_links`]).
     pub link_errors: Vec<f64>,
+    /// Per board: its bow `[w_x, w_y]` (m; a board past the end is flat).
+    pub board_warps: Vec<[f64; 2]>,
 }
 
 /// The problem.
@@ -132,6 +140,10 @@ pub struct KinematicProblem {
     /// `(frame, camera)` of a stamped view -> its index in `samples`.
     sample_of: BTreeMap<(usize, usize), usize>,
     time_index: Vec<Option<usize>>,
+    /// Per board, per corner: the bow's shape.
+    warp_shape: Vec<Vec<[f64; 2]>>,
+    /// Per board: the first of its bow's 2 indices, if solved.
+    warp_index: Vec<Option<usize>>,
     num_global: usize,
     unknowns: KinUnknowns,
     /// The lenses the parameter layout was made for.
@@ -235,7 +247,11 @@ impl KinematicProblem {
         let active = vec![true; observations.len()];
         let samples = (0..joints.len()).map(ArmSample::Frame).collect();
         let time_index = vec![None; kinds.len()];
+        let warp_shape = boards.iter().map(|(p, _)| warp_shape(p)).collect();
+        let warp_index = vec![None; boards.len()];
         Self {
+            warp_shape,
+            warp_index,
             chain,
             joints,
             kinds,
@@ -367,6 +383,31 @@ impl KinematicProblem {
         self
     }
 
+    /// Solves the bow of each board `b` where `solve[b]` (2 unknowns each,
+    /// appended after the others).
+    pub fn with_board_warps(mut self, solve: &[bool]) -> Self {
+        for (b, slot) in self.warp_index.iter_mut().enumerate() {
+            if solve.get(b).copied().unwrap_or(false) && slot.is_none() {
+                *slot = Some(self.num_global);
+                self.num_global += 2;
+            }
+        }
+        self
+    }
+
+    /// First global index of board `b`'s bow, if solved.
+    pub fn warp_param_index(&self, b: usize) -> Option<usize> {
+        self.warp_index.get(b).copied().flatten()
+    }
+
+    /// Corner `id` of board `b` at `s`'s bow (`None`: no such corner).
+    fn board_point(&self, s: &KinState, b: usize, id: usize) -> Option<Vec3> {
+        let p = self.boards.get(b)?.0.get(id)?;
+        let shape = self.warp_shape.get(b)?.get(id)?;
+        let w = s.board_warps.get(b).copied().unwrap_or([0.0; 2]);
+        Some(p + Vec3::z() * (w[0] * shape[0] + w[1] * shape[1]))
+    }
+
     /// Global index of lens parameter `k` of camera `c`, if solved.
     pub fn lens_param_index(&self, c: usize, k: usize) -> Option<usize> {
         self.lens_index
@@ -484,11 +525,11 @@ impl KinematicProblem {
     /// Predicted pixel of one observation (`None` if it cannot be
     /// projected).
     pub fn predict(&self, s: &KinState, o: &KinObservation) -> Option<Vector2<f64>> {
-        let (pts, mount) = self.boards.get(o.board)?;
-        let p = pts.get(o.corner)?;
+        let (_, mount) = self.boards.get(o.board)?;
+        let p = self.board_point(s, o.board, o.corner)?;
         let (q, _) = self.sample_joints(s, *self.samples.get(self.sample_index(o))?)?;
         let t = self.chain.forward_with_links(&q, &s.link_errors);
-        let p_mount = s.mount_from_board.get(o.board)? * Point3::from(*p);
+        let p_mount = s.mount_from_board.get(o.board)? * Point3::from(p);
         let (p_parent, _) = self.parent_point(*self.kinds.get(o.camera)?, *mount, &t, &p_mount);
         let p_cam = s.cam_from_parent.get(o.camera)? * p_parent;
         s.cameras.get(o.camera)?.project(&p_cam.coords)
@@ -588,7 +629,7 @@ impl BlockProblem for KinematicProblem {
         sink: &mut dyn FnMut(&Residual<'_>),
     ) -> Result<(), SolverError> {
         let kin = self.frame_kinematics(s, jacobians);
-        let mut cols = GlobalColumns::<{ MAX_PARAMS + 13 + 2 * MAX_OFFSET_JOINTS }>::default();
+        let mut cols = GlobalColumns::<{ MAX_PARAMS + 15 + 2 * MAX_OFFSET_JOINTS }>::default();
         for (o, _) in self
             .observations
             .iter()
@@ -601,8 +642,8 @@ impl BlockProblem for KinematicProblem {
                 frame: o.frame,
                 camera: o.camera,
             };
-            let (pts, mount) = self.boards.get(o.board).ok_or_else(missing)?;
-            let p = pts.get(o.corner).ok_or_else(missing)?;
+            let (_, mount) = self.boards.get(o.board).ok_or_else(missing)?;
+            let p = self.board_point(s, o.board, o.corner).ok_or_else(missing)?;
             let fk = kin
                 .get(self.sample_index(o))
                 .and_then(Option::as_ref)
@@ -611,7 +652,7 @@ impl BlockProblem for KinematicProblem {
             let b_pose = s.mount_from_board.get(o.board).ok_or_else(missing)?;
             let c_pose = s.cam_from_parent.get(o.camera).ok_or_else(missing)?;
             let cam = s.cameras.get(o.camera).ok_or_else(missing)?;
-            let p_mount = b_pose * Point3::from(*p);
+            let p_mount = b_pose * Point3::from(p);
             let (p_parent, parent_from_mount) =
                 self.parent_point(kind, *mount, &fk.world_from_tool, &p_mount);
             let p_cam = c_pose * p_parent;
@@ -644,12 +685,20 @@ impl BlockProblem for KinematicProblem {
             if let Some(i0) = self.pose_param_index(o.camera) {
                 cols.push_pose(i0, &(d_point * perturbation_jacobian(&p_cam.coords)));
             }
+            let m: Matrix3<f64> = *parent_from_mount.rotation.to_rotation_matrix().matrix();
             if let Some(i0) = self.board_param_index(o.board) {
-                let m: Matrix3<f64> = *parent_from_mount.rotation.to_rotation_matrix().matrix();
                 cols.push_pose(
                     i0,
                     &(d_point * r_c * m * perturbation_jacobian(&p_mount.coords)),
                 );
+            }
+            if let Some(i0) = self.warp_param_index(o.board) {
+                // d p_cam / d w_k = R_c R_parent_mount R_mount_board e_z shape_k.
+                let normal = r_c * m * (b_pose.rotation * Vec3::z());
+                let shape = self.warp_shape[o.board][o.corner];
+                for (k, sk) in shape.iter().enumerate() {
+                    cols.push(i0 + k, d_point * normal * *sk);
+                }
             }
             let arm = ArmPoint {
                 kind,
@@ -693,6 +742,13 @@ impl BlockProblem for KinematicProblem {
         for (k, v) in out.link_errors.iter_mut().enumerate() {
             if let Some(i) = self.link_param_index(k) {
                 *v += g[i];
+            }
+        }
+        out.board_warps.resize(self.boards.len(), [0.0; 2]);
+        for (b, w) in out.board_warps.iter_mut().enumerate() {
+            if let Some(i0) = self.warp_param_index(b) {
+                w[0] += g[i0];
+                w[1] += g[i0 + 1];
             }
         }
         out.time_offsets.resize(self.kinds.len(), 0.0);
@@ -856,6 +912,7 @@ mod tests {
             link_errors: (0..rig.arm.dof())
                 .map(|k| 0.001 * k as f64 - 0.002)
                 .collect(),
+            board_warps: vec![[0.0; 2]; 2],
         };
         let links = (0..rig.arm.dof())
             .filter(|&k| prob.link_param_index(k).is_some())
@@ -886,6 +943,18 @@ mod tests {
             })
             .unwrap();
         assert!(seen > 1.0, "time-offset column {seen} px/s");
+        // Every board bowed, its bow solved: those columns too.
+        let bowed = prob.clone().with_board_warps(&[true, true]);
+        assert_eq!(bowed.num_global(), prob.num_global() + 4);
+        let state = KinState {
+            board_warps: vec![[0.002, -0.001], [-0.0005, 0.0015]],
+            ..state
+        };
+        let worst = worst_jacobian_error(&bowed, &state);
+        assert!(
+            worst < 1e-5,
+            "bowed boards: worst relative Jacobian error {worst:e}"
+        );
     }
 
     /// The largest relative difference between the analytic Jacobian and

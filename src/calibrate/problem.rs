@@ -274,8 +274,9 @@ impl BlockProblem for RigProblem {
 }
 
 /// Per corner of `board`: the bow's shape `[4 s (1 - s), 4 t (1 - t)]` over
-/// the board's extent (see the module docs).
-fn warp_shape(board: &[Vec3]) -> Vec<[f64; 2]> {
+/// the board's extent (see the module docs; the rig problem's boards bow
+/// alike).
+pub(super) fn warp_shape(board: &[Vec3]) -> Vec<[f64; 2]> {
     let span = |f: fn(&Vec3) -> f64| {
         let lo = board.iter().map(f).fold(f64::INFINITY, f64::min);
         let hi = board.iter().map(f).fold(f64::NEG_INFINITY, f64::max);

@@ -169,6 +169,23 @@ pub struct RigOptions {
     pub time_offsets: bool,
     /// Each camera's lens model.
     pub lens: RigLens,
+    /// Whether the targets' bow is solved.
+    pub bow: RigBow,
+}
+
+/// Whether the rig solve solves the targets' bow (mrcal's two-parameter
+/// warp, per target): in each camera's own fit, then jointly for every
+/// target a camera's fit solved it for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RigBow {
+    /// Flat targets.
+    #[default]
+    Flat,
+    /// Solved for every target.
+    Solved,
+    /// Solved where a camera's k-fold held-out prediction says it helps
+    /// ([`super::lens_select::choose_board_warp`]), with this many folds.
+    Chosen(usize),
 }
 
 /// Which lens model each camera of a rig solve fits.
@@ -195,6 +212,7 @@ impl Default for RigOptions {
             kinematics: KinematicModel::Rigid,
             time_offsets: false,
             lens: RigLens::Rig,
+            bow: RigBow::Flat,
         }
     }
 }
@@ -249,6 +267,8 @@ pub struct RigCalibration {
     pub cameras: Vec<RigCameraResult>,
     /// Per rig target: `parent_from_board`, if solved.
     pub targets: Vec<Option<Iso3>>,
+    /// Per rig target: its bow, when solved.
+    pub board_warps: Vec<Option<crate::bundle::BoardWarp>>,
     /// Joint offsets, if solved.
     pub joint_offsets: Option<Vec<f64>>,
     /// Link-length errors per joint (m), if solved.
@@ -532,8 +552,15 @@ fn solve_cameras_alone(
         };
         let mut cam_opts = CalibOptions {
             lens,
+            board_warp: opts.bow == RigBow::Solved,
             ..opts.camera.clone()
         };
+        if let RigBow::Chosen(k) = opts.bow {
+            let w =
+                super::lens_select::choose_board_warp(&target.board, &data.views[c], &cam_opts, k);
+            notes[c].push(format!("{}: {}", rc.name, w.why));
+            cam_opts.board_warp = w.chosen;
+        }
         // The CAD lens is the last resort when the data cannot keep the
         // distortion monotonic (see calibrate_camera).
         cam_opts.prior = (lens == rc.model.lens).then_some(rc.model);
@@ -918,6 +945,9 @@ fn build_problem(
         .iter()
         .map(|q| q.clone().unwrap_or_else(|| vec![0.0; rig.arm.dof()]))
         .collect();
+    // Each board's bow, where the cameras that saw it solved one: started
+    // from the mean of theirs, solved jointly.
+    let warps = board_warp_starts(rig, data, intrinsic);
     let problem = KinematicProblem::new(
         rig.arm.clone(),
         joints,
@@ -926,8 +956,10 @@ fn build_problem(
         obs,
         &models,
         &unknowns,
-    );
+    )
+    .with_board_warps(&warps.iter().map(Option::is_some).collect::<Vec<_>>());
     let state = KinState {
+        board_warps: warps.iter().map(|w| w.unwrap_or([0.0; 2])).collect(),
         cameras: models,
         cam_from_parent: starts.cam.iter().map(|p| p.inverse()).collect(),
         mount_from_board: starts.target.clone(),
@@ -936,6 +968,32 @@ fn build_problem(
         time_offsets: vec![0.0; rig.cameras.len()],
     };
     Ok((problem, state))
+}
+
+/// Per rig target: the mean bow of the stage-1 fits of the cameras that saw
+/// it and solved one (`None`: flat, not solved).
+fn board_warp_starts(
+    rig: &Rig,
+    data: &RigData,
+    intrinsic: &[Option<CameraCalibration>],
+) -> Vec<Option<[f64; 2]>> {
+    (0..rig.targets.len())
+        .map(|t| {
+            let w: Vec<[f64; 2]> = intrinsic
+                .iter()
+                .enumerate()
+                .filter(|(c, _)| data.target_of_camera[*c] == t)
+                .filter_map(|(_, cal)| cal.as_ref()?.board_warp.map(|w| w.sag_m))
+                .collect();
+            (!w.is_empty()).then(|| {
+                let n = w.len() as f64;
+                [
+                    w.iter().map(|v| v[0]).sum::<f64>() / n,
+                    w.iter().map(|v| v[1]).sum::<f64>() / n,
+                ]
+            })
+        })
+        .collect()
 }
 
 /// The finite corners of the solved cameras' views that have joint angles,
@@ -1091,9 +1149,20 @@ fn summarise(
                 .map(|_| fit.state.mount_from_board[b])
         })
         .collect();
+    let board_warps = (0..rig.targets.len())
+        .map(|b| {
+            let i0 = problem.warp_param_index(b)?;
+            let sd = |k: usize| fit.covariance[(i0 + k, i0 + k)].max(0.0).sqrt();
+            Some(crate::bundle::BoardWarp {
+                sag_m: fit.state.board_warps[b],
+                std_m: [sd(0), sd(1)],
+            })
+        })
+        .collect();
     RigCalibration {
         cameras,
         targets,
+        board_warps,
         joint_offsets: opts
             .kinematics
             .solves_joint_offsets()
@@ -1343,10 +1412,16 @@ impl RigCalibration {
         // Only the targets this calibration solved: a nominal pose in the
         // bundle would read as a calibrated one.
         let solved: Vec<bool> = self.targets.iter().map(Option::is_some).collect();
-        for (bt, t) in b.targets.iter_mut().zip(&self.targets) {
+        for ((bt, t), w) in b
+            .targets
+            .iter_mut()
+            .zip(&self.targets)
+            .zip(&self.board_warps)
+        {
             if let Some(p) = t {
                 bt.parent_from_board = PoseRecord::from_iso(p);
             }
+            bt.board_warp = *w;
         }
         let mut k = 0;
         b.targets.retain(|_| {

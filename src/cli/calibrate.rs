@@ -87,11 +87,12 @@ pub struct CalibrateArgs {
     /// kannala-brandt, opencv8, double-sphere, eucm.
     #[arg(long, value_parser = lens_arg)]
     pub model: Option<LensArg>,
-    /// The board's bow in a plain set (mrcal's two-parameter warp, solved
-    /// with each camera's lens): auto (where held-out prediction says it
-    /// helps), on, off.
-    #[arg(long, value_enum, default_value_t = BoardWarpArg::Auto)]
-    pub board_warp: BoardWarpArg,
+    /// The boards' bow (mrcal's two-parameter warp, solved with each
+    /// camera's lens and, in a rig solve, jointly per target): auto (where
+    /// held-out prediction says it helps: the default for a plain set), on,
+    /// off (the default for a rig set).
+    #[arg(long, value_enum)]
+    pub board_warp: Option<BoardWarpArg>,
     /// How corners are weighed: detector (1 / sigma_px^2 from each corner's
     /// saddle fit) or equal (OpenCV's objective).
     #[arg(long, value_enum, default_value_t = CornerWeightsArg::Detector)]

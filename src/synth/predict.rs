@@ -117,7 +117,14 @@ fn session_data(
     for (f, q) in poses.iter().enumerate() {
         for (c, cam_from_board) in visible_views(hand, inst, 0, q, Mount::World) {
             let model = inst.cameras[c].0;
-            let corners = projected_corners(&model, &cam_from_board, board, noise_px, &mut rng);
+            let corners = projected_corners(
+                &model,
+                &cam_from_board,
+                board,
+                inst.bows[0],
+                noise_px,
+                &mut rng,
+            );
             views[c].views.push(ViewCorners {
                 frame: f,
                 label: format!("pose {f} {}", hand.cameras[c].name),

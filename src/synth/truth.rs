@@ -96,6 +96,8 @@ pub struct Instance {
     pub cameras: Vec<(CameraModel, Iso3)>,
     /// Per rig target: true `parent_from_board`.
     pub targets: Vec<Iso3>,
+    /// Per rig target: its true bow `[w_x, w_y]` (m; flat: 0).
+    pub bows: Vec<[f64; 2]>,
 }
 
 impl Instance {
@@ -121,7 +123,23 @@ impl Instance {
                 message: format!("target `{}`: {e}", t.name),
             })?);
         }
-        Ok(Instance { cameras, targets })
+        let bows = rig
+            .targets
+            .iter()
+            .map(|t| {
+                truth
+                    .targets
+                    .iter()
+                    .find(|b| b.name == t.name)
+                    .and_then(|b| b.board_warp)
+                    .map_or([0.0; 2], |w| w.sag_m)
+            })
+            .collect();
+        Ok(Instance {
+            cameras,
+            targets,
+            bows,
+        })
     }
 }
 
@@ -164,8 +182,14 @@ pub fn true_corners(
                 CameraKind::External => parent_from_cam,
             };
             let cam_from_board = world_from_cam.inverse() * world_from_board;
-            let corners =
-                projected_corners(&model, &cam_from_board, &board.spec, noise_px, &mut rng);
+            let corners = projected_corners(
+                &model,
+                &cam_from_board,
+                &board.spec,
+                inst.bows[ti],
+                noise_px,
+                &mut rng,
+            );
             out.insert(
                 (f, k),
                 crate::calibrate::ViewCorners {
@@ -181,21 +205,31 @@ pub fn true_corners(
 }
 
 /// The corners of `board` a perfect detector finds in camera `model` at
-/// `cam_from_board`: every corner projected inside the image, with
-/// Gaussian noise of `noise_px` per axis, weight 1.
+/// `cam_from_board`, the board bowed by `bow` (m, the renderer's surface):
+/// every corner projected inside the image, with Gaussian noise of
+/// `noise_px` per axis, weight 1.
 pub(super) fn projected_corners(
     model: &CameraModel,
     cam_from_board: &Iso3,
     board: &crate::board::BoardSpec,
+    bow: [f64; 2],
     noise_px: f64,
     rng: &mut impl Rng,
 ) -> Vec<(usize, Vector2<f64>, f64)> {
+    let (cols, rows) = board.inner_corners();
+    let surface = super::render::Checkerboard {
+        cols,
+        rows,
+        square_m: board.square_m(),
+        margin_squares: 0.0,
+    };
     board
         .corners()
         .iter()
         .enumerate()
         .filter_map(|(id, p)| {
-            let uv = model.project(&(cam_from_board * Point3::from(*p)).coords)?;
+            let p = p + nalgebra::Vector3::z() * surface.bow_height(bow, p.x, p.y);
+            let uv = model.project(&(cam_from_board * Point3::from(p)).coords)?;
             model.in_image(&uv, 0.0).then(|| {
                 let n = Vector2::new(gauss(rng), gauss(rng)) * noise_px;
                 (id, uv + n, 1.0)

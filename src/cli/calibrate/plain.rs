@@ -190,7 +190,8 @@ fn calibrate_each(
     for &k in &chosen {
         let views = views_of(set, found, k);
         let board = &set.board_of(k).spec;
-        let (opts, choice) = choose_for(board, &views, base, model, args.board_warp, DEFAULT_FOLDS)
+        let warp = args.board_warp.unwrap_or(BoardWarpArg::Auto);
+        let (opts, choice) = choose_for(board, &views, base, model, warp, DEFAULT_FOLDS)
             .with_context(|| format!("choosing the lens model of camera {}", views.name))?;
         let opts = &opts;
         let cal = calibrate_camera(&set.board_of(k).spec, &views, opts).with_context(|| {

@@ -10,7 +10,7 @@ use serde_json::{Value, json};
 use tagan::bundle::{Bundle, Uncertainty, Verdict};
 use tagan::calibrate::model_select::{ModelSelection, SelectOptions, calibrate_rig_selecting};
 use tagan::calibrate::rig_solve::{
-    LensHold, RigCalibration, RigCameraResult, RigData, RigLens, RigOptions,
+    LensHold, RigBow, RigCalibration, RigCameraResult, RigData, RigLens, RigOptions,
 };
 use tagan::capture::CaptureSet;
 use tagan::rig::Rig;
@@ -55,6 +55,13 @@ pub(super) fn calibrate_whole_rig(
         Some(super::LensArg::Named(m)) => RigLens::Named(m),
         Some(super::LensArg::Auto) => RigLens::Chosen(tagan::calibrate::lens_select::DEFAULT_FOLDS),
         None => RigLens::Rig,
+    };
+    opts.bow = match args.board_warp {
+        Some(super::BoardWarpArg::On) => RigBow::Solved,
+        Some(super::BoardWarpArg::Auto) => {
+            RigBow::Chosen(tagan::calibrate::lens_select::DEFAULT_FOLDS)
+        }
+        Some(super::BoardWarpArg::Off) | None => RigBow::Flat,
     };
     opts.camera.corner_weights = args.corner_weights.into();
     let select = selection_options(args)?;

@@ -47,6 +47,16 @@ impl Checkerboard {
         )
     }
 
+    /// The height above the board plane (m, along its `z`) of the bowed
+    /// surface at board point `(x, y)`: `w_x 4 s (1 - s) + w_y 4 t (1 - t)`
+    /// with `s`, `t` running 0 to 1 over the inner corners (the world's bow;
+    /// the solver models it apart, in `calibrate::problem`).
+    pub fn bow_height(&self, bow: [f64; 2], x: f64, y: f64) -> f64 {
+        let span = |n: usize| (n.max(2) - 1) as f64 * self.square_m;
+        let (s, t) = (x / span(self.cols), y / span(self.rows));
+        bow[0] * 4.0 * s * (1.0 - s) + bow[1] * 4.0 * t * (1.0 - t)
+    }
+
     /// Whether the board's parameters describe a drawable board (a finite,
     /// positive square and a finite margin).
     pub fn is_valid(&self) -> bool {

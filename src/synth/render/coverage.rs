@@ -152,10 +152,9 @@ struct Scene {
     white: f64,
     background: f64,
     gradient: f64,
-    /// The bow `[w_x, w_y]` (m) and the inner corners' extent `[x1, y1]`
-    /// (the first corner is at the origin).
+    /// The bow `[w_x, w_y]` (m) of `board`.
     bow: [f64; 2],
-    extent: [f64; 2],
+    board: Checkerboard,
 }
 
 impl Scene {
@@ -186,17 +185,8 @@ impl Scene {
             background: or_zero(f.background_level),
             gradient: or_zero(f.illumination_gradient),
             bow: bow.map(or_zero),
-            extent: [
-                (board.cols.max(2) - 1) as f64 * board.square_m,
-                (board.rows.max(2) - 1) as f64 * board.square_m,
-            ],
+            board: *board,
         }
-    }
-
-    /// The bowed surface's height at board point `(x, y)`.
-    fn bow_at(&self, x: f64, y: f64) -> f64 {
-        let (s, t) = (x / self.extent[0], y / self.extent[1]);
-        self.bow[0] * 4.0 * s * (1.0 - s) + self.bow[1] * 4.0 * t * (1.0 - t)
     }
 
     /// [`Scene::hit_or_nan`] on the bowed surface: the plane's hit, then
@@ -213,7 +203,7 @@ impl Scene {
         let bx = r[0][0] * dx + r[0][1] * dy + r[0][2] * dz;
         let by = r[1][0] * dx + r[1][1] * dy + r[1][2] * dz;
         for _ in 0..8 {
-            let t = (self.bow_at(p[0], p[1]) - self.origin[2]) / bz;
+            let t = (self.board.bow_height(self.bow, p[0], p[1]) - self.origin[2]) / bz;
             p = [self.origin[0] + t * bx, self.origin[1] + t * by];
         }
         p
