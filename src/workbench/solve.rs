@@ -12,8 +12,10 @@ use egui_plot::{Line, Plot, PlotPoints};
 use super::jobs::{SolveInput, SolveOutput, spawn_solve};
 use super::{BundleOrigin, Workbench};
 use crate::bundle::CameraStatus;
+use crate::calibrate::lens_select::DEFAULT_FOLDS;
 use crate::calibrate::model_select::{ModelSelection, SelectOptions};
-use crate::calibrate::rig_solve::{KinematicModel, RigCalibration, RigOptions};
+use crate::calibrate::rig_solve::{KinematicModel, RigBow, RigCalibration, RigLens, RigOptions};
+use crate::camera::LensModel;
 
 /// The Solve tab's state.
 #[derive(Debug, Clone)]
@@ -34,6 +36,11 @@ pub struct SolveState {
     pub refine_intrinsics: bool,
     /// The kinematic model (`None`: chosen by held-out prediction).
     pub kinematics: Option<KinematicModel>,
+    /// Each camera's lens model: the rig's, one named, or chosen per
+    /// camera by held-out prediction.
+    pub lens: RigLens,
+    /// Whether the targets' bow is solved.
+    pub bow: RigBow,
     /// The last solve's model table.
     pub selection: Option<ModelSelection>,
     /// When the running solve started.
@@ -56,6 +63,8 @@ impl Default for SolveState {
             redetect: false,
             refine_intrinsics: true,
             kinematics: None,
+            lens: RigLens::Rig,
+            bow: RigBow::Flat,
             selection: None,
             started: None,
             solves: 0,
@@ -76,6 +85,8 @@ pub fn start(wb: &mut Workbench, ctx: Option<egui::Context>) -> bool {
     };
     let options = RigOptions {
         refine_intrinsics: wb.solve.refine_intrinsics,
+        lens: wb.solve.lens,
+        bow: wb.solve.bow,
         ..RigOptions::default()
     };
     let select = match wb.solve.kinematics {
@@ -169,6 +180,9 @@ pub fn ui(wb: &mut Workbench, ui: &mut egui::Ui) {
     }
     cost_history(ui, &cal);
     camera_table(ui, &cal);
+    if let Some(rig) = &wb.rig {
+        bow_lines(ui, rig, &cal);
+    }
 }
 
 /// The solve's option checkboxes.
@@ -190,6 +204,36 @@ fn options(wb: &mut Workbench, ui: &mut egui::Ui) {
                 ui.selectable_value(&mut wb.solve.kinematics, None, name(None));
                 for m in KinematicModel::ALL {
                     ui.selectable_value(&mut wb.solve.kinematics, Some(m), name(Some(m)));
+                }
+            });
+    });
+    ui.horizontal(|ui| {
+        let lens_name = |l: RigLens| match l {
+            RigLens::Rig => "the rig's".to_string(),
+            RigLens::Named(m) => m.cli_name().to_string(),
+            RigLens::Chosen(_) => "chosen by held-out prediction".to_string(),
+        };
+        egui::ComboBox::from_label("lens model")
+            .selected_text(lens_name(wb.solve.lens))
+            .show_ui(ui, |ui| {
+                let chosen = RigLens::Chosen(DEFAULT_FOLDS);
+                for l in [RigLens::Rig, chosen]
+                    .into_iter()
+                    .chain(LensModel::ALL.iter().map(|m| RigLens::Named(*m)))
+                {
+                    ui.selectable_value(&mut wb.solve.lens, l, lens_name(l));
+                }
+            });
+        let bow_name = |b: RigBow| match b {
+            RigBow::Flat => "flat",
+            RigBow::Solved => "solved",
+            RigBow::Chosen(_) => "solved where held-out prediction says so",
+        };
+        egui::ComboBox::from_label("board bow")
+            .selected_text(bow_name(wb.solve.bow))
+            .show_ui(ui, |ui| {
+                for b in [RigBow::Flat, RigBow::Solved, RigBow::Chosen(DEFAULT_FOLDS)] {
+                    ui.selectable_value(&mut wb.solve.bow, b, bow_name(b));
                 }
             });
     });
@@ -335,7 +379,7 @@ fn cost_history(ui: &mut egui::Ui, cal: &RigCalibration) {
 /// Per camera: status, views, RMS and the first note (hover: all).
 fn camera_table(ui: &mut egui::Ui, cal: &RigCalibration) {
     egui::Grid::new("solve_cams").striped(true).show(ui, |ui| {
-        for h in ["camera", "status", "views", "RMS px", "notes"] {
+        for h in ["camera", "status", "lens", "views", "RMS px", "notes"] {
             ui.strong(h);
         }
         ui.end_row();
@@ -345,6 +389,15 @@ fn camera_table(ui: &mut egui::Ui, cal: &RigCalibration) {
                 CameraStatus::Ok => "ok",
                 CameraStatus::Unsolved => "unsolved",
             });
+            // The lens model, with its held-out table when it was chosen.
+            let choice = r
+                .notes
+                .iter()
+                .find(|n| n.contains("lens model by held-out prediction"));
+            let lens = ui.label(r.model.lens.name());
+            if let Some(c) = choice {
+                lens.on_hover_text(c.as_str());
+            }
             ui.label(r.stats.views.to_string());
             ui.label(format!("{:.3}", r.stats.rms_px));
             ui.label(r.notes.first().cloned().unwrap_or_default())
@@ -352,6 +405,21 @@ fn camera_table(ui: &mut egui::Ui, cal: &RigCalibration) {
             ui.end_row();
         }
     });
+}
+
+/// Each target's solved bow, with its 1-sigma.
+fn bow_lines(ui: &mut egui::Ui, rig: &crate::rig::Rig, cal: &RigCalibration) {
+    for (t, w) in rig.targets.iter().zip(&cal.board_warps) {
+        let Some(w) = w else { continue };
+        ui.label(format!(
+            "target {}: bow {:.3} +- {:.3} mm along the rows, {:.3} +- {:.3} mm along the columns",
+            t.name,
+            w.sag_m[0] * 1e3,
+            w.std_m[0] * 1e3,
+            w.sag_m[1] * 1e3,
+            w.std_m[1] * 1e3
+        ));
+    }
 }
 
 /// The joint problem's cost per solver step (log10), live while it runs.

@@ -192,6 +192,14 @@ fn solve_select_click_bar_exclude_export() {
     }
     // Each unsolved camera is marked in the camera list and the solve table.
     assert_eq!(h.query_all_by_label("unsolved").count(), 2 * unsolved);
+    // The lens model and the board's bow are chosen in the tab, and the
+    // table says each camera's lens (the three fingertips' fisheyes).
+    h.get_by_label_contains("lens model");
+    h.get_by_label_contains("board bow");
+    assert!(
+        h.query_all_by_label("kannala-brandt").count() >= 3,
+        "the solve table names each camera's lens model"
+    );
 
     // The residuals the window shows are the bundle's alone: the same
     // numbers as `validation::validate` on the same corners.
