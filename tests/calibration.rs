@@ -212,6 +212,28 @@ fn stereo_baseline_matches_opencv() {
     );
     assert!(joint.rms_px <= held.rms_px + 1e-9);
     assert!(joint.rms_px <= cvj["rms"].as_f64().unwrap() + 1e-4);
+    // The board's bow solved in both cameras' fits and jointly: it lowers
+    // the pair's RMS (two more unknowns for 1404 corners) and leaves the
+    // baseline where the flat board put it, to within its sigma.
+    let bowed = CalibOptions {
+        board_warp: true,
+        ..opts.clone()
+    };
+    let lb = calibrate_camera(&board, &l, &bowed).unwrap();
+    let rb = calibrate_camera(&board, &rv, &bowed).unwrap();
+    let pair = stereo_from_mono(&board, &l, &rv, &lb, &rb, &bowed, false).unwrap();
+    let w = [lb.board_warp.unwrap(), rb.board_warp.unwrap()];
+    println!(
+        "stereo (joint, bow solved): rms {:.4}, baseline {:.3} mm; bow left ({:.3}, {:.3}) mm, right ({:.3}, {:.3}) mm",
+        pair.rms_px,
+        pair.baseline_m() * 1e3,
+        w[0].sag_m[0] * 1e3,
+        w[0].sag_m[1] * 1e3,
+        w[1].sag_m[0] * 1e3,
+        w[1].sag_m[1] * 1e3
+    );
+    assert!(pair.rms_px < joint.rms_px);
+    assert!((pair.baseline_m() - joint.baseline_m()).abs() < 0.5e-3);
 }
 
 #[test]
