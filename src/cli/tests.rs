@@ -66,5 +66,18 @@ fn old_spellings_of_choices_still_parse() {
     let Err(e) = Cli::try_parse_from(bad) else {
         panic!("pinhole parsed");
     };
-    assert_eq!(e.kind(), ErrorKind::InvalidValue);
+    // `--model` takes `auto` or a lens model: refused by its parser, a
+    // usage error that lists every choice.
+    assert_eq!(e.kind(), ErrorKind::ValueValidation);
+    let text = e.to_string();
+    for name in [
+        "brown5",
+        "kannala-brandt",
+        "opencv8",
+        "double-sphere",
+        "eucm",
+        "auto",
+    ] {
+        assert!(text.contains(name), "{text}");
+    }
 }
