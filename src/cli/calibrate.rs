@@ -88,9 +88,8 @@ pub struct CalibrateArgs {
     #[arg(long, value_parser = lens_arg)]
     pub model: Option<LensArg>,
     /// The boards' bow (mrcal's two-parameter warp, solved with each
-    /// camera's lens and, in a rig solve, jointly per target): auto (where
-    /// held-out prediction says it helps: the default for a plain set), on,
-    /// off (the default for a rig set).
+    /// camera's lens and, in a rig solve, jointly per target): auto (the
+    /// default: where held-out prediction says it helps), on, off.
     #[arg(long, value_enum)]
     pub board_warp: Option<BoardWarpArg>,
     /// How corners are weighed: detector (1 / sigma_px^2 from each corner's

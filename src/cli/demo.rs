@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 
 use tagan::bundle::{Bundle, CameraStatus, Uncertainty, Verdict};
 use tagan::calibrate::model_select::{SelectOptions, calibrate_rig_selecting};
-use tagan::calibrate::rig_solve::{RigCalibration, RigData, RigOptions};
+use tagan::calibrate::rig_solve::{RigBow, RigCalibration, RigData, RigOptions};
 use tagan::capture::CaptureSet;
 use tagan::controller::ControllerFile;
 use tagan::geometry::pose_distance;
@@ -123,7 +123,12 @@ fn calibrate_step(
     let (cal, sel) = calibrate_rig_selecting(
         rig,
         &data,
-        &RigOptions::default(),
+        // The targets' bow where held-out prediction says it helps, as
+        // `tagan calibrate` does by default.
+        &RigOptions {
+            bow: RigBow::Chosen(tagan::calibrate::lens_select::DEFAULT_FOLDS),
+            ..RigOptions::default()
+        },
         &SelectOptions::default(),
         std::sync::Arc::new(|_| {}),
     )?;

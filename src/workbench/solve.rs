@@ -64,7 +64,7 @@ impl Default for SolveState {
             refine_intrinsics: true,
             kinematics: None,
             lens: RigLens::Rig,
-            bow: RigBow::Flat,
+            bow: RigBow::Chosen(DEFAULT_FOLDS),
             selection: None,
             started: None,
             solves: 0,

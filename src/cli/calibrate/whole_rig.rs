@@ -58,10 +58,10 @@ pub(super) fn calibrate_whole_rig(
     };
     opts.bow = match args.board_warp {
         Some(super::BoardWarpArg::On) => RigBow::Solved,
-        Some(super::BoardWarpArg::Auto) => {
+        Some(super::BoardWarpArg::Auto) | None => {
             RigBow::Chosen(tagan::calibrate::lens_select::DEFAULT_FOLDS)
         }
-        Some(super::BoardWarpArg::Off) | None => RigBow::Flat,
+        Some(super::BoardWarpArg::Off) => RigBow::Flat,
     };
     opts.camera.corner_weights = args.corner_weights.into();
     let select = selection_options(args)?;
