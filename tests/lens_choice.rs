@@ -482,9 +482,10 @@ fn poses_in_view(truth: &CameraModel, n: usize, seed: u64, margin: f64) -> Vec<I
 
 /// Rendered images (not projected corners): each new model's truth imaged
 /// by the renderer through its own unprojection (blur 0.7 px, noise 1.5
-/// grey levels), the corners found by tagan's detector, then fitted: fx
-/// within 2 sigma of the truth, and the choice among all five models picks
-/// the truth's family.
+/// grey levels), the corners found by tagan's detector, then fitted, over
+/// 20 seeds of views: fx within 2 sigma of the truth in at least 17, and
+/// the choice among all five models picks the truth's family (on the first
+/// 3 seeds).
 #[test]
 fn each_new_model_is_recovered_from_renders_of_its_own_truth() {
     use tagan::synth::render::{Checkerboard, ImageFormation, RayMap, render_board};
@@ -546,56 +547,69 @@ fn each_new_model_is_recovered_from_renders_of_its_own_truth() {
                 .ok()
                 .map(|d| [d.x, d.y, d.z])
         });
-        let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let views: Vec<ViewCorners> = poses_in_view(&truth, 15, 21, 12.0)
-            .iter()
-            .enumerate()
-            .filter_map(|(k, pose)| {
-                let img = render_board(&render_board_spec, pose, &rays, &formation, &mut rng);
-                let det = tagan::detect::detect_checkerboard(&img, 8, 5, &DetectOptions::default())
-                    .ok()?;
-                Some(ViewCorners {
-                    frame: k,
-                    label: format!("render {k}"),
-                    image_size: (truth.width, truth.height),
-                    corners: det.corners.iter().map(Corner::observation).collect(),
+        let mut inside = 0;
+        let mut worst: f64 = 0.0;
+        for seed in 0..20 {
+            let mut rng = ChaCha8Rng::seed_from_u64(5 + seed);
+            let views: Vec<ViewCorners> = poses_in_view(&truth, 15, 21 + seed, 12.0)
+                .iter()
+                .enumerate()
+                .filter_map(|(k, pose)| {
+                    let img = render_board(&render_board_spec, pose, &rays, &formation, &mut rng);
+                    let det =
+                        tagan::detect::detect_checkerboard(&img, 8, 5, &DetectOptions::default())
+                            .ok()?;
+                    Some(ViewCorners {
+                        frame: k,
+                        label: format!("render {k}"),
+                        image_size: (truth.width, truth.height),
+                        corners: det.corners.iter().map(Corner::observation).collect(),
+                    })
                 })
-            })
-            .collect();
-        assert!(
-            views.len() >= 12,
-            "{}: {} views detected",
-            truth.lens,
-            views.len()
-        );
-        let cam = CameraViews {
-            name: "camera".into(),
-            views,
-        };
-        let opts = CalibOptions {
-            lens: truth.lens,
-            ..CalibOptions::default()
-        };
-        let cal = calibrate_camera(&board, &cam, &opts).unwrap();
-        let z = (cal.model.fx() - truth.fx()) / cal.std["fx"];
-        let c = choose(&board, &cam);
+                .collect();
+            assert!(
+                views.len() >= 12,
+                "{}: {} views detected",
+                truth.lens,
+                views.len()
+            );
+            let cam = CameraViews {
+                name: "camera".into(),
+                views,
+            };
+            let opts = CalibOptions {
+                lens: truth.lens,
+                ..CalibOptions::default()
+            };
+            let cal = calibrate_camera(&board, &cam, &opts).unwrap();
+            let z = (cal.model.fx() - truth.fx()) / cal.std["fx"];
+            worst = worst.max(z.abs());
+            if z.abs() <= 2.0 {
+                inside += 1;
+            }
+            if seed < 3 {
+                let c = choose(&board, &cam);
+                println!(
+                    "{} renders, seed {seed} ({} views): RMS {:.4} px, fx {z:+.2} sigma; choice {}",
+                    truth.lens,
+                    cam.views.len(),
+                    cal.stats.rms_px,
+                    c.why
+                );
+                assert_eq!(
+                    fisheye(c.chosen),
+                    fisheye(truth.lens),
+                    "{}: {}",
+                    truth.lens,
+                    c.why
+                );
+            }
+        }
         println!(
-            "{} renders ({} views): RMS {:.4} px, fx {:.3} (truth {:.3}, {z:+.2} sigma); choice {}",
-            truth.lens,
-            cam.views.len(),
-            cal.stats.rms_px,
-            cal.model.fx(),
-            truth.fx(),
-            c.why
+            "{} renders: fx within 2 sigma in {inside}/20 seeds (worst {worst:.2} sigma)",
+            truth.lens
         );
-        assert!(z.abs() <= 2.0, "{}: fx {z:.2} sigma off", truth.lens);
-        assert_eq!(
-            fisheye(c.chosen),
-            fisheye(truth.lens),
-            "{}: {}",
-            truth.lens,
-            c.why
-        );
+        assert!(inside >= 17, "{}: {inside}/20", truth.lens);
     }
 }
 
