@@ -256,14 +256,7 @@ impl<'a> Setup<'a> {
         let warps = rig
             .targets
             .iter()
-            .map(|t| {
-                bundle
-                    .targets
-                    .iter()
-                    .find(|b| b.name == t.name)
-                    .and_then(|b| b.board_warp)
-                    .map_or([0.0; 2], |w| w.sag_m)
-            })
+            .map(|t| bundle.target_warp(&t.name).map_or([0.0; 2], |w| w.sag_m))
             .collect();
         let offsets = bundle
             .joint_offsets

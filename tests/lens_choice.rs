@@ -19,6 +19,10 @@ use tagan::camera::{CameraModel, LensModel};
 use tagan::detect::{Corner, DetectOptions, detect_files};
 use tagan::geometry::Iso3;
 use tagan::rig::Rig;
+use tagan::synth::render::{
+    Checkerboard, ImageFormation, RayMap, RenderOptions, render_board_with,
+};
+use tagan::testdata;
 
 /// Every model `--model auto` weighs.
 const CANDIDATES: &[LensModel] = LensModel::ALL;
@@ -283,39 +287,9 @@ fn real_sets_choose_the_model_that_predicts_them() {
 /// of 1280x1024 (values of the kind Kalibr and Basalt find).
 fn new_model_truths() -> Vec<CameraModel> {
     vec![
-        CameraModel::new(
-            LensModel::OpencvRational,
-            640,
-            480,
-            530.0,
-            531.0,
-            321.0,
-            241.0,
-            &[-0.25, 0.08, 0.001, -0.0005, -0.01, 0.05, 0.01, 0.002],
-        )
-        .unwrap(),
-        CameraModel::new(
-            LensModel::DoubleSphere,
-            1280,
-            1024,
-            400.0,
-            400.5,
-            639.5,
-            511.5,
-            &[-0.2, 0.59],
-        )
-        .unwrap(),
-        CameraModel::new(
-            LensModel::Eucm,
-            1280,
-            1024,
-            400.0,
-            400.5,
-            639.5,
-            511.5,
-            &[0.6, 1.1],
-        )
-        .unwrap(),
+        testdata::opencv_rational_lens(),
+        testdata::closed_form_fisheye(LensModel::DoubleSphere, 1280, 1024, 400.0),
+        testdata::closed_form_fisheye(LensModel::Eucm, 1280, 1024, 400.0),
     ]
 }
 
@@ -488,95 +462,30 @@ fn poses_in_view(truth: &CameraModel, n: usize, seed: u64, margin: f64) -> Vec<I
 /// 3 seeds).
 #[test]
 fn each_new_model_is_recovered_from_renders_of_its_own_truth() {
-    use tagan::synth::render::{Checkerboard, ImageFormation, RayMap, render_board};
     let truths = [
-        CameraModel::new(
-            LensModel::OpencvRational,
-            640,
-            480,
-            530.0,
-            531.0,
-            321.0,
-            241.0,
-            &[-0.25, 0.08, 0.001, -0.0005, -0.01, 0.05, 0.01, 0.002],
-        )
-        .unwrap(),
-        CameraModel::new(
-            LensModel::DoubleSphere,
-            640,
-            512,
-            200.0,
-            200.3,
-            319.5,
-            255.5,
-            &[-0.2, 0.59],
-        )
-        .unwrap(),
-        CameraModel::new(
-            LensModel::Eucm,
-            640,
-            512,
-            200.0,
-            200.3,
-            319.5,
-            255.5,
-            &[0.6, 1.1],
-        )
-        .unwrap(),
+        testdata::opencv_rational_lens(),
+        testdata::closed_form_fisheye(LensModel::DoubleSphere, 640, 512, 200.0),
+        testdata::closed_form_fisheye(LensModel::Eucm, 640, 512, 200.0),
     ];
-    let render_board_spec = Checkerboard {
-        cols: 8,
-        rows: 5,
-        square_m: 0.02,
-        margin_squares: 0.5,
-    };
     let board = BoardSpec::Checkerboard {
         cols: 8,
         rows: 5,
         square_m: 0.02,
     };
-    let formation = ImageFormation {
-        blur_sigma_px: 0.7,
-        noise_sigma: 1.5,
-        ..ImageFormation::default()
-    };
     for truth in truths {
-        let rays = RayMap::new(truth.width, truth.height, 4, |u, v| {
-            truth
-                .unproject(&Vector2::new(u, v))
-                .ok()
-                .map(|d| [d.x, d.y, d.z])
-        });
+        let rays = rays_of(&truth);
         let mut inside = 0;
         let mut worst: f64 = 0.0;
         for seed in 0..20 {
             let mut rng = ChaCha8Rng::seed_from_u64(5 + seed);
-            let views: Vec<ViewCorners> = poses_in_view(&truth, 15, 21 + seed, 12.0)
-                .iter()
-                .enumerate()
-                .filter_map(|(k, pose)| {
-                    let img = render_board(&render_board_spec, pose, &rays, &formation, &mut rng);
-                    let det =
-                        tagan::detect::detect_checkerboard(&img, 8, 5, &DetectOptions::default())
-                            .ok()?;
-                    Some(ViewCorners {
-                        frame: k,
-                        label: format!("render {k}"),
-                        image_size: (truth.width, truth.height),
-                        corners: det.corners.iter().map(Corner::observation).collect(),
-                    })
-                })
-                .collect();
+            let poses = poses_in_view(&truth, 15, 21 + seed, 12.0);
+            let cam = rendered_views(&truth, &rays, &poses, &RenderOptions::default(), &mut rng);
             assert!(
-                views.len() >= 12,
+                cam.views.len() >= 12,
                 "{}: {} views detected",
                 truth.lens,
-                views.len()
+                cam.views.len()
             );
-            let cam = CameraViews {
-                name: "camera".into(),
-                views,
-            };
             let opts = CalibOptions {
                 lens: truth.lens,
                 ..CalibOptions::default()
@@ -620,59 +529,23 @@ fn each_new_model_is_recovered_from_renders_of_its_own_truth() {
 /// 5 of 6 seeds, and the held-out choice solves it every time.
 #[test]
 fn a_bowed_board_is_recovered_from_renders() {
-    use tagan::synth::render::{
-        Checkerboard, ImageFormation, RayMap, RenderOptions, render_board_with,
-    };
     let truth = tagan::testdata::opencv_left_camera();
     let bow = [0.3e-3, -0.5e-3];
-    let spec = Checkerboard {
-        cols: 8,
-        rows: 5,
-        square_m: 0.02,
-        margin_squares: 0.5,
-    };
     let board = BoardSpec::Checkerboard {
         cols: 8,
         rows: 5,
         square_m: 0.02,
     };
-    let formation = ImageFormation {
-        blur_sigma_px: 0.7,
-        noise_sigma: 1.5,
-        ..ImageFormation::default()
-    };
     let options = RenderOptions {
         board_bow_m: bow,
         ..RenderOptions::default()
     };
-    let rays = RayMap::new(truth.width, truth.height, 4, |u, v| {
-        truth
-            .unproject(&Vector2::new(u, v))
-            .ok()
-            .map(|d| [d.x, d.y, d.z])
-    });
+    let rays = rays_of(&truth);
     let mut inside = [0, 0];
     for seed in 0..6 {
         let mut rng = ChaCha8Rng::seed_from_u64(40 + seed);
-        let views: Vec<ViewCorners> = poses_in_view(&truth, 15, 60 + seed, 12.0)
-            .iter()
-            .enumerate()
-            .filter_map(|(k, pose)| {
-                let img = render_board_with(&spec, pose, &rays, &formation, &options, &mut rng);
-                let det = tagan::detect::detect_checkerboard(&img, 8, 5, &DetectOptions::default())
-                    .ok()?;
-                Some(ViewCorners {
-                    frame: k,
-                    label: format!("render {k}"),
-                    image_size: (truth.width, truth.height),
-                    corners: det.corners.iter().map(Corner::observation).collect(),
-                })
-            })
-            .collect();
-        let cam = CameraViews {
-            name: "camera".into(),
-            views,
-        };
+        let poses = poses_in_view(&truth, 15, 60 + seed, 12.0);
+        let cam = rendered_views(&truth, &rays, &poses, &options, &mut rng);
         let opts = CalibOptions {
             board_warp: true,
             ..CalibOptions::default()
@@ -700,4 +573,57 @@ fn a_bowed_board_is_recovered_from_renders() {
         assert!(c.chosen, "seed {seed}: {}", c.why);
     }
     assert!(inside.iter().all(|&n| n >= 5), "{inside:?}");
+}
+
+/// Renders the 8x5 board (20 mm) at each of `poses` through `truth` (`rays`:
+/// its own unprojection) with `options`, and detects each image's corners with
+/// tagan's detector; views whose board is not found are left out.
+fn rendered_views(
+    truth: &CameraModel,
+    rays: &RayMap,
+    poses: &[Iso3],
+    options: &RenderOptions,
+    rng: &mut ChaCha8Rng,
+) -> CameraViews {
+    let spec = Checkerboard {
+        cols: 8,
+        rows: 5,
+        square_m: 0.02,
+        margin_squares: 0.5,
+    };
+    // Blur and noise of a real small camera.
+    let formation = ImageFormation {
+        blur_sigma_px: 0.7,
+        noise_sigma: 1.5,
+        ..ImageFormation::default()
+    };
+    let views = poses
+        .iter()
+        .enumerate()
+        .filter_map(|(k, pose)| {
+            let img = render_board_with(&spec, pose, rays, &formation, options, rng);
+            let det =
+                tagan::detect::detect_checkerboard(&img, 8, 5, &DetectOptions::default()).ok()?;
+            Some(ViewCorners {
+                frame: k,
+                label: format!("render {k}"),
+                image_size: (truth.width, truth.height),
+                corners: det.corners.iter().map(Corner::observation).collect(),
+            })
+        })
+        .collect();
+    CameraViews {
+        name: "camera".into(),
+        views,
+    }
+}
+
+/// The renderer's rays of `truth`: its own unprojection.
+fn rays_of(truth: &CameraModel) -> RayMap {
+    RayMap::new(truth.width, truth.height, 4, |u, v| {
+        truth
+            .unproject(&Vector2::new(u, v))
+            .ok()
+            .map(|d| [d.x, d.y, d.z])
+    })
 }

@@ -23,11 +23,23 @@ fn scratch(name: &str) -> PathBuf {
 
 /// A capture set (images rendered cheaply: the corners come from truth).
 fn capture(rig: &Rig, name: &str, seed: u64, frames: usize) -> (Bundle, CaptureSet) {
+    capture_bowed(rig, name, seed, frames, [0.0; 2])
+}
+
+/// As [`capture`], every target bowed by `bow` (m) in the world.
+fn capture_bowed(
+    rig: &Rig,
+    name: &str,
+    seed: u64,
+    frames: usize,
+    bow: [f64; 2],
+) -> (Bundle, CaptureSet) {
     let out = scratch(name);
     let opts = SynthOptions {
         seed,
         frames,
         supersampling: 1,
+        board_bow_m: bow,
         ..SynthOptions::default()
     };
     let s = synthesize(rig, None, &out, &opts).unwrap();
@@ -680,23 +692,8 @@ fn the_rig_solve_chooses_each_cameras_lens_by_prediction() {
 fn the_rig_solve_recovers_bowed_targets() {
     use tagan::calibrate::rig_solve::RigBow;
     let rig = rig();
-    let out = scratch("rig_bowed");
     let bow = [0.4e-3, -0.6e-3];
-    let s = synthesize(
-        &rig,
-        None,
-        &out,
-        &SynthOptions {
-            seed: 11,
-            frames: 40,
-            supersampling: 1,
-            board_bow_m: bow,
-            ..SynthOptions::default()
-        },
-    )
-    .unwrap();
-    let truth = Bundle::load(&s.truth_path, &rig).unwrap();
-    let set = CaptureSet::load(&s.manifest_path).unwrap();
+    let (truth, set) = capture_bowed(&rig, "rig_bowed", 11, 40, bow);
     let det = true_corners(&rig, &truth, &set, 0.1, 1).unwrap();
     let data = RigData::from_capture(&rig, &set, &det).unwrap();
     let flat = calibrate_rig(&rig, &data, &RigOptions::default()).unwrap();

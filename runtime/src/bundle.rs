@@ -772,6 +772,11 @@ impl Bundle {
         ))
     }
 
+    /// The bow of the target called `name`, when the bundle has one.
+    pub fn target_warp(&self, name: &str) -> Option<BoardWarp> {
+        self.targets.iter().find(|t| t.name == name)?.board_warp
+    }
+
     /// The camera called `name`.
     pub fn camera(&self, name: &str) -> Option<&BundleCamera> {
         self.cameras.iter().find(|c| c.name == name)

@@ -145,6 +145,49 @@ pub fn opencv_left_camera() -> CameraModel {
     .expect("a valid lens")
 }
 
+/// OpenCV's rational model with all eight coefficients non-zero (640x480):
+/// the fixture of the camera and lens-choice tests.
+pub fn opencv_rational_lens() -> CameraModel {
+    CameraModel::new(
+        crate::camera::LensModel::OpencvRational,
+        640,
+        480,
+        530.0,
+        531.0,
+        321.0,
+        241.0,
+        &[-0.25, 0.08, 0.001, -0.0005, -0.01, 0.05, 0.01, 0.002],
+    )
+    .expect("a valid lens")
+}
+
+/// A closed-form fisheye fixture of `width x height` with focal length `f`
+/// (principal point at the centre): the double sphere `(xi, alpha) = (-0.2,
+/// 0.59)` (values of the kind Basalt finds on a T265) or EUCM `(alpha, beta)
+/// = (0.6, 1.1)`.
+pub fn closed_form_fisheye(
+    lens: crate::camera::LensModel,
+    width: u32,
+    height: u32,
+    f: f64,
+) -> CameraModel {
+    let d = match lens {
+        crate::camera::LensModel::DoubleSphere => [-0.2, 0.59],
+        _ => [0.6, 1.1],
+    };
+    CameraModel::new(
+        lens,
+        width,
+        height,
+        f,
+        f * 1.0015,
+        (width as f64 - 1.0) / 2.0,
+        (height as f64 - 1.0) / 2.0,
+        &d,
+    )
+    .expect("a valid lens")
+}
+
 /// A bundled rig directory (`rigs/NAME`).
 pub fn rig_dir(name: &str) -> PathBuf {
     Path::new(PROJECT_DIR).join("rigs").join(name)

@@ -126,14 +126,7 @@ impl Instance {
         let bows = rig
             .targets
             .iter()
-            .map(|t| {
-                truth
-                    .targets
-                    .iter()
-                    .find(|b| b.name == t.name)
-                    .and_then(|b| b.board_warp)
-                    .map_or([0.0; 2], |w| w.sag_m)
-            })
+            .map(|t| truth.target_warp(&t.name).map_or([0.0; 2], |w| w.sag_m))
             .collect();
         Ok(Instance {
             cameras,

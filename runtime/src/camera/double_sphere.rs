@@ -22,6 +22,7 @@
 
 use nalgebra::{Matrix2x3, RowVector3, SMatrix, Vector2};
 
+use super::closed_form;
 use super::lens::{Lens, LensSpec, Projection};
 use super::{CameraError, CameraModel, MAX_PARAMS};
 use crate::geometry::Vec3;
@@ -67,12 +68,7 @@ impl Lens for DoubleSphere {
     };
 
     fn normalized_to_distorted(cam: &CameraModel, xn: &Vector2<f64>) -> Vector2<f64> {
-        match Self::project_with_jacobians(cam, &Vec3::new(xn.x, xn.y, 1.0)) {
-            Some((uv, _, _)) => {
-                Vector2::new((uv.x - cam.cx()) / cam.fx(), (uv.y - cam.cy()) / cam.fy())
-            }
-            None => Vector2::new(f64::NAN, f64::NAN),
-        }
+        closed_form::normalized_to_distorted(cam, xn, Self::project_with_jacobians)
     }
 
     fn project_with_jacobians(cam: &CameraModel, p: &Vec3) -> Option<Projection> {
@@ -126,53 +122,19 @@ impl Lens for DoubleSphere {
         }
         let s = (mz * xi + disc.sqrt()) / (mz * mz + r2);
         let ray = Vec3::new(s * target.x, s * target.y, s * mz - xi);
-        let ray = ray / ray.norm();
-        let (uv, _, _) = Self::project_with_jacobians(cam, &ray)?;
-        let m = Vector2::new((uv.x - cam.cx()) / cam.fx(), (uv.y - cam.cy()) / cam.fy());
-        ((m - target).norm() <= tol && ray.iter().all(|v| v.is_finite())).then_some(ray)
+        closed_form::accept(cam, ray, target, tol, Self::project_with_jacobians)
     }
 
     /// Every radius below `1 / sqrt(2 alpha - 1)` (any for `alpha <= 0.5`)
     /// is the image of one ray in the valid region.
     fn one_to_one_to(cam: &CameraModel, needed: f64) -> Result<(), CameraError> {
-        closed_form_one_to_one(cam, needed, coefficients(cam).map(|(_, a)| radius_limit(a)))
+        closed_form::one_to_one_to(cam, needed, coefficients(cam).map(|(_, a)| radius_limit(a)))
     }
 
     /// `acos(-w2)`: the edge of the valid region (pi when `w2 >= 1`).
     fn max_angle(cam: &CameraModel) -> f64 {
         coefficients(cam).map_or(0.0, |(xi, a)| (-w2(xi, a)).clamp(-1.0, 1.0).acos())
     }
-}
-
-/// The one-to-one check of a closed-form model (double sphere, EUCM):
-/// `needed` below the model's radius `limit` and the ray there found by the
-/// inverse; the error reports the angle of the widest ray and the limit.
-pub(super) fn closed_form_one_to_one(
-    cam: &CameraModel,
-    needed: f64,
-    limit: Option<f64>,
-) -> Result<(), CameraError> {
-    let fmax = cam.fx().max(cam.fy());
-    let reached = limit.is_some_and(|l| needed < l)
-        && cam
-            .lens
-            .unproject(
-                cam,
-                &Vector2::new(needed, 0.0),
-                super::UNPROJECT_TOL_PX / fmax,
-            )
-            .is_some();
-    if reached {
-        return Ok(());
-    }
-    Err(CameraError::DistortionFolds {
-        lens: cam.lens,
-        variable: "theta",
-        fold: cam.lens.max_angle(cam),
-        max_distorted: limit.unwrap_or(f64::NAN),
-        needed,
-        coefficients: cam.distortion().to_vec(),
-    })
 }
 
 #[cfg(test)]

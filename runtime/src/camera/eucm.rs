@@ -19,7 +19,7 @@
 
 use nalgebra::{Matrix2x3, RowVector3, SMatrix, Vector2};
 
-use super::double_sphere::closed_form_one_to_one;
+use super::closed_form;
 use super::lens::{Lens, LensSpec, Projection};
 use super::{CameraError, CameraModel, MAX_PARAMS};
 use crate::geometry::Vec3;
@@ -64,12 +64,7 @@ impl Lens for Eucm {
     };
 
     fn normalized_to_distorted(cam: &CameraModel, xn: &Vector2<f64>) -> Vector2<f64> {
-        match Self::project_with_jacobians(cam, &Vec3::new(xn.x, xn.y, 1.0)) {
-            Some((uv, _, _)) => {
-                Vector2::new((uv.x - cam.cx()) / cam.fx(), (uv.y - cam.cy()) / cam.fy())
-            }
-            None => Vector2::new(f64::NAN, f64::NAN),
-        }
+        closed_form::normalized_to_distorted(cam, xn, Self::project_with_jacobians)
     }
 
     fn project_with_jacobians(cam: &CameraModel, p: &Vec3) -> Option<Projection> {
@@ -114,16 +109,13 @@ impl Lens for Eucm {
         }
         let mz = (1.0 - beta * alpha * alpha * r2) / (alpha * k.sqrt() + 1.0 - alpha);
         let ray = Vec3::new(target.x, target.y, mz);
-        let ray = ray / ray.norm();
-        let (uv, _, _) = Self::project_with_jacobians(cam, &ray)?;
-        let m = Vector2::new((uv.x - cam.cx()) / cam.fx(), (uv.y - cam.cy()) / cam.fy());
-        ((m - target).norm() <= tol && ray.iter().all(|v| v.is_finite())).then_some(ray)
+        closed_form::accept(cam, ray, target, tol, Self::project_with_jacobians)
     }
 
     /// Every radius below `1 / sqrt(beta (2 alpha - 1))` (any for `alpha <=
     /// 0.5`) is the image of one ray in the valid region.
     fn one_to_one_to(cam: &CameraModel, needed: f64) -> Result<(), CameraError> {
-        closed_form_one_to_one(
+        closed_form::one_to_one_to(
             cam,
             needed,
             coefficients(cam).map(|(a, b)| radius_limit(a, b)),

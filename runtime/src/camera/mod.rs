@@ -44,6 +44,7 @@ use crate::geometry::Vec3;
 
 pub mod bayer;
 pub mod brown_conrady;
+mod closed_form;
 mod coverage;
 pub mod double_sphere;
 pub mod eucm;

@@ -59,49 +59,16 @@ pub(super) fn kb_wide() -> CameraModel {
     .unwrap()
 }
 
-/// OpenCV's rational model, all eight coefficients non-zero.
 pub(super) fn rational_cam() -> CameraModel {
-    CameraModel::new(
-        LensModel::OpencvRational,
-        640,
-        480,
-        530.0,
-        531.0,
-        321.0,
-        241.0,
-        &[-0.25, 0.08, 0.001, -0.0005, -0.01, 0.05, 0.01, 0.002],
-    )
-    .unwrap()
+    crate::testdata::opencv_rational_lens()
 }
 
-/// A double sphere fisheye (values of the kind Basalt finds on a T265).
 pub(super) fn ds_cam() -> CameraModel {
-    CameraModel::new(
-        LensModel::DoubleSphere,
-        1280,
-        1024,
-        400.0,
-        400.5,
-        639.5,
-        511.5,
-        &[-0.2, 0.59],
-    )
-    .unwrap()
+    crate::testdata::closed_form_fisheye(LensModel::DoubleSphere, 1280, 1024, 400.0)
 }
 
-/// An EUCM fisheye.
 pub(super) fn eucm_cam() -> CameraModel {
-    CameraModel::new(
-        LensModel::Eucm,
-        1280,
-        1024,
-        400.0,
-        400.5,
-        639.5,
-        511.5,
-        &[0.6, 1.1],
-    )
-    .unwrap()
+    crate::testdata::closed_form_fisheye(LensModel::Eucm, 1280, 1024, 400.0)
 }
 
 /// Every model's fixtures.
