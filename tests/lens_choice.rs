@@ -93,9 +93,7 @@ fn bowed_views(
         let pose = Iso3::from_parts(Translation3::from(t), q);
         let mut corners = Vec::new();
         for id in 0..40 {
-            let (s, t) = ((id % 8) as f64 / 7.0, (id / 8) as f64 / 4.0);
-            let bow = warp[0] * 4.0 * s * (1.0 - s) + warp[1] * 4.0 * t * (1.0 - t);
-            let p = pose * nalgebra::Point3::from(board.corner(id) + Vector3::z() * bow);
+            let p = pose * bowed_corner(&board, id, warp);
             let Some(px) = truth.project(&p.coords) else {
                 break;
             };
@@ -414,9 +412,17 @@ fn real_sets_solve_the_bow_and_meet_mrcal() {
     }
 }
 
-/// Board poses whose 8x5 corners (20 mm) all land inside `truth`'s image
-/// with a margin (the poses [`bowed_views`] draws).
-fn poses_in_view(truth: &CameraModel, n: usize, seed: u64, margin: f64) -> Vec<Iso3> {
+/// Board poses whose 8x5 corners (20 mm, bowed by `warp`) all land inside
+/// `truth`'s image with a margin (drawn as [`bowed_views`] draws them; that
+/// one interleaves the corner noise in the same stream, so the corner-level
+/// tests keep the views they were written on).
+fn poses_in_view(
+    truth: &CameraModel,
+    n: usize,
+    seed: u64,
+    margin: f64,
+    warp: [f64; 2],
+) -> Vec<Iso3> {
     let board = BoardSpec::Checkerboard {
         cols: 8,
         rows: 5,
@@ -442,7 +448,7 @@ fn poses_in_view(truth: &CameraModel, n: usize, seed: u64, margin: f64) -> Vec<I
         let pose = Iso3::from_parts(Translation3::from(t), q);
         let inside = (0..40).all(|id| {
             truth
-                .project(&(pose * nalgebra::Point3::from(board.corner(id))).coords)
+                .project(&(pose * bowed_corner(&board, id, warp)).coords)
                 .is_some_and(|px| {
                     px.x > margin && px.y > margin && px.x < w - margin && px.y < h - margin
                 })
@@ -478,7 +484,7 @@ fn each_new_model_is_recovered_from_renders_of_its_own_truth() {
         let mut worst: f64 = 0.0;
         for seed in 0..20 {
             let mut rng = ChaCha8Rng::seed_from_u64(5 + seed);
-            let poses = poses_in_view(&truth, 15, 21 + seed, 12.0);
+            let poses = poses_in_view(&truth, 15, 21 + seed, 12.0, [0.0; 2]);
             let cam = rendered_views(&truth, &rays, &poses, &RenderOptions::default(), &mut rng);
             assert!(
                 cam.views.len() >= 12,
@@ -544,7 +550,7 @@ fn a_bowed_board_is_recovered_from_renders() {
     let mut inside = [0, 0];
     for seed in 0..6 {
         let mut rng = ChaCha8Rng::seed_from_u64(40 + seed);
-        let poses = poses_in_view(&truth, 15, 60 + seed, 12.0);
+        let poses = poses_in_view(&truth, 15, 60 + seed, 12.0, bow);
         let cam = rendered_views(&truth, &rays, &poses, &options, &mut rng);
         let opts = CalibOptions {
             board_warp: true,
@@ -626,4 +632,12 @@ fn rays_of(truth: &CameraModel) -> RayMap {
             .ok()
             .map(|d| [d.x, d.y, d.z])
     })
+}
+
+/// Corner `id` of the 8x5 board bowed by `warp` (m: the sag at the middle
+/// of each row and column, drawn here apart from the solver's model).
+fn bowed_corner(board: &BoardSpec, id: usize, warp: [f64; 2]) -> nalgebra::Point3<f64> {
+    let (s, t) = ((id % 8) as f64 / 7.0, (id / 8) as f64 / 4.0);
+    let bow = warp[0] * 4.0 * s * (1.0 - s) + warp[1] * 4.0 * t * (1.0 - t);
+    nalgebra::Point3::from(board.corner(id) + Vector3::z() * bow)
 }
