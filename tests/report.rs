@@ -9,7 +9,10 @@ use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use tagan::bundle::{Bundle, CameraStatus, ResidualStats};
+use tagan::bundle::{
+    BoardWarp, Bundle, CameraStatus, LensCandidateRecord, LensChoiceRecord, ResidualStats,
+};
+use tagan::camera::LensModel;
 use tagan::plot::{CornerMark, FieldCorner, ResidualField, ResidualHistogram, extents};
 use tagan::report::{ReportError, ReportInput, ReportScale, write_report};
 use tagan::rig::Rig;
@@ -143,6 +146,32 @@ fn every_file_the_page_names_exists_and_every_camera_has_its_verdict() {
         .unwrap();
     cam.status = CameraStatus::Unsolved;
     cam.notes.push("too few views".into());
+    // Camera 0's lens chosen by held-out prediction, its board bowed: the
+    // section shows the table and the bow.
+    let chosen = &mut bundle.cameras[0];
+    chosen.lens_choice = Some(LensChoiceRecord {
+        folds: 5,
+        candidates: vec![
+            LensCandidateRecord {
+                model: LensModel::BrownConrady,
+                params: 9,
+                median_rms_px: Some(0.1633),
+                rms_px: Some(0.1704),
+            },
+            LensCandidateRecord {
+                model: LensModel::DoubleSphere,
+                params: 6,
+                median_rms_px: None,
+                rms_px: None,
+            },
+        ],
+        chosen: LensModel::BrownConrady,
+        why: "brown-conrady: the smallest median held-out RMS, 0.1633 px".into(),
+    });
+    chosen.board_warp = Some(BoardWarp {
+        sag_m: [0.0613e-3, -0.1749e-3],
+        std_m: [0.0187e-3, 0.0139e-3],
+    });
     let validation = report_of(&rig);
     let dir = scratch("links").join("report");
     let input = ReportInput {
@@ -185,6 +214,16 @@ fn every_file_the_page_names_exists_and_every_camera_has_its_verdict() {
         "a camera without views has no pictures: {s}"
     );
     let bad = section(&html, &rig.cameras[0].name);
+    for needle in [
+        "Lens model by held-out prediction (5 contiguous folds)",
+        "0.1633",
+        "failed",
+        "double-sphere",
+        "smallest median held-out RMS",
+        "Board bow (fitted with it): 0.061 &plusmn; 0.019 mm",
+    ] {
+        assert!(bad.contains(needle), "{needle}: {bad}");
+    }
     assert!(
         bad.contains("warning") && bad.contains("x the calibration's"),
         "40 px is not ok: {bad}"

@@ -679,7 +679,13 @@ fn the_rig_solve_chooses_each_cameras_lens_by_prediction() {
     let bundle = cal.to_bundle(&rig, "synthetic", "kinematic bundle adjustment");
     let path = scratch("rig_lens_choice_bundle").with_extension("yaml");
     bundle.write(&path).unwrap();
-    Bundle::load(&path, &rig).unwrap();
+    let back = Bundle::load(&path, &rig).unwrap();
+    // Each camera's table travels in the bundle, naming the model it used.
+    for (c, r) in back.cameras.iter().zip(&cal.cameras) {
+        let choice = c.lens_choice.as_ref().expect("the choice is in the bundle");
+        assert_eq!(choice.chosen, r.model.lens, "{}", c.name);
+        assert_eq!(choice.candidates.len(), LensModel::ALL.len());
+    }
 }
 
 /// Both targets bowed in the world (`SynthOptions::board_bow_m`: 0.4 mm

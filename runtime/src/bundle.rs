@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::board::Mount;
-use crate::camera::{CameraModel, LensRecord};
+use crate::camera::{CameraModel, LensModel, LensRecord};
 use crate::geometry::{Iso3, PoseRecord};
 use crate::rig::{CameraKind, Rig};
 
@@ -282,6 +282,41 @@ pub struct BundleCamera {
     /// The bow of the board its lens was fitted with, when solved.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub board_warp: Option<BoardWarp>,
+    /// How its lens model was chosen, when it was chosen by held-out
+    /// prediction.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lens_choice: Option<LensChoiceRecord>,
+}
+
+/// How a camera's lens model was chosen: every candidate's k-fold held-out
+/// figures (each fold fitted on the others, its views' poses solved with
+/// the lens held) and the rule's verdict.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LensChoiceRecord {
+    /// Contiguous folds of the views.
+    pub folds: usize,
+    /// The candidates, in the order weighed.
+    pub candidates: Vec<LensCandidateRecord>,
+    /// The model chosen.
+    pub chosen: LensModel,
+    /// Why, in words.
+    pub why: String,
+}
+
+/// One candidate of a [`LensChoiceRecord`].
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LensCandidateRecord {
+    /// The model.
+    pub model: LensModel,
+    /// Its parameters.
+    pub params: usize,
+    /// Median held-out RMS over the folds (px; `None`: a fold failed to
+    /// fit).
+    pub median_rms_px: Option<f64>,
+    /// RMS over every held-out corner of the folds that fitted (px).
+    pub rms_px: Option<f64>,
 }
 
 /// A board's bow as fitted with a lens: mrcal's two-parameter warp, the
@@ -443,6 +478,7 @@ impl Bundle {
                 legacy_std: BTreeMap::new(),
                 time_offset_s: None,
                 board_warp: None,
+                lens_choice: None,
             })
             .collect::<Vec<_>>();
         let mut bundle = Bundle {
@@ -926,6 +962,20 @@ fn check_camera_numbers(
             path,
             field("board_warp"),
             format!("{v} is not finite"),
+        ));
+    }
+    if let Some(ch) = &c.lens_choice
+        && let Some(v) = ch
+            .candidates
+            .iter()
+            .flat_map(|m| [m.median_rms_px, m.rms_px])
+            .flatten()
+            .find(|v| !v.is_finite() || *v < 0.0)
+    {
+        return Err(invalid_field(
+            path,
+            field("lens_choice"),
+            format!("held-out RMS {v} is not a finite non-negative number"),
         ));
     }
     if let Some(w) = &c.board_warp

@@ -97,6 +97,9 @@ pub struct CameraCalibration {
     pub cost_history: Vec<f64>,
     /// The board's bow, when it was solved.
     pub board_warp: Option<BoardWarp>,
+    /// How its lens model was chosen, when by held-out prediction (set by
+    /// the caller that chose it).
+    pub lens_choice: Option<crate::bundle::LensChoiceRecord>,
 }
 
 pub use crate::bundle::BoardWarp;
@@ -514,5 +517,6 @@ pub(super) fn summarise_camera(
         final_cost: fit.final_cost,
         cost_history: fit.cost_history.clone(),
         board_warp: board_warp_of(fit),
+        lens_choice: None,
     })
 }

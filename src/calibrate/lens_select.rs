@@ -142,6 +142,30 @@ pub struct LensChoice {
     pub folds: usize,
 }
 
+impl LensChoice {
+    /// The choice as the bundle keeps it.
+    pub fn record(&self) -> crate::bundle::LensChoiceRecord {
+        let finite = |v: f64| v.is_finite().then_some(v);
+        crate::bundle::LensChoiceRecord {
+            folds: self.folds,
+            candidates: self
+                .candidates
+                .iter()
+                .filter_map(|c| {
+                    Some(crate::bundle::LensCandidateRecord {
+                        model: LensModel::from_name(c.model)?,
+                        params: c.params,
+                        median_rms_px: finite(c.kfold.median_rms_px),
+                        rms_px: finite(c.kfold.rms_px),
+                    })
+                })
+                .collect(),
+            chosen: self.chosen,
+            why: self.why.clone(),
+        }
+    }
+}
+
 /// Chooses among `candidates` by k-fold held-out prediction.
 pub fn choose_lens(
     board: &BoardSpec,

@@ -543,12 +543,12 @@ fn solve_cameras_alone(
         });
         let target = &rig.targets[data.target_of_camera[c]];
         let held = opts.hold.held_params(rc);
-        let lens = match opts.lens {
+        let (lens, lens_choice) = match opts.lens {
             RigLens::Chosen(k) if held.is_empty() => {
                 chosen_lens(rc, &target.board, &data.views[c], opts, k, &mut notes[c])
             }
-            RigLens::Named(m) if held.is_empty() => m,
-            _ => rc.model.lens,
+            RigLens::Named(m) if held.is_empty() => (m, None),
+            _ => (rc.model.lens, None),
         };
         let mut cam_opts = CalibOptions {
             lens,
@@ -570,7 +570,8 @@ fn solve_cameras_alone(
             cam_opts.fixed.extend(held);
         }
         match calibrate_camera(&target.board, &data.views[c], &cam_opts) {
-            Ok(cal) => {
+            Ok(mut cal) => {
+                cal.lens_choice = lens_choice;
                 notes[c].extend(cal.warnings.iter().cloned());
                 intrinsic.push(Some(cal));
             }
@@ -592,7 +593,10 @@ fn chosen_lens(
     opts: &RigOptions,
     folds: usize,
     notes: &mut Vec<String>,
-) -> crate::camera::LensModel {
+) -> (
+    crate::camera::LensModel,
+    Option<crate::bundle::LensChoiceRecord>,
+) {
     let cam_opts = CalibOptions {
         lens: rc.model.lens,
         prior: Some(rc.model),
@@ -646,14 +650,16 @@ fn chosen_lens(
                 table.join(", "),
                 why
             ));
-            chosen
+            let mut record = choice.record();
+            (record.chosen, record.why) = (chosen, why);
+            (chosen, Some(record))
         }
         Err(e) => {
             notes.push(format!(
                 "{}: no lens model could be chosen ({e}): the rig's {} kept",
                 rc.name, rc.model.lens
             ));
-            rc.model.lens
+            (rc.model.lens, None)
         }
     }
 }
@@ -1408,6 +1414,7 @@ impl RigCalibration {
                 u
             });
             bc.time_offset_s = r.time_offset_s;
+            bc.lens_choice = r.intrinsic.as_ref().and_then(|c| c.lens_choice.clone());
         }
         // Only the targets this calibration solved: a nominal pose in the
         // bundle would read as a calibrated one.

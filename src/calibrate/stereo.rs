@@ -374,6 +374,7 @@ pub fn standalone_bundle(
                 legacy_std: BTreeMap::new(),
                 time_offset_s: None,
                 board_warp: c.board_warp,
+                lens_choice: c.lens_choice.clone(),
             })
             .collect(),
         stereo: stereo

@@ -243,6 +243,32 @@ fn lens_line(b: &BundleCamera) -> String {
         );
     }
     h.push_str("</p>");
+    if let Some(c) = &b.lens_choice {
+        h.push_str(&choice_table(c));
+    }
+    h
+}
+
+/// The lens model's held-out table: each candidate's median and overall
+/// held-out RMS, and why the chosen one was.
+fn choice_table(c: &crate::bundle::LensChoiceRecord) -> String {
+    let fmt = |v: Option<f64>| v.map_or("failed".to_string(), |v| format!("{v:.4}"));
+    let mut h = format!(
+        "<h3>Lens model by held-out prediction ({} contiguous folds)</h3><table><tr><th>model</th><th>params</th><th>median px</th><th>all held-out px</th><th></th></tr>",
+        c.folds
+    );
+    for m in &c.candidates {
+        let _ = write!(
+            h,
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+            esc(m.model.name()),
+            m.params,
+            fmt(m.median_rms_px),
+            fmt(m.rms_px),
+            if m.model == c.chosen { "used" } else { "" }
+        );
+    }
+    let _ = write!(h, "</table><p>{}</p>", esc(&c.why));
     h
 }
 

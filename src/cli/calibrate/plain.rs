@@ -194,7 +194,7 @@ fn calibrate_each(
         let (opts, choice) = choose_for(board, &views, base, model, warp, DEFAULT_FOLDS)
             .with_context(|| format!("choosing the lens model of camera {}", views.name))?;
         let opts = &opts;
-        let cal = calibrate_camera(&set.board_of(k).spec, &views, opts).with_context(|| {
+        let mut cal = calibrate_camera(&set.board_of(k).spec, &views, opts).with_context(|| {
             format!(
                 "calibrating camera {} of {}",
                 views.name,
@@ -207,6 +207,7 @@ fn calibrate_each(
             opts,
             &args.checks(),
         )?);
+        cal.lens_choice = choice.lens.as_ref().map(LensChoice::record);
         cals.push((k, views, cal));
         choices.push(choice);
     }
@@ -325,7 +326,8 @@ pub(super) fn run_images(args: &CameraArgs) -> Result<Verdict> {
         ..CalibOptions::default()
     };
     let (opts, choices) = choose_for(board, &cam, &base, args.model, args.board_warp, args.folds)?;
-    let cal = calibrate_camera(board, &cam, &opts)?;
+    let mut cal = calibrate_camera(board, &cam, &opts)?;
+    cal.lens_choice = choices.lens.as_ref().map(LensChoice::record);
     let checks = run_checks(board, &cam, &opts, &args.checks())?;
     let bundle = standalone_bundle(
         "images",
