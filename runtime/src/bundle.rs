@@ -754,6 +754,9 @@ impl Bundle {
                     e.to_string(),
                 )
             })?;
+            if let Some(w) = &t.board_warp {
+                check_warp(w, path, format!("targets[{i}] ({}).board_warp", t.name))?;
+            }
         }
         Ok(())
     }
@@ -922,6 +925,21 @@ fn invalid_field(path: &Path, field: String, message: String) -> BundleError {
     }
 }
 
+/// A board's bow: finite sags, finite non-negative sigmas.
+fn check_warp(w: &BoardWarp, path: &Path, field: String) -> Result<(), BundleError> {
+    if let Some(v) = w.sag_m.iter().chain(&w.std_m).find(|v| !v.is_finite()) {
+        return Err(invalid_field(path, field, format!("{v} is not finite")));
+    }
+    if let Some(v) = w.std_m.iter().find(|v| **v < 0.0) {
+        return Err(invalid_field(
+            path,
+            format!("{field}.std_m"),
+            format!("{v} is negative"),
+        ));
+    }
+    Ok(())
+}
+
 /// A camera's numbers: finite intrinsics and distortion, a valid lens and
 /// pose, finite residual statistics and valid standard deviations.
 fn check_camera_numbers(
@@ -955,14 +973,8 @@ fn check_camera_numbers(
     }
     CameraModel::from_record(lens, c.resolution[0], c.resolution[1])
         .map_err(|e| invalid_field(path, field("lens"), e.to_string()))?;
-    if let Some(w) = &c.board_warp
-        && let Some(v) = w.sag_m.iter().chain(&w.std_m).find(|v| !v.is_finite())
-    {
-        return Err(invalid_field(
-            path,
-            field("board_warp"),
-            format!("{v} is not finite"),
-        ));
+    if let Some(w) = &c.board_warp {
+        check_warp(w, path, field("board_warp"))?;
     }
     if let Some(ch) = &c.lens_choice
         && let Some(v) = ch
@@ -978,15 +990,7 @@ fn check_camera_numbers(
             format!("held-out RMS {v} is not a finite non-negative number"),
         ));
     }
-    if let Some(w) = &c.board_warp
-        && let Some(v) = w.std_m.iter().find(|v| **v < 0.0)
-    {
-        return Err(invalid_field(
-            path,
-            field("board_warp.std_m"),
-            format!("{v} is negative"),
-        ));
-    }
+
     c.parent_from_cam
         .to_iso()
         .map_err(|e| invalid_field(path, field("parent_from_cam"), e.to_string()))?;

@@ -34,7 +34,7 @@ use nalgebra::{DVector, Matrix3, Matrix6xX, Point3, Vector2, Vector6};
 
 use std::collections::BTreeMap;
 
-use super::problem::warp_shape;
+use super::problem::{LensPrior, evaluate_priors, regularisation, warp_shape};
 use super::robust::RobustProblem;
 use super::timing::ViewTiming;
 use crate::board::Mount;
@@ -144,6 +144,10 @@ pub struct KinematicProblem {
     warp_shape: Vec<Vec<[f64; 2]>>,
     /// Per board: the first of its bow's 2 indices, if solved.
     warp_index: Vec<Option<usize>>,
+    /// Per camera: the weak prior of a lens model that has one (OpenCV's
+    /// rational model, [`crate::camera::LensModel::regularisation`]), as in
+    /// the intrinsic problem.
+    priors: Vec<LensPrior>,
     num_global: usize,
     unknowns: KinUnknowns,
     /// The lenses the parameter layout was made for.
@@ -252,6 +256,7 @@ impl KinematicProblem {
         Self {
             warp_shape,
             warp_index,
+            priors: cameras.iter().map(regularisation).collect(),
             chain,
             joints,
             kinds,
@@ -305,14 +310,21 @@ impl KinematicProblem {
         self.rebuilt(self.observations.clone(), u)
     }
 
-    /// The problem over `obs` with unknowns `u`, timing kept (time
-    /// offsets solved for the cameras that still have observations).
+    /// The problem over `obs` with unknowns `u`, timing and the boards' bow
+    /// kept (time offsets solved for the cameras, bows for the boards, that
+    /// still have observations).
     fn rebuilt(&self, obs: Vec<KinObservation>, u: &KinUnknowns) -> KinematicProblem {
         let solve_time: Vec<bool> = self
             .time_index
             .iter()
             .enumerate()
             .map(|(c, i)| i.is_some() && obs.iter().any(|o| o.camera == c))
+            .collect();
+        let solve_warp: Vec<bool> = self
+            .warp_index
+            .iter()
+            .enumerate()
+            .map(|(b, i)| i.is_some() && obs.iter().any(|o| o.board == b))
             .collect();
         let problem = KinematicProblem::new(
             self.chain.clone(),
@@ -323,10 +335,11 @@ impl KinematicProblem {
             &self.lens_models,
             u,
         );
-        match &self.timing {
+        let problem = match &self.timing {
             Some(t) => problem.with_timing(t.clone(), &solve_time),
             None => problem,
-        }
+        };
+        problem.with_board_warps(&solve_warp)
     }
 
     /// Which of the global parameters `candidates` the data tells apart
@@ -715,6 +728,12 @@ impl BlockProblem for KinematicProblem {
                 block: None,
             });
         }
+        evaluate_priors(
+            &self.priors,
+            &s.cameras,
+            |c, k| self.lens_param_index(c, k),
+            sink,
+        );
         Ok(())
     }
 
@@ -950,6 +969,11 @@ mod tests {
             board_warps: vec![[0.002, -0.001], [-0.0005, 0.0015]],
             ..state
         };
+        // Rebuilt with other unknowns (links held, as the rig solve does)
+        // the bows stay solved.
+        let again = bowed.with_unknowns(&bowed.unknowns.clone());
+        assert!(again.warp_param_index(1).is_some());
+        assert_eq!(again.num_global(), bowed.num_global());
         let worst = worst_jacobian_error(&bowed, &state);
         assert!(
             worst < 1e-5,

@@ -231,7 +231,11 @@ pub fn choose_lens(
     let chosen = rows
         .iter()
         .filter(|r| r.1.median_rms_px <= limit)
-        .min_by_key(|r| r.0.num_params())
+        .min_by(|a, b| {
+            (a.0.num_params(), a.1.median_rms_px)
+                .partial_cmp(&(b.0.num_params(), b.1.median_rms_px))
+                .unwrap_or(std::cmp::Ordering::Equal)
+        })
         .unwrap_or(best);
     let why = if chosen.0 == best.0 {
         format!(

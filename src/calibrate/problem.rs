@@ -72,7 +72,7 @@ pub struct RigProblem {
     pub free: Vec<[bool; MAX_PARAMS]>,
     /// Per camera: an optional Gaussian prior on lens parameters, `(mean
     /// lens, sigma per parameter)`; a sigma of 0 means no prior.
-    pub priors: Vec<Option<(CameraModel, [f64; MAX_PARAMS])>>,
+    pub priors: Vec<LensPrior>,
     /// Per camera: its global parameter indices per lens parameter.
     lens_index: Vec<[Option<usize>; MAX_PARAMS]>,
     /// Per camera `c > 0`: the first of its 6 pose indices.
@@ -294,7 +294,7 @@ pub(super) fn warp_shape(board: &[Vec3]) -> Vec<[f64; 2]> {
 
 /// The weak prior around 0 of a lens model that has one
 /// ([`crate::camera::LensModel::regularisation`]).
-fn regularisation(cam: &CameraModel) -> Option<(CameraModel, [f64; MAX_PARAMS])> {
+pub(super) fn regularisation(cam: &CameraModel) -> LensPrior {
     let sigma = cam.lens.regularisation();
     if sigma <= 0.0 {
         return None;
@@ -307,32 +307,52 @@ fn regularisation(cam: &CameraModel) -> Option<(CameraModel, [f64; MAX_PARAMS])>
     Some((mean, sig))
 }
 
-impl RigProblem {
-    /// Prior pseudo-residuals `((p - p0) / sigma, 0)` of the free lens
-    /// parameters that have one.
-    fn evaluate_priors(&self, s: &RigState, sink: &mut dyn FnMut(&Residual<'_>)) {
-        for (c, prior) in self.priors.iter().enumerate() {
-            let (Some((mean, sigma)), Some(cam)) = (prior, s.cameras.get(c)) else {
+/// A camera's Gaussian prior on its lens parameters: `(mean lens, sigma
+/// per parameter)`, a sigma of 0 meaning none.
+pub(super) type LensPrior = Option<(CameraModel, [f64; MAX_PARAMS])>;
+
+/// Prior pseudo-residuals `((p - p0) / sigma, 0)` of the free lens
+/// parameters (global index `index(camera, parameter)`) that have one: the
+/// intrinsic and stereo problems' and the rig's alike.
+pub(super) fn evaluate_priors(
+    priors: &[LensPrior],
+    cameras: &[CameraModel],
+    index: impl Fn(usize, usize) -> Option<usize>,
+    sink: &mut dyn FnMut(&Residual<'_>),
+) {
+    for (c, prior) in priors.iter().enumerate() {
+        let (Some((mean, sigma)), Some(cam)) = (prior, cameras.get(c)) else {
+            continue;
+        };
+        for (k, &sg) in sigma.iter().enumerate().take(cam.lens.num_params()) {
+            let Some(i) = index(c, k) else {
                 continue;
             };
-            for (k, &sg) in sigma.iter().enumerate().take(cam.lens.num_params()) {
-                let Some(i) = self.lens_param_index(c, k) else {
-                    continue;
-                };
-                if sg <= 0.0 {
-                    continue;
-                }
-                let r = (cam.param_slice()[k] - mean.param_slice()[k]) / sg;
-                let col = [Vector2::new(1.0 / sg, 0.0)];
-                sink(&Residual {
-                    r: Vector2::new(r, 0.0),
-                    weight: 1.0,
-                    global_index: &[i],
-                    global_jacobian: &col,
-                    block: None,
-                });
+            if sg <= 0.0 {
+                continue;
             }
+            let r = (cam.param_slice()[k] - mean.param_slice()[k]) / sg;
+            let col = [Vector2::new(1.0 / sg, 0.0)];
+            sink(&Residual {
+                r: Vector2::new(r, 0.0),
+                weight: 1.0,
+                global_index: &[i],
+                global_jacobian: &col,
+                block: None,
+            });
         }
+    }
+}
+
+impl RigProblem {
+    /// The priors' pseudo-residuals ([`evaluate_priors`]).
+    fn evaluate_priors(&self, s: &RigState, sink: &mut dyn FnMut(&Residual<'_>)) {
+        evaluate_priors(
+            &self.priors,
+            &s.cameras,
+            |c, k| self.lens_param_index(c, k),
+            sink,
+        );
     }
 
     fn retract_state(&self, s: &RigState, g: &DVector<f64>, blocks: &[Vector6<f64>]) -> RigState {

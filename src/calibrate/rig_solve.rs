@@ -1414,7 +1414,13 @@ impl RigCalibration {
                 u
             });
             bc.time_offset_s = r.time_offset_s;
-            bc.lens_choice = r.intrinsic.as_ref().and_then(|c| c.lens_choice.clone());
+            // The table of the lens written: an unsolved camera keeps the
+            // rig's lens, not the one its views chose.
+            bc.lens_choice = r
+                .intrinsic
+                .as_ref()
+                .and_then(|c| c.lens_choice.clone())
+                .filter(|ch| ch.chosen == r.model.lens);
         }
         // Only the targets this calibration solved: a nominal pose in the
         // bundle would read as a calibrated one.

@@ -114,7 +114,14 @@ pub fn stereo_from_mono(
         cameras: cams.to_vec(),
         cam_from_ref: vec![Iso3::identity(), right_from_left],
         ref_from_board: joint.blocks,
-        board_warp: lcal.board_warp.map_or([0.0; 2], |w| w.sag_m),
+        // The one board both saw: flat unless its bow is solved, then
+        // started from the mean of the two cameras' own fits.
+        board_warp: if opts.board_warp {
+            let [l, r] = [lcal, rcal].map(|c| c.board_warp.map_or([0.0; 2], |w| w.sag_m));
+            [0.5 * (l[0] + r[0]), 0.5 * (l[1] + r[1])]
+        } else {
+            [0.0; 2]
+        },
     };
     if opts.board_warp {
         problem.solve_board_warp();

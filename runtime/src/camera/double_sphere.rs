@@ -30,10 +30,12 @@ use crate::geometry::Vec3;
 /// The double sphere model (see the module docs).
 pub(super) struct DoubleSphere;
 
-/// `(xi, alpha)` of a camera, `None` outside the model's range.
+/// `(xi, alpha)` of a camera, `None` outside the model's range: `alpha` in
+/// `[0, 1]`, `xi` in `(-1, 1]` (the range the paper's valid region, eq. 43,
+/// is derived for; beyond `xi = 1` the mapping folds inside it).
 fn coefficients(cam: &CameraModel) -> Option<(f64, f64)> {
     let (xi, alpha) = (cam.params[4], cam.params[5]);
-    ((0.0..=1.0).contains(&alpha) && xi > -1.0).then_some((xi, alpha))
+    ((0.0..=1.0).contains(&alpha) && xi > -1.0 && xi <= 1.0).then_some((xi, alpha))
 }
 
 /// `w2` of eq. 43: a ray projects when `z > -w2 |P|`.
@@ -129,6 +131,14 @@ impl Lens for DoubleSphere {
     /// is the image of one ray in the valid region.
     fn one_to_one_to(cam: &CameraModel, needed: f64) -> Result<(), CameraError> {
         closed_form::one_to_one_to(cam, needed, coefficients(cam).map(|(_, a)| radius_limit(a)))
+    }
+
+    fn out_of_range(cam: &CameraModel) -> Option<(&'static str, f64, &'static str)> {
+        let (xi, alpha) = (cam.params[4], cam.params[5]);
+        if !(xi > -1.0 && xi <= 1.0) {
+            return Some(("xi", xi, "(-1, 1]"));
+        }
+        (!(0.0..=1.0).contains(&alpha)).then_some(("alpha", alpha, "[0, 1]"))
     }
 
     /// `acos(-w2)`: the edge of the valid region (pi when `w2 >= 1`).

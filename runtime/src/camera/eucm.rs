@@ -122,6 +122,14 @@ impl Lens for Eucm {
         )
     }
 
+    fn out_of_range(cam: &CameraModel) -> Option<(&'static str, f64, &'static str)> {
+        let (alpha, beta) = (cam.params[4], cam.params[5]);
+        if !(0.0..=1.0).contains(&alpha) {
+            return Some(("alpha", alpha, "[0, 1]"));
+        }
+        (beta.is_nan() || beta <= 0.0).then_some(("beta", beta, "(0, inf)"))
+    }
+
     /// The edge of the valid region, `z = -w d` on the unit sphere:
     /// `cos^2 theta = w^2 beta / (1 - w^2 + w^2 beta)` on the far side (pi
     /// when no such angle exists).

@@ -76,6 +76,12 @@ pub(super) trait Lens {
     /// The largest angle from the optical axis (rad) the model images (at
     /// its fold or its cap), for the field of view.
     fn max_angle(cam: &CameraModel) -> f64;
+
+    /// A coefficient outside the model's range, as `(name, value, range)`
+    /// (the closed-form models' `alpha`, `xi`, `beta`); `None`: in range.
+    fn out_of_range(_cam: &CameraModel) -> Option<(&'static str, f64, &'static str)> {
+        None
+    }
 }
 
 /// Declares [`LensModel`] from the list of models (`Variant => Type`, each
@@ -147,6 +153,15 @@ macro_rules! lens_models {
             fn max_angle(self, cam: &CameraModel) -> f64 {
                 match self {
                     $(LensModel::$variant => <$lens as lens::Lens>::max_angle(cam),)+
+                }
+            }
+
+            fn out_of_range(
+                self,
+                cam: &CameraModel,
+            ) -> Option<(&'static str, f64, &'static str)> {
+                match self {
+                    $(LensModel::$variant => <$lens as lens::Lens>::out_of_range(cam),)+
                 }
             }
         }

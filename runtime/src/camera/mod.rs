@@ -121,6 +121,18 @@ pub enum CameraError {
         /// The offending value.
         value: f64,
     },
+    /// A coefficient is outside its model's range.
+    #[error("the {lens} coefficient {name} must be in {range} (got {value})")]
+    OutOfRange {
+        /// The lens model.
+        lens: LensModel,
+        /// The coefficient (`alpha`, `xi`, `beta`).
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// Its range, in words.
+        range: &'static str,
+    },
     /// The image has zero width or height.
     #[error("image size must be positive (got width {width}, height {height})")]
     EmptyImage {
@@ -295,6 +307,14 @@ impl CameraModel {
             if value <= 0.0 {
                 return Err(CameraError::NonPositiveFocal { name, value });
             }
+        }
+        if let Some((name, value, range)) = self.lens.out_of_range(self) {
+            return Err(CameraError::OutOfRange {
+                lens: self.lens,
+                name,
+                value,
+                range,
+            });
         }
         Ok(())
     }

@@ -97,7 +97,9 @@ impl Plane {
         let (x, y) = (p_cam.x * iz, p_cam.y * iz);
         let s = x * x + y * y;
         let (n, _, d, _) = self.nd(s);
-        if d.is_nan() || d.abs() <= 1e-12 {
+        // At or beyond a pole of the rational factor the image is mirrored
+        // through the principal point: no projection.
+        if d.is_nan() || d <= 1e-12 {
             return None;
         }
         let (dist, jd) = self.distort(x, y);

@@ -159,6 +159,12 @@ impl Radial {
     /// The first `t > 0` where the mapping folds (`P = 0`) or jumps (`D =
     /// 0`), if any below `cap`.
     pub fn fold(&self, cap: f64) -> Option<f64> {
+        self.first_stop(cap).map(|(t, _)| t)
+    }
+
+    /// [`Radial::fold`], and whether it is a pole (`D = 0`) rather than a
+    /// fold.
+    fn first_stop(&self, cap: f64) -> Option<(f64, bool)> {
         let first = |p: &Poly| -> Option<f64> {
             let s_hi = if cap.is_finite() {
                 cap * cap
@@ -169,11 +175,13 @@ impl Radial {
             let n = poly_roots_in(p, DEG, 0.0, s_hi, &mut roots);
             roots[..n].iter().copied().find(|&s| s > 0.0)
         };
-        let s = match (first(&self.p_poly()), first(&self.d_poly())) {
-            (Some(a), Some(b)) => Some(a.min(b)),
-            (a, b) => a.or(b),
+        let stop = match (first(&self.p_poly()), first(&self.d_poly())) {
+            (Some(a), Some(b)) if b < a => Some((b, true)),
+            (Some(a), _) => Some((a, false)),
+            (None, b) => b.map(|b| (b, true)),
         };
-        s.map(f64::sqrt).filter(|&t| t < cap)
+        stop.map(|(s, pole)| (s.sqrt(), pole))
+            .filter(|&(t, _)| t < cap)
     }
 
     /// Solves `f(t) = target` for `t` in the increasing region `[0, fold)`
@@ -182,8 +190,12 @@ impl Radial {
         if target.is_nan() || target <= 0.0 {
             return RadialWalk::Reached(0.0);
         }
-        let hi = match self.fold(cap) {
-            Some(tf) => {
+        let hi = match self.first_stop(cap) {
+            // Increasing up to a pole, `f` grows without bound (the root of
+            // `D` itself evaluates to +-1e16 in rounding): any target is
+            // reached just below it.
+            Some((tp, true)) => tp * (1.0 - 1e-12),
+            Some((tf, false)) => {
                 let max_distorted = self.eval(tf).0;
                 if max_distorted.is_nan() || max_distorted < target {
                     return RadialWalk::Folds {
@@ -430,6 +442,21 @@ mod tests {
         match q.walk(5.0, f64::INFINITY) {
             RadialWalk::Reached(t) => assert!((q.eval(t).0 - 5.0).abs() < 1e-12),
             _ => panic!("r / (1 - r^2) reaches 5 before its pole"),
+        }
+        // A cubic denominator, whose root is found by bisection (not
+        // exactly): `f` at the bisected root rounds to either sign, and
+        // neither may read as a fold.
+        for k in 0..200 {
+            let d3 = -0.3 - 0.01 * k as f64;
+            let c = Radial::rational([0.0; 3], [0.1, -0.05, d3]);
+            let (tp, pole) = c.first_stop(f64::INFINITY).unwrap();
+            assert!(pole, "{d3}");
+            match c.walk(3.0 * tp, f64::INFINITY) {
+                RadialWalk::Reached(t) => {
+                    assert!(t < tp && (c.eval(t).0 - 3.0 * tp).abs() < 1e-9, "{d3}: {t}")
+                }
+                _ => panic!("{d3}: the pole at {tp} read as a fold"),
+            }
         }
     }
 }

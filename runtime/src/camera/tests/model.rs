@@ -195,14 +195,29 @@ fn records_and_params() {
     assert_eq!(kbc.param_slice().len(), 8);
     let p2 = kbc.with_params(&[1.0; 9]);
     assert_eq!(p2.params[8], 0.0);
-    // Out of range for the closed-form models: no projection, no ray.
-    for (lens, d) in [
-        (LensModel::DoubleSphere, [0.0, 1.2]),
-        (LensModel::DoubleSphere, [-1.5, 0.5]),
-        (LensModel::Eucm, [0.5, -0.1]),
-        (LensModel::Eucm, [-0.1, 1.0]),
+    // Out of range for the closed-form models: refused by name, and a
+    // solver's step out there (`with_params`, not validated) projects
+    // nothing and finds no ray.
+    for (lens, d, name) in [
+        (LensModel::DoubleSphere, [0.0, 1.2], "alpha"),
+        (LensModel::DoubleSphere, [-1.5, 0.5], "xi"),
+        (LensModel::DoubleSphere, [1.5, 0.5], "xi"),
+        (LensModel::Eucm, [0.5, -0.1], "beta"),
+        (LensModel::Eucm, [-0.1, 1.0], "alpha"),
     ] {
-        let c = CameraModel::new(lens, 640, 480, 300.0, 300.0, 319.5, 239.5, &d).unwrap();
+        let e = CameraModel::new(lens, 640, 480, 300.0, 300.0, 319.5, 239.5, &d).unwrap_err();
+        assert!(
+            matches!(e, CameraError::OutOfRange { name: n, .. } if n == name),
+            "{lens} {d:?}: {e}"
+        );
+        let ok = if lens == LensModel::Eucm {
+            [0.5, 1.0]
+        } else {
+            [0.0, 0.5]
+        };
+        let c = CameraModel::new(lens, 640, 480, 300.0, 300.0, 319.5, 239.5, &ok)
+            .unwrap()
+            .with_params(&[300.0, 300.0, 319.5, 239.5, d[0], d[1]]);
         assert!(
             c.project(&Vec3::new(0.1, 0.0, 1.0)).is_none(),
             "{lens} {d:?}"
