@@ -85,31 +85,15 @@ mod tests {
     #[test]
     fn with_k4_to_k6_zero_it_is_brown_conrady() {
         let r = rational_cam();
-        let d = r.distortion();
-        let mut five = d[..5].to_vec();
-        let brown = CameraModel::new(
-            LensModel::BrownConrady,
-            640,
-            480,
-            530.0,
-            531.0,
-            321.0,
-            241.0,
-            &five,
-        )
-        .unwrap();
-        five.extend([0.0; 3]);
-        let zero_tail = CameraModel::new(
-            LensModel::OpencvRational,
-            640,
-            480,
-            530.0,
-            531.0,
-            321.0,
-            241.0,
-            &five,
-        )
-        .unwrap();
+        let mut tail = r.params;
+        tail[9..12].fill(0.0);
+        let zero_tail = r.with_params(&tail);
+        let mut brown = CameraModel {
+            lens: LensModel::BrownConrady,
+            ..r
+        };
+        brown = brown.with_params(&r.params[..9]);
+        brown.validate().unwrap();
         for p in [Vec3::new(0.1, -0.2, 1.0), Vec3::new(-0.4, 0.3, 0.8)] {
             assert_eq!(brown.project(&p), zero_tail.project(&p));
         }
