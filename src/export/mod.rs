@@ -561,14 +561,7 @@ pub(crate) fn require_opencv_model(
 /// readers (PyYAML, OpenCV) take it as a float too: always a decimal
 /// point, and a signed exponent (`1.0e-5`, `1.5e+21`).
 pub(crate) fn num(v: f64) -> String {
-    let s = format!("{v:?}");
-    let Some(k) = s.find('e') else {
-        return s;
-    };
-    let (mantissa, exp) = (&s[..k], &s[k + 1..]);
-    let dot = if mantissa.contains('.') { "" } else { ".0" };
-    let sign = if exp.starts_with('-') { "" } else { "+" };
-    format!("{mantissa}{dot}e{sign}{exp}")
+    crate::yaml::number(v)
 }
 
 /// Numbers joined by `", "`.

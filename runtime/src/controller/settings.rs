@@ -178,15 +178,10 @@ where
     T::deserialize(d).map(Some)
 }
 
-/// A number as YAML that reads back to the same bits (`.nan`, `.inf`).
+/// A number as YAML that reads back to the same bits (`.nan`, `.inf`),
+/// spelt as YAML 1.1 readers take a float ([`crate::yaml::number`]).
 pub fn yaml_f64(x: f64) -> String {
-    if x.is_nan() {
-        ".nan".into()
-    } else if x.is_infinite() {
-        if x > 0.0 { ".inf" } else { "-.inf" }.into()
-    } else {
-        format!("{x:?}")
-    }
+    crate::yaml::number(x)
 }
 
 /// Leaves replaced whole by a patch: the type, its YAML text, and either
