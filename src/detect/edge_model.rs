@@ -24,7 +24,8 @@
 //! takes information from the position (measured on the low-contrast
 //! renders: 0.071 / 0.063 px free, 0.045 / 0.042 px from the field). Seven
 //! parameters, fitted by damped Gauss-Newton (Levenberg-Marquardt) with
-//! weights `1 - |d|^2 / R^2` falling to zero at the rim.
+//! weights `1 - |d|^4 / R^4` (flat over most of the window) falling to
+//! zero at the rim ([`weight`]).
 //!
 //! Unbiased by symmetry: a blurred X-corner is even under point reflection
 //! about `c`, and so is the edge term of the model; whatever profile error
