@@ -373,9 +373,9 @@ impl Admitted {
 }
 
 /// The cameras and targets with at least [`MIN_TRAINING_FRAMES`] training
-/// frames (frames outside `held`) among the observations of admitted
+/// frames (frames outside `held_out`) among the observations of admitted
 /// cameras and targets, narrowed until it holds for every one left.
-fn admitted(problem: &KinematicProblem, held: &BTreeSet<usize>) -> Admitted {
+fn admitted(problem: &KinematicProblem, held_out: &BTreeSet<usize>) -> Admitted {
     let mut a = Admitted {
         cameras: vec![true; problem.kinds.len()],
         targets: vec![true; problem.boards.len()],
@@ -384,7 +384,7 @@ fn admitted(problem: &KinematicProblem, held: &BTreeSet<usize>) -> Admitted {
         let mut cams = vec![BTreeSet::new(); a.cameras.len()];
         let mut tgts = vec![BTreeSet::new(); a.targets.len()];
         for o in &problem.observations {
-            if !held.contains(&o.frame) && a.takes(o) {
+            if !held_out.contains(&o.frame) && a.takes(o) {
                 cams[o.camera].insert(o.frame);
                 tgts[o.board].insert(o.frame);
             }
