@@ -114,13 +114,9 @@ const SINK: &str = "tagan_sink";
 
 /// A layout as GStreamer names it (`GRAY8`, or the Bayer caps' format).
 fn layout_name(l: PixelLayout) -> &'static str {
-    use crate::capture::bayer::BayerPattern;
     match l {
         PixelLayout::Gray8 => "GRAY8",
-        PixelLayout::Bayer(BayerPattern::Rggb) => "rggb",
-        PixelLayout::Bayer(BayerPattern::Bggr) => "bggr",
-        PixelLayout::Bayer(BayerPattern::Grbg) => "grbg",
-        PixelLayout::Bayer(BayerPattern::Gbrg) => "gbrg",
+        PixelLayout::Bayer(p) => p.name(),
     }
 }
 

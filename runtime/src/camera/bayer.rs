@@ -28,6 +28,17 @@ impl BayerPattern {
         BayerPattern::Gbrg,
     ];
 
+    /// The layout's lower-case name (`rggb`: the rig file's, ROS's
+    /// `bayer_rggb8` and GStreamer's Bayer caps format all spell it so).
+    pub fn name(self) -> &'static str {
+        match self {
+            BayerPattern::Rggb => "rggb",
+            BayerPattern::Bggr => "bggr",
+            BayerPattern::Grbg => "grbg",
+            BayerPattern::Gbrg => "gbrg",
+        }
+    }
+
     /// The channel of pixel `(x, y)`: 0 red, 1 green, 2 blue (an index into
     /// the renderer's channel gains, `tagan::synth::render::ImageFormation`).
     pub fn channel_at(self, x: u32, y: u32) -> usize {
@@ -38,5 +49,21 @@ impl BayerPattern {
             BayerPattern::Gbrg => [[1, 2], [0, 1]],
         };
         block[(y & 1) as usize][(x & 1) as usize]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::BayerPattern;
+
+    /// The name is the serde (rig file) spelling of every layout.
+    #[test]
+    fn names_are_the_file_spelling() {
+        for p in BayerPattern::ALL {
+            assert_eq!(
+                serde_json::to_string(&p).unwrap(),
+                format!("\"{}\"", p.name())
+            );
+        }
     }
 }

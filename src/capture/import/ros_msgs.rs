@@ -165,7 +165,7 @@ pub fn bayer_of(encoding: &str) -> Option<BayerPattern> {
     let pattern = encoding.split(';').next()?.trim().strip_prefix("bayer_")?;
     BayerPattern::ALL
         .into_iter()
-        .find(|p| pattern == format!("{}8", format!("{p:?}").to_lowercase()))
+        .find(|p| pattern.strip_suffix('8') == Some(p.name()))
 }
 
 impl ImageMsg<'_> {
