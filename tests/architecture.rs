@@ -257,9 +257,11 @@ fn assert_never(module: &str, forbidden: &[&str]) {
 
 #[test]
 fn the_controller_uses_only_the_bundle_rig_lens_and_kinematics() {
+    // `yaml` (layer 0, beside geometry): controller.yaml's numbers are
+    // spelt by the one YAML number writer.
     assert_only(
         "controller",
-        &["bundle", "rig", "camera", "kinematics", "geometry"],
+        &["bundle", "rig", "camera", "kinematics", "geometry", "yaml"],
     );
 }
 
