@@ -26,6 +26,12 @@ fn capture(rig: &Rig, name: &str, seed: u64, frames: usize) -> (Bundle, CaptureS
     capture_bowed(rig, name, seed, frames, [0.0; 2])
 }
 
+/// The set's true corners (0.1 px noise, seed 1) as the rig solve's data.
+fn true_data(rig: &Rig, truth: &Bundle, set: &CaptureSet) -> RigData {
+    let det = true_corners(rig, truth, set, 0.1, 1).unwrap();
+    RigData::from_capture(rig, set, &det).unwrap()
+}
+
 /// As [`capture`], every target bowed by `bow` (m) in the world.
 fn capture_bowed(
     rig: &Rig,
@@ -52,8 +58,7 @@ fn capture_bowed(
 fn whole_rig_recovers_the_truth_from_true_corners() {
     let rig = rig();
     let (truth, set) = capture(&rig, "rig_truth", 11, 40);
-    let det = true_corners(&rig, &truth, &set, 0.1, 1).unwrap();
-    let data = RigData::from_capture(&rig, &set, &det).unwrap();
+    let data = true_data(&rig, &truth, &set);
     let cal = calibrate_rig(&rig, &data, &RigOptions::default()).unwrap();
     println!(
         "rig: rms {:.3} px, {} iterations, {} rejected",
@@ -630,8 +635,7 @@ fn the_rig_solve_chooses_each_cameras_lens_by_prediction() {
     use tagan::camera::LensModel;
     let rig = rig();
     let (truth, set) = capture(&rig, "rig_lens_choice", 11, 40);
-    let det = true_corners(&rig, &truth, &set, 0.1, 1).unwrap();
-    let data = RigData::from_capture(&rig, &set, &det).unwrap();
+    let data = true_data(&rig, &truth, &set);
     let opts = RigOptions {
         lens: RigLens::Chosen(tagan::calibrate::lens_select::DEFAULT_FOLDS),
         ..RigOptions::default()
@@ -700,8 +704,7 @@ fn the_rig_solve_recovers_bowed_targets() {
     let rig = rig();
     let bow = [0.4e-3, -0.6e-3];
     let (truth, set) = capture_bowed(&rig, "rig_bowed", 11, 40, bow);
-    let det = true_corners(&rig, &truth, &set, 0.1, 1).unwrap();
-    let data = RigData::from_capture(&rig, &set, &det).unwrap();
+    let data = true_data(&rig, &truth, &set);
     let flat = calibrate_rig(&rig, &data, &RigOptions::default()).unwrap();
     let bowed = calibrate_rig(
         &rig,
