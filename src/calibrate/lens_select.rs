@@ -293,7 +293,9 @@ pub fn choose_board_warp(
     let warped = kfold_held_out(board, cam, &with(true), k);
     let (f, w) = (flat.median_rms_px, warped.median_rms_px);
     let chosen = w.is_finite() && w < f * (1.0 - SIMPLER_WITHIN);
-    let why = if chosen {
+    let why = if !f.is_finite() {
+        "board held flat: too few views for a held-out figure to judge its bow by".to_string()
+    } else if chosen {
         format!(
             "board bow solved: median held-out {w:.4} px against {f:.4} px flat ({:.1} % lower)",
             100.0 * (1.0 - w / f)

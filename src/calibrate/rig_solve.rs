@@ -576,7 +576,9 @@ fn solve_cameras_alone(
                 intrinsic.push(Some(cal));
             }
             Err(e) => {
-                notes[c].push(format!("not solved: {e}"));
+                // First: the verdict's reason for an unsolved camera is its
+                // first note.
+                notes[c].insert(0, format!("not solved: {e}"));
                 intrinsic.push(None);
             }
         }
