@@ -377,7 +377,9 @@ pub fn rig_with_lens(
     imported: &ImportedLens,
     model: Option<LensModel>,
 ) -> Result<Rig, ExportError> {
-    let path = rig_file(rig)?;
+    // Checking a lens against a bundled rig needs no file; only a write
+    // (`write_rig`) refuses one.
+    let path = rig_file(rig).unwrap_or_else(|_| rig_label(rig));
     let err = |message: String| ExportError::Rig {
         path: path.clone(),
         message,
@@ -410,6 +412,15 @@ pub fn rig_with_lens(
     }
     c.lens = imported.lens.clone();
     rig.with_spec(spec).map_err(|e| err(e.to_string()))
+}
+
+/// How errors name a rig that has no `rig.yaml` of its own.
+fn rig_label(rig: &Rig) -> PathBuf {
+    match &rig.origin {
+        RigOrigin::Dir(d) => d.join("rig.yaml"),
+        RigOrigin::Bundled(n) => PathBuf::from(format!("<bundled {n}>")),
+        RigOrigin::Memory(label) => PathBuf::from(format!("<{label}>")),
+    }
 }
 
 /// The `rig.yaml` of a rig loaded from a folder (a bundled rig is refused).
