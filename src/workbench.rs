@@ -763,6 +763,34 @@ pub fn run_workbench(wb: Workbench) -> Result<(), WorkbenchError> {
     .map_err(|e| WorkbenchError::Window(e.to_string()))
 }
 
+impl Workbench {
+    /// What the window has loaded, one line each (rig, capture set, bundle,
+    /// controller settings), for `tagan gui --check`.
+    pub fn loaded_summary(&self) -> Vec<String> {
+        let mut v = Vec::new();
+        if let Some(r) = &self.rig {
+            v.push(format!("rig {} ({} cameras)", r.name, r.cameras.len()));
+        }
+        if let Some(s) = &self.set {
+            v.push(format!("capture set: {} frames", s.frames.len()));
+        }
+        v.push(match &self.bundle_origin {
+            BundleOrigin::Nominal => "bundle: the rig's nominal values".to_string(),
+            BundleOrigin::File(p) => format!("bundle: {}", p.display()),
+            BundleOrigin::Solved => "bundle: solved".to_string(),
+        });
+        if self.controller.is_some() {
+            v.push("controller settings: loaded".to_string());
+        }
+        v
+    }
+
+    /// The load errors the window would show, oldest first.
+    pub fn load_errors(&self) -> &[String] {
+        &self.errors
+    }
+}
+
 /// `tagan gui`: opens the workbench window with the given files loaded
 /// (each load error is shown in the window). The controller's settings
 /// are `controller`, else the rig folder's `controller.yaml` if it has one.
@@ -772,12 +800,23 @@ pub fn run_gui(
     bundle: Option<PathBuf>,
     controller: Option<PathBuf>,
 ) -> Result<(), WorkbenchError> {
+    run_workbench(workbench_for(rig, captures, bundle, controller))
+}
+
+/// The workbench `tagan gui` opens: the given files loaded, their errors
+/// kept for the window (and for `tagan gui --check`).
+pub fn workbench_for(
+    rig: Option<PathBuf>,
+    captures: Option<PathBuf>,
+    bundle: Option<PathBuf>,
+    controller: Option<PathBuf>,
+) -> Workbench {
     let mut wb = Workbench::new(rig, captures, bundle);
     if let Some(p) = controller {
         let r = wb_try(wb.load_controller(&p));
         wb.report(r);
     }
-    run_workbench(wb)
+    wb
 }
 
 /// [`run_gui`] opened on the Capture tab capturing from `sources`

@@ -20,6 +20,10 @@ pub struct GuiArgs {
     /// controller.yaml, if it has one; else the tab's scenario preset).
     #[arg(long)]
     pub controller: Option<PathBuf>,
+    /// Load what the window would load, print what was loaded and every
+    /// load error, and exit (1 on an error) without opening a window.
+    #[arg(long)]
+    pub check: bool,
     /// Open the Capture tab capturing from this camera's GStreamer source
     /// (`NAME=SOURCE`, repeatable; feature `live`).
     #[cfg(feature = "live")]
@@ -34,6 +38,9 @@ pub struct GuiArgs {
 /// Opens the window with the given files loaded; their load errors show in
 /// the window, only a window that cannot open is an error here.
 pub fn run(args: &GuiArgs) -> Result<()> {
+    if args.check {
+        return check(args);
+    }
     #[cfg(feature = "live")]
     if !args.cameras.is_empty() {
         let sources = args
@@ -57,4 +64,26 @@ pub fn run(args: &GuiArgs) -> Result<()> {
         args.bundle.clone(),
         args.controller.clone(),
     )?)
+}
+
+/// `tagan gui --check`: the window's loads without the window.
+fn check(args: &GuiArgs) -> Result<()> {
+    let wb = tagan::workbench::workbench_for(
+        Some(args.rig.clone()),
+        args.captures.clone(),
+        args.bundle.clone(),
+        args.controller.clone(),
+    );
+    for line in wb.loaded_summary() {
+        println!("{line}");
+    }
+    let errors = wb.load_errors();
+    if errors.is_empty() {
+        println!("the window would open with no load error");
+        return Ok(());
+    }
+    for e in errors {
+        eprintln!("error: {e}");
+    }
+    anyhow::bail!("{} load error(s): the window would show them", errors.len())
 }
