@@ -53,7 +53,7 @@ enum Command {
     /// Plan a hand session's arm poses for coverage; predict every hand camera's sigma.
     Plan(cli::plan::PlanArgs),
     /// The catch controller on the real clock: vision and robot datagrams
-    /// in (UDP, docs/wire.md), one step and one command out per tick.
+    /// in (UDP, docs/reference/wire.md), one step and one command out per tick.
     #[cfg(unix)]
     Run(cli::run::RunArgs),
     /// The simulated world's processes on the real clock (robot, stereo
@@ -114,7 +114,7 @@ fn stops_itself(c: &Command) -> bool {
 }
 
 /// Exit code 3: the outputs are written, but the result is not usable
-/// (ARCHITECTURE.md lists the codes).
+/// (docs/reference/commands.md lists the codes).
 const NOT_USABLE: u8 = 3;
 
 fn main() -> std::process::ExitCode {

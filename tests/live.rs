@@ -143,7 +143,7 @@ fn a_rendered_stream_keeps_still_views_that_import_and_calibrate() {
         "multifilesrc location={}/f_%05d.png index=0 caps=image/png,framerate=120/1 ! pngdec",
         frames.display()
     );
-    // The robot's joint states arrive as datagrams (docs/wire.md) at 100 Hz
+    // The robot's joint states arrive as datagrams (docs/reference/wire.md) at 100 Hz
     // on the process clock, recorded beside the images.
     let joints_addr = {
         let probe = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();

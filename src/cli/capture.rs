@@ -1,7 +1,7 @@
 //! `tagan capture` (feature `live`): calibration views from live camera
 //! streams, kept when the board is still and adds coverage
 //! (`tagan::live::session`); and `tagan vision`: the ball's centroid in a
-//! camera's live frames sent to the controller (`docs/wire.md`).
+//! camera's live frames sent to the controller (`docs/reference/wire.md`).
 
 use std::net::{SocketAddr, UdpSocket};
 use std::path::PathBuf;

@@ -1,6 +1,6 @@
 //! `tagan run`: the catch controller on the real clock, datagrams in and
 //! commands out (`tagan_runtime::realtime::serve`, wire format in
-//! `docs/wire.md`).
+//! `docs/reference/wire.md`).
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -52,7 +52,7 @@ pub struct RunArgs {
     pub realtime: bool,
     /// The shared clock of every time on the wire: `monotonic` (every
     /// process on this host) or `realtime` (several hosts, PTP / chrony;
-    /// docs/wire.md).
+    /// docs/reference/wire.md).
     #[arg(long, value_enum, default_value = "monotonic")]
     pub clock: TimeBase,
 }

@@ -4,7 +4,7 @@
 //! as `<camera>_<time_s>.png` (atomically) into a folder that `tagan
 //! captures import --images` reads as it is. Joint states may be recorded
 //! beside the images from the robot's `JointState` datagrams
-//! (`docs/wire.md`) into `joints.csv` (rewritten atomically after every kept
+//! (`docs/reference/wire.md`) into `joints.csv` (rewritten atomically after every kept
 //! view). A camera whose stream ends or fails stops alone, saying why;
 //! what it wrote stays.
 

@@ -30,7 +30,7 @@
 //!
 //! Every time is `CLOCK_MONOTONIC` ([`tagan_runtime::realtime::clock`]),
 //! the controller's clock: the world's processes and the controller must
-//! share a host or a disciplined clock (`docs/wire.md`, time base).
+//! share a host or a disciplined clock (`docs/reference/wire.md`, time base).
 
 pub mod coordinator;
 pub mod robot;
@@ -49,7 +49,7 @@ use super::throw::{DT, throw};
 use super::world::WorldDraw;
 use super::{SimOptions, TrialResult};
 
-/// Sender ids on the wire (`docs/wire.md`: one per process).
+/// Sender ids on the wire (`docs/reference/wire.md`: one per process).
 pub mod sender {
     /// The stereo vision sender.
     pub const STEREO: u32 = 2;

@@ -10,6 +10,7 @@ use std::process::{Command, Output};
 
 use serde_json::Value;
 
+pub mod bag;
 pub mod cdr;
 
 /// The project folder (the rigs, calibrations and test data live here).

@@ -1,6 +1,6 @@
 //! The controller's UDP wire format (version 2): fixed-size little-endian
 //! datagrams, one message each. The contract, with every field's byte
-//! offset, the time base and what a receiver drops, is `docs/wire.md`; a
+//! offset, the time base and what a receiver drops, is `docs/reference/wire.md`; a
 //! test here reads that document's tables and compares every row with the
 //! layout below, so the two cannot drift apart.
 //!
@@ -25,7 +25,7 @@
 //! all senders and the controller must share one clock (`CLOCK_MONOTONIC`
 //! on one host; `CLOCK_REALTIME` disciplined by PTP (`ptp4l` + `phc2sys`)
 //! or chrony across hosts). Exposure times are mid-exposure. See
-//! `docs/wire.md`, "Time base".
+//! `docs/reference/wire.md`, "Time base".
 //!
 //! Equality of messages (`==`) is bitwise: a NaN equals the same NaN.
 

@@ -7,7 +7,7 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// The shared clock of a process's times (`docs/wire.md`, time base).
+/// The shared clock of a process's times (`docs/reference/wire.md`, time base).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 pub enum TimeBase {
@@ -60,7 +60,7 @@ pub fn now_s() -> f64 {
 /// Sleeps until `deadline_s` on the process's clock (returns at once if
 /// it has passed), resuming after signals. (On `CLOCK_REALTIME` a step of
 /// the clock moves the wake-up with it: the clock daemons are set to slew,
-/// `docs/wire.md`.)
+/// `docs/reference/wire.md`.)
 #[cfg(unix)]
 pub fn sleep_until(deadline_s: f64) {
     if !deadline_s.is_finite() || deadline_s <= 0.0 {

@@ -33,7 +33,7 @@ const DATAGRAM_BYTES: usize = 2048;
 /// of their data).
 const MAX_SENDERS: usize = 16;
 /// A sender silent this long is forgotten (its next datagram starts it
-/// again, as `docs/wire.md` says; s).
+/// again, as `docs/reference/wire.md` says; s).
 const FORGET_S: f64 = 1.0;
 /// A sequence number this far below the sender's last is a restart whose
 /// first datagrams were lost (a reordered or duplicated datagram is never

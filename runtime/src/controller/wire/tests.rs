@@ -9,7 +9,7 @@ use zerocopy::FromZeros;
 use super::*;
 
 /// The wire contract: its tables are checked against the layout below.
-const DOC: &str = include_str!("../../../../docs/wire.md");
+const DOC: &str = include_str!("../../../../docs/reference/wire.md");
 
 fn joints7() -> Joints {
     let q: Vec<f64> = (0..7).map(|i| 0.1 * (i + 1) as f64).collect();
@@ -231,7 +231,7 @@ fn the_status_text_is_cut_at_a_character_boundary_and_read_up_to_the_nul() {
     assert_eq!(s.counters(), [7; 10]);
 }
 
-/// What `parse` must answer, by hand from `docs/wire.md` (not from the
+/// What `parse` must answer, by hand from `docs/reference/wire.md` (not from the
 /// structs): `Ok(kind code)` or the error.
 fn reference(b: &[u8]) -> Result<u16, WireError> {
     if b.len() < 24 {
@@ -463,7 +463,7 @@ fn random_buffers_never_panic_and_get_the_reference_answer() {
     }
 }
 
-/// One `##` section of `docs/wire.md` that describes a layout.
+/// One `##` section of `docs/reference/wire.md` that describes a layout.
 #[derive(Debug, Default)]
 struct Section {
     /// Total size from the heading (`## Centroid — kind 1, 72 bytes`).
@@ -821,7 +821,7 @@ fn the_documents_codes_flags_and_counters_are_the_constants() {
 }
 
 /// The Python sender of the cross-language test, written from the tables
-/// of `docs/wire.md` with nothing but the standard `struct` module.
+/// of `docs/reference/wire.md` with nothing but the standard `struct` module.
 const PYTHON: &str = r#"
 import os
 import struct
