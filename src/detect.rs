@@ -156,7 +156,7 @@ pub struct DetectOptions {
     /// hand camera's image), and the rig sessions' hand-camera translation
     /// error / sigma over 20 seeds (`tests/uncertainty_honesty.rs`) rose to
     /// 1.78 (all cameras); with the curvature it is 1.03 (saddle fit alone
-    /// 1.09). Cost: see the README's detection section.
+    /// 1.09). Cost: see docs/reference/detection.md.
     pub edge_model: bool,
     /// The edge model refines the corners whose saddle-fit sigma is at
     /// least this, px (0: every corner): where the saddle fit is

@@ -141,7 +141,7 @@ fn bad_input_fails_with_one_clear_line_and_writes_nothing() {
     assert!(v[0]["error"].as_str().unwrap().contains("broken.jpg"));
     assert_eq!(v[1]["found"], true);
     assert_eq!(v[1]["corners"].as_array().unwrap().len(), 54);
-    // Per corner, as the README's "Corner detection" says: sigma_px and refined.
+    // Per corner, as docs/reference/detection.md says: sigma_px and refined.
     let sig = v[1]["sigma_px"].as_array().unwrap();
     assert_eq!(sig.len(), 54);
     assert!(

@@ -2,7 +2,7 @@
 //! `tagan run` process and the world three `tagan sim` processes, all
 //! over 127.0.0.1 (ports chosen by the system). A few throws, a few
 //! seconds each; the long figures (50 throws, the fault matrix) come from
-//! the commands in the README, not from here.
+//! the commands in docs/guide/controller.md, not from here.
 
 #![cfg(unix)]
 

@@ -245,11 +245,16 @@ fn print_whole_rig(rig: &Rig, cal: &RigCalibration, bundle: &Bundle, secs: f64) 
             .as_ref()
             .and_then(Uncertainty::pose_std)
             .unwrap_or_default();
+        // No views, no residual: "-", not an RMS of nothing (it read -0.000).
+        let rms = if c.stats.views == 0 {
+            "-".to_string()
+        } else {
+            format!("{:.3} px", c.stats.rms_px)
+        };
         println!(
-            "  {:<13} {:<8} RMS {:.3} px ({} views)  f {:.1} c ({:.1}, {:.1})  T_parent_cam t ({:.1}, {:.1}, {:.1}) mm  std t {:.2} mm r {:.3} deg",
+            "  {:<13} {:<8} RMS {rms} ({} views)  f {:.1} c ({:.1}, {:.1})  T_parent_cam t ({:.1}, {:.1}, {:.1}) mm  std t {:.2} mm r {:.3} deg",
             c.name,
             c.status.to_string(),
-            c.stats.rms_px,
             c.stats.views,
             c.model.fx(),
             c.model.cx(),
