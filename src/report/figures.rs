@@ -19,7 +19,7 @@ use crate::rig_scene::scene;
 use crate::validation::CameraValidation;
 
 use super::plan::Section;
-use super::verdict::{CameraVerdict, OUTLIER_SIGMAS, WORST_VIEW_RATIO};
+use super::verdict::{OUTLIER_SIGMAS, VerdictKind, WORST_VIEW_RATIO};
 use super::{ReportError, ReportInput};
 
 /// A picture on the page.
@@ -273,13 +273,14 @@ pub fn readable_labels(labels: &[String]) -> Vec<String> {
         .collect()
 }
 
-/// The status colour of a verdict (the rig picture and the page agree).
-pub fn verdict_colour(v: &CameraVerdict) -> RGBColor {
-    match v {
-        CameraVerdict::Ok => style::GREEN,
-        CameraVerdict::Warning(_) => style::ORANGE,
-        CameraVerdict::Unsolved(_) => style::WARN,
-        CameraVerdict::NoViews => RGBColor(150, 150, 150),
+/// The status colour of a verdict's kind (the rig picture and the page
+/// agree).
+pub fn verdict_colour(k: VerdictKind) -> RGBColor {
+    match k {
+        VerdictKind::Ok => style::GREEN,
+        VerdictKind::Warning => style::ORANGE,
+        VerdictKind::Unsolved => style::WARN,
+        VerdictKind::NoViews => RGBColor(150, 150, 150),
     }
 }
 
@@ -303,20 +304,15 @@ pub fn rig_picture(
             colour: sections
                 .iter()
                 .find(|s| s.name == rc.name)
-                .map_or(style::MISSING, |s| verdict_colour(&s.verdict)),
+                .map_or(style::MISSING, |s| verdict_colour(s.verdict.kind())),
             hand: rc.kind == CameraKind::Hand,
         })
         .collect();
-    let legend: Vec<(Marker, String)> = [
-        CameraVerdict::Ok,
-        CameraVerdict::Warning(Vec::new()),
-        CameraVerdict::Unsolved(String::new()),
-        CameraVerdict::NoViews,
-    ]
-    .iter()
-    .map(|v| (swatch(verdict_colour(v)), v.word().to_string()))
-    .chain([(Marker::Line(crate::plot::BOARD, 2), "board".to_string())])
-    .collect();
+    let legend: Vec<(Marker, String)> = VerdictKind::ALL
+        .iter()
+        .map(|&k| (swatch(verdict_colour(k)), k.word().to_string()))
+        .chain([(Marker::Line(crate::plot::BOARD, 2), "board".to_string())])
+        .collect();
     let title = format!(
         "{}: the rig at its home pose, cameras where the bundle puts them",
         rig.name

@@ -26,7 +26,7 @@ pub mod verdict;
 
 pub use figures::ReportScale;
 pub use plan::{Section, plan};
-pub use verdict::CameraVerdict;
+pub use verdict::{CameraVerdict, VerdictKind};
 
 /// The file that marks a folder as a tagan report, which a new report may
 /// replace.

@@ -10,7 +10,7 @@ use crate::validation::CameraValidation;
 use super::ReportInput;
 use super::figures::{Picture, readable_labels};
 use super::plan::Section;
-use super::verdict::CameraVerdict;
+use super::verdict::{CameraVerdict, VerdictKind};
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -27,13 +27,13 @@ img{max-width:100%;border:1px solid #ddd;margin:4px}.ok{color:#070}.warning{colo
 .verdict.ok{border-color:#070}.verdict.warning{border-color:#b60}.verdict.unsolved{border-color:#c00}\
 .verdict.noviews{border-color:#999}.first{display:flex;flex-wrap:wrap;gap:1.5em;align-items:flex-start}";
 
-/// The CSS class of a verdict.
-fn class(v: &CameraVerdict) -> &'static str {
-    match v {
-        CameraVerdict::Ok => "ok",
-        CameraVerdict::Warning(_) => "warning",
-        CameraVerdict::Unsolved(_) => "unsolved",
-        CameraVerdict::NoViews => "noviews",
+/// The CSS class of a verdict's kind.
+fn class(k: VerdictKind) -> &'static str {
+    match k {
+        VerdictKind::Ok => "ok",
+        VerdictKind::Warning => "warning",
+        VerdictKind::Unsolved => "unsolved",
+        VerdictKind::NoViews => "noviews",
     }
 }
 
@@ -68,30 +68,31 @@ pub fn page(
 
 /// "9 ok, 2 warning, 1 unsolved" for the whole rig.
 fn counts_line(sections: &[Section<'_>]) -> String {
-    let words = ["ok", "warning", "unsolved", "no views"];
-    let parts: Vec<String> = words
+    let parts: Vec<String> = VerdictKind::ALL
         .iter()
-        .filter_map(|w| {
-            let n = sections.iter().filter(|s| s.verdict.word() == *w).count();
-            (n > 0).then(|| format!("{n} {w}"))
+        .filter_map(|&k| {
+            let n = sections.iter().filter(|s| s.verdict.kind() == k).count();
+            (n > 0).then(|| format!("{n} {}", k.word()))
         })
         .collect();
     format!(
         "<p class=\"verdict {}\">{} cameras: {}</p>",
-        worst_class(sections),
+        class(rig_kind(sections)),
         sections.len(),
         parts.join(", ")
     )
 }
 
-fn worst_class(sections: &[Section<'_>]) -> &'static str {
-    let has = |w: &str| sections.iter().any(|s| s.verdict.word() == w);
-    if has("unsolved") {
-        "unsolved"
-    } else if has("warning") || has("no views") {
-        "warning"
+/// The rig's kind on the counts line: unsolved if any camera is, a
+/// warning if any camera warns or has no views, else ok.
+fn rig_kind(sections: &[Section<'_>]) -> VerdictKind {
+    let has = |k: VerdictKind| sections.iter().any(|s| s.verdict.kind() == k);
+    if has(VerdictKind::Unsolved) {
+        VerdictKind::Unsolved
+    } else if has(VerdictKind::Warning) || has(VerdictKind::NoViews) {
+        VerdictKind::Warning
     } else {
-        "ok"
+        VerdictKind::Ok
     }
 }
 
@@ -126,7 +127,7 @@ fn summary_table(sections: &[Section<'_>]) -> String {
             h,
             "<tr><td class=\"l\"><a href=\"#{n}\">{n}</a></td><td class=\"l {}\">{}</td><td>{views}</td><td>{rms}</td>\
              <td>{p95}</td><td class=\"l\">{worst}</td><td>{cl}</td><td>{sigma}</td></tr>",
-            class(&s.verdict),
+            class(s.verdict.kind()),
             s.verdict.word()
         );
     }
@@ -185,7 +186,7 @@ fn img(p: &Picture) -> String {
 
 /// The verdict line at the top of a section.
 fn verdict_line(s: &Section<'_>) -> String {
-    let c = class(&s.verdict);
+    let c = class(s.verdict.kind());
     let body = match &s.verdict {
         CameraVerdict::Ok => {
             "<b>ok</b>: residuals, coverage and uncertainty within the report's limits.".to_string()
@@ -217,7 +218,6 @@ fn verdict_line(s: &Section<'_>) -> String {
     format!("<p class=\"verdict {c}\">{body}{extra}</p>")
 }
 
-/// One camera's section.
 /// The bundle's lens of a camera (model, intrinsics, distortion) and the
 /// bow of the board it was fitted with, with its 1-sigma.
 fn lens_line(b: &BundleCamera) -> String {
@@ -272,6 +272,8 @@ fn choice_table(c: &crate::bundle::LensChoiceRecord) -> String {
     h
 }
 
+/// One camera's section: its verdict line, numbers, lens, pictures and
+/// worst corners.
 pub fn camera_section(s: &Section<'_>, pictures: &[Picture]) -> String {
     let n = esc(s.name);
     let mut h = format!(
@@ -309,4 +311,46 @@ pub fn camera_section(s: &Section<'_>, pictures: &[Picture]) -> String {
     }
     h.push_str("</div>");
     h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A section with only a name and a verdict.
+    fn section(verdict: CameraVerdict) -> Section<'static> {
+        Section {
+            name: "cam",
+            validation: None,
+            bundle: None,
+            noise_sigma_px: None,
+            coverage: None,
+            uncertainty: None,
+            verdict,
+        }
+    }
+
+    #[test]
+    fn the_counts_line_counts_each_kind_in_order_and_takes_the_worst_class() {
+        let sections = [
+            section(CameraVerdict::NoViews),
+            section(CameraVerdict::Ok),
+            section(CameraVerdict::Warning(vec!["why".into()])),
+            section(CameraVerdict::Ok),
+        ];
+        assert_eq!(
+            counts_line(&sections),
+            "<p class=\"verdict warning\">4 cameras: 2 ok, 1 warning, 1 no views</p>"
+        );
+        let all_ok = [section(CameraVerdict::Ok)];
+        assert_eq!(
+            counts_line(&all_ok),
+            "<p class=\"verdict ok\">1 cameras: 1 ok</p>"
+        );
+        let one_unsolved = [
+            section(CameraVerdict::Warning(Vec::new())),
+            section(CameraVerdict::Unsolved("nominal".into())),
+        ];
+        assert_eq!(rig_kind(&one_unsolved), VerdictKind::Unsolved);
+    }
 }

@@ -40,15 +40,55 @@ pub enum CameraVerdict {
     NoViews,
 }
 
-impl CameraVerdict {
+/// Which of the four verdicts a camera has, without its reasons: what
+/// code compares and counts (the words are only for display).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum VerdictKind {
+    /// [`CameraVerdict::Ok`].
+    Ok,
+    /// [`CameraVerdict::Warning`].
+    Warning,
+    /// [`CameraVerdict::Unsolved`].
+    Unsolved,
+    /// [`CameraVerdict::NoViews`].
+    NoViews,
+}
+
+impl VerdictKind {
+    /// Every kind, in the order the report counts them.
+    pub const ALL: [VerdictKind; 4] = [
+        VerdictKind::Ok,
+        VerdictKind::Warning,
+        VerdictKind::Unsolved,
+        VerdictKind::NoViews,
+    ];
+
     /// The status word (`ok`, `warning`, `unsolved`, `no views`).
-    pub fn word(&self) -> &'static str {
+    pub fn word(self) -> &'static str {
         match self {
-            CameraVerdict::Ok => "ok",
-            CameraVerdict::Warning(_) => "warning",
-            CameraVerdict::Unsolved(_) => "unsolved",
-            CameraVerdict::NoViews => "no views",
+            VerdictKind::Ok => "ok",
+            VerdictKind::Warning => "warning",
+            VerdictKind::Unsolved => "unsolved",
+            VerdictKind::NoViews => "no views",
         }
+    }
+}
+
+impl CameraVerdict {
+    /// Its kind, without the reasons.
+    pub fn kind(&self) -> VerdictKind {
+        match self {
+            CameraVerdict::Ok => VerdictKind::Ok,
+            CameraVerdict::Warning(_) => VerdictKind::Warning,
+            CameraVerdict::Unsolved(_) => VerdictKind::Unsolved,
+            CameraVerdict::NoViews => VerdictKind::NoViews,
+        }
+    }
+
+    /// The status word of its kind (`ok`, `warning`, `unsolved`,
+    /// `no views`), for display.
+    pub fn word(&self) -> &'static str {
+        self.kind().word()
     }
 }
 
@@ -283,7 +323,22 @@ mod tests {
     #[test]
     fn a_camera_within_every_limit_is_ok() {
         assert_eq!(Case::good().verdict(), CameraVerdict::Ok);
+        assert_eq!(Case::good().verdict().kind(), VerdictKind::Ok);
         assert_eq!(Case::good().verdict().word(), "ok");
+    }
+
+    #[test]
+    fn each_verdict_has_its_own_kind_and_word() {
+        let verdicts = [
+            CameraVerdict::Ok,
+            CameraVerdict::Warning(vec!["why".into()]),
+            CameraVerdict::Unsolved("why".into()),
+            CameraVerdict::NoViews,
+        ];
+        let kinds: Vec<VerdictKind> = verdicts.iter().map(CameraVerdict::kind).collect();
+        assert_eq!(kinds, VerdictKind::ALL);
+        let words: Vec<&str> = verdicts.iter().map(CameraVerdict::word).collect();
+        assert_eq!(words, ["ok", "warning", "unsolved", "no views"]);
     }
 
     #[test]
