@@ -306,7 +306,7 @@ fn bench_imaging(filter: &Option<String>, rig: &Rig) {
 
 /// OpenCV's 13-view left set on OpenCV's corners, and a synthetic 40 x 35.
 fn calibration_benches(filter: &Option<String>) {
-    let r = tagan::testdata::opencv_reference("opencv_samples_stereo")
+    let r = tagan_runtime::testdata::opencv_reference("opencv_samples_stereo")
         .expect("the OpenCV samples' reference figures are vendored");
     let set = &r["left"];
     let mut views = Vec::new();
@@ -435,7 +435,7 @@ fn bench_controller(filter: &Option<String>) {
     use tagan::bundle::Bundle;
     use tagan::controller::{CatchController, ControllerConfig};
     use tagan::rig::Rig;
-    use tagan::testdata::{Throw, rig_dir};
+    use tagan_runtime::testdata::{Throw, rig_dir};
 
     let rig = Rig::load(&rig_dir("chiba-mvhand")).expect("rigs/chiba-mvhand");
     let bundle = Bundle::nominal(&rig);
@@ -480,7 +480,7 @@ fn bench_controller(filter: &Option<String>) {
 fn first_plan_starts(
     rig: &Rig,
     bundle: &tagan::bundle::Bundle,
-    throw: &tagan::testdata::Throw,
+    throw: &tagan_runtime::testdata::Throw,
     fresh: &tagan::controller::CatchController,
 ) -> Vec<(
     &'static str,
@@ -489,7 +489,7 @@ fn first_plan_starts(
     usize,
 )> {
     use tagan::controller::{CatchController, ControllerConfig, JointVec, Phase};
-    let ready = tagan::testdata::Throw::ready(rig);
+    let ready = tagan_runtime::testdata::Throw::ready(rig);
     let off = ready + JointVec::from_fn(|i, _| if i < 7 { 0.15 } else { 0.0 });
     let mut far = rig.clone();
     far.catch_region = Some(tagan::rig::CatchRegion {
@@ -521,7 +521,7 @@ fn first_plan_starts(
 /// `before_plan`, with `n_cams` hand images taken 20 ms before (s each).
 fn time_first_plan(
     rig: &Rig,
-    throw: &tagan::testdata::Throw,
+    throw: &tagan_runtime::testdata::Throw,
     before_plan: &tagan::controller::CatchController,
     q: &[f64],
     k: usize,
@@ -561,7 +561,7 @@ fn time_first_plan(
 /// Returns the times (s) and the camera rows used.
 fn time_steady(
     rig: &Rig,
-    throw: &tagan::testdata::Throw,
+    throw: &tagan_runtime::testdata::Throw,
     base: &tagan::controller::CatchController,
     q0: &[f64],
     n_cams: usize,
@@ -695,7 +695,7 @@ fn median_p99_us(times: &mut [f64]) -> (f64, f64) {
 /// after step `k`; returns the controller as it was before that step, the
 /// joints then, and `k`.
 fn run_until(
-    throw: &tagan::testdata::Throw,
+    throw: &tagan_runtime::testdata::Throw,
     mut ctl: tagan::controller::CatchController,
     ready: &tagan::controller::JointVec,
     stop: impl Fn(&tagan::controller::CatchController, usize) -> bool,
@@ -722,7 +722,7 @@ fn run_until(
 /// `n_cams` hand cameras that see it, with the arm at `q`.
 fn servo_frames(
     rig: &Rig,
-    throw: &tagan::testdata::Throw,
+    throw: &tagan_runtime::testdata::Throw,
     q: &[f64],
     t_img: f64,
     n_cams: usize,
@@ -760,7 +760,7 @@ fn bench_handeye(filter: &Option<String>) {
     use tagan::geometry::Vec3;
     {
         // PnP: OpenCV's left sample camera, 9x6 board (54 corners), 0.3 px noise.
-        let cam = tagan::testdata::opencv_left_camera();
+        let cam = tagan_runtime::testdata::opencv_left_camera();
         let pts: Vec<Vec3> = (0..54)
             .map(|i| Vec3::new((i % 9) as f64 * 0.025, (i / 9) as f64 * 0.025, 0.0))
             .collect();
@@ -875,7 +875,7 @@ fn bench_detect(filter: &Option<String>) {
         let opts = DetectOptions::default();
         // Vendored sets always, external ones when TAGAN_TEST_DATA has them.
         let load = |set: &str, rel: &str| {
-            let dir = tagan::testdata::image_set(set).ok_or(())?;
+            let dir = tagan_runtime::testdata::image_set(set).ok_or(())?;
             tagan::capture::load_gray(&dir.join(rel), None).map_err(|_| ())
         };
         if let Ok(img) = load("opencv_samples_stereo", "left01.jpg") {
@@ -908,7 +908,7 @@ fn bench_detect(filter: &Option<String>) {
             );
         }
         // A 320x200 render through the thumb pad's lens, 7x5 board, ~10 px squares.
-        let rig = Rig::load(&tagan::testdata::rig_dir("chiba-mvhand"));
+        let rig = Rig::load(&tagan_runtime::testdata::rig_dir("chiba-mvhand"));
         if let Ok(rig) = rig
             && let Some(cam) = rig.camera("thumb_pad")
         {

@@ -31,15 +31,21 @@
 //!   kinematics only);
 //! * [`sim`]: simulated throws against the true calibration;
 //! * [`workbench`]: the egui window (`tagan gui`, cargo feature `gui`);
-//! * [`testdata`]: where tests and benches find real data, and their shared
-//!   fixtures (not used by the rest of the library).
+//! * `testdata` (test-only, not in the library): where tests and benches
+//!   find real data, and their shared fixtures; integration tests and
+//!   benches name it `tagan_runtime::testdata` (its cargo feature
+//!   `testdata` is on only through the dev-dependencies), the unit tests
+//!   `crate::testdata`.
 
 // The runtime half, under the same paths as before the split.
 #[cfg(unix)]
 pub use tagan_runtime::realtime;
 pub use tagan_runtime::{
-    board, bundle, camera, controller, fsutil, geometry, kinematics, rig, testdata, yaml,
+    board, bundle, camera, controller, fsutil, geometry, kinematics, rig, yaml,
 };
+// The unit tests' data paths and fixtures (never in the library).
+#[cfg(test)]
+use tagan_runtime::testdata;
 pub mod calibrate;
 pub mod capture;
 pub mod detect;

@@ -392,3 +392,58 @@ fn the_scan_sees_grouped_and_relative_imports() {
         Vec::<String>::new()
     );
 }
+
+/// The sections of a manifest (`[dependencies]`, `[features]`, ...), each
+/// with its header and its lines, comments dropped.
+fn manifest_sections(text: &str) -> Vec<(String, Vec<String>)> {
+    let mut out: Vec<(String, Vec<String>)> = vec![(String::new(), Vec::new())];
+    for line in text.lines().map(str::trim) {
+        if line.starts_with('[') {
+            out.push((line.to_string(), Vec::new()));
+        } else if !line.is_empty() && !line.starts_with('#') {
+            out.last_mut().expect("a section").1.push(line.to_string());
+        }
+    }
+    out
+}
+
+/// Where the lines of `manifest` turn the runtime's `testdata` feature on
+/// outside its dev-dependencies (its own declaration `testdata = []`
+/// excepted).
+fn testdata_outside_dev_dependencies(manifest: &str) -> Vec<String> {
+    manifest_sections(manifest)
+        .into_iter()
+        .filter(|(header, _)| header != "[dev-dependencies]")
+        .flat_map(|(header, lines)| {
+            lines
+                .into_iter()
+                .filter(|l| l.contains("testdata") && l != "testdata = []")
+                .map(move |l| format!("{header} {l}"))
+        })
+        .collect()
+}
+
+/// The tests' `testdata` (panicking fixtures) is in no release build: the
+/// runtime declares it only under `cfg(test)` or its feature, and no
+/// manifest turns the feature on but through dev-dependencies.
+#[test]
+fn testdata_is_compiled_only_for_tests_and_benches() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let lib = std::fs::read_to_string(root.join("runtime/src/lib.rs")).unwrap();
+    assert!(
+        lib.contains("#[cfg(any(test, feature = \"testdata\"))]\npub mod testdata;"),
+        "runtime/src/lib.rs declares testdata without its cfg gate"
+    );
+    for manifest in [
+        "Cargo.toml",
+        "runtime/Cargo.toml",
+        "runtime/capi/Cargo.toml",
+    ] {
+        let text = std::fs::read_to_string(root.join(manifest)).unwrap();
+        let bad = testdata_outside_dev_dependencies(&text);
+        assert!(bad.is_empty(), "{manifest} turns testdata on: {bad:?}");
+    }
+    let leaky = "[dependencies]\ntagan-runtime = { path = \"runtime\", features = [\"testdata\"] }\n\
+                 [dev-dependencies]\ntagan-runtime = { path = \"runtime\", features = [\"testdata\"] }\n";
+    assert_eq!(testdata_outside_dev_dependencies(leaky).len(), 1);
+}

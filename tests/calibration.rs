@@ -74,7 +74,7 @@ fn opencv_like(lens: LensModel) -> CalibOptions {
 
 #[test]
 fn opencv_stereo_samples_match_opencv_on_its_corners() {
-    let Some(r) = tagan::testdata::opencv_reference("opencv_samples_stereo") else {
+    let Some(r) = tagan_runtime::testdata::opencv_reference("opencv_samples_stereo") else {
         return;
     };
     for side in ["left", "right"] {
@@ -140,7 +140,7 @@ fn opencv_stereo_samples_match_opencv_on_its_corners() {
 
 #[test]
 fn robust_default_rejects_the_worst_corners_and_says_which() {
-    let Some(r) = tagan::testdata::opencv_reference("opencv_samples_stereo") else {
+    let Some(r) = tagan_runtime::testdata::opencv_reference("opencv_samples_stereo") else {
         return;
     };
     let set = &r["left"];
@@ -165,7 +165,7 @@ fn robust_default_rejects_the_worst_corners_and_says_which() {
 
 #[test]
 fn stereo_baseline_matches_opencv() {
-    let Some(r) = tagan::testdata::opencv_reference("opencv_samples_stereo") else {
+    let Some(r) = tagan_runtime::testdata::opencv_reference("opencv_samples_stereo") else {
         return;
     };
     let s = &r;
@@ -238,7 +238,7 @@ fn stereo_baseline_matches_opencv() {
 
 #[test]
 fn fisheye_set_fits_both_models() {
-    let Some(r) = tagan::testdata::opencv_reference("fisheye_11x8_1280x960") else {
+    let Some(r) = tagan_runtime::testdata::opencv_reference("fisheye_11x8_1280x960") else {
         return;
     };
     let set = &r["mono"];

@@ -111,7 +111,7 @@ fn sim_medians(
     freeze: bool,
     tweak: impl Fn(&mut tagan::controller::ControllerConfig),
 ) -> (f64, f64) {
-    let rig = tagan::testdata::rig("chiba-mvhand");
+    let rig = tagan_runtime::testdata::rig("chiba-mvhand");
     let truth = tagan::synth::perturbed_truth(&rig, 1);
     let mut o = tagan::sim::SimOptions {
         trials: 60,

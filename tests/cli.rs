@@ -10,9 +10,9 @@ use serde_json::Value;
 use common::{json_of, scratch, tagan, tagan_in};
 
 /// The JPEGs of a real image set whose names start with `prefix`
-/// (vendored sets always exist; see `tagan::testdata`).
+/// (vendored sets always exist; see `tagan_runtime::testdata`).
 fn images(set: &str, prefix: &str) -> Vec<String> {
-    let dir = tagan::testdata::image_set(set).expect("a vendored image set");
+    let dir = tagan_runtime::testdata::image_set(set).expect("a vendored image set");
     let mut v: Vec<String> = std::fs::read_dir(dir)
         .unwrap()
         .filter_map(|e| {

@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use tagan::bundle::Bundle;
 use tagan::controller::{CatchController, ControllerConfig, HandMeasurement, Phase, StepInput};
 use tagan::rig::Rig;
-use tagan::testdata::{Throw, rig_dir};
+use tagan_runtime::testdata::{Throw, rig_dir};
 
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);

@@ -410,7 +410,7 @@ fn stereo_rectification_on_real_corners_of_the_opencv_stereo_samples() {
     // reference) and its sub-pixel corners: the exported rectification,
     // through OpenCV's numbers, on real corners. What is left is the
     // calibration's own error (its stereo RMS is 0.44 px), not the export's.
-    let Some(r) = tagan::testdata::opencv_reference("opencv_samples_stereo") else {
+    let Some(r) = tagan_runtime::testdata::opencv_reference("opencv_samples_stereo") else {
         return;
     };
     let st = &r["stereo"]["use_intrinsic_guess_joint_refine"];

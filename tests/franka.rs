@@ -19,7 +19,9 @@ use tagan::rig::Rig;
 
 /// The 12 recorded poses (external data: `None` skips the test).
 fn data_dir() -> Option<PathBuf> {
-    tagan::testdata::external("franka_handeye_charuco/images_commit_0b9fe29/data/captured-data")
+    tagan_runtime::testdata::external(
+        "franka_handeye_charuco/images_commit_0b9fe29/data/captured-data",
+    )
 }
 
 fn opencv_pose(v: &Value) -> Iso3 {
@@ -41,7 +43,7 @@ fn opencv_pose(v: &Value) -> Iso3 {
 fn write_manifest(dir: &Path, tmp: &Path, name: &str, poses: &[usize]) -> PathBuf {
     let mut yaml = format!(
         "board: {{type: charuco, squares_x: 5, squares_y: 7, square_m: 0.034, marker_m: 0.028, dictionary: DICT_6X6_250}}\nrig: {}\ncameras: [wrist]\nframes:\n",
-        tagan::testdata::rig_dir("franka-panda").display()
+        tagan_runtime::testdata::rig_dir("franka-panda").display()
     );
     for k in poses {
         let pose = dir.join(format!("pose_{k:02}"));
@@ -143,7 +145,7 @@ fn franka_held_out_poses_are_predicted_through_the_cli() {
 
 #[test]
 fn franka_eye_in_hand_from_images_matches_opencv() {
-    let rig = Rig::load(&tagan::testdata::rig_dir("franka-panda")).unwrap();
+    let rig = Rig::load(&tagan_runtime::testdata::rig_dir("franka-panda")).unwrap();
     let Some(dir) = data_dir() else {
         return;
     };
@@ -184,7 +186,7 @@ fn franka_eye_in_hand_from_images_matches_opencv() {
         .unwrap();
         cam_from_board.push(sol.cam_from_board);
     }
-    let r = tagan::testdata::opencv_reference("franka_handeye_charuco")
+    let r = tagan_runtime::testdata::opencv_reference("franka_handeye_charuco")
         .expect("the Franka images are here, so is the reference");
     let cv = &r["B_commit0b9fe29_images"]["handeye_from_our_detection"];
     let cv_poses: Vec<(&str, Iso3)> = ["PARK", "HORAUD", "DANIILIDIS"]

@@ -106,7 +106,7 @@ fn checkerboard(cols: usize, rows: usize, square_m: f64) -> BoardSpec {
 
 #[test]
 fn the_default_corners_predict_held_out_opencv_samples_no_worse() {
-    let dir = tagan::testdata::vendored("opencv_samples_stereo");
+    let dir = tagan_runtime::testdata::vendored("opencv_samples_stereo");
     for side in ["left", "right"] {
         let names: Vec<String> = [1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13, 14]
             .iter()
@@ -125,7 +125,7 @@ fn the_default_corners_predict_held_out_opencv_samples_no_worse() {
 
 #[test]
 fn the_default_corners_predict_held_out_fisheye_views_no_worse() {
-    let Some(dir) = tagan::testdata::image_set("fisheye_11x8_1280x960") else {
+    let Some(dir) = tagan_runtime::testdata::image_set("fisheye_11x8_1280x960") else {
         return;
     };
     let names: Vec<String> = (1..=20).map(|k| format!("{k:03}.jpg")).collect();

@@ -22,7 +22,7 @@ use tagan::rig::Rig;
 use tagan::synth::render::{
     Checkerboard, ImageFormation, RayMap, RenderOptions, render_board_with,
 };
-use tagan::testdata;
+use tagan_runtime::testdata;
 
 /// Every model `--model auto` weighs.
 const CANDIDATES: &[LensModel] = LensModel::ALL;
@@ -242,7 +242,7 @@ fn real_sets_choose_the_model_that_predicts_them() {
         ),
     ];
     for (set, ext, prefix, (cols, rows, sq), want) in sets {
-        let Some(dir) = tagan::testdata::image_set(set) else {
+        let Some(dir) = tagan_runtime::testdata::image_set(set) else {
             continue;
         };
         let board = BoardSpec::Checkerboard {
@@ -327,7 +327,7 @@ fn each_new_model_is_recovered_from_its_own_truth() {
 /// the held-out choice solves it; on the same board flat it does not.
 #[test]
 fn a_bowed_board_is_recovered_and_chosen_by_held_out_prediction() {
-    let truth = tagan::testdata::opencv_left_camera();
+    let truth = tagan_runtime::testdata::opencv_left_camera();
     let warp = [0.3e-3, -0.5e-3];
     let mut inside = [0, 0];
     let mut worst: f64 = 0.0;
@@ -384,7 +384,7 @@ fn real_sets_solve_the_bow_and_meet_mrcal() {
         ("fisheye_11x8_1280x960", "", (11, 8, 1.0), 0.0474),
     ];
     for (set, prefix, (cols, rows, sq), mrcal) in sets {
-        let Some(dir) = tagan::testdata::image_set(set) else {
+        let Some(dir) = tagan_runtime::testdata::image_set(set) else {
             continue;
         };
         let board = BoardSpec::Checkerboard {
@@ -535,7 +535,7 @@ fn each_new_model_is_recovered_from_renders_of_its_own_truth() {
 /// 5 of 6 seeds, and the held-out choice solves it every time.
 #[test]
 fn a_bowed_board_is_recovered_from_renders() {
-    let truth = tagan::testdata::opencv_left_camera();
+    let truth = tagan_runtime::testdata::opencv_left_camera();
     let bow = [0.3e-3, -0.5e-3];
     let board = BoardSpec::Checkerboard {
         cols: 8,

@@ -19,7 +19,7 @@ use tagan::synth::capture_plan::{
 use tagan::synth::predict::{NOMINAL_CORNER_NOISE_PX, Prediction, predict, solve_session};
 
 fn rig() -> Rig {
-    tagan::testdata::rig("chiba-mvhand")
+    tagan_runtime::testdata::rig("chiba-mvhand")
 }
 
 fn worst_mm(p: &Prediction) -> f64 {

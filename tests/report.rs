@@ -26,7 +26,7 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn shipped() -> (Rig, Bundle) {
-    let rig = tagan::testdata::rig("chiba-mvhand");
+    let rig = tagan_runtime::testdata::rig("chiba-mvhand");
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("calibrations/chiba-mvhand.yaml");
     let bundle = Bundle::load(&path, &rig).unwrap();
     (rig, bundle)

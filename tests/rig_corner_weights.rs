@@ -33,7 +33,7 @@ const FRAMES: usize = 18;
 
 /// The bundled rig cut down to [`CAMERAS`] and the world (hand) board.
 fn rig() -> Rig {
-    let mut rig = tagan::testdata::rig("chiba-mvhand");
+    let mut rig = tagan_runtime::testdata::rig("chiba-mvhand");
     rig.cameras.retain(|c| CAMERAS.contains(&c.name.as_str()));
     rig.targets.retain(|t| t.name == "hand_board");
     for t in &mut rig.targets {

@@ -15,7 +15,7 @@ use tagan::rig::{CameraKind, Rig};
 use tagan::synth::{SynthOptions, synthesize, true_corners};
 
 fn rig() -> Rig {
-    tagan::testdata::rig("chiba-mvhand")
+    tagan_runtime::testdata::rig("chiba-mvhand")
 }
 
 fn scratch(name: &str) -> PathBuf {

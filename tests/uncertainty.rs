@@ -13,7 +13,7 @@ use tagan::geometry::{Iso3, iso_from_rotvec, perturb_left};
 use tagan::rig::Rig;
 
 fn rig() -> Rig {
-    tagan::testdata::rig("chiba-mvhand")
+    tagan_runtime::testdata::rig("chiba-mvhand")
 }
 
 fn shipped() -> Bundle {

@@ -148,7 +148,7 @@ fn rms(z: &[f64]) -> f64 {
 #[test]
 fn error_over_sigma_has_unit_rms_over_fresh_seeds() {
     let start = Instant::now();
-    let rig = tagan::testdata::rig("chiba-mvhand");
+    let rig = tagan_runtime::testdata::rig("chiba-mvhand");
     let mut zs = Zs::new();
     let mut proj = BTreeMap::new();
     let mut unsolved = 0;

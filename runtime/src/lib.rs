@@ -17,8 +17,10 @@
 //! * [`fsutil`], [`yaml`]: atomic writes, the one YAML reader;
 //! * [`realtime`]: the monotonic clock, absolute-deadline sleeping,
 //!   real-time scheduling, a loop's statistics;
-//! * [`testdata`]: where tests and benches find real data, and their shared
-//!   fixtures.
+//! * `testdata` (test-only: compiled under `cfg(test)` or the cargo
+//!   feature `testdata`, which only the workspace's dev-dependencies turn
+//!   on, never a release build): where tests and benches find real data,
+//!   and their shared fixtures, which panic on a broken clone.
 
 pub mod board;
 pub mod bundle;
@@ -30,5 +32,6 @@ pub mod kinematics;
 #[cfg(unix)]
 pub mod realtime;
 pub mod rig;
+#[cfg(any(test, feature = "testdata"))]
 pub mod testdata;
 pub mod yaml;

@@ -12,8 +12,11 @@
 //!   harness's capture) and passes; under `TAGAN_REQUIRE_TEST_DATA=1`
 //!   (set by `.ci/run`) it fails instead, so CI never skips silently.
 //!
-//! Compiled into the library so that unit tests, integration tests and
-//! benches share one copy; nothing outside tests uses it.
+//! Test-only: compiled under `cfg(test)` (this crate's unit tests) or the
+//! cargo feature `testdata`, which the workspace turns on only through its
+//! dev-dependencies, so unit tests, integration tests and benches of every
+//! crate share one copy and no release build contains it. Its helpers
+//! panic on a broken clone, as a test should.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
