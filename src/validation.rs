@@ -15,6 +15,10 @@
 //!   bundle's lenses and poses, against where the kinematics puts it
 //!   (`T(q) tool_from_board P` for a tool-carried board).
 
+pub mod coverage;
+
+pub use coverage::CoverageGrid;
+
 use std::collections::BTreeMap;
 
 use nalgebra::{Point3, Vector2};
@@ -143,6 +147,18 @@ pub struct CameraValidation {
     /// Image size.
     #[serde(skip)]
     pub resolution: [u32; 2],
+}
+
+impl CameraValidation {
+    /// The coverage grid of its corners, view by view (each view counted
+    /// once per cell).
+    pub fn coverage(&self) -> CoverageGrid {
+        let mut by_view: BTreeMap<usize, Vec<[f64; 2]>> = BTreeMap::new();
+        for c in &self.vectors {
+            by_view.entry(c.frame).or_default().push(c.pixel);
+        }
+        CoverageGrid::of(self.resolution, by_view.values().map(Vec::as_slice))
+    }
 }
 
 /// A bundle's validation on a capture set.

@@ -447,3 +447,19 @@ fn testdata_is_compiled_only_for_tests_and_benches() {
                  [dev-dependencies]\ntagan-runtime = { path = \"runtime\", features = [\"testdata\"] }\n";
     assert_eq!(testdata_outside_dev_dependencies(leaky).len(), 1);
 }
+
+/// The report's judgement (its plan of sections and their verdicts)
+/// reads the validation, never the pictures: the coverage grid it judges
+/// from is `validation::coverage`, which `plot` only draws.
+#[test]
+fn the_reports_verdicts_judge_without_the_plot_module() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    for file in ["report/verdict.rs", "report/plan.rs", "validation.rs"] {
+        let used = names_used(&code(&src.join(file)), &module_path(Path::new(file)));
+        assert!(!used.contains("plot"), "{file} uses plot: {used:?}");
+    }
+    for f in sources(&src.join("validation")) {
+        let text = code(&f);
+        assert!(!text.contains("crate::plot"), "{} uses plot", f.display());
+    }
+}

@@ -359,9 +359,8 @@ fn residual_pictures_stay_on_the_canvas_at_any_size() {
 #[test]
 fn every_other_figure_stays_on_the_canvas_with_long_names_and_wide_ranges() {
     use tagan::plot::style::{BLUE, ORANGE};
-    use tagan::plot::{
-        CoverageGrid, CoverageMap, HBarPanel, HBars, Lines, Series, UncertaintyMapFigure,
-    };
+    use tagan::plot::{CoverageMap, HBarPanel, HBars, Lines, Series, UncertaintyMapFigure};
+    use tagan::validation::CoverageGrid;
     let long = "camera_with_a_name_long_enough_to_run_off_any_reasonable_canvas ".repeat(3);
     for scale in [1e-6, 1.0, 1e7] {
         let pts: Vec<(f64, f64)> = (0..200)

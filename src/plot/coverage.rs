@@ -1,7 +1,6 @@
-//! Where in the image a camera saw corners: a grid over the image
-//! counting the views with at least one corner in each cell (the lens is
-//! only known where corners were seen; the distortion is extrapolated
-//! elsewhere), and its picture.
+//! The picture of where in the image a camera saw corners: the
+//! [`CoverageGrid`] (a judgement concept, computed in
+//! [`crate::validation::coverage`]) drawn cell by cell.
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
@@ -10,81 +9,7 @@ use super::image_axes::{ImageMargins, image_border, image_chart};
 use super::legend::{COLOUR_BAR_W, ColourBar, Marker, TITLE_H, legend_row, title_plot_key};
 use super::style::{self, nice_ceil, ramp};
 use super::{Figure, e2s};
-
-/// Views with corners per image cell.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CoverageGrid {
-    /// Image size.
-    pub resolution: [u32; 2],
-    /// Cells across.
-    pub cols: usize,
-    /// Cells down.
-    pub rows: usize,
-    /// Per cell (row-major): views with a corner in it.
-    pub views: Vec<usize>,
-}
-
-/// Cells across the image; the rows follow its aspect.
-pub const COVERAGE_COLS: usize = 16;
-
-impl CoverageGrid {
-    /// The grid of `views` (each the corner pixels of one view) over an
-    /// image of `resolution`; corners outside the image are not counted.
-    pub fn of<'a>(resolution: [u32; 2], views: impl IntoIterator<Item = &'a [[f64; 2]]>) -> Self {
-        let (w, h) = (
-            f64::from(resolution[0].max(1)),
-            f64::from(resolution[1].max(1)),
-        );
-        let cols = COVERAGE_COLS;
-        let rows = ((cols as f64 * h / w).round() as usize).clamp(4, 2 * COVERAGE_COLS);
-        let mut grid = CoverageGrid {
-            resolution,
-            cols,
-            rows,
-            views: vec![0; cols * rows],
-        };
-        for view in views {
-            let mut seen = vec![false; cols * rows];
-            for k in view.iter().filter_map(|p| grid.cell_of(*p)) {
-                seen[k] = true;
-            }
-            for (g, s) in grid.views.iter_mut().zip(seen) {
-                *g += usize::from(s);
-            }
-        }
-        grid
-    }
-
-    /// The row-major cell holding pixel `p` (`None`: outside the image).
-    pub fn cell_of(&self, p: [f64; 2]) -> Option<usize> {
-        let (w, h) = (
-            f64::from(self.resolution[0].max(1)),
-            f64::from(self.resolution[1].max(1)),
-        );
-        let (gx, gy) = (
-            (p[0] + 0.5) / w * self.cols as f64,
-            (p[1] + 0.5) / h * self.rows as f64,
-        );
-        ((0.0..self.cols as f64).contains(&gx) && (0.0..self.rows as f64).contains(&gy))
-            .then(|| gy as usize * self.cols + gx as usize)
-    }
-
-    /// The share of cells with a corner in at least one view.
-    pub fn covered_fraction(&self) -> f64 {
-        self.views.iter().filter(|v| **v > 0).count() as f64 / self.views.len().max(1) as f64
-    }
-
-    /// The share of cells in the outer ring (where distortion is largest)
-    /// with a corner.
-    pub fn border_fraction(&self) -> f64 {
-        let ring: Vec<usize> = (0..self.rows)
-            .flat_map(|r| (0..self.cols).map(move |c| (c, r)))
-            .filter(|&(c, r)| c == 0 || r == 0 || c + 1 == self.cols || r + 1 == self.rows)
-            .map(|(c, r)| self.views[r * self.cols + c])
-            .collect();
-        ring.iter().filter(|v| **v > 0).count() as f64 / ring.len().max(1) as f64
-    }
-}
+use crate::validation::CoverageGrid;
 
 /// The picture of a [`CoverageGrid`].
 pub struct CoverageMap<'a> {

@@ -31,7 +31,7 @@ pub mod style;
 mod uncertainty_map;
 
 pub use bars::{HBarPanel, HBars, ViewRmsBars};
-pub use coverage::{CoverageGrid, CoverageMap};
+pub use coverage::CoverageMap;
 pub use histogram::ResidualHistogram;
 pub use lines::{Lines, Series};
 pub use residual_field::{CornerMark, FieldCorner, ResidualField};

@@ -2,9 +2,8 @@
 //! what it is judged from and its verdict.
 
 use crate::bundle::BundleCamera;
-use crate::plot::CoverageGrid;
 use crate::projection_uncertainty::CameraUncertainty;
-use crate::validation::CameraValidation;
+use crate::validation::{CameraValidation, CoverageGrid};
 
 use super::ReportInput;
 use super::verdict::{CameraVerdict, Evidence, judge};
@@ -51,7 +50,7 @@ pub fn plan<'a>(input: &ReportInput<'a>) -> Vec<Section<'a>> {
                 })
                 .map(|r| r / std::f64::consts::SQRT_2);
             let uncertainty = input.maps.iter().find(|m| m.camera == name);
-            let coverage = validation.map(coverage_of);
+            let coverage = validation.map(CameraValidation::coverage);
             let verdict = match (unsolved(bundle, validation), validation, &coverage) {
                 (Some(why), _, _) => CameraVerdict::Unsolved(why),
                 (None, Some(v), Some(cov)) => judge(&Evidence {
@@ -94,13 +93,4 @@ fn unsolved(
             notes.join("; ")
         }
     })
-}
-
-/// The coverage grid of a camera's corners, view by view.
-fn coverage_of(v: &CameraValidation) -> CoverageGrid {
-    let mut by_view: std::collections::BTreeMap<usize, Vec<[f64; 2]>> = Default::default();
-    for c in &v.vectors {
-        by_view.entry(c.frame).or_default().push(c.pixel);
-    }
-    CoverageGrid::of(v.resolution, by_view.values().map(Vec::as_slice))
 }

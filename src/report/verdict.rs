@@ -3,9 +3,8 @@
 //! (the set has no corner of it). Each reason names the figure that
 //! tripped it and the limit.
 
-use crate::plot::CoverageGrid;
 use crate::projection_uncertainty::CameraUncertainty;
-use crate::validation::CameraValidation;
+use crate::validation::{CameraValidation, CoverageGrid};
 
 /// A held-out RMS this many times the calibration's own is a warning:
 /// the model predicts new views worse than the corners it was fitted to.

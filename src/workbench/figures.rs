@@ -11,12 +11,13 @@ use std::path::{Path, PathBuf};
 use super::residuals::ViewFit;
 use super::uncertainty::MapCache;
 use crate::plot::{
-    CornerMark, CoverageGrid, CoverageMap, FieldCorner, Figure, ResidualField, ResidualHistogram,
+    CornerMark, CoverageMap, FieldCorner, Figure, ResidualField, ResidualHistogram,
     UncertaintyMapFigure, ViewRmsBars, write_figure,
 };
 use crate::projection_uncertainty::CameraMap;
 use crate::report::ReportScale;
 use crate::report::verdict::{OUTLIER_SIGMAS, WORST_VIEW_RATIO};
+use crate::validation::CoverageGrid;
 
 /// What to draw: one rig camera's views as the window last computed them.
 pub struct CameraFigures<'a> {

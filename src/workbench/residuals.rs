@@ -23,9 +23,9 @@ use crate::calibrate::rig_solve::RigData;
 use crate::camera::CameraModel;
 use crate::capture::CaptureSet;
 use crate::geometry::Iso3;
-use crate::plot::CoverageGrid;
 use crate::rig::{CameraKind, Rig};
 use crate::rig_scene::tool_pose;
+use crate::validation::CoverageGrid;
 
 /// One corner: where it was found and where the bundle puts it.
 #[derive(Debug, Clone, Copy, PartialEq)]
