@@ -15,14 +15,16 @@
 //!   `world_from_cam`.
 //!
 //! Origins are `xyz` (m) and URDF fixed-axis `rpy` (rad, `R = Rz(yaw)
-//! Ry(pitch) Rx(roll)`), every number in its shortest round-trip form.
+//! Ry(pitch) Rx(roll)`) by [`xyz_rpy_of`], the inverse of the URDF
+//! reader's `pose_from_xyz_rpy`, every number in its shortest round-trip
+//! form.
 //! `static_transforms.launch.py`: one `tf2_ros static_transform_publisher`
 //! node per camera with the same parent, child and transform (translation
 //! and quaternion, the ROS 2 Humble+ named arguments).
 
 use super::{ExportCamera, ExportError, ExportFile, ExportInput, FingerCamera, UNSOLVED_MARK, num};
 use crate::geometry::Iso3;
-use crate::rig::PosePrint;
+use crate::kinematics::urdf::xyz_rpy_of;
 
 /// The link the snippet adds for `camera`.
 pub fn optical_frame(camera: &str) -> String {
@@ -106,7 +108,7 @@ fn urdf_text(
         b.rig.name
     );
     for (c, parent, pose) in frames {
-        let p = PosePrint::of(pose);
+        let (xyz, rpy) = xyz_rpy_of(pose);
         let link = optical_frame(&c.name);
         if c.unsolved {
             s.push_str(&format!("  <!-- {}: {UNSOLVED_MARK} -->\n", c.name));
@@ -118,12 +120,12 @@ fn urdf_text(
         s.push_str(&format!(
             "  <link name=\"{link}\"/>\n  <joint name=\"{}_optical_joint\" type=\"fixed\">\n    <parent link=\"{parent}\"/>\n    <child link=\"{link}\"/>\n    <origin xyz=\"{} {} {}\" rpy=\"{} {} {}\"/>\n  </joint>\n",
             c.name,
-            num(p.xyz[0]),
-            num(p.xyz[1]),
-            num(p.xyz[2]),
-            num(p.rpy[0]),
-            num(p.rpy[1]),
-            num(p.rpy[2]),
+            num(xyz[0]),
+            num(xyz[1]),
+            num(xyz[2]),
+            num(rpy[0]),
+            num(rpy[1]),
+            num(rpy[2]),
         ));
     }
     s.push_str("</robot>\n");
@@ -170,4 +172,44 @@ fn launch_text(
     }
     s.push_str("    ])\n");
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bundle::Bundle;
+    use crate::export::ExportOptions;
+    use crate::kinematics::urdf::pose_from_xyz_rpy;
+    use crate::rig::Rig;
+
+    /// The shipped bundle's export input on its bundled rig.
+    fn shipped() -> (Rig, Bundle) {
+        let rig = crate::testdata::rig("chiba-mvhand");
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+        let bundle = Bundle::load(&root.join("calibrations/chiba-mvhand.yaml"), &rig).unwrap();
+        (rig, bundle)
+    }
+
+    #[test]
+    fn each_written_origin_reads_back_through_urdf_rs_as_its_pose() {
+        let (rig, bundle) = shipped();
+        let opts = ExportOptions {
+            include_unsolved: true,
+            cameras: Vec::new(),
+        };
+        let input = ExportInput::new(&bundle, &rig, &opts).unwrap();
+        let frames = frames_of(&input).unwrap();
+        let text = urdf_text(&input, &frames, &input.finger_cameras().unwrap());
+        let robot = urdf_rs::read_from_string(&text).unwrap();
+        assert_eq!(robot.joints.len(), frames.len());
+        for (c, parent, pose) in &frames {
+            let name = format!("{}_optical_joint", c.name);
+            let j = robot.joints.iter().find(|j| j.name == name).unwrap();
+            assert_eq!(&j.parent.link, parent);
+            let back = pose_from_xyz_rpy(&j.origin.xyz.0, &j.origin.rpy.0);
+            let dt = (back.translation.vector - pose.translation.vector).norm();
+            let dr = back.rotation.angle_to(&pose.rotation);
+            assert!(dt < 1e-12 && dr < 1e-12, "{name}: {dt} m, {dr} rad");
+        }
+    }
 }

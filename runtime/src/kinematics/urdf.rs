@@ -37,6 +37,20 @@ pub fn pose_from_xyz_rpy(xyz: &[f64; 3], rpy: &[f64; 3]) -> Iso3 {
     Iso3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), rz * ry * rx)
 }
 
+/// The URDF origin of `pose`: `xyz` (m) and fixed-axis `rpy` (rad,
+/// `R = Rz(yaw) Ry(pitch) Rx(roll)`), the inverse of
+/// [`pose_from_xyz_rpy`] (pitch in `[-pi/2, pi/2]`). Negative zeros are
+/// made positive, so that a written origin never reads `-0`.
+pub fn xyz_rpy_of(pose: &Iso3) -> ([f64; 3], [f64; 3]) {
+    let t = pose.translation.vector;
+    let (roll, pitch, yaw) = pose.rotation.euler_angles();
+    let positive_zero = |x: f64| x + 0.0;
+    (
+        [t.x, t.y, t.z].map(positive_zero),
+        [roll, pitch, yaw].map(positive_zero),
+    )
+}
+
 /// URDF text parsed by urdf-rs, after [`xml_depth`](super::xml_depth)'s
 /// bound on its nesting (a deeper file would overflow urdf-rs's stack):
 /// every reader of a URDF goes through here. `source` names the file in

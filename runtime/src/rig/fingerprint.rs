@@ -17,6 +17,7 @@ use sha2::{Digest, Sha256};
 use super::RigFile;
 use crate::board::{BoardSpec, Mount};
 use crate::geometry::Iso3;
+use crate::kinematics::urdf::xyz_rpy_of;
 use crate::kinematics::{JointInfo, KinematicsError, Robot};
 
 /// A rigid transform as numbers: translation (m) and URDF fixed-axis
@@ -31,15 +32,12 @@ pub struct PosePrint {
 }
 
 impl PosePrint {
-    /// The numbers of `pose` (negative zeros made positive, so that `-0`
-    /// and `0` in a file are the same rig).
+    /// The numbers of `pose`, as a URDF origin reads them
+    /// ([`xyz_rpy_of`]: negative zeros made positive, so that `-0` and `0`
+    /// in a file are the same rig).
     pub fn of(pose: &Iso3) -> PosePrint {
-        let t = pose.translation.vector;
-        let (r, p, y) = pose.rotation.euler_angles();
-        PosePrint {
-            xyz: [t.x, t.y, t.z].map(canon),
-            rpy: [r, p, y].map(canon),
-        }
+        let (xyz, rpy) = xyz_rpy_of(pose);
+        PosePrint { xyz, rpy }
     }
 }
 

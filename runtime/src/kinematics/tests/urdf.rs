@@ -232,3 +232,42 @@ fn a_long_chain_loads_and_builds_in_linear_time() {
     assert_eq!(r.root_link(), "l0");
     assert!(took.as_secs_f64() < 2.0, "{n} links took {took:?}");
 }
+
+#[test]
+fn an_origins_xyz_rpy_reads_back_as_its_pose_and_never_as_minus_zero() {
+    use crate::kinematics::urdf::{pose_from_xyz_rpy, xyz_rpy_of};
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let pi = std::f64::consts::PI;
+    for k in 0..200 {
+        // Pitch up to the gimbal lock at +-pi/2, the last few on it.
+        let half = if k >= 195 {
+            pi / 2.0
+        } else {
+            rng.random_range(0.0..pi / 2.0)
+        };
+        let xyz = [0; 3].map(|_| rng.random_range(-1.0..1.0));
+        let rpy = [
+            rng.random_range(-pi..pi),
+            half * if rng.random_bool(0.5) { 1.0 } else { -1.0 },
+            rng.random_range(-pi..pi),
+        ];
+        let pose = pose_from_xyz_rpy(&xyz, &rpy);
+        let (x, r) = xyz_rpy_of(&pose);
+        let back = pose_from_xyz_rpy(&x, &r);
+        let dt = (back.translation.vector - pose.translation.vector).norm();
+        let dr = back.rotation.angle_to(&pose.rotation);
+        assert!(
+            dt < 1e-15 && dr < 1e-12,
+            "{xyz:?} {rpy:?}: {dt} m, {dr} rad"
+        );
+        assert!(r[1].abs() <= pi / 2.0 + 1e-15, "pitch {}", r[1]);
+    }
+    let turned = pose_from_xyz_rpy(&[-0.0, 0.0, -0.0], &[0.0, -0.0, 0.0]);
+    let (x, r) = xyz_rpy_of(&turned);
+    assert!(
+        x.iter()
+            .chain(&r)
+            .all(|v| *v == 0.0 && v.is_sign_positive()),
+        "{x:?} {r:?}"
+    );
+}
