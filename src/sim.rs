@@ -31,6 +31,7 @@ pub mod scenario;
 pub mod sensors;
 pub mod study;
 mod throw;
+pub mod truth_file;
 pub mod world;
 
 use rand::Rng;
@@ -48,6 +49,7 @@ use crate::rig::Rig;
 
 pub use scenario::{Scenario, StartPose, Thrower, ready_pose};
 use sensors::World;
+pub use truth_file::{TruthFile, TruthSource, find_truth};
 use world::WorldSpec;
 
 /// Errors setting up a simulation.

@@ -318,12 +318,7 @@ impl Workbench {
         self.open_view = None;
         self.rig_frame = 0;
         self.textures.clear();
-        if self.catch.truth_field.is_empty()
-            && let Some(t) = path.parent().map(|d| d.join("truth.yaml"))
-            && t.exists()
-        {
-            self.catch.truth_field = t.display().to_string();
-        }
+        self.fill_catch_truth();
         if self.export.path_field.is_empty()
             && let (Some(rig), Some(dir)) = (&self.rig, path.parent())
         {
@@ -347,7 +342,41 @@ impl Workbench {
         self.bundle_origin = BundleOrigin::File(path.to_path_buf());
         self.calibration = None;
         self.refresh_residuals();
+        self.fill_catch_truth();
         Ok(())
+    }
+
+    /// The file of the current bundle, if it was loaded from one.
+    fn bundle_path(&self) -> Option<&Path> {
+        match &self.bundle_origin {
+            BundleOrigin::File(p) => Some(p),
+            BundleOrigin::Nominal | BundleOrigin::Solved => None,
+        }
+    }
+
+    /// The manifest of the loaded capture set.
+    fn captures_path(&self) -> Option<&Path> {
+        self.set.as_deref().map(|s| s.path.as_path())
+    }
+
+    /// Fills the Catch tab's truth with the one found beside the loaded
+    /// bundle or capture set, unless a truth was typed.
+    fn fill_catch_truth(&mut self) {
+        let bundle = self.bundle_path().map(Path::to_path_buf);
+        let captures = self.captures_path().map(Path::to_path_buf);
+        self.catch
+            .fill_truth(bundle.as_deref(), captures.as_deref());
+    }
+
+    /// The truth the Catch tab runs with, and how it was had: the typed
+    /// path, else the one [`crate::sim::find_truth`] finds beside the
+    /// loaded bundle or capture set (the rule `tagan catch` follows).
+    pub fn catch_truth(&self) -> Option<crate::sim::TruthFile> {
+        crate::sim::find_truth(
+            self.catch.typed_truth().as_deref(),
+            self.bundle_path(),
+            self.captures_path(),
+        )
     }
 
     /// Recomputes the residuals of the current bundle on the current

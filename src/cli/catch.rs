@@ -7,7 +7,7 @@ use anyhow::{Context, Result, bail};
 use tagan::bundle::Bundle;
 use tagan::rig::Rig;
 use tagan::sim::study::{StudyReport, run_study, write_study_plot};
-use tagan::sim::{CatchReport, Scenario, SimOptions, plot_trial, run_trials};
+use tagan::sim::{CatchReport, Scenario, SimOptions, find_truth, plot_trial, run_trials};
 
 use super::values::count;
 
@@ -72,18 +72,6 @@ pub struct CatchArgs {
     #[cfg(unix)]
     #[command(flatten)]
     pub remote_args: remote::RemoteArgs,
-}
-
-/// The truth a bundle was made from: `truth.yaml` beside its capture set,
-/// or `NAME.truth.yaml` beside the bundle.
-fn default_truth(bundle: Option<&Path>, b: Option<&Bundle>) -> Option<PathBuf> {
-    let beside = bundle.map(|p| p.with_extension("truth.yaml"));
-    if let Some(p) = beside.filter(|p| p.exists()) {
-        return Some(p);
-    }
-    let cs = b?.provenance.capture_set.as_ref()?;
-    let p = Path::new(cs).parent()?.join("truth.yaml");
-    p.exists().then_some(p)
 }
 
 /// Runs the Monte Carlo throws.
@@ -164,12 +152,15 @@ fn remote_throws(args: &CatchArgs, opts: &SimOptions, truth: Option<&Path>) -> R
 }
 
 /// The true calibration the world is imaged with (`--truth`, else the
-/// bundle's [`default_truth`]) and where it was read from.
+/// one [`find_truth`] finds beside the bundle or its capture set) and
+/// where it was read from.
 fn truth_of(args: &CatchArgs, rig: &Rig, bundle: &Bundle) -> Result<(Bundle, Option<PathBuf>)> {
-    let truth_path = args
-        .truth
-        .clone()
-        .or_else(|| default_truth(args.bundle.as_deref(), (!args.nominal).then_some(bundle)));
+    let capture_set = (!args.nominal)
+        .then_some(bundle.provenance.capture_set.as_deref())
+        .flatten()
+        .map(Path::new);
+    let truth_path =
+        find_truth(args.truth.as_deref(), args.bundle.as_deref(), capture_set).map(|t| t.path);
     let truth = match &truth_path {
         Some(p) => Bundle::load(p, rig)?,
         None => bail!(

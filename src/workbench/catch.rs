@@ -5,7 +5,7 @@
 //! success rate with and without servoing; and the study
 //! ([`crate::sim::study`]): what each calibration buys, as a table.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use eframe::egui;
 use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints};
@@ -14,13 +14,18 @@ use super::Workbench;
 use super::jobs::{CatchInput, CatchOutput, Job, StudyOutput, spawn_catch, spawn_study};
 use crate::bundle::Bundle;
 use crate::sim::study::StudyResult;
-use crate::sim::{Scenario, SimOptions, TraceSample};
+use crate::sim::{Scenario, SimOptions, TraceSample, find_truth};
 
 /// The Catch tab's state.
 #[derive(Clone)]
 pub struct CatchState {
-    /// The world's true calibration (e.g. `truth.yaml` of a synthetic set).
+    /// The world's true calibration: typed, or filled in by the tab with
+    /// the truth [`find_truth`] finds beside the loaded bundle or capture
+    /// set.
     pub truth_field: String,
+    /// The path the tab filled [`CatchState::truth_field`] with itself
+    /// (`None`: it filled nothing); any other text in it was typed.
+    pub truth_filled: Option<PathBuf>,
     /// Monte Carlo throws.
     pub trials: usize,
     /// Seed.
@@ -41,6 +46,7 @@ impl Default for CatchState {
     fn default() -> Self {
         Self {
             truth_field: String::new(),
+            truth_filled: None,
             trials: 200,
             seed: 1,
             scenario: Scenario::Paper,
@@ -53,6 +59,28 @@ impl Default for CatchState {
 }
 
 impl CatchState {
+    /// The truth path the user typed, if the field holds one (not empty,
+    /// not what the tab filled in).
+    pub fn typed_truth(&self) -> Option<PathBuf> {
+        let field = self.truth_field.trim();
+        let filled = self.truth_filled.as_deref().map(Path::to_path_buf);
+        (!field.is_empty() && filled != Some(PathBuf::from(field))).then(|| PathBuf::from(field))
+    }
+
+    /// Fills the truth field with the truth found beside `bundle` or the
+    /// capture set `capture_set` (or empties it when none is), unless the
+    /// user typed one.
+    pub fn fill_truth(&mut self, bundle: Option<&Path>, capture_set: Option<&Path>) {
+        if self.typed_truth().is_some() {
+            return;
+        }
+        self.truth_filled = find_truth(None, bundle, capture_set).map(|t| t.path);
+        self.truth_field = self
+            .truth_filled
+            .as_ref()
+            .map_or(String::new(), |p| p.display().to_string());
+    }
+
     /// Takes a finished simulation.
     pub fn apply(&mut self, out: CatchOutput) {
         self.result = Some(std::sync::Arc::new(out));
@@ -102,6 +130,9 @@ fn launch(
     }
 }
 
+/// What the tab says when it has no truth to image the world with.
+const NO_TRUTH: &str = "give the world's true calibration (truth bundle): none beside the bundle (NAME.truth.yaml) or the capture set (truth.yaml)";
+
 /// The rig, the truth, the current bundle and the tab's options; `None`
 /// (with the reason shown) if something is missing.
 fn input(wb: &mut Workbench) -> Option<CatchInput> {
@@ -113,17 +144,14 @@ fn input(wb: &mut Workbench) -> Option<CatchInput> {
         wb.catch.error = Some("load a rig (and a bundle or solve) first".into());
         return None;
     };
-    let tp = PathBuf::from(wb.catch.truth_field.trim());
-    if wb.catch.truth_field.trim().is_empty() {
-        wb.catch.error = Some(
-            "give the world's true calibration (truth bundle), e.g. truth.yaml beside a synthetic capture set".into(),
-        );
+    let Some(found) = wb.catch_truth() else {
+        wb.catch.error = Some(NO_TRUTH.into());
         return None;
-    }
-    let truth = match Bundle::load(&tp, &rig) {
+    };
+    let truth = match Bundle::load(&found.path, &rig) {
         Ok(t) => t,
         Err(e) => {
-            wb.catch.error = Some(format!("truth: {e}"));
+            wb.catch.error = Some(format!("{found}: {e}"));
             return None;
         }
     };
@@ -210,6 +238,10 @@ fn controls(wb: &mut Workbench, ui: &mut egui::Ui) {
             start_study(wb, Some(ctx));
         }
     });
+    match wb.catch_truth() {
+        Some(t) => ui.label(t.to_string()),
+        None => ui.label(NO_TRUTH),
+    };
 }
 
 fn scenario_name(s: Scenario) -> &'static str {

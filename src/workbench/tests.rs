@@ -499,6 +499,56 @@ fn broken_files_at_start_show_errors_and_keep_state() {
 }
 
 #[test]
+fn catch_tab_finds_the_truth_beside_the_shipped_bundle_and_a_typed_one_overrides_it() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let bundle_path = root.join("calibrations/chiba-mvhand.yaml");
+    let truth_path = root.join("calibrations/chiba-mvhand.truth.yaml");
+    let wb = Workbench::new(Some(rig_dir()), None, Some(bundle_path.clone()));
+    let mut h = harness(wb);
+    h.run_steps(2);
+    assert!(h.state().errors.is_empty(), "{:?}", h.state().errors);
+    // Filled in without typing, and said where it came from.
+    assert_eq!(
+        h.state().catch.truth_field,
+        truth_path.display().to_string()
+    );
+    h.get_by_label("Catch").click();
+    h.run_steps(2);
+    let said = format!("truth: {} (found beside the bundle)", truth_path.display());
+    h.get_by_label(&said);
+    // It runs on it.
+    h.state_mut().catch.trials = 2;
+    h.state_mut().catch.scenario = crate::sim::Scenario::Easy;
+    h.get_by_label("Run catch").click();
+    h.step();
+    wait_for_job(&mut h, Duration::from_secs(120));
+    assert!(
+        h.state().catch.error.is_none(),
+        "{:?}",
+        h.state().catch.error
+    );
+    assert!(h.state().catch.result.is_some());
+    // A typed path overrides it, and a bundle loaded later keeps it.
+    let typed = root.join("nowhere/typed.truth.yaml");
+    type_into(
+        &mut h,
+        "Truth bundle (the world)",
+        &typed.display().to_string(),
+    );
+    h.get_by_label(&format!("truth: {} (given)", typed.display()));
+    h.state_mut().load_bundle(&bundle_path).unwrap();
+    h.run_steps(2);
+    assert_eq!(h.state().catch.truth_field, typed.display().to_string());
+    h.get_by_label("Run catch").click();
+    h.step();
+    let e = h.state().catch.error.clone().unwrap_or_default();
+    assert!(
+        e.starts_with(&format!("truth: {} (given): ", typed.display())),
+        "{e}"
+    );
+}
+
+#[test]
 fn catch_tab_study_shows_the_table_of_the_tabs_options() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let bundle_path = root.join("calibrations/chiba-mvhand.yaml");
