@@ -359,7 +359,9 @@ fn residual_pictures_stay_on_the_canvas_at_any_size() {
 #[test]
 fn every_other_figure_stays_on_the_canvas_with_long_names_and_wide_ranges() {
     use tagan::plot::style::{BLUE, ORANGE};
-    use tagan::plot::{CoverageMap, HBarPanel, HBars, Lines, Series, UncertaintyMapFigure};
+    use tagan::plot::{
+        AxisKind, CoverageMap, HBarPanel, HBars, Lines, Series, UncertaintyMapFigure,
+    };
     use tagan::validation::CoverageGrid;
     let long = "camera_with_a_name_long_enough_to_run_off_any_reasonable_canvas ".repeat(3);
     for scale in [1e-6, 1.0, 1e7] {
@@ -380,14 +382,17 @@ fn every_other_figure_stays_on_the_canvas_with_long_names_and_wide_ranges() {
                 dashed: true,
             },
         ];
-        let fig = Lines {
-            title: &long,
-            x_label: &long,
-            y_label: "y (m)",
-            series: &series,
-        };
-        let out = extents::outside(&fig).unwrap();
-        assert!(out.is_empty(), "lines at {scale}: {out:?}");
+        for x_kind in [AxisKind::Plain, AxisKind::Seconds] {
+            let fig = Lines {
+                title: &long,
+                x_label: &long,
+                x_kind,
+                y_label: "y (m)",
+                series: &series,
+            };
+            let out = extents::outside(&fig).unwrap();
+            assert!(out.is_empty(), "lines at {scale} ({x_kind:?}): {out:?}");
+        }
         let labels: Vec<String> = (0..40)
             .map(|k| format!("captures/session_{k:03}/{long}"))
             .collect();

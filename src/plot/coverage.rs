@@ -7,7 +7,7 @@ use plotters::prelude::*;
 
 use super::image_axes::{ImageMargins, image_border, image_chart};
 use super::legend::{COLOUR_BAR_W, ColourBar, Marker, TITLE_H, legend_row, title_plot_key};
-use super::style::{self, nice_ceil, ramp};
+use super::style::{self, nice_ticks, ramp};
 use super::{Figure, e2s};
 use crate::validation::CoverageGrid;
 
@@ -69,10 +69,11 @@ impl Figure for CoverageMap<'_> {
             }))
             .map_err(e2s)?;
         image_border(&mut chart, g.resolution)?;
-        let step = nice_ceil(top / 5.0).max(1.0);
-        let ticks = (0..)
-            .map(|k| f64::from(k) * step)
-            .take_while(|v| *v <= top)
+        // Whole numbers of views only.
+        let ticks = nice_ticks(0.0, top)
+            .values
+            .into_iter()
+            .filter(|v| v.fract() == 0.0)
             .map(|v| (v / top, format!("{v:.0}")))
             .collect();
         let colour_bar = ColourBar {

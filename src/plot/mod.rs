@@ -33,7 +33,7 @@ mod uncertainty_map;
 pub use bars::{HBarPanel, HBars, ViewRmsBars};
 pub use coverage::CoverageMap;
 pub use histogram::ResidualHistogram;
-pub use lines::{Lines, Series};
+pub use lines::{AxisKind, Lines, Series};
 pub use residual_field::{CornerMark, FieldCorner, ResidualField};
 pub use rig_picture::{BOARD, RigCamera, RigPicture, swatch};
 pub use uncertainty_map::UncertaintyMapFigure;

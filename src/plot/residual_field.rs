@@ -12,7 +12,7 @@ use super::image_axes::{ImageMargins, image_border, image_chart};
 use super::legend::{
     COLOUR_BAR_W, ColourBar, Marker, TITLE_H, legend_row, text_line, title_plot_key,
 };
-use super::style::{self, LABEL, WARN, nice_ceil, nice_floor, ramp, tick_label};
+use super::style::{self, LABEL, WARN, nice_floor, nice_ticks, ramp, step_label, tick_label};
 use super::{Figure, e2s};
 
 /// How a corner is drawn.
@@ -145,14 +145,23 @@ impl Figure for ResidualField<'_> {
     }
 }
 
-/// Ticks `0, step, 2 step, ..` up to `max`, as `(t, label)`.
+/// The colour bar's ticks over `0..=max` ([`nice_ticks`]), as
+/// `(t, label)`.
 fn linear_ticks(max: f64) -> Vec<(f64, String)> {
     let max = max.max(1e-9);
-    let step = nice_ceil(max / 5.0);
-    (0..)
-        .map(|k| f64::from(k) * step)
-        .take_while(|v| *v <= max * (1.0 + 1e-9))
-        .map(|v| (v / max, if v == 0.0 { "0".into() } else { tick_label(v) }))
+    let t = nice_ticks(0.0, max);
+    t.values
+        .iter()
+        .map(|&v| {
+            (
+                v / max,
+                if v == 0.0 {
+                    "0".into()
+                } else {
+                    step_label(v, t.step)
+                },
+            )
+        })
         .collect()
 }
 

@@ -9,7 +9,7 @@ use plotters::style::RGBColor;
 
 use super::{SimError, TraceSample};
 use crate::plot::style::{BLUE, GREEN, WARN as RED};
-use crate::plot::{Lines, Series, write_figure};
+use crate::plot::{AxisKind, Lines, Series, write_figure};
 
 const BLACK: RGBColor = RGBColor(0, 0, 0);
 const GREY: RGBColor = RGBColor(140, 140, 140);
@@ -91,6 +91,7 @@ pub fn write_plots(
         &Lines {
             title: "Ball: true vs estimate (side view)",
             x_label: "x (m)",
+            x_kind: AxisKind::Plain,
             y_label: "z (m)",
             series: &[
                 series("true", &ball, BLACK, false),
@@ -103,7 +104,8 @@ pub fn write_plots(
         "fig7_estimate_error.png",
         &Lines {
             title: "Estimate - true ball position",
-            x_label: "t (s)",
+            x_label: "time",
+            x_kind: AxisKind::Seconds,
             y_label: "mm",
             series: &xyz_series(&error),
         },
@@ -118,6 +120,7 @@ pub fn write_plots(
         &Lines {
             title: "Palm centre with and without correction",
             x_label: "x (m)",
+            x_kind: AxisKind::Plain,
             y_label: "z (m)",
             series: &[
                 series("without servo", &hand_off, GREY, false),
@@ -131,7 +134,8 @@ pub fn write_plots(
         "fig8_correction.png",
         &Lines {
             title: "Hand minus uncorrected plan (with servo)",
-            x_label: "t (s)",
+            x_label: "time",
+            x_kind: AxisKind::Seconds,
             y_label: "mm",
             series: &xyz_series(&correction),
         },

@@ -8,11 +8,12 @@
 use std::path::{Path, PathBuf};
 
 use eframe::egui;
-use egui_plot::{Legend, Line, LineStyle, Plot, PlotPoints};
+use egui_plot::{AxisHints, GridInput, GridMark, Legend, Line, LineStyle, Plot, PlotPoints};
 
 use super::Workbench;
 use super::jobs::{CatchInput, CatchOutput, Job, StudyOutput, spawn_catch, spawn_study};
 use crate::bundle::Bundle;
+use crate::plot::style::{TimeUnit, nice_ticks, time_label};
 use crate::sim::study::StudyResult;
 use crate::sim::{Scenario, SimOptions, TraceSample, find_truth};
 
@@ -191,7 +192,8 @@ fn results(wb: &Workbench, ui: &mut egui::Ui) {
         return;
     };
     summary(ui, &r);
-    let w = (ui.available_width() / 2.0 - 10.0).max(200.0);
+    // Wide enough for four labelled time ticks.
+    let w = (ui.available_width() / 2.0 - 10.0).max(320.0);
     ui.horizontal(|ui| {
         fig7_ball(ui, &r, w);
         fig7_error(ui, &r, w);
@@ -363,14 +365,47 @@ fn fig7_ball(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
     });
 }
 
+/// The grid marks of a time axis (s) over its visible span: the ticks
+/// of [`nice_ticks`], the rule of the SVG figures (egui_plot's own is
+/// decimal only, and shows the lone `0` when a second is narrower than
+/// about 600 px).
+pub fn time_marks(input: GridInput) -> Vec<GridMark> {
+    let t = nice_ticks(input.bounds.0, input.bounds.1);
+    t.values
+        .iter()
+        .map(|&value| GridMark {
+            value,
+            step_size: t.step,
+        })
+        .collect()
+}
+
+/// The tick label of a time mark (`200 ms`, `1.5 s`) on an axis showing
+/// `range` seconds.
+pub fn time_mark_label(mark: GridMark, range: &std::ops::RangeInclusive<f64>) -> String {
+    let unit = TimeUnit::of_span(*range.start(), *range.end());
+    time_label(mark.value, mark.step_size, unit)
+}
+
+/// A time axis: labels with their unit, shown from 40 px apart (the
+/// default 60 px hides them on half-width figures).
+fn time_axis() -> AxisHints<'static> {
+    AxisHints::new_x()
+        .label("time")
+        .formatter(time_mark_label)
+        .label_spacing(40.0..=50.0)
+}
+
 /// Fig. 7: the estimate's error per axis over time.
 fn fig7_error(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
     ui.vertical(|ui| {
-        ui.label("Fig. 7: estimate - true ball position (mm) over time (s)");
+        ui.label("Fig. 7: estimate - true ball position (mm) over time");
         Plot::new("fig7err")
             .width(w)
             .height(300.0)
             .legend(Legend::default())
+            .x_grid_spacer(time_marks)
+            .custom_x_axes(vec![time_axis()])
             .show(ui, |pu| {
                 for (name, k) in [("x", 0usize), ("y", 1), ("z", 2)] {
                     pu.line(Line::new(
@@ -417,11 +452,13 @@ fn fig8_palm(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
 /// Fig. 8: the size of the servo correction over time.
 fn fig8_correction(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
     ui.vertical(|ui| {
-        ui.label("Fig. 8: correction: hand minus uncorrected plan (mm) over time (s)");
+        ui.label("Fig. 8: correction: hand minus uncorrected plan (mm) over time");
         Plot::new("fig8corr")
             .width(w)
             .height(300.0)
             .legend(Legend::default())
+            .x_grid_spacer(time_marks)
+            .custom_x_axes(vec![time_axis()])
             .show(ui, |pu| {
                 pu.line(Line::new(
                     "|hand - plan|",
@@ -431,4 +468,27 @@ fn fig8_correction(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
                 ));
             });
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_catch_figures_time_axis_over_0_6_s_has_increasing_labels_with_units() {
+        // egui_plot asks for the marks of the visible span, a margin each side.
+        let marks = time_marks(GridInput {
+            bounds: (-0.03, 0.63),
+            base_step_size: 1e-3,
+        });
+        let range = -0.03..=0.63;
+        let labels: Vec<String> = marks.iter().map(|m| time_mark_label(*m, &range)).collect();
+        assert!(labels.len() >= 4, "{labels:?}");
+        let ms: Vec<f64> = labels
+            .iter()
+            .map(|l| l.strip_suffix(" ms").unwrap().parse().unwrap())
+            .collect();
+        assert!(ms.windows(2).all(|w| w[1] > w[0]), "{labels:?}");
+        assert_eq!(labels, ["0 ms", "200 ms", "400 ms", "600 ms"]);
+    }
 }
