@@ -13,7 +13,7 @@ use egui_plot::{AxisHints, GridInput, GridMark, Legend, Line, LineStyle, Plot, P
 use super::Workbench;
 use super::jobs::{CatchInput, CatchOutput, Job, StudyOutput, spawn_catch, spawn_study};
 use crate::bundle::Bundle;
-use crate::plot::style::{TimeUnit, nice_ticks, time_label};
+use crate::plot::style::{TimeUnit, nice_ticks, step_label, time_label};
 use crate::sim::study::StudyResult;
 use crate::sim::{Scenario, SimOptions, TraceSample, find_truth};
 
@@ -344,11 +344,16 @@ fn summary(ui: &mut egui::Ui, r: &CatchOutput) {
 fn fig7_ball(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
     ui.vertical(|ui| {
         ui.label("Fig. 7: ball, true vs estimate (side view x-z, m)");
+        let (x_axis, z_axis) = side_view_axes();
         Plot::new("fig7")
             .width(w)
             .height(300.0)
             .data_aspect(1.0)
             .legend(Legend::default())
+            .x_grid_spacer(value_marks)
+            .y_grid_spacer(value_marks)
+            .custom_x_axes(vec![x_axis])
+            .custom_y_axes(vec![z_axis])
             .show(ui, |pu| {
                 pu.line(Line::new(
                     "true",
@@ -370,6 +375,12 @@ fn fig7_ball(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
 /// decimal only, and shows the lone `0` when a second is narrower than
 /// about 600 px).
 pub fn time_marks(input: GridInput) -> Vec<GridMark> {
+    value_marks(input)
+}
+
+/// The grid marks of any axis over its visible span: [`nice_ticks`]'s
+/// 1-2-5 steps, 4-8 of them.
+pub fn value_marks(input: GridInput) -> Vec<GridMark> {
     let t = nice_ticks(input.bounds.0, input.bounds.1);
     t.values
         .iter()
@@ -394,6 +405,27 @@ fn time_axis() -> AxisHints<'static> {
         .label("time")
         .formatter(time_mark_label)
         .label_spacing(40.0..=50.0)
+}
+
+/// The label of a value mark with as many decimals as its step needs
+/// (`0.36`, `0.38`; egui_plot's own formatter printed `0.5` twice).
+pub fn value_mark_label(mark: GridMark, _range: &std::ops::RangeInclusive<f64>) -> String {
+    step_label(mark.value, mark.step_size)
+}
+
+/// A side view's axes (x and z, m): x labelled from 40 px apart as the
+/// time axes are, z from 20 px (the equal-aspect view is short in z).
+fn side_view_axes() -> (AxisHints<'static>, AxisHints<'static>) {
+    (
+        AxisHints::new_x()
+            .label("x (m)")
+            .formatter(value_mark_label)
+            .label_spacing(40.0..=50.0),
+        AxisHints::new_y()
+            .label("z (m)")
+            .formatter(value_mark_label)
+            .label_spacing(20.0..=30.0),
+    )
 }
 
 /// Fig. 7: the estimate's error per axis over time.
@@ -423,10 +455,15 @@ fn fig7_error(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
 fn fig8_palm(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
     ui.vertical(|ui| {
         ui.label("Fig. 8: palm centre with and without correction, and the ball where it reaches the palm (x-z, m)");
+        let (x_axis, z_axis) = side_view_axes();
         Plot::new("fig8")
             .width(w)
             .height(300.0)
             .legend(Legend::default())
+            .x_grid_spacer(value_marks)
+            .y_grid_spacer(value_marks)
+            .custom_x_axes(vec![x_axis])
+            .custom_y_axes(vec![z_axis])
             .show(ui, |pu| {
                 pu.line(Line::new(
                     "with correction",
@@ -490,5 +527,25 @@ mod tests {
             .collect();
         assert!(ms.windows(2).all(|w| w[1] > w[0]), "{labels:?}");
         assert_eq!(labels, ["0 ms", "200 ms", "400 ms", "600 ms"]);
+    }
+
+    #[test]
+    fn a_side_views_axis_over_one_centimetre_has_four_or_more_marks() {
+        // The palm's path in Fig. 8 spans about a centimetre: egui_plot's
+        // own spacer labelled one mark there.
+        let marks = value_marks(GridInput {
+            bounds: (0.395, 0.405),
+            base_step_size: 1e-5,
+        });
+        assert!(marks.len() >= 4, "{marks:?}");
+        assert!(marks.windows(2).all(|w| w[1].value > w[0].value));
+        assert!(marks.iter().all(|m| (0.395..=0.405).contains(&m.value)));
+        let labels: Vec<String> = marks
+            .iter()
+            .map(|m| value_mark_label(*m, &(0.395..=0.405)))
+            .collect();
+        let mut unique = labels.clone();
+        unique.dedup();
+        assert_eq!(unique, labels, "every mark its own label");
     }
 }
