@@ -344,29 +344,19 @@ fn summary(ui: &mut egui::Ui, r: &CatchOutput) {
 fn fig7_ball(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
     ui.vertical(|ui| {
         ui.label("Fig. 7: ball, true vs estimate (side view x-z, m)");
-        let (x_axis, z_axis) = side_view_axes();
-        Plot::new("fig7")
-            .width(w)
-            .height(300.0)
-            .data_aspect(1.0)
-            .legend(Legend::default())
-            .x_grid_spacer(value_marks)
-            .y_grid_spacer(value_marks)
-            .custom_x_axes(vec![x_axis])
-            .custom_y_axes(vec![z_axis])
-            .show(ui, |pu| {
-                pu.line(Line::new(
-                    "true",
-                    xz(&r.with_servo, |t| Some([t.ball.x, t.ball.z])),
-                ));
-                pu.line(
-                    Line::new(
-                        "estimate",
-                        xz(&r.with_servo, |t| t.estimate.map(|e| [e.x, e.z])),
-                    )
-                    .style(LineStyle::dashed_loose()),
-                );
-            });
+        side_view("fig7", w).data_aspect(1.0).show(ui, |pu| {
+            pu.line(Line::new(
+                "true",
+                xz(&r.with_servo, |t| Some([t.ball.x, t.ball.z])),
+            ));
+            pu.line(
+                Line::new(
+                    "estimate",
+                    xz(&r.with_servo, |t| t.estimate.map(|e| [e.x, e.z])),
+                )
+                .style(LineStyle::dashed_loose()),
+            );
+        });
     });
 }
 
@@ -428,26 +418,43 @@ fn side_view_axes() -> (AxisHints<'static>, AxisHints<'static>) {
     )
 }
 
+/// A figure `w` wide of a side view (x-z, m), marks on both axes.
+fn side_view(id: &str, w: f32) -> Plot<'static> {
+    let (x_axis, z_axis) = side_view_axes();
+    Plot::new(id)
+        .width(w)
+        .height(300.0)
+        .legend(Legend::default())
+        .x_grid_spacer(value_marks)
+        .y_grid_spacer(value_marks)
+        .custom_x_axes(vec![x_axis])
+        .custom_y_axes(vec![z_axis])
+}
+
+/// A figure `w` wide of values over time (a time axis).
+fn over_time(id: &str, w: f32) -> Plot<'static> {
+    Plot::new(id)
+        .width(w)
+        .height(300.0)
+        .legend(Legend::default())
+        .x_grid_spacer(time_marks)
+        .custom_x_axes(vec![time_axis()])
+}
+
 /// Fig. 7: the estimate's error per axis over time.
 fn fig7_error(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
     ui.vertical(|ui| {
         ui.label("Fig. 7: estimate - true ball position (mm) over time");
-        Plot::new("fig7err")
-            .width(w)
-            .height(300.0)
-            .legend(Legend::default())
-            .x_grid_spacer(time_marks)
-            .custom_x_axes(vec![time_axis()])
-            .show(ui, |pu| {
-                for (name, k) in [("x", 0usize), ("y", 1), ("z", 2)] {
-                    pu.line(Line::new(
-                        name,
-                        xz(&r.with_servo, |t| {
-                            t.estimate.map(|e| [t.t, (e - t.ball)[k] * 1e3])
-                        }),
-                    ));
-                }
-            });
+        over_time("fig7err", w).show(ui, |pu| {
+            for (name, k) in [("x", 0usize), ("y", 1), ("z", 2)] {
+                pu.line(Line::new(
+                    name,
+                    xz(&r.with_servo, |t| {
+                        t.estimate.map(|e| [t.t, (e - t.ball)[k] * 1e3])
+                    }),
+                ));
+            }
+        });
     });
 }
 
@@ -455,15 +462,7 @@ fn fig7_error(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
 fn fig8_palm(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
     ui.vertical(|ui| {
         ui.label("Fig. 8: palm centre with and without correction, and the ball where it reaches the palm (x-z, m)");
-        let (x_axis, z_axis) = side_view_axes();
-        Plot::new("fig8")
-            .width(w)
-            .height(300.0)
-            .legend(Legend::default())
-            .x_grid_spacer(value_marks)
-            .y_grid_spacer(value_marks)
-            .custom_x_axes(vec![x_axis])
-            .custom_y_axes(vec![z_axis])
+        side_view("fig8", w)
             .show(ui, |pu| {
                 pu.line(Line::new(
                     "with correction",
@@ -490,20 +489,14 @@ fn fig8_palm(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
 fn fig8_correction(ui: &mut egui::Ui, r: &CatchOutput, w: f32) {
     ui.vertical(|ui| {
         ui.label("Fig. 8: correction: hand minus uncorrected plan (mm) over time");
-        Plot::new("fig8corr")
-            .width(w)
-            .height(300.0)
-            .legend(Legend::default())
-            .x_grid_spacer(time_marks)
-            .custom_x_axes(vec![time_axis()])
-            .show(ui, |pu| {
-                pu.line(Line::new(
-                    "|hand - plan|",
-                    xz(&r.with_servo, |t| {
-                        Some([t.t, (t.hand - t.hand_plan).norm() * 1e3])
-                    }),
-                ));
-            });
+        over_time("fig8corr", w).show(ui, |pu| {
+            pu.line(Line::new(
+                "|hand - plan|",
+                xz(&r.with_servo, |t| {
+                    Some([t.t, (t.hand - t.hand_plan).norm() * 1e3])
+                }),
+            ));
+        });
     });
 }
 
