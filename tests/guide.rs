@@ -28,7 +28,7 @@ use std::process::Command;
 
 use tagan::capture::CaptureSet;
 
-use common::bag::{Msg, arm_at, write_bag};
+use common::bag::{Msg, arm_at, frame_stamps, write_bag};
 use common::cdr::Cdr;
 
 /// One command of a page: where it is, what to run, the exit it must give.
@@ -264,12 +264,7 @@ fn write_session_bag(dir: &Path) {
     );
     let set = CaptureSet::load(&src.join("captures.yaml")).unwrap();
     let cameras = ["thumb_tip", "palm_left", "stereo_left"];
-    let stamps: Vec<f64> = (0..set.frames.len()).map(|k| 100.0 + k as f64).collect();
-    let q: Vec<Vec<f64>> = set
-        .frames
-        .iter()
-        .map(|f| f.joints.clone().unwrap())
-        .collect();
+    let (stamps, q) = frame_stamps(&set);
     let names = ["j1", "j2", "j3", "j4", "j5", "j6", "j7"];
     let mut msgs: Vec<Msg> = (0..=(100 * (stamps.len() + 1)))
         .map(|i| {

@@ -26,7 +26,7 @@ use tagan::geometry::pose_distance;
 use tagan::rig::{CameraKind, Rig};
 use tagan::synth::{SynthOptions, synthesize};
 
-use common::bag::{Msg, arm_at, write_bag};
+use common::bag::{Msg, arm_at, frame_stamps, write_bag};
 use common::cdr::Cdr;
 use common::{scratch, tagan};
 
@@ -170,12 +170,7 @@ fn image_entry(cam: &str, log_t: f64, header_t: f64, file: &Path) -> Msg {
 /// be dropped (moving arm, damaged PNG).
 fn session_bag(rig: &Rig, set: &CaptureSet, path: &Path) -> usize {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let stamps: Vec<f64> = (0..set.frames.len()).map(|k| 100.0 + k as f64).collect();
-    let q: Vec<Vec<f64>> = set
-        .frames
-        .iter()
-        .map(|f| f.joints.clone().unwrap())
-        .collect();
+    let (stamps, q) = frame_stamps(set);
     let (start, end) = (stamps[0] - 1.0, stamps[stamps.len() - 1] + 1.0);
     let times = sample_times(start, end, 0.01, 1e-3, &mut rng);
     let mut msgs = joint_messages(rig, &times, |t| arm_at(t, &stamps, &q));

@@ -65,6 +65,18 @@ fn wait_for_job(h: &mut Harness<'_, Workbench>, limit: Duration) -> usize {
     frames
 }
 
+/// Clicks Run catch and waits for the throws; they must end without error.
+fn run_catch(h: &mut Harness<'_, Workbench>) {
+    h.get_by_label("Run catch").click();
+    h.step();
+    wait_for_job(h, Duration::from_secs(120));
+    assert!(
+        h.state().catch.error.is_none(),
+        "{:?}",
+        h.state().catch.error
+    );
+}
+
 fn click_at(h: &mut Harness<'_, Workbench>, pos: egui::Pos2) {
     h.input_mut().events.push(egui::Event::PointerMoved(pos));
     h.step();
@@ -351,14 +363,7 @@ fn solve_select_click_bar_exclude_export() {
     h.state_mut().catch.trials = 20;
     h.get_by_label("Catch").click();
     h.run_steps(2);
-    h.get_by_label("Run catch").click();
-    h.step();
-    wait_for_job(&mut h, Duration::from_secs(120));
-    assert!(
-        h.state().catch.error.is_none(),
-        "{:?}",
-        h.state().catch.error
-    );
+    run_catch(&mut h);
     let truth = Bundle::load(&truth_path, &rig).unwrap();
     let opts = crate::sim::SimOptions {
         trials: 20,
@@ -519,14 +524,7 @@ fn catch_tab_finds_the_truth_beside_the_shipped_bundle_and_a_typed_one_overrides
     // It runs on it.
     h.state_mut().catch.trials = 2;
     h.state_mut().catch.scenario = crate::sim::Scenario::Easy;
-    h.get_by_label("Run catch").click();
-    h.step();
-    wait_for_job(&mut h, Duration::from_secs(120));
-    assert!(
-        h.state().catch.error.is_none(),
-        "{:?}",
-        h.state().catch.error
-    );
+    run_catch(&mut h);
     assert!(h.state().catch.result.is_some());
     // A typed path overrides it, and a bundle loaded later keeps it.
     let typed = root.join("nowhere/typed.truth.yaml");

@@ -31,6 +31,18 @@ pub fn write_bag(path: &Path, mut msgs: Vec<Msg>) {
     w.finish().unwrap();
 }
 
+/// A session's frames on a joint clock, one a second from t = 100 s: the
+/// stamps and each frame's joints, for [`arm_at`].
+pub fn frame_stamps(set: &tagan::capture::CaptureSet) -> (Vec<f64>, Vec<Vec<f64>>) {
+    let stamps = (0..set.frames.len()).map(|k| 100.0 + k as f64).collect();
+    let q = set
+        .frames
+        .iter()
+        .map(|f| f.joints.clone().unwrap())
+        .collect();
+    (stamps, q)
+}
+
 /// The arm still at `q[k]` for 0.3 s either side of `t[k]`, a smooth move
 /// between.
 pub fn arm_at(t: f64, stamps: &[f64], q: &[Vec<f64>]) -> Vec<f64> {
