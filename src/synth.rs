@@ -168,41 +168,12 @@ pub fn synthesize(
     opts: &SynthOptions,
 ) -> Result<SynthSummary, SynthError> {
     let start = Instant::now();
-    let world_t = rig.targets.iter().position(|t| t.mount == Mount::World);
-    let tool_t = rig.targets.iter().position(|t| t.mount == Mount::Tool);
-    if world_t.is_none() && tool_t.is_none() {
-        return Err(SynthError::Rig {
-            rig: rig.name.clone(),
-            message: "no calibration targets in rig.yaml (`targets:`)".into(),
-        });
-    }
-    for t in [world_t, tool_t].into_iter().flatten() {
-        checkerboard_of(&rig.targets[t])?;
-    }
+    let (world_t, tool_t) = session_targets(rig)?;
     let offsets = time_offsets(rig, truth.map(|(b, _)| b), opts)?;
     std::fs::create_dir_all(out_dir.join("images")).map_err(|e| write_err(out_dir, &e))?;
-
     let (truth_bundle, truth_path) = match truth {
         Some((b, p)) => (b.clone(), p.to_path_buf()),
-        None => {
-            let mut b = perturbed_truth(rig, opts.seed);
-            if opts.board_bow_m != [0.0; 2] {
-                for t in &mut b.targets {
-                    t.board_warp = Some(crate::bundle::BoardWarp {
-                        sag_m: opts.board_bow_m,
-                        std_m: [0.0; 2],
-                    });
-                }
-            }
-            if opts.arm_speed_rad_s > 0.0 {
-                for (bc, dt) in b.cameras.iter_mut().zip(&offsets) {
-                    bc.time_offset_s = Some(*dt);
-                }
-            }
-            let p = out_dir.join("truth.yaml");
-            b.write(&p)?;
-            (b, p)
-        }
+        None => new_truth(rig, &offsets, out_dir, opts)?,
     };
     let inst = Instance::from_bundle(rig, &truth_bundle)?;
 
@@ -248,25 +219,69 @@ pub fn synthesize(
         None
     };
     let manifest_path = write_manifest(rig, frames, trajectory, out_dir)?;
-
-    let images_per_camera = rig
-        .cameras
-        .iter()
-        .enumerate()
-        .map(|(i, c)| {
-            (
-                c.name.clone(),
-                jobs.iter().filter(|(_, ci, _)| *ci == i).count(),
-            )
-        })
-        .collect();
     Ok(SynthSummary {
         truth_path,
         manifest_path,
         frames: planned.len(),
-        images_per_camera,
+        images_per_camera: images_per_camera(rig, &jobs),
         seconds: start.elapsed().as_secs_f64(),
     })
+}
+
+/// The rig's world (hand session) and tool (stereo session) targets; at
+/// least one, each one the renderer can draw.
+fn session_targets(rig: &Rig) -> Result<(Option<usize>, Option<usize>), SynthError> {
+    let world_t = rig.targets.iter().position(|t| t.mount == Mount::World);
+    let tool_t = rig.targets.iter().position(|t| t.mount == Mount::Tool);
+    if world_t.is_none() && tool_t.is_none() {
+        return Err(SynthError::Rig {
+            rig: rig.name.clone(),
+            message: "no calibration targets in rig.yaml (`targets:`)".into(),
+        });
+    }
+    for t in [world_t, tool_t].into_iter().flatten() {
+        checkerboard_of(&rig.targets[t])?;
+    }
+    Ok((world_t, tool_t))
+}
+
+/// A new true instance drawn from the seed (its boards bowed and its
+/// cameras' clocks offset as `opts` asks), written as `out_dir/truth.yaml`.
+fn new_truth(
+    rig: &Rig,
+    offsets: &[f64],
+    out_dir: &Path,
+    opts: &SynthOptions,
+) -> Result<(Bundle, PathBuf), SynthError> {
+    let mut b = perturbed_truth(rig, opts.seed);
+    if opts.board_bow_m != [0.0; 2] {
+        for t in &mut b.targets {
+            t.board_warp = Some(crate::bundle::BoardWarp {
+                sag_m: opts.board_bow_m,
+                std_m: [0.0; 2],
+            });
+        }
+    }
+    if opts.arm_speed_rad_s > 0.0 {
+        for (bc, dt) in b.cameras.iter_mut().zip(offsets) {
+            bc.time_offset_s = Some(*dt);
+        }
+    }
+    let p = out_dir.join("truth.yaml");
+    b.write(&p)?;
+    Ok((b, p))
+}
+
+/// How many images each rig camera got.
+fn images_per_camera(rig: &Rig, jobs: &[(usize, usize, Iso3)]) -> Vec<(String, usize)> {
+    rig.cameras
+        .iter()
+        .enumerate()
+        .map(|(i, c)| {
+            let n = jobs.iter().filter(|(_, ci, _)| *ci == i).count();
+            (c.name.clone(), n)
+        })
+        .collect()
 }
 
 /// Hand-session frames at the given joint vectors: each within the joint
