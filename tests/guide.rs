@@ -87,9 +87,7 @@ fn parse(name: &str, page: &str) -> (Vec<GuideCommand>, Vec<usize>) {
             }
         } else if let Some(info) = fence_info(line) {
             block = Some(info);
-        } else if line.starts_with("    ")
-            && is_tagan(line.trim_start_matches(|c: char| c != ' ' && c != '$'))
-        {
+        } else if line.starts_with("    ") && is_tagan(line) {
             untested.push(n); // an indented code block
         }
     }
@@ -440,7 +438,7 @@ fn a_broken_command_fails_the_page() {
 #[test]
 fn the_parser_reads_continuations_exits_and_tags() {
     let page = "text\n```console live\n$ tagan a \\\n    --b c   # exit 3\nprinted\n```\n\
-                ```sh\ntagan untested\n```\n```console\n$ tagan d &\n```\n";
+                ```sh\ntagan untested\n```\n```console\n$ tagan d &\n```\n\n    tagan indented\n";
     let (commands, untested) = parse("p.md", page);
     assert_eq!(
         commands,
@@ -461,5 +459,5 @@ fn the_parser_reads_continuations_exits_and_tags() {
             },
         ]
     );
-    assert_eq!(untested, vec![8]);
+    assert_eq!(untested, vec![8, 14]);
 }
