@@ -120,12 +120,7 @@ fn whole_rig_recovers_the_truth_from_true_corners() {
         // sub-0.5 deg outright. (The stereo pair, 1.7 m away with 12
         // views, is held to its own std only.)
         if rc.kind == tagan::rig::CameraKind::Hand {
-            assert!(
-                deg < 0.5 && m < 1.5e-3,
-                "{}: {deg} deg {} mm",
-                rc.name,
-                m * 1e3
-            );
+            assert_hand_camera_within_spec(&rc.name, deg, m);
             worst_z = worst_z.max(m * 1e3 / s);
         }
     }
@@ -224,12 +219,7 @@ fn closed_form_hand_eye_start_survives_a_wrong_cad_model() {
             m * 1e3
         );
         if rc.kind == tagan::rig::CameraKind::Hand {
-            assert!(
-                deg < 0.5 && m < 1.5e-3,
-                "{}: {deg} deg {} mm",
-                rc.name,
-                m * 1e3
-            );
+            assert_hand_camera_within_spec(&rc.name, deg, m);
         }
         assert!(
             r.notes
@@ -672,12 +662,7 @@ fn the_rig_solve_chooses_each_cameras_lens_by_prediction() {
             );
         }
         if rc.kind == tagan::rig::CameraKind::Hand {
-            assert!(
-                deg < 0.5 && m < 1.5e-3,
-                "{}: {deg} deg {} mm",
-                rc.name,
-                m * 1e3
-            );
+            assert_hand_camera_within_spec(&rc.name, deg, m);
         }
     }
     let bundle = cal.to_bundle(&rig, "synthetic", "kinematic bundle adjustment");
@@ -761,4 +746,10 @@ fn the_rig_solve_recovers_bowed_targets() {
     b.write(&path).unwrap();
     let back = Bundle::load(&path, &rig).unwrap();
     assert_eq!(back.targets, b.targets);
+}
+
+/// A hand camera's pose error against the truth (`deg`, `m`), what the
+/// controller needs most: sub-mm and sub-0.5 deg outright.
+fn assert_hand_camera_within_spec(name: &str, deg: f64, m: f64) {
+    assert!(deg < 0.5 && m < 1.5e-3, "{name}: {deg} deg {} mm", m * 1e3);
 }
